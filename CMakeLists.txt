@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.25)
+# C is enabled because VTK, pulled in by PCL's CMake config, probes C compilers.
+project(scenepose VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(SCENEPOSE_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(SCENEPOSE_BUILD_TESTS "Build the tests" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+if(SCENEPOSE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Warnings for our own code only (third-party headers are included as SYSTEM).
+set(SCENEPOSE_WARNINGS -Wall -Wextra)
+
+# --- dependencies, all from Debian 12 ---------------------------------------------------------
+find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(absl CONFIG REQUIRED)
+# Debian ships no protobuf CMake config: CMake's FindProtobuf module finds it.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io features kdtree search filters recognition)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
+find_package(spdlog REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+# libsvm has no CMake or pkg-config file in Debian.
+find_path(LIBSVM_INCLUDE_DIR libsvm/svm.h REQUIRED)
+find_library(LIBSVM_LIBRARY NAMES svm REQUIRED)
+
+execute_process(COMMAND git describe --always --dirty --tags
+                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE SCENEPOSE_GIT_VERSION OUTPUT_STRIP_TRAILING_WHITESPACE
+                ERROR_QUIET)
+if(NOT SCENEPOSE_GIT_VERSION)
+  set(SCENEPOSE_GIT_VERSION "unknown")
+endif()
+
+add_subdirectory(proto)
+add_subdirectory(lib)
+add_subdirectory(server)
+add_subdirectory(client)
+add_subdirectory(tools)
+
+if(SCENEPOSE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,38 @@
+# libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc is
+# the only place where the wire format meets these types).
+# PCL's heavy headers are confined to a few .cc files (normals, model_io, pcd_frame,
+# pcl_obj_rec_ransac); public headers use Eigen, absl and plain structs.
+add_library(scenepose_lib STATIC
+  core/frame.cc
+  core/geometry_types.cc
+  core/intrinsics.cc
+  io/bop_dataset.cc
+  io/image_io.cc
+  io/model_io.cc
+  io/pcd_frame.cc
+  geometry/depth_cloud.cc
+  geometry/normals.cc
+  geometry/support_plane.cc
+  geometry/surface_sampling.cc
+  geometry/voxel_grid.cc
+  render/rasterizer.cc
+  render/virtual_scan.cc
+  synth/mesh_builder.cc
+  synth/procedural_objects.cc
+  synth/scene_generator.cc
+  registration/acceptance.cc
+  registration/model_library.cc
+  registration/obj_rec_ransac.cc
+  registration/oriented_pair.cc
+  registration/recognizer.cc
+  pipeline/preprocess.cc
+  eval/pose_metric.cc
+)
+target_include_directories(scenepose_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(scenepose_lib SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${LIBSVM_INCLUDE_DIR})
+target_compile_definitions(scenepose_lib PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(scenepose_lib PRIVATE ${SCENEPOSE_WARNINGS})
+target_link_libraries(scenepose_lib
+  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
+  PRIVATE ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
+          ${LIBSVM_LIBRARY} Threads::Threads)

@@ -1,0 +1,61 @@
+// Point sets and meshes in lib units (metres).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "core/image.h"
+
+namespace scenepose {
+
+using Vec3f = Eigen::Vector3f;
+
+/// Points with unit normals (and optional colours), all arrays the same length or empty.
+struct OrientedPoints {
+  std::vector<Vec3f> points;   ///< metres
+  std::vector<Vec3f> normals;  ///< unit length; empty when unknown
+  std::vector<Rgb8> colors;    ///< empty when unknown
+
+  size_t size() const { return points.size(); }
+  bool empty() const { return points.empty(); }
+  bool has_normals() const { return !normals.empty() && normals.size() == points.size(); }
+  bool has_colors() const { return !colors.empty() && colors.size() == points.size(); }
+};
+
+/// A triangle mesh with optional per-vertex normals and colours.
+struct Mesh {
+  std::vector<Vec3f> vertices;                  ///< metres
+  std::vector<Vec3f> normals;                   ///< per vertex, or empty
+  std::vector<Rgb8> colors;                     ///< per vertex, or empty
+  std::vector<std::array<int32_t, 3>> triangles;  ///< counter-clockwise seen from outside
+
+  bool has_colors() const { return !colors.empty() && colors.size() == vertices.size(); }
+  /// Appends `other` (indices shifted); colours are kept only if both have them.
+  void Append(const Mesh& other);
+  void Transform(const Eigen::Isometry3f& T);
+};
+
+/// Axis-aligned box.
+struct Box3 {
+  Eigen::Vector3f min = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
+  Eigen::Vector3f max = Eigen::Vector3f::Constant(std::numeric_limits<float>::lowest());
+  void Extend(const Vec3f& p) {
+    min = min.cwiseMin(p);
+    max = max.cwiseMax(p);
+  }
+  bool Contains(const Vec3f& p) const {
+    return (p.array() >= min.array()).all() && (p.array() <= max.array()).all();
+  }
+  Eigen::Vector3f Extent() const { return max - min; }
+};
+
+Box3 BoundingBox(const std::vector<Vec3f>& points);
+/// Largest distance between two points (exact for <= 4000 points, else over the convex
+/// extremes of a subsample; error below 1 % for the project's models). Metres.
+double Diameter(const std::vector<Vec3f>& points);
+
+}  // namespace scenepose

@@ -1,0 +1,107 @@
+#include "geometry/support_plane.h"
+
+#include <cmath>
+#include <random>
+
+#include <Eigen/Eigenvalues>
+
+#include "absl/strings/str_cat.h"
+
+namespace scenepose {
+namespace {
+
+struct Plane {
+  Eigen::Vector3f n;
+  float d;
+};
+
+/// Least-squares plane through `pts` (smallest eigenvector of the scatter matrix).
+Plane FitLeastSquares(const std::vector<Vec3f>& points, const std::vector<int>& idx) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int i : idx) mean += points[i].cast<double>();
+  mean /= static_cast<double>(idx.size());
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (int i : idx) {
+    const Eigen::Vector3d q = points[i].cast<double>() - mean;
+    C += q * q.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+  const Eigen::Vector3d n = es.eigenvectors().col(0);
+  return {n.cast<float>(), static_cast<float>(-n.dot(mean))};
+}
+
+}  // namespace
+
+absl::Status SupportPlaneOptions::Validate() const {
+  if (!(inlier_distance_m > 0.0) || !std::isfinite(inlier_distance_m))
+    return absl::InvalidArgumentError("plane inlier_distance_m must be > 0");
+  if (iterations < 1) return absl::InvalidArgumentError("plane iterations must be >= 1");
+  if (!(min_inlier_fraction > 0.0 && min_inlier_fraction <= 1.0))
+    return absl::InvalidArgumentError("plane min_inlier_fraction must be in (0, 1]");
+  if (!std::isfinite(keep_above_m)) return absl::InvalidArgumentError("plane keep_above_m must be finite");
+  if (max_scoring_points < 100) return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& points,
+                                                    const SupportPlaneOptions& o) {
+  if (auto s = o.Validate(); !s.ok()) return s;
+  SupportPlaneResult r;
+  std::vector<int> finite;
+  for (size_t i = 0; i < points.size(); ++i)
+    if (points[i].allFinite()) finite.push_back(static_cast<int>(i));
+  r.kept = finite;
+  if (finite.size() < 3) return r;
+
+  const size_t step = std::max<size_t>(1, finite.size() / o.max_scoring_points);
+  std::vector<int> scoring;
+  for (size_t i = 0; i < finite.size(); i += step) scoring.push_back(finite[i]);
+
+  std::mt19937_64 rng(o.seed);
+  std::uniform_int_distribution<size_t> pick(0, finite.size() - 1);
+  const float band = static_cast<float>(o.inlier_distance_m);
+  Plane best{Eigen::Vector3f::UnitZ(), 0.0f};
+  int best_count = -1;
+  for (int it = 0; it < o.iterations; ++it) {
+    const Vec3f& a = points[finite[pick(rng)]];
+    const Vec3f& b = points[finite[pick(rng)]];
+    const Vec3f& c = points[finite[pick(rng)]];
+    Eigen::Vector3f n = (b - a).cross(c - a);
+    const float len = n.norm();
+    if (len < 1e-9f) continue;  // degenerate sample
+    n /= len;
+    const float d = -n.dot(a);
+    int count = 0;
+    for (int i : scoring) count += std::abs(n.dot(points[i]) + d) < band;
+    if (count > best_count) {
+      best_count = count;
+      best = {n, d};
+    }
+  }
+  if (best_count < 0) return r;
+  // Refine on all inliers twice (the second pass uses the refined plane's band).
+  std::vector<int> inliers;
+  for (int pass = 0; pass < 2; ++pass) {
+    inliers.clear();
+    for (int i : finite)
+      if (std::abs(best.n.dot(points[i]) + best.d) < band) inliers.push_back(i);
+    if (inliers.size() < 3) return r;
+    best = FitLeastSquares(points, inliers);
+  }
+  if (inliers.size() < o.min_inlier_fraction * finite.size()) return r;
+  // Orient the normal towards the camera at the origin: n . (0 - p) > 0 <=> d > 0.
+  if (best.d < 0.0f) {
+    best.n = -best.n;
+    best.d = -best.d;
+  }
+  r.found = true;
+  r.normal = best.n;
+  r.d = best.d;
+  r.inliers = static_cast<int>(inliers.size());
+  r.kept.clear();
+  for (int i : finite)
+    if (r.SignedDistance(points[i]) > o.keep_above_m) r.kept.push_back(i);
+  return r;
+}
+
+}  // namespace scenepose

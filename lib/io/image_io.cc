@@ -1,0 +1,206 @@
+#include "io/image_io.h"
+
+#include <cmath>
+#include <filesystem>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_cat.h"
+
+namespace scenepose {
+namespace {
+
+absl::Status CheckScale(double metres_per_unit) {
+  if (!std::isfinite(metres_per_unit) || metres_per_unit <= 0.0) {
+    return absl::InvalidArgumentError(absl::StrCat("depth scale ", metres_per_unit,
+                                                   " metres per unit; expected a value > 0"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<DepthImage> DepthFromMat(const cv::Mat& m, double metres_per_unit,
+                                        const std::string& what) {
+  if (m.empty()) return absl::InvalidArgumentError(what + ": not a decodable image");
+  if (m.channels() != 1 || m.depth() != CV_16U) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": depth must be 16-bit single-channel; got ",
+                                                   m.channels(), " channel(s) of OpenCV depth ",
+                                                   m.depth()));
+  }
+  DepthImage d(m.cols, m.rows);
+  for (int v = 0; v < m.rows; ++v) {
+    const uint16_t* row = m.ptr<uint16_t>(v);
+    for (int u = 0; u < m.cols; ++u) d.at(u, v) = static_cast<float>(row[u] * metres_per_unit);
+  }
+  return d;
+}
+
+absl::StatusOr<ColorImage> ColorFromMat(const cv::Mat& m, const std::string& what) {
+  if (m.empty()) return absl::InvalidArgumentError(what + ": not a decodable image");
+  cv::Mat bgr;
+  if (m.depth() != CV_8U) {
+    return absl::InvalidArgumentError(what + ": colour must have 8 bits per channel");
+  }
+  if (m.channels() == 1) {
+    cv::Mat tmp[] = {m, m, m};
+    cv::merge(tmp, 3, bgr);
+  } else if (m.channels() == 3) {
+    bgr = m;
+  } else if (m.channels() == 4) {
+    std::vector<cv::Mat> ch;
+    cv::split(m, ch);
+    ch.pop_back();
+    cv::merge(ch, bgr);
+  } else {
+    return absl::InvalidArgumentError(what + ": unsupported channel count");
+  }
+  ColorImage c(bgr.cols, bgr.rows);
+  for (int v = 0; v < bgr.rows; ++v) {
+    const cv::Vec3b* row = bgr.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < bgr.cols; ++u) c.at(u, v) = Rgb8{row[u][2], row[u][1], row[u][0]};
+  }
+  return c;
+}
+
+cv::Mat DepthToMat(const DepthImage& depth, double metres_per_unit) {
+  cv::Mat m(depth.height, depth.width, CV_16UC1);
+  for (int v = 0; v < depth.height; ++v) {
+    uint16_t* row = m.ptr<uint16_t>(v);
+    for (int u = 0; u < depth.width; ++u) {
+      const double units = std::round(depth.at(u, v) / metres_per_unit);
+      row[u] = (units > 0.0 && units <= 65535.0) ? static_cast<uint16_t>(units) : 0;
+    }
+  }
+  return m;
+}
+
+cv::Mat ColorToMat(const ColorImage& color) {
+  cv::Mat m(color.height, color.width, CV_8UC3);
+  for (int v = 0; v < color.height; ++v) {
+    cv::Vec3b* row = m.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < color.width; ++u) {
+      const Rgb8& c = color.at(u, v);
+      row[u] = cv::Vec3b(c.b, c.g, c.r);
+    }
+  }
+  return m;
+}
+
+absl::Status CheckReadable(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    return absl::NotFoundError("image file not found: " + path);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Write(const std::string& path, const cv::Mat& m) {
+  try {
+    if (!cv::imwrite(path, m)) return absl::InternalError("could not write image " + path);
+  } catch (const cv::Exception& e) {
+    return absl::InternalError("could not write image " + path + ": " + e.what());
+  }
+  return absl::OkStatus();
+}
+
+cv::Mat Decode(const std::string& bytes, int flags) {
+  if (bytes.empty()) return {};
+  try {
+    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1,
+                      const_cast<char*>(bytes.data()));
+    return cv::imdecode(buf, flags);
+  } catch (const cv::Exception&) {
+    return {};
+  }
+}
+
+}  // namespace
+
+absl::StatusOr<DepthImage> ReadDepthImage(const std::string& path, double metres_per_unit) {
+  if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
+  if (auto s = CheckReadable(path); !s.ok()) return s;
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(path + ": " + e.what());
+  }
+  return DepthFromMat(m, metres_per_unit, path);
+}
+
+absl::StatusOr<ColorImage> ReadColorImage(const std::string& path) {
+  if (auto s = CheckReadable(path); !s.ok()) return s;
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(path + ": " + e.what());
+  }
+  return ColorFromMat(m, path);
+}
+
+absl::Status WriteDepthPng(const std::string& path, const DepthImage& depth,
+                           double metres_per_unit) {
+  if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
+  return Write(path, DepthToMat(depth, metres_per_unit));
+}
+
+absl::Status WriteColorPng(const std::string& path, const ColorImage& color) {
+  return Write(path, ColorToMat(color));
+}
+
+absl::Status WriteLabelPng(const std::string& path, const LabelImage& labels) {
+  cv::Mat m(labels.height, labels.width, CV_16UC1);
+  for (int v = 0; v < labels.height; ++v) {
+    for (int u = 0; u < labels.width; ++u) {
+      const int32_t l = labels.at(u, v);
+      if (l < 0 || l > 65535) {
+        return absl::InvalidArgumentError(absl::StrCat("label ", l, " outside [0, 65535]"));
+      }
+      m.at<uint16_t>(v, u) = static_cast<uint16_t>(l);
+    }
+  }
+  return Write(path, m);
+}
+
+absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path) {
+  auto depth = ReadDepthImage(path, 1.0);
+  if (!depth.ok()) return depth.status();
+  LabelImage l(depth->width, depth->height);
+  for (size_t i = 0; i < l.data.size(); ++i) l.data[i] = static_cast<int32_t>(depth->data[i]);
+  return l;
+}
+
+absl::StatusOr<DepthImage> DecodeDepthPng(const std::string& bytes, double metres_per_unit) {
+  if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
+  return DepthFromMat(Decode(bytes, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE),
+                      metres_per_unit, "depth PNG");
+}
+
+absl::StatusOr<ColorImage> DecodeColorImage(const std::string& bytes) {
+  return ColorFromMat(Decode(bytes, cv::IMREAD_COLOR), "colour image");
+}
+
+absl::StatusOr<std::string> EncodeDepthPng(const DepthImage& depth, double metres_per_unit) {
+  if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
+  std::vector<uchar> buf;
+  if (!cv::imencode(".png", DepthToMat(depth, metres_per_unit), buf)) {
+    return absl::InternalError("PNG encoding of depth failed");
+  }
+  return std::string(buf.begin(), buf.end());
+}
+
+absl::StatusOr<std::string> EncodeColorImage(const ColorImage& color, int jpeg_quality) {
+  std::vector<uchar> buf;
+  const bool jpeg = jpeg_quality > 0;
+  if (jpeg_quality > 100) return absl::InvalidArgumentError("JPEG quality must be in 1..100");
+  const std::vector<int> params =
+      jpeg ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, jpeg_quality} : std::vector<int>{};
+  if (!cv::imencode(jpeg ? ".jpg" : ".png", ColorToMat(color), buf, params)) {
+    return absl::InternalError("colour encoding failed");
+  }
+  return std::string(buf.begin(), buf.end());
+}
+
+}  // namespace scenepose

@@ -1,0 +1,32 @@
+// Object model files: PLY meshes (optionally with normals and vertex colours) and PCD / PLY
+// point models. Files may be in metres or millimetres; lib works in metres.
+#pragma once
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "core/geometry_types.h"
+
+namespace scenepose {
+
+/// A model as read from disk: a mesh (empty for point-only models) and its points.
+struct ModelGeometry {
+  Mesh mesh;             ///< triangles; empty for point-only models (PCD, PLY without faces)
+  OrientedPoints points; ///< the file's vertices / points, with normals and colours if present
+  bool is_mesh() const { return !mesh.triangles.empty(); }
+};
+
+/// Reads a PLY (mesh or points) or PCD (points) model, scaling coordinates by
+/// `metres_per_unit` (1 for metres, 0.001 for millimetres). NOT_FOUND for a missing file,
+/// INVALID_ARGUMENT for an unreadable, empty or non-finite one.
+absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_per_unit);
+
+/// Writes a mesh as binary PLY with normals and vertex colours when present, coordinates
+/// divided by `metres_per_unit` (BOP models: 0.001, millimetres).
+absl::Status SaveMeshPly(const std::string& path, const Mesh& mesh, double metres_per_unit);
+
+/// Reads / writes oriented points as binary PCD (metres) with normal fields.
+absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path);
+absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& points);
+
+}  // namespace scenepose

@@ -1,0 +1,70 @@
+#include "pipeline/preprocess.h"
+
+#include <chrono>
+
+#include "core/status_macros.h"
+
+namespace scenepose {
+namespace {
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+absl::Status PreprocessOptions::Validate() const {
+  SP_RETURN_IF_ERROR(plane.Validate());
+  SP_RETURN_IF_ERROR(voxel.Validate());
+  SP_RETURN_IF_ERROR(normals.Validate());
+  if (workspace && !(workspace->min.array() < workspace->max.array()).all()) {
+    return absl::InvalidArgumentError("workspace box: min must be below max on every axis");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOptions& o) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  SP_RETURN_IF_ERROR(frame.Validate());
+  if (frame.ValidDepthCount() == 0) {
+    return absl::InvalidArgumentError("frame: depth image has no valid measurement");
+  }
+  PreparedScene s;
+  s.intrinsics = frame.intrinsics;
+  s.depth = frame.depth;
+  SP_ASSIGN_OR_RETURN(s.cloud, BackProject(frame.depth, frame.intrinsics));
+
+  auto t = std::chrono::steady_clock::now();
+  std::vector<int> candidates;  // pixel indices inside the workspace
+  for (size_t i = 0; i < s.cloud.points.size(); ++i) {
+    if (!s.cloud.valid(i)) continue;
+    if (o.workspace && !o.workspace->Contains(s.cloud.points[i])) continue;
+    candidates.push_back(static_cast<int>(i));
+  }
+  s.explainable.assign(s.cloud.points.size(), 0);
+  std::vector<int> kept_pixels = candidates;
+  if (o.remove_support_plane && !candidates.empty()) {
+    std::vector<Vec3f> pts;
+    pts.reserve(candidates.size());
+    for (int i : candidates) pts.push_back(s.cloud.points[i]);
+    SP_ASSIGN_OR_RETURN(s.plane, FindSupportPlane(pts, o.plane));
+    kept_pixels.clear();
+    for (int k : s.plane.kept) kept_pixels.push_back(candidates[k]);
+  }
+  for (int i : kept_pixels) s.explainable[i] = 1;
+  s.plane_ms = MsSince(t);
+
+  t = std::chrono::steady_clock::now();
+  OrientedPoints fg;
+  fg.points.reserve(kept_pixels.size());
+  for (int i : kept_pixels) fg.points.push_back(s.cloud.points[i]);
+  SP_ASSIGN_OR_RETURN(VoxelGridResult vox, VoxelDownsample(fg, o.voxel));
+  s.voxel_ms = MsSince(t);
+
+  t = std::chrono::steady_clock::now();
+  s.points.points = std::move(vox.cloud.points);
+  SP_ASSIGN_OR_RETURN(s.points.normals, EstimateNormals(s.points.points, o.normals));
+  KeepWithNormals(&s.points);
+  s.normals_ms = MsSince(t);
+  return s;
+}
+
+}  // namespace scenepose

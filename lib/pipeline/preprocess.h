@@ -1,0 +1,46 @@
+// Scene preparation shared by every pipeline: depth -> organised cloud (metres) -> workspace
+// crop -> support-plane removal -> voxel grid -> normals.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/frame.h"
+#include "geometry/depth_cloud.h"
+#include "geometry/normals.h"
+#include "geometry/support_plane.h"
+#include "geometry/voxel_grid.h"
+#include "registration/recognizer.h"
+
+namespace scenepose {
+
+struct PreprocessOptions {
+  std::optional<Box3> workspace;   ///< camera-frame crop, metres; none = whole frame
+  bool remove_support_plane = true;
+  SupportPlaneOptions plane;
+  VoxelGridOptions voxel{0.004};   ///< scene sampling leaf, metres
+  NormalOptions normals{0.01, 1};  ///< radius 0.01 m
+
+  absl::Status Validate() const;
+};
+
+struct PreparedScene {
+  Intrinsics intrinsics;
+  DepthImage depth;                  ///< measured depth, metres
+  OrganizedCloud cloud;
+  std::vector<uint8_t> explainable;  ///< per pixel: in workspace, above the plane, with depth
+  SupportPlaneResult plane;
+  OrientedPoints points;             ///< downsampled explainable points with normals
+  double plane_ms = 0.0, voxel_ms = 0.0, normals_ms = 0.0;
+
+  /// A view for a recognizer over the whole prepared scene.
+  RecognitionScene View() const {
+    return RecognitionScene{&intrinsics, &depth, &explainable, &points};
+  }
+};
+
+/// INVALID_ARGUMENT for an invalid frame (bad intrinsics, wrong sizes, no depth at all).
+absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOptions& options);
+
+}  // namespace scenepose

@@ -1,0 +1,114 @@
+#include "registration/acceptance.h"
+
+#include <cmath>
+
+#include <Eigen/Cholesky>
+
+namespace scenepose {
+
+absl::Status AcceptanceOptions::Validate() const {
+  if (!(match_tolerance_m > 0.0)) return absl::InvalidArgumentError("match_tolerance_m must be > 0");
+  for (double f : {min_score, min_visible_fraction, max_penalty_fraction}) {
+    if (!(f >= 0.0 && f <= 1.0)) return absl::InvalidArgumentError("acceptance fractions must be in [0, 1]");
+  }
+  return absl::OkStatus();
+}
+
+double PoseEvaluation::rms_m() const {
+  return matched > 0 ? std::sqrt(sum_sq_m2 / matched) : 0.0;
+}
+
+SceneView::SceneView(const Intrinsics& k, const DepthImage& depth,
+                     const std::vector<uint8_t>& explainable, const std::vector<uint8_t>* explained,
+                     double match_tolerance_m)
+    : k_(k),
+      fx_(static_cast<float>(k.fx)),
+      fy_(static_cast<float>(k.fy)),
+      cx_(static_cast<float>(k.cx)),
+      cy_(static_cast<float>(k.cy)),
+      depth_(depth),
+      explainable_(explainable),
+      explained_(explained),
+      tol_(static_cast<float>(match_tolerance_m)) {}
+
+PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
+                                   const Eigen::Isometry3f& T,
+                                   std::vector<int>* matched_pixels) const {
+  PoseEvaluation e;
+  count = std::min(count, model.size());
+  const Eigen::Matrix3f R = T.linear();
+  const Eigen::Vector3f t = T.translation();
+  const int w = depth_.width, h = depth_.height;
+  for (size_t i = 0; i < count; ++i) {
+    ++e.tested;
+    const Eigen::Vector3f q = R * model.points[i] + t;
+    if (q.z() <= 0.0f) continue;
+    if ((R * model.normals[i]).dot(q) >= 0.0f) continue;  // faces away from the camera
+    const int u = static_cast<int>(std::lround(fx_ * q.x() / q.z() + cx_));
+    const int v = static_cast<int>(std::lround(fy_ * q.y() / q.z() + cy_));
+    if (u < 0 || v < 0 || u >= w || v >= h) continue;
+    const int idx = v * w + u;
+    const float zs = depth_.data[idx];
+    if (!(zs > 0.0f)) continue;  // no measurement: no evidence either way
+    ++e.expected;
+    const float dz = q.z() - zs;
+    if (dz < -tol_) {
+      ++e.penalty;  // the camera would have seen this point in front of the measured surface
+    } else if (dz <= tol_ && Matchable(idx)) {
+      ++e.matched;
+      // Distance to the measured surface along the model normal: the in-plane offset of the
+      // pixel centre is sampling, not misfit.
+      const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
+      const float r = (R * model.normals[i]).dot(q - s);
+      e.sum_sq_m2 += r * r;
+      if (matched_pixels != nullptr) matched_pixels->push_back(idx);
+    }
+  }
+  return e;
+}
+
+Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Isometry3f& T0,
+                                    int iterations) const {
+  Eigen::Isometry3f T = T0;
+  const int w = depth_.width, h = depth_.height;
+  for (int it = 0; it < iterations; ++it) {
+    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+    int n = 0;
+    const Eigen::Matrix3f R = T.linear();
+    for (size_t i = 0; i < model.size(); ++i) {
+      const Eigen::Vector3f q = R * model.points[i] + T.translation();
+      const Eigen::Vector3f nq = R * model.normals[i];
+      if (q.z() <= 0.0f || nq.dot(q) >= 0.0f) continue;
+      const int u = static_cast<int>(std::lround(fx_ * q.x() / q.z() + cx_));
+      const int v = static_cast<int>(std::lround(fy_ * q.y() / q.z() + cy_));
+      if (u < 0 || v < 0 || u >= w || v >= h) continue;
+      const int idx = v * w + u;
+      const float zs = depth_.data[idx];
+      if (!(zs > 0.0f) || !Matchable(idx) || std::abs(q.z() - zs) > 2.0f * tol_) continue;
+      const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
+      // Residual along the model normal; small-angle update [omega, dt] of T.
+      const double r = nq.cast<double>().dot((q - s).cast<double>());
+      Eigen::Matrix<double, 6, 1> J;
+      J.head<3>() = q.cast<double>().cross(nq.cast<double>());
+      J.tail<3>() = nq.cast<double>();
+      A += J * J.transpose();
+      b -= J * r;
+      ++n;
+    }
+    if (n < 12) break;
+    const Eigen::Matrix<double, 6, 1> x = A.ldlt().solve(b);
+    if (!x.allFinite()) break;
+    Eigen::Isometry3f dT = Eigen::Isometry3f::Identity();
+    const Eigen::Vector3d w3 = x.head<3>();
+    if (w3.norm() > 1e-12) {
+      dT.linear() = Eigen::AngleAxisd(w3.norm(), w3.normalized()).toRotationMatrix().cast<float>();
+    }
+    dT.translation() = x.tail<3>().cast<float>();
+    T = dT * T;
+    if (x.norm() < 1e-6) break;
+  }
+  return T;
+}
+
+}  // namespace scenepose

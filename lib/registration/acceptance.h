@@ -1,0 +1,88 @@
+// The ObjRecRANSAC acceptance function (Papazov & Burschka, ACCV 2010, Sec. 3.3), measured in
+// the camera's own perspective projection: model points at a hypothesised pose are projected
+// into the depth image; a point is matched when the measured depth is within a tolerance,
+// a penalty when it floats in front of the measured surface (it would have been seen), and
+// neither when it lies behind it (occluded).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "absl/status/status.h"
+#include "core/geometry_types.h"
+#include "core/image.h"
+#include "core/intrinsics.h"
+
+namespace scenepose {
+
+struct AcceptanceOptions {
+  /// |z_model - z_measured| below this is a match, metres, > 0 (ISRR'15 T_d = 0.01).
+  double match_tolerance_m = 0.01;
+  /// Required score (matched / expected-visible points), in [0, 1].
+  double min_score = 0.4;
+  /// Required visible fraction (matched / all model points), Papazov's visibility, in [0, 1].
+  double min_visible_fraction = 0.08;
+  /// Largest share of expected-visible points in front of the measured surface, in [0, 1].
+  double max_penalty_fraction = 0.15;
+
+  absl::Status Validate() const;
+};
+
+/// Counts over the tested model points; fractions say which direction is better.
+struct PoseEvaluation {
+  int tested = 0;    ///< model points tested
+  int expected = 0;  ///< facing the camera, inside the image, with a measurement
+  int matched = 0;   ///< expected points on an explainable measured surface
+  int penalty = 0;   ///< expected points in front of the measured surface
+  double sum_sq_m2 = 0.0;  ///< squared point-to-surface residuals of matched points
+
+  /// Matched / expected, higher is better.
+  double score() const { return expected > 0 ? static_cast<double>(matched) / expected : 0.0; }
+  /// Matched / tested, higher is better.
+  double visible_fraction() const { return tested > 0 ? static_cast<double>(matched) / tested : 0.0; }
+  /// Penalty / expected, lower is better.
+  double penalty_fraction() const { return expected > 0 ? static_cast<double>(penalty) / expected : 1.0; }
+  /// RMS distance of matched points to the measured surface (along the model normal),
+  /// metres, lower is better.
+  double rms_m() const;
+  bool Accepted(const AcceptanceOptions& o) const {
+    return score() >= o.min_score && visible_fraction() >= o.min_visible_fraction &&
+           penalty_fraction() <= o.max_penalty_fraction;
+  }
+};
+
+/// The depth image and masks a hypothesis is judged against. Borrowed pointers.
+class SceneView {
+ public:
+  /// `explainable[i]` = 1 when pixel i may be explained by an object; `explained` (optional)
+  /// marks pixels already taken by earlier detections, which no longer count as matches.
+  SceneView(const Intrinsics& k, const DepthImage& depth, const std::vector<uint8_t>& explainable,
+            const std::vector<uint8_t>* explained, double match_tolerance_m);
+
+  /// Evaluates the first `count` points of `model` at pose `T` (object-to-camera). When
+  /// `matched_pixels` is given, the linear pixel index of every match is appended.
+  PoseEvaluation Evaluate(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T,
+                          std::vector<int>* matched_pixels = nullptr) const;
+
+  /// Projective point-to-plane ICP on the matched points (model normals): a few Gauss-Newton
+  /// steps from `T`. Returns the refined pose (T itself if there were too few matches).
+  Eigen::Isometry3f Refine(const OrientedPoints& model, const Eigen::Isometry3f& T,
+                           int iterations) const;
+
+  const Intrinsics& intrinsics() const { return k_; }
+
+ private:
+  bool Matchable(int idx) const {
+    return explainable_[idx] && (explained_ == nullptr || !(*explained_)[idx]);
+  }
+  Intrinsics k_;
+  float fx_, fy_, cx_, cy_;
+  const DepthImage& depth_;
+  const std::vector<uint8_t>& explainable_;
+  const std::vector<uint8_t>* explained_;
+  float tol_;
+};
+
+}  // namespace scenepose

@@ -1,0 +1,286 @@
+#include "registration/obj_rec_ransac.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <unordered_map>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+
+namespace scenepose {
+namespace {
+
+uint64_t SplitMix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+/// Uniform grid over the scene points with cells as large as the pair search radius, so the
+/// partners of a point at distance d lie in its 27 neighbouring cells.
+class ShellGrid {
+ public:
+  ShellGrid(const std::vector<Vec3f>& pts, float cell) : pts_(pts), inv_(1.0f / cell) {
+    for (size_t i = 0; i < pts.size(); ++i) cells_[Key(Cell(pts[i]))].push_back(static_cast<int>(i));
+  }
+  /// Indices j with lo <= |p_j - p| <= hi.
+  void Shell(const Vec3f& p, float lo, float hi, std::vector<int>* out) const {
+    out->clear();
+    const Eigen::Vector3i c = Cell(p);
+    const float lo2 = lo * lo, hi2 = hi * hi;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          auto it = cells_.find(Key(c + Eigen::Vector3i(dx, dy, dz)));
+          if (it == cells_.end()) continue;
+          for (int j : it->second) {
+            const float d2 = (pts_[j] - p).squaredNorm();
+            if (d2 >= lo2 && d2 <= hi2) out->push_back(j);
+          }
+        }
+  }
+
+ private:
+  Eigen::Vector3i Cell(const Vec3f& p) const {
+    return Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv_)),
+                           static_cast<int>(std::floor(p.y() * inv_)),
+                           static_cast<int>(std::floor(p.z() * inv_)));
+  }
+  static uint64_t Key(const Eigen::Vector3i& c) {
+    return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) |
+           (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) | static_cast<uint64_t>(c.z() + (1 << 20));
+  }
+  const std::vector<Vec3f>& pts_;
+  float inv_;
+  std::unordered_map<uint64_t, std::vector<int>> cells_;
+};
+
+struct Hypothesis {
+  const ModelLibrary::Object* object = nullptr;
+  Eigen::Isometry3f pose;
+  PoseEvaluation eval;
+  std::vector<int> blocks;  // sorted unique conflict blocks of the matched pixels
+  uint64_t order = 0;       // deterministic tie-break: (sample, candidate)
+  double Weight() const { return eval.matched; }
+};
+
+std::vector<int> Blocks(const std::vector<int>& pixels, int width, int block) {
+  const int bw = (width + block - 1) / block;
+  std::vector<int> out;
+  out.reserve(pixels.size());
+  for (int idx : pixels) out.push_back((idx / width) / block * bw + (idx % width) / block);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
+/// Greedy maximum-weight independent set of the conflict graph (an edge joins hypotheses
+/// sharing more than `max_overlap` of the smaller one's pixel blocks): hypotheses in
+/// decreasing weight, each kept unless it conflicts with a kept one.
+std::vector<Hypothesis> FilterConflicts(std::vector<Hypothesis> hyps, double max_overlap,
+                                        size_t limit) {
+  std::sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) {
+    return a.Weight() != b.Weight() ? a.Weight() > b.Weight() : a.order < b.order;
+  });
+  std::vector<Hypothesis> kept;
+  std::unordered_map<int, int> owner;  // block -> index of the kept hypothesis claiming it
+  std::vector<int> shared;
+  for (auto& h : hyps) {
+    if (kept.size() >= limit) break;
+    if (h.blocks.empty()) continue;
+    shared.assign(kept.size(), 0);
+    for (int b : h.blocks) {
+      auto it = owner.find(b);
+      if (it != owner.end()) ++shared[it->second];
+    }
+    bool conflict = false;
+    for (size_t k = 0; k < kept.size() && !conflict; ++k) {
+      const double smaller = static_cast<double>(std::min(h.blocks.size(), kept[k].blocks.size()));
+      conflict = shared[k] > max_overlap * smaller;
+    }
+    if (conflict) continue;
+    for (int b : h.blocks) owner.emplace(b, static_cast<int>(kept.size()));
+    kept.push_back(std::move(h));
+  }
+  return kept;
+}
+
+}  // namespace
+
+absl::Status ObjRecRansacOptions::Validate() const {
+  SP_RETURN_IF_ERROR(acceptance.Validate());
+  if (!(angle_tolerance_rad > 0.0 && angle_tolerance_rad < M_PI / 2))
+    return absl::InvalidArgumentError("angle_tolerance_rad must be in (0, pi/2)");
+  if (!(relative_object_size > 0.0 && relative_object_size <= 1.0))
+    return absl::InvalidArgumentError("relative_object_size must be in (0, 1]");
+  if (!(success_probability > 0.0 && success_probability < 1.0))
+    return absl::InvalidArgumentError("success_probability must be in (0, 1)");
+  if (min_samples < 1 || max_samples < min_samples)
+    return absl::InvalidArgumentError("need 1 <= min_samples <= max_samples");
+  if (max_hypotheses_per_sample < 1) return absl::InvalidArgumentError("max_hypotheses_per_sample must be >= 1");
+  if (quick_test_points < 1 || acceptance_test_points < quick_test_points)
+    return absl::InvalidArgumentError("need 1 <= quick_test_points <= acceptance_test_points");
+  if (!(quick_min_score >= 0.0 && quick_min_score <= 1.0))
+    return absl::InvalidArgumentError("quick_min_score must be in [0, 1]");
+  if (!(max_overlap_fraction >= 0.0 && max_overlap_fraction <= 1.0))
+    return absl::InvalidArgumentError("max_overlap_fraction must be in [0, 1]");
+  if (conflict_block_px < 1 || max_refined < 1 || icp_iterations < 0)
+    return absl::InvalidArgumentError("conflict_block_px and max_refined must be >= 1, icp_iterations >= 0");
+  return absl::OkStatus();
+}
+
+ObjRecRansac::ObjRecRansac(std::shared_ptr<const ModelLibrary> library, ObjRecRansacOptions options)
+    : library_(std::move(library)), options_(std::move(options)) {}
+
+int ObjRecRansac::SampleCount(size_t scene_points) const {
+  (void)scene_points;  // the formula depends on the relative size only
+  const double p_pair = options_.relative_object_size * 0.5;
+  const double n = std::log(1.0 - options_.success_probability) / std::log(1.0 - p_pair);
+  return std::clamp(static_cast<int>(std::ceil(n)), options_.min_samples, options_.max_samples);
+}
+
+absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene& scene,
+                                                          const RecognitionRequest& req) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  SP_RETURN_IF_ERROR(options_.Validate());
+  SP_RETURN_IF_ERROR(scene.Validate());
+  if (req.threads < 1) return absl::InvalidArgumentError("recognition threads must be >= 1");
+  std::vector<const ModelLibrary::Object*> objects;
+  if (req.object_ids.empty()) {
+    for (const auto& o : library_->objects()) objects.push_back(&o);
+  } else {
+    for (int id : req.object_ids) {
+      const auto* o = library_->Find(id);
+      if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", id));
+      objects.push_back(o);
+    }
+  }
+  const SceneView view(*scene.intrinsics, *scene.depth, *scene.explainable, req.already_explained,
+                       options_.acceptance.match_tolerance_m);
+  // Scene points still to be explained (GB/GO rounds drop the explained ones).
+  std::vector<Vec3f> P, N;
+  for (size_t i = 0; i < scene.points->size(); ++i) {
+    const Vec3f& p = scene.points->points[i];
+    if (req.already_explained != nullptr && p.z() > 0.0f) {
+      const Eigen::Vector2d uv = scene.intrinsics->Project(p.cast<double>());
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (scene.depth->Contains(u, v) && (*req.already_explained)[v * scene.depth->width + u]) continue;
+    }
+    P.push_back(p);
+    N.push_back(scene.points->normals[i]);
+  }
+  RecognitionResult result;
+  if (P.size() < 10) return result;  // nothing left to explain is a result
+
+  const float tol = static_cast<float>(options_.angle_tolerance_rad);
+  const int width = scene.depth->width;
+  std::vector<Hypothesis> accepted;
+  for (const auto* obj : objects) {
+    const float d = static_cast<float>(obj->pair_width_m);
+    const float dtol = static_cast<float>(library_->options().pair_width_tolerance_m);
+    const ShellGrid grid(P, d + dtol);
+    const int samples = SampleCount(P.size());
+    std::vector<std::vector<Hypothesis>> per_thread(req.threads);
+    int64_t tested = 0;
+#pragma omp parallel num_threads(req.threads) reduction(+ : tested)
+    {
+      std::vector<int> shell;
+      std::vector<const ModelPair*> cands;
+      std::vector<int> pixels;
+      auto& out = per_thread[omp_get_thread_num()];
+#pragma omp for schedule(dynamic, 16)
+      for (int s = 0; s < samples; ++s) {
+        std::mt19937_64 rng(SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
+        const int u = static_cast<int>(rng() % P.size());
+        grid.Shell(P[u], d - dtol, d + dtol, &shell);
+        if (shell.empty()) continue;
+        const int v = shell[rng() % shell.size()];
+        PairDescriptor desc;
+        PairFrame frame;
+        if (!DescribePair(P[u], N[u], P[v], N[v], library_->options().limits, &desc, &frame)) continue;
+        cands.clear();
+        library_->Candidates(*obj, desc, tol, &cands);
+        if (static_cast<int>(cands.size()) > options_.max_hypotheses_per_sample) {
+          std::shuffle(cands.begin(), cands.end(), rng);
+          cands.resize(options_.max_hypotheses_per_sample);
+        }
+        for (size_t c = 0; c < cands.size(); ++c) {
+          const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);
+          ++tested;
+          const PoseEvaluation quick = view.Evaluate(obj->test_points, options_.quick_test_points, T);
+          if (quick.score() < options_.quick_min_score ||
+              quick.penalty_fraction() > 2.0 * options_.acceptance.max_penalty_fraction) {
+            continue;
+          }
+          pixels.clear();
+          const PoseEvaluation full = view.Evaluate(obj->test_points, options_.acceptance_test_points, T, &pixels);
+          if (!full.Accepted(options_.acceptance)) continue;
+          Hypothesis h;
+          h.object = obj;
+          h.pose = T;
+          h.eval = full;
+          h.blocks = Blocks(pixels, width, options_.conflict_block_px);
+          h.order = (static_cast<uint64_t>(obj->id) << 48) | (static_cast<uint64_t>(s) << 16) | c;
+          out.push_back(std::move(h));
+        }
+      }
+    }
+    result.stats.samples += samples;
+    result.stats.hypotheses += tested;
+    for (auto& v : per_thread)
+      for (auto& h : v) accepted.push_back(std::move(h));
+  }
+  result.stats.accepted = static_cast<int64_t>(accepted.size());
+
+  // Conflict filtering, refinement of the survivors, and a final filtering of the refined.
+  std::vector<Hypothesis> survivors =
+      FilterConflicts(std::move(accepted), options_.max_overlap_fraction, options_.max_refined);
+  std::vector<Hypothesis> refined(survivors.size());
+#pragma omp parallel for num_threads(req.threads) schedule(dynamic, 1)
+  for (size_t i = 0; i < survivors.size(); ++i) {
+    Hypothesis h = survivors[i];
+    h.pose = view.Refine(h.object->test_points, h.pose, options_.icp_iterations);
+    std::vector<int> pixels;
+    h.eval = view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
+    h.blocks = h.eval.Accepted(options_.acceptance) ? Blocks(pixels, width, options_.conflict_block_px)
+                                                    : std::vector<int>{};
+    refined[i] = std::move(h);
+  }
+  std::vector<Hypothesis> final_set =
+      FilterConflicts(std::move(refined), options_.max_overlap_fraction, options_.max_refined);
+
+  for (const auto& h : final_set) {
+    Detection det;
+    det.object_id = h.object->id;
+    det.object_name = h.object->name;
+    det.pose = h.pose.cast<double>();
+    det.score = h.eval.score();
+    det.fit_error_m = h.eval.rms_m();
+    det.visible_fraction = h.eval.visible_fraction();
+    std::vector<int> pixels;
+    view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
+    for (int idx : pixels) {
+      const int u = idx % width, v = idx / width;
+      if (det.box.empty()) {
+        det.box = {u, v, u, v};
+      } else {
+        det.box = {std::min(det.box.x_min, u), std::min(det.box.y_min, v),
+                   std::max(det.box.x_max, u), std::max(det.box.y_max, v)};
+      }
+    }
+    det.pixels = std::move(pixels);
+    result.detections.push_back(std::move(det));
+  }
+  std::stable_sort(result.detections.begin(), result.detections.end(),
+                   [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  result.stats.ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace scenepose

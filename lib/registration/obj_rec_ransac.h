@@ -1,0 +1,66 @@
+// ObjRecRANSAC, our implementation of Papazov & Burschka, "An Efficient RANSAC for 3D Object
+// Recognition in Noisy and Occluded Scenes" (ACCV 2010): RANSAC over scene oriented point
+// pairs at the pair width, hypotheses from aligning the pairs' local frames with matching
+// model pairs, acceptance in the camera's perspective projection, and conflict-graph
+// filtering of overlapping hypotheses. Seeded, thread-safe, parallel in hypothesis testing.
+#pragma once
+
+#include <memory>
+
+#include "registration/acceptance.h"
+#include "registration/model_library.h"
+#include "registration/recognizer.h"
+
+namespace scenepose {
+
+struct ObjRecRansacOptions {
+  /// Descriptor angles of matched scene and model pairs differ by at most this, radians.
+  double angle_tolerance_rad = 0.2094;  // 12 degrees
+  /// Smallest expected object as a fraction of the scene points, in (0, 1]. With
+  /// success_probability this sets the number of RANSAC samples (Papazov Sec. 3.2):
+  /// N = ln(1 - P_s) / ln(1 - P_pair), P_pair = relative_object_size * 0.5 (chance that the
+  /// second point of a pair lands on the same object).
+  double relative_object_size = 0.03;
+  double success_probability = 0.99;  ///< P_s, in (0, 1)
+  int min_samples = 300;              ///< floor on N per object, >= 1
+  int max_samples = 20000;            ///< cap on N per object, >= min_samples
+  /// At most this many model pairs turn into hypotheses per scene pair (a seeded choice).
+  int max_hypotheses_per_sample = 400;
+  /// Model points tested before a hypothesis gets the full test (early rejection), >= 1.
+  int quick_test_points = 40;
+  /// Minimum score in the quick test, in [0, 1].
+  double quick_min_score = 0.3;
+  /// Model points of the full acceptance test (a spread-out prefix of the test points);
+  /// refined survivors are scored on all test points, >= quick_test_points.
+  int acceptance_test_points = 250;
+  AcceptanceOptions acceptance;
+  /// Two hypotheses conflict when this share of the smaller one's matched pixel blocks is
+  /// also claimed by the other, in [0, 1].
+  double max_overlap_fraction = 0.25;
+  int conflict_block_px = 4;          ///< pixel block edge of the conflict test, >= 1
+  int max_refined = 60;               ///< hypotheses refined after the first filtering, >= 1
+  int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
+
+  absl::Status Validate() const;
+};
+
+class ObjRecRansac final : public Recognizer {
+ public:
+  ObjRecRansac(std::shared_ptr<const ModelLibrary> library, ObjRecRansacOptions options);
+
+  absl::StatusOr<RecognitionResult> Recognize(const RecognitionScene& scene,
+                                              const RecognitionRequest& request) const override;
+  std::string name() const override { return "orr"; }
+
+  const ModelLibrary& library() const { return *library_; }
+  const ObjRecRansacOptions& options() const { return options_; }
+
+  /// RANSAC samples for a scene of `scene_points` points (the formula above, clamped).
+  int SampleCount(size_t scene_points) const;
+
+ private:
+  std::shared_ptr<const ModelLibrary> library_;
+  ObjRecRansacOptions options_;
+};
+
+}  // namespace scenepose

@@ -1,0 +1,19 @@
+#include "registration/recognizer.h"
+
+namespace scenepose {
+
+absl::Status RecognitionScene::Validate() const {
+  if (intrinsics == nullptr || depth == nullptr || explainable == nullptr || points == nullptr) {
+    return absl::InvalidArgumentError("recognition scene: missing intrinsics, depth, mask or points");
+  }
+  if (depth->width != intrinsics->width || depth->height != intrinsics->height ||
+      explainable->size() != depth->size()) {
+    return absl::InvalidArgumentError("recognition scene: depth, mask and intrinsics differ in size");
+  }
+  if (!points->has_normals() && !points->empty()) {
+    return absl::InvalidArgumentError("recognition scene: points need normals");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace scenepose

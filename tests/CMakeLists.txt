@@ -1,0 +1,15 @@
+# Unit and integration tests. Tests that read ../shared/data skip with a message when it is
+# absent.
+set(SCENEPOSE_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared test data")
+
+function(scenepose_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE scenepose_lib GTest::gtest_main)
+  target_compile_options(${name} PRIVATE ${SCENEPOSE_WARNINGS})
+  target_compile_definitions(${name} PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+include(GoogleTest)
+
+scenepose_test(registration_test registration/obj_rec_ransac_test.cc)

@@ -1,0 +1,144 @@
+#include "registration/obj_rec_ransac.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "eval/pose_metric.h"
+#include "pipeline/preprocess.h"
+#include "render/rasterizer.h"
+#include "test_support.h"
+
+namespace scenepose {
+namespace {
+
+using testing::LibraryFor;
+using testing::ProceduralSynthObjects;
+
+/// Renders `obj` alone at `pose` (no table) with the default camera.
+Frame RenderAlone(const SynthObject& obj, const Eigen::Isometry3d& pose) {
+  RenderObject r;
+  r.mesh = &obj.mesh;
+  r.pose = pose;
+  auto img = Render({r}, Intrinsics::Default());
+  EXPECT_TRUE(img.ok());
+  Frame f;
+  f.intrinsics = Intrinsics::Default();
+  f.depth = img->depth;
+  f.color = img->color;
+  return f;
+}
+
+absl::StatusOr<RecognitionResult> Recognize(const ObjRecRansac& orr, const Frame& f,
+                                            std::vector<int> ids, uint64_t seed,
+                                            bool remove_plane = true) {
+  PreprocessOptions po;
+  po.remove_support_plane = remove_plane;
+  auto scene = Preprocess(f, po);
+  if (!scene.ok()) return scene.status();
+  RecognitionRequest req;
+  req.object_ids = std::move(ids);
+  req.seed = seed;
+  req.threads = 2;
+  return orr.Recognize(scene->View(), req);
+}
+
+class ObjRecRansacTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    objects_ = new std::vector<SynthObject>(ProceduralSynthObjects());
+    library_ = new std::shared_ptr<const ModelLibrary>(LibraryFor(*objects_));
+  }
+  static void TearDownTestSuite() {
+    delete objects_;
+    delete library_;
+  }
+  static std::vector<SynthObject>* objects_;
+  static std::shared_ptr<const ModelLibrary>* library_;
+};
+std::vector<SynthObject>* ObjRecRansacTest::objects_ = nullptr;
+std::shared_ptr<const ModelLibrary>* ObjRecRansacTest::library_ = nullptr;
+
+// Smallest known-answer case: one object, clean depth, no clutter, at a fixed oblique
+// orientation (the link seen end-on along its z axis shows only a flat square, which has no
+// non-coplanar pair at its pair width).
+TEST_F(ObjRecRansacTest, FindsObjectAlone) {
+  const ObjRecRansac orr(*library_, {});
+  for (const auto& obj : *objects_) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
+                  Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
+    auto res = Recognize(orr, RenderAlone(obj, T), {obj.id}, 7, /*remove_plane=*/false);
+    ASSERT_TRUE(res.ok()) << res.status();
+    ASSERT_FALSE(res->detections.empty()) << obj.name << ": nothing found";
+    const Detection& d = res->detections.front();
+    std::printf("%s: samples %ld hypotheses %ld accepted %ld, %.0f ms\n", obj.name.c_str(),
+                static_cast<long>(res->stats.samples), static_cast<long>(res->stats.hypotheses),
+                static_cast<long>(res->stats.accepted), res->stats.ms);
+    EXPECT_EQ(d.object_id, obj.id);
+    EXPECT_TRUE(PoseCorrect(d.pose, T, obj.surface.points)) << obj.name;
+    EXPECT_LT((d.pose.translation() - T.translation()).norm(), 0.01) << obj.name;
+    EXPECT_GT(d.score, 0.7) << obj.name;
+    EXPECT_LT(d.fit_error_m, 0.003) << obj.name;
+  }
+}
+
+// Random rotations on a table, with the plane removed: at least 9 of 10 seeded runs.
+TEST_F(ObjRecRansacTest, RecoversRandomRotationsOnTable) {
+  const ObjRecRansac orr(*library_, {});
+  for (const auto& obj : *objects_) {
+    int correct = 0;
+    for (int run = 0; run < 10; ++run) {
+      SceneGeneratorOptions so;
+      so.min_objects = so.max_objects = 1;
+      so.frames = 1;
+      so.seed = 100 + run;
+      so.sensor.depth_noise_at_1m = 0.0015;
+      std::vector<SynthObject> one{obj};
+      auto scene = GenerateScene(one, so);
+      ASSERT_TRUE(scene.ok());
+      auto frame = RenderSceneFrame(one, *scene, 0, so);
+      ASSERT_TRUE(frame.ok());
+      ASSERT_EQ(frame->gt.size(), 1u);
+      auto res = Recognize(orr, frame->frame, {obj.id}, 1000 + run);
+      ASSERT_TRUE(res.ok()) << res.status();
+      if (!res->detections.empty() &&
+          PoseCorrect(res->detections.front().pose, frame->gt[0].pose, obj.surface.points)) {
+        ++correct;
+      }
+    }
+    EXPECT_GE(correct, 9) << obj.name;
+  }
+}
+
+TEST_F(ObjRecRansacTest, SameSeedSamePoses) {
+  const ObjRecRansac orr(*library_, {});
+  SceneGeneratorOptions so;
+  so.frames = 1;
+  so.seed = 5;
+  auto scene = GenerateScene(*objects_, so);
+  ASSERT_TRUE(scene.ok());
+  auto frame = RenderSceneFrame(*objects_, *scene, 0, so);
+  ASSERT_TRUE(frame.ok());
+  auto a = Recognize(orr, frame->frame, {}, 42);
+  auto b = Recognize(orr, frame->frame, {}, 42);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->detections.size(), b->detections.size());
+  ASSERT_FALSE(a->detections.empty());
+  for (size_t i = 0; i < a->detections.size(); ++i) {
+    EXPECT_EQ(a->detections[i].object_id, b->detections[i].object_id);
+    EXPECT_TRUE(a->detections[i].pose.isApprox(b->detections[i].pose, 1e-9));
+  }
+}
+
+TEST_F(ObjRecRansacTest, UnknownObjectIdIsNotFound) {
+  const ObjRecRansac orr(*library_, {});
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation().z() = 0.7;
+  auto res = Recognize(orr, RenderAlone(objects_->front(), T), {999}, 1, false);
+  EXPECT_EQ(res.status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace scenepose

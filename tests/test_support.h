@@ -1,0 +1,59 @@
+// Shared helpers for tests: the procedural objects as recognizable models, rendered scenes.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "geometry/voxel_grid.h"
+#include "registration/model_library.h"
+#include "render/virtual_scan.h"
+#include "synth/procedural_objects.h"
+#include "synth/scene_generator.h"
+
+namespace scenepose::testing {
+
+/// ../shared/data, or empty (and the test is skipped by the caller) when absent.
+inline std::string SharedData() {
+  const std::string p = SCENEPOSE_SHARED_DATA;
+  return std::filesystem::is_directory(p) ? p : std::string();
+}
+
+#define SKIP_WITHOUT_SHARED_DATA()                                                     \
+  if (::scenepose::testing::SharedData().empty()) {                                    \
+    GTEST_SKIP() << "../shared/data is absent: skipping the test on the real data"; \
+  }
+
+/// A procedural object with its scanned surface (2 mm spacing).
+inline SynthObject ToSynth(const ProceduralObject& p) {
+  SynthObject s;
+  s.id = p.id;
+  s.name = p.name;
+  s.mesh = p.mesh;
+  auto scan = ScanMesh(p.mesh, VirtualScanOptions{});
+  EXPECT_TRUE(scan.ok()) << scan.status();
+  auto vox = VoxelDownsample(*scan, {0.002});
+  EXPECT_TRUE(vox.ok());
+  s.surface = vox->cloud;
+  return s;
+}
+
+inline std::vector<SynthObject> ProceduralSynthObjects() {
+  std::vector<SynthObject> out;
+  for (const auto& p : ProceduralObjectSet()) out.push_back(ToSynth(p));
+  return out;
+}
+
+inline std::shared_ptr<const ModelLibrary> LibraryFor(const std::vector<SynthObject>& objects,
+                                                      const ModelLibraryOptions& o = {}) {
+  std::vector<ModelInput> in;
+  for (const auto& s : objects) in.push_back({s.id, s.name, s.surface, 0.0});
+  auto lib = ModelLibrary::Build(in, o);
+  EXPECT_TRUE(lib.ok()) << lib.status();
+  return lib.ok() ? *lib : nullptr;
+}
+
+}  // namespace scenepose::testing
