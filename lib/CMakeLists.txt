@@ -17,6 +17,7 @@ add_library(scenepose_lib STATIC
   geometry/voxel_grid.cc
   render/rasterizer.cc
   render/virtual_scan.cc
+  synth/bop_writer.cc
   synth/mesh_builder.cc
   synth/procedural_objects.cc
   synth/scene_generator.cc
@@ -26,7 +27,13 @@ add_library(scenepose_lib STATIC
   registration/oriented_pair.cc
   registration/recognizer.cc
   pipeline/preprocess.cc
+  pipeline/pipeline.cc
+  eval/model_points.cc
   eval/pose_metric.cc
+  model/model_bundle.cc
+  model/pipeline_settings.cc
+  model/trainer.cc
+  registration/pcl_obj_rec_ransac.cc
 )
 target_include_directories(scenepose_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(scenepose_lib SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${LIBSVM_INCLUDE_DIR})

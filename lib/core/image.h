@@ -27,6 +27,7 @@ struct Rgb8 {
   uint8_t r = 0, g = 0, b = 0;
   bool operator==(const Rgb8& o) const { return r == o.r && g == o.g && b == o.b; }
 };
+static_assert(sizeof(Rgb8) == 3, "Rgb8 images are packed R G B bytes");
 
 /// Depth in metres; 0 marks a pixel without a measurement.
 using DepthImage = Image<float>;

@@ -2,6 +2,7 @@
 #include "io/model_io.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 
 #include <pcl/PolygonMesh.h>
@@ -16,35 +17,68 @@
 namespace scenepose {
 namespace {
 
-bool HasField(const pcl::PCLPointCloud2& c, const std::string& name) {
+const pcl::PCLPointField* FindField(const pcl::PCLPointCloud2& c, const std::string& name) {
   for (const auto& f : c.fields)
-    if (f.name == name) return true;
-  return false;
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+/// Reads a float32/float64 field of point `i` (fields are read directly from the blob so
+/// that PCL's conversions do not warn about fields a point type has and the file lacks).
+float ReadFloat(const pcl::PCLPointCloud2& c, const pcl::PCLPointField& f, size_t i) {
+  const uint8_t* p = c.data.data() + i * c.point_step + f.offset;
+  if (f.datatype == pcl::PCLPointField::FLOAT64) {
+    double d;
+    std::memcpy(&d, p, sizeof d);
+    return static_cast<float>(d);
+  }
+  float v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
 }
 
 absl::StatusOr<OrientedPoints> FromCloud2(const pcl::PCLPointCloud2& c, double scale,
                                           const std::string& path) {
-  if (!HasField(c, "x") || !HasField(c, "y") || !HasField(c, "z")) {
+  const pcl::PCLPointField* fx = FindField(c, "x");
+  const pcl::PCLPointField* fy = FindField(c, "y");
+  const pcl::PCLPointField* fz = FindField(c, "z");
+  if (fx == nullptr || fy == nullptr || fz == nullptr) {
     return absl::InvalidArgumentError(path + ": model has no x, y, z fields");
   }
-  pcl::PointCloud<pcl::PointXYZRGBNormal> cloud;
-  pcl::fromPCLPointCloud2(c, cloud);
-  const bool normals = HasField(c, "normal_x");
-  const bool colors = HasField(c, "rgb") || HasField(c, "rgba");
+  for (const auto* f : {fx, fy, fz}) {
+    if (f->datatype != pcl::PCLPointField::FLOAT32 && f->datatype != pcl::PCLPointField::FLOAT64) {
+      return absl::InvalidArgumentError(path + ": coordinates must be float or double");
+    }
+  }
+  const size_t n = static_cast<size_t>(c.width) * c.height;
+  if (c.data.size() < n * c.point_step) {
+    return absl::InvalidArgumentError(path + ": point data is truncated");
+  }
+  const pcl::PCLPointField* nx = FindField(c, "normal_x");
+  const pcl::PCLPointField* ny = FindField(c, "normal_y");
+  const pcl::PCLPointField* nz = FindField(c, "normal_z");
+  const bool normals = nx && ny && nz;
+  const pcl::PCLPointField* rgb = FindField(c, "rgb");
+  if (rgb == nullptr) rgb = FindField(c, "rgba");
   OrientedPoints out;
-  out.points.reserve(cloud.size());
-  for (const auto& p : cloud.points) {
-    const Vec3f v(p.x, p.y, p.z);
+  out.points.reserve(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3f v(ReadFloat(c, *fx, i), ReadFloat(c, *fy, i), ReadFloat(c, *fz, i));
     if (!v.allFinite()) {
       return absl::InvalidArgumentError(path + ": model holds a non-finite point");
     }
     out.points.push_back(v * static_cast<float>(scale));
     if (normals) {
-      Vec3f n(p.normal_x, p.normal_y, p.normal_z);
-      const float len = n.norm();
-      out.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(n / len) : Vec3f(0, 0, 1));
+      const Vec3f m(ReadFloat(c, *nx, i), ReadFloat(c, *ny, i), ReadFloat(c, *nz, i));
+      const float len = m.norm();
+      out.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(m / len) : Vec3f(0, 0, 1));
     }
-    if (colors) out.colors.push_back(Rgb8{p.r, p.g, p.b});
+    if (rgb != nullptr) {
+      uint32_t packed;
+      std::memcpy(&packed, c.data.data() + i * c.point_step + rgb->offset, sizeof packed);
+      out.colors.push_back(Rgb8{static_cast<uint8_t>(packed >> 16), static_cast<uint8_t>(packed >> 8),
+                                static_cast<uint8_t>(packed)});
+    }
   }
   if (out.points.empty()) return absl::InvalidArgumentError(path + ": model has no points");
   return out;

@@ -1,0 +1,288 @@
+// scenepose-client: health | objects | info | estimate against a scenepose server.
+// Every call carries a deadline (--deadline-ms).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <optional>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
+
+#include "convert.h"
+#include "eval/model_points.h"
+#include "eval/pose_metric.h"
+#include "frame_source.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "scenepose/v1/perception.grpc.pb.h"
+
+using namespace scenepose;
+namespace v1 = ::scenepose::v1;
+using nlohmann::json;
+
+namespace {
+
+struct Common {
+  std::string server = "127.0.0.1:50051";
+  int deadline_ms = 30000;
+  int max_message_mb = 64;
+};
+
+std::shared_ptr<grpc::Channel> Connect(const Common& c) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(c.max_message_mb << 20);
+  args.SetMaxSendMessageSize(c.max_message_mb << 20);
+  return grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
+}
+
+void SetDeadline(grpc::ClientContext* ctx, const Common& c) {
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(c.deadline_ms));
+}
+
+int Fail(const grpc::Status& s, const char* what) {
+  std::fprintf(stderr, "%s failed: %s (code %d)\n", what, s.error_message().c_str(), s.error_code());
+  return 1;
+}
+
+int RunHealth(const Common& c, const std::string& service, bool wait) {
+  auto stub = grpc::health::v1::Health::NewStub(Connect(c));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(c.deadline_ms);
+  for (;;) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(std::min(c.deadline_ms, 2000)));
+    grpc::health::v1::HealthCheckRequest req;
+    req.set_service(service);
+    grpc::health::v1::HealthCheckResponse resp;
+    const grpc::Status s = stub->Check(&ctx, req, &resp);
+    const bool serving = s.ok() && resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    if (serving || !wait || std::chrono::steady_clock::now() > until) {
+      if (!s.ok()) return Fail(s, "health check");
+      std::printf("%s\n", grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status()).c_str());
+      return serving ? 0 : 3;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+}
+
+int RunObjects(const Common& c) {
+  auto stub = v1::Perception::NewStub(Connect(c));
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, c);
+  v1::ListObjectsResponse resp;
+  const grpc::Status s = stub->ListObjects(&ctx, v1::ListObjectsRequest(), &resp);
+  if (!s.ok()) return Fail(s, "ListObjects");
+  std::printf("bundle %s\n%4s  %-16s %12s %8s\n", resp.bundle_id().c_str(), "id", "name", "diameter_m", "points");
+  for (const auto& o : resp.objects()) {
+    std::printf("%4d  %-16s %12.4f %8u\n", o.id(), o.name().c_str(), o.diameter_m(), o.model_points());
+  }
+  return 0;
+}
+
+int RunInfo(const Common& c) {
+  auto stub = v1::Perception::NewStub(Connect(c));
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, c);
+  v1::ServerInfo info;
+  const grpc::Status s = stub->GetServerInfo(&ctx, v1::GetServerInfoRequest(), &info);
+  if (!s.ok()) return Fail(s, "GetServerInfo");
+  std::printf("%s", info.DebugString().c_str());
+  return 0;
+}
+
+struct EstimateFlags {
+  std::string dataset, split, pcd, depth, color, intrinsics = "525,525,319.5,239.5";
+  double depth_scale = 0.001;
+  int scene = -1, frame = -1;
+  std::string csv, recognizer, label = "estimate", color_encoding = "png";
+  bool json = false, labels = false;
+  std::vector<int> object_ids;
+  float score_threshold = 0;
+  unsigned max_instances = 0;
+  uint64_t seed = 0;
+};
+
+absl::StatusOr<FrameSource> OpenSource(const EstimateFlags& f) {
+  if (!f.dataset.empty()) return FrameSource::FromDataset(f.dataset, f.split, f.scene, f.frame);
+  if (!f.pcd.empty()) {
+    auto k = ParseIntrinsics(f.intrinsics, 640, 480);
+    if (!k.ok()) return k.status();
+    return FrameSource::FromPcd(f.pcd, *k);
+  }
+  if (!f.depth.empty()) {
+    auto k = ParseIntrinsics(f.intrinsics, 1, 1);
+    if (!k.ok()) return k.status();
+    return FrameSource::FromImages(f.depth, f.color, *k, f.depth_scale);
+  }
+  return absl::InvalidArgumentError("estimate needs --dataset, --pcd or --depth");
+}
+
+int RunEstimate(const Common& c, const EstimateFlags& f) {
+  auto source = OpenSource(f);
+  if (!source.ok()) {
+    std::fprintf(stderr, "%s\n", source.status().ToString().c_str());
+    return 2;
+  }
+  std::map<int, std::vector<Vec3f>> eval_points;
+  std::map<int, EvalModel> eval_models;
+  if (!source->models_dir().empty()) {
+    auto m = LoadEvalModels(source->models_dir());
+    if (m.ok()) {
+      eval_models = *m;
+      eval_points = PointsOf(eval_models);
+    } else {
+      std::fprintf(stderr, "no evaluation (models unreadable): %s\n", m.status().ToString().c_str());
+    }
+  }
+  auto stub = v1::Perception::NewStub(Connect(c));
+  std::vector<BopResult> csv_rows;
+  std::vector<double> latencies;
+  PrecisionRecall pr;
+  bool evaluated = false;
+  FILE* table = f.json ? stderr : stdout;
+  for (size_t i = 0; i < source->size(); ++i) {
+    auto sf = source->Get(i);
+    if (!sf.ok()) {
+      std::fprintf(stderr, "%s\n", sf.status().ToString().c_str());
+      return 2;
+    }
+    v1::EstimateRequest req;
+    FrameEncoding enc;
+    enc.color = f.color_encoding;
+    if (auto s = FrameToProto(sf->frame, enc, req.mutable_frame()); !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 2;
+    }
+    for (int id : f.object_ids) req.add_object_ids(id);
+    req.set_score_threshold(f.score_threshold);
+    req.set_max_instances_per_object(f.max_instances);
+    req.set_return_label_image(f.labels);
+    req.set_seed(f.seed);
+    req.set_recognizer(f.recognizer);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, c);
+    v1::EstimateResponse resp;
+    const auto t0 = std::chrono::steady_clock::now();
+    const grpc::Status s = stub->Estimate(&ctx, req, &resp);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (!s.ok()) return Fail(s, "Estimate");
+    latencies.push_back(ms);
+    std::vector<Detection> dets;
+    for (const auto& d : resp.detections()) dets.push_back(DetectionFromProto(d));
+    std::optional<FrameMatch> match;
+    if (sf->has_gt && !eval_points.empty()) {
+      match = MatchFrame(dets, sf->gt, eval_points);
+      pr.Add(*match);
+      evaluated = true;
+    }
+    json timings = json::object();
+    for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
+    if (f.json) {
+      json j = {{"scene_id", sf->scene_id}, {"im_id", sf->im_id}, {"frame_id", resp.frame_id()},
+                {"latency_ms", ms}, {"timings_ms", timings}, {"detections", json::array()}};
+      for (const auto& d : resp.detections()) {
+        j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
+                                   {"score", d.score()},
+                                   {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
+                                   {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
+                                   {"fit_error_m", d.fit_error_m()}});
+      }
+      if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
+      std::printf("%s\n", j.dump().c_str());
+    }
+    std::fprintf(table, "frame %s: %d detections%s, %.0f ms (server compute %.0f ms)\n",
+                 resp.frame_id().c_str(), resp.detections_size(),
+                 match ? (", " + std::to_string(match->tp) + "/" + std::to_string(match->gt) + " ground truth found").c_str() : "",
+                 ms, resp.compute_ms());
+    for (size_t k = 0; k < dets.size(); ++k) {
+      const auto& d = dets[k];
+      const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
+      std::fprintf(table, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  fit %.1f mm  %s\n",
+                   d.object_id, d.object_name.c_str(), d.score, d.pose.translation().x(),
+                   d.pose.translation().y(), d.pose.translation().z(), d.fit_error_m * 1e3, verdict);
+      csv_rows.push_back({sf->scene_id, sf->im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    }
+    if (match) {
+      std::vector<char> found(sf->gt.size(), 0);
+      for (int g : match->matched_gt)
+        if (g >= 0) found[g] = 1;
+      for (size_t g = 0; g < sf->gt.size(); ++g) {
+        if (found[g]) continue;
+        const auto& gt = sf->gt[g];
+        const std::string name = eval_models.count(gt.object_id) ? eval_models[gt.object_id].name : "?";
+        std::fprintf(table, "  %3d %-12s missed       t = (%+.3f, %+.3f, %+.3f) m  visible %.0f %%\n",
+                     gt.object_id, name.c_str(), gt.pose.translation().x(), gt.pose.translation().y(),
+                     gt.pose.translation().z(), 100 * std::max(0.0, gt.visib_fract));
+      }
+    }
+  }
+  if (!f.csv.empty()) {
+    if (auto s = WriteBopResultsCsv(f.csv, csv_rows); !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 2;
+    }
+  }
+  std::vector<double> sorted = latencies;
+  std::sort(sorted.begin(), sorted.end());
+  const double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  if (evaluated) {
+    std::fprintf(table, "%s: %d/%d poses correct, precision %.3f, recall %.3f, median %.0f ms/frame\n",
+                 f.label.c_str(), pr.tp, pr.gt, pr.precision(), pr.recall(), median);
+  } else {
+    std::fprintf(table, "%s: %zu frames, median %.0f ms/frame (no ground truth)\n", f.label.c_str(),
+                 latencies.size(), median);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scenepose-client: talk to a scenepose server"};
+  Common c;
+  app.add_option("--server", c.server, "server HOST:PORT")->capture_default_str();
+  app.add_option("--deadline-ms", c.deadline_ms, "deadline of every call, milliseconds")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-message-mb", c.max_message_mb, "largest message, MiB")->capture_default_str();
+  app.require_subcommand(1);
+
+  auto* health = app.add_subcommand("health", "grpc.health.v1 Check; exit 0 when SERVING");
+  std::string service;
+  bool wait = false;
+  health->add_option("--service", service, "service name ('' = the whole server)");
+  health->add_flag("--wait", wait, "poll until SERVING or the deadline passes");
+  app.add_subcommand("objects", "list the bundle's objects");
+  app.add_subcommand("info", "print GetServerInfo");
+
+  auto* est = app.add_subcommand("estimate", "send frames and print poses");
+  EstimateFlags f;
+  est->add_option("--dataset", f.dataset, "BOP root (models/ + splits) or one split folder");
+  est->add_option("--split", f.split, "split of a BOP root (default: test, or the only one)");
+  est->add_option("--scene", f.scene, "only this scene id");
+  est->add_option("--frame", f.frame, "only this image id");
+  est->add_option("--pcd", f.pcd, "organised PCD frame (metres)");
+  est->add_option("--depth", f.depth, "16-bit depth PNG");
+  est->add_option("--color", f.color, "colour image registered to the depth");
+  est->add_option("--depth-scale", f.depth_scale, "metres per depth unit")->capture_default_str();
+  est->add_option("--intrinsics", f.intrinsics, "fx,fy,cx,cy for --pcd / --depth")->capture_default_str();
+  est->add_option("--object-ids", f.object_ids, "restrict to these object ids")->delimiter(',');
+  est->add_option("--score-threshold", f.score_threshold, "drop detections below, [0, 1]");
+  est->add_option("--max-instances", f.max_instances, "at most this many per object (0 = all)");
+  est->add_option("--seed", f.seed, "seed of the randomized stages (0 = server default)");
+  est->add_option("--recognizer", f.recognizer, "orr (default) | pcl");
+  est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")
+      ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
+      ->capture_default_str();
+  est->add_flag("--labels", f.labels, "ask for the label image");
+  est->add_option("--csv", f.csv, "write BOP results CSV here");
+  est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
+  est->add_option("--summary-label", f.label, "first word of the summary line")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  if (*health) return RunHealth(c, service, wait);
+  if (app.got_subcommand("objects")) return RunObjects(c);
+  if (app.got_subcommand("info")) return RunInfo(c);
+  return RunEstimate(c, f);
+}

@@ -1,0 +1,153 @@
+#include "model/model_bundle.h"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "io/model_io.h"
+#include "registration/obj_rec_ransac.h"
+#include "registration/pcl_obj_rec_ransac.h"
+
+namespace scenepose {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr char kFormat[] = "scenepose-bundle/1";
+// A bundle's stated diameter must agree with its surface points to this relative tolerance.
+constexpr double kDiameterTolerance = 0.05;
+
+absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size_t index) {
+  const std::string where = absl::StrCat("manifest.json objects[", index, "]");
+  BundleObject o;
+  try {
+    o.id = e.at("id").get<int>();
+    o.name = e.at("name").get<std::string>();
+    o.model_file = e.at("model").get<std::string>();
+    o.surface_file = e.at("surface").get<std::string>();
+    o.diameter_m = e.at("diameter_m").get<double>();
+    o.symmetric = e.value("symmetric", false);
+  } catch (const std::exception& ex) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": ", ex.what()));
+  }
+  if (o.id <= 0 || o.id > 65535) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": id ", o.id, " outside 1..65535"));
+  }
+  const fs::path model_path = dir / o.model_file, surface_path = dir / o.surface_file;
+  for (const auto& p : {model_path, surface_path}) {
+    if (!fs::is_regular_file(p)) {
+      return absl::NotFoundError(absl::StrCat("bundle file missing: ", p.string(), " (", where, ")"));
+    }
+  }
+  auto geometry = LoadModel(model_path.string(), 1.0);
+  if (!geometry.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": ", geometry.status().message()));
+  }
+  o.mesh = std::move(geometry->mesh);
+  o.model_points = std::move(geometry->points);
+  auto surface = LoadOrientedPointsPcd(surface_path.string());
+  if (!surface.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": ", surface.status().message()));
+  }
+  o.surface = *std::move(surface);
+  const size_t stated = e.value("surface_points", size_t{0});
+  if (stated != o.surface.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(surface_path.string(), ": holds ", o.surface.size(),
+                                                   " points; manifest says ", stated));
+  }
+  const double measured = Diameter(o.surface.points);
+  if (!(o.diameter_m > 0) || std::abs(measured - o.diameter_m) > kDiameterTolerance * o.diameter_m) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": diameter_m ", o.diameter_m,
+                                                   " disagrees with ", surface_path.string(),
+                                                   " (", measured, " m): wrong units?"));
+  }
+  o.extent = BoundingBox(o.model_points.points);
+  return o;
+}
+
+}  // namespace
+
+absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::string& dir_str,
+                                                                     const BundleLoadOptions& lo) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const fs::path dir(dir_str);
+  const fs::path manifest_path = dir / "manifest.json";
+  std::ifstream in(manifest_path);
+  if (!in) return absl::NotFoundError("bundle manifest not found: " + manifest_path.string());
+  const json m = json::parse(in, nullptr, false);
+  if (m.is_discarded() || !m.is_object()) {
+    return absl::InvalidArgumentError(manifest_path.string() + ": not valid JSON");
+  }
+  auto bundle = std::shared_ptr<ModelBundle>(new ModelBundle());
+  bundle->dir_ = dir_str;
+  try {
+    if (m.value("format", std::string()) != kFormat) {
+      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": format must be '",
+                                                     kFormat, "'"));
+    }
+    bundle->id_ = m.at("bundle_id").get<std::string>();
+    bundle->version_ = m.at("version").get<std::string>();
+    bundle->default_pipeline_ = m.value("default_pipeline", std::string("baseline"));
+    if (!m.contains("objects") || !m["objects"].is_array() || m["objects"].empty()) {
+      return absl::InvalidArgumentError(manifest_path.string() + ": needs a non-empty 'objects' list");
+    }
+  } catch (const std::exception& ex) {
+    return absl::InvalidArgumentError(manifest_path.string() + ": " + ex.what());
+  }
+  if (bundle->default_pipeline_ != "baseline") {
+    return absl::InvalidArgumentError(manifest_path.string() + ": unknown default_pipeline '" +
+                                      bundle->default_pipeline_ + "'");
+  }
+  std::set<int> ids;
+  for (size_t i = 0; i < m["objects"].size(); ++i) {
+    SP_ASSIGN_OR_RETURN(BundleObject o, LoadObject(m["objects"][i], dir, i));
+    if (!ids.insert(o.id).second) {
+      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": object id ", o.id, " appears twice"));
+    }
+    bundle->objects_.push_back(std::move(o));
+  }
+  if (m.contains("pipelines") && m["pipelines"].contains("baseline")) {
+    auto s = SettingsFromJson(m["pipelines"]["baseline"].dump());
+    if (!s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.baseline: ",
+                                                     s.status().message()));
+    }
+    bundle->baseline_ = *s;
+  }
+  std::vector<ModelInput> inputs;
+  for (const auto& o : bundle->objects_) inputs.push_back({o.id, o.name, o.surface, o.diameter_m});
+  SP_ASSIGN_OR_RETURN(bundle->library_, ModelLibrary::Build(inputs, bundle->baseline_.library));
+  bundle->orr_ = std::make_unique<ObjRecRansac>(bundle->library_, bundle->baseline_.orr);
+  if (lo.with_pcl_recognizer) {
+    SP_ASSIGN_OR_RETURN(bundle->pcl_, PclObjRecRansac::Create(inputs, bundle->baseline_.pcl));
+  }
+  bundle->load_ms_ =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return std::shared_ptr<const ModelBundle>(bundle);
+}
+
+const BundleObject* ModelBundle::Find(int id) const {
+  for (const auto& o : objects_)
+    if (o.id == id) return &o;
+  return nullptr;
+}
+
+const Recognizer* ModelBundle::recognizer(const std::string& name) const {
+  if (name.empty() || name == "orr") return orr_.get();
+  if (name == "pcl") return pcl_.get();
+  return nullptr;
+}
+
+std::vector<std::string> ModelBundle::recognizers() const {
+  std::vector<std::string> r{"orr"};
+  if (pcl_) r.push_back("pcl");
+  return r;
+}
+
+}  // namespace scenepose

@@ -1,0 +1,72 @@
+// ModelBundle: the objects and trained artefacts a server loads once and shares, immutable,
+// among all workers. On disk: `manifest.json` plus files named in it, paths relative to the
+// bundle folder, metres:
+//
+//   { "format": "scenepose-bundle/1", "bundle_id": "demo", "version": "...",
+//     "default_pipeline": "baseline",
+//     "objects": [ { "id": 1, "name": "link", "model": "meshes/obj_000001.ply",
+//                    "surface": "surface/obj_000001.pcd", "surface_points": 5321,
+//                    "diameter_m": 0.2497, "symmetric": false } ],
+//     "pipelines": { "baseline": { ...settings... } } }
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry_types.h"
+#include "model/pipeline_settings.h"
+#include "registration/model_library.h"
+#include "registration/recognizer.h"
+
+namespace scenepose {
+
+struct BundleObject {
+  int id = 0;
+  std::string name;
+  std::string model_file;   ///< relative to the bundle
+  std::string surface_file; ///< relative to the bundle
+  Mesh mesh;                ///< empty for point models
+  OrientedPoints model_points;  ///< the model file's points (splats for point models)
+  OrientedPoints surface;   ///< visible-surface samples, outward normals (trained artefact)
+  double diameter_m = 0.0;
+  bool symmetric = false;
+  Box3 extent;
+};
+
+struct BundleLoadOptions {
+  /// Also build PCL's ObjRecRANSAC as the "pcl" recognizer (slower start-up).
+  bool with_pcl_recognizer = false;
+};
+
+class ModelBundle {
+ public:
+  /// Loads and validates `dir`/manifest.json. INVALID_ARGUMENT / NOT_FOUND name the file
+  /// (and field) that is missing or inconsistent.
+  static absl::StatusOr<std::shared_ptr<const ModelBundle>> Load(const std::string& dir,
+                                                                 const BundleLoadOptions& o = {});
+
+  const std::string& id() const { return id_; }
+  const std::string& version() const { return version_; }
+  const std::string& dir() const { return dir_; }
+  const std::vector<BundleObject>& objects() const { return objects_; }
+  const BundleObject* Find(int id) const;
+  const std::string& default_pipeline() const { return default_pipeline_; }
+  std::vector<std::string> pipelines() const { return {"baseline"}; }
+  const BaselineSettings& baseline() const { return baseline_; }
+  /// "orr" (always) or "pcl" (when loaded with it); nullptr when absent.
+  const Recognizer* recognizer(const std::string& name) const;
+  std::vector<std::string> recognizers() const;
+  double load_ms() const { return load_ms_; }
+
+ private:
+  std::string id_, version_, dir_, default_pipeline_;
+  std::vector<BundleObject> objects_;
+  BaselineSettings baseline_;
+  std::shared_ptr<const ModelLibrary> library_;
+  std::unique_ptr<Recognizer> orr_, pcl_;
+  double load_ms_ = 0.0;
+};
+
+}  // namespace scenepose

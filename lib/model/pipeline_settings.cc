@@ -1,0 +1,158 @@
+#include "model/pipeline_settings.h"
+
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "core/status_macros.h"
+
+namespace scenepose {
+namespace {
+using nlohmann::json;
+
+// Each options struct is described once by a visitor used for both directions.
+template <class V>
+void Visit(SupportPlaneOptions& o, V&& v) {
+  v("inlier_distance_m", o.inlier_distance_m);
+  v("iterations", o.iterations);
+  v("min_inlier_fraction", o.min_inlier_fraction);
+  v("keep_above_m", o.keep_above_m);
+  v("max_scoring_points", o.max_scoring_points);
+  v("seed", o.seed);
+}
+template <class V>
+void Visit(PreprocessOptions& o, V&& v) {
+  v("remove_support_plane", o.remove_support_plane);
+  v("voxel_leaf_m", o.voxel.leaf_m);
+  v("normal_radius_m", o.normals.radius_m);
+  v.Object("plane", o.plane);
+}
+template <class V>
+void Visit(ModelLibraryOptions& o, V&& v) {
+  v("pair_width_fraction", o.pair_width_fraction);
+  v("pair_width_tolerance_m", o.pair_width_tolerance_m);
+  v("library_voxel_m", o.library_voxel_m);
+  v("test_voxel_m", o.test_voxel_m);
+  v("angle_bin_rad", o.angle_bin_rad);
+  v("max_coplanarity_rad", o.limits.max_coplanarity_rad);
+  v("min_normal_line_rad", o.limits.min_normal_line_rad);
+}
+template <class V>
+void Visit(AcceptanceOptions& o, V&& v) {
+  v("match_tolerance_m", o.match_tolerance_m);
+  v("min_score", o.min_score);
+  v("min_visible_fraction", o.min_visible_fraction);
+  v("max_penalty_fraction", o.max_penalty_fraction);
+}
+template <class V>
+void Visit(ObjRecRansacOptions& o, V&& v) {
+  v("angle_tolerance_rad", o.angle_tolerance_rad);
+  v("relative_object_size", o.relative_object_size);
+  v("success_probability", o.success_probability);
+  v("min_samples", o.min_samples);
+  v("max_samples", o.max_samples);
+  v("max_hypotheses_per_sample", o.max_hypotheses_per_sample);
+  v("quick_test_points", o.quick_test_points);
+  v("quick_min_score", o.quick_min_score);
+  v("acceptance_test_points", o.acceptance_test_points);
+  v("max_overlap_fraction", o.max_overlap_fraction);
+  v("conflict_block_px", o.conflict_block_px);
+  v("max_refined", o.max_refined);
+  v("icp_iterations", o.icp_iterations);
+  v.Object("acceptance", o.acceptance);
+}
+template <class V>
+void Visit(PclObjRecRansacOptions& o, V&& v) {
+  v("pair_width_fraction", o.pair_width_fraction);
+  v("voxel_m", o.voxel_m);
+  v("visibility", o.visibility);
+  v("relative_object_size", o.relative_object_size);
+  v("relative_num_of_illegal_pts", o.relative_num_of_illegal_pts);
+  v("intersection_fraction", o.intersection_fraction);
+  v("max_coplanarity_angle_deg", o.max_coplanarity_angle_deg);
+  v("success_probability", o.success_probability);
+  v.Object("scoring", o.scoring);
+}
+template <class V>
+void Visit(BaselineSettings& o, V&& v) {
+  v("label_tolerance_m", o.label_tolerance_m);
+  v.Object("preprocess", o.preprocess);
+  v.Object("model_library", o.library);
+  v.Object("orr", o.orr);
+  v.Object("pcl", o.pcl);
+}
+
+struct Writer {
+  json& j;
+  template <class T>
+  void operator()(const char* key, T& value) { j[key] = value; }
+  template <class T>
+  void Object(const char* key, T& value) {
+    json sub = json::object();
+    Visit(value, Writer{sub});
+    j[key] = sub;
+  }
+};
+
+struct Reader {
+  const json& j;
+  std::string path;
+  absl::Status* status;
+  std::set<std::string> known;  // every key the visitor names, present or not
+  template <class T>
+  void operator()(const char* key, T& value) {
+    known.insert(key);
+    if (!status->ok() || !j.contains(key)) return;
+    try {
+      value = j.at(key).get<T>();
+    } catch (const std::exception& e) {
+      *status = absl::InvalidArgumentError(path + key + ": " + e.what());
+    }
+  }
+  template <class T>
+  void Object(const char* key, T& value) {
+    known.insert(key);
+    if (!status->ok() || !j.contains(key)) return;
+    Read(j.at(key), path + key + ".", value, status);
+  }
+  template <class T>
+  static void Read(const json& j, const std::string& path, T& value, absl::Status* status) {
+    if (!j.is_object()) {
+      *status = absl::InvalidArgumentError(path + ": expected an object");
+      return;
+    }
+    Reader r{j, path, status, {}};
+    Visit(value, r);
+    if (!status->ok()) return;
+    for (const auto& [k, unused] : j.items()) {
+      if (!r.known.count(k)) {
+        *status = absl::InvalidArgumentError("unknown setting " + path + k);
+        return;
+      }
+    }
+  }
+};
+
+}  // namespace
+
+std::string SettingsToJson(const BaselineSettings& s) {
+  json j = json::object();
+  BaselineSettings copy = s;
+  Visit(copy, Writer{j});
+  return j.dump(2);
+}
+
+absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& text) {
+  const json j = json::parse(text, nullptr, false);
+  if (j.is_discarded()) return absl::InvalidArgumentError("pipeline settings: not valid JSON");
+  BaselineSettings s;
+  absl::Status status;
+  Reader::Read(j, "", s, &status);
+  if (!status.ok()) return status;
+  SP_RETURN_IF_ERROR(s.preprocess.Validate());
+  SP_RETURN_IF_ERROR(s.library.Validate());
+  SP_RETURN_IF_ERROR(s.orr.Validate());
+  return s;
+}
+
+}  // namespace scenepose

@@ -1,0 +1,169 @@
+#include "model/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "geometry/normals.h"
+#include "geometry/voxel_grid.h"
+#include "io/bop_dataset.h"
+#include "model/model_bundle.h"
+#include "render/rasterizer.h"
+
+namespace scenepose {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::map<int, std::string> ReadNames(const fs::path& dir) {
+  std::map<int, std::string> names;
+  std::ifstream in(dir / "objects.json");
+  if (!in) return names;
+  const json j = json::parse(in, nullptr, false);
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (v.is_string()) names[std::atoi(k.c_str())] = v.get<std::string>();
+      if (v.is_object() && v.contains("name")) names[std::atoi(k.c_str())] = v["name"].get<std::string>();
+    }
+  }
+  return names;
+}
+
+std::string UtcStamp() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", std::gmtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir_str,
+                                                          const std::string& units) {
+  if (!units.empty() && units != "m" && units != "mm") {
+    return absl::InvalidArgumentError("units must be 'm' or 'mm', got '" + units + "'");
+  }
+  fs::path dir(dir_str);
+  if (!fs::is_directory(dir)) return absl::NotFoundError("objects folder not found: " + dir_str);
+  if (!fs::exists(dir / "models_info.json") && fs::exists(dir / "models" / "models_info.json")) {
+    dir /= "models";
+  }
+  std::vector<ObjectSource> out;
+  if (fs::exists(dir / "models_info.json")) {
+    SP_ASSIGN_OR_RETURN(auto info, ReadModelsInfo((dir / "models_info.json").string()));
+    const auto names = ReadNames(dir);
+    for (const auto& [id, mi] : info) {
+      ObjectSource s;
+      s.id = id;
+      s.path = (dir / ("obj_" + BopId(id) + ".ply")).string();
+      s.name = names.count(id) ? names.at(id) : "obj_" + BopId(id);
+      s.metres_per_unit = units == "m" ? 1.0 : 1e-3;
+      s.symmetric = mi.has_symmetries;
+      if (!fs::exists(s.path)) return absl::NotFoundError("models_info.json lists " + s.path + ", which is missing");
+      out.push_back(s);
+    }
+  } else {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir)) {
+      const std::string ext = absl::AsciiStrToLower(e.path().extension().string());
+      if (e.is_regular_file() && (ext == ".ply" || ext == ".pcd")) files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    int id = 1;
+    for (const auto& f : files) {
+      out.push_back({id++, f.stem().string(), f.string(), units == "mm" ? 1e-3 : 1.0, false});
+    }
+  }
+  if (out.empty()) return absl::InvalidArgumentError("no .ply or .pcd models in " + dir.string());
+  return out;
+}
+
+absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o) {
+  if (!(o.voxel_m > 0)) return absl::InvalidArgumentError("surface voxel_m must be > 0");
+  OrientedPoints surface;
+  if (model.is_mesh()) {
+    SP_ASSIGN_OR_RETURN(surface, ScanMesh(model.mesh, o.scan));
+  } else {
+    surface = model.points;
+    surface.colors.clear();
+    const double spacing = std::max(MedianSpacing(surface.points), 1e-4);
+    NormalOptions no;
+    no.radius_m = std::max(3.0 * spacing, 2.5 * o.voxel_m);
+    SP_ASSIGN_OR_RETURN(surface.normals, EstimateNormals(surface.points, no, Vec3f::Zero()));
+    KeepWithNormals(&surface);
+    if (surface.size() < 10) return absl::InvalidArgumentError("point model: too few points with normals");
+    if (o.point_normals == PointNormals::kScan) {
+      SP_RETURN_IF_ERROR(OrientNormalsByVisibility(&surface, o.scan).status());
+    }
+    // kSensor: EstimateNormals already flipped them towards the origin.
+  }
+  SP_ASSIGN_OR_RETURN(auto vox, VoxelDownsample(surface, {o.voxel_m}));
+  return vox.cloud;
+}
+
+absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
+  SP_RETURN_IF_ERROR(o.settings.preprocess.Validate());
+  SP_RETURN_IF_ERROR(o.settings.library.Validate());
+  SP_RETURN_IF_ERROR(o.settings.orr.Validate());
+  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(o.objects_dir, o.units));
+  const fs::path out(o.out_dir);
+  std::error_code ec;
+  fs::create_directories(out / "models", ec);
+  fs::create_directories(out / "surface", ec);
+  if (ec) return absl::InternalError("cannot create " + o.out_dir + ": " + ec.message());
+
+  TrainReport report;
+  json objects = json::array();
+  for (const auto& src : sources) {
+    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadModel(src.path, src.metres_per_unit));
+    SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
+    const std::string stem = "obj_" + BopId(src.id);
+    std::string model_rel;
+    if (g.is_mesh()) {
+      model_rel = "models/" + stem + ".ply";
+      SP_RETURN_IF_ERROR(SaveMeshPly((out / model_rel).string(), g.mesh, 1.0));
+    } else {
+      // Point models are stored with the oriented surface normals so they render as splats.
+      model_rel = "models/" + stem + ".pcd";
+      SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / model_rel).string(), surface));
+    }
+    const std::string surface_rel = "surface/" + stem + ".pcd";
+    SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / surface_rel).string(), surface));
+    const double diameter = Diameter(surface.points);
+    objects.push_back({{"id", src.id}, {"name", src.name}, {"model", model_rel},
+                       {"surface", surface_rel}, {"surface_points", surface.size()},
+                       {"diameter_m", diameter}, {"symmetric", src.symmetric},
+                       {"source", fs::absolute(src.path).string()}});
+    report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
+                                        " surface points, diameter ", diameter, " m, pair width ",
+                                        o.settings.library.pair_width_fraction * diameter, " m"));
+  }
+  json manifest = {{"format", "scenepose-bundle/1"},
+                   {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
+                   {"version", o.version.empty() ? UtcStamp() : o.version},
+                   {"default_pipeline", "baseline"},
+                   {"units", "m"},
+                   {"objects", objects},
+                   {"pipelines", {{"baseline", json::parse(SettingsToJson(o.settings))}}}};
+  {
+    std::ofstream f(out / "manifest.json");
+    if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
+    f << manifest.dump(2) << "\n";
+  }
+  SP_RETURN_IF_ERROR(ModelBundle::Load(o.out_dir).status());
+  report.objects = static_cast<int>(sources.size());
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+}  // namespace scenepose

@@ -1,0 +1,65 @@
+// scenepose-train's library side: discover object models in a folder, build each object's
+// visible-surface samples with outward normals, and write a ModelBundle.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "io/model_io.h"
+#include "model/pipeline_settings.h"
+#include "render/virtual_scan.h"
+
+namespace scenepose {
+
+struct ObjectSource {
+  int id = 0;
+  std::string name;
+  std::string path;
+  double metres_per_unit = 1.0;
+  bool symmetric = false;
+};
+
+/// `dir` is a BOP models/ folder (models_info.json present: millimetres, obj_XXXXXX.ply,
+/// names from objects.json when present) or any folder of .ply / .pcd models (metres, ids
+/// 1..N in file-name order, names = file stems). `units` "m" or "mm" overrides; "" = auto.
+absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir,
+                                                          const std::string& units = "");
+
+enum class PointNormals {
+  kScan,    ///< orient PCA normals by virtual views (closed point models, e.g. link_uniform)
+  kSensor,  ///< orient towards the file frame's origin (a partial scan cut from a frame)
+};
+
+struct SurfaceOptions {
+  double voxel_m = 0.002;        ///< spacing of the stored surface samples, metres, > 0
+  PointNormals point_normals = PointNormals::kScan;
+  VirtualScanOptions scan;
+};
+
+/// Visible-surface samples with outward normals: meshes are scanned virtually (no internal
+/// faces); point models get PCA normals oriented as `point_normals` says.
+absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o);
+
+struct TrainOptions {
+  std::string objects_dir;
+  std::string units;      ///< "", "m" or "mm"
+  std::string views_dir;  ///< training views for learned pipelines (unused by baseline)
+  std::string out_dir;
+  std::string bundle_id;  ///< "" = the output folder's name
+  std::string version;    ///< "" = a UTC timestamp
+  SurfaceOptions surface;
+  BaselineSettings settings;
+};
+
+struct TrainReport {
+  int objects = 0;
+  double seconds = 0.0;
+  std::vector<std::string> lines;  ///< one human-readable line per object
+};
+
+/// Writes `out_dir`/manifest.json, meshes/ (or points/) and surface/, then loads the result
+/// once to prove it is valid.
+absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& options);
+
+}  // namespace scenepose

@@ -1,0 +1,109 @@
+#include "pipeline/pipeline.h"
+
+#include <chrono>
+#include <map>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "pipeline/preprocess.h"
+#include "render/rasterizer.h"
+
+namespace scenepose {
+namespace {
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+absl::Status PipelineRequest::Validate() const {
+  if (!(score_threshold >= 0.0 && score_threshold <= 1.0)) {
+    return absl::InvalidArgumentError(absl::StrCat("score_threshold ", score_threshold, "; expected [0, 1]"));
+  }
+  if (max_instances_per_object < 0) return absl::InvalidArgumentError("max_instances_per_object must be >= 0");
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  if (workspace) {
+    if (!workspace->min.allFinite() || !workspace->max.allFinite() ||
+        !(workspace->min.array() < workspace->max.array()).all()) {
+      return absl::InvalidArgumentError("workspace: min must be below max on every axis (metres)");
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
+  SP_RETURN_IF_ERROR(req.Validate());
+  const std::string name = req.pipeline.empty() ? bundle_->default_pipeline() : req.pipeline;
+  if (name != "baseline") return absl::NotFoundError("unknown pipeline '" + name + "'; this bundle has: baseline");
+  const Recognizer* recognizer = bundle_->recognizer(req.recognizer);
+  if (recognizer == nullptr) {
+    return absl::NotFoundError("recognizer '" + req.recognizer + "' is not loaded (orr always; pcl when the server enables it)");
+  }
+  for (int id : req.object_ids) {
+    if (bundle_->Find(id) == nullptr) {
+      return absl::NotFoundError(absl::StrCat("unknown object id ", id, " (bundle ", bundle_->id(), ")"));
+    }
+  }
+  const BaselineSettings& s = bundle_->baseline();
+  PipelineResult out;
+  out.pipeline = name;
+
+  auto t = std::chrono::steady_clock::now();
+  PreprocessOptions po = s.preprocess;
+  po.workspace = req.workspace;
+  po.normals.threads = req.threads;
+  SP_ASSIGN_OR_RETURN(PreparedScene scene, Preprocess(frame, po));
+  out.timings.push_back({"preprocess", MsSince(t)});
+  out.timings.push_back({"segment", 0.0});  // baseline: no segmentation (NS)
+
+  t = std::chrono::steady_clock::now();
+  RecognitionRequest rr;
+  rr.object_ids = req.object_ids;
+  rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
+  rr.threads = req.threads;
+  SP_ASSIGN_OR_RETURN(RecognitionResult rec, recognizer->Recognize(scene.View(), rr));
+  out.timings.push_back({"register", MsSince(t)});
+  out.stats = rec.stats;
+
+  std::map<int, int> per_object;
+  for (auto& d : rec.detections) {
+    if (d.score < req.score_threshold) continue;
+    if (req.max_instances_per_object > 0 && per_object[d.object_id] >= req.max_instances_per_object) continue;
+    ++per_object[d.object_id];
+    out.detections.push_back(std::move(d));
+  }
+  if (req.want_labels) {
+    t = std::chrono::steady_clock::now();
+    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(*bundle_, out.detections, frame.intrinsics,
+                                                         frame.depth, s.label_tolerance_m));
+    out.timings.push_back({"labels", MsSince(t)});
+  }
+  return out;
+}
+
+absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,
+                                                const std::vector<Detection>& detections,
+                                                const Intrinsics& k, const DepthImage& depth,
+                                                double tolerance_m) {
+  LabelImage labels(k.width, k.height);
+  for (const Detection& d : detections) {  // highest score first: earlier ones keep pixels
+    const BundleObject* o = bundle.Find(d.object_id);
+    if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", d.object_id));
+    RenderObject r;
+    if (!o->mesh.triangles.empty()) {
+      r.mesh = &o->mesh;
+    } else {
+      r.points = &o->surface;
+    }
+    r.pose = d.pose;
+    SP_ASSIGN_OR_RETURN(RenderResult img, Render({r}, k));
+    for (size_t i = 0; i < labels.size(); ++i) {
+      const float zr = img.depth.data[i], zm = depth.data[i];
+      if (zr > 0 && zm > 0 && labels.data[i] == 0 && std::abs(zr - zm) <= tolerance_m) {
+        labels.data[i] = d.object_id;
+      }
+    }
+  }
+  return labels;
+}
+
+}  // namespace scenepose

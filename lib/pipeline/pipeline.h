@@ -1,0 +1,69 @@
+// Pipeline = preprocess -> segment -> register, built from a ModelBundle. This first cut has
+// the `baseline` pipeline (ISRR'15 Table 1 NS+B): no segmentation, one ObjRecRANSAC run
+// over the points left after support-plane removal. Run() is const and thread-safe; per-call
+// scratch lives on the caller's stack.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/detection.h"
+#include "core/frame.h"
+#include "model/model_bundle.h"
+
+namespace scenepose {
+
+struct PipelineRequest {
+  std::string pipeline;          ///< "" = the bundle's default
+  std::string recognizer;        ///< "" or "orr" (ours), "pcl" (comparison backend)
+  std::vector<int> object_ids;   ///< empty = all objects
+  double score_threshold = 0.0;  ///< drop detections scoring below, in [0, 1]
+  int max_instances_per_object = 0;  ///< 0 = no limit
+  std::optional<Box3> workspace;     ///< camera frame, metres
+  bool want_labels = false;
+  uint64_t seed = 0;  ///< 0 = the fixed default seed
+  int threads = 1;    ///< data-parallel threads for this request, >= 1
+
+  absl::Status Validate() const;
+};
+
+struct StageTime {
+  std::string stage;
+  double ms = 0.0;
+};
+
+struct PipelineResult {
+  std::string pipeline;
+  std::vector<Detection> detections;  ///< highest score first
+  LabelImage labels;                  ///< when asked: object id per pixel, 0 = none
+  std::vector<StageTime> timings;
+  RecognitionStats stats;
+};
+
+class Pipeline {
+ public:
+  explicit Pipeline(std::shared_ptr<const ModelBundle> bundle) : bundle_(std::move(bundle)) {}
+
+  /// INVALID_ARGUMENT for bad frames or options, NOT_FOUND for unknown object ids,
+  /// pipelines or recognizers.
+  absl::StatusOr<PipelineResult> Run(const Frame& frame, const PipelineRequest& request) const;
+
+  const ModelBundle& bundle() const { return *bundle_; }
+
+  static constexpr uint64_t kDefaultSeed = 0x5ce9e05eull;
+
+ private:
+  std::shared_ptr<const ModelBundle> bundle_;
+};
+
+/// Pixels where a detection's model, rendered at its pose, lies within `tolerance_m` of the
+/// measured depth get the detection's object id (higher-scored detections first).
+absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,
+                                                const std::vector<Detection>& detections,
+                                                const Intrinsics& k, const DepthImage& depth,
+                                                double tolerance_m);
+
+}  // namespace scenepose

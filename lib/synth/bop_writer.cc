@@ -1,0 +1,141 @@
+#include "synth/bop_writer.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "io/bop_dataset.h"
+#include "io/image_io.h"
+#include "io/model_io.h"
+
+namespace scenepose {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+absl::Status WriteJson(const fs::path& p, const json& j) {
+  std::ofstream out(p);
+  if (!out) return absl::InternalError("cannot write " + p.string());
+  out << j.dump(1) << "\n";
+  return out ? absl::OkStatus() : absl::InternalError("write failed: " + p.string());
+}
+
+absl::Status WritePointPly(const std::string& path, const OrientedPoints& pts, double scale) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) return absl::InternalError("cannot write " + path);
+  out << "ply\nformat binary_little_endian 1.0\nelement vertex " << pts.size()
+      << "\nproperty float x\nproperty float y\nproperty float z\n"
+      << "property float nx\nproperty float ny\nproperty float nz\nend_header\n";
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const Vec3f p = pts.points[i] / static_cast<float>(scale);
+    const Vec3f n = pts.has_normals() ? pts.normals[i] : Vec3f(0, 0, 1);
+    const float v[6] = {p.x(), p.y(), p.z(), n.x(), n.y(), n.z()};
+    out.write(reinterpret_cast<const char*>(v), sizeof v);
+  }
+  return out ? absl::OkStatus() : absl::InternalError("write failed: " + path);
+}
+
+}  // namespace
+
+std::vector<Eigen::Isometry3d> CubeSymmetries() {
+  std::vector<Eigen::Isometry3d> out;
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  for (const auto& p : perms) {
+    for (int signs = 0; signs < 8; ++signs) {
+      Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
+      for (int r = 0; r < 3; ++r) R(r, p[r]) = (signs >> r) & 1 ? -1.0 : 1.0;
+      if (R.determinant() < 0 || R.isIdentity()) continue;
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = R;
+      out.push_back(T);
+    }
+  }
+  return out;
+}
+
+absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEntry>& models) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return absl::InternalError("cannot create " + dir + ": " + ec.message());
+  json info = json::object(), names = json::object();
+  for (const auto& m : models) {
+    const std::string path = (fs::path(dir) / ("obj_" + BopId(m.id) + ".ply")).string();
+    const std::vector<Vec3f>& pts = m.mesh.triangles.empty() ? m.points.points : m.mesh.vertices;
+    if (pts.empty()) return absl::InvalidArgumentError(absl::StrCat("model ", m.id, " is empty"));
+    if (!m.mesh.triangles.empty()) {
+      SP_RETURN_IF_ERROR(SaveMeshPly(path, m.mesh, 1e-3));
+    } else {
+      SP_RETURN_IF_ERROR(WritePointPly(path, m.points, 1e-3));
+    }
+    const Box3 b = BoundingBox(pts);
+    json e = {{"diameter", Diameter(pts) * 1e3},
+              {"min_x", b.min.x() * 1e3}, {"min_y", b.min.y() * 1e3}, {"min_z", b.min.z() * 1e3},
+              {"size_x", b.Extent().x() * 1e3}, {"size_y", b.Extent().y() * 1e3},
+              {"size_z", b.Extent().z() * 1e3}};
+    if (!m.symmetries.empty()) {
+      json syms = json::array();
+      for (const auto& S : m.symmetries) {
+        json flat = json::array();
+        for (int r = 0; r < 4; ++r)
+          for (int c = 0; c < 4; ++c) flat.push_back(S.matrix()(r, c) * (c == 3 && r < 3 ? 1e3 : 1.0));
+        syms.push_back(flat);
+      }
+      e["symmetries_discrete"] = syms;
+    }
+    info[std::to_string(m.id)] = e;
+    names[std::to_string(m.id)] = m.name;
+  }
+  SP_RETURN_IF_ERROR(WriteJson(fs::path(dir) / "models_info.json", info));
+  return WriteJson(fs::path(dir) / "objects.json", names);
+}
+
+BopSceneWriter::BopSceneWriter(std::string root_dir, std::string split_dir, int scene_id)
+    : root_(std::move(root_dir)), dir_((fs::path(split_dir) / BopId(scene_id)).string()) {}
+
+absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
+  std::error_code ec;
+  for (const char* sub : {"rgb", "depth", "labels"}) fs::create_directories(fs::path(dir_) / sub, ec);
+  if (ec) return absl::InternalError("cannot create " + dir_ + ": " + ec.message());
+  const std::string stem = BopId(im_id);
+  const fs::path d(dir_);
+  SP_RETURN_IF_ERROR(WriteColorPng((d / "rgb" / (stem + ".png")).string(), f.frame.color));
+  SP_RETURN_IF_ERROR(WriteDepthPng((d / "depth" / (stem + ".png")).string(), f.frame.depth, 1e-3));
+  SP_RETURN_IF_ERROR(WriteLabelPng((d / "labels" / (stem + ".png")).string(), f.labels));
+  const Intrinsics& k = f.frame.intrinsics;
+  camera_[im_id] = json({{"cam_K", {k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0}},
+                         {"depth_scale", 1.0}, {"width", k.width}, {"height", k.height}}).dump();
+  json gt = json::array(), info = json::array();
+  for (const auto& g : f.gt) {
+    json R = json::array(), t = json::array();
+    for (int i = 0; i < 9; ++i) R.push_back(g.pose.linear()(i / 3, i % 3));
+    for (int i = 0; i < 3; ++i) t.push_back(g.pose.translation()[i] * 1e3);
+    gt.push_back({{"cam_R_m2c", R}, {"cam_t_m2c", t}, {"obj_id", g.object_id}});
+    info.push_back({{"visib_fract", g.visib_fract}});
+  }
+  gt_[im_id] = gt.dump();
+  gt_info_[im_id] = info.dump();
+  if (!camera_written_ && !fs::exists(fs::path(root_) / "camera.json")) {
+    SP_RETURN_IF_ERROR(WriteJson(fs::path(root_) / "camera.json",
+                                 {{"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
+                                  {"width", k.width}, {"height", k.height}, {"depth_scale", 1.0}}));
+  }
+  camera_written_ = true;
+  return absl::OkStatus();
+}
+
+absl::Status BopSceneWriter::Finish() {
+  json cam = json::object(), gt = json::object(), info = json::object();
+  for (const auto& [im, s] : camera_) cam[std::to_string(im)] = json::parse(s);
+  for (const auto& [im, s] : gt_) gt[std::to_string(im)] = json::parse(s);
+  for (const auto& [im, s] : gt_info_) info[std::to_string(im)] = json::parse(s);
+  const fs::path d(dir_);
+  SP_RETURN_IF_ERROR(WriteJson(d / "scene_camera.json", cam));
+  SP_RETURN_IF_ERROR(WriteJson(d / "scene_gt.json", gt));
+  return WriteJson(d / "scene_gt_info.json", info);
+}
+
+}  // namespace scenepose

@@ -1,0 +1,155 @@
+#include "perception_service.h"
+
+#include <chrono>
+
+#include <spdlog/spdlog.h>
+
+#include "absl/strings/str_cat.h"
+#include "convert.h"
+
+namespace scenepose {
+
+namespace v1 = ::scenepose::v1;
+
+PerceptionService::PerceptionService(ServiceOptions options)
+    : options_(std::move(options)), pool_(options_.workers, options_.queue_capacity) {}
+
+PerceptionService::~PerceptionService() { Drain(); }
+
+void PerceptionService::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
+  auto p = std::make_shared<const Pipeline>(std::move(bundle));
+  std::lock_guard<std::mutex> lock(mu_);
+  pipeline_ = std::move(p);
+}
+
+void PerceptionService::Drain() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    draining_ = true;
+  }
+  pool_.Drain();
+}
+
+std::shared_ptr<const Pipeline> PerceptionService::pipeline() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return draining_ ? nullptr : pipeline_;
+}
+
+grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContext* ctx,
+                                                      const v1::EstimateRequest* request,
+                                                      v1::EstimateResponse* response) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  std::shared_ptr<const Pipeline> p = pipeline();
+  if (p == nullptr) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                                 "the model bundle is not loaded yet, or the server is draining"));
+    return reactor;
+  }
+  const bool admitted = pool_.TrySubmit([this, ctx, request, response, reactor, p](auto queued) {
+    RunEstimate(ctx, request, response, reactor, p, queued);
+  });
+  if (!admitted) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                 absl::StrCat("request queue full (", options_.queue_capacity,
+                                              " waiting for ", options_.workers, " workers); retry later")));
+  }
+  return reactor;
+}
+
+void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::EstimateRequest* request,
+                                    v1::EstimateResponse* response, grpc::ServerUnaryReactor* reactor,
+                                    const std::shared_ptr<const Pipeline>& pipeline,
+                                    WorkerPool::Clock::duration queued) const {
+  const auto start = std::chrono::steady_clock::now();
+  const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
+  if (ctx->IsCancelled()) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled while queued"));
+    return;
+  }
+  if (ctx->deadline() < std::chrono::system_clock::now()) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                                 absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run")));
+    return;
+  }
+  auto frame = FrameFromProto(request->frame());
+  if (!frame.ok()) {
+    reactor->Finish(ToGrpcStatus(frame.status()));
+    return;
+  }
+  auto options = RequestFromProto(*request);
+  if (!options.ok()) {
+    reactor->Finish(ToGrpcStatus(options.status()));
+    return;
+  }
+  options->threads = options_.threads_per_worker;
+  const double decode_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  auto result = pipeline->Run(*frame, *options);
+  if (!result.ok()) {
+    spdlog::debug("Estimate {}: {}", request->frame().frame_id(), result.status().ToString());
+    reactor->Finish(ToGrpcStatus(result.status()));
+    return;
+  }
+  response->set_frame_id(request->frame().frame_id());
+  *response->mutable_timestamp() = request->frame().timestamp();
+  response->set_bundle_id(pipeline->bundle().id());
+  auto* decode = response->add_timings();
+  decode->set_stage("decode");
+  decode->set_ms(decode_ms);
+  ResultToProto(*result, options->want_labels, response);
+  response->set_queue_ms(queue_ms);
+  response->set_compute_ms(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  spdlog::debug("Estimate {}: {} detections, queue {:.1f} ms, compute {:.1f} ms",
+                request->frame().frame_id(), response->detections_size(), queue_ms,
+                response->compute_ms());
+  reactor->Finish(grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* PerceptionService::ListObjects(grpc::CallbackServerContext* ctx,
+                                                         const v1::ListObjectsRequest*,
+                                                         v1::ListObjectsResponse* response) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  std::shared_ptr<const Pipeline> p = pipeline();
+  if (p == nullptr) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the model bundle is not loaded yet"));
+    return reactor;
+  }
+  response->set_bundle_id(p->bundle().id());
+  for (const auto& o : p->bundle().objects()) {
+    v1::ObjectInfo* info = response->add_objects();
+    info->set_id(o.id);
+    info->set_name(o.name);
+    info->set_diameter_m(o.diameter_m);
+    const Eigen::Vector3f e = o.extent.Extent();
+    info->mutable_extent_m()->set_x(e.x());
+    info->mutable_extent_m()->set_y(e.y());
+    info->mutable_extent_m()->set_z(e.z());
+    info->set_model_points(static_cast<uint32_t>(o.surface.size()));
+  }
+  reactor->Finish(grpc::Status::OK);
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerContext* ctx,
+                                                           const v1::GetServerInfoRequest*,
+                                                           v1::ServerInfo* response) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  response->set_workers(options_.workers);
+  response->set_queue_capacity(options_.queue_capacity);
+  response->set_threads_per_worker(options_.threads_per_worker);
+  response->set_build_version(options_.build_version);
+  response->set_max_message_bytes(options_.max_message_bytes);
+  if (std::shared_ptr<const Pipeline> p = pipeline()) {
+    const ModelBundle& b = p->bundle();
+    response->set_bundle_id(b.id());
+    response->set_bundle_version(b.version());
+    for (const auto& name : b.pipelines()) response->add_pipelines(name);
+    response->set_default_pipeline(b.default_pipeline());
+    for (const auto& r : b.recognizers()) response->add_recognizers(r);
+  }
+  reactor->Finish(grpc::Status::OK);
+  return reactor;
+}
+
+}  // namespace scenepose

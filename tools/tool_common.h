@@ -1,0 +1,25 @@
+// Helpers shared by the offline tools: logging set-up and loading object folders.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "absl/status/statusor.h"
+#include "model/trainer.h"
+#include "synth/scene_generator.h"
+
+namespace scenepose::tools {
+
+/// Adds `--log-level` to `app`; call SetUpLogging after parsing.
+void AddLogFlag(CLI::App& app, std::string* level);
+/// One stderr logger for the binary, level trace|debug|info|warn|error|off.
+void SetUpLogging(const std::string& name, const std::string& level);
+
+/// Objects of a folder (see DiscoverObjects) with their scanned surfaces, ready to place in
+/// synthetic scenes.
+absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir,
+                                                          const std::string& units);
+
+}  // namespace scenepose::tools
