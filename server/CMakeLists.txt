@@ -5,11 +5,11 @@ target_include_directories(scenepose_convert PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(scenepose_convert PRIVATE ${SCENEPOSE_WARNINGS})
 
 # scenepose_service: the service and worker pool, a library so tests can link it.
-add_library(scenepose_service STATIC perception_service.cc worker_pool.cc)
-target_link_libraries(scenepose_service PUBLIC scenepose_convert gRPC::grpc++ spdlog::spdlog Threads::Threads)
+add_library(scenepose_service STATIC perception_service.cc server_runner.cc worker_pool.cc)
+target_link_libraries(scenepose_service PUBLIC scenepose_convert gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog Threads::Threads)
 target_compile_options(scenepose_service PRIVATE ${SCENEPOSE_WARNINGS})
 
 add_executable(scenepose-server server_main.cc)
-target_link_libraries(scenepose-server PRIVATE scenepose_service gRPC::grpc++_reflection CLI11::CLI11)
+target_link_libraries(scenepose-server PRIVATE scenepose_service CLI11::CLI11)
 target_compile_definitions(scenepose-server PRIVATE SCENEPOSE_VERSION="${PROJECT_VERSION}+${SCENEPOSE_GIT_VERSION}")
 target_compile_options(scenepose-server PRIVATE ${SCENEPOSE_WARNINGS})

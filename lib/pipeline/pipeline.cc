@@ -33,14 +33,17 @@ absl::Status PipelineRequest::Validate() const {
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
   const std::string name = req.pipeline.empty() ? bundle_->default_pipeline() : req.pipeline;
-  if (name != "baseline") return absl::NotFoundError("unknown pipeline '" + name + "'; this bundle has: baseline");
+  if (name != "baseline") return absl::InvalidArgumentError("unknown pipeline '" + name + "'; this bundle has: baseline");
   const Recognizer* recognizer = bundle_->recognizer(req.recognizer);
   if (recognizer == nullptr) {
-    return absl::NotFoundError("recognizer '" + req.recognizer + "' is not loaded (orr always; pcl when the server enables it)");
+    return absl::InvalidArgumentError("recognizer '" + req.recognizer + "' is not loaded (orr always; pcl when the server enables it)");
   }
   for (int id : req.object_ids) {
     if (bundle_->Find(id) == nullptr) {
-      return absl::NotFoundError(absl::StrCat("unknown object id ", id, " (bundle ", bundle_->id(), ")"));
+      std::string known;
+      for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
+      return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
+                                                     " has ", known));
     }
   }
   const BaselineSettings& s = bundle_->baseline();

@@ -47,8 +47,8 @@ class Pipeline {
  public:
   explicit Pipeline(std::shared_ptr<const ModelBundle> bundle) : bundle_(std::move(bundle)) {}
 
-  /// INVALID_ARGUMENT for bad frames or options, NOT_FOUND for unknown object ids,
-  /// pipelines or recognizers.
+  /// INVALID_ARGUMENT for bad frames or options, including unknown object ids, pipelines
+  /// and recognizers.
   absl::StatusOr<PipelineResult> Run(const Frame& frame, const PipelineRequest& request) const;
 
   const ModelBundle& bundle() const { return *bundle_; }

@@ -156,7 +156,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   } else {
     for (int id : req.object_ids) {
       const auto* o = library_->Find(id);
-      if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", id));
+      if (o == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
       objects.push_back(o);
     }
   }

@@ -105,7 +105,7 @@ absl::StatusOr<RecognitionResult> PclObjRecRansac::Recognize(const RecognitionSc
   for (int id : req.object_ids) {
     bool known = false;
     for (const auto& e : impl_->entries) known |= e.id == id;
-    if (!known) return absl::NotFoundError(absl::StrCat("unknown object id ", id));
+    if (!known) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
   }
   RecognitionResult result;
   if (scene.points->size() < 10) return result;

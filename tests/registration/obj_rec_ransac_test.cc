@@ -132,12 +132,12 @@ TEST_F(ObjRecRansacTest, SameSeedSamePoses) {
   }
 }
 
-TEST_F(ObjRecRansacTest, UnknownObjectIdIsNotFound) {
+TEST_F(ObjRecRansacTest, UnknownObjectIdIsInvalid) {
   const ObjRecRansac orr(*library_, {});
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation().z() = 0.7;
   auto res = Recognize(orr, RenderAlone(objects_->front(), T), {999}, 1, false);
-  EXPECT_EQ(res.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(res.status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
