@@ -9,6 +9,7 @@ add_library(scenepose_lib STATIC
   io/bop_dataset.cc
   io/image_io.cc
   io/model_io.cc
+  io/pcd_check.cc
   io/pcd_frame.cc
   geometry/depth_cloud.cc
   geometry/normals.cc

@@ -12,4 +12,7 @@ function(scenepose_test name)
 endfunction()
 include(GoogleTest)
 
+scenepose_test(core_test core/core_test.cc)
+scenepose_test(io_test io/io_test.cc)
+scenepose_test(geometry_test geometry/geometry_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)

@@ -13,6 +13,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "io/pcd_check.h"
 
 namespace scenepose {
 namespace {
@@ -98,6 +99,7 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
   ModelGeometry g;
   try {
     if (absl::EndsWithIgnoreCase(path, ".pcd")) {
+      if (auto s = CheckPcdFile(path); !s.ok()) return s;
       pcl::PCLPointCloud2 cloud;
       if (pcl::io::loadPCDFile(path, cloud) < 0) {
         return absl::InvalidArgumentError(path + ": not a readable PCD file");

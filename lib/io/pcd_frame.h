@@ -5,6 +5,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
+#include "geometry/depth_cloud.h"
 
 namespace scenepose {
 
@@ -18,6 +19,14 @@ struct PcdFrameOptions {
 /// rgb/rgba, metres). Depth is the points' z; colour, when present, is registered.
 /// INVALID_ARGUMENT when the cloud is unorganised, the wrong size, or does not fit the
 /// intrinsics.
+/// The points of an organised PCD as they are (NaN where invalid), metres, with colours
+/// when the file has them.
+struct OrganizedPcd {
+  OrganizedCloud cloud;
+  ColorImage color;  ///< empty without rgb / rgba fields
+};
+absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path);
+
 absl::StatusOr<Frame> LoadPcdFrame(const std::string& path, const Intrinsics& intrinsics,
                                    const PcdFrameOptions& options = {});
 
