@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   app.add_option("--version", o.version, "bundle version (default: UTC timestamp)");
   app.add_option("--point-normals", normals,
                  "orientation of point-model normals: scan (virtual views, closed models) | "
-                 "sensor (towards the file origin, partial scans)")
+                 "sensor (towards the PCD VIEWPOINT, partial scans cut from a frame)")
       ->check(CLI::IsMember({"scan", "sensor"}))
       ->capture_default_str();
   app.add_option("--pair-width-fraction", o.settings.library.pair_width_fraction,

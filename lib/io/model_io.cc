@@ -101,9 +101,12 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
     if (absl::EndsWithIgnoreCase(path, ".pcd")) {
       if (auto s = CheckPcdFile(path); !s.ok()) return s;
       pcl::PCLPointCloud2 cloud;
-      if (pcl::io::loadPCDFile(path, cloud) < 0) {
+      Eigen::Vector4f origin = Eigen::Vector4f::Zero();
+      Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
+      if (pcl::io::loadPCDFile(path, cloud, origin, orientation) < 0) {
         return absl::InvalidArgumentError(path + ": not a readable PCD file");
       }
+      g.sensor_origin = origin.head<3>() * static_cast<float>(metres_per_unit);
       auto pts = FromCloud2(cloud, metres_per_unit, path);
       if (!pts.ok()) return pts.status();
       g.points = *std::move(pts);
@@ -194,7 +197,8 @@ absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path) {
   return std::move(g->points);
 }
 
-absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& pts) {
+absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& pts,
+                                   const Vec3f& sensor_origin) {
   pcl::PointCloud<pcl::PointNormal> cloud;
   for (size_t i = 0; i < pts.size(); ++i) {
     pcl::PointNormal p;
@@ -208,6 +212,7 @@ absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints
     p.curvature = 0.0f;
     cloud.push_back(p);
   }
+  cloud.sensor_origin_ = Eigen::Vector4f(sensor_origin.x(), sensor_origin.y(), sensor_origin.z(), 0.0f);
   if (pcl::io::savePCDFileBinary(path, cloud) < 0) {
     return absl::InternalError("could not write " + path);
   }

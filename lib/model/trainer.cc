@@ -97,13 +97,13 @@ absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const Su
     const double spacing = std::max(MedianSpacing(surface.points), 1e-4);
     NormalOptions no;
     no.radius_m = std::max(3.0 * spacing, 2.5 * o.voxel_m);
-    SP_ASSIGN_OR_RETURN(surface.normals, EstimateNormals(surface.points, no, Vec3f::Zero()));
+    SP_ASSIGN_OR_RETURN(surface.normals, EstimateNormals(surface.points, no, model.sensor_origin));
     KeepWithNormals(&surface);
     if (surface.size() < 10) return absl::InvalidArgumentError("point model: too few points with normals");
     if (o.point_normals == PointNormals::kScan) {
       SP_RETURN_IF_ERROR(OrientNormalsByVisibility(&surface, o.scan).status());
     }
-    // kSensor: EstimateNormals already flipped them towards the origin.
+    // kSensor: EstimateNormals already flipped them towards the sensor origin.
   }
   SP_ASSIGN_OR_RETURN(auto vox, VoxelDownsample(surface, {o.voxel_m}));
   return vox.cloud;

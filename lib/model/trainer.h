@@ -28,7 +28,7 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
 
 enum class PointNormals {
   kScan,    ///< orient PCA normals by virtual views (closed point models, e.g. link_uniform)
-  kSensor,  ///< orient towards the file frame's origin (a partial scan cut from a frame)
+  kSensor,  ///< orient towards the recording sensor (PCD VIEWPOINT; a partial scan cut from a frame)
 };
 
 struct SurfaceOptions {

@@ -1,0 +1,149 @@
+#include "model/model_bundle.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "model/trainer.h"
+#include "synth/bop_writer.h"
+#include "synth/procedural_objects.h"
+#include "test_support.h"
+
+namespace scenepose {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+class ModelBundleTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_bundle_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    std::vector<BopModelEntry> models;
+    for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
+    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
+    TrainOptions o;
+    o.objects_dir = (*root_ / "objects").string();
+    o.out_dir = (*root_ / "bundle").string();
+    o.bundle_id = "unit";
+    o.version = "1";
+    auto r = TrainBaseline(o);
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_EQ(r->objects, 4);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete root_;
+  }
+  /// A fresh copy of the trained bundle whose manifest `edit` may change.
+  fs::path CopyWith(const std::string& name, const std::function<void(json&)>& edit) {
+    const fs::path dst = *root_ / name;
+    fs::remove_all(dst);
+    fs::copy(*root_ / "bundle", dst, fs::copy_options::recursive);
+    std::ifstream in(dst / "manifest.json");
+    json m = json::parse(in);
+    in.close();
+    edit(m);
+    std::ofstream(dst / "manifest.json") << m.dump(2);
+    return dst;
+  }
+  static fs::path* root_;
+};
+fs::path* ModelBundleTest::root_ = nullptr;
+
+TEST_F(ModelBundleTest, TrainedBundleLoads) {
+  auto b = ModelBundle::Load((*root_ / "bundle").string());
+  ASSERT_TRUE(b.ok()) << b.status();
+  EXPECT_EQ((*b)->id(), "unit");
+  EXPECT_EQ((*b)->version(), "1");
+  ASSERT_EQ((*b)->objects().size(), 4u);
+  const BundleObject* link = (*b)->Find(1);
+  ASSERT_NE(link, nullptr);
+  EXPECT_EQ(link->name, "link");  // from the BOP folder's objects.json
+  EXPECT_NEAR(link->diameter_m, Diameter(MakeLink().vertices), 0.01);
+  EXPECT_FALSE(link->mesh.triangles.empty());
+  EXPECT_EQ((*b)->Find(99), nullptr);
+  EXPECT_NE((*b)->recognizer("orr"), nullptr);
+  EXPECT_EQ((*b)->recognizer("pcl"), nullptr);  // not asked for
+  EXPECT_LT((*b)->load_ms(), 30000.0);
+}
+
+TEST_F(ModelBundleTest, MissingFileIsRefusedNamingIt) {
+  const fs::path dir = CopyWith("missing", [](json&) {});
+  fs::remove(dir / "surface" / "obj_000003.pcd");
+  auto b = ModelBundle::Load(dir.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(b.status().message().find("obj_000003.pcd"), std::string::npos) << b.status();
+  EXPECT_EQ(ModelBundle::Load((*root_ / "nowhere").string()).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
+  struct Case {
+    const char* name;
+    std::function<void(json&)> edit;
+    const char* says;
+  };
+  const std::vector<Case> cases = {
+      {"count", [](json& m) { m["objects"][0]["surface_points"] = 12; }, "manifest says 12"},
+      {"units", [](json& m) { m["objects"][1]["diameter_m"] = m["objects"][1]["diameter_m"].get<double>() * 1000; }, "wrong units"},
+      {"dup", [](json& m) { m["objects"][1]["id"] = 1; }, "appears twice"},
+      {"format", [](json& m) { m["format"] = "something-else"; }, "format"},
+      {"setting", [](json& m) { m["pipelines"]["baseline"]["orr"]["angle_tolerance_radians"] = 1; }, "unknown setting orr.angle_tolerance_radians"},
+      {"range", [](json& m) { m["pipelines"]["baseline"]["orr"]["min_samples"] = 0; }, "min_samples"},
+      {"noobjects", [](json& m) { m["objects"] = json::array(); }, "objects"},
+  };
+  for (const auto& c : cases) {
+    auto b = ModelBundle::Load(CopyWith(c.name, c.edit).string());
+    EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << c.name << ": " << b.status();
+    EXPECT_NE(b.status().message().find(c.says), std::string::npos) << c.name << ": " << b.status();
+  }
+  const fs::path dir = CopyWith("corrupt", [](json&) {});
+  std::ofstream(dir / "surface" / "obj_000002.pcd") << "garbage";
+  auto b = ModelBundle::Load(dir.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << b.status();
+  EXPECT_NE(b.status().message().find("obj_000002.pcd"), std::string::npos) << b.status();
+}
+
+TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
+  BaselineSettings s;
+  s.orr.angle_tolerance_rad = 0.123;
+  s.orr.acceptance.min_score = 0.55;
+  s.preprocess.plane.seed = 99;
+  s.library.pair_width_fraction = 0.5;
+  s.pcl.voxel_m = 0.006;
+  auto back = SettingsFromJson(SettingsToJson(s));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(SettingsToJson(*back), SettingsToJson(s));
+  EXPECT_DOUBLE_EQ(back->orr.acceptance.min_score, 0.55);
+  EXPECT_EQ(back->preprocess.plane.seed, 99u);
+  EXPECT_EQ(SettingsFromJson("{\"orr\": {\"min_samples\": \"many\"}}").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SettingsFromJson("not json").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(TrainerTest, DiscoversFoldersOfModelsInMetres) {
+  SKIP_WITHOUT_SHARED_DATA();
+  auto objs = DiscoverObjects(testing::SharedData() + "/jhu_objects");
+  ASSERT_TRUE(objs.ok()) << objs.status();
+  ASSERT_EQ(objs->size(), 6u);
+  EXPECT_EQ((*objs)[0].name, "drill");
+  EXPECT_EQ((*objs)[0].id, 1);
+  EXPECT_DOUBLE_EQ((*objs)[0].metres_per_unit, 1.0);
+  auto mm = DiscoverObjects(testing::SharedData() + "/jhu_objects", "mm");
+  EXPECT_DOUBLE_EQ((*mm)[0].metres_per_unit, 1e-3);
+  EXPECT_EQ(DiscoverObjects(testing::SharedData() + "/jhu_objects", "inch").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  // The point model's normals come out oriented outward.
+  auto g = LoadModel(testing::SharedData() + "/jhu_objects/node_uniform.pcd", 1.0);
+  ASSERT_TRUE(g.ok());
+  auto surface = BuildSurface(*g, SurfaceOptions{});
+  ASSERT_TRUE(surface.ok()) << surface.status();
+  size_t outward = 0;
+  for (size_t i = 0; i < surface->size(); ++i) outward += surface->normals[i].dot(surface->points[i]) > 0;
+  EXPECT_GT(outward, 0.95 * surface->size());
+}
+
+}  // namespace
+}  // namespace scenepose
