@@ -21,7 +21,11 @@ foreach(p ${PROTOS})
     COMMENT "protoc: ${p}.proto (C++)")
   list(APPEND GEN_SRCS ${cc})
   # Python stubs for the Python client and its integration test (grpcio from Debian;
-  # Debian's grpc-tools is years old, so protoc runs with grpc_python_plugin).
+  # Debian's grpc-tools is years old, so protoc runs with grpc_python_plugin). The health
+  # stubs are C++ only: a generated Python 'grpc.health' package would shadow grpcio.
+  if(p MATCHES "^grpc/")
+    continue()
+  endif()
   set(py ${PY_DIR}/${p}_pb2.py ${PY_DIR}/${p}_pb2_grpc.py)
   add_custom_command(
     OUTPUT ${py}

@@ -22,3 +22,27 @@ scenepose_test(model_test model/model_bundle_test.cc)
 scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
+
+# Loopback integration tests of the service (in-process server, C++ stubs).
+add_executable(server_test server/server_test.cc)
+target_link_libraries(server_test PRIVATE scenepose_service GTest::gtest_main)
+target_compile_options(server_test PRIVATE ${SCENEPOSE_WARNINGS})
+target_compile_definitions(server_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
+target_include_directories(server_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
+gtest_discover_tests(server_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# scenepose-server as a subprocess (start-up refusal, SIGTERM drain).
+add_executable(server_process_test server/server_process_test.cc)
+target_link_libraries(server_process_test PRIVATE scenepose_service GTest::gtest_main)
+target_compile_options(server_process_test PRIVATE ${SCENEPOSE_WARNINGS})
+target_compile_definitions(server_process_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}"
+                           SCENEPOSE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+target_include_directories(server_process_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
+add_dependencies(server_process_test scenepose-server)
+gtest_discover_tests(server_process_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The same service from Python (Debian's python3-grpcio belongs to /usr/bin/python3).
+add_test(NAME python_client_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/python_client_test.py
+                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
+set_tests_properties(python_client_test PROPERTIES TIMEOUT 600)

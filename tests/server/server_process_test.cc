@@ -1,0 +1,143 @@
+// scenepose-server as a process: refuses a broken bundle at start-up naming the file, and on
+// SIGTERM finishes the request in flight and exits 0.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "scenepose/v1/perception.grpc.pb.h"
+#include "server_test_support.h"
+
+namespace scenepose {
+namespace {
+namespace fs = std::filesystem;
+namespace v1 = ::scenepose::v1;
+
+struct Child {
+  pid_t pid = -1;
+  fs::path log;
+};
+
+Child Spawn(const std::vector<std::string>& args, const fs::path& log) {
+  Child c;
+  c.log = log;
+  c.pid = fork();
+  if (c.pid == 0) {
+    const int fd = ::open(log.c_str(), O_CREAT | O_WRONLY | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return c;
+}
+
+int Wait(pid_t pid, int timeout_s) {
+  for (int i = 0; i < timeout_s * 10; ++i) {
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  return -1;
+}
+
+std::string Slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+class ServerProcessTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_proc_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    bundle_ = new std::string(testing::TrainProceduralBundle(*root_));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete root_;
+    delete bundle_;
+  }
+  static std::string Binary() { return std::string(SCENEPOSE_BIN_DIR) + "/scenepose-server"; }
+  static fs::path* root_;
+  static std::string* bundle_;
+};
+fs::path* ServerProcessTest::root_ = nullptr;
+std::string* ServerProcessTest::bundle_ = nullptr;
+
+TEST_F(ServerProcessTest, RefusesABrokenBundleNamingTheFile) {
+  const fs::path broken = *root_ / "broken";
+  fs::copy(*bundle_, broken, fs::copy_options::recursive);
+  fs::remove(broken / "models" / "obj_000002.ply");
+  Child c = Spawn({Binary(), "--models", broken.string(), "--listen", "127.0.0.1:0"}, *root_ / "broken.log");
+  EXPECT_EQ(Wait(c.pid, 60), 1);
+  const std::string log = Slurp(c.log);
+  EXPECT_NE(log.find("obj_000002.ply"), std::string::npos) << log;
+}
+
+TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
+  const fs::path port_file = *root_ / "port";
+  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
+                   port_file.string(), "--workers", "1"},
+                  *root_ / "server.log");
+  int port = 0;
+  for (int i = 0; i < 300 && port == 0; ++i) {
+    std::ifstream(port_file) >> port;
+    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_GT(port, 0) << Slurp(c.log);
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  bool serving = false;
+  for (int i = 0; i < 300 && !serving; ++i) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    grpc::health::v1::HealthCheckResponse r;
+    serving = health->Check(&ctx, {}, &r).ok() && r.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    if (!serving) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(serving) << Slurp(c.log);
+
+  const auto objects = testing::ProceduralSynthObjects();
+  const v1::EstimateRequest req = testing::RequestFor(testing::RenderScene(objects, 8).frame, "last");
+  auto stub = v1::Perception::NewStub(channel);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::EstimateResponse resp;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+  stub->async()->Estimate(&ctx, &req, &resp, [&](grpc::Status s) {
+    std::lock_guard<std::mutex> lock(mu);
+    status = s;
+    done = true;
+    cv.notify_all();
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let it reach the worker
+  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done; });
+  }
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(resp.frame_id(), "last");
+  EXPECT_EQ(Wait(c.pid, 60), 0) << Slurp(c.log);
+  EXPECT_NE(Slurp(c.log).find("stopped"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace scenepose

@@ -1,0 +1,257 @@
+// In-process loopback tests of the service: health transitions, a real estimate, exact status
+// codes for bad input, queue overload, and that the server keeps serving afterwards.
+#include <atomic>
+#include <condition_variable>
+#include <filesystem>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "eval/pose_metric.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server_runner.h"
+#include "server_test_support.h"
+
+namespace scenepose {
+namespace {
+namespace fs = std::filesystem;
+namespace v1 = ::scenepose::v1;
+using grpc::health::v1::HealthCheckResponse;
+
+class ServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_server_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    bundle_dir_ = new std::string(testing::TrainProceduralBundle(*root_));
+    objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());
+    frame_ = new RenderedFrame(testing::RenderScene(*objects_, 31));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete root_;
+    delete bundle_dir_;
+    delete objects_;
+    delete frame_;
+  }
+
+  std::unique_ptr<ServerRunner> StartServer(int workers = 2, int queue = 8, bool load = true) {
+    ServerRunnerOptions o;
+    o.listen = "127.0.0.1:0";
+    o.service.workers = workers;
+    o.service.queue_capacity = queue;
+    o.service.max_message_bytes = 64ull << 20;
+    auto r = ServerRunner::Start(o);
+    EXPECT_TRUE(r.ok()) << r.status();
+    if (load) {
+      EXPECT_TRUE((*r)->LoadBundle(*bundle_dir_, {}).ok());
+    }
+    return std::move(*r);
+  }
+  static std::shared_ptr<grpc::Channel> Channel(int port, int max_mb = 64) {
+    grpc::ChannelArguments args;
+    args.SetMaxSendMessageSize(max_mb << 20);
+    args.SetMaxReceiveMessageSize(max_mb << 20);
+    return grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials(), args);
+  }
+  static void Deadline(grpc::ClientContext* ctx, int ms = 30000) {
+    ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
+  }
+  static HealthCheckResponse::ServingStatus Health(int port, const std::string& service) {
+    auto stub = grpc::health::v1::Health::NewStub(Channel(port));
+    grpc::ClientContext ctx;
+    Deadline(&ctx, 5000);
+    grpc::health::v1::HealthCheckRequest req;
+    req.set_service(service);
+    HealthCheckResponse resp;
+    EXPECT_TRUE(stub->Check(&ctx, req, &resp).ok());
+    return resp.status();
+  }
+  static grpc::Status Estimate(int port, const v1::EstimateRequest& req, v1::EstimateResponse* resp,
+                               int max_mb = 64) {
+    auto stub = v1::Perception::NewStub(Channel(port, max_mb));
+    grpc::ClientContext ctx;
+    Deadline(&ctx);
+    return stub->Estimate(&ctx, req, resp);
+  }
+
+  static fs::path* root_;
+  static std::string* bundle_dir_;
+  static std::vector<SynthObject>* objects_;
+  static RenderedFrame* frame_;
+};
+fs::path* ServerTest::root_ = nullptr;
+std::string* ServerTest::bundle_dir_ = nullptr;
+std::vector<SynthObject>* ServerTest::objects_ = nullptr;
+RenderedFrame* ServerTest::frame_ = nullptr;
+
+TEST_F(ServerTest, HealthIsNotServingUntilTheBundleIsLoaded) {
+  auto server = StartServer(2, 8, /*load=*/false);
+  EXPECT_EQ(Health(server->port(), ""), HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(Health(server->port(), "scenepose.v1.Perception"), HealthCheckResponse::NOT_SERVING);
+  v1::EstimateResponse resp;
+  EXPECT_EQ(Estimate(server->port(), testing::RequestFor(frame_->frame, "early"), &resp).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
+  ASSERT_TRUE(server->LoadBundle(*bundle_dir_, {}).ok());
+  EXPECT_EQ(Health(server->port(), ""), HealthCheckResponse::SERVING);
+  EXPECT_EQ(Health(server->port(), "scenepose.v1.Perception"), HealthCheckResponse::SERVING);
+}
+
+TEST_F(ServerTest, EstimateReturnsCorrectPosesWithEchoedIds) {
+  auto server = StartServer();
+  v1::EstimateRequest req = testing::RequestFor(frame_->frame, "cam0/000123");
+  req.set_return_label_image(true);
+  v1::EstimateResponse resp;
+  const grpc::Status s = Estimate(server->port(), req, &resp);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(resp.frame_id(), "cam0/000123");
+  EXPECT_EQ(resp.timestamp().seconds(), 1765000000);
+  EXPECT_EQ(resp.bundle_id(), "itest");
+  EXPECT_EQ(resp.pipeline(), "baseline");
+  EXPECT_GT(resp.compute_ms(), 0.0);
+  ASSERT_GE(resp.detections_size(), 2);
+  std::map<int, std::vector<Vec3f>> pm;
+  for (const auto& o : *objects_) pm[o.id] = o.surface.points;
+  std::vector<Detection> dets;
+  for (const auto& d : resp.detections()) {
+    dets.push_back(DetectionFromProto(d));
+    EXPECT_GE(d.score(), 0.0f);
+    EXPECT_LE(d.score(), 1.0f);
+    // The quaternion is the same rotation as the matrix.
+    const Eigen::Quaterniond q(d.quaternion().w(), d.quaternion().x(), d.quaternion().y(), d.quaternion().z());
+    EXPECT_TRUE(q.toRotationMatrix().isApprox(dets.back().pose.linear(), 1e-6));
+    EXPECT_LE(d.box().x_min(), d.box().x_max());
+  }
+  const FrameMatch m = MatchFrame(dets, frame_->gt, pm);
+  EXPECT_GE(m.tp, static_cast<int>(frame_->gt.size()) - 1) << m.tp << "/" << frame_->gt.size();
+  ASSERT_TRUE(resp.has_label_image());
+  EXPECT_EQ(resp.label_image().labels_uint16_le().size(), 640u * 480u * 2u);
+  std::set<std::string> stages;
+  for (const auto& t : resp.timings()) stages.insert(t.stage());
+  for (const char* st : {"decode", "preprocess", "segment", "register", "labels"}) EXPECT_TRUE(stages.count(st)) << st;
+}
+
+TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
+  auto server = StartServer();
+  const v1::EstimateRequest good = testing::RequestFor(frame_->frame, "good");
+  struct Case {
+    const char* name;
+    std::function<void(v1::EstimateRequest&)> edit;
+    grpc::StatusCode code;
+    const char* says;
+  };
+  const std::vector<Case> cases = {
+      {"depth size", [](auto& r) {
+         r.mutable_frame()->mutable_depth()->set_encoding(v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+         r.mutable_frame()->mutable_depth()->set_data(std::string(1000, '\0'));
+       }, grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 2 = 614400"},
+      {"zero fx", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_fx(0); },
+       grpc::StatusCode::INVALID_ARGUMENT, "fx"},
+      {"nan fy", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_fy(std::nan("")); },
+       grpc::StatusCode::INVALID_ARGUMENT, "fy"},
+      {"zero width", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_width(0); },
+       grpc::StatusCode::INVALID_ARGUMENT, "size"},
+      {"missing depth", [](auto& r) { r.mutable_frame()->clear_depth(); },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.depth is missing"},
+      {"empty depth", [](auto& r) { r.mutable_frame()->mutable_depth()->clear_data(); },
+       grpc::StatusCode::INVALID_ARGUMENT, "depth.data is empty"},
+      {"zero scale", [](auto& r) { r.mutable_frame()->mutable_depth()->set_metres_per_unit(0); },
+       grpc::StatusCode::INVALID_ARGUMENT, "metres_per_unit"},
+      {"corrupt png", [](auto& r) { r.mutable_frame()->mutable_depth()->set_data("\x89PNG garbage"); },
+       grpc::StatusCode::INVALID_ARGUMENT, "depth PNG"},
+      {"no valid depth", [](auto& r) {
+         r.mutable_frame()->mutable_depth()->set_encoding(v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+         r.mutable_frame()->mutable_depth()->set_data(std::string(640 * 480 * 2, '\0'));
+       }, grpc::StatusCode::INVALID_ARGUMENT, "no valid"},
+      {"colour size", [](auto& r) {
+         r.mutable_frame()->mutable_color()->set_encoding(v1::ColorImage::COLOR_ENCODING_RAW_RGB8);
+         r.mutable_frame()->mutable_color()->set_data(std::string(12, '\0'));
+       }, grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 3"},
+      {"unknown object", [](auto& r) { r.add_object_ids(77); },
+       grpc::StatusCode::INVALID_ARGUMENT, "unknown object id 77"},
+      {"score threshold", [](auto& r) { r.set_score_threshold(3); },
+       grpc::StatusCode::INVALID_ARGUMENT, "score_threshold"},
+      {"workspace", [](auto& r) { r.mutable_workspace()->mutable_max_m()->set_z(-1); },
+       grpc::StatusCode::INVALID_ARGUMENT, "workspace"},
+      {"pipeline", [](auto& r) { r.set_pipeline("nope"); }, grpc::StatusCode::INVALID_ARGUMENT, "unknown pipeline"},
+  };
+  for (const auto& c : cases) {
+    v1::EstimateRequest req = good;
+    c.edit(req);
+    v1::EstimateResponse resp;
+    const grpc::Status s = Estimate(server->port(), req, &resp);
+    EXPECT_EQ(s.error_code(), c.code) << c.name << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find(c.says), std::string::npos) << c.name << ": " << s.error_message();
+  }
+  // A 100 MB message is refused by the transport before any work.
+  v1::EstimateRequest huge = good;
+  huge.mutable_frame()->mutable_color()->set_data(std::string(100u << 20, 'x'));
+  v1::EstimateResponse resp;
+  const grpc::Status s = Estimate(server->port(), huge, &resp, /*max_mb=*/256);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
+  EXPECT_FALSE(s.error_message().empty());
+  // Still serving.
+  EXPECT_TRUE(Estimate(server->port(), good, &resp).ok());
+  EXPECT_EQ(Health(server->port(), ""), HealthCheckResponse::SERVING);
+}
+
+TEST_F(ServerTest, AFullQueueAnswersResourceExhaustedAtOnce) {
+  auto server = StartServer(/*workers=*/1, /*queue=*/1);
+  auto stub = v1::Perception::NewStub(Channel(server->port()));
+  const v1::EstimateRequest req = testing::RequestFor(frame_->frame, "burst");
+  constexpr int kCalls = 6;
+  std::mutex mu;
+  std::condition_variable cv;
+  int done = 0;
+  std::vector<grpc::Status> statuses(kCalls);
+  std::vector<std::unique_ptr<grpc::ClientContext>> ctxs;
+  std::vector<v1::EstimateResponse> resps(kCalls);
+  for (int i = 0; i < kCalls; ++i) {
+    ctxs.push_back(std::make_unique<grpc::ClientContext>());
+    Deadline(ctxs.back().get(), 60000);
+    stub->async()->Estimate(ctxs.back().get(), &req, &resps[i], [&, i](grpc::Status s) {
+      std::lock_guard<std::mutex> lock(mu);
+      statuses[i] = s;
+      ++done;
+      cv.notify_all();
+    });
+  }
+  std::unique_lock<std::mutex> lock(mu);
+  cv.wait(lock, [&] { return done == kCalls; });
+  int ok = 0, exhausted = 0;
+  for (const auto& s : statuses) {
+    ok += s.ok();
+    exhausted += s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+    if (!s.ok()) {
+      EXPECT_NE(s.error_message().find("queue full"), std::string::npos) << s.error_message();
+    }
+  }
+  EXPECT_GE(ok, 1);
+  EXPECT_GE(exhausted, 1);
+  EXPECT_EQ(ok + exhausted, kCalls);
+}
+
+TEST_F(ServerTest, ListObjectsAndServerInfoDescribeTheBundle) {
+  auto server = StartServer(2, 5);
+  auto stub = v1::Perception::NewStub(Channel(server->port()));
+  grpc::ClientContext c1;
+  Deadline(&c1);
+  v1::ListObjectsResponse objects;
+  ASSERT_TRUE(stub->ListObjects(&c1, v1::ListObjectsRequest(), &objects).ok());
+  EXPECT_EQ(objects.bundle_id(), "itest");
+  ASSERT_EQ(objects.objects_size(), 4);
+  EXPECT_EQ(objects.objects(3).name(), "drill");
+  EXPECT_GT(objects.objects(3).diameter_m(), 0.2);
+  grpc::ClientContext c2;
+  Deadline(&c2);
+  v1::ServerInfo info;
+  ASSERT_TRUE(stub->GetServerInfo(&c2, v1::GetServerInfoRequest(), &info).ok());
+  EXPECT_EQ(info.workers(), 2u);
+  EXPECT_EQ(info.queue_capacity(), 5u);
+  EXPECT_EQ(info.default_pipeline(), "baseline");
+  ASSERT_EQ(info.pipelines_size(), 1);
+  EXPECT_EQ(info.recognizers(0), "orr");
+}
+
+}  // namespace
+}  // namespace scenepose
