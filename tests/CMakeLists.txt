@@ -1,6 +1,10 @@
 # Unit and integration tests. Tests that read ../shared/data skip with a message when it is
 # absent.
 set(SCENEPOSE_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared test data")
+if(NOT IS_DIRECTORY "${SCENEPOSE_SHARED_DATA}")
+  message(STATUS "scenepose: ${SCENEPOSE_SHARED_DATA} not found; tests on the real data will be "
+                 "skipped (set -DSCENEPOSE_SHARED_DATA=... to point at it)")
+endif()
 
 function(scenepose_test name)
   add_executable(${name} ${ARGN})

@@ -179,7 +179,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
 
   const float tol = static_cast<float>(options_.angle_tolerance_rad);
   const int width = scene.depth->width;
-  std::vector<Hypothesis> accepted;
+  std::vector<Hypothesis> survivors;
   for (const auto* obj : objects) {
     const float d = static_cast<float>(obj->pair_width_m);
     const float dtol = static_cast<float>(library_->options().pair_width_tolerance_m);
@@ -232,14 +232,18 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     }
     result.stats.samples += samples;
     result.stats.hypotheses += tested;
+    // First filtering within one object only (duplicates of one instance): an unrefined
+    // hypothesis of another object must not suppress this one before refinement has shown
+    // which of the two really fits.
+    std::vector<Hypothesis> mine;
     for (auto& v : per_thread)
-      for (auto& h : v) accepted.push_back(std::move(h));
+      for (auto& h : v) mine.push_back(std::move(h));
+    result.stats.accepted += static_cast<int64_t>(mine.size());
+    for (auto& h : FilterConflicts(std::move(mine), options_.max_overlap_fraction, options_.max_refined))
+      survivors.push_back(std::move(h));
   }
-  result.stats.accepted = static_cast<int64_t>(accepted.size());
 
-  // Conflict filtering, refinement of the survivors, and a final filtering of the refined.
-  std::vector<Hypothesis> survivors =
-      FilterConflicts(std::move(accepted), options_.max_overlap_fraction, options_.max_refined);
+  // Refinement of the survivors, then the conflict graph over all objects.
   std::vector<Hypothesis> refined(survivors.size());
 #pragma omp parallel for num_threads(req.threads) schedule(dynamic, 1)
   for (size_t i = 0; i < survivors.size(); ++i) {
@@ -252,7 +256,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     refined[i] = std::move(h);
   }
   std::vector<Hypothesis> final_set =
-      FilterConflicts(std::move(refined), options_.max_overlap_fraction, options_.max_refined);
+      FilterConflicts(std::move(refined), options_.max_overlap_fraction, refined.size());
 
   for (const auto& h : final_set) {
     Detection det;
