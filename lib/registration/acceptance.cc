@@ -32,22 +32,30 @@ SceneView::SceneView(const Intrinsics& k, const DepthImage& depth,
       tol_(static_cast<float>(match_tolerance_m)) {}
 
 PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
-                                   const Eigen::Isometry3f& T,
-                                   std::vector<int>* matched_pixels) const {
+                                   const Eigen::Isometry3f& T, std::vector<int>* matched_pixels,
+                                   const EarlyRejection* reject) const {
   PoseEvaluation e;
   count = std::min(count, model.size());
   const Eigen::Matrix3f R = T.linear();
   const Eigen::Vector3f t = T.translation();
   const int w = depth_.width, h = depth_.height;
   for (size_t i = 0; i < count; ++i) {
+    if (reject != nullptr && (i & 7) == 0 && i > 0) {
+      // Even if every remaining point matched, could the bounds still be met?
+      const double rest = static_cast<double>(count - i);
+      if (e.matched + rest < reject->min_score * (e.expected + rest) ||
+          e.penalty > reject->max_penalty_fraction * (e.expected + rest) ||
+          e.matched + rest < reject->min_visible_fraction * count) {
+        e.rejected_early = true;
+        return e;
+      }
+    }
     ++e.tested;
     const Eigen::Vector3f q = R * model.points[i] + t;
     if (q.z() <= 0.0f) continue;
     if ((R * model.normals[i]).dot(q) >= 0.0f) continue;  // faces away from the camera
-    const int u = static_cast<int>(std::lround(fx_ * q.x() / q.z() + cx_));
-    const int v = static_cast<int>(std::lround(fy_ * q.y() / q.z() + cy_));
-    if (u < 0 || v < 0 || u >= w || v >= h) continue;
-    const int idx = v * w + u;
+    int idx;
+    if (!PixelOf(q, w, h, &idx)) continue;
     const float zs = depth_.data[idx];
     if (!(zs > 0.0f)) continue;  // no measurement: no evidence either way
     ++e.expected;
@@ -56,6 +64,7 @@ PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
       ++e.penalty;  // the camera would have seen this point in front of the measured surface
     } else if (dz <= tol_ && Matchable(idx)) {
       ++e.matched;
+      const int u = idx % w, v = idx / w;
       // Distance to the measured surface along the model normal: the in-plane offset of the
       // pixel centre is sampling, not misfit.
       const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
@@ -80,10 +89,9 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
       const Eigen::Vector3f q = R * model.points[i] + T.translation();
       const Eigen::Vector3f nq = R * model.normals[i];
       if (q.z() <= 0.0f || nq.dot(q) >= 0.0f) continue;
-      const int u = static_cast<int>(std::lround(fx_ * q.x() / q.z() + cx_));
-      const int v = static_cast<int>(std::lround(fy_ * q.y() / q.z() + cy_));
-      if (u < 0 || v < 0 || u >= w || v >= h) continue;
-      const int idx = v * w + u;
+      int idx;
+      if (!PixelOf(q, w, h, &idx)) continue;
+      const int u = idx % w, v = idx / w;
       const float zs = depth_.data[idx];
       if (!(zs > 0.0f) || !Matchable(idx) || std::abs(q.z() - zs) > 2.0f * tol_) continue;
       const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);

@@ -37,6 +37,7 @@ struct PoseEvaluation {
   int matched = 0;   ///< expected points on an explainable measured surface
   int penalty = 0;   ///< expected points in front of the measured surface
   double sum_sq_m2 = 0.0;  ///< squared point-to-surface residuals of matched points
+  bool rejected_early = false;  ///< stopped once the EarlyRejection bounds became unreachable
 
   /// Matched / expected, higher is better.
   double score() const { return expected > 0 ? static_cast<double>(matched) / expected : 0.0; }
@@ -53,6 +54,14 @@ struct PoseEvaluation {
   }
 };
 
+/// Bounds that let Evaluate stop as soon as they can no longer be met (an exact test: the
+/// best case assumes every remaining point matches).
+struct EarlyRejection {
+  double min_score = 0.0;             ///< score() must reach this
+  double max_penalty_fraction = 1.0;  ///< penalty_fraction() must stay below this
+  double min_visible_fraction = 0.0;  ///< visible_fraction() must reach this
+};
+
 /// The depth image and masks a hypothesis is judged against. Borrowed pointers.
 class SceneView {
  public:
@@ -62,9 +71,11 @@ class SceneView {
             const std::vector<uint8_t>* explained, double match_tolerance_m);
 
   /// Evaluates the first `count` points of `model` at pose `T` (object-to-camera). When
-  /// `matched_pixels` is given, the linear pixel index of every match is appended.
+  /// `matched_pixels` is given, the linear pixel index of every match is appended. With
+  /// `reject`, stops early (rejected_early) once its bounds cannot be met.
   PoseEvaluation Evaluate(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T,
-                          std::vector<int>* matched_pixels = nullptr) const;
+                          std::vector<int>* matched_pixels = nullptr,
+                          const EarlyRejection* reject = nullptr) const;
 
   /// Projective point-to-plane ICP on the matched points (model normals): a few Gauss-Newton
   /// steps from `T`. Returns the refined pose (T itself if there were too few matches).
@@ -74,6 +85,16 @@ class SceneView {
   const Intrinsics& intrinsics() const { return k_; }
 
  private:
+  /// Linear index of the pixel whose centre is nearest the projection of q (z > 0); false
+  /// outside the image. (Truncation of x + 0.5 on the checked range: lround costs ~15 % of
+  /// recognition in callgrind.)
+  bool PixelOf(const Eigen::Vector3f& q, int w, int h, int* idx) const {
+    const float iz = 1.0f / q.z();
+    const float uf = fx_ * q.x() * iz + cx_ + 0.5f, vf = fy_ * q.y() * iz + cy_ + 0.5f;
+    if (!(uf >= 0.0f && uf < static_cast<float>(w) && vf >= 0.0f && vf < static_cast<float>(h))) return false;
+    *idx = static_cast<int>(vf) * w + static_cast<int>(uf);
+    return true;
+  }
   bool Matchable(int idx) const {
     return explainable_[idx] && (explained_ == nullptr || !(*explained_)[idx]);
   }

@@ -178,6 +178,10 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   if (P.size() < 10) return result;  // nothing left to explain is a result
 
   const float tol = static_cast<float>(options_.angle_tolerance_rad);
+  // The quick test allows twice the penalty of the full one (40 points are a noisy sample).
+  const EarlyRejection quick_bounds{options_.quick_min_score, 2.0 * options_.acceptance.max_penalty_fraction, 0.0};
+  const EarlyRejection full_bounds{options_.acceptance.min_score, options_.acceptance.max_penalty_fraction,
+                                   options_.acceptance.min_visible_fraction};
   const int width = scene.depth->width;
   std::vector<Hypothesis> survivors;
   for (const auto* obj : objects) {
@@ -212,14 +216,16 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
         for (size_t c = 0; c < cands.size(); ++c) {
           const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);
           ++tested;
-          const PoseEvaluation quick = view.Evaluate(obj->test_points, options_.quick_test_points, T);
-          if (quick.score() < options_.quick_min_score ||
-              quick.penalty_fraction() > 2.0 * options_.acceptance.max_penalty_fraction) {
+          const PoseEvaluation quick =
+              view.Evaluate(obj->test_points, options_.quick_test_points, T, nullptr, &quick_bounds);
+          if (quick.rejected_early || quick.score() < options_.quick_min_score ||
+              quick.penalty_fraction() > quick_bounds.max_penalty_fraction) {
             continue;
           }
           pixels.clear();
-          const PoseEvaluation full = view.Evaluate(obj->test_points, options_.acceptance_test_points, T, &pixels);
-          if (!full.Accepted(options_.acceptance)) continue;
+          const PoseEvaluation full = view.Evaluate(obj->test_points, options_.acceptance_test_points,
+                                                    T, &pixels, &full_bounds);
+          if (full.rejected_early || !full.Accepted(options_.acceptance)) continue;
           Hypothesis h;
           h.object = obj;
           h.pose = T;
