@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "convert.h"
+#include "core/timing.h"
 #include "eval/model_points.h"
 #include "eval/pose_metric.h"
 #include "frame_source.h"
@@ -163,9 +164,9 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
     grpc::ClientContext ctx;
     SetDeadline(&ctx, c);
     v1::EstimateResponse resp;
-    const auto t0 = std::chrono::steady_clock::now();
+    const SteadyTime t0 = Now();
     const grpc::Status s = stub->Estimate(&ctx, req, &resp);
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double ms = MsSince(t0);
     if (!s.ok()) return Fail(s, "Estimate");
     latencies.push_back(ms);
     std::vector<Detection> dets;

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "convert.h"
+#include "core/timing.h"
 
 namespace scenepose {
 
@@ -60,7 +61,7 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
                                     v1::EstimateResponse* response, grpc::ServerUnaryReactor* reactor,
                                     const std::shared_ptr<const Pipeline>& pipeline,
                                     WorkerPool::Clock::duration queued) const {
-  const auto start = std::chrono::steady_clock::now();
+  const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
   if (ctx->IsCancelled()) {
     reactor->Finish(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled while queued"));
@@ -82,8 +83,7 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
     return;
   }
   options->threads = options_.threads_per_worker;
-  const double decode_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const double decode_ms = MsSince(start);
   auto result = pipeline->Run(*frame, *options);
   if (!result.ok()) {
     spdlog::debug("Estimate {}: {}", request->frame().frame_id(), result.status().ToString());
@@ -98,8 +98,7 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   decode->set_ms(decode_ms);
   ResultToProto(*result, options->want_labels, response);
   response->set_queue_ms(queue_ms);
-  response->set_compute_ms(
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  response->set_compute_ms(MsSince(start));
   spdlog::debug("Estimate {}: {} detections, queue {:.1f} ms, compute {:.1f} ms",
                 request->frame().frame_id(), response->detections_size(), queue_ms,
                 response->compute_ms());

@@ -9,6 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "geometry/voxel_grid.h"
+#include "model/trainer.h"
+#include "synth/bop_writer.h"
 #include "registration/model_library.h"
 #include "render/virtual_scan.h"
 #include "synth/procedural_objects.h"
@@ -54,6 +56,24 @@ inline std::shared_ptr<const ModelLibrary> LibraryFor(const std::vector<SynthObj
   auto lib = ModelLibrary::Build(in, o);
   EXPECT_TRUE(lib.ok()) << lib.status();
   return lib.ok() ? *lib : nullptr;
+}
+
+/// Writes the procedural objects as a BOP models/ folder in `root`/objects and trains a
+/// baseline bundle into `root`/bundle; returns the bundle folder.
+inline std::string TrainProceduralBundle(const std::filesystem::path& root,
+                                         const std::string& bundle_id = "itest",
+                                         const std::string& version = "") {
+  std::vector<BopModelEntry> models;
+  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
+  EXPECT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
+  TrainOptions o;
+  o.objects_dir = (root / "objects").string();
+  o.out_dir = (root / "bundle").string();
+  o.bundle_id = bundle_id;
+  o.version = version;
+  auto r = TrainBaseline(o);
+  EXPECT_TRUE(r.ok()) << r.status();
+  return o.out_dir;
 }
 
 }  // namespace scenepose::testing

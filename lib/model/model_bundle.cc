@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "core/timing.h"
 #include "io/model_io.h"
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
@@ -75,7 +76,7 @@ absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size
 
 absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::string& dir_str,
                                                                      const BundleLoadOptions& lo) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const SteadyTime t0 = Now();
   const fs::path dir(dir_str);
   const fs::path manifest_path = dir / "manifest.json";
   std::ifstream in(manifest_path);
@@ -127,8 +128,7 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   if (lo.with_pcl_recognizer) {
     SP_ASSIGN_OR_RETURN(bundle->pcl_, PclObjRecRansac::Create(inputs, bundle->baseline_.pcl));
   }
-  bundle->load_ms_ =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  bundle->load_ms_ = MsSince(t0);
   return std::shared_ptr<const ModelBundle>(bundle);
 }
 

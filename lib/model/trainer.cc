@@ -11,6 +11,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "core/timing.h"
 #include "geometry/normals.h"
 #include "geometry/voxel_grid.h"
 #include "io/bop_dataset.h"
@@ -110,7 +111,7 @@ absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const Su
 }
 
 absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const SteadyTime t0 = Now();
   if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
   SP_RETURN_IF_ERROR(o.settings.preprocess.Validate());
   SP_RETURN_IF_ERROR(o.settings.library.Validate());
@@ -162,7 +163,7 @@ absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
   }
   SP_RETURN_IF_ERROR(ModelBundle::Load(o.out_dir).status());
   report.objects = static_cast<int>(sources.size());
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.seconds = MsSince(t0) / 1e3;
   return report;
 }
 

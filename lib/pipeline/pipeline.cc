@@ -5,16 +5,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "core/timing.h"
 #include "pipeline/preprocess.h"
 #include "render/rasterizer.h"
 
 namespace scenepose {
-namespace {
-double MsSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-}
-}  // namespace
-
 absl::Status PipelineRequest::Validate() const {
   if (!(score_threshold >= 0.0 && score_threshold <= 1.0)) {
     return absl::InvalidArgumentError(absl::StrCat("score_threshold ", score_threshold, "; expected [0, 1]"));
@@ -50,7 +45,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   PipelineResult out;
   out.pipeline = name;
 
-  auto t = std::chrono::steady_clock::now();
+  auto t = Now();
   PreprocessOptions po = s.preprocess;
   po.workspace = req.workspace;
   po.normals.threads = req.threads;
@@ -58,7 +53,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   out.timings.push_back({"preprocess", MsSince(t)});
   out.timings.push_back({"segment", 0.0});  // baseline: no segmentation (NS)
 
-  t = std::chrono::steady_clock::now();
+  t = Now();
   RecognitionRequest rr;
   rr.object_ids = req.object_ids;
   rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
@@ -75,7 +70,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
     out.detections.push_back(std::move(d));
   }
   if (req.want_labels) {
-    t = std::chrono::steady_clock::now();
+    t = Now();
     SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(*bundle_, out.detections, frame.intrinsics,
                                                          frame.depth, s.label_tolerance_m));
     out.timings.push_back({"labels", MsSince(t)});

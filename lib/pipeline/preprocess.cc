@@ -3,14 +3,9 @@
 #include <chrono>
 
 #include "core/status_macros.h"
+#include "core/timing.h"
 
 namespace scenepose {
-namespace {
-double MsSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-}
-}  // namespace
-
 absl::Status PreprocessOptions::Validate() const {
   SP_RETURN_IF_ERROR(plane.Validate());
   SP_RETURN_IF_ERROR(voxel.Validate());
@@ -32,7 +27,7 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
   s.depth = frame.depth;
   SP_ASSIGN_OR_RETURN(s.cloud, BackProject(frame.depth, frame.intrinsics));
 
-  auto t = std::chrono::steady_clock::now();
+  auto t = Now();
   std::vector<int> candidates;  // pixel indices inside the workspace
   for (size_t i = 0; i < s.cloud.points.size(); ++i) {
     if (!s.cloud.valid(i)) continue;
@@ -52,14 +47,14 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
   for (int i : kept_pixels) s.explainable[i] = 1;
   s.plane_ms = MsSince(t);
 
-  t = std::chrono::steady_clock::now();
+  t = Now();
   OrientedPoints fg;
   fg.points.reserve(kept_pixels.size());
   for (int i : kept_pixels) fg.points.push_back(s.cloud.points[i]);
   SP_ASSIGN_OR_RETURN(VoxelGridResult vox, VoxelDownsample(fg, o.voxel));
   s.voxel_ms = MsSince(t);
 
-  t = std::chrono::steady_clock::now();
+  t = Now();
   s.points.points = std::move(vox.cloud.points);
   SP_ASSIGN_OR_RETURN(s.points.normals, EstimateNormals(s.points.points, o.normals));
   KeepWithNormals(&s.points);

@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "core/timing.h"
 
 namespace scenepose {
 namespace {
@@ -146,7 +147,7 @@ int ObjRecRansac::SampleCount(size_t scene_points) const {
 
 absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene& scene,
                                                           const RecognitionRequest& req) const {
-  const auto t0 = std::chrono::steady_clock::now();
+  const SteadyTime t0 = Now();
   SP_RETURN_IF_ERROR(options_.Validate());
   SP_RETURN_IF_ERROR(scene.Validate());
   if (req.threads < 1) return absl::InvalidArgumentError("recognition threads must be >= 1");
@@ -288,8 +289,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   }
   std::stable_sort(result.detections.begin(), result.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
-  result.stats.ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  result.stats.ms = MsSince(t0);
   return result;
 }
 

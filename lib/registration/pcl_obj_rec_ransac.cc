@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "core/timing.h"
 #include "geometry/voxel_grid.h"
 
 namespace scenepose {
@@ -100,7 +101,7 @@ absl::StatusOr<std::unique_ptr<PclObjRecRansac>> PclObjRecRansac::Create(
 
 absl::StatusOr<RecognitionResult> PclObjRecRansac::Recognize(const RecognitionScene& scene,
                                                              const RecognitionRequest& req) const {
-  const auto t0 = std::chrono::steady_clock::now();
+  const SteadyTime t0 = Now();
   SP_RETURN_IF_ERROR(scene.Validate());
   for (int id : req.object_ids) {
     bool known = false;
@@ -155,7 +156,7 @@ absl::StatusOr<RecognitionResult> PclObjRecRansac::Recognize(const RecognitionSc
   }
   std::stable_sort(result.detections.begin(), result.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
-  result.stats.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  result.stats.ms = MsSince(t0);
   return result;
 }
 

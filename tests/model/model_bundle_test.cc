@@ -21,17 +21,7 @@ class ModelBundleTest : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = new fs::path(fs::temp_directory_path() / ("scenepose_bundle_" + std::to_string(::getpid())));
     fs::remove_all(*root_);
-    std::vector<BopModelEntry> models;
-    for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
-    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
-    TrainOptions o;
-    o.objects_dir = (*root_ / "objects").string();
-    o.out_dir = (*root_ / "bundle").string();
-    o.bundle_id = "unit";
-    o.version = "1";
-    auto r = TrainBaseline(o);
-    ASSERT_TRUE(r.ok()) << r.status();
-    EXPECT_EQ(r->objects, 4);
+    testing::TrainProceduralBundle(*root_, "unit", "1");
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);

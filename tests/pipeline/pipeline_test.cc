@@ -5,8 +5,6 @@
 #include <gtest/gtest.h>
 
 #include "eval/pose_metric.h"
-#include "model/trainer.h"
-#include "synth/bop_writer.h"
 #include "test_support.h"
 
 namespace scenepose {
@@ -18,14 +16,8 @@ class PipelineTest : public ::testing::Test {
   static void SetUpTestSuite() {
     const fs::path root = fs::temp_directory_path() / ("scenepose_pipeline_" + std::to_string(::getpid()));
     fs::remove_all(root);
-    std::vector<BopModelEntry> models;
-    for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
-    ASSERT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
-    TrainOptions o;
-    o.objects_dir = (root / "objects").string();
-    o.out_dir = (root / "bundle").string();
-    ASSERT_TRUE(TrainBaseline(o).ok());
-    auto b = ModelBundle::Load(o.out_dir);
+    const std::string dir = testing::TrainProceduralBundle(root);
+    auto b = ModelBundle::Load(dir);
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
     objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());

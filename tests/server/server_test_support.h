@@ -8,25 +8,9 @@
 #include <gtest/gtest.h>
 
 #include "convert.h"
-#include "model/trainer.h"
-#include "synth/bop_writer.h"
 #include "test_support.h"
 
 namespace scenepose::testing {
-
-/// Trains a bundle of the procedural objects into `root`/bundle and returns its folder.
-inline std::string TrainProceduralBundle(const std::filesystem::path& root) {
-  std::vector<BopModelEntry> models;
-  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
-  EXPECT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
-  TrainOptions o;
-  o.objects_dir = (root / "objects").string();
-  o.out_dir = (root / "bundle").string();
-  o.bundle_id = "itest";
-  auto r = TrainBaseline(o);
-  EXPECT_TRUE(r.ok()) << r.status();
-  return o.out_dir;
-}
 
 inline RenderedFrame RenderScene(const std::vector<SynthObject>& objects, uint64_t seed) {
   SceneGeneratorOptions so;
