@@ -76,6 +76,26 @@ PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
   return e;
 }
 
+Detection SceneView::Describe(int object_id, const std::string& name, const OrientedPoints& model,
+                              const Eigen::Isometry3f& T) const {
+  Detection d;
+  d.object_id = object_id;
+  d.object_name = name;
+  d.pose = T.cast<double>();
+  const PoseEvaluation e = Evaluate(model, model.size(), T, &d.pixels);
+  d.score = e.score();
+  d.fit_error_m = e.rms_m();
+  d.visible_fraction = e.visible_fraction();
+  const int w = depth_.width;
+  for (int idx : d.pixels) {
+    const int u = idx % w, v = idx / w;
+    d.box = d.box.empty() ? PixelBox{u, v, u, v}
+                          : PixelBox{std::min(d.box.x_min, u), std::min(d.box.y_min, v),
+                                     std::max(d.box.x_max, u), std::max(d.box.y_max, v)};
+  }
+  return d;
+}
+
 Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Isometry3f& T0,
                                     int iterations) const {
   Eigen::Isometry3f T = T0;

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "absl/status/status.h"
+#include "core/detection.h"
 #include "core/geometry_types.h"
 #include "core/image.h"
 #include "core/intrinsics.h"
@@ -81,6 +82,11 @@ class SceneView {
   /// steps from `T`. Returns the refined pose (T itself if there were too few matches).
   Eigen::Isometry3f Refine(const OrientedPoints& model, const Eigen::Isometry3f& T,
                            int iterations) const;
+
+  /// A detection of `model` at `T`: its evaluation on all points as score, fit and visible
+  /// fraction, and the matched pixels with their box.
+  Detection Describe(int object_id, const std::string& name, const OrientedPoints& model,
+                     const Eigen::Isometry3f& T) const;
 
   const Intrinsics& intrinsics() const { return k_; }
 

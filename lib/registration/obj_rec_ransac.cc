@@ -266,26 +266,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
       FilterConflicts(std::move(refined), options_.max_overlap_fraction, refined.size());
 
   for (const auto& h : final_set) {
-    Detection det;
-    det.object_id = h.object->id;
-    det.object_name = h.object->name;
-    det.pose = h.pose.cast<double>();
-    det.score = h.eval.score();
-    det.fit_error_m = h.eval.rms_m();
-    det.visible_fraction = h.eval.visible_fraction();
-    std::vector<int> pixels;
-    view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
-    for (int idx : pixels) {
-      const int u = idx % width, v = idx / width;
-      if (det.box.empty()) {
-        det.box = {u, v, u, v};
-      } else {
-        det.box = {std::min(det.box.x_min, u), std::min(det.box.y_min, v),
-                   std::max(det.box.x_max, u), std::max(det.box.y_max, v)};
-      }
-    }
-    det.pixels = std::move(pixels);
-    result.detections.push_back(std::move(det));
+    result.detections.push_back(view.Describe(h.object->id, h.object->name, h.object->test_points, h.pose));
   }
   std::stable_sort(result.detections.begin(), result.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });

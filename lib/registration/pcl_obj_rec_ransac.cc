@@ -135,23 +135,7 @@ absl::StatusOr<RecognitionResult> PclObjRecRansac::Recognize(const RecognitionSc
       for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = o.rigid_transform_[i];
       for (int i = 0; i < 3; ++i) T.translation()[i] = o.rigid_transform_[9 + i] / kMm;
       if (!T.matrix().allFinite()) continue;
-      std::vector<int> pixels;
-      const PoseEvaluation ev = view.Evaluate(e.test_points, e.test_points.size(), T, &pixels);
-      Detection d;
-      d.object_id = e.id;
-      d.object_name = e.name;
-      d.pose = T.cast<double>();
-      d.score = ev.score();
-      d.fit_error_m = ev.rms_m();
-      d.visible_fraction = ev.visible_fraction();
-      for (int idx : pixels) {
-        const int u = idx % scene.depth->width, v = idx / scene.depth->width;
-        d.box = d.box.empty() ? PixelBox{u, v, u, v}
-                              : PixelBox{std::min(d.box.x_min, u), std::min(d.box.y_min, v),
-                                         std::max(d.box.x_max, u), std::max(d.box.y_max, v)};
-      }
-      d.pixels = std::move(pixels);
-      result.detections.push_back(std::move(d));
+      result.detections.push_back(view.Describe(e.id, e.name, e.test_points, T));
     }
   }
   std::stable_sort(result.detections.begin(), result.detections.end(),

@@ -1,4 +1,5 @@
 #include "registration/obj_rec_ransac.h"
+#include "registration/pcl_obj_rec_ransac.h"
 
 #include <random>
 
@@ -29,7 +30,7 @@ Frame RenderAlone(const SynthObject& obj, const Eigen::Isometry3d& pose) {
   return f;
 }
 
-absl::StatusOr<RecognitionResult> Recognize(const ObjRecRansac& orr, const Frame& f,
+absl::StatusOr<RecognitionResult> Recognize(const Recognizer& orr, const Frame& f,
                                             std::vector<int> ids, uint64_t seed,
                                             bool remove_plane = true) {
   PreprocessOptions po;
@@ -138,6 +139,43 @@ TEST_F(ObjRecRansacTest, UnknownObjectIdIsInvalid) {
   T.translation().z() = 0.7;
   auto res = Recognize(orr, RenderAlone(objects_->front(), T), {999}, 1, false);
   EXPECT_EQ(res.status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace scenepose
+
+namespace scenepose {
+namespace {
+
+// PCL's port behind the same interface. It seeds itself from the clock, so runs differ; the
+// test asserts the contract (status codes, score range) and that it finds a lone object in
+// at least 2 of 5 runs (it did in 2-3 of 3 runs in each of four trials here, so a failure of
+// this bound means the port or our wrapper broke, not bad luck: about 0.2 % at p = 0.85).
+TEST(PclObjRecRansacTest, FindsALoneObjectThroughTheSameInterface) {
+  const auto objects = testing::ProceduralSynthObjects();
+  std::vector<ModelInput> in;
+  for (const auto& s : objects) in.push_back({s.id, s.name, s.surface, 0.0});
+  auto pcl = PclObjRecRansac::Create(in, {});
+  ASSERT_TRUE(pcl.ok()) << pcl.status();
+  const SynthObject& drill = objects[3];
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
+  const Frame f = RenderAlone(drill, T);
+  int found = 0;
+  for (int run = 0; run < 5; ++run) {
+    auto res = Recognize(**pcl, f, {drill.id}, 1, /*remove_plane=*/false);
+    ASSERT_TRUE(res.ok()) << res.status();
+    for (const auto& d : res->detections) {
+      EXPECT_GE(d.score, 0.0);
+      EXPECT_LE(d.score, 1.0);
+    }
+    if (!res->detections.empty() && PoseCorrect(res->detections.front().pose, T, drill.surface.points)) ++found;
+  }
+  std::printf("PCL ObjRecRANSAC found the lone drill in %d of 5 runs\n", found);
+  EXPECT_GE(found, 2);
+  auto bad = Recognize(**pcl, f, {999}, 1, false);
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
