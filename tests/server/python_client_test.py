@@ -130,6 +130,39 @@ class PythonClientTest(unittest.TestCase):
                     break
         self.assertGreaterEqual(near, len(gt) - 1, f"{near} of {len(gt)} found within 2 cm")
 
+    def test_cpp_client_cli_json_contract(self):
+        """scenepose-client (the C++ CLI) against the same server: health, then --json lines."""
+        b = ARGS.bin_dir
+        health = subprocess.run([f"{b}/scenepose-client", "--server", self.addr, "health"],
+                                capture_output=True, text=True, timeout=60)
+        self.assertEqual(health.returncode, 0, health.stderr)
+        self.assertEqual(health.stdout.strip(), "SERVING")
+        out = subprocess.run([f"{b}/scenepose-client", "--server", self.addr, "--deadline-ms", "60000",
+                              "estimate", "--dataset", f"{self.work}/ds", "--json",
+                              "--csv", f"{self.work}/results.csv"],
+                             capture_output=True, text=True, timeout=300)
+        self.assertEqual(out.returncode, 0, out.stderr)
+        lines = [json.loads(l) for l in out.stdout.splitlines() if l.strip()]
+        self.assertEqual(len(lines), 1)
+        frame = lines[0]
+        for key in ("scene_id", "im_id", "detections", "timings_ms", "eval"):
+            self.assertIn(key, frame)
+        self.assertEqual((frame["scene_id"], frame["im_id"]), (1, 0))
+        self.assertEqual(set(frame["eval"]), {"tp", "predictions", "gt"})
+        self.assertGreaterEqual(frame["eval"]["tp"], frame["eval"]["gt"] - 1)
+        for d in frame["detections"]:
+            self.assertEqual(len(d["R"]), 9)
+            self.assertEqual(len(d["t_m"]), 3)
+            self.assertIn("object_id", d)
+            self.assertIn("score", d)
+        self.assertIn("register", frame["timings_ms"])
+        with open(f"{self.work}/results.csv") as f:
+            rows = f.read().splitlines()
+        self.assertEqual(rows[0], "scene_id,im_id,obj_id,score,R,t,time")
+        self.assertEqual(len(rows) - 1, len(frame["detections"]))
+        # The summary line goes to stderr in --json mode.
+        self.assertRegex(out.stderr, r"estimate: \d+/\d+ poses correct, precision [0-9.]+, recall [0-9.]+, median \d+ ms/frame")
+
     def test_bad_input_is_invalid_argument(self):
         req, _ = self.frame_request()
         req.frame.depth_intrinsics.fx = 0
