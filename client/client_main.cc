@@ -119,23 +119,83 @@ absl::StatusOr<FrameSource> OpenSource(const EstimateFlags& f) {
   return absl::InvalidArgumentError("estimate needs --dataset, --pcd or --depth");
 }
 
+absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const EstimateFlags& f) {
+  v1::EstimateRequest req;
+  FrameEncoding enc;
+  enc.color = f.color_encoding;
+  if (auto s = FrameToProto(frame, enc, req.mutable_frame()); !s.ok()) return s;
+  for (int id : f.object_ids) req.add_object_ids(id);
+  req.set_score_threshold(f.score_threshold);
+  req.set_max_instances_per_object(f.max_instances);
+  req.set_return_label_image(f.labels);
+  req.set_seed(f.seed);
+  req.set_recognizer(f.recognizer);
+  return req;
+}
+
+json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
+               const std::optional<FrameMatch>& match) {
+  json timings = json::object();
+  for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
+  json j = {{"scene_id", sf.scene_id}, {"im_id", sf.im_id}, {"frame_id", resp.frame_id()},
+            {"latency_ms", ms}, {"timings_ms", timings}, {"detections", json::array()}};
+  for (const auto& d : resp.detections()) {
+    j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
+                               {"score", d.score()},
+                               {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
+                               {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
+                               {"fit_error_m", d.fit_error_m()}});
+  }
+  if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
+  return j;
+}
+
+/// One table block per frame: the detections (correct / wrong when there is ground truth),
+/// then the ground truth nobody found.
+void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
+                     const std::vector<Detection>& dets, const std::optional<FrameMatch>& match,
+                     const std::map<int, EvalModel>& models) {
+  const std::string found =
+      match ? ", " + std::to_string(match->tp) + "/" + std::to_string(match->gt) + " ground truth found" : "";
+  std::fprintf(out, "frame %s: %d detections%s, %.0f ms (server compute %.0f ms)\n", resp.frame_id().c_str(),
+               resp.detections_size(), found.c_str(), ms, resp.compute_ms());
+  for (size_t k = 0; k < dets.size(); ++k) {
+    const auto& d = dets[k];
+    const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
+    std::fprintf(out, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  fit %.1f mm  %s\n", d.object_id,
+                 d.object_name.c_str(), d.score, d.pose.translation().x(), d.pose.translation().y(),
+                 d.pose.translation().z(), d.fit_error_m * 1e3, verdict);
+  }
+  if (!match) return;
+  std::vector<char> matched(sf.gt.size(), 0);
+  for (int g : match->matched_gt)
+    if (g >= 0) matched[g] = 1;
+  for (size_t g = 0; g < sf.gt.size(); ++g) {
+    if (matched[g]) continue;
+    const auto& gt = sf.gt[g];
+    const auto it = models.find(gt.object_id);
+    std::fprintf(out, "  %3d %-12s missed       t = (%+.3f, %+.3f, %+.3f) m  visible %.0f %%\n", gt.object_id,
+                 it != models.end() ? it->second.name.c_str() : "?", gt.pose.translation().x(),
+                 gt.pose.translation().y(), gt.pose.translation().z(), 100 * std::max(0.0, gt.visib_fract));
+  }
+}
+
 int RunEstimate(const Common& c, const EstimateFlags& f) {
   auto source = OpenSource(f);
   if (!source.ok()) {
     std::fprintf(stderr, "%s\n", source.status().ToString().c_str());
     return 2;
   }
-  std::map<int, std::vector<Vec3f>> eval_points;
   std::map<int, EvalModel> eval_models;
   if (!source->models_dir().empty()) {
     auto m = LoadEvalModels(source->models_dir());
     if (m.ok()) {
-      eval_models = *m;
-      eval_points = PointsOf(eval_models);
+      eval_models = *std::move(m);
     } else {
       std::fprintf(stderr, "no evaluation (models unreadable): %s\n", m.status().ToString().c_str());
     }
   }
+  const std::map<int, std::vector<Vec3f>> eval_points = PointsOf(eval_models);
   auto stub = v1::Perception::NewStub(Connect(c));
   std::vector<BopResult> csv_rows;
   std::vector<double> latencies;
@@ -148,24 +208,16 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
       std::fprintf(stderr, "%s\n", sf.status().ToString().c_str());
       return 2;
     }
-    v1::EstimateRequest req;
-    FrameEncoding enc;
-    enc.color = f.color_encoding;
-    if (auto s = FrameToProto(sf->frame, enc, req.mutable_frame()); !s.ok()) {
-      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+    auto req = BuildRequest(sf->frame, f);
+    if (!req.ok()) {
+      std::fprintf(stderr, "%s\n", req.status().ToString().c_str());
       return 2;
     }
-    for (int id : f.object_ids) req.add_object_ids(id);
-    req.set_score_threshold(f.score_threshold);
-    req.set_max_instances_per_object(f.max_instances);
-    req.set_return_label_image(f.labels);
-    req.set_seed(f.seed);
-    req.set_recognizer(f.recognizer);
     grpc::ClientContext ctx;
     SetDeadline(&ctx, c);
     v1::EstimateResponse resp;
     const SteadyTime t0 = Now();
-    const grpc::Status s = stub->Estimate(&ctx, req, &resp);
+    const grpc::Status s = stub->Estimate(&ctx, *req, &resp);
     const double ms = MsSince(t0);
     if (!s.ok()) return Fail(s, "Estimate");
     latencies.push_back(ms);
@@ -177,46 +229,9 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
       pr.Add(*match);
       evaluated = true;
     }
-    json timings = json::object();
-    for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
-    if (f.json) {
-      json j = {{"scene_id", sf->scene_id}, {"im_id", sf->im_id}, {"frame_id", resp.frame_id()},
-                {"latency_ms", ms}, {"timings_ms", timings}, {"detections", json::array()}};
-      for (const auto& d : resp.detections()) {
-        j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
-                                   {"score", d.score()},
-                                   {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
-                                   {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
-                                   {"fit_error_m", d.fit_error_m()}});
-      }
-      if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
-      std::printf("%s\n", j.dump().c_str());
-    }
-    std::fprintf(table, "frame %s: %d detections%s, %.0f ms (server compute %.0f ms)\n",
-                 resp.frame_id().c_str(), resp.detections_size(),
-                 match ? (", " + std::to_string(match->tp) + "/" + std::to_string(match->gt) + " ground truth found").c_str() : "",
-                 ms, resp.compute_ms());
-    for (size_t k = 0; k < dets.size(); ++k) {
-      const auto& d = dets[k];
-      const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
-      std::fprintf(table, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  fit %.1f mm  %s\n",
-                   d.object_id, d.object_name.c_str(), d.score, d.pose.translation().x(),
-                   d.pose.translation().y(), d.pose.translation().z(), d.fit_error_m * 1e3, verdict);
-      csv_rows.push_back({sf->scene_id, sf->im_id, d.object_id, d.score, d.pose, ms / 1e3});
-    }
-    if (match) {
-      std::vector<char> found(sf->gt.size(), 0);
-      for (int g : match->matched_gt)
-        if (g >= 0) found[g] = 1;
-      for (size_t g = 0; g < sf->gt.size(); ++g) {
-        if (found[g]) continue;
-        const auto& gt = sf->gt[g];
-        const std::string name = eval_models.count(gt.object_id) ? eval_models[gt.object_id].name : "?";
-        std::fprintf(table, "  %3d %-12s missed       t = (%+.3f, %+.3f, %+.3f) m  visible %.0f %%\n",
-                     gt.object_id, name.c_str(), gt.pose.translation().x(), gt.pose.translation().y(),
-                     gt.pose.translation().z(), 100 * std::max(0.0, gt.visib_fract));
-      }
-    }
+    if (f.json) std::printf("%s\n", FrameJson(*sf, resp, ms, match).dump().c_str());
+    PrintFrameTable(table, *sf, resp, ms, dets, match, eval_models);
+    for (const auto& d : dets) csv_rows.push_back({sf->scene_id, sf->im_id, d.object_id, d.score, d.pose, ms / 1e3});
   }
   if (!f.csv.empty()) {
     if (auto s = WriteBopResultsCsv(f.csv, csv_rows); !s.ok()) {
@@ -224,9 +239,8 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
       return 2;
     }
   }
-  std::vector<double> sorted = latencies;
-  std::sort(sorted.begin(), sorted.end());
-  const double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  std::sort(latencies.begin(), latencies.end());
+  const double median = latencies.empty() ? 0.0 : latencies[latencies.size() / 2];
   if (evaluated) {
     std::fprintf(table, "%s: %d/%d poses correct, precision %.3f, recall %.3f, median %.0f ms/frame\n",
                  f.label.c_str(), pr.tp, pr.gt, pr.precision(), pr.recall(), median);
