@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
-cmake --preset release > /dev/null
+cmake --preset release > /dev/null 2>&1 || cmake --preset release  # quiet unless it fails
 cmake --build --preset release -j "$(nproc)"
 
 BIN=build/bin
