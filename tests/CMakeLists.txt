@@ -27,6 +27,12 @@ scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
 
+# The proto <-> lib boundary.
+add_executable(convert_test server/convert_test.cc)
+target_link_libraries(convert_test PRIVATE scenepose_convert GTest::gtest_main)
+target_compile_options(convert_test PRIVATE ${SCENEPOSE_WARNINGS})
+gtest_discover_tests(convert_test DISCOVERY_TIMEOUT 60)
+
 # Loopback integration tests of the service (in-process server, C++ stubs).
 add_executable(server_test server/server_test.cc)
 target_link_libraries(server_test PRIVATE scenepose_service GTest::gtest_main)

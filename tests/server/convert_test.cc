@@ -1,0 +1,126 @@
+// The wire <-> lib boundary: round trips of every depth and colour encoding, registration of
+// colour from another camera, and the status mapping.
+#include "convert.h"
+
+#include <gtest/gtest.h>
+
+#include "io/image_io.h"
+
+namespace scenepose {
+namespace {
+namespace v1 = ::scenepose::v1;
+
+Frame TestFrame() {
+  Frame f;
+  f.frame_id = "f1";
+  f.timestamp_s = 12.5;
+  f.intrinsics = Intrinsics{500, 500, 31.5, 23.5, 64, 48};
+  f.depth = DepthImage(64, 48);
+  f.color = ColorImage(64, 48);
+  for (int v = 0; v < 48; ++v)
+    for (int u = 0; u < 64; ++u) {
+      f.depth.at(u, v) = 0.5f + 0.001f * (u + v);
+      f.color.at(u, v) = Rgb8{static_cast<uint8_t>(4 * u), static_cast<uint8_t>(5 * v), 77};
+    }
+  return f;
+}
+
+TEST(ConvertTest, EveryEncodingRoundTrips) {
+  const Frame f = TestFrame();
+  for (bool png : {true, false}) {
+    for (const char* color : {"png", "raw", "jpeg", "none"}) {
+      FrameEncoding enc;
+      enc.depth_png = png;
+      enc.color = color;
+      v1::Frame wire;
+      ASSERT_TRUE(FrameToProto(f, enc, &wire).ok());
+      auto back = FrameFromProto(wire);
+      ASSERT_TRUE(back.ok()) << back.status();
+      EXPECT_EQ(back->frame_id, "f1");
+      EXPECT_DOUBLE_EQ(back->timestamp_s, 12.5);
+      for (size_t i = 0; i < f.depth.size(); ++i) ASSERT_NEAR(back->depth.data[i], f.depth.data[i], 5e-4);
+      if (std::string(color) == "none") {
+        EXPECT_TRUE(back->color.empty());
+      } else if (std::string(color) == "jpeg") {
+        EXPECT_NEAR(back->color.at(40, 30).r, 160, 12);  // lossy
+      } else {
+        EXPECT_EQ(back->color.data, f.color.data) << color;
+      }
+    }
+  }
+}
+
+TEST(ConvertTest, RegistersColourFromAnotherCamera) {
+  const Frame f = TestFrame();
+  v1::Frame wire;
+  FrameEncoding enc;
+  enc.color = "none";
+  ASSERT_TRUE(FrameToProto(f, enc, &wire).ok());
+  // A colour camera with twice the resolution, 1 cm to the right of the depth camera:
+  // depth pixel u at depth z lands at colour column 2 u + 0.5 - 10 / z.
+  const Intrinsics ck{1000, 1000, 63.5, 47.5, 128, 96};
+  ColorImage big(128, 96);
+  for (int v = 0; v < 96; ++v)
+    for (int u = 0; u < 128; ++u) big.at(u, v) = Rgb8{static_cast<uint8_t>(u), static_cast<uint8_t>(v), 0};
+  v1::ColorImage* c = wire.mutable_color();
+  c->set_encoding(v1::ColorImage::COLOR_ENCODING_PNG);
+  c->set_data(*EncodeColorImage(big));
+  c->mutable_intrinsics()->set_fx(ck.fx);
+  c->mutable_intrinsics()->set_fy(ck.fy);
+  c->mutable_intrinsics()->set_cx(ck.cx);
+  c->mutable_intrinsics()->set_cy(ck.cy);
+  c->mutable_intrinsics()->set_width(128);
+  c->mutable_intrinsics()->set_height(96);
+  for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) c->mutable_depth_to_color()->add_rotation(r);
+  c->mutable_depth_to_color()->mutable_translation_m()->set_x(-0.01);  // colour camera at +1 cm
+  auto back = FrameFromProto(wire);
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_EQ(back->color.width, 64);
+  int checked = 0;
+  for (int v = 5; v < 40; v += 7) {
+    for (int u = 5; u < 50; u += 9) {
+      const Eigen::Vector3d p = f.intrinsics.BackProject(u, v, f.depth.at(u, v)) + Eigen::Vector3d(-0.01, 0, 0);
+      const Eigen::Vector2d uv = ck.Project(p);
+      const int cu = static_cast<int>(std::lround(uv.x())), cv = static_cast<int>(std::lround(uv.y()));
+      if (!big.Contains(cu, cv)) {
+        EXPECT_EQ(back->color.at(u, v), (Rgb8{0, 0, 0})) << "outside the colour image";
+        continue;
+      }
+      ++checked;
+      EXPECT_EQ(back->color.at(u, v).r, cu) << u << "," << v;
+      EXPECT_EQ(back->color.at(u, v).g, cv);
+    }
+  }
+  EXPECT_GT(checked, 10);
+  // A rotation that is not a rotation is refused.
+  c->mutable_depth_to_color()->set_rotation(0, 2.0);
+  EXPECT_EQ(FrameFromProto(wire).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ConvertTest, RequestOptionsAndStatusMapping) {
+  v1::EstimateRequest r;
+  r.add_object_ids(3);
+  r.set_score_threshold(0.25f);
+  r.set_max_instances_per_object(2);
+  r.mutable_workspace()->mutable_min_m()->set_z(0.2);
+  r.mutable_workspace()->mutable_max_m()->set_x(1);
+  r.mutable_workspace()->mutable_max_m()->set_y(1);
+  r.mutable_workspace()->mutable_max_m()->set_z(2);
+  r.mutable_workspace()->mutable_min_m()->set_x(-1);
+  r.mutable_workspace()->mutable_min_m()->set_y(-1);
+  auto o = RequestFromProto(r);
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->object_ids, std::vector<int>{3});
+  EXPECT_FLOAT_EQ(o->score_threshold, 0.25f);
+  ASSERT_TRUE(o->workspace.has_value());
+  EXPECT_FLOAT_EQ(o->workspace->min.z(), 0.2f);
+  r.set_score_threshold(std::nanf(""));
+  EXPECT_EQ(RequestFromProto(r).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ToGrpcStatus(absl::InvalidArgumentError("x")).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(ToGrpcStatus(absl::ResourceExhaustedError("x")).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(ToGrpcStatus(absl::NotFoundError("x")).error_message(), "x");
+  EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
+}
+
+}  // namespace
+}  // namespace scenepose
