@@ -19,9 +19,15 @@ add_library(scenepose_lib STATIC
   render/rasterizer.cc
   render/virtual_scan.cc
   synth/bop_writer.cc
+  synth/environments.cc
+  synth/hand_tools.cc
+  synth/household_objects.cc
   synth/mesh_builder.cc
   synth/procedural_objects.cc
   synth/scene_generator.cc
+  synth/sensor_model.cc
+  synth/textures.cc
+  synth/training_views.cc
   registration/acceptance.cc
   registration/model_library.cc
   registration/obj_rec_ransac.cc

@@ -12,9 +12,9 @@ BIN=build/bin
 WORK=build/demo
 rm -rf "$WORK"
 mkdir -p "$WORK"
-"$BIN/scenepose-synth" --log-level warn objects --out "$WORK/objects"
+"$BIN/scenepose-synth" --log-level warn objects --set demo --out "$WORK/objects"
 "$BIN/scenepose-synth" --log-level warn scenes --objects "$WORK/objects" --out "$WORK/dataset" \
-  --scenes 4 --frames 3 --min-objects 3 --max-objects 5 --seed 2026 --depth-noise 0.0015
+  --preset table --scenes 4 --frames 3 --seed 2026
 rm -rf models/demo
 "$BIN/scenepose-train" --log-level warn --pipeline baseline --objects "$WORK/objects" \
   --out models/demo --bundle-id demo

@@ -64,7 +64,7 @@ inline std::string TrainProceduralBundle(const std::filesystem::path& root,
                                          const std::string& bundle_id = "itest",
                                          const std::string& version = "") {
   std::vector<BopModelEntry> models;
-  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, {}});
+  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
   EXPECT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
   TrainOptions o;
   o.objects_dir = (root / "objects").string();

@@ -1,6 +1,8 @@
-// scenepose-synth: the project's procedural objects and synthetic cluttered BOP datasets.
-//   scenepose-synth objects --out DIR [--set all|ln66|tools]
-//   scenepose-synth scenes --objects DIR --out DIR [--scenes N] [--frames M] [--seed S] ...
+// scenepose-synth: the project's procedural objects, synthetic cluttered BOP datasets like the
+// papers' (ln66 | jhuscene | textured | table), and training views.
+//   scenepose-synth objects --set ln66|jhuscene|textured|all --out DIR
+//   scenepose-synth scenes --preset P --objects DIR --out DIR --scenes N --frames M --seed S
+//   scenepose-synth views --objects DIR --out DIR
 #include <filesystem>
 
 #include <spdlog/spdlog.h>
@@ -8,6 +10,7 @@
 #include "io/bop_dataset.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
+#include "synth/training_views.h"
 #include "tool_common.h"
 
 namespace fs = std::filesystem;
@@ -15,110 +18,187 @@ using namespace scenepose;
 
 namespace {
 
+int Error(const absl::Status& s) {
+  spdlog::error("{}", s.ToString());
+  return 1;
+}
+
 int RunObjects(const std::string& set, const std::string& out) {
+  auto objects = ProceduralObjects(set);
+  if (!objects.ok()) return Error(objects.status());
   std::vector<BopModelEntry> models;
-  for (const auto& p : ProceduralObjectSet()) {
-    const bool in_set = set == "all" || (set == "ln66" && (p.name == "link" || p.name == "node")) ||
-                        (set == "tools" && (p.name == "hammer" || p.name == "drill"));
-    if (!in_set) continue;
-    BopModelEntry e;
-    e.id = p.id;
-    e.name = p.name;
-    e.mesh = p.mesh;
-    if (p.symmetric) e.symmetries = CubeSymmetries();
-    models.push_back(std::move(e));
-  }
-  if (auto s = WriteBopModels(out, models); !s.ok()) {
-    spdlog::error("{}", s.ToString());
-    return 1;
-  }
-  spdlog::info("wrote {} objects to {}", models.size(), out);
+  for (auto& p : *objects) models.push_back({p.id, p.name, std::move(p.mesh), {}, p.symmetries, p.symmetry_axis});
+  if (auto s = WriteBopModels(out, models); !s.ok()) return Error(s);
+  spdlog::info("wrote {} objects ({}) to {}", models.size(), set, out);
   return 0;
 }
 
-int RunScenes(const std::string& objects_dir, const std::string& units, const std::string& out,
-              const std::string& split, int scenes, SceneGeneratorOptions o) {
-  auto objects = tools::LoadSynthObjects(objects_dir, units);
-  if (!objects.ok()) {
-    spdlog::error("{}", objects.status().ToString());
-    return 1;
+struct SensorFlags {
+  bool clean = false;
+  double noise = -1, quantum = -1;
+  SensorOptions Apply(SensorOptions s) const {
+    if (clean) s = SensorOptions::Clean();
+    if (noise >= 0) s.depth_noise_at_1m = noise;
+    if (quantum >= 0) s.quantum_at_1m = quantum;
+    return s;
   }
+};
+
+absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGeneratorOptions& o, const std::string& root,
+                        const std::string& split, int scene_id, int* frames, int* instances) {
+  auto spec = GenerateScene(objects, o);
+  if (!spec.ok()) return spec.status();
+  BopSceneWriter writer(root, (fs::path(root) / split).string(), scene_id);
+  writer.SetInfo("preset", PresetName(o.preset));
+  writer.SetInfo("environment", spec->environment.name);
+  for (int f = 0; f < o.frames; ++f) {
+    auto frame = RenderSceneFrame(objects, *spec, f, o);
+    if (!frame.ok()) return frame.status();
+    if (auto s = writer.Add(f, *frame); !s.ok()) return s;
+    ++*frames;
+    *instances += static_cast<int>(frame->gt.size());
+  }
+  spdlog::info("{} scene {}: {} in {}, {} objects, {} distractors, {} frames", split, scene_id, PresetName(o.preset),
+               spec->environment.name, spec->objects.size(), spec->distractors.size(), o.frames);
+  return writer.Finish();
+}
+
+int RunScenes(const std::string& preset_name, const std::string& objects_dir, const std::string& units,
+              const std::string& out, const std::string& split, int scenes, int frames, uint64_t seed,
+              const std::string& environment, const SensorFlags& sensor) {
+  auto preset = ParseScenePreset(preset_name);
+  if (!preset.ok()) return Error(preset.status());
+  // `--objects procedural` means the preset's own set.
+  const std::string own_set = *preset == ScenePreset::kTable ? "demo" : PresetName(*preset);
+  auto objects = tools::LoadSynthObjects(objects_dir, units, own_set);
+  if (!objects.ok()) return Error(objects.status());
   // The dataset carries its models (BOP layout) so tools can evaluate it on its own.
   std::vector<BopModelEntry> models;
-  for (const auto& obj : *objects) models.push_back({obj.id, obj.name, obj.mesh, obj.points, {}});
-  if (auto s = WriteBopModels((fs::path(out) / "models").string(), models); !s.ok()) {
-    spdlog::error("{}", s.ToString());
-    return 1;
-  }
-  const uint64_t base_seed = o.seed;
-  int frames = 0, instances = 0;
+  for (const auto& obj : *objects) models.push_back({obj.id, obj.name, obj.mesh, obj.points, {}, std::nullopt});
+  if (auto s = WriteBopModels((fs::path(out) / "models").string(), models); !s.ok()) return Error(s);
+  SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(*preset);
+  o.frames = frames;
+  o.sensor = sensor.Apply(o.sensor);
+  int n_frames = 0, instances = 0;
+  const auto& envs = JhuSceneEnvironments();
   for (int sc = 1; sc <= scenes; ++sc) {
-    o.seed = base_seed * 7919 + sc;
-    auto spec = GenerateScene(*objects, o);
-    if (!spec.ok()) {
-      spdlog::error("scene {}: {}", sc, spec.status().ToString());
-      return 1;
-    }
-    BopSceneWriter writer(out, (fs::path(out) / split).string(), sc);
-    for (int f = 0; f < o.frames; ++f) {
-      auto frame = RenderSceneFrame(*objects, *spec, f, o);
-      if (!frame.ok()) {
-        spdlog::error("scene {} frame {}: {}", sc, f, frame.status().ToString());
-        return 1;
-      }
-      if (auto s = writer.Add(f, *frame); !s.ok()) {
-        spdlog::error("{}", s.ToString());
-        return 1;
-      }
-      ++frames;
-      instances += static_cast<int>(frame->gt.size());
-    }
-    if (auto s = writer.Finish(); !s.ok()) {
-      spdlog::error("{}", s.ToString());
-      return 1;
-    }
-    spdlog::info("scene {}/{}: {} objects placed, {} frames", sc, scenes, spec->objects.size(), o.frames);
+    o.seed = seed * 7919 + sc;
+    o.environment = !environment.empty() ? environment
+                    : *preset == ScenePreset::kJhuScene ? envs[(sc - 1) % envs.size()]
+                                                        : o.environment;
+    if (auto s = WriteScene(*objects, o, out, split, sc, &n_frames, &instances); !s.ok()) return Error(s);
   }
-  spdlog::info("wrote {} frames with {} ground-truth instances to {}", frames, instances, out);
+  if (*preset == ScenePreset::kJhuScene) {
+    // One object-free sequence per environment for the background class (ICRA'16).
+    int bg_frames = 0, none = 0;
+    for (size_t e = 0; e < envs.size(); ++e) {
+      SceneGeneratorOptions b = o;
+      b.environment = envs[e];
+      b.min_objects = b.max_objects = 0;
+      b.seed = seed * 104729 + e;
+      if (auto s = WriteScene(*objects, b, out, "background", static_cast<int>(e) + 1, &bg_frames, &none); !s.ok()) {
+        return Error(s);
+      }
+    }
+    spdlog::info("wrote {} object-free background frames to {}/background", bg_frames, out);
+  }
+  spdlog::info("wrote {} frames with {} ground-truth instances to {}/{}", n_frames, instances, out, split);
   return 0;
+}
+
+int RunViews(const std::string& objects_dir, const std::string& units, const std::string& out,
+             TrainingViewOptions o, const SensorFlags& sensor) {
+  auto objects = tools::LoadSynthObjects(objects_dir, units);
+  if (!objects.ok()) return Error(objects.status());
+  o.sensor = sensor.Apply(o.sensor);
+  int total = 0;
+  for (const auto& obj : *objects) {
+    auto views = RenderTrainingViews(obj, o);
+    if (!views.ok()) return Error(views.status());
+    BopSceneWriter w(out, (fs::path(out) / "train").string(), obj.id);
+    w.SetInfo("object", obj.name);
+    for (size_t i = 0; i < views->size(); ++i)
+      if (auto s = w.Add(static_cast<int>(i), (*views)[i]); !s.ok()) return Error(s);
+    if (auto s = w.Finish(); !s.ok()) return Error(s);
+    total += static_cast<int>(views->size());
+    spdlog::info("views of {} {}: {}", obj.id, obj.name, views->size());
+  }
+  const auto& envs = JhuSceneEnvironments();
+  std::vector<std::string> all{"table"};
+  all.insert(all.end(), envs.begin(), envs.end());
+  for (size_t e = 0; e < all.size() && o.background_views > 0; ++e) {
+    auto views = RenderBackgroundViews(all[e], o);
+    if (!views.ok()) return Error(views.status());
+    BopSceneWriter w(out, (fs::path(out) / "background").string(), static_cast<int>(e) + 1);
+    w.SetInfo("environment", all[e]);
+    for (size_t i = 0; i < views->size(); ++i)
+      if (auto s = w.Add(static_cast<int>(i), (*views)[i]); !s.ok()) return Error(s);
+    if (auto s = w.Finish(); !s.ok()) return Error(s);
+  }
+  spdlog::info("wrote {} object views ({}/train) and {} background views per environment ({}/background)", total, out,
+               o.background_views, out);
+  return 0;
+}
+
+void AddSensorFlags(CLI::App* app, SensorFlags* f) {
+  app->add_flag("--clean", f->clean, "turn every sensor effect off");
+  app->add_option("--depth-noise", f->noise, "depth noise std at 1 m, metres (grows with range^2)");
+  app->add_option("--quantum", f->quantum, "depth quantisation step at 1 m, metres (grows with range^2)");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"scenepose-synth: procedural objects and synthetic cluttered BOP datasets"};
+  CLI::App app{"scenepose-synth: procedural objects, synthetic cluttered BOP datasets, training views"};
   std::string log_level = "info";
   tools::AddLogFlag(app, &log_level);
   app.require_subcommand(1);
 
-  auto* objects = app.add_subcommand("objects", "write the procedural object set as a BOP models/ folder (mm)");
+  auto* objects = app.add_subcommand("objects", "write a procedural object set as a BOP models/ folder (mm)");
   std::string set = "all", objects_out;
-  objects->add_option("--set", set, "all | ln66 (link, node) | tools (hammer, drill)")
-      ->check(CLI::IsMember({"all", "ln66", "tools"}))
+  objects->add_option("--set", set, "ln66 | jhuscene | textured | all | demo (link, node, hammer, drill)")
+      ->check(CLI::IsMember({"ln66", "jhuscene", "textured", "all", "demo"}))
       ->capture_default_str();
   objects->add_option("--out", objects_out, "output folder")->required();
 
-  auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of objects dropped on a table");
-  std::string objects_dir, units, out, split = "test";
-  int n_scenes = 2;
-  SceneGeneratorOptions o;
-  scenes->add_option("--objects", objects_dir, "BOP models/ folder or folder of PLY/PCD models")->required();
+  auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
+  std::string preset = "table", objects_dir, units, out, split = "test", environment;
+  int n_scenes = 2, frames = 3;
+  uint64_t seed = 1;
+  SensorFlags sensor;
+  scenes->add_option("--preset", preset, "table | ln66 | jhuscene | textured")
+      ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured"}))
+      ->capture_default_str();
+  scenes->add_option("--objects", objects_dir,
+                     "procedural (the preset's set) | procedural:SET | BOP models/ folder | folder of PLY/PCD models")
+      ->required();
   scenes->add_option("--units", units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
   scenes->add_option("--out", out, "dataset root")->required();
   scenes->add_option("--split", split, "split folder name")->capture_default_str();
   scenes->add_option("--scenes", n_scenes, "number of scenes")->check(CLI::PositiveNumber)->capture_default_str();
-  scenes->add_option("--frames", o.frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
-  scenes->add_option("--min-objects", o.min_objects, "objects per scene, at least")->capture_default_str();
-  scenes->add_option("--max-objects", o.max_objects, "objects per scene, at most")->capture_default_str();
-  scenes->add_option("--seed", o.seed, "random seed")->capture_default_str();
-  scenes->add_option("--depth-noise", o.sensor.depth_noise_at_1m, "depth noise std at 1 m, metres (grows with range^2)")
-      ->capture_default_str();
-  bool clean = false;
-  scenes->add_flag("--clean", clean, "no sensor noise");
+  scenes->add_option("--frames", frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
+  scenes->add_option("--seed", seed, "random seed")->capture_default_str();
+  scenes->add_option("--environment", environment,
+                     "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf");
+  AddSensorFlags(scenes, &sensor);
+
+  auto* views = app.add_subcommand("views", "training views on a virtual turntable plus background views");
+  std::string views_objects, views_units, views_out;
+  TrainingViewOptions vo;
+  SensorFlags view_sensor;
+  views->add_option("--objects", views_objects, "procedural[:SET] | BOP models/ folder | folder of PLY/PCD models")
+      ->required();
+  views->add_option("--units", views_units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
+  views->add_option("--out", views_out, "output root (train/ and background/ splits)")->required();
+  views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")->capture_default_str();
+  views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")->capture_default_str();
+  views->add_option("--background-views", vo.background_views, "object-free views per environment")->capture_default_str();
+  views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
+  AddSensorFlags(views, &view_sensor);
 
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("synth", log_level);
-  if (clean) o.sensor.depth_noise_at_1m = 0.0;
   if (*objects) return RunObjects(set, objects_out);
-  return RunScenes(objects_dir, units, out, split, n_scenes, o);
+  if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
+  return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor);
 }

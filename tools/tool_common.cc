@@ -21,11 +21,12 @@ void SetUpLogging(const std::string& name, const std::string& level) {
 }
 
 absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir,
-                                                          const std::string& units) {
-  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(dir, units));
+                                                          const std::string& units,
+                                                          const std::string& default_set) {
+  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(dir, units, default_set));
   std::vector<SynthObject> out;
   for (const auto& s : sources) {
-    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadModel(s.path, s.metres_per_unit));
+    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(s));
     SynthObject o;
     o.id = s.id;
     o.name = s.name;

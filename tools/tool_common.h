@@ -17,9 +17,10 @@ void AddLogFlag(CLI::App& app, std::string* level);
 /// One stderr logger for the binary, level trace|debug|info|warn|error|off.
 void SetUpLogging(const std::string& name, const std::string& level);
 
-/// Objects of a folder (see DiscoverObjects) with their scanned surfaces, ready to place in
-/// synthetic scenes.
+/// Objects of a folder or procedural set (see DiscoverObjects) with their scanned surfaces,
+/// ready to place in synthetic scenes.
 absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir,
-                                                          const std::string& units);
+                                                          const std::string& units,
+                                                          const std::string& default_set = "all");
 
 }  // namespace scenepose::tools

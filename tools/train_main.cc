@@ -16,7 +16,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"baseline"}))
       ->capture_default_str();
   app.add_option("--objects", o.objects_dir,
-                 "folder of PLY/PCD models in metres, or a BOP models/ folder (models_info.json: mm)")
+                 "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
+                 "metres, or a BOP models/ folder (models_info.json: mm)")
       ->required();
   app.add_option("--units", o.units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
   app.add_option("--views", o.views_dir, "training views (learned pipelines; unused by baseline)");

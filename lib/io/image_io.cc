@@ -1,6 +1,7 @@
 #include "io/image_io.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <vector>
 
@@ -161,6 +162,12 @@ absl::Status WriteLabelPng(const std::string& path, const LabelImage& labels) {
       m.at<uint16_t>(v, u) = static_cast<uint16_t>(l);
     }
   }
+  return Write(path, m);
+}
+
+absl::Status WriteMaskPng(const std::string& path, const Image<uint8_t>& mask) {
+  cv::Mat m(mask.height, mask.width, CV_8UC1);
+  std::memcpy(m.data, mask.data.data(), mask.data.size());
   return Write(path, m);
 }
 

@@ -22,6 +22,8 @@ absl::Status WriteColorPng(const std::string& path, const ColorImage& color);
 /// Writes a label image as a 16-bit PNG (labels must be in [0, 65535]).
 absl::Status WriteLabelPng(const std::string& path, const LabelImage& labels);
 absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path);
+/// Writes an 8-bit single-channel PNG (BOP masks: 255 = inside).
+absl::Status WriteMaskPng(const std::string& path, const Image<uint8_t>& mask);
 
 /// Decodes a 16-bit PNG held in memory into metres.
 absl::StatusOr<DepthImage> DecodeDepthPng(const std::string& bytes, double metres_per_unit);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
@@ -17,6 +18,7 @@
 #include "io/bop_dataset.h"
 #include "model/model_bundle.h"
 #include "render/rasterizer.h"
+#include "synth/procedural_objects.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -48,9 +50,24 @@ std::string UtcStamp() {
 }  // namespace
 
 absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir_str,
-                                                          const std::string& units) {
+                                                          const std::string& units,
+                                                          const std::string& default_set) {
   if (!units.empty() && units != "m" && units != "mm") {
     return absl::InvalidArgumentError("units must be 'm' or 'mm', got '" + units + "'");
+  }
+  if (dir_str == "procedural" || absl::StartsWith(dir_str, "procedural:")) {
+    const std::string set = dir_str == "procedural" ? default_set : dir_str.substr(11);
+    SP_ASSIGN_OR_RETURN(auto objects, ProceduralObjects(set));
+    std::vector<ObjectSource> out;
+    for (auto& p : objects) {
+      ObjectSource s;
+      s.id = p.id;
+      s.name = p.name;
+      s.symmetric = p.symmetric();
+      s.procedural = std::make_shared<const Mesh>(std::move(p.mesh));
+      out.push_back(std::move(s));
+    }
+    return out;
   }
   fs::path dir(dir_str);
   if (!fs::is_directory(dir)) return absl::NotFoundError("objects folder not found: " + dir_str);
@@ -80,11 +97,28 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
     std::sort(files.begin(), files.end());
     int id = 1;
     for (const auto& f : files) {
-      out.push_back({id++, f.stem().string(), f.string(), units == "mm" ? 1e-3 : 1.0, false});
+      ObjectSource src;
+      src.id = id++;
+      src.name = f.stem().string();
+      src.path = f.string();
+      src.metres_per_unit = units == "mm" ? 1e-3 : 1.0;
+      out.push_back(std::move(src));
     }
   }
   if (out.empty()) return absl::InvalidArgumentError("no .ply or .pcd models in " + dir.string());
   return out;
+}
+
+absl::StatusOr<ModelGeometry> LoadSource(const ObjectSource& source) {
+  if (source.procedural) {
+    ModelGeometry g;
+    g.mesh = *source.procedural;
+    g.points.points = g.mesh.vertices;
+    g.points.normals = g.mesh.normals;
+    g.points.colors = g.mesh.colors;
+    return g;
+  }
+  return LoadModel(source.path, source.metres_per_unit);
 }
 
 absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o) {
@@ -126,7 +160,7 @@ absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
   TrainReport report;
   json objects = json::array();
   for (const auto& src : sources) {
-    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadModel(src.path, src.metres_per_unit));
+    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(src));
     SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
     const std::string stem = "obj_" + BopId(src.id);
     std::string model_rel;
@@ -144,7 +178,7 @@ absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
     objects.push_back({{"id", src.id}, {"name", src.name}, {"model", model_rel},
                        {"surface", surface_rel}, {"surface_points", surface.size()},
                        {"diameter_m", diameter}, {"symmetric", src.symmetric},
-                       {"source", fs::absolute(src.path).string()}});
+                       {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
     report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
                                         " surface points, diameter ", diameter, " m, pair width ",
                                         o.settings.library.pair_width_fraction * diameter, " m"));

@@ -2,6 +2,7 @@
 // visible-surface samples with outward normals, and write a ModelBundle.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -15,16 +16,23 @@ namespace scenepose {
 struct ObjectSource {
   int id = 0;
   std::string name;
-  std::string path;
+  std::string path;  ///< model file; empty for a procedural object
   double metres_per_unit = 1.0;
   bool symmetric = false;
+  std::shared_ptr<const Mesh> procedural;  ///< the mesh of a procedural object
 };
 
-/// `dir` is a BOP models/ folder (models_info.json present: millimetres, obj_XXXXXX.ply,
-/// names from objects.json when present) or any folder of .ply / .pcd models (metres, ids
-/// 1..N in file-name order, names = file stems). `units` "m" or "mm" overrides; "" = auto.
+/// `dir` is `procedural:SET` (the project's procedural objects, SET = demo | ln66 | jhuscene |
+/// textured | all; plain `procedural` = `default_set`), a BOP models/ folder
+/// (models_info.json present: millimetres, obj_XXXXXX.ply, names from objects.json when
+/// present) or any folder of .ply / .pcd models (metres, ids 1..N in file-name order, names =
+/// file stems). `units` "m" or "mm" overrides the folder's; "" = auto.
 absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir,
-                                                          const std::string& units = "");
+                                                          const std::string& units = "",
+                                                          const std::string& default_set = "all");
+
+/// The source's geometry in metres (reads the file, or copies the procedural mesh).
+absl::StatusOr<ModelGeometry> LoadSource(const ObjectSource& source);
 
 enum class PointNormals {
   kScan,    ///< orient PCA normals by virtual views (closed point models, e.g. link_uniform)

@@ -41,22 +41,6 @@ absl::Status WritePointPly(const std::string& path, const OrientedPoints& pts, d
 
 }  // namespace
 
-std::vector<Eigen::Isometry3d> CubeSymmetries() {
-  std::vector<Eigen::Isometry3d> out;
-  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-  for (const auto& p : perms) {
-    for (int signs = 0; signs < 8; ++signs) {
-      Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
-      for (int r = 0; r < 3; ++r) R(r, p[r]) = (signs >> r) & 1 ? -1.0 : 1.0;
-      if (R.determinant() < 0 || R.isIdentity()) continue;
-      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-      T.linear() = R;
-      out.push_back(T);
-    }
-  }
-  return out;
-}
-
 absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEntry>& models) {
   std::error_code ec;
   fs::create_directories(dir, ec);
@@ -86,6 +70,10 @@ absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEn
       }
       e["symmetries_discrete"] = syms;
     }
+    if (m.symmetry_axis) {
+      const Eigen::Vector3d a = m.symmetry_axis->normalized();
+      e["symmetries_continuous"] = json::array({{{"axis", {a.x(), a.y(), a.z()}}, {"offset", {0.0, 0.0, 0.0}}}});
+    }
     info[std::to_string(m.id)] = e;
     names[std::to_string(m.id)] = m.name;
   }
@@ -109,12 +97,31 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   camera_[im_id] = json({{"cam_K", {k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0}},
                          {"depth_scale", 1.0}, {"width", k.width}, {"height", k.height}}).dump();
   json gt = json::array(), info = json::array();
-  for (const auto& g : f.gt) {
+  auto box = [](const PixelBox& b) {
+    return b.empty() ? json::array({-1, -1, 0, 0})
+                     : json::array({b.x_min, b.y_min, b.x_max - b.x_min + 1, b.y_max - b.y_min + 1});
+  };
+  for (size_t i = 0; i < f.gt.size(); ++i) {
+    const GtInstance& g = f.gt[i];
     json R = json::array(), t = json::array();
-    for (int i = 0; i < 9; ++i) R.push_back(g.pose.linear()(i / 3, i % 3));
-    for (int i = 0; i < 3; ++i) t.push_back(g.pose.translation()[i] * 1e3);
+    for (int k = 0; k < 9; ++k) R.push_back(g.pose.linear()(k / 3, k % 3));
+    for (int k = 0; k < 3; ++k) t.push_back(g.pose.translation()[k] * 1e3);
     gt.push_back({{"cam_R_m2c", R}, {"cam_t_m2c", t}, {"obj_id", g.object_id}});
-    info.push_back({{"visib_fract", g.visib_fract}});
+    json e = {{"visib_fract", g.visib_fract}};
+    if (i < f.gt_info.size()) {
+      const GtInfo& gi = f.gt_info[i];
+      e["px_count_all"] = gi.px_count_all;
+      e["px_count_valid"] = gi.px_count_valid;
+      e["px_count_visib"] = gi.px_count_visib;
+      e["bbox_obj"] = box(gi.bbox_obj);
+      e["bbox_visib"] = box(gi.bbox_visib);
+    }
+    info.push_back(e);
+    if (i < f.mask_visib.size()) {
+      fs::create_directories(d / "mask_visib", ec);
+      const std::string mask = (d / "mask_visib" / (stem + "_" + BopId(static_cast<int>(i)) + ".png")).string();
+      SP_RETURN_IF_ERROR(WriteMaskPng(mask, f.mask_visib[i]));
+    }
   }
   gt_[im_id] = gt.dump();
   gt_info_[im_id] = info.dump();
@@ -127,6 +134,8 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   return absl::OkStatus();
 }
 
+void BopSceneWriter::SetInfo(const std::string& key, const std::string& value) { info_[key] = value; }
+
 absl::Status BopSceneWriter::Finish() {
   json cam = json::object(), gt = json::object(), info = json::object();
   for (const auto& [im, s] : camera_) cam[std::to_string(im)] = json::parse(s);
@@ -135,6 +144,7 @@ absl::Status BopSceneWriter::Finish() {
   const fs::path d(dir_);
   SP_RETURN_IF_ERROR(WriteJson(d / "scene_camera.json", cam));
   SP_RETURN_IF_ERROR(WriteJson(d / "scene_gt.json", gt));
+  if (!info_.empty()) SP_RETURN_IF_ERROR(WriteJson(d / "scene_info.json", info_));
   return WriteJson(d / "scene_gt_info.json", info);
 }
 

@@ -1,19 +1,21 @@
 #include "synth/scene_generator.h"
 
+#include <array>
 #include <cmath>
+#include <map>
+#include <optional>
 #include <random>
-#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "render/rasterizer.h"
 #include "render/virtual_scan.h"
-#include "synth/mesh_builder.h"
 
 namespace scenepose {
 namespace {
 
-constexpr int kTableInstance = 1 << 20;
+constexpr int kBackgroundInstance = 1 << 20;
+constexpr int kDistractorBase = 1 << 16;
 
 /// The 6 orientations that put one of the object's axes straight down.
 Eigen::Matrix3d RestingOrientation(int k) {
@@ -27,119 +29,295 @@ Eigen::Matrix3d RestingOrientation(int k) {
   }
 }
 
-class Footprints {
+/// Of the 6 axis-down orientations, those an object dropped on a table settles into: its
+/// height at most 1.6 x the lowest (a link lies down, it does not stand on its end).
+std::vector<int> StableOrientations(const OrientedPoints& surface) {
+  std::array<double, 6> height{};
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Matrix3d R = RestingOrientation(k);
+    double lo = 1e9, hi = -1e9;
+    for (const auto& p : surface.points) {
+      const double z = (R * p.cast<double>()).z();
+      lo = std::min(lo, z);
+      hi = std::max(hi, z);
+    }
+    height[k] = hi - lo;
+  }
+  const double lowest = *std::min_element(height.begin(), height.end());
+  std::vector<int> out;
+  for (int k = 0; k < 6; ++k)
+    if (height[k] <= 1.6 * lowest) out.push_back(k);
+  return out;
+}
+
+/// Drop placement on a height map of everything placed so far: an object comes to rest on
+/// the highest point under its footprint, so it never interpenetrates what lies below.
+class HeightMap {
  public:
-  explicit Footprints(double cell) : inv_(1.0 / cell) {}
-  /// Cells under the points (dilated by one cell so objects do not touch-intersect).
-  std::set<std::pair<int, int>> Cells(const std::vector<Eigen::Vector3d>& pts) const {
-    std::set<std::pair<int, int>> out;
+  HeightMap(double cell, double margin) : inv_(1.0 / cell), dilate_(static_cast<int>(std::ceil(margin / cell))) {}
+
+  using Cells = std::map<std::pair<int, int>, double>;  // cell -> lowest object z above it
+  Cells Footprint(const std::vector<Eigen::Vector3d>& pts) const {
+    Cells out;
     for (const auto& p : pts) {
       const int x = static_cast<int>(std::floor(p.x() * inv_)), y = static_cast<int>(std::floor(p.y() * inv_));
-      for (int dx = -1; dx <= 1; ++dx)
-        for (int dy = -1; dy <= 1; ++dy) out.insert({x + dx, y + dy});
+      for (int dx = -dilate_; dx <= dilate_; ++dx)
+        for (int dy = -dilate_; dy <= dilate_; ++dy) {
+          auto [it, inserted] = out.emplace(std::make_pair(x + dx, y + dy), p.z());
+          if (!inserted) it->second = std::min(it->second, p.z());
+        }
     }
     return out;
   }
-  bool Free(const std::set<std::pair<int, int>>& c) const {
-    for (const auto& k : c)
-      if (taken_.count(k)) return false;
+  /// Height the object must be lifted by so that it rests on the map, and the share of its
+  /// footprint in contact (within `contact` of touching).
+  std::pair<double, double> Rest(const Cells& fp, double contact) const {
+    double lift = 0.0;
+    for (const auto& [c, zlow] : fp) lift = std::max(lift, Top(c) - zlow);
+    int touching = 0;
+    for (const auto& [c, zlow] : fp) touching += (zlow + lift) - Top(c) < contact;
+    return {lift, fp.empty() ? 0.0 : static_cast<double>(touching) / fp.size()};
+  }
+  bool Free(const Cells& fp) const {
+    for (const auto& [c, z] : fp)
+      if (top_.count(c)) return false;
     return true;
   }
-  void Take(const std::set<std::pair<int, int>>& c) { taken_.insert(c.begin(), c.end()); }
+  void Add(const std::vector<Eigen::Vector3d>& pts) {
+    for (const auto& p : pts) {
+      auto key = std::make_pair(static_cast<int>(std::floor(p.x() * inv_)), static_cast<int>(std::floor(p.y() * inv_)));
+      auto [it, inserted] = top_.emplace(key, p.z());
+      if (!inserted) it->second = std::max(it->second, p.z());
+    }
+  }
 
  private:
+  double Top(const std::pair<int, int>& c) const {
+    auto it = top_.find(c);
+    return it == top_.end() ? 0.0 : it->second;
+  }
   double inv_;
-  std::set<std::pair<int, int>> taken_;
+  int dilate_;
+  std::map<std::pair<int, int>, double> top_;
 };
+
+struct Placer {
+  const SceneGeneratorOptions& o;
+  const Environment& env;
+  std::mt19937_64& rng;
+  HeightMap map;
+
+  /// Tries to place `surface` (object frame); on success returns object-to-world.
+  std::optional<Eigen::Isometry3d> Place(const OrientedPoints& surface, bool allow_stacking) {
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    const Eigen::Vector2d c = 0.5 * (env.area_min + env.area_max);
+    const Eigen::Vector2d half = 0.5 * o.area_scale * (env.area_max - env.area_min);
+    const std::vector<int> stable = StableOrientations(surface);
+    for (int attempt = 0; attempt < 60; ++attempt) {
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                   RestingOrientation(stable[rng() % stable.size()]);
+      std::vector<Eigen::Vector3d> pts;
+      pts.reserve(surface.size());
+      double zmin = 1e9;
+      Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+      for (const auto& p : surface.points) {
+        pts.push_back(T.linear() * p.cast<double>());
+        zmin = std::min(zmin, pts.back().z());
+        lo = lo.cwiseMin(pts.back().head<2>());
+        hi = hi.cwiseMax(pts.back().head<2>());
+      }
+      // A centre such that the whole footprint stays inside the area.
+      const Eigen::Vector2d room = half - 0.5 * (hi - lo);
+      if ((room.array() < 0).any()) continue;
+      const Eigen::Vector2d mid = 0.5 * (lo + hi);
+      const Eigen::Vector2d at = c + Eigen::Vector2d((2 * uni(rng) - 1) * room.x(), (2 * uni(rng) - 1) * room.y()) - mid;
+      for (auto& p : pts) p += Eigen::Vector3d(at.x(), at.y(), -zmin);
+      const auto fp = map.Footprint(pts);
+      double lift = 0.0;
+      if (allow_stacking) {
+        const auto [l, support] = map.Rest(fp, 0.006);
+        if (support < o.min_support_fraction) continue;
+        lift = l;
+      } else if (!map.Free(fp)) {
+        continue;
+      }
+      double top = 0.0;
+      for (auto& p : pts) {
+        p.z() += lift;
+        top = std::max(top, p.z());
+      }
+      if (env.max_height_m > 0 && top > env.max_height_m) continue;
+      map.Add(pts);
+      T.translation() = Eigen::Vector3d(at.x(), at.y(), lift - zmin);
+      return T;
+    }
+    return std::nullopt;
+  }
+};
+
+/// A hand-held sweep: azimuth advances by a fixed step with jitter; elevation and distance
+/// drift smoothly inside the environment's ranges.
+std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::Vector3d& target,
+                                           const SceneGeneratorOptions& o, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::normal_distribution<double> jitter(0.0, 1.0);
+  const double deg = M_PI / 180.0;
+  const double span = env.azimuth_span_deg;
+  const double total = std::min(span, o.sweep_deg_per_frame * std::max(0, o.frames - 1));
+  const double start = env.azimuth_centre_deg - span / 2 + (span - total) * uni(rng);
+  const double el0 = uni(rng), el1 = uni(rng), d0 = uni(rng), d1 = uni(rng);
+  std::vector<Eigen::Isometry3d> out;
+  for (int f = 0; f < o.frames; ++f) {
+    const double t = o.frames > 1 ? static_cast<double>(f) / (o.frames - 1) : 0.5;
+    const double az = (start + total * t + o.jitter_deg * jitter(rng)) * deg;
+    const double el = (env.min_elevation_deg + (env.max_elevation_deg - env.min_elevation_deg) * (el0 + (el1 - el0) * t) +
+                       o.jitter_deg * 0.5 * jitter(rng)) * deg;
+    const double r = env.min_distance_m + (env.max_distance_m - env.min_distance_m) * (d0 + (d1 - d0) * t);
+    const Eigen::Vector3d eye = target + r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Eigen::Vector3d look = target + 0.02 * Eigen::Vector3d(jitter(rng), jitter(rng), 0.0);
+    Eigen::Isometry3d cam = LookAt(eye, look, Eigen::Vector3d::UnitZ());
+    // A little roll, as a hand-held sensor has.
+    cam.rotate(Eigen::AngleAxisd(o.jitter_deg * 0.5 * deg * jitter(rng), Eigen::Vector3d::UnitZ()));
+    out.push_back(cam);
+  }
+  return out;
+}
 
 }  // namespace
 
+absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
+  if (name == "table") return ScenePreset::kTable;
+  if (name == "ln66") return ScenePreset::kLn66;
+  if (name == "jhuscene") return ScenePreset::kJhuScene;
+  if (name == "textured") return ScenePreset::kTextured;
+  return absl::InvalidArgumentError("unknown preset '" + name + "'; expected table, ln66, jhuscene or textured");
+}
+
+std::string PresetName(ScenePreset p) {
+  switch (p) {
+    case ScenePreset::kLn66: return "ln66";
+    case ScenePreset::kJhuScene: return "jhuscene";
+    case ScenePreset::kTextured: return "textured";
+    default: return "table";
+  }
+}
+
+SceneGeneratorOptions SceneGeneratorOptions::ForPreset(ScenePreset p) {
+  SceneGeneratorOptions o;
+  o.preset = p;
+  switch (p) {
+    case ScenePreset::kTable:
+      o.environment = "table";
+      o.area_scale = 0.75;
+      break;
+    case ScenePreset::kLn66:  // ISRR'15: 4-10 parts, touching and stacked, background removed
+      o.environment = "table";
+      o.min_objects = 4;
+      o.max_objects = 10;
+      o.stack = true;
+      o.footprint_margin_m = 0.0;
+      o.area_scale = 0.55;
+      o.remove_background = true;
+      break;
+    case ScenePreset::kJhuScene:  // ICRA'16: >= 3 tools in clutter, five environments
+      o.min_objects = 3;
+      o.max_objects = 5;
+      o.allow_repeats = false;
+      o.min_distractors = 2;
+      o.max_distractors = 6;
+      break;
+    case ScenePreset::kTextured:  // ICARCV'14: >= 4 textured objects on a plane, some occluded
+      o.environment = "table";
+      o.min_objects = 4;
+      o.max_objects = 6;
+      o.allow_repeats = false;
+      o.area_scale = 0.9;
+      o.min_distractors = 0;
+      o.max_distractors = 2;
+      break;
+  }
+  return o;
+}
+
 absl::Status SceneGeneratorOptions::Validate() const {
-  if (min_objects < 1 || max_objects < min_objects)
-    return absl::InvalidArgumentError("scene: need 1 <= min_objects <= max_objects");
+  if (min_objects < 0 || max_objects < min_objects)
+    return absl::InvalidArgumentError("scene: need 0 <= min_objects <= max_objects");
+  if (min_distractors < 0 || max_distractors < min_distractors)
+    return absl::InvalidArgumentError("scene: need 0 <= min_distractors <= max_distractors");
   if (frames < 1) return absl::InvalidArgumentError("scene: frames must be >= 1");
-  if (!(min_camera_distance_m > 0.1 && max_camera_distance_m >= min_camera_distance_m))
-    return absl::InvalidArgumentError("scene: need 0.1 < min_camera_distance <= max_camera_distance");
-  if (!(min_elevation_deg > 0 && max_elevation_deg <= 90 && min_elevation_deg <= max_elevation_deg))
-    return absl::InvalidArgumentError("scene: elevations must satisfy 0 < min <= max <= 90 degrees");
-  if (!(footprint_cell_m > 0)) return absl::InvalidArgumentError("scene: footprint_cell_m must be > 0");
-  if (sensor.depth_noise_at_1m < 0 || sensor.depth_quantum_m < 0)
-    return absl::InvalidArgumentError("scene: sensor noise and quantum must be >= 0");
+  if (!(footprint_cell_m > 0) || footprint_margin_m < 0)
+    return absl::InvalidArgumentError("scene: footprint_cell_m must be > 0 and the margin >= 0");
+  if (!(area_scale > 0 && area_scale <= 1)) return absl::InvalidArgumentError("scene: area_scale must be in (0, 1]");
+  if (!(min_support_fraction > 0 && min_support_fraction <= 1))
+    return absl::InvalidArgumentError("scene: min_support_fraction must be in (0, 1]");
+  SP_RETURN_IF_ERROR(sensor.Validate());
   return intrinsics.Validate();
 }
 
-absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
-                                        const SceneGeneratorOptions& o) {
+absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects, const SceneGeneratorOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (objects.empty()) return absl::InvalidArgumentError("scene: no objects to place");
+  if (objects.empty() && o.max_objects > 0) return absl::InvalidArgumentError("scene: no objects to place");
   for (const auto& obj : objects) {
-    if (obj.surface.empty()) {
-      return absl::InvalidArgumentError(absl::StrCat("scene: object ", obj.id, " has no surface points"));
-    }
+    if (obj.surface.empty()) return absl::InvalidArgumentError(absl::StrCat("scene: object ", obj.id, " has no surface points"));
   }
   std::mt19937_64 rng(o.seed);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
   SceneSpec s;
-  s.table = MakeBox(Eigen::Vector3f(static_cast<float>(o.table_size_m.x()), static_cast<float>(o.table_size_m.y()), 0.03f),
-                    At(0, 0, -0.015f), Rgb8{150, 125, 95});
+  SP_ASSIGN_OR_RETURN(s.environment, MakeEnvironment(o.environment.empty() ? "table" : o.environment, o.seed * 31 + 7));
+  Placer placer{o, s.environment, rng, HeightMap(o.footprint_cell_m, o.footprint_margin_m)};
   const int target = o.min_objects + static_cast<int>(rng() % (o.max_objects - o.min_objects + 1));
-  Footprints fp(o.footprint_cell_m);
   std::vector<int> pool(objects.size());
   for (size_t i = 0; i < pool.size(); ++i) pool[i] = static_cast<int>(i);
   std::shuffle(pool.begin(), pool.end(), rng);
-  for (int n = 0, attempts = 0; n < target && attempts < 400; ++attempts) {
-    const int idx = o.allow_repeats ? static_cast<int>(rng() % objects.size())
-                                    : pool[n % pool.size()];
+  for (int n = 0, attempts = 0; n < target && attempts < 4 * target + 8; ++attempts) {
     if (!o.allow_repeats && n >= static_cast<int>(pool.size())) break;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                 RestingOrientation(static_cast<int>(rng() % 6));
-    T.translation() = Eigen::Vector3d((uni(rng) - 0.5) * o.placement_area_m.x(),
-                                      (uni(rng) - 0.5) * o.placement_area_m.y(), 0.0);
-    std::vector<Eigen::Vector3d> pts;
-    double zmin = std::numeric_limits<double>::max();
-    for (const auto& p : objects[idx].surface.points) {
-      pts.push_back(T * p.cast<double>());
-      zmin = std::min(zmin, pts.back().z());
+    const int idx = o.allow_repeats ? static_cast<int>(rng() % objects.size()) : pool[n];
+    auto T = placer.Place(objects[idx].surface, o.stack);
+    if (!T) {
+      // That object found no room: without repeats, try the others first.
+      if (!o.allow_repeats) std::rotate(pool.begin() + n, pool.begin() + n + 1, pool.end());
+      continue;
     }
-    T.translation().z() -= zmin;  // rest on the table top
-    const auto cells = fp.Cells(pts);
-    if (!fp.Free(cells)) continue;
-    fp.Take(cells);
-    s.objects.push_back({idx, objects[idx].id, T});
+    s.objects.push_back({idx, objects[idx].id, *T});
     ++n;
   }
-  if (s.objects.empty()) return absl::InternalError("scene: could not place any object");
+  if (s.objects.empty() && target > 0) return absl::InternalError("scene: could not place any object");
+  const int distractors = o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
+  for (int i = 0; i < distractors; ++i) {
+    PlacedMesh d;
+    d.mesh = MakeDistractor(o.seed * 977 + i);
+    auto scan = ScanMesh(d.mesh, VirtualScanOptions{16, 0.006, 3.0, 1.5});
+    if (!scan.ok()) return scan.status();
+    if (auto T = placer.Place(*scan, o.stack)) {
+      d.to_world = *T;
+      s.distractors.push_back(std::move(d));
+    }
+  }
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const auto& p : s.objects) centre += p.object_to_world.translation();
-  centre /= static_cast<double>(s.objects.size());
-  centre.z() = 0.03;
-  const double az0 = 2 * M_PI * uni(rng);
-  for (int f = 0; f < o.frames; ++f) {
-    // A hand-held sweep: azimuth advances around the scene with jitter in height and range.
-    const double az = az0 + f * (2 * M_PI / std::max(3, o.frames + 1)) + 0.3 * (uni(rng) - 0.5);
-    const double el = (o.min_elevation_deg + (o.max_elevation_deg - o.min_elevation_deg) * uni(rng)) * M_PI / 180.0;
-    const double r = o.min_camera_distance_m + (o.max_camera_distance_m - o.min_camera_distance_m) * uni(rng);
-    const Eigen::Vector3d eye = centre + r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-    const Eigen::Vector3d look = centre + Eigen::Vector3d(0.04 * (uni(rng) - 0.5), 0.04 * (uni(rng) - 0.5), 0.0);
-    s.camera_to_world.push_back(LookAt(eye, look, Eigen::Vector3d::UnitZ()));
+  if (!s.objects.empty()) {
+    centre /= static_cast<double>(s.objects.size());
+  } else {
+    centre.head<2>() = 0.5 * (s.environment.area_min + s.environment.area_max);
   }
+  centre.z() = 0.03;
+  s.camera_to_world = CameraSweep(s.environment, centre, o, rng);
   return s;
 }
 
-absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects,
-                                               const SceneSpec& s, int frame_index,
-                                               const SceneGeneratorOptions& o) {
+absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects, const SceneSpec& s,
+                                               int frame_index, const SceneGeneratorOptions& o) {
   if (frame_index < 0 || frame_index >= static_cast<int>(s.camera_to_world.size())) {
     return absl::OutOfRangeError(absl::StrCat("scene has no frame ", frame_index));
   }
   const Eigen::Isometry3d world_to_cam = s.camera_to_world[frame_index].inverse();
   std::vector<RenderObject> items;
-  RenderObject table;
-  table.mesh = &s.table;
-  table.pose = world_to_cam;
-  table.instance_id = kTableInstance;
-  items.push_back(table);
+  items.push_back({&s.environment.background, nullptr, world_to_cam, kBackgroundInstance});
+  for (size_t i = 0; i < s.distractors.size(); ++i) {
+    items.push_back({&s.distractors[i].mesh, nullptr, world_to_cam * s.distractors[i].to_world,
+                     kDistractorBase + static_cast<int>(i)});
+  }
+  const size_t first_object = items.size();
   for (size_t i = 0; i < s.objects.size(); ++i) {
     const SynthObject& obj = objects[s.objects[i].object_index];
     RenderObject r;
@@ -154,41 +332,50 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
   }
   SP_ASSIGN_OR_RETURN(RenderResult full, Render(items, o.intrinsics));
   RenderedFrame out;
-  out.frame.intrinsics = o.intrinsics;
-  out.frame.color = std::move(full.color);
+  SP_ASSIGN_OR_RETURN(out.frame, SimulateSensor(full, o.intrinsics, o.sensor,
+                                                o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull));
+  const int n = static_cast<int>(s.objects.size());
+  auto is_object = [n](int inst) { return inst >= 1 && inst <= n; };
   out.labels = LabelImage(o.intrinsics.width, o.intrinsics.height);
-  std::vector<int> visible(s.objects.size() + 1, 0);
   for (size_t p = 0; p < full.instance.size(); ++p) {
     const int inst = full.instance.data[p];
-    if (inst >= 1 && inst <= static_cast<int>(s.objects.size())) {
-      out.labels.data[p] = s.objects[inst - 1].object_id;
-      ++visible[inst];
+    if (is_object(inst)) out.labels.data[p] = s.objects[inst - 1].object_id;
+    if (o.remove_background && !is_object(inst)) {
+      out.frame.depth.data[p] = 0.0f;
+      out.frame.color.data[p] = Rgb8{0, 0, 0};
     }
   }
-  for (size_t i = 0; i < s.objects.size(); ++i) {
-    // Visible fraction = visible pixels / pixels of the object rendered alone (BOP).
-    SP_ASSIGN_OR_RETURN(RenderResult alone, Render({items[i + 1]}, o.intrinsics));
-    int all = 0;
-    for (int v : alone.instance.data) all += v != 0;
-    if (all == 0) continue;  // outside the view: not listed, as in BOP
+  auto extend = [](PixelBox* b, int u, int v) {
+    *b = b->empty() ? PixelBox{u, v, u, v}
+                    : PixelBox{std::min(b->x_min, u), std::min(b->y_min, v), std::max(b->x_max, u), std::max(b->y_max, v)};
+  };
+  for (int i = 0; i < n; ++i) {
+    // BOP: visible fraction = visible pixels / pixels of the object rendered alone.
+    SP_ASSIGN_OR_RETURN(RenderResult alone, Render({items[first_object + i]}, o.intrinsics));
+    GtInfo info;
+    Image<uint8_t> mask(o.intrinsics.width, o.intrinsics.height, 0);
+    for (int v = 0; v < o.intrinsics.height; ++v) {
+      for (int u = 0; u < o.intrinsics.width; ++u) {
+        const size_t p = static_cast<size_t>(v) * o.intrinsics.width + u;
+        if (alone.instance.data[p] == 0) continue;
+        ++info.px_count_all;
+        extend(&info.bbox_obj, u, v);
+        info.px_count_valid += out.frame.depth.data[p] > 0.0f;
+        if (full.instance.data[p] == i + 1) {
+          ++info.px_count_visib;
+          extend(&info.bbox_visib, u, v);
+          mask.data[p] = 255;
+        }
+      }
+    }
+    if (info.px_count_all == 0) continue;  // outside the view: not listed, as in BOP
     GtInstance g;
     g.object_id = s.objects[i].object_id;
-    g.pose = items[i + 1].pose;
-    g.visib_fract = static_cast<double>(visible[i + 1]) / all;
+    g.pose = items[first_object + i].pose;
+    g.visib_fract = static_cast<double>(info.px_count_visib) / info.px_count_all;
     out.gt.push_back(g);
-  }
-  // Sensor: Gaussian noise growing with range squared, quantisation, range limit.
-  std::mt19937_64 rng(o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull);
-  std::normal_distribution<float> gauss(0.0f, 1.0f);
-  out.frame.depth = std::move(full.depth);
-  for (float& z : out.frame.depth.data) {
-    if (!(z > 0.0f)) continue;
-    if (o.sensor.depth_noise_at_1m > 0) z += static_cast<float>(o.sensor.depth_noise_at_1m) * z * z * gauss(rng);
-    if (o.sensor.depth_quantum_m > 0) {
-      const double q = o.sensor.depth_quantum_m;
-      z = static_cast<float>(std::round(z / q) * q);
-    }
-    if (z > o.sensor.max_range_m || z <= 0.0f) z = 0.0f;
+    out.gt_info.push_back(info);
+    out.mask_visib.push_back(std::move(mask));
   }
   return out;
 }

@@ -1,6 +1,11 @@
-// Synthetic cluttered scenes (first cut): objects dropped onto a table without
-// interpenetration, seen by a hand-held camera from a few poses, rendered with a simple
-// Kinect-like depth noise. Deterministic for a given seed.
+// Synthetic cluttered scenes like the papers' datasets: objects dropped onto a support (and,
+// for LN-66, onto each other) without interpenetration, distractor clutter, background
+// geometry, a hand-held camera sweep, and a Kinect-like sensor. Deterministic for a seed.
+//
+// Presets: `table` (the demo: a few objects on a table), `ln66` (links and nodes densely
+// packed, touching and stacked, background removed; ISRR'15), `jhuscene` (at least 3 hand
+// tools in one of five environments with clutter; ICRA'16), `textured` (at least 4 textured
+// objects on a table, some occluded; ICARCV'14).
 #pragma once
 
 #include <cstdint>
@@ -10,9 +15,12 @@
 #include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
+#include "core/detection.h"
 #include "core/frame.h"
 #include "core/geometry_types.h"
 #include "io/bop_dataset.h"
+#include "synth/environments.h"
+#include "synth/sensor_model.h"
 
 namespace scenepose {
 
@@ -26,29 +34,38 @@ struct SynthObject {
   OrientedPoints surface;
 };
 
-struct SensorOptions {
-  /// Std of Gaussian depth noise at 1 m, metres; grows with the square of range (Kinect).
-  double depth_noise_at_1m = 0.0;
-  /// Depth quantisation step, metres (0 = none); BOP files quantise to 1 mm anyway.
-  double depth_quantum_m = 0.001;
-  double max_range_m = 4.0;  ///< farther depth is dropped, metres
-};
+enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured };
+absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name);
+std::string PresetName(ScenePreset p);
 
 struct SceneGeneratorOptions {
-  int min_objects = 3;        ///< per scene, >= 1
+  ScenePreset preset = ScenePreset::kTable;
+  /// Environment name (see MakeEnvironment); "" = the preset's (jhuscene: chosen by the caller).
+  std::string environment;
+  int min_objects = 3;        ///< per scene, >= 0 (0 with max 0: an object-free scene)
   int max_objects = 5;        ///< per scene, >= min_objects
   bool allow_repeats = true;  ///< several instances of one object per scene
-  int frames = 3;             ///< camera poses per scene, >= 1
-  Eigen::Vector2d table_size_m{1.0, 0.8};
-  /// Objects are placed inside this central part of the table, metres.
-  Eigen::Vector2d placement_area_m{0.45, 0.35};
-  double footprint_cell_m = 0.004;  ///< occupancy grid of the non-overlap test, metres
-  double min_camera_distance_m = 0.7, max_camera_distance_m = 1.0;
-  double min_elevation_deg = 40.0, max_elevation_deg = 70.0;
+  int min_distractors = 0, max_distractors = 0;  ///< clutter that is none of the objects
+  /// Drop objects onto whatever lies below them (a height map), so they stack; otherwise
+  /// each footprint must be free.
+  bool stack = false;
+  /// A stacked object must rest on at least this share of its footprint cells, in (0, 1].
+  double min_support_fraction = 0.15;
+  double footprint_margin_m = 0.004;  ///< gap kept around footprints, metres, >= 0
+  double footprint_cell_m = 0.004;    ///< height-map cell, metres, > 0
+  /// Placement area as a fraction of the environment's area (smaller packs denser), (0, 1].
+  double area_scale = 1.0;
+  bool remove_background = false;  ///< keep depth and colour of object pixels only (LN-66)
+  int frames = 3;                  ///< camera poses per scene, >= 1
+  /// Camera sweep: azimuth advance per frame, degrees, and jitter of the hand-held pose.
+  double sweep_deg_per_frame = 25.0;
+  double jitter_deg = 4.0;
   Intrinsics intrinsics = Intrinsics::Default();
   SensorOptions sensor;
   uint64_t seed = 1;
 
+  /// The preset's defaults (object counts, stacking, clutter, background, sensor).
+  static SceneGeneratorOptions ForPreset(ScenePreset preset);
   absl::Status Validate() const;
 };
 
@@ -58,22 +75,38 @@ struct PlacedObject {
   Eigen::Isometry3d object_to_world = Eigen::Isometry3d::Identity();
 };
 
+struct PlacedMesh {
+  Mesh mesh;
+  Eigen::Isometry3d to_world = Eigen::Isometry3d::Identity();
+};
+
 struct SceneSpec {
+  Environment environment;
   std::vector<PlacedObject> objects;
-  Mesh table;  ///< world frame, top face at z = 0, +z up
+  std::vector<PlacedMesh> distractors;
   std::vector<Eigen::Isometry3d> camera_to_world;
+};
+
+/// BOP scene_gt_info entry of one instance.
+struct GtInfo {
+  int px_count_all = 0;    ///< pixels of the object rendered alone
+  int px_count_valid = 0;  ///< of those, with a depth measurement
+  int px_count_visib = 0;  ///< visible in the scene
+  PixelBox bbox_obj, bbox_visib;
 };
 
 struct RenderedFrame {
   Frame frame;
-  std::vector<GtInstance> gt;  ///< every placed object in view (visib_fract filled in)
-  LabelImage labels;           ///< object id per pixel, 0 = table / background
+  std::vector<GtInstance> gt;      ///< every placed object in view (visib_fract filled in)
+  std::vector<GtInfo> gt_info;     ///< parallel to gt
+  std::vector<Image<uint8_t>> mask_visib;  ///< parallel to gt: 255 where visible
+  LabelImage labels;               ///< object id per pixel, 0 = background / clutter
 };
 
 absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
                                         const SceneGeneratorOptions& options);
 
-/// Renders camera `frame_index` of `scene`. Noise is seeded by options.seed and the index.
+/// Renders camera `frame_index` of `scene`. Sensor noise is seeded by options.seed and the index.
 absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects,
                                                const SceneSpec& scene, int frame_index,
                                                const SceneGeneratorOptions& options);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "geometry/surface_sampling.h"
+#include "synth/hand_tools.h"
 #include "synth/procedural_objects.h"
 
 namespace scenepose {

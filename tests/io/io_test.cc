@@ -8,6 +8,7 @@
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
 #include "synth/bop_writer.h"
+#include "synth/hand_tools.h"
 #include "synth/procedural_objects.h"
 #include "test_support.h"
 
@@ -198,7 +199,7 @@ TEST(BopTest, ModelsInfoAndResultsCsvRoundTrip) {
   const fs::path root = TempDir("models");
   std::vector<BopModelEntry> models;
   for (const auto& p : ProceduralObjectSet()) {
-    models.push_back({p.id, p.name, p.mesh, {}, p.symmetric ? CubeSymmetries() : std::vector<Eigen::Isometry3d>{}});
+    models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
   }
   ASSERT_TRUE(WriteBopModels((root / "models").string(), models).ok());
   auto info = ReadModelsInfo((root / "models" / "models_info.json").string());

@@ -48,7 +48,7 @@ class PythonClientTest(unittest.TestCase):
         from scenepose.v1 import perception_pb2_grpc as pb_grpc
         cls.work = tempfile.mkdtemp(prefix="scenepose_py_")
         b = ARGS.bin_dir
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--out", f"{cls.work}/objects")
+        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--set", "demo", "--out", f"{cls.work}/objects")
         run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{cls.work}/objects",
             "--out", f"{cls.work}/ds", "--scenes", "1", "--frames", "1", "--seed", "5")
         run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{cls.work}/objects",

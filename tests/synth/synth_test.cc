@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "synth/hand_tools.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
 #include "test_support.h"

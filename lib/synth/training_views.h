@@ -1,0 +1,36 @@
+// Training views on a virtual turntable (the JHUIT-50 protocol the ISRR'15 / ICRA'16 learned
+// stages train on): each object resting on a small table, seen from elevations 30, 45 and
+// 60 degrees all around, plus random viewpoints; and object-free background views of the
+// environments, so every learned pipeline has a background class.
+#pragma once
+
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "synth/scene_generator.h"
+
+namespace scenepose {
+
+struct TrainingViewOptions {
+  std::vector<double> elevations_deg{30.0, 45.0, 60.0};  ///< turntable rings (JHUIT-50)
+  int azimuths = 12;              ///< views per ring, >= 1
+  int random_views = 12;          ///< extra views from random directions, >= 0
+  double min_random_elevation_deg = 15.0, max_random_elevation_deg = 75.0;
+  double distance_m = 0.8;        ///< camera distance from the object centre, metres
+  int background_views = 12;      ///< per environment, >= 0
+  Intrinsics intrinsics = Intrinsics::Default();
+  SensorOptions sensor;
+  uint64_t seed = 1;
+
+  absl::Status Validate() const;
+};
+
+/// The views of one object: frame k has the object (id `object.id`) in gt[0] when visible.
+absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject& object,
+                                                               const TrainingViewOptions& options);
+
+/// Object-free views of environment `name` (with its clutter), all ground truth empty.
+absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(const std::string& environment,
+                                                                 const TrainingViewOptions& options);
+
+}  // namespace scenepose
