@@ -172,10 +172,21 @@ absl::Status WriteMaskPng(const std::string& path, const Image<uint8_t>& mask) {
 }
 
 absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path) {
-  auto depth = ReadDepthImage(path, 1.0);
-  if (!depth.ok()) return depth.status();
-  LabelImage l(depth->width, depth->height);
-  for (size_t i = 0; i < l.data.size(); ++i) l.data[i] = static_cast<int32_t>(depth->data[i]);
+  if (auto s = CheckReadable(path); !s.ok()) return s;
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(path + ": " + e.what());
+  }
+  if (m.empty() || m.channels() != 1 || (m.depth() != CV_8U && m.depth() != CV_16U)) {
+    return absl::InvalidArgumentError(path + ": labels must be an 8- or 16-bit single-channel image");
+  }
+  cv::Mat wide;
+  m.convertTo(wide, CV_32S);
+  LabelImage l(wide.cols, wide.rows);
+  for (int v = 0; v < wide.rows; ++v)
+    for (int u = 0; u < wide.cols; ++u) l.at(u, v) = wide.at<int32_t>(v, u);
   return l;
 }
 

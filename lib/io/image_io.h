@@ -21,6 +21,7 @@ absl::Status WriteDepthPng(const std::string& path, const DepthImage& depth,
 absl::Status WriteColorPng(const std::string& path, const ColorImage& color);
 /// Writes a label image as a 16-bit PNG (labels must be in [0, 65535]).
 absl::Status WriteLabelPng(const std::string& path, const LabelImage& labels);
+/// Reads labels (8- or 16-bit single-channel PNG, e.g. BOP masks or our labels/).
 absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path);
 /// Writes an 8-bit single-channel PNG (BOP masks: 255 = inside).
 absl::Status WriteMaskPng(const std::string& path, const Image<uint8_t>& mask);

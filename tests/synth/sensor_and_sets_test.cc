@@ -1,0 +1,250 @@
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "io/bop_dataset.h"
+#include "io/image_io.h"
+#include "render/rasterizer.h"
+#include "synth/bop_writer.h"
+#include "synth/mesh_builder.h"
+#include "synth/procedural_objects.h"
+#include "synth/sensor_model.h"
+#include "synth/training_views.h"
+#include "test_support.h"
+
+namespace scenepose {
+namespace {
+namespace fs = std::filesystem;
+
+/// A wall facing the camera at `z` metres, rendered clean.
+RenderResult Wall(double z) {
+  static const Mesh wall = MakeBox({4.0f, 4.0f, 0.01f}, At(0, 0, 0), Rgb8{128, 128, 128});
+  RenderObject r{&wall, nullptr, Eigen::Isometry3d(Eigen::Translation3d(0, 0, z + 0.005)), 1};
+  return *Render({r}, Intrinsics::Default(), RenderOptions{});
+}
+
+TEST(SensorModelTest, DepthNoiseStdAtOneMetreMatchesTheSetting) {
+  SensorOptions o = SensorOptions::Clean();
+  o.depth_noise_at_1m = 0.003;
+  for (double z : {1.0, 2.0}) {
+    auto f = SimulateSensor(Wall(z), Intrinsics::Default(), o, 7);
+    ASSERT_TRUE(f.ok()) << f.status();
+    double sum = 0, sum2 = 0;
+    int n = 0;
+    for (float d : f->depth.data) {
+      if (!(d > 0)) continue;
+      sum += d;
+      sum2 += d * d;
+      ++n;
+    }
+    const double mean = sum / n, std = std::sqrt(sum2 / n - mean * mean);
+    const double expected = 0.003 * z * z;  // grows with the square of range
+    std::printf("z = %.1f m: noise std %.5f m (configured %.5f)\n", z, std, expected);
+    EXPECT_NEAR(std, expected, 0.2 * expected);
+    EXPECT_NEAR(mean, z, 1e-4);
+  }
+}
+
+TEST(SensorModelTest, QuantisationStepsGrowWithRangeSquared) {
+  SensorOptions o = SensorOptions::Clean();
+  o.quantum_at_1m = 0.004;
+  // A slanted plane spans a range of depths; at 2 m the distinct values are 16 mm apart.
+  auto f = SimulateSensor(Wall(2.0), Intrinsics::Default(), o, 1);
+  ASSERT_TRUE(f.ok());
+  const float q = 0.004f * 4.0f;
+  for (size_t i = 0; i < f->depth.size(); i += 997) {
+    const float d = f->depth.data[i];
+    EXPECT_NEAR(std::round(d / q) * q, d, 1e-5);
+  }
+}
+
+TEST(SensorModelTest, DropsGrazingAndEdgePixelsAndChangesIllumination) {
+  const Mesh floor = MakeBox({4.0f, 0.01f, 8.0f}, At(0, 0, 0), Rgb8{100, 100, 100});
+  RenderObject r{&floor, nullptr, Eigen::Isometry3d(Eigen::Translation3d(0, 0.3, 3.5)), 1};
+  const RenderResult img = *Render({r}, Intrinsics::Default());
+  SensorOptions o = SensorOptions::Clean();
+  auto clean = SimulateSensor(img, Intrinsics::Default(), o, 1);
+  o.max_incidence_deg = 80;  // the floor far away is seen at grazing angles
+  auto grazing = SimulateSensor(img, Intrinsics::Default(), o, 1);
+  ASSERT_TRUE(clean.ok() && grazing.ok());
+  EXPECT_LT(grazing->ValidDepthCount(), clean->ValidDepthCount());
+  o = SensorOptions::Clean();
+  o.edge_dropout = 1.0;  // the floor's far edge against empty space loses its pixels
+  auto edges = SimulateSensor(img, Intrinsics::Default(), o, 1);
+  EXPECT_LT(edges->ValidDepthCount(), clean->ValidDepthCount());
+  o = SensorOptions::Clean();
+  o.gain_jitter = 0.3;
+  o.temperature_jitter = 0.2;
+  auto a = SimulateSensor(img, Intrinsics::Default(), o, 1), b = SimulateSensor(img, Intrinsics::Default(), o, 2);
+  const Rgb8 ca = a->color.at(320, 400), cb = b->color.at(320, 400);
+  EXPECT_FALSE(ca == cb) << "frames with different seeds see different illumination";
+  EXPECT_EQ(clean->color.at(320, 400), img.color.at(320, 400));
+  SensorOptions bad;
+  bad.edge_dropout = 2;
+  EXPECT_EQ(SimulateSensor(img, Intrinsics::Default(), bad, 1).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ObjectSetsTest, SetsCoverWhatThePapersTest) {
+  auto ln66 = ProceduralObjects("ln66");
+  ASSERT_TRUE(ln66.ok());
+  EXPECT_EQ(ln66->size(), 2u);
+  auto tools = ProceduralObjects("jhuscene");
+  ASSERT_TRUE(tools.ok());
+  ASSERT_EQ(tools->size(), 10u);
+  std::set<std::string> names;
+  for (const auto& t : *tools) names.insert(t.name);
+  for (const char* n : {"drill", "drill_b", "hammer", "mallet"}) EXPECT_TRUE(names.count(n)) << n;
+  auto textured = ProceduralObjects("textured");
+  ASSERT_TRUE(textured.ok());
+  EXPECT_GE(textured->size(), 8u);
+  // Each textured object carries a rich label: many distinct colours.
+  for (const auto& t : *textured) {
+    std::set<int> colours;
+    for (const auto& c : t.mesh.colors) colours.insert(c.r << 16 | c.g << 8 | c.b);
+    EXPECT_GT(colours.size(), 8u) << t.name;
+  }
+  auto all = ProceduralObjects("all");
+  EXPECT_EQ(all->size(), ln66->size() + tools->size() + textured->size());
+  std::set<int> ids;
+  for (const auto& o : *all) EXPECT_TRUE(ids.insert(o.id).second) << "duplicate id " << o.id;
+  EXPECT_EQ(ProceduralObjects("toys").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ScenePresetsTest, Ln66StacksWithoutInterpenetrationAndRemovesTheBackground) {
+  std::vector<SynthObject> objects;
+  const auto set = ProceduralObjects("ln66");  // kept alive: *temporary would dangle in range-for
+  for (const auto& p : *set) objects.push_back(testing::ToSynth(p));
+  int stacked = 0;
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(ScenePreset::kLn66);
+    o.seed = seed;
+    o.frames = 1;
+    auto s = GenerateScene(objects, o);
+    ASSERT_TRUE(s.ok()) << s.status();
+    EXPECT_GE(s->objects.size(), 4u);
+    // The height-map drop's invariant: in every footprint cell two objects share, the one
+    // placed later lies wholly above the earlier one (touching allowed, never inside).
+    using Column = std::map<std::pair<int, int>, std::pair<double, double>>;  // cell -> z range
+    std::vector<Column> columns;
+    const double inv = 1.0 / o.footprint_cell_m;
+    for (const auto& p : s->objects) {
+      Column c;
+      double zmin = 1e9;
+      for (const auto& q : objects[p.object_index].surface.points) {
+        const Eigen::Vector3d w = p.object_to_world * q.cast<double>();
+        zmin = std::min(zmin, w.z());
+        const auto key = std::make_pair(static_cast<int>(std::floor(w.x() * inv)), static_cast<int>(std::floor(w.y() * inv)));
+        auto [it, fresh] = c.emplace(key, std::make_pair(w.z(), w.z()));
+        if (!fresh) it->second = {std::min(it->second.first, w.z()), std::max(it->second.second, w.z())};
+      }
+      EXPECT_GE(zmin, -1e-9);
+      stacked += zmin > 0.01;
+      columns.push_back(std::move(c));
+    }
+    for (size_t i = 0; i < columns.size(); ++i)
+      for (size_t j = i + 1; j < columns.size(); ++j)
+        for (const auto& [cell, zj] : columns[j]) {
+          auto it = columns[i].find(cell);
+          if (it != columns[i].end()) {
+            ASSERT_GE(zj.first, it->second.second - 1e-6) << "seed " << seed << ": object " << j << " dips into " << i;
+          }
+        }
+    auto f = RenderSceneFrame(objects, *s, 0, o);
+    ASSERT_TRUE(f.ok());
+    for (size_t p = 0; p < f->labels.size(); ++p) {
+      if (f->labels.data[p] == 0) {
+        ASSERT_EQ(f->frame.depth.data[p], 0.0f) << "background depth left at " << p;
+      }
+    }
+  }
+  EXPECT_GT(stacked, 0) << "LN-66 scenes stack parts";
+}
+
+TEST(ScenePresetsTest, JhuSceneUsesItsEnvironmentsAndClutter) {
+  std::vector<SynthObject> objects;
+  const auto set = ProceduralObjects("jhuscene");
+  for (const auto& p : *set) objects.push_back(testing::ToSynth(p));
+  for (const auto& env : JhuSceneEnvironments()) {
+    SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(ScenePreset::kJhuScene);
+    o.environment = env;
+    o.frames = 2;
+    o.seed = 3;
+    auto s = GenerateScene(objects, o);
+    ASSERT_TRUE(s.ok()) << env << ": " << s.status();
+    EXPECT_EQ(s->environment.name, env);
+    EXPECT_GE(s->objects.size(), 3u) << env;
+    EXPECT_GE(s->distractors.size(), 1u) << env;
+    std::set<int> ids;
+    for (const auto& p : s->objects) EXPECT_TRUE(ids.insert(p.object_id).second) << "tools do not repeat";
+    auto f = RenderSceneFrame(objects, *s, 1, o);
+    ASSERT_TRUE(f.ok());
+    EXPECT_GE(f->gt.size(), 2u) << env;
+  }
+}
+
+TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
+  const SynthObject drill = testing::ToSynth(ProceduralObjectSet()[3]);
+  TrainingViewOptions o;
+  o.azimuths = 4;
+  o.random_views = 2;
+  o.background_views = 2;
+  auto views = RenderTrainingViews(drill, o);
+  ASSERT_TRUE(views.ok()) << views.status();
+  ASSERT_EQ(views->size(), 3u * 4u + 2u);
+  for (const auto& v : *views) {
+    ASSERT_EQ(v.gt.size(), 1u);
+    EXPECT_EQ(v.gt[0].object_id, drill.id);
+    EXPECT_GT(v.gt[0].visib_fract, 0.95);
+  }
+  // The first ring is at 30 degrees elevation: the optical axis points 30 degrees down.
+  const Eigen::Vector3d axis_in_object = (*views)[0].gt[0].pose.inverse().linear() * Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(std::asin(-axis_in_object.z()) * 180 / M_PI, 30.0, 0.5);
+  auto bg = RenderBackgroundViews("shelf", o);
+  ASSERT_TRUE(bg.ok()) << bg.status();
+  ASSERT_EQ(bg->size(), 2u);
+  EXPECT_TRUE((*bg)[0].gt.empty());
+  EXPECT_GT((*bg)[0].frame.ValidDepthCount(), 10000u);
+}
+
+TEST(BopWriterTest, MasksAndGtInfoRoundTrip) {
+  const fs::path root = fs::temp_directory_path() / ("scenepose_bopw_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  const auto objects = testing::ProceduralSynthObjects();
+  SceneGeneratorOptions o;
+  o.seed = 9;
+  o.frames = 1;
+  auto s = GenerateScene(objects, o);
+  auto f = RenderSceneFrame(objects, *s, 0, o);
+  ASSERT_TRUE(f.ok());
+  BopSceneWriter w(root.string(), (root / "test").string(), 1);
+  w.SetInfo("preset", "table");
+  ASSERT_TRUE(w.Add(0, *f).ok());
+  ASSERT_TRUE(w.Finish().ok());
+  std::ifstream in(root / "test" / "000001" / "scene_gt_info.json");
+  const auto info = nlohmann::json::parse(in)["0"];
+  ASSERT_EQ(info.size(), f->gt.size());
+  for (size_t i = 0; i < f->gt.size(); ++i) {
+    EXPECT_EQ(info[i]["px_count_visib"].get<int>(), f->gt_info[i].px_count_visib);
+    EXPECT_EQ(info[i]["bbox_visib"].size(), 4u);
+    const std::string name = "000000_" + BopId(static_cast<int>(i)) + ".png";
+    auto mask = ReadLabelPng((root / "test" / "000001" / "mask_visib" / name).string());
+    ASSERT_TRUE(mask.ok()) << mask.status();
+    int on = 0;
+    for (int v : mask->data) on += v == 255;
+    EXPECT_EQ(on, f->gt_info[i].px_count_visib);
+  }
+  auto ds = BopDataset::Open(root.string());
+  ASSERT_TRUE(ds.ok());
+  auto back = ds->Read(ds->frames()[0]);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->labels.data, f->labels.data);
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace scenepose
