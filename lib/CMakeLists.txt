@@ -34,8 +34,11 @@ add_library(scenepose_lib STATIC
   registration/oriented_pair.cc
   registration/recognizer.cc
   pipeline/preprocess.cc
+  pipeline/registration_strategy.cc
   pipeline/pipeline.cc
+  eval/evaluator.cc
   eval/model_points.cc
+  eval/overlay.cc
   eval/pose_metric.cc
   model/model_bundle.cc
   model/pipeline_settings.cc

@@ -159,6 +159,7 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   PipelineRequest out;
   out.pipeline = r.pipeline();
   out.recognizer = r.recognizer();
+  out.registration = r.registration();
   out.object_ids.assign(r.object_ids().begin(), r.object_ids().end());
   out.score_threshold = r.score_threshold();
   if (!std::isfinite(out.score_threshold) || out.score_threshold < 0 || out.score_threshold > 1) {

@@ -11,3 +11,7 @@ target_compile_options(scenepose-synth PRIVATE ${SCENEPOSE_WARNINGS})
 add_executable(scenepose-train train_main.cc)
 target_link_libraries(scenepose-train PRIVATE scenepose_tool_common)
 target_compile_options(scenepose-train PRIVATE ${SCENEPOSE_WARNINGS})
+
+add_executable(scenepose-eval eval_main.cc)
+target_link_libraries(scenepose-eval PRIVATE scenepose_tool_common)
+target_compile_options(scenepose-eval PRIVATE ${SCENEPOSE_WARNINGS})

@@ -35,6 +35,7 @@ absl::StatusOr<std::map<int, EvalModel>> LoadEvalModels(const std::string& model
     if (g.is_mesh()) {
       SP_ASSIGN_OR_RETURN(OrientedPoints s, SampleSurface(g.mesh, {num_points, seed + id}));
       m.points = std::move(s.points);
+      m.mesh = std::move(g.mesh);
     } else {
       m.points = std::move(g.points.points);
     }

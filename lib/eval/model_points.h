@@ -16,6 +16,7 @@ struct EvalModel {
   std::vector<Vec3f> points;  ///< P_M, object frame, metres
   double diameter_m = 0.0;
   bool symmetric = false;
+  Mesh mesh;  ///< for drawing (empty for point models, which draw `points` as splats)
 };
 
 /// Reads models_info.json and obj_XXXXXX.ply (mm) from `models_dir`; `num_points` samples

@@ -1,6 +1,8 @@
 #include "geometry/support_plane.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -30,6 +32,32 @@ Plane FitLeastSquares(const std::vector<Vec3f>& points, const std::vector<int>& 
   return {n.cast<float>(), static_cast<float>(-n.dot(mean))};
 }
 
+/// The smaller of the inliers' two in-plane extents (2nd to 98th percentile), metres.
+double MinExtent(const std::vector<Vec3f>& points, const std::vector<int>& idx, const Eigen::Vector3f& n) {
+  const Eigen::Vector3f a = n.unitOrthogonal(), b = n.cross(a);
+  // In-plane principal axes from the 2-D scatter of the inliers.
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  std::vector<Eigen::Vector2d> q;
+  q.reserve(idx.size());
+  for (int i : idx) {
+    q.emplace_back(a.dot(points[i]), b.dot(points[i]));
+    mean += q.back();
+  }
+  mean /= static_cast<double>(q.size());
+  Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
+  for (const auto& p : q) C += (p - mean) * (p - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(C);
+  double extent = std::numeric_limits<double>::max();
+  for (int k = 0; k < 2; ++k) {
+    std::vector<double> t;
+    t.reserve(q.size());
+    for (const auto& p : q) t.push_back(es.eigenvectors().col(k).dot(p - mean));
+    std::sort(t.begin(), t.end());
+    extent = std::min(extent, t[static_cast<size_t>(0.98 * (t.size() - 1))] - t[static_cast<size_t>(0.02 * (t.size() - 1))]);
+  }
+  return extent;
+}
+
 }  // namespace
 
 absl::Status SupportPlaneOptions::Validate() const {
@@ -39,6 +67,9 @@ absl::Status SupportPlaneOptions::Validate() const {
   if (!(min_inlier_fraction > 0.0 && min_inlier_fraction <= 1.0))
     return absl::InvalidArgumentError("plane min_inlier_fraction must be in (0, 1]");
   if (!std::isfinite(keep_above_m)) return absl::InvalidArgumentError("plane keep_above_m must be finite");
+  if (!(min_extent_m >= 0.0)) return absl::InvalidArgumentError("plane min_extent_m must be >= 0");
+  if (!(max_behind_fraction >= 0.0 && max_behind_fraction <= 1.0))
+    return absl::InvalidArgumentError("plane max_behind_fraction must be in [0, 1]");
   if (max_scoring_points < 100) return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
   return absl::OkStatus();
 }
@@ -70,9 +101,18 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
     const float len = n.norm();
     if (len < 1e-9f) continue;  // degenerate sample
     n /= len;
-    const float d = -n.dot(a);
-    int count = 0;
-    for (int i : scoring) count += std::abs(n.dot(points[i]) + d) < band;
+    float d = -n.dot(a);
+    if (d < 0.0f) {  // orient towards the camera at the origin, so "behind" is negative
+      n = -n;
+      d = -d;
+    }
+    int count = 0, behind = 0;
+    for (int i : scoring) {
+      const float sd = n.dot(points[i]) + d;
+      count += std::abs(sd) < band;
+      behind += sd < -band;
+    }
+    if (behind > o.max_behind_fraction * scoring.size()) continue;  // not a support
     if (count > best_count) {
       best_count = count;
       best = {n, d};
@@ -89,6 +129,7 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
     best = FitLeastSquares(points, inliers);
   }
   if (inliers.size() < o.min_inlier_fraction * finite.size()) return r;
+  if (MinExtent(points, inliers, best.n) < o.min_extent_m) return r;
   // Orient the normal towards the camera at the origin: n . (0 - p) > 0 <=> d > 0.
   if (best.d < 0.0f) {
     best.n = -best.n;

@@ -14,6 +14,13 @@ struct SupportPlaneOptions {
   int iterations = 200;             ///< RANSAC samples, >= 1
   /// A plane must hold at least this fraction of the points to count, in (0, 1].
   double min_inlier_fraction = 0.1;
+  /// A support has (almost) nothing behind it: a plane with more than this fraction of the
+  /// points beyond it (seen through it) is not a support, e.g. the top face of one part in a
+  /// background-removed pile (LN-66), in [0, 1].
+  double max_behind_fraction = 0.3;
+  /// A support is wide: its inliers must span at least this along both in-plane axes
+  /// (2nd to 98th percentile), metres, >= 0. A 24 x 5.5 cm face of a part does not.
+  double min_extent_m = 0.15;
   /// Points kept when their signed distance above the plane (towards the camera) exceeds
   /// this, metres (ICARCV'14 Eq. 1 uses v_tau = 0.005).
   double keep_above_m = 0.01;

@@ -16,6 +16,8 @@ void Visit(SupportPlaneOptions& o, V&& v) {
   v("inlier_distance_m", o.inlier_distance_m);
   v("iterations", o.iterations);
   v("min_inlier_fraction", o.min_inlier_fraction);
+  v("max_behind_fraction", o.max_behind_fraction);
+  v("min_extent_m", o.min_extent_m);
   v("keep_above_m", o.keep_above_m);
   v("max_scoring_points", o.max_scoring_points);
   v("seed", o.seed);
@@ -23,6 +25,7 @@ void Visit(SupportPlaneOptions& o, V&& v) {
 template <class V>
 void Visit(PreprocessOptions& o, V&& v) {
   v("remove_support_plane", o.remove_support_plane);
+  v("min_plane_image_fraction", o.min_plane_image_fraction);
   v("voxel_leaf_m", o.voxel.leaf_m);
   v("normal_radius_m", o.normals.radius_m);
   v.Object("plane", o.plane);
@@ -74,12 +77,18 @@ void Visit(PclObjRecRansacOptions& o, V&& v) {
   v.Object("scoring", o.scoring);
 }
 template <class V>
+void Visit(StrategyOptions& o, V&& v) {
+  v("t_d_m", o.t_d_m);
+  v("max_rounds", o.max_rounds);
+}
+template <class V>
 void Visit(BaselineSettings& o, V&& v) {
   v("label_tolerance_m", o.label_tolerance_m);
   v.Object("preprocess", o.preprocess);
   v.Object("model_library", o.library);
   v.Object("orr", o.orr);
   v.Object("pcl", o.pcl);
+  v.Object("strategy", o.strategy);
 }
 
 struct Writer {

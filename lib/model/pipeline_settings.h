@@ -6,6 +6,7 @@
 
 #include "absl/status/statusor.h"
 #include "pipeline/preprocess.h"
+#include "pipeline/registration_strategy.h"
 #include "registration/model_library.h"
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
@@ -19,6 +20,7 @@ struct BaselineSettings {
   ModelLibraryOptions library;
   ObjRecRansacOptions orr;
   PclObjRecRansacOptions pcl;
+  StrategyOptions strategy;  ///< GB / GO (ISRR'15 Eq. 7)
   /// Pixels whose measured depth is within this of a detection's rendered surface are
   /// labelled with its object id, metres.
   double label_tolerance_m = 0.01;

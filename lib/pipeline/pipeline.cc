@@ -1,12 +1,14 @@
 #include "pipeline/pipeline.h"
 
 #include <chrono>
+#include <algorithm>
 #include <map>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "pipeline/preprocess.h"
+#include "pipeline/registration_strategy.h"
 #include "render/rasterizer.h"
 
 namespace scenepose {
@@ -41,9 +43,27 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
                                                      " has ", known));
     }
   }
+  const std::string seg = req.segmentation.empty() ? "none" : req.segmentation;
+  if (seg == "predicted") {
+    return absl::InvalidArgumentError("pipeline baseline has no segmenter; use segmentation none or groundtruth");
+  }
+  if (seg != "none" && seg != "groundtruth") {
+    return absl::InvalidArgumentError("unknown segmentation '" + seg + "'; expected none, groundtruth or predicted");
+  }
+  if (seg == "groundtruth") {
+    if (req.ground_truth_labels == nullptr) {
+      return absl::InvalidArgumentError("segmentation groundtruth needs a label image (the dataset's labels/)");
+    }
+    if (req.ground_truth_labels->width != frame.intrinsics.width || req.ground_truth_labels->height != frame.intrinsics.height) {
+      return absl::InvalidArgumentError("ground-truth labels differ in size from the frame");
+    }
+  }
+  SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(req.registration));
   const BaselineSettings& s = bundle_->baseline();
   PipelineResult out;
   out.pipeline = name;
+  out.segmentation = seg;
+  out.registration = StrategyName(strategy);
 
   auto t = Now();
   PreprocessOptions po = s.preprocess;
@@ -58,7 +78,32 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   rr.object_ids = req.object_ids;
   rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
   rr.threads = req.threads;
-  SP_ASSIGN_OR_RETURN(RecognitionResult rec, recognizer->Recognize(scene.View(), rr));
+  RecognitionResult rec;
+  if (seg == "none") {
+    SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, *bundle_, scene.View(), rr, strategy, s.strategy));
+  } else {
+    // Ground-truth segmentation: each object class is registered in its own region.
+    std::vector<int> classes;
+    for (int32_t l : req.ground_truth_labels->data)
+      if (l != 0 && bundle_->Find(l) != nullptr && std::find(classes.begin(), classes.end(), l) == classes.end()) classes.push_back(l);
+    std::sort(classes.begin(), classes.end());
+    for (int c : classes) {
+      if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end()) continue;
+      std::vector<uint8_t> keep(req.ground_truth_labels->size());
+      for (size_t i = 0; i < keep.size(); ++i) keep[i] = req.ground_truth_labels->data[i] == c;
+      const PreparedScene::Region region = scene.Restrict(keep);
+      const RecognitionScene view{&scene.intrinsics, &scene.depth, &region.explainable, &region.points};
+      RecognitionRequest one = rr;
+      one.object_ids = {c};
+      SP_ASSIGN_OR_RETURN(RecognitionResult r, RunRegistration(*recognizer, *bundle_, view, one, strategy, s.strategy));
+      rec.stats.samples += r.stats.samples;
+      rec.stats.hypotheses += r.stats.hypotheses;
+      rec.stats.accepted += r.stats.accepted;
+      for (auto& d : r.detections) rec.detections.push_back(std::move(d));
+    }
+    std::stable_sort(rec.detections.begin(), rec.detections.end(),
+                     [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  }
   out.timings.push_back({"register", MsSince(t)});
   out.stats = rec.stats;
 

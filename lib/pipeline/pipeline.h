@@ -1,7 +1,8 @@
-// Pipeline = preprocess -> segment -> register, built from a ModelBundle. This first cut has
-// the `baseline` pipeline (ISRR'15 Table 1 NS+B): no segmentation, one ObjRecRANSAC run
-// over the points left after support-plane removal. Run() is const and thread-safe; per-call
-// scratch lives on the caller's stack.
+// Pipeline = preprocess -> segment -> register, built from a ModelBundle. The `baseline`
+// pipeline (ISRR'15 Table 1 NS+B) has no segmenter: registration runs over the points left
+// after support-plane removal, or per class region of a ground-truth label image (GS rows),
+// with strategy B, GB or GO. Run() is const and thread-safe; per-call scratch lives on the
+// caller's stack.
 #pragma once
 
 #include <memory>
@@ -19,6 +20,11 @@ namespace scenepose {
 struct PipelineRequest {
   std::string pipeline;          ///< "" = the bundle's default
   std::string recognizer;        ///< "" or "orr" (ours), "pcl" (comparison backend)
+  /// "" = the pipeline's default (baseline: "none"); "groundtruth" runs registration per class
+  /// region of `ground_truth_labels` (the papers' GS rows); "predicted" needs a segmenter.
+  std::string segmentation;
+  const LabelImage* ground_truth_labels = nullptr;  ///< object id per pixel, for "groundtruth"
+  std::string registration;      ///< "" = the pipeline's default (baseline: "B"); "GB", "GO"
   std::vector<int> object_ids;   ///< empty = all objects
   double score_threshold = 0.0;  ///< drop detections scoring below, in [0, 1]
   int max_instances_per_object = 0;  ///< 0 = no limit
@@ -37,6 +43,8 @@ struct StageTime {
 
 struct PipelineResult {
   std::string pipeline;
+  std::string segmentation;  ///< as run: "none" or "groundtruth"
+  std::string registration;  ///< as run: "B", "GB" or "GO"
   std::vector<Detection> detections;  ///< highest score first
   LabelImage labels;                  ///< when asked: object id per pixel, 0 = none
   std::vector<StageTime> timings;

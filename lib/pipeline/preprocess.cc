@@ -10,6 +10,9 @@ absl::Status PreprocessOptions::Validate() const {
   SP_RETURN_IF_ERROR(plane.Validate());
   SP_RETURN_IF_ERROR(voxel.Validate());
   SP_RETURN_IF_ERROR(normals.Validate());
+  if (!(min_plane_image_fraction >= 0.0 && min_plane_image_fraction <= 1.0)) {
+    return absl::InvalidArgumentError("min_plane_image_fraction must be in [0, 1]");
+  }
   if (workspace && !(workspace->min.array() < workspace->max.array()).all()) {
     return absl::InvalidArgumentError("workspace box: min must be below max on every axis");
   }
@@ -41,8 +44,12 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
     pts.reserve(candidates.size());
     for (int i : candidates) pts.push_back(s.cloud.points[i]);
     SP_ASSIGN_OR_RETURN(s.plane, FindSupportPlane(pts, o.plane));
-    kept_pixels.clear();
-    for (int k : s.plane.kept) kept_pixels.push_back(candidates[k]);
+    if (s.plane.found && s.plane.inliers < o.min_plane_image_fraction * s.cloud.points.size()) {
+      s.plane = SupportPlaneResult{};  // too small to be the support: keep everything
+    } else {
+      kept_pixels.clear();
+      for (int k : s.plane.kept) kept_pixels.push_back(candidates[k]);
+    }
   }
   for (int i : kept_pixels) s.explainable[i] = 1;
   s.plane_ms = MsSince(t);
@@ -57,9 +64,21 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
   t = Now();
   s.points.points = std::move(vox.cloud.points);
   SP_ASSIGN_OR_RETURN(s.points.normals, EstimateNormals(s.points.points, o.normals));
-  KeepWithNormals(&s.points);
+  for (int k : KeepWithNormals(&s.points)) s.point_pixels.push_back(kept_pixels[vox.representative[k]]);
   s.normals_ms = MsSince(t);
   return s;
+}
+
+PreparedScene::Region PreparedScene::Restrict(const std::vector<uint8_t>& keep) const {
+  Region r;
+  r.explainable.assign(explainable.size(), 0);
+  for (size_t i = 0; i < explainable.size(); ++i) r.explainable[i] = explainable[i] && keep[i];
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (!keep[point_pixels[i]]) continue;
+    r.points.points.push_back(points.points[i]);
+    r.points.normals.push_back(points.normals[i]);
+  }
+  return r;
 }
 
 }  // namespace scenepose

@@ -19,6 +19,10 @@ struct PreprocessOptions {
   std::optional<Box3> workspace;   ///< camera-frame crop, metres; none = whole frame
   bool remove_support_plane = true;
   SupportPlaneOptions plane;
+  /// The support must cover at least this fraction of the image's pixels to be removed, in
+  /// [0, 1]. A table fills much of a table-top view; in a background-removed pile (LN-66) the
+  /// largest plane is a few coplanar faces of parts and must be kept.
+  double min_plane_image_fraction = 0.1;
   VoxelGridOptions voxel{0.004};   ///< scene sampling leaf, metres
   NormalOptions normals{0.01, 1};  ///< radius 0.01 m
 
@@ -32,12 +36,20 @@ struct PreparedScene {
   std::vector<uint8_t> explainable;  ///< per pixel: in workspace, above the plane, with depth
   SupportPlaneResult plane;
   OrientedPoints points;             ///< downsampled explainable points with normals
+  std::vector<int> point_pixels;     ///< per point: the linear index of a pixel it came from
   double plane_ms = 0.0, voxel_ms = 0.0, normals_ms = 0.0;
 
   /// A view for a recognizer over the whole prepared scene.
   RecognitionScene View() const {
     return RecognitionScene{&intrinsics, &depth, &explainable, &points};
   }
+  /// The part of the scene whose pixels `keep` accepts (a class region of a segmentation):
+  /// explainable pixels and points restricted to it.
+  struct Region {
+    std::vector<uint8_t> explainable;
+    OrientedPoints points;
+  };
+  Region Restrict(const std::vector<uint8_t>& keep) const;
 };
 
 /// INVALID_ARGUMENT for an invalid frame (bad intrinsics, wrong sizes, no depth at all).

@@ -1,0 +1,184 @@
+#include "eval/evaluator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <nlohmann/json.hpp>
+
+#include "core/status_macros.h"
+#include "core/timing.h"
+
+namespace scenepose {
+namespace {
+
+MeanStd Stats(const std::vector<double>& v) {
+  MeanStd m;
+  if (v.empty()) return m;
+  m.mean = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+  double ss = 0.0;
+  for (double x : v) ss += (x - m.mean) * (x - m.mean);
+  m.std = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
+  return m;
+}
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * v.size())) - (p > 0 ? 1 : 0));
+  return v[i];
+}
+
+/// ADD(-S) hits: ground truth instances matched (greedily by score, at most once each) by a
+/// prediction of the same object whose ADD (ADD-S for symmetric objects) is below the bound.
+int AddHits(const std::vector<Detection>& preds, const std::vector<GtInstance>& gt,
+            const std::map<int, EvalModel>& models, const std::map<int, std::vector<Vec3f>>& sparse,
+            double fraction) {
+  std::vector<size_t> order(preds.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return preds[a].score > preds[b].score; });
+  std::vector<char> taken(gt.size(), 0);
+  int hits = 0;
+  for (size_t i : order) {
+    auto m = models.find(preds[i].object_id);
+    if (m == models.end()) continue;
+    const double bound = fraction * m->second.diameter_m;
+    int best = -1;
+    double best_e = bound;
+    for (size_t g = 0; g < gt.size(); ++g) {
+      if (taken[g] || gt[g].object_id != preds[i].object_id) continue;
+      const double e = AddError(preds[i].pose, gt[g].pose, sparse.at(preds[i].object_id), m->second.symmetric);
+      if (e < best_e) {
+        best_e = e;
+        best = static_cast<int>(g);
+      }
+    }
+    if (best >= 0) {
+      taken[best] = 1;
+      ++hits;
+    }
+  }
+  return hits;
+}
+
+}  // namespace
+
+absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
+                                                 const std::map<int, EvalModel>& models,
+                                                 const EvaluationOptions& o) {
+  if (o.trials < 1 || o.threads < 1) return absl::InvalidArgumentError("eval: trials and threads must be >= 1");
+  if (models.empty()) return absl::InvalidArgumentError("eval: no models to score against (P_M)");
+  const auto pm = PointsOf(models);
+  std::map<int, std::vector<Vec3f>> sparse;  // ADD(-S) on <= 500 points of P_M
+  for (const auto& [id, pts] : pm) {
+    const size_t step = std::max<size_t>(1, pts.size() / 500);
+    for (size_t i = 0; i < pts.size(); i += step) sparse[id].push_back(pts[i]);
+  }
+  // Frames are decoded once and reused by every trial.
+  std::vector<BopFrame> frames;
+  for (const auto& ref : dataset.frames()) {
+    SP_ASSIGN_OR_RETURN(BopFrame f, dataset.Read(ref));
+    if (o.segmentation == "groundtruth" && f.labels.empty()) {
+      return absl::InvalidArgumentError("segmentation groundtruth needs labels/ in the dataset (scene " +
+                                        std::to_string(ref.scene_id) + ")");
+    }
+    frames.push_back(std::move(f));
+  }
+  EvaluationReport rep;
+  rep.frames = static_cast<int>(frames.size());
+  rep.trials = o.trials;
+  rep.recognizer = o.recognizer.empty() ? "orr" : o.recognizer;
+  std::vector<double> precision, recall, f1, add_recall, frame_ms;
+  std::map<std::string, std::vector<double>> stage_ms;
+  std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
+  for (int t = 0; t < o.trials; ++t) {
+    PrecisionRecall pr;
+    std::map<int, PrecisionRecall> per_object;
+    int add_hits = 0;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const BopFrame& f = frames[i];
+      std::vector<GtInstance> gt;
+      for (const auto& g : f.gt)
+        if (g.visib_fract < 0 || g.visib_fract >= o.min_visib) gt.push_back(g);
+      PipelineRequest req;
+      req.pipeline = o.pipeline;
+      req.segmentation = o.segmentation;
+      req.registration = o.registration;
+      req.recognizer = o.recognizer;
+      req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
+      req.seed = o.seed + static_cast<uint64_t>(t);
+      req.threads = o.threads;
+      const SteadyTime t0 = Now();
+      SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(f.frame, req));
+      const double ms = MsSince(t0);
+      rep.pipeline = r.pipeline;
+      rep.segmentation = r.segmentation;
+      rep.registration = r.registration;
+      frame_ms.push_back(ms);
+      for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
+      const FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
+      pr.Add(m);
+      add_hits += AddHits(r.detections, gt, models, sparse, o.add_fraction);
+      // Per object: predictions and ground truth of that object only.
+      for (const auto& [id, model] : models) {
+        FrameMatch om;
+        for (const auto& g : gt) om.gt += g.object_id == id;
+        for (size_t k = 0; k < r.detections.size(); ++k) {
+          if (r.detections[k].object_id != id) continue;
+          ++om.predictions;
+          om.tp += m.matched_gt[k] >= 0;
+        }
+        if (om.gt > 0 || om.predictions > 0) per_object[id].Add(om);
+      }
+      if (t == 0 && o.on_frame) o.on_frame(f, r, m, gt, ms);
+      if (o.progress) o.progress(t, i + 1, frames.size());
+    }
+    if (t == 0) rep.gt_instances = pr.gt;
+    precision.push_back(pr.precision());
+    recall.push_back(pr.recall());
+    f1.push_back(pr.f1());
+    add_recall.push_back(pr.gt > 0 ? static_cast<double>(add_hits) / pr.gt : 1.0);
+    rep.tp_per_trial.push_back(pr.tp);
+    rep.predictions_per_trial.push_back(pr.predictions);
+    for (const auto& [id, opr] : per_object) {
+      obj_p[id].push_back(opr.precision());
+      obj_r[id].push_back(opr.recall());
+      obj_f[id].push_back(opr.f1());
+      rep.per_object[id].gt = opr.gt;
+    }
+  }
+  rep.precision = Stats(precision);
+  rep.recall = Stats(recall);
+  rep.f1 = Stats(f1);
+  rep.add_recall = Stats(add_recall);
+  rep.ms_median = Percentile(frame_ms, 0.5);
+  rep.ms_p90 = Percentile(frame_ms, 0.9);
+  for (const auto& [stage, v] : stage_ms) rep.stages_ms[stage] = Percentile(v, 0.5);
+  for (auto& [id, obj] : rep.per_object) {
+    obj.name = models.at(id).name;
+    obj.precision = Stats(obj_p[id]);
+    obj.recall = Stats(obj_r[id]);
+    obj.f1 = Stats(obj_f[id]);
+  }
+  return rep;
+}
+
+std::string EvaluationReport::ToJson() const {
+  using nlohmann::json;
+  auto ms = [](const MeanStd& m) { return json{{"mean", m.mean}, {"std", m.std}}; };
+  json j = {{"pipeline", pipeline}, {"segmentation", segmentation}, {"registration", registration},
+            {"recognizer", recognizer}, {"frames", frames}, {"gt_instances", gt_instances},
+            {"trials", trials}, {"precision", ms(precision)}, {"recall", ms(recall)}, {"f1", ms(f1)},
+            {"add_recall", ms(add_recall)}, {"ms_per_frame", {{"median", ms_median}, {"p90", ms_p90}}},
+            {"stages_ms", stages_ms}, {"tp_per_trial", tp_per_trial},
+            {"predictions_per_trial", predictions_per_trial}};
+  json per = json::object();
+  for (const auto& [id, o] : per_object) {
+    per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"precision", ms(o.precision)},
+                               {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
+  }
+  j["per_object"] = per;
+  return j.dump(2);
+}
+
+}  // namespace scenepose

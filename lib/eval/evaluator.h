@@ -1,0 +1,70 @@
+// scenepose-eval's library side: run a pipeline in-process over every frame of a BOP
+// dataset, several seeded trials, and score it with the seeds' protocol (ISRR'15 Eq. 8
+// criterion, greedy matching, precision / recall / F per object and overall, mean and std
+// over trials), ADD(-S) recall at 0.1 x diameter as BOP does, and time per frame and stage.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "eval/model_points.h"
+#include "eval/pose_metric.h"
+#include "io/bop_dataset.h"
+#include "pipeline/pipeline.h"
+
+namespace scenepose {
+
+struct EvaluationOptions {
+  std::string pipeline;      ///< "" = the bundle's default
+  std::string segmentation;  ///< "" = the pipeline's default; "none" | "groundtruth" | "predicted"
+  std::string registration;  ///< "" = the pipeline's default; "B" | "GB" | "GO"
+  std::string recognizer;    ///< "" / "orr" | "pcl"
+  int trials = 1;            ///< seeded repetitions, >= 1 (the papers report means of trials)
+  uint64_t seed = 1;         ///< trial t uses seed + t
+  int threads = 1;           ///< data-parallel threads per frame, >= 1
+  /// Ground truth counted: instances with visib_fract >= this (0 = every labelled pose).
+  double min_visib = 0.0;
+  PoseCriterionOptions criterion;
+  double add_fraction = 0.1;  ///< ADD(-S) threshold as a fraction of the object diameter
+  /// Called after every frame: (trial, frames done in this trial, frames per trial).
+  std::function<void(int, size_t, size_t)> progress;
+  /// Called once per frame of the first trial, for overlays and CSV rows.
+  std::function<void(const BopFrame&, const PipelineResult&, const FrameMatch&,
+                     const std::vector<GtInstance>&, double ms)>
+      on_frame;
+};
+
+struct MeanStd {
+  double mean = 0.0, std = 0.0;
+};
+
+struct ObjectReport {
+  std::string name;
+  int gt = 0;              ///< per trial (the same in every trial)
+  MeanStd precision, recall, f1;
+};
+
+struct EvaluationReport {
+  std::string pipeline, segmentation, registration, recognizer;
+  int frames = 0;
+  int gt_instances = 0;  ///< per trial
+  int trials = 0;
+  MeanStd precision, recall, f1;
+  MeanStd add_recall;            ///< ADD(-S) < add_fraction x diameter, over ground truth
+  std::vector<int> tp_per_trial, predictions_per_trial;
+  double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
+  std::map<std::string, double> stages_ms;  ///< median per stage
+  std::map<int, ObjectReport> per_object;
+
+  /// The JSON scenepose-eval writes (keys listed in the README's Benchmarks section).
+  std::string ToJson() const;
+};
+
+absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
+                                                 const std::map<int, EvalModel>& models,
+                                                 const EvaluationOptions& options);
+
+}  // namespace scenepose

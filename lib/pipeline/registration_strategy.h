@@ -1,0 +1,42 @@
+// How registration is run over a region (ISRR'15 Sec. 3.2): B, ObjRecRANSAC once; GB
+// (greedy batch, Eq. 7), repeated on the points the detections so far do not explain until
+// a round finds nothing new, the union of all rounds; GO (greedy one), like GB but each round
+// keeps only its best-scored detection.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "registration/recognizer.h"
+
+namespace scenepose {
+
+class ModelBundle;  // model/model_bundle.h includes this header's options
+
+enum class RegistrationStrategy { kBatch, kGreedyBatch, kGreedyOne };
+/// "B", "GB" or "GO" (case-sensitive, as in the paper's tables).
+absl::StatusOr<RegistrationStrategy> ParseRegistrationStrategy(const std::string& name);
+std::string StrategyName(RegistrationStrategy s);
+
+struct StrategyOptions {
+  /// A pixel is explained when its measured depth is within T_d of a detected model's
+  /// rendered surface: T_d in Eq. (7) of ISRR'15, metres, > 0.
+  double t_d_m = 0.01;
+  int max_rounds = 12;  ///< safety bound on GB / GO rounds, >= 1
+};
+
+/// Pixels (linear indices into a depth-sized mask) that `detections` explain.
+absl::StatusOr<std::vector<uint8_t>> ExplainedPixels(const ModelBundle& bundle,
+                                                     const std::vector<Detection>& detections,
+                                                     const Intrinsics& k, const DepthImage& depth,
+                                                     double t_d_m);
+
+/// Runs `recognizer` on `scene` with `strategy`; stats add up over rounds.
+absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, const ModelBundle& bundle,
+                                                  const RecognitionScene& scene,
+                                                  const RecognitionRequest& request,
+                                                  RegistrationStrategy strategy,
+                                                  const StrategyOptions& options);
+
+}  // namespace scenepose

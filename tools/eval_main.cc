@@ -1,0 +1,176 @@
+// scenepose-eval: runs a pipeline in-process over a BOP dataset and scores it with the seeds'
+// protocol (see ../shared/DESIGN.md, Evaluation), over several seeded trials.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "eval/evaluator.h"
+#include "eval/overlay.h"
+#include "io/image_io.h"
+#include "model/model_bundle.h"
+#include "tool_common.h"
+
+namespace fs = std::filesystem;
+using namespace scenepose;
+
+namespace {
+
+std::map<int, EvalModel> ModelsFromBundle(const ModelBundle& b) {
+  std::map<int, EvalModel> out;
+  for (const auto& o : b.objects()) {
+    EvalModel m;
+    m.name = o.name;
+    m.points = o.surface.points;
+    m.diameter_m = o.diameter_m;
+    m.symmetric = o.symmetric;
+    m.mesh = o.mesh;
+    out[o.id] = std::move(m);
+  }
+  return out;
+}
+
+std::string Pm(const MeanStd& m) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.3f +- %.3f", m.mean, m.std);
+  return buf;
+}
+
+void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t seed) {
+  std::printf("scenepose-eval: pipeline %s, segmentation %s, registration %s, recognizer %s\n", r.pipeline.c_str(),
+              r.segmentation.c_str(), r.registration.c_str(), r.recognizer.c_str());
+  std::printf("dataset %s: %d frames, %d ground-truth instances; %d trial(s) from seed %lu\n\n", dataset.c_str(),
+              r.frames, r.gt_instances, r.trials, static_cast<unsigned long>(seed));
+  std::printf("%-22s %-16s %-16s %-16s %-16s\n", "", "precision", "recall", "F1", "ADD(-S) recall");
+  std::printf("%-22s %-16s %-16s %-16s %-16s\n", "overall", Pm(r.precision).c_str(), Pm(r.recall).c_str(),
+              Pm(r.f1).c_str(), Pm(r.add_recall).c_str());
+  for (const auto& [id, o] : r.per_object) {
+    const std::string name = std::to_string(id) + " " + o.name + " (" + std::to_string(o.gt) + ")";
+    std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), Pm(o.precision).c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
+  }
+  std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
+  for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
+  std::printf("\n");
+}
+
+std::vector<OverlayItem> OverlayItems(const PipelineResult& r, const FrameMatch& m, const std::vector<GtInstance>& gt,
+                                      const std::map<int, EvalModel>& models) {
+  std::vector<OverlayItem> items;
+  std::vector<char> found(gt.size(), 0);
+  for (size_t k = 0; k < r.detections.size(); ++k) {
+    const auto& d = r.detections[k];
+    char text[96];
+    std::snprintf(text, sizeof text, "%d %s %.2f", d.object_id, d.object_name.c_str(), d.score);
+    const bool ok = m.matched_gt[k] >= 0;
+    if (ok) found[m.matched_gt[k]] = 1;
+    items.push_back({d.object_id, d.pose, ok ? OverlayItem::Kind::kCorrect : OverlayItem::Kind::kWrong, text});
+  }
+  for (size_t g = 0; g < gt.size(); ++g) {
+    if (found[g]) continue;
+    const auto it = models.find(gt[g].object_id);
+    items.push_back({gt[g].object_id, gt[g].pose, OverlayItem::Kind::kMissed,
+                     std::to_string(gt[g].object_id) + " " + (it != models.end() ? it->second.name : "") + " missed"});
+  }
+  return items;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};
+  std::string log_level = "info", dataset_dir, split, bundle_dir, json_path, csv_path, overlays;
+  EvaluationOptions o;
+  tools::AddLogFlag(app, &log_level);
+  app.add_option("--dataset", dataset_dir, "BOP root (models/ + splits) or one split folder")->required();
+  app.add_option("--split", split, "split of a BOP root (default: test, or the only one)");
+  app.add_option("--models", bundle_dir, "model bundle (from scenepose-train)")->required();
+  app.add_option("--pipeline", o.pipeline, "pipeline (default: the bundle's)");
+  app.add_option("--segmentation", o.segmentation, "none | groundtruth | predicted (default: the pipeline's; baseline: none)")
+      ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
+  app.add_option("--registration", o.registration, "B | GB | GO (default: the pipeline's; baseline: B)")
+      ->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  app.add_option("--recognizer", o.recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
+      ->check(CLI::IsMember({"", "orr", "pcl"}));
+  app.add_option("--trials", o.trials, "seeded trials (mean and std reported)")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--seed", o.seed, "seed of the first trial; trial t uses seed + t")->capture_default_str();
+  o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  app.add_option("--threads", o.threads, "threads per frame")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--min-visib", o.min_visib, "count ground truth with visib_fract >= this (0: all labelled poses)")
+      ->capture_default_str();
+  app.add_option("--delta-d", o.criterion.delta_d_m, "delta_D of ISRR'15 Eq. 8, metres")->capture_default_str();
+  app.add_option("--r-d", o.criterion.r_d, "R_D of ISRR'15 Eq. 8")->capture_default_str();
+  app.add_option("--json", json_path, "write the report as JSON here");
+  app.add_option("--csv", csv_path, "write BOP results (first trial) here");
+  app.add_option("--overlays", overlays, "write one overlay PNG per frame (first trial) here");
+  CLI11_PARSE(app, argc, argv);
+  tools::SetUpLogging("eval", log_level);
+
+  BundleLoadOptions lo;
+  lo.with_pcl_recognizer = o.recognizer == "pcl";
+  auto bundle = ModelBundle::Load(bundle_dir, lo);
+  if (!bundle.ok()) {
+    spdlog::error("{}", bundle.status().ToString());
+    return 1;
+  }
+  auto dataset = BopDataset::Open(dataset_dir, split);
+  if (!dataset.ok()) {
+    spdlog::error("{}", dataset.status().ToString());
+    return 1;
+  }
+  std::map<int, EvalModel> models;
+  if (!dataset->models_dir().empty()) {
+    auto m = LoadEvalModels(dataset->models_dir());
+    if (!m.ok()) {
+      spdlog::error("{}", m.status().ToString());
+      return 1;
+    }
+    models = *std::move(m);
+  } else {
+    spdlog::info("dataset has no models/: scoring against the bundle's surfaces");
+    models = ModelsFromBundle(**bundle);
+  }
+  if (!overlays.empty()) fs::create_directories(overlays);
+  std::vector<BopResult> rows;
+  const auto start = std::chrono::steady_clock::now();
+  const size_t total = dataset->frames().size() * o.trials;
+  o.progress = [&](int t, size_t done, size_t per_trial) {
+    const size_t all = t * per_trial + done;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double rate = all / std::max(1e-9, s);
+    const int left = static_cast<int>((total - all) / std::max(1e-9, rate));
+    std::fprintf(stderr, "\r[trial %d/%d] frame %zu/%zu, %.1f frames/s, %d:%02d left   ", t + 1, o.trials, done,
+                 per_trial, rate, left / 60, left % 60);
+    if (all == total) std::fprintf(stderr, "\n");
+  };
+  o.on_frame = [&](const BopFrame& f, const PipelineResult& r, const FrameMatch& m, const std::vector<GtInstance>& gt,
+                   double ms) {
+    for (const auto& d : r.detections) rows.push_back({f.ref.scene_id, f.ref.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    if (overlays.empty()) return;
+    const bool segments = r.segmentation == "predicted";
+    auto img = DrawOverlay(f.frame, OverlayItems(r, m, gt, models), models, segments ? &r.labels : nullptr);
+    const std::string path = (fs::path(overlays) / (BopId(f.ref.scene_id) + "_" + BopId(f.ref.im_id) + ".png")).string();
+    if (!img.ok() || !WriteColorPng(path, *img).ok()) spdlog::warn("could not write overlay {}", path);
+  };
+  auto report = EvaluateDataset(Pipeline(*bundle), *dataset, models, o);
+  if (!report.ok()) {
+    std::fprintf(stderr, "\n");
+    spdlog::error("{}", report.status().ToString());
+    return 1;
+  }
+  PrintTable(*report, dataset_dir, o.seed);
+  if (!json_path.empty()) {
+    std::ofstream(json_path) << report->ToJson() << "\n";
+    spdlog::info("wrote {}", json_path);
+  }
+  if (!csv_path.empty()) {
+    if (auto s = WriteBopResultsCsv(csv_path, rows); !s.ok()) {
+      spdlog::error("{}", s.ToString());
+      return 1;
+    }
+    spdlog::info("wrote {} ({} rows)", csv_path, rows.size());
+  }
+  return 0;
+}
