@@ -74,7 +74,9 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
   if (!objects.ok()) return Error(objects.status());
   // The dataset carries its models (BOP layout) so tools can evaluate it on its own.
   std::vector<BopModelEntry> models;
-  for (const auto& obj : *objects) models.push_back({obj.id, obj.name, obj.mesh, obj.points, {}, std::nullopt});
+  for (const auto& obj : *objects) {
+    models.push_back({obj.id, obj.name, obj.mesh, obj.points, obj.symmetries, obj.symmetry_axis});
+  }
   if (auto s = WriteBopModels((fs::path(out) / "models").string(), models); !s.ok()) return Error(s);
   SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(*preset);
   o.frames = frames;

@@ -30,6 +30,8 @@ absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir
     SynthObject o;
     o.id = s.id;
     o.name = s.name;
+    o.symmetries = s.symmetries;
+    o.symmetry_axis = s.symmetry_axis;
     SP_ASSIGN_OR_RETURN(o.surface, BuildSurface(g, SurfaceOptions{}));
     if (g.is_mesh()) {
       o.mesh = std::move(g.mesh);

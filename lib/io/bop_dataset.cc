@@ -227,6 +227,19 @@ absl::StatusOr<std::map<int, BopModelInfo>> ReadModelsInfo(const std::string& pa
       m.min_m = Eigen::Vector3d(e.value("min_x", 0.0), e.value("min_y", 0.0), e.value("min_z", 0.0)) * 1e-3;
       m.size_m = Eigen::Vector3d(e.value("size_x", 0.0), e.value("size_y", 0.0), e.value("size_z", 0.0)) * 1e-3;
       m.has_symmetries = e.contains("symmetries_discrete") || e.contains("symmetries_continuous");
+      if (e.contains("symmetries_discrete")) {
+        for (const auto& flat : e["symmetries_discrete"]) {
+          if (flat.size() != 16) continue;
+          Eigen::Isometry3d S = Eigen::Isometry3d::Identity();
+          for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 4; ++c) S.matrix()(r, c) = flat[r * 4 + c].get<double>() * (c == 3 ? 1e-3 : 1.0);
+          m.symmetries.push_back(S);
+        }
+      }
+      if (e.contains("symmetries_continuous") && !e["symmetries_continuous"].empty()) {
+        const auto& a = e["symmetries_continuous"][0].at("axis");
+        m.symmetry_axis = Eigen::Vector3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+      }
       out[std::stoi(key)] = m;
     }
   } catch (const std::exception& e) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,8 @@ struct BopModelInfo {
   Eigen::Vector3d min_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d size_m = Eigen::Vector3d::Zero();
   bool has_symmetries = false;
+  std::vector<Eigen::Isometry3d> symmetries;      ///< symmetries_discrete, metres
+  std::optional<Eigen::Vector3d> symmetry_axis;   ///< first of symmetries_continuous
 };
 
 class BopDataset {

@@ -64,6 +64,8 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
       s.id = p.id;
       s.name = p.name;
       s.symmetric = p.symmetric();
+      s.symmetries = p.symmetries;
+      s.symmetry_axis = p.symmetry_axis;
       s.procedural = std::make_shared<const Mesh>(std::move(p.mesh));
       out.push_back(std::move(s));
     }
@@ -85,6 +87,8 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
       s.name = names.count(id) ? names.at(id) : "obj_" + BopId(id);
       s.metres_per_unit = units == "m" ? 1.0 : 1e-3;
       s.symmetric = mi.has_symmetries;
+      s.symmetries = mi.symmetries;
+      s.symmetry_axis = mi.symmetry_axis;
       if (!fs::exists(s.path)) return absl::NotFoundError("models_info.json lists " + s.path + ", which is missing");
       out.push_back(s);
     }

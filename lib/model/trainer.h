@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,8 @@ struct ObjectSource {
   double metres_per_unit = 1.0;
   bool symmetric = false;
   std::shared_ptr<const Mesh> procedural;  ///< the mesh of a procedural object
+  std::vector<Eigen::Isometry3d> symmetries;      ///< discrete symmetries, when known
+  std::optional<Eigen::Vector3d> symmetry_axis;   ///< continuous symmetry axis, when known
 };
 
 /// `dir` is `procedural:SET` (the project's procedural objects, SET = demo | ln66 | jhuscene |

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,8 @@ struct SynthObject {
   Mesh mesh;
   OrientedPoints points;  ///< used when mesh has no triangles
   OrientedPoints surface;
+  std::vector<Eigen::Isometry3d> symmetries;     ///< carried into models_info.json
+  std::optional<Eigen::Vector3d> symmetry_axis;
 };
 
 enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured };
