@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <optional>
 #include <thread>
@@ -14,6 +15,8 @@
 #include "convert.h"
 #include "core/timing.h"
 #include "eval/model_points.h"
+#include "eval/overlay.h"
+#include "io/image_io.h"
 #include "eval/pose_metric.h"
 #include "frame_source.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -96,7 +99,7 @@ struct EstimateFlags {
   std::string dataset, split, pcd, depth, color, intrinsics = "525,525,319.5,239.5";
   double depth_scale = 0.001;
   int scene = -1, frame = -1;
-  std::string csv, recognizer, label = "estimate", color_encoding = "png";
+  std::string csv, recognizer, registration, label = "estimate", color_encoding = "png", overlay, overlay_models;
   bool json = false, labels = false;
   std::vector<int> object_ids;
   float score_threshold = 0;
@@ -130,6 +133,7 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_return_label_image(f.labels);
   req.set_seed(f.seed);
   req.set_recognizer(f.recognizer);
+  req.set_registration(f.registration);
   return req;
 }
 
@@ -180,6 +184,35 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
   }
 }
 
+/// One overlay PNG: `path` itself, or (several frames) `path`/SCENE_IMAGE.png.
+absl::Status WriteOverlay(const std::string& path, bool many, const SourceFrame& sf, const std::vector<Detection>& dets,
+                          const std::optional<FrameMatch>& match, const std::map<int, EvalModel>& models) {
+  std::vector<OverlayItem> items;
+  for (size_t k = 0; k < dets.size(); ++k) {
+    char text[96];
+    std::snprintf(text, sizeof text, "%d %s %.2f", dets[k].object_id, dets[k].object_name.c_str(), dets[k].score);
+    const OverlayItem::Kind kind = !match ? OverlayItem::Kind::kDetection
+                                   : match->matched_gt[k] >= 0 ? OverlayItem::Kind::kCorrect
+                                                               : OverlayItem::Kind::kWrong;
+    items.push_back({dets[k].object_id, dets[k].pose, kind, text});
+  }
+  if (match) {
+    std::vector<char> found(sf.gt.size(), 0);
+    for (int g : match->matched_gt)
+      if (g >= 0) found[g] = 1;
+    for (size_t g = 0; g < sf.gt.size(); ++g)
+      if (!found[g]) items.push_back({sf.gt[g].object_id, sf.gt[g].pose, OverlayItem::Kind::kMissed, "missed"});
+  }
+  auto img = DrawOverlay(sf.frame, items, models);
+  if (!img.ok()) return img.status();
+  std::string file = path;
+  if (many || std::filesystem::is_directory(path)) {
+    std::filesystem::create_directories(path);
+    file = (std::filesystem::path(path) / (BopId(std::max(0, sf.scene_id)) + "_" + BopId(std::max(0, sf.im_id)) + ".png")).string();
+  }
+  return WriteColorPng(file, *img);
+}
+
 int RunEstimate(const Common& c, const EstimateFlags& f) {
   auto source = OpenSource(f);
   if (!source.ok()) {
@@ -187,8 +220,9 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
     return 2;
   }
   std::map<int, EvalModel> eval_models;
-  if (!source->models_dir().empty()) {
-    auto m = LoadEvalModels(source->models_dir());
+  const std::string models_dir = !f.overlay_models.empty() ? f.overlay_models : source->models_dir();
+  if (!models_dir.empty()) {
+    auto m = LoadEvalModels(models_dir);
     if (m.ok()) {
       eval_models = *std::move(m);
     } else {
@@ -230,6 +264,11 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
       evaluated = true;
     }
     if (f.json) std::printf("%s\n", FrameJson(*sf, resp, ms, match).dump().c_str());
+    if (!f.overlay.empty()) {
+      if (auto s = WriteOverlay(f.overlay, source->size() > 1, *sf, dets, match, eval_models); !s.ok()) {
+        std::fprintf(stderr, "overlay: %s\n", s.ToString().c_str());
+      }
+    }
     PrintFrameTable(table, *sf, resp, ms, dets, match, eval_models);
     for (const auto& d : dets) csv_rows.push_back({sf->scene_id, sf->im_id, d.object_id, d.score, d.pose, ms / 1e3});
   }
@@ -287,6 +326,9 @@ int main(int argc, char** argv) {
   est->add_option("--max-instances", f.max_instances, "at most this many per object (0 = all)");
   est->add_option("--seed", f.seed, "seed of the randomized stages (0 = server default)");
   est->add_option("--recognizer", f.recognizer, "orr (default) | pcl");
+  est->add_option("--registration", f.registration, "B (default) | GB | GO")->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  est->add_option("--overlay", f.overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
+  est->add_option("--overlay-models", f.overlay_models, "BOP models/ folder to draw (default: the dataset's)");
   est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();
