@@ -17,8 +17,9 @@ struct Detection {
   int object_id = 0;
   std::string object_name;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  ///< object-to-camera, metres
-  /// Match confidence in [0, 1], higher is better: fraction of the model points expected
-  /// visible at this pose that have measured depth within the registration tolerance.
+  /// Match confidence in [0, 1], higher is better: of the model points the camera could see
+  /// at this pose (facing it, in the image, not behind a measured surface), the fraction with
+  /// measured depth within the registration tolerance.
   double score = 0.0;
   double fit_error_m = 0.0;       ///< RMS residual of matched points, metres, lower is better
   double visible_fraction = 0.0;  ///< matched model points / all model points, in [0, 1]

@@ -58,11 +58,15 @@ PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
     if (!PixelOf(q, w, h, &idx)) continue;
     const float zs = depth_.data[idx];
     if (!(zs > 0.0f)) continue;  // no measurement: no evidence either way
-    ++e.expected;
     const float dz = q.z() - zs;
+    if (dz > tol_) {
+      ++e.occluded;  // behind the measured surface (another object, or its own front): neutral
+      continue;
+    }
+    ++e.expected;
     if (dz < -tol_) {
       ++e.penalty;  // the camera would have seen this point in front of the measured surface
-    } else if (dz <= tol_ && Matchable(idx)) {
+    } else if (Matchable(idx)) {
       ++e.matched;
       const int u = idx % w, v = idx / w;
       // Distance to the measured surface along the model normal: the in-plane offset of the

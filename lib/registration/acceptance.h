@@ -34,9 +34,10 @@ struct AcceptanceOptions {
 /// Counts over the tested model points; fractions say which direction is better.
 struct PoseEvaluation {
   int tested = 0;    ///< model points tested
-  int expected = 0;  ///< facing the camera, inside the image, with a measurement
+  int expected = 0;  ///< facing the camera, in the image, measured, not behind the surface
   int matched = 0;   ///< expected points on an explainable measured surface
   int penalty = 0;   ///< expected points in front of the measured surface
+  int occluded = 0;  ///< facing points behind the measured surface (not in `expected`)
   double sum_sq_m2 = 0.0;  ///< squared point-to-surface residuals of matched points
   bool rejected_early = false;  ///< stopped once the EarlyRejection bounds became unreachable
 

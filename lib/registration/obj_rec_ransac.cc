@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <limits>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
@@ -107,6 +108,61 @@ std::vector<Hypothesis> FilterConflicts(std::vector<Hypothesis> hyps, double max
     if (conflict) continue;
     for (int b : h.blocks) owner.emplace(b, static_cast<int>(kept.size()));
     kept.push_back(std::move(h));
+  }
+  return kept;
+}
+
+bool Conflicts(const Hypothesis& h, const std::vector<Hypothesis>& kept, double max_overlap) {
+  for (const auto& k : kept) {
+    size_t common = 0;
+    auto a = h.blocks.begin(), b = k.blocks.begin();
+    while (a != h.blocks.end() && b != k.blocks.end()) {
+      if (*a < *b) {
+        ++a;
+      } else if (*b < *a) {
+        ++b;
+      } else {
+        ++common, ++a, ++b;
+      }
+    }
+    if (common > max_overlap * std::min(h.blocks.size(), k.blocks.size())) return true;
+  }
+  return false;
+}
+
+std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
+                                      const ObjRecRansacOptions& o) {
+  // Greedy selection over one object's accepted hypotheses, heaviest first, where only
+  // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
+  // two touching instances would otherwise remove both and then fail after ICP itself.
+  // Candidates are refined in fixed batches of 4 (parallel inside a batch, so the result
+  // does not depend on the thread count).
+  std::sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) {
+    return a.Weight() != b.Weight() ? a.Weight() > b.Weight() : a.order < b.order;
+  });
+  constexpr size_t kBatch = 4;
+  std::vector<Hypothesis> kept;
+  int refinements = 0;
+  size_t next = 0;
+  while (next < hyps.size() && refinements < o.max_refined) {
+    std::vector<Hypothesis> batch;
+    while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < o.max_refined) {
+      if (!Conflicts(hyps[next], kept, o.max_overlap_fraction)) batch.push_back(std::move(hyps[next]));
+      ++next;
+    }
+    refinements += static_cast<int>(batch.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+    for (size_t i = 0; i < batch.size(); ++i) {
+      Hypothesis& h = batch[i];
+      h.pose = view.Refine(h.object->test_points, h.pose, o.icp_iterations);
+      std::vector<int> pixels;
+      h.eval = view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
+      h.blocks = h.eval.Accepted(o.acceptance) ? Blocks(pixels, width, o.conflict_block_px)
+                                                      : std::vector<int>{};
+    }
+    for (auto& h : batch) {
+      if (!h.blocks.empty() && !Conflicts(h, kept, o.max_overlap_fraction)) kept.push_back(std::move(h));
+    }
   }
   return kept;
 }
@@ -239,31 +295,15 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     }
     result.stats.samples += samples;
     result.stats.hypotheses += tested;
-    // First filtering within one object only (duplicates of one instance): an unrefined
-    // hypothesis of another object must not suppress this one before refinement has shown
-    // which of the two really fits.
     std::vector<Hypothesis> mine;
     for (auto& v : per_thread)
       for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
-    for (auto& h : FilterConflicts(std::move(mine), options_.max_overlap_fraction, options_.max_refined))
-      survivors.push_back(std::move(h));
+    for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_)) survivors.push_back(std::move(h));
   }
-
-  // Refinement of the survivors, then the conflict graph over all objects.
-  std::vector<Hypothesis> refined(survivors.size());
-#pragma omp parallel for num_threads(req.threads) schedule(dynamic, 1)
-  for (size_t i = 0; i < survivors.size(); ++i) {
-    Hypothesis h = survivors[i];
-    h.pose = view.Refine(h.object->test_points, h.pose, options_.icp_iterations);
-    std::vector<int> pixels;
-    h.eval = view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
-    h.blocks = h.eval.Accepted(options_.acceptance) ? Blocks(pixels, width, options_.conflict_block_px)
-                                                    : std::vector<int>{};
-    refined[i] = std::move(h);
-  }
+  // The conflict graph over all objects, on refined and re-accepted hypotheses only.
   std::vector<Hypothesis> final_set =
-      FilterConflicts(std::move(refined), options_.max_overlap_fraction, refined.size());
+      FilterConflicts(std::move(survivors), options_.max_overlap_fraction, std::numeric_limits<size_t>::max());
 
   for (const auto& h : final_set) {
     result.detections.push_back(view.Describe(h.object->id, h.object->name, h.object->test_points, h.pose));

@@ -38,7 +38,7 @@ struct ObjRecRansacOptions {
   /// also claimed by the other, in [0, 1].
   double max_overlap_fraction = 0.25;
   int conflict_block_px = 4;          ///< pixel block edge of the conflict test, >= 1
-  int max_refined = 30;               ///< per object: hypotheses refined after the first filtering, >= 1
+  int max_refined = 30;               ///< per object: most hypotheses refined (ICP), >= 1
   int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
 
   absl::Status Validate() const;

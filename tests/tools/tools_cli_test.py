@@ -1,0 +1,118 @@
+#!/usr/bin/python3
+"""The offline tools end to end through their command lines, on tiny sizes: scenepose-synth
+objects / scenes (every preset) / views, scenepose-train, scenepose-eval (JSON, CSV,
+overlays), and their refusal of bad arguments."""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+ARGS = None
+
+
+def tool(name, *args, check=True):
+    r = subprocess.run([os.path.join(ARGS.bin_dir, name), "--log-level", "warn", *args],
+                       capture_output=True, text=True, timeout=600)
+    if check and r.returncode != 0:
+        raise AssertionError(f"{name} {' '.join(args)} failed ({r.returncode}):\n{r.stderr}")
+    return r
+
+
+def read_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+class ToolsCliTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.work = tempfile.mkdtemp(prefix="scenepose_tools_")
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.work, ignore_errors=True)
+
+    def test_objects_sets(self):
+        for s, n in (("ln66", 2), ("jhuscene", 10), ("demo", 4)):
+            out = f"{self.work}/objects_{s}"
+            tool("scenepose-synth", "objects", "--set", s, "--out", out)
+            info = read_json(f"{out}/models_info.json")
+            names = read_json(f"{out}/objects.json")
+            self.assertEqual(len(info), n, s)
+            self.assertEqual(set(info), set(names))
+            for k, e in info.items():
+                self.assertTrue(os.path.exists(f"{out}/obj_{int(k):06d}.ply"))
+                self.assertGreater(e["diameter"], 10.0, "diameters are millimetres")
+        self.assertIn("symmetries_discrete", read_json(f"{self.work}/objects_ln66/models_info.json")["2"])
+        self.assertNotEqual(tool("scenepose-synth", "objects", "--set", "toys", "--out", self.work, check=False).returncode, 0)
+
+    def test_every_preset_writes_a_bop_dataset(self):
+        for preset in ("table", "ln66", "jhuscene", "textured"):
+            out = f"{self.work}/ds_{preset}"
+            tool("scenepose-synth", "scenes", "--preset", preset, "--objects", "procedural", "--out", out,
+                 "--scenes", "1", "--frames", "1", "--seed", "3")
+            scene = f"{out}/test/000001"
+            for f in ("scene_camera.json", "scene_gt.json", "scene_gt_info.json", "scene_info.json",
+                      "rgb/000000.png", "depth/000000.png", "labels/000000.png"):
+                self.assertTrue(os.path.exists(f"{scene}/{f}"), f"{preset}: {f}")
+            gt = read_json(f"{scene}/scene_gt.json")["0"]
+            info = read_json(f"{scene}/scene_gt_info.json")["0"]
+            self.assertEqual(len(gt), len(info))
+            self.assertGreater(len(gt), 0, preset)
+            for i, e in enumerate(info):
+                self.assertTrue(0.0 <= e["visib_fract"] <= 1.0)
+                self.assertTrue(os.path.exists(f"{scene}/mask_visib/000000_{i:06d}.png"))
+            self.assertEqual(read_json(f"{scene}/scene_info.json")["preset"], preset)
+        # jhuscene also writes one object-free sequence per environment.
+        bg = f"{self.work}/ds_jhuscene/background"
+        self.assertEqual(len(os.listdir(bg)), 5)
+        envs = {read_json(f"{bg}/{d}/scene_info.json")["environment"] for d in os.listdir(bg)}
+        self.assertEqual(envs, {"office_desk", "lab_table", "robot_platform", "inside_box", "shelf"})
+        self.assertEqual(read_json(f"{bg}/000001/scene_gt.json")["0"], [])
+
+    def test_views(self):
+        out = f"{self.work}/views"
+        tool("scenepose-synth", "views", "--objects", "procedural:ln66", "--out", out,
+             "--azimuths", "2", "--random-views", "1", "--background-views", "1")
+        gt = read_json(f"{out}/train/000001/scene_gt.json")
+        self.assertEqual(len(gt), 3 * 2 + 1)
+        self.assertEqual(len(os.listdir(f"{out}/background")), 6)
+
+    def test_train_and_eval(self):
+        ds = f"{self.work}/eval_ds"
+        bundle = f"{self.work}/eval_bundle"
+        tool("scenepose-synth", "scenes", "--preset", "ln66", "--objects", "procedural", "--out", ds,
+             "--scenes", "1", "--frames", "2", "--seed", "4")
+        tool("scenepose-train", "--objects", "procedural:ln66", "--out", bundle)
+        self.assertEqual(len(read_json(f"{bundle}/manifest.json")["objects"]), 2)
+        r = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--trials", "2",
+                 "--json", f"{self.work}/r.json", "--csv", f"{self.work}/r.csv", "--overlays", f"{self.work}/ov")
+        self.assertIn("precision", r.stdout)
+        self.assertIn("frame 2/2", r.stderr)  # the progress line
+        j = read_json(f"{self.work}/r.json")
+        for key in ("pipeline", "segmentation", "registration", "frames", "gt_instances", "trials",
+                    "precision", "recall", "f1", "add_recall", "ms_per_frame", "stages_ms", "per_object"):
+            self.assertIn(key, j)
+        self.assertEqual((j["frames"], j["trials"]), (2, 2))
+        self.assertEqual(set(j["precision"]), {"mean", "std"})
+        self.assertEqual(len(os.listdir(f"{self.work}/ov")), 2)
+        with open(f"{self.work}/r.csv") as f:
+            self.assertEqual(f.readline().strip(), "scene_id,im_id,obj_id,score,R,t,time")
+        gs = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--segmentation", "groundtruth")
+        self.assertIn("segmentation groundtruth", gs.stdout)
+        bad = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--segmentation", "predicted", check=False)
+        self.assertNotEqual(bad.returncode, 0)
+        self.assertIn("no segmenter", bad.stderr)
+        missing = tool("scenepose-eval", "--dataset", f"{self.work}/nowhere", "--models", bundle, check=False)
+        self.assertNotEqual(missing.returncode, 0)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--bin-dir", required=True)
+    ARGS, rest = parser.parse_known_args()
+    unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
