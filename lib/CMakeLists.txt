@@ -40,6 +40,7 @@ add_library(scenepose_lib STATIC
   eval/model_points.cc
   eval/overlay.cc
   eval/pose_metric.cc
+  eval/segmentation_score.cc
   model/model_bundle.cc
   model/pipeline_settings.cc
   model/trainer.cc

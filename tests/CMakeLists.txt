@@ -60,5 +60,5 @@ set_tests_properties(python_client_test PROPERTIES TIMEOUT 600)
 # The offline tools through their command lines.
 add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py
-                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
+                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --shared-data ${SCENEPOSE_SHARED_DATA})
 set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)

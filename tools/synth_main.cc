@@ -4,6 +4,7 @@
 //   scenepose-synth scenes --preset P --objects DIR --out DIR --scenes N --frames M --seed S
 //   scenepose-synth views --objects DIR --out DIR
 #include <filesystem>
+#include <sstream>
 
 #include <spdlog/spdlog.h>
 
@@ -33,13 +34,24 @@ int RunObjects(const std::string& set, const std::string& out) {
   return 0;
 }
 
+/// Sensor flags: --clean first, then any effect set explicitly (negative = keep the default).
 struct SensorFlags {
   bool clean = false;
-  double noise = -1, quantum = -1;
+  double noise = -1, quantum = -1, edge_dropout = -1, max_incidence = -1, color_noise = -1, gain = -1,
+         offset = -1, temperature = -1;
   SensorOptions Apply(SensorOptions s) const {
     if (clean) s = SensorOptions::Clean();
-    if (noise >= 0) s.depth_noise_at_1m = noise;
-    if (quantum >= 0) s.quantum_at_1m = quantum;
+    auto set = [](double flag, double* field) {
+      if (flag >= 0) *field = flag;
+    };
+    set(noise, &s.depth_noise_at_1m);
+    set(quantum, &s.quantum_at_1m);
+    set(edge_dropout, &s.edge_dropout);
+    set(max_incidence, &s.max_incidence_deg);
+    set(color_noise, &s.color_noise);
+    set(gain, &s.gain_jitter);
+    set(offset, &s.offset_jitter);
+    set(temperature, &s.temperature_jitter);
     return s;
   }
 };
@@ -143,9 +155,21 @@ int RunViews(const std::string& objects_dir, const std::string& units, const std
 }
 
 void AddSensorFlags(CLI::App* app, SensorFlags* f) {
-  app->add_flag("--clean", f->clean, "turn every sensor effect off");
-  app->add_option("--depth-noise", f->noise, "depth noise std at 1 m, metres (grows with range^2)");
-  app->add_option("--quantum", f->quantum, "depth quantisation step at 1 m, metres (grows with range^2)");
+  const SensorOptions d;
+  auto dflt = [](double v) {
+    std::ostringstream os;
+    os << " (default " << v << ")";
+    return os.str();
+  };
+  app->add_flag("--clean", f->clean, "turn every sensor effect off (then any effect flag turns it back on)");
+  app->add_option("--depth-noise", f->noise, "depth noise std at 1 m, metres, grows with range^2" + dflt(d.depth_noise_at_1m));
+  app->add_option("--quantum", f->quantum, "depth quantisation step at 1 m, metres, grows with range^2" + dflt(d.quantum_at_1m));
+  app->add_option("--edge-dropout", f->edge_dropout, "chance of losing a pixel at a depth jump" + dflt(d.edge_dropout));
+  app->add_option("--max-incidence", f->max_incidence, "no depth beyond this angle to the normal, degrees" + dflt(d.max_incidence_deg));
+  app->add_option("--color-noise", f->color_noise, "colour noise std, 0..255" + dflt(d.color_noise));
+  app->add_option("--gain-jitter", f->gain, "per-frame brightness gain jitter" + dflt(d.gain_jitter));
+  app->add_option("--offset-jitter", f->offset, "per-frame brightness offset jitter, 0..255" + dflt(d.offset_jitter));
+  app->add_option("--temperature-jitter", f->temperature, "per-frame red/blue balance jitter" + dflt(d.temperature_jitter));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Plain row-major images used across lib/ (no OpenCV in public headers).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 

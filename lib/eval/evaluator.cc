@@ -107,6 +107,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.recognizer = o.recognizer;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
+      req.want_labels = o.segmentation == "predicted";
       req.threads = o.threads;
       const SteadyTime t0 = Now();
       SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(f.frame, req));
@@ -116,6 +117,10 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       rep.registration = r.registration;
       frame_ms.push_back(ms);
       for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
+      if (r.segmentation == "predicted" && !f.labels.empty() && !r.labels.empty()) {
+        rep.has_segmentation_scores = true;
+        rep.segmentation_scores.Add(ScoreSegmentation(r.labels, f.labels, f.frame.depth));
+      }
       const FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
       add_hits += AddHits(r.detections, gt, models, sparse, o.add_fraction);
@@ -178,6 +183,12 @@ std::string EvaluationReport::ToJson() const {
                                {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
   }
   j["per_object"] = per;
+  if (has_segmentation_scores) {
+    auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
+    json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()}};
+    for (const auto& [c, p] : segmentation_scores.per_class) seg["per_class"][std::to_string(c)] = pr(p);
+    j["segmentation_scores"] = seg;
+  }
   return j.dump(2);
 }
 

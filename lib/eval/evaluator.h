@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "eval/model_points.h"
 #include "eval/pose_metric.h"
+#include "eval/segmentation_score.h"
 #include "io/bop_dataset.h"
 #include "pipeline/pipeline.h"
 
@@ -58,6 +59,10 @@ struct EvaluationReport {
   double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
   std::map<std::string, double> stages_ms;  ///< median per stage
   std::map<int, ObjectReport> per_object;
+  /// Per-point segmentation scores over all trials, when the pipeline segments (predicted
+  /// labels against the dataset's labels/); empty otherwise.
+  bool has_segmentation_scores = false;
+  SegmentationCounts segmentation_scores;
 
   /// The JSON scenepose-eval writes (keys listed in the README's Benchmarks section).
   std::string ToJson() const;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "eval/overlay.h"
+#include "eval/segmentation_score.h"
 #include "synth/bop_writer.h"
 #include "test_support.h"
 
@@ -140,6 +141,36 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   EXPECT_GE(gs->recall.mean, 0.6);
   o.segmentation = "predicted";
   EXPECT_EQ(EvaluateDataset(Pipeline(*bundle), *ds, *models, o).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace scenepose
+
+namespace scenepose {
+namespace {
+
+TEST(SegmentationScoreTest, PerClassAndForegroundCounts) {
+  LabelImage truth(4, 2), pred(4, 2);
+  DepthImage depth(4, 2, 1.0f);
+  truth.data = {1, 1, 2, 0, 2, 2, 0, 0};
+  pred.data = {1, 2, 2, 2, 0, 2, 1, 0};
+  depth.at(3, 1) = 0.0f;  // no measurement: not a point
+  const SegmentationCounts s = ScoreSegmentation(pred, truth, depth);
+  // Foreground: predicted 6 object pixels, 5 truly object, 4 of them overlap.
+  EXPECT_EQ(s.foreground.predictions, 6);
+  EXPECT_EQ(s.foreground.gt, 5);
+  EXPECT_EQ(s.foreground.tp, 4);
+  // Class 1: predicted at 0 and 6, true at 0 and 1 -> 1 TP.
+  EXPECT_EQ(s.per_class.at(1).tp, 1);
+  EXPECT_EQ(s.per_class.at(1).predictions, 2);
+  EXPECT_EQ(s.per_class.at(1).gt, 2);
+  // Class 2: predicted at 1, 2, 3, 5; true at 2, 4, 5 -> 2 TP.
+  EXPECT_EQ(s.per_class.at(2).tp, 2);
+  EXPECT_EQ(s.per_class.at(2).predictions, 4);
+  EXPECT_EQ(s.per_class.at(2).gt, 3);
+  SegmentationCounts sum = s;
+  sum.Add(s);
+  EXPECT_EQ(sum.per_class.at(2).tp, 4);
 }
 
 }  // namespace

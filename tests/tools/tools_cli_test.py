@@ -74,6 +74,19 @@ class ToolsCliTest(unittest.TestCase):
         self.assertEqual(envs, {"office_desk", "lab_table", "robot_platform", "inside_box", "shelf"})
         self.assertEqual(read_json(f"{bg}/000001/scene_gt.json")["0"], [])
 
+    def test_scenes_from_a_folder_of_real_models(self):
+        """--objects takes any folder of PLY/PCD models in metres (the JHU lab's models)."""
+        jhu = os.path.join(ARGS.shared_data, "jhu_objects")
+        if not os.path.isdir(jhu):
+            self.skipTest("../shared/data is absent")
+        out = f"{self.work}/ds_jhu"
+        tool("scenepose-synth", "scenes", "--preset", "table", "--objects", jhu, "--out", out,
+             "--scenes", "1", "--frames", "1", "--seed", "2")
+        names = read_json(f"{out}/models/objects.json")
+        self.assertEqual(sorted(names.values()),
+                         ["drill", "link_uniform", "mallet_ball_pein", "node_uniform", "old_hammer", "sander"])
+        self.assertGreater(len(read_json(f"{out}/test/000001/scene_gt.json")["0"]), 0)
+
     def test_views(self):
         out = f"{self.work}/views"
         tool("scenepose-synth", "views", "--objects", "procedural:ln66", "--out", out,
@@ -114,5 +127,6 @@ class ToolsCliTest(unittest.TestCase):
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--bin-dir", required=True)
+    parser.add_argument("--shared-data", default="")
     ARGS, rest = parser.parse_known_args()
     unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
