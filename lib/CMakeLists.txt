@@ -1,7 +1,7 @@
 # libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc is
 # the only place where the wire format meets these types).
 # PCL's heavy headers are confined to a few .cc files (normals, model_io, pcd_frame,
-# pcl_obj_rec_ransac); public headers use Eigen, absl and plain structs.
+# pcl_obj_rec_ransac, cshot); public headers use Eigen, absl and plain structs.
 add_library(scenepose_lib STATIC
   core/frame.cc
   core/geometry_types.cc
@@ -33,6 +33,12 @@ add_library(scenepose_lib STATIC
   registration/obj_rec_ransac.cc
   registration/oriented_pair.cc
   registration/recognizer.cc
+  features/codebook.cc
+  features/cshot.cc
+  pooling/integral_pooling.cc
+  pooling/lab_pooling.cc
+  segmentation/linear_svm.cc
+  segmentation/midlevel.cc
   pipeline/preprocess.cc
   pipeline/registration_strategy.cc
   pipeline/pipeline.cc

@@ -24,6 +24,7 @@ scenepose_test(synth_test synth/synth_test.cc synth/sensor_and_sets_test.cc)
 scenepose_test(eval_test eval/pose_metric_test.cc eval/evaluator_test.cc)
 scenepose_test(model_test model/model_bundle_test.cc)
 scenepose_test(pipeline_test pipeline/pipeline_test.cc)
+scenepose_test(segmentation_test segmentation/pooling_and_codes_test.cc segmentation/midlevel_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
 

@@ -71,7 +71,7 @@ inline std::string TrainProceduralBundle(const std::filesystem::path& root,
   o.out_dir = (root / "bundle").string();
   o.bundle_id = bundle_id;
   o.version = version;
-  auto r = TrainBaseline(o);
+  auto r = TrainBundle(o);
   EXPECT_TRUE(r.ok()) << r.status();
   return o.out_dir;
 }

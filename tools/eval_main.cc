@@ -51,6 +51,13 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
     const std::string name = std::to_string(id) + " " + o.name + " (" + std::to_string(o.gt) + ")";
     std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), Pm(o.precision).c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
   }
+  if (r.has_segmentation_scores) {
+    const auto& sc = r.segmentation_scores;
+    std::printf("\nsegmentation: accuracy %.3f (mean over frames), foreground P %.3f R %.3f", r.segmentation_accuracy,
+                sc.foreground.precision(), sc.foreground.recall());
+    for (const auto& [c, p] : sc.per_class) std::printf("; class %d P %.3f R %.3f", c, p.precision(), p.recall());
+    std::printf("\n");
+  }
   std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
   for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
   std::printf("\n");
@@ -88,9 +95,12 @@ int main(int argc, char** argv) {
   app.add_option("--split", split, "split of a BOP root (default: test, or the only one)");
   app.add_option("--models", bundle_dir, "model bundle (from scenepose-train)")->required();
   app.add_option("--pipeline", o.pipeline, "pipeline (default: the bundle's)");
-  app.add_option("--segmentation", o.segmentation, "none | groundtruth | predicted (default: the pipeline's; baseline: none)")
+  app.add_option("--segmentation-cache", o.segmentation_cache_dir,
+                 "store / reuse predicted segmentations here (runs that change only seed or registration)");
+  app.add_option("--segmentation", o.segmentation,
+                 "none | groundtruth | predicted (default: the pipeline's; baseline: none, midlevel: predicted)")
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
-  app.add_option("--registration", o.registration, "B | GB | GO (default: the pipeline's; baseline: B)")
+  app.add_option("--registration", o.registration, "B | GB | GO (default: the pipeline's; baseline: B, midlevel: the bundle's, GO)")
       ->check(CLI::IsMember({"", "B", "GB", "GO"}));
   app.add_option("--recognizer", o.recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
       ->check(CLI::IsMember({"", "orr", "pcl"}));

@@ -1,13 +1,17 @@
 #include "eval/evaluator.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numeric>
 
 #include <nlohmann/json.hpp>
 
 #include "core/status_macros.h"
 #include "core/timing.h"
+#include "io/image_io.h"
 
 namespace scenepose {
 namespace {
@@ -61,6 +65,48 @@ int AddHits(const std::vector<Detection>& preds, const std::vector<GtInstance>& 
   return hits;
 }
 
+struct SegCache {
+  bool valid = false;
+  LabelImage labels;
+  std::vector<StageTime> timings;
+};
+
+bool IsSegmentStage(const std::string& s) {
+  return s == "segment" || s == "cshot" || s == "integral_images" || s == "window_classification";
+}
+
+std::string CachePath(const EvaluationOptions& o, const Pipeline& p, const BopFrameRef& ref) {
+  std::string key = p.bundle().id() + "_" + p.bundle().version() + "_" +
+                    (o.pipeline.empty() ? p.bundle().default_pipeline() : o.pipeline);
+  for (char& c : key)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.') c = '_';
+  return (std::filesystem::path(o.segmentation_cache_dir) / key / (BopId(ref.scene_id) + "_" + BopId(ref.im_id))).string();
+}
+
+bool LoadSegCache(const std::string& stem, SegCache* c) {
+  std::ifstream t(stem + ".json");
+  if (!t) return false;
+  const nlohmann::json j = nlohmann::json::parse(t, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return false;
+  auto labels = ReadLabelPng(stem + ".png");
+  if (!labels.ok()) return false;
+  c->labels = std::move(*labels);
+  c->timings.clear();
+  for (const auto& [k, v] : j.items())
+    if (v.is_number()) c->timings.push_back({k, v.get<double>()});
+  c->valid = true;
+  return true;
+}
+
+void SaveSegCache(const std::string& stem, const SegCache& c) {
+  std::error_code ec;
+  std::filesystem::create_directories(std::filesystem::path(stem).parent_path(), ec);
+  if (!WriteLabelPng(stem + ".png", c.labels).ok()) return;
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& st : c.timings) j[st.stage] = st.ms;
+  std::ofstream(stem + ".json") << j.dump() << "\n";
+}
+
 }  // namespace
 
 absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
@@ -89,6 +135,11 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.trials = o.trials;
   rep.recognizer = o.recognizer.empty() ? "orr" : o.recognizer;
   std::vector<double> precision, recall, f1, add_recall, frame_ms;
+  const bool predicted = o.segmentation == "predicted" ||
+                         (o.segmentation.empty() && (o.pipeline.empty() ? pipeline.bundle().default_pipeline() : o.pipeline) == "midlevel");
+  std::vector<SegCache> seg_cache(frames.size());
+  double accuracy_sum = 0.0;
+  int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
   std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
   for (int t = 0; t < o.trials; ++t) {
@@ -107,19 +158,52 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.recognizer = o.recognizer;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
-      req.want_labels = o.segmentation == "predicted";
+      req.want_labels = predicted;
       req.threads = o.threads;
+      SegCache& cache = seg_cache[i];
+      if (predicted && t == 0 && !o.segmentation_cache_dir.empty()) {
+        if (LoadSegCache(CachePath(o, pipeline, f.ref), &cache)) ++rep.segmentation_cache_hits;
+      }
+      if (predicted && cache.valid) req.precomputed_labels = &cache.labels;
       const SteadyTime t0 = Now();
       SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(f.frame, req));
-      const double ms = MsSince(t0);
+      double ms = MsSince(t0);
       rep.pipeline = r.pipeline;
       rep.segmentation = r.segmentation;
       rep.registration = r.registration;
+      if (predicted && !cache.valid) {
+        cache.labels = r.labels;
+        cache.timings.clear();
+        for (const auto& st : r.timings)
+          if (IsSegmentStage(st.stage)) cache.timings.push_back(st);
+        cache.valid = true;
+        if (!o.segmentation_cache_dir.empty()) SaveSegCache(CachePath(o, pipeline, f.ref), cache);
+      } else if (predicted) {
+        // Reused labels: report the segmentation's own cost, as if it had run again.
+        for (auto& st : r.timings) {
+          if (!IsSegmentStage(st.stage)) continue;
+          for (const auto& c : cache.timings)
+            if (c.stage == st.stage) {
+              ms += c.ms - st.ms;
+              st.ms = c.ms;
+            }
+        }
+        for (const auto& c : cache.timings) {
+          bool present = false;
+          for (const auto& st : r.timings) present |= st.stage == c.stage;
+          if (!present) r.timings.push_back(c);
+        }
+      }
       frame_ms.push_back(ms);
       for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
-      if (r.segmentation == "predicted" && !f.labels.empty() && !r.labels.empty()) {
+      if (t == 0 && r.segmentation == "predicted" && !f.labels.empty() && !r.labels.empty()) {
         rep.has_segmentation_scores = true;
-        rep.segmentation_scores.Add(ScoreSegmentation(r.labels, f.labels, f.frame.depth));
+        const SegmentationCounts sc = ScoreSegmentation(r.labels, f.labels, f.frame.depth);
+        rep.segmentation_scores.Add(sc);
+        if (sc.points > 0) {
+          accuracy_sum += double(sc.correct) / sc.points;
+          ++accuracy_frames;
+        }
       }
       const FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
@@ -159,6 +243,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.ms_median = Percentile(frame_ms, 0.5);
   rep.ms_p90 = Percentile(frame_ms, 0.9);
   for (const auto& [stage, v] : stage_ms) rep.stages_ms[stage] = Percentile(v, 0.5);
+  rep.segmentation_accuracy = accuracy_frames > 0 ? accuracy_sum / accuracy_frames : 0.0;
   for (auto& [id, obj] : rep.per_object) {
     obj.name = models.at(id).name;
     obj.precision = Stats(obj_p[id]);
@@ -185,7 +270,8 @@ std::string EvaluationReport::ToJson() const {
   j["per_object"] = per;
   if (has_segmentation_scores) {
     auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
-    json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()}};
+    json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()},
+                {"accuracy", segmentation_accuracy}, {"cache_hits", segmentation_cache_hits}};
     for (const auto& [c, p] : segmentation_scores.per_class) seg["per_class"][std::to_string(c)] = pr(p);
     j["segmentation_scores"] = seg;
   }

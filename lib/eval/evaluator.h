@@ -30,6 +30,11 @@ struct EvaluationOptions {
   double min_visib = 0.0;
   PoseCriterionOptions criterion;
   double add_fraction = 0.1;  ///< ADD(-S) threshold as a fraction of the object diameter
+  /// Segmentation "predicted" is deterministic: trial 0 segments each frame, later trials
+  /// reuse its labels (and report its segmentation times). With a folder here the labels and
+  /// times are also stored there (keyed by bundle id and version, pipeline and frame) and
+  /// reused by later runs that change only the registration seed or strategy.
+  std::string segmentation_cache_dir;
   /// Called after every frame: (trial, frames done in this trial, frames per trial).
   std::function<void(int, size_t, size_t)> progress;
   /// Called once per frame of the first trial, for overlays and CSV rows.
@@ -62,7 +67,11 @@ struct EvaluationReport {
   /// Per-point segmentation scores over all trials, when the pipeline segments (predicted
   /// labels against the dataset's labels/); empty otherwise.
   bool has_segmentation_scores = false;
-  SegmentationCounts segmentation_scores;
+  SegmentationCounts segmentation_scores;  ///< first trial (later trials reuse its labels)
+  /// ISRR'15 Sec. 4 segmentation accuracy: per frame, correctly labelled points (pixels with
+  /// depth) over all of them, averaged over frames.
+  double segmentation_accuracy = 0.0;
+  int segmentation_cache_hits = 0;  ///< frames whose labels came from segmentation_cache_dir
 
   /// The JSON scenepose-eval writes (keys listed in the README's Benchmarks section).
   std::string ToJson() const;

@@ -6,6 +6,8 @@ void SegmentationCounts::Add(const SegmentationCounts& o) {
   foreground.tp += o.foreground.tp;
   foreground.predictions += o.foreground.predictions;
   foreground.gt += o.foreground.gt;
+  points += o.points;
+  correct += o.correct;
   for (const auto& [c, pr] : o.per_class) {
     auto& mine = per_class[c];
     mine.tp += pr.tp;
@@ -20,6 +22,8 @@ SegmentationCounts ScoreSegmentation(const LabelImage& predicted, const LabelIma
   for (size_t i = 0; i < truth.size(); ++i) {
     if (!(depth.data[i] > 0.0f)) continue;
     const int p = predicted.data[i], t = truth.data[i];
+    ++s.points;
+    s.correct += p == t;
     if (p != 0) {
       ++s.foreground.predictions;
       ++s.per_class[p].predictions;

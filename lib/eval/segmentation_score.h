@@ -3,6 +3,7 @@
 // (any object vs background). Points are the pixels with a depth measurement.
 #pragma once
 
+#include <cstdint>
 #include <map>
 
 #include "core/image.h"
@@ -13,6 +14,8 @@ namespace scenepose {
 struct SegmentationCounts {
   PrecisionRecall foreground;               ///< object (any) vs background
   std::map<int, PrecisionRecall> per_class;  ///< by object id
+  int64_t points = 0;   ///< pixels with depth
+  int64_t correct = 0;  ///< of them, predicted label == true label (0 included)
   void Add(const SegmentationCounts& o);
 };
 

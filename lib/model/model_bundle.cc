@@ -3,11 +3,13 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
 #include <set>
 
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "io/model_io.h"
@@ -101,10 +103,6 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   } catch (const std::exception& ex) {
     return absl::InvalidArgumentError(manifest_path.string() + ": " + ex.what());
   }
-  if (bundle->default_pipeline_ != "baseline") {
-    return absl::InvalidArgumentError(manifest_path.string() + ": unknown default_pipeline '" +
-                                      bundle->default_pipeline_ + "'");
-  }
   std::set<int> ids;
   for (size_t i = 0; i < m["objects"].size(); ++i) {
     SP_ASSIGN_OR_RETURN(BundleObject o, LoadObject(m["objects"][i], dir, i));
@@ -121,6 +119,42 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
     }
     bundle->baseline_ = *s;
   }
+  if (m.contains("pipelines") && m["pipelines"].contains("midlevel")) {
+    json settings = m["pipelines"]["midlevel"];
+    if (settings.is_object()) settings.erase("training");  // a record of the training run
+    auto s = MidlevelSettingsFromJson(settings.dump());
+    if (!s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.midlevel: ",
+                                                     s.status().message()));
+    }
+    bundle->midlevel_settings_ = *s;
+    MidlevelModel model;
+    model.options = s->segmentation;
+    auto refuse = [&](const absl::Status& st) {
+      return absl::Status(st.code(), absl::StrCat("bundle ", dir_str, ", midlevel pipeline: ", st.message()));
+    };
+    auto color = Codebook::Load((dir / s->color_codebook).string(), CshotDescriptors::kColorDim);
+    if (!color.ok()) return refuse(color.status());
+    auto shape = Codebook::Load((dir / s->shape_codebook).string(), CshotDescriptors::kShapeDim);
+    if (!shape.ok()) return refuse(shape.status());
+    model.color = std::move(*color);
+    model.shape = std::move(*shape);
+    auto svm = LinearClassifier::Load((dir / s->svm).string(), model.feature_dim());
+    if (!svm.ok()) return refuse(svm.status());
+    model.svm = std::move(*svm);
+    if (auto st = model.Validate(); !st.ok()) return refuse(st);
+    for (int c : model.svm.classes()) {
+      if (c != 0 && bundle->Find(c) == nullptr) {
+        return refuse(absl::InvalidArgumentError(absl::StrCat(s->svm, " has class ", c, ", which is not an object of the bundle")));
+      }
+    }
+    bundle->midlevel_ = std::move(model);
+  }
+  const auto names = bundle->pipelines();
+  if (std::find(names.begin(), names.end(), bundle->default_pipeline_) == names.end()) {
+    return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" + bundle->default_pipeline_ +
+                                      "' is not in this bundle (" + absl::StrJoin(names, ", ") + ")");
+  }
   std::vector<ModelInput> inputs;
   for (const auto& o : bundle->objects_) inputs.push_back({o.id, o.name, o.surface, o.diameter_m});
   SP_ASSIGN_OR_RETURN(bundle->library_, ModelLibrary::Build(inputs, bundle->baseline_.library));
@@ -130,6 +164,12 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   }
   bundle->load_ms_ = MsSince(t0);
   return std::shared_ptr<const ModelBundle>(bundle);
+}
+
+std::vector<std::string> ModelBundle::pipelines() const {
+  std::vector<std::string> p{"baseline"};
+  if (midlevel_) p.push_back("midlevel");
+  return p;
 }
 
 const BundleObject* ModelBundle::Find(int id) const {

@@ -7,10 +7,17 @@
 //     "objects": [ { "id": 1, "name": "link", "model": "meshes/obj_000001.ply",
 //                    "surface": "surface/obj_000001.pcd", "surface_points": 5321,
 //                    "diameter_m": 0.2497, "symmetric": false } ],
-//     "pipelines": { "baseline": { ...settings... } } }
+//     "pipelines": { "baseline": { ...settings... },
+//                    "midlevel": { "segmentation": {...}, "default_registration": "GO",
+//                                  "color_codebook": "midlevel/codebook_color.bin",
+//                                  "shape_codebook": "midlevel/codebook_shape.bin",
+//                                  "svm": "midlevel/svm.bin" } } }
+//
+// "default_pipeline" may name "midlevel" only when its artefacts are present.
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,8 +60,12 @@ class ModelBundle {
   const std::vector<BundleObject>& objects() const { return objects_; }
   const BundleObject* Find(int id) const;
   const std::string& default_pipeline() const { return default_pipeline_; }
-  std::vector<std::string> pipelines() const { return {"baseline"}; }
+  /// "baseline" always; "midlevel" when the bundle holds its trained artefacts.
+  std::vector<std::string> pipelines() const;
   const BaselineSettings& baseline() const { return baseline_; }
+  /// nullptr when the bundle was not trained for the midlevel pipeline.
+  const MidlevelModel* midlevel() const { return midlevel_ ? &*midlevel_ : nullptr; }
+  const MidlevelSettings& midlevel_settings() const { return midlevel_settings_; }
   /// "orr" (always) or "pcl" (when loaded with it); nullptr when absent.
   const Recognizer* recognizer(const std::string& name) const;
   std::vector<std::string> recognizers() const;
@@ -64,6 +75,8 @@ class ModelBundle {
   std::string id_, version_, dir_, default_pipeline_;
   std::vector<BundleObject> objects_;
   BaselineSettings baseline_;
+  MidlevelSettings midlevel_settings_;
+  std::optional<MidlevelModel> midlevel_;
   std::shared_ptr<const ModelLibrary> library_;
   std::unique_ptr<Recognizer> orr_, pcl_;
   double load_ms_ = 0.0;

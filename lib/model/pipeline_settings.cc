@@ -80,6 +80,7 @@ template <class V>
 void Visit(StrategyOptions& o, V&& v) {
   v("t_d_m", o.t_d_m);
   v("max_rounds", o.max_rounds);
+  v("max_explained_fraction", o.max_explained_fraction);
 }
 template <class V>
 void Visit(BaselineSettings& o, V&& v) {
@@ -89,6 +90,35 @@ void Visit(BaselineSettings& o, V&& v) {
   v.Object("orr", o.orr);
   v.Object("pcl", o.pcl);
   v.Object("strategy", o.strategy);
+}
+template <class V>
+void Visit(LinearSvmOptions& o, V&& v) {
+  v("c", o.c);
+  v("epsilon", o.epsilon);
+  v("cache_mb", o.cache_mb);
+}
+template <class V>
+void Visit(MidlevelOptions& o, V&& v) {
+  v("voxel_m", o.voxel_m);
+  v("normal_radius_m", o.normal_radius_m);
+  v("cshot_radius_m", o.cshot_radius_m);
+  v("codewords", o.codewords);
+  v("codebook_samples", o.codebook_samples);
+  v("lab_levels", o.lab_levels);
+  v("integral_scale", o.integral_scale);
+  v("window_m", o.window_m);
+  v("patches_per_view", o.patches_per_view);
+  v("min_window_points", o.min_window_points);
+  v("seed", o.seed);
+  v.Object("svm", o.svm);
+}
+template <class V>
+void Visit(MidlevelSettings& o, V&& v) {
+  v("default_registration", o.default_registration);
+  v("color_codebook", o.color_codebook);
+  v("shape_codebook", o.shape_codebook);
+  v("svm", o.svm);
+  v.Object("segmentation", o.segmentation);
 }
 
 struct Writer {
@@ -161,6 +191,25 @@ absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& text) {
   SP_RETURN_IF_ERROR(s.preprocess.Validate());
   SP_RETURN_IF_ERROR(s.library.Validate());
   SP_RETURN_IF_ERROR(s.orr.Validate());
+  return s;
+}
+
+std::string MidlevelSettingsToJson(const MidlevelSettings& s) {
+  json j = json::object();
+  MidlevelSettings copy = s;
+  Visit(copy, Writer{j});
+  return j.dump(2);
+}
+
+absl::StatusOr<MidlevelSettings> MidlevelSettingsFromJson(const std::string& text) {
+  const json j = json::parse(text, nullptr, false);
+  if (j.is_discarded()) return absl::InvalidArgumentError("midlevel settings: not valid JSON");
+  MidlevelSettings s;
+  absl::Status status;
+  Reader::Read(j, "", s, &status);
+  if (!status.ok()) return status;
+  SP_RETURN_IF_ERROR(s.segmentation.Validate());
+  SP_RETURN_IF_ERROR(ParseRegistrationStrategy(s.default_registration).status());
   return s;
 }
 

@@ -10,6 +10,7 @@
 #include "registration/model_library.h"
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
+#include "segmentation/midlevel.h"
 
 namespace scenepose {
 
@@ -26,7 +27,21 @@ struct BaselineSettings {
   double label_tolerance_m = 0.01;
 };
 
+/// The `midlevel` pipeline (ISRR'15): the baseline's preprocessing and registration, after
+/// the sliding-window SVM segmentation; registration runs per predicted class region.
+struct MidlevelSettings {
+  MidlevelOptions segmentation;
+  /// Strategy when the request names none: "B", "GB" or "GO" (ISRR'15 Sec. 3.2).
+  std::string default_registration = "GO";
+  std::string color_codebook = "midlevel/codebook_color.bin";  ///< relative to the bundle
+  std::string shape_codebook = "midlevel/codebook_shape.bin";  ///< relative to the bundle
+  std::string svm = "midlevel/svm.bin";                        ///< relative to the bundle
+};
+
 std::string SettingsToJson(const BaselineSettings& s);
+std::string MidlevelSettingsToJson(const MidlevelSettings& s);
+/// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT.
+absl::StatusOr<MidlevelSettings> MidlevelSettingsFromJson(const std::string& json_text);
 /// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT (typos stay visible).
 absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& json_text);
 

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <ctime>
 #include <filesystem>
+#include <set>
+#include <optional>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -148,9 +150,91 @@ absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const Su
   return vox.cloud;
 }
 
-absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
+namespace {
+
+// Reads the views, trains the midlevel model and writes its files into the bundle.
+absl::StatusOr<json> TrainMidlevelArtefacts(const TrainOptions& o, const std::set<int>& ids, TrainReport* report) {
+  if (o.views_dir.empty()) return absl::InvalidArgumentError("train midlevel: --views is required (scenepose-synth views)");
+  SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
+  struct Ref {
+    const BopDataset* set;
+    BopFrameRef ref;
+  };
+  std::vector<Ref> refs;
+  std::set<int> seen;
+  std::optional<BopDataset> background;
+  for (const auto& r : train.frames()) refs.push_back({&train, r});
+  const bool has_bg = fs::is_directory(fs::path(o.views_dir) / "background");
+  if (o.background == "on" && !has_bg) {
+    return absl::InvalidArgumentError("train midlevel: --background on but " + o.views_dir + "/background is missing");
+  }
+  if (has_bg && o.background != "off") {
+    SP_ASSIGN_OR_RETURN(background, BopDataset::Open(o.views_dir, "background"));
+    for (const auto& r : background->frames()) refs.push_back({&*background, r});
+  }
+  // Object views of objects outside the bundle are skipped; every bundle object needs views.
+  std::vector<Ref> use;
+  std::vector<int> cls;
+  for (const auto& r : refs) {
+    int c = 0;
+    if (r.set == &train) {
+      SP_ASSIGN_OR_RETURN(BopFrame f, r.set->Read(r.ref));
+      if (f.gt.empty() || !ids.count(f.gt[0].object_id)) continue;
+      if (f.labels.empty()) {
+        return absl::InvalidArgumentError(absl::StrCat("train midlevel: view ", r.ref.scene_id, "/", r.ref.im_id,
+                                                       " has no labels/ image"));
+      }
+      c = f.gt[0].object_id;
+      seen.insert(c);
+    }
+    use.push_back(r);
+    cls.push_back(c);
+  }
+  for (int id : ids) {
+    if (!seen.count(id)) return absl::InvalidArgumentError(absl::StrCat("train midlevel: no training views of object ", id, " in ", o.views_dir));
+  }
+  auto get = [&](int i) -> absl::StatusOr<MidlevelTrainingView> {
+    SP_ASSIGN_OR_RETURN(BopFrame f, use[i].set->Read(use[i].ref));
+    MidlevelTrainingView v;
+    v.frame = std::move(f.frame);
+    v.labels = std::move(f.labels);
+    v.class_id = cls[i];
+    return v;
+  };
+  MidlevelTrainingReport rep;
+  SP_ASSIGN_OR_RETURN(MidlevelModel model,
+                      TrainMidlevel(static_cast<int>(use.size()), get, o.midlevel.segmentation, o.threads, o.progress, &rep));
+  const fs::path out(o.out_dir);
+  std::error_code ec;
+  fs::create_directories((out / o.midlevel.color_codebook).parent_path(), ec);
+  fs::create_directories((out / o.midlevel.svm).parent_path(), ec);
+  SP_RETURN_IF_ERROR(model.color.Save((out / o.midlevel.color_codebook).string()));
+  SP_RETURN_IF_ERROR(model.shape.Save((out / o.midlevel.shape_codebook).string()));
+  SP_RETURN_IF_ERROR(model.svm.Save((out / o.midlevel.svm).string()));
+  report->lines.push_back(absl::StrCat("midlevel: ", rep.views, " views, ", rep.patches, " patches, ", rep.classes,
+                                       " classes", model.has_background() ? " (with background)" : "", "; codebooks ",
+                                       rep.color_codewords, " + ", rep.shape_codewords, "; descriptors ",
+                                       rep.descriptor_s, " s, codebooks ", rep.codebook_s, " s, patches ",
+                                       rep.patches_s, " s, SVM ", rep.svm_s, " s; training accuracy ",
+                                       rep.train_accuracy));
+  return json{{"views", rep.views},
+              {"patches", rep.patches},
+              {"classes", model.svm.classes()},
+              {"color_codewords", rep.color_codewords},
+              {"shape_codewords", rep.shape_codewords},
+              {"train_accuracy", rep.train_accuracy},
+              {"seconds", rep.descriptor_s + rep.codebook_s + rep.patches_s + rep.svm_s}};
+}
+
+}  // namespace
+
+absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
   const SteadyTime t0 = Now();
   if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
+  if (o.pipeline != "baseline" && o.pipeline != "midlevel") {
+    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline + "'; expected baseline or midlevel");
+  }
+  if (o.pipeline == "midlevel") SP_RETURN_IF_ERROR(o.midlevel.segmentation.Validate());
   SP_RETURN_IF_ERROR(o.settings.preprocess.Validate());
   SP_RETURN_IF_ERROR(o.settings.library.Validate());
   SP_RETURN_IF_ERROR(o.settings.orr.Validate());
@@ -194,6 +278,14 @@ absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& o) {
                    {"units", "m"},
                    {"objects", objects},
                    {"pipelines", {{"baseline", json::parse(SettingsToJson(o.settings))}}}};
+  if (o.pipeline == "midlevel") {
+    std::set<int> ids;
+    for (const auto& src : sources) ids.insert(src.id);
+    SP_ASSIGN_OR_RETURN(json info, TrainMidlevelArtefacts(o, ids, &report));
+    manifest["pipelines"]["midlevel"] = json::parse(MidlevelSettingsToJson(o.midlevel));
+    manifest["pipelines"]["midlevel"]["training"] = info;
+    manifest["default_pipeline"] = "midlevel";
+  }
   {
     std::ofstream f(out / "manifest.json");
     if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());

@@ -2,6 +2,7 @@
 // visible-surface samples with outward normals, and write a ModelBundle.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -53,9 +54,17 @@ struct SurfaceOptions {
 absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o);
 
 struct TrainOptions {
+  std::string pipeline = "baseline";  ///< "baseline" or "midlevel" (also writes the baseline)
   std::string objects_dir;
   std::string units;      ///< "", "m" or "mm"
-  std::string views_dir;  ///< training views for learned pipelines (unused by baseline)
+  /// Training views for learned pipelines (scenepose-synth views: a BOP root with train/,
+  /// one scene per object with labels/, and optionally background/); unused by baseline.
+  std::string views_dir;
+  /// Background class from views_dir/background: "auto" (when present), "on", "off".
+  std::string background = "auto";
+  MidlevelSettings midlevel;
+  int threads = 2;  ///< data-parallel threads of the learned stages, >= 1
+  std::function<void(const std::string&)> progress;  ///< one line per step; may be empty
   std::string out_dir;
   std::string bundle_id;  ///< "" = the output folder's name
   std::string version;    ///< "" = a UTC timestamp
@@ -69,8 +78,8 @@ struct TrainReport {
   std::vector<std::string> lines;  ///< one human-readable line per object
 };
 
-/// Writes `out_dir`/manifest.json, meshes/ (or points/) and surface/, then loads the result
-/// once to prove it is valid.
-absl::StatusOr<TrainReport> TrainBaseline(const TrainOptions& options);
+/// Writes `out_dir`/manifest.json, meshes/ (or points/) and surface/ (and, for midlevel,
+/// midlevel/ with the codebooks and the SVM), then loads the result once to prove it valid.
+absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& options);
 
 }  // namespace scenepose

@@ -5,11 +5,13 @@
 #include <map>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "pipeline/preprocess.h"
 #include "pipeline/registration_strategy.h"
 #include "render/rasterizer.h"
+#include "segmentation/midlevel.h"
 
 namespace scenepose {
 absl::Status PipelineRequest::Validate() const {
@@ -30,7 +32,11 @@ absl::Status PipelineRequest::Validate() const {
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
   const std::string name = req.pipeline.empty() ? bundle_->default_pipeline() : req.pipeline;
-  if (name != "baseline") return absl::InvalidArgumentError("unknown pipeline '" + name + "'; this bundle has: baseline");
+  const auto names = bundle_->pipelines();
+  if (std::find(names.begin(), names.end(), name) == names.end()) {
+    return absl::InvalidArgumentError("unknown pipeline '" + name + "'; this bundle has: " + absl::StrJoin(names, ", "));
+  }
+  const bool midlevel = name == "midlevel";
   const Recognizer* recognizer = bundle_->recognizer(req.recognizer);
   if (recognizer == nullptr) {
     return absl::InvalidArgumentError("recognizer '" + req.recognizer + "' is not loaded (orr always; pcl when the server enables it)");
@@ -43,12 +49,12 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
                                                      " has ", known));
     }
   }
-  const std::string seg = req.segmentation.empty() ? "none" : req.segmentation;
-  if (seg == "predicted") {
-    return absl::InvalidArgumentError("pipeline baseline has no segmenter; use segmentation none or groundtruth");
-  }
-  if (seg != "none" && seg != "groundtruth") {
+  const std::string seg = !req.segmentation.empty() ? req.segmentation : midlevel ? "predicted" : "none";
+  if (seg != "none" && seg != "groundtruth" && seg != "predicted") {
     return absl::InvalidArgumentError("unknown segmentation '" + seg + "'; expected none, groundtruth or predicted");
+  }
+  if (seg == "predicted" && !midlevel) {
+    return absl::InvalidArgumentError("pipeline " + name + " has no segmenter; use segmentation none or groundtruth");
   }
   if (seg == "groundtruth") {
     if (req.ground_truth_labels == nullptr) {
@@ -58,7 +64,13 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
       return absl::InvalidArgumentError("ground-truth labels differ in size from the frame");
     }
   }
-  SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(req.registration));
+  if (seg == "predicted" && req.precomputed_labels != nullptr &&
+      (req.precomputed_labels->width != frame.intrinsics.width || req.precomputed_labels->height != frame.intrinsics.height)) {
+    return absl::InvalidArgumentError("precomputed labels differ in size from the frame");
+  }
+  const std::string strategy_name =
+      !req.registration.empty() ? req.registration : midlevel ? bundle_->midlevel_settings().default_registration : "B";
+  SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(strategy_name));
   const BaselineSettings& s = bundle_->baseline();
   PipelineResult out;
   out.pipeline = name;
@@ -71,7 +83,32 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   po.normals.threads = req.threads;
   SP_ASSIGN_OR_RETURN(PreparedScene scene, Preprocess(frame, po));
   out.timings.push_back({"preprocess", MsSince(t)});
-  out.timings.push_back({"segment", 0.0});  // baseline: no segmentation (NS)
+
+  // Segmentation: which class region each pixel belongs to (none: one region, all classes).
+  const LabelImage* regions = nullptr;
+  if (seg == "groundtruth") {
+    regions = req.ground_truth_labels;
+    out.timings.push_back({"segment", 0.0});
+  } else if (seg == "predicted") {
+    if (req.precomputed_labels != nullptr) {
+      regions = req.precomputed_labels;
+      out.timings.push_back({"segment", 0.0});
+      if (req.want_labels) out.labels = *req.precomputed_labels;
+    } else {
+      t = Now();
+      SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms,
+                          SegmentMidlevel(frame, scene.explainable, *bundle_->midlevel(), req.threads));
+      out.timings.push_back({"cshot", ms.cshot_ms});
+      out.timings.push_back({"integral_images", ms.integral_ms});
+      out.timings.push_back({"window_classification", ms.windows_ms});
+      out.timings.push_back({"segment", MsSince(t)});
+      out.labels = std::move(ms.labels);
+      out.confidence = std::move(ms.confidence);
+      regions = &out.labels;
+    }
+  } else {
+    out.timings.push_back({"segment", 0.0});  // NS
+  }
 
   t = Now();
   RecognitionRequest rr;
@@ -79,18 +116,18 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
   rr.threads = req.threads;
   RecognitionResult rec;
-  if (seg == "none") {
+  if (regions == nullptr) {
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, *bundle_, scene.View(), rr, strategy, s.strategy));
   } else {
-    // Ground-truth segmentation: each object class is registered in its own region.
+    // Each object class is registered in its own region (label 0, background, is not).
     std::vector<int> classes;
-    for (int32_t l : req.ground_truth_labels->data)
+    for (int32_t l : regions->data)
       if (l != 0 && bundle_->Find(l) != nullptr && std::find(classes.begin(), classes.end(), l) == classes.end()) classes.push_back(l);
     std::sort(classes.begin(), classes.end());
     for (int c : classes) {
       if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end()) continue;
-      std::vector<uint8_t> keep(req.ground_truth_labels->size());
-      for (size_t i = 0; i < keep.size(); ++i) keep[i] = req.ground_truth_labels->data[i] == c;
+      std::vector<uint8_t> keep(regions->size());
+      for (size_t i = 0; i < keep.size(); ++i) keep[i] = regions->data[i] == c;
       const PreparedScene::Region region = scene.Restrict(keep);
       const RecognitionScene view{&scene.intrinsics, &scene.depth, &region.explainable, &region.points};
       RecognitionRequest one = rr;
@@ -114,7 +151,12 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
     ++per_object[d.object_id];
     out.detections.push_back(std::move(d));
   }
-  if (req.want_labels) {
+  if (seg == "predicted") {
+    if (!req.want_labels) {
+      out.labels = LabelImage();
+      out.confidence = Image<float>();
+    }
+  } else if (req.want_labels) {
     t = Now();
     SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(*bundle_, out.detections, frame.intrinsics,
                                                          frame.depth, s.label_tolerance_m));

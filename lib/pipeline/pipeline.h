@@ -20,11 +20,17 @@ namespace scenepose {
 struct PipelineRequest {
   std::string pipeline;          ///< "" = the bundle's default
   std::string recognizer;        ///< "" or "orr" (ours), "pcl" (comparison backend)
-  /// "" = the pipeline's default (baseline: "none"); "groundtruth" runs registration per class
-  /// region of `ground_truth_labels` (the papers' GS rows); "predicted" needs a segmenter.
+  /// "" = the pipeline's default (baseline: "none", midlevel: "predicted"); "groundtruth" runs
+  /// registration per class region of `ground_truth_labels` (the papers' GS rows);
+  /// "predicted" per class region of the pipeline's own segmentation (S rows).
   std::string segmentation;
   const LabelImage* ground_truth_labels = nullptr;  ///< object id per pixel, for "groundtruth"
-  std::string registration;      ///< "" = the pipeline's default (baseline: "B"); "GB", "GO"
+  /// For "predicted": a segmentation this pipeline computed earlier for this very frame, used
+  /// instead of segmenting again (evaluation trials that change only seed or strategy).
+  const LabelImage* precomputed_labels = nullptr;
+  /// "" = the pipeline's default (baseline: "B", midlevel: the bundle's, "GO" unless trained
+  /// otherwise); "B", "GB", "GO".
+  std::string registration;
   std::vector<int> object_ids;   ///< empty = all objects
   double score_threshold = 0.0;  ///< drop detections scoring below, in [0, 1]
   int max_instances_per_object = 0;  ///< 0 = no limit
@@ -43,10 +49,13 @@ struct StageTime {
 
 struct PipelineResult {
   std::string pipeline;
-  std::string segmentation;  ///< as run: "none" or "groundtruth"
+  std::string segmentation;  ///< as run: "none", "groundtruth" or "predicted"
   std::string registration;  ///< as run: "B", "GB" or "GO"
   std::vector<Detection> detections;  ///< highest score first
-  LabelImage labels;                  ///< when asked: object id per pixel, 0 = none
+  /// When asked: object id per pixel, 0 = none. With segmentation "predicted" the segmenter's
+  /// labels, otherwise the pixels the detections explain.
+  LabelImage labels;
+  Image<float> confidence;            ///< with "predicted" and labels: per pixel, in [0, 1]
   std::vector<StageTime> timings;
   RecognitionStats stats;
 };

@@ -35,7 +35,9 @@ absl::StatusOr<std::vector<uint8_t>> ExplainedPixels(const ModelBundle& bundle, 
 absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, const ModelBundle& bundle,
                                                   const RecognitionScene& scene, const RecognitionRequest& request,
                                                   RegistrationStrategy strategy, const StrategyOptions& o) {
-  if (!(o.t_d_m > 0) || o.max_rounds < 1) return absl::InvalidArgumentError("strategy: need t_d_m > 0 and max_rounds >= 1");
+  if (!(o.t_d_m > 0) || o.max_rounds < 1 || !(o.max_explained_fraction >= 0 && o.max_explained_fraction <= 1)) {
+    return absl::InvalidArgumentError("strategy: need t_d_m > 0, max_rounds >= 1, max_explained_fraction in [0, 1]");
+  }
   if (strategy == RegistrationStrategy::kBatch) return recognizer.Recognize(scene, request);
   RecognitionResult all;
   std::vector<uint8_t> explained(scene.depth->size(), 0);
@@ -48,11 +50,26 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
     all.stats.hypotheses += r.stats.hypotheses;
     all.stats.accepted += r.stats.accepted;
     all.stats.ms += r.stats.ms;
-    if (r.detections.empty()) break;  // nothing new: the greedy loop stops
-    if (strategy == RegistrationStrategy::kGreedyOne) r.detections.resize(1);  // best-scored first
-    SP_ASSIGN_OR_RETURN(auto now, ExplainedPixels(bundle, r.detections, *scene.intrinsics, *scene.depth, o.t_d_m));
+    // "Until no more instances are detected" (Sec. 3.2): a detection is new when most of the
+    // pixels it explains were not explained before; a round without one ends the loop.
+    std::vector<Detection> fresh;
+    for (auto& d : r.detections) {  // best-scored first
+      SP_ASSIGN_OR_RETURN(auto px, ExplainedPixels(bundle, {d}, *scene.intrinsics, *scene.depth, o.t_d_m));
+      size_t mine = 0, before = 0;
+      for (size_t i = 0; i < px.size(); ++i) {
+        if (!px[i]) continue;
+        ++mine;
+        before += explained[i] != 0;
+      }
+      if (mine == 0 || before > o.max_explained_fraction * mine) continue;
+      fresh.push_back(std::move(d));
+      if (strategy == RegistrationStrategy::kGreedyOne) break;  // GO keeps the best new one
+    }
+    ++all.stats.rounds;
+    if (fresh.empty()) break;
+    SP_ASSIGN_OR_RETURN(auto now, ExplainedPixels(bundle, fresh, *scene.intrinsics, *scene.depth, o.t_d_m));
     for (size_t i = 0; i < explained.size(); ++i) explained[i] |= now[i];
-    for (auto& d : r.detections) all.detections.push_back(std::move(d));
+    for (auto& d : fresh) all.detections.push_back(std::move(d));
   }
   std::stable_sort(all.detections.begin(), all.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });

@@ -24,6 +24,9 @@ struct StrategyOptions {
   /// rendered surface: T_d in Eq. (7) of ISRR'15, metres, > 0.
   double t_d_m = 0.01;
   int max_rounds = 12;  ///< safety bound on GB / GO rounds, >= 1
+  /// A round's detection counts as new when at most this fraction of the pixels it explains
+  /// were explained by earlier rounds, in [0, 1]; a round with nothing new stops GB / GO.
+  double max_explained_fraction = 0.5;
 };
 
 /// Pixels (linear indices into a depth-sized mask) that `detections` explain.

@@ -42,6 +42,7 @@ struct RecognitionStats {
   int64_t samples = 0;      ///< scene point pairs drawn
   int64_t hypotheses = 0;   ///< pose hypotheses tested
   int64_t accepted = 0;     ///< hypotheses passing the acceptance test
+  int rounds = 0;           ///< GB / GO rounds run, the last one finding nothing new (B: 0)
   double ms = 0.0;
 };
 

@@ -40,7 +40,7 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
   o.objects_dir = (root / "objects").string();
   o.out_dir = (root / "bundle").string();
   o.surface.point_normals = PointNormals::kSensor;  // a partial view cut from a frame
-  auto report = TrainBaseline(o);
+  auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
   auto bundle = ModelBundle::Load(o.out_dir);
   ASSERT_TRUE(bundle.ok()) << bundle.status();

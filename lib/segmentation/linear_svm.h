@@ -1,0 +1,57 @@
+// Linear SVMs trained with libsvm (C-SVC, linear kernel) and applied through their primal
+// weight vectors, so scoring a sparse feature is one sparse dot product per class
+// (ISRR'15 Sec. 3.1.3). Two classes: one binary machine (w, -w). More: one-vs-rest.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace scenepose {
+
+using SparseFeature = std::vector<std::pair<int32_t, float>>;  ///< (index, value), index < dim
+
+struct LinearSvmOptions {
+  double c = 1.0;         ///< libsvm's cost C, > 0
+  double epsilon = 1e-3;  ///< libsvm's stopping tolerance, > 0
+  double cache_mb = 200;  ///< libsvm kernel cache, MB, > 0
+
+  absl::Status Validate() const;
+};
+
+class LinearClassifier {
+ public:
+  LinearClassifier() = default;
+  LinearClassifier(std::vector<int> classes, int dim, std::vector<float> weights, std::vector<float> bias);
+
+  /// `labels[i]` is the class of `features[i]`; at least two distinct classes.
+  static absl::StatusOr<LinearClassifier> Train(const std::vector<SparseFeature>& features,
+                                                const std::vector<int>& labels, int dim,
+                                                const LinearSvmOptions& options);
+
+  const std::vector<int>& classes() const { return classes_; }
+  int dim() const { return dim_; }
+  /// Row k: the weights of class classes()[k] (dim floats).
+  const float* weights(int k) const { return &weights_[size_t(k) * dim_]; }
+  float bias(int k) const { return bias_[k]; }
+  /// Decision value of every class.
+  std::vector<float> Scores(const SparseFeature& x) const;
+  /// The class with the highest decision value.
+  int Predict(const SparseFeature& x) const;
+
+  /// Binary file: "SPSV", version 1, classes, dim, class ids, weights, biases.
+  absl::Status Save(const std::string& path) const;
+  /// INVALID_ARGUMENT for corrupt files or a dim other than `expected_dim` (when > 0).
+  static absl::StatusOr<LinearClassifier> Load(const std::string& path, int expected_dim = 0);
+
+ private:
+  std::vector<int> classes_;
+  int dim_ = 0;
+  std::vector<float> weights_;  ///< classes x dim
+  std::vector<float> bias_;
+};
+
+}  // namespace scenepose

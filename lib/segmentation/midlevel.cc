@@ -1,0 +1,388 @@
+#include "segmentation/midlevel.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <optional>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "geometry/depth_cloud.h"
+#include "geometry/normals.h"
+#include "geometry/voxel_grid.h"
+
+namespace scenepose {
+
+absl::Status MidlevelOptions::Validate() const {
+  auto positive = [](double v, const char* name) -> absl::Status {
+    if (!std::isfinite(v) || v <= 0.0) return absl::InvalidArgumentError(absl::StrCat("midlevel ", name, " ", v, "; expected > 0"));
+    return absl::OkStatus();
+  };
+  SP_RETURN_IF_ERROR(positive(voxel_m, "voxel_m"));
+  SP_RETURN_IF_ERROR(positive(normal_radius_m, "normal_radius_m"));
+  SP_RETURN_IF_ERROR(positive(cshot_radius_m, "cshot_radius_m"));
+  SP_RETURN_IF_ERROR(positive(window_m, "window_m"));
+  if (codewords < 1) return absl::InvalidArgumentError("midlevel codewords must be >= 1");
+  if (codebook_samples < codewords) return absl::InvalidArgumentError("midlevel codebook_samples must be >= codewords");
+  if (lab_levels < 1 || lab_levels > kMaxLabLevels) {
+    return absl::InvalidArgumentError(absl::StrCat("midlevel lab_levels ", lab_levels, "; expected 1..", kMaxLabLevels));
+  }
+  if (integral_scale < 1) return absl::InvalidArgumentError("midlevel integral_scale must be >= 1");
+  if (patches_per_view < 1) return absl::InvalidArgumentError("midlevel patches_per_view must be >= 1");
+  if (min_window_points < 1) return absl::InvalidArgumentError("midlevel min_window_points must be >= 1");
+  return svm.Validate();
+}
+
+bool MidlevelModel::has_background() const {
+  const auto& c = svm.classes();
+  return std::find(c.begin(), c.end(), 0) != c.end();
+}
+
+absl::Status MidlevelModel::Validate() const {
+  SP_RETURN_IF_ERROR(options.Validate());
+  if (color.size() == 0 || color.dim() != CshotDescriptors::kColorDim) {
+    return absl::InvalidArgumentError(absl::StrCat("midlevel colour codebook: ", color.size(), " x ", color.dim(),
+                                                   "; expected K x ", CshotDescriptors::kColorDim));
+  }
+  if (shape.size() == 0 || shape.dim() != CshotDescriptors::kShapeDim) {
+    return absl::InvalidArgumentError(absl::StrCat("midlevel shape codebook: ", shape.size(), " x ", shape.dim(),
+                                                   "; expected K x ", CshotDescriptors::kShapeDim));
+  }
+  if (svm.classes().size() < 2 || svm.dim() != feature_dim()) {
+    return absl::InvalidArgumentError(absl::StrCat("midlevel SVM: ", svm.classes().size(), " classes of dim ", svm.dim(),
+                                                   "; expected >= 2 classes of dim ", feature_dim(), " (",
+                                                   LabRegionCount(options.lab_levels), " regions x ", codes_per_region(),
+                                                   " codes)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
+                                                               const MidlevelOptions& o, int threads) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  const auto t0 = Now();
+  if (frame.color.empty() || frame.color.width != frame.depth.width || frame.color.height != frame.depth.height) {
+    return absl::InvalidArgumentError("the midlevel segmentation needs a colour image the size of the depth image");
+  }
+  if (!mask.empty() && mask.size() != frame.depth.size()) {
+    return absl::InvalidArgumentError("midlevel: mask size differs from the depth image");
+  }
+  SP_ASSIGN_OR_RETURN(OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
+  OrientedPoints fg;
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    if (!cloud.valid(i) || (!mask.empty() && !mask[i])) continue;
+    fg.points.push_back(cloud.points[i]);
+    fg.colors.push_back(frame.color.data[i]);
+  }
+  MidlevelDescriptors d;
+  SP_ASSIGN_OR_RETURN(VoxelGridResult vox, VoxelDownsample(fg, VoxelGridOptions{o.voxel_m}));
+  d.cloud = std::move(vox.cloud);
+  SP_ASSIGN_OR_RETURN(d.cloud.normals, EstimateNormals(d.cloud.points, NormalOptions{o.normal_radius_m, threads}));
+  KeepWithNormals(&d.cloud);
+  SP_ASSIGN_OR_RETURN(d.cshot, ComputeCshot(d.cloud, CshotOptions{o.cshot_radius_m, threads}));
+  d.ms = MsSince(t0);
+  return d;
+}
+
+absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const MidlevelDescriptors& d,
+                                                 const MidlevelModel& model) {
+  const auto t0 = Now();
+  const MidlevelOptions& o = model.options;
+  if (model.color.size() == 0 || model.shape.size() == 0) return absl::FailedPreconditionError("midlevel: no codebooks");
+  const Intrinsics& k = frame.intrinsics;
+  MidlevelScene s;
+  s.cshot_ms = d.ms;
+  s.grid_width = (k.width + o.integral_scale - 1) / o.integral_scale;
+  s.grid_height = (k.height + o.integral_scale - 1) / o.integral_scale;
+  s.grid_fx = k.fx / o.integral_scale;
+  s.grid_fy = k.fy / o.integral_scale;
+  const std::vector<int> cc = model.color.Encode(d.cshot.color.data(), d.cshot.count, &d.cshot.valid);
+  const std::vector<int> sc = model.shape.Encode(d.cshot.shape.data(), d.cshot.count, &d.cshot.valid);
+  const int cpr = model.codes_per_region(), kc = model.color.size();
+  std::vector<double> zsum(size_t(s.grid_width) * s.grid_height, 0.0);
+  std::vector<int> zn(zsum.size(), 0);
+  for (int i = 0; i < d.cshot.count; ++i) {
+    if (cc[i] < 0 || sc[i] < 0) continue;
+    const Vec3f& p = d.cloud.points[i];
+    if (!(p.z() > 0)) continue;
+    const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
+    PoolingPoint pp;
+    pp.u = static_cast<int>(std::floor((u + 0.5) / o.integral_scale));
+    pp.v = static_cast<int>(std::floor((v + 0.5) / o.integral_scale));
+    if (pp.u < 0 || pp.v < 0 || pp.u >= s.grid_width || pp.v >= s.grid_height) continue;
+    int regions[kMaxLabLevels];
+    LabRegions(RgbToLab(d.cloud.colors[i]), o.lab_levels, regions);
+    // x_i = [mu_c, mu_d]: a one at the colour code and one at the shape code, in each region.
+    for (int l = 0; l < o.lab_levels; ++l) {
+      pp.cells[pp.num_cells++] = regions[l] * cpr + cc[i];
+      pp.cells[pp.num_cells++] = regions[l] * cpr + kc + sc[i];
+    }
+    s.points.push_back(pp);
+    const size_t g = size_t(pp.v) * s.grid_width + pp.u;
+    zsum[g] += p.z();
+    ++zn[g];
+  }
+  s.grid_depth.assign(zsum.size(), 0.0f);
+  for (size_t g = 0; g < zsum.size(); ++g)
+    if (zn[g] > 0) s.grid_depth[g] = static_cast<float>(zsum[g] / zn[g]);
+  s.encode_ms = MsSince(t0);
+  return s;
+}
+
+namespace {
+int HalfSize(double f, double window_m, float z) {
+  return static_cast<int>(std::lround(0.5 * f * window_m / z));
+}
+}  // namespace
+
+PoolWindow WindowAt(const MidlevelScene& s, int u, int v, float z, double window_m) {
+  // Eq. (6): (w_i, h_i) = f / z_i (w_B, h_B), centred on the point's pixel.
+  const int hu = HalfSize(s.grid_fx, window_m, z), hv = HalfSize(s.grid_fy, window_m, z);
+  return PoolWindow{u - hu, v - hv, u + hu, v + hv};
+}
+
+SparseFeature NormalisePooled(const SparseCounts& counts, int cpr) {
+  SparseFeature f;
+  f.reserve(counts.size());
+  size_t a = 0;
+  while (a < counts.size()) {  // counts are sorted by cell, so a region's cells are contiguous
+    const int region = counts[a].first / cpr;
+    size_t b = a;
+    double sq = 0.0;
+    for (; b < counts.size() && counts[b].first / cpr == region; ++b) sq += double(counts[b].second) * counts[b].second;
+    const double inv = 1.0 / std::sqrt(sq);
+    for (size_t k = a; k < b; ++k) f.emplace_back(counts[k].first, static_cast<float>(counts[k].second * inv));
+    a = b;
+  }
+  return f;
+}
+
+absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const std::vector<uint8_t>& mask,
+                                                     const MidlevelModel& model, int threads) {
+  SP_RETURN_IF_ERROR(model.Validate());
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  const MidlevelOptions& o = model.options;
+  MidlevelSegmentation out;
+  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, o, threads));
+  out.cshot_ms = d.ms;
+  auto t = Now();
+  SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
+  float zmin = std::numeric_limits<float>::infinity();
+  for (float z : s.grid_depth)
+    if (z > 0) zmin = std::min(zmin, z);
+  const int max_half = std::isfinite(zmin) ? std::max(HalfSize(s.grid_fx, o.window_m, zmin), HalfSize(s.grid_fy, o.window_m, zmin)) : 0;
+  const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, max_half);
+  out.integral_ms = MsSince(t);
+  out.integral_bytes = ii.memory_bytes();
+  out.occupied_cells = ii.occupied_cells();
+  out.points = static_cast<int>(s.points.size());
+
+  t = Now();
+  const int gw = s.grid_width, gh = s.grid_height, cpr = model.codes_per_region();
+  const int nclass = static_cast<int>(model.svm.classes().size());
+  const int cells_per_point = 2 * o.lab_levels;
+  std::vector<int> centres;
+  for (int g = 0; g < gw * gh; ++g)
+    if (s.grid_depth[g] > 0) centres.push_back(g);
+  std::vector<PoolWindow> windows(centres.size());
+  std::vector<int> winner(centres.size(), -1);
+  const int regions = LabRegionCount(o.lab_levels);
+#pragma omp parallel num_threads(threads)
+  {
+    SparseCounts counts;
+    std::vector<double> sq(regions, 0.0);
+    std::vector<double> score(nclass);
+#pragma omp for schedule(dynamic, 64)
+    for (size_t w = 0; w < centres.size(); ++w) {
+      const int u = centres[w] % gw, v = centres[w] / gw;
+      windows[w] = WindowAt(s, u, v, s.grid_depth[centres[w]], o.window_m);
+      ii.Pool(windows[w], &counts);
+      uint64_t total = 0;
+      for (const auto& c : counts) total += c.second;
+      if (total < uint64_t(o.min_window_points) * cells_per_point) continue;
+      for (const auto& c : counts) sq[c.first / cpr] += double(c.second) * c.second;
+      for (int k = 0; k < nclass; ++k) score[k] = model.svm.bias(k);
+      for (const auto& [cell, n] : counts) {
+        const double x = n / std::sqrt(sq[cell / cpr]);
+        for (int k = 0; k < nclass; ++k) score[k] += model.svm.weights(k)[cell] * x;
+      }
+      for (const auto& c : counts) sq[c.first / cpr] = 0.0;
+      winner[w] = static_cast<int>(std::max_element(score.begin(), score.end()) - score.begin());
+    }
+  }
+  // Every window votes for the points inside it: rectangle additions on a difference grid.
+  const int dw = gw + 1;
+  std::vector<int32_t> votes(size_t(nclass) * dw * (gh + 1), 0);
+  for (size_t w = 0; w < centres.size(); ++w) {
+    if (winner[w] < 0) continue;
+    ++out.windows;
+    const PoolWindow& b = windows[w];
+    const int u0 = std::max(0, b.u0), v0 = std::max(0, b.v0), u1 = std::min(gw - 1, b.u1), v1 = std::min(gh - 1, b.v1);
+    int32_t* g = &votes[size_t(winner[w]) * dw * (gh + 1)];
+    g[size_t(v0) * dw + u0] += 1;
+    g[size_t(v0) * dw + u1 + 1] -= 1;
+    g[size_t(v1 + 1) * dw + u0] -= 1;
+    g[size_t(v1 + 1) * dw + u1 + 1] += 1;
+  }
+  for (int k = 0; k < nclass; ++k) {
+    int32_t* g = &votes[size_t(k) * dw * (gh + 1)];
+    for (int v = 0; v <= gh; ++v)
+      for (int u = 0; u <= gw; ++u) {
+        int32_t x = g[size_t(v) * dw + u];
+        if (u > 0) x += g[size_t(v) * dw + u - 1];
+        if (v > 0) x += g[size_t(v - 1) * dw + u];
+        if (u > 0 && v > 0) x -= g[size_t(v - 1) * dw + u - 1];
+        g[size_t(v) * dw + u] = x;
+      }
+  }
+  std::vector<int32_t> grid_label(size_t(gw) * gh, -1);
+  std::vector<float> grid_conf(size_t(gw) * gh, 0.0f);
+  for (int v = 0; v < gh; ++v)
+    for (int u = 0; u < gw; ++u) {
+      int best = -1, best_n = 0, total = 0;
+      for (int k = 0; k < nclass; ++k) {
+        const int n = votes[size_t(k) * dw * (gh + 1) + size_t(v) * dw + u];
+        total += n;
+        if (n > best_n) best_n = n, best = k;
+      }
+      if (best < 0) continue;
+      grid_label[size_t(v) * gw + u] = model.svm.classes()[best];
+      grid_conf[size_t(v) * gw + u] = float(best_n) / float(total);
+    }
+  const Intrinsics& k = frame.intrinsics;
+  out.labels = LabelImage(k.width, k.height, 0);
+  out.confidence = Image<float>(k.width, k.height, 0.0f);
+  for (int y = 0; y < k.height; ++y)
+    for (int x = 0; x < k.width; ++x) {
+      const size_t i = size_t(y) * k.width + x;
+      if (!(frame.depth.data[i] > 0) || (!mask.empty() && !mask[i])) continue;
+      const size_t g = size_t(y / o.integral_scale) * gw + x / o.integral_scale;
+      if (grid_label[g] < 0) continue;
+      out.labels.data[i] = grid_label[g];
+      out.confidence.data[i] = grid_conf[g];
+    }
+  out.windows_ms = MsSince(t);
+  return out;
+}
+
+absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
+                                            const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
+                                            const MidlevelOptions& o, int threads,
+                                            const std::function<void(const std::string&)>& progress,
+                                            MidlevelTrainingReport* report) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  if (num_views < 1) return absl::InvalidArgumentError("midlevel training needs at least one view");
+  MidlevelTrainingReport rep;
+  auto say = [&](const std::string& line) {
+    if (progress) progress(line);
+  };
+  std::mt19937_64 rng(o.seed);
+  auto view_mask = [](const MidlevelTrainingView& v) {
+    std::vector<uint8_t> m(v.frame.depth.size(), 0);
+    for (size_t i = 0; i < m.size(); ++i) {
+      m[i] = v.frame.depth.data[i] > 0 && (v.class_id == 0 || (v.labels.size() == m.size() && v.labels.data[i] == v.class_id));
+    }
+    return m;
+  };
+  // Pass 1: descriptors of every view; a random share of them for the codebooks. The
+  // descriptors are kept for pass 2 while they fit in a memory budget.
+  constexpr size_t kKeepBudgetBytes = size_t(1) << 31;
+  size_t kept_bytes = 0;
+  std::vector<std::optional<MidlevelDescriptors>> kept(num_views);
+  std::vector<float> color_rows, shape_rows;
+  const int per_view = (o.codebook_samples + num_views - 1) / num_views;
+  auto t = Now();
+  for (int i = 0; i < num_views; ++i) {
+    SP_ASSIGN_OR_RETURN(MidlevelTrainingView v, get(i));
+    SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(v.frame, view_mask(v), o, threads));
+    std::vector<int> valid;
+    for (int p = 0; p < d.cshot.count; ++p)
+      if (d.cshot.valid[p]) valid.push_back(p);
+    std::shuffle(valid.begin(), valid.end(), rng);
+    for (int k = 0; k < std::min<int>(per_view, int(valid.size())); ++k) {
+      const int p = valid[k];
+      color_rows.insert(color_rows.end(), &d.cshot.color[size_t(p) * CshotDescriptors::kColorDim],
+                        &d.cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
+      shape_rows.insert(shape_rows.end(), &d.cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
+                        &d.cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
+    }
+    const size_t bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
+    if (kept_bytes + bytes <= kKeepBudgetBytes) {
+      kept_bytes += bytes;
+      kept[i] = std::move(d);
+    }
+    if ((i + 1) % 20 == 0 || i + 1 == num_views) say(absl::StrCat("descriptors: view ", i + 1, "/", num_views));
+  }
+  rep.descriptor_s = MsSince(t) / 1e3;
+  if (color_rows.empty()) return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
+
+  t = Now();
+  MidlevelModel model;
+  model.options = o;
+  CodebookOptions co;
+  co.codewords = o.codewords;
+  co.seed = o.seed;
+  SP_ASSIGN_OR_RETURN(model.color, Codebook::Train(color_rows, CshotDescriptors::kColorDim, co));
+  co.seed = o.seed + 1;
+  SP_ASSIGN_OR_RETURN(model.shape, Codebook::Train(shape_rows, CshotDescriptors::kShapeDim, co));
+  rep.codebook_s = MsSince(t) / 1e3;
+  rep.color_codewords = model.color.size();
+  rep.shape_codewords = model.shape.size();
+  say(absl::StrCat("codebooks: ", model.color.size(), " colour and ", model.shape.size(), " shape codewords from ",
+                   color_rows.size() / CshotDescriptors::kColorDim, " descriptors in ", rep.codebook_s, " s"));
+  color_rows = {};
+  shape_rows = {};
+
+  // Pass 2: 30 random windows per view, pooled exactly as at test time.
+  t = Now();
+  std::vector<SparseFeature> features;
+  std::vector<int> labels;
+  const int cpr = model.codes_per_region();
+  for (int i = 0; i < num_views; ++i) {
+    SP_ASSIGN_OR_RETURN(MidlevelTrainingView v, get(i));
+    MidlevelDescriptors d;
+    if (kept[i]) {
+      d = std::move(*kept[i]);
+      kept[i].reset();
+    } else {
+      SP_ASSIGN_OR_RETURN(d, ComputeMidlevelDescriptors(v.frame, view_mask(v), o, threads));
+    }
+    SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(v.frame, d, model));
+    if (s.points.empty()) continue;
+    int max_half = 0;
+    for (float z : s.grid_depth)
+      if (z > 0) max_half = std::max({max_half, HalfSize(s.grid_fx, o.window_m, z), HalfSize(s.grid_fy, o.window_m, z)});
+    const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, max_half);
+    std::uniform_int_distribution<size_t> pick(0, s.points.size() - 1);
+    SparseCounts counts;
+    for (int k = 0; k < o.patches_per_view; ++k) {
+      const PoolingPoint& c = s.points[pick(rng)];
+      ii.Pool(WindowAt(s, c.u, c.v, s.grid_depth[size_t(c.v) * s.grid_width + c.u], o.window_m), &counts);
+      if (counts.empty()) continue;
+      features.push_back(NormalisePooled(counts, cpr));
+      labels.push_back(v.class_id);
+    }
+    ++rep.views;
+    if ((i + 1) % 20 == 0 || i + 1 == num_views) say(absl::StrCat("patches: view ", i + 1, "/", num_views));
+  }
+  rep.patches = static_cast<int>(features.size());
+  rep.patches_s = MsSince(t) / 1e3;
+
+  t = Now();
+  say(absl::StrCat("SVM: ", features.size(), " patches of dim ", model.feature_dim()));
+  SP_ASSIGN_OR_RETURN(model.svm, LinearClassifier::Train(features, labels, model.feature_dim(), o.svm));
+  rep.svm_s = MsSince(t) / 1e3;
+  rep.classes = static_cast<int>(model.svm.classes().size());
+  int right = 0;
+  for (size_t i = 0; i < features.size(); ++i) right += model.svm.Predict(features[i]) == labels[i];
+  rep.train_accuracy = features.empty() ? 0.0 : double(right) / features.size();
+  say(absl::StrCat("SVM: ", rep.classes, " classes in ", rep.svm_s, " s, training accuracy ", rep.train_accuracy));
+  SP_RETURN_IF_ERROR(model.Validate());
+  if (report) *report = rep;
+  return model;
+}
+
+}  // namespace scenepose
