@@ -99,7 +99,7 @@ struct EstimateFlags {
   std::string dataset, split, pcd, depth, color, intrinsics = "525,525,319.5,239.5";
   double depth_scale = 0.001;
   int scene = -1, frame = -1;
-  std::string csv, recognizer, registration, label = "estimate", color_encoding = "png", overlay, overlay_models;
+  std::string csv, recognizer, registration, pipeline, segmentation, label = "estimate", color_encoding = "png", overlay, overlay_models;
   bool json = false, labels = false;
   std::vector<int> object_ids;
   float score_threshold = 0;
@@ -134,6 +134,8 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_seed(f.seed);
   req.set_recognizer(f.recognizer);
   req.set_registration(f.registration);
+  req.set_pipeline(f.pipeline);
+  req.set_segmentation(f.segmentation);
   return req;
 }
 
@@ -326,7 +328,11 @@ int main(int argc, char** argv) {
   est->add_option("--max-instances", f.max_instances, "at most this many per object (0 = all)");
   est->add_option("--seed", f.seed, "seed of the randomized stages (0 = server default)");
   est->add_option("--recognizer", f.recognizer, "orr (default) | pcl");
-  est->add_option("--registration", f.registration, "B (default) | GB | GO")->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  est->add_option("--registration", f.registration, "B | GB | GO (default: the pipeline's)")
+      ->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  est->add_option("--pipeline", f.pipeline, "baseline | midlevel (default: the server's)");
+  est->add_option("--segmentation", f.segmentation, "none | predicted (default: the pipeline's)")
+      ->check(CLI::IsMember({"", "none", "predicted"}));
   est->add_option("--overlay", f.overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
   est->add_option("--overlay-models", f.overlay_models, "BOP models/ folder to draw (default: the dataset's)");
   est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")

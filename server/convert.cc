@@ -1,5 +1,6 @@
 #include "convert.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -160,6 +161,10 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   out.pipeline = r.pipeline();
   out.recognizer = r.recognizer();
   out.registration = r.registration();
+  out.segmentation = r.segmentation();
+  if (!out.segmentation.empty() && out.segmentation != "none" && out.segmentation != "predicted") {
+    return absl::InvalidArgumentError("segmentation '" + r.segmentation() + "'; expected \"\", none or predicted");
+  }
   out.object_ids.assign(r.object_ids().begin(), r.object_ids().end());
   out.score_threshold = r.score_threshold();
   if (!std::isfinite(out.score_threshold) || out.score_threshold < 0 || out.score_threshold > 1) {
@@ -212,6 +217,14 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
       bytes[2 * i + 1] = static_cast<char>(v >> 8);
     }
     l->set_labels_uint16_le(std::move(bytes));
+    if (result.confidence.size() == result.labels.size()) {
+      std::string conf(result.confidence.size(), '\0');
+      for (size_t i = 0; i < conf.size(); ++i) {
+        const float c = std::clamp(result.confidence.data[i], 0.0f, 1.0f);
+        conf[i] = static_cast<char>(static_cast<uint8_t>(std::lround(255.0f * c)));
+      }
+      l->set_confidence_u8(std::move(conf));
+    }
   }
   for (const auto& t : result.timings) {
     pb::StageTiming* st = out->add_timings();

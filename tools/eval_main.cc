@@ -57,6 +57,10 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
                 sc.foreground.precision(), sc.foreground.recall());
     for (const auto& [c, p] : sc.per_class) std::printf("; class %d P %.3f R %.3f", c, p.precision(), p.recall());
     std::printf("\n");
+    if (r.segmentation_mb_max > 0) {
+      std::printf("segmentation scratch per request: median %.1f MB (max %.1f), of which integral images %.1f MB (max %.1f)\n",
+                  r.segmentation_mb_median, r.segmentation_mb_max, r.integral_mb_median, r.integral_mb_max);
+    }
   }
   std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
   for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
@@ -102,6 +106,9 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
   app.add_option("--registration", o.registration, "B | GB | GO (default: the pipeline's; baseline: B, midlevel: the bundle's, GO)")
       ->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  app.add_option("--region-dilation", o.region_dilation_px,
+                 "grow predicted class regions by N px before registration (-1: the bundle's; 0: the paper)")
+      ->capture_default_str();
   app.add_option("--recognizer", o.recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
       ->check(CLI::IsMember({"", "orr", "pcl"}));
   app.add_option("--trials", o.trials, "seeded trials (mean and std reported)")->check(CLI::PositiveNumber)->capture_default_str();

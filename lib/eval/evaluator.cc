@@ -138,6 +138,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   const bool predicted = o.segmentation == "predicted" ||
                          (o.segmentation.empty() && (o.pipeline.empty() ? pipeline.bundle().default_pipeline() : o.pipeline) == "midlevel");
   std::vector<SegCache> seg_cache(frames.size());
+  std::vector<double> seg_mb, int_mb;
   double accuracy_sum = 0.0;
   int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
@@ -155,6 +156,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.pipeline = o.pipeline;
       req.segmentation = o.segmentation;
       req.registration = o.registration;
+      req.region_dilation_px = o.region_dilation_px;
       req.recognizer = o.recognizer;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
@@ -193,6 +195,10 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
           for (const auto& st : r.timings) present |= st.stage == c.stage;
           if (!present) r.timings.push_back(c);
         }
+      }
+      if (r.segmentation_bytes > 0) {
+        seg_mb.push_back(r.segmentation_bytes / 1e6);
+        int_mb.push_back(r.integral_image_bytes / 1e6);
       }
       frame_ms.push_back(ms);
       for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
@@ -243,6 +249,12 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.ms_median = Percentile(frame_ms, 0.5);
   rep.ms_p90 = Percentile(frame_ms, 0.9);
   for (const auto& [stage, v] : stage_ms) rep.stages_ms[stage] = Percentile(v, 0.5);
+  if (!seg_mb.empty()) {
+    rep.segmentation_mb_median = Percentile(seg_mb, 0.5);
+    rep.segmentation_mb_max = *std::max_element(seg_mb.begin(), seg_mb.end());
+    rep.integral_mb_median = Percentile(int_mb, 0.5);
+    rep.integral_mb_max = *std::max_element(int_mb.begin(), int_mb.end());
+  }
   rep.segmentation_accuracy = accuracy_frames > 0 ? accuracy_sum / accuracy_frames : 0.0;
   for (auto& [id, obj] : rep.per_object) {
     obj.name = models.at(id).name;
@@ -272,6 +284,10 @@ std::string EvaluationReport::ToJson() const {
     auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
     json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()},
                 {"accuracy", segmentation_accuracy}, {"cache_hits", segmentation_cache_hits}};
+    if (segmentation_mb_max > 0) {
+      seg["scratch_mb"] = {{"median", segmentation_mb_median}, {"max", segmentation_mb_max}};
+      seg["integral_images_mb"] = {{"median", integral_mb_median}, {"max", integral_mb_max}};
+    }
     for (const auto& [c, p] : segmentation_scores.per_class) seg["per_class"][std::to_string(c)] = pr(p);
     j["segmentation_scores"] = seg;
   }

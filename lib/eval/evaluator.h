@@ -23,6 +23,7 @@ struct EvaluationOptions {
   std::string segmentation;  ///< "" = the pipeline's default; "none" | "groundtruth" | "predicted"
   std::string registration;  ///< "" = the pipeline's default; "B" | "GB" | "GO"
   std::string recognizer;    ///< "" / "orr" | "pcl"
+  int region_dilation_px = -1;  ///< see PipelineRequest::region_dilation_px
   int trials = 1;            ///< seeded repetitions, >= 1 (the papers report means of trials)
   uint64_t seed = 1;         ///< trial t uses seed + t
   int threads = 1;           ///< data-parallel threads per frame, >= 1
@@ -71,7 +72,10 @@ struct EvaluationReport {
   /// ISRR'15 Sec. 4 segmentation accuracy: per frame, correctly labelled points (pixels with
   /// depth) over all of them, averaged over frames.
   double segmentation_accuracy = 0.0;
-  int segmentation_cache_hits = 0;  ///< frames whose labels came from segmentation_cache_dir
+  int segmentation_cache_hits = 0;
+  /// Per-request scratch of the segmentation over the frames segmented here, MB: median and
+  /// maximum of descriptors + integral images, and of the integral images alone.
+  double segmentation_mb_median = 0.0, segmentation_mb_max = 0.0, integral_mb_median = 0.0, integral_mb_max = 0.0;  ///< frames whose labels came from segmentation_cache_dir
 
   /// The JSON scenepose-eval writes (keys listed in the README's Benchmarks section).
   std::string ToJson() const;

@@ -115,6 +115,7 @@ void Visit(MidlevelOptions& o, V&& v) {
 template <class V>
 void Visit(MidlevelSettings& o, V&& v) {
   v("default_registration", o.default_registration);
+  v("region_dilation_px", o.region_dilation_px);
   v("color_codebook", o.color_codebook);
   v("shape_codebook", o.shape_codebook);
   v("svm", o.svm);
@@ -172,44 +173,46 @@ struct Reader {
   }
 };
 
-}  // namespace
-
-std::string SettingsToJson(const BaselineSettings& s) {
+// Both settings types go through the same visitor in both directions.
+template <class T>
+std::string ToJson(const T& s) {
   json j = json::object();
-  BaselineSettings copy = s;
+  T copy = s;
   Visit(copy, Writer{j});
   return j.dump(2);
 }
 
-absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& text) {
+template <class T>
+absl::StatusOr<T> FromJson(const std::string& text, const char* what) {
   const json j = json::parse(text, nullptr, false);
-  if (j.is_discarded()) return absl::InvalidArgumentError("pipeline settings: not valid JSON");
-  BaselineSettings s;
+  if (j.is_discarded()) return absl::InvalidArgumentError(std::string(what) + ": not valid JSON");
+  T s;
   absl::Status status;
   Reader::Read(j, "", s, &status);
   if (!status.ok()) return status;
+  return s;
+}
+
+}  // namespace
+
+std::string SettingsToJson(const BaselineSettings& s) { return ToJson(s); }
+std::string MidlevelSettingsToJson(const MidlevelSettings& s) { return ToJson(s); }
+
+absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& text) {
+  SP_ASSIGN_OR_RETURN(BaselineSettings s, FromJson<BaselineSettings>(text, "pipeline settings"));
   SP_RETURN_IF_ERROR(s.preprocess.Validate());
   SP_RETURN_IF_ERROR(s.library.Validate());
   SP_RETURN_IF_ERROR(s.orr.Validate());
   return s;
 }
 
-std::string MidlevelSettingsToJson(const MidlevelSettings& s) {
-  json j = json::object();
-  MidlevelSettings copy = s;
-  Visit(copy, Writer{j});
-  return j.dump(2);
-}
-
 absl::StatusOr<MidlevelSettings> MidlevelSettingsFromJson(const std::string& text) {
-  const json j = json::parse(text, nullptr, false);
-  if (j.is_discarded()) return absl::InvalidArgumentError("midlevel settings: not valid JSON");
-  MidlevelSettings s;
-  absl::Status status;
-  Reader::Read(j, "", s, &status);
-  if (!status.ok()) return status;
+  SP_ASSIGN_OR_RETURN(MidlevelSettings s, FromJson<MidlevelSettings>(text, "midlevel settings"));
   SP_RETURN_IF_ERROR(s.segmentation.Validate());
   SP_RETURN_IF_ERROR(ParseRegistrationStrategy(s.default_registration).status());
+  if (s.region_dilation_px < 0 || s.region_dilation_px > 200) {
+    return absl::InvalidArgumentError("midlevel region_dilation_px must be in [0, 200]");
+  }
   return s;
 }
 

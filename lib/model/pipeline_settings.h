@@ -33,6 +33,10 @@ struct MidlevelSettings {
   MidlevelOptions segmentation;
   /// Strategy when the request names none: "B", "GB" or "GO" (ISRR'15 Sec. 3.2).
   std::string default_registration = "GO";
+  /// Each class region is grown by this many pixels (within the explainable pixels) before
+  /// registration, so that a part's border that windows gave to its neighbour still reaches
+  /// its own class. 0 = the paper (registration on exactly the points labelled c). >= 0.
+  int region_dilation_px = 0;
   std::string color_codebook = "midlevel/codebook_color.bin";  ///< relative to the bundle
   std::string shape_codebook = "midlevel/codebook_shape.bin";  ///< relative to the bundle
   std::string svm = "midlevel/svm.bin";                        ///< relative to the bundle

@@ -20,6 +20,7 @@ absl::Status PipelineRequest::Validate() const {
   }
   if (max_instances_per_object < 0) return absl::InvalidArgumentError("max_instances_per_object must be >= 0");
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  if (region_dilation_px < -1 || region_dilation_px > 200) return absl::InvalidArgumentError("region_dilation_px must be -1 (bundle default) or in [0, 200]");
   if (workspace) {
     if (!workspace->min.allFinite() || !workspace->max.allFinite() ||
         !(workspace->min.array() < workspace->max.array()).all()) {
@@ -28,6 +29,28 @@ absl::Status PipelineRequest::Validate() const {
   }
   return absl::OkStatus();
 }
+
+namespace {
+// Box dilation of a mask by r pixels (2-D prefix sums: O(pixels) for any r).
+std::vector<uint8_t> DilateMask(const std::vector<uint8_t>& m, int w, int h, int r) {
+  std::vector<int32_t> s(size_t(w + 1) * (h + 1), 0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      s[size_t(y + 1) * (w + 1) + x + 1] = m[size_t(y) * w + x] + s[size_t(y) * (w + 1) + x + 1] +
+                                           s[size_t(y + 1) * (w + 1) + x] - s[size_t(y) * (w + 1) + x];
+  std::vector<uint8_t> out(m.size(), 0);
+  for (int y = 0; y < h; ++y) {
+    const int y0 = std::max(0, y - r), y1 = std::min(h, y + r + 1);
+    for (int x = 0; x < w; ++x) {
+      const int x0 = std::max(0, x - r), x1 = std::min(w, x + r + 1);
+      const int32_t n = s[size_t(y1) * (w + 1) + x1] - s[size_t(y0) * (w + 1) + x1] - s[size_t(y1) * (w + 1) + x0] +
+                        s[size_t(y0) * (w + 1) + x0];
+      out[size_t(y) * w + x] = n > 0;
+    }
+  }
+  return out;
+}
+}  // namespace
 
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
@@ -102,6 +125,8 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
       out.timings.push_back({"integral_images", ms.integral_ms});
       out.timings.push_back({"window_classification", ms.windows_ms});
       out.timings.push_back({"segment", MsSince(t)});
+      out.segmentation_bytes = ms.descriptor_bytes + ms.integral_bytes;
+      out.integral_image_bytes = ms.integral_bytes;
       out.labels = std::move(ms.labels);
       out.confidence = std::move(ms.confidence);
       regions = &out.labels;
@@ -128,6 +153,10 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
       if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end()) continue;
       std::vector<uint8_t> keep(regions->size());
       for (size_t i = 0; i < keep.size(); ++i) keep[i] = regions->data[i] == c;
+      if (seg == "predicted" && req.region_dilation_px != 0) {
+        const int r = req.region_dilation_px > 0 ? req.region_dilation_px : bundle_->midlevel_settings().region_dilation_px;
+        if (r > 0) keep = DilateMask(keep, regions->width, regions->height, r);
+      }
       const PreparedScene::Region region = scene.Restrict(keep);
       const RecognitionScene view{&scene.intrinsics, &scene.depth, &region.explainable, &region.points};
       RecognitionRequest one = rr;

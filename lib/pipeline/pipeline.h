@@ -31,6 +31,9 @@ struct PipelineRequest {
   /// "" = the pipeline's default (baseline: "B", midlevel: the bundle's, "GO" unless trained
   /// otherwise); "B", "GB", "GO".
   std::string registration;
+  /// Growth of predicted class regions before registration, pixels: -1 = the bundle's
+  /// setting (midlevel region_dilation_px), 0 = none (the paper), > 0 = this many.
+  int region_dilation_px = -1;
   std::vector<int> object_ids;   ///< empty = all objects
   double score_threshold = 0.0;  ///< drop detections scoring below, in [0, 1]
   int max_instances_per_object = 0;  ///< 0 = no limit
@@ -58,6 +61,9 @@ struct PipelineResult {
   Image<float> confidence;            ///< with "predicted" and labels: per pixel, in [0, 1]
   std::vector<StageTime> timings;
   RecognitionStats stats;
+  /// Scratch of the segmentation (CSHOT descriptors + integral images), bytes; 0 when none ran.
+  size_t segmentation_bytes = 0;
+  size_t integral_image_bytes = 0;
 };
 
 class Pipeline {

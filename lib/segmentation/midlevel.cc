@@ -168,6 +168,7 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const s
   MidlevelSegmentation out;
   SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, o, threads));
   out.cshot_ms = d.ms;
+  out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
   auto t = Now();
   SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
   float zmin = std::numeric_limits<float>::infinity();

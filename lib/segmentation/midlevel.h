@@ -85,6 +85,7 @@ struct MidlevelSegmentation {
   double integral_ms = 0;    ///< encoding + integral images (Table 2 S-Int)
   double windows_ms = 0;     ///< window classification and voting (Table 2 S-Det)
   size_t integral_bytes = 0; ///< memory of the integral images
+  size_t descriptor_bytes = 0;  ///< memory of the CSHOT descriptors (the larger scratch)
   int windows = 0, points = 0, occupied_cells = 0;
 };
 

@@ -113,6 +113,32 @@ TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
   EXPECT_EQ(SettingsFromJson("not json").status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(PipelineSettingsTest, MidlevelJsonRoundTripAndPaperDefaults) {
+  MidlevelSettings d;  // the paper's values (ISRR'15 Sec. 3.1 and 4)
+  EXPECT_DOUBLE_EQ(d.segmentation.voxel_m, 0.005);
+  EXPECT_DOUBLE_EQ(d.segmentation.cshot_radius_m, 0.03);
+  EXPECT_DOUBLE_EQ(d.segmentation.normal_radius_m, 0.03);
+  EXPECT_EQ(d.segmentation.codewords, 200);
+  EXPECT_EQ(d.segmentation.lab_levels, 4);
+  EXPECT_EQ(d.segmentation.integral_scale, 5);
+  EXPECT_DOUBLE_EQ(d.segmentation.window_m, 0.03);
+  EXPECT_EQ(d.segmentation.patches_per_view, 30);
+  EXPECT_EQ(d.region_dilation_px, 0);
+  MidlevelSettings s;
+  s.segmentation.codewords = 50;
+  s.segmentation.svm.c = 3.5;
+  s.default_registration = "GB";
+  s.region_dilation_px = 6;
+  auto back = MidlevelSettingsFromJson(MidlevelSettingsToJson(s));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(MidlevelSettingsToJson(*back), MidlevelSettingsToJson(s));
+  EXPECT_DOUBLE_EQ(back->segmentation.svm.c, 3.5);
+  EXPECT_EQ(MidlevelSettingsFromJson("{\"default_registration\": \"GX\"}").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(MidlevelSettingsFromJson("{\"segmentation\": {\"lab_levels\": 9}}").status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 TEST(TrainerTest, DiscoversFoldersOfModelsInMetres) {
   SKIP_WITHOUT_SHARED_DATA();
   auto objs = DiscoverObjects(testing::SharedData() + "/jhu_objects");

@@ -122,5 +122,38 @@ TEST(ConvertTest, RequestOptionsAndStatusMapping) {
   EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
 }
 
+TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
+  v1::EstimateRequest r;
+  r.set_pipeline("midlevel");
+  r.set_segmentation("predicted");
+  r.set_registration("GO");
+  auto o = RequestFromProto(r);
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->pipeline, "midlevel");
+  EXPECT_EQ(o->segmentation, "predicted");
+  EXPECT_EQ(o->registration, "GO");
+  r.set_segmentation("groundtruth");  // offline only: a client has no ground truth to send
+  EXPECT_EQ(RequestFromProto(r).status().code(), absl::StatusCode::kInvalidArgument);
+
+  PipelineResult res;
+  res.labels = LabelImage(3, 2, 0);
+  res.labels.data = {0, 1, 2, 300, 2, 1};
+  res.confidence = Image<float>(3, 2, 0.0f);
+  res.confidence.data = {0.0f, 1.0f, 0.5f, 0.25f, 2.0f, -1.0f};
+  v1::EstimateResponse out;
+  ResultToProto(res, true, &out);
+  const std::string& l = out.label_image().labels_uint16_le();
+  ASSERT_EQ(l.size(), 12u);
+  EXPECT_EQ(uint8_t(l[6]) | (uint8_t(l[7]) << 8), 300);
+  const std::string& c = out.label_image().confidence_u8();
+  ASSERT_EQ(c.size(), 6u);
+  EXPECT_EQ(std::vector<uint8_t>(c.begin(), c.end()), (std::vector<uint8_t>{0, 255, 128, 64, 255, 0}));
+  // Without segmentation there is no confidence image.
+  res.confidence = Image<float>();
+  v1::EstimateResponse plain;
+  ResultToProto(res, true, &plain);
+  EXPECT_TRUE(plain.label_image().confidence_u8().empty());
+}
+
 }  // namespace
 }  // namespace scenepose
