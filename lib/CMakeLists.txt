@@ -58,5 +58,8 @@ target_compile_definitions(scenepose_lib PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(scenepose_lib PRIVATE ${SCENEPOSE_WARNINGS})
 target_link_libraries(scenepose_lib
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
-  PRIVATE ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
-          ${LIBSVM_LIBRARY} Threads::Threads)
+  # libsvm first: PCL's libpcl_ml carries its own copy of libsvm and exports the same C
+  # symbols (svm_train, ...); linked after it, ours would silently run PCL's copy against
+  # Debian's libsvm 3.24 header.
+  PRIVATE ${LIBSVM_LIBRARY} ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
+          Threads::Threads)

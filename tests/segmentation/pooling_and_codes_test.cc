@@ -195,7 +195,7 @@ TEST(LinearSvmTest, PrimalWeightsOfAKnownMarginAndOneVsRest) {
     x.push_back(f);
     y.push_back(c == 0 ? 0 : c + 10);
   }
-  auto three = LinearClassifier::Train(x, y, 3, o);  // C = 100: a hard margin exists
+  auto three = LinearClassifier::Train(x, y, 3, LinearSvmOptions{});
   ASSERT_TRUE(three.ok()) << three.status();
   int right = 0;
   for (size_t i = 0; i < x.size(); ++i) right += three->Predict(x[i]) == y[i];
