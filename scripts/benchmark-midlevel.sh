@@ -17,8 +17,9 @@ mkdir -p "$OUT"
 [ -d "$OUT/ln66_views" ] || "$BIN/scenepose-synth" --log-level warn views --objects procedural:ln66 \
     --out "$OUT/ln66_views" --background-views 0 --seed 7
 if [ ! -d "$OUT/ln66_midlevel" ]; then
-  /usr/bin/time -f "train: %e s wall, %M KB peak" "$BIN/scenepose-train" --pipeline midlevel --objects procedural:ln66 \
-      --views "$OUT/ln66_views" --out "$OUT/ln66_midlevel"
+  start=$SECONDS
+  "$BIN/scenepose-train" --pipeline midlevel --objects procedural:ln66 --views "$OUT/ln66_views" --out "$OUT/ln66_midlevel"
+  echo "train: $((SECONDS - start)) s"
 fi
 rm -rf "$OUT/segcache"
 run() {  # seg reg dilation tag
