@@ -53,6 +53,7 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
     // "Until no more instances are detected" (Sec. 3.2): a detection is new when most of the
     // pixels it explains were not explained before; a round without one ends the loop.
     std::vector<Detection> fresh;
+    std::vector<uint8_t> now(explained.size(), 0);  // the union of the new detections' pixels
     for (auto& d : r.detections) {  // best-scored first
       SP_ASSIGN_OR_RETURN(auto px, ExplainedPixels(bundle, {d}, *scene.intrinsics, *scene.depth, o.t_d_m));
       size_t mine = 0, before = 0;
@@ -62,12 +63,12 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
         before += explained[i] != 0;
       }
       if (mine == 0 || before > o.max_explained_fraction * mine) continue;
+      for (size_t i = 0; i < px.size(); ++i) now[i] |= px[i];
       fresh.push_back(std::move(d));
       if (strategy == RegistrationStrategy::kGreedyOne) break;  // GO keeps the best new one
     }
     ++all.stats.rounds;
     if (fresh.empty()) break;
-    SP_ASSIGN_OR_RETURN(auto now, ExplainedPixels(bundle, fresh, *scene.intrinsics, *scene.depth, o.t_d_m));
     for (size_t i = 0; i < explained.size(); ++i) explained[i] |= now[i];
     for (auto& d : fresh) all.detections.push_back(std::move(d));
   }

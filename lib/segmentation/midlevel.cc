@@ -136,6 +136,14 @@ namespace {
 int HalfSize(double f, double window_m, float z) {
   return static_cast<int>(std::lround(0.5 * f * window_m / z));
 }
+// The largest half-size of any window of the scene: the one at its nearest depth.
+int MaxHalfSize(const MidlevelScene& s, double window_m) {
+  float zmin = std::numeric_limits<float>::infinity();
+  for (float z : s.grid_depth)
+    if (z > 0) zmin = std::min(zmin, z);
+  if (!std::isfinite(zmin)) return 0;
+  return std::max(HalfSize(s.grid_fx, window_m, zmin), HalfSize(s.grid_fy, window_m, zmin));
+}
 }  // namespace
 
 PoolWindow WindowAt(const MidlevelScene& s, int u, int v, float z, double window_m) {
@@ -171,11 +179,8 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const s
   out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
   auto t = Now();
   SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
-  float zmin = std::numeric_limits<float>::infinity();
-  for (float z : s.grid_depth)
-    if (z > 0) zmin = std::min(zmin, z);
-  const int max_half = std::isfinite(zmin) ? std::max(HalfSize(s.grid_fx, o.window_m, zmin), HalfSize(s.grid_fy, o.window_m, zmin)) : 0;
-  const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, max_half);
+  const SparseIntegralImages ii =
+      SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, MaxHalfSize(s, o.window_m));
   out.integral_ms = MsSince(t);
   out.integral_bytes = ii.memory_bytes();
   out.occupied_cells = ii.occupied_cells();
@@ -353,10 +358,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
     }
     SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(v.frame, d, model));
     if (s.points.empty()) continue;
-    int max_half = 0;
-    for (float z : s.grid_depth)
-      if (z > 0) max_half = std::max({max_half, HalfSize(s.grid_fx, o.window_m, z), HalfSize(s.grid_fy, o.window_m, z)});
-    const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, max_half);
+    const SparseIntegralImages ii =
+        SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, MaxHalfSize(s, o.window_m));
     std::uniform_int_distribution<size_t> pick(0, s.points.size() - 1);
     SparseCounts counts;
     for (int k = 0; k < o.patches_per_view; ++k) {
