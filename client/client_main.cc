@@ -328,8 +328,8 @@ int main(int argc, char** argv) {
   est->add_option("--max-instances", f.max_instances, "at most this many per object (0 = all)");
   est->add_option("--seed", f.seed, "seed of the randomized stages (0 = server default)");
   est->add_option("--recognizer", f.recognizer, "orr (default) | pcl");
-  est->add_option("--registration", f.registration, "B | GB | GO (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  est->add_option("--registration", f.registration, "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
+      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
   est->add_option("--pipeline", f.pipeline, "baseline | midlevel (default: the server's)");
   est->add_option("--segmentation", f.segmentation, "none | predicted (default: the pipeline's)")
       ->check(CLI::IsMember({"", "none", "predicted"}));

@@ -39,6 +39,8 @@ add_library(scenepose_lib STATIC
   pooling/lab_pooling.cc
   segmentation/linear_svm.cc
   segmentation/midlevel.cc
+  textured/sorsac.cc
+  textured/textured.cc
   pipeline/preprocess.cc
   pipeline/registration_strategy.cc
   pipeline/pipeline.cc

@@ -62,6 +62,8 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
                   r.segmentation_mb_median, r.segmentation_mb_max, r.integral_mb_median, r.integral_mb_max);
     }
   }
+  std::printf("\ntrue positives: translation error %.2f cm, fit error %.2f cm (mean); pose hypotheses %.1f per frame\n",
+              r.translation_error_cm, r.fit_error_cm, r.hypotheses_per_frame);
   std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
   for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
   std::printf("\n");
@@ -104,8 +106,10 @@ int main(int argc, char** argv) {
   app.add_option("--segmentation", o.segmentation,
                  "none | groundtruth | predicted (default: the pipeline's; baseline: none, midlevel: predicted)")
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
-  app.add_option("--registration", o.registration, "B | GB | GO (default: the pipeline's; baseline: B, midlevel: the bundle's, GO)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO"}));
+  app.add_option("--registration", o.registration,
+                 "B | GB | GO (baseline, midlevel), SORSAC | RANSAC (textured); default: the pipeline's "
+                 "(baseline B, midlevel and textured: the bundle's, GO / SORSAC)")
+      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
   app.add_option("--region-dilation", o.region_dilation_px,
                  "grow predicted class regions by N px before registration (-1: the bundle's; 0: the paper)")
       ->capture_default_str();

@@ -218,6 +218,8 @@ int main(int argc, char** argv) {
   views->add_option("--out", views_out, "output root (train/ and background/ splits)")->required();
   views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")->capture_default_str();
   views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")->capture_default_str();
+  views->add_flag("--all-orientations", vo.all_resting_orientations,
+                  "render the rings once per stable resting orientation (every face; for the textured pipeline)");
   views->add_option("--background-views", vo.background_views, "object-free views per environment")->capture_default_str();
   views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
   AddSensorFlags(views, &view_sensor);

@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
   TrainOptions o;
   tools::AddLogFlag(app, &log_level);
   app.add_option("--pipeline", o.pipeline, "pipeline to train")
-      ->check(CLI::IsMember({"baseline", "midlevel"}))
+      ->check(CLI::IsMember({"baseline", "midlevel", "textured"}))
       ->capture_default_str();
   app.add_option("--objects", o.objects_dir,
                  "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
@@ -21,16 +21,18 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--units", o.units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
   app.add_option("--views", o.views_dir,
-                 "training views from scenepose-synth views (BOP root with train/ [+ background/]); midlevel");
+                 "training views from scenepose-synth views, or recorded views with poses (BOP root with "
+                 "train/ [+ background/]); midlevel, textured");
   app.add_option("--background", o.background, "background class from VIEWS/background: auto | on | off")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   app.add_option("--threads", o.threads, "threads for descriptors and training")->check(CLI::PositiveNumber)->capture_default_str();
   MidlevelOptions& mo = o.midlevel.segmentation;
-  app.add_option("--default-registration", o.midlevel.default_registration,
-                 "midlevel: strategy when a request names none (ISRR'15 Sec. 3.2)")
-      ->check(CLI::IsMember({"B", "GB", "GO"}))
-      ->capture_default_str();
+  std::string default_registration;
+  app.add_option("--default-registration", default_registration,
+                 "when a request names none: midlevel B | GB | GO (ISRR'15 Sec. 3.2; default GO), "
+                 "textured SORSAC | RANSAC (default SORSAC)")
+      ->check(CLI::IsMember({"B", "GB", "GO", "SORSAC", "RANSAC"}));
   app.add_option("--voxel", mo.voxel_m, "midlevel: downsampling leaf, m (ISRR'15: 0.005)")->capture_default_str();
   app.add_option("--normal-radius", mo.normal_radius_m, "midlevel: normal radius, m (ISRR'15: 0.03)")->capture_default_str();
   app.add_option("--cshot-radius", mo.cshot_radius_m, "midlevel: CSHOT radius, m (ISRR'15: 0.03)")->capture_default_str();
@@ -44,6 +46,23 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--svm-c", mo.svm.c, "midlevel: linear SVM cost C")->capture_default_str();
   app.add_option("--seed", mo.seed, "midlevel: seed of sampling and k-means")->capture_default_str();
+  TexturedOptions& to = o.textured.options;
+  app.add_option("--v-tau", to.plane.keep_above_m, "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)")
+      ->capture_default_str();
+  app.add_option("--sift-contrast", to.sift.contrast_threshold, "textured: SIFT contrast threshold (Lowe: 0.04)")->capture_default_str();
+  app.add_option("--ratio", to.match.ratio, "textured: ratio test, 1 = off (Lowe: 0.8)")->capture_default_str();
+  app.add_option("--kd-trees", to.match.kd_trees, "textured: FLANN kd-trees per object")->capture_default_str();
+  app.add_option("--checks", to.match.checks, "textured: FLANN leaves checked per query")->capture_default_str();
+  app.add_option("--bandwidth", to.mean_shift.bandwidth_m, "textured: mean-shift bandwidth, m")->capture_default_str();
+  app.add_option("--min-cluster", to.mean_shift.min_cluster_size, "textured: smallest cluster kept")->capture_default_str();
+  app.add_option("--epsilon", to.sorsac.epsilon_m, "textured: SORSAC consistency epsilon, m")->capture_default_str();
+  app.add_option("--tau", to.sorsac.tau, "textured: SORSAC acceptance fraction (ICARCV'14: 0.8)")->capture_default_str();
+  app.add_option("--d-tau", to.sorsac.d_tau_m, "textured: SORSAC gives up when the sample spans less, m")->capture_default_str();
+  app.add_option("--min-inliers", to.sorsac.min_inliers, "textured: inliers an accepted pose needs")->capture_default_str();
+  app.add_option("--ransac-iterations", to.sorsac.ransac_iterations, "textured: RANSAC baseline budget, 0 = SORSAC's")
+      ->capture_default_str();
+  app.add_option("--overlap-fraction", to.combine.overlap_fraction, "textured: overlap that suppresses the weaker hypothesis")
+      ->capture_default_str();
   app.add_option("--out", o.out_dir, "bundle folder to write")->required();
   app.add_option("--bundle-id", o.bundle_id, "bundle id (default: the folder name)");
   app.add_option("--version", o.version, "bundle version (default: UTC timestamp)");
@@ -57,6 +76,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("train", log_level);
+  if (!default_registration.empty()) {
+    const bool textured_name = default_registration == "SORSAC" || default_registration == "RANSAC";
+    if (o.pipeline == "baseline" || (o.pipeline == "textured") != textured_name) {
+      spdlog::error("--default-registration {} does not apply to pipeline {}", default_registration, o.pipeline);
+      return 2;
+    }
+    (o.pipeline == "textured" ? o.textured.default_registration : o.midlevel.default_registration) = default_registration;
+  }
   o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
   if (!o.views_dir.empty() && o.pipeline == "baseline") spdlog::info("--views is not used by the baseline pipeline");
   o.progress = [](const std::string& line) { spdlog::info("{}", line); };

@@ -23,6 +23,10 @@ struct Detection {
   double score = 0.0;
   double fit_error_m = 0.0;       ///< RMS residual of matched points, metres, lower is better
   double visible_fraction = 0.0;  ///< matched model points / all model points, in [0, 1]
+  /// Correspondence-based pipelines (textured): matches consistent with the pose, and their
+  /// share of the matches of the hypothesis' cluster(s); 0 for the others.
+  int inliers = 0;
+  double inlier_fraction = 0.0;
   PixelBox box;                   ///< box of the matched pixels
   std::vector<int> pixels;        ///< linear indices of the pixels this detection explains
 };

@@ -143,6 +143,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
   std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
+  double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0;
+  int64_t tp_total = 0, frame_runs = 0;
   for (int t = 0; t < o.trials; ++t) {
     PrecisionRecall pr;
     std::map<int, PrecisionRecall> per_object;
@@ -213,6 +215,14 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       const FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
+      for (size_t k = 0; k < r.detections.size(); ++k) {
+        if (m.matched_gt[k] < 0) continue;
+        terr_sum += (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
+        fit_sum += r.detections[k].fit_error_m;
+        ++tp_total;
+      }
+      hyp_sum += static_cast<double>(r.stats.hypotheses);
+      ++frame_runs;
       add_hits += AddHits(r.detections, gt, models, sparse, o.add_fraction);
       // Per object: predictions and ground truth of that object only.
       for (const auto& [id, model] : models) {
@@ -242,6 +252,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       rep.per_object[id].gt = opr.gt;
     }
   }
+  rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
+  rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
+  rep.hypotheses_per_frame = frame_runs > 0 ? hyp_sum / frame_runs : 0.0;
   rep.precision = Stats(precision);
   rep.recall = Stats(recall);
   rep.f1 = Stats(f1);
@@ -273,7 +286,9 @@ std::string EvaluationReport::ToJson() const {
             {"trials", trials}, {"precision", ms(precision)}, {"recall", ms(recall)}, {"f1", ms(f1)},
             {"add_recall", ms(add_recall)}, {"ms_per_frame", {{"median", ms_median}, {"p90", ms_p90}}},
             {"stages_ms", stages_ms}, {"tp_per_trial", tp_per_trial},
-            {"predictions_per_trial", predictions_per_trial}};
+            {"predictions_per_trial", predictions_per_trial},
+            {"translation_error_cm", translation_error_cm}, {"fit_error_cm", fit_error_cm},
+            {"hypotheses_per_frame", hypotheses_per_frame}};
   json per = json::object();
   for (const auto& [id, o] : per_object) {
     per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"precision", ms(o.precision)},

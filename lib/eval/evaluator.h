@@ -62,6 +62,11 @@ struct EvaluationReport {
   MeanStd precision, recall, f1;
   MeanStd add_recall;            ///< ADD(-S) < add_fraction x diameter, over ground truth
   std::vector<int> tp_per_trial, predictions_per_trial;
+  /// Over the true positives of all trials: mean |t_est - t_gt|, and mean fit_error_m (for
+  /// the textured pipeline the ICARCV'14 Eq. 2 mean inlier residual, the paper's "error"), cm.
+  double translation_error_cm = 0.0, fit_error_cm = 0.0;
+  /// Mean over frames of RecognitionStats::hypotheses (textured: SORSAC / RANSAC 4-point poses).
+  double hypotheses_per_frame = 0.0;
   double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
   std::map<std::string, double> stages_ms;  ///< median per stage
   std::map<int, ObjectReport> per_object;

@@ -150,6 +150,26 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
     }
     bundle->midlevel_ = std::move(model);
   }
+  if (m.contains("pipelines") && m["pipelines"].contains("textured")) {
+    json settings = m["pipelines"]["textured"];
+    if (settings.is_object()) settings.erase("training");  // a record of the training run
+    auto s = TexturedSettingsFromJson(settings.dump());
+    if (!s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.textured: ", s.status().message()));
+    }
+    bundle->textured_settings_ = *s;
+    auto refuse = [&](const absl::Status& st) {
+      return absl::Status(st.code(), absl::StrCat("bundle ", dir_str, ", textured pipeline: ", st.message()));
+    };
+    auto model = TexturedModel::Load((dir / s->features).string(), s->options.match);
+    if (!model.ok()) return refuse(model.status());
+    for (const auto& o : model->objects()) {
+      if (bundle->Find(o.id) == nullptr) {
+        return refuse(absl::InvalidArgumentError(absl::StrCat(s->features, " has object ", o.id, ", which is not an object of the bundle")));
+      }
+    }
+    bundle->textured_ = std::move(*model);
+  }
   const auto names = bundle->pipelines();
   if (std::find(names.begin(), names.end(), bundle->default_pipeline_) == names.end()) {
     return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" + bundle->default_pipeline_ +
@@ -169,6 +189,7 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
 std::vector<std::string> ModelBundle::pipelines() const {
   std::vector<std::string> p{"baseline"};
   if (midlevel_) p.push_back("midlevel");
+  if (textured_) p.push_back("textured");
   return p;
 }
 

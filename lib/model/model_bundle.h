@@ -11,9 +11,11 @@
 //                    "midlevel": { "segmentation": {...}, "default_registration": "GO",
 //                                  "color_codebook": "midlevel/codebook_color.bin",
 //                                  "shape_codebook": "midlevel/codebook_shape.bin",
-//                                  "svm": "midlevel/svm.bin" } } }
+//                                  "svm": "midlevel/svm.bin" },
+//                    "textured": { "default_registration": "SORSAC",
+//                                  "features": "textured/features.bin", "options": {...} } } }
 //
-// "default_pipeline" may name "midlevel" only when its artefacts are present.
+// "default_pipeline" may name "midlevel" / "textured" only when its artefacts are present.
 #pragma once
 
 #include <memory>
@@ -60,12 +62,15 @@ class ModelBundle {
   const std::vector<BundleObject>& objects() const { return objects_; }
   const BundleObject* Find(int id) const;
   const std::string& default_pipeline() const { return default_pipeline_; }
-  /// "baseline" always; "midlevel" when the bundle holds its trained artefacts.
+  /// "baseline" always; "midlevel" / "textured" when the bundle holds their trained artefacts.
   std::vector<std::string> pipelines() const;
   const BaselineSettings& baseline() const { return baseline_; }
   /// nullptr when the bundle was not trained for the midlevel pipeline.
   const MidlevelModel* midlevel() const { return midlevel_ ? &*midlevel_ : nullptr; }
   const MidlevelSettings& midlevel_settings() const { return midlevel_settings_; }
+  /// nullptr when the bundle was not trained for the textured pipeline.
+  const TexturedModel* textured() const { return textured_ ? &*textured_ : nullptr; }
+  const TexturedSettings& textured_settings() const { return textured_settings_; }
   /// "orr" (always) or "pcl" (when loaded with it); nullptr when absent.
   const Recognizer* recognizer(const std::string& name) const;
   std::vector<std::string> recognizers() const;
@@ -77,6 +82,8 @@ class ModelBundle {
   BaselineSettings baseline_;
   MidlevelSettings midlevel_settings_;
   std::optional<MidlevelModel> midlevel_;
+  TexturedSettings textured_settings_;
+  std::optional<TexturedModel> textured_;
   std::shared_ptr<const ModelLibrary> library_;
   std::unique_ptr<Recognizer> orr_, pcl_;
   double load_ms_ = 0.0;

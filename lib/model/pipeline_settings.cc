@@ -121,6 +121,61 @@ void Visit(MidlevelSettings& o, V&& v) {
   v("svm", o.svm);
   v.Object("segmentation", o.segmentation);
 }
+template <class V>
+void Visit(SiftOptions& o, V&& v) {
+  v("max_features", o.max_features);
+  v("octave_layers", o.octave_layers);
+  v("contrast_threshold", o.contrast_threshold);
+  v("edge_threshold", o.edge_threshold);
+  v("sigma", o.sigma);
+  v("crop_to_mask", o.crop_to_mask);
+}
+template <class V>
+void Visit(MatchOptions& o, V&& v) {
+  v("ratio", o.ratio);
+  v("ratio_distinct_m", o.ratio_distinct_m);
+  v("ratio_neighbours", o.ratio_neighbours);
+  v("kd_trees", o.kd_trees);
+  v("checks", o.checks);
+}
+template <class V>
+void Visit(MeanShiftOptions& o, V&& v) {
+  v("bandwidth_m", o.bandwidth_m);
+  v("max_iterations", o.max_iterations);
+  v("convergence_m", o.convergence_m);
+  v("min_cluster_size", o.min_cluster_size);
+}
+template <class V>
+void Visit(SorsacOptions& o, V&& v) {
+  v("epsilon_m", o.epsilon_m);
+  v("tau", o.tau);
+  v("drop_per_iteration", o.drop_per_iteration);
+  v("d_tau_m", o.d_tau_m);
+  v("min_inliers", o.min_inliers);
+  v("ransac_iterations", o.ransac_iterations);
+}
+template <class V>
+void Visit(CombineOptions& o, V&& v) {
+  v("merge_agreement", o.merge_agreement);
+  v("overlap_fraction", o.overlap_fraction);
+  v("box_shrink", o.box_shrink);
+}
+template <class V>
+void Visit(TexturedOptions& o, V&& v) {
+  v.Object("plane", o.plane);
+  v.Object("sift", o.sift);
+  v.Object("match", o.match);
+  v.Object("mean_shift", o.mean_shift);
+  v.Object("sorsac", o.sorsac);
+  v.Object("combine", o.combine);
+  v("half_score_inliers", o.score.half_score_inliers);
+}
+template <class V>
+void Visit(TexturedSettings& o, V&& v) {
+  v("default_registration", o.default_registration);
+  v("features", o.features);
+  v.Object("options", o.options);
+}
 
 struct Writer {
   json& j;
@@ -197,6 +252,20 @@ absl::StatusOr<T> FromJson(const std::string& text, const char* what) {
 
 std::string SettingsToJson(const BaselineSettings& s) { return ToJson(s); }
 std::string MidlevelSettingsToJson(const MidlevelSettings& s) { return ToJson(s); }
+std::string TexturedSettingsToJson(const TexturedSettings& s) { return ToJson(s); }
+
+absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name) {
+  if (name == "SORSAC") return PoseSampler::kSorsac;
+  if (name == "RANSAC") return PoseSampler::kRansac;
+  return absl::InvalidArgumentError("unknown registration '" + name + "' for the textured pipeline; expected SORSAC or RANSAC");
+}
+
+absl::StatusOr<TexturedSettings> TexturedSettingsFromJson(const std::string& text) {
+  SP_ASSIGN_OR_RETURN(TexturedSettings s, FromJson<TexturedSettings>(text, "textured settings"));
+  SP_RETURN_IF_ERROR(s.options.Validate());
+  SP_RETURN_IF_ERROR(ParsePoseSampler(s.default_registration).status());
+  return s;
+}
 
 absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& text) {
   SP_ASSIGN_OR_RETURN(BaselineSettings s, FromJson<BaselineSettings>(text, "pipeline settings"));

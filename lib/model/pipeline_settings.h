@@ -11,6 +11,7 @@
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
 #include "segmentation/midlevel.h"
+#include "textured/textured.h"
 
 namespace scenepose {
 
@@ -42,7 +43,21 @@ struct MidlevelSettings {
   std::string svm = "midlevel/svm.bin";                        ///< relative to the bundle
 };
 
+/// The `textured` pipeline (ICARCV'14): its options and the trained 3-D SIFT model file.
+struct TexturedSettings {
+  TexturedOptions options;
+  /// Pose estimation per cluster when the request names none: "SORSAC" (Alg. 1) or "RANSAC"
+  /// (the paper's comparison: uniform samples, same inlier test and budget).
+  std::string default_registration = "SORSAC";
+  std::string features = "textured/features.bin";  ///< relative to the bundle
+};
+
+/// "SORSAC" or "RANSAC"; INVALID_ARGUMENT otherwise.
+absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name);
+
 std::string SettingsToJson(const BaselineSettings& s);
+std::string TexturedSettingsToJson(const TexturedSettings& s);
+absl::StatusOr<TexturedSettings> TexturedSettingsFromJson(const std::string& json_text);
 std::string MidlevelSettingsToJson(const MidlevelSettings& s);
 /// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT.
 absl::StatusOr<MidlevelSettings> MidlevelSettingsFromJson(const std::string& json_text);

@@ -226,13 +226,72 @@ absl::StatusOr<json> TrainMidlevelArtefacts(const TrainOptions& o, const std::se
               {"seconds", rep.descriptor_s + rep.codebook_s + rep.patches_s + rep.svm_s}};
 }
 
+// SIFT keypoints of every training view inside the object's labels, lifted to 3-D and moved
+// into the object frame by the view's ground-truth pose, merged across views.
+absl::StatusOr<json> TrainTexturedArtefacts(const TrainOptions& o, const std::map<int, Box3>& extents, TrainReport* report) {
+  if (o.views_dir.empty()) return absl::InvalidArgumentError("train textured: --views is required (scenepose-synth views, or recorded views with poses)");
+  const SteadyTime t0 = Now();
+  SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
+  std::map<int, TexturedObjectModel> objects;
+  std::map<int, int> views;
+  int done = 0;
+  for (const auto& ref : train.frames()) {
+    SP_ASSIGN_OR_RETURN(BopFrame f, train.Read(ref));
+    ++done;
+    if (o.progress && done % 50 == 0) o.progress(absl::StrCat("textured: ", done, " / ", train.frames().size(), " views"));
+    for (const GtInstance& gt : f.gt) {
+      if (!extents.count(gt.object_id)) continue;  // not an object of this bundle
+      if (f.labels.empty()) {
+        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/", ref.im_id, " has no labels/ image"));
+      }
+      if (f.frame.color.empty()) {
+        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/", ref.im_id, " has no colour image"));
+      }
+      std::vector<uint8_t> mask(f.labels.size());
+      for (size_t i = 0; i < mask.size(); ++i) mask[i] = f.labels.data[i] == gt.object_id;
+      SP_ASSIGN_OR_RETURN(Features3d feats, ExtractFeatures3d(f.frame, mask, o.textured.options.sift));
+      TexturedObjectModel& m = objects[gt.object_id];
+      m.id = gt.object_id;
+      m.extent = extents.at(gt.object_id);
+      const Eigen::Isometry3d to_object = gt.pose.inverse();
+      for (size_t i = 0; i < feats.size(); ++i) m.features.points.push_back((to_object * feats.points[i].cast<double>()).cast<float>());
+      m.features.descriptors.insert(m.features.descriptors.end(), feats.descriptors.begin(), feats.descriptors.end());
+      ++views[gt.object_id];
+    }
+  }
+  std::vector<TexturedObjectModel> list;
+  json per_object = json::object();
+  for (const auto& [id, box] : extents) {
+    auto it = objects.find(id);
+    if (it == objects.end() || it->second.features.size() < 4) {
+      return absl::InvalidArgumentError(absl::StrCat("train textured: object ", id, " has ",
+                                                     it == objects.end() ? 0 : it->second.features.size(),
+                                                     " SIFT features in the views of ", o.views_dir, " (need >= 4)"));
+    }
+    per_object[std::to_string(id)] = {{"views", views[id]}, {"features", it->second.features.size()}};
+    report->lines.push_back(absl::StrCat("textured: object ", id, ": ", it->second.features.size(), " features from ",
+                                         views[id], " views"));
+    list.push_back(std::move(it->second));
+  }
+  SP_ASSIGN_OR_RETURN(TexturedModel model, TexturedModel::Build(std::move(list), o.textured.options.match));
+  const fs::path out = fs::path(o.out_dir) / o.textured.features;
+  std::error_code ec;
+  fs::create_directories(out.parent_path(), ec);
+  SP_RETURN_IF_ERROR(model.Save(out.string()));
+  return json{{"views", done}, {"objects", per_object}, {"seconds", MsSince(t0) / 1e3}};
+}
+
 }  // namespace
 
 absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
   const SteadyTime t0 = Now();
   if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
-  if (o.pipeline != "baseline" && o.pipeline != "midlevel") {
-    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline + "'; expected baseline or midlevel");
+  if (o.pipeline != "baseline" && o.pipeline != "midlevel" && o.pipeline != "textured") {
+    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline + "'; expected baseline, midlevel or textured");
+  }
+  if (o.pipeline == "textured") {
+    SP_RETURN_IF_ERROR(o.textured.options.Validate());
+    SP_RETURN_IF_ERROR(ParsePoseSampler(o.textured.default_registration).status());
   }
   if (o.pipeline == "midlevel") SP_RETURN_IF_ERROR(o.midlevel.segmentation.Validate());
   SP_RETURN_IF_ERROR(o.settings.preprocess.Validate());
@@ -247,6 +306,7 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
 
   TrainReport report;
   json objects = json::array();
+  std::map<int, Box3> extents;
   for (const auto& src : sources) {
     SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(src));
     SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
@@ -263,6 +323,7 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     const std::string surface_rel = "surface/" + stem + ".pcd";
     SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / surface_rel).string(), surface));
     const double diameter = Diameter(surface.points);
+    for (const auto& p : surface.points) extents[src.id].Extend(p);
     objects.push_back({{"id", src.id}, {"name", src.name}, {"model", model_rel},
                        {"surface", surface_rel}, {"surface_points", surface.size()},
                        {"diameter_m", diameter}, {"symmetric", src.symmetric},
@@ -285,6 +346,12 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     manifest["pipelines"]["midlevel"] = json::parse(MidlevelSettingsToJson(o.midlevel));
     manifest["pipelines"]["midlevel"]["training"] = info;
     manifest["default_pipeline"] = "midlevel";
+  }
+  if (o.pipeline == "textured") {
+    SP_ASSIGN_OR_RETURN(json info, TrainTexturedArtefacts(o, extents, &report));
+    manifest["pipelines"]["textured"] = json::parse(TexturedSettingsToJson(o.textured));
+    manifest["pipelines"]["textured"]["training"] = info;
+    manifest["default_pipeline"] = "textured";
   }
   {
     std::ofstream f(out / "manifest.json");

@@ -54,7 +54,8 @@ struct SurfaceOptions {
 absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o);
 
 struct TrainOptions {
-  std::string pipeline = "baseline";  ///< "baseline" or "midlevel" (also writes the baseline)
+  /// "baseline", "midlevel" or "textured" (the learned ones also write the baseline)
+  std::string pipeline = "baseline";
   std::string objects_dir;
   std::string units;      ///< "", "m" or "mm"
   /// Training views for learned pipelines (scenepose-synth views: a BOP root with train/,
@@ -63,6 +64,7 @@ struct TrainOptions {
   /// Background class from views_dir/background: "auto" (when present), "on", "off".
   std::string background = "auto";
   MidlevelSettings midlevel;
+  TexturedSettings textured;
   int threads = 2;  ///< data-parallel threads of the learned stages, >= 1
   std::function<void(const std::string&)> progress;  ///< one line per step; may be empty
   std::string out_dir;

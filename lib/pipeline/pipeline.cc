@@ -50,6 +50,47 @@ std::vector<uint8_t> DilateMask(const std::vector<uint8_t>& m, int w, int h, int
   }
   return out;
 }
+// The ICARCV'14 pipeline: its own stages (no ObjRecRANSAC, no segmenter).
+absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, const Frame& frame,
+                                                   const PipelineRequest& req) {
+  if (!req.segmentation.empty() && req.segmentation != "none") {
+    return absl::InvalidArgumentError("pipeline textured has no segmenter; use segmentation none");
+  }
+  const TexturedSettings& ts = bundle.textured_settings();
+  SP_ASSIGN_OR_RETURN(const PoseSampler sampler,
+                      ParsePoseSampler(req.registration.empty() ? ts.default_registration : req.registration));
+  TexturedRequest tr;
+  tr.object_ids = req.object_ids;
+  tr.sampler = sampler;
+  tr.seed = req.seed == 0 ? Pipeline::kDefaultSeed : req.seed;
+  tr.workspace = req.workspace;
+  SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, *bundle.textured(), ts.options, tr));
+  PipelineResult out;
+  out.pipeline = "textured";
+  out.segmentation = "none";
+  out.registration = sampler == PoseSampler::kSorsac ? "SORSAC" : "RANSAC";
+  out.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms},        {"match", r.match_ms},
+                 {"cluster", r.cluster_ms},     {"pose", r.pose_ms},        {"combine", r.combine_ms}};
+  out.stats.samples = r.matches;
+  out.stats.hypotheses = r.iterations;
+  out.stats.accepted = r.hypotheses;
+  std::map<int, int> per_object;
+  for (auto& d : r.detections) {
+    if (d.score < req.score_threshold) continue;
+    if (req.max_instances_per_object > 0 && per_object[d.object_id] >= req.max_instances_per_object) continue;
+    ++per_object[d.object_id];
+    if (const BundleObject* o = bundle.Find(d.object_id)) d.object_name = o->name;
+    out.detections.push_back(std::move(d));
+  }
+  if (req.want_labels) {
+    const auto t = Now();
+    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth,
+                                                         bundle.baseline().label_tolerance_m));
+    out.timings.push_back({"labels", MsSince(t)});
+  }
+  return out;
+}
+
 }  // namespace
 
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
@@ -72,6 +113,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
                                                      " has ", known));
     }
   }
+  if (name == "textured") return RunTexturedPipeline(*bundle_, frame, req);
   const std::string seg = !req.segmentation.empty() ? req.segmentation : midlevel ? "predicted" : "none";
   if (seg != "none" && seg != "groundtruth" && seg != "predicted") {
     return absl::InvalidArgumentError("unknown segmentation '" + seg + "'; expected none, groundtruth or predicted");

@@ -12,12 +12,6 @@
 #include "render/virtual_scan.h"
 
 namespace scenepose {
-namespace {
-
-constexpr int kBackgroundInstance = 1 << 20;
-constexpr int kDistractorBase = 1 << 16;
-
-/// The 6 orientations that put one of the object's axes straight down.
 Eigen::Matrix3d RestingOrientation(int k) {
   switch (k) {
     case 0: return Eigen::Matrix3d::Identity();
@@ -29,8 +23,6 @@ Eigen::Matrix3d RestingOrientation(int k) {
   }
 }
 
-/// Of the 6 axis-down orientations, those an object dropped on a table settles into: its
-/// height at most 1.6 x the lowest (a link lies down, it does not stand on its end).
 std::vector<int> StableOrientations(const OrientedPoints& surface) {
   std::array<double, 6> height{};
   for (int k = 0; k < 6; ++k) {
@@ -49,6 +41,11 @@ std::vector<int> StableOrientations(const OrientedPoints& surface) {
     if (height[k] <= 1.6 * lowest) out.push_back(k);
   return out;
 }
+
+namespace {
+
+constexpr int kBackgroundInstance = 1 << 20;
+constexpr int kDistractorBase = 1 << 16;
 
 /// Drop placement on a height map of everything placed so far: an object comes to rest on
 /// the highest point under its footprint, so it never interpenetrates what lies below.

@@ -114,4 +114,10 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
                                                const SceneSpec& scene, int frame_index,
                                                const SceneGeneratorOptions& options);
 
+/// The 6 orientations that put one of the object's axes straight down (k in [0, 6)).
+Eigen::Matrix3d RestingOrientation(int k);
+/// Of the 6 axis-down orientations, those an object dropped on a table settles into: its
+/// height at most 1.6 x the lowest (a link lies down, it does not stand on its end).
+std::vector<int> StableOrientations(const OrientedPoints& surface);
+
 }  // namespace scenepose

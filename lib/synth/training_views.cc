@@ -31,33 +31,39 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject
                                                                const TrainingViewOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (object.surface.empty()) return absl::InvalidArgumentError("views: object has no surface points");
-  SceneGeneratorOptions so;
-  so.intrinsics = o.intrinsics;
-  so.sensor = o.sensor;
-  so.seed = o.seed * 131 + static_cast<uint64_t>(object.id);
-  SceneSpec s;
-  SP_ASSIGN_OR_RETURN(s.environment, MakeEnvironment("table", so.seed));
-  // The object rests on the turntable as modelled (its z axis up), centred at the origin.
-  double zmin = 1e9;
-  for (const auto& p : object.surface.points) zmin = std::min(zmin, static_cast<double>(p.z()));
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation().z() = -zmin;
-  s.objects.push_back({0, object.id, T});
-  const Eigen::Vector3d target(0, 0, -zmin);
-  for (double el : o.elevations_deg)
-    for (int a = 0; a < o.azimuths; ++a) s.camera_to_world.push_back(Camera(360.0 * a / o.azimuths, el, o.distance_m, target));
-  std::mt19937_64 rng(so.seed);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  for (int r = 0; r < o.random_views; ++r) {
-    const double el = o.min_random_elevation_deg + (o.max_random_elevation_deg - o.min_random_elevation_deg) * uni(rng);
-    s.camera_to_world.push_back(Camera(360.0 * uni(rng), el, o.distance_m * (0.85 + 0.3 * uni(rng)), target));
-  }
-  so.frames = static_cast<int>(s.camera_to_world.size());
+  std::vector<int> orientations{0};
+  if (o.all_resting_orientations) orientations = StableOrientations(object.surface);
   std::vector<RenderedFrame> out;
   const std::vector<SynthObject> one{object};
-  for (int f = 0; f < so.frames; ++f) {
-    SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame(one, s, f, so));
-    out.push_back(std::move(rf));
+  for (int k : orientations) {
+    SceneGeneratorOptions so;
+    so.intrinsics = o.intrinsics;
+    so.sensor = o.sensor;
+    so.seed = o.seed * 131 + static_cast<uint64_t>(object.id) + 1000003ull * static_cast<uint64_t>(k);
+    SceneSpec s;
+    SP_ASSIGN_OR_RETURN(s.environment, MakeEnvironment("table", so.seed));
+    // The object rests on the turntable in orientation k (k = 0: as modelled, z up), centred.
+    const Eigen::Matrix3d R = RestingOrientation(k);
+    double zmin = 1e9;
+    for (const auto& p : object.surface.points) zmin = std::min(zmin, (R * p.cast<double>()).z());
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = R;
+    T.translation().z() = -zmin;
+    s.objects.push_back({0, object.id, T});
+    const Eigen::Vector3d target(0, 0, -zmin);
+    for (double el : o.elevations_deg)
+      for (int a = 0; a < o.azimuths; ++a) s.camera_to_world.push_back(Camera(360.0 * a / o.azimuths, el, o.distance_m, target));
+    std::mt19937_64 rng(so.seed);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    for (int r = 0; r < o.random_views; ++r) {
+      const double el = o.min_random_elevation_deg + (o.max_random_elevation_deg - o.min_random_elevation_deg) * uni(rng);
+      s.camera_to_world.push_back(Camera(360.0 * uni(rng), el, o.distance_m * (0.85 + 0.3 * uni(rng)), target));
+    }
+    so.frames = static_cast<int>(s.camera_to_world.size());
+    for (int f = 0; f < so.frames; ++f) {
+      SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame(one, s, f, so));
+      out.push_back(std::move(rf));
+    }
   }
   return out;
 }

@@ -18,6 +18,10 @@ struct TrainingViewOptions {
   double min_random_elevation_deg = 15.0, max_random_elevation_deg = 75.0;
   double distance_m = 0.8;        ///< camera distance from the object centre, metres
   int background_views = 12;      ///< per environment, >= 0
+  /// false: the object rests as modelled (z up), the JHUIT-50 turntable. true: the whole set
+  /// of rings and random views once per stable resting orientation (every face a dropped
+  /// object can show; the textured pipeline's models need the faces the scenes show).
+  bool all_resting_orientations = false;
   Intrinsics intrinsics = Intrinsics::Default();
   SensorOptions sensor;
   uint64_t seed = 1;
@@ -26,6 +30,7 @@ struct TrainingViewOptions {
 };
 
 /// The views of one object: frame k has the object (id `object.id`) in gt[0] when visible.
+/// With all_resting_orientations, the views of each stable orientation follow each other.
 absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject& object,
                                                                const TrainingViewOptions& options);
 

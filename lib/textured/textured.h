@@ -1,0 +1,189 @@
+// The `textured` pipeline (Wu, Ranasinghe, Dissanayake, ICARCV 2014): support-plane mask ->
+// SIFT inside it -> approximate nearest-neighbour matching to each object's 3-D SIFT model ->
+// mean-shift clusters of each object's matches by camera-frame position -> SORSAC pose per
+// cluster -> pose combination (merge one instance split over clusters, suppress physically
+// overlapping hypotheses by inlier count). Models are SIFT keypoints lifted to 3-D in the
+// object frame from registered RGB-D views, merged across views. OpenCV stays in the .cc.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "absl/status/statusor.h"
+#include "core/detection.h"
+#include "core/frame.h"
+#include "geometry/support_plane.h"
+#include "textured/sorsac.h"
+
+namespace scenepose {
+
+/// OpenCV SIFT (Lowe's defaults, as the paper uses SIFT unmodified).
+struct SiftOptions {
+  int max_features = 0;             ///< 0 = all
+  int octave_layers = 3;
+  double contrast_threshold = 0.04;
+  double edge_threshold = 10.0;
+  double sigma = 1.6;
+  /// Run SIFT on the mask's bounding box (plus a margin) instead of the whole image; the
+  /// keypoints are those the mask admits either way. Faster, not in the paper.
+  bool crop_to_mask = true;
+
+  absl::Status Validate() const;
+};
+
+/// SIFT keypoints with their 3-D position (camera frame for scenes, object frame for models).
+struct Features3d {
+  static constexpr int kDim = 128;
+  std::vector<Vec3f> points;
+  std::vector<Eigen::Vector2f> pixels;  ///< keypoint position in the image (scenes)
+  std::vector<float> descriptors;       ///< size() x 128, row-major
+  size_t size() const { return points.size(); }
+};
+
+/// SIFT on the grey image where `mask` (width x height, may be empty = everywhere) is set;
+/// keypoints without a depth measurement at their pixel are dropped. Needs colour.
+absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vector<uint8_t>& mask,
+                                             const SiftOptions& o);
+
+struct MatchOptions {
+  /// Lowe's ratio test: keep a match when nearest / second-nearest descriptor distance is
+  /// below this; 1 = off (nearest neighbour only). The paper names none.
+  double ratio = 0.8;
+  /// The ratio test's second neighbour is the nearest one whose model point lies farther
+  /// than this from the first's, metres: a model merged from many views holds the same
+  /// physical keypoint several times, and those copies must not veto each other (Lowe's
+  /// test against a copy of the same point rejects a correct match). 0 = plain second
+  /// neighbour. >= 0.
+  double ratio_distinct_m = 0.01;
+  /// Neighbours fetched to find that second one, >= 2; when all are copies of the first
+  /// point the match is kept.
+  int ratio_neighbours = 8;
+  int kd_trees = 4;   ///< FLANN randomised kd-trees per object model, >= 1
+  int checks = 32;    ///< FLANN leaves visited per query, >= 1
+
+  absl::Status Validate() const;
+};
+
+struct CombineOptions {
+  /// Same object: hypothesis B joins A when at least this fraction of B's inliers agree with
+  /// A's pose within 2 epsilon (one instance split over clusters). In (0, 1].
+  double merge_agreement = 0.5;
+  /// Two hypotheses overlap when more than this fraction of one's model points, at its pose,
+  /// fall inside the other's oriented bounding box (shrunk by `box_shrink`); the one with
+  /// fewer inliers is dropped. In (0, 1].
+  double overlap_fraction = 0.2;
+  double box_shrink = 0.9;  ///< box scale for the overlap test, in (0, 1]
+
+  absl::Status Validate() const;
+};
+
+/// How SORSAC's evidence becomes the response's score, documented in the README:
+/// score = n / (n + half_score_inliers) * (1 - 0.5 * delta / epsilon), with n the inlier
+/// count and delta the Eq. 2 mean residual (< epsilon), so score is in (0, 1).
+struct TexturedScoreOptions {
+  double half_score_inliers = 10.0;  ///< n at which the count term is 0.5, > 0
+};
+
+struct TexturedOptions {
+  /// Eq. 1: pixels more than keep_above_m = v_tau = 0.005 m above the RANSAC plane, with depth.
+  SupportPlaneOptions plane = [] {
+    SupportPlaneOptions p;
+    p.keep_above_m = 0.005;
+    return p;
+  }();
+  SiftOptions sift;
+  MatchOptions match;
+  MeanShiftOptions mean_shift;
+  SorsacOptions sorsac;
+  CombineOptions combine;
+  TexturedScoreOptions score;
+
+  absl::Status Validate() const;
+};
+
+struct TexturedObjectModel {
+  int id = 0;
+  Box3 extent;          ///< object-frame bounding box of the object, metres
+  Features3d features;  ///< points in the object frame
+};
+
+/// The trained models of all objects, with one FLANN index per object built at load.
+/// Immutable after Build / Load; Match() is thread-safe.
+class TexturedModel {
+ public:
+  TexturedModel();
+  ~TexturedModel();
+  TexturedModel(TexturedModel&&) noexcept;
+  TexturedModel& operator=(TexturedModel&&) noexcept;
+
+  /// INVALID_ARGUMENT on duplicate ids, empty objects or bad descriptors.
+  static absl::StatusOr<TexturedModel> Build(std::vector<TexturedObjectModel> objects, const MatchOptions& o);
+  /// Binary file "SPTX" v1; NOT_FOUND when missing, INVALID_ARGUMENT naming the file when
+  /// truncated, oversized, non-finite or inconsistent.
+  static absl::StatusOr<TexturedModel> Load(const std::string& path, const MatchOptions& o);
+  absl::Status Save(const std::string& path) const;
+
+  const std::vector<TexturedObjectModel>& objects() const { return objects_; }
+  const TexturedObjectModel* Find(int id) const;
+
+  /// For object `index` (into objects()): per scene feature with an accepted match, the
+  /// scene index and the model feature index.
+  std::vector<std::pair<int, int>> Match(size_t index, const Features3d& scene, const MatchOptions& o) const;
+
+ private:
+  struct Index;
+  std::vector<TexturedObjectModel> objects_;
+  std::vector<std::unique_ptr<Index>> indices_;
+};
+
+struct TexturedRequest {
+  std::vector<int> object_ids;  ///< empty = all objects of the model
+  PoseSampler sampler = PoseSampler::kSorsac;
+  uint64_t seed = 1;            ///< the RANSAC baseline's sampling
+  std::optional<Box3> workspace;  ///< camera frame, metres: features outside are ignored
+  std::function<bool()> cancelled;  ///< checked between stages; may be empty
+};
+
+struct TexturedHypothesis {
+  int object_id = 0;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  int inliers = 0;
+  int matches = 0;            ///< of the cluster(s) it came from
+  double mean_residual_m = 0; ///< Eq. 2
+  std::vector<int> scene_features;  ///< inlier scene feature indices
+};
+
+struct TexturedResult {
+  std::vector<Detection> detections;  ///< highest score first
+  std::vector<uint8_t> mask;          ///< Eq. 1 mask
+  bool plane_found = false;
+  int scene_features = 0, matches = 0, clusters = 0, hypotheses = 0;
+  int64_t iterations = 0;  ///< SORSAC (or RANSAC) 4-point poses over all clusters
+  double plane_ms = 0, sift_ms = 0, match_ms = 0, cluster_ms = 0, pose_ms = 0, combine_ms = 0;
+};
+
+/// The whole pipeline on one frame (metres). INVALID_ARGUMENT for frames without colour or
+/// bad options; CANCELLED when `cancelled` says so between stages.
+absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedModel& model, const TexturedOptions& o,
+                                           const TexturedRequest& request);
+
+/// Pose combination alone (Sec. III-B.5), on hypotheses with their correspondences:
+/// `pairs[k]` lists hypothesis k's (model point, scene point) matches.
+struct HypothesisPoints {
+  std::vector<Vec3f> model, scene;
+};
+std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis> hyps,
+                                                  std::vector<HypothesisPoints> pairs, const TexturedModel& model,
+                                                  const TexturedOptions& o);
+
+/// Eq. 1 support-plane mask: pixels with depth more than v_tau above the dominant plane (all
+/// pixels with depth when no plane is found).
+absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const Frame& frame, const SupportPlaneOptions& o, bool* found);
+
+}  // namespace scenepose
