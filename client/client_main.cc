@@ -150,7 +150,8 @@ json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double m
                                {"score", d.score()},
                                {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
                                {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
-                               {"fit_error_m", d.fit_error_m()}});
+                               {"fit_error_m", d.fit_error_m()},
+                               {"inliers", d.inliers()}});
   }
   if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
   return j;
@@ -168,9 +169,11 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
   for (size_t k = 0; k < dets.size(); ++k) {
     const auto& d = dets[k];
     const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
-    std::fprintf(out, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  fit %.1f mm  %s\n", d.object_id,
-                 d.object_name.c_str(), d.score, d.pose.translation().x(), d.pose.translation().y(),
-                 d.pose.translation().z(), d.fit_error_m * 1e3, verdict);
+    const Eigen::AngleAxisd aa(d.pose.rotation());
+    const std::string inl = d.inliers > 0 ? "  " + std::to_string(d.inliers) + " inliers" : "";
+    std::fprintf(out, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  R %.1f deg  fit %.1f mm%s  %s\n",
+                 d.object_id, d.object_name.c_str(), d.score, d.pose.translation().x(), d.pose.translation().y(),
+                 d.pose.translation().z(), aa.angle() * 180.0 / M_PI, d.fit_error_m * 1e3, inl.c_str(), verdict);
   }
   if (!match) return;
   std::vector<char> matched(sf.gt.size(), 0);

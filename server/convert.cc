@@ -200,6 +200,8 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     SetVector(d.pose.translation(), p->mutable_translation_m());
     p->set_fit_error_m(d.fit_error_m);
     p->set_visible_fraction(static_cast<float>(d.visible_fraction));
+    p->set_inliers(d.inliers);
+    p->set_inlier_fraction(static_cast<float>(d.inlier_fraction));
     p->mutable_box()->set_x_min(d.box.x_min);
     p->mutable_box()->set_y_min(d.box.y_min);
     p->mutable_box()->set_x_max(d.box.x_max);
@@ -287,6 +289,8 @@ Detection DetectionFromProto(const pb::Detection& p) {
   d.pose.translation() = Eigen::Vector3d(p.translation_m().x(), p.translation_m().y(), p.translation_m().z());
   d.fit_error_m = p.fit_error_m();
   d.visible_fraction = p.visible_fraction();
+  d.inliers = p.inliers();
+  d.inlier_fraction = p.inlier_fraction();
   d.box = {p.box().x_min(), p.box().y_min(), p.box().x_max(), p.box().y_max()};
   return d;
 }

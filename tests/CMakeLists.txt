@@ -27,6 +27,8 @@ scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(segmentation_test segmentation/pooling_and_codes_test.cc segmentation/midlevel_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
+scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc textured/textured_pipeline_test.cc)
+target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 
 # The proto <-> lib boundary.
 add_executable(convert_test server/convert_test.cc)

@@ -122,7 +122,9 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
 
 int RunViews(const std::string& objects_dir, const std::string& units, const std::string& out,
              TrainingViewOptions o, const SensorFlags& sensor) {
-  auto objects = tools::LoadSynthObjects(objects_dir, units);
+  // A scan seen from around its sensor keeps its colours and sensor-facing normals.
+  auto objects = tools::LoadSynthObjects(objects_dir, units, "all",
+                                         o.viewpoints == "sensor" ? PointNormals::kSensor : PointNormals::kScan);
   if (!objects.ok()) return Error(objects.status());
   o.sensor = sensor.Apply(o.sensor);
   int total = 0;
@@ -218,6 +220,13 @@ int main(int argc, char** argv) {
   views->add_option("--out", views_out, "output root (train/ and background/ splits)")->required();
   views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")->capture_default_str();
   views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")->capture_default_str();
+  views->add_option("--viewpoints", vo.viewpoints,
+                    "turntable (objects on a table) | sensor (a scan cut from a frame, seen from a cone "
+                    "around its recording direction, no table)")
+      ->check(CLI::IsMember({"turntable", "sensor"}))
+      ->capture_default_str();
+  views->add_option("--cone", vo.cone_deg, "sensor viewpoints: largest angle from the recording direction, degrees")
+      ->capture_default_str();
   views->add_flag("--all-orientations", vo.all_resting_orientations,
                   "render the rings once per stable resting orientation (every face; for the textured pipeline)");
   views->add_option("--background-views", vo.background_views, "object-free views per environment")->capture_default_str();

@@ -4,6 +4,8 @@
 #include <spdlog/spdlog.h>
 
 #include "core/status_macros.h"
+#include "geometry/normals.h"
+#include "render/rasterizer.h"
 
 namespace scenepose::tools {
 
@@ -22,8 +24,11 @@ void SetUpLogging(const std::string& name, const std::string& level) {
 
 absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir,
                                                           const std::string& units,
-                                                          const std::string& default_set) {
+                                                          const std::string& default_set,
+                                                          PointNormals point_normals) {
   SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(dir, units, default_set));
+  SurfaceOptions surface_options;
+  surface_options.point_normals = point_normals;
   std::vector<SynthObject> out;
   for (const auto& s : sources) {
     SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(s));
@@ -32,9 +37,17 @@ absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir
     o.name = s.name;
     o.symmetries = s.symmetries;
     o.symmetry_axis = s.symmetry_axis;
-    SP_ASSIGN_OR_RETURN(o.surface, BuildSurface(g, SurfaceOptions{}));
+    SP_ASSIGN_OR_RETURN(o.surface, BuildSurface(g, surface_options));
     if (g.is_mesh()) {
       o.mesh = std::move(g.mesh);
+    } else if (point_normals == PointNormals::kSensor && g.points.has_colors()) {
+      // A coloured scan: render every point with its colour (textured training views), normals
+      // towards the recording sensor.
+      o.points = g.points;
+      NormalOptions no;
+      no.radius_m = std::max(3.0 * MedianSpacing(o.points.points), 0.005);
+      SP_ASSIGN_OR_RETURN(o.points.normals, EstimateNormals(o.points.points, no, g.sensor_origin));
+      KeepWithNormals(&o.points);
     } else {
       o.points = o.surface;  // oriented, so splats can be culled
     }

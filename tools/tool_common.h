@@ -21,6 +21,7 @@ void SetUpLogging(const std::string& name, const std::string& level);
 /// ready to place in synthetic scenes.
 absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir,
                                                           const std::string& units,
-                                                          const std::string& default_set = "all");
+                                                          const std::string& default_set = "all",
+                                                          PointNormals point_normals = PointNormals::kScan);
 
 }  // namespace scenepose::tools

@@ -74,6 +74,16 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
     return out;
   }
   fs::path dir(dir_str);
+  if (fs::is_regular_file(dir)) {  // one model file: object 1, named by its stem
+    const std::string ext = absl::AsciiStrToLower(dir.extension().string());
+    if (ext != ".ply" && ext != ".pcd") return absl::InvalidArgumentError("objects: " + dir_str + " is not a .ply or .pcd model");
+    ObjectSource src;
+    src.id = 1;
+    src.name = dir.stem().string();
+    src.path = dir.string();
+    src.metres_per_unit = units == "mm" ? 1e-3 : 1.0;
+    return std::vector<ObjectSource>{src};
+  }
   if (!fs::is_directory(dir)) return absl::NotFoundError("objects folder not found: " + dir_str);
   if (!fs::exists(dir / "models_info.json") && fs::exists(dir / "models" / "models_info.json")) {
     dir /= "models";

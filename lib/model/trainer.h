@@ -29,8 +29,8 @@ struct ObjectSource {
 /// `dir` is `procedural:SET` (the project's procedural objects, SET = demo | ln66 | jhuscene |
 /// textured | all; plain `procedural` = `default_set`), a BOP models/ folder
 /// (models_info.json present: millimetres, obj_XXXXXX.ply, names from objects.json when
-/// present) or any folder of .ply / .pcd models (metres, ids 1..N in file-name order, names =
-/// file stems). `units` "m" or "mm" overrides the folder's; "" = auto.
+/// present), any folder of .ply / .pcd models (metres, ids 1..N in file-name order, names =
+/// file stems) or one .ply / .pcd file (object 1). `units` "m" or "mm" overrides the folder's; "" = auto.
 absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir,
                                                           const std::string& units = "",
                                                           const std::string& default_set = "all");

@@ -309,7 +309,9 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
   }
   const Eigen::Isometry3d world_to_cam = s.camera_to_world[frame_index].inverse();
   std::vector<RenderObject> items;
-  items.push_back({&s.environment.background, nullptr, world_to_cam, kBackgroundInstance});
+  if (!s.environment.background.triangles.empty()) {  // empty: an object alone (sensor views)
+    items.push_back({&s.environment.background, nullptr, world_to_cam, kBackgroundInstance});
+  }
   for (size_t i = 0; i < s.distractors.size(); ++i) {
     items.push_back({&s.distractors[i].mesh, nullptr, world_to_cam * s.distractors[i].to_world,
                      kDistractorBase + static_cast<int>(i)});

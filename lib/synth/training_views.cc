@@ -15,12 +15,50 @@ Eigen::Isometry3d Camera(double az_deg, double el_deg, double dist, const Eigen:
   return LookAt(eye, target, Eigen::Vector3d::UnitZ());
 }
 
+// Views of a sensor-frame scan from around its recording direction (no table).
+absl::StatusOr<std::vector<RenderedFrame>> RenderSensorConeViews(const SynthObject& object, const TrainingViewOptions& o) {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : object.surface.points) centre += p.cast<double>();
+  centre /= static_cast<double>(object.surface.size());
+  const double dist = centre.norm();
+  if (!(dist > 0.2)) return absl::InvalidArgumentError("views: sensor viewpoints need a model recorded > 0.2 m from its sensor");
+  const Eigen::Vector3d axis = -centre / dist;  // from the object towards the sensor
+  const Eigen::Vector3d side = axis.cross(Eigen::Vector3d::UnitY()).normalized();
+  SceneGeneratorOptions so;
+  so.intrinsics = o.intrinsics;
+  so.sensor = o.sensor;
+  so.seed = o.seed * 131 + static_cast<uint64_t>(object.id);
+  SceneSpec s;
+  s.environment.name = "none";
+  s.objects.push_back({0, object.id, Eigen::Isometry3d::Identity()});
+  for (int ring = 1; ring <= 3; ++ring) {
+    const double tilt = o.cone_deg * ring / 3.0 * M_PI / 180.0;
+    for (int a = 0; a < o.azimuths; ++a) {
+      const double az = 2.0 * M_PI * a / o.azimuths;
+      const Eigen::Vector3d dir = Eigen::AngleAxisd(az, axis) * (Eigen::AngleAxisd(tilt, side) * axis);
+      s.camera_to_world.push_back(LookAt(centre + dist * dir, centre, -Eigen::Vector3d::UnitY()));
+    }
+  }
+  so.frames = static_cast<int>(s.camera_to_world.size());
+  std::vector<RenderedFrame> out;
+  const std::vector<SynthObject> one{object};
+  for (int f = 0; f < so.frames; ++f) {
+    SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame(one, s, f, so));
+    out.push_back(std::move(rf));
+  }
+  return out;
+}
+
 }  // namespace
 
 absl::Status TrainingViewOptions::Validate() const {
   if (azimuths < 1 || random_views < 0 || background_views < 0)
     return absl::InvalidArgumentError("views: azimuths >= 1, random and background views >= 0");
   if (!(distance_m > 0.2)) return absl::InvalidArgumentError("views: distance_m must be > 0.2");
+  if (viewpoints != "turntable" && viewpoints != "sensor") {
+    return absl::InvalidArgumentError("views: viewpoints '" + viewpoints + "'; expected turntable or sensor");
+  }
+  if (!(cone_deg > 0 && cone_deg <= 80)) return absl::InvalidArgumentError("views: cone_deg must be in (0, 80]");
   for (double e : elevations_deg)
     if (!(e > 0 && e < 90)) return absl::InvalidArgumentError("views: elevations must be in (0, 90) degrees");
   SP_RETURN_IF_ERROR(sensor.Validate());
@@ -31,6 +69,7 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject
                                                                const TrainingViewOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (object.surface.empty()) return absl::InvalidArgumentError("views: object has no surface points");
+  if (o.viewpoints == "sensor") return RenderSensorConeViews(object, o);
   std::vector<int> orientations{0};
   if (o.all_resting_orientations) orientations = StableOrientations(object.surface);
   std::vector<RenderedFrame> out;

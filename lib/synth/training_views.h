@@ -22,6 +22,13 @@ struct TrainingViewOptions {
   /// of rings and random views once per stable resting orientation (every face a dropped
   /// object can show; the textured pipeline's models need the faces the scenes show).
   bool all_resting_orientations = false;
+  /// "turntable" (above) or "sensor": for a partial scan recorded by a sensor at the origin
+  /// looking along +z (y down), e.g. a model cut from a Kinect frame: no table, the camera on
+  /// rings of cone_deg / 3, 2 cone_deg / 3 and cone_deg around the recording direction (not
+  /// on it), `azimuths` per ring, at the recording distance, so the object is seen only from
+  /// sides the scan covers.
+  std::string viewpoints = "turntable";
+  double cone_deg = 24.0;  ///< "sensor": largest angle from the recording direction, (0, 80]
   Intrinsics intrinsics = Intrinsics::Default();
   SensorOptions sensor;
   uint64_t seed = 1;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -149,6 +150,9 @@ absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectMod
       return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has an empty extent"));
     }
     auto idx = std::make_unique<Index>();
+    // FLANN's randomised kd-trees draw from the C library's rand(): seed it per index so a
+    // bundle loads to the same trees (and answers) every time. Bundles load before workers run.
+    std::srand(static_cast<unsigned>(obj.id) * 2654435761u + 1u);
     idx->data = cv::Mat(static_cast<int>(f.size()), Features3d::kDim, CV_32F);
     std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(), f.descriptors.size() * sizeof(float));
     idx->index = std::make_unique<cv::flann::Index>(idx->data, cv::flann::KDTreeIndexParams(o.kd_trees),

@@ -1,0 +1,314 @@
+// The textured pipeline end to end: a bundle trained (scenepose-train's library side) on
+// rendered views of four textured household objects finds them in rendered clutter, with
+// SORSAC and with the RANSAC baseline; the real Kinect milk frame with a model trained on
+// views rendered from the milk points; bad requests and corrupt model files.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "geometry/normals.h"
+#include "geometry/voxel_grid.h"
+#include "io/model_io.h"
+#include "io/pcd_frame.h"
+#include "model/trainer.h"
+#include "pipeline/pipeline.h"
+#include "render/rasterizer.h"
+#include "synth/bop_writer.h"
+#include "synth/procedural_objects.h"
+#include "synth/training_views.h"
+#include "test_support.h"
+
+namespace scenepose {
+namespace {
+namespace fs = std::filesystem;
+
+void WriteViews(const SynthObject& obj, const TrainingViewOptions& vo, const std::string& views) {
+  auto v = RenderTrainingViews(obj, vo);
+  ASSERT_TRUE(v.ok()) << v.status();
+  BopSceneWriter w(views, views + "/train", obj.id);
+  for (size_t i = 0; i < v->size(); ++i) ASSERT_TRUE(w.Add(int(i), (*v)[i]).ok());
+  ASSERT_TRUE(w.Finish().ok());
+}
+
+class TexturedPipelineTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_textured_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    auto set = ProceduralObjects("textured");
+    ASSERT_TRUE(set.ok()) << set.status();
+    objects_ = new std::vector<SynthObject>();
+    std::vector<BopModelEntry> models;
+    for (const auto& p : *set) {
+      if (p.name != "cereal_box" && p.name != "cracker_box" && p.name != "tissue_box" && p.name != "spice_jar") continue;
+      objects_->push_back(testing::ToSynth(p));
+      // Placement only needs footprints and resting heights: a coarser surface is enough.
+      auto coarse = VoxelDownsample(objects_->back().surface, {0.006});
+      ASSERT_TRUE(coarse.ok());
+      objects_->back().surface = coarse->cloud;
+      models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+    }
+    ASSERT_EQ(objects_->size(), 4u);
+    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
+    TrainingViewOptions vo;
+    vo.azimuths = 6;
+    vo.random_views = 0;
+    vo.background_views = 0;
+    vo.all_resting_orientations = true;
+    const std::string views = (*root_ / "views").string();
+    for (const auto& obj : *objects_) WriteViews(obj, vo, views);
+    TrainOptions o;
+    o.pipeline = "textured";
+    o.objects_dir = (*root_ / "objects").string();
+    o.views_dir = views;
+    o.out_dir = (*root_ / "bundle").string();
+    auto r = TrainBundle(o);
+    ASSERT_TRUE(r.ok()) << r.status();
+    for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
+    auto b = ModelBundle::Load(o.out_dir);
+    ASSERT_TRUE(b.ok()) << b.status();
+    bundle_ = new std::shared_ptr<const ModelBundle>(*b);
+    scenes_ = new std::vector<RenderedFrame>();
+    for (uint64_t seed : {3, 4, 5}) scenes_->push_back(Scene(seed));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete bundle_;
+    delete objects_;
+    delete scenes_;
+    delete root_;
+  }
+  static RenderedFrame Scene(uint64_t seed) {
+    SceneGeneratorOptions so = SceneGeneratorOptions::ForPreset(ScenePreset::kTextured);
+    so.seed = seed;
+    so.frames = 1;
+    auto s = GenerateScene(*objects_, so);
+    EXPECT_TRUE(s.ok()) << s.status();
+    auto f = RenderSceneFrame(*objects_, *s, 0, so);
+    EXPECT_TRUE(f.ok()) << f.status();
+    return *f;
+  }
+  // Detections matching a ground-truth pose by ADD(-S) < 0.1 diameter (BOP's recall measure)
+  // and wrong ones; `gt_count` = instances at least half visible.
+  static std::pair<int, int> Score(const RenderedFrame& f, const std::vector<Detection>& dets, int* gt_count) {
+    int found = 0, wrong = 0;
+    std::vector<char> used(f.gt.size(), 0);
+    for (const auto& d : dets) {
+      const BundleObject* o = (*bundle_)->Find(d.object_id);
+      bool ok = false;
+      for (size_t g = 0; g < f.gt.size() && !ok; ++g) {
+        if (used[g] || f.gt[g].object_id != d.object_id) continue;
+        double sum = 0;
+        int n = 0;
+        for (size_t i = 0; i < o->surface.size(); i += 20, ++n)
+          sum += (d.pose * o->surface.points[i].cast<double>() - f.gt[g].pose * o->surface.points[i].cast<double>()).norm();
+        if (sum / n < 0.1 * o->diameter_m) ok = used[g] = 1;
+      }
+      ok ? ++found : ++wrong;
+    }
+    *gt_count = 0;
+    for (const auto& g : f.gt) *gt_count += g.visib_fract >= 0.5;
+    return {found, wrong};
+  }
+  static fs::path* root_;
+  static std::shared_ptr<const ModelBundle>* bundle_;
+  static std::vector<SynthObject>* objects_;
+  static std::vector<RenderedFrame>* scenes_;
+};
+std::vector<RenderedFrame>* TexturedPipelineTest::scenes_ = nullptr;
+fs::path* TexturedPipelineTest::root_ = nullptr;
+std::shared_ptr<const ModelBundle>* TexturedPipelineTest::bundle_ = nullptr;
+std::vector<SynthObject>* TexturedPipelineTest::objects_ = nullptr;
+
+TEST_F(TexturedPipelineTest, BundleIsTexturedByDefault) {
+  const auto& b = **bundle_;
+  EXPECT_EQ(b.default_pipeline(), "textured");
+  ASSERT_NE(b.textured(), nullptr);
+  EXPECT_EQ(b.textured()->objects().size(), 4u);
+  for (const auto& o : b.textured()->objects()) EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
+  EXPECT_DOUBLE_EQ(b.textured_settings().options.plane.keep_above_m, 0.005);  // Eq. 1 v_tau
+  EXPECT_DOUBLE_EQ(b.textured_settings().options.sorsac.tau, 0.8);
+}
+
+TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac) {
+  const Pipeline pipeline(*bundle_);
+  for (const char* sampler : {"SORSAC", "RANSAC"}) {
+    int found = 0, wrong = 0, gt = 0;
+    int64_t iterations = 0;
+    for (size_t seed = 0; seed < scenes_->size(); ++seed) {
+      const RenderedFrame& f = (*scenes_)[seed];
+      PipelineRequest req;
+      req.registration = sampler;
+      req.want_labels = true;
+      auto r = pipeline.Run(f.frame, req);
+      ASSERT_TRUE(r.ok()) << r.status();
+      EXPECT_EQ(r->pipeline, "textured");
+      EXPECT_EQ(r->registration, sampler);
+      int g = 0;
+      const auto [fo, wr] = Score(f, r->detections, &g);
+      found += fo, wrong += wr, gt += g;
+      iterations += r->stats.hypotheses;
+      for (const auto& d : r->detections) {
+        EXPECT_GT(d.inliers, 5);
+        EXPECT_GT(d.score, 0.0);
+        EXPECT_LT(d.score, 1.0);
+        EXPECT_LT(d.fit_error_m, 0.01);  // Eq. 2 below epsilon
+        EXPECT_FALSE(d.object_name.empty());
+      }
+      EXPECT_EQ(r->labels.width, f.frame.intrinsics.width);
+    }
+    std::printf("%s: %d / %d half-visible instances found, %d wrong, %ld iterations\n", sampler, found, gt, wrong,
+                static_cast<long>(iterations));
+    EXPECT_GE(found, gt * 3 / 4) << sampler;
+    EXPECT_EQ(wrong, 0) << sampler;
+  }
+}
+
+TEST_F(TexturedPipelineTest, ObjectFilterAndBadRequests) {
+  const Pipeline pipeline(*bundle_);
+  const RenderedFrame& f = (*scenes_)[0];
+  PipelineRequest one;
+  one.object_ids = {(*objects_)[0].id};
+  auto r = pipeline.Run(f.frame, one);
+  ASSERT_TRUE(r.ok()) << r.status();
+  for (const auto& d : r->detections) EXPECT_EQ(d.object_id, (*objects_)[0].id);
+  PipelineRequest req;
+  req.registration = "GO";  // an ObjRecRANSAC strategy
+  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  req = PipelineRequest{};
+  req.segmentation = "predicted";
+  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  req = PipelineRequest{};
+  req.object_ids = {999};
+  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  Frame grey_less = f.frame;
+  grey_less.color = ColorImage();  // SIFT needs the image
+  EXPECT_EQ(pipeline.Run(grey_less, PipelineRequest{}).status().code(), absl::StatusCode::kInvalidArgument);
+  Frame empty_depth = f.frame;
+  std::fill(empty_depth.depth.data.begin(), empty_depth.depth.data.end(), 0.0f);
+  auto none = pipeline.Run(empty_depth, PipelineRequest{});  // nothing measured: nothing found
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->detections.empty());
+  // The baseline pipeline of the same bundle still runs.
+  req = PipelineRequest{};
+  req.pipeline = "baseline";
+  EXPECT_TRUE(pipeline.Run(f.frame, req).ok());
+}
+
+TEST_F(TexturedPipelineTest, CorruptModelFilesAndSettingsAreRefusedAtLoad) {
+  const fs::path src = *root_ / "bundle";
+  const fs::path copy = *root_ / "broken";
+  auto fresh = [&]() {
+    fs::remove_all(copy);
+    fs::copy(src, copy, fs::copy_options::recursive);
+  };
+  const fs::path feats = copy / "textured" / "features.bin";
+  fresh();
+  fs::remove(feats);
+  auto b = ModelBundle::Load(copy.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(b.status().message().find("features.bin"), std::string::npos) << b.status();
+  fresh();
+  fs::resize_file(feats, fs::file_size(feats) - 100);
+  b = ModelBundle::Load(copy.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(b.status().message().find("truncated"), std::string::npos) << b.status();
+  fresh();
+  { std::ofstream(feats, std::ios::binary | std::ios::app) << "extra"; }
+  EXPECT_EQ(ModelBundle::Load(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
+  fresh();
+  {
+    std::fstream f(feats, std::ios::binary | std::ios::in | std::ios::out);
+    f.write("XXXX", 4);
+  }
+  b = ModelBundle::Load(copy.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(b.status().message().find("SPTX"), std::string::npos) << b.status();
+  fresh();
+  {  // NaN in a feature point
+    std::fstream f(feats, std::ios::binary | std::ios::in | std::ios::out);
+    f.seekp(12 + 32 + 12 * 4);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (int i = 0; i < 4; ++i) f.write(reinterpret_cast<const char*>(&nan), 4);
+  }
+  EXPECT_EQ(ModelBundle::Load(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
+  fresh();
+  {  // a typo in the settings
+    std::ifstream in(copy / "manifest.json");
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    const auto at = text.find("\"tau\"");
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, 5, "\"tua\"");
+    std::ofstream(copy / "manifest.json") << text;
+  }
+  b = ModelBundle::Load(copy.string());
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(b.status().message().find("tua"), std::string::npos) << b.status();
+  fs::remove_all(copy);
+}
+
+// The real Kinect frame: milk_color.pcd was cut out of it (pose = identity). Training views
+// are rendered from those points seen from around the recording direction (never from it).
+TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
+  SKIP_WITHOUT_SHARED_DATA();
+  const std::string dir = testing::SharedData() + "/kinect_milk/";
+  const fs::path root = fs::temp_directory_path() / ("scenepose_texmilk_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  auto g = LoadModel(dir + "milk_color.pcd", 1.0);
+  ASSERT_TRUE(g.ok()) << g.status();
+  ASSERT_TRUE(g->points.has_colors());
+  SynthObject milk;
+  milk.id = 1;
+  milk.name = "milk_color";
+  milk.points = g->points;
+  NormalOptions no;
+  no.radius_m = std::max(3.0 * MedianSpacing(milk.points.points), 0.005);
+  auto normals = EstimateNormals(milk.points.points, no, g->sensor_origin);
+  ASSERT_TRUE(normals.ok());
+  milk.points.normals = *normals;
+  KeepWithNormals(&milk.points);
+  milk.surface = milk.points;
+  TrainingViewOptions vo;
+  vo.viewpoints = "sensor";
+  vo.background_views = 0;
+  const std::string views = (root / "views").string();
+  WriteViews(milk, vo, views);
+  TrainOptions o;
+  o.pipeline = "textured";
+  o.objects_dir = dir + "milk_color.pcd";
+  o.surface.point_normals = PointNormals::kSensor;
+  o.views_dir = views;
+  o.out_dir = (root / "bundle").string();
+  auto report = TrainBundle(o);
+  ASSERT_TRUE(report.ok()) << report.status();
+  auto bundle = ModelBundle::Load(o.out_dir);
+  ASSERT_TRUE(bundle.ok()) << bundle.status();
+  auto frame = LoadPcdFrame(dir + "milk_cartoon_all_small_clorox.pcd", Intrinsics::Default());
+  ASSERT_TRUE(frame.ok()) << frame.status();
+  const Pipeline pipeline(*bundle);
+  // The model's origin is the Kinect's (about 1 m away), so the error is measured where the
+  // carton is: at its centroid.
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : g->points.points) centroid += p.cast<double>();
+  centroid /= static_cast<double>(g->points.size());
+  for (const char* sampler : {"SORSAC", "RANSAC"}) {
+    PipelineRequest req;
+    req.registration = sampler;
+    auto r = pipeline.Run(*frame, req);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_FALSE(r->detections.empty()) << sampler;
+    const Detection& d = r->detections.front();
+    const double angle = Eigen::AngleAxisd(d.pose.rotation()).angle() * 180.0 / M_PI;
+    const double err = (d.pose * centroid - centroid).norm();
+    std::printf("milk %s: centroid error %.1f mm, R error %.2f deg, %d inliers, Eq. 2 residual %.1f mm, %ld iterations\n",
+                sampler, err * 1e3, angle, d.inliers, d.fit_error_m * 1e3, static_cast<long>(r->stats.hypotheses));
+    EXPECT_LT(err, 0.01) << sampler;
+    EXPECT_LT(angle, 3.0) << sampler;
+    EXPECT_EQ(r->detections.size(), 1u) << sampler;  // one carton, one detection
+  }
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace scenepose
