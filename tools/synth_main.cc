@@ -3,12 +3,16 @@
 //   scenepose-synth objects --set ln66|jhuscene|textured|all --out DIR
 //   scenepose-synth scenes --preset P --objects DIR --out DIR --scenes N --frames M --seed S
 //   scenepose-synth views --objects DIR --out DIR
+//   scenepose-synth import-pcd --pcd FRAME.pcd --model CUT.pcd --out DIR  (a real frame + the
+//     model cut out of it as a one-frame BOP set, ground truth = identity)
 #include <filesystem>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
 
 #include "io/bop_dataset.h"
+#include "io/model_io.h"
+#include "io/pcd_frame.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/training_views.h"
@@ -22,6 +26,53 @@ namespace {
 int Error(const absl::Status& s) {
   spdlog::error("{}", s.ToString());
   return 1;
+}
+
+// A real organised frame and a model cut out of it (every model point is a scene point, so
+// its pose is the identity) as a one-frame BOP dataset: labels and mask are the pixels the
+// model's points project to where the measured depth agrees within `tolerance_m`.
+int RunImportPcd(const std::string& pcd, const std::string& model_path, int object_id, const std::string& out,
+                 double tolerance_m) {
+  auto frame = LoadPcdFrame(pcd, Intrinsics::Default());
+  if (!frame.ok()) return Error(frame.status());
+  auto model = LoadModel(model_path, 1.0);
+  if (!model.ok()) return Error(model.status());
+  RenderedFrame rf;
+  rf.frame = std::move(*frame);
+  rf.frame.frame_id = fs::path(pcd).stem().string();
+  const Intrinsics& k = rf.frame.intrinsics;
+  rf.labels = LabelImage(k.width, k.height);
+  Image<uint8_t> mask(k.width, k.height);
+  GtInfo info;
+  for (const auto& p : model->points.points) {
+    if (!(p.z() > 0)) continue;
+    const Eigen::Vector2d uv = k.Project(p.cast<double>());
+    const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+    if (!rf.labels.Contains(u, v) || std::abs(rf.frame.depth.at(u, v) - p.z()) > tolerance_m) continue;
+    if (mask.at(u, v)) continue;
+    mask.at(u, v) = 255;
+    rf.labels.at(u, v) = object_id;
+    ++info.px_count_visib;
+    PixelBox& b = info.bbox_visib;
+    if (b.empty()) b = {u, v, u, v};
+    b.x_min = std::min(b.x_min, u), b.x_max = std::max(b.x_max, u);
+    b.y_min = std::min(b.y_min, v), b.y_max = std::max(b.y_max, v);
+  }
+  if (info.px_count_visib == 0) return Error(absl::InvalidArgumentError(model_path + " has no point on a pixel of " + pcd));
+  info.px_count_all = info.px_count_valid = info.px_count_visib;
+  info.bbox_obj = info.bbox_visib;
+  GtInstance gt;
+  gt.object_id = object_id;
+  gt.visib_fract = 1.0;
+  rf.gt.push_back(gt);
+  rf.gt_info.push_back(info);
+  rf.mask_visib.push_back(std::move(mask));
+  BopSceneWriter w(out, (fs::path(out) / "test").string(), 1);
+  w.SetInfo("source", fs::absolute(pcd).string());
+  if (auto st = w.Add(0, rf); !st.ok()) return Error(st);
+  if (auto st = w.Finish(); !st.ok()) return Error(st);
+  spdlog::info("wrote {}: 1 frame, object {} on {} pixels (identity pose)", out, object_id, info.px_count_visib);
+  return 0;
 }
 
 int RunObjects(const std::string& set, const std::string& out) {
@@ -233,9 +284,20 @@ int main(int argc, char** argv) {
   views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
   AddSensorFlags(views, &view_sensor);
 
+  auto* import = app.add_subcommand("import-pcd", "a real organised PCD frame and a model cut out of it as a one-frame "
+                                                   "BOP dataset (ground truth: identity pose)");
+  std::string import_pcd, import_model, import_out;
+  int import_id = 1;
+  double import_tol = 0.002;
+  import->add_option("--pcd", import_pcd, "organised frame (metres, fx = fy = 525, cx = 319.5, cy = 239.5)")->required();
+  import->add_option("--model", import_model, "model cut out of that frame (metres, same coordinates)")->required();
+  import->add_option("--object-id", import_id, "its object id")->check(CLI::PositiveNumber)->capture_default_str();
+  import->add_option("--tolerance", import_tol, "model point and measured depth agree within, m")->capture_default_str();
+  import->add_option("--out", import_out, "dataset root")->required();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("synth", log_level);
   if (*objects) return RunObjects(set, objects_out);
+  if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
   if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
   return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor);
 }

@@ -61,6 +61,9 @@ int main(int argc, char** argv) {
   app.add_option("--min-inliers", to.sorsac.min_inliers, "textured: inliers an accepted pose needs")->capture_default_str();
   app.add_option("--ransac-iterations", to.sorsac.ransac_iterations, "textured: RANSAC baseline budget, 0 = SORSAC's")
       ->capture_default_str();
+  bool ransac_full_budget = false;
+  app.add_flag("--ransac-full-budget", ransac_full_budget,
+               "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
   app.add_option("--overlap-fraction", to.combine.overlap_fraction, "textured: overlap that suppresses the weaker hypothesis")
       ->capture_default_str();
   app.add_option("--out", o.out_dir, "bundle folder to write")->required();
@@ -84,6 +87,7 @@ int main(int argc, char** argv) {
     }
     (o.pipeline == "textured" ? o.textured.default_registration : o.midlevel.default_registration) = default_registration;
   }
+  to.sorsac.ransac_stop_at_tau = !ransac_full_budget;
   o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
   if (!o.views_dir.empty() && o.pipeline == "baseline") spdlog::info("--views is not used by the baseline pipeline");
   o.progress = [](const std::string& line) { spdlog::info("{}", line); };

@@ -153,6 +153,7 @@ void Visit(SorsacOptions& o, V&& v) {
   v("d_tau_m", o.d_tau_m);
   v("min_inliers", o.min_inliers);
   v("ransac_iterations", o.ransac_iterations);
+  v("ransac_stop_at_tau", o.ransac_stop_at_tau);
 }
 template <class V>
 void Visit(CombineOptions& o, V&& v) {

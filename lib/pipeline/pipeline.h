@@ -1,4 +1,5 @@
-// Pipeline = preprocess -> segment -> register, built from a ModelBundle. The `baseline`
+// Pipeline = preprocess -> segment -> register, built from a ModelBundle (the `textured`
+// pipeline has its own stages, lib/textured: SIFT -> matching -> mean shift -> SORSAC). The `baseline`
 // pipeline (ISRR'15 Table 1 NS+B) has no segmenter: registration runs over the points left
 // after support-plane removal, or per class region of a ground-truth label image (GS rows),
 // with strategy B, GB or GO. Run() is const and thread-safe; per-call scratch lives on the
@@ -29,7 +30,8 @@ struct PipelineRequest {
   /// instead of segmenting again (evaluation trials that change only seed or strategy).
   const LabelImage* precomputed_labels = nullptr;
   /// "" = the pipeline's default (baseline: "B", midlevel: the bundle's, "GO" unless trained
-  /// otherwise); "B", "GB", "GO".
+  /// otherwise; textured: the bundle's, "SORSAC"); "B", "GB", "GO" (ObjRecRANSAC pipelines),
+  /// "SORSAC", "RANSAC" (textured).
   std::string registration;
   /// Growth of predicted class regions before registration, pixels: -1 = the bundle's
   /// setting (midlevel region_dilation_px), 0 = none (the paper), > 0 = this many.

@@ -220,7 +220,7 @@ PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene
         pose = EstimateRigid(model, scene, agree);
         if (!pose) pose = t;
       }
-      if (static_cast<double>(agree.size()) / n > o.tau) break;
+      if (o.ransac_stop_at_tau && static_cast<double>(agree.size()) / n > o.tau) break;
     }
   }
   if (!pose) return fit;

@@ -54,6 +54,9 @@ struct SorsacOptions {
   /// Plain RANSAC only: hypotheses per cluster; 0 = SORSAC's worst case on that cluster
   /// (floor((n - 4) / drop) + 1), the same budget.
   int ransac_iterations = 0;
+  /// Plain RANSAC only: stop at the first hypothesis passing tau (SORSAC's acceptance test);
+  /// false = always spend the whole budget and keep the hypothesis with most agreement.
+  bool ransac_stop_at_tau = true;
 
   absl::Status Validate() const;
 };

@@ -450,6 +450,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
       const PoseFit fit = FitPose(hp.model, hp.scene, o.sorsac, req.sampler, req.seed + 7919 * oi + ci);
       out.iterations += fit.iterations;
       if (!fit.found) continue;
+      out.iterations_accepted += fit.iterations;
       TexturedHypothesis h;
       h.object_id = obj.id;
       h.pose = fit.pose;

@@ -165,6 +165,7 @@ struct TexturedResult {
   bool plane_found = false;
   int scene_features = 0, matches = 0, clusters = 0, hypotheses = 0;
   int64_t iterations = 0;  ///< SORSAC (or RANSAC) 4-point poses over all clusters
+  int64_t iterations_accepted = 0;  ///< of those, spent on clusters that gave a pose
   double plane_ms = 0, sift_ms = 0, match_ms = 0, cluster_ms = 0, pose_ms = 0, combine_ms = 0;
 };
 

@@ -155,5 +155,34 @@ TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   EXPECT_TRUE(plain.label_image().confidence_u8().empty());
 }
 
+TEST(ConvertTest, TexturedDetectionFieldsRoundTrip) {
+  v1::EstimateRequest r;
+  r.set_pipeline("textured");
+  r.set_registration("RANSAC");
+  auto o = RequestFromProto(r);
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->registration, "RANSAC");  // validated by the pipeline, which knows its samplers
+  PipelineResult res;
+  Detection d;
+  d.object_id = 13;
+  d.object_name = "cereal_box";
+  d.score = 0.75;
+  d.fit_error_m = 0.0017;
+  d.inliers = 42;
+  d.inlier_fraction = 0.875;
+  d.pose.translation() = Eigen::Vector3d(0.1, -0.2, 0.9);
+  res.detections.push_back(d);
+  v1::EstimateResponse out;
+  ResultToProto(res, false, &out);
+  ASSERT_EQ(out.detections_size(), 1);
+  EXPECT_EQ(out.detections(0).inliers(), 42);
+  EXPECT_FLOAT_EQ(out.detections(0).inlier_fraction(), 0.875f);
+  const Detection back = DetectionFromProto(out.detections(0));
+  EXPECT_EQ(back.inliers, 42);
+  EXPECT_NEAR(back.inlier_fraction, 0.875, 1e-7);
+  EXPECT_NEAR(back.fit_error_m, 0.0017, 1e-12);
+  EXPECT_NEAR((back.pose.translation() - d.pose.translation()).norm(), 0.0, 1e-9);
+}
+
 }  // namespace
 }  // namespace scenepose

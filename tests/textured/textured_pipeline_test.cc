@@ -1,5 +1,5 @@
 // The textured pipeline end to end: a bundle trained (scenepose-train's library side) on
-// rendered views of four textured household objects finds them in rendered clutter, with
+// rendered views of four small textured household objects finds them in rendered clutter, with
 // SORSAC and with the RANSAC baseline; the real Kinect milk frame with a model trained on
 // views rendered from the milk points; bad requests and corrupt model files.
 #include <filesystem>
@@ -41,7 +41,8 @@ class TexturedPipelineTest : public ::testing::Test {
     objects_ = new std::vector<SynthObject>();
     std::vector<BopModelEntry> models;
     for (const auto& p : *set) {
-      if (p.name != "cereal_box" && p.name != "cracker_box" && p.name != "tissue_box" && p.name != "spice_jar") continue;
+      // The four smallest (fewest mesh vertices: quick to render, scan and train).
+      if (p.name != "tea_box" && p.name != "juice_carton" && p.name != "soup_can" && p.name != "spice_jar") continue;
       objects_->push_back(testing::ToSynth(p));
       // Placement only needs footprints and resting heights: a coarser surface is enough.
       auto coarse = VoxelDownsample(objects_->back().surface, {0.006});
@@ -121,7 +122,7 @@ fs::path* TexturedPipelineTest::root_ = nullptr;
 std::shared_ptr<const ModelBundle>* TexturedPipelineTest::bundle_ = nullptr;
 std::vector<SynthObject>* TexturedPipelineTest::objects_ = nullptr;
 
-TEST_F(TexturedPipelineTest, BundleIsTexturedByDefault) {
+TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac) {
   const auto& b = **bundle_;
   EXPECT_EQ(b.default_pipeline(), "textured");
   ASSERT_NE(b.textured(), nullptr);
@@ -129,9 +130,6 @@ TEST_F(TexturedPipelineTest, BundleIsTexturedByDefault) {
   for (const auto& o : b.textured()->objects()) EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
   EXPECT_DOUBLE_EQ(b.textured_settings().options.plane.keep_above_m, 0.005);  // Eq. 1 v_tau
   EXPECT_DOUBLE_EQ(b.textured_settings().options.sorsac.tau, 0.8);
-}
-
-TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac) {
   const Pipeline pipeline(*bundle_);
   for (const char* sampler : {"SORSAC", "RANSAC"}) {
     int found = 0, wrong = 0, gt = 0;
@@ -165,7 +163,7 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
   }
 }
 
-TEST_F(TexturedPipelineTest, ObjectFilterAndBadRequests) {
+TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   const Pipeline pipeline(*bundle_);
   const RenderedFrame& f = (*scenes_)[0];
   PipelineRequest one;
@@ -194,9 +192,7 @@ TEST_F(TexturedPipelineTest, ObjectFilterAndBadRequests) {
   req = PipelineRequest{};
   req.pipeline = "baseline";
   EXPECT_TRUE(pipeline.Run(f.frame, req).ok());
-}
-
-TEST_F(TexturedPipelineTest, CorruptModelFilesAndSettingsAreRefusedAtLoad) {
+  // Corrupt model files and settings are refused at load, naming the problem.
   const fs::path src = *root_ / "bundle";
   const fs::path copy = *root_ / "broken";
   auto fresh = [&]() {

@@ -123,6 +123,39 @@ class ToolsCliTest(unittest.TestCase):
         missing = tool("scenepose-eval", "--dataset", f"{self.work}/nowhere", "--models", bundle, check=False)
         self.assertNotEqual(missing.returncode, 0)
 
+    def test_textured_on_the_real_milk_frame(self):
+        milk = os.path.join(ARGS.shared_data, "kinect_milk")
+        if not ARGS.shared_data or not os.path.isdir(milk):
+            self.skipTest("../shared/data is absent")
+        frame, views, bundle = f"{self.work}/milk_frame", f"{self.work}/milk_views", f"{self.work}/milk_bundle"
+        tool("scenepose-synth", "import-pcd", "--pcd", f"{milk}/milk_cartoon_all_small_clorox.pcd",
+             "--model", f"{milk}/milk_color.pcd", "--out", frame)
+        gt = read_json(f"{frame}/test/000001/scene_gt.json")
+        self.assertEqual(gt["0"][0]["cam_t_m2c"], [0.0, 0.0, 0.0])  # cut out of the frame: identity
+        tool("scenepose-synth", "views", "--objects", f"{milk}/milk_color.pcd", "--viewpoints", "sensor",
+             "--azimuths", "6", "--background-views", "0", "--out", views)
+        self.assertEqual(len(read_json(f"{views}/train/000001/scene_gt.json")), 3 * 6)
+        tool("scenepose-train", "--pipeline", "textured", "--objects", f"{milk}/milk_color.pcd",
+             "--point-normals", "sensor", "--views", views, "--out", bundle)
+        manifest = read_json(f"{bundle}/manifest.json")
+        self.assertEqual(manifest["default_pipeline"], "textured")
+        self.assertEqual(manifest["pipelines"]["textured"]["options"]["plane"]["keep_above_m"], 0.005)
+        for reg in ("SORSAC", "RANSAC"):
+            tool("scenepose-eval", "--dataset", frame, "--models", bundle, "--registration", reg,
+                 "--json", f"{self.work}/milk_{reg}.json")
+            j = read_json(f"{self.work}/milk_{reg}.json")
+            self.assertEqual((j["pipeline"], j["registration"]), ("textured", reg))
+            self.assertEqual(j["recall"]["mean"], 1.0)
+            self.assertEqual(j["precision"]["mean"], 1.0)
+            self.assertLess(j["fit_error_cm"], 0.5)
+        bad = tool("scenepose-eval", "--dataset", frame, "--models", bundle, "--registration", "GO", check=False)
+        self.assertNotEqual(bad.returncode, 0)
+        self.assertIn("SORSAC or RANSAC", bad.stderr)
+        wrong = tool("scenepose-train", "--pipeline", "textured", "--objects", f"{milk}/milk_color.pcd",
+                     "--out", f"{self.work}/no_views", check=False)
+        self.assertNotEqual(wrong.returncode, 0)
+        self.assertIn("--views is required", wrong.stderr)
+
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
