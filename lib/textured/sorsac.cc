@@ -224,20 +224,29 @@ PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene
     }
   }
   if (!pose) return fit;
+  PoseFit refined = RefinePose(model, scene, *pose, o);
+  refined.iterations = fit.iterations;
+  return refined;
+}
+
+PoseFit RefinePose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene, const Eigen::Isometry3d& start,
+                   const SorsacOptions& o) {
+  PoseFit fit;
+  Eigen::Isometry3d pose = start;
   // Lines 18-21: re-admit every consistent match (the outlier set included), re-estimate.
-  std::vector<int> inliers = Consistent(*pose, model, scene, nullptr, o.epsilon_m);
+  std::vector<int> inliers = Consistent(pose, model, scene, nullptr, o.epsilon_m);
   if (static_cast<int>(inliers.size()) < o.min_inliers) return fit;
   if (auto final_pose = EstimateRigid(model, scene, inliers)) {
     std::vector<int> again = Consistent(*final_pose, model, scene, nullptr, o.epsilon_m);
     if (static_cast<int>(again.size()) >= o.min_inliers) {
-      pose = final_pose;
+      pose = *final_pose;
       inliers = std::move(again);
     }
   }
   double sum = 0.0;
-  for (int i : inliers) sum += Residual(*pose, model[i], scene[i]);
+  for (int i : inliers) sum += Residual(pose, model[i], scene[i]);
   fit.found = true;
-  fit.pose = *pose;
+  fit.pose = pose;
   fit.mean_residual_m = sum / inliers.size();
   fit.inliers = std::move(inliers);
   return fit;

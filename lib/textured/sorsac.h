@@ -83,4 +83,10 @@ struct PoseFit {
 PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene, const SorsacOptions& o,
                 PoseSampler sampler, uint64_t seed);
 
+/// Alg. 1 lines 18-21 from a pose: every match consistent with `pose` (within epsilon),
+/// the pose re-estimated on them and the matches consistent with that (line 21), the Eq. 2
+/// residual over them. Not found when fewer than min_inliers agree. iterations = 0.
+PoseFit RefinePose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene, const Eigen::Isometry3d& pose,
+                   const SorsacOptions& o);
+
 }  // namespace scenepose

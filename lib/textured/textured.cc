@@ -17,6 +17,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
+#include "geometry/depth_cloud.h"
 
 namespace scenepose {
 
@@ -272,19 +273,21 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
 
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const Frame& frame, const SupportPlaneOptions& o, bool* found) {
   SP_RETURN_IF_ERROR(o.Validate());
-  const int w = frame.intrinsics.width, h = frame.intrinsics.height;
+  SP_ASSIGN_OR_RETURN(OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
+  return SupportPlaneMask(cloud, o, found);
+}
+
+absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
+                                                      bool* found) {
   std::vector<Vec3f> pts;
   std::vector<int> pix;
-  pts.reserve(frame.depth.size());
-  for (int v = 0; v < h; ++v)
-    for (int u = 0; u < w; ++u) {
-      const float z = frame.depth.at(u, v);
-      if (z > 0 && std::isfinite(z)) {
-        pts.push_back(frame.intrinsics.BackProject(u, v, z).cast<float>());
-        pix.push_back(v * w + u);
-      }
-    }
-  std::vector<uint8_t> mask(size_t(w) * h, 0);
+  pts.reserve(cloud.points.size());
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    if (!cloud.valid(i)) continue;
+    pts.push_back(cloud.points[i]);
+    pix.push_back(static_cast<int>(i));
+  }
+  std::vector<uint8_t> mask(cloud.points.size(), 0);
   SP_ASSIGN_OR_RETURN(SupportPlaneResult plane, FindSupportPlane(pts, o));
   if (found) *found = plane.found;
   for (int i : plane.kept) mask[pix[i]] = 1;  // all points when no plane was found
@@ -314,24 +317,13 @@ double InsideFraction(const std::vector<Vec3f>& pts, const Eigen::Isometry3d& pa
   return static_cast<double>(inside) / total;
 }
 
+// Re-estimate on every consistent pair of the merged set (Alg. 1's final estimation).
 void Refit(TexturedHypothesis* h, const HypothesisPoints& p, const SorsacOptions& s) {
-  // Re-estimate on every consistent pair of the merged set (as Alg. 1's final estimation).
-  std::vector<int> in;
-  for (size_t i = 0; i < p.model.size(); ++i)
-    if ((h->pose * p.model[i].cast<double>() - p.scene[i].cast<double>()).norm() < s.epsilon_m) in.push_back(static_cast<int>(i));
-  if (auto t = EstimateRigid(p.model, p.scene, in)) {
-    std::vector<int> again;
-    double sum = 0;
-    for (size_t i = 0; i < p.model.size(); ++i) {
-      const double r = (*t * p.model[i].cast<double>() - p.scene[i].cast<double>()).norm();
-      if (r < s.epsilon_m) again.push_back(static_cast<int>(i)), sum += r;
-    }
-    if (again.size() >= in.size() && !again.empty()) {
-      h->pose = *t;
-      h->inliers = static_cast<int>(again.size());
-      h->mean_residual_m = sum / again.size();
-    }
-  }
+  const PoseFit fit = RefinePose(p.model, p.scene, h->pose, s);
+  if (!fit.found) return;
+  h->pose = fit.pose;
+  h->inliers = static_cast<int>(fit.inliers.size());
+  h->mean_residual_m = fit.mean_residual_m;
 }
 
 }  // namespace
@@ -405,15 +397,11 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   auto stop = [&]() { return req.cancelled && req.cancelled(); };
   TexturedResult out;
   auto t = Now();
-  SP_ASSIGN_OR_RETURN(out.mask, SupportPlaneMask(frame, o.plane, &out.plane_found));
+  SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
+  SP_ASSIGN_OR_RETURN(out.mask, SupportPlaneMask(cloud, o.plane, &out.plane_found));
   if (req.workspace) {
-    const int w = frame.intrinsics.width;
-    for (size_t i = 0; i < out.mask.size(); ++i) {
-      if (!out.mask[i]) continue;
-      const int u = static_cast<int>(i % w), v = static_cast<int>(i / w);
-      const Vec3f p = frame.intrinsics.BackProject(u, v, frame.depth.data[i]).cast<float>();
-      if (!req.workspace->Contains(p)) out.mask[i] = 0;
-    }
+    for (size_t i = 0; i < out.mask.size(); ++i)
+      if (out.mask[i] && !req.workspace->Contains(cloud.points[i])) out.mask[i] = 0;
   }
   out.plane_ms = MsSince(t);
   if (stop()) return absl::CancelledError("cancelled after the support plane");

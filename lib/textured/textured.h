@@ -186,5 +186,9 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
 /// Eq. 1 support-plane mask: pixels with depth more than v_tau above the dominant plane (all
 /// pixels with depth when no plane is found).
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const Frame& frame, const SupportPlaneOptions& o, bool* found);
+struct OrganizedCloud;
+/// The same on a frame already back-projected.
+absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
+                                                      bool* found);
 
 }  // namespace scenepose

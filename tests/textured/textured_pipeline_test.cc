@@ -104,7 +104,7 @@ class TexturedPipelineTest : public ::testing::Test {
         int n = 0;
         for (size_t i = 0; i < o->surface.size(); i += 20, ++n)
           sum += (d.pose * o->surface.points[i].cast<double>() - f.gt[g].pose * o->surface.points[i].cast<double>()).norm();
-        if (sum / n < 0.1 * o->diameter_m) ok = used[g] = 1;
+        if (sum / n < 0.1 * o->diameter_m) ok = (used[g] = 1);
       }
       ok ? ++found : ++wrong;
     }
