@@ -1,4 +1,4 @@
-add_executable(scenepose-client client_main.cc frame_source.cc)
+add_executable(scenepose-client client_main.cc frame_source.cc load.cc)
 target_link_libraries(scenepose-client PRIVATE scenepose_convert gRPC::grpc++ CLI11::CLI11
                       nlohmann_json::nlohmann_json)
 target_compile_options(scenepose-client PRIVATE ${SCENEPOSE_WARNINGS})

@@ -1,9 +1,10 @@
-// scenepose-client: health | objects | info | estimate against a scenepose server.
+// scenepose-client: health | objects | info | estimate | load against a scenepose server.
 // Every call carries a deadline (--deadline-ms).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <thread>
@@ -19,6 +20,7 @@
 #include "io/image_io.h"
 #include "eval/pose_metric.h"
 #include "frame_source.h"
+#include "load.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 
@@ -34,11 +36,21 @@ struct Common {
   int max_message_mb = 64;
 };
 
+// --server is one HOST:PORT, several separated by commas (round-robin over all of them), or a
+// gRPC target such as dns:///name:port (round-robin over every address the name resolves to).
 std::shared_ptr<grpc::Channel> Connect(const Common& c) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(c.max_message_mb << 20);
   args.SetMaxSendMessageSize(c.max_message_mb << 20);
-  return grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
+  std::string target = c.server;
+  if (target.find(',') != std::string::npos && target.find(":///") == std::string::npos &&
+      target.rfind("ipv4:", 0) != 0 && target.rfind("ipv6:", 0) != 0) {
+    target = (target.find('[') != std::string::npos ? "ipv6:" : "ipv4:") + target;
+  }
+  if (target != c.server || target.find(":///") != std::string::npos) {
+    args.SetServiceConfigJSON(R"({"loadBalancingConfig": [{"round_robin": {}}]})");
+  }
+  return grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
 }
 
 void SetDeadline(grpc::ClientContext* ctx, const Common& c) {
@@ -295,12 +307,113 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
   return 0;
 }
 
+struct LoadFlags {
+  LoadOptions options;
+  std::vector<int> sweep;
+  std::string json, csv;
+};
+
+void PrintLoadLine(FILE* out, const LoadReport& r) {
+  std::string errors, served;
+  for (const auto& [name, n] : r.errors) errors += ", " + name + " " + std::to_string(n);
+  if (r.served_by.size() > 1) {
+    served = " (served by";
+    for (const auto& [id, n] : r.served_by) served += " " + id + " " + std::to_string(n);
+    served += ")";
+  }
+  const std::string what = r.rate > 0 ? "rate " + std::to_string(r.rate) + "/s" : "concurrency " + std::to_string(r.concurrency);
+  std::fprintf(out,
+               "%s: %ld requests, %ld OK%s%s in %.1f s, %.2f OK/s; latency ms p50 %.1f p90 %.1f p95 %.1f p99 %.1f "
+               "max %.1f; server queue p50 %.1f p99 %.1f, compute p50 %.1f p99 %.1f\n",
+               what.c_str(), static_cast<long>(r.requests), static_cast<long>(r.ok), served.c_str(), errors.c_str(),
+               r.duration_s, r.throughput_rps, r.latency_ms.p50, r.latency_ms.p90, r.latency_ms.p95, r.latency_ms.p99,
+               r.latency_ms.max, r.server_queue_ms.p50, r.server_queue_ms.p99, r.server_compute_ms.p50,
+               r.server_compute_ms.p99);
+}
+
+int RunLoadCommand(const Common& c, const EstimateFlags& f, LoadFlags lf) {
+  lf.options.deadline_ms = c.deadline_ms;
+  if (const std::string bad = lf.options.Validate(); !bad.empty()) {
+    std::fprintf(stderr, "load: %s\n", bad.c_str());
+    return 2;
+  }
+  for (int s : lf.sweep) {
+    if (s < 1) {
+      std::fprintf(stderr, "load: --sweep levels must be >= 1\n");
+      return 2;
+    }
+  }
+  auto source = OpenSource(f);
+  if (!source.ok()) {
+    std::fprintf(stderr, "%s\n", source.status().ToString().c_str());
+    return 2;
+  }
+  // Every frame is decoded and encoded once, before anything is timed.
+  std::vector<v1::EstimateRequest> requests;
+  for (size_t i = 0; i < source->size(); ++i) {
+    auto sf = source->Get(i);
+    if (!sf.ok()) {
+      std::fprintf(stderr, "%s\n", sf.status().ToString().c_str());
+      return 2;
+    }
+    auto req = BuildRequest(sf->frame, f);
+    if (!req.ok()) {
+      std::fprintf(stderr, "%s\n", req.status().ToString().c_str());
+      return 2;
+    }
+    requests.push_back(std::move(*req));
+  }
+  auto stub = v1::Perception::NewStub(Connect(c));
+  std::vector<LoadReport> reports;
+  std::vector<int> levels = lf.sweep;
+  if (levels.empty()) levels.push_back(lf.options.concurrency);
+  for (int level : levels) {
+    LoadOptions o = lf.options;
+    if (!lf.sweep.empty()) o.concurrency = level, o.rate = 0;
+    reports.push_back(RunLoad(*stub, requests, o));
+    PrintLoadLine(stdout, reports.back());
+    std::fflush(stdout);
+  }
+  if (!lf.json.empty()) {
+    std::ofstream out(lf.json);
+    if (reports.size() == 1) {
+      out << reports[0].ToJson() << "\n";
+    } else {
+      json sweep = json::array();
+      for (const auto& r : reports) sweep.push_back(json::parse(r.ToJson()));
+      out << json{{"sweep", sweep}}.dump(2) << "\n";
+    }
+    if (!out) {
+      std::fprintf(stderr, "cannot write %s\n", lf.json.c_str());
+      return 2;
+    }
+  }
+  if (!lf.csv.empty()) {
+    std::ofstream out(lf.csv);
+    out << "concurrency,rate,requests,ok,errors,duration_s,throughput_rps,latency_p50_ms,latency_p90_ms,"
+           "latency_p95_ms,latency_p99_ms,latency_max_ms,queue_p50_ms,queue_p99_ms,compute_p50_ms,compute_p99_ms\n";
+    for (const auto& r : reports) {
+      out << r.concurrency << "," << r.rate << "," << r.requests << "," << r.ok << "," << (r.requests - r.ok) << ","
+          << r.duration_s << "," << r.throughput_rps << "," << r.latency_ms.p50 << "," << r.latency_ms.p90 << ","
+          << r.latency_ms.p95 << "," << r.latency_ms.p99 << "," << r.latency_ms.max << "," << r.server_queue_ms.p50
+          << "," << r.server_queue_ms.p99 << "," << r.server_compute_ms.p50 << "," << r.server_compute_ms.p99 << "\n";
+    }
+    if (!out) {
+      std::fprintf(stderr, "cannot write %s\n", lf.csv.c_str());
+      return 2;
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"scenepose-client: talk to a scenepose server"};
   Common c;
-  app.add_option("--server", c.server, "server HOST:PORT")->capture_default_str();
+  app.add_option("--server", c.server,
+                 "server HOST:PORT; several as HOST:PORT,HOST:PORT or dns:///NAME:PORT (round-robin)")
+      ->capture_default_str();
   app.add_option("--deadline-ms", c.deadline_ms, "deadline of every call, milliseconds")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -345,9 +458,33 @@ int main(int argc, char** argv) {
   est->add_option("--csv", f.csv, "write BOP results CSV here");
   est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
   est->add_option("--summary-label", f.label, "first word of the summary line")->capture_default_str();
+  auto* load = app.add_subcommand("load", "load test: closed loop (--concurrency) or open loop (--rate), "
+                                           "throughput, latency quantiles, status counts");
+  EstimateFlags lfr;  // frames and request options
+  LoadFlags lf;
+  load->add_option("--dataset", lfr.dataset, "BOP root or split folder; its frames are sent round-robin")->required();
+  load->add_option("--split", lfr.split, "split of a BOP root");
+  load->add_option("--scene", lfr.scene, "only this scene id");
+  load->add_option("--pipeline", lfr.pipeline, "pipeline (default: the server's)");
+  load->add_option("--registration", lfr.registration, "registration (default: the pipeline's)")
+      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
+  load->add_option("--color-encoding", lfr.color_encoding, "png | jpeg | raw | none")
+      ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
+      ->capture_default_str();
+  load->add_option("--concurrency", lf.options.concurrency, "closed loop: requests in flight")->capture_default_str();
+  load->add_option("--rate", lf.options.rate, "open loop: requests per second (instead of --concurrency)");
+  load->add_flag("--poisson", lf.options.poisson, "open loop: Poisson arrivals");
+  load->add_option("--duration", lf.options.duration_s, "timed phase, seconds")->capture_default_str();
+  load->add_option("--requests", lf.options.requests, "stop after this many counted requests (0: by --duration)");
+  load->add_option("--warmup", lf.options.warmup_s, "seconds sent but not counted")->capture_default_str();
+  load->add_option("--sweep", lf.sweep, "closed-loop phases at these concurrency levels, e.g. 1,2,4,8")->delimiter(',');
+  load->add_option("--seed", lf.options.seed, "seed of Poisson arrivals")->capture_default_str();
+  load->add_option("--json", lf.json, "write the report (with --sweep: {\"sweep\": [...]}) here");
+  load->add_option("--csv", lf.csv, "one row per phase here");
   CLI11_PARSE(app, argc, argv);
 
   if (*health) return RunHealth(c, service, wait);
+  if (*load) return RunLoadCommand(c, lfr, lf);
   if (app.got_subcommand("objects")) return RunObjects(c);
   if (app.got_subcommand("info")) return RunInfo(c);
   return RunEstimate(c, f);

@@ -60,6 +60,12 @@ add_test(NAME python_client_test
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
 set_tests_properties(python_client_test PROPERTIES TIMEOUT 600)
 
+# scenepose-client load against server processes (sweep, round-robin, overload).
+add_test(NAME load_client_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/load_client_test.py
+                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
+set_tests_properties(load_client_test PROPERTIES TIMEOUT 600)
+
 # The offline tools through their command lines.
 add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py
