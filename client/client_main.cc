@@ -321,11 +321,16 @@ void PrintLoadLine(FILE* out, const LoadReport& r) {
     for (const auto& [id, n] : r.served_by) served += " " + id + " " + std::to_string(n);
     served += ")";
   }
-  const std::string what = r.rate > 0 ? "rate " + std::to_string(r.rate) + "/s" : "concurrency " + std::to_string(r.concurrency);
+  char what[64];
+  if (r.rate > 0) {
+    std::snprintf(what, sizeof what, "rate %.1f/s", r.rate);
+  } else {
+    std::snprintf(what, sizeof what, "concurrency %d", r.concurrency);
+  }
   std::fprintf(out,
                "%s: %ld requests, %ld OK%s%s in %.1f s, %.2f OK/s; latency ms p50 %.1f p90 %.1f p95 %.1f p99 %.1f "
                "max %.1f; server queue p50 %.1f p99 %.1f, compute p50 %.1f p99 %.1f\n",
-               what.c_str(), static_cast<long>(r.requests), static_cast<long>(r.ok), served.c_str(), errors.c_str(),
+               what, static_cast<long>(r.requests), static_cast<long>(r.ok), served.c_str(), errors.c_str(),
                r.duration_s, r.throughput_rps, r.latency_ms.p50, r.latency_ms.p90, r.latency_ms.p95, r.latency_ms.p99,
                r.latency_ms.max, r.server_queue_ms.p50, r.server_queue_ms.p99, r.server_compute_ms.p50,
                r.server_compute_ms.p99);

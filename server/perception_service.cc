@@ -83,8 +83,16 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
     return;
   }
   options->threads = options_.threads_per_worker;
+  // A cancelled or expired call stops at the next stage boundary and frees this worker.
+  options->cancelled = [ctx] { return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now(); };
   const double decode_ms = MsSince(start);
   auto result = pipeline->Run(*frame, *options);
+  if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled && !ctx->IsCancelled()) {
+    spdlog::debug("Estimate {}: deadline passed, {}", request->frame().frame_id(), std::string(result.status().message()));
+    reactor->Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                                 absl::StrCat("deadline passed; ", result.status().message(), " after ", MsSince(start), " ms")));
+    return;
+  }
   if (!result.ok()) {
     spdlog::debug("Estimate {}: {}", request->frame().frame_id(), result.status().ToString());
     reactor->Finish(ToGrpcStatus(result.status()));

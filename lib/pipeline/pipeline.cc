@@ -64,6 +64,7 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
   tr.sampler = sampler;
   tr.seed = req.seed == 0 ? Pipeline::kDefaultSeed : req.seed;
   tr.workspace = req.workspace;
+  tr.cancelled = req.cancelled;
   SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, *bundle.textured(), ts.options, tr));
   PipelineResult out;
   out.pipeline = "textured";
@@ -148,6 +149,11 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   po.normals.threads = req.threads;
   SP_ASSIGN_OR_RETURN(PreparedScene scene, Preprocess(frame, po));
   out.timings.push_back({"preprocess", MsSince(t)});
+  auto stop = [&req](const char* where) -> absl::Status {
+    if (req.cancelled && req.cancelled()) return absl::CancelledError(std::string("stopped ") + where);
+    return absl::OkStatus();
+  };
+  SP_RETURN_IF_ERROR(stop("after preprocessing"));
 
   // Segmentation: which class region each pixel belongs to (none: one region, all classes).
   const LabelImage* regions = nullptr;
@@ -177,11 +183,13 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
     out.timings.push_back({"segment", 0.0});  // NS
   }
 
+  SP_RETURN_IF_ERROR(stop("after segmentation"));
   t = Now();
   RecognitionRequest rr;
   rr.object_ids = req.object_ids;
   rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
   rr.threads = req.threads;
+  rr.cancelled = req.cancelled;
   RecognitionResult rec;
   if (regions == nullptr) {
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, *bundle_, scene.View(), rr, strategy, s.strategy));
@@ -192,6 +200,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
       if (l != 0 && bundle_->Find(l) != nullptr && std::find(classes.begin(), classes.end(), l) == classes.end()) classes.push_back(l);
     std::sort(classes.begin(), classes.end());
     for (int c : classes) {
+      SP_RETURN_IF_ERROR(stop("between class regions"));
       if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end()) continue;
       std::vector<uint8_t> keep(regions->size());
       for (size_t i = 0; i < keep.size(); ++i) keep[i] = regions->data[i] == c;
@@ -228,6 +237,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
       out.confidence = Image<float>();
     }
   } else if (req.want_labels) {
+    SP_RETURN_IF_ERROR(stop("before the label image"));
     t = Now();
     SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(*bundle_, out.detections, frame.intrinsics,
                                                          frame.depth, s.label_tolerance_m));

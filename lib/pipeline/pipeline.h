@@ -6,6 +6,7 @@
 // caller's stack.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -43,6 +44,9 @@ struct PipelineRequest {
   bool want_labels = false;
   uint64_t seed = 0;  ///< 0 = the fixed default seed
   int threads = 1;    ///< data-parallel threads for this request, >= 1
+  /// Checked between stages (and between class regions); when it says true the run stops
+  /// with CANCELLED (the server's deadline / cancellation check). May be empty.
+  std::function<bool()> cancelled;
 
   absl::Status Validate() const;
 };

@@ -44,6 +44,7 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
   RecognitionRequest req = request;
   req.already_explained = &explained;
   for (int round = 0; round < o.max_rounds; ++round) {
+    if (request.cancelled && request.cancelled()) return absl::CancelledError("stopped between registration rounds");
     req.seed = request.seed + static_cast<uint64_t>(round) * 0x9e3779b9ull;
     SP_ASSIGN_OR_RETURN(RecognitionResult r, recognizer.Recognize(scene, req));
     all.stats.samples += r.stats.samples;

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -248,6 +249,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     const int samples = SampleCount(P.size());
     std::vector<std::vector<Hypothesis>> per_thread(req.threads);
     int64_t tested = 0;
+    std::atomic<bool> stop{false};
 #pragma omp parallel num_threads(req.threads) reduction(+ : tested)
     {
       std::vector<int> shell;
@@ -256,6 +258,8 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
       auto& out = per_thread[omp_get_thread_num()];
 #pragma omp for schedule(dynamic, 16)
       for (int s = 0; s < samples; ++s) {
+        if (req.cancelled && (s & 63) == 0 && req.cancelled()) stop.store(true, std::memory_order_relaxed);
+        if (stop.load(std::memory_order_relaxed)) continue;  // an OpenMP loop cannot break
         std::mt19937_64 rng(SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
         const int u = static_cast<int>(rng() % P.size());
         grid.Shell(P[u], d - dtol, d + dtol, &shell);
@@ -293,6 +297,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
         }
       }
     }
+    if (stop.load()) return absl::CancelledError("stopped while sampling");
     result.stats.samples += samples;
     result.stats.hypotheses += tested;
     std::vector<Hypothesis> mine;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -36,6 +37,8 @@ struct RecognitionRequest {
   int threads = 1;              ///< threads for this call, >= 1
   /// Pixels explained by earlier detections (GB / GO rounds); may be null.
   const std::vector<uint8_t>* already_explained = nullptr;
+  /// Polled while sampling (from any thread); true stops the call with CANCELLED. May be empty.
+  std::function<bool()> cancelled;
 };
 
 struct RecognitionStats {

@@ -2,6 +2,9 @@
 
 #include <filesystem>
 
+#include <atomic>
+#include <memory>
+
 #include <gtest/gtest.h>
 
 #include "eval/pose_metric.h"
@@ -119,6 +122,37 @@ TEST_F(PipelineTest, BadRequestsAreInvalidArgument) {
   Frame empty = f.frame;
   std::fill(empty.depth.data.begin(), empty.depth.data.end(), 0.0f);
   EXPECT_EQ(pipeline.Run(empty, PipelineRequest{}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
+  const Pipeline pipeline(*bundle_);
+  const RenderedFrame f = Scene(21);
+  PipelineRequest req;
+  int checks = 0;
+  req.cancelled = [&checks] { return ++checks >= 1; };  // cancelled from the start
+  auto r = pipeline.Run(f.frame, req);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kCancelled);
+  EXPECT_NE(r.status().message().find("after preprocessing"), std::string::npos) << r.status();
+  EXPECT_EQ(checks, 1);  // no stage after the first check ran
+  // Cancelled after the segmentation stage (GS: one region per class, checked between them).
+  checks = 0;
+  req.segmentation = "groundtruth";
+  req.ground_truth_labels = &f.labels;
+  req.cancelled = [&checks] { return ++checks >= 3; };
+  r = pipeline.Run(f.frame, req);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kCancelled);
+  EXPECT_NE(r.status().message().find("between class regions"), std::string::npos) << r.status();
+  // Cancelled inside ObjRecRANSAC's sampling loop (polled every 64 samples, any thread).
+  auto polls = std::make_shared<std::atomic<int>>(0);
+  PipelineRequest ns;
+  ns.threads = 2;
+  ns.cancelled = [polls] { return polls->fetch_add(1) >= 3; };
+  r = pipeline.Run(f.frame, ns);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kCancelled);
+  EXPECT_NE(r.status().message().find("while sampling"), std::string::npos) << r.status();
+  // Never cancelled: the same request completes.
+  req.cancelled = [] { return false; };
+  EXPECT_TRUE(pipeline.Run(f.frame, req).ok());
 }
 
 }  // namespace
