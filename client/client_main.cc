@@ -151,6 +151,18 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   return req;
 }
 
+// Frame i of the source and its encoded request.
+absl::Status ReadRequest(const FrameSource& source, size_t i, const EstimateFlags& f, SourceFrame* frame,
+                         v1::EstimateRequest* request) {
+  auto sf = source.Get(i);
+  if (!sf.ok()) return sf.status();
+  auto req = BuildRequest(sf->frame, f);
+  if (!req.ok()) return req.status();
+  *frame = std::move(*sf);
+  *request = std::move(*req);
+  return absl::OkStatus();
+}
+
 json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
                const std::optional<FrameMatch>& match) {
   json timings = json::object();
@@ -254,40 +266,36 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
   bool evaluated = false;
   FILE* table = f.json ? stderr : stdout;
   for (size_t i = 0; i < source->size(); ++i) {
-    auto sf = source->Get(i);
-    if (!sf.ok()) {
-      std::fprintf(stderr, "%s\n", sf.status().ToString().c_str());
-      return 2;
-    }
-    auto req = BuildRequest(sf->frame, f);
-    if (!req.ok()) {
-      std::fprintf(stderr, "%s\n", req.status().ToString().c_str());
+    SourceFrame sf;
+    v1::EstimateRequest req;
+    if (auto st = ReadRequest(*source, i, f, &sf, &req); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.ToString().c_str());
       return 2;
     }
     grpc::ClientContext ctx;
     SetDeadline(&ctx, c);
     v1::EstimateResponse resp;
     const SteadyTime t0 = Now();
-    const grpc::Status s = stub->Estimate(&ctx, *req, &resp);
+    const grpc::Status s = stub->Estimate(&ctx, req, &resp);
     const double ms = MsSince(t0);
     if (!s.ok()) return Fail(s, "Estimate");
     latencies.push_back(ms);
     std::vector<Detection> dets;
     for (const auto& d : resp.detections()) dets.push_back(DetectionFromProto(d));
     std::optional<FrameMatch> match;
-    if (sf->has_gt && !eval_points.empty()) {
-      match = MatchFrame(dets, sf->gt, eval_points);
+    if (sf.has_gt && !eval_points.empty()) {
+      match = MatchFrame(dets, sf.gt, eval_points);
       pr.Add(*match);
       evaluated = true;
     }
-    if (f.json) std::printf("%s\n", FrameJson(*sf, resp, ms, match).dump().c_str());
+    if (f.json) std::printf("%s\n", FrameJson(sf, resp, ms, match).dump().c_str());
     if (!f.overlay.empty()) {
-      if (auto s = WriteOverlay(f.overlay, source->size() > 1, *sf, dets, match, eval_models); !s.ok()) {
+      if (auto s = WriteOverlay(f.overlay, source->size() > 1, sf, dets, match, eval_models); !s.ok()) {
         std::fprintf(stderr, "overlay: %s\n", s.ToString().c_str());
       }
     }
-    PrintFrameTable(table, *sf, resp, ms, dets, match, eval_models);
-    for (const auto& d : dets) csv_rows.push_back({sf->scene_id, sf->im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    PrintFrameTable(table, sf, resp, ms, dets, match, eval_models);
+    for (const auto& d : dets) csv_rows.push_back({sf.scene_id, sf.im_id, d.object_id, d.score, d.pose, ms / 1e3});
   }
   if (!f.csv.empty()) {
     if (auto s = WriteBopResultsCsv(f.csv, csv_rows); !s.ok()) {
@@ -356,17 +364,12 @@ int RunLoadCommand(const Common& c, const EstimateFlags& f, LoadFlags lf) {
   // Every frame is decoded and encoded once, before anything is timed.
   std::vector<v1::EstimateRequest> requests;
   for (size_t i = 0; i < source->size(); ++i) {
-    auto sf = source->Get(i);
-    if (!sf.ok()) {
-      std::fprintf(stderr, "%s\n", sf.status().ToString().c_str());
+    SourceFrame unused;
+    requests.emplace_back();
+    if (auto st = ReadRequest(*source, i, f, &unused, &requests.back()); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.ToString().c_str());
       return 2;
     }
-    auto req = BuildRequest(sf->frame, f);
-    if (!req.ok()) {
-      std::fprintf(stderr, "%s\n", req.status().ToString().c_str());
-      return 2;
-    }
-    requests.push_back(std::move(*req));
   }
   auto stub = v1::Perception::NewStub(Connect(c));
   std::vector<LoadReport> reports;
