@@ -55,12 +55,21 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();
+  app.set_config("--config", "",
+                 "TOML / INI file of these flags (workers = 2, queue = 16, ...); the command line wins");
+  app.allow_config_extras(false);  // a misspelt key in the file is an error, not ignored
   CLI11_PARSE(app, argc, argv);
 
   auto logger = spdlog::stderr_color_mt("server");
   logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %n: %v");
   spdlog::set_default_logger(logger);
   spdlog::set_level(spdlog::level::from_str(log_level));
+  {  // the effective configuration, defaults included, one flag per line
+    std::string config = app.config_to_str(/*default_also=*/true, /*write_description=*/false);
+    while (!config.empty() && config.back() == '\n') config.pop_back();
+    for (size_t at = 0; (at = config.find('\n', at)) != std::string::npos;) config.replace(at, 1, "; "), at += 2;
+    spdlog::info("configuration: {}", config);
+  }
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   so.threads_per_worker = threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);

@@ -88,6 +88,34 @@ TEST_F(ServerProcessTest, RefusesABrokenBundleNamingTheFile) {
   EXPECT_NE(log.find("obj_000002.ply"), std::string::npos) << log;
 }
 
+TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
+  const fs::path config = *root_ / "server.toml";
+  std::ofstream(config) << "workers = 3\nqueue = 5\nlisten = \"127.0.0.1:0\"\n";
+  const fs::path port_file = *root_ / "config_port";
+  // The command line overrides the file (queue 7, not 5).
+  Child c = Spawn({Binary(), "--config", config.string(), "--models", *bundle_, "--queue", "7", "--port-file",
+                   port_file.string()},
+                  *root_ / "config.log");
+  std::string log;
+  for (int i = 0; i < 300 && log.find("SERVING") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    log = Slurp(c.log);
+  }
+  kill(c.pid, SIGTERM);
+  EXPECT_EQ(Wait(c.pid, 60), 0);
+  log = Slurp(c.log);
+  EXPECT_NE(log.find("configuration: "), std::string::npos) << log;
+  EXPECT_NE(log.find("workers=3"), std::string::npos) << log;
+  EXPECT_NE(log.find("queue=7"), std::string::npos) << log;
+  EXPECT_NE(log.find("SERVING: 3 workers"), std::string::npos) << log;
+  EXPECT_NE(log.find("queue 7"), std::string::npos) << log;
+  // An unknown key in the file is refused.
+  std::ofstream(config) << "wrokers = 3\n";
+  Child bad = Spawn({Binary(), "--config", config.string(), "--models", *bundle_}, *root_ / "bad_config.log");
+  EXPECT_NE(Wait(bad.pid, 60), 0);
+  EXPECT_NE(Slurp(bad.log).find("wrokers"), std::string::npos) << Slurp(bad.log);
+}
+
 TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   const fs::path port_file = *root_ / "port";
   Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
