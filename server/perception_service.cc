@@ -1,6 +1,9 @@
 #include "perception_service.h"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <cstdio>
 
 #include <spdlog/spdlog.h>
 
@@ -36,10 +39,33 @@ std::shared_ptr<const Pipeline> PerceptionService::pipeline() const {
   return draining_ ? nullptr : pipeline_;
 }
 
+namespace {
+
+// The caller's x-request-id when it is usable, else "sp-" and a process-unique number.
+std::string RequestId(const grpc::CallbackServerContext* ctx) {
+  const auto& md = ctx->client_metadata();
+  const auto it = md.find("x-request-id");
+  if (it != md.end() && !it->second.empty() && it->second.size() <= 128) {
+    const std::string id(it->second.data(), it->second.size());
+    if (std::all_of(id.begin(), id.end(), [](char c) { return c > 32 && c < 127; })) return id;
+  }
+  static std::atomic<uint64_t> next{1};
+  static const uint64_t boot = static_cast<uint64_t>(std::chrono::system_clock::now().time_since_epoch().count());
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "sp-%08llx-%llu", static_cast<unsigned long long>(boot & 0xffffffffull),
+                static_cast<unsigned long long>(next.fetch_add(1)));
+  return buf;
+}
+
+}  // namespace
+
 grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContext* ctx,
                                                       const v1::EstimateRequest* request,
                                                       v1::EstimateResponse* response) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  const std::string id = RequestId(ctx);
+  ctx->AddTrailingMetadata("x-request-id", id);
+  response->set_request_id(id);
   std::shared_ptr<const Pipeline> p = pipeline();
   if (p == nullptr) {
     reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE,
@@ -50,6 +76,7 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
     RunEstimate(ctx, request, response, reactor, p, queued);
   });
   if (!admitted) {
+    spdlog::debug("Estimate {} [{}]: refused, queue full", request->frame().frame_id(), id);
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  absl::StrCat("request queue full (", options_.queue_capacity,
                                               " waiting for ", options_.workers, " workers); retry later")));
@@ -74,11 +101,13 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   }
   auto frame = FrameFromProto(request->frame());
   if (!frame.ok()) {
+    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), frame.status().ToString());
     reactor->Finish(ToGrpcStatus(frame.status()));
     return;
   }
   auto options = RequestFromProto(*request);
   if (!options.ok()) {
+    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), options.status().ToString());
     reactor->Finish(ToGrpcStatus(options.status()));
     return;
   }
@@ -88,13 +117,14 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   const double decode_ms = MsSince(start);
   auto result = pipeline->Run(*frame, *options);
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled && !ctx->IsCancelled()) {
-    spdlog::debug("Estimate {}: deadline passed, {}", request->frame().frame_id(), std::string(result.status().message()));
+    spdlog::debug("Estimate {} [{}]: deadline passed, {}", request->frame().frame_id(), response->request_id(),
+                  std::string(result.status().message()));
     reactor->Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                                  absl::StrCat("deadline passed; ", result.status().message(), " after ", MsSince(start), " ms")));
     return;
   }
   if (!result.ok()) {
-    spdlog::debug("Estimate {}: {}", request->frame().frame_id(), result.status().ToString());
+    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), result.status().ToString());
     reactor->Finish(ToGrpcStatus(result.status()));
     return;
   }
@@ -107,8 +137,8 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   ResultToProto(*result, options->want_labels, response);
   response->set_queue_ms(queue_ms);
   response->set_compute_ms(MsSince(start));
-  spdlog::debug("Estimate {}: {} detections, queue {:.1f} ms, compute {:.1f} ms",
-                request->frame().frame_id(), response->detections_size(), queue_ms,
+  spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms",
+                request->frame().frame_id(), response->request_id(), response->detections_size(), queue_ms,
                 response->compute_ms());
   reactor->Finish(grpc::Status::OK);
 }

@@ -131,6 +131,45 @@ TEST_F(ServerTest, EstimateReturnsCorrectPosesWithEchoedIds) {
   for (const char* st : {"decode", "preprocess", "segment", "register", "labels"}) EXPECT_TRUE(stages.count(st)) << st;
 }
 
+TEST_F(ServerTest, RequestIdsComeFromTheCallerOrTheServer) {
+  auto server = StartServer();
+  auto stub = v1::Perception::NewStub(Channel(server->port(), 64));
+  const v1::EstimateRequest req = testing::RequestFor(frame_->frame, "cam0/7");
+  auto call = [&](const char* id, v1::EstimateResponse* resp, std::string* trailer) {
+    grpc::ClientContext ctx;
+    Deadline(&ctx);
+    if (id != nullptr) ctx.AddMetadata("x-request-id", id);
+    const grpc::Status s = stub->Estimate(&ctx, req, resp);
+    const auto& md = ctx.GetServerTrailingMetadata();
+    const auto it = md.find("x-request-id");
+    *trailer = it == md.end() ? "" : std::string(it->second.data(), it->second.size());
+    return s;
+  };
+  v1::EstimateResponse a, b, c;
+  std::string ta, tb, tc;
+  ASSERT_TRUE(call("robot-7/frame-42", &a, &ta).ok());
+  EXPECT_EQ(a.request_id(), "robot-7/frame-42");
+  EXPECT_EQ(ta, "robot-7/frame-42");
+  ASSERT_TRUE(call(nullptr, &b, &tb).ok());
+  ASSERT_TRUE(call("has a space", &c, &tc).ok());  // not usable: the server makes one up
+  EXPECT_EQ(b.request_id().rfind("sp-", 0), 0u) << b.request_id();
+  EXPECT_EQ(c.request_id().rfind("sp-", 0), 0u) << c.request_id();
+  EXPECT_NE(b.request_id(), c.request_id());
+  EXPECT_EQ(tb, b.request_id());
+  // Errors carry it too (trailing metadata; there is no response body).
+  v1::EstimateRequest bad = req;
+  bad.mutable_frame()->mutable_depth_intrinsics()->set_fx(0);
+  v1::EstimateResponse r;
+  std::string tr;
+  grpc::ClientContext ctx;
+  Deadline(&ctx);
+  ctx.AddMetadata("x-request-id", "bad-1");
+  EXPECT_EQ(stub->Estimate(&ctx, bad, &r).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  const auto& md = ctx.GetServerTrailingMetadata();
+  ASSERT_NE(md.find("x-request-id"), md.end());
+  EXPECT_EQ(std::string(md.find("x-request-id")->second.data(), md.find("x-request-id")->second.size()), "bad-1");
+}
+
 TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
   auto server = StartServer();
   const v1::EstimateRequest good = testing::RequestFor(frame_->frame, "good");
