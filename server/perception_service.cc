@@ -41,6 +41,14 @@ std::shared_ptr<const Pipeline> PerceptionService::pipeline() const {
 
 namespace {
 
+const char* StatusCodeName(int code) {
+  static const char* const kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
+                                       "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
+                                       "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
+                                       "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
+  return code >= 0 && code < 17 ? kNames[code] : "UNKNOWN";
+}
+
 // The caller's x-request-id when it is usable, else "sp-" and a process-unique number.
 std::string RequestId(const grpc::CallbackServerContext* ctx) {
   const auto& md = ctx->client_metadata();
@@ -59,6 +67,36 @@ std::string RequestId(const grpc::CallbackServerContext* ctx) {
 
 }  // namespace
 
+void PerceptionService::Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status, double compute_ms) const {
+  {
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    ++period_codes_[status.error_code()];
+    if (status.ok() && compute_ms >= 0) period_compute_ms_.push_back(compute_ms);
+  }
+  reactor->Finish(status);
+}
+
+std::string PerceptionService::TakeSummary() {
+  std::map<int, int64_t> codes;
+  std::vector<double> compute;
+  {
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    codes.swap(period_codes_);
+    compute.swap(period_compute_ms_);
+  }
+  int64_t total = 0;
+  std::string by_code;
+  for (const auto& [code, n] : codes) {
+    total += n;
+    absl::StrAppend(&by_code, by_code.empty() ? "" : ", ", StatusCodeName(code), " ", n);
+  }
+  std::sort(compute.begin(), compute.end());
+  auto q = [&](double p) { return compute.empty() ? 0.0 : compute[std::min(compute.size() - 1, size_t(p * compute.size()))]; };
+  return absl::StrCat(total, " Estimate calls", by_code.empty() ? "" : " (" + by_code + ")", "; compute p50 ",
+                      absl::SixDigits(q(0.5)), " ms, p99 ", absl::SixDigits(q(0.99)), " ms; queue ", pool_.queued(),
+                      " / ", options_.queue_capacity);
+}
+
 grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContext* ctx,
                                                       const v1::EstimateRequest* request,
                                                       v1::EstimateResponse* response) {
@@ -68,7 +106,7 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
   response->set_request_id(id);
   std::shared_ptr<const Pipeline> p = pipeline();
   if (p == nullptr) {
-    reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+    Finish(reactor, grpc::Status(grpc::StatusCode::UNAVAILABLE,
                                  "the model bundle is not loaded yet, or the server is draining"));
     return reactor;
   }
@@ -77,7 +115,7 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
   });
   if (!admitted) {
     spdlog::debug("Estimate {} [{}]: refused, queue full", request->frame().frame_id(), id);
-    reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+    Finish(reactor, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  absl::StrCat("request queue full (", options_.queue_capacity,
                                               " waiting for ", options_.workers, " workers); retry later")));
   }
@@ -91,24 +129,24 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
   if (ctx->IsCancelled()) {
-    reactor->Finish(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled while queued"));
+    Finish(reactor, grpc::Status(grpc::StatusCode::CANCELLED, "cancelled while queued"));
     return;
   }
   if (ctx->deadline() < std::chrono::system_clock::now()) {
-    reactor->Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+    Finish(reactor, grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                                  absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run")));
     return;
   }
   auto frame = FrameFromProto(request->frame());
   if (!frame.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), frame.status().ToString());
-    reactor->Finish(ToGrpcStatus(frame.status()));
+    Finish(reactor, ToGrpcStatus(frame.status()));
     return;
   }
   auto options = RequestFromProto(*request);
   if (!options.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), options.status().ToString());
-    reactor->Finish(ToGrpcStatus(options.status()));
+    Finish(reactor, ToGrpcStatus(options.status()));
     return;
   }
   options->threads = options_.threads_per_worker;
@@ -119,13 +157,13 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled && !ctx->IsCancelled()) {
     spdlog::debug("Estimate {} [{}]: deadline passed, {}", request->frame().frame_id(), response->request_id(),
                   std::string(result.status().message()));
-    reactor->Finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+    Finish(reactor, grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                                  absl::StrCat("deadline passed; ", result.status().message(), " after ", MsSince(start), " ms")));
     return;
   }
   if (!result.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), result.status().ToString());
-    reactor->Finish(ToGrpcStatus(result.status()));
+    Finish(reactor, ToGrpcStatus(result.status()));
     return;
   }
   response->set_frame_id(request->frame().frame_id());
@@ -140,7 +178,7 @@ void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::
   spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms",
                 request->frame().frame_id(), response->request_id(), response->detections_size(), queue_ms,
                 response->compute_ms());
-  reactor->Finish(grpc::Status::OK);
+  Finish(reactor, grpc::Status::OK, response->compute_ms());
 }
 
 grpc::ServerUnaryReactor* PerceptionService::ListObjects(grpc::CallbackServerContext* ctx,

@@ -3,9 +3,11 @@
 // runs the pipeline and finishes the call. ListObjects / GetServerInfo only read the bundle.
 #pragma once
 
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "pipeline/pipeline.h"
 #include "scenepose/v1/perception.grpc.pb.h"
@@ -30,6 +32,9 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   void SetBundle(std::shared_ptr<const ModelBundle> bundle);
   /// Stops admitting work (UNAVAILABLE), finishes what is queued, joins the workers.
   void Drain();
+  /// One line about the Estimate calls answered since the last call (counts by status,
+  /// compute p50 / p99 of the OK ones, the queue now), and starts a new period.
+  std::string TakeSummary();
 
   grpc::ServerUnaryReactor* Estimate(grpc::CallbackServerContext* ctx,
                                      const ::scenepose::v1::EstimateRequest* request,
@@ -48,7 +53,13 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
                    const std::shared_ptr<const Pipeline>& pipeline,
                    WorkerPool::Clock::duration queued) const;
 
+  /// Records the answer for the summary, then finishes the call.
+  void Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status, double compute_ms = -1.0) const;
+
   ServiceOptions options_;
+  mutable std::mutex stats_mu_;
+  mutable std::map<int, int64_t> period_codes_;    // gRPC status code -> answers this period
+  mutable std::vector<double> period_compute_ms_;  // OK answers this period
   mutable std::mutex mu_;
   std::shared_ptr<const Pipeline> pipeline_;
   bool draining_ = false;

@@ -1,7 +1,9 @@
 // scenepose-server: loads a model bundle once and serves scenepose.v1.Perception, the
 // standard grpc.health.v1.Health service and server reflection. Health reports NOT_SERVING
 // until the bundle is loaded. SIGINT / SIGTERM drain in-flight work and exit 0.
+#include <condition_variable>
 #include <csignal>
+#include <mutex>
 #include <fstream>
 #include <thread>
 
@@ -51,6 +53,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--drain-seconds", drain_s, "on SIGINT/SIGTERM, wait this long for in-flight work")
       ->capture_default_str();
+  double summary_s = 60.0;
+  app.add_option("--summary-seconds", summary_s, "log one info line about the calls of each period; 0 = off")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
   app.add_flag("--enable-pcl", enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
@@ -95,8 +101,27 @@ int main(int argc, char** argv) {
   spdlog::info("SERVING: {} workers x {} threads, queue {}, max message {} MiB", so.workers,
                so.threads_per_worker, so.queue_capacity, max_message_mb);
 
+  std::mutex summary_mu;
+  std::condition_variable summary_cv;
+  bool stopping = false;
+  std::thread summary;
+  if (summary_s > 0) {
+    summary = std::thread([&] {
+      const auto period = std::chrono::milliseconds(static_cast<int64_t>(summary_s * 1000));
+      std::unique_lock<std::mutex> lock(summary_mu);
+      while (!summary_cv.wait_for(lock, period, [&] { return stopping; })) {
+        spdlog::info("last {} s: {}", summary_s, (*runner)->service().TakeSummary());
+      }
+    });
+  }
   int sig = 0;
   sigwait(&stop_signals, &sig);
+  {
+    std::lock_guard<std::mutex> lock(summary_mu);
+    stopping = true;
+  }
+  summary_cv.notify_all();
+  if (summary.joinable()) summary.join();
   spdlog::info("signal {}: draining (up to {:.0f} s)", sig, drain_s);
   (*runner)->Shutdown(std::chrono::system_clock::now() +
                       std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));

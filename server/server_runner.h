@@ -26,6 +26,7 @@ class ServerRunner {
   ~ServerRunner();
 
   int port() const { return port_; }
+  PerceptionService& service() { return *service_; }
   /// Loads and validates the bundle, then reports SERVING. On error stays NOT_SERVING.
   absl::Status LoadBundle(const std::string& dir, const BundleLoadOptions& options);
   void SetBundle(std::shared_ptr<const ModelBundle> bundle);

@@ -94,10 +94,10 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   const fs::path port_file = *root_ / "config_port";
   // The command line overrides the file (queue 7, not 5).
   Child c = Spawn({Binary(), "--config", config.string(), "--models", *bundle_, "--queue", "7", "--port-file",
-                   port_file.string()},
+                   port_file.string(), "--summary-seconds", "0.5"},
                   *root_ / "config.log");
   std::string log;
-  for (int i = 0; i < 300 && log.find("SERVING") == std::string::npos; ++i) {
+  for (int i = 0; i < 300 && log.find("Estimate calls") == std::string::npos; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     log = Slurp(c.log);
   }
@@ -109,6 +109,8 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   EXPECT_NE(log.find("queue=7"), std::string::npos) << log;
   EXPECT_NE(log.find("SERVING: 3 workers"), std::string::npos) << log;
   EXPECT_NE(log.find("queue 7"), std::string::npos) << log;
+  // The periodic summary line (no calls in this period).
+  EXPECT_NE(log.find("last 0.5 s: 0 Estimate calls; compute p50 0 ms, p99 0 ms; queue 0 / 7"), std::string::npos) << log;
   // An unknown key in the file is refused.
   std::ofstream(config) << "wrokers = 3\n";
   Child bad = Spawn({Binary(), "--config", config.string(), "--models", *bundle_}, *root_ / "bad_config.log");

@@ -168,6 +168,10 @@ TEST_F(ServerTest, RequestIdsComeFromTheCallerOrTheServer) {
   const auto& md = ctx.GetServerTrailingMetadata();
   ASSERT_NE(md.find("x-request-id"), md.end());
   EXPECT_EQ(std::string(md.find("x-request-id")->second.data(), md.find("x-request-id")->second.size()), "bad-1");
+  // The periodic summary counts these four calls by status, then starts over.
+  const std::string summary = server->service().TakeSummary();
+  EXPECT_EQ(summary.rfind("4 Estimate calls (OK 3, INVALID_ARGUMENT 1); compute p50 ", 0), 0u) << summary;
+  EXPECT_EQ(server->service().TakeSummary().rfind("0 Estimate calls;", 0), 0u);
 }
 
 TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
