@@ -1,6 +1,7 @@
 // scenepose-server: loads a model bundle once and serves scenepose.v1.Perception, the
 // standard grpc.health.v1.Health service and server reflection. Health reports NOT_SERVING
-// until the bundle is loaded. SIGINT / SIGTERM drain in-flight work and exit 0.
+// until the bundle is loaded. SIGINT / SIGTERM drain in-flight work and exit 0; SIGHUP reloads
+// the bundle folder without dropping a request.
 #include <condition_variable>
 #include <csignal>
 #include <mutex>
@@ -25,6 +26,7 @@ int main(int argc, char** argv) {
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGHUP);  // reload the bundle
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   CLI::App app{"scenepose-server: 6-DoF object poses from RGB-D frames over gRPC"};
@@ -115,7 +117,17 @@ int main(int argc, char** argv) {
     });
   }
   int sig = 0;
-  sigwait(&stop_signals, &sig);
+  for (;;) {
+    sigwait(&stop_signals, &sig);
+    if (sig != SIGHUP) break;
+    // Hot reload: the new bundle is loaded beside the old one and swapped in between
+    // requests; calls already running finish on the bundle they started with. A bundle that
+    // does not load leaves the old one serving.
+    spdlog::info("SIGHUP: reloading {}", models);
+    if (auto s = (*runner)->LoadBundle(models, lo); !s.ok()) {
+      spdlog::error("reload refused, still serving the previous bundle: {}", s.ToString());
+    }
+  }
   {
     std::lock_guard<std::mutex> lock(summary_mu);
     stopping = true;

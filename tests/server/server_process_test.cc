@@ -118,6 +118,65 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   EXPECT_NE(Slurp(bad.log).find("wrokers"), std::string::npos) << Slurp(bad.log);
 }
 
+TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIsBroken) {
+  const fs::path copy = *root_ / "reload_bundle";
+  fs::remove_all(copy);
+  fs::copy(*bundle_, copy, fs::copy_options::recursive);
+  const fs::path port_file = *root_ / "reload_port";
+  Child c = Spawn({Binary(), "--models", copy.string(), "--listen", "127.0.0.1:0", "--port-file", port_file.string()},
+                  *root_ / "reload.log");
+  int port = 0;
+  for (int i = 0; i < 300 && port == 0; ++i) {
+    std::ifstream(port_file) >> port;
+    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_GT(port, 0) << Slurp(c.log);
+  auto stub = v1::Perception::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
+                                                          grpc::InsecureChannelCredentials()));
+  auto version = [&]() {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    v1::ServerInfo info;
+    return stub->GetServerInfo(&ctx, {}, &info).ok() ? info.bundle_version() : std::string();
+  };
+  auto wait_for = [&](const std::string& want) {
+    for (int i = 0; i < 300; ++i) {
+      if (version() == want) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return false;
+  };
+  auto set_manifest = [&](const std::string& from, const std::string& to) {
+    std::ifstream in(copy / "manifest.json");
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    const auto at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+    std::ofstream(copy / "manifest.json") << text;
+  };
+  std::string v1_version;
+  for (int i = 0; i < 300 && v1_version.empty(); ++i) {
+    v1_version = version();
+    if (v1_version.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_FALSE(v1_version.empty()) << Slurp(c.log);
+  set_manifest("\"version\": \"" + v1_version + "\"", "\"version\": \"reloaded-2\"");
+  kill(c.pid, SIGHUP);
+  EXPECT_TRUE(wait_for("reloaded-2")) << Slurp(c.log);
+  // A broken bundle is refused and the one serving stays.
+  set_manifest("\"objects\"", "\"objcets\"");
+  kill(c.pid, SIGHUP);
+  std::string log;
+  for (int i = 0; i < 300 && log.find("reload refused") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    log = Slurp(c.log);
+  }
+  EXPECT_NE(log.find("reload refused, still serving the previous bundle"), std::string::npos) << log;
+  EXPECT_EQ(version(), "reloaded-2");
+  kill(c.pid, SIGTERM);
+  EXPECT_EQ(Wait(c.pid, 60), 0);
+}
+
 TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   const fs::path port_file = *root_ / "port";
   Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
