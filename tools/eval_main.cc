@@ -62,8 +62,10 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
                   r.segmentation_mb_median, r.segmentation_mb_max, r.integral_mb_median, r.integral_mb_max);
     }
   }
-  std::printf("\ntrue positives: translation error %.2f cm, fit error %.2f cm (mean); pose hypotheses %.1f per frame\n",
+  std::printf("\ntrue positives: translation error %.2f cm, fit error %.2f cm (mean); pose hypotheses %.1f per frame",
               r.translation_error_cm, r.fit_error_cm, r.hypotheses_per_frame);
+  if (r.hypotheses_per_accepted_cluster > 0) std::printf(", %.2f per accepted cluster", r.hypotheses_per_accepted_cluster);
+  std::printf("\n");
   std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
   for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
   std::printf("\n");

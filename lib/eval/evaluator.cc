@@ -143,7 +143,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
   std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
-  double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0;
+  double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
   int64_t tp_total = 0, frame_runs = 0;
   for (int t = 0; t < o.trials; ++t) {
     PrecisionRecall pr;
@@ -222,6 +222,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
         ++tp_total;
       }
       hyp_sum += static_cast<double>(r.stats.hypotheses);
+      hyp_accepted_sum += static_cast<double>(r.stats.hypotheses_on_accepted);
+      accepted_sum += static_cast<double>(r.stats.accepted);
       ++frame_runs;
       add_hits += AddHits(r.detections, gt, models, sparse, o.add_fraction);
       // Per object: predictions and ground truth of that object only.
@@ -255,6 +257,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
   rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
   rep.hypotheses_per_frame = frame_runs > 0 ? hyp_sum / frame_runs : 0.0;
+  rep.hypotheses_per_accepted_cluster = accepted_sum > 0 && hyp_accepted_sum > 0 ? hyp_accepted_sum / accepted_sum : 0.0;
   rep.precision = Stats(precision);
   rep.recall = Stats(recall);
   rep.f1 = Stats(f1);
@@ -288,7 +291,8 @@ std::string EvaluationReport::ToJson() const {
             {"stages_ms", stages_ms}, {"tp_per_trial", tp_per_trial},
             {"predictions_per_trial", predictions_per_trial},
             {"translation_error_cm", translation_error_cm}, {"fit_error_cm", fit_error_cm},
-            {"hypotheses_per_frame", hypotheses_per_frame}};
+            {"hypotheses_per_frame", hypotheses_per_frame},
+            {"hypotheses_per_accepted_cluster", hypotheses_per_accepted_cluster}};
   json per = json::object();
   for (const auto& [id, o] : per_object) {
     per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"precision", ms(o.precision)},

@@ -67,6 +67,8 @@ struct EvaluationReport {
   double translation_error_cm = 0.0, fit_error_cm = 0.0;
   /// Mean over frames of RecognitionStats::hypotheses (textured: SORSAC / RANSAC 4-point poses).
   double hypotheses_per_frame = 0.0;
+  /// textured: 4-point poses per cluster that gave a pose (0 for the other pipelines).
+  double hypotheses_per_accepted_cluster = 0.0;
   double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
   std::map<std::string, double> stages_ms;  ///< median per stage
   std::map<int, ObjectReport> per_object;

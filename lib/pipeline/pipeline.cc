@@ -75,6 +75,7 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
   out.stats.samples = r.matches;
   out.stats.hypotheses = r.iterations;
   out.stats.accepted = r.hypotheses;
+  out.stats.hypotheses_on_accepted = r.iterations_accepted;
   std::map<int, int> per_object;
   for (auto& d : r.detections) {
     if (d.score < req.score_threshold) continue;

@@ -46,6 +46,9 @@ struct RecognitionStats {
   int64_t hypotheses = 0;   ///< pose hypotheses tested
   int64_t accepted = 0;     ///< hypotheses passing the acceptance test
   int rounds = 0;           ///< GB / GO rounds run, the last one finding nothing new (B: 0)
+  /// textured: of `hypotheses` (SORSAC / RANSAC 4-point poses), those spent on clusters that
+  /// gave a pose; `accepted` counts those clusters.
+  int64_t hypotheses_on_accepted = 0;
   double ms = 0.0;
 };
 

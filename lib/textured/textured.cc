@@ -271,12 +271,6 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
 // ---------------------------------------------------------------------------------------------
 // Eq. 1 mask.
 
-absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const Frame& frame, const SupportPlaneOptions& o, bool* found) {
-  SP_RETURN_IF_ERROR(o.Validate());
-  SP_ASSIGN_OR_RETURN(OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
-  return SupportPlaneMask(cloud, o, found);
-}
-
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
                                                       bool* found) {
   std::vector<Vec3f> pts;

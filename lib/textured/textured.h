@@ -183,11 +183,9 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
                                                   std::vector<HypothesisPoints> pairs, const TexturedModel& model,
                                                   const TexturedOptions& o);
 
-/// Eq. 1 support-plane mask: pixels with depth more than v_tau above the dominant plane (all
-/// pixels with depth when no plane is found).
-absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const Frame& frame, const SupportPlaneOptions& o, bool* found);
 struct OrganizedCloud;
-/// The same on a frame already back-projected.
+/// Eq. 1 support-plane mask of a back-projected frame: pixels with depth more than v_tau
+/// above the dominant plane (all pixels with depth when no plane is found).
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
                                                       bool* found);
 
