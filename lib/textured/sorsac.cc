@@ -49,7 +49,7 @@ namespace {
 // Points bucketed by cells of one bandwidth: a ball of that radius touches 27 cells.
 class CellGrid {
  public:
-  CellGrid(const std::vector<Vec3f>& p, double cell) : points_(p), inv_(1.0 / cell) {
+  CellGrid(const std::vector<Vec3f>& p, double cell) : inv_(1.0 / cell) {
     for (size_t i = 0; i < p.size(); ++i) cells_[Key(p[i])].push_back(static_cast<int>(i));
   }
   template <class F>
@@ -73,7 +73,6 @@ class CellGrid {
     return (int64_t(c.x() & 0x1fffff) << 42) | (int64_t(c.y() & 0x1fffff) << 21) | int64_t(c.z() & 0x1fffff);
   }
   int64_t Key(const Vec3f& p) const { return Pack(Cell(p.cast<double>())); }
-  const std::vector<Vec3f>& points_;
   double inv_;
   std::unordered_map<int64_t, std::vector<int>> cells_;
 };
