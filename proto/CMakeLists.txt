@@ -6,7 +6,7 @@ file(MAKE_DIRECTORY ${GEN_DIR} ${PY_DIR})
 get_target_property(GRPC_CPP_PLUGIN gRPC::grpc_cpp_plugin LOCATION)
 find_program(GRPC_PYTHON_PLUGIN grpc_python_plugin REQUIRED)
 
-set(PROTOS scenepose/v1/perception grpc/health/v1/health)
+set(PROTOS scenepose/v1/perception grpc/health/v1/health google/rpc/status google/rpc/error_details)
 set(GEN_SRCS)
 set(PY_OUTS)
 foreach(p ${PROTOS})
@@ -22,8 +22,9 @@ foreach(p ${PROTOS})
   list(APPEND GEN_SRCS ${cc})
   # Python stubs for the Python client and its integration test (grpcio from Debian;
   # Debian's grpc-tools is years old, so protoc runs with grpc_python_plugin). The health
-  # stubs are C++ only: a generated Python 'grpc.health' package would shadow grpcio.
-  if(p MATCHES "^grpc/")
+  # and google.rpc stubs are C++ only: generated Python 'grpc.health' / 'google' packages
+  # would shadow grpcio's and protobuf's.
+  if(p MATCHES "^(grpc|google)/")
     continue()
   endif()
   set(py ${PY_DIR}/${p}_pb2.py ${PY_DIR}/${p}_pb2_grpc.py)

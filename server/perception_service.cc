@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "convert.h"
+#include "error_details.h"
 #include "core/timing.h"
 
 namespace scenepose {
@@ -20,10 +21,22 @@ PerceptionService::PerceptionService(ServiceOptions options)
 
 PerceptionService::~PerceptionService() { Drain(); }
 
-void PerceptionService::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
+int PerceptionService::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
   auto p = std::make_shared<const Pipeline>(std::move(bundle));
+  const ModelBundle& b = p->bundle();
+  int generation;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    pipeline_ = p;
+    generation = ++generation_;
+  }
+  metrics_.SetBundle(b.id(), b.version(), generation);
+  return generation;
+}
+
+int PerceptionService::bundle_generation() const {
   std::lock_guard<std::mutex> lock(mu_);
-  pipeline_ = std::move(p);
+  return generation_;
 }
 
 void PerceptionService::Drain() {
@@ -40,14 +53,6 @@ std::shared_ptr<const Pipeline> PerceptionService::pipeline() const {
 }
 
 namespace {
-
-const char* StatusCodeName(int code) {
-  static const char* const kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
-                                       "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
-  return code >= 0 && code < 17 ? kNames[code] : "UNKNOWN";
-}
 
 // The caller's x-request-id when it is usable, else "sp-" and a process-unique number.
 std::string RequestId(const grpc::CallbackServerContext* ctx) {
@@ -67,12 +72,43 @@ std::string RequestId(const grpc::CallbackServerContext* ctx) {
 
 }  // namespace
 
-void PerceptionService::Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status, double compute_ms) const {
+grpc::Status PerceptionService::Authenticate(const grpc::CallbackServerContext* ctx, const std::string& token) const {
+  if (options_.auth_token.empty()) return grpc::Status::OK;
+  const auto& md = ctx->client_metadata();
+  const auto it = md.find("authorization");
+  if (it == md.end()) {
+    return RichStatus(grpc::StatusCode::UNAUTHENTICATED, "this server needs \"authorization: Bearer <token>\" metadata",
+                      {"MISSING_TOKEN", {}, -1, ""});
+  }
+  // Constant time in the length of the expected value, so the comparison leaks nothing.
+  const std::string expected = "Bearer " + token;
+  const std::string_view got(it->second.data(), it->second.size());
+  unsigned char diff = got.size() == expected.size() ? 0 : 1;
+  for (size_t i = 0; i < expected.size(); ++i) diff |= expected[i] ^ (i < got.size() ? got[i] : 0);
+  if (diff != 0) return RichStatus(grpc::StatusCode::UNAUTHENTICATED, "bearer token not accepted", {"BAD_TOKEN", {}, -1, ""});
+  return grpc::Status::OK;
+}
+
+void PerceptionService::Record(const char* method, const grpc::Status& status, const v1::EstimateResponse* response) const {
+  metrics_.Answered(method, status.error_code());
+  const bool computed = status.ok() && response != nullptr;
   {
     std::lock_guard<std::mutex> lock(stats_mu_);
     ++period_codes_[status.error_code()];
-    if (status.ok() && compute_ms >= 0) period_compute_ms_.push_back(compute_ms);
+    if (computed) period_compute_ms_.push_back(response->compute_ms());
   }
+  if (computed) {
+    metrics_.Timed(response->queue_ms(), response->compute_ms());
+    for (const auto& t : response->timings()) metrics_.Stage(t.stage(), t.ms());
+    const double mean = typical_compute_ms_.load();
+    typical_compute_ms_.store(0.9 * mean + 0.1 * response->compute_ms());
+  }
+  metrics_.SetQueueDepth(pool_.queued());
+}
+
+void PerceptionService::Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status,
+                               const v1::EstimateResponse* response) const {
+  Record("Estimate", status, response);
   reactor->Finish(status);
 }
 
@@ -88,13 +124,26 @@ std::string PerceptionService::TakeSummary() {
   std::string by_code;
   for (const auto& [code, n] : codes) {
     total += n;
-    absl::StrAppend(&by_code, by_code.empty() ? "" : ", ", StatusCodeName(code), " ", n);
+    absl::StrAppend(&by_code, by_code.empty() ? "" : ", ", CodeName(code), " ", n);
   }
   std::sort(compute.begin(), compute.end());
   auto q = [&](double p) { return compute.empty() ? 0.0 : compute[std::min(compute.size() - 1, size_t(p * compute.size()))]; };
-  return absl::StrCat(total, " Estimate calls", by_code.empty() ? "" : " (" + by_code + ")", "; compute p50 ",
-                      absl::SixDigits(q(0.5)), " ms, p99 ", absl::SixDigits(q(0.99)), " ms; queue ", pool_.queued(),
-                      " / ", options_.queue_capacity);
+  return absl::StrCat(total, " Estimate calls / stream frames", by_code.empty() ? "" : " (" + by_code + ")",
+                      "; compute p50 ", absl::SixDigits(q(0.5)), " ms, p99 ", absl::SixDigits(q(0.99)), " ms; queue ",
+                      pool_.queued(), " / ", options_.queue_capacity);
+}
+
+grpc::Status PerceptionService::NotLoaded(const std::string& request_id) const {
+  return RichStatus(grpc::StatusCode::UNAVAILABLE, "the model bundle is not loaded yet, or the server is draining",
+                    {"BUNDLE_NOT_LOADED", {{"request_id", request_id}}, 1000.0, ""});
+}
+
+grpc::Status PerceptionService::QueueFull(const std::string& request_id, const std::string& frame_id) const {
+  // A retry can succeed once a worker has finished one request: suggest a typical compute time.
+  return RichStatus(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                    absl::StrCat("request queue full (", options_.queue_capacity, " waiting for ", options_.workers,
+                                 " workers); retry later"),
+                    {"QUEUE_FULL", {{"request_id", request_id}, {"frame_id", frame_id}}, typical_compute_ms_.load(), ""});
 }
 
 grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContext* ctx,
@@ -104,90 +153,311 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
   const std::string id = RequestId(ctx);
   ctx->AddTrailingMetadata("x-request-id", id);
   response->set_request_id(id);
+  if (grpc::Status auth = Authenticate(ctx, options_.auth_token); !auth.ok()) {
+    spdlog::debug("Estimate [{}]: {}", id, auth.error_message());
+    Finish(reactor, auth);
+    return reactor;
+  }
   std::shared_ptr<const Pipeline> p = pipeline();
   if (p == nullptr) {
-    Finish(reactor, grpc::Status(grpc::StatusCode::UNAVAILABLE,
-                                 "the model bundle is not loaded yet, or the server is draining"));
+    Finish(reactor, NotLoaded(id));
     return reactor;
   }
   const bool admitted = pool_.TrySubmit([this, ctx, request, response, reactor, p](auto queued) {
-    RunEstimate(ctx, request, response, reactor, p, queued);
+    metrics_.AddInFlight(1);
+    const grpc::Status status = Compute(ctx, *request, response, *p, queued);
+    metrics_.AddInFlight(-1);
+    Finish(reactor, status, response);
   });
   if (!admitted) {
     spdlog::debug("Estimate {} [{}]: refused, queue full", request->frame().frame_id(), id);
-    Finish(reactor, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                 absl::StrCat("request queue full (", options_.queue_capacity,
-                                              " waiting for ", options_.workers, " workers); retry later")));
+    Finish(reactor, QueueFull(id, request->frame().frame_id()));
   }
+  metrics_.SetQueueDepth(pool_.queued());
   return reactor;
 }
 
-void PerceptionService::RunEstimate(grpc::CallbackServerContext* ctx, const v1::EstimateRequest* request,
-                                    v1::EstimateResponse* response, grpc::ServerUnaryReactor* reactor,
-                                    const std::shared_ptr<const Pipeline>& pipeline,
-                                    WorkerPool::Clock::duration queued) const {
+grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
+                                        v1::EstimateResponse* response, const Pipeline& pipeline,
+                                        WorkerPool::Clock::duration queued) const {
   const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
-  if (ctx->IsCancelled()) {
-    Finish(reactor, grpc::Status(grpc::StatusCode::CANCELLED, "cancelled while queued"));
-    return;
-  }
+  const std::string& frame_id = request.frame().frame_id();
+  const std::string& id = response->request_id();
+  auto details = [&](const char* reason, std::string field = "") {
+    return ErrorDetails{reason, {{"request_id", id}, {"frame_id", frame_id}}, -1, std::move(field)};
+  };
+  if (ctx->IsCancelled()) return RichStatus(grpc::StatusCode::CANCELLED, "cancelled while queued", details("CANCELLED"));
   if (ctx->deadline() < std::chrono::system_clock::now()) {
-    Finish(reactor, grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
-                                 absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run")));
-    return;
+    return RichStatus(grpc::StatusCode::DEADLINE_EXCEEDED,
+                      absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
+                      details("DEADLINE_IN_QUEUE"));
   }
-  auto frame = FrameFromProto(request->frame());
+  auto frame = FrameFromProto(request.frame());
   if (!frame.ok()) {
-    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), frame.status().ToString());
-    Finish(reactor, ToGrpcStatus(frame.status()));
-    return;
+    spdlog::debug("Estimate {} [{}]: {}", frame_id, id, frame.status().ToString());
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT, std::string(frame.status().message()),
+                      details("INVALID_FRAME", "frame"));
   }
-  auto options = RequestFromProto(*request);
+  auto options = RequestFromProto(request);
   if (!options.ok()) {
-    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), options.status().ToString());
-    Finish(reactor, ToGrpcStatus(options.status()));
-    return;
+    spdlog::debug("Estimate {} [{}]: {}", frame_id, id, options.status().ToString());
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT, std::string(options.status().message()),
+                      details("INVALID_OPTIONS", "options"));
   }
   options->threads = options_.threads_per_worker;
   // A cancelled or expired call stops at the next stage boundary and frees this worker.
   options->cancelled = [ctx] { return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now(); };
   const double decode_ms = MsSince(start);
-  auto result = pipeline->Run(*frame, *options);
-  if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled && !ctx->IsCancelled()) {
-    spdlog::debug("Estimate {} [{}]: deadline passed, {}", request->frame().frame_id(), response->request_id(),
+  auto result = pipeline.Run(*frame, *options);
+  if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
+    const bool expired = !ctx->IsCancelled();
+    spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id, expired ? "deadline passed" : "cancelled",
                   std::string(result.status().message()));
-    Finish(reactor, grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
-                                 absl::StrCat("deadline passed; ", result.status().message(), " after ", MsSince(start), " ms")));
-    return;
+    auto d = details(expired ? "DEADLINE_IN_PIPELINE" : "CANCELLED");
+    d.metadata["stage"] = std::string(result.status().message());
+    return RichStatus(expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED,
+                      absl::StrCat(expired ? "deadline passed; " : "cancelled; ", result.status().message(), " after ",
+                                   MsSince(start), " ms"),
+                      d);
   }
   if (!result.ok()) {
-    spdlog::debug("Estimate {} [{}]: {}", request->frame().frame_id(), response->request_id(), result.status().ToString());
-    Finish(reactor, ToGrpcStatus(result.status()));
-    return;
+    spdlog::debug("Estimate {} [{}]: {}", frame_id, id, result.status().ToString());
+    const grpc::StatusCode code = static_cast<grpc::StatusCode>(static_cast<int>(result.status().code()));
+    const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
+    return RichStatus(code, std::string(result.status().message()),
+                      details(bad_request ? "INVALID_REQUEST" : CodeName(code), bad_request ? "request" : ""));
   }
-  response->set_frame_id(request->frame().frame_id());
-  *response->mutable_timestamp() = request->frame().timestamp();
-  response->set_bundle_id(pipeline->bundle().id());
+  response->set_frame_id(frame_id);
+  *response->mutable_timestamp() = request.frame().timestamp();
+  response->set_bundle_id(pipeline.bundle().id());
   auto* decode = response->add_timings();
   decode->set_stage("decode");
   decode->set_ms(decode_ms);
   ResultToProto(*result, options->want_labels, response);
   response->set_queue_ms(queue_ms);
   response->set_compute_ms(MsSince(start));
-  spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms",
-                request->frame().frame_id(), response->request_id(), response->detections_size(), queue_ms,
-                response->compute_ms());
-  Finish(reactor, grpc::Status::OK, response->compute_ms());
+  spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms", frame_id, id,
+                response->detections_size(), queue_ms, response->compute_ms());
+  return grpc::Status::OK;
+}
+
+// One StreamEstimate call. Frames are numbered as they arrive; at most `limit` of them are on
+// the worker pool at once. A frame that arrives while the stream is at its limit waits in
+// `pending_`: reading stops until it is submitted (gRPC's flow control then holds the sender
+// back), unless it asked for newest_only, in which case reading goes on and a newer frame
+// replaces it (the older one is answered SKIPPED). Answers are kept by number and written one
+// at a time in arrival order. The call finishes once the client has closed its side (or gone)
+// and every frame is answered and written; finishing waits for the frames on the pool, so
+// no worker ever touches a reactor that gRPC has released.
+class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse> {
+ public:
+  EstimateStream(PerceptionService* service, grpc::CallbackServerContext* ctx)
+      : service_(service), ctx_(ctx), id_(RequestId(ctx)), limit_(std::max(1, service->options_.workers)) {
+    ctx->AddTrailingMetadata("x-request-id", id_);
+    if (grpc::Status auth = service_->Authenticate(ctx, service_->options_.auth_token); !auth.ok()) {
+      service_->Record("StreamEstimate", auth);
+      Finish(auth);
+      return;
+    }
+    if (service_->pipeline() == nullptr) {
+      const grpc::Status s = service_->NotLoaded(id_);
+      service_->Record("StreamEstimate", s);
+      Finish(s);
+      return;
+    }
+    spdlog::debug("StreamEstimate [{}]: opened", id_);
+    reading_ = true;
+    StartRead(&incoming_);
+  }
+
+  void OnReadDone(bool ok) override {
+    Actions act;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      reading_ = false;
+      if (!ok) {
+        reads_done_ = true;
+      } else {
+        auto frame = std::make_unique<Item>();
+        frame->seq = next_seq_++;
+        frame->request.Swap(&incoming_);
+        frame->request_id = absl::StrCat(id_, "/", frame->seq);
+        if (pending_ != nullptr) {  // only a newest_only frame can be pending while we read
+          Skip(*pending_);
+          pending_.reset();
+        }
+        if (in_flight_ < limit_) {
+          SubmitLocked(std::move(frame));
+        } else {
+          pending_ = std::move(frame);
+        }
+      }
+      act = NextLocked();
+    }
+    Run(act);
+  }
+
+  void OnWriteDone(bool ok) override {
+    Actions act;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      writing_ = false;
+      if (!ok) broken_ = true;  // the client is gone: drop the answers, finish when idle
+      act = NextLocked();
+    }
+    Run(act);
+  }
+
+  void OnDone() override {
+    spdlog::debug("StreamEstimate [{}]: closed after {} frames", id_, next_seq_);
+    delete this;
+  }
+
+ private:
+  struct Item {
+    uint64_t seq = 0;
+    v1::EstimateRequest request;
+    std::string request_id;
+  };
+  // What to do with gRPC once the lock is released (its calls may run reactions inline).
+  struct Actions {
+    bool read = false;
+    const v1::EstimateResponse* write = nullptr;
+    bool finish = false;
+  };
+
+  v1::EstimateResponse& Answer(const Item& item) {
+    v1::EstimateResponse& r = ready_[item.seq];
+    r.set_frame_id(item.request.frame().frame_id());
+    *r.mutable_timestamp() = item.request.frame().timestamp();
+    r.set_request_id(item.request_id);
+    return r;
+  }
+
+  void Skip(const Item& item) {
+    Answer(item).set_frame_status(v1::EstimateResponse::FRAME_STATUS_SKIPPED);
+    service_->metrics_.Skipped();
+    service_->metrics_.Answered("StreamEstimate", -1);
+    spdlog::debug("StreamEstimate {} [{}]: skipped for a newer frame", item.request.frame().frame_id(), item.request_id);
+  }
+
+  void Fail(const Item& item, const grpc::Status& status) {
+    v1::EstimateResponse& r = Answer(item);
+    r.set_frame_status(v1::EstimateResponse::FRAME_STATUS_ERROR);
+    r.set_error_code(status.error_code());
+    r.set_error_message(status.error_message());
+    service_->Record("StreamEstimate", status);
+  }
+
+  void SubmitLocked(std::unique_ptr<Item> frame) {
+    std::shared_ptr<const Pipeline> p = service_->pipeline();
+    if (p == nullptr) {
+      Fail(*frame, service_->NotLoaded(frame->request_id));
+      return;
+    }
+    Item* raw = frame.release();
+    ++in_flight_;
+    const bool admitted = service_->pool_.TrySubmit([this, raw, p](auto queued) {
+      std::unique_ptr<Item> item(raw);
+      v1::EstimateResponse response;
+      response.set_request_id(item->request_id);
+      service_->metrics_.AddInFlight(1);
+      const grpc::Status status = service_->Compute(ctx_, item->request, &response, *p, queued);
+      service_->metrics_.AddInFlight(-1);
+      Actions act;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        --in_flight_;
+        if (status.ok()) {
+          service_->Record("StreamEstimate", status, &response);
+          ready_[item->seq] = std::move(response);
+        } else {
+          Fail(*item, status);
+        }
+        if (pending_ != nullptr && in_flight_ < limit_) SubmitLocked(std::move(pending_));
+        act = NextLocked();
+      }
+      Run(act);
+    });
+    if (!admitted) {
+      --in_flight_;
+      std::unique_ptr<Item> item(raw);
+      Fail(*item, service_->QueueFull(item->request_id, item->request.frame().frame_id()));
+    }
+    service_->metrics_.SetQueueDepth(service_->pool_.queued());
+  }
+
+  Actions NextLocked() {
+    Actions act;
+    if (broken_) ready_.clear();
+    // Keep reading unless the client is done or a frame that must not be skipped waits.
+    const bool blocked = pending_ != nullptr && !pending_->request.newest_only();
+    if (!reading_ && !reads_done_ && !blocked && !finished_) {
+      reading_ = act.read = true;
+    }
+    if (!writing_ && !broken_) {
+      auto it = ready_.find(next_write_);
+      if (it != ready_.end()) {
+        outgoing_ = std::move(it->second);
+        ready_.erase(it);
+        ++next_write_;
+        writing_ = true;
+        act.write = &outgoing_;
+      }
+    }
+    // A stream with no pending read, nothing on the pool and nothing left to write is done.
+    if (reads_done_ && in_flight_ == 0 && pending_ == nullptr && !writing_ && (ready_.empty() || broken_) &&
+        !finished_ && !act.write) {
+      finished_ = act.finish = true;
+    }
+    return act;
+  }
+
+  void Run(const Actions& act) {
+    if (act.read) StartRead(&incoming_);
+    if (act.write) StartWrite(act.write);
+    if (act.finish) {
+      const grpc::Status s = ctx_->IsCancelled() ? grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled")
+                                                 : grpc::Status::OK;
+      Finish(s);
+    }
+  }
+
+  PerceptionService* service_;
+  grpc::CallbackServerContext* ctx_;
+  const std::string id_;
+  const int limit_;
+  std::mutex mu_;
+  v1::EstimateRequest incoming_;   // the read buffer
+  v1::EstimateResponse outgoing_;  // the write buffer
+  std::map<uint64_t, v1::EstimateResponse> ready_;
+  std::unique_ptr<Item> pending_;
+  uint64_t next_seq_ = 0, next_write_ = 0;
+  int in_flight_ = 0;
+  bool reading_ = false, reads_done_ = false, writing_ = false, broken_ = false, finished_ = false;
+};
+
+grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse>* PerceptionService::StreamEstimate(
+    grpc::CallbackServerContext* ctx) {
+  return new EstimateStream(this, ctx);
 }
 
 grpc::ServerUnaryReactor* PerceptionService::ListObjects(grpc::CallbackServerContext* ctx,
                                                          const v1::ListObjectsRequest*,
                                                          v1::ListObjectsResponse* response) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  const std::string id = RequestId(ctx);
+  ctx->AddTrailingMetadata("x-request-id", id);
+  if (grpc::Status auth = Authenticate(ctx, options_.auth_token); !auth.ok()) {
+    metrics_.Answered("ListObjects", auth.error_code());
+    reactor->Finish(auth);
+    return reactor;
+  }
   std::shared_ptr<const Pipeline> p = pipeline();
   if (p == nullptr) {
-    reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the model bundle is not loaded yet"));
+    metrics_.Answered("ListObjects", grpc::StatusCode::UNAVAILABLE);
+    reactor->Finish(NotLoaded(id));
     return reactor;
   }
   response->set_bundle_id(p->bundle().id());
@@ -202,6 +472,7 @@ grpc::ServerUnaryReactor* PerceptionService::ListObjects(grpc::CallbackServerCon
     info->mutable_extent_m()->set_z(e.z());
     info->set_model_points(static_cast<uint32_t>(o.surface.size()));
   }
+  metrics_.Answered("ListObjects", grpc::StatusCode::OK);
   reactor->Finish(grpc::Status::OK);
   return reactor;
 }
@@ -210,6 +481,11 @@ grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerC
                                                            const v1::GetServerInfoRequest*,
                                                            v1::ServerInfo* response) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  if (grpc::Status auth = Authenticate(ctx, options_.auth_token); !auth.ok()) {
+    metrics_.Answered("GetServerInfo", auth.error_code());
+    reactor->Finish(auth);
+    return reactor;
+  }
   response->set_workers(options_.workers);
   response->set_queue_capacity(options_.queue_capacity);
   response->set_threads_per_worker(options_.threads_per_worker);
@@ -223,6 +499,8 @@ grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerC
     response->set_default_pipeline(b.default_pipeline());
     for (const auto& r : b.recognizers()) response->add_recognizers(r);
   }
+  response->set_bundle_generation(bundle_generation());
+  metrics_.Answered("GetServerInfo", grpc::StatusCode::OK);
   reactor->Finish(grpc::Status::OK);
   return reactor;
 }

@@ -1,14 +1,19 @@
 // scenepose.v1.Perception on gRPC's callback API. Handlers stay short: Estimate hands the
 // request to the worker pool at once (RESOURCE_EXHAUSTED when full) and the worker decodes,
-// runs the pipeline and finishes the call. ListObjects / GetServerInfo only read the bundle.
+// runs the pipeline and finishes the call. StreamEstimate keeps up to `workers` frames of a
+// stream on the pool and answers in order (see EstimateStream in the .cc). ListObjects /
+// GetServerInfo only read the bundle. With a bearer token set, every call is checked before
+// any work; errors carry structured details (error_details.h); metrics.h records everything.
 #pragma once
 
+#include <atomic>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
 
+#include "metrics.h"
 #include "pipeline/pipeline.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 #include "worker_pool.h"
@@ -21,6 +26,8 @@ struct ServiceOptions {
   int threads_per_worker = 1;  ///< data-parallel threads inside one request, >= 1
   uint64_t max_message_bytes = 64ull << 20;
   std::string build_version;
+  /// Non-empty: calls need "authorization: Bearer <token>" metadata (UNAUTHENTICATED else).
+  std::string auth_token;
 };
 
 class PerceptionService final : public ::scenepose::v1::Perception::CallbackService {
@@ -28,8 +35,13 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   explicit PerceptionService(ServiceOptions options);
   ~PerceptionService() override;
 
-  /// Makes the service answer with this bundle (before: UNAVAILABLE).
-  void SetBundle(std::shared_ptr<const ModelBundle> bundle);
+  /// Makes the service answer with this bundle (before: UNAVAILABLE); returns the bundle's
+  /// generation (1 for the first).
+  int SetBundle(std::shared_ptr<const ModelBundle> bundle);
+  int bundle_generation() const;
+  ServiceMetrics& metrics() const { return metrics_; }
+  /// OK when no token is configured or the call carries it; else UNAUTHENTICATED with details.
+  grpc::Status Authenticate(const grpc::CallbackServerContext* ctx, const std::string& token) const;
   /// Stops admitting work (UNAVAILABLE), finishes what is queued, joins the workers.
   void Drain();
   /// One line about the Estimate calls answered since the last call (counts by status,
@@ -39,6 +51,8 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   grpc::ServerUnaryReactor* Estimate(grpc::CallbackServerContext* ctx,
                                      const ::scenepose::v1::EstimateRequest* request,
                                      ::scenepose::v1::EstimateResponse* response) override;
+  grpc::ServerBidiReactor<::scenepose::v1::EstimateRequest, ::scenepose::v1::EstimateResponse>* StreamEstimate(
+      grpc::CallbackServerContext* ctx) override;
   grpc::ServerUnaryReactor* ListObjects(grpc::CallbackServerContext* ctx,
                                         const ::scenepose::v1::ListObjectsRequest* request,
                                         ::scenepose::v1::ListObjectsResponse* response) override;
@@ -47,21 +61,32 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
                                           ::scenepose::v1::ServerInfo* response) override;
 
  private:
+  friend class EstimateStream;
   std::shared_ptr<const Pipeline> pipeline() const;
-  void RunEstimate(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest* request,
-                   ::scenepose::v1::EstimateResponse* response, grpc::ServerUnaryReactor* reactor,
-                   const std::shared_ptr<const Pipeline>& pipeline,
-                   WorkerPool::Clock::duration queued) const;
+  /// Decodes, validates and runs one request on a worker; fills `response` when OK.
+  grpc::Status Compute(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
+                       ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
+                       WorkerPool::Clock::duration queued) const;
+  /// The errors of admission (not loaded, queue full), with their details.
+  grpc::Status NotLoaded(const std::string& request_id) const;
+  grpc::Status QueueFull(const std::string& request_id, const std::string& frame_id) const;
 
-  /// Records the answer for the summary, then finishes the call.
-  void Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status, double compute_ms = -1.0) const;
+  /// Records one answer (summary and metrics). `response` is the OK answer, for its timings.
+  void Record(const char* method, const grpc::Status& status,
+              const ::scenepose::v1::EstimateResponse* response = nullptr) const;
+  /// Records the answer, then finishes the call.
+  void Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status,
+              const ::scenepose::v1::EstimateResponse* response = nullptr) const;
 
   ServiceOptions options_;
   mutable std::mutex stats_mu_;
   mutable std::map<int, int64_t> period_codes_;    // gRPC status code -> answers this period
   mutable std::vector<double> period_compute_ms_;  // OK answers this period
+  mutable std::atomic<double> typical_compute_ms_{500.0};  // running mean, for RetryInfo
+  mutable ServiceMetrics metrics_;
   mutable std::mutex mu_;
   std::shared_ptr<const Pipeline> pipeline_;
+  int generation_ = 0;
   bool draining_ = false;
   WorkerPool pool_;
 };

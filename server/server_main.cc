@@ -6,6 +6,7 @@
 #include <csignal>
 #include <mutex>
 #include <fstream>
+#include <iterator>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -37,7 +38,7 @@ int main(int argc, char** argv) {
   double drain_s = 30.0;
   bool enable_pcl = false;
   app.add_option("--models", models, "model bundle folder (holds manifest.json)")->required();
-  app.add_option("--listen", ro.listen, "HOST:PORT (plaintext; keep it on loopback); port 0 = any free")
+  app.add_option("--listen", ro.listen, "HOST:PORT; port 0 = any free (plaintext unless --tls-cert: keep it on loopback)")
       ->capture_default_str();
   app.add_option("--port-file", port_file, "write the bound port here once listening");
   app.add_option("--workers", so.workers, "worker threads running the pipeline")
@@ -59,6 +60,21 @@ int main(int argc, char** argv) {
   app.add_option("--summary-seconds", summary_s, "log one info line about the calls of each period; 0 = off")
       ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();
+  std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
+  app.add_option("--tls-cert", tls_cert, "server certificate chain (PEM); with --tls-key turns TLS on")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-key", tls_key, "server private key (PEM)")->check(CLI::ExistingFile);
+  app.add_option("--tls-client-ca", tls_client_ca,
+                 "CA certificates (PEM) for mutual TLS: clients must present a certificate they signed")
+      ->check(CLI::ExistingFile);
+  app.add_option("--auth-token-file", token_file,
+                 "file holding a bearer token; every call then needs \"authorization: Bearer <token>\"")
+      ->check(CLI::ExistingFile);
+  app.add_option("--admin-token-file", admin_token_file, "token for the Admin service (default: --auth-token-file's)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--metrics-listen", ro.metrics_listen, "serve Prometheus metrics on HOST:PORT /metrics (off when empty)");
+  std::string metrics_port_file;
+  app.add_option("--metrics-port-file", metrics_port_file, "write the metrics port here once listening");
   app.add_flag("--enable-pcl", enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
@@ -79,6 +95,47 @@ int main(int argc, char** argv) {
     spdlog::info("configuration: {}", config);
   }
 
+  // Secrets and certificates: read once here; their contents are never logged.
+  auto read_file = [](const std::string& path, std::string* out) {
+    std::ifstream in(path, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!in.good() && !in.eof()) return false;
+    *out = std::move(text);
+    return true;
+  };
+  auto trim = [](std::string s) {
+    while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
+    return s;
+  };
+  if (tls_cert.empty() != tls_key.empty()) {
+    spdlog::error("--tls-cert and --tls-key go together");
+    return 2;
+  }
+  if (!tls_client_ca.empty() && tls_cert.empty()) {
+    spdlog::error("--tls-client-ca (mutual TLS) needs --tls-cert and --tls-key");
+    return 2;
+  }
+  for (auto [path, out] : {std::pair{&tls_cert, &ro.tls.cert_chain_pem}, std::pair{&tls_key, &ro.tls.private_key_pem},
+                           std::pair{&tls_client_ca, &ro.tls.client_ca_pem}, std::pair{&token_file, &so.auth_token},
+                           std::pair{&admin_token_file, &ro.admin_token}}) {
+    if (!path->empty() && !read_file(*path, out)) {
+      spdlog::error("cannot read {}", *path);
+      return 2;
+    }
+  }
+  so.auth_token = trim(so.auth_token);
+  ro.admin_token = trim(ro.admin_token);
+  if ((!token_file.empty() && so.auth_token.empty()) || (!admin_token_file.empty() && ro.admin_token.empty())) {
+    spdlog::error("a token file is empty");
+    return 2;
+  }
+  const bool loopback = ro.listen.rfind("127.", 0) == 0 || ro.listen.rfind("localhost:", 0) == 0 ||
+                        ro.listen.rfind("[::1]:", 0) == 0 || ro.listen.rfind("unix:", 0) == 0;
+  if (ro.tls.cert_chain_pem.empty() && !loopback) {
+    spdlog::warn("plaintext on {}: frames and tokens cross the network unencrypted; use --tls-cert / --tls-key "
+                 "unless a TLS-terminating proxy or a private network is in front", ro.listen);
+  }
+
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   so.threads_per_worker = threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
   so.max_message_bytes = static_cast<uint64_t>(max_message_mb) << 20;
@@ -89,8 +146,12 @@ int main(int argc, char** argv) {
     spdlog::error("{}", runner.status().ToString());
     return 2;
   }
-  spdlog::info("listening on {} (port {}); loading {} (NOT_SERVING until loaded)", ro.listen,
-               (*runner)->port(), models);
+  spdlog::info("listening on {} (port {}, {}{}); loading {} (NOT_SERVING until loaded)", ro.listen,
+               (*runner)->port(),
+               ro.tls.cert_chain_pem.empty() ? "plaintext" : ro.tls.client_ca_pem.empty() ? "TLS" : "mutual TLS",
+               so.auth_token.empty() ? "" : ", bearer token", models);
+  if (!ro.metrics_listen.empty()) spdlog::info("metrics on {} (port {}) /metrics", ro.metrics_listen, (*runner)->metrics_port());
+  if (!metrics_port_file.empty()) std::ofstream(metrics_port_file) << (*runner)->metrics_port() << "\n";
   if (!port_file.empty()) {
     std::ofstream(port_file) << (*runner)->port() << "\n";
   }
@@ -124,8 +185,8 @@ int main(int argc, char** argv) {
     // requests; calls already running finish on the bundle they started with. A bundle that
     // does not load leaves the old one serving.
     spdlog::info("SIGHUP: reloading {}", models);
-    if (auto s = (*runner)->LoadBundle(models, lo); !s.ok()) {
-      spdlog::error("reload refused, still serving the previous bundle: {}", s.ToString());
+    if (auto s = (*runner)->Reload(""); !s.ok()) {
+      spdlog::error("reload refused, still serving the previous bundle: {}", s.status().ToString());
     }
   }
   {

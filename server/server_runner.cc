@@ -15,14 +15,32 @@ absl::StatusOr<std::unique_ptr<ServerRunner>> ServerRunner::Start(const ServerRu
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::unique_ptr<ServerRunner> r(new ServerRunner());
   r->service_ = std::make_unique<PerceptionService>(o.service);
+  ServerRunner* runner = r.get();
+  r->admin_ = std::make_unique<AdminService>(r->service_.get(),
+                                             o.admin_token.empty() ? o.service.auth_token : o.admin_token,
+                                             [runner](const std::string& dir) { return runner->Reload(dir); });
+  if (!o.metrics_listen.empty()) SP_RETURN_IF_ERROR(r->service_->metrics().Listen(o.metrics_listen));
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (!o.tls.cert_chain_pem.empty()) {
+    grpc::SslServerCredentialsOptions ssl(o.tls.client_ca_pem.empty()
+                                              ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                              : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    ssl.pem_root_certs = o.tls.client_ca_pem;
+    ssl.pem_key_cert_pairs.push_back({o.tls.private_key_pem, o.tls.cert_chain_pem});
+    credentials = grpc::SslServerCredentials(ssl);
+  }
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(o.listen, grpc::InsecureServerCredentials(), &r->port_);
+  builder.AddListeningPort(o.listen, credentials, &r->port_);
   const int max_bytes = static_cast<int>(std::min<uint64_t>(o.service.max_message_bytes, INT32_MAX));
   builder.SetMaxReceiveMessageSize(max_bytes);
   builder.SetMaxSendMessageSize(max_bytes);
   builder.RegisterService(r->service_.get());
+  builder.RegisterService(r->admin_.get());
   r->server_ = builder.BuildAndStart();
-  if (!r->server_ || r->port_ == 0) return absl::InternalError("could not listen on " + o.listen);
+  if (!r->server_ || r->port_ == 0) {
+    return absl::InternalError("could not listen on " + o.listen +
+                               (o.tls.cert_chain_pem.empty() ? "" : " (or the TLS certificate / key were refused)"));
+  }
   grpc::HealthCheckServiceInterface* health = r->server_->GetHealthCheckService();
   health->SetServingStatus(false);
   health->SetServingStatus(kServiceName, false);
@@ -32,19 +50,36 @@ absl::StatusOr<std::unique_ptr<ServerRunner>> ServerRunner::Start(const ServerRu
 ServerRunner::~ServerRunner() { Shutdown(std::chrono::system_clock::now()); }
 
 absl::Status ServerRunner::LoadBundle(const std::string& dir, const BundleLoadOptions& options) {
-  SP_ASSIGN_OR_RETURN(auto bundle, ModelBundle::Load(dir, options));
-  spdlog::info("bundle {} version {}: {} objects, recognizers [{}], loaded in {:.0f} ms", bundle->id(),
-               bundle->version(), bundle->objects().size(), fmt::join(bundle->recognizers(), ", "),
-               bundle->load_ms());
-  SetBundle(std::move(bundle));
-  return absl::OkStatus();
+  {
+    std::lock_guard<std::mutex> lock(load_mu_);
+    models_dir_ = dir;
+    load_options_ = options;
+  }
+  return Reload("").status();
 }
 
-void ServerRunner::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
-  service_->SetBundle(std::move(bundle));
+absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::Reload(const std::string& dir) {
+  std::lock_guard<std::mutex> lock(load_mu_);
+  const std::string& from = dir.empty() ? models_dir_ : dir;
+  if (from.empty()) return absl::FailedPreconditionError("no bundle folder to reload");
+  SP_ASSIGN_OR_RETURN(auto bundle, ModelBundle::Load(from, load_options_));
+  spdlog::info("bundle {} version {}: {} objects, recognizers [{}], loaded in {:.0f} ms from {}", bundle->id(),
+               bundle->version(), bundle->objects().size(), fmt::join(bundle->recognizers(), ", "),
+               bundle->load_ms(), from);
+  ::scenepose::v1::ReloadBundleResponse out;
+  out.set_bundle_id(bundle->id());
+  out.set_bundle_version(bundle->version());
+  out.set_load_ms(bundle->load_ms());
+  out.set_bundle_generation(SetBundle(std::move(bundle)));
+  return out;
+}
+
+int ServerRunner::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
+  const int generation = service_->SetBundle(std::move(bundle));
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
   health->SetServingStatus(kServiceName, true);
   health->SetServingStatus(true);
+  return generation;
 }
 
 void ServerRunner::Shutdown(std::chrono::system_clock::time_point deadline) {

@@ -5,18 +5,33 @@
 
 #include <chrono>
 #include <memory>
+#include <mutex>
 #include <string>
 
 #include <grpcpp/server.h>
 
 #include "absl/status/statusor.h"
+#include "admin_service.h"
 #include "perception_service.h"
 
 namespace scenepose {
 
+/// TLS for the listener; an empty certificate means plaintext.
+struct TlsOptions {
+  std::string cert_chain_pem;  ///< the server's certificate (chain), PEM
+  std::string private_key_pem;
+  /// Non-empty: mutual TLS, clients must present a certificate signed by one of these CAs.
+  std::string client_ca_pem;
+};
+
 struct ServerRunnerOptions {
   std::string listen = "127.0.0.1:50051";  ///< HOST:PORT; port 0 picks a free one
   ServiceOptions service;
+  TlsOptions tls;
+  /// Token for the Admin service; empty: the same as service.auth_token.
+  std::string admin_token;
+  /// Non-empty: serve Prometheus metrics on HOST:PORT (/metrics; port 0: any free one).
+  std::string metrics_listen;
 };
 
 class ServerRunner {
@@ -26,10 +41,14 @@ class ServerRunner {
   ~ServerRunner();
 
   int port() const { return port_; }
+  int metrics_port() const { return service_->metrics().port(); }
   PerceptionService& service() { return *service_; }
-  /// Loads and validates the bundle, then reports SERVING. On error stays NOT_SERVING.
+  /// Loads and validates the bundle, then reports SERVING. On error the old bundle (or
+  /// NOT_SERVING) stays. `dir` and `options` are kept for reloads (Admin.ReloadBundle with no
+  /// folder, SIGHUP: Reload("")).
   absl::Status LoadBundle(const std::string& dir, const BundleLoadOptions& options);
-  void SetBundle(std::shared_ptr<const ModelBundle> bundle);
+  absl::StatusOr<::scenepose::v1::ReloadBundleResponse> Reload(const std::string& dir);
+  int SetBundle(std::shared_ptr<const ModelBundle> bundle);  ///< returns the generation
   /// NOT_SERVING, no new calls, waits up to `deadline` for in-flight ones, joins the workers.
   void Shutdown(std::chrono::system_clock::time_point deadline);
 
@@ -38,6 +57,10 @@ class ServerRunner {
  private:
   ServerRunner() = default;
   std::unique_ptr<PerceptionService> service_;
+  std::unique_ptr<AdminService> admin_;
+  std::mutex load_mu_;  // one load at a time; guards the two below
+  std::string models_dir_;
+  BundleLoadOptions load_options_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool stopped_ = false;
