@@ -20,8 +20,9 @@
 #include "io/image_io.h"
 #include "eval/pose_metric.h"
 #include "frame_source.h"
+#include "error_details.h"
 #include "load.h"
-#include "grpc/health/v1/health.grpc.pb.h"
+#include "scenepose_client.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 
 using namespace scenepose;
@@ -30,64 +31,50 @@ using nlohmann::json;
 
 namespace {
 
-struct Common {
-  std::string server = "127.0.0.1:50051";
-  int deadline_ms = 30000;
-  int max_message_mb = 64;
-};
-
-// --server is one HOST:PORT, several separated by commas (round-robin over all of them), or a
-// gRPC target such as dns:///name:port (round-robin over every address the name resolves to).
-std::shared_ptr<grpc::Channel> Connect(const Common& c) {
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(c.max_message_mb << 20);
-  args.SetMaxSendMessageSize(c.max_message_mb << 20);
-  std::string target = c.server;
-  if (target.find(',') != std::string::npos && target.find(":///") == std::string::npos &&
-      target.rfind("ipv4:", 0) != 0 && target.rfind("ipv6:", 0) != 0) {
-    target = (target.find('[') != std::string::npos ? "ipv6:" : "ipv4:") + target;
+std::unique_ptr<Client> ConnectOrExit(const ClientOptions& c) {
+  auto client = Client::Connect(c);
+  if (!client.ok()) {
+    std::fprintf(stderr, "%s\n", client.status().ToString().c_str());
+    std::exit(2);
   }
-  if (target != c.server || target.find(":///") != std::string::npos) {
-    args.SetServiceConfigJSON(R"({"loadBalancingConfig": [{"round_robin": {}}]})");
-  }
-  return grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
-}
-
-void SetDeadline(grpc::ClientContext* ctx, const Common& c) {
-  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(c.deadline_ms));
+  return *std::move(client);
 }
 
 int Fail(const grpc::Status& s, const char* what) {
-  std::fprintf(stderr, "%s failed: %s (code %d)\n", what, s.error_message().c_str(), s.error_code());
+  std::fprintf(stderr, "%s failed: %s: %s\n", what, CodeName(s.error_code()), s.error_message().c_str());
+  ErrorDetails d;
+  if (ParseErrorDetails(s, &d)) {
+    std::string meta;
+    for (const auto& [k, v] : d.metadata) meta += " " + k + "=" + v;
+    std::fprintf(stderr, "  reason %s%s%s%s\n", d.reason.c_str(), meta.c_str(),
+                 d.field.empty() ? "" : (" field=" + d.field).c_str(),
+                 d.retry_after_ms >= 0 ? (" retry_after_ms=" + std::to_string(static_cast<int>(d.retry_after_ms))).c_str() : "");
+  }
   return 1;
 }
 
-int RunHealth(const Common& c, const std::string& service, bool wait) {
-  auto stub = grpc::health::v1::Health::NewStub(Connect(c));
+int RunHealth(const ClientOptions& c, const std::string& service, bool wait) {
+  ClientOptions once = c;
+  once.retries = 0;  // --wait polls instead
+  once.deadline_ms = std::min(c.deadline_ms, 2000);
+  auto client = ConnectOrExit(once);
   const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(c.deadline_ms);
   for (;;) {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(std::min(c.deadline_ms, 2000)));
-    grpc::health::v1::HealthCheckRequest req;
-    req.set_service(service);
-    grpc::health::v1::HealthCheckResponse resp;
-    const grpc::Status s = stub->Check(&ctx, req, &resp);
-    const bool serving = s.ok() && resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    bool serving = false;
+    const grpc::Status s = client->Health(service, &serving);
     if (serving || !wait || std::chrono::steady_clock::now() > until) {
       if (!s.ok()) return Fail(s, "health check");
-      std::printf("%s\n", grpc::health::v1::HealthCheckResponse::ServingStatus_Name(resp.status()).c_str());
+      std::printf("%s\n", serving ? "SERVING" : "NOT_SERVING");
       return serving ? 0 : 3;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
 }
 
-int RunObjects(const Common& c) {
-  auto stub = v1::Perception::NewStub(Connect(c));
-  grpc::ClientContext ctx;
-  SetDeadline(&ctx, c);
+int RunObjects(const ClientOptions& c) {
+  auto client = ConnectOrExit(c);
   v1::ListObjectsResponse resp;
-  const grpc::Status s = stub->ListObjects(&ctx, v1::ListObjectsRequest(), &resp);
+  const grpc::Status s = client->ListObjects(&resp);
   if (!s.ok()) return Fail(s, "ListObjects");
   std::printf("bundle %s\n%4s  %-16s %12s %8s\n", resp.bundle_id().c_str(), "id", "name", "diameter_m", "points");
   for (const auto& o : resp.objects()) {
@@ -96,14 +83,22 @@ int RunObjects(const Common& c) {
   return 0;
 }
 
-int RunInfo(const Common& c) {
-  auto stub = v1::Perception::NewStub(Connect(c));
-  grpc::ClientContext ctx;
-  SetDeadline(&ctx, c);
+int RunInfo(const ClientOptions& c) {
+  auto client = ConnectOrExit(c);
   v1::ServerInfo info;
-  const grpc::Status s = stub->GetServerInfo(&ctx, v1::GetServerInfoRequest(), &info);
+  const grpc::Status s = client->GetServerInfo(&info);
   if (!s.ok()) return Fail(s, "GetServerInfo");
   std::printf("%s", info.DebugString().c_str());
+  return 0;
+}
+
+int RunReload(const ClientOptions& c, const std::string& models) {
+  auto client = ConnectOrExit(c);
+  v1::ReloadBundleResponse resp;
+  const grpc::Status s = client->ReloadBundle(models, &resp);
+  if (!s.ok()) return Fail(s, "ReloadBundle");
+  std::printf("bundle %s version %s, generation %u, loaded in %.0f ms\n", resp.bundle_id().c_str(),
+              resp.bundle_version().c_str(), resp.bundle_generation(), resp.load_ms());
   return 0;
 }
 
@@ -112,7 +107,7 @@ struct EstimateFlags {
   double depth_scale = 0.001;
   int scene = -1, frame = -1;
   std::string csv, recognizer, registration, pipeline, segmentation, label = "estimate", color_encoding = "png", overlay, overlay_models;
-  bool json = false, labels = false;
+  bool json = false, labels = false, stream = false, newest_only = false;
   std::vector<int> object_ids;
   float score_threshold = 0;
   unsigned max_instances = 0;
@@ -148,6 +143,7 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_registration(f.registration);
   req.set_pipeline(f.pipeline);
   req.set_segmentation(f.segmentation);
+  req.set_newest_only(f.newest_only);
   return req;
 }
 
@@ -242,7 +238,7 @@ absl::Status WriteOverlay(const std::string& path, bool many, const SourceFrame&
   return WriteColorPng(file, *img);
 }
 
-int RunEstimate(const Common& c, const EstimateFlags& f) {
+int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
   auto source = OpenSource(f);
   if (!source.ok()) {
     std::fprintf(stderr, "%s\n", source.status().ToString().c_str());
@@ -259,7 +255,30 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
     }
   }
   const std::map<int, std::vector<Vec3f>> eval_points = PointsOf(eval_models);
-  auto stub = v1::Perception::NewStub(Connect(c));
+  auto client = ConnectOrExit(c);
+  // --stream: every frame on one StreamEstimate call, written by a second thread as fast as
+  // flow control lets it; the answers come back in order.
+  std::unique_ptr<Client::Stream> stream;
+  std::thread writer;
+  std::vector<SteadyTime> sent(source->size());
+  std::vector<SourceFrame> frames(source->size());
+  if (f.stream) {
+    std::vector<v1::EstimateRequest> reqs(source->size());
+    for (size_t i = 0; i < source->size(); ++i) {
+      if (auto st = ReadRequest(*source, i, f, &frames[i], &reqs[i]); !st.ok()) {
+        std::fprintf(stderr, "%s\n", st.ToString().c_str());
+        return 2;
+      }
+    }
+    stream = client->OpenStream(c.deadline_ms * static_cast<int>(std::max<size_t>(1, source->size())));
+    writer = std::thread([&, reqs = std::move(reqs)] {
+      for (size_t i = 0; i < reqs.size(); ++i) {
+        sent[i] = Now();
+        if (!stream->Write(reqs[i])) break;
+      }
+      stream->WritesDone();
+    });
+  }
   std::vector<BopResult> csv_rows;
   std::vector<double> latencies;
   PrecisionRecall pr;
@@ -267,18 +286,30 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
   FILE* table = f.json ? stderr : stdout;
   for (size_t i = 0; i < source->size(); ++i) {
     SourceFrame sf;
-    v1::EstimateRequest req;
-    if (auto st = ReadRequest(*source, i, f, &sf, &req); !st.ok()) {
-      std::fprintf(stderr, "%s\n", st.ToString().c_str());
-      return 2;
-    }
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx, c);
     v1::EstimateResponse resp;
-    const SteadyTime t0 = Now();
-    const grpc::Status s = stub->Estimate(&ctx, req, &resp);
-    const double ms = MsSince(t0);
-    if (!s.ok()) return Fail(s, "Estimate");
+    double ms = 0;
+    if (stream) {
+      if (!stream->Read(&resp)) break;
+      ms = MsSince(sent[i]);
+      sf = std::move(frames[i]);
+      if (resp.frame_status() != v1::EstimateResponse::FRAME_STATUS_OK) {
+        std::fprintf(table, "frame %s: %s%s%s\n", resp.frame_id().c_str(),
+                     resp.frame_status() == v1::EstimateResponse::FRAME_STATUS_SKIPPED ? "skipped" : "error ",
+                     resp.error_code() ? CodeName(resp.error_code()) : "",
+                     resp.error_message().empty() ? "" : (": " + resp.error_message()).c_str());
+        continue;
+      }
+    } else {
+      v1::EstimateRequest req;
+      if (auto st = ReadRequest(*source, i, f, &sf, &req); !st.ok()) {
+        std::fprintf(stderr, "%s\n", st.ToString().c_str());
+        return 2;
+      }
+      const SteadyTime t0 = Now();
+      const grpc::Status s = client->Estimate(req, &resp);
+      ms = MsSince(t0);
+      if (!s.ok()) return Fail(s, "Estimate");
+    }
     latencies.push_back(ms);
     std::vector<Detection> dets;
     for (const auto& d : resp.detections()) dets.push_back(DetectionFromProto(d));
@@ -296,6 +327,13 @@ int RunEstimate(const Common& c, const EstimateFlags& f) {
     }
     PrintFrameTable(table, sf, resp, ms, dets, match, eval_models);
     for (const auto& d : dets) csv_rows.push_back({sf.scene_id, sf.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+  }
+  if (stream) {
+    writer.join();
+    v1::EstimateResponse extra;
+    while (stream->Read(&extra)) {
+    }
+    if (const grpc::Status s = stream->Finish(); !s.ok()) return Fail(s, "StreamEstimate");
   }
   if (!f.csv.empty()) {
     if (auto s = WriteBopResultsCsv(f.csv, csv_rows); !s.ok()) {
@@ -344,7 +382,7 @@ void PrintLoadLine(FILE* out, const LoadReport& r) {
                r.server_compute_ms.p99);
 }
 
-int RunLoadCommand(const Common& c, const EstimateFlags& f, LoadFlags lf) {
+int RunLoadCommand(const ClientOptions& c, const EstimateFlags& f, LoadFlags lf) {
   lf.options.deadline_ms = c.deadline_ms;
   if (const std::string bad = lf.options.Validate(); !bad.empty()) {
     std::fprintf(stderr, "load: %s\n", bad.c_str());
@@ -371,14 +409,16 @@ int RunLoadCommand(const Common& c, const EstimateFlags& f, LoadFlags lf) {
       return 2;
     }
   }
-  auto stub = v1::Perception::NewStub(Connect(c));
+  ClientOptions once = c;
+  once.retries = 0;  // a load test counts UNAVAILABLE instead of hiding it
+  auto client = ConnectOrExit(once);
   std::vector<LoadReport> reports;
   std::vector<int> levels = lf.sweep;
   if (levels.empty()) levels.push_back(lf.options.concurrency);
   for (int level : levels) {
     LoadOptions o = lf.options;
     if (!lf.sweep.empty()) o.concurrency = level, o.rate = 0;
-    reports.push_back(RunLoad(*stub, requests, o));
+    reports.push_back(RunLoad(*client, requests, o));
     PrintLoadLine(stdout, reports.back());
     std::fflush(stdout);
   }
@@ -418,7 +458,7 @@ int RunLoadCommand(const Common& c, const EstimateFlags& f, LoadFlags lf) {
 
 int main(int argc, char** argv) {
   CLI::App app{"scenepose-client: talk to a scenepose server"};
-  Common c;
+  ClientOptions c;
   app.add_option("--server", c.server,
                  "server HOST:PORT; several as HOST:PORT,HOST:PORT or dns:///NAME:PORT (round-robin)")
       ->capture_default_str();
@@ -426,6 +466,17 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--max-message-mb", c.max_message_mb, "largest message, MiB")->capture_default_str();
+  app.add_option("--retries", c.retries, "retries of a call answered UNAVAILABLE (not for load)")
+      ->check(CLI::Range(0, 20))
+      ->capture_default_str();
+  app.add_option("--tls-ca", c.tls_ca_file, "TLS: CA certificate (PEM) of the server; without it, plaintext")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-cert", c.tls_cert_file, "mutual TLS: this client's certificate (PEM)")->check(CLI::ExistingFile);
+  app.add_option("--tls-key", c.tls_key_file, "mutual TLS: this client's key (PEM)")->check(CLI::ExistingFile);
+  app.add_option("--tls-server-name", c.tls_server_name, "name expected in the server's certificate");
+  app.add_option("--token-file", c.token_file, "bearer token file (sent as authorization: Bearer ...)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--request-id", c.request_id, "x-request-id of the calls");
   app.require_subcommand(1);
 
   auto* health = app.add_subcommand("health", "grpc.health.v1 Check; exit 0 when SERVING");
@@ -435,6 +486,9 @@ int main(int argc, char** argv) {
   health->add_flag("--wait", wait, "poll until SERVING or the deadline passes");
   app.add_subcommand("objects", "list the bundle's objects");
   app.add_subcommand("info", "print GetServerInfo");
+  auto* reload = app.add_subcommand("reload", "Admin.ReloadBundle: load the bundle again and swap it in");
+  std::string reload_models;
+  reload->add_option("--models", reload_models, "another bundle folder on the server (default: its own)");
 
   auto* est = app.add_subcommand("estimate", "send frames and print poses");
   EstimateFlags f;
@@ -463,6 +517,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();
   est->add_flag("--labels", f.labels, "ask for the label image");
+  est->add_flag("--stream", f.stream, "send every frame on one StreamEstimate call");
+  est->add_flag("--newest-only", f.newest_only, "with --stream: the server may skip frames it cannot keep up with");
   est->add_option("--csv", f.csv, "write BOP results CSV here");
   est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
   est->add_option("--summary-label", f.label, "first word of the summary line")->capture_default_str();
@@ -487,6 +543,10 @@ int main(int argc, char** argv) {
   load->add_option("--warmup", lf.options.warmup_s, "seconds sent but not counted")->capture_default_str();
   load->add_option("--sweep", lf.sweep, "closed-loop phases at these concurrency levels, e.g. 1,2,4,8")->delimiter(',');
   load->add_option("--seed", lf.options.seed, "seed of Poisson arrivals")->capture_default_str();
+  load->add_flag("--stream", lf.options.stream,
+                 "StreamEstimate: --concurrency streams with a frame in flight each, or with --rate one stream "
+                 "written on the schedule");
+  load->add_flag("--newest-only", lf.options.newest_only, "with --stream: frames the server may skip (counted SKIPPED)");
   load->add_option("--json", lf.json, "write the report (with --sweep: {\"sweep\": [...]}) here");
   load->add_option("--csv", lf.csv, "one row per phase here");
   CLI11_PARSE(app, argc, argv);
@@ -495,5 +555,6 @@ int main(int argc, char** argv) {
   if (*load) return RunLoadCommand(c, lfr, lf);
   if (app.got_subcommand("objects")) return RunObjects(c);
   if (app.got_subcommand("info")) return RunInfo(c);
+  if (*reload) return RunReload(c, reload_models);
   return RunEstimate(c, f);
 }

@@ -4,11 +4,14 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <mutex>
 #include <random>
 #include <thread>
 
 #include <nlohmann/json.hpp>
+
+#include "error_details.h"
 
 namespace scenepose {
 
@@ -18,32 +21,9 @@ using Clock = std::chrono::steady_clock;
 struct Sample {
   Clock::time_point sent;
   double latency_ms = 0, queue_ms = 0, compute_ms = 0;
-  grpc::StatusCode code = grpc::StatusCode::OK;
+  int code = 0;  // gRPC status code; -1 a skipped stream frame
   std::string bundle_id;
 };
-
-const char* CodeName(grpc::StatusCode c) {
-  switch (c) {
-    case grpc::StatusCode::OK: return "OK";
-    case grpc::StatusCode::CANCELLED: return "CANCELLED";
-    case grpc::StatusCode::UNKNOWN: return "UNKNOWN";
-    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED: return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL: return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE: return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
-    default: return "UNKNOWN";
-  }
-}
 
 Quantiles Summarise(const std::vector<double>& v) {
   Quantiles q;
@@ -81,11 +61,12 @@ std::string LoadOptions::Validate() const {
   if (!(warmup_s >= 0)) return "--warmup must be >= 0";
   if (deadline_ms <= 0) return "--deadline-ms must be > 0";
   if (poisson && rate == 0) return "--poisson needs --rate";
+  if (newest_only && !stream) return "--newest-only needs --stream";
   return "";
 }
 
-LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateRequest>& requests,
-                   const LoadOptions& o) {
+LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& requests, const LoadOptions& o) {
+  v1::Perception::Stub& stub = client.stub();
   LoadReport rep;
   rep.concurrency = o.rate > 0 ? 0 : o.concurrency;
   rep.rate = o.rate;
@@ -97,7 +78,6 @@ LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateReq
   std::mutex mu;
   std::vector<Sample> samples;
   std::atomic<int64_t> counted{0}, next{0};
-  auto deadline = [&] { return std::chrono::system_clock::now() + std::chrono::milliseconds(o.deadline_ms); };
   // A request may be sent while: before stop_at, and (with a request budget) the budget not
   // yet taken. Warm-up sends do not take budget.
   auto may_send = [&](Clock::time_point now) {
@@ -110,13 +90,91 @@ LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateReq
     x.sent = sent;
     x.latency_ms = std::chrono::duration<double, std::milli>(Clock::now() - sent).count();
     x.code = s.error_code();
+    // A stream answers each frame inside an OK call: its own status is in the response.
+    if (s.ok() && r.frame_status() == v1::EstimateResponse::FRAME_STATUS_SKIPPED) x.code = -1;
+    if (s.ok() && r.frame_status() == v1::EstimateResponse::FRAME_STATUS_ERROR) x.code = r.error_code();
     x.queue_ms = r.queue_ms();
     x.compute_ms = r.compute_ms();
     x.bundle_id = r.bundle_id();
     std::lock_guard<std::mutex> lock(mu);
     samples.push_back(x);
   };
-  if (o.rate <= 0) {
+  // Frame i of the schedule, newest_only set as asked.
+  std::vector<v1::EstimateRequest> marked;
+  if (o.stream && o.newest_only) {
+    marked = requests;
+    for (auto& r : marked) r.set_newest_only(true);
+  }
+  const std::vector<v1::EstimateRequest>& frames = marked.empty() ? requests : marked;
+  auto stream_failed = [&](Client::Stream& st, Clock::time_point sent) {
+    const grpc::Status s = st.Finish();
+    record(sent, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s, v1::EstimateResponse());
+  };
+  if (o.stream && o.rate <= 0) {
+    // Closed loop on streams: each caller keeps one frame in flight on its own stream.
+    std::vector<std::thread> callers;
+    for (int c = 0; c < o.concurrency; ++c) {
+      callers.emplace_back([&] {
+        auto st = client.OpenStream(0);
+        for (;;) {
+          const Clock::time_point now = Clock::now();
+          if (!may_send(now)) break;
+          v1::EstimateResponse resp;
+          if (!st->Write(frames[static_cast<size_t>(next.fetch_add(1)) % frames.size()]) || !st->Read(&resp)) {
+            stream_failed(*st, now);
+            return;
+          }
+          record(now, grpc::Status::OK, resp);
+        }
+        st->WritesDone();
+        if (const grpc::Status s = st->Finish(); !s.ok()) record(Clock::now(), s, v1::EstimateResponse());
+      });
+    }
+    for (auto& t : callers) t.join();
+  } else if (o.stream) {
+    // Open loop on one stream, like a camera: frames go out on the schedule whatever the
+    // answers do, and latency counts from the scheduled time (flow control stalling a write
+    // shows up as latency, not as a quieter schedule).
+    auto st = client.OpenStream(0);
+    std::mutex sent_mu;
+    std::deque<Clock::time_point> sent_at;
+    std::atomic<bool> broken{false};
+    std::thread reader([&] {
+      v1::EstimateResponse resp;
+      while (st->Read(&resp)) {
+        Clock::time_point sent;
+        {
+          std::lock_guard<std::mutex> lock(sent_mu);
+          if (sent_at.empty()) break;  // more answers than frames: not this server's contract
+          sent = sent_at.front();
+          sent_at.pop_front();
+        }
+        record(sent, grpc::Status::OK, resp);
+      }
+      broken = true;
+    });
+    std::mt19937_64 rng(o.seed);
+    std::exponential_distribution<double> gap(o.rate);
+    Clock::time_point due = start;
+    for (;;) {
+      std::this_thread::sleep_until(due);
+      if (broken || !may_send(Clock::now())) break;
+      {
+        std::lock_guard<std::mutex> lock(sent_mu);
+        sent_at.push_back(due);
+      }
+      if (!st->Write(frames[static_cast<size_t>(next.fetch_add(1)) % frames.size()])) break;
+      const double dt = o.poisson ? gap(rng) : 1.0 / o.rate;
+      due += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(dt));
+    }
+    st->WritesDone();
+    reader.join();
+    const grpc::Status s = st->Finish();
+    std::lock_guard<std::mutex> lock(sent_mu);
+    for (const auto& t : sent_at) {  // frames never answered
+      record(t, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s, v1::EstimateResponse());
+    }
+  } else if (o.rate <= 0) {
     // Closed loop: `concurrency` synchronous callers, each sending as soon as it has an answer.
     std::vector<std::thread> callers;
     for (int c = 0; c < o.concurrency; ++c) {
@@ -126,7 +184,7 @@ LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateReq
           if (!may_send(now)) return;
           const auto& req = requests[static_cast<size_t>(next.fetch_add(1)) % requests.size()];
           grpc::ClientContext ctx;
-          ctx.set_deadline(deadline());
+          client.Prepare(&ctx, o.deadline_ms);
           v1::EstimateResponse resp;
           const grpc::Status s = stub.Estimate(&ctx, req, &resp);
           record(now, s, resp);
@@ -156,7 +214,7 @@ LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateReq
       if (!may_send(now)) break;
       auto* call = new Call;
       call->sent = now;
-      call->ctx.set_deadline(deadline());
+      client.Prepare(&call->ctx, o.deadline_ms);
       const auto& req = requests[static_cast<size_t>(next.fetch_add(1)) % requests.size()];
       in_flight.fetch_add(1);
       call->reader = stub.AsyncEstimate(&call->ctx, req, &cq);
@@ -174,7 +232,7 @@ LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateReq
     if (s.sent < counted_from) continue;  // warm-up
     ++rep.requests;
     last = std::max(last, s.sent + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(s.latency_ms)));
-    if (s.code != grpc::StatusCode::OK) {
+    if (s.code != 0) {
       ++rep.errors[CodeName(s.code)];
       continue;
     }

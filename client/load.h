@@ -13,7 +13,7 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include "scenepose/v1/perception.grpc.pb.h"
+#include "scenepose_client.h"
 
 namespace scenepose {
 
@@ -26,6 +26,10 @@ struct LoadOptions {
   double warmup_s = 1.0;     ///< sent, not counted, seconds, >= 0
   int deadline_ms = 30000;   ///< per request, > 0
   uint64_t seed = 1;         ///< Poisson arrivals
+  /// StreamEstimate instead of Estimate: closed loop, `concurrency` streams with one frame in
+  /// flight each; open loop, one stream written on the arrival schedule (a camera).
+  bool stream = false;
+  bool newest_only = false;  ///< stream: mark frames newest_only (skipped ones count SKIPPED)
 
   /// "" when valid, else what is wrong.
   std::string Validate() const;
@@ -39,7 +43,7 @@ struct LoadReport {
   int concurrency = 0;  ///< closed loop; 0 in open loop
   double rate = 0.0;    ///< open loop; 0 in closed loop
   int64_t requests = 0, ok = 0;
-  std::map<std::string, int64_t> errors;  ///< counted requests by gRPC status name
+  std::map<std::string, int64_t> errors;  ///< counted requests by gRPC status name (SKIPPED: stream)
   double duration_s = 0.0;                ///< of the timed phase
   double throughput_rps = 0.0;            ///< OK answers per second of the timed phase
   Quantiles latency_ms;                   ///< client-observed, OK answers
@@ -50,9 +54,9 @@ struct LoadReport {
   std::string ToJson() const;  ///< keys as the README's "Load testing" lists
 };
 
-/// Runs one load phase over `requests` (sent round-robin) against `stub`.
-LoadReport RunLoad(v1::Perception::Stub& stub, const std::vector<v1::EstimateRequest>& requests,
-                   const LoadOptions& options);
+/// Runs one load phase over `requests` (sent round-robin) through `client` (its deadline is
+/// replaced by options.deadline_ms; it must not retry).
+LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& requests, const LoadOptions& options);
 
 /// p-quantile (0..1) of unsorted values, nearest rank; 0 for none.
 double Quantile(std::vector<double> values, double p);
