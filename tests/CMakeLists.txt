@@ -37,8 +37,8 @@ target_compile_options(convert_test PRIVATE ${SCENEPOSE_WARNINGS})
 gtest_discover_tests(convert_test DISCOVERY_TIMEOUT 60)
 
 # Loopback integration tests of the service (in-process server, C++ stubs).
-add_executable(server_test server/server_test.cc)
-target_link_libraries(server_test PRIVATE scenepose_service GTest::gtest_main)
+add_executable(server_test server/server_test.cc server/stream_security_test.cc)
+target_link_libraries(server_test PRIVATE scenepose_service scenepose_client GTest::gtest_main)
 target_compile_options(server_test PRIVATE ${SCENEPOSE_WARNINGS})
 target_compile_definitions(server_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
 target_include_directories(server_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
@@ -59,6 +59,13 @@ add_test(NAME python_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/python_client_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
 set_tests_properties(python_client_test PROPERTIES TIMEOUT 600)
+
+# The Python client package (client/python) against scenepose-server processes (plaintext,
+# mutual TLS + tokens) and an in-process fake.
+add_test(NAME python_package_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/python_package_test.py
+                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
+set_tests_properties(python_package_test PROPERTIES TIMEOUT 600)
 
 # scenepose-client load against server processes (sweep, round-robin, overload).
 add_test(NAME load_client_test

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -110,12 +111,67 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   EXPECT_NE(log.find("SERVING: 3 workers"), std::string::npos) << log;
   EXPECT_NE(log.find("queue 7"), std::string::npos) << log;
   // The periodic summary line (no calls in this period).
-  EXPECT_NE(log.find("last 0.5 s: 0 Estimate calls; compute p50 0 ms, p99 0 ms; queue 0 / 7"), std::string::npos) << log;
+  EXPECT_NE(log.find("last 0.5 s: 0 Estimate calls / stream frames; compute p50 0 ms, p99 0 ms; queue 0 / 7"),
+            std::string::npos)
+      << log;
   // An unknown key in the file is refused.
   std::ofstream(config) << "wrokers = 3\n";
   Child bad = Spawn({Binary(), "--config", config.string(), "--models", *bundle_}, *root_ / "bad_config.log");
   EXPECT_NE(Wait(bad.pid, 60), 0);
   EXPECT_NE(Slurp(bad.log).find("wrokers"), std::string::npos) << Slurp(bad.log);
+}
+
+// Runs a command line, returns its exit code and (in *out) what it printed.
+int RunCommand(const std::string& cmd, std::string* out) {
+  const fs::path capture = fs::temp_directory_path() / ("scenepose_cmd_" + std::to_string(::getpid()));
+  const int rc = std::system((cmd + " > '" + capture.string() + "' 2>&1").c_str());
+  *out = Slurp(capture);
+  fs::remove(capture);
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+TEST_F(ServerProcessTest, TlsTokenAndMetricsFlagsWorkThroughBothCommandLines) {
+  const fs::path certs = *root_ / "certs";
+  testing::MakeCertificates(certs);
+  const fs::path token = *root_ / "token";
+  std::ofstream(token) << "tok-5ecret-value\n";
+  const fs::path port_file = *root_ / "tls_port", metrics_file = *root_ / "tls_metrics_port";
+  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file", port_file.string(),
+                   "--tls-cert", (certs / "server.crt").string(), "--tls-key", (certs / "server.key").string(),
+                   "--auth-token-file", token.string(), "--metrics-listen", "127.0.0.1:0", "--metrics-port-file",
+                   metrics_file.string()},
+                  *root_ / "tls.log");
+  for (int i = 0; i < 300 && !(fs::exists(port_file) && fs::file_size(port_file) > 0); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const std::string port = std::to_string(std::stoi(Slurp(port_file)));
+  const std::string client = std::string(SCENEPOSE_BIN_DIR) + "/scenepose-client --server localhost:" + port +
+                             " --tls-ca " + (certs / "ca.crt").string();
+  std::string out;
+  ASSERT_EQ(RunCommand(client + " --deadline-ms 30000 health --wait", &out), 0) << out;
+  EXPECT_EQ(RunCommand(client + " --token-file " + token.string() + " info", &out), 0) << out;
+  EXPECT_NE(out.find("bundle_id: \"itest\""), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(client + " info", &out), 1) << out;
+  EXPECT_NE(out.find("UNAUTHENTICATED"), std::string::npos) << out;
+  EXPECT_NE(out.find("reason MISSING_TOKEN"), std::string::npos) << out;
+  // Plaintext against the TLS port fails.
+  EXPECT_EQ(RunCommand(std::string(SCENEPOSE_BIN_DIR) + "/scenepose-client --server 127.0.0.1:" + port +
+                    " --retries 0 --deadline-ms 3000 info",
+                &out),
+            1)
+      << out;
+  const std::string page = testing::HttpGet(std::stoi(Slurp(metrics_file)), "/metrics");
+  EXPECT_NE(page.find("scenepose_requests_total{code=\"OK\",method=\"GetServerInfo\"} 1"), std::string::npos) << page;
+  EXPECT_NE(page.find("scenepose_requests_total{code=\"UNAUTHENTICATED\",method=\"GetServerInfo\"} 1"), std::string::npos)
+      << page;
+  kill(c.pid, SIGTERM);
+  EXPECT_EQ(Wait(c.pid, 60), 0);
+  const std::string log = Slurp(c.log);
+  EXPECT_NE(log.find("TLS, bearer token"), std::string::npos) << log;
+  EXPECT_EQ(log.find("tok-5ecret-value"), std::string::npos) << "the token must never be logged";
+  // Half a key pair is refused before anything starts.
+  Child half = Spawn({Binary(), "--models", *bundle_, "--tls-cert", (certs / "server.crt").string()}, *root_ / "half.log");
+  EXPECT_EQ(Wait(half.pid, 60), 2);
+  EXPECT_NE(Slurp(half.log).find("--tls-cert and --tls-key go together"), std::string::npos) << Slurp(half.log);
 }
 
 TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIsBroken) {
