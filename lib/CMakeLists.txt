@@ -44,6 +44,7 @@ add_library(scenepose_lib STATIC
   pipeline/preprocess.cc
   pipeline/registration_strategy.cc
   pipeline/pipeline.cc
+  pipeline/pipeline_request.cc
   eval/evaluator.cc
   eval/model_points.cc
   eval/overlay.cc

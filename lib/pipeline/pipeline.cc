@@ -14,22 +14,6 @@
 #include "segmentation/midlevel.h"
 
 namespace scenepose {
-absl::Status PipelineRequest::Validate() const {
-  if (!(score_threshold >= 0.0 && score_threshold <= 1.0)) {
-    return absl::InvalidArgumentError(absl::StrCat("score_threshold ", score_threshold, "; expected [0, 1]"));
-  }
-  if (max_instances_per_object < 0) return absl::InvalidArgumentError("max_instances_per_object must be >= 0");
-  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
-  if (region_dilation_px < -1 || region_dilation_px > 200) return absl::InvalidArgumentError("region_dilation_px must be -1 (bundle default) or in [0, 200]");
-  if (workspace) {
-    if (!workspace->min.allFinite() || !workspace->max.allFinite() ||
-        !(workspace->min.array() < workspace->max.array()).all()) {
-      return absl::InvalidArgumentError("workspace: min must be below max on every axis (metres)");
-    }
-  }
-  return absl::OkStatus();
-}
-
 namespace {
 // Box dilation of a mask by r pixels (2-D prefix sums: O(pixels) for any r).
 std::vector<uint8_t> DilateMask(const std::vector<uint8_t>& m, int w, int h, int r) {
