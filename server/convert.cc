@@ -47,6 +47,12 @@ absl::StatusOr<DepthImage> DepthFromProto(const pb::DepthImage& d, const Intrins
       break;
     }
     case pb::DepthImage::DEPTH_ENCODING_PNG16: {
+      // The header's size must match before anything is decoded (no buffer for a bomb).
+      auto size = EncodedImageSize(d.data());
+      if (size.ok() && (size->first != k.width || size->second != k.height)) {
+        return absl::InvalidArgumentError(absl::StrCat("depth PNG header says ", size->first, " x ", size->second,
+                                                       "; intrinsics say ", k.width, " x ", k.height));
+      }
       SP_ASSIGN_OR_RETURN(out, DecodeDepthPng(d.data(), scale));
       if (out.width != k.width || out.height != k.height) {
         return absl::InvalidArgumentError(absl::StrCat("depth PNG is ", out.width, " x ", out.height,
@@ -74,6 +80,11 @@ absl::StatusOr<ColorImage> ColorPixels(const pb::ColorImage& c, int w, int h) {
     }
     case pb::ColorImage::COLOR_ENCODING_PNG:
     case pb::ColorImage::COLOR_ENCODING_JPEG: {
+      auto size = EncodedImageSize(c.data());
+      if (size.ok() && (size->first != w || size->second != h)) {
+        return absl::InvalidArgumentError(absl::StrCat("colour image header says ", size->first, " x ", size->second,
+                                                       "; expected ", w, " x ", h));
+      }
       SP_ASSIGN_OR_RETURN(ColorImage out, DecodeColorImage(c.data()));
       if (out.width != w || out.height != h) {
         return absl::InvalidArgumentError(absl::StrCat("colour image is ", out.width, " x ", out.height,

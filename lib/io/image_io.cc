@@ -190,13 +190,70 @@ absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path) {
   return l;
 }
 
+absl::StatusOr<std::pair<int, int>> EncodedImageSize(const std::string& bytes) {
+  const auto* b = reinterpret_cast<const uint8_t*>(bytes.data());
+  const size_t n = bytes.size();
+  auto be16 = [&](size_t i) { return (b[i] << 8) | b[i + 1]; };
+  auto be32 = [&](size_t i) { return (static_cast<uint32_t>(be16(i)) << 16) | static_cast<uint32_t>(be16(i + 2)); };
+  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (n >= 8 && std::memcmp(b, kPng, 8) == 0) {
+    // The first chunk must be IHDR: length (4), type (4), width (4), height (4).
+    if (n < 24 || std::memcmp(b + 12, "IHDR", 4) != 0) return absl::InvalidArgumentError("PNG without an IHDR header");
+    const uint32_t w = be32(16), h = be32(20);
+    if (w > INT32_MAX || h > INT32_MAX) return absl::InvalidArgumentError("PNG header size out of range");
+    return std::make_pair(static_cast<int>(w), static_cast<int>(h));
+  }
+  if (n >= 4 && b[0] == 0xff && b[1] == 0xd8) {
+    // Walk the marker segments to the first start-of-frame (SOF0..SOF15 except DHT C4,
+    // JPG C8 and DAC CC): length (2), precision (1), height (2), width (2).
+    size_t i = 2;
+    while (i + 4 <= n) {
+      if (b[i] != 0xff) return absl::InvalidArgumentError("JPEG marker expected");
+      const uint8_t m = b[i + 1];
+      if (m == 0xff) {  // fill byte
+        ++i;
+        continue;
+      }
+      if (m == 0xd8 || m == 0x01 || (m >= 0xd0 && m <= 0xd7)) {  // no length
+        i += 2;
+        continue;
+      }
+      const size_t len = static_cast<size_t>(be16(i + 2));
+      if (len < 2) return absl::InvalidArgumentError("JPEG segment length < 2");
+      if (m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc) {
+        if (i + 9 > n) break;
+        return std::make_pair(be16(i + 7), be16(i + 5));
+      }
+      if (m == 0xd9 || m == 0xda) break;  // end of image / scan before any frame header
+      i += 2 + len;
+    }
+    return absl::InvalidArgumentError("JPEG without a frame header");
+  }
+  return absl::InvalidArgumentError("neither PNG nor JPEG");
+}
+
+namespace {
+// Refuses what would decode to an absurd buffer, from the header alone.
+absl::Status CheckDecodable(const std::string& bytes, const char* what) {
+  auto size = EncodedImageSize(bytes);
+  if (!size.ok()) return absl::InvalidArgumentError(std::string(what) + ": " + std::string(size.status().message()));
+  if (size->first <= 0 || size->second <= 0 || size->first > kMaxDecodedSide || size->second > kMaxDecodedSide) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": header says ", size->first, " x ", size->second,
+                                                   " pixels; expected 1..", kMaxDecodedSide, " per side"));
+  }
+  return absl::OkStatus();
+}
+}  // namespace
+
 absl::StatusOr<DepthImage> DecodeDepthPng(const std::string& bytes, double metres_per_unit) {
   if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
+  if (auto s = CheckDecodable(bytes, "depth PNG"); !s.ok()) return s;
   return DepthFromMat(Decode(bytes, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE),
                       metres_per_unit, "depth PNG");
 }
 
 absl::StatusOr<ColorImage> DecodeColorImage(const std::string& bytes) {
+  if (auto s = CheckDecodable(bytes, "colour image"); !s.ok()) return s;
   return ColorFromMat(Decode(bytes, cv::IMREAD_COLOR), "colour image");
 }
 

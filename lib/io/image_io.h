@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 
 #include "absl/status/statusor.h"
 #include "core/image.h"
@@ -26,7 +27,15 @@ absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path);
 /// Writes an 8-bit single-channel PNG (BOP masks: 255 = inside).
 absl::Status WriteMaskPng(const std::string& path, const Image<uint8_t>& mask);
 
-/// Decodes a 16-bit PNG held in memory into metres.
+/// Width and height from the header of PNG or JPEG bytes, without decoding: so a request can
+/// be checked against its intrinsics before any pixel buffer is allocated (a 70-byte PNG can
+/// claim 20000 x 20000 pixels). INVALID_ARGUMENT when the bytes are neither, or the header is
+/// cut short.
+absl::StatusOr<std::pair<int, int>> EncodedImageSize(const std::string& bytes);
+
+/// Decodes a 16-bit PNG held in memory into metres. Like DecodeColorImage, refuses (before
+/// decoding) an image whose header claims more than kMaxDecodedSide pixels on a side.
+inline constexpr int kMaxDecodedSide = 8192;
 absl::StatusOr<DepthImage> DecodeDepthPng(const std::string& bytes, double metres_per_unit);
 /// Decodes a PNG or JPEG colour image held in memory.
 absl::StatusOr<ColorImage> DecodeColorImage(const std::string& bytes);

@@ -58,6 +58,47 @@ TEST(ImageIoTest, CorruptOrWrongImagesAreInvalidArgument) {
   EXPECT_EQ(ReadDepthImage("/nonexistent/depth.png", 0.001).status().code(), absl::StatusCode::kNotFound);
 }
 
+uint32_t Crc32(const std::string& bytes) {  // PNG's chunk CRC (ISO 3309), bit by bit
+  uint32_t c = 0xffffffffu;
+  for (unsigned char b : bytes) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+
+TEST(ImageIoTest, HeaderSizesAreReadWithoutDecoding) {
+  auto png = EncodeColorImage(ColorImage(7, 5));
+  auto jpeg = EncodeColorImage(ColorImage(37, 21), 90);
+  auto depth = EncodeDepthPng(DepthImage(64, 48), 0.001);
+  ASSERT_TRUE(png.ok() && jpeg.ok() && depth.ok());
+  EXPECT_EQ(*EncodedImageSize(*png), std::make_pair(7, 5));
+  EXPECT_EQ(*EncodedImageSize(*jpeg), std::make_pair(37, 21));
+  EXPECT_EQ(*EncodedImageSize(*depth), std::make_pair(64, 48));
+  EXPECT_EQ(EncodedImageSize("").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EncodedImageSize("\xff\xd8\xff").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EncodedImageSize(jpeg->substr(0, 20)).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EncodedImageSize(png->substr(0, 20)).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ImageIoTest, AHeaderClaimingAHugeImageIsRefusedBeforeDecoding) {
+  // Found by the fuzz target (tests/fuzz): a 16-bit PNG of 4 x 4 pixels whose IHDR (with a
+  // valid CRC) says 20000 x 20000 made OpenCV allocate 800 MB before reading a row.
+  auto small = EncodeDepthPng(DepthImage(4, 4), 0.001);
+  ASSERT_TRUE(small.ok());
+  std::string bomb = *small;
+  const char big[4] = {0, 0, 0x4e, 0x20};  // 20000, big-endian
+  bomb.replace(16, 4, big, 4);
+  bomb.replace(20, 4, big, 4);
+  const uint32_t crc = Crc32(bomb.substr(12, 17));  // "IHDR" + 13 data bytes
+  for (int k = 0; k < 4; ++k) bomb[29 + k] = static_cast<char>(crc >> (24 - 8 * k));
+  EXPECT_EQ(*EncodedImageSize(bomb), std::make_pair(20000, 20000));
+  auto d = DecodeDepthPng(bomb, 0.001);
+  ASSERT_EQ(d.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(d.status().message().find("header says 20000 x 20000"), std::string::npos) << d.status();
+  EXPECT_EQ(DecodeColorImage(bomb).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST(ModelIoTest, MeshPlyRoundTripInMillimetres) {
   const Mesh m = MakeDrill();
   const fs::path dir = TempDir("ply");

@@ -50,6 +50,30 @@ TEST(ConvertTest, EveryEncodingRoundTrips) {
   }
 }
 
+TEST(ConvertTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
+  const Frame f = TestFrame();
+  v1::Frame wire;
+  ASSERT_TRUE(FrameToProto(f, FrameEncoding{}, &wire).ok());
+  // The same 64 x 48 PNG under intrinsics for 640 x 480: refused before decoding.
+  v1::Frame wrong = wire;
+  wrong.mutable_depth_intrinsics()->set_width(640);
+  wrong.mutable_depth_intrinsics()->set_height(480);
+  auto back = FrameFromProto(wrong);
+  ASSERT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(back.status().message().find("depth PNG header says 64 x 48; intrinsics say 640 x 480"), std::string::npos)
+      << back.status();
+  // A JPEG colour image of another size than the depth.
+  wrong = wire;
+  auto small = EncodeColorImage(ColorImage(32, 24), 90);
+  ASSERT_TRUE(small.ok());
+  wrong.mutable_color()->set_encoding(v1::ColorImage::COLOR_ENCODING_JPEG);
+  wrong.mutable_color()->set_data(*small);
+  back = FrameFromProto(wrong);
+  ASSERT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(back.status().message().find("colour image header says 32 x 24; expected 64 x 48"), std::string::npos)
+      << back.status();
+}
+
 TEST(ConvertTest, RegistersColourFromAnotherCamera) {
   const Frame f = TestFrame();
   v1::Frame wire;
