@@ -1,0 +1,46 @@
+# libFuzzer target over the request decoding and validation path: wire bytes -> EstimateRequest
+# -> FrameFromProto (PNG / JPEG / raw decoding, sizes, intrinsics, registration of colour) ->
+# RequestFromProto. A project of its own, built with Debian's clang by scripts/fuzz.sh, from
+# only the sources on that path (no PCL, no pipelines), so it builds in about a minute.
+cmake_minimum_required(VERSION 3.25)
+project(scenepose_fuzz LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "the fuzz target needs clang (libFuzzer): CXX=clang++ cmake ...")
+endif()
+
+set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../..)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(absl CONFIG REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs)
+
+set(GEN ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${GEN})
+add_custom_command(
+  OUTPUT ${GEN}/scenepose/v1/perception.pb.cc ${GEN}/scenepose/v1/perception.pb.h
+  COMMAND ${Protobuf_PROTOC_EXECUTABLE} --proto_path=${ROOT}/proto --cpp_out=${GEN}
+          ${ROOT}/proto/scenepose/v1/perception.proto
+  DEPENDS ${ROOT}/proto/scenepose/v1/perception.proto)
+
+# Everything the fuzzer reaches is instrumented for coverage and checked by ASan + UBSan.
+set(FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
+add_library(decode_path STATIC
+  ${GEN}/scenepose/v1/perception.pb.cc
+  ${ROOT}/server/convert.cc
+  ${ROOT}/lib/core/frame.cc
+  ${ROOT}/lib/core/geometry_types.cc
+  ${ROOT}/lib/core/intrinsics.cc
+  ${ROOT}/lib/io/image_io.cc
+  ${ROOT}/lib/pipeline/pipeline_request.cc)
+target_include_directories(decode_path PUBLIC ${ROOT}/lib ${ROOT}/server)
+target_include_directories(decode_path SYSTEM PUBLIC ${GEN})
+target_compile_options(decode_path PUBLIC ${FUZZ_FLAGS})
+target_link_libraries(decode_path PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
+                      protobuf::libprotobuf gRPC::grpc++ ${OpenCV_LIBS})
+
+add_executable(request_fuzz request_fuzz.cc)
+target_link_libraries(request_fuzz PRIVATE decode_path)
+target_link_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

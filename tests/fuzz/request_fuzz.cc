@@ -1,0 +1,120 @@
+// libFuzzer entry point over what the server does with a request's bytes before any pipeline
+// runs. The first input byte picks how the rest is used, so the image decoders are reached
+// directly as well as through a parsed message:
+//   0: the rest is a serialised EstimateRequest (FrameFromProto + RequestFromProto);
+//   1: depth PNG16 bytes, 2: colour PNG bytes, 3: colour JPEG bytes, each in a frame whose
+//      intrinsics take their size from the next 4 bytes (2 x uint16, little-endian);
+//   4: raw uint16 depth with the same sizes.
+// Every call must return OK or an error status: no crash, no sanitizer report, no leak, no
+// allocation beyond libFuzzer's -rss_limit_mb / -malloc_limit_mb.
+//
+// SCENEPOSE_FUZZ_WRITE_SEEDS=DIR ./request_fuzz writes a seed corpus of valid requests (a
+// small synthetic frame in every encoding) to DIR and exits.
+#include <cstdint>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+
+#include "convert.h"
+
+namespace {
+
+namespace pb = ::scenepose::v1;
+using scenepose::ColorImage;
+using scenepose::DepthImage;
+using scenepose::Frame;
+
+void Check(const pb::EstimateRequest& req) {
+  auto frame = scenepose::FrameFromProto(req.frame());
+  if (frame.ok() && (frame->depth.width <= 0 || frame->depth.height <= 0)) std::abort();  // OK must be usable
+  (void)scenepose::RequestFromProto(req);
+}
+
+pb::EstimateRequest Framed(const uint8_t* data, size_t size, int mode) {
+  pb::EstimateRequest req;
+  const int w = size >= 2 ? (data[0] | data[1] << 8) % 1024 : 8;
+  const int h = size >= 4 ? (data[2] | data[3] << 8) % 1024 : 8;
+  const size_t skip = size >= 4 ? 4 : size;
+  const std::string bytes(reinterpret_cast<const char*>(data) + skip, size - skip);
+  pb::Frame* f = req.mutable_frame();
+  auto* k = f->mutable_depth_intrinsics();
+  k->set_fx(500);
+  k->set_fy(500);
+  k->set_cx(w / 2.0);
+  k->set_cy(h / 2.0);
+  k->set_width(static_cast<uint32_t>(w));
+  k->set_height(static_cast<uint32_t>(h));
+  f->mutable_depth()->set_metres_per_unit(0.001);
+  if (mode == 1 || mode == 4) {
+    f->mutable_depth()->set_encoding(mode == 1 ? pb::DepthImage::DEPTH_ENCODING_PNG16
+                                               : pb::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+    f->mutable_depth()->set_data(bytes);
+  } else {
+    std::string depth(static_cast<size_t>(w) * h * 2, '\0');
+    for (size_t i = 0; i < depth.size(); i += 2) depth[i + 1] = 3;  // 768 mm everywhere
+    f->mutable_depth()->set_encoding(pb::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+    f->mutable_depth()->set_data(depth);
+    f->mutable_color()->set_encoding(mode == 2 ? pb::ColorImage::COLOR_ENCODING_PNG : pb::ColorImage::COLOR_ENCODING_JPEG);
+    f->mutable_color()->set_data(bytes);
+  }
+  return req;
+}
+
+void WriteSeeds(const std::string& dir) {
+  Frame frame;
+  frame.intrinsics = {60.0, 60.0, 15.5, 11.5, 32, 24};
+  frame.depth = DepthImage(32, 24);
+  frame.color = ColorImage(32, 24);
+  for (int v = 0; v < 24; ++v) {
+    for (int u = 0; u < 32; ++u) {
+      frame.depth.at(u, v) = (u + v) % 7 == 0 ? 0.0f : 0.6f + 0.01f * u;
+      frame.color.at(u, v) = {static_cast<uint8_t>(8 * u), static_cast<uint8_t>(10 * v), static_cast<uint8_t>(60 + u + v)};
+    }
+  }
+  frame.frame_id = "seed";
+  int n = 0;
+  auto write = [&](char mode, const std::string& rest) {
+    std::ofstream(dir + "/seed" + std::to_string(n++), std::ios::binary) << mode << rest;
+  };
+  for (const char* color : {"png", "jpeg", "raw", "none"}) {
+    for (bool depth_png : {true, false}) {
+      scenepose::FrameEncoding enc;
+      enc.color = color;
+      enc.depth_png = depth_png;
+      pb::EstimateRequest req;
+      if (!scenepose::FrameToProto(frame, enc, req.mutable_frame()).ok()) std::abort();
+      req.add_object_ids(1);
+      req.set_score_threshold(0.5f);
+      req.mutable_workspace()->mutable_min_m()->set_z(0.1);
+      req.mutable_workspace()->mutable_max_m()->set_z(2.0);
+      write('\0', req.SerializeAsString());
+      const std::string size("\x20\x00\x18\x00", 4);  // 32 x 24
+      if (depth_png) write('\1', size + req.frame().depth().data());
+      if (std::string(color) == "png") write('\2', size + req.frame().color().data());
+      if (std::string(color) == "jpeg") write('\3', size + req.frame().color().data());
+      if (!depth_png) write('\4', size + req.frame().depth().data());
+    }
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  if (const char* dir = std::getenv("SCENEPOSE_FUZZ_WRITE_SEEDS")) {
+    WriteSeeds(dir);
+    std::exit(0);
+  }
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  if (size == 0) return 0;
+  const int mode = data[0] % 5;
+  if (mode == 0) {
+    pb::EstimateRequest req;
+    if (req.ParseFromArray(data + 1, static_cast<int>(size - 1))) Check(req);
+  } else {
+    Check(Framed(data + 1, size - 1, mode));
+  }
+  return 0;
+}
