@@ -3,33 +3,14 @@
 reports, a concurrency sweep, round-robin over two replicas (each with its own bundle id, so
 the report shows who answered), and open-loop overload answered with RESOURCE_EXHAUSTED."""
 import argparse
-import json
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 import unittest
 
+from loopback import make_demo_fixture, read_json, read_text, run, start_server
+
 ARGS = None
-
-
-def run(*cmd, check=True):
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    if check and r.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
-    return r
-
-
-def read_json(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-def read_text(path):
-    with open(path) as f:
-        return f.read().strip()
 
 
 class LoadClientTest(unittest.TestCase):
@@ -37,32 +18,14 @@ class LoadClientTest(unittest.TestCase):
 
     @classmethod
     def start_server(cls, bundle, *extra):
-        port_file = f"{cls.work}/port_{len(cls.servers)}"
-        p = subprocess.Popen([f"{ARGS.bin_dir}/scenepose-server", "--models", bundle, "--listen", "127.0.0.1:0",
-                              "--port-file", port_file, "--log-level", "warn", *extra])
+        p, addr = start_server(ARGS.bin_dir, bundle, f"{cls.work}/port_{len(cls.servers)}", *extra)
         cls.servers.append(p)
-        for _ in range(300):
-            if os.path.exists(port_file) and read_text(port_file):
-                break
-            time.sleep(0.1)
-        addr = "127.0.0.1:" + read_text(port_file)
-        run(f"{ARGS.bin_dir}/scenepose-client", "--server", addr, "--deadline-ms", "60000", "health", "--wait")
         return addr
 
     @classmethod
     def setUpClass(cls):
         cls.work = tempfile.mkdtemp(prefix="scenepose_load_")
-        b = ARGS.bin_dir
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--set", "demo", "--out", f"{cls.work}/objects")
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/ds", "--scenes", "1", "--frames", "2", "--seed", "5")
-        run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/replica_a", "--bundle-id", "replica_a")
-        shutil.copytree(f"{cls.work}/replica_a", f"{cls.work}/replica_b")
-        manifest = read_json(f"{cls.work}/replica_b/manifest.json")
-        manifest["bundle_id"] = "replica_b"
-        with open(f"{cls.work}/replica_b/manifest.json", "w") as f:
-            json.dump(manifest, f)
+        make_demo_fixture(ARGS.bin_dir, cls.work, ["replica_a", "replica_b"])
         cls.a = cls.start_server(f"{cls.work}/replica_a", "--workers", "2")
         cls.b = cls.start_server(f"{cls.work}/replica_b", "--workers", "1")
         cls.small = cls.start_server(f"{cls.work}/replica_a", "--workers", "1", "--queue", "1")

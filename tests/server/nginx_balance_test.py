@@ -6,7 +6,6 @@ rewritten to loopback addresses. scenepose-client load through nginx must be ans
 replicas (each has its own bundle id, which the report's served_by names), health must pass
 through, and a replica that refuses connections must be skipped (grpc_next_upstream)."""
 import argparse
-import json
 import os
 import re
 import shutil
@@ -17,32 +16,11 @@ import tempfile
 import time
 import unittest
 
+from loopback import free_port, make_demo_fixture, read_json, read_text, run, start_server
+
 ARGS = None
 NGINX = "/usr/sbin/nginx"
 NGINX_CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "docker", "nginx.conf")
-
-
-def run(*cmd, check=True):
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    if check and r.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
-    return r
-
-
-def read_json(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-def read_text(path):
-    with open(path) as f:
-        return f.read().strip()
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def accepts(port):
@@ -77,16 +55,8 @@ class NginxBalanceTest(unittest.TestCase):
 
     @classmethod
     def start_server(cls, bundle):
-        port_file = f"{cls.work}/port_{len(cls.servers)}"
-        p = subprocess.Popen([f"{ARGS.bin_dir}/scenepose-server", "--models", bundle, "--listen", "127.0.0.1:0",
-                              "--port-file", port_file, "--workers", "1", "--log-level", "warn"])
+        p, addr = start_server(ARGS.bin_dir, bundle, f"{cls.work}/port_{len(cls.servers)}", "--workers", "1")
         cls.servers.append(p)
-        for _ in range(300):
-            if os.path.exists(port_file) and read_text(port_file):
-                break
-            time.sleep(0.1)
-        addr = "127.0.0.1:" + read_text(port_file)
-        run(f"{ARGS.bin_dir}/scenepose-client", "--server", addr, "--deadline-ms", "60000", "health", "--wait")
         return addr
 
     @classmethod
@@ -120,17 +90,7 @@ class NginxBalanceTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.work = tempfile.mkdtemp(prefix="scenepose_nginx_")
-        b = ARGS.bin_dir
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--set", "demo", "--out", f"{cls.work}/objects")
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/ds", "--scenes", "1", "--frames", "2", "--seed", "5")
-        run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/replica_a", "--bundle-id", "replica_a")
-        shutil.copytree(f"{cls.work}/replica_a", f"{cls.work}/replica_b")
-        manifest = read_json(f"{cls.work}/replica_b/manifest.json")
-        manifest["bundle_id"] = "replica_b"
-        with open(f"{cls.work}/replica_b/manifest.json", "w") as f:
-            json.dump(manifest, f)
+        make_demo_fixture(ARGS.bin_dir, cls.work, ["replica_a", "replica_b"])
         cls.a = cls.start_server(f"{cls.work}/replica_a")
         cls.b = cls.start_server(f"{cls.work}/replica_b")
         port, cls.access_log = cls.start_nginx([cls.a, cls.b])

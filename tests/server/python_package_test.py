@@ -14,13 +14,15 @@ import os
 import re
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 import unittest
 from concurrent import futures
+
+import loopback
+from loopback import free_port, make_demo_fixture, read_json
 
 ARGS = None
 CLIENT_DIR = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
@@ -36,26 +38,6 @@ def setUpModule():
     import grpc
     import scenepose_client as sp
     pb, pb_grpc = sp.pb, sp.pb_grpc
-
-
-def read_json(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-def read_text(path):
-    with open(path) as f:
-        return f.read().strip()
-
-
-def run(*cmd):
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def near_ground_truth(t, object_id, gt, tol_m=0.02):
@@ -81,21 +63,11 @@ class PackageTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.work = tempfile.mkdtemp(prefix="scenepose_pkg_")
-        b = ARGS.bin_dir
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--set", "demo", "--out", f"{cls.work}/objects")
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/ds", "--scenes", "1", "--frames", "2", "--seed", "5")
-        run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/bundle", "--bundle-id", "py")
+        make_demo_fixture(ARGS.bin_dir, cls.work, ["py"])
         cls.ds = f"{cls.work}/ds"
         cls.scene = f"{cls.ds}/test/000001"
-        port_file = f"{cls.work}/port"
-        cls.server = start_server(b, f"{cls.work}/bundle", "127.0.0.1:0", port_file)
-        for _ in range(300):
-            if os.path.exists(port_file) and read_text(port_file):
-                break
-            time.sleep(0.1)
-        cls.addr = "127.0.0.1:" + read_text(port_file)
+        cls.server, cls.addr = loopback.start_server(ARGS.bin_dir, f"{cls.work}/py", f"{cls.work}/port",
+                                                     wait_serving=False)
         cls.client = sp.Client(cls.addr, deadline_s=60)
         cls.client.wait_until_serving(timeout_s=60)
 
@@ -205,7 +177,7 @@ class PackageTest(unittest.TestCase):
 
         def start_once(attempt, err, sleep_s):
             if not started:
-                started.append(start_server(ARGS.bin_dir, f"{self.work}/bundle", f"127.0.0.1:{port}"))
+                started.append(start_server(ARGS.bin_dir, f"{self.work}/py", f"127.0.0.1:{port}"))
 
         try:
             with sp.Client(f"127.0.0.1:{port}", deadline_s=60, retries=30, backoff_s=0.1,
@@ -339,21 +311,11 @@ class SecureServerTest(unittest.TestCase):
         for name, token in (("token", "user-token"), ("admin_token", "admin-token")):
             with open(f"{w}/{name}", "w") as f:
                 f.write(token + "\n")
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "objects", "--set", "demo", "--out", f"{w}/objects")
-        run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{w}/objects",
-            "--out", f"{w}/ds", "--scenes", "1", "--frames", "1", "--seed", "5")
-        run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{w}/objects",
-            "--out", f"{w}/bundle", "--bundle-id", "tls")
-        cls.server = subprocess.Popen(
-            [f"{b}/scenepose-server", "--models", f"{w}/bundle", "--listen", "127.0.0.1:0",
-             "--port-file", f"{w}/port", "--log-level", "warn", "--tls-cert", f"{w}/server.pem",
-             "--tls-key", f"{w}/server.key", "--tls-client-ca", f"{w}/ca.pem",
-             "--auth-token-file", f"{w}/token", "--admin-token-file", f"{w}/admin_token"])
-        for _ in range(300):
-            if os.path.exists(f"{w}/port") and read_text(f"{w}/port"):
-                break
-            time.sleep(0.1)
-        cls.addr = "127.0.0.1:" + read_text(f"{w}/port")
+        make_demo_fixture(b, w, ["tls"])
+        cls.server, cls.addr = loopback.start_server(
+            b, f"{w}/tls", f"{w}/port", "--tls-cert", f"{w}/server.pem", "--tls-key", f"{w}/server.key",
+            "--tls-client-ca", f"{w}/ca.pem", "--auth-token-file", f"{w}/token",
+            "--admin-token-file", f"{w}/admin_token", wait_serving=False)
         cls.tls = dict(tls_ca=f"{w}/ca.pem", tls_cert=f"{w}/client.pem", tls_key=f"{w}/client.key")
         with sp.Client(cls.addr, token="user-token", **cls.tls) as c:
             c.wait_until_serving(timeout_s=60)
