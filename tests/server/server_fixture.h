@@ -2,8 +2,10 @@
 // one trained procedural bundle and one rendered frame per test suite, servers started per test.
 #pragma once
 
+#include <condition_variable>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -74,6 +76,29 @@ class ServerTest : public ::testing::Test {
     grpc::ClientContext ctx;
     Deadline(&ctx);
     return stub->Estimate(&ctx, req, resp);
+  }
+  // kCalls copies of req sent at once on one channel (async), their statuses once all answered.
+  static std::vector<grpc::Status> Burst(int port, const v1::EstimateRequest& req, int calls) {
+    auto stub = v1::Perception::NewStub(Channel(port));
+    std::mutex mu;
+    std::condition_variable cv;
+    int done = 0;
+    std::vector<grpc::Status> statuses(calls);
+    std::vector<std::unique_ptr<grpc::ClientContext>> ctxs;
+    std::vector<v1::EstimateResponse> resps(calls);
+    for (int i = 0; i < calls; ++i) {
+      ctxs.push_back(std::make_unique<grpc::ClientContext>());
+      Deadline(ctxs.back().get(), 60000);
+      stub->async()->Estimate(ctxs.back().get(), &req, &resps[i], [&, i](grpc::Status st) {
+        std::lock_guard<std::mutex> lock(mu);
+        statuses[i] = st;
+        ++done;
+        cv.notify_all();
+      });
+    }
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done == calls; });
+    return statuses;
   }
 
   static fs::path* root_;

@@ -173,27 +173,9 @@ TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
 
 TEST_F(ServerTest, AFullQueueAnswersResourceExhaustedAtOnce) {
   auto server = StartServer(/*workers=*/1, /*queue=*/1);
-  auto stub = v1::Perception::NewStub(Channel(server->port()));
   const v1::EstimateRequest req = testing::RequestFor(frame_->frame, "burst");
   constexpr int kCalls = 6;
-  std::mutex mu;
-  std::condition_variable cv;
-  int done = 0;
-  std::vector<grpc::Status> statuses(kCalls);
-  std::vector<std::unique_ptr<grpc::ClientContext>> ctxs;
-  std::vector<v1::EstimateResponse> resps(kCalls);
-  for (int i = 0; i < kCalls; ++i) {
-    ctxs.push_back(std::make_unique<grpc::ClientContext>());
-    Deadline(ctxs.back().get(), 60000);
-    stub->async()->Estimate(ctxs.back().get(), &req, &resps[i], [&, i](grpc::Status s) {
-      std::lock_guard<std::mutex> lock(mu);
-      statuses[i] = s;
-      ++done;
-      cv.notify_all();
-    });
-  }
-  std::unique_lock<std::mutex> lock(mu);
-  cv.wait(lock, [&] { return done == kCalls; });
+  const std::vector<grpc::Status> statuses = Burst(server->port(), req, kCalls);
   int ok = 0, exhausted = 0;
   for (const auto& s : statuses) {
     ok += s.ok();

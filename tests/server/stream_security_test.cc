@@ -251,27 +251,8 @@ TEST_F(ServiceFeatureTest, ErrorsCarryStructuredDetails) {
   EXPECT_NE(s.error_message().find("999"), std::string::npos) << s.error_message();
 
   // A full queue says when to come back.
-  auto stub = v1::Perception::NewStub(Channel(server->port()));
   constexpr int kCalls = 5;
-  std::mutex mu;
-  std::condition_variable cv;
-  int done = 0;
-  std::vector<grpc::Status> statuses(kCalls);
-  std::vector<std::unique_ptr<grpc::ClientContext>> ctxs;
-  std::vector<v1::EstimateResponse> resps(kCalls);
-  const v1::EstimateRequest req = Request("burst");
-  for (int i = 0; i < kCalls; ++i) {
-    ctxs.push_back(std::make_unique<grpc::ClientContext>());
-    Deadline(ctxs.back().get(), 60000);
-    stub->async()->Estimate(ctxs.back().get(), &req, &resps[i], [&, i](grpc::Status st) {
-      std::lock_guard<std::mutex> lock(mu);
-      statuses[i] = st;
-      ++done;
-      cv.notify_all();
-    });
-  }
-  std::unique_lock<std::mutex> lock(mu);
-  cv.wait(lock, [&] { return done == kCalls; });
+  const std::vector<grpc::Status> statuses = Burst(server->port(), Request("burst"), kCalls);
   int exhausted = 0;
   for (const auto& st : statuses) {
     if (st.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) continue;
