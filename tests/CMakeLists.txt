@@ -27,6 +27,10 @@ scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(segmentation_test segmentation/pooling_and_codes_test.cc segmentation/midlevel_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
+# Uses PCL's headers itself: a known-answer case of PCL 1.13's ORROctreeZProjection.
+scenepose_test(pcl_zprojection_test registration/pcl_zprojection_test.cc)
+target_include_directories(pcl_zprojection_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(pcl_zprojection_test PRIVATE ${PCL_RECOGNITION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc textured/textured_pipeline_test.cc)
 target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 
