@@ -538,7 +538,9 @@ int main(int argc, char** argv) {
   load->add_option("--concurrency", lf.options.concurrency, "closed loop: requests in flight")->capture_default_str();
   load->add_option("--rate", lf.options.rate, "open loop: requests per second (instead of --concurrency)");
   load->add_flag("--poisson", lf.options.poisson, "open loop: Poisson arrivals");
-  load->add_option("--duration", lf.options.duration_s, "timed phase, seconds")->capture_default_str();
+  CLI::Option* duration = load->add_option("--duration", lf.options.duration_s,
+                                           "timed phase, seconds (with --requests: a bound only when given)")
+                              ->capture_default_str();
   load->add_option("--requests", lf.options.requests, "stop after this many counted requests (0: by --duration)");
   load->add_option("--warmup", lf.options.warmup_s, "seconds sent but not counted")->capture_default_str();
   load->add_option("--sweep", lf.sweep, "closed-loop phases at these concurrency levels, e.g. 1,2,4,8")->delimiter(',');
@@ -552,6 +554,9 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   if (*health) return RunHealth(c, service, wait);
+  // --requests N alone runs until N are counted, however long they take; the default
+  // duration bounds it only when --duration is given too.
+  if (lf.options.requests > 0 && duration->count() == 0) lf.options.duration_s = 0;
   if (*load) return RunLoadCommand(c, lfr, lf);
   if (app.got_subcommand("objects")) return RunObjects(c);
   if (app.got_subcommand("info")) return RunInfo(c);

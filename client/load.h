@@ -21,7 +21,7 @@ struct LoadOptions {
   int concurrency = 1;       ///< closed loop: requests in flight, >= 1 (unused with a rate)
   double rate = 0.0;         ///< open loop: requests per second, > 0; 0 = closed loop
   bool poisson = false;      ///< open loop: exponential inter-arrival times (else uniform)
-  double duration_s = 10.0;  ///< timed phase, seconds, > 0 (with `requests`: an upper bound)
+  double duration_s = 10.0;  ///< timed phase, seconds; with `requests`, an upper bound when > 0
   int64_t requests = 0;      ///< stop after this many counted requests; 0 = by duration
   double warmup_s = 1.0;     ///< sent, not counted, seconds, >= 0
   int deadline_ms = 30000;   ///< per request, > 0

@@ -91,6 +91,16 @@ class LoadClientTest(unittest.TestCase):
         # Admitted requests wait for at most the one queued ahead of them.
         self.assertLess(j["server_queue_ms"]["p99"], 3 * j["server_compute_ms"]["p99"] + 50)
 
+    def test_an_explicit_duration_bounds_a_request_budget(self):
+        # 50 frames take about 20 s here; --duration 1 ends the phase first. Without --duration,
+        # --requests alone runs to its count however slow the server (the asan build is).
+        out = f"{self.work}/bounded.json"
+        self.load(self.a, "--concurrency", "1", "--requests", "50", "--duration", "1", "--warmup", "0", "--json", out)
+        j = read_json(out)
+        self.assertGreater(j["requests"], 0)
+        self.assertLess(j["requests"], 50)
+        self.assertEqual(j["errors"], {})
+
     def test_bad_arguments(self):
         r = self.load(self.a, "--rate", "-1", check=False)
         self.assertEqual(r.returncode, 2)
