@@ -106,7 +106,9 @@ class NginxBalanceTest(unittest.TestCase):
         shutil.rmtree(cls.work, ignore_errors=True)
 
     def client(self, server, *args, check=True):
-        return run(f"{ARGS.bin_dir}/scenepose-client", "--server", server, "--deadline-ms", "60000", *args,
+        # Generous: the asan build on a loaded machine takes tens of seconds a frame, and what is
+        # tested here is who answers, not how fast (nginx itself waits up to 300 s).
+        return run(f"{ARGS.bin_dir}/scenepose-client", "--server", server, "--deadline-ms", "240000", *args,
                    check=check)
 
     def test_health_through_nginx(self):
