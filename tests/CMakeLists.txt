@@ -75,13 +75,13 @@ set_tests_properties(python_package_test PROPERTIES TIMEOUT 600)
 add_test(NAME load_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/load_client_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-set_tests_properties(load_client_test PROPERTIES TIMEOUT 600)
+set_tests_properties(load_client_test PROPERTIES TIMEOUT 1800)  # the asan build takes seconds a frame
 
 # Two server processes behind Debian's nginx with docker/nginx.conf (grpc_pass, round-robin).
 add_test(NAME nginx_balance_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/nginx_balance_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-set_tests_properties(nginx_balance_test PROPERTIES TIMEOUT 600)
+set_tests_properties(nginx_balance_test PROPERTIES TIMEOUT 1800)
 
 # The offline tools through their command lines.
 add_test(NAME tools_cli_test
