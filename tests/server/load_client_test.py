@@ -39,8 +39,10 @@ class LoadClientTest(unittest.TestCase):
         shutil.rmtree(cls.work, ignore_errors=True)
 
     def load(self, server, *args, check=True):
-        return run(f"{ARGS.bin_dir}/scenepose-client", "--server", server, "load", "--dataset", f"{self.work}/ds",
-                   *args, check=check)
+        # 240 s deadlines: under the asan build beside other jobs a frame took over the default
+        # 30 s; these tests check counts and report fields, not speed.
+        return run(f"{ARGS.bin_dir}/scenepose-client", "--server", server, "--deadline-ms", "240000", "load",
+                   "--dataset", f"{self.work}/ds", *args, check=check)
 
     def test_closed_loop_report(self):
         out = f"{self.work}/closed.json"
