@@ -26,6 +26,7 @@ add_library(scenepose_lib STATIC
   synth/procedural_objects.cc
   synth/scene_generator.cc
   synth/sensor_model.cc
+  synth/sensor_stats.cc
   synth/textures.cc
   synth/training_views.cc
   registration/acceptance.cc

@@ -5,16 +5,20 @@
 //   scenepose-synth views --objects DIR --out DIR
 //   scenepose-synth import-pcd --pcd FRAME.pcd --model CUT.pcd --out DIR  (a real frame + the
 //     model cut out of it as a one-frame BOP set, ground truth = identity)
+//   scenepose-synth sensor-stats --pcd FRAME.pcd | --depth FRAME.png [--simulate]  (depth noise,
+//     steps and missing depth near edges of a frame, and of the Kinect model on its geometry)
 #include <filesystem>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
 
 #include "io/bop_dataset.h"
+#include "io/image_io.h"
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
+#include "synth/sensor_stats.h"
 #include "synth/training_views.h"
 #include "tool_common.h"
 
@@ -72,6 +76,50 @@ int RunImportPcd(const std::string& pcd, const std::string& model_path, int obje
   if (auto st = w.Add(0, rf); !st.ok()) return Error(st);
   if (auto st = w.Finish(); !st.ok()) return Error(st);
   spdlog::info("wrote {}: 1 frame, object {} on {} pixels (identity pose)", out, object_id, info.px_count_visib);
+  return 0;
+}
+
+void PrintStats(const char* what, const SensorStats& s) {
+  std::printf("%-22s planar noise %.2f mm at 1 m (%d patches), step %.2f mm at 1 m, missing %.1f %% "
+              "(within edge bands %.1f %% of %d px; %.0f %% of it left of the near side)\n",
+              what, 1e3 * s.planar_noise_at_1m, s.planar_patches, 1e3 * s.quantum_at_1m, 100 * s.missing_fraction,
+              100 * s.edge_missing_fraction, s.edge_band_pixels, 100 * s.shadow_left_share);
+}
+
+// Sensor statistics of a real frame and, with `simulate`, of the Kinect v1 model applied to
+// that frame's own geometry (the check of tests/synth/kinect_statistics_test.cc).
+int RunSensorStats(const std::string& pcd, const std::string& depth_path, const std::string& color_path,
+                   double depth_scale, bool simulate, uint64_t seed) {
+  Frame frame;
+  if (!pcd.empty()) {
+    auto f = LoadPcdFrame(pcd, Intrinsics::Default());
+    if (!f.ok()) return Error(f.status());
+    frame = std::move(*f);
+  } else {
+    auto d = ReadDepthImage(depth_path, depth_scale);
+    if (!d.ok()) return Error(d.status());
+    frame.depth = std::move(*d);
+    frame.intrinsics = Intrinsics::Default();
+    frame.intrinsics.width = frame.depth.width;
+    frame.intrinsics.height = frame.depth.height;
+    frame.intrinsics.cx = (frame.depth.width - 1) / 2.0;
+    frame.intrinsics.cy = (frame.depth.height - 1) / 2.0;
+    if (!color_path.empty()) {
+      auto c = ReadColorImage(color_path);
+      if (!c.ok()) return Error(c.status());
+      frame.color = std::move(*c);
+    }
+  }
+  auto real = MeasureSensorStats(frame.depth, frame.intrinsics);
+  if (!real.ok()) return Error(real.status());
+  PrintStats("frame", *real);
+  if (simulate) {
+    auto sim = ResimulateFrame(frame, SensorOptions::KinectV1(), seed);
+    if (!sim.ok()) return Error(sim.status());
+    auto s = MeasureSensorStats(sim->depth, sim->intrinsics);
+    if (!s.ok()) return Error(s.status());
+    PrintStats("Kinect v1 model", *s);
+  }
   return 0;
 }
 
@@ -294,8 +342,25 @@ int main(int argc, char** argv) {
   import->add_option("--object-id", import_id, "its object id")->check(CLI::PositiveNumber)->capture_default_str();
   import->add_option("--tolerance", import_tol, "model point and measured depth agree within, m")->capture_default_str();
   import->add_option("--out", import_out, "dataset root")->required();
+  auto* stats = app.add_subcommand("sensor-stats", "depth noise on planar patches, depth steps and missing depth near "
+                                                  "edges of a frame (and of the Kinect v1 model on its geometry)");
+  std::string stats_pcd, stats_depth, stats_color;
+  double stats_scale = 0.001;
+  bool stats_simulate = false;
+  uint64_t stats_seed = 1;
+  auto* stats_src = stats->add_option("--pcd", stats_pcd, "organised PCD frame (metres, f = 525)");
+  stats->add_option("--depth", stats_depth, "16-bit depth image (PNG / TIFF), f = 525, centred principal point")
+      ->excludes(stats_src);
+  stats->add_option("--color", stats_color, "colour image registered to --depth (for the simulation's dark surfaces)");
+  stats->add_option("--depth-scale", stats_scale, "metres per depth unit")->capture_default_str();
+  stats->add_flag("--simulate", stats_simulate, "also measure the Kinect v1 model applied to the frame's geometry");
+  stats->add_option("--seed", stats_seed, "seed of the simulation")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("synth", log_level);
+  if (*stats) {
+    if (stats_pcd.empty() == stats_depth.empty()) return Error(absl::InvalidArgumentError("sensor-stats: give --pcd or --depth"));
+    return RunSensorStats(stats_pcd, stats_depth, stats_color, stats_scale, stats_simulate, stats_seed);
+  }
   if (*objects) return RunObjects(set, objects_out);
   if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
   if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
