@@ -19,6 +19,7 @@ add_library(scenepose_lib STATIC
   render/rasterizer.cc
   render/virtual_scan.cc
   synth/bop_writer.cc
+  synth/clutter.cc
   synth/environments.cc
   synth/hand_tools.cc
   synth/household_objects.cc

@@ -180,7 +180,9 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
   auto preset = ParseScenePreset(preset_name);
   if (!preset.ok()) return Error(preset.status());
   // `--objects procedural` means the preset's own set.
-  const std::string own_set = *preset == ScenePreset::kTable ? "demo" : PresetName(*preset);
+  const std::string own_set = *preset == ScenePreset::kTable     ? "demo"
+                              : *preset == ScenePreset::kClutter ? "desk"
+                                                                 : PresetName(*preset);
   auto objects = tools::LoadSynthObjects(objects_dir, units, own_set);
   if (!objects.ok()) return Error(objects.status());
   // The dataset carries its models (BOP layout) so tools can evaluate it on its own.
@@ -283,8 +285,10 @@ int main(int argc, char** argv) {
 
   auto* objects = app.add_subcommand("objects", "write a procedural object set as a BOP models/ folder (mm)");
   std::string set = "all", objects_out;
-  objects->add_option("--set", set, "ln66 | jhuscene | textured | all | demo (link, node, hammer, drill)")
-      ->check(CLI::IsMember({"ln66", "jhuscene", "textured", "all", "demo"}))
+  objects->add_option("--set", set,
+                      "ln66 | jhuscene | textured | desk (the clutter benchmark's eight) | all | demo (link, node, "
+                      "hammer, drill)")
+      ->check(CLI::IsMember({"ln66", "jhuscene", "textured", "desk", "all", "demo"}))
       ->capture_default_str();
   objects->add_option("--out", objects_out, "output folder")->required();
 
@@ -293,11 +297,14 @@ int main(int argc, char** argv) {
   int n_scenes = 2, frames = 3;
   uint64_t seed = 1;
   SensorFlags sensor;
-  scenes->add_option("--preset", preset, "table | ln66 | jhuscene | textured")
-      ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured"}))
+  scenes->add_option("--preset", preset,
+                     "table | ln66 | jhuscene | textured | clutter (the known objects among at least as many unknown "
+                     "ones on a cluttered desk, Kinect v1 sensor)")
+      ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured", "clutter"}))
       ->capture_default_str();
   scenes->add_option("--objects", objects_dir,
-                     "procedural (the preset's set) | procedural:SET | BOP models/ folder | folder of PLY/PCD models")
+                     "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ folder | folder of "
+                     "PLY/PCD models")
       ->required();
   scenes->add_option("--units", units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
   scenes->add_option("--out", out, "dataset root")->required();
@@ -306,7 +313,8 @@ int main(int argc, char** argv) {
   scenes->add_option("--frames", frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
   scenes->add_option("--seed", seed, "random seed")->capture_default_str();
   scenes->add_option("--environment", environment,
-                     "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf");
+                     "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf | "
+                     "cluttered_desk");
   AddSensorFlags(scenes, &sensor);
 
   auto* views = app.add_subcommand("views", "training views on a virtual turntable plus background views");

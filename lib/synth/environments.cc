@@ -2,6 +2,7 @@
 
 #include <random>
 
+#include "synth/clutter.h"
 #include "synth/mesh_builder.h"
 #include "synth/procedural_objects.h"
 #include "synth/textures.h"
@@ -96,9 +97,12 @@ absl::StatusOr<Environment> MakeEnvironment(const std::string& name, uint64_t se
     e.max_elevation_deg = 35.0;
     e.min_distance_m = 0.7;
     e.max_distance_m = 0.95;
+  } else if (name == "cluttered_desk") {
+    return MakeClutteredDesk(seed);
   } else {
     return absl::InvalidArgumentError("unknown environment '" + name +
-                                      "'; expected table, office_desk, lab_table, robot_platform, inside_box or shelf");
+                                      "'; expected table, office_desk, lab_table, robot_platform, inside_box, shelf or "
+                                      "cluttered_desk");
   }
   return e;
 }

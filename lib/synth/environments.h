@@ -27,7 +27,8 @@ struct Environment {
   double min_distance_m = 0.7, max_distance_m = 1.0;
 };
 
-/// "table", "office_desk", "lab_table", "robot_platform", "inside_box" or "shelf".
+/// "table", "office_desk", "lab_table", "robot_platform", "inside_box", "shelf" or
+/// "cluttered_desk" (the clutter preset, synth/clutter.h).
 /// Colours vary with `seed`.
 absl::StatusOr<Environment> MakeEnvironment(const std::string& name, uint64_t seed);
 /// The five JHUScene environments, in order.

@@ -73,8 +73,21 @@ Mesh MakeNode() {
 
 absl::StatusOr<std::vector<ProceduralObject>> ProceduralObjects(const std::string& set) {
   if (set == "demo") return ProceduralObjectSet();
+  if (set == "desk") {
+    // Eight objects of a desk, shape and texture both: four tools, two boxes, two cylinders.
+    auto all = ProceduralObjects("all");
+    if (!all.ok()) return all.status();
+    std::vector<ProceduralObject> out;
+    for (auto& o : *all)
+      if (o.name == "hammer" || o.name == "drill" || o.name == "sander" || o.name == "tape_measure" ||
+          o.name == "cereal_box" || o.name == "tea_box" || o.name == "soup_can" || o.name == "chips_tube") {
+        out.push_back(std::move(o));
+      }
+    return out;
+  }
   if (set != "ln66" && set != "jhuscene" && set != "textured" && set != "all") {
-    return absl::InvalidArgumentError("unknown object set '" + set + "'; expected ln66, jhuscene, textured, all or demo");
+    return absl::InvalidArgumentError("unknown object set '" + set +
+                                      "'; expected ln66, jhuscene, textured, desk, all or demo");
   }
   std::vector<ProceduralObject> out;
   // Meshes are built only for the objects of the requested set.

@@ -31,8 +31,10 @@ struct ProceduralObject {
 Mesh MakeLink();  ///< square truss beam, 0.055 x 0.055 x 0.24 m
 Mesh MakeNode();  ///< cubic connector with a boss on each face, 0.055 m across
 
-/// The set by name: "ln66", "jhuscene", "textured", "all", or "demo" (ids 1-4: link, node,
-/// hammer, drill; the demo and the unit tests). INVALID_ARGUMENT otherwise.
+/// The set by name: "ln66", "jhuscene", "textured", "all", "desk" (the clutter benchmark's
+/// eight known objects: hammer, drill, sander, tape measure, cereal box, tea box, soup can,
+/// chips tube) or "demo" (ids 1-4: link, node, hammer, drill; the demo and the unit tests).
+/// INVALID_ARGUMENT otherwise.
 absl::StatusOr<std::vector<ProceduralObject>> ProceduralObjects(const std::string& set);
 /// The "demo" set: ids 1..4 (link, node, hammer, drill).
 std::vector<ProceduralObject> ProceduralObjectSet();

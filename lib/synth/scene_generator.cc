@@ -10,6 +10,7 @@
 #include "core/status_macros.h"
 #include "render/rasterizer.h"
 #include "render/virtual_scan.h"
+#include "synth/clutter.h"
 
 namespace scenepose {
 Eigen::Matrix3d RestingOrientation(int k) {
@@ -188,7 +189,8 @@ absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
   if (name == "ln66") return ScenePreset::kLn66;
   if (name == "jhuscene") return ScenePreset::kJhuScene;
   if (name == "textured") return ScenePreset::kTextured;
-  return absl::InvalidArgumentError("unknown preset '" + name + "'; expected table, ln66, jhuscene or textured");
+  if (name == "clutter") return ScenePreset::kClutter;
+  return absl::InvalidArgumentError("unknown preset '" + name + "'; expected table, ln66, jhuscene, textured or clutter");
 }
 
 std::string PresetName(ScenePreset p) {
@@ -196,6 +198,7 @@ std::string PresetName(ScenePreset p) {
     case ScenePreset::kLn66: return "ln66";
     case ScenePreset::kJhuScene: return "jhuscene";
     case ScenePreset::kTextured: return "textured";
+    case ScenePreset::kClutter: return "clutter";
     default: return "table";
   }
 }
@@ -233,6 +236,20 @@ SceneGeneratorOptions SceneGeneratorOptions::ForPreset(ScenePreset p) {
       o.min_distractors = 0;
       o.max_distractors = 2;
       break;
+    case ScenePreset::kClutter:  // real cluttered desks: dense, touching, among unknown things
+      o.environment = "cluttered_desk";
+      o.min_objects = 5;
+      o.max_objects = 8;
+      o.allow_repeats = false;
+      o.unknown_per_object = true;
+      o.min_distractors = 2;
+      o.max_distractors = 6;
+      o.stack = true;
+      o.footprint_margin_m = 0.0;
+      o.min_support_fraction = 0.3;
+      o.sweep_deg_per_frame = 20.0;
+      o.sensor = SensorOptions::KinectV1();
+      break;
   }
   return o;
 }
@@ -266,6 +283,24 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   std::vector<int> pool(objects.size());
   for (size_t i = 0; i < pool.size(); ++i) pool[i] = static_cast<int>(i);
   std::shuffle(pool.begin(), pool.end(), rng);
+  // Unknown objects of the clutter preset: half beneath and among the known ones, half on top.
+  std::vector<Mesh> others_store;
+  std::vector<const Mesh*> others;
+  int unknown_total = 0, unknown_before = 0;
+  if (o.unknown_per_object) {
+    others_store = UnknownProceduralObjects(objects);
+    for (const Mesh& m : others_store) others.push_back(&m);
+    unknown_total = target + o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
+    unknown_before = unknown_total / 2;
+  }
+  auto place_unknown = [&](int i) -> absl::Status {
+    UnknownObject u = MakeUnknownObject(others, o.seed * 977 + static_cast<uint64_t>(i));
+    auto scan = ScanMesh(u.mesh, VirtualScanOptions{16, 0.006, 3.0, 1.5});
+    if (!scan.ok()) return scan.status();
+    if (auto T = placer.Place(*scan, o.stack)) s.distractors.push_back({std::move(u.mesh), *T, u.shiny, u.kind});
+    return absl::OkStatus();
+  };
+  for (int i = 0; i < unknown_before; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
   for (int n = 0, attempts = 0; n < target && attempts < 4 * target + 8; ++attempts) {
     if (!o.allow_repeats && n >= static_cast<int>(pool.size())) break;
     const int idx = o.allow_repeats ? static_cast<int>(rng() % objects.size()) : pool[n];
@@ -279,7 +314,8 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     ++n;
   }
   if (s.objects.empty() && target > 0) return absl::InternalError("scene: could not place any object");
-  const int distractors = o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
+  for (int i = unknown_before; i < unknown_total; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
+  const int distractors = o.unknown_per_object ? 0 : o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
   for (int i = 0; i < distractors; ++i) {
     PlacedMesh d;
     d.mesh = MakeDistractor(o.seed * 977 + i);
@@ -287,6 +323,7 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     if (!scan.ok()) return scan.status();
     if (auto T = placer.Place(*scan, o.stack)) {
       d.to_world = *T;
+      d.kind = "primitive";
       s.distractors.push_back(std::move(d));
     }
   }
@@ -330,9 +367,17 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
     items.push_back(r);
   }
   SP_ASSIGN_OR_RETURN(RenderResult full, Render(items, o.intrinsics));
+  // Shiny distractors lose depth in blobs.
+  Image<uint8_t> shiny;
+  for (size_t i = 0; i < s.distractors.size(); ++i) {
+    if (!s.distractors[i].shiny) continue;
+    if (shiny.empty()) shiny = Image<uint8_t>(o.intrinsics.width, o.intrinsics.height, 0);
+    for (size_t p = 0; p < full.instance.size(); ++p) shiny.data[p] |= full.instance.data[p] == kDistractorBase + static_cast<int>(i);
+  }
   RenderedFrame out;
   SP_ASSIGN_OR_RETURN(out.frame, SimulateSensor(full, o.intrinsics, o.sensor,
-                                                o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull));
+                                                o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull,
+                                                shiny.empty() ? nullptr : &shiny));
   const int n = static_cast<int>(s.objects.size());
   auto is_object = [n](int inst) { return inst >= 1 && inst <= n; };
   out.labels = LabelImage(o.intrinsics.width, o.intrinsics.height);

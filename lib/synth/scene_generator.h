@@ -5,7 +5,9 @@
 // Presets: `table` (the demo: a few objects on a table), `ln66` (links and nodes densely
 // packed, touching and stacked, background removed; ISRR'15), `jhuscene` (at least 3 hand
 // tools in one of five environments with clutter; ICRA'16), `textured` (at least 4 textured
-// objects on a table, some occluded; ICARCV'14).
+// objects on a table, some occluded; ICARCV'14), `clutter` (the known objects, dense and
+// touching, among at least as many unknown ones on a printed desk by a wall and a shelf,
+// seen 0.6-1.2 m away by a structured-light Kinect v1: how real cluttered desks fail).
 #pragma once
 
 #include <cstdint>
@@ -37,7 +39,7 @@ struct SynthObject {
   std::optional<Eigen::Vector3d> symmetry_axis;
 };
 
-enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured };
+enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured, kClutter };
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name);
 std::string PresetName(ScenePreset p);
 
@@ -48,7 +50,14 @@ struct SceneGeneratorOptions {
   int min_objects = 3;        ///< per scene, >= 0 (0 with max 0: an object-free scene)
   int max_objects = 5;        ///< per scene, >= min_objects
   bool allow_repeats = true;  ///< several instances of one object per scene
-  int min_distractors = 0, max_distractors = 0;  ///< clutter that is none of the objects
+  /// Clutter that is none of the objects; with `unknown_per_object` this many come on top of
+  /// one per placed object.
+  int min_distractors = 0, max_distractors = 0;
+  /// One unknown object per placed object besides the distractor count (the clutter preset:
+  /// at least as many unknown objects as known ones), drawn by MakeUnknownObject from every
+  /// kind and from the procedural objects that are not look-alikes of the known ones; half
+  /// are placed before the known objects (beneath and among them), half after (on top).
+  bool unknown_per_object = false;
   /// Drop objects onto whatever lies below them (a height map), so they stack; otherwise
   /// each footprint must be free.
   bool stack = false;
@@ -81,6 +90,8 @@ struct PlacedObject {
 struct PlacedMesh {
   Mesh mesh;
   Eigen::Isometry3d to_world = Eigen::Isometry3d::Identity();
+  bool shiny = false;  ///< loses depth in blobs (SensorOptions::specular_dropout)
+  std::string kind;    ///< what it is (clutter.h's kinds, or "primitive")
 };
 
 struct SceneSpec {

@@ -11,9 +11,11 @@
 #include "io/image_io.h"
 #include "render/rasterizer.h"
 #include "synth/bop_writer.h"
+#include "synth/clutter.h"
 #include "synth/mesh_builder.h"
 #include "synth/procedural_objects.h"
 #include "synth/sensor_model.h"
+#include "synth/sensor_stats.h"
 #include "synth/training_views.h"
 #include "test_support.h"
 
@@ -185,6 +187,54 @@ TEST(ScenePresetsTest, JhuSceneUsesItsEnvironmentsAndClutter) {
     ASSERT_TRUE(f.ok());
     EXPECT_GE(f->gt.size(), 2u) << env;
   }
+}
+
+TEST(ScenePresetsTest, ClutterHidesTheKnownObjectsAmongMoreUnknownOnesSeenByAKinect) {
+  std::vector<SynthObject> objects;
+  const auto set = ProceduralObjects("desk");
+  ASSERT_TRUE(set.ok());
+  ASSERT_EQ(set->size(), 8u);
+  for (const auto& p : *set) objects.push_back(testing::ToSynth(p));
+  // Unknown procedural objects: none known by name, none a look-alike (drill_b of the drill).
+  const auto unknown = UnknownProceduralObjects(objects);
+  const auto all = ProceduralObjects("all");
+  EXPECT_LT(unknown.size(), all->size() - objects.size()) << "look-alikes are left out too";
+  EXPECT_GT(unknown.size(), 4u);
+  SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(ScenePreset::kClutter);
+  o.frames = 1;
+  o.seed = 5;
+  auto s = GenerateScene(objects, o);
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_EQ(s->environment.name, "cluttered_desk");
+  EXPECT_GE(s->objects.size(), 5u);
+  EXPECT_GE(s->distractors.size(), s->objects.size()) << "at least as many unknown objects as known ones";
+  std::set<std::string> kinds;
+  for (const auto& d : s->distractors) kinds.insert(d.kind);
+  EXPECT_GE(kinds.size(), 3u);
+  // The camera 0.6-1.2 m from the objects' centre, looking down 30-70 degrees (+ jitter).
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : s->objects) centre += p.object_to_world.translation();
+  centre /= static_cast<double>(s->objects.size());
+  const Eigen::Isometry3d& cam = s->camera_to_world[0];
+  const double dist = (cam.translation() - centre).norm();
+  const double down = std::asin(-(cam.linear() * Eigen::Vector3d::UnitZ()).z()) * 180 / M_PI;
+  EXPECT_GT(dist, 0.55);
+  EXPECT_LT(dist, 1.3);
+  EXPECT_GT(down, 25.0);
+  EXPECT_LT(down, 75.0);
+  auto f = RenderSceneFrame(objects, *s, 0, o);
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_GE(f->gt.size(), 4u);
+  int occluded = 0;
+  for (const auto& g : f->gt) occluded += g.visib_fract < 0.9;
+  EXPECT_GE(occluded, 1) << "dense: some known objects are partly hidden";
+  // Structured light: depth goes missing near depth edges (shadows, ragged edges).
+  auto stats = MeasureSensorStats(f->frame.depth, f->frame.intrinsics);
+  ASSERT_TRUE(stats.ok());
+  EXPECT_GT(stats->edge_missing_fraction, 0.1);
+  // Deterministic for a seed.
+  auto again = RenderSceneFrame(objects, *GenerateScene(objects, o), 0, o);
+  EXPECT_EQ(again->frame.depth.data, f->frame.depth.data);
 }
 
 TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
