@@ -13,6 +13,9 @@
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_split.h"
+
 #include "convert.h"
 #include "core/timing.h"
 #include "eval/model_points.h"
@@ -107,6 +110,9 @@ struct EstimateFlags {
   double depth_scale = 0.001;
   int scene = -1, frame = -1;
   std::string csv, recognizer, registration, pipeline, segmentation, label = "estimate", color_encoding = "png", overlay, overlay_models;
+  std::string verification, workspace = "none";
+  double support_margin = 0.0, support_max_height = 0.0;
+  std::vector<std::string> targets;  ///< ID[:COUNT]
   bool json = false, labels = false, stream = false, newest_only = false;
   std::vector<int> object_ids;
   float score_threshold = 0;
@@ -144,6 +150,23 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_pipeline(f.pipeline);
   req.set_segmentation(f.segmentation);
   req.set_newest_only(f.newest_only);
+  req.set_verification(f.verification);
+  if (f.workspace == "support") {
+    req.mutable_support_workspace()->set_enabled(true);
+    req.mutable_support_workspace()->set_margin_m(f.support_margin);
+    req.mutable_support_workspace()->set_max_height_m(f.support_max_height);
+  }
+  for (const std::string& t : f.targets) {
+    const std::vector<std::string> parts = absl::StrSplit(t, ':');
+    int id = 0, n = 0;
+    if (parts.size() > 2 || !absl::SimpleAtoi(parts[0], &id) || (parts.size() == 2 && !absl::SimpleAtoi(parts[1], &n)) ||
+        id <= 0 || n < 0) {
+      return absl::InvalidArgumentError("--targets: expected ID or ID:COUNT, got '" + t + "'");
+    }
+    auto* target = req.add_targets();
+    target->set_object_id(id);
+    target->set_instances(static_cast<uint32_t>(n));
+  }
   return req;
 }
 
@@ -167,7 +190,7 @@ json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double m
             {"latency_ms", ms}, {"timings_ms", timings}, {"detections", json::array()}};
   for (const auto& d : resp.detections()) {
     j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
-                               {"score", d.score()},
+                               {"score", d.score()}, {"raw_score", d.raw_score()},
                                {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
                                {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
                                {"fit_error_m", d.fit_error_m()},
@@ -191,8 +214,8 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
     const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
     const Eigen::AngleAxisd aa(d.pose.rotation());
     const std::string inl = d.inliers > 0 ? "  " + std::to_string(d.inliers) + " inliers" : "";
-    std::fprintf(out, "  %3d %-12s score %.2f  t = (%+.3f, %+.3f, %+.3f) m  R %.1f deg  fit %.1f mm%s  %s\n",
-                 d.object_id, d.object_name.c_str(), d.score, d.pose.translation().x(), d.pose.translation().y(),
+    std::fprintf(out, "  %3d %-12s score %.2f (raw %.2f)  t = (%+.3f, %+.3f, %+.3f) m  R %.1f deg  fit %.1f mm%s  %s\n",
+                 d.object_id, d.object_name.c_str(), d.score, d.raw_score, d.pose.translation().x(), d.pose.translation().y(),
                  d.pose.translation().z(), aa.angle() * 180.0 / M_PI, d.fit_error_m * 1e3, inl.c_str(), verdict);
   }
   if (!match) return;
@@ -516,6 +539,17 @@ int main(int argc, char** argv) {
   est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();
+  est->add_option("--verification", f.verification,
+                  "none (raw recogniser output) | local | global | pcl-go | pcl-papazov (default: the bundle's, global)")
+      ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
+  est->add_option("--workspace", f.workspace,
+                  "none | support: only what stands on the dominant support plane (default: the server's)")
+      ->check(CLI::IsMember({"none", "support"}))
+      ->capture_default_str();
+  est->add_option("--support-margin", f.support_margin, "support workspace: outline margin, m (0: server default)");
+  est->add_option("--support-max-height", f.support_max_height, "support workspace: highest point above it, m (0: default)");
+  est->add_option("--targets", f.targets, "which objects are present: ID or ID:COUNT, comma-separated (BOP's targets)")
+      ->delimiter(',');
   est->add_flag("--labels", f.labels, "ask for the label image");
   est->add_flag("--stream", f.stream, "send every frame on one StreamEstimate call");
   est->add_flag("--newest-only", f.newest_only, "with --stream: the server may skip frames it cannot keep up with");

@@ -14,6 +14,7 @@ add_library(scenepose_lib STATIC
   geometry/depth_cloud.cc
   geometry/normals.cc
   geometry/support_plane.cc
+  geometry/support_workspace.cc
   geometry/surface_sampling.cc
   geometry/voxel_grid.cc
   render/rasterizer.cc
@@ -47,6 +48,12 @@ add_library(scenepose_lib STATIC
   pipeline/registration_strategy.cc
   pipeline/pipeline.cc
   pipeline/pipeline_request.cc
+  verification/verification_object.cc
+  verification/hypothesis_evidence.cc
+  verification/global_selection.cc
+  verification/calibration.cc
+  verification/pcl_verification.cc
+  verification/verifier.cc
   eval/evaluator.cc
   eval/model_points.cc
   eval/overlay.cc
@@ -54,6 +61,7 @@ add_library(scenepose_lib STATIC
   eval/segmentation_score.cc
   model/model_bundle.cc
   model/pipeline_settings.cc
+  model/calibration_trainer.cc
   model/trainer.cc
   registration/pcl_obj_rec_ransac.cc
 )

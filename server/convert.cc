@@ -190,17 +190,37 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   }
   out.want_labels = r.return_label_image();
   out.seed = r.seed();
+  out.verification = r.verification();
+  if (r.has_support_workspace() && r.support_workspace().enabled()) {
+    SupportWorkspaceOptions s;
+    if (r.support_workspace().margin_m() != 0) s.margin_m = r.support_workspace().margin_m();
+    if (r.support_workspace().max_height_m() != 0) s.max_height_m = r.support_workspace().max_height_m();
+    out.support_workspace = s;
+  }
+  if (r.targets_size() > 0) {
+    out.object_ids.clear();
+    for (const auto& t : r.targets()) {
+      if (out.instance_limits.count(t.object_id())) {
+        return absl::InvalidArgumentError(absl::StrCat("targets: object ", t.object_id(), " appears twice"));
+      }
+      out.object_ids.push_back(t.object_id());
+      out.instance_limits[t.object_id()] = static_cast<int>(std::min<uint32_t>(t.instances(), 1u << 20));
+    }
+  }
   SP_RETURN_IF_ERROR(out.Validate());
   return out;
 }
 
 void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateResponse* out) {
   out->set_pipeline(result.pipeline);
+  out->set_verification(result.verification);
+  out->set_calibrated(result.calibrated);
   for (const Detection& d : result.detections) {
     pb::Detection* p = out->add_detections();
     p->set_object_id(d.object_id);
     p->set_object_name(d.object_name);
     p->set_score(static_cast<float>(d.score));
+    p->set_raw_score(static_cast<float>(d.raw_score));
     const Eigen::Matrix3d R = d.pose.linear();
     for (int i = 0; i < 9; ++i) p->add_rotation(R(i / 3, i % 3));
     const Eigen::Quaterniond q(R);
@@ -294,6 +314,7 @@ Detection DetectionFromProto(const pb::Detection& p) {
   d.object_id = p.object_id();
   d.object_name = p.object_name();
   d.score = p.score();
+  d.raw_score = p.raw_score();
   if (p.rotation_size() == 9) {
     for (int i = 0; i < 9; ++i) d.pose.linear()(i / 3, i % 3) = p.rotation(i);
   }

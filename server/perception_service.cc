@@ -206,6 +206,8 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
                       details("INVALID_OPTIONS", "options"));
   }
   options->threads = options_.threads_per_worker;
+  if (!options->support_workspace) options->support_workspace = options_.support_workspace;
+  if (options->verification.empty()) options->verification = options_.verification;
   // A cancelled or expired call stops at the next stage boundary and frees this worker.
   options->cancelled = [ctx] { return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now(); };
   const double decode_ms = MsSince(start);

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <map>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -28,6 +29,10 @@ struct ServiceOptions {
   std::string build_version;
   /// Non-empty: calls need "authorization: Bearer <token>" metadata (UNAUTHENTICATED else).
   std::string auth_token;
+  /// For requests that ask for none: keep only what stands on the support (--workspace).
+  std::optional<SupportWorkspaceOptions> support_workspace;
+  /// For requests that name none: this verification instead of the bundle's ("" = bundle's).
+  std::string verification;
 };
 
 class PerceptionService final : public ::scenepose::v1::Perception::CallbackService {

@@ -31,6 +31,7 @@ scenepose_test(milk_test registration/milk_test.cc)
 scenepose_test(pcl_zprojection_test registration/pcl_zprojection_test.cc)
 target_include_directories(pcl_zprojection_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_link_libraries(pcl_zprojection_test PRIVATE ${PCL_RECOGNITION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+scenepose_test(verification_test verification/verification_test.cc)
 scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc textured/textured_pipeline_test.cc)
 target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 

@@ -71,6 +71,7 @@ inline std::string TrainProceduralBundle(const std::filesystem::path& root,
   o.out_dir = (root / "bundle").string();
   o.bundle_id = bundle_id;
   o.version = version;
+  o.calibrate = false;  // fast: tests of the calibration train their own
   auto r = TrainBundle(o);
   EXPECT_TRUE(r.ok()) << r.status();
   return o.out_dir;

@@ -10,6 +10,7 @@
 
 #include "eval/evaluator.h"
 #include "eval/overlay.h"
+#include "verification/calibration.h"
 #include "io/image_io.h"
 #include "model/model_bundle.h"
 #include "tool_common.h"
@@ -40,17 +41,26 @@ std::string Pm(const MeanStd& m) {
 }
 
 void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t seed) {
-  std::printf("scenepose-eval: pipeline %s, segmentation %s, registration %s, recognizer %s\n", r.pipeline.c_str(),
-              r.segmentation.c_str(), r.registration.c_str(), r.recognizer.c_str());
+  std::printf("scenepose-eval: pipeline %s, segmentation %s, registration %s, recognizer %s, verification %s\n",
+              r.pipeline.c_str(), r.segmentation.c_str(), r.registration.c_str(), r.recognizer.c_str(),
+              r.verification.c_str());
   std::printf("dataset %s: %d frames, %d ground-truth instances; %d trial(s) from seed %lu\n\n", dataset.c_str(),
               r.frames, r.gt_instances, r.trials, static_cast<unsigned long>(seed));
   std::printf("%-22s %-16s %-16s %-16s %-16s\n", "", "precision", "recall", "F1", "ADD(-S) recall");
   std::printf("%-22s %-16s %-16s %-16s %-16s\n", "overall", Pm(r.precision).c_str(), Pm(r.recall).c_str(),
               Pm(r.f1).c_str(), Pm(r.add_recall).c_str());
+  char at[32];
+  std::snprintf(at, sizeof at, "score >= %.2f", r.operating_threshold);
+  std::printf("%-22s %-16s %-16s %-16s\n", at, Pm(r.precision_at).c_str(), Pm(r.recall_at).c_str(), Pm(r.f1_at).c_str());
   for (const auto& [id, o] : r.per_object) {
     const std::string name = std::to_string(id) + " " + o.name + " (" + std::to_string(o.gt) + ")";
-    std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), Pm(o.precision).c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
+    // No detection of the object at all: its precision is undefined, not 1.
+    const std::string precision = o.predictions > 0 ? Pm(o.precision) : "-";
+    std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), precision.c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
   }
+  std::printf("\nscores: %s; expected calibration error %.3f over %d detections (10 bins)\n",
+              r.calibrated ? "calibrated probabilities" : "raw (not calibrated)", r.reliability.ece,
+              r.reliability.detections);
   if (r.has_segmentation_scores) {
     const auto& sc = r.segmentation_scores;
     std::printf("\nsegmentation: accuracy %.3f (mean over frames), foreground P %.3f R %.3f", r.segmentation_accuracy,
@@ -66,6 +76,10 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
               r.translation_error_cm, r.fit_error_cm, r.hypotheses_per_frame);
   if (r.hypotheses_per_accepted_cluster > 0) std::printf(", %.2f per accepted cluster", r.hypotheses_per_accepted_cluster);
   std::printf("\n");
+  if (r.candidates_per_frame > 0) {
+    std::printf("candidates before verification: %.1f per frame, finding %.3f of the ground truth\n",
+                r.candidates_per_frame, r.candidate_recall);
+  }
   std::printf("\ntime per frame: median %.0f ms, p90 %.0f ms; stage medians:", r.ms_median, r.ms_p90);
   for (const auto& [stage, ms] : r.stages_ms) std::printf(" %s %.0f ms", stage.c_str(), ms);
   std::printf("\n");
@@ -117,6 +131,19 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--recognizer", o.recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
       ->check(CLI::IsMember({"", "orr", "pcl"}));
+  app.add_option("--verification", o.verification,
+                 "none (the recogniser's output, raw scores) | local | global (ours, default) | pcl-go | pcl-papazov")
+      ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
+  std::string workspace = "none";
+  SupportWorkspaceOptions support;
+  app.add_option("--workspace", workspace,
+                 "none | support: keep only what stands on the dominant support plane (above it, inside its outline "
+                 "plus --support-margin, below --support-max-height)")
+      ->check(CLI::IsMember({"none", "support"}))
+      ->capture_default_str();
+  app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")->capture_default_str();
+  app.add_option("--support-max-height", support.max_height_m, "support workspace: highest point above the support, metres")
+      ->capture_default_str();
   app.add_option("--trials", o.trials, "seeded trials (mean and std reported)")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--seed", o.seed, "seed of the first trial; trial t uses seed + t")->capture_default_str();
   o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -128,8 +155,23 @@ int main(int argc, char** argv) {
   app.add_option("--json", json_path, "write the report as JSON here");
   app.add_option("--csv", csv_path, "write BOP results (first trial) here");
   app.add_option("--overlays", overlays, "write one overlay PNG per frame (first trial) here");
+  std::string candidates_csv, reliability_png, targets_path;
+  bool use_targets = false;
+  app.add_option("--reliability", reliability_png, "write the reliability diagram of the scores (PNG) here");
+  app.add_option("--operating-threshold", o.operating_threshold,
+                 "also report P / R / F of the detections scoring at least this")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_flag("--targets", use_targets,
+               "BOP's 'which objects are present' hint: run only the target images, each asked for its objects "
+               "with their instance counts (ROOT/test_targets_bop19.json, or --targets-file)");
+  app.add_option("--targets-file", targets_path, "a BOP test targets file (implies --targets)");
+  app.add_option("--candidates-csv", candidates_csv,
+                 "keep every candidate before verification: report how many ground truth instances some candidate "
+                 "finds, and write one row per candidate (first trial: features, scores, verdict, correct) here");
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("eval", log_level);
+  if (workspace == "support") o.support_workspace = support;
 
   BundleLoadOptions lo;
   lo.with_pcl_recognizer = o.recognizer == "pcl";
@@ -155,7 +197,32 @@ int main(int argc, char** argv) {
     spdlog::info("dataset has no models/: scoring against the bundle's surfaces");
     models = ModelsFromBundle(**bundle);
   }
+  if (use_targets || !targets_path.empty()) {
+    if (targets_path.empty()) {
+      targets_path = (fs::path(dataset->split_dir()).parent_path() / (fs::path(dataset->split_dir()).filename().string() +
+                                                                       "_targets_bop19.json")).string();
+    }
+    auto t = ReadBopTargets(targets_path);
+    if (!t.ok()) {
+      spdlog::error("{}", t.status().ToString());
+      return 1;
+    }
+    for (const auto& e : *t) o.targets[{e.scene_id, e.im_id}][e.obj_id] = e.inst_count;
+    spdlog::info("targets: {} entries for {} images from {}", t->size(), o.targets.size(), targets_path);
+  }
   if (!overlays.empty()) fs::create_directories(overlays);
+  o.candidates = !candidates_csv.empty();
+  std::ofstream cand_out;
+  if (o.candidates) {
+    cand_out.open(candidates_csv);
+    if (!cand_out) {
+      spdlog::error("cannot write {}", candidates_csv);
+      return 1;
+    }
+    cand_out << "scene_id,im_id,obj_id,raw_score,score,verdict,correct,gt_visib";
+    for (const auto& n : FeatureNames()) cand_out << "," << n;
+    cand_out << "\n";
+  }
   std::vector<BopResult> rows;
   const auto start = std::chrono::steady_clock::now();
   const size_t total = dataset->frames().size() * o.trials;
@@ -171,6 +238,15 @@ int main(int argc, char** argv) {
   o.on_frame = [&](const BopFrame& f, const PipelineResult& r, const FrameMatch& m, const std::vector<GtInstance>& gt,
                    double ms) {
     for (const auto& d : r.detections) rows.push_back({f.ref.scene_id, f.ref.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    for (size_t c = 0; c < r.candidates.size() && cand_out; ++c) {
+      const Detection& d = r.candidates[c];
+      const int g = c < m.candidate_gt.size() ? m.candidate_gt[c] : -1;
+      cand_out << f.ref.scene_id << "," << f.ref.im_id << "," << d.object_id << "," << d.raw_score << "," << d.score << ","
+               << (c < r.candidate_verdicts.size() ? r.candidate_verdicts[c] : "") << "," << (g >= 0) << ","
+               << (g >= 0 ? gt[g].visib_fract : -1.0);
+      for (double x : d.verification_features) cand_out << "," << x;
+      cand_out << "\n";
+    }
     if (overlays.empty()) return;
     const bool segments = r.segmentation == "predicted";
     auto img = DrawOverlay(f.frame, OverlayItems(r, m, gt, models), models, segments ? &r.labels : nullptr);
@@ -184,6 +260,16 @@ int main(int argc, char** argv) {
     return 1;
   }
   PrintTable(*report, dataset_dir, o.seed);
+  if (!reliability_png.empty()) {
+    const std::string title = report->pipeline + " " + report->registration + ", verification " + report->verification +
+                              (report->calibrated ? ", calibrated" : ", raw scores") + ": " +
+                              fs::path(dataset_dir).filename().string();
+    if (auto s = WriteColorPng(reliability_png, DrawReliabilityDiagram(report->reliability, title)); !s.ok()) {
+      spdlog::error("{}", s.ToString());
+      return 1;
+    }
+    spdlog::info("wrote {}", reliability_png);
+  }
   if (!json_path.empty()) {
     std::ofstream(json_path) << report->ToJson() << "\n";
     spdlog::info("wrote {}", json_path);

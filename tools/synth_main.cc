@@ -8,6 +8,7 @@
 //   scenepose-synth sensor-stats --pcd FRAME.pcd | --depth FRAME.png [--simulate]  (depth noise,
 //     steps and missing depth near edges of a frame, and of the Kinect model on its geometry)
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
@@ -156,7 +157,8 @@ struct SensorFlags {
 };
 
 absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGeneratorOptions& o, const std::string& root,
-                        const std::string& split, int scene_id, int* frames, int* instances) {
+                        const std::string& split, int scene_id, int* frames, int* instances,
+                        std::vector<BopTarget>* targets = nullptr) {
   auto spec = GenerateScene(objects, o);
   if (!spec.ok()) return spec.status();
   BopSceneWriter writer(root, (fs::path(root) / split).string(), scene_id);
@@ -168,6 +170,12 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
     if (auto s = writer.Add(f, *frame); !s.ok()) return s;
     ++*frames;
     *instances += static_cast<int>(frame->gt.size());
+    // BOP'19 targets: the instances at least 10 % visible, counted per object.
+    std::map<int, int> count;
+    for (const auto& g : frame->gt)
+      if (g.visib_fract >= 0.1) ++count[g.object_id];
+    if (targets != nullptr)
+      for (const auto& [id, n] : count) targets->push_back({scene_id, f, id, n});
   }
   spdlog::info("{} scene {}: {} in {}, {} objects, {} distractors, {} frames", split, scene_id, PresetName(o.preset),
                spec->environment.name, spec->objects.size(), spec->distractors.size(), o.frames);
@@ -195,14 +203,17 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
   o.frames = frames;
   o.sensor = sensor.Apply(o.sensor);
   int n_frames = 0, instances = 0;
+  std::vector<BopTarget> targets;
   const auto& envs = JhuSceneEnvironments();
   for (int sc = 1; sc <= scenes; ++sc) {
     o.seed = seed * 7919 + sc;
     o.environment = !environment.empty() ? environment
                     : *preset == ScenePreset::kJhuScene ? envs[(sc - 1) % envs.size()]
                                                         : o.environment;
-    if (auto s = WriteScene(*objects, o, out, split, sc, &n_frames, &instances); !s.ok()) return Error(s);
+    if (auto s = WriteScene(*objects, o, out, split, sc, &n_frames, &instances, &targets); !s.ok()) return Error(s);
   }
+  const std::string targets_file = (fs::path(out) / (split + "_targets_bop19.json")).string();
+  if (auto s = WriteBopTargets(targets_file, targets); !s.ok()) return Error(s);
   if (*preset == ScenePreset::kJhuScene) {
     // One object-free sequence per environment for the background class (ICRA'16).
     int bg_frames = 0, none = 0;

@@ -2,6 +2,8 @@
 //   scenepose-train --pipeline baseline --objects DIR [--views DIR] --out DIR
 #include <spdlog/spdlog.h>
 
+#include "absl/strings/str_split.h"
+
 #include "model/trainer.h"
 #include "tool_common.h"
 
@@ -77,8 +79,28 @@ int main(int argc, char** argv) {
   app.add_option("--pair-width-fraction", o.settings.library.pair_width_fraction,
                  "ObjRecRANSAC pair width / object diameter (ISRR'15: 0.6)")
       ->capture_default_str();
+  app.add_option("--max-pair-width", o.settings.library.max_pair_width_m,
+                 "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand tools)")
+      ->capture_default_str();
+  bool no_calibration = false;
+  std::string presets = "clutter,table";
+  app.add_flag("--no-calibration", no_calibration,
+               "skip the score calibration (scores then stay the recognisers' raw scores)");
+  app.add_option("--validation-presets", presets,
+                 "scene presets of the rendered validation frames the calibration is fitted on (comma-separated)")
+      ->capture_default_str();
+  app.add_option("--validation-scenes", o.calibration.scenes, "validation scenes per preset")->capture_default_str();
+  app.add_option("--validation-frames", o.calibration.frames, "camera poses per validation scene")->capture_default_str();
+  app.add_option("--validation-seed", o.calibration.seed, "seed of the validation scenes")->capture_default_str();
+  app.add_option("--verification", o.verification.default_mode,
+                 "default verification of the bundle: none | local | global | pcl-go | pcl-papazov")
+      ->check(CLI::IsMember({"none", "local", "global", "pcl-go", "pcl-papazov"}))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("train", log_level);
+  o.calibrate = !no_calibration;
+  o.calibration.presets.clear();
+  for (const auto& p : absl::StrSplit(presets, ',')) o.calibration.presets.emplace_back(p);
   if (!default_registration.empty()) {
     const bool textured_name = default_registration == "SORSAC" || default_registration == "RANSAC";
     if (o.pipeline == "baseline" || (o.pipeline == "textured") != textured_name) {

@@ -17,10 +17,14 @@ struct Detection {
   int object_id = 0;
   std::string object_name;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  ///< object-to-camera, metres
-  /// Match confidence in [0, 1], higher is better: of the model points the camera could see
-  /// at this pose (facing it, in the image, not behind a measured surface), the fraction with
-  /// measured depth within the registration tolerance.
+  /// After verification (lib/verification): the estimated probability that the detection is
+  /// correct by the seeds' criterion, calibrated per bundle and pipeline, in [0, 1]. Without
+  /// verification or without a calibrated bundle: the raw score.
   double score = 0.0;
+  /// The recogniser's own score, in [0, 1], higher is better: ObjRecRANSAC's share of the
+  /// model points the camera could see at this pose (facing it, in the image, not behind a
+  /// measured surface) with measured depth within the tolerance; textured: see its pipeline.
+  double raw_score = 0.0;
   double fit_error_m = 0.0;       ///< RMS residual of matched points, metres, lower is better
   double visible_fraction = 0.0;  ///< matched model points / all model points, in [0, 1]
   /// Correspondence-based pipelines (textured): matches consistent with the pose, and their
@@ -29,6 +33,9 @@ struct Detection {
   double inlier_fraction = 0.0;
   PixelBox box;                   ///< box of the matched pixels
   std::vector<int> pixels;        ///< linear indices of the pixels this detection explains
+  /// The calibrator's inputs (verification/calibration.h FeatureNames()), empty when the
+  /// detection was not verified.
+  std::vector<double> verification_features;
 };
 
 }  // namespace scenepose

@@ -123,6 +123,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   // Frames are decoded once and reused by every trial.
   std::vector<BopFrame> frames;
   for (const auto& ref : dataset.frames()) {
+    if (!o.targets.empty() && !o.targets.count({ref.scene_id, ref.im_id})) continue;  // not a target image
     SP_ASSIGN_OR_RETURN(BopFrame f, dataset.Read(ref));
     if (o.segmentation == "groundtruth" && f.labels.empty()) {
       return absl::InvalidArgumentError("segmentation groundtruth needs labels/ in the dataset (scene " +
@@ -134,7 +135,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.frames = static_cast<int>(frames.size());
   rep.trials = o.trials;
   rep.recognizer = o.recognizer.empty() ? "orr" : o.recognizer;
-  std::vector<double> precision, recall, f1, add_recall, frame_ms;
+  std::vector<double> precision, recall, f1, add_recall, frame_ms, precision_at, recall_at, f1_at;
+  std::vector<std::pair<double, bool>> scored;
+  rep.operating_threshold = o.operating_threshold;
   const bool predicted = o.segmentation == "predicted" ||
                          (o.segmentation.empty() && (o.pipeline.empty() ? pipeline.bundle().default_pipeline() : o.pipeline) == "midlevel");
   std::vector<SegCache> seg_cache(frames.size());
@@ -144,9 +147,10 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   std::map<std::string, std::vector<double>> stage_ms;
   std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
   double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
-  int64_t tp_total = 0, frame_runs = 0;
+  int64_t tp_total = 0, frame_runs = 0, cand_found = 0, cand_gt = 0;
+  double cand_sum = 0.0;
   for (int t = 0; t < o.trials; ++t) {
-    PrecisionRecall pr;
+    PrecisionRecall pr, pr_at;
     std::map<int, PrecisionRecall> per_object;
     int add_hits = 0;
     for (size_t i = 0; i < frames.size(); ++i) {
@@ -160,9 +164,18 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.registration = o.registration;
       req.region_dilation_px = o.region_dilation_px;
       req.recognizer = o.recognizer;
+      req.verification = o.verification;
+      req.support_workspace = o.support_workspace;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
       req.want_labels = predicted;
+      req.keep_candidates = o.candidates;
+      if (auto tg = o.targets.find({f.ref.scene_id, f.ref.im_id}); tg != o.targets.end()) {
+        for (const auto& [id, n] : tg->second) {
+          req.object_ids.push_back(id);
+          req.instance_limits[id] = n;
+        }
+      }
       req.threads = o.threads;
       SegCache& cache = seg_cache[i];
       if (predicted && t == 0 && !o.segmentation_cache_dir.empty()) {
@@ -175,6 +188,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       rep.pipeline = r.pipeline;
       rep.segmentation = r.segmentation;
       rep.registration = r.registration;
+      rep.verification = r.verification;
       if (predicted && !cache.valid) {
         cache.labels = r.labels;
         cache.timings.clear();
@@ -213,8 +227,33 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
           ++accuracy_frames;
         }
       }
-      const FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
+      FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
+      rep.calibrated = r.calibrated;
+      for (size_t k = 0; k < r.detections.size(); ++k) scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
+      {
+        std::vector<Detection> above;
+        for (const auto& d : r.detections)
+          if (d.score >= o.operating_threshold) above.push_back(d);
+        pr_at.Add(MatchFrame(above, gt, pm, o.criterion));
+      }
+      if (o.candidates) {
+        std::vector<char> proposed(gt.size(), 0);
+        for (const Detection& c : r.candidates) {
+          int hit = -1;
+          for (size_t g = 0; g < gt.size(); ++g) {
+            if (gt[g].object_id != c.object_id || !pm.count(c.object_id)) continue;
+            if ((c.pose.translation() - gt[g].pose.translation()).norm() > models.at(c.object_id).diameter_m) continue;
+            if (!PoseCorrect(c.pose, gt[g].pose, pm.at(c.object_id), o.criterion)) continue;
+            if (hit < 0 || gt[g].visib_fract > gt[hit].visib_fract) hit = static_cast<int>(g);
+          }
+          m.candidate_gt.push_back(hit);
+          if (hit >= 0) proposed[hit] = 1;
+        }
+        cand_sum += static_cast<double>(r.candidates.size());
+        for (char p : proposed) cand_found += p;
+        cand_gt += static_cast<int64_t>(gt.size());
+      }
       for (size_t k = 0; k < r.detections.size(); ++k) {
         if (m.matched_gt[k] < 0) continue;
         terr_sum += (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
@@ -244,6 +283,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
     precision.push_back(pr.precision());
     recall.push_back(pr.recall());
     f1.push_back(pr.f1());
+    precision_at.push_back(pr_at.precision());
+    recall_at.push_back(pr_at.recall());
+    f1_at.push_back(pr_at.f1());
     add_recall.push_back(pr.gt > 0 ? static_cast<double>(add_hits) / pr.gt : 1.0);
     rep.tp_per_trial.push_back(pr.tp);
     rep.predictions_per_trial.push_back(pr.predictions);
@@ -252,12 +294,19 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       obj_r[id].push_back(opr.recall());
       obj_f[id].push_back(opr.f1());
       rep.per_object[id].gt = opr.gt;
+      rep.per_object[id].predictions += opr.predictions;
     }
   }
   rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
   rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
   rep.hypotheses_per_frame = frame_runs > 0 ? hyp_sum / frame_runs : 0.0;
   rep.hypotheses_per_accepted_cluster = accepted_sum > 0 && hyp_accepted_sum > 0 ? hyp_accepted_sum / accepted_sum : 0.0;
+  rep.candidates_per_frame = frame_runs > 0 ? cand_sum / frame_runs : 0.0;
+  rep.candidate_recall = cand_gt > 0 ? static_cast<double>(cand_found) / cand_gt : 0.0;
+  rep.precision_at = Stats(precision_at);
+  rep.recall_at = Stats(recall_at);
+  rep.f1_at = Stats(f1_at);
+  rep.reliability = Reliability(scored);
   rep.precision = Stats(precision);
   rep.recall = Stats(recall);
   rep.f1 = Stats(f1);
@@ -285,7 +334,7 @@ std::string EvaluationReport::ToJson() const {
   using nlohmann::json;
   auto ms = [](const MeanStd& m) { return json{{"mean", m.mean}, {"std", m.std}}; };
   json j = {{"pipeline", pipeline}, {"segmentation", segmentation}, {"registration", registration},
-            {"recognizer", recognizer}, {"frames", frames}, {"gt_instances", gt_instances},
+            {"recognizer", recognizer}, {"verification", verification}, {"frames", frames}, {"gt_instances", gt_instances},
             {"trials", trials}, {"precision", ms(precision)}, {"recall", ms(recall)}, {"f1", ms(f1)},
             {"add_recall", ms(add_recall)}, {"ms_per_frame", {{"median", ms_median}, {"p90", ms_p90}}},
             {"stages_ms", stages_ms}, {"tp_per_trial", tp_per_trial},
@@ -293,9 +342,20 @@ std::string EvaluationReport::ToJson() const {
             {"translation_error_cm", translation_error_cm}, {"fit_error_cm", fit_error_cm},
             {"hypotheses_per_frame", hypotheses_per_frame},
             {"hypotheses_per_accepted_cluster", hypotheses_per_accepted_cluster}};
+  j["operating_point"] = {{"score_threshold", operating_threshold}, {"precision", ms(precision_at)},
+                          {"recall", ms(recall_at)}, {"f1", ms(f1_at)}};
+  json bins = json::array();
+  for (const auto& b : reliability.bins)
+    bins.push_back({{"lo", b.lo}, {"hi", b.hi}, {"count", b.count}, {"mean_score", b.mean_score}, {"accuracy", b.accuracy}});
+  j["calibration"] = {{"calibrated", calibrated}, {"ece", reliability.ece}, {"detections", reliability.detections},
+                      {"bins", bins}};
+  if (candidates_per_frame > 0) {
+    j["candidates"] = {{"per_frame", candidates_per_frame}, {"recall", candidate_recall}};
+  }
   json per = json::object();
   for (const auto& [id, o] : per_object) {
-    per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"precision", ms(o.precision)},
+    per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"predictions", o.predictions},
+                               {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
                                {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
   }
   j["per_object"] = per;

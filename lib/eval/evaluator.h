@@ -6,6 +6,7 @@
 
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 #include "eval/segmentation_score.h"
 #include "io/bop_dataset.h"
 #include "pipeline/pipeline.h"
+#include "verification/calibration.h"
 
 namespace scenepose {
 
@@ -23,6 +25,9 @@ struct EvaluationOptions {
   std::string segmentation;  ///< "" = the pipeline's default; "none" | "groundtruth" | "predicted"
   std::string registration;  ///< "" = the pipeline's default; "B" | "GB" | "GO"
   std::string recognizer;    ///< "" / "orr" | "pcl"
+  std::string verification;  ///< "" = the bundle's default; see PipelineRequest::verification
+  /// Keep only what stands on the support (PipelineRequest::support_workspace); none = all.
+  std::optional<SupportWorkspaceOptions> support_workspace;
   int region_dilation_px = -1;  ///< see PipelineRequest::region_dilation_px
   int trials = 1;            ///< seeded repetitions, >= 1 (the papers report means of trials)
   uint64_t seed = 1;         ///< trial t uses seed + t
@@ -36,6 +41,16 @@ struct EvaluationOptions {
   /// times are also stored there (keyed by bundle id and version, pipeline and frame) and
   /// reused by later runs that change only the registration seed or strategy.
   std::string segmentation_cache_dir;
+  /// BOP's "which objects are present" hint: per frame (scene_id, im_id) the objects and
+  /// their instance counts; when given, only these frames are run, each asked for its
+  /// objects with those counts (PipelineRequest::object_ids, instance_limits).
+  std::map<std::pair<int, int>, std::map<int, int>> targets;
+  /// Precision, recall and F are also reported for the detections scoring at least this
+  /// (the calibrated score's operating point: more likely right than wrong), in [0, 1].
+  double operating_threshold = 0.5;
+  /// Keep every candidate before verification and score them too: how many ground truth
+  /// instances any candidate finds (did the search propose it?), FrameMatch::candidate_gt.
+  bool candidates = false;
   /// Called after every frame: (trial, frames done in this trial, frames per trial).
   std::function<void(int, size_t, size_t)> progress;
   /// Called once per frame of the first trial, for overlays and CSV rows.
@@ -51,16 +66,24 @@ struct MeanStd {
 struct ObjectReport {
   std::string name;
   int gt = 0;              ///< per trial (the same in every trial)
+  int predictions = 0;     ///< over all trials (0: precision is undefined, printed "-")
   MeanStd precision, recall, f1;
 };
 
 struct EvaluationReport {
-  std::string pipeline, segmentation, registration, recognizer;
+  std::string pipeline, segmentation, registration, recognizer, verification;
   int frames = 0;
   int gt_instances = 0;  ///< per trial
   int trials = 0;
   MeanStd precision, recall, f1;
   MeanStd add_recall;            ///< ADD(-S) < add_fraction x diameter, over ground truth
+  /// The same for the detections scoring >= operating_threshold.
+  double operating_threshold = 0.5;
+  MeanStd precision_at, recall_at, f1_at;
+  /// Over the detections of every trial: score against correctness (ECE, reliability
+  /// diagram), and whether the scores were calibrated probabilities.
+  ReliabilityReport reliability;
+  bool calibrated = false;
   std::vector<int> tp_per_trial, predictions_per_trial;
   /// Over the true positives of all trials: mean |t_est - t_gt|, and mean fit_error_m (for
   /// the textured pipeline the ICARCV'14 Eq. 2 mean inlier residual, the paper's "error"), cm.
@@ -70,6 +93,9 @@ struct EvaluationReport {
   /// textured: 4-point poses per cluster that gave a pose (0 for the other pipelines).
   double hypotheses_per_accepted_cluster = 0.0;
   double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
+  /// With `candidates`: candidates per frame, and the share of ground truth instances some
+  /// candidate of the frame is correct for (recall if verification chose perfectly).
+  double candidates_per_frame = 0.0, candidate_recall = 0.0;
   std::map<std::string, double> stages_ms;  ///< median per stage
   std::map<int, ObjectReport> per_object;
   /// Per-point segmentation scores over all trials, when the pipeline segments (predicted

@@ -38,6 +38,9 @@ struct FrameMatch {
   int tp = 0;
   /// For each prediction (input order): index of the matched ground truth or -1.
   std::vector<int> matched_gt;
+  /// Filled by the evaluator when candidates are kept: for each candidate, a ground truth
+  /// instance its pose is correct for (the most visible one), or -1.
+  std::vector<int> candidate_gt;
 };
 
 /// Greedy matching by descending score: each ground truth instance matches at most one

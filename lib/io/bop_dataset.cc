@@ -248,6 +248,36 @@ absl::StatusOr<std::map<int, BopModelInfo>> ReadModelsInfo(const std::string& pa
   return out;
 }
 
+absl::StatusOr<std::vector<BopTarget>> ReadBopTargets(const std::string& path) {
+  SP_ASSIGN_OR_RETURN(const json j, ReadJson(path));
+  if (!j.is_array()) return absl::InvalidArgumentError(path + ": expected a list of targets");
+  std::vector<BopTarget> out;
+  for (size_t i = 0; i < j.size(); ++i) {
+    try {
+      BopTarget t;
+      t.scene_id = j[i].at("scene_id").get<int>();
+      t.im_id = j[i].at("im_id").get<int>();
+      t.obj_id = j[i].at("obj_id").get<int>();
+      t.inst_count = j[i].at("inst_count").get<int>();
+      if (t.inst_count < 1) return absl::InvalidArgumentError(absl::StrCat(path, "[", i, "]: inst_count must be >= 1"));
+      out.push_back(t);
+    } catch (const std::exception& e) {
+      return absl::InvalidArgumentError(absl::StrCat(path, "[", i, "]: ", e.what()));
+    }
+  }
+  return out;
+}
+
+absl::Status WriteBopTargets(const std::string& path, const std::vector<BopTarget>& targets) {
+  json j = json::array();
+  for (const auto& t : targets)
+    j.push_back({{"im_id", t.im_id}, {"inst_count", t.inst_count}, {"obj_id", t.obj_id}, {"scene_id", t.scene_id}});
+  std::ofstream out(path);
+  if (!out) return absl::InternalError("cannot write " + path);
+  out << j.dump() << "\n";
+  return out ? absl::OkStatus() : absl::InternalError("cannot write " + path);
+}
+
 absl::Status WriteBopResultsCsv(const std::string& path, const std::vector<BopResult>& rows) {
   std::ofstream out(path);
   if (!out) return absl::InternalError("cannot write " + path);

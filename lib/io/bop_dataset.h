@@ -86,6 +86,18 @@ absl::Status WriteBopResultsCsv(const std::string& path, const std::vector<BopRe
 /// Reads a results file written by WriteBopResultsCsv (or the BOP toolkit).
 absl::StatusOr<std::vector<BopResult>> ReadBopResultsCsv(const std::string& path);
 
+/// One entry of BOP's test targets file (test_targets_bop19.json): object `obj_id` is
+/// present `inst_count` times in image (scene_id, im_id).
+struct BopTarget {
+  int scene_id = 0;
+  int im_id = 0;
+  int obj_id = 0;
+  int inst_count = 0;
+};
+/// NOT_FOUND when the file is missing, INVALID_ARGUMENT naming the entry when malformed.
+absl::StatusOr<std::vector<BopTarget>> ReadBopTargets(const std::string& path);
+absl::Status WriteBopTargets(const std::string& path, const std::vector<BopTarget>& targets);
+
 /// "000042" style BOP names.
 std::string BopId(int id, int width = 6);
 

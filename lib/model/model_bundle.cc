@@ -175,6 +175,7 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
     return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" + bundle->default_pipeline_ +
                                       "' is not in this bundle (" + absl::StrJoin(names, ", ") + ")");
   }
+  SP_RETURN_IF_ERROR(LoadVerification(m, manifest_path.string(), names, bundle.get()));
   std::vector<ModelInput> inputs;
   for (const auto& o : bundle->objects_) inputs.push_back({o.id, o.name, o.surface, o.diameter_m});
   SP_ASSIGN_OR_RETURN(bundle->library_, ModelLibrary::Build(inputs, bundle->baseline_.library));
@@ -191,6 +192,44 @@ std::vector<std::string> ModelBundle::pipelines() const {
   if (midlevel_) p.push_back("midlevel");
   if (textured_) p.push_back("textured");
   return p;
+}
+
+const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline) const {
+  auto it = calibrations_.find(pipeline);
+  return it == calibrations_.end() ? nullptr : &it->second;
+}
+
+absl::Status ModelBundle::LoadVerification(const json& m, const std::string& where, const std::vector<std::string>& pipelines,
+                                           ModelBundle* b) {
+  if (m.contains("verification")) {
+    json settings = m["verification"];
+    json calibration = json::object();
+    if (settings.is_object()) {
+      if (settings.contains("calibration")) calibration = settings["calibration"];
+      settings.erase("calibration");
+      settings.erase("validation");  // a record of the calibration run
+    }
+    auto s = VerificationSettingsFromJson(settings.dump());
+    if (!s.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification: ", s.status().message()));
+    b->verification_ = *s;
+    if (!calibration.is_object()) return absl::InvalidArgumentError(where + ": verification.calibration must be an object");
+    for (const auto& [name, c] : calibration.items()) {
+      if (std::find(pipelines.begin(), pipelines.end(), name) == pipelines.end()) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name, ": no such pipeline in the bundle"));
+      }
+      auto cal = ScoreCalibration::FromJson(c.dump());
+      if (!cal.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name, ": ", cal.status().message()));
+      b->calibrations_.emplace(name, std::move(*cal));
+    }
+  }
+  b->verification_objects_.reserve(b->objects_.size());
+  for (const auto& o : b->objects_) {
+    auto v = BuildVerificationObject(o.id, o.name, o.surface, o.mesh, o.model_points, b->verification_.objects);
+    if (!v.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": object ", o.id, ": ", v.status().message()));
+    b->verification_objects_.push_back(std::move(*v));
+  }
+  for (const auto& v : b->verification_objects_) b->verification_index_[v.id] = &v;
+  return absl::OkStatus();
 }
 
 const BundleObject* ModelBundle::Find(int id) const {

@@ -13,15 +13,21 @@
 //                                  "shape_codebook": "midlevel/codebook_shape.bin",
 //                                  "svm": "midlevel/svm.bin" },
 //                    "textured": { "default_registration": "SORSAC",
-//                                  "features": "textured/features.bin", "options": {...} } } }
+//                                  "features": "textured/features.bin", "options": {...} } },
+//     "verification": { "default_mode": "global", ...options...,
+//                       "calibration": { "baseline": {...ScoreCalibration...}, ... },
+//                       "validation": {...a record of the calibration run...} } }
 //
 // "default_pipeline" may name "midlevel" / "textured" only when its artefacts are present.
 #pragma once
 
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json_fwd.hpp>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -71,12 +77,20 @@ class ModelBundle {
   /// nullptr when the bundle was not trained for the textured pipeline.
   const TexturedModel* textured() const { return textured_ ? &*textured_ : nullptr; }
   const TexturedSettings& textured_settings() const { return textured_settings_; }
+  const VerificationSettings& verification() const { return verification_; }
+  /// The verifier's view of every object, by id.
+  const std::map<int, const VerificationObject*>& verification_objects() const { return verification_index_; }
+  /// The score calibration of `pipeline`, or nullptr when the bundle has none for it (scores
+  /// then stay raw).
+  const ScoreCalibration* calibration(const std::string& pipeline) const;
   /// "orr" (always) or "pcl" (when loaded with it); nullptr when absent.
   const Recognizer* recognizer(const std::string& name) const;
   std::vector<std::string> recognizers() const;
   double load_ms() const { return load_ms_; }
 
  private:
+  static absl::Status LoadVerification(const nlohmann::json& manifest, const std::string& where,
+                                       const std::vector<std::string>& pipelines, ModelBundle* bundle);
   std::string id_, version_, dir_, default_pipeline_;
   std::vector<BundleObject> objects_;
   BaselineSettings baseline_;
@@ -84,6 +98,10 @@ class ModelBundle {
   std::optional<MidlevelModel> midlevel_;
   TexturedSettings textured_settings_;
   std::optional<TexturedModel> textured_;
+  VerificationSettings verification_;
+  std::vector<VerificationObject> verification_objects_;
+  std::map<int, const VerificationObject*> verification_index_;
+  std::map<std::string, ScoreCalibration> calibrations_;
   std::shared_ptr<const ModelLibrary> library_;
   std::unique_ptr<Recognizer> orr_, pcl_;
   double load_ms_ = 0.0;

@@ -33,6 +33,7 @@ void Visit(PreprocessOptions& o, V&& v) {
 template <class V>
 void Visit(ModelLibraryOptions& o, V&& v) {
   v("pair_width_fraction", o.pair_width_fraction);
+  v("max_pair_width_m", o.max_pair_width_m);
   v("pair_width_tolerance_m", o.pair_width_tolerance_m);
   v("library_voxel_m", o.library_voxel_m);
   v("test_voxel_m", o.test_voxel_m);
@@ -61,6 +62,7 @@ void Visit(ObjRecRansacOptions& o, V&& v) {
   v("max_overlap_fraction", o.max_overlap_fraction);
   v("conflict_block_px", o.conflict_block_px);
   v("max_refined", o.max_refined);
+  v("max_refined_verified", o.max_refined_verified);
   v("icp_iterations", o.icp_iterations);
   v.Object("acceptance", o.acceptance);
 }
@@ -178,6 +180,50 @@ void Visit(TexturedSettings& o, V&& v) {
   v.Object("options", o.options);
 }
 
+template <class V>
+void Visit(EvidenceOptions& o, V&& v) {
+  v("depth_tolerance_m", o.depth_tolerance_m);
+  v("normal_agreement_deg", o.normal_agreement_deg);
+  v("color_tolerance", o.color_tolerance);
+  v("min_color_sum", o.min_color_sum);
+  v("edge_gap_m", o.edge_gap_m);
+  v("edge_probe_px", o.edge_probe_px);
+  v("clutter_radius_m", o.clutter_radius_m);
+  v("smooth_step_m", o.smooth_step_m);
+  v("smooth_step_per_m2", o.smooth_step_per_m2);
+  v("smooth_normal_deg", o.smooth_normal_deg);
+}
+template <class V>
+void Visit(SelectionOptions& o, V&& v) {
+  v("outlier_weight", o.outlier_weight);
+  v("clutter_weight", o.clutter_weight);
+  v("duplicity_weight", o.duplicity_weight);
+  v("max_moves", o.max_moves);
+}
+template <class V>
+void Visit(PclVerifierOptions& o, V&& v) {
+  v("resolution_m", o.resolution_m);
+  v("inlier_threshold_m", o.inlier_threshold_m);
+  v("occlusion_threshold_m", o.occlusion_threshold_m);
+  v("go_regularizer", o.go_regularizer);
+  v("go_clutter_regularizer", o.go_clutter_regularizer);
+  v("go_clutter_radius_m", o.go_clutter_radius_m);
+  v("papazov_support", o.papazov_support);
+  v("papazov_penalty", o.papazov_penalty);
+  v("papazov_conflict", o.papazov_conflict);
+}
+template <class V>
+void Visit(VerificationSettings& o, V&& v) {
+  v("default_mode", o.default_mode);
+  v("voxel_m", o.objects.voxel_m);
+  v("max_violation_fraction", o.options.max_violation_fraction);
+  v("min_inlier_px", o.options.min_inlier_px);
+  v("max_candidates", o.options.max_candidates);
+  v.Object("evidence", o.options.evidence);
+  v.Object("selection", o.options.selection);
+  v.Object("pcl", o.options.pcl);
+}
+
 struct Writer {
   json& j;
   template <class T>
@@ -254,6 +300,15 @@ absl::StatusOr<T> FromJson(const std::string& text, const char* what) {
 std::string SettingsToJson(const BaselineSettings& s) { return ToJson(s); }
 std::string MidlevelSettingsToJson(const MidlevelSettings& s) { return ToJson(s); }
 std::string TexturedSettingsToJson(const TexturedSettings& s) { return ToJson(s); }
+std::string VerificationSettingsToJson(const VerificationSettings& s) { return ToJson(s); }
+
+absl::StatusOr<VerificationSettings> VerificationSettingsFromJson(const std::string& text) {
+  SP_ASSIGN_OR_RETURN(VerificationSettings s, FromJson<VerificationSettings>(text, "verification settings"));
+  SP_RETURN_IF_ERROR(s.options.Validate());
+  SP_RETURN_IF_ERROR(s.objects.Validate());
+  SP_RETURN_IF_ERROR(ParseVerificationMode(s.default_mode).status());
+  return s;
+}
 
 absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name) {
   if (name == "SORSAC") return PoseSampler::kSorsac;

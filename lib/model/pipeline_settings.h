@@ -12,6 +12,7 @@
 #include "registration/pcl_obj_rec_ransac.h"
 #include "segmentation/midlevel.h"
 #include "textured/textured.h"
+#include "verification/verifier.h"
 
 namespace scenepose {
 
@@ -52,6 +53,16 @@ struct TexturedSettings {
   std::string features = "textured/features.bin";  ///< relative to the bundle
 };
 
+/// Hypothesis verification and the calibrated score, the same for every pipeline (manifest
+/// "verification"; its "calibration" object holds one ScoreCalibration per pipeline).
+struct VerificationSettings {
+  VerifierOptions options;
+  VerificationObjectOptions objects;
+  /// Verification when the request names none: "none", "local", "global", "pcl-go",
+  /// "pcl-papazov" (verifier.h).
+  std::string default_mode = "global";
+};
+
 /// "SORSAC" or "RANSAC"; INVALID_ARGUMENT otherwise.
 absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name);
 
@@ -63,5 +74,8 @@ std::string MidlevelSettingsToJson(const MidlevelSettings& s);
 absl::StatusOr<MidlevelSettings> MidlevelSettingsFromJson(const std::string& json_text);
 /// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT (typos stay visible).
 absl::StatusOr<BaselineSettings> SettingsFromJson(const std::string& json_text);
+std::string VerificationSettingsToJson(const VerificationSettings& s);
+/// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT.
+absl::StatusOr<VerificationSettings> VerificationSettingsFromJson(const std::string& json_text);
 
 }  // namespace scenepose

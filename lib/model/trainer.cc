@@ -340,7 +340,7 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
                        {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
     report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
                                         " surface points, diameter ", diameter, " m, pair width ",
-                                        o.settings.library.pair_width_fraction * diameter, " m"));
+                                        o.settings.library.PairWidth(diameter), " m"));
   }
   json manifest = {{"format", "scenepose-bundle/1"},
                    {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
@@ -363,12 +363,36 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     manifest["pipelines"]["textured"]["training"] = info;
     manifest["default_pipeline"] = "textured";
   }
-  {
+  manifest["verification"] = json::parse(VerificationSettingsToJson(o.verification));
+  auto write = [&]() -> absl::Status {
     std::ofstream f(out / "manifest.json");
     if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
     f << manifest.dump(2) << "\n";
+    return f ? absl::OkStatus() : absl::InternalError("cannot write " + (out / "manifest.json").string());
+  };
+  SP_RETURN_IF_ERROR(write());
+  SP_ASSIGN_OR_RETURN(std::shared_ptr<const ModelBundle> loaded, ModelBundle::Load(o.out_dir));
+  if (o.calibrate) {
+    CalibrationTrainOptions co = o.calibration;
+    co.threads = o.threads;
+    SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal, TrainCalibration(loaded, co, o.progress));
+    json record = json::object();
+    for (const auto& c : cal) {
+      manifest["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
+      record[c.pipeline] = {{"frames", c.frames}, {"candidates", c.candidates}, {"correct_candidates", c.correct_candidates},
+                            {"kept", c.kept}, {"correct_kept", c.correct_kept}, {"ece", c.ece}};
+      report.lines.push_back(absl::StrCat("calibration of ", c.pipeline, ": ", c.candidates, " candidates (",
+                                          c.correct_candidates, " correct) and ", c.kept, " kept detections (",
+                                          c.correct_kept, " correct) on ", c.frames, " validation frames; ECE ", c.ece));
+    }
+    record["presets"] = co.presets;
+    record["scenes_per_preset"] = co.scenes;
+    record["frames_per_scene"] = co.frames;
+    record["seed"] = co.seed;
+    manifest["verification"]["validation"] = record;
+    SP_RETURN_IF_ERROR(write());
+    SP_RETURN_IF_ERROR(ModelBundle::Load(o.out_dir).status());
   }
-  SP_RETURN_IF_ERROR(ModelBundle::Load(o.out_dir).status());
   report.objects = static_cast<int>(sources.size());
   report.seconds = MsSince(t0) / 1e3;
   return report;

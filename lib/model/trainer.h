@@ -10,6 +10,7 @@
 
 #include "absl/status/statusor.h"
 #include "io/model_io.h"
+#include "model/calibration_trainer.h"
 #include "model/pipeline_settings.h"
 #include "render/virtual_scan.h"
 
@@ -72,6 +73,11 @@ struct TrainOptions {
   std::string version;    ///< "" = a UTC timestamp
   SurfaceOptions surface;
   BaselineSettings settings;
+  VerificationSettings verification;
+  /// Fit the score calibration of every pipeline on rendered validation frames (without it
+  /// scores stay raw).
+  bool calibrate = true;
+  CalibrationTrainOptions calibration;
 };
 
 struct TrainReport {

@@ -12,6 +12,7 @@
 #include "pipeline/registration_strategy.h"
 #include "render/rasterizer.h"
 #include "segmentation/midlevel.h"
+#include "verification/verifier.h"
 
 namespace scenepose {
 namespace {
@@ -34,6 +35,59 @@ std::vector<uint8_t> DilateMask(const std::vector<uint8_t>& m, int w, int h, int
   }
   return out;
 }
+/// The detections a request keeps (highest score first): above its score threshold, at most
+/// its instance limit per object, with the bundle's object names.
+std::vector<Detection> Keep(std::vector<Detection> detections, const PipelineRequest& req, const ModelBundle& bundle) {
+  std::vector<Detection> out;
+  std::map<int, int> per_object;
+  for (auto& d : detections) {
+    if (d.score < req.score_threshold) continue;
+    auto limit = req.instance_limits.find(d.object_id);
+    const int most = limit != req.instance_limits.end() ? limit->second : req.max_instances_per_object;
+    if (most > 0 && per_object[d.object_id] >= most) continue;
+    ++per_object[d.object_id];
+    if (const BundleObject* o = bundle.Find(d.object_id)) d.object_name = o->name;
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+absl::StatusOr<VerificationMode> ModeOf(const ModelBundle& bundle, const PipelineRequest& req) {
+  return ParseVerificationMode(req.verification.empty() ? bundle.verification().default_mode : req.verification);
+}
+
+// Hypothesis verification of a pipeline's candidates (every pipeline, the same way).
+absl::Status Verify(const ModelBundle& bundle, const std::string& pipeline, VerificationMode mode, const Frame& frame,
+                    std::vector<uint8_t> explainable, const PipelineRequest& req, std::vector<Detection>* detections,
+                    PipelineResult* out) {
+  out->verification = VerificationModeName(mode);
+  if (req.keep_candidates) out->explainable = explainable;
+  if (mode == VerificationMode::kNone) {
+    if (req.keep_candidates) {
+      out->candidates = *detections;
+      for (auto& c : out->candidates) c.pixels.clear();
+    }
+    return absl::OkStatus();
+  }
+  if (req.cancelled && req.cancelled()) return absl::CancelledError("stopped before verification");
+  const auto t = Now();
+  VerificationInput in;
+  in.frame = &frame;
+  in.explainable = std::move(explainable);
+  in.objects = bundle.verification_objects();
+  in.calibration = bundle.calibration(pipeline);
+  in.threads = req.threads;
+  in.keep_candidates = req.keep_candidates;
+  SP_ASSIGN_OR_RETURN(VerificationOutput v, VerifyCandidates(in, std::move(*detections), mode, bundle.verification().options));
+  *detections = std::move(v.detections);
+  out->candidates = std::move(v.all);
+  out->candidate_verdicts = std::move(v.verdicts);
+  out->contradicted = v.contradicted;
+  out->calibrated = in.calibration != nullptr;
+  out->timings.push_back({"verify", MsSince(t)});
+  return absl::OkStatus();
+}
+
 // The ICARCV'14 pipeline: its own stages (no ObjRecRANSAC, no segmenter).
 absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, const Frame& frame,
                                                    const PipelineRequest& req) {
@@ -48,7 +102,9 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
   tr.sampler = sampler;
   tr.seed = req.seed == 0 ? Pipeline::kDefaultSeed : req.seed;
   tr.workspace = req.workspace;
+  tr.support_workspace = req.support_workspace;
   tr.cancelled = req.cancelled;
+  SP_ASSIGN_OR_RETURN(const VerificationMode vmode, ModeOf(bundle, req));
   SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, *bundle.textured(), ts.options, tr));
   PipelineResult out;
   out.pipeline = "textured";
@@ -60,14 +116,8 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
   out.stats.hypotheses = r.iterations;
   out.stats.accepted = r.hypotheses;
   out.stats.hypotheses_on_accepted = r.iterations_accepted;
-  std::map<int, int> per_object;
-  for (auto& d : r.detections) {
-    if (d.score < req.score_threshold) continue;
-    if (req.max_instances_per_object > 0 && per_object[d.object_id] >= req.max_instances_per_object) continue;
-    ++per_object[d.object_id];
-    if (const BundleObject* o = bundle.Find(d.object_id)) d.object_name = o->name;
-    out.detections.push_back(std::move(d));
-  }
+  SP_RETURN_IF_ERROR(Verify(bundle, "textured", vmode, frame, std::move(r.mask), req, &r.detections, &out));
+  out.detections = Keep(std::move(r.detections), req, bundle);
   if (req.want_labels) {
     const auto t = Now();
     SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth,
@@ -122,6 +172,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   const std::string strategy_name =
       !req.registration.empty() ? req.registration : midlevel ? bundle_->midlevel_settings().default_registration : "B";
   SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(strategy_name));
+  SP_ASSIGN_OR_RETURN(const VerificationMode vmode, ModeOf(*bundle_, req));
   const BaselineSettings& s = bundle_->baseline();
   PipelineResult out;
   out.pipeline = name;
@@ -131,6 +182,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   auto t = Now();
   PreprocessOptions po = s.preprocess;
   po.workspace = req.workspace;
+  po.support_workspace = req.support_workspace;
   po.normals.threads = req.threads;
   SP_ASSIGN_OR_RETURN(PreparedScene scene, Preprocess(frame, po));
   out.timings.push_back({"preprocess", MsSince(t)});
@@ -175,6 +227,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   rr.seed = req.seed == 0 ? kDefaultSeed : req.seed;
   rr.threads = req.threads;
   rr.cancelled = req.cancelled;
+  rr.keep_overlapping = vmode != VerificationMode::kNone;
   RecognitionResult rec;
   if (regions == nullptr) {
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, *bundle_, scene.View(), rr, strategy, s.strategy));
@@ -208,14 +261,9 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   }
   out.timings.push_back({"register", MsSince(t)});
   out.stats = rec.stats;
+  SP_RETURN_IF_ERROR(Verify(*bundle_, name, vmode, frame, scene.explainable, req, &rec.detections, &out));
 
-  std::map<int, int> per_object;
-  for (auto& d : rec.detections) {
-    if (d.score < req.score_threshold) continue;
-    if (req.max_instances_per_object > 0 && per_object[d.object_id] >= req.max_instances_per_object) continue;
-    ++per_object[d.object_id];
-    out.detections.push_back(std::move(d));
-  }
+  out.detections = Keep(std::move(rec.detections), req, *bundle_);
   if (seg == "predicted") {
     if (!req.want_labels) {
       out.labels = LabelImage();

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -15,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "core/detection.h"
 #include "core/frame.h"
+#include "geometry/support_workspace.h"
 #include "model/model_bundle.h"
 
 namespace scenepose {
@@ -37,10 +39,24 @@ struct PipelineRequest {
   /// Growth of predicted class regions before registration, pixels: -1 = the bundle's
   /// setting (midlevel region_dilation_px), 0 = none (the paper), > 0 = this many.
   int region_dilation_px = -1;
+  /// Hypothesis verification (verification/verifier.h): "" = the bundle's default ("global"),
+  /// "none" (the recogniser's own output, raw scores: the papers' pipelines as published),
+  /// "local", "global", "pcl-go", "pcl-papazov".
+  std::string verification;
+  /// Also return every candidate before verification (PipelineResult::candidates).
+  bool keep_candidates = false;
   std::vector<int> object_ids;   ///< empty = all objects
-  double score_threshold = 0.0;  ///< drop detections scoring below, in [0, 1]
+  /// Drop detections scoring below, in [0, 1]. With a calibrated bundle the score is the
+  /// probability of being correct, so 0.5 keeps the detections more likely right than wrong.
+  double score_threshold = 0.0;
   int max_instances_per_object = 0;  ///< 0 = no limit
+  /// Per object id, at most this many instances (BOP's target counts; 0 = no limit); objects
+  /// not listed keep max_instances_per_object.
+  std::map<int, int> instance_limits;
   std::optional<Box3> workspace;     ///< camera frame, metres
+  /// Keep only what stands on the dominant support plane: above it (up to max_height_m) and
+  /// inside its outline plus margin_m. Frames without a support then yield no detections.
+  std::optional<SupportWorkspaceOptions> support_workspace;
   bool want_labels = false;
   uint64_t seed = 0;  ///< 0 = the fixed default seed
   int threads = 1;    ///< data-parallel threads for this request, >= 1
@@ -60,7 +76,19 @@ struct PipelineResult {
   std::string pipeline;
   std::string segmentation;  ///< as run: "none", "groundtruth" or "predicted"
   std::string registration;  ///< as run: "B", "GB" or "GO"
+  std::string verification;  ///< as run: "none", "local", "global", "pcl-go", "pcl-papazov"
+  /// Scores are calibrated probabilities (the bundle has a calibration for this pipeline and
+  /// verification ran); otherwise they are raw.
+  bool calibrated = false;
   std::vector<Detection> detections;  ///< highest score first
+  /// With keep_candidates: every candidate of the recogniser (raw scores, no pixels), and
+  /// after verification its features, score and verdict ("kept", "contradicted", "not
+  /// selected"; empty without verification).
+  std::vector<Detection> candidates;
+  std::vector<std::string> candidate_verdicts;
+  /// With keep_candidates: the pixels objects could explain (what verification saw).
+  std::vector<uint8_t> explainable;
+  int contradicted = 0;  ///< candidates verification dropped for contradicting the data
   /// When asked: object id per pixel, 0 = none. With segmentation "predicted" the segmenter's
   /// labels, otherwise the pixels the detections explain.
   LabelImage labels;

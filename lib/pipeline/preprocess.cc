@@ -13,6 +13,10 @@ absl::Status PreprocessOptions::Validate() const {
   if (!(min_plane_image_fraction >= 0.0 && min_plane_image_fraction <= 1.0)) {
     return absl::InvalidArgumentError("min_plane_image_fraction must be in [0, 1]");
   }
+  if (support_workspace) {
+    SP_RETURN_IF_ERROR(support_workspace->Validate());
+    if (!remove_support_plane) return absl::InvalidArgumentError("support workspace needs remove_support_plane");
+  }
   if (workspace && !(workspace->min.array() < workspace->max.array()).all()) {
     return absl::InvalidArgumentError("workspace box: min must be below max on every axis");
   }
@@ -49,6 +53,14 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
     } else {
       kept_pixels.clear();
       for (int k : s.plane.kept) kept_pixels.push_back(candidates[k]);
+    }
+    if (o.support_workspace) {
+      // Only what stands on the support; without one, nothing.
+      s.outline = SupportOutline::Of(s.plane, pts, o.plane.inlier_distance_m);
+      std::vector<int> on_support;
+      for (int i : kept_pixels)
+        if (s.outline.Contains(s.cloud.points[i], o.plane.keep_above_m, *o.support_workspace)) on_support.push_back(i);
+      kept_pixels = std::move(on_support);
     }
   }
   for (int i : kept_pixels) s.explainable[i] = 1;

@@ -10,6 +10,7 @@
 #include "geometry/depth_cloud.h"
 #include "geometry/normals.h"
 #include "geometry/support_plane.h"
+#include "geometry/support_workspace.h"
 #include "geometry/voxel_grid.h"
 #include "registration/recognizer.h"
 
@@ -17,6 +18,9 @@ namespace scenepose {
 
 struct PreprocessOptions {
   std::optional<Box3> workspace;   ///< camera-frame crop, metres; none = whole frame
+  /// Keep only what stands on the support (above it, inside its outline plus a margin); no
+  /// support found then means nothing to explain. Needs remove_support_plane.
+  std::optional<SupportWorkspaceOptions> support_workspace;
   bool remove_support_plane = true;
   SupportPlaneOptions plane;
   /// The support must cover at least this fraction of the image's pixels to be removed, in
@@ -35,6 +39,7 @@ struct PreparedScene {
   OrganizedCloud cloud;
   std::vector<uint8_t> explainable;  ///< per pixel: in workspace, above the plane, with depth
   SupportPlaneResult plane;
+  SupportOutline outline;            ///< with support_workspace: the support's outline
   OrientedPoints points;             ///< downsampled explainable points with normals
   std::vector<int> point_pixels;     ///< per point: the linear index of a pixel it came from
   double plane_ms = 0.0, voxel_ms = 0.0, normals_ms = 0.0;

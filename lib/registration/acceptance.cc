@@ -88,6 +88,7 @@ Detection SceneView::Describe(int object_id, const std::string& name, const Orie
   d.pose = T.cast<double>();
   const PoseEvaluation e = Evaluate(model, model.size(), T, &d.pixels);
   d.score = e.score();
+  d.raw_score = d.score;
   d.fit_error_m = e.rms_m();
   d.visible_fraction = e.visible_fraction();
   const int w = depth_.width;

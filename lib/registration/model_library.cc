@@ -14,6 +14,7 @@ namespace scenepose {
 absl::Status ModelLibraryOptions::Validate() const {
   if (!(pair_width_fraction > 0.0 && pair_width_fraction <= 1.0))
     return absl::InvalidArgumentError("pair_width_fraction must be in (0, 1]");
+  if (!(max_pair_width_m >= 0.0)) return absl::InvalidArgumentError("max_pair_width_m must be >= 0");
   if (!(pair_width_tolerance_m > 0.0)) return absl::InvalidArgumentError("pair_width_tolerance_m must be > 0");
   if (!(library_voxel_m > 0.0)) return absl::InvalidArgumentError("library_voxel_m must be > 0");
   if (!(test_voxel_m > 0.0)) return absl::InvalidArgumentError("test_voxel_m must be > 0");
@@ -51,7 +52,7 @@ absl::StatusOr<std::shared_ptr<const ModelLibrary>> ModelLibrary::Build(
     o.id = in.id;
     o.name = in.name;
     o.diameter_m = in.diameter_m > 0.0 ? in.diameter_m : Diameter(in.surface.points);
-    o.pair_width_m = options.pair_width_fraction * o.diameter_m;
+    o.pair_width_m = options.PairWidth(o.diameter_m);
     SP_ASSIGN_OR_RETURN(auto lib_pts, VoxelDownsample(in.surface, {options.library_voxel_m}));
     SP_ASSIGN_OR_RETURN(auto test_pts, VoxelDownsample(in.surface, {options.test_voxel_m}));
     o.library_points = std::move(lib_pts.cloud);

@@ -3,6 +3,7 @@
 // acceptance test projects into the camera. Immutable after Build and shared by all workers.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -17,6 +18,10 @@ namespace scenepose {
 struct ModelLibraryOptions {
   /// Pair width d as a fraction of the object's diameter (ISRR'15 Sec. 2.1: 60 %).
   double pair_width_fraction = 0.6;
+  /// Longest pair width, metres; 0 = no cap (ISRR'15). ICRA'16 uses pairs of 0.07 m for hand
+  /// tools: in clutter a long pair's second point seldom lands on the same, partly hidden,
+  /// elongated object. >= 0.
+  double max_pair_width_m = 0.0;
   /// Pairs count when their length is within this of d, metres, > 0.
   double pair_width_tolerance_m = 0.004;
   /// Spacing of the points whose pairs are hashed, metres, > 0.
@@ -27,6 +32,11 @@ struct ModelLibraryOptions {
   double angle_bin_rad = 0.17453;  // 10 degrees
   PairLimits limits;
 
+  /// The pair width of an object of diameter `diameter_m`, metres.
+  double PairWidth(double diameter_m) const {
+    const double d = pair_width_fraction * diameter_m;
+    return max_pair_width_m > 0.0 ? std::min(d, max_pair_width_m) : d;
+  }
   absl::Status Validate() const;
 };
 

@@ -131,8 +131,17 @@ bool Conflicts(const Hypothesis& h, const std::vector<Hypothesis>& kept, double 
   return false;
 }
 
+/// Same object, poses within 1 cm and 10 degrees: one hypothesis twice.
+bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept) {
+  for (const auto& k : kept) {
+    if ((h.pose.translation() - k.pose.translation()).norm() > 0.01f) continue;
+    if (Eigen::AngleAxisf(h.pose.linear().transpose() * k.pose.linear()).angle() < 0.1745f) return true;
+  }
+  return false;
+}
+
 std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
-                                      const ObjRecRansacOptions& o) {
+                                      const ObjRecRansacOptions& o, bool keep_overlapping) {
   // Greedy selection over one object's accepted hypotheses, heaviest first, where only
   // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
   // two touching instances would otherwise remove both and then fail after ICP itself.
@@ -141,14 +150,21 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   std::sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) {
     return a.Weight() != b.Weight() ? a.Weight() > b.Weight() : a.order < b.order;
   });
-  constexpr size_t kBatch = 4;
+  // With verification to follow (keep_overlapping), only duplicates of a kept hypothesis are
+  // passed over: an overlapping wrong fit must not suppress the right one, the verifier
+  // chooses between them with more evidence than the matched-point count.
   std::vector<Hypothesis> kept;
+  auto passed_over = [&](const Hypothesis& h) {
+    return keep_overlapping ? Duplicates(h, kept) : Conflicts(h, kept, o.max_overlap_fraction);
+  };
+  const int budget = keep_overlapping ? o.max_refined_verified : o.max_refined;
+  constexpr size_t kBatch = 4;
   int refinements = 0;
   size_t next = 0;
-  while (next < hyps.size() && refinements < o.max_refined) {
+  while (next < hyps.size() && refinements < budget) {
     std::vector<Hypothesis> batch;
-    while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < o.max_refined) {
-      if (!Conflicts(hyps[next], kept, o.max_overlap_fraction)) batch.push_back(std::move(hyps[next]));
+    while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < budget) {
+      if (!passed_over(hyps[next])) batch.push_back(std::move(hyps[next]));
       ++next;
     }
     refinements += static_cast<int>(batch.size());
@@ -162,7 +178,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
                                                       : std::vector<int>{};
     }
     for (auto& h : batch) {
-      if (!h.blocks.empty() && !Conflicts(h, kept, o.max_overlap_fraction)) kept.push_back(std::move(h));
+      if (!h.blocks.empty() && !passed_over(h)) kept.push_back(std::move(h));
     }
   }
   return kept;
@@ -187,7 +203,7 @@ absl::Status ObjRecRansacOptions::Validate() const {
     return absl::InvalidArgumentError("quick_min_score must be in [0, 1]");
   if (!(max_overlap_fraction >= 0.0 && max_overlap_fraction <= 1.0))
     return absl::InvalidArgumentError("max_overlap_fraction must be in [0, 1]");
-  if (conflict_block_px < 1 || max_refined < 1 || icp_iterations < 0)
+  if (conflict_block_px < 1 || max_refined < 1 || max_refined_verified < 1 || icp_iterations < 0)
     return absl::InvalidArgumentError("conflict_block_px and max_refined must be >= 1, icp_iterations >= 0");
   return absl::OkStatus();
 }
@@ -304,11 +320,15 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     for (auto& v : per_thread)
       for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
-    for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_)) survivors.push_back(std::move(h));
+    for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping)) {
+      survivors.push_back(std::move(h));
+    }
   }
   // The conflict graph over all objects, on refined and re-accepted hypotheses only.
   std::vector<Hypothesis> final_set =
-      FilterConflicts(std::move(survivors), options_.max_overlap_fraction, std::numeric_limits<size_t>::max());
+      req.keep_overlapping ? std::move(survivors)
+                           : FilterConflicts(std::move(survivors), options_.max_overlap_fraction,
+                                             std::numeric_limits<size_t>::max());
 
   for (const auto& h : final_set) {
     result.detections.push_back(view.Describe(h.object->id, h.object->name, h.object->test_points, h.pose));

@@ -39,6 +39,10 @@ struct ObjRecRansacOptions {
   double max_overlap_fraction = 0.25;
   int conflict_block_px = 4;          ///< pixel block edge of the conflict test, >= 1
   int max_refined = 30;               ///< per object: most hypotheses refined (ICP), >= 1
+  /// The same when verification follows (RecognitionRequest::keep_overlapping): then only
+  /// duplicates (same pose within 1 cm, 10 degrees) are passed over, not overlapping
+  /// hypotheses, so more distinct ones need refining, >= 1.
+  int max_refined_verified = 60;
   int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
 
   absl::Status Validate() const;

@@ -37,6 +37,9 @@ struct RecognitionRequest {
   int threads = 1;              ///< threads for this call, >= 1
   /// Pixels explained by earlier detections (GB / GO rounds); may be null.
   const std::vector<uint8_t>* already_explained = nullptr;
+  /// Hypothesis verification follows: return the refined hypotheses of every object without
+  /// the final conflict filtering across objects (the verifier chooses among them).
+  bool keep_overlapping = false;
   /// Polled while sampling (from any thread); true stops the call with CANCELLED. May be empty.
   std::function<bool()> cancelled;
 };

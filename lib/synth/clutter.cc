@@ -137,13 +137,13 @@ Environment MakeClutteredDesk(uint64_t seed) {
   m.Append(Slab(0.55f, 0.04f, 0.32f, mon, 0.34f, 0.45f, Grey(28)));  // monitor
   m.Append(Slab(0.06f, 0.06f, 0.13f, mon, 0.34f, 0.13f, Grey(40)));
   m.Append(Slab(0.44f, 0.14f, 0.025f, mon + 0.05f, 0.2f, 0.025f, Grey(50)));  // keyboard
-  // A shelf unit on one side of the desk, with unknown things on its boards.
-  const float side = rng() % 2 ? 1.0f : -1.0f, sx = side * 0.62f;
+  // A shelf unit on the floor beside the desk, with unknown things on its boards.
+  const float side = rng() % 2 ? 1.0f : -1.0f, sx = side * 0.88f;
   const Rgb8 wood = RandomColor(rng, 120, 200);
-  for (float z : {0.0f, 0.3f, 0.6f}) m.Append(Slab(0.3f, 0.35f, 0.02f, sx, 0.18f, z + 0.02f, wood));
-  for (float dx : {-0.15f, 0.15f}) m.Append(Slab(0.02f, 0.35f, 0.64f, sx + dx, 0.18f, 0.64f, wood));
+  for (float z : {-0.2f, 0.14f, 0.48f}) m.Append(Slab(0.3f, 0.35f, 0.02f, sx, 0.18f, z + 0.02f, wood));
+  for (float dx : {-0.15f, 0.15f}) m.Append(Slab(0.02f, 0.35f, 1.27f, sx + dx, 0.18f, 0.52f, wood));
   std::vector<const Mesh*> none;
-  for (float z : {0.02f, 0.32f}) {
+  for (float z : {0.16f, 0.5f}) {
     float x = sx - 0.12f;
     while (x < sx + 0.1f) {
       UnknownObject u = MakeUnknownObject(none, rng());

@@ -272,7 +272,7 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
 // Eq. 1 mask.
 
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
-                                                      bool* found) {
+                                                      bool* found, const std::optional<SupportWorkspaceOptions>& support) {
   std::vector<Vec3f> pts;
   std::vector<int> pix;
   pts.reserve(cloud.points.size());
@@ -284,6 +284,12 @@ absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& clou
   std::vector<uint8_t> mask(cloud.points.size(), 0);
   SP_ASSIGN_OR_RETURN(SupportPlaneResult plane, FindSupportPlane(pts, o));
   if (found) *found = plane.found;
+  if (support) {
+    const SupportOutline outline = SupportOutline::Of(plane, pts, o.inlier_distance_m);
+    for (int i : plane.kept)
+      if (outline.Contains(pts[i], o.keep_above_m, *support)) mask[pix[i]] = 1;
+    return mask;
+  }
   for (int i : plane.kept) mask[pix[i]] = 1;  // all points when no plane was found
   return mask;
 }
@@ -392,7 +398,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   TexturedResult out;
   auto t = Now();
   SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
-  SP_ASSIGN_OR_RETURN(out.mask, SupportPlaneMask(cloud, o.plane, &out.plane_found));
+  SP_ASSIGN_OR_RETURN(out.mask, SupportPlaneMask(cloud, o.plane, &out.plane_found, req.support_workspace));
   if (req.workspace) {
     for (size_t i = 0; i < out.mask.size(); ++i)
       if (out.mask[i] && !req.workspace->Contains(cloud.points[i])) out.mask[i] = 0;
@@ -459,6 +465,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
     d.fit_error_m = h.mean_residual_m;
     const double n = h.inliers;
     d.score = n / (n + o.score.half_score_inliers) * (1.0 - 0.5 * std::min(1.0, h.mean_residual_m / o.sorsac.epsilon_m));
+    d.raw_score = d.score;
     for (int f : h.scene_features) {
       const auto& p = scene.pixels[f];
       const int u = static_cast<int>(p.x()), v = static_cast<int>(p.y());

@@ -18,6 +18,7 @@
 #include "absl/status/statusor.h"
 #include "core/detection.h"
 #include "core/frame.h"
+#include "geometry/support_workspace.h"
 #include "geometry/support_plane.h"
 #include "textured/sorsac.h"
 
@@ -147,6 +148,8 @@ struct TexturedRequest {
   PoseSampler sampler = PoseSampler::kSorsac;
   uint64_t seed = 1;            ///< the RANSAC baseline's sampling
   std::optional<Box3> workspace;  ///< camera frame, metres: features outside are ignored
+  /// Only features on the support (above it, inside its outline + margin); none without one.
+  std::optional<SupportWorkspaceOptions> support_workspace;
   std::function<bool()> cancelled;  ///< checked between stages; may be empty
 };
 
@@ -185,8 +188,10 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
 
 struct OrganizedCloud;
 /// Eq. 1 support-plane mask of a back-projected frame: pixels with depth more than v_tau
-/// above the dominant plane (all pixels with depth when no plane is found).
+/// above the dominant plane (all pixels with depth when no plane is found). With `support`,
+/// only those on the support (above it, inside its outline + margin; none without a plane).
 absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
-                                                      bool* found);
+                                                      bool* found,
+                                                      const std::optional<SupportWorkspaceOptions>& support = std::nullopt);
 
 }  // namespace scenepose

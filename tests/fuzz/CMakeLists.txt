@@ -34,6 +34,7 @@ add_library(decode_path STATIC
   ${ROOT}/lib/core/geometry_types.cc
   ${ROOT}/lib/core/intrinsics.cc
   ${ROOT}/lib/io/image_io.cc
+  ${ROOT}/lib/geometry/support_workspace.cc
   ${ROOT}/lib/pipeline/pipeline_request.cc)
 target_include_directories(decode_path PUBLIC ${ROOT}/lib ${ROOT}/server)
 target_include_directories(decode_path SYSTEM PUBLIC ${GEN})

@@ -6,6 +6,7 @@
 #include "geometry/depth_cloud.h"
 #include "geometry/normals.h"
 #include "geometry/support_plane.h"
+#include "geometry/support_workspace.h"
 #include "geometry/surface_sampling.h"
 #include "geometry/voxel_grid.h"
 #include "io/image_io.h"
@@ -99,6 +100,48 @@ TEST(SupportPlaneTest, FindsTheTableAndKeepsTheBox) {
   // Same seed, same plane.
   auto again = FindSupportPlane(pts, SupportPlaneOptions{});
   EXPECT_EQ(again->kept, r->kept);
+}
+
+TEST(SupportWorkspaceTest, KeepsWhatStandsOnTheTableNotBesideOrAboveIt) {
+  int box = 0;
+  std::vector<Vec3f> pts = PlaneAndBox(&box);  // table z = 1 m, x and y in [-0.5, 0.5]
+  // A shelf beside the table (outside its outline), a lamp arm high above it.
+  const size_t beside = pts.size();
+  for (float y = -0.2f; y <= 0.2f; y += 0.01f) pts.emplace_back(0.7f, y, 0.8f);
+  const size_t high = pts.size();
+  for (float x = -0.1f; x <= 0.1f; x += 0.01f) pts.emplace_back(x, 0.0f, 0.3f);  // 0.7 m above the table
+  auto plane = FindSupportPlane(pts, SupportPlaneOptions{});
+  ASSERT_TRUE(plane.ok() && plane->found);
+  const SupportOutline outline = SupportOutline::Of(*plane, pts, 0.01);
+  EXPECT_NEAR(outline.area_m2(), 1.0, 0.03);
+  SupportWorkspaceOptions o;
+  int kept_box = 0, kept_beside = 0, kept_high = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const bool in = outline.Contains(pts[i], 0.01, o);
+    if (i >= high) {
+      kept_high += in;
+    } else if (i >= beside) {
+      kept_beside += in;
+    } else if (std::abs(pts[i].z() - 0.9f) < 1e-6) {
+      kept_box += in;
+    } else {
+      EXPECT_FALSE(in) << "the table itself is not above the table";
+    }
+  }
+  EXPECT_EQ(kept_box, box);
+  EXPECT_EQ(kept_beside, 0);
+  EXPECT_EQ(kept_high, 0);
+  // The margin: 2 cm past the edge is in with the default 3 cm, out with 1 cm.
+  const Vec3f near_edge(0.52f, 0.0f, 0.95f);
+  EXPECT_TRUE(outline.Contains(near_edge, 0.01, o));
+  o.margin_m = 0.01;
+  EXPECT_FALSE(outline.Contains(near_edge, 0.01, o));
+  o.max_height_m = 0.8;
+  EXPECT_TRUE(outline.Contains(Vec3f(0.0f, 0.0f, 0.3f), 0.01, o));
+  // No plane: an empty outline contains nothing.
+  EXPECT_FALSE(SupportOutline::Of(SupportPlaneResult{}, pts, 0.01).Contains(Vec3f(0, 0, 0.9f), 0.01, o));
+  o.max_height_m = 0.0;
+  EXPECT_EQ(o.Validate().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(SupportPlaneTest, NoPlaneIsAResultNotAnError) {

@@ -96,6 +96,76 @@ TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
   EXPECT_NE(b.status().message().find("obj_000002.pcd"), std::string::npos) << b.status();
 }
 
+TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
+  // Uncalibrated (trained without it): every pipeline scores raw, verification is the default.
+  auto plain = ModelBundle::Load((*root_ / "bundle").string());
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_EQ((*plain)->calibration("baseline"), nullptr);
+  EXPECT_EQ((*plain)->verification().default_mode, "global");
+  EXPECT_EQ((*plain)->verification_objects().size(), (*plain)->objects().size());
+  // A calibration for a pipeline the bundle does not have, a malformed one, an unknown
+  // setting and an unknown mode are refused, naming the field.
+  const json cal = json::parse(ScoreCalibration(LogisticModel::Linear(FeatureNames(), std::vector<double>(FeatureNames().size(), 0.1), 0.0),
+                                                LogisticModel::Linear(ScoreCalibration::FinalNames(), {1.0}, 0.0))
+                                   .ToJson());
+  auto good = ModelBundle::Load(CopyWith("cal_ok", [&](json& m) { m["verification"]["calibration"]["baseline"] = cal; }).string());
+  ASSERT_TRUE(good.ok()) << good.status();
+  ASSERT_NE((*good)->calibration("baseline"), nullptr);
+  const struct {
+    const char* name;
+    std::function<void(json&)> edit;
+    const char* says;
+  } cases[] = {
+      {"cal_other", [&](json& m) { m["verification"]["calibration"]["textured"] = cal; }, "no such pipeline"},
+      {"cal_bad", [&](json& m) { m["verification"]["calibration"]["baseline"] = {{"candidate", 3}}; }, "calibration"},
+      {"cal_features",
+       [&](json& m) {
+         json c = cal;
+         c["candidate"]["features"][0] = "something_else";
+         m["verification"]["calibration"]["baseline"] = c;
+       },
+       "retrain"},
+      {"ver_key", [&](json& m) { m["verification"]["max_violation"] = 0.2; }, "unknown setting"},
+      {"ver_mode", [&](json& m) { m["verification"]["default_mode"] = "greedy"; }, "unknown verification"},
+  };
+  for (const auto& c : cases) {
+    auto b = ModelBundle::Load(CopyWith(c.name, c.edit).string());
+    ASSERT_FALSE(b.ok()) << c.name;
+    EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
+    EXPECT_NE(b.status().message().find(c.says), std::string::npos) << c.name << ": " << b.status();
+  }
+}
+
+TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
+  // A small calibration of the demo objects: 2 validation scenes of 2 frames per preset.
+  const fs::path root = fs::temp_directory_path() / ("scenepose_cal_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  std::vector<BopModelEntry> models;
+  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+  ASSERT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
+  TrainOptions o;
+  o.objects_dir = (root / "objects").string();
+  o.out_dir = (root / "bundle").string();
+  o.calibration.scenes = 2;
+  o.calibration.frames = 2;
+  auto r = TrainBundle(o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  auto b = ModelBundle::Load(o.out_dir);
+  ASSERT_TRUE(b.ok()) << b.status();
+  const ScoreCalibration* cal = (*b)->calibration("baseline");
+  ASSERT_NE(cal, nullptr);
+  EXPECT_GT(cal->candidate().samples(), 20);
+  EXPECT_GT(cal->candidate().positives(), 0);
+  EXPECT_LT(cal->candidate().positives(), cal->candidate().samples());
+  // The final score rises with the candidate probability (Platt scaling with a positive slope).
+  EXPECT_LT(cal->Final(0.2), cal->Final(0.8));
+  std::ifstream in(fs::path(o.out_dir) / "manifest.json");
+  const json m = json::parse(in);
+  EXPECT_EQ(m["verification"]["validation"]["baseline"]["frames"], 8);
+  EXPECT_EQ(m["verification"]["validation"]["presets"], json({"clutter", "table"}));
+  fs::remove_all(root);
+}
+
 TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
   BaselineSettings s;
   s.orr.angle_tolerance_rad = 0.123;

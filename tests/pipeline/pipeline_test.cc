@@ -9,6 +9,7 @@
 
 #include "eval/pose_metric.h"
 #include "test_support.h"
+#include "verification/calibration.h"
 
 namespace scenepose {
 namespace {
@@ -67,8 +68,15 @@ TEST_F(PipelineTest, BaselineFindsMostObjectsAndLabelsTheirPixels) {
       ++label_total;
       label_agree += r->labels.data[i] == f.labels.data[i];
     }
-    ASSERT_EQ(r->timings.size(), 4u);
-    EXPECT_EQ(r->timings[0].stage, "preprocess");
+    std::vector<std::string> stages;
+    for (const auto& t : r->timings) stages.push_back(t.stage);
+    EXPECT_EQ(stages, (std::vector<std::string>{"preprocess", "segment", "register", "verify", "labels"}));
+    EXPECT_EQ(r->verification, "global");
+    EXPECT_FALSE(r->calibrated) << "the test bundle has no calibration: raw scores";
+    for (const auto& d : r->detections) {
+      EXPECT_DOUBLE_EQ(d.score, d.raw_score);
+      EXPECT_EQ(d.verification_features.size(), FeatureNames().size());
+    }
   }
   std::printf("baseline on 3 rendered frames: %d/%d correct, precision %.2f, recall %.2f; labels %.3f\n",
               pr.tp, pr.gt, pr.precision(), pr.recall(), double(label_agree) / std::max(1, label_total));

@@ -40,6 +40,7 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
   o.objects_dir = (root / "objects").string();
   o.out_dir = (root / "bundle").string();
   o.surface.point_normals = PointNormals::kSensor;  // a partial view cut from a frame
+  o.calibrate = false;  // fast: the calibration has tests of its own
   auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
   auto bundle = ModelBundle::Load(o.out_dir);

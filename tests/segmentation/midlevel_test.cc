@@ -51,6 +51,7 @@ class MidlevelTest : public ::testing::Test {
     o.views_dir = views;
     o.out_dir = (*root_ / "bundle").string();
     o.midlevel.segmentation.codebook_samples = 8000;
+    o.calibrate = false;  // fast: the calibration has tests of its own
     auto r = TrainBundle(o);
     ASSERT_TRUE(r.ok()) << r.status();
     for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
@@ -100,6 +101,7 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
     const RenderedFrame f = Pile(seed);
     PipelineRequest req;
     req.registration = "GB";
+    req.verification = "none";  // the paper's pipeline, as published
     req.want_labels = true;
     req.threads = 2;
     auto r = pipeline.Run(f.frame, req);

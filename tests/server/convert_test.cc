@@ -146,6 +146,59 @@ TEST(ConvertTest, RequestOptionsAndStatusMapping) {
   EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
 }
 
+TEST(ConvertTest, VerificationSupportWorkspaceTargetsAndRawScore) {
+  v1::EstimateRequest r;
+  r.set_verification("local");
+  r.mutable_support_workspace()->set_enabled(true);
+  r.mutable_support_workspace()->set_max_height_m(0.3);
+  r.add_object_ids(9);  // superseded by the targets
+  auto* t = r.add_targets();
+  t->set_object_id(4);
+  t->set_instances(2);
+  r.add_targets()->set_object_id(3);
+  auto o = RequestFromProto(r);
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->verification, "local");
+  ASSERT_TRUE(o->support_workspace.has_value());
+  EXPECT_DOUBLE_EQ(o->support_workspace->margin_m, SupportWorkspaceOptions{}.margin_m);  // 0 = the default
+  EXPECT_DOUBLE_EQ(o->support_workspace->max_height_m, 0.3);
+  EXPECT_EQ(o->object_ids, (std::vector<int>{4, 3}));
+  EXPECT_EQ(o->instance_limits.at(4), 2);
+  EXPECT_EQ(o->instance_limits.at(3), 0);
+  r.mutable_support_workspace()->set_enabled(false);
+  EXPECT_FALSE(RequestFromProto(r)->support_workspace.has_value());
+  // Bad values are refused with INVALID_ARGUMENT.
+  v1::EstimateRequest bad = r;
+  bad.set_verification("fancy");
+  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  bad = r;
+  bad.mutable_support_workspace()->set_enabled(true);
+  bad.mutable_support_workspace()->set_margin_m(-0.1);
+  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  bad.mutable_support_workspace()->set_margin_m(std::nan(""));
+  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  bad = r;
+  bad.add_targets()->set_object_id(4);
+  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument) << "a target twice";
+  // Results: the calibrated score, the raw one and what ran.
+  PipelineResult res;
+  res.verification = "global";
+  res.calibrated = true;
+  Detection d;
+  d.object_id = 4;
+  d.score = 0.82;
+  d.raw_score = 0.97;
+  res.detections.push_back(d);
+  v1::EstimateResponse resp;
+  ResultToProto(res, false, &resp);
+  EXPECT_EQ(resp.verification(), "global");
+  EXPECT_TRUE(resp.calibrated());
+  ASSERT_EQ(resp.detections_size(), 1);
+  EXPECT_FLOAT_EQ(resp.detections(0).score(), 0.82f);
+  EXPECT_FLOAT_EQ(resp.detections(0).raw_score(), 0.97f);
+  EXPECT_NEAR(DetectionFromProto(resp.detections(0)).raw_score, 0.97, 1e-6);
+}
+
 TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   v1::EstimateRequest r;
   r.set_pipeline("midlevel");

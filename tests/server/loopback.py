@@ -42,7 +42,7 @@ def make_demo_fixture(bin_dir, work, bundle_ids):
         "--out", f"{work}/ds", "--scenes", "1", "--frames", "2", "--seed", "5")
     first = bundle_ids[0]
     run(f"{bin_dir}/scenepose-train", "--log-level", "warn", "--objects", f"{work}/objects",
-        "--out", f"{work}/{first}", "--bundle-id", first)
+        "--out", f"{work}/{first}", "--bundle-id", first, "--no-calibration")
     for other in bundle_ids[1:]:
         shutil.copytree(f"{work}/{first}", f"{work}/{other}")
         manifest = read_json(f"{work}/{other}/manifest.json")

@@ -52,7 +52,7 @@ class PythonClientTest(unittest.TestCase):
         run(f"{b}/scenepose-synth", "--log-level", "warn", "scenes", "--objects", f"{cls.work}/objects",
             "--out", f"{cls.work}/ds", "--scenes", "1", "--frames", "1", "--seed", "5")
         run(f"{b}/scenepose-train", "--log-level", "warn", "--objects", f"{cls.work}/objects",
-            "--out", f"{cls.work}/bundle", "--bundle-id", "py")
+            "--out", f"{cls.work}/bundle", "--bundle-id", "py", "--no-calibration")
         port_file = f"{cls.work}/port"
         cls.server = subprocess.Popen(
             [f"{b}/scenepose-server", "--models", f"{cls.work}/bundle", "--listen", "127.0.0.1:0",

@@ -228,10 +228,15 @@ TEST(ScenePresetsTest, ClutterHidesTheKnownObjectsAmongMoreUnknownOnesSeenByAKin
   int occluded = 0;
   for (const auto& g : f->gt) occluded += g.visib_fract < 0.9;
   EXPECT_GE(occluded, 1) << "dense: some known objects are partly hidden";
-  // Structured light: depth goes missing near depth edges (shadows, ragged edges).
+  // Structured light: depth goes missing near depth edges (shadows, ragged edges), far more
+  // than with a clean sensor on the same scene.
   auto stats = MeasureSensorStats(f->frame.depth, f->frame.intrinsics);
-  ASSERT_TRUE(stats.ok());
-  EXPECT_GT(stats->edge_missing_fraction, 0.1);
+  SceneGeneratorOptions clean_options = o;
+  clean_options.sensor = SensorOptions::Clean();
+  auto clean = RenderSceneFrame(objects, *s, 0, clean_options);
+  auto clean_stats = MeasureSensorStats(clean->frame.depth, clean->frame.intrinsics);
+  ASSERT_TRUE(stats.ok() && clean_stats.ok());
+  EXPECT_GT(stats->edge_missing_fraction, clean_stats->edge_missing_fraction + 0.02);
   // Deterministic for a seed.
   auto again = RenderSceneFrame(objects, *GenerateScene(objects, o), 0, o);
   EXPECT_EQ(again->frame.depth.data, f->frame.depth.data);

@@ -64,6 +64,7 @@ class TexturedPipelineTest : public ::testing::Test {
     o.objects_dir = (*root_ / "objects").string();
     o.views_dir = views;
     o.out_dir = (*root_ / "bundle").string();
+    o.calibrate = false;  // fast: the calibration has tests of its own
     auto r = TrainBundle(o);
     ASSERT_TRUE(r.ok()) << r.status();
     for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
@@ -276,6 +277,7 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   o.surface.point_normals = PointNormals::kSensor;
   o.views_dir = views;
   o.out_dir = (root / "bundle").string();
+  o.calibrate = false;  // fast: the calibration has tests of its own
   auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
   auto bundle = ModelBundle::Load(o.out_dir);

@@ -100,10 +100,26 @@ class ToolsCliTest(unittest.TestCase):
         bundle = f"{self.work}/eval_bundle"
         tool("scenepose-synth", "scenes", "--preset", "ln66", "--objects", "procedural", "--out", ds,
              "--scenes", "1", "--frames", "2", "--seed", "4")
-        tool("scenepose-train", "--objects", "procedural:ln66", "--out", bundle)
-        self.assertEqual(len(read_json(f"{bundle}/manifest.json")["objects"]), 2)
+        # A small score calibration (2 validation scenes of 2 frames per preset).
+        tool("scenepose-train", "--objects", "procedural:ln66", "--out", bundle, "--validation-scenes", "2",
+             "--validation-frames", "2")
+        manifest = read_json(f"{bundle}/manifest.json")
+        self.assertEqual(len(manifest["objects"]), 2)
+        self.assertEqual(manifest["verification"]["default_mode"], "global")
+        self.assertIn("baseline", manifest["verification"]["calibration"])
+        self.assertEqual(manifest["verification"]["validation"]["baseline"]["frames"], 8)
         r = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--trials", "2",
-                 "--json", f"{self.work}/r.json", "--csv", f"{self.work}/r.csv", "--overlays", f"{self.work}/ov")
+                 "--json", f"{self.work}/r.json", "--csv", f"{self.work}/r.csv", "--overlays", f"{self.work}/ov",
+                 "--reliability", f"{self.work}/rel.png", "--candidates-csv", f"{self.work}/cand.csv")
+        self.assertIn("calibrated probabilities", r.stdout)
+        self.assertIn("expected calibration error", r.stdout)
+        self.assertIn("score >= 0.50", r.stdout)
+        self.assertIn("candidates before verification", r.stdout)
+        self.assertTrue(os.path.getsize(f"{self.work}/rel.png") > 1000)
+        with open(f"{self.work}/cand.csv") as f:
+            header = f.readline().strip().split(",")
+        self.assertEqual(header[:8], ["scene_id", "im_id", "obj_id", "raw_score", "score", "verdict", "correct", "gt_visib"])
+        self.assertIn("edge_support", header)
         self.assertIn("precision", r.stdout)
         self.assertIn("frame 2/2", r.stderr)  # the progress line
         j = read_json(f"{self.work}/r.json")
@@ -112,6 +128,20 @@ class ToolsCliTest(unittest.TestCase):
             self.assertIn(key, j)
         self.assertEqual((j["frames"], j["trials"]), (2, 2))
         self.assertEqual(set(j["precision"]), {"mean", "std"})
+        self.assertEqual(j["verification"], "global")
+        self.assertTrue(j["calibration"]["calibrated"])
+        self.assertEqual(len(j["calibration"]["bins"]), 10)
+        self.assertEqual(j["operating_point"]["score_threshold"], 0.5)
+        # Raw recogniser output, the papers' pipelines as published.
+        raw = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--verification", "none",
+                   "--json", f"{self.work}/raw.json")
+        self.assertIn("raw (not calibrated)", raw.stdout)
+        self.assertEqual(read_json(f"{self.work}/raw.json")["verification"], "none")
+        # BOP's targets hint: the synth wrote the targets file, and every target image is run.
+        targets = read_json(f"{ds}/test_targets_bop19.json")
+        self.assertTrue(all(set(t) == {"scene_id", "im_id", "obj_id", "inst_count"} for t in targets))
+        hinted = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--targets", "--json", f"{self.work}/t.json")
+        self.assertEqual(read_json(f"{self.work}/t.json")["frames"], len({(t["scene_id"], t["im_id"]) for t in targets}))
         self.assertEqual(len(os.listdir(f"{self.work}/ov")), 2)
         with open(f"{self.work}/r.csv") as f:
             self.assertEqual(f.readline().strip(), "scene_id,im_id,obj_id,score,R,t,time")
@@ -136,7 +166,7 @@ class ToolsCliTest(unittest.TestCase):
              "--azimuths", "6", "--background-views", "0", "--out", views)
         self.assertEqual(len(read_json(f"{views}/train/000001/scene_gt.json")), 3 * 6)
         tool("scenepose-train", "--pipeline", "textured", "--objects", f"{milk}/milk_color.pcd",
-             "--point-normals", "sensor", "--views", views, "--out", bundle)
+             "--point-normals", "sensor", "--views", views, "--out", bundle, "--no-calibration")
         manifest = read_json(f"{bundle}/manifest.json")
         self.assertEqual(manifest["default_pipeline"], "textured")
         self.assertEqual(manifest["pipelines"]["textured"]["options"]["plane"]["keep_above_m"], 0.005)

@@ -1,0 +1,191 @@
+#include "model/calibration_trainer.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "eval/pose_metric.h"
+#include "pipeline/pipeline.h"
+#include "synth/scene_generator.h"
+
+namespace scenepose {
+namespace {
+
+/// The bundle's objects as the scene generator places them.
+std::vector<SynthObject> SceneObjects(const ModelBundle& b) {
+  std::vector<SynthObject> out;
+  for (const auto& o : b.objects()) {
+    SynthObject s;
+    s.id = o.id;
+    s.name = o.name;
+    s.surface = o.surface;
+    if (!o.mesh.triangles.empty()) {
+      s.mesh = o.mesh;
+    } else {
+      s.points = o.model_points.has_normals() ? o.model_points : o.surface;
+    }
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+struct ValidationFrame {
+  Frame frame;
+  std::vector<GtInstance> gt;
+};
+
+absl::StatusOr<std::vector<ValidationFrame>> RenderValidation(
+    const std::vector<SynthObject>& objects, const CalibrationTrainOptions& o) {
+  std::vector<ValidationFrame> out;
+  for (size_t p = 0; p < o.presets.size(); ++p) {
+    SP_ASSIGN_OR_RETURN(const ScenePreset preset, ParseScenePreset(o.presets[p]));
+    SceneGeneratorOptions g = SceneGeneratorOptions::ForPreset(preset);
+    g.frames = o.frames;
+    const int n = static_cast<int>(objects.size());
+    g.max_objects = std::min(g.max_objects, g.allow_repeats ? std::max(g.max_objects, 2) : n);
+    g.min_objects = std::min(g.min_objects, g.max_objects);
+    if (preset == ScenePreset::kJhuScene && g.environment.empty()) g.environment = "office_desk";
+    for (int s = 0; s < o.scenes; ++s) {
+      g.seed = o.seed * 7919 + 1000 * p + s;
+      SP_ASSIGN_OR_RETURN(const SceneSpec spec, GenerateScene(objects, g));
+      for (int f = 0; f < g.frames; ++f) {
+        SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame(objects, spec, f, g));
+        out.push_back({std::move(rf.frame), std::move(rf.gt)});
+      }
+    }
+  }
+  return out;
+}
+
+/// Whether `d` is correct for some ground truth instance of its object (the criterion only).
+bool Correct(const Detection& d,
+             const std::vector<GtInstance>& gt,
+             const std::map<int, std::vector<Vec3f>>& pm,
+             double diameter) {
+  auto it = pm.find(d.object_id);
+  if (it == pm.end()) return false;
+  for (const auto& g : gt) {
+    if (g.object_id != d.object_id ||
+        (d.pose.translation() - g.pose.translation()).norm() > diameter)
+      continue;
+    if (PoseCorrect(d.pose, g.pose, it->second)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+absl::Status CalibrationTrainOptions::Validate() const {
+  if (presets.empty() || scenes < 1 || frames < 1 || threads < 1)
+    return absl::InvalidArgumentError(
+        "calibration: need presets, scenes >= 1, frames >= 1, threads >= 1");
+  for (const auto& p : presets) SP_RETURN_IF_ERROR(ParseScenePreset(p).status());
+  return fit.Validate();
+}
+
+absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
+    const std::shared_ptr<const ModelBundle>& bundle,
+    const CalibrationTrainOptions& o,
+    const std::function<void(const std::string&)>& progress) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  const SteadyTime t0 = Now();
+  SP_ASSIGN_OR_RETURN(std::vector<ValidationFrame> frames,
+                      RenderValidation(SceneObjects(*bundle), o));
+  if (progress)
+    progress(absl::StrCat("calibration: ", frames.size(), " validation frames rendered in ",
+                          MsSince(t0) / 1e3, " s"));
+  std::map<int, std::vector<Vec3f>> pm;
+  std::map<int, double> diameter;
+  for (const auto& obj : bundle->objects()) {
+    pm[obj.id] = obj.surface.points;
+    diameter[obj.id] = obj.diameter_m;
+  }
+  const Pipeline pipeline(bundle);
+  std::vector<PipelineCalibration> out;
+  for (const std::string& name : bundle->pipelines()) {
+    const SteadyTime tp = Now();
+    // Pass 1: every candidate with its features, labelled.
+    struct Seen {
+      std::vector<Detection> candidates;
+      std::vector<uint8_t> explainable;
+    };
+    std::vector<Seen> seen(frames.size());
+    std::vector<CalibrationSample> samples;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      PipelineRequest req;
+      req.pipeline = name;
+      req.verification = "local";
+      req.keep_candidates = true;
+      req.threads = o.threads;
+      req.seed = o.seed + i;
+      SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(frames[i].frame, req));
+      for (const Detection& c : r.candidates) {
+        samples.push_back(
+            {c.verification_features, Correct(c, frames[i].gt, pm, diameter[c.object_id])});
+      }
+      seen[i] = {std::move(r.candidates), std::move(r.explainable)};
+    }
+    PipelineCalibration pc{name, ScoreCalibration(LogisticModel(), LogisticModel())};
+    pc.frames = static_cast<int>(frames.size());
+    pc.candidates = static_cast<int>(samples.size());
+    for (const auto& s : samples) pc.correct_candidates += s.correct;
+    auto candidate = LogisticModel::Fit(samples, FeatureNames(), o.fit);
+    if (!candidate.ok()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("calibration of ", name, " on ", frames.size(),
+                       " validation frames: ", candidate.status().message()));
+    }
+    // Pass 2: the global selection weighed by the candidate model; its kept detections,
+    // matched greedily like the evaluation does, give the final model.
+    const ScoreCalibration staged(
+        *candidate, LogisticModel::Linear(ScoreCalibration::FinalNames(), {1.0}, 0.0));
+    std::vector<CalibrationSample> kept;
+    std::vector<std::pair<double, bool>> scored;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      VerificationInput in;
+      in.frame = &frames[i].frame;
+      in.explainable = seen[i].explainable;
+      in.objects = bundle->verification_objects();
+      in.calibration = &staged;
+      in.threads = o.threads;
+      SP_ASSIGN_OR_RETURN(VerificationOutput v, VerifyCandidates(in, std::move(seen[i].candidates),
+                                                                 VerificationMode::kGlobal,
+                                                                 bundle->verification().options));
+      const FrameMatch m = MatchFrame(v.detections, frames[i].gt, pm);
+      for (size_t k = 0; k < v.detections.size(); ++k) {
+        kept.push_back(
+            {ScoreCalibration::FinalFeatures(v.detections[k].score), m.matched_gt[k] >= 0});
+        scored.emplace_back(v.detections[k].score, m.matched_gt[k] >= 0);
+      }
+    }
+    pc.kept = static_cast<int>(kept.size());
+    for (const auto& s : kept) pc.correct_kept += s.correct;
+    // The final model: Platt scaling on the candidate's log-odds, shrunk towards the identity.
+    CalibrationOptions final_fit = o.fit;
+    final_fit.standardise = false;
+    final_fit.prior_weights = {1.0};
+    final_fit.penalise_bias = true;
+    final_fit.l2 = std::max(o.fit.l2, 1.0);
+    auto final = LogisticModel::Fit(kept, ScoreCalibration::FinalNames(), final_fit);
+    if (!final.ok()) {
+      return absl::FailedPreconditionError(absl::StrCat("calibration of ", name,
+                                                        ": the selection kept ", kept.size(),
+                                                        " detections: ", final.status().message()));
+    }
+    pc.calibration = ScoreCalibration(*candidate, *final);
+    for (auto& [s, ok] : scored) s = pc.calibration.Final(s);
+    pc.ece = Reliability(scored).ece;
+    if (progress) {
+      progress(absl::StrCat("calibration of ", name, ": ", pc.candidates, " candidates (",
+                            pc.correct_candidates, " correct), ", pc.kept, " kept (",
+                            pc.correct_kept, " correct), ECE ", pc.ece, " on the ", pc.frames,
+                            " validation frames; ", MsSince(tp) / 1e3, " s"));
+    }
+    out.push_back(std::move(pc));
+  }
+  return out;
+}
+
+}  // namespace scenepose

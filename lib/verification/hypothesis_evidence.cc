@@ -1,0 +1,354 @@
+#include "verification/hypothesis_evidence.h"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "render/rasterizer.h"
+
+namespace scenepose {
+namespace {
+
+/// Pixel window [u0, u1] x [v0, v1] of the image the object can cover at `pose`.
+bool CropOf(const VerificationObject& obj,
+            const Eigen::Isometry3d& pose,
+            const Intrinsics& k,
+            int pad,
+            int* u0,
+            int* v0,
+            int* u1,
+            int* v1) {
+  double umin = 1e18, vmin = 1e18, umax = -1e18, vmax = -1e18;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d p(c & 1 ? obj.extent.max.x() : obj.extent.min.x(),
+                            c & 2 ? obj.extent.max.y() : obj.extent.min.y(),
+                            c & 4 ? obj.extent.max.z() : obj.extent.min.z());
+    const Eigen::Vector3d q = pose * p;
+    if (q.z() < 0.05) {  // behind or at the camera: the whole image
+      umin = vmin = 0;
+      umax = k.width - 1;
+      vmax = k.height - 1;
+      break;
+    }
+    const Eigen::Vector2d uv = k.Project(q);
+    umin = std::min(umin, uv.x()), umax = std::max(umax, uv.x());
+    vmin = std::min(vmin, uv.y()), vmax = std::max(vmax, uv.y());
+  }
+  *u0 = std::max(0, static_cast<int>(std::floor(umin)) - pad);
+  *v0 = std::max(0, static_cast<int>(std::floor(vmin)) - pad);
+  *u1 = std::min(k.width - 1, static_cast<int>(std::ceil(umax)) + pad);
+  *v1 = std::min(k.height - 1, static_cast<int>(std::ceil(vmax)) + pad);
+  return *u0 <= *u1 && *v0 <= *v1;
+}
+
+/// Splats overhang the surface they sample by up to radius - spacing / 2: erode the rendered
+/// depth by that many pixels (at the rendering's median depth) so its silhouette is the
+/// object's, not a rim of splat edges over the background.
+void ErodeSplatRim(RenderResult* r, double overhang_m, double fx) {
+  std::vector<float> z;
+  for (float d : r->depth.data)
+    if (d > 0.0f) z.push_back(d);
+  if (z.empty()) return;
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  const int e = static_cast<int>(std::lround(fx * overhang_m / z[z.size() / 2]));
+  if (e <= 0) return;
+  const int w = r->depth.width, h = r->depth.height;
+  // Chebyshev erosion, separably: a pixel stays when every pixel within e (rows, then
+  // columns) is rendered.
+  Image<uint8_t> on(w, h, 0), rows(w, h, 0);
+  for (size_t i = 0; i < on.size(); ++i) on.data[i] = r->depth.data[i] > 0.0f;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      bool all = true;
+      for (int k = -e; k <= e && all; ++k) all = u + k >= 0 && u + k < w && on.at(u + k, v);
+      rows.at(u, v) = all;
+    }
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      bool all = true;
+      for (int k = -e; k <= e && all; ++k) all = v + k >= 0 && v + k < h && rows.at(u, v + k);
+      if (!all) r->depth.at(u, v) = 0.0f;
+    }
+}
+
+Eigen::Vector3d Chroma(const Eigen::Vector3d& c) {
+  const double s = c.sum();
+  return s > 0 ? Eigen::Vector3d(c / s) : Eigen::Vector3d::Zero();
+}
+
+double Luma(const Eigen::Vector3d& c) { return 0.299 * c.x() + 0.587 * c.y() + 0.114 * c.z(); }
+
+}  // namespace
+
+absl::Status EvidenceOptions::Validate() const {
+  if (!(depth_tolerance_m > 0) || !(edge_gap_m > 0) || !(clutter_radius_m > 0) ||
+      !(smooth_step_m > 0) || !(smooth_step_per_m2 >= 0))
+    return absl::InvalidArgumentError(
+        "verification: tolerances, edge gap, clutter radius and smooth step must be > 0");
+  if (!(normal_agreement_deg > 0 && normal_agreement_deg < 90) ||
+      !(smooth_normal_deg > 0 && smooth_normal_deg < 90))
+    return absl::InvalidArgumentError("verification: normal angles must be in (0, 90) degrees");
+  if (!(color_tolerance > 0) || min_color_sum < 0 || edge_probe_px < 1)
+    return absl::InvalidArgumentError(
+        "verification: color_tolerance > 0, min_color_sum >= 0, edge_probe_px >= 1");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame,
+                                                std::vector<uint8_t> explainable) {
+  SP_RETURN_IF_ERROR(frame.Validate());
+  const Intrinsics& k = frame.intrinsics;
+  if (!explainable.empty() && explainable.size() != frame.depth.size()) {
+    return absl::InvalidArgumentError("verification: explainable mask and depth differ in size");
+  }
+  ObservedScene s;
+  s.frame = &frame;
+  s.explainable = std::move(explainable);
+  s.normals = Image<Vec3f>(k.width, k.height, Vec3f::Zero());
+  const DepthImage& d = frame.depth;
+  auto point = [&](int u, int v) {
+    const float z = d.at(u, v);
+    return Vec3f(static_cast<float>((u - k.cx) * z / k.fx),
+                 static_cast<float>((v - k.cy) * z / k.fy), z);
+  };
+  constexpr int r = 2;
+  for (int v = r; v + r < k.height; ++v)
+    for (int u = r; u + r < k.width; ++u) {
+      const float z = d.at(u, v);
+      if (!(z > 0.0f)) continue;
+      const float zl = d.at(u - r, v), zr = d.at(u + r, v), zu = d.at(u, v - r),
+                  zd = d.at(u, v + r);
+      const float smooth = 0.02f + 0.02f * z;  // a step across 4 pixels larger than this is an edge
+      if (!(zl > 0 && zr > 0 && zu > 0 && zd > 0)) continue;
+      if (std::abs(zl - z) > smooth || std::abs(zr - z) > smooth || std::abs(zu - z) > smooth ||
+          std::abs(zd - z) > smooth)
+        continue;
+      Vec3f n = (point(u + r, v) - point(u - r, v)).cross(point(u, v + r) - point(u, v - r));
+      if (!(n.norm() > 0)) continue;
+      n.normalize();
+      if (n.dot(point(u, v)) > 0) n = -n;
+      s.normals.at(u, v) = n;
+    }
+  return s;
+}
+
+absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene,
+                                                      const VerificationObject& object,
+                                                      const Eigen::Isometry3d& pose,
+                                                      const EvidenceOptions& o) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  if (scene.frame == nullptr) return absl::InvalidArgumentError("verification: no frame");
+  if (object.points.empty())
+    return absl::InvalidArgumentError(
+        absl::StrCat("verification: object ", object.id, " has no points"));
+  const Frame& f = *scene.frame;
+  const Intrinsics& k = f.intrinsics;
+  const int W = k.width;
+  HypothesisEvidence ev;
+  VerificationFeatures& ft = ev.features;
+  int u0, v0, u1, v1;
+  if (!CropOf(object, pose, k, 3, &u0, &v0, &u1, &v1)) return ev;  // outside the image
+  Intrinsics kc = k;
+  kc.cx -= u0;
+  kc.cy -= v0;
+  kc.width = u1 - u0 + 1;
+  kc.height = v1 - v0 + 1;
+  RenderObject ro;
+  ro.points = &object.points;
+  ro.pose = pose;
+  ro.splat_radius_m = object.splat_radius_m;
+  RenderOptions rop;
+  rop.shade = false;  // albedo, compared with the observed colour through a per-hypothesis gain
+  SP_ASSIGN_OR_RETURN(RenderResult r, Render({ro}, kc, rop));
+  ErodeSplatRim(&r, object.splat_radius_m - 0.5 * object.spacing_m, kc.fx);
+
+  const float tol = static_cast<float>(o.depth_tolerance_m);
+  const float cos_normal = static_cast<float>(std::cos(o.normal_agreement_deg * M_PI / 180.0));
+  const bool color = object.has_color() && !f.color.empty();
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> colors;  // (model, observed)
+  int normals_tested = 0, normals_agree = 0, edge_support = 0, edge_contra = 0;
+  double ss = 0.0, z_sum = 0.0;
+  // Each rendered pixel of the crop: no depth, inlier, violation or occluded.
+  enum : uint8_t { kOutside = 0, kNoDepth, kInlier, kViolation, kOccluded };
+  std::vector<uint8_t> cls(static_cast<size_t>(kc.width) * kc.height, kOutside);
+  auto class_at = [&](int u, int v) -> uint8_t {  // full-image coordinates
+    const int cu = u - u0, cv = v - v0;
+    return cu >= 0 && cv >= 0 && cu < kc.width && cv < kc.height
+               ? cls[static_cast<size_t>(cv) * kc.width + cu]
+               : static_cast<uint8_t>(kOutside);
+  };
+  for (int cv = 0; cv < kc.height; ++cv)
+    for (int cu = 0; cu < kc.width; ++cu) {
+      const float zr = r.depth.at(cu, cv);
+      if (!(zr > 0.0f)) continue;
+      ++ft.rendered_px;
+      const int u = cu + u0, v = cv + v0, p = v * W + u;
+      uint8_t& c = cls[static_cast<size_t>(cv) * kc.width + cu];
+      c = kNoDepth;
+      const float zo = f.depth.data[p];
+      if (!(zo > 0.0f)) continue;
+      ++ft.valid_px;
+      const float dz = zo - zr;
+      if (dz > tol) {
+        ++ft.violation_px;
+        c = kViolation;
+        continue;
+      }
+      if (dz < -tol) {
+        ++ft.occluded_px;
+        c = kOccluded;
+        continue;
+      }
+      c = kInlier;
+      ++ft.inlier_px;
+      ev.inliers.push_back(p);
+      ss += dz * dz;
+      z_sum += zo;
+      const Vec3f& no = scene.normals.data[p];
+      if (no.squaredNorm() > 0.0f) {
+        ++normals_tested;
+        normals_agree += r.normal.at(cu, cv).dot(no) > cos_normal;
+      }
+      if (color) {
+        const Rgb8 a = r.color.at(cu, cv), b = f.color.data[p];
+        const Eigen::Vector3d ma(a.r, a.g, a.b), ob(b.r, b.g, b.b);
+        if (ma.sum() >= o.min_color_sum && ob.sum() >= o.min_color_sum) {
+          colors.emplace_back(ma, ob);
+        }
+      }
+    }
+  // Where the visible part ends, the data should show why. Past the silhouette: a farther
+  // surface (or none); where the model goes on hidden: a nearer, separate occluder. A surface
+  // that just continues there (within the tolerance) contradicts the hypothesis: the object
+  // would be inside it.
+  const int probe = o.edge_probe_px;
+  for (int p : ev.inliers) {
+    const int u = p % W, v = p / W;
+    const float zo = f.depth.data[p];
+    const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+    for (int d = 0; d < 4; ++d) {
+      if (class_at(u + du[d], v + dv[d]) == kInlier) continue;
+      const int qu = u + probe * du[d], qv = v + probe * dv[d];
+      if (qu < 0 || qv < 0 || qu >= W || qv >= k.height) break;
+      const uint8_t cq = class_at(qu, qv);
+      const float zq = f.depth.data[qv * W + qu];
+      if (cq == kOutside || cq == kNoDepth) {
+        if (!(zq > 0.0f) || zq > zo + o.edge_gap_m) {
+          ++edge_support;
+        } else if (std::abs(zq - zo) <= tol) {
+          ++edge_contra;
+        }
+      } else if (cq == kOccluded) {
+        if (zq < zo - o.edge_gap_m) {
+          ++edge_support;
+        } else if (std::abs(zq - zo) <= tol) {
+          ++edge_contra;
+        }
+      }
+      break;
+    }
+  }
+  if (ft.valid_px > 0) {
+    ft.inlier_fraction = static_cast<double>(ft.inlier_px) / ft.valid_px;
+    ft.violation_fraction = static_cast<double>(ft.violation_px) / ft.valid_px;
+    ft.occluded_fraction = static_cast<double>(ft.occluded_px) / ft.valid_px;
+  }
+  if (ft.rendered_px > 0) ft.visible_fraction = static_cast<double>(ft.inlier_px) / ft.rendered_px;
+  if (normals_tested > 0) ft.normal_agreement = static_cast<double>(normals_agree) / normals_tested;
+  if (ft.inlier_px > 0) ft.depth_rms_m = std::sqrt(ss / ft.inlier_px);
+  if (edge_support + edge_contra > 0)
+    ft.edge_support = static_cast<double>(edge_support) / (edge_support + edge_contra);
+  if (colors.size() >= 10) {
+    // Chromaticities are blind to shading and exposure; a white balance scales them per
+    // channel. Its gains: the median ratio of observed to model chromaticity per channel
+    // (shading differs between faces, so ratios of colour sums would mix it in), relative to
+    // their mean and no farther apart than [0.75, 1.33]: a wider "balance" would turn any
+    // single colour into any other.
+    Eigen::Vector3d gain = Eigen::Vector3d::Ones();
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> ratio;
+      for (const auto& [ma, ob] : colors) {
+        const double m = Chroma(ma)[c];
+        if (m > 0.05) ratio.push_back(Chroma(ob)[c] / m);
+      }
+      if (ratio.size() < 10) continue;
+      std::nth_element(ratio.begin(), ratio.begin() + ratio.size() / 2, ratio.end());
+      gain[c] = ratio[ratio.size() / 2];
+    }
+    gain /= gain.mean();
+    gain = gain.cwiseMax(0.75).cwiseMin(1.0 / 0.75);
+    int agree = 0;
+    double la = 0, lo = 0, laa = 0, loo = 0, lao = 0;
+    for (const auto& [ma, ob] : colors) {
+      const Eigen::Vector3d corrected = ob.cwiseQuotient(gain);
+      agree += (Chroma(corrected) - Chroma(ma)).cwiseAbs().sum() < o.color_tolerance;
+      const double a = Luma(ma), b = Luma(ob);
+      la += a, lo += b, laa += a * a, loo += b * b, lao += a * b;
+    }
+    const double n = static_cast<double>(colors.size());
+    ft.color_agreement = agree / n;
+    const double va = laa / n - (la / n) * (la / n), vo = loo / n - (lo / n) * (lo / n);
+    if (va > 9.0 && vo > 0.0)
+      ft.texture_correlation = (lao / n - (la / n) * (lo / n)) / std::sqrt(va * vo);
+  } else if (color) {
+    ft.color_agreement = 0.0;  // a coloured model whose inliers show no usable colour
+  }
+  // Clutter: grow from the inliers over smooth observed surface the model does not cover.
+  if (!ev.inliers.empty()) {
+    const double z_mean = z_sum / ft.inlier_px;
+    const int radius = std::max(1, static_cast<int>(std::ceil(k.fx * o.clutter_radius_m / z_mean)));
+    const int wu0 = std::max(0, u0 - radius), wv0 = std::max(0, v0 - radius);
+    const int wu1 = std::min(W - 1, u1 + radius), wv1 = std::min(k.height - 1, v1 + radius);
+    const int ww = wu1 - wu0 + 1, wh = wv1 - wv0 + 1;
+    std::vector<int16_t> dist(static_cast<size_t>(ww) * wh, -1);
+    std::deque<int> queue;
+    for (int p : ev.inliers) {
+      const int li = (p / W - wv0) * ww + (p % W - wu0);
+      dist[li] = 0;
+      queue.push_back(p);
+    }
+    const float cos_smooth = static_cast<float>(std::cos(o.smooth_normal_deg * M_PI / 180.0));
+    auto Back = [&k](int u, int v, float z) {
+      return Vec3f(static_cast<float>((u - k.cx) * z / k.fx),
+                   static_cast<float>((v - k.cy) * z / k.fy), z);
+    };
+    while (!queue.empty()) {
+      const int p = queue.front();
+      queue.pop_front();
+      const int pu = p % W, pv = p / W;
+      const int pd = dist[(pv - wv0) * ww + (pu - wu0)];
+      if (pd >= radius) continue;
+      const Vec3f& np = scene.normals.data[p];
+      if (np.squaredNorm() == 0.0f) continue;
+      const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+      for (int d = 0; d < 4; ++d) {
+        const int qu = pu + du[d], qv = pv + dv[d];
+        if (qu < wu0 || qv < wv0 || qu > wu1 || qv > wv1) continue;
+        int16_t& qd = dist[(qv - wv0) * ww + (qu - wu0)];
+        if (qd >= 0) continue;
+        const int q = qv * W + qu;
+        const float zq = f.depth.data[q];
+        if (!(zq > 0.0f)) continue;
+        // Off the tangent plane of p by less than the noise: the same smooth surface.
+        const Vec3f pq = Back(qu, qv, zq) - Back(pu, pv, f.depth.data[p]);
+        if (std::abs(np.dot(pq)) > o.smooth_step_m + o.smooth_step_per_m2 * zq * zq) continue;
+        if (!scene.explainable.empty() && !scene.explainable[q]) continue;
+        if (scene.normals.data[q].dot(np) < cos_smooth) continue;
+        qd = static_cast<int16_t>(pd + 1);
+        queue.push_back(q);
+        // Unexplained smooth surface: beside the model, or hiding it (then it is the surface
+        // the hypothesis would be inside); violations are counted as outliers already.
+        const uint8_t cq = class_at(qu, qv);
+        if (cq != kInlier && cq != kViolation) ev.clutter.push_back(q);
+      }
+    }
+    std::sort(ev.clutter.begin(), ev.clutter.end());
+    ft.clutter_fraction = static_cast<double>(ev.clutter.size()) / ft.inlier_px;
+  }
+  std::sort(ev.inliers.begin(), ev.inliers.end());
+  return ev;
+}
+
+}  // namespace scenepose

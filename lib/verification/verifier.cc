@@ -1,0 +1,158 @@
+#include "verification/verifier.h"
+
+#include <omp.h>
+
+#include <algorithm>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "verification/pcl_verification.h"
+
+namespace scenepose {
+
+absl::StatusOr<VerificationMode> ParseVerificationMode(const std::string& name) {
+  if (name == "none") return VerificationMode::kNone;
+  if (name == "local") return VerificationMode::kLocal;
+  if (name == "global") return VerificationMode::kGlobal;
+  if (name == "pcl-go") return VerificationMode::kPclGo;
+  if (name == "pcl-papazov") return VerificationMode::kPclPapazov;
+  return absl::InvalidArgumentError("unknown verification '" + name +
+                                    "'; expected none, local, global, pcl-go or pcl-papazov");
+}
+
+std::string VerificationModeName(VerificationMode m) {
+  switch (m) {
+    case VerificationMode::kNone:
+      return "none";
+    case VerificationMode::kLocal:
+      return "local";
+    case VerificationMode::kPclGo:
+      return "pcl-go";
+    case VerificationMode::kPclPapazov:
+      return "pcl-papazov";
+    default:
+      return "global";
+  }
+}
+
+absl::Status VerifierOptions::Validate() const {
+  SP_RETURN_IF_ERROR(evidence.Validate());
+  SP_RETURN_IF_ERROR(selection.Validate());
+  if (!(max_violation_fraction >= 0 && max_violation_fraction <= 1))
+    return absl::InvalidArgumentError("verification: max_violation_fraction must be in [0, 1]");
+  if (min_inlier_px < 1 || max_candidates < 1)
+    return absl::InvalidArgumentError(
+        "verification: min_inlier_px and max_candidates must be >= 1");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
+                                                    std::vector<Detection> cands,
+                                                    VerificationMode mode,
+                                                    const VerifierOptions& o) {
+  const SteadyTime t0 = Now();
+  SP_RETURN_IF_ERROR(o.Validate());
+  VerificationOutput out;
+  if (mode == VerificationMode::kNone) {
+    out.detections = std::move(cands);
+    return out;
+  }
+  if (in.frame == nullptr) return absl::InvalidArgumentError("verification: no frame");
+  if (in.threads < 1) return absl::InvalidArgumentError("verification: threads must be >= 1");
+  std::vector<const VerificationObject*> objs;
+  for (const Detection& d : cands) {
+    auto it = in.objects.find(d.object_id);
+    if (it == in.objects.end() || it->second == nullptr) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("verification: no model of object ", d.object_id));
+    }
+  }
+  std::stable_sort(cands.begin(), cands.end(), [](const Detection& a, const Detection& b) {
+    return a.raw_score > b.raw_score;
+  });
+  if (static_cast<int>(cands.size()) > o.max_candidates) cands.resize(o.max_candidates);
+  for (const Detection& d : cands) objs.push_back(in.objects.at(d.object_id));
+  SP_ASSIGN_OR_RETURN(const ObservedScene scene, MakeObservedScene(*in.frame, in.explainable));
+  const int n = static_cast<int>(cands.size());
+  std::vector<HypothesisEvidence> ev(n);
+  std::vector<absl::Status> st(n);
+#pragma omp parallel for num_threads(in.threads) schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    auto r = EvaluateHypothesis(scene, *objs[i], cands[i].pose, o.evidence);
+    if (r.ok()) {
+      ev[i] = std::move(*r);
+    } else {
+      st[i] = r.status();
+    }
+  }
+  for (const auto& s : st) SP_RETURN_IF_ERROR(s);
+  out.candidates = n;
+  // The candidate probability: the selection's weight of each candidate.
+  for (int i = 0; i < n; ++i) {
+    Detection& d = cands[i];
+    d.verification_features =
+        CalibrationFeatures(ev[i].features, d.raw_score, objs[i]->has_color());
+    d.score = in.calibration != nullptr ? in.calibration->Candidate(d.verification_features)
+                                        : d.raw_score;
+    d.visible_fraction = ev[i].features.visible_fraction;
+    ev[i].weight = in.calibration != nullptr ? d.score : 1.0;
+  }
+  // Candidates the data contradicts, or that nothing supports.
+  std::vector<int> alive;
+  for (int i = 0; i < n; ++i) {
+    const VerificationFeatures& f = ev[i].features;
+    if (f.inlier_px < o.min_inlier_px || f.violation_fraction > o.max_violation_fraction) {
+      ++out.contradicted;
+      continue;
+    }
+    alive.push_back(i);
+  }
+  std::vector<int> kept;
+  if (mode == VerificationMode::kLocal) {
+    kept = alive;
+  } else if (mode == VerificationMode::kGlobal) {
+    std::vector<const HypothesisEvidence*> h;
+    for (int i : alive) h.push_back(&ev[i]);
+    const SelectionResult sel = SelectHypotheses(h, in.frame->depth.size(), o.selection);
+    for (int k : sel.kept) kept.push_back(alive[k]);
+  } else {
+    std::vector<PclCandidate> pc;
+    for (int i : alive) pc.push_back({objs[i], cands[i].pose});
+    SP_ASSIGN_OR_RETURN(
+        const std::vector<bool> mask,
+        PclVerify(*in.frame, in.explainable, pc, mode == VerificationMode::kPclPapazov, o.pcl));
+    for (size_t k = 0; k < mask.size(); ++k)
+      if (mask[k]) kept.push_back(alive[k]);
+  }
+  const int W = in.frame->intrinsics.width;
+  if (in.keep_candidates) {
+    std::vector<std::string> verdict(n, "contradicted");
+    for (int i : alive) verdict[i] = "not selected";
+    for (int i : kept) verdict[i] = "kept";
+    for (int i = 0; i < n; ++i) {
+      out.all.push_back(cands[i]);
+      out.all.back().pixels.clear();
+      out.verdicts.push_back(verdict[i]);
+    }
+  }
+  for (int i : kept) {
+    Detection d = std::move(cands[i]);
+    if (in.calibration != nullptr) d.score = in.calibration->Final(d.score);
+    d.pixels = ev[i].inliers;
+    d.box = PixelBox{};
+    for (int p : d.pixels) {
+      const int u = p % W, v = p / W;
+      d.box = d.box.empty() ? PixelBox{u, v, u, v}
+                            : PixelBox{std::min(d.box.x_min, u), std::min(d.box.y_min, v),
+                                       std::max(d.box.x_max, u), std::max(d.box.y_max, v)};
+    }
+    out.detections.push_back(std::move(d));
+  }
+  std::stable_sort(out.detections.begin(), out.detections.end(),
+                   [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  out.ms = MsSince(t0);
+  return out;
+}
+
+}  // namespace scenepose
