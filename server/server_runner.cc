@@ -66,6 +66,15 @@ absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::Reload(const
   spdlog::info("bundle {} version {}: {} objects, recognizers [{}], loaded in {:.0f} ms from {}", bundle->id(),
                bundle->version(), bundle->objects().size(), fmt::join(bundle->recognizers(), ", "),
                bundle->load_ms(), from);
+  std::vector<std::string> calibrated, raw;
+  for (const auto& p : bundle->pipelines()) (bundle->calibration(p) != nullptr ? calibrated : raw).push_back(p);
+  spdlog::info("verification {} by default; scores calibrated for [{}]", bundle->verification().default_mode,
+               fmt::join(calibrated, ", "));
+  if (!raw.empty()) {
+    spdlog::warn("bundle {} has no score calibration for [{}]: their scores are raw, not probabilities "
+                 "(retrain with scenepose-train to calibrate them)",
+                 bundle->id(), fmt::join(raw, ", "));
+  }
   ::scenepose::v1::ReloadBundleResponse out;
   out.set_bundle_id(bundle->id());
   out.set_bundle_version(bundle->version());

@@ -245,6 +245,8 @@ int RunViews(const std::string& objects_dir, const std::string& units, const std
     if (!views.ok()) return Error(views.status());
     BopSceneWriter w(out, (fs::path(out) / "train").string(), obj.id);
     w.SetInfo("object", obj.name);
+    w.SetInfo("viewpoints", o.viewpoints);
+    w.SetInfo("all_orientations", o.all_resting_orientations ? "true" : "false");
     for (size_t i = 0; i < views->size(); ++i)
       if (auto s = w.Add(static_cast<int>(i), (*views)[i]); !s.ok()) return Error(s);
     if (auto s = w.Finish(); !s.ok()) return Error(s);
@@ -254,8 +256,9 @@ int RunViews(const std::string& objects_dir, const std::string& units, const std
   const auto& envs = JhuSceneEnvironments();
   std::vector<std::string> all{"table"};
   all.insert(all.end(), envs.begin(), envs.end());
+  all.push_back("cluttered_desk");
   for (size_t e = 0; e < all.size() && o.background_views > 0; ++e) {
-    auto views = RenderBackgroundViews(all[e], o);
+    auto views = RenderBackgroundViews(all[e], o, *objects);
     if (!views.ok()) return Error(views.status());
     BopSceneWriter w(out, (fs::path(out) / "background").string(), static_cast<int>(e) + 1);
     w.SetInfo("environment", all[e]);
@@ -348,6 +351,9 @@ int main(int argc, char** argv) {
   views->add_flag("--all-orientations", vo.all_resting_orientations,
                   "render the rings once per stable resting orientation (every face; for the textured pipeline)");
   views->add_option("--background-views", vo.background_views, "object-free views per environment")->capture_default_str();
+  views->add_option("--background-unknown", vo.background_unknown_objects,
+                    "unknown objects (cables, mugs, boxes, other sets' objects) per background view; 0 = none")
+      ->capture_default_str();
   views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
   AddSensorFlags(views, &view_sensor);
 

@@ -82,6 +82,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-pair-width", o.settings.library.max_pair_width_m,
                  "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand tools)")
       ->capture_default_str();
+  app.add_flag("--allow-partial-views", o.allow_partial_views,
+               "textured: accept turntable views rendered without --all-orientations");
   bool no_calibration = false;
   std::string presets = "clutter,table";
   app.add_flag("--no-calibration", no_calibration,

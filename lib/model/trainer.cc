@@ -13,6 +13,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "geometry/normals.h"
@@ -236,12 +237,34 @@ absl::StatusOr<json> TrainMidlevelArtefacts(const TrainOptions& o, const std::se
               {"seconds", rep.descriptor_s + rep.codebook_s + rep.patches_s + rep.svm_s}};
 }
 
+// Turntable views of objects resting as modelled show only their upper faces; a textured
+// model built from them misses every face a dropped object turns up (recall 0.84 -> 0.48 on
+// the textured set). scenepose-synth records how it rendered the views.
+absl::Status CheckTexturedViews(const BopDataset& train, bool allow_partial) {
+  std::set<std::string> partial;
+  for (const auto& entry : fs::directory_iterator(train.split_dir())) {
+    std::ifstream in(entry.path() / "scene_info.json");
+    if (!in) continue;  // recorded views: nothing to check
+    const json info = json::parse(in, nullptr, false);
+    if (!info.is_object()) continue;
+    if (info.value("viewpoints", "turntable") == "turntable" && info.value("all_orientations", "true") == "false") {
+      partial.insert(info.value("object", entry.path().filename().string()));
+    }
+  }
+  if (partial.empty() || allow_partial) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat("train textured: the views of ", absl::StrJoin(partial, ", "),
+                   " show each object resting one way only, so the model would miss the faces a dropped object turns "
+                   "up; render them with `scenepose-synth views --all-orientations` (or pass --allow-partial-views)"));
+}
+
 // SIFT keypoints of every training view inside the object's labels, lifted to 3-D and moved
 // into the object frame by the view's ground-truth pose, merged across views.
 absl::StatusOr<json> TrainTexturedArtefacts(const TrainOptions& o, const std::map<int, Box3>& extents, TrainReport* report) {
   if (o.views_dir.empty()) return absl::InvalidArgumentError("train textured: --views is required (scenepose-synth views, or recorded views with poses)");
   const SteadyTime t0 = Now();
   SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
+  SP_RETURN_IF_ERROR(CheckTexturedViews(train, o.allow_partial_views));
   std::map<int, TexturedObjectModel> objects;
   std::map<int, int> views;
   int done = 0;

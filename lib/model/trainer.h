@@ -66,6 +66,9 @@ struct TrainOptions {
   std::string background = "auto";
   MidlevelSettings midlevel;
   TexturedSettings textured;
+  /// textured: accept turntable views of objects resting one way only (scenepose-synth views
+  /// without --all-orientations); they hold none of the faces a dropped object turns up.
+  bool allow_partial_views = false;
   int threads = 2;  ///< data-parallel threads of the learned stages, >= 1
   std::function<void(const std::string&)> progress;  ///< one line per step; may be empty
   std::string out_dir;

@@ -52,8 +52,8 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderSensorConeViews(const SynthObje
 }  // namespace
 
 absl::Status TrainingViewOptions::Validate() const {
-  if (azimuths < 1 || random_views < 0 || background_views < 0)
-    return absl::InvalidArgumentError("views: azimuths >= 1, random and background views >= 0");
+  if (azimuths < 1 || random_views < 0 || background_views < 0 || background_unknown_objects < 0)
+    return absl::InvalidArgumentError("views: azimuths >= 1; random views, background views and their unknown objects >= 0");
   if (!(distance_m > 0.2)) return absl::InvalidArgumentError("views: distance_m must be > 0.2");
   if (viewpoints != "turntable" && viewpoints != "sensor") {
     return absl::InvalidArgumentError("views: viewpoints '" + viewpoints + "'; expected turntable or sensor");
@@ -108,7 +108,8 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject
 }
 
 absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(const std::string& environment,
-                                                                 const TrainingViewOptions& o) {
+                                                                 const TrainingViewOptions& o,
+                                                                 const std::vector<SynthObject>& known) {
   SP_RETURN_IF_ERROR(o.Validate());
   SceneGeneratorOptions so = SceneGeneratorOptions::ForPreset(ScenePreset::kJhuScene);
   so.environment = environment;
@@ -120,10 +121,17 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(const std::stri
   uint64_t h = 1469598103934665603ull;  // FNV-1a: the same seed on every platform
   for (char c : environment) h = (h ^ static_cast<uint8_t>(c)) * 1099511628211ull;
   so.seed = o.seed * 7 + h % 100000;
-  SP_ASSIGN_OR_RETURN(SceneSpec s, GenerateScene({}, so));
+  if (o.background_unknown_objects > 0) {
+    so.unknown_per_object = true;  // with no known object placed: the distractor count alone
+    so.min_distractors = so.max_distractors = o.background_unknown_objects;
+    so.stack = true;
+    so.footprint_margin_m = 0.0;
+  }
+  // The known objects are passed so that none of them, nor a look-alike, is drawn as unknown.
+  SP_ASSIGN_OR_RETURN(SceneSpec s, GenerateScene(known, so));
   std::vector<RenderedFrame> out;
   for (int f = 0; f < o.background_views; ++f) {
-    SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame({}, s, f, so));
+    SP_ASSIGN_OR_RETURN(RenderedFrame rf, RenderSceneFrame(known, s, f, so));
     out.push_back(std::move(rf));
   }
   return out;

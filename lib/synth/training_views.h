@@ -18,6 +18,11 @@ struct TrainingViewOptions {
   double min_random_elevation_deg = 15.0, max_random_elevation_deg = 75.0;
   double distance_m = 0.8;        ///< camera distance from the object centre, metres
   int background_views = 12;      ///< per environment, >= 0
+  /// Background views hold unknown objects of every kind (cables, mugs, boxes, whole objects
+  /// of other sets, as in the clutter preset), this many per view: a learned background class
+  /// must have seen unknown things to call them background. 0: the environment's own props
+  /// and a few primitives only (the earlier views). >= 0.
+  int background_unknown_objects = 6;
   /// false: the object rests as modelled (z up), the JHUIT-50 turntable. true: the whole set
   /// of rings and random views once per stable resting orientation (every face a dropped
   /// object can show; the textured pipeline's models need the faces the scenes show).
@@ -42,7 +47,9 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject
                                                                const TrainingViewOptions& options);
 
 /// Object-free views of environment `name` (with its clutter), all ground truth empty.
+/// `known` are the objects being trained: no unknown object is one of them or looks like one.
 absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(const std::string& environment,
-                                                                 const TrainingViewOptions& options);
+                                                                 const TrainingViewOptions& options,
+                                                                 const std::vector<SynthObject>& known = {});
 
 }  // namespace scenepose

@@ -259,11 +259,22 @@ TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
   // The first ring is at 30 degrees elevation: the optical axis points 30 degrees down.
   const Eigen::Vector3d axis_in_object = (*views)[0].gt[0].pose.inverse().linear() * Eigen::Vector3d::UnitZ();
   EXPECT_NEAR(std::asin(-axis_in_object.z()) * 180 / M_PI, 30.0, 0.5);
-  auto bg = RenderBackgroundViews("shelf", o);
+  auto bg = RenderBackgroundViews("shelf", o, {drill});
   ASSERT_TRUE(bg.ok()) << bg.status();
   ASSERT_EQ(bg->size(), 2u);
   EXPECT_TRUE((*bg)[0].gt.empty());
   EXPECT_GT((*bg)[0].frame.ValidDepthCount(), 10000u);
+  for (int32_t l : (*bg)[0].labels.data) ASSERT_EQ(l, 0) << "no known object in a background view";
+  // Unknown objects stand in the background views (a learned background class must see
+  // unknown things); without them only the environment's props do.
+  TrainingViewOptions bare = o;
+  bare.background_unknown_objects = 0;
+  auto empty = RenderBackgroundViews("shelf", bare, {drill});
+  ASSERT_TRUE(empty.ok());
+  int differ = 0;
+  for (size_t i = 0; i < empty->at(0).frame.depth.size(); ++i)
+    differ += std::abs(empty->at(0).frame.depth.data[i] - (*bg)[0].frame.depth.data[i]) > 0.02f;
+  EXPECT_GT(differ, 3000);
 }
 
 TEST(BopWriterTest, MasksAndGtInfoRoundTrip) {

@@ -93,7 +93,22 @@ class ToolsCliTest(unittest.TestCase):
              "--azimuths", "2", "--random-views", "1", "--background-views", "1")
         gt = read_json(f"{out}/train/000001/scene_gt.json")
         self.assertEqual(len(gt), 3 * 2 + 1)
-        self.assertEqual(len(os.listdir(f"{out}/background")), 6)
+        self.assertEqual(len(os.listdir(f"{out}/background")), 7)  # table, the five JHUScene ones, cluttered_desk
+
+    def test_textured_training_refuses_views_of_one_resting_orientation(self):
+        objects, views = f"{self.work}/one_box", f"{self.work}/one_box_views"
+        tool("scenepose-synth", "objects", "--set", "textured", "--out", f"{self.work}/textured_set")
+        os.makedirs(objects)
+        shutil.copy(f"{self.work}/textured_set/obj_000014.ply", f"{objects}/tea_box.ply")
+        tool("scenepose-synth", "views", "--objects", objects, "--units", "mm", "--out", views, "--azimuths", "2",
+             "--random-views", "0", "--background-views", "0")
+        self.assertEqual(read_json(f"{views}/train/000001/scene_info.json")["all_orientations"], "false")
+        refused = tool("scenepose-train", "--pipeline", "textured", "--objects", objects, "--units", "mm",
+                       "--views", views, "--out", f"{self.work}/refused", "--no-calibration", check=False)
+        self.assertNotEqual(refused.returncode, 0)
+        self.assertIn("--all-orientations", refused.stderr)
+        tool("scenepose-train", "--pipeline", "textured", "--objects", objects, "--units", "mm", "--views", views,
+             "--out", f"{self.work}/allowed", "--no-calibration", "--allow-partial-views")
 
     def test_train_and_eval(self):
         ds = f"{self.work}/eval_ds"
