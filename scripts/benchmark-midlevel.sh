@@ -18,13 +18,13 @@ mkdir -p "$OUT"
     --out "$OUT/ln66_views" --background-views 0 --seed 7
 if [ ! -d "$OUT/ln66_midlevel" ]; then
   start=$SECONDS
-  "$BIN/scenepose-train" --pipeline midlevel --objects procedural:ln66 --views "$OUT/ln66_views" --out "$OUT/ln66_midlevel"
+  "$BIN/scenepose-train" --no-calibration --pipeline midlevel --objects procedural:ln66 --views "$OUT/ln66_views" --out "$OUT/ln66_midlevel"
   echo "train: $((SECONDS - start)) s"
 fi
 rm -rf "$OUT/segcache"
 run() {  # seg reg dilation tag
   echo "=== ln66 midlevel: segmentation $1, registration $2, region dilation $3, $TRIALS trials"
-  "$BIN/scenepose-eval" --dataset "$OUT/ln66" --models "$OUT/ln66_midlevel" --segmentation "$1" --registration "$2" \
+  "$BIN/scenepose-eval" --verification none --dataset "$OUT/ln66" --models "$OUT/ln66_midlevel" --segmentation "$1" --registration "$2" \
       --region-dilation "$3" --trials "$TRIALS" --seed 1 --segmentation-cache "$OUT/segcache" \
       --json "$OUT/ln66_midlevel_$4.json" 2> "$OUT/ln66_midlevel_$4.log" | grep -E "overall|segmentation:|time per"
 }

@@ -21,18 +21,18 @@ mkdir -p "$OUT"
     --out "$OUT/textured_views" --background-views 0 --all-orientations --seed 14
 if [ ! -d "$OUT/textured_bundle" ]; then
   start=$SECONDS
-  "$BIN/scenepose-train" --log-level warn --pipeline textured --objects procedural:textured \
+  "$BIN/scenepose-train" --no-calibration --log-level warn --pipeline textured --objects procedural:textured \
       --views "$OUT/textured_views" --out "$OUT/textured_bundle"
   echo "train textured: $((SECONDS - start)) s"
 fi
 run() {  # dataset bundle registration tag
   echo "=== $4: registration $3, $TRIALS trials"
-  "$BIN/scenepose-eval" --dataset "$1" --models "$2" --registration "$3" --trials "$TRIALS" --seed 1 \
+  "$BIN/scenepose-eval" --verification none --dataset "$1" --models "$2" --registration "$3" --trials "$TRIALS" --seed 1 \
       --json "$OUT/$4.json" 2> "$OUT/$4.log" | grep -E "overall|true positives|time per"
 }
 for reg in SORSAC RANSAC; do run "$OUT/textured" "$OUT/textured_bundle" "$reg" "textured_$reg"; done
 # The same baseline without the early stop at tau: classic RANSAC that spends its budget.
-[ -d "$OUT/textured_bundle_full" ] || "$BIN/scenepose-train" --log-level warn --pipeline textured \
+[ -d "$OUT/textured_bundle_full" ] || "$BIN/scenepose-train" --no-calibration --log-level warn --pipeline textured \
     --objects procedural:textured --views "$OUT/textured_views" --out "$OUT/textured_bundle_full" --ransac-full-budget
 run "$OUT/textured" "$OUT/textured_bundle_full" RANSAC textured_RANSAC_full_budget
 
@@ -42,7 +42,7 @@ if [ -d "$MILK" ]; then
       --pcd "$MILK/milk_cartoon_all_small_clorox.pcd" --model "$MILK/milk_color.pcd" --out "$OUT/milk_frame"
   [ -d "$OUT/milk_views" ] || "$BIN/scenepose-synth" --log-level warn views --objects "$MILK/milk_color.pcd" \
       --viewpoints sensor --out "$OUT/milk_views" --background-views 0
-  [ -d "$OUT/milk_textured" ] || "$BIN/scenepose-train" --log-level warn --pipeline textured \
+  [ -d "$OUT/milk_textured" ] || "$BIN/scenepose-train" --no-calibration --log-level warn --pipeline textured \
       --objects "$MILK/milk_color.pcd" --point-normals sensor --views "$OUT/milk_views" --out "$OUT/milk_textured"
   for reg in SORSAC RANSAC; do run "$OUT/milk_frame" "$OUT/milk_textured" "$reg" "milk_$reg"; done
 else

@@ -19,12 +19,12 @@ if [ ! -d "$OUT/jhuscene" ]; then
   "$BIN/scenepose-synth" --log-level warn scenes --preset jhuscene --objects procedural --out "$OUT/jhuscene" \
     --scenes 20 --frames 5 --seed 50
 fi
-[ -d "$OUT/ln66_bundle" ] || "$BIN/scenepose-train" --log-level warn --objects procedural:ln66 --out "$OUT/ln66_bundle"
-[ -d "$OUT/jhuscene_bundle" ] || "$BIN/scenepose-train" --log-level warn --objects procedural:jhuscene --out "$OUT/jhuscene_bundle"
+[ -d "$OUT/ln66_bundle" ] || "$BIN/scenepose-train" --no-calibration --log-level warn --objects procedural:ln66 --out "$OUT/ln66_bundle"
+[ -d "$OUT/jhuscene_bundle" ] || "$BIN/scenepose-train" --no-calibration --log-level warn --objects procedural:jhuscene --out "$OUT/jhuscene_bundle"
 for set in ln66 jhuscene; do
   for seg in none groundtruth; do
     echo "=== $set, segmentation $seg, registration B, $TRIALS trials"
-    "$BIN/scenepose-eval" --dataset "$OUT/$set" --models "$OUT/${set}_bundle" --segmentation "$seg" \
+    "$BIN/scenepose-eval" --verification none --dataset "$OUT/$set" --models "$OUT/${set}_bundle" --segmentation "$seg" \
       --registration B --trials "$TRIALS" --seed 1 --json "$OUT/${set}_${seg}_B.json" 2> "$OUT/${set}_${seg}_B.log"
   done
 done

@@ -35,7 +35,7 @@ mkdir -p "$WORK"
 "$BIN/scenepose-synth" --log-level warn objects --set demo --out "$WORK/objects"
 "$BIN/scenepose-synth" --log-level warn scenes --objects "$WORK/objects" --out "$WORK/dataset" \
   --preset table --scenes 4 --frames 3 --seed 2026
-"$BIN/scenepose-train" --log-level warn --pipeline baseline --objects "$WORK/objects" \
+"$BIN/scenepose-train" --no-calibration --log-level warn --pipeline baseline --objects "$WORK/objects" \
   --out "$WORK/models" --bundle-id soak
 
 "$BIN/scenepose-server" --models "$WORK/models" --listen 127.0.0.1:0 --port-file "$WORK/port" \
