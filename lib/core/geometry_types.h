@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -54,6 +55,17 @@ struct Box3 {
 };
 
 Box3 BoundingBox(const std::vector<Vec3f>& points);
+
+/// A hash key of an integer grid cell (each coordinate within +-2^20), for cell maps.
+inline uint64_t CellKey(const Eigen::Vector3i& c) {
+  return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) | (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) |
+         static_cast<uint64_t>(c.z() + (1 << 20));
+}
+/// The grid cell of edge 1 / `inv_cell` holding p.
+inline Eigen::Vector3i CellOf(const Vec3f& p, float inv_cell) {
+  return Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv_cell)), static_cast<int>(std::floor(p.y() * inv_cell)),
+                         static_cast<int>(std::floor(p.z() * inv_cell)));
+}
 /// Largest distance between two points (exact for <= 4000 points, else over the convex
 /// extremes of a subsample; error below 1 % for the project's models). Metres.
 double Diameter(const std::vector<Vec3f>& points);

@@ -33,10 +33,7 @@ class RadiusGrid {
   Eigen::Vector3i Cell(const Eigen::Vector3d& p) const {
     return (p * inv_).array().floor().cast<int>();
   }
-  static uint64_t Key(const Eigen::Vector3i& c) {
-    return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) |
-           (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) | static_cast<uint64_t>(c.z() + (1 << 20));
-  }
+  static uint64_t Key(const Eigen::Vector3i& c) { return CellKey(c); }
   const std::vector<Eigen::Vector3d>& pts_;
   double inv_;
   std::unordered_map<uint64_t, std::vector<int>> cells_;

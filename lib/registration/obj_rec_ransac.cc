@@ -49,15 +49,8 @@ class ShellGrid {
   }
 
  private:
-  Eigen::Vector3i Cell(const Vec3f& p) const {
-    return Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv_)),
-                           static_cast<int>(std::floor(p.y() * inv_)),
-                           static_cast<int>(std::floor(p.z() * inv_)));
-  }
-  static uint64_t Key(const Eigen::Vector3i& c) {
-    return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) |
-           (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) | static_cast<uint64_t>(c.z() + (1 << 20));
-  }
+  Eigen::Vector3i Cell(const Vec3f& p) const { return CellOf(p, inv_); }
+  static uint64_t Key(const Eigen::Vector3i& c) { return CellKey(c); }
   const std::vector<Vec3f>& pts_;
   float inv_;
   std::unordered_map<uint64_t, std::vector<int>> cells_;

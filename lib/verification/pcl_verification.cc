@@ -83,34 +83,31 @@ absl::StatusOr<std::vector<bool>> PclVerify(const Frame& frame,
     visible.push_back(VisiblePoints(frame, c, o.occlusion_threshold_m));
   }
   std::vector<bool> mask;
+  // What both verifiers share: the scene, the visible and complete models, verify.
+  auto run = [&](auto& hv) {
+    hv.setResolution(static_cast<float>(o.resolution_m));
+    hv.setInlierThreshold(static_cast<float>(o.inlier_threshold_m));
+    hv.setOcclusionThreshold(static_cast<float>(o.occlusion_threshold_m));
+    hv.setSceneCloud(scene);
+    hv.addModels(visible, false);
+    hv.addCompleteModels(complete);
+    hv.verify();
+    hv.getMask(mask);
+  };
   try {
     if (papazov) {
       pcl::PapazovHV<pcl::PointXYZ, pcl::PointXYZ> hv;
-      hv.setResolution(static_cast<float>(o.resolution_m));
-      hv.setInlierThreshold(static_cast<float>(o.inlier_threshold_m));
-      hv.setOcclusionThreshold(static_cast<float>(o.occlusion_threshold_m));
       hv.setSupportThreshold(static_cast<float>(o.papazov_support));
       hv.setPenaltyThreshold(static_cast<float>(o.papazov_penalty));
       hv.setConflictThreshold(static_cast<float>(o.papazov_conflict));
-      hv.setSceneCloud(scene);
-      hv.addModels(visible, false);
-      hv.addCompleteModels(complete);
-      hv.verify();
-      hv.getMask(mask);
+      run(hv);
     } else {
       pcl::GlobalHypothesesVerification<pcl::PointXYZ, pcl::PointXYZ> go;
-      go.setResolution(static_cast<float>(o.resolution_m));
-      go.setInlierThreshold(static_cast<float>(o.inlier_threshold_m));
-      go.setOcclusionThreshold(static_cast<float>(o.occlusion_threshold_m));
       go.setRegularizer(static_cast<float>(o.go_regularizer));
       go.setClutterRegularizer(static_cast<float>(o.go_clutter_regularizer));
       go.setRadiusClutter(static_cast<float>(o.go_clutter_radius_m));
       go.setDetectClutter(true);
-      go.setSceneCloud(scene);
-      go.addModels(visible, false);
-      go.addCompleteModels(complete);
-      go.verify();
-      go.getMask(mask);
+      run(go);
     }
   } catch (const std::exception& e) {
     return absl::InternalError(std::string("pcl verifier: ") + e.what());
