@@ -111,6 +111,11 @@ struct Placer {
     const Eigen::Vector2d c = 0.5 * (env.area_min + env.area_max);
     const Eigen::Vector2d half = 0.5 * o.area_scale * (env.area_max - env.area_min);
     const std::vector<int> stable = StableOrientations(surface);
+    // Stacking asks that a share of the footprint touch what it rests on. A partial scan (a
+    // real object's model seen from one side, as import-pcd makes) has no flat underside: if
+    // none of its resting orientations passes that on the bare table, it is placed only where
+    // the table beneath it is free (it rests on the table, nothing under it).
+    const bool stackable = allow_stacking && SupportsItselfOnATable(surface, stable);
     for (int attempt = 0; attempt < 60; ++attempt) {
       Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
       T.linear() = Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
@@ -133,7 +138,7 @@ struct Placer {
       for (auto& p : pts) p += Eigen::Vector3d(at.x(), at.y(), -zmin);
       const auto fp = map.Footprint(pts);
       double lift = 0.0;
-      if (allow_stacking) {
+      if (stackable) {
         const auto [l, support] = map.Rest(fp, 0.006);
         if (support < o.min_support_fraction) continue;
         lift = l;
@@ -151,6 +156,22 @@ struct Placer {
       return T;
     }
     return std::nullopt;
+  }
+
+  bool SupportsItselfOnATable(const OrientedPoints& surface, const std::vector<int>& stable) const {
+    for (int k : stable) {
+      std::vector<Eigen::Vector3d> pts;
+      pts.reserve(surface.size());
+      double zmin = 1e9;
+      for (const auto& p : surface.points) {
+        pts.push_back(RestingOrientation(k) * p.cast<double>());
+        zmin = std::min(zmin, pts.back().z());
+      }
+      for (auto& p : pts) p.z() -= zmin;
+      const HeightMap bare(o.footprint_cell_m, o.footprint_margin_m);
+      if (bare.Rest(bare.Footprint(pts), 0.006).second >= o.min_support_fraction) return true;
+    }
+    return false;
   }
 };
 

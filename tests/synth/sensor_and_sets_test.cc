@@ -242,6 +242,35 @@ TEST(ScenePresetsTest, ClutterHidesTheKnownObjectsAmongMoreUnknownOnesSeenByAKin
   EXPECT_EQ(again->frame.depth.data, f->frame.depth.data);
 }
 
+TEST(ScenePresetsTest, ClutterPlacesAPartialScanThatHasNoUndersideToStackOn) {
+  // A real object's model cut out of one sensor frame is one slanted surface (the milk carton
+  // of ../shared/data): a 10 cm patch whose normal is (1, 1, 1) / sqrt(3). In every resting
+  // orientation only a thin strip of it touches the table, so it never passes the stacking
+  // test's 30 % contact; it must still find a free place on the desk.
+  SynthObject patch;
+  patch.id = 1;
+  patch.name = "partial_scan";
+  const Eigen::Vector3d n = Eigen::Vector3d::Ones().normalized();
+  const Eigen::Vector3d u = n.cross(Eigen::Vector3d::UnitX()).normalized(), v = n.cross(u);
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 40; ++j) {
+      const Eigen::Vector3d p = 0.1 * ((i / 40.0 - 0.5) * u + (j / 40.0 - 0.5) * v);
+      patch.points.points.push_back(p.cast<float>());
+      patch.points.normals.push_back(n.cast<float>());
+    }
+  patch.surface = patch.points;
+  SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(ScenePreset::kClutter);
+  o.frames = 1;
+  for (uint64_t seed : {3u, 4u}) {
+    o.seed = seed;
+    auto s = GenerateScene({patch}, o);
+    ASSERT_TRUE(s.ok()) << s.status();
+    ASSERT_EQ(s->objects.size(), 1u);
+    EXPECT_NEAR(s->objects[0].object_to_world.translation().z(), 0.0, 0.1) << "on the table, not on clutter";
+    EXPECT_GE(s->distractors.size(), 2u);
+  }
+}
+
 TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
   const SynthObject drill = testing::ToSynth(ProceduralObjectSet()[3]);
   TrainingViewOptions o;
