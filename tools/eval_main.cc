@@ -220,7 +220,7 @@ int main(int argc, char** argv) {
       return 1;
     }
     cand_out << "scene_id,im_id,obj_id,raw_score,score,verdict,correct,gt_visib";
-    for (const auto& n : FeatureNames()) cand_out << "," << n;
+    for (const auto& n : FeatureNames()) cand_out << ",feature_" << n;  // raw_score is a feature too
     cand_out << "\n";
   }
   std::vector<BopResult> rows;

@@ -134,7 +134,8 @@ class ToolsCliTest(unittest.TestCase):
         with open(f"{self.work}/cand.csv") as f:
             header = f.readline().strip().split(",")
         self.assertEqual(header[:8], ["scene_id", "im_id", "obj_id", "raw_score", "score", "verdict", "correct", "gt_visib"])
-        self.assertIn("edge_support", header)
+        self.assertIn("feature_edge_support", header)
+        self.assertEqual(len(header), len(set(header)), "column names are unique")
         self.assertIn("precision", r.stdout)
         self.assertIn("frame 2/2", r.stderr)  # the progress line
         j = read_json(f"{self.work}/r.json")
