@@ -51,8 +51,11 @@ MILK=../shared/data/kinect_milk
 if [ -d "$MILK" ] && [ ! -d "$OUT/milk_bundle" ]; then
   $SYNTH import-pcd --pcd "$MILK/milk_cartoon_all_small_clorox.pcd" --model "$MILK/milk_color.pcd" --out "$OUT/milk"
   $SYNTH views --objects "$MILK/milk_color.pcd" --viewpoints sensor --background-views 0 --out "$OUT/milk_views"
+  # --no-calibration: the model is one side of the carton, seen from the sensor only; in the
+  # rendered validation scenes it rests in poses those views never saw and textured proposes
+  # nothing, so there is no score to fit (scenepose-train says so and names this flag).
   $TRAIN --pipeline textured --objects "$MILK/milk_color.pcd" --point-normals sensor --views "$OUT/milk_views" \
-    --out "$OUT/milk_bundle"
+    --no-calibration --out "$OUT/milk_bundle"
 fi
 
 # One evaluation: NAME DATASET BUNDLE [eval flags...]; skipped when NAME.json exists.

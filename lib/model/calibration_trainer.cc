@@ -131,6 +131,15 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
     pc.frames = static_cast<int>(frames.size());
     pc.candidates = static_cast<int>(samples.size());
     for (const auto& s : samples) pc.correct_candidates += s.correct;
+    if (samples.empty()) {
+      // E.g. a textured model trained from the views of one side only (a partial scan with
+      // --viewpoints sensor): in validation scenes it rests in poses those views never saw.
+      return absl::FailedPreconditionError(absl::StrCat(
+          "calibration of ", name, ": not one candidate in ", frames.size(),
+          " rendered validation frames, so there is nothing to fit a score on; train with "
+          "--no-calibration to keep the recogniser's raw scores, or give the pipeline views "
+          "of every side of its objects"));
+    }
     auto candidate = LogisticModel::Fit(samples, FeatureNames(), o.fit);
     if (!candidate.ok()) {
       return absl::FailedPreconditionError(
