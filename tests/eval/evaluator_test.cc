@@ -1,3 +1,4 @@
+#include <cmath>
 #include "eval/evaluator.h"
 
 #include <filesystem>
@@ -116,7 +117,12 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   EXPECT_GT(rep->gt_instances, 5);
   EXPECT_GE(rep->recall.mean, 0.6);
   EXPECT_GE(rep->precision.mean, 0.8);
-  EXPECT_GE(rep->recall.std, 0.0);
+  // Recall's mean and (sample) std are those of the per-trial recalls tp / gt.
+  ASSERT_EQ(rep->tp_per_trial.size(), 2u);
+  const double r0 = static_cast<double>(rep->tp_per_trial[0]) / rep->gt_instances;
+  const double r1 = static_cast<double>(rep->tp_per_trial[1]) / rep->gt_instances;
+  EXPECT_NEAR(rep->recall.mean, (r0 + r1) / 2, 1e-12);
+  EXPECT_NEAR(rep->recall.std, std::abs(r0 - r1) / std::sqrt(2.0), 1e-12);
   EXPECT_GT(rep->ms_median, 0.0);
   EXPECT_TRUE(rep->stages_ms.count("register"));
   int per_object_gt = 0;

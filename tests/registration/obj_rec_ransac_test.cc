@@ -32,7 +32,7 @@ Frame RenderAlone(const SynthObject& obj, const Eigen::Isometry3d& pose) {
 
 absl::StatusOr<RecognitionResult> Recognize(const Recognizer& orr, const Frame& f,
                                             std::vector<int> ids, uint64_t seed,
-                                            bool remove_plane = true) {
+                                            bool remove_plane = true, int threads = 2) {
   PreprocessOptions po;
   po.remove_support_plane = remove_plane;
   auto scene = Preprocess(f, po);
@@ -40,7 +40,7 @@ absl::StatusOr<RecognitionResult> Recognize(const Recognizer& orr, const Frame& 
   RecognitionRequest req;
   req.object_ids = std::move(ids);
   req.seed = seed;
-  req.threads = 2;
+  req.threads = threads;
   return orr.Recognize(scene->View(), req);
 }
 
@@ -130,6 +130,18 @@ TEST_F(ObjRecRansacTest, SameSeedSamePoses) {
   for (size_t i = 0; i < a->detections.size(); ++i) {
     EXPECT_EQ(a->detections[i].object_id, b->detections[i].object_id);
     EXPECT_TRUE(a->detections[i].pose.isApprox(b->detections[i].pose, 1e-9));
+  }
+  // Nor on the thread count: samples are drawn per fixed chunk, refinement runs in fixed
+  // batches, so 1, 2 and 4 threads give the same detections for one seed.
+  for (int threads : {1, 4}) {
+    auto c = Recognize(orr, frame->frame, {}, 42, true, threads);
+    ASSERT_TRUE(c.ok()) << c.status();
+    ASSERT_EQ(c->detections.size(), a->detections.size()) << threads << " threads";
+    for (size_t i = 0; i < a->detections.size(); ++i) {
+      EXPECT_EQ(c->detections[i].object_id, a->detections[i].object_id) << threads << " threads";
+      EXPECT_TRUE(c->detections[i].pose.isApprox(a->detections[i].pose, 1e-9)) << threads << " threads";
+      EXPECT_EQ(c->detections[i].score, a->detections[i].score) << threads << " threads";
+    }
   }
 }
 

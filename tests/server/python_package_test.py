@@ -193,12 +193,8 @@ class PackageTest(unittest.TestCase):
         bad = sp.bop.frame_request(self.ds, 1, 0, frame_id="bad")
         bad.frame.depth_intrinsics.fx = 0
         reqs = [sp.bop.frame_request(self.ds, 1, 0), bad, sp.bop.frame_request(self.ds, 1, 1)]
-        try:
-            out = list(self.client.stream(reqs, timeout_s=300))
-        except grpc.RpcError as e:
-            if e.code() == grpc.StatusCode.UNIMPLEMENTED:
-                self.skipTest("the server answers UNIMPLEMENTED for StreamEstimate (not implemented yet)")
-            raise
+        # Any RPC error, UNIMPLEMENTED included, fails the test (it once skipped instead).
+        out = list(self.client.stream(reqs, timeout_s=300))
         self.assertEqual([r.frame_id for r in out], ["000001/000000", "bad", "000001/000001"])
         S = pb.EstimateResponse
         self.assertEqual([r.frame_status for r in out], [S.FRAME_STATUS_OK, S.FRAME_STATUS_ERROR, S.FRAME_STATUS_OK])
@@ -209,12 +205,7 @@ class PackageTest(unittest.TestCase):
 
     def test_reload_bundle(self):
         before = self.client.server_info().bundle_generation
-        try:
-            r = self.client.reload_bundle()
-        except grpc.RpcError as e:
-            if e.code() == grpc.StatusCode.UNIMPLEMENTED:
-                self.skipTest("the server answers UNIMPLEMENTED for Admin.ReloadBundle (not implemented yet)")
-            raise
+        r = self.client.reload_bundle()  # an RPC error, UNIMPLEMENTED included, fails the test
         self.assertEqual(r.bundle_id, "py")
         self.assertEqual(r.bundle_generation, before + 1)
         self.assertGreaterEqual(r.load_ms, 0.0)

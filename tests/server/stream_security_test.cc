@@ -138,9 +138,15 @@ TEST_F(ServiceFeatureTest, WithoutNewestOnlyAStreamKeepsAtMostWorkersFramesOnThe
   const auto answers = RunStream(*client, reqs, &finish);
   ASSERT_TRUE(finish.ok());
   ASSERT_EQ(answers.size(), 4u);
-  for (const auto& a : answers) {
-    EXPECT_EQ(a.frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << a.error_message();
-    EXPECT_LT(a.queue_ms(), 50.0) << "a frame waited on the pool instead of in flow control";
+  for (size_t i = 0; i < answers.size(); ++i) {
+    EXPECT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    // A frame put on the pool behind the one before waits about that frame's compute time;
+    // held back in flow control it is queued only once the worker is free. A ratio of the
+    // same frames' own times, not a wall-clock bound (was queue_ms < 50).
+    if (i > 0) {
+      EXPECT_LT(answers[i].queue_ms(), 0.5 * answers[i - 1].compute_ms())
+          << "frame " << i << " waited on the pool instead of in flow control";
+    }
   }
 }
 
