@@ -1,3 +1,4 @@
+#include <cmath>
 // The wire <-> lib boundary: round trips of every depth and colour encoding, registration of
 // colour from another camera, and the status mapping.
 #include "convert.h"
@@ -259,6 +260,21 @@ TEST(ConvertTest, TexturedDetectionFieldsRoundTrip) {
   EXPECT_NEAR(back.inlier_fraction, 0.875, 1e-7);
   EXPECT_NEAR(back.fit_error_m, 0.0017, 1e-12);
   EXPECT_NEAR((back.pose.translation() - d.pose.translation()).norm(), 0.0, 1e-9);
+  // Rotations other than the identity survive the trip, including one near 180 degrees
+  // (where a quaternion's w is near 0).
+  for (double angle : {2.1, M_PI - 1e-4, 0.3}) {
+    Detection r = d;
+    r.pose.linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+    PipelineResult rr;
+    rr.detections.push_back(r);
+    v1::EstimateResponse wire;
+    ResultToProto(rr, false, &wire);
+    ASSERT_EQ(wire.detections_size(), 1);
+    const Detection again = DetectionFromProto(wire.detections(0));
+    EXPECT_LT((again.pose.linear() - r.pose.linear()).norm(), 1e-6) << angle;
+    EXPECT_LT((again.pose.linear().transpose() * again.pose.linear() - Eigen::Matrix3d::Identity()).norm(), 1e-6);
+    EXPECT_NEAR((again.pose.translation() - r.pose.translation()).norm(), 0.0, 1e-9);
+  }
 }
 
 }  // namespace
