@@ -5,7 +5,9 @@
 add_library(scenepose_lib STATIC
   core/frame.cc
   core/geometry_types.cc
+  core/guard.cc
   core/intrinsics.cc
+  core/scratch_budget.cc
   io/bop_dataset.cc
   io/image_io.cc
   io/model_io.cc

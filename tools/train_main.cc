@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_split.h"
 
+#include "core/guard.h"
 #include "model/trainer.h"
 #include "tool_common.h"
 
@@ -115,7 +116,7 @@ int main(int argc, char** argv) {
   o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
   if (!o.views_dir.empty() && o.pipeline == "baseline") spdlog::info("--views is not used by the baseline pipeline");
   o.progress = [](const std::string& line) { spdlog::info("{}", line); };
-  auto report = TrainBundle(o);
+  auto report = Guarded("scenepose-train", [&] { return TrainBundle(o); });  // a throw: an error, not abort
   if (!report.ok()) {
     spdlog::error("{}", report.status().ToString());
     return 1;

@@ -56,6 +56,18 @@ struct Box3 {
 
 Box3 BoundingBox(const std::vector<Vec3f>& points);
 
+/// floor(v) as an int clamped to [lo, hi] (NaN gives lo). A float-to-int cast of a value out
+/// of the int's range is undefined behaviour, and a request can send any coordinates.
+inline int FloorClamped(double v, int lo, int hi) {
+  if (!(v >= lo)) return lo;
+  if (v >= hi) return hi;
+  return static_cast<int>(std::floor(v));
+}
+/// ceil(v) as an int clamped to [lo, hi] (NaN gives hi).
+inline int CeilClamped(double v, int lo, int hi) { return -FloorClamped(-v, -hi, -lo); }
+/// A grid coordinate floor(v), clamped to the +-2^20 that CellKey holds.
+inline int GridCoord(double v) { return FloorClamped(v, -(1 << 20), (1 << 20) - 1); }
+
 /// A hash key of an integer grid cell (each coordinate within +-2^20), for cell maps.
 inline uint64_t CellKey(const Eigen::Vector3i& c) {
   return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) | (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) |
@@ -63,8 +75,7 @@ inline uint64_t CellKey(const Eigen::Vector3i& c) {
 }
 /// The grid cell of edge 1 / `inv_cell` holding p.
 inline Eigen::Vector3i CellOf(const Vec3f& p, float inv_cell) {
-  return Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv_cell)), static_cast<int>(std::floor(p.y() * inv_cell)),
-                         static_cast<int>(std::floor(p.z() * inv_cell)));
+  return Eigen::Vector3i(GridCoord(p.x() * inv_cell), GridCoord(p.y() * inv_cell), GridCoord(p.z() * inv_cell));
 }
 /// Largest distance between two points (exact for <= 4000 points, else over the convex
 /// extremes of a subsample; error below 1 % for the project's models). Metres.

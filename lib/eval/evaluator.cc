@@ -9,6 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_cat.h"
+#include "core/guard.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "io/image_io.h"
@@ -183,7 +185,10 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       if (predicted && cache.valid) req.precomputed_labels = &cache.labels;
       const SteadyTime t0 = Now();
-      SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(f.frame, req));
+      // A stage that throws stops the evaluation with the frame named, not the process.
+      SP_ASSIGN_OR_RETURN(PipelineResult r,
+                          Guarded(absl::StrCat("scene ", f.ref.scene_id, " image ", f.ref.im_id),
+                                  [&] { return pipeline.Run(f.frame, req); }));
       double ms = MsSince(t0);
       rep.pipeline = r.pipeline;
       rep.segmentation = r.segmentation;

@@ -30,8 +30,7 @@ absl::StatusOr<VoxelGridResult> VoxelDownsample(const OrientedPoints& in,
     const Vec3f& p = in.points[i];
     if (!p.allFinite()) continue;
     const auto cell = [&](float x) {
-      return static_cast<uint64_t>(static_cast<int64_t>(std::floor(x * inv)) + (1 << 20)) &
-             0x1FFFFF;
+      return static_cast<uint64_t>(GridCoord(static_cast<double>(x) * inv) + (1 << 20)) & 0x1FFFFF;
     };
     items.push_back({(cell(p.x()) << 42) | (cell(p.y()) << 21) | cell(p.z()), static_cast<int>(i)});
   }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "core/guard.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "eval/pose_metric.h"
@@ -120,7 +121,8 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
       req.keep_candidates = true;
       req.threads = o.threads;
       req.seed = o.seed + i;
-      SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(frames[i].frame, req));
+      SP_ASSIGN_OR_RETURN(PipelineResult r, Guarded(absl::StrCat("calibration frame ", i),
+                                                    [&] { return pipeline.Run(frames[i].frame, req); }));
       for (const Detection& c : r.candidates) {
         samples.push_back(
             {c.verification_features, Correct(c, frames[i].gt, pm, diameter[c.object_id])});

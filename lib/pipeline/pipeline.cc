@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "core/scratch_budget.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "pipeline/preprocess.h"
@@ -131,6 +132,16 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
 
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
+  {  // A repeated object id would rerun registration for it: keep the first of each.
+    std::vector<int> unique;
+    for (int id : req.object_ids)
+      if (std::find(unique.begin(), unique.end(), id) == unique.end()) unique.push_back(id);
+    if (unique.size() != req.object_ids.size()) {
+      PipelineRequest once = req;
+      once.object_ids = std::move(unique);
+      return Run(frame, once);
+    }
+  }
   const std::string name = req.pipeline.empty() ? bundle_->default_pipeline() : req.pipeline;
   const auto names = bundle_->pipelines();
   if (std::find(names.begin(), names.end(), name) == names.end()) {
@@ -149,7 +160,14 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
                                                      " has ", known));
     }
   }
-  if (name == "textured") return RunTexturedPipeline(*bundle_, frame, req);
+  ScratchBudget budget(req.scratch_budget_bytes);
+  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) * std::max(0, frame.intrinsics.height);
+  if (name == "textured") {
+    SP_RETURN_IF_ERROR(budget.Reserve(absl::StrCat("the textured pipeline on a ", frame.intrinsics.width, " x ",
+                                                   frame.intrinsics.height, " frame"),
+                                      pixels * kTexturedBytesPerPixel));
+    return RunTexturedPipeline(*bundle_, frame, req);
+  }
   const std::string seg = !req.segmentation.empty() ? req.segmentation : midlevel ? "predicted" : "none";
   if (seg != "none" && seg != "groundtruth" && seg != "predicted") {
     return absl::InvalidArgumentError("unknown segmentation '" + seg + "'; expected none, groundtruth or predicted");
@@ -184,6 +202,9 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   po.workspace = req.workspace;
   po.support_workspace = req.support_workspace;
   po.normals.threads = req.threads;
+  SP_RETURN_IF_ERROR(budget.Reserve(absl::StrCat("preprocessing a ", frame.intrinsics.width, " x ",
+                                                 frame.intrinsics.height, " frame"),
+                                    pixels * kPreprocessBytesPerPixel));
   SP_ASSIGN_OR_RETURN(PreparedScene scene, Preprocess(frame, po));
   out.timings.push_back({"preprocess", MsSince(t)});
   auto stop = [&req](const char* where) -> absl::Status {
@@ -205,7 +226,7 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
     } else {
       t = Now();
       SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms,
-                          SegmentMidlevel(frame, scene.explainable, *bundle_->midlevel(), req.threads));
+                          SegmentMidlevel(frame, scene.explainable, *bundle_->midlevel(), req.threads, &budget));
       out.timings.push_back({"cshot", ms.cshot_ms});
       out.timings.push_back({"integral_images", ms.integral_ms});
       out.timings.push_back({"window_classification", ms.windows_ms});

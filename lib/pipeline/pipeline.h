@@ -45,7 +45,7 @@ struct PipelineRequest {
   std::string verification;
   /// Also return every candidate before verification (PipelineResult::candidates).
   bool keep_candidates = false;
-  std::vector<int> object_ids;   ///< empty = all objects
+  std::vector<int> object_ids;   ///< empty = all objects; duplicates run once
   /// Drop detections scoring below, in [0, 1]. With a calibrated bundle the score is the
   /// probability of being correct, so 0.5 keeps the detections more likely right than wrong.
   double score_threshold = 0.0;
@@ -60,6 +60,9 @@ struct PipelineRequest {
   bool want_labels = false;
   uint64_t seed = 0;  ///< 0 = the fixed default seed
   int threads = 1;    ///< data-parallel threads for this request, >= 1
+  /// Working memory this request may take, bytes (0 = unlimited): stages that allocate in
+  /// proportion to the frame check their estimate first and stop with RESOURCE_EXHAUSTED.
+  size_t scratch_budget_bytes = 0;
   /// Checked between stages (and between class regions); when it says true the run stops
   /// with CANCELLED (the server's deadline / cancellation check). May be empty.
   std::function<bool()> cancelled;
@@ -105,12 +108,20 @@ class Pipeline {
   explicit Pipeline(std::shared_ptr<const ModelBundle> bundle) : bundle_(std::move(bundle)) {}
 
   /// INVALID_ARGUMENT for bad frames or options, including unknown object ids, pipelines
-  /// and recognizers.
+  /// and recognizers; RESOURCE_EXHAUSTED when the frame needs more than the request's
+  /// scratch budget.
   absl::StatusOr<PipelineResult> Run(const Frame& frame, const PipelineRequest& request) const;
 
   const ModelBundle& bundle() const { return *bundle_; }
 
   static constexpr uint64_t kDefaultSeed = 0x5ce9e05eull;
+  /// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its
+  /// per-pixel arrays (depth copy, organised cloud, workspace and plane candidates, the
+  /// foreground cloud and the voxel grid's keys), used for the scratch budget.
+  static constexpr size_t kPreprocessBytesPerPixel = 96;
+  /// Working memory of the textured pipeline per pixel (grey image, SIFT's Gaussian and DoG
+  /// pyramids of floats, the support plane's cloud), bytes.
+  static constexpr size_t kTexturedBytesPerPixel = 160;
 
  private:
   std::shared_ptr<const ModelBundle> bundle_;

@@ -208,7 +208,8 @@ int ObjRecRansac::SampleCount(size_t scene_points) const {
   (void)scene_points;  // the formula depends on the relative size only
   const double p_pair = options_.relative_object_size * 0.5;
   const double n = std::log(1.0 - options_.success_probability) / std::log(1.0 - p_pair);
-  return std::clamp(static_cast<int>(std::ceil(n)), options_.min_samples, options_.max_samples);
+  // n is +inf for a vanishing pair probability: clamp before converting.
+  return CeilClamped(n, options_.min_samples, options_.max_samples);
 }
 
 absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene& scene,

@@ -61,7 +61,8 @@ absl::Status MidlevelModel::Validate() const {
 }
 
 absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                               const MidlevelOptions& o, int threads) {
+                                                               const MidlevelOptions& o, int threads,
+                                                               ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(o.Validate());
   const auto t0 = Now();
   if (frame.color.empty() || frame.color.width != frame.depth.width || frame.color.height != frame.depth.height) {
@@ -69,6 +70,11 @@ absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& fram
   }
   if (!mask.empty() && mask.size() != frame.depth.size()) {
     return absl::InvalidArgumentError("midlevel: mask size differs from the depth image");
+  }
+  if (budget != nullptr) {
+    // The organised cloud and, at most, every pixel's point and colour in the masked cloud.
+    SP_RETURN_IF_ERROR(budget->Reserve("midlevel segmentation: back-projection",
+                                       frame.depth.size() * (2 * sizeof(Vec3f) + sizeof(Rgb8))));
   }
   SP_ASSIGN_OR_RETURN(OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
   OrientedPoints fg;
@@ -82,6 +88,11 @@ absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& fram
   d.cloud = std::move(vox.cloud);
   SP_ASSIGN_OR_RETURN(d.cloud.normals, EstimateNormals(d.cloud.points, NormalOptions{o.normal_radius_m, threads}));
   KeepWithNormals(&d.cloud);
+  if (budget != nullptr) {
+    SP_RETURN_IF_ERROR(budget->Reserve(
+        absl::StrCat("midlevel segmentation: CSHOT descriptors of ", d.cloud.size(), " points"),
+        d.cloud.size() * (CshotDescriptors::kColorDim + CshotDescriptors::kShapeDim) * sizeof(float)));
+  }
   SP_ASSIGN_OR_RETURN(d.cshot, ComputeCshot(d.cloud, CshotOptions{o.cshot_radius_m, threads}));
   d.ms = MsSince(t0);
   return d;
@@ -110,8 +121,8 @@ absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const Midle
     if (!(p.z() > 0)) continue;
     const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
     PoolingPoint pp;
-    pp.u = static_cast<int>(std::floor((u + 0.5) / o.integral_scale));
-    pp.v = static_cast<int>(std::floor((v + 0.5) / o.integral_scale));
+    pp.u = FloorClamped((u + 0.5) / o.integral_scale, -1, s.grid_width);  // outside: dropped below
+    pp.v = FloorClamped((v + 0.5) / o.integral_scale, -1, s.grid_height);
     if (pp.u < 0 || pp.v < 0 || pp.u >= s.grid_width || pp.v >= s.grid_height) continue;
     int regions[kMaxLabLevels];
     LabRegions(RgbToLab(d.cloud.colors[i]), o.lab_levels, regions);
@@ -169,12 +180,12 @@ SparseFeature NormalisePooled(const SparseCounts& counts, int cpr) {
 }
 
 absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                     const MidlevelModel& model, int threads) {
+                                                     const MidlevelModel& model, int threads, ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(model.Validate());
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   const MidlevelOptions& o = model.options;
   MidlevelSegmentation out;
-  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, o, threads));
+  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, o, threads, budget));
   out.cshot_ms = d.ms;
   out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
   auto t = Now();

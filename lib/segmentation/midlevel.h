@@ -13,6 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
+#include "core/scratch_budget.h"
 #include "features/codebook.h"
 #include "features/cshot.h"
 #include "pooling/integral_pooling.h"
@@ -65,8 +66,11 @@ struct MidlevelDescriptors {
   CshotDescriptors cshot;
   double ms = 0;
 };
+/// With a budget, the organised cloud and the descriptors are reserved there before they are
+/// allocated (RESOURCE_EXHAUSTED when they do not fit).
 absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                               const MidlevelOptions& o, int threads);
+                                                               const MidlevelOptions& o, int threads,
+                                                               ScratchBudget* budget = nullptr);
 
 /// Encodes descriptors and projects the points onto the integral-image grid.
 absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const MidlevelDescriptors& d,
@@ -91,7 +95,8 @@ struct MidlevelSegmentation {
 
 /// Segments the pixels `mask` accepts (depth-sized; empty = every pixel with depth).
 absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                     const MidlevelModel& model, int threads);
+                                                     const MidlevelModel& model, int threads,
+                                                     ScratchBudget* budget = nullptr);
 
 /// One training view: `labels` marks the pixels of class `class_id` (object id, or 0 for an
 /// object-free background view, where every pixel with depth is background).

@@ -66,8 +66,7 @@ class CellGrid {
 
  private:
   Eigen::Vector3i Cell(const Eigen::Vector3d& q) const {
-    return Eigen::Vector3i(static_cast<int>(std::floor(q.x() * inv_)), static_cast<int>(std::floor(q.y() * inv_)),
-                           static_cast<int>(std::floor(q.z() * inv_)));
+    return Eigen::Vector3i(GridCoord(q.x() * inv_), GridCoord(q.y() * inv_), GridCoord(q.z() * inv_));
   }
   static int64_t Pack(const Eigen::Vector3i& c) {
     return (int64_t(c.x() & 0x1fffff) << 42) | (int64_t(c.y() & 0x1fffff) << 21) | int64_t(c.z() & 0x1fffff);

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <set>
 
@@ -125,6 +126,7 @@ absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vect
 struct TexturedModel::Index {
   cv::Mat data;  // n x 128 float, owned (the index refers to it)
   std::unique_ptr<cv::flann::Index> index;
+  std::mutex search;  // one knnSearch at a time on this index
 };
 
 TexturedModel::TexturedModel() = default;
@@ -151,13 +153,17 @@ absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectMod
       return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has an empty extent"));
     }
     auto idx = std::make_unique<Index>();
-    // FLANN's randomised kd-trees draw from the C library's rand(): seed it per index so a
-    // bundle loads to the same trees (and answers) every time. Bundles load before workers run.
-    std::srand(static_cast<unsigned>(obj.id) * 2654435761u + 1u);
+    // OpenCV 4.6's FLANN draws its kd-tree splits from cv::theRNG(), the calling thread's
+    // own generator (not the C library's rand(), unless built with OPENCV_FLANN_USE_STD_RAND),
+    // so its state is whatever this thread drew before. Seed it per index for the build and
+    // give the thread its generator back afterwards.
+    const cv::RNG thread_rng = cv::theRNG();
+    cv::theRNG() = cv::RNG(static_cast<uint64_t>(obj.id) * 2654435761ull + 1ull);
     idx->data = cv::Mat(static_cast<int>(f.size()), Features3d::kDim, CV_32F);
     std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(), f.descriptors.size() * sizeof(float));
     idx->index = std::make_unique<cv::flann::Index>(idx->data, cv::flann::KDTreeIndexParams(o.kd_trees),
                                                     cvflann::FLANN_DIST_L2);
+    cv::theRNG() = thread_rng;
     m.indices_.push_back(std::move(idx));
     m.objects_.push_back(std::move(obj));
   }
@@ -173,13 +179,16 @@ const TexturedObjectModel* TexturedModel::Find(int id) const {
 std::vector<std::pair<int, int>> TexturedModel::Match(size_t index, const Features3d& scene, const MatchOptions& o) const {
   std::vector<std::pair<int, int>> out;
   if (index >= indices_.size() || scene.size() == 0) return out;
-  const Index& idx = *indices_[index];
+  Index& idx = *indices_[index];
   const std::vector<Vec3f>& where = objects_[index].features.points;
   const bool ratio = o.ratio < 1.0 && idx.data.rows >= 2;
   const int k = !ratio ? 1 : std::min(idx.data.rows, o.ratio_distinct_m > 0 ? o.ratio_neighbours : 2);
   cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
   cv::Mat nn(q.rows, k, CV_32S), dist(q.rows, k, CV_32F);
-  idx.index->knnSearch(q, nn, dist, k, cv::flann::SearchParams(o.checks));
+  {
+    std::lock_guard<std::mutex> lock(idx.search);
+    idx.index->knnSearch(q, nn, dist, k, cv::flann::SearchParams(o.checks));
+  }
   const double r2 = o.ratio * o.ratio;  // FLANN L2 returns squared distances
   const float distinct2 = static_cast<float>(o.ratio_distinct_m * o.ratio_distinct_m);
   for (int i = 0; i < q.rows; ++i) {

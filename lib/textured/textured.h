@@ -115,7 +115,10 @@ struct TexturedObjectModel {
 };
 
 /// The trained models of all objects, with one FLANN index per object built at load.
-/// Immutable after Build / Load; Match() is thread-safe.
+/// Immutable after Build / Load; Match() is thread-safe by construction: each index is
+/// searched under its own mutex (FLANN does not document concurrent knnSearch on one index).
+/// The randomised kd-trees are built from an RNG seeded per object, so a bundle loads to the
+/// same trees, and answers, on any thread and after anything the thread did before.
 class TexturedModel {
  public:
   TexturedModel();

@@ -36,10 +36,11 @@ bool CropOf(const VerificationObject& obj,
     umin = std::min(umin, uv.x()), umax = std::max(umax, uv.x());
     vmin = std::min(vmin, uv.y()), vmax = std::max(vmax, uv.y());
   }
-  *u0 = std::max(0, static_cast<int>(std::floor(umin)) - pad);
-  *v0 = std::max(0, static_cast<int>(std::floor(vmin)) - pad);
-  *u1 = std::min(k.width - 1, static_cast<int>(std::ceil(umax)) + pad);
-  *v1 = std::min(k.height - 1, static_cast<int>(std::ceil(vmax)) + pad);
+  constexpr int kFar = 1 << 24;  // far outside any image (at most 8192 pixels a side)
+  *u0 = std::max(0, FloorClamped(umin, -kFar, kFar) - pad);
+  *v0 = std::max(0, FloorClamped(vmin, -kFar, kFar) - pad);
+  *u1 = std::min(k.width - 1, CeilClamped(umax, -kFar, kFar) + pad);
+  *v1 = std::min(k.height - 1, CeilClamped(vmax, -kFar, kFar) + pad);
   return *u0 <= *u1 && *v0 <= *v1;
 }
 
@@ -298,7 +299,7 @@ absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene
   // Clutter: grow from the inliers over smooth observed surface the model does not cover.
   if (!ev.inliers.empty()) {
     const double z_mean = z_sum / ft.inlier_px;
-    const int radius = std::max(1, static_cast<int>(std::ceil(k.fx * o.clutter_radius_m / z_mean)));
+    const int radius = std::max(1, CeilClamped(k.fx * o.clutter_radius_m / z_mean, 1, 1 << 14));
     const int wu0 = std::max(0, u0 - radius), wv0 = std::max(0, v0 - radius);
     const int wu1 = std::min(W - 1, u1 + radius), wv1 = std::min(k.height - 1, v1 + radius);
     const int ww = wu1 - wu0 + 1, wh = wv1 - wv0 + 1;

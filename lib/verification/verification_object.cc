@@ -140,11 +140,8 @@ absl::StatusOr<VerificationObject> BuildVerificationObject(int id,
     const float cell = 0.004f;
     std::unordered_map<uint64_t, std::vector<int>> cells;
     auto key = [cell](const Vec3f& p, int dx, int dy, int dz) {
-      return (static_cast<uint64_t>(static_cast<int>(std::floor(p.x() / cell)) + dx + (1 << 20))
-              << 42) |
-             (static_cast<uint64_t>(static_cast<int>(std::floor(p.y() / cell)) + dy + (1 << 20))
-              << 21) |
-             static_cast<uint64_t>(static_cast<int>(std::floor(p.z() / cell)) + dz + (1 << 20));
+      return CellKey(Eigen::Vector3i(GridCoord(p.x() / cell) + dx, GridCoord(p.y() / cell) + dy,
+                                     GridCoord(p.z() / cell) + dz));
     };
     for (size_t i = 0; i < colored_points.size(); ++i)
       cells[key(colored_points.points[i], 0, 0, 0)].push_back(static_cast<int>(i));

@@ -2,7 +2,11 @@
 // rendered views of four small textured household objects finds them in rendered clutter, with
 // SORSAC and with the RANSAC baseline; the real Kinect milk frame with a model trained on
 // views rendered from the milk points; bad requests and corrupt model files.
+#include <atomic>
 #include <filesystem>
+#include <thread>
+
+#include <opencv2/core.hpp>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -162,6 +166,79 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
     EXPECT_GE(found, gt * 3 / 4) << sampler;
     EXPECT_EQ(wrong, 0) << sampler;
   }
+}
+
+// Every detection's object, score and pose, exactly (hexadecimal floats): answers must be
+// identical, not close.
+std::string Fingerprint(const std::vector<Detection>& dets) {
+  std::string out;
+  char buf[64];
+  for (const auto& d : dets) {
+    std::snprintf(buf, sizeof buf, "%d %a", d.object_id, d.score);
+    out += buf;
+    const Eigen::Matrix4d m = d.pose.matrix();
+    for (int i = 0; i < 12; ++i) {
+      std::snprintf(buf, sizeof buf, " %a", m(i / 4, i % 4));
+      out += buf;
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+// The trees of a bundle's FLANN indices (randomised kd-trees) must not depend on what the
+// loading thread drew from its generator before (a reload runs on another thread, or after a
+// first load on the same one). Before issue 13 the index build seeded std::srand, which
+// OpenCV 4.6's FLANN does not use.
+TEST_F(TexturedPipelineTest, ABundleLoadsToTheSameAnswersOnAnyThreadAfterAnything) {
+  const std::string dir = (*root_ / "bundle").string();
+  std::vector<std::string> answers;
+  for (int variant = 0; variant < 3; ++variant) {
+    std::thread loader([&] {
+      for (int i = 0; i < 1000 * variant; ++i) (void)cv::theRNG().next();  // what the thread did before
+      auto b = ModelBundle::Load(dir);
+      ASSERT_TRUE(b.ok()) << b.status();
+      const Pipeline pipeline(*b);
+      std::string all;
+      for (const auto& f : *scenes_) {
+        auto r = pipeline.Run(f.frame, {});
+        ASSERT_TRUE(r.ok()) << r.status();
+        all += Fingerprint(r->detections) + "|";
+      }
+      answers.push_back(all);
+    });
+    loader.join();
+  }
+  ASSERT_EQ(answers.size(), 3u);
+  EXPECT_EQ(answers[0], answers[1]);
+  EXPECT_EQ(answers[0], answers[2]);
+}
+
+// Two threads running 100 textured requests at once on one bundle (what two server workers
+// do) give exactly the answers of one thread running them in turn.
+TEST_F(TexturedPipelineTest, TwoConcurrentWorkersGiveTheSequentialAnswers) {
+  const Pipeline pipeline(*bundle_);
+  std::vector<std::string> sequential;
+  for (const auto& f : *scenes_) {
+    auto r = pipeline.Run(f.frame, {});
+    ASSERT_TRUE(r.ok()) << r.status();
+    sequential.push_back(Fingerprint(r->detections));
+  }
+  constexpr int kRequests = 100;
+  std::vector<std::string> concurrent(kRequests);
+  std::atomic<int> next{0};
+  auto worker = [&] {
+    for (int i; (i = next++) < kRequests;) {
+      auto r = pipeline.Run((*scenes_)[i % scenes_->size()].frame, {});
+      concurrent[i] = r.ok() ? Fingerprint(r->detections) : std::string(r.status().message());
+    }
+  };
+  std::thread a(worker), b(worker);
+  a.join();
+  b.join();
+  int differ = 0;
+  for (int i = 0; i < kRequests; ++i) differ += concurrent[i] != sequential[i % sequential.size()];
+  EXPECT_EQ(differ, 0) << "of " << kRequests;
 }
 
 TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
