@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
@@ -11,7 +12,12 @@
 namespace scenepose {
 namespace {
 
-absl::StatusOr<Intrinsics> IntrinsicsFromProto(const pb::CameraIntrinsics& k, const char* what) {
+// Wire bounds beyond which no sensor goes (and float coordinates would overflow).
+constexpr double kMinFocalPx = 1.0, kMaxFocalPx = 1e5;
+constexpr double kMaxMetresPerUnit = 0.01;  // 1 cm units: 655 m of range
+constexpr double kMaxDepthToColorM = 10.0;
+
+absl::StatusOr<Intrinsics> IntrinsicsFromProto(const pb::CameraIntrinsics& k, const char* what, uint64_t max_pixels) {
   Intrinsics out;
   out.fx = k.fx();
   out.fy = k.fy();
@@ -20,14 +26,33 @@ absl::StatusOr<Intrinsics> IntrinsicsFromProto(const pb::CameraIntrinsics& k, co
   out.width = static_cast<int>(std::min<uint32_t>(k.width(), 1u << 30));
   out.height = static_cast<int>(std::min<uint32_t>(k.height(), 1u << 30));
   if (auto s = out.Validate(); !s.ok()) return absl::InvalidArgumentError(absl::StrCat(what, " ", s.message()));
+  // Bounds a camera can have, so that no back-projected coordinate is out of float range.
+  for (auto [name, v] : {std::pair<const char*, double>{"fx", out.fx}, {"fy", out.fy}}) {
+    if (v < kMinFocalPx || v > kMaxFocalPx) {
+      return absl::InvalidArgumentError(absl::StrCat(what, " ", name, " = ", v, " pixels; expected ", kMinFocalPx, " to ",
+                                                     kMaxFocalPx));
+    }
+  }
+  for (auto [name, v, side] : {std::tuple<const char*, double, int>{"cx", out.cx, out.width}, {"cy", out.cy, out.height}}) {
+    if (v < -side || v > 2.0 * side) {
+      return absl::InvalidArgumentError(absl::StrCat(what, " ", name, " = ", v, " pixels; expected within -", side,
+                                                     " to ", 2 * side, " (the image's size either side of it)"));
+    }
+  }
+  const uint64_t pixels = static_cast<uint64_t>(out.width) * static_cast<uint64_t>(out.height);
+  if (max_pixels != 0 && pixels > max_pixels) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " ", out.width, " x ", out.height, " = ", pixels,
+                                                   " pixels; this server takes at most ", max_pixels,
+                                                   " pixels per image (--max-pixels)"));
+  }
   return out;
 }
 
 absl::StatusOr<DepthImage> DepthFromProto(const pb::DepthImage& d, const Intrinsics& k) {
   const double scale = d.metres_per_unit();
-  if (!std::isfinite(scale) || scale <= 0.0) {
-    return absl::InvalidArgumentError(absl::StrCat("depth.metres_per_unit = ", scale,
-                                                   "; expected > 0 (0.001 for millimetres)"));
+  if (!std::isfinite(scale) || scale <= 0.0 || scale > kMaxMetresPerUnit) {
+    return absl::InvalidArgumentError(absl::StrCat("depth.metres_per_unit = ", scale, "; expected > 0 and at most ",
+                                                   kMaxMetresPerUnit, " (0.001 for millimetres)"));
   }
   if (d.data().empty()) return absl::InvalidArgumentError("depth.data is empty; a frame needs depth");
   DepthImage out;
@@ -108,6 +133,10 @@ absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t
       T.linear().determinant() < 0) {
     return absl::InvalidArgumentError("rotation is not orthonormal with determinant +1");
   }
+  if (T.translation().norm() > kMaxDepthToColorM) {
+    return absl::InvalidArgumentError(absl::StrCat("depth_to_color translation is ", T.translation().norm(),
+                                                   " m; expected at most ", kMaxDepthToColorM, " m"));
+  }
   return T;
 }
 
@@ -137,19 +166,19 @@ void SetVector(const Eigen::Vector3d& v, pb::Vector3* out) {
 
 }  // namespace
 
-absl::StatusOr<Frame> FrameFromProto(const pb::Frame& in) {
+absl::StatusOr<Frame> FrameFromProto(const pb::Frame& in, uint64_t max_pixels) {
   if (!in.has_depth_intrinsics()) return absl::InvalidArgumentError("frame.depth_intrinsics is missing");
   if (!in.has_depth()) return absl::InvalidArgumentError("frame.depth is missing; a frame needs depth");
   Frame f;
   f.frame_id = in.frame_id();
   f.timestamp_s = in.timestamp().seconds() + in.timestamp().nanos() * 1e-9;
-  SP_ASSIGN_OR_RETURN(f.intrinsics, IntrinsicsFromProto(in.depth_intrinsics(), "depth_intrinsics:"));
+  SP_ASSIGN_OR_RETURN(f.intrinsics, IntrinsicsFromProto(in.depth_intrinsics(), "depth_intrinsics:", max_pixels));
   SP_ASSIGN_OR_RETURN(f.depth, DepthFromProto(in.depth(), f.intrinsics));
   if (in.has_color() && !in.color().data().empty()) {
     const pb::ColorImage& c = in.color();
     Intrinsics ck = f.intrinsics;
     if (c.has_intrinsics()) {
-      SP_ASSIGN_OR_RETURN(ck, IntrinsicsFromProto(c.intrinsics(), "color.intrinsics:"));
+      SP_ASSIGN_OR_RETURN(ck, IntrinsicsFromProto(c.intrinsics(), "color.intrinsics:", max_pixels));
     }
     SP_ASSIGN_OR_RETURN(ColorImage pixels, ColorPixels(c, ck.width, ck.height));
     if (c.has_intrinsics() || c.has_depth_to_color()) {

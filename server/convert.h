@@ -18,7 +18,9 @@ namespace pb = ::scenepose::v1;
 /// Decodes and validates a wire frame: INVALID_ARGUMENT saying what is wrong and what was
 /// expected (sizes, encodings, intrinsics, depth scale). Colour from another camera is
 /// registered to the depth image here.
-absl::StatusOr<Frame> FrameFromProto(const pb::Frame& frame);
+/// A frame (depth, or colour through its own intrinsics) above `max_pixels` (0 = no limit) is
+/// refused from its intrinsics, before anything is decoded.
+absl::StatusOr<Frame> FrameFromProto(const pb::Frame& frame, uint64_t max_pixels = 0);
 
 /// Request options (not the frame).
 absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& request);

@@ -34,6 +34,12 @@ struct ServiceMetrics::Impl {
   prometheus::Counter& skipped = prometheus::BuildCounter()
       .Name("scenepose_frames_skipped_total").Help("StreamEstimate frames replaced by a newer one (newest_only)")
       .Register(*registry).Add({});
+  prometheus::Family<prometheus::Counter>& exceptions = prometheus::BuildCounter()
+      .Name("scenepose_exceptions_total").Help("Exceptions caught at a request boundary (answered INTERNAL or RESOURCE_EXHAUSTED)")
+      .Register(*registry);
+  prometheus::Gauge& stream_buffered = prometheus::BuildGauge()
+      .Name("scenepose_stream_buffered_max").Help("Most answers one StreamEstimate call held waiting to be written")
+      .Register(*registry).Add({});
   prometheus::Gauge& queue_depth = prometheus::BuildGauge()
       .Name("scenepose_queue_depth").Help("Requests waiting for a worker").Register(*registry).Add({});
   prometheus::Gauge& in_flight = prometheus::BuildGauge()
@@ -94,6 +100,16 @@ void ServiceMetrics::Answered(std::string_view method, int code) {
 }
 
 void ServiceMetrics::Skipped() { impl_->skipped.Increment(); }
+
+void ServiceMetrics::Exception(const std::string& where) {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  impl_->exceptions.Add({{"where", where}}).Increment();
+}
+
+void ServiceMetrics::StreamBuffered(int n) {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  if (n > impl_->stream_buffered.Value()) impl_->stream_buffered.Set(n);
+}
 
 void ServiceMetrics::Timed(double queue_ms, double compute_ms) {
   impl_->queue_s.Observe(queue_ms * 1e-3);

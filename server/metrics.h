@@ -8,6 +8,9 @@
 //   scenepose_queue_seconds / _compute_seconds  histograms of the answered requests
 //   scenepose_stage_seconds{stage}              the pipeline's stages (decode, preprocess, ...)
 //   scenepose_frames_skipped_total              stream frames replaced by a newer one
+//   scenepose_exceptions_total{where}           exceptions caught at a request boundary
+//                                               (answered INTERNAL / RESOURCE_EXHAUSTED)
+//   scenepose_stream_buffered_max               most answers one stream held unwritten
 //   scenepose_bundle_info{bundle_id, version}   1 for the serving bundle
 //   scenepose_bundle_generation                 loads since start
 #pragma once
@@ -34,6 +37,10 @@ class ServiceMetrics {
   /// One answer; grpc_code -1 counts a skipped stream frame (code="SKIPPED").
   void Answered(std::string_view method, int grpc_code);
   void Skipped();
+  /// An exception caught at a request boundary ("worker", "Estimate", "StreamEstimate", "ReloadBundle").
+  void Exception(const std::string& where);
+  /// A stream holds `n` answers not yet written (the gauge keeps the largest seen).
+  void StreamBuffered(int n);
   /// One computed request: its queue and compute time and its stages, milliseconds.
   void Timed(double queue_ms, double compute_ms);
   void Stage(const std::string& stage, double ms);

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "convert.h"
 #include "error_details.h"
+#include "core/guard.h"
 #include "core/timing.h"
 
 namespace scenepose {
@@ -165,7 +166,7 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
   }
   const bool admitted = pool_.TrySubmit([this, ctx, request, response, reactor, p](auto queued) {
     metrics_.AddInFlight(1);
-    const grpc::Status status = Compute(ctx, *request, response, *p, queued);
+    const grpc::Status status = Compute(ctx, *request, response, *p, queued, "Estimate");
     metrics_.AddInFlight(-1);
     Finish(reactor, status, response);
   });
@@ -179,7 +180,28 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
 
 grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
                                         v1::EstimateResponse* response, const Pipeline& pipeline,
-                                        WorkerPool::Clock::duration queued) const {
+                                        WorkerPool::Clock::duration queued, const char* method) const {
+  try {
+    return ComputeUnguarded(ctx, request, response, pipeline, queued);
+  } catch (...) {
+    const std::string id = response->request_id();
+    const std::string& frame_id = request.frame().frame_id();
+    const absl::Status s = StatusOfCurrentException(absl::StrCat(method, " ", frame_id));
+    response->Clear();  // nothing half-computed goes out
+    response->set_request_id(id);
+    spdlog::error("{} [{}]: {}; answered {}, still serving", method, id, std::string(s.message()),
+                  s.code() == absl::StatusCode::kResourceExhausted ? "RESOURCE_EXHAUSTED" : "INTERNAL");
+    metrics_.Exception(method);
+    const auto code = static_cast<grpc::StatusCode>(static_cast<int>(s.code()));
+    return RichStatus(code, std::string(s.message()),
+                      {s.code() == absl::StatusCode::kResourceExhausted ? "OUT_OF_MEMORY" : "EXCEPTION",
+                       {{"request_id", id}, {"frame_id", frame_id}}, -1, ""});
+  }
+}
+
+grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
+                                                 v1::EstimateResponse* response, const Pipeline& pipeline,
+                                                 WorkerPool::Clock::duration queued) const {
   const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
   const std::string& frame_id = request.frame().frame_id();
@@ -193,7 +215,7 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
                       absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
                       details("DEADLINE_IN_QUEUE"));
   }
-  auto frame = FrameFromProto(request.frame());
+  auto frame = FrameFromProto(request.frame(), options_.max_pixels);
   if (!frame.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", frame_id, id, frame.status().ToString());
     return RichStatus(grpc::StatusCode::INVALID_ARGUMENT, std::string(frame.status().message()),
@@ -206,10 +228,14 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
                       details("INVALID_OPTIONS", "options"));
   }
   options->threads = options_.threads_per_worker;
+  options->scratch_budget_bytes = options_.request_memory_bytes;
   if (!options->support_workspace) options->support_workspace = options_.support_workspace;
   if (options->verification.empty()) options->verification = options_.verification;
   // A cancelled or expired call stops at the next stage boundary and frees this worker.
-  options->cancelled = [ctx] { return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now(); };
+  options->cancelled = [ctx, hook = options_.test_stage_hook, frame_id] {
+    if (hook) hook(frame_id);
+    return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now();
+  };
   const double decode_ms = MsSince(start);
   auto result = pipeline.Run(*frame, *options);
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
@@ -228,7 +254,10 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
     const grpc::StatusCode code = static_cast<grpc::StatusCode>(static_cast<int>(result.status().code()));
     const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
     return RichStatus(code, std::string(result.status().message()),
-                      details(bad_request ? "INVALID_REQUEST" : CodeName(code), bad_request ? "request" : ""));
+                      details(bad_request                                     ? "INVALID_REQUEST"
+                              : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
+                                                                             : CodeName(code),
+                              bad_request ? "request" : ""));
   }
   response->set_frame_id(frame_id);
   *response->mutable_timestamp() = request.frame().timestamp();
@@ -249,7 +278,9 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
 // `pending_`: reading stops until it is submitted (gRPC's flow control then holds the sender
 // back), unless it asked for newest_only, in which case reading goes on and a newer frame
 // replaces it (the older one is answered SKIPPED). Answers are kept by number and written one
-// at a time in arrival order. The call finishes once the client has closed its side (or gone)
+// at a time in arrival order; once `stream_max_buffered` of them wait for the client to take
+// them, reading stops too (so a client that sends and never reads holds a bounded stream:
+// at most stream_max_buffered + limit answers and one pending frame). The call finishes once the client has closed its side (or gone)
 // and every frame is answered and written; finishing waits for the frames on the pool, so
 // no worker ever touches a reactor that gRPC has released.
 class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse> {
@@ -331,6 +362,7 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
 
   v1::EstimateResponse& Answer(const Item& item) {
     v1::EstimateResponse& r = ready_[item.seq];
+    service_->metrics_.StreamBuffered(static_cast<int>(ready_.size()));
     r.set_frame_id(item.request.frame().frame_id());
     *r.mutable_timestamp() = item.request.frame().timestamp();
     r.set_request_id(item.request_id);
@@ -365,7 +397,7 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
       v1::EstimateResponse response;
       response.set_request_id(item->request_id);
       service_->metrics_.AddInFlight(1);
-      const grpc::Status status = service_->Compute(ctx_, item->request, &response, *p, queued);
+      const grpc::Status status = service_->Compute(ctx_, item->request, &response, *p, queued, "StreamEstimate");
       service_->metrics_.AddInFlight(-1);
       Actions act;
       {
@@ -374,6 +406,7 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
         if (status.ok()) {
           service_->Record("StreamEstimate", status, &response);
           ready_[item->seq] = std::move(response);
+          service_->metrics_.StreamBuffered(static_cast<int>(ready_.size()));
         } else {
           Fail(*item, status);
         }
@@ -393,8 +426,11 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
   Actions NextLocked() {
     Actions act;
     if (broken_) ready_.clear();
-    // Keep reading unless the client is done or a frame that must not be skipped waits.
-    const bool blocked = pending_ != nullptr && !pending_->request.newest_only();
+    // Keep reading unless the client is done, a frame that must not be skipped waits, or the
+    // answers the client has not taken yet fill the stream's buffer (a sender that never
+    // reads is then held back by flow control instead of growing ready_).
+    const bool blocked = (pending_ != nullptr && !pending_->request.newest_only()) ||
+                         static_cast<int>(ready_.size()) >= service_->options_.stream_max_buffered;
     if (!reading_ && !reads_done_ && !blocked && !finished_) {
       reading_ = act.read = true;
     }

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -33,6 +34,18 @@ struct ServiceOptions {
   std::optional<SupportWorkspaceOptions> support_workspace;
   /// For requests that name none: this verification instead of the bundle's ("" = bundle's).
   std::string verification;
+  /// Largest image a request may send, pixels (--max-pixels; 0 = no limit): larger frames are
+  /// refused with INVALID_ARGUMENT from their intrinsics, before any decoding.
+  uint64_t max_pixels = 1920ull * 1080ull;
+  /// Working memory one request may take in the pipeline's stages, bytes
+  /// (--request-memory-mb; 0 = no limit); beyond it RESOURCE_EXHAUSTED.
+  size_t request_memory_bytes = size_t{1024} << 20;
+  /// Answers one StreamEstimate call may hold waiting to be written (--stream-buffer, >= 1):
+  /// at the bound the stream stops reading, so gRPC's flow control holds the sender back.
+  int stream_max_buffered = 8;
+  /// Tests only: called with the frame id at every stage boundary of every request (inside
+  /// Pipeline::Run), e.g. to throw there.
+  std::function<void(const std::string& frame_id)> test_stage_hook;
 };
 
 class PerceptionService final : public ::scenepose::v1::Perception::CallbackService {
@@ -68,8 +81,13 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
  private:
   friend class EstimateStream;
   std::shared_ptr<const Pipeline> pipeline() const;
-  /// Decodes, validates and runs one request on a worker; fills `response` when OK.
+  /// Decodes, validates and runs one request on a worker; fills `response` when OK. An
+  /// exception from any stage is answered INTERNAL (RESOURCE_EXHAUSTED for bad_alloc), logged
+  /// once with the request id and counted; the worker goes on.
   grpc::Status Compute(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
+                       ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
+                       WorkerPool::Clock::duration queued, const char* method) const;
+  grpc::Status ComputeUnguarded(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
                        ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
                        WorkerPool::Clock::duration queued) const;
   /// The errors of admission (not loaded, queue full), with their details.

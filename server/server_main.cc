@@ -2,7 +2,9 @@
 // standard grpc.health.v1.Health service and server reflection. Health reports NOT_SERVING
 // until the bundle is loaded. SIGINT / SIGTERM drain in-flight work and exit 0; SIGHUP reloads
 // the bundle folder without dropping a request.
+#include <atomic>
 #include <condition_variable>
+#include <cstdlib>
 #include <csignal>
 #include <mutex>
 #include <fstream>
@@ -13,6 +15,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "core/guard.h"
 #include "server_runner.h"
 
 #ifndef SCENEPOSE_VERSION
@@ -54,6 +57,19 @@ int main(int argc, char** argv) {
   app.add_option("--max-message-mb", max_message_mb, "largest request or response, MiB")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
+  app.add_option("--max-pixels", so.max_pixels,
+                 "largest image a request may send, pixels (refused from the intrinsics, before decoding); 0 = no limit")
+      ->capture_default_str();
+  int request_memory_mb = static_cast<int>(so.request_memory_bytes >> 20);
+  app.add_option("--request-memory-mb", request_memory_mb,
+                 "working memory one request may take in the pipeline's stages, MiB (RESOURCE_EXHAUSTED beyond); "
+                 "size the process for --workers times this plus the bundle")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  app.add_option("--stream-buffer", so.stream_max_buffered,
+                 "answers a StreamEstimate call may hold unwritten before it stops reading the client's frames")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   app.add_option("--drain-seconds", drain_s, "on SIGINT/SIGTERM, wait this long for in-flight work")
       ->capture_default_str();
   double summary_s = 60.0;
@@ -72,6 +88,13 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--admin-token-file", admin_token_file, "token for the Admin service (default: --auth-token-file's)")
       ->check(CLI::ExistingFile);
+  app.add_flag("--admin-insecure-loopback", ro.admin_insecure_loopback,
+               "turn Admin on without a token (only with a loopback --listen); without it and without a token "
+               "Admin answers PERMISSION_DENIED");
+  app.add_option("--models-root", ro.models_root,
+                 "Admin.ReloadBundle loads only folders inside this one, symlinks resolved (default: the parent of --models)");
+  bool no_reflection = false;
+  app.add_flag("--no-reflection", no_reflection, "do not serve gRPC server reflection");
   app.add_option("--metrics-listen", ro.metrics_listen, "serve Prometheus metrics on HOST:PORT /metrics (off when empty)");
   std::string metrics_port_file;
   app.add_option("--metrics-port-file", metrics_port_file, "write the metrics port here once listening");
@@ -149,9 +172,7 @@ int main(int argc, char** argv) {
     spdlog::error("a token file is empty");
     return 2;
   }
-  const bool loopback = ro.listen.rfind("127.", 0) == 0 || ro.listen.rfind("localhost:", 0) == 0 ||
-                        ro.listen.rfind("[::1]:", 0) == 0 || ro.listen.rfind("unix:", 0) == 0;
-  if (ro.tls.cert_chain_pem.empty() && !loopback) {
+  if (ro.tls.cert_chain_pem.empty() && !IsLoopbackAddress(ro.listen)) {
     spdlog::warn("plaintext on {}: frames and tokens cross the network unencrypted; use --tls-cert / --tls-key "
                  "unless a TLS-terminating proxy or a private network is in front", ro.listen);
   }
@@ -159,6 +180,8 @@ int main(int argc, char** argv) {
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   so.threads_per_worker = threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
   so.max_message_bytes = static_cast<uint64_t>(max_message_mb) << 20;
+  so.request_memory_bytes = static_cast<size_t>(request_memory_mb) << 20;
+  ro.reflection = !no_reflection;
   so.build_version = SCENEPOSE_VERSION;
 
   auto runner = ServerRunner::Start(ro);
@@ -198,16 +221,26 @@ int main(int argc, char** argv) {
     });
   }
   int sig = 0;
+  std::atomic<bool> sighup_loading{false};
+  std::thread sighup_reload;
   for (;;) {
     sigwait(&stop_signals, &sig);
     if (sig != SIGHUP) break;
     // Hot reload: the new bundle is loaded beside the old one and swapped in between
     // requests; calls already running finish on the bundle they started with. A bundle that
-    // does not load leaves the old one serving.
-    spdlog::info("SIGHUP: reloading {}", models);
-    if (auto s = (*runner)->Reload(""); !s.ok()) {
-      spdlog::error("reload refused, still serving the previous bundle: {}", s.status().ToString());
+    // does not load leaves the old one serving. It loads on a thread of its own, so that a
+    // SIGTERM during a long load is still answered at once.
+    if (sighup_loading.exchange(true)) {
+      spdlog::warn("SIGHUP: a reload is already running; ignored");
+      continue;
     }
+    if (sighup_reload.joinable()) sighup_reload.join();
+    spdlog::info("SIGHUP: reloading {}", models);
+    sighup_reload = std::thread([&runner, &sighup_loading] {
+      auto s = Guarded("SIGHUP reload", [&] { return (*runner)->Reload(""); });
+      if (!s.ok()) spdlog::error("reload refused, still serving the previous bundle: {}", s.status().ToString());
+      sighup_loading = false;
+    });
   }
   {
     std::lock_guard<std::mutex> lock(summary_mu);
@@ -218,6 +251,14 @@ int main(int argc, char** argv) {
   spdlog::info("signal {}: draining (up to {:.0f} s)", sig, drain_s);
   (*runner)->Shutdown(std::chrono::system_clock::now() +
                       std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
+  if (sighup_loading || (*runner)->admin_reload_running()) {
+    // A bundle still loading is abandoned, not awaited: nothing else runs, so leave without
+    // unwinding the objects the loader is still using.
+    spdlog::info("stopped (a bundle reload was still loading and is abandoned)");
+    spdlog::shutdown();
+    std::_Exit(0);
+  }
+  if (sighup_reload.joinable()) sighup_reload.join();
   spdlog::info("stopped");
   return 0;
 }

@@ -1,5 +1,8 @@
 #include "server_runner.h"
 
+#include <algorithm>
+#include <filesystem>
+
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/server_credentials.h>
@@ -8,17 +11,52 @@
 
 #include "core/status_macros.h"
 
+namespace fs = std::filesystem;
+
 namespace scenepose {
+
+namespace {
+
+// Server reflection for one builder, on or off. Linking grpc++_reflection registers its plugin
+// for every server of the process (a static initialiser), so this option first drops that one
+// and then adds its own when asked to.
+class ReflectionOption final : public grpc::ServerBuilderOption {
+ public:
+  explicit ReflectionOption(bool enable) : enable_(enable) {}
+  void UpdateArguments(grpc::ChannelArguments*) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    grpc::reflection::ProtoServerReflectionPlugin reflection;
+    plugins->erase(std::remove_if(plugins->begin(), plugins->end(),
+                                  [&](const auto& p) { return p->name() == reflection.name(); }),
+                   plugins->end());
+    if (enable_) plugins->push_back(std::make_unique<grpc::reflection::ProtoServerReflectionPlugin>());
+  }
+
+ private:
+  bool enable_;
+};
+
+}  // namespace
+
+bool IsLoopbackAddress(const std::string& listen) {
+  return listen.rfind("127.", 0) == 0 || listen.rfind("localhost:", 0) == 0 || listen.rfind("[::1]:", 0) == 0 ||
+         listen.rfind("unix:", 0) == 0;
+}
 
 absl::StatusOr<std::unique_ptr<ServerRunner>> ServerRunner::Start(const ServerRunnerOptions& o) {
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  if (o.admin_insecure_loopback && !IsLoopbackAddress(o.listen)) {
+    return absl::InvalidArgumentError("--admin-insecure-loopback needs a loopback --listen (127.0.0.1, localhost, "
+                                      "[::1] or unix:), not " + o.listen);
+  }
   std::unique_ptr<ServerRunner> r(new ServerRunner());
   r->service_ = std::make_unique<PerceptionService>(o.service);
+  r->models_root_ = o.models_root;
   ServerRunner* runner = r.get();
-  r->admin_ = std::make_unique<AdminService>(r->service_.get(),
-                                             o.admin_token.empty() ? o.service.auth_token : o.admin_token,
-                                             [runner](const std::string& dir) { return runner->Reload(dir); });
+  const std::string admin_token = o.admin_token.empty() ? o.service.auth_token : o.admin_token;
+  const bool admin_on = !admin_token.empty() || o.admin_insecure_loopback;
+  r->admin_ = std::make_unique<AdminService>(r->service_.get(), admin_on, admin_token,
+                                             [runner](const std::string& dir) { return runner->AdminReload(dir); });
   if (!o.metrics_listen.empty()) SP_RETURN_IF_ERROR(r->service_->metrics().Listen(o.metrics_listen));
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
   if (!o.tls.cert_chain_pem.empty()) {
@@ -30,6 +68,7 @@ absl::StatusOr<std::unique_ptr<ServerRunner>> ServerRunner::Start(const ServerRu
     credentials = grpc::SslServerCredentials(ssl);
   }
   grpc::ServerBuilder builder;
+  builder.SetOption(std::make_unique<ReflectionOption>(o.reflection));
   builder.AddListeningPort(o.listen, credentials, &r->port_);
   const int max_bytes = static_cast<int>(std::min<uint64_t>(o.service.max_message_bytes, INT32_MAX));
   builder.SetMaxReceiveMessageSize(max_bytes);
@@ -83,6 +122,29 @@ absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::Reload(const
   return out;
 }
 
+absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::AdminReload(const std::string& dir) {
+  if (!dir.empty()) {
+    std::string root;
+    {
+      std::lock_guard<std::mutex> lock(load_mu_);
+      root = !models_root_.empty() ? models_root_
+             : models_dir_.empty() ? std::string()
+                                   : fs::weakly_canonical(fs::path(models_dir_)).parent_path().string();
+    }
+    std::error_code ec;
+    const fs::path want = fs::weakly_canonical(fs::absolute(dir, ec), ec);
+    const fs::path base = fs::weakly_canonical(fs::path(root), ec);
+    // Inside: every component of the root is a leading component of the folder.
+    const auto [end_root, end_want] = std::mismatch(base.begin(), base.end(), want.begin(), want.end());
+    if (root.empty() || ec || end_root != base.end()) {
+      return absl::PermissionDeniedError("models_dir " + dir + " resolves to " + want.string() +
+                                         ", outside the models root " + (root.empty() ? "(none)" : base.string()) +
+                                         " (--models-root)");
+    }
+  }
+  return Reload(dir);
+}
+
 int ServerRunner::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
   const int generation = service_->SetBundle(std::move(bundle));
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
@@ -94,6 +156,9 @@ int ServerRunner::SetBundle(std::shared_ptr<const ModelBundle> bundle) {
 void ServerRunner::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (stopped_) return;
   stopped_ = true;
+  // A reload still loading is answered now and left to finish on its own: shutdown does not
+  // wait for it.
+  if (admin_->Abandon()) spdlog::warn("shutdown: abandoning the bundle reload still running");
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
   health->SetServingStatus(false);
   health->SetServingStatus(kServiceName, false);

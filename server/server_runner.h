@@ -1,5 +1,6 @@
 // Owns a running gRPC server: the Perception service, gRPC's health service (NOT_SERVING
-// until a bundle is loaded) and reflection. Used by scenepose-server's main and, in-process,
+// until a bundle is loaded), reflection (unless turned off) and Admin (off unless it has a
+// token or loopback-only insecure access was asked for). Used by scenepose-server's main and, in-process,
 // by the integration tests.
 #pragma once
 
@@ -24,12 +25,23 @@ struct TlsOptions {
   std::string client_ca_pem;
 };
 
+/// "127.x.x.x:P", "localhost:P", "[::1]:P" or a unix socket.
+bool IsLoopbackAddress(const std::string& listen);
+
 struct ServerRunnerOptions {
   std::string listen = "127.0.0.1:50051";  ///< HOST:PORT; port 0 picks a free one
   ServiceOptions service;
   TlsOptions tls;
-  /// Token for the Admin service; empty: the same as service.auth_token.
+  /// Token for the Admin service; empty: the same as service.auth_token. With neither, Admin
+  /// is off (PERMISSION_DENIED) unless admin_insecure_loopback.
   std::string admin_token;
+  /// Admin without a token; refused at start unless `listen` is a loopback address.
+  bool admin_insecure_loopback = false;
+  /// Admin.ReloadBundle loads only folders that resolve (symlinks followed) inside this one;
+  /// empty: the parent of the folder LoadBundle was given.
+  std::string models_root;
+  /// gRPC server reflection (grpcurl, grpc_cli); --no-reflection turns it off.
+  bool reflection = true;
   /// Non-empty: serve Prometheus metrics on HOST:PORT (/metrics; port 0: any free one).
   std::string metrics_listen;
 };
@@ -52,6 +64,11 @@ class ServerRunner {
   /// NOT_SERVING, no new calls, waits up to `deadline` for in-flight ones, joins the workers.
   void Shutdown(std::chrono::system_clock::time_point deadline);
 
+  /// True while an Admin reload is loading (Shutdown answers it and leaves it running).
+  bool admin_reload_running() const { return admin_->busy(); }
+  /// Reload for Admin: PERMISSION_DENIED unless `dir` resolves inside the models root.
+  absl::StatusOr<::scenepose::v1::ReloadBundleResponse> AdminReload(const std::string& dir);
+
   static constexpr char kServiceName[] = "scenepose.v1.Perception";
 
  private:
@@ -60,6 +77,7 @@ class ServerRunner {
   std::unique_ptr<AdminService> admin_;
   std::mutex load_mu_;  // one load at a time; guards the two below
   std::string models_dir_;
+  std::string models_root_;  // configured; empty = the parent of models_dir_
   BundleLoadOptions load_options_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

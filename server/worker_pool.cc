@@ -1,5 +1,9 @@
 #include "worker_pool.h"
 
+#include <exception>
+
+#include <spdlog/spdlog.h>
+
 namespace scenepose {
 
 WorkerPool::WorkerPool(int workers, int queue_capacity) : capacity_(queue_capacity) {
@@ -43,7 +47,15 @@ void WorkerPool::Loop() {
       item = std::move(queue_.front());
       queue_.pop_front();
     }
-    item.task(Clock::now() - item.enqueued);
+    // Tasks answer their own errors (PerceptionService::Compute turns exceptions into
+    // statuses); this is the last line, so that no task can end the process.
+    try {
+      item.task(Clock::now() - item.enqueued);
+    } catch (const std::exception& e) {
+      spdlog::error("worker: a task threw past its handler ({}); the worker goes on", e.what());
+    } catch (...) {
+      spdlog::error("worker: a task threw past its handler; the worker goes on");
+    }
   }
 }
 

@@ -42,7 +42,7 @@ target_compile_options(convert_test PRIVATE ${SCENEPOSE_WARNINGS})
 gtest_discover_tests(convert_test DISCOVERY_TIMEOUT 60)
 
 # Loopback integration tests of the service (in-process server, C++ stubs).
-add_executable(server_test server/server_test.cc server/stream_security_test.cc)
+add_executable(server_test server/server_test.cc server/stream_security_test.cc server/hardening_test.cc)
 target_link_libraries(server_test PRIVATE scenepose_service scenepose_client GTest::gtest_main)
 target_compile_options(server_test PRIVATE ${SCENEPOSE_WARNINGS})
 target_compile_definitions(server_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")

@@ -3,6 +3,9 @@
 // colour from another camera, and the status mapping.
 #include "convert.h"
 
+#include <functional>
+#include <limits>
+
 #include <gtest/gtest.h>
 
 #include "io/image_io.h"
@@ -73,6 +76,57 @@ TEST(ConvertTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
   ASSERT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(back.status().message().find("colour image header says 32 x 24; expected 64 x 48"), std::string::npos)
       << back.status();
+}
+
+// Issue 13: cameras no sensor has are refused on the wire, so no back-projected coordinate
+// overflows a float (or an int grid cell) inside the pipelines; the bounds themselves pass.
+TEST(ConvertTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
+  v1::Frame wire;
+  ASSERT_TRUE(FrameToProto(TestFrame(), FrameEncoding{}, &wire).ok());
+  auto refused = [&](const std::function<void(v1::Frame*)>& change, const std::string& says) {
+    v1::Frame w = wire;
+    change(&w);
+    auto f = FrameFromProto(w);
+    EXPECT_EQ(f.status().code(), absl::StatusCode::kInvalidArgument) << says;
+    EXPECT_NE(f.status().message().find(says), std::string::npos) << f.status();
+  };
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_fx(1e-30); }, "fx = 1e-30 pixels; expected 1 to 100000");
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_fy(2e5); }, "fy = 200000 pixels");
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_cx(1e300); }, "cx = 1e+300 pixels; expected within -64 to 128");
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_cy(-49); }, "cy = -49 pixels");
+  refused([](v1::Frame* w) { w->mutable_depth()->set_metres_per_unit(1e30); }, "expected > 0 and at most 0.01");
+  refused([](v1::Frame* w) {
+    auto* t = w->mutable_color()->mutable_depth_to_color();
+    for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) t->add_rotation(r);
+    t->mutable_translation_m()->set_x(1e30);
+  }, "expected at most 10 m");
+  v1::Frame edge = wire;  // every bound itself is accepted
+  edge.mutable_depth_intrinsics()->set_fx(1);
+  edge.mutable_depth_intrinsics()->set_fy(1e5);
+  edge.mutable_depth_intrinsics()->set_cx(-64);
+  edge.mutable_depth_intrinsics()->set_cy(96);
+  edge.mutable_depth()->set_metres_per_unit(0.01);
+  EXPECT_TRUE(FrameFromProto(edge).ok()) << FrameFromProto(edge).status();
+  // --max-pixels: 64 x 48 = 3072 pixels pass a limit of 3072 and not one of 3071.
+  EXPECT_TRUE(FrameFromProto(wire, 3072).ok());
+  auto over = FrameFromProto(wire, 3071);
+  EXPECT_EQ(over.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(over.status().message().find("64 x 48 = 3072 pixels; this server takes at most 3071"), std::string::npos)
+      << over.status();
+}
+
+// Float-to-int conversions of grid coordinates clamp instead of overflowing (UB).
+TEST(ConvertTest, GridCoordinatesClampNaNInfinityAndHugeValues) {
+  EXPECT_EQ(GridCoord(2.5), 2);
+  EXPECT_EQ(GridCoord(-2.5), -3);
+  EXPECT_EQ(GridCoord(1e30), (1 << 20) - 1);
+  EXPECT_EQ(GridCoord(-1e30), -(1 << 20));
+  EXPECT_EQ(GridCoord(std::numeric_limits<double>::infinity()), (1 << 20) - 1);
+  EXPECT_EQ(GridCoord(std::nan("")), -(1 << 20));
+  EXPECT_EQ(CeilClamped(2.5, 0, 10), 3);
+  EXPECT_EQ(CeilClamped(std::numeric_limits<double>::infinity(), 0, 10), 10);
+  EXPECT_EQ(FloorClamped(-7.0, 0, 10), 0);
+  EXPECT_EQ(CellOf(Vec3f(1e30f, -1e30f, 0.01f), 100.0f), Eigen::Vector3i((1 << 20) - 1, -(1 << 20), 1));
 }
 
 TEST(ConvertTest, RegistersColourFromAnotherCamera) {

@@ -66,8 +66,9 @@ class PackageTest(unittest.TestCase):
         make_demo_fixture(ARGS.bin_dir, cls.work, ["py"])
         cls.ds = f"{cls.work}/ds"
         cls.scene = f"{cls.ds}/test/000001"
+        # Admin is off without a token unless asked for on loopback (issue 13).
         cls.server, cls.addr = loopback.start_server(ARGS.bin_dir, f"{cls.work}/py", f"{cls.work}/port",
-                                                     wait_serving=False)
+                                                     "--admin-insecure-loopback", wait_serving=False)
         cls.client = sp.Client(cls.addr, deadline_s=60)
         cls.client.wait_until_serving(timeout_s=60)
 

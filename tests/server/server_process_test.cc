@@ -2,10 +2,13 @@
 // SIGTERM finishes the request in flight and exits 0.
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <condition_variable>
 #include <cstdlib>
+#include <mutex>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -282,6 +285,71 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   EXPECT_EQ(resp.frame_id(), "last");
   EXPECT_EQ(Wait(c.pid, 60), 0) << Slurp(c.log);
   EXPECT_NE(Slurp(c.log).find("stopped"), std::string::npos);
+}
+
+// A reload that never finishes (its manifest is a FIFO nobody writes) must not hold up SIGTERM:
+// the Admin call is answered UNAVAILABLE and the process exits 0 at once. (Before issue 13 the
+// reload was awaited, and the process did not exit.)
+TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
+  const fs::path stuck = *root_ / "stuck_bundle";
+  fs::remove_all(stuck);
+  fs::create_directories(stuck);
+  ASSERT_EQ(mkfifo((stuck / "manifest.json").c_str(), 0644), 0);
+  const fs::path port_file = *root_ / "stuck_port";
+  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file", port_file.string(),
+                   "--admin-insecure-loopback", "--drain-seconds", "30"},
+                  *root_ / "stuck.log");
+  int port = 0;
+  for (int i = 0; i < 300 && port == 0; ++i) {
+    std::ifstream(port_file) >> port;
+    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_GT(port, 0) << Slurp(c.log);
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+  auto info = v1::Perception::NewStub(channel);
+  bool serving = false;
+  for (int i = 0; i < 300 && !serving; ++i) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    v1::ServerInfo si;
+    serving = info->GetServerInfo(&ctx, {}, &si).ok() && si.bundle_generation() == 1;
+    if (!serving) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(serving) << Slurp(c.log);
+  auto admin = v1::Admin::NewStub(channel);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+  v1::ReloadBundleRequest req;
+  req.set_models_dir(stuck.string());
+  v1::ReloadBundleResponse resp;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+  admin->async()->ReloadBundle(&ctx, &req, &resp, [&](grpc::Status s) {
+    std::lock_guard<std::mutex> lock(mu);
+    status = s;
+    done = true;
+    cv.notify_all();
+  });
+  std::string log;
+  for (int i = 0; i < 100 && log.find("Admin.ReloadBundle: loading") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    log = Slurp(c.log);
+  }
+  ASSERT_NE(log.find("Admin.ReloadBundle: loading"), std::string::npos) << log;
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
+  EXPECT_EQ(Wait(c.pid, 10), 0) << Slurp(c.log);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done; });
+  }
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
+  EXPECT_NE(Slurp(c.log).find("abandoned"), std::string::npos) << Slurp(c.log);
+  std::printf("exit %.2f s after SIGTERM\n", took);
+  fs::remove_all(stuck);
 }
 
 }  // namespace

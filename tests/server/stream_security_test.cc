@@ -282,7 +282,9 @@ TEST_F(ServiceFeatureTest, AdminReloadSwapsBetweenRequestsWithoutDroppingOne) {
   manifest.replace(manifest.find(from), from.size(), "\"bundle_id\": \"itest2\"");
   std::ofstream(second / "manifest.json") << manifest;
 
-  auto server = StartServer(/*workers=*/1, /*queue=*/4);
+  ServerRunnerOptions o;
+  o.admin_insecure_loopback = true;  // Admin is off without a token otherwise
+  auto server = StartServer(/*workers=*/1, /*queue=*/4, /*load=*/true, o);
   auto stub = v1::Perception::NewStub(Channel(server->port()));
   // Two requests in flight (one running, one queued) when the reload starts.
   std::mutex mu;
