@@ -17,6 +17,18 @@ if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
+# The pipeline fuzz target (tests/fuzz/pipeline_fuzz.cc, scripts/fuzz.sh): everything built by
+# clang with libFuzzer's coverage, ASan and UBSan. Configure with CC=clang CXX=clang++.
+option(SCENEPOSE_FUZZ "Instrument everything for libFuzzer and build pipeline_fuzz (clang)" OFF)
+if(SCENEPOSE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SCENEPOSE_FUZZ needs clang (libFuzzer): CC=clang CXX=clang++ cmake ...")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g -O1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 if(SCENEPOSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
@@ -56,6 +68,13 @@ add_subdirectory(lib)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(tools)
+
+if(SCENEPOSE_FUZZ)
+  add_executable(pipeline_fuzz tests/fuzz/pipeline_fuzz.cc)
+  target_link_libraries(pipeline_fuzz PRIVATE scenepose_convert)
+  target_include_directories(pipeline_fuzz PRIVATE tests/fuzz)
+  target_link_options(pipeline_fuzz PRIVATE -fsanitize=fuzzer)
+endif()
 
 if(SCENEPOSE_BUILD_TESTS)
   enable_testing()

@@ -29,7 +29,9 @@ x-scenepose-image: &scenepose-image
 
 x-scenepose-server: &scenepose-server
   <<: *scenepose-image
-  command: ["--workers", "1", "--threads-per-worker", "1", "--queue", "8", "--log-level", "info"]
+  command: ["--workers", "1", "--threads-per-worker", "1", "--queue", "8", "--request-memory-mb", "768",
+            "--log-level", "info"]
+  mem_limit: 1280m  # 1 worker x --request-memory-mb 768 + 512 MiB for the bundle and the process
   # The image's HEALTHCHECK: scenepose-client health on 127.0.0.1:50051 inside the container.
   restart: unless-stopped
   stop_grace_period: 40s  # SIGTERM drains in-flight calls for up to --drain-seconds (30)

@@ -70,7 +70,10 @@ spec:
           image: scenepose:0.1.0  # REGISTRY/scenepose:0.1.0
           imagePullPolicy: IfNotPresent
           # The image's ENTRYPOINT is scenepose-server --models /models --listen 0.0.0.0:50051.
-          args: ["--workers", "2", "--threads-per-worker", "1", "--queue", "8", "--log-level", "info"]
+          # --request-memory-mb bounds one request's working memory (RESOURCE_EXHAUSTED beyond):
+          # the memory limit below is sized from it, see resources.
+          args: ["--workers", "2", "--threads-per-worker", "1", "--queue", "8", "--request-memory-mb", "768",
+                 "--log-level", "info"]
           ports:
             - name: grpc
               containerPort: 50051
@@ -93,6 +96,11 @@ spec:
             periodSeconds: 20
             timeoutSeconds: 5
             failureThreshold: 3
+          # Memory limit = workers x --request-memory-mb + the bundle and the process's own
+          # (2 x 768 MiB + 512 MiB). Measured on this project's desk bundles with 2 workers and
+          # bursts of 4 frames of the largest size --max-pixels lets in (1920 x 1080): peak RSS
+          # 732 MB (baseline), 1398 MB (midlevel), 1496 MB (textured), from 357-456 MB loaded;
+          # a burst of 8 PNGs claiming 4000 x 3000 pixels is refused and stays at 394 MB.
           resources:
             requests:
               cpu: "2"

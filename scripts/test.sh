@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs dependencies, builds the release preset into build/ (binaries in build/bin/), runs
 # every test with output on failure, then a short fuzz smoke run of the request decoding path
-# (scripts/fuzz.sh, SCENEPOSE_FUZZ_SECONDS, default 60; 0 skips it).
+# (scripts/fuzz.sh, SCENEPOSE_FUZZ_SECONDS per target, default 60; 0 skips it).
 # Usage: scripts/test.sh [extra ctest args]
 set -euo pipefail
 cd "$(dirname "$0")/.."

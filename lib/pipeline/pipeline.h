@@ -117,11 +117,13 @@ class Pipeline {
   static constexpr uint64_t kDefaultSeed = 0x5ce9e05eull;
   /// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its
   /// per-pixel arrays (depth copy, organised cloud, workspace and plane candidates, the
-  /// foreground cloud and the voxel grid's keys), used for the scratch budget.
+  /// foreground cloud and the voxel grid's keys), used for the scratch budget. Measured: a
+  /// 1920 x 1080 baseline request raises the server's peak RSS by about 190 MB (92 B / px).
   static constexpr size_t kPreprocessBytesPerPixel = 96;
   /// Working memory of the textured pipeline per pixel (grey image, SIFT's Gaussian and DoG
-  /// pyramids of floats, the support plane's cloud), bytes.
-  static constexpr size_t kTexturedBytesPerPixel = 160;
+  /// pyramids of floats, the support plane's cloud), bytes. Measured: about 520 MB for a
+  /// 1920 x 1080 frame (250 B / px).
+  static constexpr size_t kTexturedBytesPerPixel = 256;
 
  private:
   std::shared_ptr<const ModelBundle> bundle_;
