@@ -280,7 +280,7 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
 // replaces it (the older one is answered SKIPPED). Answers are kept by number and written one
 // at a time in arrival order; once `stream_max_buffered` of them wait for the client to take
 // them, reading stops too (so a client that sends and never reads holds a bounded stream:
-// at most stream_max_buffered + limit answers and one pending frame). The call finishes once the client has closed its side (or gone)
+// at most stream_max_buffered + limit + 1 answers and one pending frame). The call finishes once the client has closed its side (or gone)
 // and every frame is answered and written; finishing waits for the frames on the pool, so
 // no worker ever touches a reactor that gRPC has released.
 class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse> {

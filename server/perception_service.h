@@ -41,7 +41,9 @@ struct ServiceOptions {
   /// (--request-memory-mb; 0 = no limit); beyond it RESOURCE_EXHAUSTED.
   size_t request_memory_bytes = size_t{1024} << 20;
   /// Answers one StreamEstimate call may hold waiting to be written (--stream-buffer, >= 1):
-  /// at the bound the stream stops reading, so gRPC's flow control holds the sender back.
+  /// at the bound the stream stops reading, so gRPC's flow control holds the sender back. (A
+  /// stream then holds at most this + workers + 1 answers: the frames on the pool finish, and
+  /// a read already under way may skip one more.)
   int stream_max_buffered = 8;
   /// Tests only: called with the frame id at every stage boundary of every request (inside
   /// Pipeline::Run), e.g. to throw there.

@@ -170,8 +170,9 @@ TEST_F(HardeningTest, ANewestOnlyStreamThatIsNeverReadHoldsABoundedBuffer) {
   const double most = Metric(*server, "scenepose_stream_buffered_max");
   ctx.TryCancel();
   writer.join();
-  // stream_max_buffered + 1 worker's frame in flight.
-  EXPECT_LE(most, 5) << written << " frames written";
+  // stream_max_buffered, + 1 for the frame that was in flight, + 1 for a skip by the read that
+  // was already under way when the buffer filled.
+  EXPECT_LE(most, 4 + 1 + 1) << written << " frames written";
   EXPECT_GE(most, 1);
   EXPECT_LT(written, 6000) << "the sender was never held back";
 }
