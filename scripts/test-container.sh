@@ -16,9 +16,14 @@
 #    $SCENEPOSE_CONTAINER_BASE (default /var/tmp/scenepose-container-base), so reruns skip
 #    debootstrap; the build runs with --pull=never and --network host (apt inside the build).
 #
+# Then the deployment recipes with the same image (scripts/test-deploy.sh): docker/k8s.yaml with
+# `podman kube play` and docker/compose.yaml with podman-compose, with a replica killed under
+# load (SCENEPOSE_DEPLOY=0 skips them).
+#
 # Environment: SCENEPOSE_IMAGE (default localhost/scenepose:test), SCENEPOSE_BIN_DIR (host
 # scenepose-client and scenepose-synth, default build/bin, built when missing),
-# SCENEPOSE_CONTAINER_BASE, SCENEPOSE_KEEP=1, JOBS (parallel compile jobs inside the build).
+# SCENEPOSE_CONTAINER_BASE, SCENEPOSE_KEEP=1, JOBS (parallel compile jobs inside the build),
+# SCENEPOSE_SKIP_BUILD=1 (use the image already built).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -140,13 +145,17 @@ else
 fi
 
 # --- build --------------------------------------------------------------------------------------
-say "building $IMAGE from docker/Dockerfile (compiles the project: minutes)"
 build_start=$SECONDS
+if [ "${SCENEPOSE_SKIP_BUILD:-0}" = 1 ] && pm image exists "$IMAGE"; then
+  say "using the image $IMAGE already built (SCENEPOSE_SKIP_BUILD=1)"
+else
+say "building $IMAGE from docker/Dockerfile (compiles the project: minutes)"
 nice -n 10 $SUDO env CONTAINERS_CONF="$CONF" podman build --runtime runc --pull=never --network host \
   --format docker --ulimit "nofile=$nofile:$nofile" --ulimit "nproc=$nproc:$nproc" \
   --build-arg "JOBS=${JOBS:-$(nproc)}" --target runtime -f docker/Dockerfile -t "$IMAGE" . \
   > "$BASE/build.log" 2>&1 || { tail -n 60 "$BASE/build.log"; say "image build FAILED (log: $BASE/build.log)"; exit 1; }
 say "image built in $((SECONDS - build_start)) s (log: $BASE/build.log)"
+fi
 
 # --- host tools and a one-frame dataset ---------------------------------------------------------
 if [ ! -x "$BIN/scenepose-client" ] || [ ! -x "$BIN/scenepose-synth" ]; then
@@ -198,4 +207,9 @@ say "scenepose-client estimate from the host"
 size=$(pm image inspect --format '{{.Size}}' "$IMAGE")
 say "image $IMAGE: $size bytes ($((size / 1000000)) MB)"
 pm images
+pm rm -f -t 5 "$NAME" > /dev/null 2>&1 || true
+
+# --- the deployment recipes (SCENEPOSE_DEPLOY=0 skips) --------------------------------------------
+[ "${SCENEPOSE_DEPLOY:-1}" = 1 ] || exit 0
+bash scripts/test-deploy.sh "$IMAGE" "$CONF" "$BIN" "$WORK/ds"
 say "OK in $((SECONDS - START)) s"
