@@ -15,7 +15,6 @@
 
 namespace scenepose {
 
-namespace v1 = ::scenepose::v1;
 
 struct ClientOptions {
   /// HOST:PORT; several as HOST:PORT,HOST:PORT, or a gRPC target such as dns:///NAME:PORT

@@ -8,7 +8,6 @@
 
 namespace scenepose {
 
-namespace v1 = ::scenepose::v1;
 
 AdminService::AdminService(const PerceptionService* perception, bool enabled, std::string token, Reload reload)
     : perception_(perception), enabled_(enabled), token_(std::move(token)), reload_(std::move(reload)) {}

@@ -15,7 +15,6 @@
 
 namespace scenepose {
 
-namespace v1 = ::scenepose::v1;
 
 PerceptionService::PerceptionService(ServiceOptions options)
     : options_(std::move(options)), pool_(options_.workers, options_.queue_capacity) {}

@@ -18,7 +18,6 @@
 
 namespace scenepose {
 namespace fs = std::filesystem;
-namespace v1 = ::scenepose::v1;
 using grpc::health::v1::HealthCheckResponse;
 
 class ServerTest : public ::testing::Test {
