@@ -44,4 +44,18 @@ inline pb::EstimateRequest Framed(const uint8_t* data, size_t size, int mode, in
   return req;
 }
 
+/// The targets' use of one input: its first byte picks the mode (0: the rest is a serialised
+/// EstimateRequest; 1-4: image bytes framed by Framed), and `use` gets the request.
+template <class Use>
+void Dispatch(const uint8_t* data, size_t size, int max_side, Use&& use) {
+  if (size == 0) return;
+  const int mode = data[0] % 5;
+  if (mode == 0) {
+    pb::EstimateRequest req;
+    if (req.ParseFromArray(data + 1, static_cast<int>(size - 1))) use(req);
+  } else {
+    use(Framed(data + 1, size - 1, mode, max_side));
+  }
+}
+
 }  // namespace scenepose::fuzz

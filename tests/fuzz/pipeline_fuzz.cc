@@ -146,13 +146,6 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  if (size == 0) return 0;
-  const int mode = data[0] % 5;
-  if (mode == 0) {
-    pb::EstimateRequest req;
-    if (req.ParseFromArray(data + 1, static_cast<int>(size - 1))) Run(req);
-  } else {
-    Run(scenepose::fuzz::Framed(data + 1, size - 1, mode, /*max_side=*/97));
-  }
+  scenepose::fuzz::Dispatch(data, size, /*max_side=*/97, [](const pb::EstimateRequest& req) { Run(req); });
   return 0;
 }

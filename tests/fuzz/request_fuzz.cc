@@ -79,13 +79,6 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  if (size == 0) return 0;
-  const int mode = data[0] % 5;
-  if (mode == 0) {
-    pb::EstimateRequest req;
-    if (req.ParseFromArray(data + 1, static_cast<int>(size - 1))) Check(req);
-  } else {
-    Check(scenepose::fuzz::Framed(data + 1, size - 1, mode));
-  }
+  scenepose::fuzz::Dispatch(data, size, 1024, [](const pb::EstimateRequest& req) { Check(req); });
   return 0;
 }

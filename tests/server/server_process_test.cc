@@ -11,6 +11,7 @@
 #include <mutex>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <thread>
 
 #include <grpcpp/grpcpp.h>
@@ -62,6 +63,37 @@ std::string Slurp(const fs::path& p) {
   std::ifstream in(p);
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
+
+// The port a server writes to its --port-file, once written (0 after 30 s without).
+int WaitForPort(const fs::path& port_file) {
+  int port = 0;
+  for (int i = 0; i < 300 && port == 0; ++i) {
+    std::ifstream(port_file) >> port;
+    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return port;
+}
+
+// The status of one callback-API call, once it has arrived.
+struct PendingCall {
+  std::function<void(grpc::Status)> Done() {
+    return [this](grpc::Status s) {
+      std::lock_guard<std::mutex> lock(mu);
+      status = std::move(s);
+      done = true;
+      cv.notify_all();
+    };
+  }
+  grpc::Status Wait() {
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [this] { return done; });
+    return status;
+  }
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+};
 
 class ServerProcessTest : public ::testing::Test {
  protected:
@@ -184,11 +216,7 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
   const fs::path port_file = *root_ / "reload_port";
   Child c = Spawn({Binary(), "--models", copy.string(), "--listen", "127.0.0.1:0", "--port-file", port_file.string()},
                   *root_ / "reload.log");
-  int port = 0;
-  for (int i = 0; i < 300 && port == 0; ++i) {
-    std::ifstream(port_file) >> port;
-    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
   auto stub = v1::Perception::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
                                                           grpc::InsecureChannelCredentials()));
@@ -241,11 +269,7 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
                    port_file.string(), "--workers", "1"},
                   *root_ / "server.log");
-  int port = 0;
-  for (int i = 0; i < 300 && port == 0; ++i) {
-    std::ifstream(port_file) >> port;
-    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
   auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto health = grpc::health::v1::Health::NewStub(channel);
@@ -265,22 +289,11 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   v1::EstimateResponse resp;
-  std::mutex mu;
-  std::condition_variable cv;
-  bool done = false;
-  grpc::Status status;
-  stub->async()->Estimate(&ctx, &req, &resp, [&](grpc::Status s) {
-    std::lock_guard<std::mutex> lock(mu);
-    status = s;
-    done = true;
-    cv.notify_all();
-  });
+  PendingCall call;
+  stub->async()->Estimate(&ctx, &req, &resp, call.Done());
   std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let it reach the worker
   ASSERT_EQ(kill(c.pid, SIGTERM), 0);
-  {
-    std::unique_lock<std::mutex> lock(mu);
-    cv.wait(lock, [&] { return done; });
-  }
+  const grpc::Status status = call.Wait();
   EXPECT_TRUE(status.ok()) << status.error_message();
   EXPECT_EQ(resp.frame_id(), "last");
   EXPECT_EQ(Wait(c.pid, 60), 0) << Slurp(c.log);
@@ -299,11 +312,7 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
   Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file", port_file.string(),
                    "--admin-insecure-loopback", "--drain-seconds", "30"},
                   *root_ / "stuck.log");
-  int port = 0;
-  for (int i = 0; i < 300 && port == 0; ++i) {
-    std::ifstream(port_file) >> port;
-    if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
   auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto info = v1::Perception::NewStub(channel);
@@ -322,16 +331,8 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
   v1::ReloadBundleRequest req;
   req.set_models_dir(stuck.string());
   v1::ReloadBundleResponse resp;
-  std::mutex mu;
-  std::condition_variable cv;
-  bool done = false;
-  grpc::Status status;
-  admin->async()->ReloadBundle(&ctx, &req, &resp, [&](grpc::Status s) {
-    std::lock_guard<std::mutex> lock(mu);
-    status = s;
-    done = true;
-    cv.notify_all();
-  });
+  PendingCall call;
+  admin->async()->ReloadBundle(&ctx, &req, &resp, call.Done());
   std::string log;
   for (int i = 0; i < 100 && log.find("Admin.ReloadBundle: loading") == std::string::npos; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -342,10 +343,7 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
   ASSERT_EQ(kill(c.pid, SIGTERM), 0);
   EXPECT_EQ(Wait(c.pid, 10), 0) << Slurp(c.log);
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  {
-    std::unique_lock<std::mutex> lock(mu);
-    cv.wait(lock, [&] { return done; });
-  }
+  const grpc::Status status = call.Wait();
   EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
   EXPECT_NE(Slurp(c.log).find("abandoned"), std::string::npos) << Slurp(c.log);
   std::printf("exit %.2f s after SIGTERM\n", took);
