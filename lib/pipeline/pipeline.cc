@@ -132,10 +132,22 @@ absl::StatusOr<PipelineResult> RunTexturedPipeline(const ModelBundle& bundle, co
 
 absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
-  {  // A repeated object id would rerun registration for it: keep the first of each.
+  {  // A repeated object id would rerun registration for it: keep the first of each. More
+    // distinct ids than the bundle has objects means an unknown one, so the list stops at the
+    // first extra: a long request list costs at most (objects + 1) comparisons per id.
     std::vector<int> unique;
-    for (int id : req.object_ids)
+    for (int id : req.object_ids) {
+      if (unique.size() > bundle_->objects().size()) break;
       if (std::find(unique.begin(), unique.end(), id) == unique.end()) unique.push_back(id);
+    }
+    for (int id : unique) {
+      if (bundle_->Find(id) == nullptr) {
+        std::string known;
+        for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
+        return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
+                                                       " has ", known));
+      }
+    }
     if (unique.size() != req.object_ids.size()) {
       PipelineRequest once = req;
       once.object_ids = std::move(unique);
@@ -151,14 +163,6 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
   const Recognizer* recognizer = bundle_->recognizer(req.recognizer);
   if (recognizer == nullptr) {
     return absl::InvalidArgumentError("recognizer '" + req.recognizer + "' is not loaded (orr always; pcl when the server enables it)");
-  }
-  for (int id : req.object_ids) {
-    if (bundle_->Find(id) == nullptr) {
-      std::string known;
-      for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
-      return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
-                                                     " has ", known));
-    }
   }
   ScratchBudget budget(req.scratch_budget_bytes);
   const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) * std::max(0, frame.intrinsics.height);
