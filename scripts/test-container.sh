@@ -39,7 +39,9 @@ say() { echo "test-container: $*"; }
 
 # --- packages -----------------------------------------------------------------------------------
 missing=()
-for p in podman runc debootstrap; do
+# podman-compose, the CNI dnsname plugin (containers find each other by service name) and
+# catatonit (podman's pause image for pods) are for the deployment recipes (test-deploy.sh).
+for p in podman runc debootstrap podman-compose golang-github-containernetworking-plugin-dnsname catatonit; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then

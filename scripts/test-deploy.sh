@@ -10,7 +10,9 @@
 #      Reported: requests sent, OK, failed by status, the failed ones that were in flight on
 #      the killed replica when it died (from nginx's access log: upstream, start and end of
 #      every call), and the time from the restart until the replica answers SERVING again.
-# Usage: scripts/test-deploy.sh IMAGE CONTAINERS_CONF BIN_DIR DATASET [SECONDS]
+# Usage: scripts/test-deploy.sh IMAGE CONTAINERS_CONF BIN_DIR DATASET [SECONDS]; the Debian
+# packages it needs (podman-compose, the CNI dnsname plugin, catatonit) are installed by
+# test-container.sh with the others.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 IMAGE=$1 CONF=$2 BIN=$3 DS=$4 SECONDS_LOAD=${5:-60}
@@ -20,18 +22,6 @@ say() { echo "test-deploy: $*"; }
 pm() { $SUDO env CONTAINERS_CONF="$CONF" podman "$@"; }
 WORK=$(mktemp -d /tmp/scenepose_deploy_XXXXXX)
 PROJECT=scenepose
-
-missing=()
-# podman-compose; the CNI dnsname plugin, so that containers find each other by service name;
-# catatonit, from which podman builds the pause image of a pod (kube play).
-for p in podman-compose golang-github-containernetworking-plugin-dnsname catatonit; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  say "installing ${missing[*]}"
-  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
-  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
-fi
 
 compose() { (cd docker && $SUDO env CONTAINERS_CONF="$CONF" podman-compose -p "$PROJECT" -f compose.yaml "$@"); }
 cleanup() {
