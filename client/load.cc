@@ -11,7 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "error_details.h"
+#include "wire/error_details.h"
 
 namespace scenepose {
 

@@ -1,8 +1,12 @@
-# libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc is
-# the only place where the wire format meets these types).
+# libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc and
+# proto/wire/ are where the wire format meets these types).
 # PCL's heavy headers are confined to a few .cc files (normals, model_io, pcd_frame,
 # pcl_obj_rec_ransac, cshot); public headers use Eigen, absl and plain structs.
-add_library(scenepose_lib STATIC
+#
+# Two targets, so that what a client needs does not drag in the pipelines:
+# scenepose_base (core, io, geometry, render, eval) and scenepose_lib (everything above).
+# The include arrows between the folders are checked by tests/layers/check_layers.py.
+add_library(scenepose_base STATIC
   core/frame.cc
   core/geometry_types.cc
   core/guard.cc
@@ -21,6 +25,20 @@ add_library(scenepose_lib STATIC
   geometry/voxel_grid.cc
   render/rasterizer.cc
   render/virtual_scan.cc
+  eval/model_points.cc
+  eval/overlay.cc
+  eval/pose_metric.cc
+  eval/segmentation_score.cc
+)
+target_include_directories(scenepose_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(scenepose_base SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(scenepose_base PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(scenepose_base PRIVATE ${SCENEPOSE_WARNINGS})
+target_link_libraries(scenepose_base
+  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
+  PRIVATE ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json Threads::Threads)
+
+add_library(scenepose_lib STATIC
   synth/bop_writer.cc
   synth/clutter.cc
   synth/environments.cc
@@ -50,21 +68,24 @@ add_library(scenepose_lib STATIC
   pipeline/registration_strategy.cc
   pipeline/pipeline.cc
   pipeline/pipeline_request.cc
+  pipeline/stages.cc
+  pipeline/orr_stages.cc
+  pipeline/bundle_loader.cc
+  pipelines/baseline/baseline.cc
+  pipelines/midlevel/midlevel_pipeline.cc
+  pipelines/textured/textured_pipeline.cc
+  pipelines/registry.cc
   verification/verification_object.cc
   verification/hypothesis_evidence.cc
   verification/global_selection.cc
   verification/calibration.cc
   verification/pcl_verification.cc
   verification/verifier.cc
-  eval/evaluator.cc
-  eval/model_points.cc
-  eval/overlay.cc
-  eval/pose_metric.cc
-  eval/segmentation_score.cc
+  workflow/evaluator.cc
   model/model_bundle.cc
-  model/pipeline_settings.cc
-  model/calibration_trainer.cc
-  model/trainer.cc
+  model/verification_settings.cc
+  workflow/calibration_trainer.cc
+  workflow/trainer.cc
   registration/pcl_obj_rec_ransac.cc
 )
 target_include_directories(scenepose_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -72,7 +93,7 @@ target_include_directories(scenepose_lib SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${LI
 target_compile_definitions(scenepose_lib PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(scenepose_lib PRIVATE ${SCENEPOSE_WARNINGS})
 target_link_libraries(scenepose_lib
-  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
+  PUBLIC scenepose_base Eigen3::Eigen absl::status absl::statusor absl::strings
   # libsvm first: PCL's libpcl_ml carries its own copy of libsvm and exports the same C
   # symbols (svm_train, ...); linked after it, ours would silently run PCL's copy against
   # Debian's libsvm 3.24 header.

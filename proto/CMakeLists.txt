@@ -42,3 +42,10 @@ add_library(scenepose_proto STATIC ${GEN_SRCS})
 target_include_directories(scenepose_proto SYSTEM PUBLIC ${GEN_DIR})
 target_link_libraries(scenepose_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 add_custom_target(scenepose_proto_python ALL DEPENDS ${PY_OUTS})
+
+# scenepose_wire: frames and detections between the wire and lib types, and the rich error
+# details; shared by the server and the client (which links no pipeline and no server code).
+add_library(scenepose_wire STATIC wire/frame_codec.cc wire/error_details.cc)
+target_include_directories(scenepose_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(scenepose_wire PUBLIC scenepose_proto scenepose_base gRPC::grpc++)
+target_compile_options(scenepose_wire PRIVATE ${SCENEPOSE_WARNINGS})

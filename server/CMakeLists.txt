@@ -1,6 +1,6 @@
 # scenepose_convert: proto <-> lib (used by the server and the client).
-add_library(scenepose_convert STATIC convert.cc error_details.cc)
-target_link_libraries(scenepose_convert PUBLIC scenepose_lib scenepose_proto)
+add_library(scenepose_convert STATIC convert.cc)
+target_link_libraries(scenepose_convert PUBLIC scenepose_lib scenepose_wire scenepose_proto)
 target_include_directories(scenepose_convert PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(scenepose_convert PRIVATE ${SCENEPOSE_WARNINGS})
 

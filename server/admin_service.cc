@@ -4,7 +4,7 @@
 
 #include "convert.h"
 #include "core/guard.h"
-#include "error_details.h"
+#include "wire/error_details.h"
 
 namespace scenepose {
 

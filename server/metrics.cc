@@ -1,6 +1,6 @@
 #include "metrics.h"
 
-#include "error_details.h"
+#include "wire/error_details.h"
 
 #include <map>
 #include <mutex>

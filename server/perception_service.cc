@@ -9,7 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "convert.h"
-#include "error_details.h"
+#include "wire/error_details.h"
 #include "core/guard.h"
 #include "core/timing.h"
 
@@ -229,7 +229,7 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   options->threads = options_.threads_per_worker;
   options->scratch_budget_bytes = options_.request_memory_bytes;
   if (!options->support_workspace) options->support_workspace = options_.support_workspace;
-  if (options->verification.empty()) options->verification = options_.verification;
+  if (!options->verification) options->verification = options_.verification;
   // A cancelled or expired call stops at the next stage boundary and frees this worker.
   options->cancelled = [ctx, hook = options_.test_stage_hook, frame_id] {
     if (hook) hook(frame_id);
@@ -534,7 +534,7 @@ grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerC
     response->set_bundle_version(b.version());
     for (const auto& name : b.pipelines()) response->add_pipelines(name);
     response->set_default_pipeline(b.default_pipeline());
-    for (const auto& r : b.recognizers()) response->add_recognizers(r);
+    for (const auto& r : options_.recognizers) response->add_recognizers(r);
   }
   response->set_bundle_generation(bundle_generation());
   metrics_.Answered("GetServerInfo", grpc::StatusCode::OK);

@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
   std::string metrics_port_file;
   app.add_option("--metrics-port-file", metrics_port_file, "write the metrics port here once listening");
   app.add_flag("--enable-pcl", enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
-  std::string workspace = "none";
+  std::string workspace = "none", verification;
   SupportWorkspaceOptions support;
   app.add_option("--workspace", workspace,
                  "for requests that ask for none: none | support (keep only what stands on the dominant support plane: "
@@ -109,7 +109,7 @@ int main(int argc, char** argv) {
   app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")->capture_default_str();
   app.add_option("--support-max-height", support.max_height_m, "support workspace: highest point above the support, m")
       ->capture_default_str();
-  app.add_option("--verification", so.verification,
+  app.add_option("--verification", verification,
                  "for requests that name none: none | local | global | pcl-go | pcl-papazov (default: the bundle's)")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
@@ -119,6 +119,8 @@ int main(int argc, char** argv) {
                  "TOML / INI file of these flags (workers = 2, queue = 16, ...); the command line wins");
   app.allow_config_extras(false);  // a misspelt key in the file is an error, not ignored
   CLI11_PARSE(app, argc, argv);
+  if (!verification.empty()) so.verification = *ParseVerificationMode(verification);  // CLI11 checked the name
+  if (enable_pcl) so.recognizers.push_back("pcl");
   if (workspace == "support") {
     if (auto st = support.Validate(); !st.ok()) {
       std::fprintf(stderr, "scenepose-server: %s\n", std::string(st.message()).c_str());

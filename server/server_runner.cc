@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/status_macros.h"
+#include "pipeline/registry.h"
 
 namespace fs = std::filesystem;
 
@@ -101,9 +102,9 @@ absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::Reload(const
   std::lock_guard<std::mutex> lock(load_mu_);
   const std::string& from = dir.empty() ? models_dir_ : dir;
   if (from.empty()) return absl::FailedPreconditionError("no bundle folder to reload");
-  SP_ASSIGN_OR_RETURN(auto bundle, ModelBundle::Load(from, load_options_));
+  SP_ASSIGN_OR_RETURN(auto bundle, ::scenepose::LoadBundle(from, load_options_));
   spdlog::info("bundle {} version {}: {} objects, recognizers [{}], loaded in {:.0f} ms from {}", bundle->id(),
-               bundle->version(), bundle->objects().size(), fmt::join(bundle->recognizers(), ", "),
+               bundle->version(), bundle->objects().size(), load_options_.with_pcl_recognizer ? "orr, pcl" : "orr",
                bundle->load_ms(), from);
   std::vector<std::string> calibrated, raw;
   for (const auto& p : bundle->pipelines()) (bundle->calibration(p) != nullptr ? calibrated : raw).push_back(p);

@@ -9,7 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "geometry/voxel_grid.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "synth/bop_writer.h"
 #include "registration/model_library.h"
 #include "render/virtual_scan.h"

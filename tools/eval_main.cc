@@ -8,8 +8,9 @@
 
 #include <spdlog/spdlog.h>
 
-#include "eval/evaluator.h"
+#include "workflow/evaluator.h"
 #include "eval/overlay.h"
+#include "pipeline/registry.h"
 #include "verification/calibration.h"
 #include "io/image_io.h"
 #include "model/model_bundle.h"
@@ -112,6 +113,7 @@ int main(int argc, char** argv) {
   CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};
   std::string log_level = "info", dataset_dir, split, bundle_dir, json_path, csv_path, overlays;
   EvaluationOptions o;
+  std::string segmentation, registration, recognizer, verification;
   tools::AddLogFlag(app, &log_level);
   app.add_option("--dataset", dataset_dir, "BOP root (models/ + splits) or one split folder")->required();
   app.add_option("--split", split, "split of a BOP root (default: test, or the only one)");
@@ -119,19 +121,19 @@ int main(int argc, char** argv) {
   app.add_option("--pipeline", o.pipeline, "pipeline (default: the bundle's)");
   app.add_option("--segmentation-cache", o.segmentation_cache_dir,
                  "store / reuse predicted segmentations here (runs that change only seed or registration)");
-  app.add_option("--segmentation", o.segmentation,
+  app.add_option("--segmentation", segmentation,
                  "none | groundtruth | predicted (default: the pipeline's; baseline: none, midlevel: predicted)")
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
-  app.add_option("--registration", o.registration,
+  app.add_option("--registration", registration,
                  "B | GB | GO (baseline, midlevel), SORSAC | RANSAC (textured); default: the pipeline's "
                  "(baseline B, midlevel and textured: the bundle's, GO / SORSAC)")
       ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
   app.add_option("--region-dilation", o.region_dilation_px,
                  "grow predicted class regions by N px before registration (-1: the bundle's; 0: the paper)")
       ->capture_default_str();
-  app.add_option("--recognizer", o.recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
+  app.add_option("--recognizer", recognizer, "orr (ours, default) | pcl (PCL 1.13's port)")
       ->check(CLI::IsMember({"", "orr", "pcl"}));
-  app.add_option("--verification", o.verification,
+  app.add_option("--verification", verification,
                  "none (the recogniser's output, raw scores) | local | global (ours, default) | pcl-go | pcl-papazov")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
   std::string workspace = "none";
@@ -172,10 +174,32 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("eval", log_level);
   if (workspace == "support") o.support_workspace = support;
+  {  // The choices are parsed once, here (CLI11 has checked their spelling).
+    auto seg = ParseSegmentation(segmentation);
+    auto reg = ParseRegistration(registration);
+    auto rec = ParseRecognizer(recognizer);
+    for (const absl::Status& st : {seg.status(), reg.status(), rec.status()}) {
+      if (!st.ok()) {
+        spdlog::error("{}", st.ToString());
+        return 2;
+      }
+    }
+    o.segmentation = *seg;
+    o.registration = *reg;
+    o.recognizer = *rec;
+    if (!verification.empty()) {
+      auto v = ParseVerificationMode(verification);
+      if (!v.ok()) {
+        spdlog::error("{}", v.status().ToString());
+        return 2;
+      }
+      o.verification = *v;
+    }
+  }
 
   BundleLoadOptions lo;
-  lo.with_pcl_recognizer = o.recognizer == "pcl";
-  auto bundle = ModelBundle::Load(bundle_dir, lo);
+  lo.with_pcl_recognizer = o.recognizer == RecognizerChoice::kPcl;
+  auto bundle = LoadBundle(bundle_dir, lo);
   if (!bundle.ok()) {
     spdlog::error("{}", bundle.status().ToString());
     return 1;

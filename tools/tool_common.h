@@ -7,7 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "absl/status/statusor.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "synth/scene_generator.h"
 
 namespace scenepose::tools {

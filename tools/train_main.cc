@@ -2,10 +2,16 @@
 //   scenepose-train --pipeline baseline --objects DIR [--views DIR] --out DIR
 #include <spdlog/spdlog.h>
 
+#include <iterator>
+#include <map>
+
+#include <nlohmann/json.hpp>
+
 #include "absl/strings/str_split.h"
 
 #include "core/guard.h"
-#include "model/trainer.h"
+#include "pipeline/registry.h"
+#include "workflow/trainer.h"
 #include "tool_common.h"
 
 using namespace scenepose;
@@ -15,9 +21,7 @@ int main(int argc, char** argv) {
   std::string log_level = "info", normals = "scan";
   TrainOptions o;
   tools::AddLogFlag(app, &log_level);
-  app.add_option("--pipeline", o.pipeline, "pipeline to train")
-      ->check(CLI::IsMember({"baseline", "midlevel", "textured"}))
-      ->capture_default_str();
+  app.add_option("--pipeline", o.pipeline, "pipeline to train: " + RegisteredPipelineNames())->capture_default_str();
   app.add_option("--objects", o.objects_dir,
                  "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
                  "metres, or a BOP models/ folder (models_info.json: mm)")
@@ -30,45 +34,58 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   app.add_option("--threads", o.threads, "threads for descriptors and training")->check(CLI::PositiveNumber)->capture_default_str();
-  MidlevelOptions& mo = o.midlevel.segmentation;
-  std::string default_registration;
-  app.add_option("--default-registration", default_registration,
-                 "when a request names none: midlevel B | GB | GO (ISRR'15 Sec. 3.2; default GO), "
-                 "textured SORSAC | RANSAC (default SORSAC)")
-      ->check(CLI::IsMember({"B", "GB", "GO", "SORSAC", "RANSAC"}));
-  app.add_option("--voxel", mo.voxel_m, "midlevel: downsampling leaf, m (ISRR'15: 0.005)")->capture_default_str();
-  app.add_option("--normal-radius", mo.normal_radius_m, "midlevel: normal radius, m (ISRR'15: 0.03)")->capture_default_str();
-  app.add_option("--cshot-radius", mo.cshot_radius_m, "midlevel: CSHOT radius, m (ISRR'15: 0.03)")->capture_default_str();
-  app.add_option("--codewords", mo.codewords, "midlevel: codewords per CSHOT part (ISRR'15: 200)")->capture_default_str();
-  app.add_option("--codebook-samples", mo.codebook_samples, "midlevel: descriptors sampled per codebook")->capture_default_str();
-  app.add_option("--lab-levels", mo.lab_levels, "midlevel: LAB pooling levels (ISRR'15: 4 = 100 regions)")->capture_default_str();
-  app.add_option("--integral-scale", mo.integral_scale, "midlevel: integral images at 1/N of the frame (ISRR'15: 5)")
-      ->capture_default_str();
-  app.add_option("--window", mo.window_m, "midlevel: w_B = h_B of Eq. 6, m (ISRR'15: 0.03)")->capture_default_str();
-  app.add_option("--patches-per-view", mo.patches_per_view, "midlevel: random patches per view (ISRR'15: 30)")
-      ->capture_default_str();
-  app.add_option("--svm-c", mo.svm.c, "midlevel: linear SVM cost C")->capture_default_str();
-  app.add_option("--seed", mo.seed, "midlevel: seed of sampling and k-means")->capture_default_str();
-  TexturedOptions& to = o.textured.options;
-  app.add_option("--v-tau", to.plane.keep_above_m, "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)")
-      ->capture_default_str();
-  app.add_option("--sift-contrast", to.sift.contrast_threshold, "textured: SIFT contrast threshold (Lowe: 0.04)")->capture_default_str();
-  app.add_option("--ratio", to.match.ratio, "textured: ratio test, 1 = off (Lowe: 0.8)")->capture_default_str();
-  app.add_option("--kd-trees", to.match.kd_trees, "textured: FLANN kd-trees per object")->capture_default_str();
-  app.add_option("--checks", to.match.checks, "textured: FLANN leaves checked per query")->capture_default_str();
-  app.add_option("--bandwidth", to.mean_shift.bandwidth_m, "textured: mean-shift bandwidth, m")->capture_default_str();
-  app.add_option("--min-cluster", to.mean_shift.min_cluster_size, "textured: smallest cluster kept")->capture_default_str();
-  app.add_option("--epsilon", to.sorsac.epsilon_m, "textured: SORSAC consistency epsilon, m")->capture_default_str();
-  app.add_option("--tau", to.sorsac.tau, "textured: SORSAC acceptance fraction (ICARCV'14: 0.8)")->capture_default_str();
-  app.add_option("--d-tau", to.sorsac.d_tau_m, "textured: SORSAC gives up when the sample spans less, m")->capture_default_str();
-  app.add_option("--min-inliers", to.sorsac.min_inliers, "textured: inliers an accepted pose needs")->capture_default_str();
-  app.add_option("--ransac-iterations", to.sorsac.ransac_iterations, "textured: RANSAC baseline budget, 0 = SORSAC's")
-      ->capture_default_str();
+  // Settings of one pipeline go in as JSON over its defaults: `--set NAME.KEY.KEY=VALUE`
+  // (repeatable) for any of them, and the flags below as short names of the papers' ones.
+  std::vector<std::string> sets;
+  app.add_option("--set", sets,
+                 "a pipeline setting over its default, PIPELINE.KEY[.KEY...]=JSON-VALUE (repeatable), e.g. "
+                 "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
+  struct Alias {
+    const char* flag;
+    const char* pipeline;  // nullptr: the trained pipeline's
+    const char* path;
+    const char* help;
+  };
+  static const Alias kAliases[] = {
+      {"--default-registration", nullptr, "default_registration",
+       "when a request names none: midlevel B | GB | GO (ISRR'15 Sec. 3.2; default GO), textured SORSAC | RANSAC "
+       "(default SORSAC)"},
+      {"--voxel", "midlevel", "segmentation.voxel_m", "midlevel: downsampling leaf, m (ISRR'15: 0.005)"},
+      {"--normal-radius", "midlevel", "segmentation.normal_radius_m", "midlevel: normal radius, m (ISRR'15: 0.03)"},
+      {"--cshot-radius", "midlevel", "segmentation.cshot_radius_m", "midlevel: CSHOT radius, m (ISRR'15: 0.03)"},
+      {"--codewords", "midlevel", "segmentation.codewords", "midlevel: codewords per CSHOT part (ISRR'15: 200)"},
+      {"--codebook-samples", "midlevel", "segmentation.codebook_samples", "midlevel: descriptors sampled per codebook"},
+      {"--lab-levels", "midlevel", "segmentation.lab_levels", "midlevel: LAB pooling levels (ISRR'15: 4 = 100 regions)"},
+      {"--integral-scale", "midlevel", "segmentation.integral_scale", "midlevel: integral images at 1/N of the frame (ISRR'15: 5)"},
+      {"--window", "midlevel", "segmentation.window_m", "midlevel: w_B = h_B of Eq. 6, m (ISRR'15: 0.03)"},
+      {"--patches-per-view", "midlevel", "segmentation.patches_per_view", "midlevel: random patches per view (ISRR'15: 30)"},
+      {"--svm-c", "midlevel", "segmentation.svm.c", "midlevel: linear SVM cost C"},
+      {"--seed", "midlevel", "segmentation.seed", "midlevel: seed of sampling and k-means"},
+      {"--v-tau", "textured", "options.plane.keep_above_m",
+       "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},
+      {"--sift-contrast", "textured", "options.sift.contrast_threshold", "textured: SIFT contrast threshold (Lowe: 0.04)"},
+      {"--ratio", "textured", "options.match.ratio", "textured: ratio test, 1 = off (Lowe: 0.8)"},
+      {"--kd-trees", "textured", "options.match.kd_trees", "textured: FLANN kd-trees per object"},
+      {"--checks", "textured", "options.match.checks", "textured: FLANN leaves checked per query"},
+      {"--bandwidth", "textured", "options.mean_shift.bandwidth_m", "textured: mean-shift bandwidth, m"},
+      {"--min-cluster", "textured", "options.mean_shift.min_cluster_size", "textured: smallest cluster kept"},
+      {"--epsilon", "textured", "options.sorsac.epsilon_m", "textured: SORSAC consistency epsilon, m"},
+      {"--tau", "textured", "options.sorsac.tau", "textured: SORSAC acceptance fraction (ICARCV'14: 0.8)"},
+      {"--d-tau", "textured", "options.sorsac.d_tau_m", "textured: SORSAC gives up when the sample spans less, m"},
+      {"--min-inliers", "textured", "options.sorsac.min_inliers", "textured: inliers an accepted pose needs"},
+      {"--ransac-iterations", "textured", "options.sorsac.ransac_iterations", "textured: RANSAC baseline budget, 0 = SORSAC's"},
+      {"--overlap-fraction", "textured", "options.combine.overlap_fraction",
+       "textured: overlap that suppresses the weaker hypothesis"},
+      {"--pair-width-fraction", "baseline", "model_library.pair_width_fraction",
+       "ObjRecRANSAC pair width / object diameter (ISRR'15: 0.6)"},
+      {"--max-pair-width", "baseline", "model_library.max_pair_width_m",
+       "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand tools)"},
+  };
+  std::vector<std::string> alias_values(std::size(kAliases));
+  for (size_t i = 0; i < std::size(kAliases); ++i) app.add_option(kAliases[i].flag, alias_values[i], kAliases[i].help);
   bool ransac_full_budget = false;
   app.add_flag("--ransac-full-budget", ransac_full_budget,
                "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
-  app.add_option("--overlap-fraction", to.combine.overlap_fraction, "textured: overlap that suppresses the weaker hypothesis")
-      ->capture_default_str();
   app.add_option("--out", o.out_dir, "bundle folder to write")->required();
   app.add_option("--bundle-id", o.bundle_id, "bundle id (default: the folder name)");
   app.add_option("--version", o.version, "bundle version (default: UTC timestamp)");
@@ -76,12 +93,6 @@ int main(int argc, char** argv) {
                  "orientation of point-model normals: scan (virtual views, closed models) | "
                  "sensor (towards the PCD VIEWPOINT, partial scans cut from a frame)")
       ->check(CLI::IsMember({"scan", "sensor"}))
-      ->capture_default_str();
-  app.add_option("--pair-width-fraction", o.settings.library.pair_width_fraction,
-                 "ObjRecRANSAC pair width / object diameter (ISRR'15: 0.6)")
-      ->capture_default_str();
-  app.add_option("--max-pair-width", o.settings.library.max_pair_width_m,
-                 "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand tools)")
       ->capture_default_str();
   app.add_flag("--allow-partial-views", o.allow_partial_views,
                "textured: accept turntable views rendered without --all-orientations");
@@ -104,15 +115,31 @@ int main(int argc, char** argv) {
   o.calibrate = !no_calibration;
   o.calibration.presets.clear();
   for (const auto& p : absl::StrSplit(presets, ',')) o.calibration.presets.emplace_back(p);
-  if (!default_registration.empty()) {
-    const bool textured_name = default_registration == "SORSAC" || default_registration == "RANSAC";
-    if (o.pipeline == "baseline" || (o.pipeline == "textured") != textured_name) {
-      spdlog::error("--default-registration {} does not apply to pipeline {}", default_registration, o.pipeline);
+  // Every setting given becomes a JSON patch of its pipeline's settings.
+  std::map<std::string, nlohmann::json> patches;
+  auto put = [&](const std::string& pipeline, const std::string& path, const std::string& text) -> bool {
+    nlohmann::json value = nlohmann::json::parse(text, nullptr, false);
+    if (value.is_discarded()) value = text;  // a bare word: a string setting
+    nlohmann::json* at = &patches[pipeline];
+    for (const auto& key : absl::StrSplit(path, '.')) at = &(*at)[std::string(key)];
+    *at = value;
+    return true;
+  };
+  for (size_t i = 0; i < std::size(kAliases); ++i) {
+    if (app.count(kAliases[i].flag) == 0) continue;
+    put(kAliases[i].pipeline ? kAliases[i].pipeline : o.pipeline, kAliases[i].path, alias_values[i]);
+  }
+  if (ransac_full_budget) put("textured", "options.sorsac.ransac_stop_at_tau", "false");
+  for (const std::string& s : sets) {
+    const size_t eq = s.find('='), dot = s.find('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
+      spdlog::error("--set {}: expected PIPELINE.KEY[.KEY...]=VALUE", s);
       return 2;
     }
-    (o.pipeline == "textured" ? o.textured.default_registration : o.midlevel.default_registration) = default_registration;
+    put(s.substr(0, dot), s.substr(dot + 1, eq - dot - 1), s.substr(eq + 1));
   }
-  to.sorsac.ransac_stop_at_tau = !ransac_full_budget;
+  if (o.pipeline != "baseline") o.also = {"baseline"};  // every bundle can also run the baseline
+  for (const auto& [pipeline, patch] : patches) o.settings[pipeline] = patch.dump();
   o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
   if (!o.views_dir.empty() && o.pipeline == "baseline") spdlog::info("--views is not used by the baseline pipeline");
   o.progress = [](const std::string& line) { spdlog::info("{}", line); };

@@ -13,8 +13,6 @@
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "io/model_io.h"
-#include "registration/obj_rec_ransac.h"
-#include "registration/pcl_obj_rec_ransac.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -77,6 +75,7 @@ absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size
 }  // namespace
 
 absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::string& dir_str,
+                                                                     const PipelineLoader& loader,
                                                                      const BundleLoadOptions& lo) {
   const SteadyTime t0 = Now();
   const fs::path dir(dir_str);
@@ -96,7 +95,7 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
     }
     bundle->id_ = m.at("bundle_id").get<std::string>();
     bundle->version_ = m.at("version").get<std::string>();
-    bundle->default_pipeline_ = m.value("default_pipeline", std::string("baseline"));
+    bundle->default_pipeline_ = m.value("default_pipeline", std::string());
     if (!m.contains("objects") || !m["objects"].is_array() || m["objects"].empty()) {
       return absl::InvalidArgumentError(manifest_path.string() + ": needs a non-empty 'objects' list");
     }
@@ -111,87 +110,36 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
     }
     bundle->objects_.push_back(std::move(o));
   }
-  if (m.contains("pipelines") && m["pipelines"].contains("baseline")) {
-    auto s = SettingsFromJson(m["pipelines"]["baseline"].dump());
-    if (!s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.baseline: ",
-                                                     s.status().message()));
+  const json pipelines = m.contains("pipelines") ? m["pipelines"] : json::object();
+  if (!pipelines.is_object()) return absl::InvalidArgumentError(manifest_path.string() + ": 'pipelines' must be an object");
+  {
+    auto loaded = loader(pipelines, *bundle, lo);
+    if (!loaded.ok()) {
+      return absl::Status(loaded.status().code(), absl::StrCat("bundle ", dir_str, ": ", loaded.status().message()));
     }
-    bundle->baseline_ = *s;
-  }
-  if (m.contains("pipelines") && m["pipelines"].contains("midlevel")) {
-    json settings = m["pipelines"]["midlevel"];
-    if (settings.is_object()) settings.erase("training");  // a record of the training run
-    auto s = MidlevelSettingsFromJson(settings.dump());
-    if (!s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.midlevel: ",
-                                                     s.status().message()));
-    }
-    bundle->midlevel_settings_ = *s;
-    MidlevelModel model;
-    model.options = s->segmentation;
-    auto refuse = [&](const absl::Status& st) {
-      return absl::Status(st.code(), absl::StrCat("bundle ", dir_str, ", midlevel pipeline: ", st.message()));
-    };
-    auto color = Codebook::Load((dir / s->color_codebook).string(), CshotDescriptors::kColorDim);
-    if (!color.ok()) return refuse(color.status());
-    auto shape = Codebook::Load((dir / s->shape_codebook).string(), CshotDescriptors::kShapeDim);
-    if (!shape.ok()) return refuse(shape.status());
-    model.color = std::move(*color);
-    model.shape = std::move(*shape);
-    auto svm = LinearClassifier::Load((dir / s->svm).string(), model.feature_dim());
-    if (!svm.ok()) return refuse(svm.status());
-    model.svm = std::move(*svm);
-    if (auto st = model.Validate(); !st.ok()) return refuse(st);
-    for (int c : model.svm.classes()) {
-      if (c != 0 && bundle->Find(c) == nullptr) {
-        return refuse(absl::InvalidArgumentError(absl::StrCat(s->svm, " has class ", c, ", which is not an object of the bundle")));
-      }
-    }
-    bundle->midlevel_ = std::move(model);
-  }
-  if (m.contains("pipelines") && m["pipelines"].contains("textured")) {
-    json settings = m["pipelines"]["textured"];
-    if (settings.is_object()) settings.erase("training");  // a record of the training run
-    auto s = TexturedSettingsFromJson(settings.dump());
-    if (!s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": pipelines.textured: ", s.status().message()));
-    }
-    bundle->textured_settings_ = *s;
-    auto refuse = [&](const absl::Status& st) {
-      return absl::Status(st.code(), absl::StrCat("bundle ", dir_str, ", textured pipeline: ", st.message()));
-    };
-    auto model = TexturedModel::Load((dir / s->features).string(), s->options.match);
-    if (!model.ok()) return refuse(model.status());
-    for (const auto& o : model->objects()) {
-      if (bundle->Find(o.id) == nullptr) {
-        return refuse(absl::InvalidArgumentError(absl::StrCat(s->features, " has object ", o.id, ", which is not an object of the bundle")));
-      }
-    }
-    bundle->textured_ = std::move(*model);
+    bundle->pipelines_ = std::move(*loaded);
   }
   const auto names = bundle->pipelines();
+  if (names.empty()) return absl::InvalidArgumentError(manifest_path.string() + ": holds no pipeline");
+  if (bundle->default_pipeline_.empty()) bundle->default_pipeline_ = names.front();  // a manifest without one
   if (std::find(names.begin(), names.end(), bundle->default_pipeline_) == names.end()) {
     return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" + bundle->default_pipeline_ +
                                       "' is not in this bundle (" + absl::StrJoin(names, ", ") + ")");
   }
-  SP_RETURN_IF_ERROR(LoadVerification(m, manifest_path.string(), names, bundle.get()));
-  std::vector<ModelInput> inputs;
-  for (const auto& o : bundle->objects_) inputs.push_back({o.id, o.name, o.surface, o.diameter_m});
-  SP_ASSIGN_OR_RETURN(bundle->library_, ModelLibrary::Build(inputs, bundle->baseline_.library));
-  bundle->orr_ = std::make_unique<ObjRecRansac>(bundle->library_, bundle->baseline_.orr);
-  if (lo.with_pcl_recognizer) {
-    SP_ASSIGN_OR_RETURN(bundle->pcl_, PclObjRecRansac::Create(inputs, bundle->baseline_.pcl));
-  }
+  SP_RETURN_IF_ERROR(bundle->LoadVerification(m, manifest_path.string()));
   bundle->load_ms_ = MsSince(t0);
   return std::shared_ptr<const ModelBundle>(bundle);
 }
 
 std::vector<std::string> ModelBundle::pipelines() const {
-  std::vector<std::string> p{"baseline"};
-  if (midlevel_) p.push_back("midlevel");
-  if (textured_) p.push_back("textured");
+  std::vector<std::string> p;
+  for (const auto& [name, unused] : pipelines_) p.push_back(name);
   return p;
+}
+
+const PipelineArtefacts* ModelBundle::artefacts(const std::string& name) const {
+  auto it = pipelines_.find(name);
+  return it == pipelines_.end() ? nullptr : it->second.get();
 }
 
 const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline) const {
@@ -199,8 +147,9 @@ const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline) co
   return it == calibrations_.end() ? nullptr : &it->second;
 }
 
-absl::Status ModelBundle::LoadVerification(const json& m, const std::string& where, const std::vector<std::string>& pipelines,
-                                           ModelBundle* b) {
+absl::Status ModelBundle::LoadVerification(const json& m, const std::string& where) {
+  ModelBundle* b = this;
+  const std::vector<std::string> pipelines = b->pipelines();
   if (m.contains("verification")) {
     json settings = m["verification"];
     json calibration = json::object();
@@ -236,18 +185,6 @@ const BundleObject* ModelBundle::Find(int id) const {
   for (const auto& o : objects_)
     if (o.id == id) return &o;
   return nullptr;
-}
-
-const Recognizer* ModelBundle::recognizer(const std::string& name) const {
-  if (name.empty() || name == "orr") return orr_.get();
-  if (name == "pcl") return pcl_.get();
-  return nullptr;
-}
-
-std::vector<std::string> ModelBundle::recognizers() const {
-  std::vector<std::string> r{"orr"};
-  if (pcl_) r.push_back("pcl");
-  return r;
 }
 
 }  // namespace scenepose

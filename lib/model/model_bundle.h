@@ -7,20 +7,17 @@
 //     "objects": [ { "id": 1, "name": "link", "model": "meshes/obj_000001.ply",
 //                    "surface": "surface/obj_000001.pcd", "surface_points": 5321,
 //                    "diameter_m": 0.2497, "symmetric": false } ],
-//     "pipelines": { "baseline": { ...settings... },
-//                    "midlevel": { "segmentation": {...}, "default_registration": "GO",
-//                                  "color_codebook": "midlevel/codebook_color.bin",
-//                                  "shape_codebook": "midlevel/codebook_shape.bin",
-//                                  "svm": "midlevel/svm.bin" },
-//                    "textured": { "default_registration": "SORSAC",
-//                                  "features": "textured/features.bin", "options": {...} } },
+//     "pipelines": { "NAME": { ...that pipeline's settings and artefact file names... }, ... },
 //     "verification": { "default_mode": "global", ...options...,
-//                       "calibration": { "baseline": {...ScoreCalibration...}, ... },
+//                       "calibration": { "NAME": {...ScoreCalibration...}, ... },
 //                       "validation": {...a record of the calibration run...} } }
 //
-// "default_pipeline" may name "midlevel" / "textured" only when its artefacts are present.
+// The bundle knows no pipeline by name: each entry of "pipelines" is parsed and loaded by the
+// pipeline registered under that name (pipeline/registry.h: LoadBundle), which hands back its
+// loaded artefacts; the bundle keeps them in a map by name.
 #pragma once
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -31,9 +28,9 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
-#include "model/pipeline_settings.h"
-#include "registration/model_library.h"
-#include "registration/recognizer.h"
+#include "model/verification_settings.h"
+#include "verification/calibration.h"
+#include "verification/verification_object.h"
 
 namespace scenepose {
 
@@ -55,11 +52,24 @@ struct BundleLoadOptions {
   bool with_pcl_recognizer = false;
 };
 
+/// What a pipeline loaded from the bundle (its settings and trained models); each pipeline
+/// derives its own. Immutable once loaded and shared by every worker.
+class PipelineArtefacts {
+ public:
+  virtual ~PipelineArtefacts() = default;
+};
+
+class ModelBundle;
+/// Loads the manifest's "pipelines" object (name -> settings) for `bundle` (objects loaded,
+/// no pipelines yet): the registry's loader (pipeline/registry.h) or a test's.
+using PipelineLoader = std::function<absl::StatusOr<std::map<std::string, std::shared_ptr<const PipelineArtefacts>>>(
+    const nlohmann::json& pipelines, const ModelBundle& bundle, const BundleLoadOptions& options)>;
+
 class ModelBundle {
  public:
-  /// Loads and validates `dir`/manifest.json. INVALID_ARGUMENT / NOT_FOUND name the file
-  /// (and field) that is missing or inconsistent.
-  static absl::StatusOr<std::shared_ptr<const ModelBundle>> Load(const std::string& dir,
+  /// Loads and validates `dir`/manifest.json; `loader` loads its pipelines. INVALID_ARGUMENT /
+  /// NOT_FOUND name the file (and field) that is missing or inconsistent.
+  static absl::StatusOr<std::shared_ptr<const ModelBundle>> Load(const std::string& dir, const PipelineLoader& loader,
                                                                  const BundleLoadOptions& o = {});
 
   const std::string& id() const { return id_; }
@@ -68,42 +78,27 @@ class ModelBundle {
   const std::vector<BundleObject>& objects() const { return objects_; }
   const BundleObject* Find(int id) const;
   const std::string& default_pipeline() const { return default_pipeline_; }
-  /// "baseline" always; "midlevel" / "textured" when the bundle holds their trained artefacts.
+  /// The names of the pipelines this bundle holds, sorted.
   std::vector<std::string> pipelines() const;
-  const BaselineSettings& baseline() const { return baseline_; }
-  /// nullptr when the bundle was not trained for the midlevel pipeline.
-  const MidlevelModel* midlevel() const { return midlevel_ ? &*midlevel_ : nullptr; }
-  const MidlevelSettings& midlevel_settings() const { return midlevel_settings_; }
-  /// nullptr when the bundle was not trained for the textured pipeline.
-  const TexturedModel* textured() const { return textured_ ? &*textured_ : nullptr; }
-  const TexturedSettings& textured_settings() const { return textured_settings_; }
+  /// The loaded artefacts of pipeline `name`, or nullptr when the bundle has none.
+  const PipelineArtefacts* artefacts(const std::string& name) const;
   const VerificationSettings& verification() const { return verification_; }
   /// The verifier's view of every object, by id.
   const std::map<int, const VerificationObject*>& verification_objects() const { return verification_index_; }
   /// The score calibration of `pipeline`, or nullptr when the bundle has none for it (scores
   /// then stay raw).
   const ScoreCalibration* calibration(const std::string& pipeline) const;
-  /// "orr" (always) or "pcl" (when loaded with it); nullptr when absent.
-  const Recognizer* recognizer(const std::string& name) const;
-  std::vector<std::string> recognizers() const;
   double load_ms() const { return load_ms_; }
 
  private:
-  static absl::Status LoadVerification(const nlohmann::json& manifest, const std::string& where,
-                                       const std::vector<std::string>& pipelines, ModelBundle* bundle);
+  absl::Status LoadVerification(const nlohmann::json& manifest, const std::string& where);
   std::string id_, version_, dir_, default_pipeline_;
   std::vector<BundleObject> objects_;
-  BaselineSettings baseline_;
-  MidlevelSettings midlevel_settings_;
-  std::optional<MidlevelModel> midlevel_;
-  TexturedSettings textured_settings_;
-  std::optional<TexturedModel> textured_;
+  std::map<std::string, std::shared_ptr<const PipelineArtefacts>> pipelines_;
   VerificationSettings verification_;
   std::vector<VerificationObject> verification_objects_;
   std::map<int, const VerificationObject*> verification_index_;
   std::map<std::string, ScoreCalibration> calibrations_;
-  std::shared_ptr<const ModelLibrary> library_;
-  std::unique_ptr<Recognizer> orr_, pcl_;
   double load_ms_ = 0.0;
 };
 

@@ -1,9 +1,10 @@
-// Pipeline = preprocess -> segment -> register, built from a ModelBundle (the `textured`
-// pipeline has its own stages, lib/textured: SIFT -> matching -> mean shift -> SORSAC). The `baseline`
-// pipeline (ISRR'15 Table 1 NS+B) has no segmenter: registration runs over the points left
-// after support-plane removal, or per class region of a ground-truth label image (GS rows),
-// with strategy B, GB or GO. Run() is const and thread-safe; per-call scratch lives on the
-// caller's stack.
+// The pipeline interface. A pipeline is one unit (lib/pipelines/NAME/): a PipelineKind,
+// registered by name (pipeline/registry.h), that parses, validates and writes its settings
+// (the manifest's "pipelines"."NAME" object), trains its artefacts into a bundle and loads
+// them back as a LoadedPipeline, whose Run(frame, request) gives a PipelineResult. `Pipeline`
+// is the entry point of every caller: it checks what every pipeline shares (object ids, the
+// request's own bounds) and dispatches by name to the bundle's loaded pipeline. Run() is const
+// and thread-safe; per-call scratch lives on the caller's stack.
 #pragma once
 
 #include <functional>
@@ -16,33 +17,61 @@
 #include "absl/status/statusor.h"
 #include "core/detection.h"
 #include "core/frame.h"
+#include "core/image.h"
 #include "geometry/support_workspace.h"
 #include "model/model_bundle.h"
+#include "registration/recognizer.h"
+#include "verification/verifier.h"
 
 namespace scenepose {
 
+/// Which segmentation a request runs (parsed once at the boundary: the wire, the tools).
+enum class SegmentationChoice {
+  kDefault,      ///< the pipeline's own default
+  kNone,         ///< registration over the whole prepared scene (NS rows)
+  kGroundTruth,  ///< per class region of the request's ground-truth labels (GS rows)
+  kPredicted,    ///< per class region of the pipeline's own segmentation (S rows)
+};
+/// "" = kDefault, "none", "groundtruth", "predicted"; INVALID_ARGUMENT otherwise.
+absl::StatusOr<SegmentationChoice> ParseSegmentation(const std::string& name);
+std::string SegmentationName(SegmentationChoice s);  ///< "" for kDefault
+
+/// Which registration a request runs: ObjRecRANSAC strategies (ISRR'15 Sec. 3.2) for the
+/// ObjRecRANSAC pipelines, pose samplers (ICARCV'14) for textured.
+enum class RegistrationChoice { kDefault, kB, kGB, kGO, kSorsac, kRansac };
+/// "" = kDefault, "B", "GB", "GO", "SORSAC", "RANSAC" (case-sensitive, as in the papers'
+/// tables); INVALID_ARGUMENT otherwise.
+absl::StatusOr<RegistrationChoice> ParseRegistration(const std::string& name);
+std::string RegistrationName(RegistrationChoice r);  ///< "" for kDefault
+
+/// Which recogniser runs ObjRecRANSAC: ours or PCL 1.13's port (loaded on request).
+enum class RecognizerChoice { kOrr, kPcl };
+/// "" or "orr", "pcl"; INVALID_ARGUMENT otherwise.
+absl::StatusOr<RecognizerChoice> ParseRecognizer(const std::string& name);
+std::string RecognizerName(RecognizerChoice r);
+
 struct PipelineRequest {
   std::string pipeline;          ///< "" = the bundle's default
-  std::string recognizer;        ///< "" or "orr" (ours), "pcl" (comparison backend)
-  /// "" = the pipeline's default (baseline: "none", midlevel: "predicted"); "groundtruth" runs
+  RecognizerChoice recognizer = RecognizerChoice::kOrr;
+  /// kDefault = the pipeline's default (baseline: none, midlevel: predicted); kGroundTruth runs
   /// registration per class region of `ground_truth_labels` (the papers' GS rows);
-  /// "predicted" per class region of the pipeline's own segmentation (S rows).
-  std::string segmentation;
+  /// kPredicted per class region of the pipeline's own segmentation (S rows).
+  SegmentationChoice segmentation = SegmentationChoice::kDefault;
   const LabelImage* ground_truth_labels = nullptr;  ///< object id per pixel, for "groundtruth"
   /// For "predicted": a segmentation this pipeline computed earlier for this very frame, used
   /// instead of segmenting again (evaluation trials that change only seed or strategy).
   const LabelImage* precomputed_labels = nullptr;
-  /// "" = the pipeline's default (baseline: "B", midlevel: the bundle's, "GO" unless trained
-  /// otherwise; textured: the bundle's, "SORSAC"); "B", "GB", "GO" (ObjRecRANSAC pipelines),
-  /// "SORSAC", "RANSAC" (textured).
-  std::string registration;
+  /// kDefault = the pipeline's default (baseline: B, midlevel: the bundle's, GO unless trained
+  /// otherwise; textured: the bundle's, SORSAC); B, GB, GO (ObjRecRANSAC pipelines), SORSAC,
+  /// RANSAC (textured).
+  RegistrationChoice registration = RegistrationChoice::kDefault;
   /// Growth of predicted class regions before registration, pixels: -1 = the bundle's
   /// setting (midlevel region_dilation_px), 0 = none (the paper), > 0 = this many.
   int region_dilation_px = -1;
-  /// Hypothesis verification (verification/verifier.h): "" = the bundle's default ("global"),
-  /// "none" (the recogniser's own output, raw scores: the papers' pipelines as published),
-  /// "local", "global", "pcl-go", "pcl-papazov".
-  std::string verification;
+  /// Hypothesis verification (verification/verifier.h): unset = the bundle's default
+  /// (global); none (the recogniser's own output, raw scores: the papers' pipelines as
+  /// published), local, global, pcl-go, pcl-papazov.
+  std::optional<VerificationMode> verification;
   /// Also return every candidate before verification (PipelineResult::candidates).
   bool keep_candidates = false;
   std::vector<int> object_ids;   ///< empty = all objects; duplicates run once
@@ -103,6 +132,18 @@ struct PipelineResult {
   size_t integral_image_bytes = 0;
 };
 
+/// A pipeline as loaded from a bundle: its settings and trained models (immutable) and how
+/// it runs a frame.
+class LoadedPipeline : public PipelineArtefacts {
+ public:
+  /// `request` has passed Pipeline::Run's shared checks (valid, known and distinct object
+  /// ids). INVALID_ARGUMENT for choices this pipeline does not offer.
+  virtual absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+                                             const PipelineRequest& request) const = 0;
+  /// What SegmentationChoice::kDefault means for this pipeline (kNone or kPredicted).
+  virtual SegmentationChoice default_segmentation() const { return SegmentationChoice::kNone; }
+};
+
 class Pipeline {
  public:
   explicit Pipeline(std::shared_ptr<const ModelBundle> bundle) : bundle_(std::move(bundle)) {}
@@ -113,27 +154,13 @@ class Pipeline {
   absl::StatusOr<PipelineResult> Run(const Frame& frame, const PipelineRequest& request) const;
 
   const ModelBundle& bundle() const { return *bundle_; }
+  /// The bundle's pipeline `name` ("" = its default), or nullptr.
+  const LoadedPipeline* Find(const std::string& name) const;
 
   static constexpr uint64_t kDefaultSeed = 0x5ce9e05eull;
-  /// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its
-  /// per-pixel arrays (depth copy, organised cloud, workspace and plane candidates, the
-  /// foreground cloud and the voxel grid's keys), used for the scratch budget. Measured: a
-  /// 1920 x 1080 baseline request raises the server's peak RSS by about 190 MB (92 B / px).
-  static constexpr size_t kPreprocessBytesPerPixel = 96;
-  /// Working memory of the textured pipeline per pixel (grey image, SIFT's Gaussian and DoG
-  /// pyramids of floats, the support plane's cloud), bytes. Measured: about 520 MB for a
-  /// 1920 x 1080 frame (250 B / px).
-  static constexpr size_t kTexturedBytesPerPixel = 256;
 
  private:
   std::shared_ptr<const ModelBundle> bundle_;
 };
-
-/// Pixels where a detection's model, rendered at its pose, lies within `tolerance_m` of the
-/// measured depth get the detection's object id (higher-scored detections first).
-absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,
-                                                const std::vector<Detection>& detections,
-                                                const Intrinsics& k, const DepthImage& depth,
-                                                double tolerance_m);
 
 }  // namespace scenepose

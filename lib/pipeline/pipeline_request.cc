@@ -7,6 +7,55 @@
 
 namespace scenepose {
 
+absl::StatusOr<SegmentationChoice> ParseSegmentation(const std::string& name) {
+  if (name.empty()) return SegmentationChoice::kDefault;
+  if (name == "none") return SegmentationChoice::kNone;
+  if (name == "groundtruth") return SegmentationChoice::kGroundTruth;
+  if (name == "predicted") return SegmentationChoice::kPredicted;
+  return absl::InvalidArgumentError("unknown segmentation '" + name + "'; expected none, groundtruth or predicted");
+}
+
+std::string SegmentationName(SegmentationChoice s) {
+  switch (s) {
+    case SegmentationChoice::kNone: return "none";
+    case SegmentationChoice::kGroundTruth: return "groundtruth";
+    case SegmentationChoice::kPredicted: return "predicted";
+    case SegmentationChoice::kDefault: break;
+  }
+  return "";
+}
+
+absl::StatusOr<RegistrationChoice> ParseRegistration(const std::string& name) {
+  if (name.empty()) return RegistrationChoice::kDefault;
+  if (name == "B") return RegistrationChoice::kB;
+  if (name == "GB") return RegistrationChoice::kGB;
+  if (name == "GO") return RegistrationChoice::kGO;
+  if (name == "SORSAC") return RegistrationChoice::kSorsac;
+  if (name == "RANSAC") return RegistrationChoice::kRansac;
+  return absl::InvalidArgumentError("unknown registration '" + name +
+                                    "'; expected B, GB or GO (ObjRecRANSAC pipelines), SORSAC or RANSAC (textured)");
+}
+
+std::string RegistrationName(RegistrationChoice r) {
+  switch (r) {
+    case RegistrationChoice::kB: return "B";
+    case RegistrationChoice::kGB: return "GB";
+    case RegistrationChoice::kGO: return "GO";
+    case RegistrationChoice::kSorsac: return "SORSAC";
+    case RegistrationChoice::kRansac: return "RANSAC";
+    case RegistrationChoice::kDefault: break;
+  }
+  return "";
+}
+
+absl::StatusOr<RecognizerChoice> ParseRecognizer(const std::string& name) {
+  if (name.empty() || name == "orr") return RecognizerChoice::kOrr;
+  if (name == "pcl") return RecognizerChoice::kPcl;
+  return absl::InvalidArgumentError("unknown recognizer '" + name + "'; expected orr (ours) or pcl (PCL 1.13's port)");
+}
+
+std::string RecognizerName(RecognizerChoice r) { return r == RecognizerChoice::kPcl ? "pcl" : "orr"; }
+
 absl::Status PipelineRequest::Validate() const {
   if (!(score_threshold >= 0.0 && score_threshold <= 1.0)) {
     return absl::InvalidArgumentError(absl::StrCat("score_threshold ", score_threshold, "; expected [0, 1]"));
@@ -17,11 +66,6 @@ absl::Status PipelineRequest::Validate() const {
   }
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   if (region_dilation_px < -1 || region_dilation_px > 200) return absl::InvalidArgumentError("region_dilation_px must be -1 (bundle default) or in [0, 200]");
-  if (!verification.empty() && verification != "none" && verification != "local" && verification != "global" &&
-      verification != "pcl-go" && verification != "pcl-papazov") {
-    return absl::InvalidArgumentError("unknown verification '" + verification +
-                                      "'; expected none, local, global, pcl-go or pcl-papazov");
-  }
   if (support_workspace) {
     if (!std::isfinite(support_workspace->margin_m) || !std::isfinite(support_workspace->max_height_m)) {
       return absl::InvalidArgumentError("support workspace: margin_m and max_height_m must be finite");

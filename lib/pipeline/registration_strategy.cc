@@ -5,7 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "model/model_bundle.h"
-#include "pipeline/pipeline.h"
+#include "pipeline/stages.h"
 
 namespace scenepose {
 

@@ -12,7 +12,7 @@
 
 namespace scenepose {
 
-class ModelBundle;  // model/model_bundle.h includes this header's options
+class ModelBundle;
 
 enum class RegistrationStrategy { kBatch, kGreedyBatch, kGreedyOne };
 /// "B", "GB" or "GO" (case-sensitive, as in the paper's tables).

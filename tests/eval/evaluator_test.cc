@@ -1,5 +1,6 @@
 #include <cmath>
-#include "eval/evaluator.h"
+#include "pipeline/registry.h"
+#include "workflow/evaluator.h"
 
 #include <filesystem>
 
@@ -86,7 +87,7 @@ TEST_F(EvaluatorTest, GroundTruthPosesScoreCorrectAndMovedOnesDoNot) {
 }
 
 TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
-  auto bundle = ModelBundle::Load(*bundle_);
+  auto bundle = LoadBundle(*bundle_);
   ASSERT_TRUE(bundle.ok());
   auto ds = BopDataset::Open((*root_ / "ds").string());
   auto models = LoadEvalModels(ds->models_dir());
@@ -138,14 +139,14 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   EXPECT_TRUE(j["ms_per_frame"].contains("p90"));
   EXPECT_TRUE(j["precision"].contains("std"));
   // Ground-truth segmentation (GS rows) is at least as good here and says so in the report.
-  o.segmentation = "groundtruth";
+  o.segmentation = SegmentationChoice::kGroundTruth;
   o.trials = 1;
   o.on_frame = nullptr;
   auto gs = EvaluateDataset(Pipeline(*bundle), *ds, *models, o);
   ASSERT_TRUE(gs.ok()) << gs.status();
   EXPECT_EQ(gs->segmentation, "groundtruth");
   EXPECT_GE(gs->recall.mean, 0.6);
-  o.segmentation = "predicted";
+  o.segmentation = SegmentationChoice::kPredicted;
   EXPECT_EQ(EvaluateDataset(Pipeline(*bundle), *ds, *models, o).status().code(), absl::StatusCode::kInvalidArgument);
 }
 

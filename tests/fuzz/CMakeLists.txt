@@ -30,13 +30,14 @@ set(FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover
 add_library(decode_path STATIC
   ${GEN}/scenepose/v1/perception.pb.cc
   ${ROOT}/server/convert.cc
+  ${ROOT}/proto/wire/frame_codec.cc
   ${ROOT}/lib/core/frame.cc
   ${ROOT}/lib/core/geometry_types.cc
   ${ROOT}/lib/core/intrinsics.cc
   ${ROOT}/lib/io/image_io.cc
   ${ROOT}/lib/geometry/support_workspace.cc
   ${ROOT}/lib/pipeline/pipeline_request.cc)
-target_include_directories(decode_path PUBLIC ${ROOT}/lib ${ROOT}/server)
+target_include_directories(decode_path PUBLIC ${ROOT}/lib ${ROOT}/server ${ROOT}/proto)
 target_include_directories(decode_path SYSTEM PUBLIC ${GEN})
 target_compile_options(decode_path PUBLIC ${FUZZ_FLAGS})
 target_link_libraries(decode_path PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings

@@ -21,10 +21,11 @@
 #include <memory>
 #include <string>
 
+#include "pipeline/registry.h"
 #include "convert.h"
 #include "fuzz_inputs.h"
 #include "geometry/voxel_grid.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "render/virtual_scan.h"
 #include "synth/bop_writer.h"
@@ -64,7 +65,7 @@ std::unique_ptr<Pipeline> TrainTinyBundle() {
   o.bundle_id = "fuzz";
   o.calibrate = false;
   if (auto r = TrainBundle(o); !r.ok()) Die(r.status().ToString());
-  auto bundle = ModelBundle::Load(o.out_dir);
+  auto bundle = LoadBundle(o.out_dir);
   if (!bundle.ok()) Die(bundle.status().ToString());
   fs::remove_all(root);  // loaded: the files are no longer needed
   return std::make_unique<Pipeline>(*bundle);

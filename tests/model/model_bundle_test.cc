@@ -6,7 +6,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "model/trainer.h"
+#include "pipeline/registry.h"
+#include "pipelines/baseline/baseline.h"
+#include "pipelines/midlevel/midlevel_pipeline.h"
+#include "workflow/trainer.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "test_support.h"
@@ -44,7 +47,7 @@ class ModelBundleTest : public ::testing::Test {
 fs::path* ModelBundleTest::root_ = nullptr;
 
 TEST_F(ModelBundleTest, TrainedBundleLoads) {
-  auto b = ModelBundle::Load((*root_ / "bundle").string());
+  auto b = LoadBundle((*root_ / "bundle").string());
   ASSERT_TRUE(b.ok()) << b.status();
   EXPECT_EQ((*b)->id(), "unit");
   EXPECT_EQ((*b)->version(), "1");
@@ -55,18 +58,22 @@ TEST_F(ModelBundleTest, TrainedBundleLoads) {
   EXPECT_NEAR(link->diameter_m, Diameter(MakeLink().vertices), 0.01);
   EXPECT_FALSE(link->mesh.triangles.empty());
   EXPECT_EQ((*b)->Find(99), nullptr);
-  EXPECT_NE((*b)->recognizer("orr"), nullptr);
-  EXPECT_EQ((*b)->recognizer("pcl"), nullptr);  // not asked for
+  EXPECT_EQ((*b)->pipelines(), std::vector<std::string>{"baseline"});
+  const auto* baseline = dynamic_cast<const BaselinePipeline*>((*b)->artefacts("baseline"));
+  ASSERT_NE(baseline, nullptr);
+  EXPECT_NE(baseline->backend()->Get(RecognizerChoice::kOrr), nullptr);
+  EXPECT_EQ(baseline->backend()->Get(RecognizerChoice::kPcl), nullptr);  // not asked for
+  EXPECT_EQ((*b)->artefacts("midlevel"), nullptr);
   EXPECT_LT((*b)->load_ms(), 30000.0);
 }
 
 TEST_F(ModelBundleTest, MissingFileIsRefusedNamingIt) {
   const fs::path dir = CopyWith("missing", [](json&) {});
   fs::remove(dir / "surface" / "obj_000003.pcd");
-  auto b = ModelBundle::Load(dir.string());
+  auto b = LoadBundle(dir.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kNotFound);
   EXPECT_NE(b.status().message().find("obj_000003.pcd"), std::string::npos) << b.status();
-  EXPECT_EQ(ModelBundle::Load((*root_ / "nowhere").string()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(LoadBundle((*root_ / "nowhere").string()).status().code(), absl::StatusCode::kNotFound);
 }
 
 TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
@@ -83,22 +90,27 @@ TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
       {"setting", [](json& m) { m["pipelines"]["baseline"]["orr"]["angle_tolerance_radians"] = 1; }, "unknown setting orr.angle_tolerance_radians"},
       {"range", [](json& m) { m["pipelines"]["baseline"]["orr"]["min_samples"] = 0; }, "min_samples"},
       {"noobjects", [](json& m) { m["objects"] = json::array(); }, "objects"},
+      {"unknown_pipeline", [](json& m) { m["pipelines"]["holistic"] = json::object(); }, "pipelines.holistic: no such pipeline"},
+      {"missing_dependency", [](json& m) { m["pipelines"].erase("baseline"); m["pipelines"]["midlevel"] = json::object(); },
+       "pipelines.midlevel needs pipelines.baseline"},
+      {"no_pipeline", [](json& m) { m["pipelines"] = json::object(); }, "holds no pipeline"},
+      {"default", [](json& m) { m["default_pipeline"] = "textured"; }, "default_pipeline 'textured' is not in this bundle"},
   };
   for (const auto& c : cases) {
-    auto b = ModelBundle::Load(CopyWith(c.name, c.edit).string());
+    auto b = LoadBundle(CopyWith(c.name, c.edit).string());
     EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << c.name << ": " << b.status();
     EXPECT_NE(b.status().message().find(c.says), std::string::npos) << c.name << ": " << b.status();
   }
   const fs::path dir = CopyWith("corrupt", [](json&) {});
   std::ofstream(dir / "surface" / "obj_000002.pcd") << "garbage";
-  auto b = ModelBundle::Load(dir.string());
+  auto b = LoadBundle(dir.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << b.status();
   EXPECT_NE(b.status().message().find("obj_000002.pcd"), std::string::npos) << b.status();
 }
 
 TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
   // Uncalibrated (trained without it): every pipeline scores raw, verification is the default.
-  auto plain = ModelBundle::Load((*root_ / "bundle").string());
+  auto plain = LoadBundle((*root_ / "bundle").string());
   ASSERT_TRUE(plain.ok()) << plain.status();
   EXPECT_EQ((*plain)->calibration("baseline"), nullptr);
   EXPECT_EQ((*plain)->verification().default_mode, "global");
@@ -108,7 +120,7 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
   const json cal = json::parse(ScoreCalibration(LogisticModel::Linear(FeatureNames(), std::vector<double>(FeatureNames().size(), 0.1), 0.0),
                                                 LogisticModel::Linear(ScoreCalibration::FinalNames(), {1.0}, 0.0))
                                    .ToJson());
-  auto good = ModelBundle::Load(CopyWith("cal_ok", [&](json& m) { m["verification"]["calibration"]["baseline"] = cal; }).string());
+  auto good = LoadBundle(CopyWith("cal_ok", [&](json& m) { m["verification"]["calibration"]["baseline"] = cal; }).string());
   ASSERT_TRUE(good.ok()) << good.status();
   ASSERT_NE((*good)->calibration("baseline"), nullptr);
   const struct {
@@ -129,7 +141,7 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
       {"ver_mode", [&](json& m) { m["verification"]["default_mode"] = "greedy"; }, "unknown verification"},
   };
   for (const auto& c : cases) {
-    auto b = ModelBundle::Load(CopyWith(c.name, c.edit).string());
+    auto b = LoadBundle(CopyWith(c.name, c.edit).string());
     ASSERT_FALSE(b.ok()) << c.name;
     EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
     EXPECT_NE(b.status().message().find(c.says), std::string::npos) << c.name << ": " << b.status();
@@ -150,7 +162,7 @@ TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
   o.calibration.frames = 2;
   auto r = TrainBundle(o);
   ASSERT_TRUE(r.ok()) << r.status();
-  auto b = ModelBundle::Load(o.out_dir);
+  auto b = LoadBundle(o.out_dir);
   ASSERT_TRUE(b.ok()) << b.status();
   const ScoreCalibration* cal = (*b)->calibration("baseline");
   ASSERT_NE(cal, nullptr);
@@ -166,21 +178,53 @@ TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
   fs::remove_all(root);
 }
 
+TEST(PipelineSettingsTest, EveryRegisteredPipelineRoundTripsItsDefaultsAndRefusesUnknownKeys) {
+  ASSERT_GE(RegisteredPipelines().size(), 3u);
+  for (const PipelineKind* k : RegisteredPipelines()) {
+    SCOPED_TRACE(k->name());
+    EXPECT_EQ(FindPipelineKind(k->name()), k);
+    const json d = k->DefaultSettings();
+    ASSERT_TRUE(d.is_object());
+    auto back = k->CheckSettings(d);
+    ASSERT_TRUE(back.ok()) << back.status();
+    EXPECT_EQ(*back, d);
+    // Missing keys keep their defaults.
+    auto empty = k->CheckSettings(json::object());
+    ASSERT_TRUE(empty.ok()) << empty.status();
+    EXPECT_EQ(*empty, d);
+    json typo = d;
+    typo["no_such_setting"] = 1;
+    auto bad = k->CheckSettings(typo);
+    EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(bad.status().message().find("no_such_setting"), std::string::npos) << bad.status();
+    EXPECT_EQ(k->CheckSettings(json("not an object")).status().code(), absl::StatusCode::kInvalidArgument);
+    for (const auto& dep : k->depends_on()) EXPECT_NE(FindPipelineKind(dep), nullptr) << dep;
+  }
+  EXPECT_EQ(FindPipelineKind("no-such-pipeline"), nullptr);
+}
+
 TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
-  BaselineSettings s;
-  s.orr.angle_tolerance_rad = 0.123;
-  s.orr.acceptance.min_score = 0.55;
-  s.preprocess.plane.seed = 99;
-  s.library.pair_width_fraction = 0.5;
-  s.pcl.voxel_m = 0.006;
-  auto back = SettingsFromJson(SettingsToJson(s));
+  const PipelineKind* k = FindPipelineKind("baseline");
+  ASSERT_NE(k, nullptr);
+  json j = k->DefaultSettings();
+  j["orr"]["angle_tolerance_rad"] = 0.123;
+  j["orr"]["acceptance"]["min_score"] = 0.55;
+  j["preprocess"]["plane"]["seed"] = 99;
+  j["model_library"]["pair_width_fraction"] = 0.5;
+  j["pcl"]["voxel_m"] = 0.006;
+  auto back = k->CheckSettings(j);
   ASSERT_TRUE(back.ok()) << back.status();
-  EXPECT_EQ(SettingsToJson(*back), SettingsToJson(s));
-  EXPECT_DOUBLE_EQ(back->orr.acceptance.min_score, 0.55);
-  EXPECT_EQ(back->preprocess.plane.seed, 99u);
-  EXPECT_EQ(SettingsFromJson("{\"orr\": {\"min_samples\": \"many\"}}").status().code(),
-            absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(SettingsFromJson("not json").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(*back, j);
+  auto s = OrrSettingsFromJson(*back);
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_DOUBLE_EQ(s->orr.acceptance.min_score, 0.55);
+  EXPECT_DOUBLE_EQ(s->orr.angle_tolerance_rad, 0.123);
+  EXPECT_EQ(s->preprocess.plane.seed, 99u);
+  EXPECT_DOUBLE_EQ(s->library.pair_width_fraction, 0.5);
+  EXPECT_DOUBLE_EQ(s->pcl.voxel_m, 0.006);
+  auto wrong_type = k->CheckSettings(json::parse(R"({"orr": {"min_samples": "many"}})"));
+  EXPECT_EQ(wrong_type.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(wrong_type.status().message().find("orr.min_samples"), std::string::npos) << wrong_type.status();
 }
 
 TEST(PipelineSettingsTest, MidlevelJsonRoundTripAndPaperDefaults) {
@@ -194,18 +238,25 @@ TEST(PipelineSettingsTest, MidlevelJsonRoundTripAndPaperDefaults) {
   EXPECT_DOUBLE_EQ(d.segmentation.window_m, 0.03);
   EXPECT_EQ(d.segmentation.patches_per_view, 30);
   EXPECT_EQ(d.region_dilation_px, 0);
-  MidlevelSettings s;
-  s.segmentation.codewords = 50;
-  s.segmentation.svm.c = 3.5;
-  s.default_registration = "GB";
-  s.region_dilation_px = 6;
-  auto back = MidlevelSettingsFromJson(MidlevelSettingsToJson(s));
+  const PipelineKind* k = FindPipelineKind("midlevel");
+  ASSERT_NE(k, nullptr);
+  const json defaults = k->DefaultSettings();
+  EXPECT_EQ(defaults["segmentation"]["codewords"], 200);
+  EXPECT_EQ(defaults["default_registration"], "GO");
+  json j = defaults;
+  j["segmentation"]["codewords"] = 50;
+  j["segmentation"]["svm"]["c"] = 3.5;
+  j["default_registration"] = "GB";
+  j["region_dilation_px"] = 6;
+  auto back = k->CheckSettings(j);
   ASSERT_TRUE(back.ok()) << back.status();
-  EXPECT_EQ(MidlevelSettingsToJson(*back), MidlevelSettingsToJson(s));
-  EXPECT_DOUBLE_EQ(back->segmentation.svm.c, 3.5);
-  EXPECT_EQ(MidlevelSettingsFromJson("{\"default_registration\": \"GX\"}").status().code(),
+  EXPECT_EQ(*back, j);
+  EXPECT_DOUBLE_EQ((*back)["segmentation"]["svm"]["c"].get<double>(), 3.5);
+  EXPECT_EQ(k->CheckSettings(json::parse(R"({"default_registration": "GX"})")).status().code(),
             absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(MidlevelSettingsFromJson("{\"segmentation\": {\"lab_levels\": 9}}").status().code(),
+  EXPECT_EQ(k->CheckSettings(json::parse(R"({"segmentation": {"lab_levels": 9}})")).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(k->CheckSettings(json::parse(R"({"region_dilation_px": -3})")).status().code(),
             absl::StatusCode::kInvalidArgument);
 }
 

@@ -1,3 +1,4 @@
+#include "pipeline/registry.h"
 #include "pipeline/pipeline.h"
 
 #include <filesystem>
@@ -21,7 +22,7 @@ class PipelineTest : public ::testing::Test {
     const fs::path root = fs::temp_directory_path() / ("scenepose_pipeline_" + std::to_string(::getpid()));
     fs::remove_all(root);
     const std::string dir = testing::TrainProceduralBundle(root);
-    auto b = ModelBundle::Load(dir);
+    auto b = LoadBundle(dir);
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
     objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());
@@ -122,7 +123,7 @@ TEST_F(PipelineTest, BadRequestsAreInvalidArgument) {
   r.pipeline = "midlevel";
   EXPECT_EQ(pipeline.Run(f.frame, r).status().code(), absl::StatusCode::kInvalidArgument);
   r = PipelineRequest{};
-  r.recognizer = "pcl";  // not loaded in this bundle
+  r.recognizer = RecognizerChoice::kPcl;  // not loaded in this bundle
   EXPECT_EQ(pipeline.Run(f.frame, r).status().code(), absl::StatusCode::kInvalidArgument);
   r = PipelineRequest{};
   r.score_threshold = 2;
@@ -144,7 +145,7 @@ TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
   EXPECT_EQ(checks, 1);  // no stage after the first check ran
   // Cancelled after the segmentation stage (GS: one region per class, checked between them).
   checks = 0;
-  req.segmentation = "groundtruth";
+  req.segmentation = SegmentationChoice::kGroundTruth;
   req.ground_truth_labels = &f.labels;
   req.cancelled = [&checks] { return ++checks >= 3; };
   r = pipeline.Run(f.frame, req);

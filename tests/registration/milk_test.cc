@@ -5,10 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include "pipeline/registry.h"
 #include "eval/pose_metric.h"
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "test_support.h"
 
@@ -43,7 +44,7 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
   o.calibrate = false;  // fast: the calibration has tests of its own
   auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
-  auto bundle = ModelBundle::Load(o.out_dir);
+  auto bundle = LoadBundle(o.out_dir);
   ASSERT_TRUE(bundle.ok()) << bundle.status();
 
   auto frame = LoadPcdFrame(dir + "milk_cartoon_all_small_clorox.pcd", Intrinsics::Default());

@@ -6,9 +6,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/registry.h"
+#include "pipelines/midlevel/midlevel_pipeline.h"
 #include "eval/pose_metric.h"
 #include "model/model_bundle.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/registration_strategy.h"
 #include "synth/bop_writer.h"
@@ -50,12 +52,12 @@ class MidlevelTest : public ::testing::Test {
     o.objects_dir = (*root_ / "objects").string();
     o.views_dir = views;
     o.out_dir = (*root_ / "bundle").string();
-    o.midlevel.segmentation.codebook_samples = 8000;
+    o.settings["midlevel"] = R"({"segmentation": {"codebook_samples": 8000}})";
     o.calibrate = false;  // fast: the calibration has tests of its own
     auto r = TrainBundle(o);
     ASSERT_TRUE(r.ok()) << r.status();
     for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
-    auto b = ModelBundle::Load(o.out_dir);
+    auto b = LoadBundle(o.out_dir);
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
   }
@@ -91,17 +93,18 @@ std::shared_ptr<const ModelBundle>* MidlevelTest::bundle_ = nullptr;
 std::vector<SynthObject>* MidlevelTest::objects_ = nullptr;
 
 TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
-  ASSERT_NE((*bundle_)->midlevel(), nullptr);
+  const auto* midlevel = dynamic_cast<const MidlevelPipeline*>((*bundle_)->artefacts("midlevel"));
+  ASSERT_NE(midlevel, nullptr);
   EXPECT_EQ((*bundle_)->default_pipeline(), "midlevel");
-  EXPECT_FALSE((*bundle_)->midlevel()->has_background());  // the ln66 views have none
+  EXPECT_FALSE(midlevel->model().has_background());  // the ln66 views have none
   const Pipeline pipeline(*bundle_);
   PrecisionRecall pr;
   int64_t right = 0, points = 0;
   for (uint64_t seed : {31, 32}) {
     const RenderedFrame f = Pile(seed);
     PipelineRequest req;
-    req.registration = "GB";
-    req.verification = "none";  // the paper's pipeline, as published
+    req.registration = RegistrationChoice::kGB;
+    req.verification = VerificationMode::kNone;  // the paper's pipeline, as published
     req.want_labels = true;
     req.threads = 2;
     auto r = pipeline.Run(f.frame, req);
@@ -221,7 +224,7 @@ TEST_F(MidlevelTest, BrokenTrainedArtefactsAreRefusedAtLoad) {
     return dst;
   };
   auto refused = [](const fs::path& dir, absl::StatusCode code, const std::string& mention) {
-    auto b = ModelBundle::Load(dir.string());
+    auto b = LoadBundle(dir.string());
     ASSERT_FALSE(b.ok());
     EXPECT_EQ(b.status().code(), code) << b.status();
     EXPECT_NE(std::string(b.status().message()).find(mention), std::string::npos) << b.status();
@@ -258,10 +261,10 @@ TEST_F(MidlevelTest, BadRequestsAreInvalidArgument) {
   const Pipeline pipeline(*bundle_);
   const RenderedFrame f = Pile(34);
   PipelineRequest req;
-  req.registration = "GX";
-  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
-  req = {};
-  req.segmentation = "magic";
+  // Misspelt choices stop where they are parsed, at the boundary.
+  EXPECT_EQ(ParseRegistration("GX").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseSegmentation("magic").status().code(), absl::StatusCode::kInvalidArgument);
+  req.registration = RegistrationChoice::kSorsac;  // the textured pipeline's, not midlevel's
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = {};
   const LabelImage wrong(10, 10);
@@ -273,7 +276,7 @@ TEST_F(MidlevelTest, BadRequestsAreInvalidArgument) {
   EXPECT_EQ(pipeline.Run(grey, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = {};
   req.pipeline = "baseline";
-  req.segmentation = "predicted";
+  req.segmentation = SegmentationChoice::kPredicted;
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
 }
 

@@ -213,7 +213,7 @@ TEST(ConvertTest, VerificationSupportWorkspaceTargetsAndRawScore) {
   r.add_targets()->set_object_id(3);
   auto o = RequestFromProto(r);
   ASSERT_TRUE(o.ok()) << o.status();
-  EXPECT_EQ(o->verification, "local");
+  EXPECT_EQ(o->verification, VerificationMode::kLocal);
   ASSERT_TRUE(o->support_workspace.has_value());
   EXPECT_DOUBLE_EQ(o->support_workspace->margin_m, SupportWorkspaceOptions{}.margin_m);  // 0 = the default
   EXPECT_DOUBLE_EQ(o->support_workspace->max_height_m, 0.3);
@@ -262,8 +262,8 @@ TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   auto o = RequestFromProto(r);
   ASSERT_TRUE(o.ok()) << o.status();
   EXPECT_EQ(o->pipeline, "midlevel");
-  EXPECT_EQ(o->segmentation, "predicted");
-  EXPECT_EQ(o->registration, "GO");
+  EXPECT_EQ(o->segmentation, SegmentationChoice::kPredicted);
+  EXPECT_EQ(o->registration, RegistrationChoice::kGO);
   r.set_segmentation("groundtruth");  // offline only: a client has no ground truth to send
   EXPECT_EQ(RequestFromProto(r).status().code(), absl::StatusCode::kInvalidArgument);
 
@@ -293,7 +293,13 @@ TEST(ConvertTest, TexturedDetectionFieldsRoundTrip) {
   r.set_registration("RANSAC");
   auto o = RequestFromProto(r);
   ASSERT_TRUE(o.ok()) << o.status();
-  EXPECT_EQ(o->registration, "RANSAC");  // validated by the pipeline, which knows its samplers
+  EXPECT_EQ(o->registration, RegistrationChoice::kRansac);  // whether it fits the pipeline: the pipeline says
+  v1::EstimateRequest typo = r;
+  typo.set_registration("RANSAK");  // parsed once, here
+  EXPECT_EQ(RequestFromProto(typo).status().code(), absl::StatusCode::kInvalidArgument);
+  typo = r;
+  typo.set_recognizer("fast");
+  EXPECT_EQ(RequestFromProto(typo).status().code(), absl::StatusCode::kInvalidArgument);
   PipelineResult res;
   Detection d;
   d.object_id = 13;

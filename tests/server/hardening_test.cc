@@ -6,7 +6,8 @@
 
 #include <grpcpp/generic/generic_stub.h>
 
-#include "error_details.h"
+#include "pipeline/registry.h"
+#include "wire/error_details.h"
 #include "io/image_io.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
@@ -178,13 +179,13 @@ TEST_F(HardeningTest, ANewestOnlyStreamThatIsNeverReadHoldsABoundedBuffer) {
 }
 
 TEST_F(HardeningTest, RepeatedObjectIdsRunRegistrationOnceAndTooManyIdsAreRefused) {
-  auto bundle = ModelBundle::Load(*bundle_dir_, {});
+  auto bundle = LoadBundle(*bundle_dir_, {});
   ASSERT_TRUE(bundle.ok()) << bundle.status();
   const Pipeline pipeline(*bundle);
   const int id = (*bundle)->objects().front().id;
   PipelineRequest once;
   once.object_ids = {id};
-  once.verification = "none";
+  once.verification = VerificationMode::kNone;
   PipelineRequest thrice = once;
   thrice.object_ids = {id, id, id};
   auto a = pipeline.Run(frame_->frame, once);

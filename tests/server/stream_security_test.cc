@@ -10,7 +10,7 @@
 #include <regex>
 #include <thread>
 
-#include "error_details.h"
+#include "wire/error_details.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
 

@@ -11,11 +11,13 @@
 
 #include <gtest/gtest.h>
 
+#include "pipeline/registry.h"
+#include "pipelines/textured/textured_pipeline.h"
 #include "geometry/normals.h"
 #include "geometry/voxel_grid.h"
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
-#include "model/trainer.h"
+#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "render/rasterizer.h"
 #include "synth/bop_writer.h"
@@ -72,7 +74,7 @@ class TexturedPipelineTest : public ::testing::Test {
     auto r = TrainBundle(o);
     ASSERT_TRUE(r.ok()) << r.status();
     for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
-    auto b = ModelBundle::Load(o.out_dir);
+    auto b = LoadBundle(o.out_dir);
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
     scenes_ = new std::vector<RenderedFrame>();
@@ -130,11 +132,12 @@ std::vector<SynthObject>* TexturedPipelineTest::objects_ = nullptr;
 TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac) {
   const auto& b = **bundle_;
   EXPECT_EQ(b.default_pipeline(), "textured");
-  ASSERT_NE(b.textured(), nullptr);
-  EXPECT_EQ(b.textured()->objects().size(), 4u);
-  for (const auto& o : b.textured()->objects()) EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
-  EXPECT_DOUBLE_EQ(b.textured_settings().options.plane.keep_above_m, 0.005);  // Eq. 1 v_tau
-  EXPECT_DOUBLE_EQ(b.textured_settings().options.sorsac.tau, 0.8);
+  const auto* textured = dynamic_cast<const TexturedPipeline*>(b.artefacts("textured"));
+  ASSERT_NE(textured, nullptr);
+  EXPECT_EQ(textured->model().objects().size(), 4u);
+  for (const auto& o : textured->model().objects()) EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
+  EXPECT_DOUBLE_EQ(textured->settings().options.plane.keep_above_m, 0.005);  // Eq. 1 v_tau
+  EXPECT_DOUBLE_EQ(textured->settings().options.sorsac.tau, 0.8);
   const Pipeline pipeline(*bundle_);
   for (const char* sampler : {"SORSAC", "RANSAC"}) {
     int found = 0, wrong = 0, gt = 0;
@@ -142,7 +145,7 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
     for (size_t seed = 0; seed < scenes_->size(); ++seed) {
       const RenderedFrame& f = (*scenes_)[seed];
       PipelineRequest req;
-      req.registration = sampler;
+      req.registration = *ParseRegistration(sampler);
       req.want_labels = true;
       auto r = pipeline.Run(f.frame, req);
       ASSERT_TRUE(r.ok()) << r.status();
@@ -196,7 +199,7 @@ TEST_F(TexturedPipelineTest, ABundleLoadsToTheSameAnswersOnAnyThreadAfterAnythin
   for (int variant = 0; variant < 3; ++variant) {
     std::thread loader([&] {
       for (int i = 0; i < 1000 * variant; ++i) (void)cv::theRNG().next();  // what the thread did before
-      auto b = ModelBundle::Load(dir);
+      auto b = LoadBundle(dir);
       ASSERT_TRUE(b.ok()) << b.status();
       const Pipeline pipeline(*b);
       std::string all;
@@ -250,10 +253,10 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   ASSERT_TRUE(r.ok()) << r.status();
   for (const auto& d : r->detections) EXPECT_EQ(d.object_id, (*objects_)[0].id);
   PipelineRequest req;
-  req.registration = "GO";  // an ObjRecRANSAC strategy
+  req.registration = RegistrationChoice::kGO;  // an ObjRecRANSAC strategy
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = PipelineRequest{};
-  req.segmentation = "predicted";
+  req.segmentation = SegmentationChoice::kPredicted;
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = PipelineRequest{};
   req.object_ids = {999};
@@ -280,23 +283,23 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   const fs::path feats = copy / "textured" / "features.bin";
   fresh();
   fs::remove(feats);
-  auto b = ModelBundle::Load(copy.string());
+  auto b = LoadBundle(copy.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kNotFound);
   EXPECT_NE(b.status().message().find("features.bin"), std::string::npos) << b.status();
   fresh();
   fs::resize_file(feats, fs::file_size(feats) - 100);
-  b = ModelBundle::Load(copy.string());
+  b = LoadBundle(copy.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(b.status().message().find("truncated"), std::string::npos) << b.status();
   fresh();
   { std::ofstream(feats, std::ios::binary | std::ios::app) << "extra"; }
-  EXPECT_EQ(ModelBundle::Load(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LoadBundle(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
   fresh();
   {
     std::fstream f(feats, std::ios::binary | std::ios::in | std::ios::out);
     f.write("XXXX", 4);
   }
-  b = ModelBundle::Load(copy.string());
+  b = LoadBundle(copy.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(b.status().message().find("SPTX"), std::string::npos) << b.status();
   fresh();
@@ -306,7 +309,7 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int i = 0; i < 4; ++i) f.write(reinterpret_cast<const char*>(&nan), 4);
   }
-  EXPECT_EQ(ModelBundle::Load(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LoadBundle(copy.string()).status().code(), absl::StatusCode::kInvalidArgument);
   fresh();
   {  // a typo in the settings
     std::ifstream in(copy / "manifest.json");
@@ -316,7 +319,7 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
     text.replace(at, 5, "\"tua\"");
     std::ofstream(copy / "manifest.json") << text;
   }
-  b = ModelBundle::Load(copy.string());
+  b = LoadBundle(copy.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(b.status().message().find("tua"), std::string::npos) << b.status();
   fs::remove_all(copy);
@@ -357,7 +360,7 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   o.calibrate = false;  // fast: the calibration has tests of its own
   auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
-  auto bundle = ModelBundle::Load(o.out_dir);
+  auto bundle = LoadBundle(o.out_dir);
   ASSERT_TRUE(bundle.ok()) << bundle.status();
   auto frame = LoadPcdFrame(dir + "milk_cartoon_all_small_clorox.pcd", Intrinsics::Default());
   ASSERT_TRUE(frame.ok()) << frame.status();
@@ -369,7 +372,7 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   centroid /= static_cast<double>(g->points.size());
   for (const char* sampler : {"SORSAC", "RANSAC"}) {
     PipelineRequest req;
-    req.registration = sampler;
+    req.registration = *ParseRegistration(sampler);
     auto r = pipeline.Run(*frame, req);
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_FALSE(r->detections.empty()) << sampler;

@@ -22,10 +22,10 @@ namespace scenepose {
 
 struct EvaluationOptions {
   std::string pipeline;      ///< "" = the bundle's default
-  std::string segmentation;  ///< "" = the pipeline's default; "none" | "groundtruth" | "predicted"
-  std::string registration;  ///< "" = the pipeline's default; "B" | "GB" | "GO"
-  std::string recognizer;    ///< "" / "orr" | "pcl"
-  std::string verification;  ///< "" = the bundle's default; see PipelineRequest::verification
+  SegmentationChoice segmentation = SegmentationChoice::kDefault;
+  RegistrationChoice registration = RegistrationChoice::kDefault;
+  RecognizerChoice recognizer = RecognizerChoice::kOrr;
+  std::optional<VerificationMode> verification;  ///< unset = the bundle's default
   /// Keep only what stands on the support (PipelineRequest::support_workspace); none = all.
   std::optional<SupportWorkspaceOptions> support_workspace;
   int region_dilation_px = -1;  ///< see PipelineRequest::region_dilation_px

@@ -1,4 +1,4 @@
-#include "eval/evaluator.h"
+#include "workflow/evaluator.h"
 
 #include <algorithm>
 #include <cctype>
@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/guard.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
@@ -73,8 +74,10 @@ struct SegCache {
   std::vector<StageTime> timings;
 };
 
+// The segmenter's own stages ("segment" and what it reports inside it): every stage but
+// the shared ones of pipeline/orr_stages.h.
 bool IsSegmentStage(const std::string& s) {
-  return s == "segment" || s == "cshot" || s == "integral_images" || s == "window_classification";
+  return s != "preprocess" && s != "register" && s != "verify" && s != "labels";
 }
 
 std::string CachePath(const EvaluationOptions& o, const Pipeline& p, const BopFrameRef& ref) {
@@ -127,7 +130,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   for (const auto& ref : dataset.frames()) {
     if (!o.targets.empty() && !o.targets.count({ref.scene_id, ref.im_id})) continue;  // not a target image
     SP_ASSIGN_OR_RETURN(BopFrame f, dataset.Read(ref));
-    if (o.segmentation == "groundtruth" && f.labels.empty()) {
+    if (o.segmentation == SegmentationChoice::kGroundTruth && f.labels.empty()) {
       return absl::InvalidArgumentError("segmentation groundtruth needs labels/ in the dataset (scene " +
                                         std::to_string(ref.scene_id) + ")");
     }
@@ -136,12 +139,18 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   EvaluationReport rep;
   rep.frames = static_cast<int>(frames.size());
   rep.trials = o.trials;
-  rep.recognizer = o.recognizer.empty() ? "orr" : o.recognizer;
+  rep.recognizer = RecognizerName(o.recognizer);
   std::vector<double> precision, recall, f1, add_recall, frame_ms, precision_at, recall_at, f1_at;
   std::vector<std::pair<double, bool>> scored;
   rep.operating_threshold = o.operating_threshold;
-  const bool predicted = o.segmentation == "predicted" ||
-                         (o.segmentation.empty() && (o.pipeline.empty() ? pipeline.bundle().default_pipeline() : o.pipeline) == "midlevel");
+  const LoadedPipeline* loaded = pipeline.Find(o.pipeline);
+  if (loaded == nullptr) {
+    return absl::InvalidArgumentError("eval: unknown pipeline '" + o.pipeline + "'; the bundle has " +
+                                      absl::StrJoin(pipeline.bundle().pipelines(), ", "));
+  }
+  const bool predicted = o.segmentation == SegmentationChoice::kPredicted ||
+                         (o.segmentation == SegmentationChoice::kDefault &&
+                          loaded->default_segmentation() == SegmentationChoice::kPredicted);
   std::vector<SegCache> seg_cache(frames.size());
   std::vector<double> seg_mb, int_mb;
   double accuracy_sum = 0.0;

@@ -1,4 +1,4 @@
-#include "model/calibration_trainer.h"
+#include "workflow/calibration_trainer.h"
 
 #include <algorithm>
 #include <cmath>
@@ -117,7 +117,7 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
     for (size_t i = 0; i < frames.size(); ++i) {
       PipelineRequest req;
       req.pipeline = name;
-      req.verification = "local";
+      req.verification = VerificationMode::kLocal;
       req.keep_candidates = true;
       req.threads = o.threads;
       req.seed = o.seed + i;

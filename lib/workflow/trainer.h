@@ -3,6 +3,7 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -10,8 +11,8 @@
 
 #include "absl/status/statusor.h"
 #include "io/model_io.h"
-#include "model/calibration_trainer.h"
-#include "model/pipeline_settings.h"
+#include "workflow/calibration_trainer.h"
+#include "model/verification_settings.h"
 #include "render/virtual_scan.h"
 
 namespace scenepose {
@@ -55,8 +56,11 @@ struct SurfaceOptions {
 absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o);
 
 struct TrainOptions {
-  /// "baseline", "midlevel" or "textured" (the learned ones also write the baseline)
+  /// The pipeline to train (pipeline/registry.h), with the pipelines it depends on; it
+  /// becomes the bundle's default.
   std::string pipeline = "baseline";
+  /// Also in the bundle (trained first), e.g. "baseline" beside a learned pipeline.
+  std::vector<std::string> also{"baseline"};
   std::string objects_dir;
   std::string units;      ///< "", "m" or "mm"
   /// Training views for learned pipelines (scenepose-synth views: a BOP root with train/,
@@ -64,8 +68,13 @@ struct TrainOptions {
   std::string views_dir;
   /// Background class from views_dir/background: "auto" (when present), "on", "off".
   std::string background = "auto";
-  MidlevelSettings midlevel;
-  TexturedSettings textured;
+  /// Recorded (or rendered) object-free frames of one environment per sub-folder, for
+  /// pipelines with per-environment models; "" = none.
+  std::string background_dir;
+  /// Per pipeline name: a JSON object of settings over that pipeline's defaults (missing keys
+  /// keep them, unknown keys are INVALID_ARGUMENT), e.g.
+  /// {"midlevel", R"({"segmentation": {"voxel_m": 0.005}})"}.
+  std::map<std::string, std::string> settings;
   /// textured: accept turntable views of objects resting one way only (scenepose-synth views
   /// without --all-orientations); they hold none of the faces a dropped object turns up.
   bool allow_partial_views = false;
@@ -75,7 +84,6 @@ struct TrainOptions {
   std::string bundle_id;  ///< "" = the output folder's name
   std::string version;    ///< "" = a UTC timestamp
   SurfaceOptions surface;
-  BaselineSettings settings;
   VerificationSettings verification;
   /// Fit the score calibration of every pipeline on rendered validation frames (without it
   /// scores stay raw).
@@ -89,8 +97,8 @@ struct TrainReport {
   std::vector<std::string> lines;  ///< one human-readable line per object
 };
 
-/// Writes `out_dir`/manifest.json, meshes/ (or points/) and surface/ (and, for midlevel,
-/// midlevel/ with the codebooks and the SVM), then loads the result once to prove it valid.
+/// Writes `out_dir`/manifest.json, models/ and surface/, then each pipeline's settings and
+/// artefacts (its Train), then loads the result once to prove it valid.
 absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& options);
 
 }  // namespace scenepose

@@ -1,4 +1,4 @@
-#include "error_details.h"
+#include "wire/error_details.h"
 
 #include <cmath>
 

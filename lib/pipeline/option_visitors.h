@@ -1,0 +1,95 @@
+// JSON visitors (model/settings_json.h) of the option structs below the pipelines that
+// more than one pipeline stores in its settings. Include from .cc files only.
+#pragma once
+
+#include "model/settings_json.h"
+#include "pipeline/preprocess.h"
+#include "pipeline/registration_strategy.h"
+#include "registration/model_library.h"
+#include "registration/obj_rec_ransac.h"
+#include "registration/pcl_obj_rec_ransac.h"
+#include "segmentation/linear_svm.h"
+
+namespace scenepose {
+
+template <class V>
+void Visit(SupportPlaneOptions& o, V&& v) {
+  v("inlier_distance_m", o.inlier_distance_m);
+  v("iterations", o.iterations);
+  v("min_inlier_fraction", o.min_inlier_fraction);
+  v("max_behind_fraction", o.max_behind_fraction);
+  v("min_extent_m", o.min_extent_m);
+  v("keep_above_m", o.keep_above_m);
+  v("max_scoring_points", o.max_scoring_points);
+  v("seed", o.seed);
+}
+template <class V>
+void Visit(PreprocessOptions& o, V&& v) {
+  v("remove_support_plane", o.remove_support_plane);
+  v("min_plane_image_fraction", o.min_plane_image_fraction);
+  v("voxel_leaf_m", o.voxel.leaf_m);
+  v("normal_radius_m", o.normals.radius_m);
+  v.Object("plane", o.plane);
+}
+template <class V>
+void Visit(ModelLibraryOptions& o, V&& v) {
+  v("pair_width_fraction", o.pair_width_fraction);
+  v("max_pair_width_m", o.max_pair_width_m);
+  v("pair_width_tolerance_m", o.pair_width_tolerance_m);
+  v("library_voxel_m", o.library_voxel_m);
+  v("test_voxel_m", o.test_voxel_m);
+  v("angle_bin_rad", o.angle_bin_rad);
+  v("max_coplanarity_rad", o.limits.max_coplanarity_rad);
+  v("min_normal_line_rad", o.limits.min_normal_line_rad);
+}
+template <class V>
+void Visit(AcceptanceOptions& o, V&& v) {
+  v("match_tolerance_m", o.match_tolerance_m);
+  v("min_score", o.min_score);
+  v("min_visible_fraction", o.min_visible_fraction);
+  v("max_penalty_fraction", o.max_penalty_fraction);
+}
+template <class V>
+void Visit(ObjRecRansacOptions& o, V&& v) {
+  v("angle_tolerance_rad", o.angle_tolerance_rad);
+  v("relative_object_size", o.relative_object_size);
+  v("success_probability", o.success_probability);
+  v("min_samples", o.min_samples);
+  v("max_samples", o.max_samples);
+  v("max_hypotheses_per_sample", o.max_hypotheses_per_sample);
+  v("quick_test_points", o.quick_test_points);
+  v("quick_min_score", o.quick_min_score);
+  v("acceptance_test_points", o.acceptance_test_points);
+  v("max_overlap_fraction", o.max_overlap_fraction);
+  v("conflict_block_px", o.conflict_block_px);
+  v("max_refined", o.max_refined);
+  v("max_refined_verified", o.max_refined_verified);
+  v("icp_iterations", o.icp_iterations);
+  v.Object("acceptance", o.acceptance);
+}
+template <class V>
+void Visit(PclObjRecRansacOptions& o, V&& v) {
+  v("pair_width_fraction", o.pair_width_fraction);
+  v("voxel_m", o.voxel_m);
+  v("visibility", o.visibility);
+  v("relative_object_size", o.relative_object_size);
+  v("relative_num_of_illegal_pts", o.relative_num_of_illegal_pts);
+  v("intersection_fraction", o.intersection_fraction);
+  v("max_coplanarity_angle_deg", o.max_coplanarity_angle_deg);
+  v("success_probability", o.success_probability);
+  v.Object("scoring", o.scoring);
+}
+template <class V>
+void Visit(StrategyOptions& o, V&& v) {
+  v("t_d_m", o.t_d_m);
+  v("max_rounds", o.max_rounds);
+  v("max_explained_fraction", o.max_explained_fraction);
+}
+template <class V>
+void Visit(LinearSvmOptions& o, V&& v) {
+  v("c", o.c);
+  v("epsilon", o.epsilon);
+  v("cache_mb", o.cache_mb);
+}
+
+}  // namespace scenepose

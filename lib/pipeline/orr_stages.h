@@ -1,0 +1,90 @@
+// The ObjRecRANSAC half that the baseline, midlevel and hierarchical pipelines share:
+// preprocessing (depth -> cloud -> voxel grid -> normals -> support plane), then ObjRecRANSAC
+// (ours, or PCL's port) over the whole prepared scene or per class region of a segmentation,
+// with strategy B, GB or GO (ISRR'15 Sec. 3.2), then verification and the label image.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "absl/status/statusor.h"
+#include "core/scratch_budget.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/preprocess.h"
+#include "pipeline/registration_strategy.h"
+#include "registration/model_library.h"
+#include "registration/obj_rec_ransac.h"
+#include "registration/pcl_obj_rec_ransac.h"
+
+namespace scenepose {
+
+/// Preprocessing and ObjRecRANSAC as a pipeline stores them (the `baseline` pipeline's
+/// settings, which `midlevel` shares).
+struct OrrSettings {
+  PreprocessOptions preprocess;
+  ModelLibraryOptions library;
+  ObjRecRansacOptions orr;
+  PclObjRecRansacOptions pcl;
+  StrategyOptions strategy;  ///< GB / GO (ISRR'15 Eq. 7)
+  /// Pixels whose measured depth is within this of a detection's rendered surface are
+  /// labelled with its object id, metres.
+  double label_tolerance_m = 0.01;
+
+  absl::Status Validate() const;
+};
+nlohmann::json OrrSettingsToJson(const OrrSettings& s);
+/// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT (typos stay visible).
+absl::StatusOr<OrrSettings> OrrSettingsFromJson(const nlohmann::json& j);
+
+/// The recognisers built once from a bundle's objects: ours always, PCL's when asked.
+class OrrBackend {
+ public:
+  static absl::StatusOr<std::shared_ptr<const OrrBackend>> Build(const ModelBundle& bundle, const OrrSettings& s,
+                                                                 bool with_pcl);
+  /// nullptr when `which` was not loaded (pcl without BundleLoadOptions::with_pcl_recognizer).
+  const Recognizer* Get(RecognizerChoice which) const;
+  const OrrSettings& settings() const { return settings_; }
+
+ private:
+  OrrSettings settings_;
+  std::shared_ptr<const ModelLibrary> library_;
+  std::unique_ptr<Recognizer> orr_, pcl_;
+};
+
+/// A pipeline's own segmentation of a prepared frame: object id per pixel (0 = none).
+struct Segmentation {
+  LabelImage labels;
+  Image<float> confidence;  ///< per pixel in [0, 1], may be empty
+  std::vector<StageTime> timings;  ///< the segmenter's own stages, then "segment"
+  size_t scratch_bytes = 0, integral_image_bytes = 0;
+};
+using Segmenter = std::function<absl::StatusOr<Segmentation>(const Frame& frame, const PreparedScene& scene,
+                                                             int threads, ScratchBudget* budget)>;
+
+struct OrrRun {
+  std::string pipeline;                  ///< for the result and the calibration
+  SegmentationChoice segmentation;       ///< resolved: kNone, kGroundTruth or kPredicted
+  RegistrationStrategy strategy;         ///< resolved
+  Segmenter segmenter;                   ///< for kPredicted
+  int region_dilation_px = 0;            ///< growth of predicted class regions, resolved
+};
+
+/// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its
+/// per-pixel arrays (depth copy, organised cloud, workspace and plane candidates, the
+/// foreground cloud and the voxel grid's keys), used for the scratch budget. Measured: a
+/// 1920 x 1080 baseline request raises the server's peak RSS by about 190 MB (92 B / px).
+constexpr size_t kPreprocessBytesPerPixel = 96;
+
+/// Preprocess -> (segment) -> register per class region -> verify -> keep -> labels.
+absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const OrrBackend& backend, const OrrRun& run,
+                                            const Frame& frame, const PipelineRequest& request);
+
+/// B, GB or GO from a request's choice; INVALID_ARGUMENT for the textured samplers.
+absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice, RegistrationStrategy fallback,
+                                                const std::string& pipeline);
+
+}  // namespace scenepose

@@ -1,0 +1,50 @@
+#include "pipelines/baseline/baseline.h"
+
+#include <nlohmann/json.hpp>
+
+#include "core/status_macros.h"
+
+namespace scenepose {
+
+absl::StatusOr<PipelineResult> BaselinePipeline::Run(const ModelBundle& bundle, const Frame& frame,
+                                                     const PipelineRequest& req) const {
+  OrrRun run;
+  run.pipeline = "baseline";
+  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kNone : req.segmentation;
+  SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, RegistrationStrategy::kBatch, run.pipeline));
+  return RunOrrStages(bundle, *backend_, run, frame, req);
+}
+
+namespace {
+
+class Kind : public PipelineKind {
+ public:
+  std::string name() const override { return "baseline"; }
+  std::string summary() const override {
+    return "ISRR'15 NS+B: ObjRecRANSAC over the scene left after support-plane removal (no segmentation)";
+  }
+  nlohmann::json DefaultSettings() const override { return OrrSettingsToJson(OrrSettings()); }
+  absl::StatusOr<nlohmann::json> CheckSettings(const nlohmann::json& j) const override {
+    SP_ASSIGN_OR_RETURN(OrrSettings s, OrrSettingsFromJson(j));
+    return OrrSettingsToJson(s);
+  }
+  absl::StatusOr<nlohmann::json> Train(const TrainContext&, const nlohmann::json&) const override {
+    return nlohmann::json();  // the objects' surfaces are all it needs
+  }
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const nlohmann::json& j, const ModelBundle& bundle,
+                                                             const LoadedPipelines&,
+                                                             const BundleLoadOptions& o) const override {
+    SP_ASSIGN_OR_RETURN(OrrSettings s, OrrSettingsFromJson(j));
+    SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend, OrrBackend::Build(bundle, s, o.with_pcl_recognizer));
+    return std::shared_ptr<const LoadedPipeline>(std::make_shared<BaselinePipeline>(std::move(s), std::move(backend)));
+  }
+};
+
+}  // namespace
+
+const PipelineKind* BaselineKind() {
+  static const Kind kind;
+  return &kind;
+}
+
+}  // namespace scenepose

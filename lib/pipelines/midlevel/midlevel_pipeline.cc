@@ -1,0 +1,208 @@
+#include "pipelines/midlevel/midlevel_pipeline.h"
+
+#include <filesystem>
+#include <optional>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "io/bop_dataset.h"
+#include "pipeline/option_visitors.h"
+#include "pipelines/baseline/baseline.h"
+
+namespace scenepose {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+template <class V>
+void Visit(MidlevelOptions& o, V&& v) {
+  v("voxel_m", o.voxel_m);
+  v("normal_radius_m", o.normal_radius_m);
+  v("cshot_radius_m", o.cshot_radius_m);
+  v("codewords", o.codewords);
+  v("codebook_samples", o.codebook_samples);
+  v("lab_levels", o.lab_levels);
+  v("integral_scale", o.integral_scale);
+  v("window_m", o.window_m);
+  v("patches_per_view", o.patches_per_view);
+  v("min_window_points", o.min_window_points);
+  v("seed", o.seed);
+  v.Object("svm", o.svm);
+}
+template <class V>
+void Visit(MidlevelSettings& o, V&& v) {
+  v("default_registration", o.default_registration);
+  v("region_dilation_px", o.region_dilation_px);
+  v("color_codebook", o.color_codebook);
+  v("shape_codebook", o.shape_codebook);
+  v("svm", o.svm);
+  v.Object("segmentation", o.segmentation);
+}
+
+absl::Status MidlevelSettings::Validate() const {
+  SP_RETURN_IF_ERROR(segmentation.Validate());
+  SP_RETURN_IF_ERROR(ParseRegistrationStrategy(default_registration).status());
+  if (region_dilation_px < 0 || region_dilation_px > 200) {
+    return absl::InvalidArgumentError("midlevel region_dilation_px must be in [0, 200]");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PipelineResult> MidlevelPipeline::Run(const ModelBundle& bundle, const Frame& frame,
+                                                     const PipelineRequest& req) const {
+  OrrRun run;
+  run.pipeline = "midlevel";
+  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kPredicted : req.segmentation;
+  SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, default_strategy_, run.pipeline));
+  run.region_dilation_px = req.region_dilation_px >= 0 ? req.region_dilation_px : settings_.region_dilation_px;
+  run.segmenter = [this](const Frame& f, const PreparedScene& scene, int threads,
+                         ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
+    const auto t = Now();
+    SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms, SegmentMidlevel(f, scene.explainable, model_, threads, budget));
+    Segmentation s;
+    s.timings = {{"cshot", ms.cshot_ms}, {"integral_images", ms.integral_ms}, {"window_classification", ms.windows_ms},
+                 {"segment", MsSince(t)}};
+    s.scratch_bytes = ms.descriptor_bytes + ms.integral_bytes;
+    s.integral_image_bytes = ms.integral_bytes;
+    s.labels = std::move(ms.labels);
+    s.confidence = std::move(ms.confidence);
+    return s;
+  };
+  return RunOrrStages(bundle, *backend_, run, frame, req);
+}
+
+namespace {
+
+// Reads the views, trains the midlevel model and writes its files into the bundle.
+absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSettings& s) {
+  std::set<int> ids;
+  for (const auto& obj : o.objects) ids.insert(obj.id);
+  if (o.views_dir.empty()) return absl::InvalidArgumentError("train midlevel: --views is required (scenepose-synth views)");
+  SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
+  struct Ref {
+    const BopDataset* set;
+    BopFrameRef ref;
+  };
+  std::vector<Ref> refs;
+  std::set<int> seen;
+  std::optional<BopDataset> background;
+  for (const auto& r : train.frames()) refs.push_back({&train, r});
+  const bool has_bg = fs::is_directory(fs::path(o.views_dir) / "background");
+  if (o.background == "on" && !has_bg) {
+    return absl::InvalidArgumentError("train midlevel: --background on but " + o.views_dir + "/background is missing");
+  }
+  if (has_bg && o.background != "off") {
+    SP_ASSIGN_OR_RETURN(background, BopDataset::Open(o.views_dir, "background"));
+    for (const auto& r : background->frames()) refs.push_back({&*background, r});
+  }
+  // Object views of objects outside the bundle are skipped; every bundle object needs views.
+  std::vector<Ref> use;
+  std::vector<int> cls;
+  for (const auto& r : refs) {
+    int c = 0;
+    if (r.set == &train) {
+      SP_ASSIGN_OR_RETURN(BopFrame f, r.set->Read(r.ref));
+      if (f.gt.empty() || !ids.count(f.gt[0].object_id)) continue;
+      if (f.labels.empty()) {
+        return absl::InvalidArgumentError(absl::StrCat("train midlevel: view ", r.ref.scene_id, "/", r.ref.im_id,
+                                                       " has no labels/ image"));
+      }
+      c = f.gt[0].object_id;
+      seen.insert(c);
+    }
+    use.push_back(r);
+    cls.push_back(c);
+  }
+  for (int id : ids) {
+    if (!seen.count(id)) return absl::InvalidArgumentError(absl::StrCat("train midlevel: no training views of object ", id, " in ", o.views_dir));
+  }
+  auto get = [&](int i) -> absl::StatusOr<MidlevelTrainingView> {
+    SP_ASSIGN_OR_RETURN(BopFrame f, use[i].set->Read(use[i].ref));
+    MidlevelTrainingView v;
+    v.frame = std::move(f.frame);
+    v.labels = std::move(f.labels);
+    v.class_id = cls[i];
+    return v;
+  };
+  MidlevelTrainingReport rep;
+  SP_ASSIGN_OR_RETURN(MidlevelModel model,
+                      TrainMidlevel(static_cast<int>(use.size()), get, s.segmentation, o.threads, o.progress, &rep));
+  const fs::path out(o.out_dir);
+  std::error_code ec;
+  fs::create_directories((out / s.color_codebook).parent_path(), ec);
+  fs::create_directories((out / s.svm).parent_path(), ec);
+  SP_RETURN_IF_ERROR(model.color.Save((out / s.color_codebook).string()));
+  SP_RETURN_IF_ERROR(model.shape.Save((out / s.shape_codebook).string()));
+  SP_RETURN_IF_ERROR(model.svm.Save((out / s.svm).string()));
+  if (o.report) o.report->push_back(absl::StrCat("midlevel: ", rep.views, " views, ", rep.patches, " patches, ", rep.classes,
+                                       " classes", model.has_background() ? " (with background)" : "", "; codebooks ",
+                                       rep.color_codewords, " + ", rep.shape_codewords, "; descriptors ",
+                                       rep.descriptor_s, " s, codebooks ", rep.codebook_s, " s, patches ",
+                                       rep.patches_s, " s, SVM ", rep.svm_s, " s; training accuracy ",
+                                       rep.train_accuracy));
+  return json{{"views", rep.views},
+              {"patches", rep.patches},
+              {"classes", model.svm.classes()},
+              {"color_codewords", rep.color_codewords},
+              {"shape_codewords", rep.shape_codewords},
+              {"train_accuracy", rep.train_accuracy},
+              {"seconds", rep.descriptor_s + rep.codebook_s + rep.patches_s + rep.svm_s}};
+}
+
+class Kind : public PipelineKind {
+ public:
+  std::string name() const override { return "midlevel"; }
+  std::string summary() const override {
+    return "ISRR'15: sliding-window SVM segmentation on pooled CSHOT codes, then ObjRecRANSAC per class region";
+  }
+  std::vector<std::string> depends_on() const override { return {"baseline"}; }
+  json DefaultSettings() const override { return settings_json::ToJson(MidlevelSettings()); }
+  absl::StatusOr<json> CheckSettings(const json& j) const override {
+    SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
+    return settings_json::ToJson(s);
+  }
+  absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
+    SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
+    return TrainArtefacts(ctx, s);
+  }
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const json& j, const ModelBundle& bundle,
+                                                             const LoadedPipelines& loaded,
+                                                             const BundleLoadOptions&) const override {
+    SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
+    const auto* base = dynamic_cast<const BaselinePipeline*>(loaded.at("baseline").get());
+    if (base == nullptr) return absl::InternalError("pipelines.baseline is not the baseline pipeline");
+    const fs::path dir(bundle.dir());
+    MidlevelModel model;
+    model.options = s.segmentation;
+    SP_ASSIGN_OR_RETURN(model.color, Codebook::Load((dir / s.color_codebook).string(), CshotDescriptors::kColorDim));
+    SP_ASSIGN_OR_RETURN(model.shape, Codebook::Load((dir / s.shape_codebook).string(), CshotDescriptors::kShapeDim));
+    SP_ASSIGN_OR_RETURN(model.svm, LinearClassifier::Load((dir / s.svm).string(), model.feature_dim()));
+    SP_RETURN_IF_ERROR(model.Validate());
+    for (int c : model.svm.classes()) {
+      if (c != 0 && bundle.Find(c) == nullptr) {
+        return absl::InvalidArgumentError(absl::StrCat(s.svm, " has class ", c, ", which is not an object of the bundle"));
+      }
+    }
+    SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(s.default_registration));
+    return std::shared_ptr<const LoadedPipeline>(
+        std::make_shared<MidlevelPipeline>(std::move(s), std::move(model), strategy, base->backend()));
+  }
+
+ private:
+  static absl::StatusOr<MidlevelSettings> Parse(const json& j) {
+    auto s = settings_json::FromJson<MidlevelSettings>(j);
+    if (!s.ok()) return s.status();
+    SP_RETURN_IF_ERROR(s->Validate());
+    return s;
+  }
+};
+
+}  // namespace
+
+const PipelineKind* MidlevelKind() {
+  static const Kind kind;
+  return &kind;
+}
+
+}  // namespace scenepose

@@ -1,0 +1,52 @@
+// Pipeline `midlevel` (ISRR'15 in full): CSHOT codes pooled over LAB colour regions on
+// integral images, a linear SVM labels sliding windows (lib/segmentation/midlevel.h), then
+// the baseline's ObjRecRANSAC per predicted class region with B, GB or GO. It shares the
+// `baseline` pipeline's preprocessing and registration (its settings and recognisers).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "pipeline/orr_stages.h"
+#include "pipeline/registry.h"
+#include "segmentation/midlevel.h"
+
+namespace scenepose {
+
+struct MidlevelSettings {
+  MidlevelOptions segmentation;
+  /// Strategy when the request names none: "B", "GB" or "GO" (ISRR'15 Sec. 3.2).
+  std::string default_registration = "GO";
+  /// Each class region is grown by this many pixels (within the explainable pixels) before
+  /// registration, so that a part's border that windows gave to its neighbour still reaches
+  /// its own class. 0 = the paper (registration on exactly the points labelled c). [0, 200].
+  int region_dilation_px = 0;
+  std::string color_codebook = "midlevel/codebook_color.bin";  ///< relative to the bundle
+  std::string shape_codebook = "midlevel/codebook_shape.bin";  ///< relative to the bundle
+  std::string svm = "midlevel/svm.bin";                        ///< relative to the bundle
+
+  absl::Status Validate() const;
+};
+
+class MidlevelPipeline : public LoadedPipeline {
+ public:
+  MidlevelPipeline(MidlevelSettings settings, MidlevelModel model, RegistrationStrategy default_strategy,
+                   std::shared_ptr<const OrrBackend> backend)
+      : settings_(std::move(settings)), model_(std::move(model)), default_strategy_(default_strategy),
+        backend_(std::move(backend)) {}
+  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+                                     const PipelineRequest& request) const override;
+  SegmentationChoice default_segmentation() const override { return SegmentationChoice::kPredicted; }
+  const MidlevelSettings& settings() const { return settings_; }
+  const MidlevelModel& model() const { return model_; }
+
+ private:
+  MidlevelSettings settings_;
+  MidlevelModel model_;
+  RegistrationStrategy default_strategy_;
+  std::shared_ptr<const OrrBackend> backend_;
+};
+
+const PipelineKind* MidlevelKind();
+
+}  // namespace scenepose

@@ -1,0 +1,293 @@
+#include "workflow/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <set>
+#include <optional>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "geometry/normals.h"
+#include "geometry/voxel_grid.h"
+#include "io/bop_dataset.h"
+#include "model/model_bundle.h"
+#include "pipeline/registry.h"
+#include "render/rasterizer.h"
+#include "synth/procedural_objects.h"
+
+namespace scenepose {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::map<int, std::string> ReadNames(const fs::path& dir) {
+  std::map<int, std::string> names;
+  std::ifstream in(dir / "objects.json");
+  if (!in) return names;
+  const json j = json::parse(in, nullptr, false);
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (v.is_string()) names[std::atoi(k.c_str())] = v.get<std::string>();
+      if (v.is_object() && v.contains("name")) names[std::atoi(k.c_str())] = v["name"].get<std::string>();
+    }
+  }
+  return names;
+}
+
+std::string UtcStamp() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", std::gmtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir_str,
+                                                          const std::string& units,
+                                                          const std::string& default_set) {
+  if (!units.empty() && units != "m" && units != "mm") {
+    return absl::InvalidArgumentError("units must be 'm' or 'mm', got '" + units + "'");
+  }
+  if (dir_str == "procedural" || absl::StartsWith(dir_str, "procedural:")) {
+    const std::string set = dir_str == "procedural" ? default_set : dir_str.substr(11);
+    SP_ASSIGN_OR_RETURN(auto objects, ProceduralObjects(set));
+    std::vector<ObjectSource> out;
+    for (auto& p : objects) {
+      ObjectSource s;
+      s.id = p.id;
+      s.name = p.name;
+      s.symmetric = p.symmetric();
+      s.symmetries = p.symmetries;
+      s.symmetry_axis = p.symmetry_axis;
+      s.procedural = std::make_shared<const Mesh>(std::move(p.mesh));
+      out.push_back(std::move(s));
+    }
+    return out;
+  }
+  fs::path dir(dir_str);
+  if (fs::is_regular_file(dir)) {  // one model file: object 1, named by its stem
+    const std::string ext = absl::AsciiStrToLower(dir.extension().string());
+    if (ext != ".ply" && ext != ".pcd") return absl::InvalidArgumentError("objects: " + dir_str + " is not a .ply or .pcd model");
+    ObjectSource src;
+    src.id = 1;
+    src.name = dir.stem().string();
+    src.path = dir.string();
+    src.metres_per_unit = units == "mm" ? 1e-3 : 1.0;
+    return std::vector<ObjectSource>{src};
+  }
+  if (!fs::is_directory(dir)) return absl::NotFoundError("objects folder not found: " + dir_str);
+  if (!fs::exists(dir / "models_info.json") && fs::exists(dir / "models" / "models_info.json")) {
+    dir /= "models";
+  }
+  std::vector<ObjectSource> out;
+  if (fs::exists(dir / "models_info.json")) {
+    SP_ASSIGN_OR_RETURN(auto info, ReadModelsInfo((dir / "models_info.json").string()));
+    const auto names = ReadNames(dir);
+    for (const auto& [id, mi] : info) {
+      ObjectSource s;
+      s.id = id;
+      s.path = (dir / ("obj_" + BopId(id) + ".ply")).string();
+      s.name = names.count(id) ? names.at(id) : "obj_" + BopId(id);
+      s.metres_per_unit = units == "m" ? 1.0 : 1e-3;
+      s.symmetric = mi.has_symmetries;
+      s.symmetries = mi.symmetries;
+      s.symmetry_axis = mi.symmetry_axis;
+      if (!fs::exists(s.path)) return absl::NotFoundError("models_info.json lists " + s.path + ", which is missing");
+      out.push_back(s);
+    }
+  } else {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir)) {
+      const std::string ext = absl::AsciiStrToLower(e.path().extension().string());
+      if (e.is_regular_file() && (ext == ".ply" || ext == ".pcd")) files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    int id = 1;
+    for (const auto& f : files) {
+      ObjectSource src;
+      src.id = id++;
+      src.name = f.stem().string();
+      src.path = f.string();
+      src.metres_per_unit = units == "mm" ? 1e-3 : 1.0;
+      out.push_back(std::move(src));
+    }
+  }
+  if (out.empty()) return absl::InvalidArgumentError("no .ply or .pcd models in " + dir.string());
+  return out;
+}
+
+absl::StatusOr<ModelGeometry> LoadSource(const ObjectSource& source) {
+  if (source.procedural) {
+    ModelGeometry g;
+    g.mesh = *source.procedural;
+    g.points.points = g.mesh.vertices;
+    g.points.normals = g.mesh.normals;
+    g.points.colors = g.mesh.colors;
+    return g;
+  }
+  return LoadModel(source.path, source.metres_per_unit);
+}
+
+absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o) {
+  if (!(o.voxel_m > 0)) return absl::InvalidArgumentError("surface voxel_m must be > 0");
+  OrientedPoints surface;
+  if (model.is_mesh()) {
+    SP_ASSIGN_OR_RETURN(surface, ScanMesh(model.mesh, o.scan));
+  } else {
+    surface = model.points;
+    surface.colors.clear();
+    const double spacing = std::max(MedianSpacing(surface.points), 1e-4);
+    NormalOptions no;
+    no.radius_m = std::max(3.0 * spacing, 2.5 * o.voxel_m);
+    SP_ASSIGN_OR_RETURN(surface.normals, EstimateNormals(surface.points, no, model.sensor_origin));
+    KeepWithNormals(&surface);
+    if (surface.size() < 10) return absl::InvalidArgumentError("point model: too few points with normals");
+    if (o.point_normals == PointNormals::kScan) {
+      SP_RETURN_IF_ERROR(OrientNormalsByVisibility(&surface, o.scan).status());
+    }
+    // kSensor: EstimateNormals already flipped them towards the sensor origin.
+  }
+  SP_ASSIGN_OR_RETURN(auto vox, VoxelDownsample(surface, {o.voxel_m}));
+  return vox.cloud;
+}
+
+absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
+  const SteadyTime t0 = Now();
+  if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
+  // What to train, dependencies first (registry order), each with its checked settings;
+  // bad settings stop before anything is written.
+  const PipelineKind* main = FindPipelineKind(o.pipeline);
+  if (main == nullptr) {
+    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline + "'; expected one of " + RegisteredPipelineNames());
+  }
+  std::set<std::string> wanted(o.also.begin(), o.also.end());
+  wanted.insert(o.pipeline);
+  for (bool grew = true; grew;) {
+    grew = false;
+    for (const std::string& name : std::vector<std::string>(wanted.begin(), wanted.end())) {
+      const PipelineKind* k = FindPipelineKind(name);
+      if (k == nullptr) return absl::InvalidArgumentError("train: unknown pipeline '" + name + "'; expected one of " + RegisteredPipelineNames());
+      for (const auto& d : k->depends_on()) grew |= wanted.insert(d).second;
+    }
+  }
+  for (const auto& [name, unused] : o.settings) {
+    if (!wanted.count(name)) return absl::InvalidArgumentError("train: settings given for pipeline '" + name + "', which is not trained");
+  }
+  std::vector<std::pair<const PipelineKind*, json>> plan;
+  for (const PipelineKind* k : RegisteredPipelines()) {
+    if (!wanted.count(k->name())) continue;
+    json settings = k->DefaultSettings();
+    if (auto it = o.settings.find(k->name()); it != o.settings.end()) {
+      const json over = json::parse(it->second, nullptr, false);
+      if (over.is_discarded() || !over.is_object()) {
+        return absl::InvalidArgumentError("train: settings of " + k->name() + " are not a JSON object");
+      }
+      settings.merge_patch(over);
+    }
+    auto checked = k->CheckSettings(settings);
+    if (!checked.ok()) return absl::InvalidArgumentError("train: " + k->name() + " settings: " + std::string(checked.status().message()));
+    plan.emplace_back(k, std::move(*checked));
+  }
+  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(o.objects_dir, o.units));
+  const fs::path out(o.out_dir);
+  std::error_code ec;
+  fs::create_directories(out / "models", ec);
+  fs::create_directories(out / "surface", ec);
+  if (ec) return absl::InternalError("cannot create " + o.out_dir + ": " + ec.message());
+
+  TrainReport report;
+  json objects = json::array();
+  std::map<int, Box3> extents;
+  TrainContext ctx;
+  for (const auto& src : sources) {
+    SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(src));
+    SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
+    const std::string stem = "obj_" + BopId(src.id);
+    std::string model_rel;
+    if (g.is_mesh()) {
+      model_rel = "models/" + stem + ".ply";
+      SP_RETURN_IF_ERROR(SaveMeshPly((out / model_rel).string(), g.mesh, 1.0));
+    } else {
+      // Point models are stored with the oriented surface normals so they render as splats.
+      model_rel = "models/" + stem + ".pcd";
+      SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / model_rel).string(), surface));
+    }
+    const std::string surface_rel = "surface/" + stem + ".pcd";
+    SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / surface_rel).string(), surface));
+    const double diameter = Diameter(surface.points);
+    for (const auto& p : surface.points) extents[src.id].Extend(p);
+    objects.push_back({{"id", src.id}, {"name", src.name}, {"model", model_rel},
+                       {"surface", surface_rel}, {"surface_points", surface.size()},
+                       {"diameter_m", diameter}, {"symmetric", src.symmetric},
+                       {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
+    report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
+                                        " surface points, diameter ", diameter, " m"));
+    ctx.objects.push_back({src.id, src.name, extents[src.id]});
+  }
+  json manifest = {{"format", "scenepose-bundle/1"},
+                   {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
+                   {"version", o.version.empty() ? UtcStamp() : o.version},
+                   {"default_pipeline", o.pipeline},
+                   {"units", "m"},
+                   {"objects", objects},
+                   {"pipelines", json::object()}};
+  ctx.views_dir = o.views_dir;
+  ctx.background = o.background;
+  ctx.background_dir = o.background_dir;
+  ctx.allow_partial_views = o.allow_partial_views;
+  ctx.threads = o.threads;
+  ctx.out_dir = o.out_dir;
+  ctx.progress = o.progress;
+  ctx.report = &report.lines;
+  for (const auto& [kind, settings] : plan) {
+    SP_ASSIGN_OR_RETURN(json record, kind->Train(ctx, settings));
+    manifest["pipelines"][kind->name()] = settings;
+    if (!record.is_null()) manifest["pipelines"][kind->name()]["training"] = record;
+  }
+  manifest["verification"] = json::parse(VerificationSettingsToJson(o.verification));
+  auto write = [&]() -> absl::Status {
+    std::ofstream f(out / "manifest.json");
+    if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
+    f << manifest.dump(2) << "\n";
+    return f ? absl::OkStatus() : absl::InternalError("cannot write " + (out / "manifest.json").string());
+  };
+  SP_RETURN_IF_ERROR(write());
+  SP_ASSIGN_OR_RETURN(std::shared_ptr<const ModelBundle> loaded, LoadBundle(o.out_dir));
+  if (o.calibrate) {
+    CalibrationTrainOptions co = o.calibration;
+    co.threads = o.threads;
+    SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal, TrainCalibration(loaded, co, o.progress));
+    json record = json::object();
+    for (const auto& c : cal) {
+      manifest["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
+      record[c.pipeline] = {{"frames", c.frames}, {"candidates", c.candidates}, {"correct_candidates", c.correct_candidates},
+                            {"kept", c.kept}, {"correct_kept", c.correct_kept}, {"ece", c.ece}};
+      report.lines.push_back(absl::StrCat("calibration of ", c.pipeline, ": ", c.candidates, " candidates (",
+                                          c.correct_candidates, " correct) and ", c.kept, " kept detections (",
+                                          c.correct_kept, " correct) on ", c.frames, " validation frames; ECE ", c.ece));
+    }
+    record["presets"] = co.presets;
+    record["scenes_per_preset"] = co.scenes;
+    record["frames_per_scene"] = co.frames;
+    record["seed"] = co.seed;
+    manifest["verification"]["validation"] = record;
+    SP_RETURN_IF_ERROR(write());
+    SP_RETURN_IF_ERROR(LoadBundle(o.out_dir).status());
+  }
+  report.objects = static_cast<int>(sources.size());
+  report.seconds = MsSince(t0) / 1e3;
+  return report;
+}
+
+}  // namespace scenepose
