@@ -84,6 +84,12 @@ add_test(NAME nginx_balance_test
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
 set_tests_properties(nginx_balance_test PROPERTIES TIMEOUT 1800)
 
+# The dependency arrows of DESIGN.md on the #include lines, and a client binary without
+# server or pipeline code.
+add_test(NAME layers_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py ${CMAKE_SOURCE_DIR}
+                 ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/scenepose-client)
+
 # The offline tools through their command lines.
 add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py

@@ -1,0 +1,96 @@
+#!/usr/bin/env python3
+"""The dependency arrows of ../shared/DESIGN.md, checked on the sources' #include lines.
+
+Inside lib/, a folder may include only the folders listed for it below (and itself); a
+pipeline folder (lib/pipelines/NAME) may include another pipeline only when listed. Outside
+lib/: the client includes no server header, and nothing in lib/ includes generated protobuf
+or gRPC code. Prints each violation as FILE:LINE: FOLDER -> FOLDER and exits 1 when any."""
+import pathlib
+import re
+import subprocess
+import sys
+
+ROOT = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else pathlib.Path(__file__).resolve().parents[2])
+CLIENT_BIN = sys.argv[2] if len(sys.argv) > 2 else None
+# Code a client binary must not carry: the pipelines, the bundle, the server.
+SERVER_SYMBOLS = re.compile(r"scenepose::(Pipeline::|PipelineKind|ModelBundle::|ObjRecRansac|OrrBackend|"
+                            r"PerceptionService|ServerRunner|RequestFromProto|ResultToProto|TrainBundle)")
+BASE = {"core"}
+ALLOWED = {
+    "core": set(),
+    "geometry": {"core"},
+    "render": {"core"},
+    "io": {"core", "geometry"},
+    "features": {"core", "geometry"},
+    "pooling": {"core", "geometry", "features"},
+    "registration": {"core", "geometry"},
+    "segmentation": {"core", "geometry", "features", "pooling"},
+    "textured": {"core", "geometry", "io"},
+    "verification": {"core", "geometry", "render"},
+    "eval": {"core", "geometry", "io", "render"},
+    "synth": {"core", "geometry", "io", "render"},
+    "model": {"core", "geometry", "io", "render", "verification"},
+}
+BELOW_PIPELINE = set(ALLOWED) - {"model"}
+ALLOWED["pipeline"] = BELOW_PIPELINE | {"model"}
+ALLOWED["pipelines"] = ALLOWED["pipeline"] | {"pipeline"}
+ALLOWED["workflow"] = ALLOWED["pipelines"] | {"pipelines", "eval", "synth"}
+# lib/pipelines/NAME -> the pipelines it builds on (its PipelineKind::depends_on()).
+PIPELINE_DEPS = {"midlevel": {"baseline"}}
+
+INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
+
+
+def sources(folder):
+    return sorted(p for p in folder.rglob("*") if p.suffix in {".h", ".cc"})
+
+
+def main():
+    bad = []
+    lib = ROOT / "lib"
+    for path in sources(lib):
+        rel = path.relative_to(lib).parts
+        top = rel[0]
+        if top not in ALLOWED:
+            bad.append(f"{path}: folder lib/{top} has no entry in tests/layers/check_layers.py")
+            continue
+        for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            m = INCLUDE.match(line)
+            if not m:
+                continue
+            inc = m.group(1)
+            if inc.endswith(".pb.h") or inc.startswith("grpc"):
+                bad.append(f"{path}:{n}: lib includes generated wire code {inc}")
+                continue
+            parts = inc.split("/")
+            if len(parts) < 2 or parts[0] == "absl":
+                continue
+            dep = parts[0]
+            if dep == top:
+                if top == "pipelines" and len(rel) > 2 and len(parts) > 2 and parts[1] != rel[1]:
+                    if parts[1] not in PIPELINE_DEPS.get(rel[1], set()):
+                        bad.append(f"{path}:{n}: pipelines/{rel[1]} -> pipelines/{parts[1]} (not among its dependencies)")
+                continue
+            if dep not in ALLOWED[top]:
+                bad.append(f"{path}:{n}: {top} -> {dep}")
+    server_only = {p.name for p in (ROOT / "server").glob("*.h")}
+    for path in sources(ROOT / "client"):
+        for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            m = INCLUDE.match(line)
+            if m and (m.group(1) in server_only or m.group(1).startswith("server/")):
+                bad.append(f"{path}:{n}: client -> server header {m.group(1)}")
+    if CLIENT_BIN:
+        nm = subprocess.run(["nm", "-C", "--defined-only", CLIENT_BIN], capture_output=True, text=True, check=True)
+        found = sorted({m.group(0) for m in SERVER_SYMBOLS.finditer(nm.stdout)})
+        for f in found:
+            bad.append(f"{CLIENT_BIN}: defines {f}")
+        print(f"{CLIENT_BIN}: {len(nm.stdout.splitlines())} symbols, none of the server's or the pipelines'"
+              if not found else f"{CLIENT_BIN}: carries server / pipeline code")
+    for b in bad:
+        print(b)
+    print(f"{'FAIL' if bad else 'ok'}: {len(bad)} include(s) against the dependency arrows")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
