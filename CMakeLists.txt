@@ -45,7 +45,7 @@ find_package(absl CONFIG REQUIRED)
 # Debian ships no protobuf CMake config: CMake's FindProtobuf module finds it.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io features kdtree search filters recognition)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io features kdtree search filters recognition segmentation)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
 find_package(spdlog REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
@@ -54,6 +54,9 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 # libsvm has no CMake or pkg-config file in Debian.
 find_path(LIBSVM_INCLUDE_DIR libsvm/svm.h REQUIRED)
 find_library(LIBSVM_LIBRARY NAMES svm REQUIRED)
+# liblinear (Debian's liblinear-dev): the fast solver of the same linear SVMs.
+find_path(LIBLINEAR_INCLUDE_DIR linear.h REQUIRED)
+find_library(LIBLINEAR_LIBRARY NAMES linear REQUIRED)
 
 execute_process(COMMAND git describe --always --dirty --tags
                 WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}

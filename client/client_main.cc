@@ -110,7 +110,7 @@ struct EstimateFlags {
   double depth_scale = 0.001;
   int scene = -1, frame = -1;
   std::string csv, recognizer, registration, pipeline, segmentation, label = "estimate", color_encoding = "png", overlay, overlay_models;
-  std::string verification, workspace = "none";
+  std::string verification, workspace = "none", environment;
   double support_margin = 0.0, support_max_height = 0.0;
   std::vector<std::string> targets;  ///< ID[:COUNT]
   bool json = false, labels = false, stream = false, newest_only = false;
@@ -151,6 +151,7 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_segmentation(f.segmentation);
   req.set_newest_only(f.newest_only);
   req.set_verification(f.verification);
+  req.set_environment(f.environment);
   if (f.workspace == "support") {
     req.mutable_support_workspace()->set_enabled(true);
     req.mutable_support_workspace()->set_margin_m(f.support_margin);
@@ -539,6 +540,8 @@ int main(int argc, char** argv) {
   est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();
+  est->add_option("--environment", f.environment,
+                  "hierarchical: the environment the robot is in (as trained); default: chosen from the colours");
   est->add_option("--verification", f.verification,
                   "none (raw recogniser output) | local | global | pcl-go | pcl-papazov (default: the bundle's, global)")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));

@@ -62,6 +62,10 @@ add_library(scenepose_lib STATIC
   pooling/lab_pooling.cc
   segmentation/linear_svm.cc
   segmentation/midlevel.cc
+  segmentation/region_hierarchy.cc
+  segmentation/hierarchical.cc
+  features/fpfh.cc
+  geometry/supervoxels.cc
   textured/sorsac.cc
   textured/textured.cc
   pipeline/preprocess.cc
@@ -74,6 +78,8 @@ add_library(scenepose_lib STATIC
   pipelines/baseline/baseline.cc
   pipelines/midlevel/midlevel_pipeline.cc
   pipelines/textured/textured_pipeline.cc
+  pipelines/hierarchical/hierarchical_pipeline.cc
+  pipelines/hierarchical/nms.cc
   pipelines/registry.cc
   verification/verification_object.cc
   verification/hypothesis_evidence.cc
@@ -89,7 +95,7 @@ add_library(scenepose_lib STATIC
   registration/pcl_obj_rec_ransac.cc
 )
 target_include_directories(scenepose_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_include_directories(scenepose_lib SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${LIBSVM_INCLUDE_DIR})
+target_include_directories(scenepose_lib SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${LIBSVM_INCLUDE_DIR} ${LIBLINEAR_INCLUDE_DIR})
 target_compile_definitions(scenepose_lib PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(scenepose_lib PRIVATE ${SCENEPOSE_WARNINGS})
 target_link_libraries(scenepose_lib
@@ -97,5 +103,5 @@ target_link_libraries(scenepose_lib
   # libsvm first: PCL's libpcl_ml carries its own copy of libsvm and exports the same C
   # symbols (svm_train, ...); linked after it, ours would silently run PCL's copy against
   # Debian's libsvm 3.24 header.
-  PRIVATE ${LIBSVM_LIBRARY} ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
+  PRIVATE ${LIBSVM_LIBRARY} ${LIBLINEAR_LIBRARY} ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
           Threads::Threads)

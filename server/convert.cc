@@ -39,6 +39,7 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
     out.workspace = b;
   }
   out.want_labels = r.return_label_image();
+  out.environment = r.environment();
   out.seed = r.seed();
   if (!r.verification().empty()) {
     SP_ASSIGN_OR_RETURN(out.verification, ParseVerificationMode(r.verification()));

@@ -25,6 +25,7 @@ scenepose_test(eval_test eval/pose_metric_test.cc eval/evaluator_test.cc)
 scenepose_test(model_test model/model_bundle_test.cc)
 scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(segmentation_test segmentation/pooling_and_codes_test.cc segmentation/midlevel_test.cc)
+scenepose_test(hierarchical_test segmentation/hierarchical_test.cc segmentation/hierarchical_pipeline_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
 # Uses PCL's headers itself: a known-answer case of PCL 1.13's ORROctreeZProjection.
@@ -95,3 +96,8 @@ add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --shared-data ${SCENEPOSE_SHARED_DATA})
 set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)
+
+# ICRA'16 Table II (a benchmark, not a test): hierarchical_tables --dataset DIR --models BUNDLE
+add_executable(hierarchical_tables hierarchical/hierarchy_tables.cc)
+target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(hierarchical_tables PRIVATE ${SCENEPOSE_WARNINGS})

@@ -146,6 +146,9 @@ int main(int argc, char** argv) {
   app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")->capture_default_str();
   app.add_option("--support-max-height", support.max_height_m, "support workspace: highest point above the support, metres")
       ->capture_default_str();
+  app.add_option("--environment", o.environment,
+                 "hierarchical: the environment of the frames: NAME, dataset (each scene's scene_info.json), or empty "
+                 "(the pipeline chooses it from the colours)");
   app.add_option("--trials", o.trials, "seeded trials (mean and std reported)")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--seed", o.seed, "seed of the first trial; trial t uses seed + t")->capture_default_str();
   o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));

@@ -30,7 +30,10 @@ int main(int argc, char** argv) {
   app.add_option("--views", o.views_dir,
                  "training views from scenepose-synth views, or recorded views with poses (BOP root with "
                  "train/ [+ background/]); midlevel, textured");
-  app.add_option("--background", o.background, "background class from VIEWS/background: auto | on | off")
+  app.add_option("--background", o.background_dir,
+                 "object-free frames of the robot's environments, one environment per scene (a BOP root with "
+                 "background/, as scenepose-synth scenes --preset jhuscene writes, or a split folder): hierarchical");
+  app.add_option("--background-class", o.background, "midlevel: background class from VIEWS/background: auto | on | off")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   app.add_option("--threads", o.threads, "threads for descriptors and training")->check(CLI::PositiveNumber)->capture_default_str();
@@ -59,7 +62,10 @@ int main(int argc, char** argv) {
       {"--integral-scale", "midlevel", "segmentation.integral_scale", "midlevel: integral images at 1/N of the frame (ISRR'15: 5)"},
       {"--window", "midlevel", "segmentation.window_m", "midlevel: w_B = h_B of Eq. 6, m (ISRR'15: 0.03)"},
       {"--patches-per-view", "midlevel", "segmentation.patches_per_view", "midlevel: random patches per view (ISRR'15: 30)"},
-      {"--svm-c", "midlevel", "segmentation.svm.c", "midlevel: linear SVM cost C"},
+      {"--svm-c", nullptr, "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
+      {"--svm-solver", nullptr, "segmentation.svm.solver",
+       "midlevel, hierarchical: libsvm (default, the papers') | liblinear (the same linear SVM, dual coordinate "
+       "descent: minutes instead of hours on the hierarchy's regions)"},
       {"--seed", "midlevel", "segmentation.seed", "midlevel: seed of sampling and k-means"},
       {"--v-tau", "textured", "options.plane.keep_above_m",
        "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "model/settings_json.h"
+#include "pipeline/orr_stages.h"
 #include "pipeline/preprocess.h"
 #include "pipeline/registration_strategy.h"
 #include "registration/model_library.h"
@@ -90,6 +91,18 @@ void Visit(LinearSvmOptions& o, V&& v) {
   v("c", o.c);
   v("epsilon", o.epsilon);
   v("cache_mb", o.cache_mb);
+  v("solver", o.solver);
+  v("liblinear_epsilon", o.liblinear_epsilon);
+}
+
+template <class V>
+void Visit(OrrSettings& o, V&& v) {
+  v("label_tolerance_m", o.label_tolerance_m);
+  v.Object("preprocess", o.preprocess);
+  v.Object("model_library", o.library);
+  v.Object("orr", o.orr);
+  v.Object("pcl", o.pcl);
+  v.Object("strategy", o.strategy);
 }
 
 }  // namespace scenepose

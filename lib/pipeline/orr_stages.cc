@@ -10,15 +10,6 @@
 
 namespace scenepose {
 
-template <class V>
-void Visit(OrrSettings& o, V&& v) {
-  v("label_tolerance_m", o.label_tolerance_m);
-  v.Object("preprocess", o.preprocess);
-  v.Object("model_library", o.library);
-  v.Object("orr", o.orr);
-  v.Object("pcl", o.pcl);
-  v.Object("strategy", o.strategy);
-}
 
 absl::Status OrrSettings::Validate() const {
   SP_RETURN_IF_ERROR(preprocess.Validate());
@@ -173,6 +164,7 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   }
   out.timings.push_back({"register", MsSince(t)});
   out.stats = rec.stats;
+  if (run.after_registration) SP_RETURN_IF_ERROR(run.after_registration(scene, &rec.detections, &out.timings));
   SP_RETURN_IF_ERROR(VerifyStage(bundle, run.pipeline, vmode, frame, scene.explainable, req, &rec.detections, &out));
 
   out.detections = KeepDetections(std::move(rec.detections), req, bundle);

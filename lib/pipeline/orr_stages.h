@@ -71,6 +71,11 @@ struct OrrRun {
   RegistrationStrategy strategy;         ///< resolved
   Segmenter segmenter;                   ///< for kPredicted
   int region_dilation_px = 0;            ///< growth of predicted class regions, resolved
+  /// Runs on the registration's candidates before verification (e.g. a pipeline's own
+  /// non-maximum suppression); may be empty.
+  std::function<absl::Status(const PreparedScene& scene, std::vector<Detection>* candidates,
+                             std::vector<StageTime>* timings)>
+      after_registration;
 };
 
 /// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its

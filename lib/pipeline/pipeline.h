@@ -75,6 +75,9 @@ struct PipelineRequest {
   /// Also return every candidate before verification (PipelineResult::candidates).
   bool keep_candidates = false;
   std::vector<int> object_ids;   ///< empty = all objects; duplicates run once
+  /// Pipelines with per-environment models (hierarchical): the environment the frame was
+  /// taken in; "" = the bundle's default, or the one whose colours the frame matches best.
+  std::string environment;
   /// Drop detections scoring below, in [0, 1]. With a calibrated bundle the score is the
   /// probability of being correct, so 0.5 keeps the detections more likely right than wrong.
   double score_threshold = 0.0;

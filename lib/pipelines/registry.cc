@@ -1,6 +1,7 @@
 // The pipelines of this build, one line each; a pipeline's dependencies come before it.
 #include "pipeline/registry.h"
 #include "pipelines/baseline/baseline.h"
+#include "pipelines/hierarchical/hierarchical_pipeline.h"
 #include "pipelines/midlevel/midlevel_pipeline.h"
 #include "pipelines/textured/textured_pipeline.h"
 
@@ -11,6 +12,7 @@ const std::vector<const PipelineKind*>& RegisteredPipelines() {
       BaselineKind(),
       MidlevelKind(),
       TexturedKind(),
+      HierarchicalKind(),
   };
   return kinds;
 }

@@ -8,6 +8,7 @@
 #include <set>
 
 #include <libsvm/svm.h>
+#include <linear.h>
 
 #include "absl/strings/str_cat.h"
 
@@ -17,6 +18,10 @@ absl::Status LinearSvmOptions::Validate() const {
   if (!(c > 0.0) || !std::isfinite(c)) return absl::InvalidArgumentError(absl::StrCat("SVM C ", c, "; expected > 0"));
   if (!(epsilon > 0.0)) return absl::InvalidArgumentError("SVM epsilon must be > 0");
   if (!(cache_mb > 0.0)) return absl::InvalidArgumentError("SVM cache_mb must be > 0");
+  if (solver != "libsvm" && solver != "liblinear") {
+    return absl::InvalidArgumentError("SVM solver '" + solver + "'; expected libsvm or liblinear");
+  }
+  if (!(liblinear_epsilon > 0.0)) return absl::InvalidArgumentError("SVM liblinear_epsilon must be > 0");
   return absl::OkStatus();
 }
 
@@ -27,6 +32,43 @@ LinearClassifier::LinearClassifier(std::vector<int> classes, int dim, std::vecto
 namespace {
 
 void Quiet(const char*) {}
+
+// The same binary linear SVM (L2-regularised hinge loss) by liblinear's dual coordinate
+// descent (solver L2R_L1LOSS_SVC_DUAL); the bias is a constant feature of value 1, so liblinear
+// regularises it where libsvm does not.
+absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& nodes, const std::vector<uint8_t>& positive,
+                                  int dim, const LinearSvmOptions& o, std::vector<float>* w, float* b) {
+  std::vector<std::vector<feature_node>> fx(nodes.size());
+  std::vector<feature_node*> x(nodes.size());
+  std::vector<double> y(nodes.size());
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    for (const svm_node* n = nodes[i].data(); n->index != -1; ++n) fx[i].push_back(feature_node{n->index, n->value});
+    fx[i].push_back(feature_node{dim + 1, 1.0});  // the bias feature
+    fx[i].push_back(feature_node{-1, 0.0});
+    x[i] = fx[i].data();
+    y[i] = positive[i] ? 1.0 : -1.0;
+  }
+  problem prob{};
+  prob.l = static_cast<int>(nodes.size());
+  prob.n = dim + 1;
+  prob.y = y.data();
+  prob.x = x.data();
+  prob.bias = 1.0;
+  parameter p{};
+  p.solver_type = L2R_L1LOSS_SVC_DUAL;
+  p.C = o.c;
+  p.eps = o.liblinear_epsilon;
+  if (const char* err = check_parameter(&prob, &p)) return absl::InternalError(std::string("liblinear: ") + err);
+  set_print_string_function(&Quiet);
+  model* m = train(&prob, &p);
+  if (m == nullptr) return absl::InternalError("liblinear returned no model");
+  const double sign = m->label[0] == 1 ? 1.0 : -1.0;  // decision values are for label[0]
+  w->resize(dim);
+  for (int j = 0; j < dim; ++j) (*w)[j] = static_cast<float>(sign * m->w[j]);
+  *b = static_cast<float>(sign * m->w[dim]);
+  free_and_destroy_model(&m);
+  return absl::OkStatus();
+}
 
 // One binary C-SVC: `positive[i]` says whether sample i is +1. Returns w (dim) and b with
 // decision value w.x + b > 0 for the positive class.
@@ -91,6 +133,7 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Train(const std::vector<Spars
     }
     nodes[i].push_back(svm_node{-1, 0.0});
   }
+  const auto binary = o.solver == "liblinear" ? &TrainBinaryLiblinear : &TrainBinary;
   std::vector<int> classes(distinct.begin(), distinct.end());
   std::vector<float> weights(classes.size() * size_t(dim)), bias(classes.size());
   std::vector<uint8_t> positive(features.size());
@@ -98,7 +141,7 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Train(const std::vector<Spars
   float b = 0.0f;
   if (classes.size() == 2) {
     for (size_t i = 0; i < labels.size(); ++i) positive[i] = labels[i] == classes[1];
-    if (auto s = TrainBinary(nodes, positive, dim, o, &w, &b); !s.ok()) return s;
+    if (auto s = binary(nodes, positive, dim, o, &w, &b); !s.ok()) return s;
     for (int j = 0; j < dim; ++j) {
       weights[j] = -w[j];
       weights[size_t(dim) + j] = w[j];
@@ -108,7 +151,7 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Train(const std::vector<Spars
   } else {
     for (size_t k = 0; k < classes.size(); ++k) {
       for (size_t i = 0; i < labels.size(); ++i) positive[i] = labels[i] == classes[k];
-      if (auto s = TrainBinary(nodes, positive, dim, o, &w, &b); !s.ok()) return s;
+      if (auto s = binary(nodes, positive, dim, o, &w, &b); !s.ok()) return s;
       std::copy(w.begin(), w.end(), weights.begin() + k * size_t(dim));
       bias[k] = b;
     }

@@ -18,6 +18,11 @@ struct LinearSvmOptions {
   double c = 1.0;         ///< libsvm's cost C, > 0
   double epsilon = 1e-3;  ///< libsvm's stopping tolerance, > 0
   double cache_mb = 200;  ///< libsvm kernel cache, MB, > 0
+  /// "libsvm" (C-SVC with a linear kernel, the papers') or "liblinear" (the same hinge-loss
+  /// linear SVM by dual coordinate descent, much faster on many high-dimensional samples;
+  /// its bias is regularised).
+  std::string solver = "libsvm";
+  double liblinear_epsilon = 0.1;  ///< liblinear's stopping tolerance (its default for dual solvers), > 0
 
   absl::Status Validate() const;
 };

@@ -76,6 +76,12 @@ struct SegCache {
 
 // The segmenter's own stages ("segment" and what it reports inside it): every stage but
 // the shared ones of pipeline/orr_stages.h.
+std::string SceneEnvironment(const BopDataset& d, int scene_id) {
+  std::ifstream in(std::filesystem::path(d.split_dir()) / BopId(scene_id) / "scene_info.json");
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  return j.is_object() && j.contains("environment") && j["environment"].is_string() ? j["environment"].get<std::string>() : "";
+}
+
 bool IsSegmentStage(const std::string& s) {
   return s != "preprocess" && s != "register" && s != "verify" && s != "labels";
 }
@@ -177,6 +183,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.recognizer = o.recognizer;
       req.verification = o.verification;
       req.support_workspace = o.support_workspace;
+      req.environment = o.environment == "dataset" ? SceneEnvironment(dataset, f.ref.scene_id) : o.environment;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
       req.want_labels = predicted;

@@ -26,6 +26,9 @@ struct EvaluationOptions {
   RegistrationChoice registration = RegistrationChoice::kDefault;
   RecognizerChoice recognizer = RecognizerChoice::kOrr;
   std::optional<VerificationMode> verification;  ///< unset = the bundle's default
+  /// Pipelines with per-environment models: "" = chosen by the pipeline, "dataset" = each
+  /// scene's scene_info.json "environment" (what the robot is told), else this name.
+  std::string environment;
   /// Keep only what stands on the support (PipelineRequest::support_workspace); none = all.
   std::optional<SupportWorkspaceOptions> support_workspace;
   int region_dilation_px = -1;  ///< see PipelineRequest::region_dilation_px

@@ -90,7 +90,7 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
   for (const auto& r : train.frames()) refs.push_back({&train, r});
   const bool has_bg = fs::is_directory(fs::path(o.views_dir) / "background");
   if (o.background == "on" && !has_bg) {
-    return absl::InvalidArgumentError("train midlevel: --background on but " + o.views_dir + "/background is missing");
+    return absl::InvalidArgumentError("train midlevel: --background-class on but " + o.views_dir + "/background is missing");
   }
   if (has_bg && o.background != "off") {
     SP_ASSIGN_OR_RETURN(background, BopDataset::Open(o.views_dir, "background"));
