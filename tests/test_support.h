@@ -15,6 +15,7 @@
 #include "render/virtual_scan.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
+#include "synth/training_views.h"
 
 namespace scenepose::testing {
 
@@ -56,6 +57,19 @@ inline std::shared_ptr<const ModelLibrary> LibraryFor(const std::vector<SynthObj
   auto lib = ModelLibrary::Build(in, o);
   EXPECT_TRUE(lib.ok()) << lib.status();
   return lib.ok() ? *lib : nullptr;
+}
+
+/// Renders turntable views of each object and writes them as `dir`/train (one BOP scene per
+/// object, as scenepose-synth views does).
+inline void WriteTrainingViews(const std::vector<SynthObject>& objects, const TrainingViewOptions& vo,
+                               const std::string& dir) {
+  for (const auto& obj : objects) {
+    auto v = RenderTrainingViews(obj, vo);
+    ASSERT_TRUE(v.ok()) << v.status();
+    BopSceneWriter w(dir, dir + "/train", obj.id);
+    for (size_t i = 0; i < v->size(); ++i) ASSERT_TRUE(w.Add(int(i), (*v)[i]).ok());
+    ASSERT_TRUE(w.Finish().ok());
+  }
 }
 
 /// Writes the procedural objects as a BOP models/ folder in `root`/objects and trains a

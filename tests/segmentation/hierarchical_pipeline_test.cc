@@ -41,13 +41,7 @@ class HierarchicalPipelineTest : public ::testing::Test {
     vo.random_views = 1;
     vo.background_views = 0;
     const std::string views = (*root_ / "views").string();
-    for (const auto& obj : *objects_) {
-      auto v = RenderTrainingViews(obj, vo);
-      ASSERT_TRUE(v.ok()) << v.status();
-      BopSceneWriter w(views, views + "/train", obj.id);
-      for (size_t i = 0; i < v->size(); ++i) ASSERT_TRUE(w.Add(int(i), (*v)[i]).ok());
-      ASSERT_TRUE(w.Finish().ok());
-    }
+    ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews(*objects_, vo, views));
     // The environment's object-free frames, as `scenepose-synth scenes --preset jhuscene` writes them.
     const std::string bg = (*root_ / "bg").string();
     SceneGeneratorOptions so = SceneGeneratorOptions::ForPreset(ScenePreset::kJhuScene);

@@ -13,6 +13,7 @@
 #include "io/bop_dataset.h"
 #include "model/settings_json.h"
 #include "pipeline/option_visitors.h"
+#include "pipeline/settings_kind.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -225,17 +226,12 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalS
               {"seconds", rep.descriptors_s + rep.codebooks_s + rep.features_s}};
 }
 
-class Kind : public PipelineKind {
+class Kind : public KindWithSettings<HierarchicalSettings> {
  public:
   std::string name() const override { return "hierarchical"; }
   std::string summary() const override {
     return "ICRA'16: per-environment foreground SVMs and multi-class SVMs on a supervoxel region hierarchy with "
            "LAB / SIFT / FPFH pooling, then ObjRecRANSAC per class and non-maximum suppression";
-  }
-  json DefaultSettings() const override { return settings_json::ToJson(HierarchicalSettings()); }
-  absl::StatusOr<json> CheckSettings(const json& j) const override {
-    SP_ASSIGN_OR_RETURN(HierarchicalSettings s, Parse(j));
-    return settings_json::ToJson(s);
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(HierarchicalSettings s, Parse(j));
@@ -262,13 +258,6 @@ class Kind : public PipelineKind {
         std::make_shared<HierarchicalPipeline>(std::move(s), std::move(model), strategy, std::move(backend)));
   }
 
- private:
-  static absl::StatusOr<HierarchicalSettings> Parse(const json& j) {
-    auto s = settings_json::FromJson<HierarchicalSettings>(j);
-    if (!s.ok()) return s.status();
-    SP_RETURN_IF_ERROR(s->Validate());
-    return s;
-  }
 };
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include "core/timing.h"
 #include "io/bop_dataset.h"
 #include "pipeline/option_visitors.h"
+#include "pipeline/settings_kind.h"
 #include "pipelines/baseline/baseline.h"
 
 namespace scenepose {
@@ -150,18 +151,13 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
               {"seconds", rep.descriptor_s + rep.codebook_s + rep.patches_s + rep.svm_s}};
 }
 
-class Kind : public PipelineKind {
+class Kind : public KindWithSettings<MidlevelSettings> {
  public:
   std::string name() const override { return "midlevel"; }
   std::string summary() const override {
     return "ISRR'15: sliding-window SVM segmentation on pooled CSHOT codes, then ObjRecRANSAC per class region";
   }
   std::vector<std::string> depends_on() const override { return {"baseline"}; }
-  json DefaultSettings() const override { return settings_json::ToJson(MidlevelSettings()); }
-  absl::StatusOr<json> CheckSettings(const json& j) const override {
-    SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
-    return settings_json::ToJson(s);
-  }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
     return TrainArtefacts(ctx, s);
@@ -189,13 +185,6 @@ class Kind : public PipelineKind {
         std::make_shared<MidlevelPipeline>(std::move(s), std::move(model), strategy, base->backend()));
   }
 
- private:
-  static absl::StatusOr<MidlevelSettings> Parse(const json& j) {
-    auto s = settings_json::FromJson<MidlevelSettings>(j);
-    if (!s.ok()) return s.status();
-    SP_RETURN_IF_ERROR(s->Validate());
-    return s;
-  }
 };
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "io/bop_dataset.h"
 #include "model/settings_json.h"
 #include "pipeline/option_visitors.h"
+#include "pipeline/settings_kind.h"
 #include "pipeline/stages.h"
 
 namespace scenepose {
@@ -224,16 +225,11 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const TexturedSetting
   return json{{"views", done}, {"objects", per_object}, {"seconds", MsSince(t0) / 1e3}};
 }
 
-class Kind : public PipelineKind {
+class Kind : public KindWithSettings<TexturedSettings> {
  public:
   std::string name() const override { return "textured"; }
   std::string summary() const override {
     return "ICARCV'14: SIFT matched to 3-D keypoint models, mean shift, SORSAC per cluster";
-  }
-  json DefaultSettings() const override { return settings_json::ToJson(TexturedSettings()); }
-  absl::StatusOr<json> CheckSettings(const json& j) const override {
-    SP_ASSIGN_OR_RETURN(TexturedSettings s, Parse(j));
-    return settings_json::ToJson(s);
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(TexturedSettings s, Parse(j));
@@ -253,13 +249,6 @@ class Kind : public PipelineKind {
     return std::shared_ptr<const LoadedPipeline>(std::make_shared<TexturedPipeline>(std::move(s), std::move(model), sampler));
   }
 
- private:
-  static absl::StatusOr<TexturedSettings> Parse(const json& j) {
-    auto s = settings_json::FromJson<TexturedSettings>(j);
-    if (!s.ok()) return s.status();
-    SP_RETURN_IF_ERROR(s->Validate());
-    return s;
-  }
 };
 
 }  // namespace
