@@ -87,6 +87,7 @@ add_library(scenepose_lib STATIC
   verification/calibration.cc
   verification/pcl_verification.cc
   verification/verifier.cc
+  verification/verification_mode.cc
   workflow/evaluator.cc
   model/model_bundle.cc
   model/verification_settings.cc

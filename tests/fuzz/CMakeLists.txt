@@ -36,7 +36,8 @@ add_library(decode_path STATIC
   ${ROOT}/lib/core/intrinsics.cc
   ${ROOT}/lib/io/image_io.cc
   ${ROOT}/lib/geometry/support_workspace.cc
-  ${ROOT}/lib/pipeline/pipeline_request.cc)
+  ${ROOT}/lib/pipeline/pipeline_request.cc
+  ${ROOT}/lib/verification/verification_mode.cc)
 target_include_directories(decode_path PUBLIC ${ROOT}/lib ${ROOT}/server ${ROOT}/proto)
 target_include_directories(decode_path SYSTEM PUBLIC ${GEN})
 target_compile_options(decode_path PUBLIC ${FUZZ_FLAGS})
