@@ -99,5 +99,5 @@ set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)
 
 # ICRA'16 Table II (a benchmark, not a test): hierarchical_tables --dataset DIR --models BUNDLE
 add_executable(hierarchical_tables hierarchical/hierarchy_tables.cc)
-target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11)
 target_compile_options(hierarchical_tables PRIVATE ${SCENEPOSE_WARNINGS})

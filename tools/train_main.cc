@@ -123,13 +123,12 @@ int main(int argc, char** argv) {
   for (const auto& p : absl::StrSplit(presets, ',')) o.calibration.presets.emplace_back(p);
   // Every setting given becomes a JSON patch of its pipeline's settings.
   std::map<std::string, nlohmann::json> patches;
-  auto put = [&](const std::string& pipeline, const std::string& path, const std::string& text) -> bool {
+  auto put = [&](const std::string& pipeline, const std::string& path, const std::string& text) {
     nlohmann::json value = nlohmann::json::parse(text, nullptr, false);
     if (value.is_discarded()) value = text;  // a bare word: a string setting
     nlohmann::json* at = &patches[pipeline];
     for (const auto& key : absl::StrSplit(path, '.')) at = &(*at)[std::string(key)];
     *at = value;
-    return true;
   };
   for (size_t i = 0; i < std::size(kAliases); ++i) {
     if (app.count(kAliases[i].flag) == 0) continue;

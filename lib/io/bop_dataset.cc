@@ -335,4 +335,11 @@ absl::StatusOr<std::vector<BopResult>> ReadBopResultsCsv(const std::string& path
   return rows;
 }
 
+std::string BopDataset::SceneInfo(int scene_id, const std::string& key) const {
+  std::ifstream in(std::filesystem::path(split_dir_) / BopId(scene_id) / "scene_info.json");
+  if (!in) return "";
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  return j.is_object() && j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : "";
+}
+
 }  // namespace scenepose

@@ -57,6 +57,9 @@ class BopDataset {
   const std::string& models_dir() const { return models_dir_; }
   const std::string& split_dir() const { return split_dir_; }
   bool has_ground_truth() const { return has_gt_; }
+  /// A string of the scene's scene_info.json (our addition: "preset", "environment", ...), or
+  /// "" when the file or the key is missing.
+  std::string SceneInfo(int scene_id, const std::string& key) const;
 
   struct SceneData;  ///< parsed scene_camera / scene_gt (defined in the .cc)
 

@@ -148,8 +148,7 @@ const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline) co
 }
 
 absl::Status ModelBundle::LoadVerification(const json& m, const std::string& where) {
-  ModelBundle* b = this;
-  const std::vector<std::string> pipelines = b->pipelines();
+  const std::vector<std::string> pipelines = this->pipelines();
   if (m.contains("verification")) {
     json settings = m["verification"];
     json calibration = json::object();
@@ -160,7 +159,7 @@ absl::Status ModelBundle::LoadVerification(const json& m, const std::string& whe
     }
     auto s = VerificationSettingsFromJson(settings.dump());
     if (!s.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification: ", s.status().message()));
-    b->verification_ = *s;
+    verification_ = *s;
     if (!calibration.is_object()) return absl::InvalidArgumentError(where + ": verification.calibration must be an object");
     for (const auto& [name, c] : calibration.items()) {
       if (std::find(pipelines.begin(), pipelines.end(), name) == pipelines.end()) {
@@ -168,17 +167,28 @@ absl::Status ModelBundle::LoadVerification(const json& m, const std::string& whe
       }
       auto cal = ScoreCalibration::FromJson(c.dump());
       if (!cal.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name, ": ", cal.status().message()));
-      b->calibrations_.emplace(name, std::move(*cal));
+      calibrations_.emplace(name, std::move(*cal));
     }
   }
-  b->verification_objects_.reserve(b->objects_.size());
-  for (const auto& o : b->objects_) {
-    auto v = BuildVerificationObject(o.id, o.name, o.surface, o.mesh, o.model_points, b->verification_.objects);
+  verification_objects_.reserve(objects_.size());
+  for (const auto& o : objects_) {
+    auto v = BuildVerificationObject(o.id, o.name, o.surface, o.mesh, o.model_points, verification_.objects);
     if (!v.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": object ", o.id, ": ", v.status().message()));
-    b->verification_objects_.push_back(std::move(*v));
+    verification_objects_.push_back(std::move(*v));
   }
-  for (const auto& v : b->verification_objects_) b->verification_index_[v.id] = &v;
+  for (const auto& v : verification_objects_) verification_index_[v.id] = &v;
   return absl::OkStatus();
+}
+
+RenderObject RenderObjectOf(const BundleObject& o, const Eigen::Isometry3d& pose) {
+  RenderObject r;
+  if (!o.mesh.triangles.empty()) {
+    r.mesh = &o.mesh;
+  } else {
+    r.points = &o.surface;
+  }
+  r.pose = pose;
+  return r;
 }
 
 const BundleObject* ModelBundle::Find(int id) const {

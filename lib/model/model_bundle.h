@@ -29,6 +29,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
 #include "model/verification_settings.h"
+#include "render/rasterizer.h"
 #include "verification/calibration.h"
 #include "verification/verification_object.h"
 
@@ -46,6 +47,10 @@ struct BundleObject {
   bool symmetric = false;
   Box3 extent;
 };
+
+/// `o` as the rasterizer draws it at `pose`: its mesh, or its surface samples as splats when
+/// it is a point model. Points into `o`.
+RenderObject RenderObjectOf(const BundleObject& o, const Eigen::Isometry3d& pose);
 
 struct BundleLoadOptions {
   /// Also build PCL's ObjRecRANSAC as the "pcl" recognizer (slower start-up).

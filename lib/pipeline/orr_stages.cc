@@ -5,7 +5,6 @@
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
-#include "pipeline/option_visitors.h"
 #include "pipeline/stages.h"
 
 namespace scenepose {
@@ -16,14 +15,6 @@ absl::Status OrrSettings::Validate() const {
   SP_RETURN_IF_ERROR(library.Validate());
   SP_RETURN_IF_ERROR(orr.Validate());
   return absl::OkStatus();
-}
-
-nlohmann::json OrrSettingsToJson(const OrrSettings& s) { return settings_json::ToJson(s); }
-
-absl::StatusOr<OrrSettings> OrrSettingsFromJson(const nlohmann::json& j) {
-  SP_ASSIGN_OR_RETURN(OrrSettings s, settings_json::FromJson<OrrSettings>(j));
-  SP_RETURN_IF_ERROR(s.Validate());
-  return s;
 }
 
 absl::StatusOr<std::shared_ptr<const OrrBackend>> OrrBackend::Build(const ModelBundle& bundle, const OrrSettings& s,
@@ -105,15 +96,18 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   const LabelImage* regions = nullptr;
   if (seg == SegmentationChoice::kGroundTruth) {
     regions = req.ground_truth_labels;
-    out.timings.push_back({"segment", 0.0});
+    out.timings.push_back({"segment", 0.0, true});
   } else if (seg == SegmentationChoice::kPredicted) {
     if (req.precomputed_labels != nullptr) {
       regions = req.precomputed_labels;
-      out.timings.push_back({"segment", 0.0});
+      out.timings.push_back({"segment", 0.0, true});
       if (req.want_labels) out.labels = *req.precomputed_labels;
     } else {
       SP_ASSIGN_OR_RETURN(Segmentation ms, run.segmenter(frame, scene, req.threads, &budget));
-      for (auto& st : ms.timings) out.timings.push_back(std::move(st));
+      for (auto& st : ms.timings) {
+        st.segmentation = true;
+        out.timings.push_back(std::move(st));
+      }
       out.segmentation_bytes = ms.scratch_bytes;
       out.integral_image_bytes = ms.integral_image_bytes;
       out.labels = std::move(ms.labels);
@@ -121,7 +115,7 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
       regions = &out.labels;
     }
   } else {
-    out.timings.push_back({"segment", 0.0});  // NS
+    out.timings.push_back({"segment", 0.0, true});  // NS
   }
 
   SP_RETURN_IF_ERROR(CheckCancelled(req, "after segmentation"));

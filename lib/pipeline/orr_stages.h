@@ -9,8 +9,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json_fwd.hpp>
-
 #include "absl/status/statusor.h"
 #include "core/scratch_budget.h"
 #include "pipeline/pipeline.h"
@@ -36,9 +34,6 @@ struct OrrSettings {
 
   absl::Status Validate() const;
 };
-nlohmann::json OrrSettingsToJson(const OrrSettings& s);
-/// Missing keys keep their defaults; unknown keys are INVALID_ARGUMENT (typos stay visible).
-absl::StatusOr<OrrSettings> OrrSettingsFromJson(const nlohmann::json& j);
 
 /// The recognisers built once from a bundle's objects: ours always, PCL's when asked.
 class OrrBackend {

@@ -105,6 +105,9 @@ struct PipelineRequest {
 struct StageTime {
   std::string stage;
   double ms = 0.0;
+  /// A stage of the segmentation ("segment" and what the segmenter reports inside it): what
+  /// reusing a segmentation (PipelineRequest::precomputed_labels) skips.
+  bool segmentation = false;
 };
 
 struct PipelineResult {

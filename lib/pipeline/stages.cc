@@ -94,14 +94,7 @@ absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,
   for (const Detection& d : detections) {  // highest score first: earlier ones keep pixels
     const BundleObject* o = bundle.Find(d.object_id);
     if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", d.object_id));
-    RenderObject r;
-    if (!o->mesh.triangles.empty()) {
-      r.mesh = &o->mesh;
-    } else {
-      r.points = &o->surface;
-    }
-    r.pose = d.pose;
-    SP_ASSIGN_OR_RETURN(RenderResult img, Render({r}, k));
+    SP_ASSIGN_OR_RETURN(RenderResult img, Render({RenderObjectOf(*o, d.pose)}, k));
     for (size_t i = 0; i < labels.size(); ++i) {
       const float zr = img.depth.data[i], zm = depth.data[i];
       if (zr > 0 && zm > 0 && labels.data[i] == 0 && std::abs(zr - zm) <= tolerance_m) {

@@ -421,7 +421,7 @@ namespace {
 
 // Per supervoxel: the best (score, class index) over the regions of one order set that
 // contain it, updated in place (a supervoxel keeps the label of its best-scoring region).
-void ScoreOrder(const std::vector<Region>& regions, const RegionScorer& scorer, const std::vector<int>& to_scene,
+void ScoreOrder(const std::vector<Region>& regions, const RegionScorer& scorer,
                 std::vector<float>* best, std::vector<int>* label, int threads) {
   std::vector<std::pair<float, int>> region_best(regions.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
@@ -431,8 +431,7 @@ void ScoreOrder(const std::vector<Region>& regions, const RegionScorer& scorer, 
     region_best[i] = {*it, static_cast<int>(it - s.begin())};
   }
   for (size_t i = 0; i < regions.size(); ++i)
-    for (int v : regions[i]) {
-      const int sv = to_scene.empty() ? v : to_scene[v];
+    for (int sv : regions[i]) {
       if (region_best[i].first > (*best)[sv]) {
         (*best)[sv] = region_best[i].first;
         (*label)[sv] = region_best[i].second;
@@ -476,7 +475,7 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   const PoolingDomains lab_only{true, false, false};
   for (int k = 1; k <= o.foreground_orders; ++k) {
     const RegionScorer scorer(s.pooled, e.foreground[k - 1], layout, lab_only);
-    ScoreOrder(hf[k - 1], scorer, {}, &fbest, &fclass, threads);
+    ScoreOrder(hf[k - 1], scorer, &fbest, &fclass, threads);
     out.regions_per_order.push_back(static_cast<int>(hf[k - 1].size()));
     std::vector<int> fg(nsv);
     for (int v = 0; v < nsv; ++v) fg[v] = e.foreground[k - 1].classes()[fclass[v]] == 1;
@@ -524,7 +523,7 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
     }
     const LinearClassifier& svm = model.objects[k - 2];
     const RegionScorer scorer(s.pooled, svm, layout, model.object_domains());
-    ScoreOrder(hm[k - 1], scorer, {}, &obest, &oclass, threads);
+    ScoreOrder(hm[k - 1], scorer, &obest, &oclass, threads);
     out.regions_per_order.push_back(static_cast<int>(hm[k - 1].size()));
     // Every object SVM has the same classes (the bundle's objects), so indices agree.
     for (int v = 0; v < nsv; ++v) object_id[v] = oclass[v] >= 0 ? svm.classes()[oclass[v]] : 0;

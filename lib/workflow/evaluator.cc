@@ -74,18 +74,6 @@ struct SegCache {
   std::vector<StageTime> timings;
 };
 
-// The segmenter's own stages ("segment" and what it reports inside it): every stage but
-// the shared ones of pipeline/orr_stages.h.
-std::string SceneEnvironment(const BopDataset& d, int scene_id) {
-  std::ifstream in(std::filesystem::path(d.split_dir()) / BopId(scene_id) / "scene_info.json");
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  return j.is_object() && j.contains("environment") && j["environment"].is_string() ? j["environment"].get<std::string>() : "";
-}
-
-bool IsSegmentStage(const std::string& s) {
-  return s != "preprocess" && s != "register" && s != "verify" && s != "labels";
-}
-
 std::string CachePath(const EvaluationOptions& o, const Pipeline& p, const BopFrameRef& ref) {
   std::string key = p.bundle().id() + "_" + p.bundle().version() + "_" +
                     (o.pipeline.empty() ? p.bundle().default_pipeline() : o.pipeline);
@@ -104,7 +92,7 @@ bool LoadSegCache(const std::string& stem, SegCache* c) {
   c->labels = std::move(*labels);
   c->timings.clear();
   for (const auto& [k, v] : j.items())
-    if (v.is_number()) c->timings.push_back({k, v.get<double>()});
+    if (v.is_number()) c->timings.push_back({k, v.get<double>(), true});
   c->valid = true;
   return true;
 }
@@ -183,7 +171,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.recognizer = o.recognizer;
       req.verification = o.verification;
       req.support_workspace = o.support_workspace;
-      req.environment = o.environment == "dataset" ? SceneEnvironment(dataset, f.ref.scene_id) : o.environment;
+      req.environment = o.environment == "dataset" ? dataset.SceneInfo(f.ref.scene_id, "environment") : o.environment;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
       req.want_labels = predicted;
@@ -214,13 +202,13 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
         cache.labels = r.labels;
         cache.timings.clear();
         for (const auto& st : r.timings)
-          if (IsSegmentStage(st.stage)) cache.timings.push_back(st);
+          if (st.segmentation) cache.timings.push_back(st);
         cache.valid = true;
         if (!o.segmentation_cache_dir.empty()) SaveSegCache(CachePath(o, pipeline, f.ref), cache);
       } else if (predicted) {
         // Reused labels: report the segmentation's own cost, as if it had run again.
         for (auto& st : r.timings) {
-          if (!IsSegmentStage(st.stage)) continue;
+          if (!st.segmentation) continue;
           for (const auto& c : cache.timings)
             if (c.stage == st.stage) {
               ms += c.ms - st.ms;

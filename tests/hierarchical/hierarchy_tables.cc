@@ -6,13 +6,10 @@
 // (foreground = any known object). Precision and recall are averaged over frames, as the
 // paper does, and pooled over all points beside it.
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <map>
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "io/bop_dataset.h"
 #include "pipeline/preprocess.h"
@@ -20,7 +17,6 @@
 #include "pipelines/hierarchical/hierarchical_pipeline.h"
 
 using namespace scenepose;
-namespace fs = std::filesystem;
 
 namespace {
 
@@ -50,12 +46,6 @@ struct Acc {
     ++frames;
   }
 };
-
-std::string EnvironmentOf(const BopDataset& d, int scene) {
-  std::ifstream in(fs::path(d.split_dir()) / BopId(scene) / "scene_info.json");
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  return j.is_object() && j.contains("environment") ? j["environment"].get<std::string>() : "unknown";
-}
 
 }  // namespace
 
@@ -94,7 +84,8 @@ int main(int argc, char** argv) {
     if (max_frames > 0 && done >= max_frames) break;
     auto f = ds->Read(ref);
     if (!f.ok() || f->labels.empty()) continue;
-    const std::string env = EnvironmentOf(*ds, ref.scene_id);
+    const std::string scene_env = ds->SceneInfo(ref.scene_id, "environment");
+    const std::string env = scene_env.empty() ? "unknown" : scene_env;
     auto scene = Preprocess(f->frame, h->settings().registration.preprocess);
     if (!scene.ok()) continue;
     auto seg = SegmentHierarchical(f->frame, scene->explainable, h->model(), environment == "given" ? env : "", threads);

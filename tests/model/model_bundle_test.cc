@@ -6,7 +6,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/option_visitors.h"
 #include "pipeline/registry.h"
+#include "pipeline/settings_kind.h"
 #include "pipelines/baseline/baseline.h"
 #include "pipelines/midlevel/midlevel_pipeline.h"
 #include "workflow/trainer.h"
@@ -215,7 +217,7 @@ TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
   auto back = k->CheckSettings(j);
   ASSERT_TRUE(back.ok()) << back.status();
   EXPECT_EQ(*back, j);
-  auto s = OrrSettingsFromJson(*back);
+  auto s = KindWithSettings<OrrSettings>::Parse(*back);
   ASSERT_TRUE(s.ok()) << s.status();
   EXPECT_DOUBLE_EQ(s->orr.acceptance.min_score, 0.55);
   EXPECT_DOUBLE_EQ(s->orr.angle_tolerance_rad, 0.123);

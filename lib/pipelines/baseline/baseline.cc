@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/status_macros.h"
+#include "pipeline/option_visitors.h"
+#include "pipeline/settings_kind.h"
 
 namespace scenepose {
 
@@ -17,16 +19,11 @@ absl::StatusOr<PipelineResult> BaselinePipeline::Run(const ModelBundle& bundle, 
 
 namespace {
 
-class Kind : public PipelineKind {
+class Kind : public KindWithSettings<OrrSettings> {
  public:
   std::string name() const override { return "baseline"; }
   std::string summary() const override {
     return "ISRR'15 NS+B: ObjRecRANSAC over the scene left after support-plane removal (no segmentation)";
-  }
-  nlohmann::json DefaultSettings() const override { return OrrSettingsToJson(OrrSettings()); }
-  absl::StatusOr<nlohmann::json> CheckSettings(const nlohmann::json& j) const override {
-    SP_ASSIGN_OR_RETURN(OrrSettings s, OrrSettingsFromJson(j));
-    return OrrSettingsToJson(s);
   }
   absl::StatusOr<nlohmann::json> Train(const TrainContext&, const nlohmann::json&) const override {
     return nlohmann::json();  // the objects' surfaces are all it needs
@@ -34,7 +31,7 @@ class Kind : public PipelineKind {
   absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const nlohmann::json& j, const ModelBundle& bundle,
                                                              const LoadedPipelines&,
                                                              const BundleLoadOptions& o) const override {
-    SP_ASSIGN_OR_RETURN(OrrSettings s, OrrSettingsFromJson(j));
+    SP_ASSIGN_OR_RETURN(OrrSettings s, Parse(j));
     SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend, OrrBackend::Build(bundle, s, o.with_pcl_recognizer));
     return std::shared_ptr<const LoadedPipeline>(std::make_shared<BaselinePipeline>(std::move(s), std::move(backend)));
   }

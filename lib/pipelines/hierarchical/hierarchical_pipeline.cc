@@ -1,7 +1,6 @@
 #include "pipelines/hierarchical/hierarchical_pipeline.h"
 
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <set>
 
@@ -131,13 +130,8 @@ namespace {
 // The environment a BOP scene was recorded in: scene_info.json's "environment", else the
 // scene's folder name.
 std::string EnvironmentOf(const BopDataset& d, int scene_id) {
-  const fs::path dir = fs::path(d.split_dir()) / BopId(scene_id);
-  std::ifstream in(dir / "scene_info.json");
-  if (in) {
-    const json j = json::parse(in, nullptr, false);
-    if (j.is_object() && j.contains("environment") && j["environment"].is_string()) return j["environment"];
-  }
-  return "scene_" + BopId(scene_id);
+  const std::string e = d.SceneInfo(scene_id, "environment");
+  return e.empty() ? "scene_" + BopId(scene_id) : e;
 }
 
 absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalSettings& s) {

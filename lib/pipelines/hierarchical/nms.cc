@@ -67,22 +67,12 @@ absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vect
   const SceneGrid grid(scene, o.delta_d_m);
   const size_t n = dets.size();
   std::vector<int> q(n);
-  std::vector<int> tested(n, 1);
   std::vector<std::vector<int32_t>> mask(n);  // projected pixels, sorted
   for (size_t i = 0; i < n; ++i) {
     const BundleObject* obj = bundle.Find(dets[i].object_id);
     if (obj == nullptr) return absl::NotFoundError(absl::StrCat("nms: unknown object id ", dets[i].object_id));
     q[i] = grid.Q(obj->surface.points, dets[i].pose, o.max_vertices);
-    tested[i] = static_cast<int>((obj->surface.size() + std::max<size_t>(1, obj->surface.size() / o.max_vertices) - 1) /
-                                 std::max<size_t>(1, obj->surface.size() / o.max_vertices));
-    RenderObject r;
-    if (!obj->mesh.triangles.empty()) {
-      r.mesh = &obj->mesh;
-    } else {
-      r.points = &obj->surface;
-    }
-    r.pose = dets[i].pose;
-    SP_ASSIGN_OR_RETURN(RenderResult img, Render({r}, k));
+    SP_ASSIGN_OR_RETURN(RenderResult img, Render({RenderObjectOf(*obj, dets[i].pose)}, k));
     for (size_t p = 0; p < img.depth.size(); ++p)
       if (img.depth.data[p] > 0) mask[i].push_back(static_cast<int32_t>(p));
   }
