@@ -1,10 +1,11 @@
 # libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc and
 # proto/wire/ are where the wire format meets these types).
-# PCL's heavy headers are confined to a few .cc files (normals, model_io, pcd_frame,
-# pcl_obj_rec_ransac, cshot); public headers use Eigen, absl and plain structs.
+# PCL's heavy headers are confined to a few .cc files of scenepose_lib (normals, supervoxels,
+# pcl_obj_rec_ransac, cshot, fpfh, pcl_verification); public headers use Eigen, absl and
+# plain structs. scenepose_base links no PCL: point files are read by io/point_files.
 #
 # Two targets, so that what a client needs does not drag in the pipelines:
-# scenepose_base (core, io, geometry, render, eval) and scenepose_lib (everything above).
+# scenepose_base (core, io, geometry without PCL, render, eval) and scenepose_lib (the rest).
 # The include arrows between the folders are checked by tests/layers/check_layers.py.
 add_library(scenepose_base STATIC
   core/frame.cc
@@ -15,10 +16,9 @@ add_library(scenepose_base STATIC
   io/bop_dataset.cc
   io/image_io.cc
   io/model_io.cc
-  io/pcd_check.cc
+  io/point_files.cc
   io/pcd_frame.cc
   geometry/depth_cloud.cc
-  geometry/normals.cc
   geometry/support_plane.cc
   geometry/support_workspace.cc
   geometry/surface_sampling.cc
@@ -31,14 +31,13 @@ add_library(scenepose_base STATIC
   eval/segmentation_score.cc
 )
 target_include_directories(scenepose_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_include_directories(scenepose_base SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(scenepose_base PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(scenepose_base PRIVATE ${SCENEPOSE_WARNINGS})
 target_link_libraries(scenepose_base
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
-  PRIVATE ${PCL_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE liblzf::liblzf ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json Threads::Threads)
 
 add_library(scenepose_lib STATIC
+  geometry/normals.cc
   synth/bop_writer.cc
   synth/clutter.cc
   synth/environments.cc

@@ -18,6 +18,11 @@ include(GoogleTest)
 
 scenepose_test(core_test core/core_test.cc)
 scenepose_test(io_test io/io_test.cc)
+# Our PCD / PLY readers against PCL 1.13's io (which the library itself no longer uses).
+scenepose_test(point_files_test io/point_files_test.cc)
+target_include_directories(point_files_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(point_files_test PRIVATE ${PCL_DEFINITIONS})
+target_link_libraries(point_files_test PRIVATE ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 scenepose_test(geometry_test geometry/geometry_test.cc)
 scenepose_test(render_test render/render_test.cc)
 scenepose_test(synth_test synth/synth_test.cc synth/sensor_and_sets_test.cc synth/kinect_statistics_test.cc)

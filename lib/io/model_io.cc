@@ -1,84 +1,65 @@
-// PCL's PLY/PCD readers do the parsing; this file keeps their headers out of the rest of lib.
+// Models read and written through io/point_files (no PCL): PLY meshes and points, PCD points.
 #include "io/model_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 
-#include <pcl/PolygonMesh.h>
-#include <pcl/conversions.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/io/ply_io.h>
-#include <pcl/point_types.h>
-
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "io/pcd_check.h"
+#include "io/point_files.h"
 
 namespace scenepose {
 namespace {
 
-const pcl::PCLPointField* FindField(const pcl::PCLPointCloud2& c, const std::string& name) {
-  for (const auto& f : c.fields)
-    if (f.name == name) return &f;
-  return nullptr;
+const PointField* FindEither(const PointTable& t, const char* a, const char* b) {
+  const PointField* f = t.Find(a);
+  return f != nullptr ? f : t.Find(b);
 }
 
-/// Reads a float32/float64 field of point `i` (fields are read directly from the blob so
-/// that PCL's conversions do not warn about fields a point type has and the file lacks).
-float ReadFloat(const pcl::PCLPointCloud2& c, const pcl::PCLPointField& f, size_t i) {
-  const uint8_t* p = c.data.data() + i * c.point_step + f.offset;
-  if (f.datatype == pcl::PCLPointField::FLOAT64) {
-    double d;
-    std::memcpy(&d, p, sizeof d);
-    return static_cast<float>(d);
-  }
-  float v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
+uint8_t Channel(double v) { return static_cast<uint8_t>(std::isfinite(v) ? std::clamp(v, 0.0, 255.0) : 0.0); }
 
-absl::StatusOr<OrientedPoints> FromCloud2(const pcl::PCLPointCloud2& c, double scale,
-                                          const std::string& path) {
-  const pcl::PCLPointField* fx = FindField(c, "x");
-  const pcl::PCLPointField* fy = FindField(c, "y");
-  const pcl::PCLPointField* fz = FindField(c, "z");
+absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, const std::string& path) {
+  const PointField* fx = t.Find("x");
+  const PointField* fy = t.Find("y");
+  const PointField* fz = t.Find("z");
   if (fx == nullptr || fy == nullptr || fz == nullptr) {
     return absl::InvalidArgumentError(path + ": model has no x, y, z fields");
   }
   for (const auto* f : {fx, fy, fz}) {
-    if (f->datatype != pcl::PCLPointField::FLOAT32 && f->datatype != pcl::PCLPointField::FLOAT64) {
-      return absl::InvalidArgumentError(path + ": coordinates must be float or double");
-    }
+    if (f->type != 'F') return absl::InvalidArgumentError(path + ": coordinates must be float or double");
   }
-  const size_t n = static_cast<size_t>(c.width) * c.height;
-  if (c.data.size() < n * c.point_step) {
-    return absl::InvalidArgumentError(path + ": point data is truncated");
-  }
-  const pcl::PCLPointField* nx = FindField(c, "normal_x");
-  const pcl::PCLPointField* ny = FindField(c, "normal_y");
-  const pcl::PCLPointField* nz = FindField(c, "normal_z");
+  // PCD names normals normal_x.., PLY nx..; PCD packs colours in rgb / rgba, PLY has red..
+  const PointField* nx = FindEither(t, "normal_x", "nx");
+  const PointField* ny = FindEither(t, "normal_y", "ny");
+  const PointField* nz = FindEither(t, "normal_z", "nz");
   const bool normals = nx && ny && nz;
-  const pcl::PCLPointField* rgb = FindField(c, "rgb");
-  if (rgb == nullptr) rgb = FindField(c, "rgba");
+  const PointField* packed = FindEither(t, "rgb", "rgba");
+  if (packed != nullptr && packed->size != 4) packed = nullptr;
+  const PointField* red = t.Find("red");
+  const PointField* green = t.Find("green");
+  const PointField* blue = t.Find("blue");
+  const bool channels = packed == nullptr && red && green && blue;
+  const size_t n = t.size();
   OrientedPoints out;
   out.points.reserve(n);
   for (size_t i = 0; i < n; ++i) {
-    const Vec3f v(ReadFloat(c, *fx, i), ReadFloat(c, *fy, i), ReadFloat(c, *fz, i));
+    const Eigen::Vector3d v(t.Get(*fx, i), t.Get(*fy, i), t.Get(*fz, i));
     if (!v.allFinite()) {
       return absl::InvalidArgumentError(path + ": model holds a non-finite point");
     }
-    out.points.push_back(v * static_cast<float>(scale));
+    out.points.push_back((v * scale).cast<float>());
     if (normals) {
-      const Vec3f m(ReadFloat(c, *nx, i), ReadFloat(c, *ny, i), ReadFloat(c, *nz, i));
+      const Vec3f m = Eigen::Vector3d(t.Get(*nx, i), t.Get(*ny, i), t.Get(*nz, i)).cast<float>();
       const float len = m.norm();
       out.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(m / len) : Vec3f(0, 0, 1));
     }
-    if (rgb != nullptr) {
-      uint32_t packed;
-      std::memcpy(&packed, c.data.data() + i * c.point_step + rgb->offset, sizeof packed);
-      out.colors.push_back(Rgb8{static_cast<uint8_t>(packed >> 16), static_cast<uint8_t>(packed >> 8),
-                                static_cast<uint8_t>(packed)});
+    if (packed != nullptr) {
+      const uint32_t c = t.Bits32(*packed, i);
+      out.colors.push_back(Rgb8{static_cast<uint8_t>(c >> 16), static_cast<uint8_t>(c >> 8), static_cast<uint8_t>(c)});
+    } else if (channels) {
+      out.colors.push_back(Rgb8{Channel(t.Get(*red, i)), Channel(t.Get(*green, i)), Channel(t.Get(*blue, i))});
     }
   }
   if (out.points.empty()) return absl::InvalidArgumentError(path + ": model has no points");
@@ -97,97 +78,56 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
                                                    " metres per unit; expected > 0"));
   }
   ModelGeometry g;
-  try {
-    if (absl::EndsWithIgnoreCase(path, ".pcd")) {
-      if (auto s = CheckPcdFile(path); !s.ok()) return s;
-      pcl::PCLPointCloud2 cloud;
-      Eigen::Vector4f origin = Eigen::Vector4f::Zero();
-      Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
-      if (pcl::io::loadPCDFile(path, cloud, origin, orientation) < 0) {
-        return absl::InvalidArgumentError(path + ": not a readable PCD file");
-      }
-      g.sensor_origin = origin.head<3>() * static_cast<float>(metres_per_unit);
-      auto pts = FromCloud2(cloud, metres_per_unit, path);
-      if (!pts.ok()) return pts.status();
-      g.points = *std::move(pts);
-      return g;
-    }
-    if (!absl::EndsWithIgnoreCase(path, ".ply")) {
-      return absl::InvalidArgumentError(path + ": unknown model format; expected .ply or .pcd");
-    }
-    pcl::PolygonMesh mesh;
-    if (pcl::io::loadPLYFile(path, mesh) < 0) {
-      return absl::InvalidArgumentError(path + ": not a readable PLY file");
-    }
-    auto pts = FromCloud2(mesh.cloud, metres_per_unit, path);
+  if (absl::EndsWithIgnoreCase(path, ".pcd")) {
+    auto t = ReadPcd(path);
+    if (!t.ok()) return t.status();
+    g.sensor_origin = t->viewpoint * static_cast<float>(metres_per_unit);
+    auto pts = FromTable(*t, metres_per_unit, path);
     if (!pts.ok()) return pts.status();
     g.points = *std::move(pts);
-    const int32_t n = static_cast<int32_t>(g.points.size());
-    for (const auto& poly : mesh.polygons) {
-      const auto& v = poly.vertices;
-      for (size_t k = 0; k < v.size(); ++k) {
-        if (static_cast<int32_t>(v[k]) >= n) {
-          return absl::InvalidArgumentError(
-              absl::StrCat(path, ": face index ", v[k], " beyond ", n, " vertices"));
-        }
-      }
-      for (size_t k = 2; k < v.size(); ++k) {  // fan triangulation of polygons
-        g.mesh.triangles.push_back({static_cast<int32_t>(v[0]), static_cast<int32_t>(v[k - 1]),
-                                    static_cast<int32_t>(v[k])});
-      }
-    }
-    if (!g.mesh.triangles.empty()) {
-      g.mesh.vertices = g.points.points;
-      g.mesh.normals = g.points.normals;
-      g.mesh.colors = g.points.colors;
-    }
-  } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(path + ": " + e.what());
+    return g;
+  }
+  if (!absl::EndsWithIgnoreCase(path, ".ply")) {
+    return absl::InvalidArgumentError(path + ": unknown model format; expected .ply or .pcd");
+  }
+  auto ply = ReadPly(path);
+  if (!ply.ok()) return ply.status();
+  auto pts = FromTable(ply->vertices, metres_per_unit, path);
+  if (!pts.ok()) return pts.status();
+  g.points = *std::move(pts);
+  for (const auto& v : ply->faces) {  // indices were checked against the vertex count
+    for (size_t k = 2; k < v.size(); ++k) g.mesh.triangles.push_back({v[0], v[k - 1], v[k]});  // fan
+  }
+  if (!g.mesh.triangles.empty()) {
+    g.mesh.vertices = g.points.points;
+    g.mesh.normals = g.points.normals;
+    g.mesh.colors = g.points.colors;
   }
   return g;
 }
 
 absl::Status SaveMeshPly(const std::string& path, const Mesh& mesh, double metres_per_unit) {
   const float inv = static_cast<float>(1.0 / metres_per_unit);
-  pcl::PointCloud<pcl::PointXYZRGBNormal> cloud;
   const bool normals = mesh.normals.size() == mesh.vertices.size();
+  PlyData ply;
+  PointTable& t = ply.vertices;
+  for (const char* f : {"x", "y", "z"}) t.AddField(f, 'F', 4);
+  if (normals)
+    for (const char* f : {"nx", "ny", "nz"}) t.AddField(f, 'F', 4);
+  for (const char* f : {"red", "green", "blue"}) t.AddField(f, 'U', 1);  // BOP's vertex layout
+  t.width = static_cast<uint32_t>(mesh.vertices.size());
+  t.data.resize(t.size() * t.point_step);
   for (size_t i = 0; i < mesh.vertices.size(); ++i) {
-    pcl::PointXYZRGBNormal p;
-    p.x = mesh.vertices[i].x() * inv;
-    p.y = mesh.vertices[i].y() * inv;
-    p.z = mesh.vertices[i].z() * inv;
-    if (normals) {
-      p.normal_x = mesh.normals[i].x();
-      p.normal_y = mesh.normals[i].y();
-      p.normal_z = mesh.normals[i].z();
-    }
+    uint8_t* p = t.data.data() + i * t.point_step;
+    const Vec3f v = mesh.vertices[i] * inv;
+    std::memcpy(p, v.data(), 12);
+    if (normals) std::memcpy(p + 12, mesh.normals[i].data(), 12);
     const Rgb8 c = mesh.has_colors() ? mesh.colors[i] : Rgb8{200, 200, 200};
-    p.r = c.r;
-    p.g = c.g;
-    p.b = c.b;
-    p.a = 255;
-    cloud.push_back(p);
+    const uint8_t rgb[3] = {c.r, c.g, c.b};
+    std::memcpy(p + (normals ? 24 : 12), rgb, 3);
   }
-  pcl::PolygonMesh out;
-  pcl::toPCLPointCloud2(cloud, out.cloud);
-  // Keep only the fields BOP tools expect: x y z normal_x.. rgb (drop curvature, padding).
-  std::vector<pcl::PCLPointField> kept;
-  for (const auto& f : out.cloud.fields) {
-    if (f.name == "curvature") continue;
-    if (!normals && absl::StartsWith(f.name, "normal_")) continue;
-    kept.push_back(f);
-  }
-  out.cloud.fields = kept;
-  for (const auto& t : mesh.triangles) {
-    pcl::Vertices v;
-    v.vertices = {static_cast<pcl::index_t>(t[0]), static_cast<pcl::index_t>(t[1]),
-                  static_cast<pcl::index_t>(t[2])};
-    out.polygons.push_back(v);
-  }
-  if (pcl::io::savePLYFileBinary(path, out) < 0) {
-    return absl::InternalError("could not write " + path);
-  }
-  return absl::OkStatus();
+  for (const auto& tri : mesh.triangles) ply.faces.push_back({tri[0], tri[1], tri[2]});
+  return WritePlyBinary(path, ply);
 }
 
 absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path) {
@@ -199,24 +139,18 @@ absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path) {
 
 absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& pts,
                                    const Vec3f& sensor_origin) {
-  pcl::PointCloud<pcl::PointNormal> cloud;
+  PointTable t;
+  for (const char* f : {"x", "y", "z", "normal_x", "normal_y", "normal_z", "curvature"}) t.AddField(f, 'F', 4);
+  t.width = static_cast<uint32_t>(pts.size());
+  t.viewpoint = sensor_origin;
+  t.data.assign(t.size() * t.point_step, 0);
   for (size_t i = 0; i < pts.size(); ++i) {
-    pcl::PointNormal p;
-    p.x = pts.points[i].x();
-    p.y = pts.points[i].y();
-    p.z = pts.points[i].z();
+    uint8_t* p = t.data.data() + i * t.point_step;
+    std::memcpy(p, pts.points[i].data(), 12);
     const Vec3f n = pts.has_normals() ? pts.normals[i] : Vec3f(0, 0, 1);
-    p.normal_x = n.x();
-    p.normal_y = n.y();
-    p.normal_z = n.z();
-    p.curvature = 0.0f;
-    cloud.push_back(p);
+    std::memcpy(p + 12, n.data(), 12);
   }
-  cloud.sensor_origin_ = Eigen::Vector4f(sensor_origin.x(), sensor_origin.y(), sensor_origin.z(), 0.0f);
-  if (pcl::io::savePCDFileBinary(path, cloud) < 0) {
-    return absl::InternalError("could not write " + path);
-  }
-  return absl::OkStatus();
+  return WritePcdBinary(path, t);
 }
 
 }  // namespace scenepose

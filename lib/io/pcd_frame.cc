@@ -3,12 +3,8 @@
 #include <cmath>
 #include <filesystem>
 
-#include <pcl/conversions.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/point_types.h>
-
 #include "absl/strings/str_cat.h"
-#include "io/pcd_check.h"
+#include "io/point_files.h"
 #include "core/status_macros.h"
 
 namespace scenepose {
@@ -18,38 +14,27 @@ absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path) {
   if (!std::filesystem::is_regular_file(path, ec)) {
     return absl::NotFoundError("PCD file not found: " + path);
   }
-  if (auto s = CheckPcdFile(path); !s.ok()) return s;
-  pcl::PCLPointCloud2 blob;
-  try {
-    if (pcl::io::loadPCDFile(path, blob) < 0) {
-      return absl::InvalidArgumentError(path + ": not a readable PCD file");
-    }
-  } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(path + ": " + e.what());
-  }
-  if (blob.height <= 1) return absl::InvalidArgumentError(path + ": cloud is not organised (height 1)");
-  bool has_xyz = false, has_color = false;
-  for (const auto& f : blob.fields) {
-    has_xyz |= f.name == "z";
-    has_color |= (f.name == "rgb" || f.name == "rgba");
-  }
-  if (!has_xyz) return absl::InvalidArgumentError(path + ": cloud has no x y z fields");
+  SP_ASSIGN_OR_RETURN(const PointTable t, ReadPcd(path));
+  if (t.height <= 1) return absl::InvalidArgumentError(path + ": cloud is not organised (height 1)");
+  const PointField* x = t.Find("x");
+  const PointField* y = t.Find("y");
+  const PointField* z = t.Find("z");
+  if (x == nullptr || y == nullptr || z == nullptr) return absl::InvalidArgumentError(path + ": cloud has no x y z fields");
+  const PointField* rgb = t.Find("rgb");
+  if (rgb == nullptr) rgb = t.Find("rgba");
+  if (rgb != nullptr && rgb->size != 4) rgb = nullptr;
   OrganizedPcd out;
-  out.cloud.width = static_cast<int>(blob.width);
-  out.cloud.height = static_cast<int>(blob.height);
-  if (has_color) {
-    pcl::PointCloud<pcl::PointXYZRGBA> cloud;
-    pcl::fromPCLPointCloud2(blob, cloud);
-    out.color = ColorImage(out.cloud.width, out.cloud.height);
-    for (size_t i = 0; i < cloud.size(); ++i) {
-      const auto& p = cloud[i];
-      out.cloud.points.emplace_back(p.x, p.y, p.z);
-      out.color.data[i] = Rgb8{p.r, p.g, p.b};
+  out.cloud.width = static_cast<int>(t.width);
+  out.cloud.height = static_cast<int>(t.height);
+  out.cloud.points.reserve(t.size());
+  if (rgb != nullptr) out.color = ColorImage(out.cloud.width, out.cloud.height);
+  for (size_t i = 0; i < t.size(); ++i) {
+    out.cloud.points.emplace_back(static_cast<float>(t.Get(*x, i)), static_cast<float>(t.Get(*y, i)),
+                                  static_cast<float>(t.Get(*z, i)));
+    if (rgb != nullptr) {
+      const uint32_t c = t.Bits32(*rgb, i);
+      out.color.data[i] = Rgb8{static_cast<uint8_t>(c >> 16), static_cast<uint8_t>(c >> 8), static_cast<uint8_t>(c)};
     }
-  } else {
-    pcl::PointCloud<pcl::PointXYZ> cloud;
-    pcl::fromPCLPointCloud2(blob, cloud);
-    for (const auto& p : cloud) out.cloud.points.emplace_back(p.x, p.y, p.z);
   }
   return out;
 }

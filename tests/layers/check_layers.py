@@ -4,7 +4,8 @@
 Inside lib/, a folder may include only the folders listed for it below (and itself); a
 pipeline folder (lib/pipelines/NAME) may include another pipeline only when listed. Outside
 lib/: the client includes no server header, and nothing in lib/ includes generated protobuf
-or gRPC code. Prints each violation as FILE:LINE: FOLDER -> FOLDER and exits 1 when any."""
+or gRPC code. Given the client binary: it defines no server or pipeline symbol and links no
+PCL, VTK or Boost library. Prints each violation as FILE:LINE: FOLDER -> FOLDER and exits 1 when any."""
 import pathlib
 import re
 import subprocess
@@ -86,6 +87,15 @@ def main():
             bad.append(f"{CLIENT_BIN}: defines {f}")
         print(f"{CLIENT_BIN}: {len(nm.stdout.splitlines())} symbols, none of the server's or the pipelines'"
               if not found else f"{CLIENT_BIN}: carries server / pipeline code")
+        # The client needs the proto, the client library, image io and eval: no PCL (nor the
+        # VTK that PCL's io brings).
+        dyn = subprocess.run(["readelf", "-d", CLIENT_BIN], capture_output=True, text=True, check=True)
+        needed = re.findall(r"\(NEEDED\).*\[(.+?)\]", dyn.stdout)
+        heavy = [lib for lib in needed if lib.startswith(("libpcl_", "libvtk", "libboost_"))]
+        for lib in heavy:
+            bad.append(f"{CLIENT_BIN}: links {lib}")
+        print(f"{CLIENT_BIN}: {len(needed)} shared libraries, none of PCL, VTK or Boost" if not heavy
+              else f"{CLIENT_BIN}: links PCL / VTK / Boost")
     for b in bad:
         print(b)
     print(f"{'FAIL' if bad else 'ok'}: {len(bad)} include(s) against the dependency arrows")
