@@ -203,6 +203,32 @@ std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::
   return out;
 }
 
+/// Whether the segment a -> b passes through a triangle of `mesh` (Moller-Trumbore), ignoring
+/// hits within `end_margin` of b (the support surface the segment ends on).
+bool SegmentHitsMesh(const Mesh& mesh, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double end_margin) {
+  const Eigen::Vector3d dir = b - a;
+  const double len = dir.norm();
+  if (len <= end_margin) return false;
+  const double t_max = 1.0 - end_margin / len;
+  for (const auto& tri : mesh.triangles) {
+    const Eigen::Vector3d v0 = mesh.vertices[tri[0]].cast<double>();
+    const Eigen::Vector3d e1 = mesh.vertices[tri[1]].cast<double>() - v0;
+    const Eigen::Vector3d e2 = mesh.vertices[tri[2]].cast<double>() - v0;
+    const Eigen::Vector3d p = dir.cross(e2);
+    const double det = e1.dot(p);
+    if (std::abs(det) < 1e-12) continue;
+    const Eigen::Vector3d s = a - v0;
+    const double u = s.dot(p) / det;
+    if (u < 0.0 || u > 1.0) continue;
+    const Eigen::Vector3d q = s.cross(e1);
+    const double v = dir.dot(q) / det;
+    if (v < 0.0 || u + v > 1.0) continue;
+    const double t = e2.dot(q) / det;
+    if (t > 0.0 && t < t_max) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
@@ -356,7 +382,21 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     centre.head<2>() = 0.5 * (s.environment.area_min + s.environment.area_max);
   }
   centre.z() = 0.03;
-  s.camera_to_world = CameraSweep(s.environment, centre, o, rng);
+  // A sweep that passes behind a post or a wall (robot_platform's uprights, inside_box's
+  // rims) would render frames that show nothing but it, closer than the sensor's range:
+  // draw the sweep again until every camera sees the objects' centre.
+  constexpr int kSweepAttempts = 32;
+  for (int attempt = 0;; ++attempt) {
+    s.camera_to_world = CameraSweep(s.environment, centre, o, rng);
+    bool clear = true;
+    for (const auto& cam : s.camera_to_world)
+      clear = clear && !SegmentHitsMesh(s.environment.background, cam.translation(), centre, 0.04);
+    if (clear) break;
+    if (attempt + 1 == kSweepAttempts) {
+      return absl::InternalError(absl::StrCat("scene: no camera sweep of ", s.environment.name,
+                                              " sees the objects in ", kSweepAttempts, " attempts"));
+    }
+  }
   return s;
 }
 

@@ -189,6 +189,30 @@ TEST(ScenePresetsTest, JhuSceneUsesItsEnvironmentsAndClutter) {
   }
 }
 
+// `scenepose-synth scenes --preset jhuscene --scenes 50 --frames 2 --seed 52`, scene 13: its
+// first camera stood behind one of robot_platform's uprights, closer than the sensor's range,
+// and the frame held no depth at all (the evaluator stopped on it). Every camera of a sweep
+// must see the objects now.
+TEST(ScenePresetsTest, NoCameraOfASweepStandsBehindTheEnvironment) {
+  std::vector<SynthObject> objects;
+  const auto set = ProceduralObjects("jhuscene");
+  for (const auto& p : *set) objects.push_back(testing::ToSynth(p));
+  SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(ScenePreset::kJhuScene);
+  o.frames = 2;
+  o.environment = "robot_platform";
+  o.seed = 52 * 7919 + 13;
+  auto s = GenerateScene(objects, o);
+  ASSERT_TRUE(s.ok()) << s.status();
+  for (int i = 0; i < 2; ++i) {
+    auto f = RenderSceneFrame(objects, *s, i, o);
+    ASSERT_TRUE(f.ok()) << f.status();
+    EXPECT_GT(f->frame.ValidDepthCount(), f->frame.depth.size() / 3) << "frame " << i;
+    double visible = 0;
+    for (const auto& g : f->gt) visible = std::max(visible, g.visib_fract);
+    EXPECT_GT(visible, 0.3) << "frame " << i;
+  }
+}
+
 TEST(ScenePresetsTest, ClutterHidesTheKnownObjectsAmongMoreUnknownOnesSeenByAKinect) {
   std::vector<SynthObject> objects;
   const auto set = ProceduralObjects("desk");
