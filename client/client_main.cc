@@ -533,8 +533,9 @@ int main(int argc, char** argv) {
   est->add_option("--registration", f.registration, "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
       ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
   est->add_option("--pipeline", f.pipeline, "baseline | midlevel (default: the server's)");
-  est->add_option("--segmentation", f.segmentation, "none | predicted (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "none", "predicted"}));
+  est->add_option("--segmentation", f.segmentation,
+                  "none | predicted | foreground (hierarchical) (default: the pipeline's)")
+      ->check(CLI::IsMember({"", "none", "predicted", "foreground"}));
   est->add_option("--overlay", f.overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
   est->add_option("--overlay-models", f.overlay_models, "BOP models/ folder to draw (default: the dataset's)");
   est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")

@@ -59,6 +59,12 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
     const std::string precision = o.predictions > 0 ? Pm(o.precision) : "-";
     std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), precision.c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
   }
+  if (!r.per_environment.empty()) std::printf("per environment (ground truth):\n");
+  for (const auto& [env, o] : r.per_environment) {
+    const std::string name = env + " (" + std::to_string(o.gt) + ")";
+    const std::string precision = o.predictions > 0 ? Pm(o.precision) : "-";
+    std::printf("  %-20s %-16s %-16s %-16s\n", name.c_str(), precision.c_str(), Pm(o.recall).c_str(), Pm(o.f1).c_str());
+  }
   std::printf("\nscores: %s; expected calibration error %.3f over %d detections (10 bins)\n",
               r.calibrated ? "calibrated probabilities" : "raw (not calibrated)", r.reliability.ece,
               r.reliability.detections);
@@ -122,8 +128,9 @@ int main(int argc, char** argv) {
   app.add_option("--segmentation-cache", o.segmentation_cache_dir,
                  "store / reuse predicted segmentations here (runs that change only seed or registration)");
   app.add_option("--segmentation", segmentation,
-                 "none | groundtruth | predicted (default: the pipeline's; baseline: none, midlevel: predicted)")
-      ->check(CLI::IsMember({"", "none", "groundtruth", "predicted"}));
+                 "none | groundtruth | predicted | foreground (hierarchical: every class over the foreground stage's "
+                 "output) (default: the pipeline's; baseline: none, midlevel and hierarchical: predicted)")
+      ->check(CLI::IsMember({"", "none", "groundtruth", "predicted", "foreground"}));
   app.add_option("--registration", registration,
                  "B | GB | GO (baseline, midlevel), SORSAC | RANSAC (textured); default: the pipeline's "
                  "(baseline B, midlevel and textured: the bundle's, GO / SORSAC)")

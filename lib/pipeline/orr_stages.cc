@@ -1,6 +1,7 @@
 #include "pipeline/orr_stages.h"
 
 #include <algorithm>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
@@ -59,6 +60,10 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   if (seg == SegmentationChoice::kPredicted && !run.segmenter) {
     return absl::InvalidArgumentError("pipeline " + run.pipeline + " has no segmenter; use segmentation none or groundtruth");
   }
+  if (seg == SegmentationChoice::kForeground && !run.foreground_segmenter) {
+    return absl::InvalidArgumentError("pipeline " + run.pipeline +
+                                      " has no foreground / background stage; use segmentation none, predicted or groundtruth");
+  }
   if (seg == SegmentationChoice::kGroundTruth) {
     if (req.ground_truth_labels == nullptr) {
       return absl::InvalidArgumentError("segmentation groundtruth needs a label image (the dataset's labels/)");
@@ -94,7 +99,18 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
 
   // Segmentation: which class region each pixel belongs to (none: one region, all classes).
   const LabelImage* regions = nullptr;
-  if (seg == SegmentationChoice::kGroundTruth) {
+  std::optional<PreparedScene::Region> foreground;
+  if (seg == SegmentationChoice::kForeground) {
+    SP_ASSIGN_OR_RETURN(Segmentation fs, run.foreground_segmenter(frame, scene, req.threads, &budget));
+    for (auto& st : fs.timings) {
+      st.segmentation = true;
+      out.timings.push_back(std::move(st));
+    }
+    out.segmentation_bytes = fs.scratch_bytes;
+    std::vector<uint8_t> keep(fs.labels.size());
+    for (size_t i = 0; i < keep.size(); ++i) keep[i] = fs.labels.data[i] != 0;
+    foreground = scene.Restrict(keep);
+  } else if (seg == SegmentationChoice::kGroundTruth) {
     regions = req.ground_truth_labels;
     out.timings.push_back({"segment", 0.0, true});
   } else if (seg == SegmentationChoice::kPredicted) {
@@ -127,7 +143,10 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   rr.cancelled = req.cancelled;
   rr.keep_overlapping = vmode != VerificationMode::kNone;
   RecognitionResult rec;
-  if (regions == nullptr) {
+  if (foreground) {
+    const RecognitionScene view{&scene.intrinsics, &scene.depth, &foreground->explainable, &foreground->points};
+    SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, view, rr, run.strategy, s.strategy));
+  } else if (regions == nullptr) {
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, scene.View(), rr, run.strategy, s.strategy));
   } else {
     // Each object class is registered in its own region (label 0, background, is not).

@@ -62,9 +62,11 @@ using Segmenter = std::function<absl::StatusOr<Segmentation>(const Frame& frame,
 
 struct OrrRun {
   std::string pipeline;                  ///< for the result and the calibration
-  SegmentationChoice segmentation;       ///< resolved: kNone, kGroundTruth or kPredicted
+  SegmentationChoice segmentation;       ///< resolved: not kDefault
   RegistrationStrategy strategy;         ///< resolved
   Segmenter segmenter;                   ///< for kPredicted
+  /// For kForeground: labels != 0 on the foreground (every class is registered over it).
+  Segmenter foreground_segmenter;
   int region_dilation_px = 0;            ///< growth of predicted class regions, resolved
   /// Runs on the registration's candidates before verification (e.g. a pipeline's own
   /// non-maximum suppression); may be empty.

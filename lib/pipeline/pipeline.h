@@ -31,8 +31,11 @@ enum class SegmentationChoice {
   kNone,         ///< registration over the whole prepared scene (NS rows)
   kGroundTruth,  ///< per class region of the request's ground-truth labels (GS rows)
   kPredicted,    ///< per class region of the pipeline's own segmentation (S rows)
+  /// Every requested class over the foreground of a pipeline with a foreground / background
+  /// stage (ICRA'16 Table III "foreground seg + ORR"); others refuse it.
+  kForeground,
 };
-/// "" = kDefault, "none", "groundtruth", "predicted"; INVALID_ARGUMENT otherwise.
+/// "" = kDefault, "none", "groundtruth", "predicted", "foreground"; INVALID_ARGUMENT otherwise.
 absl::StatusOr<SegmentationChoice> ParseSegmentation(const std::string& name);
 std::string SegmentationName(SegmentationChoice s);  ///< "" for kDefault
 

@@ -12,6 +12,7 @@ absl::StatusOr<SegmentationChoice> ParseSegmentation(const std::string& name) {
   if (name == "none") return SegmentationChoice::kNone;
   if (name == "groundtruth") return SegmentationChoice::kGroundTruth;
   if (name == "predicted") return SegmentationChoice::kPredicted;
+  if (name == "foreground") return SegmentationChoice::kForeground;
   return absl::InvalidArgumentError("unknown segmentation '" + name + "'; expected none, groundtruth or predicted");
 }
 
@@ -20,6 +21,7 @@ std::string SegmentationName(SegmentationChoice s) {
     case SegmentationChoice::kNone: return "none";
     case SegmentationChoice::kGroundTruth: return "groundtruth";
     case SegmentationChoice::kPredicted: return "predicted";
+    case SegmentationChoice::kForeground: return "foreground";
     case SegmentationChoice::kDefault: break;
   }
   return "";

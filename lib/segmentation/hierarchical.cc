@@ -487,8 +487,10 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   // Stage 2: objects on H_m = O_2..O_M of the foreground supervoxels, all domains.
   t = Now();
   std::vector<int> to_scene, to_sub(nsv, -1);
+  std::vector<uint8_t> is_fg(nsv, 0);
   for (int v = 0; v < nsv; ++v)
     if (e.foreground[o.foreground_orders - 1].classes()[fclass[v]] == 1) {
+      is_fg[v] = 1;
       to_sub[v] = static_cast<int>(to_scene.size());
       to_scene.push_back(v);
     }
@@ -534,6 +536,7 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   // Pixels: each masked pixel with depth takes the label of the voxel point it falls in.
   const Intrinsics& k = frame.intrinsics;
   out.labels = LabelImage(k.width, k.height, 0);
+  out.foreground = LabelImage(k.width, k.height, 0);
   out.confidence = Image<float>(k.width, k.height, 0.0f);
   std::unordered_map<int64_t, int> voxel;
   auto key = [&](const Vec3f& p) {
@@ -567,7 +570,9 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
           }
       if (best < 0) continue;
       const int sv = s.supervoxels.label[best];
-      if (sv < 0 || object_id[sv] == 0) continue;
+      if (sv < 0) continue;
+      out.foreground.data[px] = is_fg[sv];
+      if (object_id[sv] == 0) continue;
       out.labels.data[px] = object_id[sv];
       out.confidence.data[px] = 1.0f / (1.0f + std::exp(-obest[sv]));
     }

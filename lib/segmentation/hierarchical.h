@@ -170,6 +170,7 @@ class RegionScorer {
 
 struct HierarchicalSegmentation {
   LabelImage labels;         ///< object id per pixel, 0 = background
+  LabelImage foreground;     ///< 1 per pixel the foreground stage (O_1..O_F) keeps, else 0
   Image<float> confidence;   ///< per pixel: 1 / (1 + exp(-best region score)), labelled pixels only
   std::string environment;   ///< the foreground stage's environment
   /// Per voxel point (HierarchicalScene::cloud): foreground after O_1, O_1+O_2, ... (Table II

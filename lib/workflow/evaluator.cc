@@ -151,12 +151,14 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
   std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
+  std::map<std::string, std::vector<double>> env_p, env_r, env_f;
   double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
   int64_t tp_total = 0, frame_runs = 0, cand_found = 0, cand_gt = 0;
   double cand_sum = 0.0;
   for (int t = 0; t < o.trials; ++t) {
     PrecisionRecall pr, pr_at;
     std::map<int, PrecisionRecall> per_object;
+    std::map<std::string, PrecisionRecall> per_environment;
     int add_hits = 0;
     for (size_t i = 0; i < frames.size(); ++i) {
       const BopFrame& f = frames[i];
@@ -238,6 +240,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
+      if (const std::string env = dataset.SceneInfo(f.ref.scene_id, "environment"); !env.empty()) {
+        per_environment[env].Add(m);
+      }
       rep.calibrated = r.calibrated;
       for (size_t k = 0; k < r.detections.size(); ++k) scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
       {
@@ -305,6 +310,13 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       rep.per_object[id].gt = opr.gt;
       rep.per_object[id].predictions += opr.predictions;
     }
+    for (const auto& [env, epr] : per_environment) {
+      env_p[env].push_back(epr.precision());
+      env_r[env].push_back(epr.recall());
+      env_f[env].push_back(epr.f1());
+      rep.per_environment[env].gt = epr.gt;
+      rep.per_environment[env].predictions += epr.predictions;
+    }
   }
   rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
   rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
@@ -335,6 +347,12 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
     obj.precision = Stats(obj_p[id]);
     obj.recall = Stats(obj_r[id]);
     obj.f1 = Stats(obj_f[id]);
+  }
+  for (auto& [env, e] : rep.per_environment) {
+    e.name = env;
+    e.precision = Stats(env_p[env]);
+    e.recall = Stats(env_r[env]);
+    e.f1 = Stats(env_f[env]);
   }
   return rep;
 }
@@ -368,6 +386,13 @@ std::string EvaluationReport::ToJson() const {
                                {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
   }
   j["per_object"] = per;
+  json envs = json::object();
+  for (const auto& [env, o] : per_environment) {
+    envs[env] = {{"gt", o.gt}, {"predictions", o.predictions},
+                 {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
+                 {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
+  }
+  if (!per_environment.empty()) j["per_environment"] = envs;
   if (has_segmentation_scores) {
     auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
     json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()},

@@ -101,6 +101,9 @@ struct EvaluationReport {
   double candidates_per_frame = 0.0, candidate_recall = 0.0;
   std::map<std::string, double> stages_ms;  ///< median per stage
   std::map<int, ObjectReport> per_object;
+  /// The same overall figures per environment of the frames (scene_info.json "environment"
+  /// of each scene; empty when the dataset names none), ObjectReport::name = the environment.
+  std::map<std::string, ObjectReport> per_environment;
   /// Per-point segmentation scores over all trials, when the pipeline segments (predicted
   /// labels against the dataset's labels/); empty otherwise.
   bool has_segmentation_scores = false;

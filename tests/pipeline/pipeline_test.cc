@@ -143,6 +143,12 @@ TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
   EXPECT_EQ(r.status().code(), absl::StatusCode::kCancelled);
   EXPECT_NE(r.status().message().find("after preprocessing"), std::string::npos) << r.status();
   EXPECT_EQ(checks, 1);  // no stage after the first check ran
+  // The baseline has no foreground / background stage to register every class over.
+  PipelineRequest fg;
+  fg.segmentation = SegmentationChoice::kForeground;
+  r = pipeline.Run(f.frame, fg);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("no foreground / background stage"), std::string::npos) << r.status();
   // Cancelled after the segmentation stage (GS: one region per class, checked between them).
   checks = 0;
   req.segmentation = SegmentationChoice::kGroundTruth;

@@ -127,6 +127,24 @@ TEST_F(HierarchicalPipelineTest, TrainsPerEnvironmentAndSegmentsAClutteredFrameB
     bool has_nms = false;
     for (const auto& t : r->timings) has_nms |= t.stage == "nms";
     EXPECT_TRUE(has_nms);
+    // Table III's "foreground seg + ORR": every class registered over the first stage's
+    // foreground, which holds every pixel the object stage labelled.
+    PipelineRequest fg = req;
+    fg.segmentation = SegmentationChoice::kForeground;
+    auto rf = pipeline.Run(f.frame, fg);
+    ASSERT_TRUE(rf.ok()) << rf.status();
+    EXPECT_EQ(rf->segmentation, "foreground");
+    std::vector<uint8_t> all(f.labels.size(), 1);
+    auto hs = SegmentHierarchical(f.frame, all, h->model(), "office_desk", 2);
+    ASSERT_TRUE(hs.ok()) << hs.status();
+    ASSERT_EQ(hs->foreground.size(), f.labels.size());
+    int64_t labelled_not_fg = 0, fg_pixels = 0;
+    for (size_t i = 0; i < f.labels.size(); ++i) {
+      labelled_not_fg += hs->labels.data[i] != 0 && hs->foreground.data[i] == 0;
+      fg_pixels += hs->foreground.data[i] != 0;
+    }
+    EXPECT_EQ(labelled_not_fg, 0);
+    EXPECT_GT(fg_pixels, 0);
     for (size_t i = 0; i < f.labels.size(); ++i) {
       const int gt = f.labels.data[i], p = r->labels.data[i];
       if (gt > 0) {

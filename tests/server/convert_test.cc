@@ -264,6 +264,9 @@ TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   EXPECT_EQ(o->pipeline, "midlevel");
   EXPECT_EQ(o->segmentation, SegmentationChoice::kPredicted);
   EXPECT_EQ(o->registration, RegistrationChoice::kGO);
+  r.set_segmentation("foreground");
+  ASSERT_TRUE(RequestFromProto(r).ok());
+  EXPECT_EQ(RequestFromProto(r)->segmentation, SegmentationChoice::kForeground);
   r.set_segmentation("groundtruth");  // offline only: a client has no ground truth to send
   EXPECT_EQ(RequestFromProto(r).status().code(), absl::StatusCode::kInvalidArgument);
 

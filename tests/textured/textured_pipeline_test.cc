@@ -258,6 +258,8 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   req = PipelineRequest{};
   req.segmentation = SegmentationChoice::kPredicted;
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  req.segmentation = SegmentationChoice::kForeground;
+  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = PipelineRequest{};
   req.object_ids = {999};
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);

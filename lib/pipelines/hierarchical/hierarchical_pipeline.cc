@@ -99,19 +99,25 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
     auto e = model_.ChooseEnvironment(environment, {});
     if (!e.ok()) return absl::InvalidArgumentError(std::string(e.status().message()));
   }
-  run.segmenter = [this, environment](const Frame& f, const PreparedScene& scene, int threads,
-                                      ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
-    const auto t = Now();
-    SP_ASSIGN_OR_RETURN(HierarchicalSegmentation hs,
-                        SegmentHierarchical(f, scene.explainable, model_, environment, threads, budget));
-    Segmentation s;
-    s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms}, {"pooling", hs.pooling_ms},
-                 {"foreground", hs.foreground_ms},   {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
-    s.scratch_bytes = hs.descriptor_bytes;
-    s.labels = std::move(hs.labels);
-    s.confidence = std::move(hs.confidence);
-    return s;
+  // Both stages; `foreground_only` hands on the first stage's foreground instead of the
+  // object labels (Table III's "foreground seg + ORR"; the object stage still runs and counts).
+  auto segment = [this, environment](bool foreground_only) -> Segmenter {
+    return [this, environment, foreground_only](const Frame& f, const PreparedScene& scene, int threads,
+                                                ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
+      const auto t = Now();
+      SP_ASSIGN_OR_RETURN(HierarchicalSegmentation hs,
+                          SegmentHierarchical(f, scene.explainable, model_, environment, threads, budget));
+      Segmentation s;
+      s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms}, {"pooling", hs.pooling_ms},
+                   {"foreground", hs.foreground_ms},   {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
+      s.scratch_bytes = hs.descriptor_bytes;
+      s.labels = foreground_only ? std::move(hs.foreground) : std::move(hs.labels);
+      if (!foreground_only) s.confidence = std::move(hs.confidence);
+      return s;
+    };
   };
+  run.segmenter = segment(false);
+  run.foreground_segmenter = segment(true);
   const NmsOptions nms = settings_.nms;
   run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene, std::vector<Detection>* candidates,
                                                   std::vector<StageTime>* timings) -> absl::Status {
