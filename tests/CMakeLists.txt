@@ -106,3 +106,7 @@ set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)
 add_executable(hierarchical_tables hierarchical/hierarchy_tables.cc)
 target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11)
 target_compile_options(hierarchical_tables PRIVATE ${SCENEPOSE_WARNINGS})
+# ICRA'16 Table I, UW-RGBD-like (a benchmark): hierarchical_ablation --models B --train V --test V
+add_executable(hierarchical_ablation hierarchical/domain_ablation.cc)
+target_link_libraries(hierarchical_ablation PRIVATE scenepose_lib CLI11::CLI11)
+target_compile_options(hierarchical_ablation PRIVATE ${SCENEPOSE_WARNINGS})
