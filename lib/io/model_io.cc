@@ -45,11 +45,14 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, cons
   OrientedPoints out;
   out.points.reserve(n);
   for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d v(t.Get(*fx, i), t.Get(*fy, i), t.Get(*fz, i));
+    // In float, as the values are stored (and as PCL's reader gave them to us before): a model
+    // read twice, or by an older build, gives the same surface samples to the last bit.
+    const Vec3f v(static_cast<float>(t.Get(*fx, i)), static_cast<float>(t.Get(*fy, i)),
+                  static_cast<float>(t.Get(*fz, i)));
     if (!v.allFinite()) {
       return absl::InvalidArgumentError(path + ": model holds a non-finite point");
     }
-    out.points.push_back((v * scale).cast<float>());
+    out.points.push_back(v * static_cast<float>(scale));
     if (normals) {
       const Vec3f m = Eigen::Vector3d(t.Get(*nx, i), t.Get(*ny, i), t.Get(*nz, i)).cast<float>();
       const float len = m.norm();
