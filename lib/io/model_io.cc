@@ -35,8 +35,7 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, cons
   const PointField* ny = FindEither(t, "normal_y", "ny");
   const PointField* nz = FindEither(t, "normal_z", "nz");
   const bool normals = nx && ny && nz;
-  const PointField* packed = FindEither(t, "rgb", "rgba");
-  if (packed != nullptr && packed->size != 4) packed = nullptr;
+  const PointField* packed = t.PackedColour();
   const PointField* red = t.Find("red");
   const PointField* green = t.Find("green");
   const PointField* blue = t.Find("blue");
@@ -59,8 +58,7 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, cons
       out.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(m / len) : Vec3f(0, 0, 1));
     }
     if (packed != nullptr) {
-      const uint32_t c = t.Bits32(*packed, i);
-      out.colors.push_back(Rgb8{static_cast<uint8_t>(c >> 16), static_cast<uint8_t>(c >> 8), static_cast<uint8_t>(c)});
+      out.colors.push_back(t.Colour(*packed, i));
     } else if (channels) {
       out.colors.push_back(Rgb8{Channel(t.Get(*red, i)), Channel(t.Get(*green, i)), Channel(t.Get(*blue, i))});
     }

@@ -20,9 +20,7 @@ absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path) {
   const PointField* y = t.Find("y");
   const PointField* z = t.Find("z");
   if (x == nullptr || y == nullptr || z == nullptr) return absl::InvalidArgumentError(path + ": cloud has no x y z fields");
-  const PointField* rgb = t.Find("rgb");
-  if (rgb == nullptr) rgb = t.Find("rgba");
-  if (rgb != nullptr && rgb->size != 4) rgb = nullptr;
+  const PointField* rgb = t.PackedColour();
   OrganizedPcd out;
   out.cloud.width = static_cast<int>(t.width);
   out.cloud.height = static_cast<int>(t.height);
@@ -31,10 +29,7 @@ absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path) {
   for (size_t i = 0; i < t.size(); ++i) {
     out.cloud.points.emplace_back(static_cast<float>(t.Get(*x, i)), static_cast<float>(t.Get(*y, i)),
                                   static_cast<float>(t.Get(*z, i)));
-    if (rgb != nullptr) {
-      const uint32_t c = t.Bits32(*rgb, i);
-      out.color.data[i] = Rgb8{static_cast<uint8_t>(c >> 16), static_cast<uint8_t>(c >> 8), static_cast<uint8_t>(c)};
-    }
+    if (rgb != nullptr) out.color.data[i] = t.Colour(*rgb, i);
   }
   return out;
 }

@@ -42,7 +42,10 @@ absl::StatusOr<std::string> ReadAll(const std::string& path) {
   if (!std::filesystem::is_regular_file(path, ec)) return absl::NotFoundError("file not found: " + path);
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError("cannot open " + path);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return absl::NotFoundError("cannot read the size of " + path);
+  std::string bytes(static_cast<size_t>(size), '\0');
+  if (!in.read(bytes.data(), static_cast<std::streamsize>(size))) return absl::InvalidArgumentError(path + ": read failed");
   return bytes;
 }
 
@@ -68,10 +71,10 @@ absl::StatusOr<std::vector<std::string>> HeaderLines(const std::string& bytes, c
   return Bad(path, "header too long or without its " + last + " line");
 }
 
-void StoreValue(uint8_t* dst, const PointField& f, double v) {
-  switch (f.type) {
+void StoreValue(uint8_t* dst, char type, int size, double v) {
+  switch (type) {
     case 'F':
-      if (f.size == 4) {
+      if (size == 4) {
         const float x = static_cast<float>(v);
         std::memcpy(dst, &x, 4);
       } else {
@@ -80,12 +83,12 @@ void StoreValue(uint8_t* dst, const PointField& f, double v) {
       return;
     case 'I': {
       const int64_t x = std::isfinite(v) ? static_cast<int64_t>(v) : 0;
-      std::memcpy(dst, &x, f.size);  // little endian: the low bytes
+      std::memcpy(dst, &x, size);  // little endian: the low bytes
       return;
     }
     default: {
       const uint64_t x = std::isfinite(v) && v > 0 ? static_cast<uint64_t>(v) : 0;
-      std::memcpy(dst, &x, f.size);
+      std::memcpy(dst, &x, size);
       return;
     }
   }
@@ -135,6 +138,19 @@ uint32_t PointTable::Bits32(const PointField& f, size_t i) const {
   uint32_t v = 0;
   std::memcpy(&v, data.data() + i * point_step + f.offset, std::min(f.size, 4));
   return v;
+}
+
+const PointField* PointTable::PackedColour() const {
+  for (const char* name : {"rgb", "rgba"}) {
+    const PointField* f = Find(name);
+    if (f != nullptr && f->size == 4) return f;
+  }
+  return nullptr;
+}
+
+Rgb8 PointTable::Colour(const PointField& f, size_t i) const {
+  const uint32_t c = Bits32(f, i);
+  return Rgb8{static_cast<uint8_t>(c >> 16), static_cast<uint8_t>(c >> 8), static_cast<uint8_t>(c)};
 }
 
 void PointTable::AddField(const std::string& name, char type, int size, int count) {
@@ -266,7 +282,7 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
         } else if (!absl::SimpleAtod(tok, &v)) {
           return Bad(path, absl::StrCat("PCD ascii data: '", tok, "' is not a number (point ", i, ")"));
         }
-        StoreValue(dst, f, v);
+        StoreValue(dst, f.type, f.size, v);
       }
     }
   }
@@ -342,7 +358,7 @@ class PlyReader {
       if (tok == "nan" || tok == "-nan") v = std::numeric_limits<double>::quiet_NaN();
       else if (!absl::SimpleAtod(tok, &v)) return false;
       *value = v;
-      StoreValue(raw, PointField{"", type, size, 1, 0}, v);
+      StoreValue(raw, type, size, v);
       return true;
     }
     if (pos_ > bytes_.size() || bytes_.size() - pos_ < static_cast<size_t>(size)) return false;

@@ -39,6 +39,10 @@ struct PointTable {
   double Get(const PointField& f, size_t i, int k = 0) const;
   /// The 4 raw bytes of field `f` of point `i` (PCD's packed rgb / rgba), as an integer.
   uint32_t Bits32(const PointField& f, size_t i) const;
+  /// PCD's packed colour field (rgb, else rgba, 4 bytes), or nullptr.
+  const PointField* PackedColour() const;
+  /// The colour of point `i` from a packed field (0x00RRGGBB in its low bytes).
+  Rgb8 Colour(const PointField& packed, size_t i) const;
   /// Appends a field at the end of the record (call before filling `data`).
   void AddField(const std::string& name, char type, int size, int count = 1);
 };
