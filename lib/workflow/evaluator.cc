@@ -19,6 +19,31 @@
 namespace scenepose {
 namespace {
 
+MeanStd Stats(const std::vector<double>& v);
+
+/// Each trial's precision, recall and F per key (an object, an environment), reported as mean
+/// and std over the trials.
+template <class K>
+struct PerKeyTrials {
+  std::map<K, std::vector<double>> p, r, f;
+  void Add(const std::map<K, PrecisionRecall>& trial, std::map<K, ObjectReport>* report) {
+    for (const auto& [k, pr] : trial) {
+      p[k].push_back(pr.precision());
+      r[k].push_back(pr.recall());
+      f[k].push_back(pr.f1());
+      (*report)[k].gt = pr.gt;
+      (*report)[k].predictions += pr.predictions;
+    }
+  }
+  void Finish(std::map<K, ObjectReport>* report) {
+    for (auto& [k, o] : *report) {
+      o.precision = Stats(p[k]);
+      o.recall = Stats(r[k]);
+      o.f1 = Stats(f[k]);
+    }
+  }
+};
+
 MeanStd Stats(const std::vector<double>& v) {
   MeanStd m;
   if (v.empty()) return m;
@@ -150,8 +175,18 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   double accuracy_sum = 0.0;
   int accuracy_frames = 0;
   std::map<std::string, std::vector<double>> stage_ms;
-  std::map<int, std::vector<double>> obj_p, obj_r, obj_f;
-  std::map<std::string, std::vector<double>> env_p, env_r, env_f;
+  PerKeyTrials<int> object_trials;
+  PerKeyTrials<std::string> environment_trials;
+  // Each frame's environment (its scene's scene_info.json), read once per scene.
+  std::vector<std::string> environment_of(frames.size());
+  {
+    std::map<int, std::string> of_scene;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const int scene = frames[i].ref.scene_id;
+      if (!of_scene.count(scene)) of_scene[scene] = dataset.SceneInfo(scene, "environment");
+      environment_of[i] = of_scene[scene];
+    }
+  }
   double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
   int64_t tp_total = 0, frame_runs = 0, cand_found = 0, cand_gt = 0;
   double cand_sum = 0.0;
@@ -173,7 +208,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       req.recognizer = o.recognizer;
       req.verification = o.verification;
       req.support_workspace = o.support_workspace;
-      req.environment = o.environment == "dataset" ? dataset.SceneInfo(f.ref.scene_id, "environment") : o.environment;
+      req.environment = o.environment == "dataset" ? environment_of[i] : o.environment;
       req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
       req.seed = o.seed + static_cast<uint64_t>(t);
       req.want_labels = predicted;
@@ -240,9 +275,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
       pr.Add(m);
-      if (const std::string env = dataset.SceneInfo(f.ref.scene_id, "environment"); !env.empty()) {
-        per_environment[env].Add(m);
-      }
+      if (!environment_of[i].empty()) per_environment[environment_of[i]].Add(m);
       rep.calibrated = r.calibrated;
       for (size_t k = 0; k < r.detections.size(); ++k) scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
       {
@@ -303,20 +336,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
     add_recall.push_back(pr.gt > 0 ? static_cast<double>(add_hits) / pr.gt : 1.0);
     rep.tp_per_trial.push_back(pr.tp);
     rep.predictions_per_trial.push_back(pr.predictions);
-    for (const auto& [id, opr] : per_object) {
-      obj_p[id].push_back(opr.precision());
-      obj_r[id].push_back(opr.recall());
-      obj_f[id].push_back(opr.f1());
-      rep.per_object[id].gt = opr.gt;
-      rep.per_object[id].predictions += opr.predictions;
-    }
-    for (const auto& [env, epr] : per_environment) {
-      env_p[env].push_back(epr.precision());
-      env_r[env].push_back(epr.recall());
-      env_f[env].push_back(epr.f1());
-      rep.per_environment[env].gt = epr.gt;
-      rep.per_environment[env].predictions += epr.predictions;
-    }
+    object_trials.Add(per_object, &rep.per_object);
+    environment_trials.Add(per_environment, &rep.per_environment);
   }
   rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
   rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
@@ -342,18 +363,10 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
     rep.integral_mb_max = *std::max_element(int_mb.begin(), int_mb.end());
   }
   rep.segmentation_accuracy = accuracy_frames > 0 ? accuracy_sum / accuracy_frames : 0.0;
-  for (auto& [id, obj] : rep.per_object) {
-    obj.name = models.at(id).name;
-    obj.precision = Stats(obj_p[id]);
-    obj.recall = Stats(obj_r[id]);
-    obj.f1 = Stats(obj_f[id]);
-  }
-  for (auto& [env, e] : rep.per_environment) {
-    e.name = env;
-    e.precision = Stats(env_p[env]);
-    e.recall = Stats(env_r[env]);
-    e.f1 = Stats(env_f[env]);
-  }
+  object_trials.Finish(&rep.per_object);
+  for (auto& [id, obj] : rep.per_object) obj.name = models.at(id).name;
+  environment_trials.Finish(&rep.per_environment);
+  for (auto& [env, e] : rep.per_environment) e.name = env;
   return rep;
 }
 
@@ -379,19 +392,19 @@ std::string EvaluationReport::ToJson() const {
   if (candidates_per_frame > 0) {
     j["candidates"] = {{"per_frame", candidates_per_frame}, {"recall", candidate_recall}};
   }
+  auto group = [&ms](const ObjectReport& o) {
+    return json{{"gt", o.gt}, {"predictions", o.predictions},
+                {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
+                {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
+  };
   json per = json::object();
   for (const auto& [id, o] : per_object) {
-    per[std::to_string(id)] = {{"name", o.name}, {"gt", o.gt}, {"predictions", o.predictions},
-                               {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
-                               {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
+    per[std::to_string(id)] = group(o);
+    per[std::to_string(id)]["name"] = o.name;
   }
   j["per_object"] = per;
   json envs = json::object();
-  for (const auto& [env, o] : per_environment) {
-    envs[env] = {{"gt", o.gt}, {"predictions", o.predictions},
-                 {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
-                 {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
-  }
+  for (const auto& [env, o] : per_environment) envs[env] = group(o);
   if (!per_environment.empty()) j["per_environment"] = envs;
   if (has_segmentation_scores) {
     auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
