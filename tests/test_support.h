@@ -1,6 +1,7 @@
 // Shared helpers for tests: the procedural objects as recognizable models, rendered scenes.
 #pragma once
 
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -9,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "geometry/voxel_grid.h"
+#include "pipeline/registry.h"
 #include "workflow/trainer.h"
 #include "synth/bop_writer.h"
 #include "registration/model_library.h"
@@ -72,13 +74,24 @@ inline void WriteTrainingViews(const std::vector<SynthObject>& objects, const Tr
   }
 }
 
+/// Trains a bundle with `o` (printing the trainer's report) and loads it; nullptr, and a
+/// failed expectation, when either step fails.
+inline std::shared_ptr<const ModelBundle> TrainAndLoad(const TrainOptions& o) {
+  auto r = TrainBundle(o);
+  EXPECT_TRUE(r.ok()) << r.status();
+  if (!r.ok()) return nullptr;
+  for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
+  auto b = LoadBundle(o.out_dir);
+  EXPECT_TRUE(b.ok()) << b.status();
+  return b.ok() ? *b : nullptr;
+}
 /// Writes the procedural objects as a BOP models/ folder in `root`/objects and trains a
 /// baseline bundle into `root`/bundle; returns the bundle folder.
 inline std::string TrainProceduralBundle(const std::filesystem::path& root,
                                          const std::string& bundle_id = "itest",
                                          const std::string& version = "") {
   std::vector<BopModelEntry> models;
-  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+  for (const auto& p : ProceduralObjectSet()) models.push_back(BopModelOf(p));
   EXPECT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
   TrainOptions o;
   o.objects_dir = (root / "objects").string();

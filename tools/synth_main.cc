@@ -128,7 +128,7 @@ int RunObjects(const std::string& set, const std::string& out) {
   auto objects = ProceduralObjects(set);
   if (!objects.ok()) return Error(objects.status());
   std::vector<BopModelEntry> models;
-  for (auto& p : *objects) models.push_back({p.id, p.name, std::move(p.mesh), {}, p.symmetries, p.symmetry_axis});
+  for (const auto& p : *objects) models.push_back(BopModelOf(p));
   if (auto s = WriteBopModels(out, models); !s.ok()) return Error(s);
   spdlog::info("wrote {} objects ({}) to {}", models.size(), set, out);
   return 0;

@@ -41,6 +41,10 @@ absl::Status WritePointPly(const std::string& path, const OrientedPoints& pts, d
 
 }  // namespace
 
+BopModelEntry BopModelOf(const ProceduralObject& p) {
+  return {p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis};
+}
+
 absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEntry>& models) {
   std::error_code ec;
   fs::create_directories(dir, ec);

@@ -11,6 +11,7 @@
 
 #include "absl/status/status.h"
 #include "core/geometry_types.h"
+#include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
 
 namespace scenepose {
@@ -28,6 +29,8 @@ struct BopModelEntry {
 
 /// Writes `dir`/obj_XXXXXX.ply (mm), models_info.json and objects.json.
 absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEntry>& models);
+/// A procedural object as a BOP model: its mesh and symmetries.
+BopModelEntry BopModelOf(const ProceduralObject& p);
 
 /// Writes one scene folder frame by frame.
 class BopSceneWriter {

@@ -25,7 +25,7 @@ class EvaluatorTest : public ::testing::Test {
     // A small dataset of the demo objects: models/ (mm) and one scene of three frames.
     const auto objects = testing::ProceduralSynthObjects();
     std::vector<BopModelEntry> models;
-    for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+    for (const auto& p : ProceduralObjectSet()) models.push_back(BopModelOf(p));
     ASSERT_TRUE(WriteBopModels((*root_ / "ds" / "models").string(), models).ok());
     SceneGeneratorOptions so;
     so.seed = 17;

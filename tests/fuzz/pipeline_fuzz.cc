@@ -57,7 +57,7 @@ std::unique_ptr<Pipeline> TrainTinyBundle() {
   const fs::path root = fs::temp_directory_path() / ("scenepose_pipeline_fuzz_" + std::to_string(::getpid()));
   fs::remove_all(root);
   std::vector<BopModelEntry> models;
-  for (const auto& p : TwoObjects()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+  for (const auto& p : TwoObjects()) models.push_back(BopModelOf(p));
   if (auto s = WriteBopModels((root / "objects").string(), models); !s.ok()) Die(s.ToString());
   TrainOptions o;
   o.objects_dir = (root / "objects").string();

@@ -240,7 +240,7 @@ TEST(BopTest, ModelsInfoAndResultsCsvRoundTrip) {
   const fs::path root = TempDir("models");
   std::vector<BopModelEntry> models;
   for (const auto& p : ProceduralObjectSet()) {
-    models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+    models.push_back(BopModelOf(p));
   }
   ASSERT_TRUE(WriteBopModels((root / "models").string(), models).ok());
   auto info = ReadModelsInfo((root / "models" / "models_info.json").string());

@@ -155,7 +155,7 @@ TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
   const fs::path root = fs::temp_directory_path() / ("scenepose_cal_" + std::to_string(::getpid()));
   fs::remove_all(root);
   std::vector<BopModelEntry> models;
-  for (const auto& p : ProceduralObjectSet()) models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+  for (const auto& p : ProceduralObjectSet()) models.push_back(BopModelOf(p));
   ASSERT_TRUE(WriteBopModels((root / "objects").string(), models).ok());
   TrainOptions o;
   o.objects_dir = (root / "objects").string();

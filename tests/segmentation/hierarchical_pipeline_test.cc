@@ -33,7 +33,7 @@ class HierarchicalPipelineTest : public ::testing::Test {
     for (size_t i = 0; i < 3 && i < set->size(); ++i) {
       const auto& p = (*set)[i];
       objects_->push_back(testing::ToSynth(p));
-      models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+      models.push_back(BopModelOf(p));
     }
     ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
     TrainingViewOptions vo;
@@ -69,12 +69,9 @@ class HierarchicalPipelineTest : public ::testing::Test {
         "sift_seeds": 60, "fpfh_seeds": 60, "seed_samples": 4000, "regions_per_order": 12,
         "svm": {"solver": "liblinear"}}})";
     o.calibrate = false;
-    auto r = TrainBundle(o);
-    ASSERT_TRUE(r.ok()) << r.status();
-    for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
-    auto b = LoadBundle(o.out_dir);
-    ASSERT_TRUE(b.ok()) << b.status();
-    bundle_ = new std::shared_ptr<const ModelBundle>(*b);
+    auto b = testing::TrainAndLoad(o);
+    ASSERT_NE(b, nullptr);
+    bundle_ = new std::shared_ptr<const ModelBundle>(b);
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);

@@ -32,7 +32,7 @@ class MidlevelTest : public ::testing::Test {
     std::vector<BopModelEntry> models;
     for (const auto& p : *set) {
       objects_->push_back(testing::ToSynth(p));
-      models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+      models.push_back(BopModelOf(p));
     }
     ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
     TrainingViewOptions vo;
@@ -48,12 +48,9 @@ class MidlevelTest : public ::testing::Test {
     o.out_dir = (*root_ / "bundle").string();
     o.settings["midlevel"] = R"({"segmentation": {"codebook_samples": 8000}})";
     o.calibrate = false;  // fast: the calibration has tests of its own
-    auto r = TrainBundle(o);
-    ASSERT_TRUE(r.ok()) << r.status();
-    for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
-    auto b = LoadBundle(o.out_dir);
-    ASSERT_TRUE(b.ok()) << b.status();
-    bundle_ = new std::shared_ptr<const ModelBundle>(*b);
+    auto b = testing::TrainAndLoad(o);
+    ASSERT_NE(b, nullptr);
+    bundle_ = new std::shared_ptr<const ModelBundle>(b);
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);

@@ -29,14 +29,6 @@ namespace scenepose {
 namespace {
 namespace fs = std::filesystem;
 
-void WriteViews(const SynthObject& obj, const TrainingViewOptions& vo, const std::string& views) {
-  auto v = RenderTrainingViews(obj, vo);
-  ASSERT_TRUE(v.ok()) << v.status();
-  BopSceneWriter w(views, views + "/train", obj.id);
-  for (size_t i = 0; i < v->size(); ++i) ASSERT_TRUE(w.Add(int(i), (*v)[i]).ok());
-  ASSERT_TRUE(w.Finish().ok());
-}
-
 class TexturedPipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -54,7 +46,7 @@ class TexturedPipelineTest : public ::testing::Test {
       auto coarse = VoxelDownsample(objects_->back().surface, {0.006});
       ASSERT_TRUE(coarse.ok());
       objects_->back().surface = coarse->cloud;
-      models.push_back({p.id, p.name, p.mesh, {}, p.symmetries, p.symmetry_axis});
+      models.push_back(BopModelOf(p));
     }
     ASSERT_EQ(objects_->size(), 4u);
     ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
@@ -64,19 +56,16 @@ class TexturedPipelineTest : public ::testing::Test {
     vo.background_views = 0;
     vo.all_resting_orientations = true;
     const std::string views = (*root_ / "views").string();
-    for (const auto& obj : *objects_) WriteViews(obj, vo, views);
+    ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews(*objects_, vo, views));
     TrainOptions o;
     o.pipeline = "textured";
     o.objects_dir = (*root_ / "objects").string();
     o.views_dir = views;
     o.out_dir = (*root_ / "bundle").string();
     o.calibrate = false;  // fast: the calibration has tests of its own
-    auto r = TrainBundle(o);
-    ASSERT_TRUE(r.ok()) << r.status();
-    for (const auto& l : r->lines) std::printf("%s\n", l.c_str());
-    auto b = LoadBundle(o.out_dir);
-    ASSERT_TRUE(b.ok()) << b.status();
-    bundle_ = new std::shared_ptr<const ModelBundle>(*b);
+    auto b = testing::TrainAndLoad(o);
+    ASSERT_NE(b, nullptr);
+    bundle_ = new std::shared_ptr<const ModelBundle>(b);
     scenes_ = new std::vector<RenderedFrame>();
     for (uint64_t seed : {3, 4, 5}) scenes_->push_back(Scene(seed));
   }
@@ -352,7 +341,7 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   vo.viewpoints = "sensor";
   vo.background_views = 0;
   const std::string views = (root / "views").string();
-  WriteViews(milk, vo, views);
+  ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews({milk}, vo, views));
   TrainOptions o;
   o.pipeline = "textured";
   o.objects_dir = dir + "milk_color.pcd";
