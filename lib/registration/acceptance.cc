@@ -35,49 +35,79 @@ PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
                                    const Eigen::Isometry3f& T, std::vector<int>* matched_pixels,
                                    const EarlyRejection* reject) const {
   PoseEvaluation e;
+  Run<true>(model, count, T, &e, matched_pixels, reject);
+  return e;
+}
+
+void SceneView::Screen(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T,
+                       PoseEvaluation* e, std::vector<int>* matched_pixels, const EarlyRejection* reject) const {
+  Run<false>(model, count, T, e, matched_pixels, reject);
+}
+
+// The inner loop of every hypothesis test (half of recognition in callgrind), so per pose the
+// camera matrix is folded into the rotation once: H = K R p + K t gives the pixel as
+// (H.x / H.z, H.y / H.z) and H.z is the depth; the normal faces the camera when
+// (R n) . (R p + t) = n . (p + R^T t) < 0, three products instead of a rotation and a dot.
+template <bool kResiduals>
+void SceneView::Run(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
+                    std::vector<int>* matched_pixels, const EarlyRejection* reject) const {
   count = std::min(count, model.size());
   const Eigen::Matrix3f R = T.linear();
   const Eigen::Vector3f t = T.translation();
+  Eigen::Matrix3f K;
+  K << fx_, 0.0f, cx_, 0.0f, fy_, cy_, 0.0f, 0.0f, 1.0f;
+  const Eigen::Matrix3f M = K * R;
+  const Eigen::Vector3f m = K * t;
+  const Eigen::Vector3f a = R.transpose() * t;
   const int w = depth_.width, h = depth_.height;
-  for (size_t i = 0; i < count; ++i) {
+  const float wf = static_cast<float>(w), hf = static_cast<float>(h);
+  const float* depth = depth_.data.data();
+  for (size_t i = static_cast<size_t>(e->tested); i < count; ++i) {
     if (reject != nullptr && (i & 7) == 0 && i > 0) {
       // Even if every remaining point matched, could the bounds still be met?
       const double rest = static_cast<double>(count - i);
-      if (e.matched + rest < reject->min_score * (e.expected + rest) ||
-          e.penalty > reject->max_penalty_fraction * (e.expected + rest) ||
-          e.matched + rest < reject->min_visible_fraction * count) {
-        e.rejected_early = true;
-        return e;
+      if (e->matched + rest < reject->min_score * (e->expected + rest) ||
+          e->penalty > reject->max_penalty_fraction * (e->expected + rest) ||
+          e->matched + rest < reject->min_visible_fraction * count) {
+        e->rejected_early = true;
+        return;
       }
     }
-    ++e.tested;
-    const Eigen::Vector3f q = R * model.points[i] + t;
-    if (q.z() <= 0.0f) continue;
-    if ((R * model.normals[i]).dot(q) >= 0.0f) continue;  // faces away from the camera
-    int idx;
-    if (!PixelOf(q, w, h, &idx)) continue;
-    const float zs = depth_.data[idx];
+    ++e->tested;
+    const Eigen::Vector3f& p = model.points[i];
+    const Eigen::Vector3f& n = model.normals[i];
+    if (n.x() * (p.x() + a.x()) + n.y() * (p.y() + a.y()) + n.z() * (p.z() + a.z()) >= 0.0f) continue;
+    const float z = M(2, 0) * p.x() + M(2, 1) * p.y() + M(2, 2) * p.z() + m.z();
+    if (z <= 0.0f) continue;
+    const float iz = 1.0f / z;
+    const float uf = (M(0, 0) * p.x() + M(0, 1) * p.y() + M(0, 2) * p.z() + m.x()) * iz + 0.5f;
+    const float vf = (M(1, 0) * p.x() + M(1, 1) * p.y() + M(1, 2) * p.z() + m.y()) * iz + 0.5f;
+    if (!(uf >= 0.0f && uf < wf && vf >= 0.0f && vf < hf)) continue;
+    const int idx = static_cast<int>(vf) * w + static_cast<int>(uf);
+    const float zs = depth[idx];
     if (!(zs > 0.0f)) continue;  // no measurement: no evidence either way
-    const float dz = q.z() - zs;
+    const float dz = z - zs;
     if (dz > tol_) {
-      ++e.occluded;  // behind the measured surface (another object, or its own front): neutral
+      ++e->occluded;  // behind the measured surface (another object, or its own front): neutral
       continue;
     }
-    ++e.expected;
+    ++e->expected;
     if (dz < -tol_) {
-      ++e.penalty;  // the camera would have seen this point in front of the measured surface
+      ++e->penalty;  // the camera would have seen this point in front of the measured surface
     } else if (Matchable(idx)) {
-      ++e.matched;
-      const int u = idx % w, v = idx / w;
-      // Distance to the measured surface along the model normal: the in-plane offset of the
-      // pixel centre is sampling, not misfit.
-      const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
-      const float r = (R * model.normals[i]).dot(q - s);
-      e.sum_sq_m2 += r * r;
+      ++e->matched;
+      if constexpr (kResiduals) {
+        const int u = idx % w, v = idx / w;
+        // Distance to the measured surface along the model normal: the in-plane offset of
+        // the pixel centre is sampling, not misfit.
+        const Eigen::Vector3f q = R * p + t;
+        const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
+        const float r = (R * n).dot(q - s);
+        e->sum_sq_m2 += r * r;
+      }
       if (matched_pixels != nullptr) matched_pixels->push_back(idx);
     }
   }
-  return e;
 }
 
 Detection SceneView::Describe(int object_id, const std::string& name, const OrientedPoints& model,

@@ -79,6 +79,13 @@ class SceneView {
                           std::vector<int>* matched_pixels = nullptr,
                           const EarlyRejection* reject = nullptr) const;
 
+  /// The RANSAC loop's test: continues `e` (from an earlier Screen of the same model and
+  /// pose, or empty) from point e->tested up to point `count`, with the same counts and
+  /// early rejection as Evaluate but without the residuals (sum_sq_m2 stays 0), so a quick
+  /// test followed by a full one looks at every point once.
+  void Screen(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
+              std::vector<int>* matched_pixels = nullptr, const EarlyRejection* reject = nullptr) const;
+
   /// Projective point-to-plane ICP on the matched points (model normals): a few Gauss-Newton
   /// steps from `T`. Returns the refined pose (T itself if there were too few matches).
   Eigen::Isometry3f Refine(const OrientedPoints& model, const Eigen::Isometry3f& T,
@@ -102,6 +109,9 @@ class SceneView {
     *idx = static_cast<int>(vf) * w + static_cast<int>(uf);
     return true;
   }
+  template <bool kResiduals>
+  void Run(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
+           std::vector<int>* matched_pixels, const EarlyRejection* reject) const;
   bool Matchable(int idx) const {
     return explainable_[idx] && (explained_ == nullptr || !(*explained_)[idx]);
   }

@@ -287,16 +287,17 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
         for (size_t c = 0; c < cands.size(); ++c) {
           const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);
           ++tested;
-          const PoseEvaluation quick =
-              view.Evaluate(obj->test_points, options_.quick_test_points, T, nullptr, &quick_bounds);
-          if (quick.rejected_early || quick.score() < options_.quick_min_score ||
-              quick.penalty_fraction() > quick_bounds.max_penalty_fraction) {
+          // The quick test, then the full one continuing from it (Screen): each point once.
+          PoseEvaluation e;
+          pixels.clear();
+          view.Screen(obj->test_points, options_.quick_test_points, T, &e, &pixels, &quick_bounds);
+          if (e.rejected_early || e.score() < options_.quick_min_score ||
+              e.penalty_fraction() > quick_bounds.max_penalty_fraction) {
             continue;
           }
-          pixels.clear();
-          const PoseEvaluation full = view.Evaluate(obj->test_points, options_.acceptance_test_points,
-                                                    T, &pixels, &full_bounds);
-          if (full.rejected_early || !full.Accepted(options_.acceptance)) continue;
+          view.Screen(obj->test_points, options_.acceptance_test_points, T, &e, &pixels, &full_bounds);
+          if (e.rejected_early || !e.Accepted(options_.acceptance)) continue;
+          const PoseEvaluation& full = e;
           Hypothesis h;
           h.object = obj;
           h.pose = T;
