@@ -65,6 +65,7 @@ void Visit(ObjRecRansacOptions& o, V&& v) {
   v("conflict_block_px", o.conflict_block_px);
   v("max_refined", o.max_refined);
   v("max_refined_verified", o.max_refined_verified);
+  v("cluster_before_refinement", o.cluster_before_refinement);
   v("icp_iterations", o.icp_iterations);
   v.Object("acceptance", o.acceptance);
 }

@@ -147,6 +147,7 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
     const RecognitionScene view{&scene.intrinsics, &scene.depth, &foreground->explainable, &foreground->points};
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, view, rr, run.strategy, s.strategy));
   } else if (regions == nullptr) {
+    rr.whole_scene = true;
     SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, scene.View(), rr, run.strategy, s.strategy));
   } else {
     // Each object class is registered in its own region (label 0, background, is not).

@@ -134,33 +134,44 @@ Detection SceneView::Describe(int object_id, const std::string& name, const Orie
 Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Isometry3f& T0,
                                     int iterations) const {
   Eigen::Isometry3f T = T0;
-  const int w = depth_.width, h = depth_.height;
+  const int w = depth_.width;
+  const float wf = static_cast<float>(w), hf = static_cast<float>(depth_.height);
+  const float* depth = depth_.data.data();
+  const float tol2 = 2.0f * tol_;
   for (int it = 0; it < iterations; ++it) {
-    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+    // Normal equations of the point-to-plane residuals, upper triangle only (J J^T is
+    // symmetric): 21 products per point instead of 36.
+    double A[21] = {}, b[6] = {};
     int n = 0;
     const Eigen::Matrix3f R = T.linear();
+    const Eigen::Vector3f t = T.translation();
     for (size_t i = 0; i < model.size(); ++i) {
-      const Eigen::Vector3f q = R * model.points[i] + T.translation();
+      const Eigen::Vector3f q = R * model.points[i] + t;
+      if (q.z() <= 0.0f) continue;
       const Eigen::Vector3f nq = R * model.normals[i];
-      if (q.z() <= 0.0f || nq.dot(q) >= 0.0f) continue;
-      int idx;
-      if (!PixelOf(q, w, h, &idx)) continue;
-      const int u = idx % w, v = idx / w;
-      const float zs = depth_.data[idx];
-      if (!(zs > 0.0f) || !Matchable(idx) || std::abs(q.z() - zs) > 2.0f * tol_) continue;
+      if (nq.dot(q) >= 0.0f) continue;
+      const float iz = 1.0f / q.z();
+      const float uf = fx_ * q.x() * iz + cx_ + 0.5f, vf = fy_ * q.y() * iz + cy_ + 0.5f;
+      if (!(uf >= 0.0f && uf < wf && vf >= 0.0f && vf < hf)) continue;
+      const int u = static_cast<int>(uf), v = static_cast<int>(vf), idx = v * w + u;
+      const float zs = depth[idx];
+      if (!(zs > 0.0f) || std::abs(q.z() - zs) > tol2 || !Matchable(idx)) continue;
       const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
       // Residual along the model normal; small-angle update [omega, dt] of T.
       const double r = nq.cast<double>().dot((q - s).cast<double>());
-      Eigen::Matrix<double, 6, 1> J;
-      J.head<3>() = q.cast<double>().cross(nq.cast<double>());
-      J.tail<3>() = nq.cast<double>();
-      A += J * J.transpose();
-      b -= J * r;
+      const Eigen::Vector3d qc = q.cast<double>().cross(nq.cast<double>());
+      const double J[6] = {qc.x(), qc.y(), qc.z(), nq.x(), nq.y(), nq.z()};
+      for (int r0 = 0, k = 0; r0 < 6; ++r0) {
+        for (int c = r0; c < 6; ++c) A[k++] += J[r0] * J[c];
+        b[r0] -= J[r0] * r;
+      }
       ++n;
     }
     if (n < 12) break;
-    const Eigen::Matrix<double, 6, 1> x = A.ldlt().solve(b);
+    Eigen::Matrix<double, 6, 6> Am;
+    for (int r0 = 0, k = 0; r0 < 6; ++r0)
+      for (int c = r0; c < 6; ++c) Am(r0, c) = Am(c, r0) = A[k++];
+    const Eigen::Matrix<double, 6, 1> x = Am.ldlt().solve(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(b));
     if (!x.allFinite()) break;
     Eigen::Isometry3f dT = Eigen::Isometry3f::Identity();
     const Eigen::Vector3d w3 = x.head<3>();
@@ -169,7 +180,9 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
     }
     dT.translation() = x.tail<3>().cast<float>();
     T = dT * T;
-    if (x.norm() < 1e-6) break;
+    // Converged: a step below 0.01 mm and 0.006 degrees moves no point of a hand-sized
+    // object by more than a few hundredths of a millimetre.
+    if (x.tail<3>().norm() < 1e-5 && w3.norm() < 1e-4) break;
   }
   return T;
 }

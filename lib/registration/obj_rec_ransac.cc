@@ -124,17 +124,25 @@ bool Conflicts(const Hypothesis& h, const std::vector<Hypothesis>& kept, double 
   return false;
 }
 
+/// The rotations of a and b differ by less than 10 degrees: the angle of R_a^T R_b is below
+/// theta exactly when its trace, the sum of the element products of R_a and R_b, exceeds
+/// 1 + 2 cos(theta) (nine products instead of an axis-angle conversion).
+bool WithinAngle(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b) {
+  constexpr float kMinTrace = 1.0f + 2.0f * 0.98480775f;  // cos(10 degrees)
+  return a.linear().cwiseProduct(b.linear()).sum() > kMinTrace;
+}
+
 /// Same object, poses within 1 cm and 10 degrees: one hypothesis twice.
 bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept) {
   for (const auto& k : kept) {
     if ((h.pose.translation() - k.pose.translation()).norm() > 0.01f) continue;
-    if (Eigen::AngleAxisf(h.pose.linear().transpose() * k.pose.linear()).angle() < 0.1745f) return true;
+    if (WithinAngle(h.pose, k.pose)) return true;
   }
   return false;
 }
 
 std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
-                                      const ObjRecRansacOptions& o, bool keep_overlapping) {
+                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool distinct) {
   // Greedy selection over one object's accepted hypotheses, heaviest first, where only
   // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
   // two touching instances would otherwise remove both and then fail after ICP itself.
@@ -150,6 +158,15 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   auto passed_over = [&](const Hypothesis& h) {
     return keep_overlapping ? Duplicates(h, kept) : Conflicts(h, kept, o.max_overlap_fraction);
   };
+  // The accepted hypotheses are thousands; a heavier one within 1 cm and 10 degrees has
+  // already been refined (or is in the batch), and refining this one too would spend the
+  // budget on the same pose twice: pass over duplicates of the unrefined poses as well.
+  std::vector<Eigen::Isometry3f> refined_from;
+  auto same_start = [&](const Hypothesis& h) {
+    for (const auto& T : refined_from)
+      if ((h.pose.translation() - T.translation()).norm() <= 0.01f && WithinAngle(h.pose, T)) return true;
+    return false;
+  };
   const int budget = keep_overlapping ? o.max_refined_verified : o.max_refined;
   constexpr size_t kBatch = 4;
   int refinements = 0;
@@ -157,7 +174,10 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   while (next < hyps.size() && refinements < budget) {
     std::vector<Hypothesis> batch;
     while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < budget) {
-      if (!passed_over(hyps[next])) batch.push_back(std::move(hyps[next]));
+      if (!passed_over(hyps[next]) && !(distinct && same_start(hyps[next]))) {
+        refined_from.push_back(hyps[next].pose);
+        batch.push_back(std::move(hyps[next]));
+      }
       ++next;
     }
     refinements += static_cast<int>(batch.size());
@@ -315,7 +335,8 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     for (auto& v : per_thread)
       for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
-    for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping)) {
+    for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping,
+                                  options_.cluster_before_refinement && req.whole_scene)) {
       survivors.push_back(std::move(h));
     }
   }

@@ -43,6 +43,12 @@ struct ObjRecRansacOptions {
   /// duplicates (same pose within 1 cm, 10 degrees) are passed over, not overlapping
   /// hypotheses, so more distinct ones need refining, >= 1.
   int max_refined_verified = 60;
+  /// On a whole scene (RecognitionRequest::whole_scene), pass over a hypothesis within 1 cm
+  /// and 10 degrees of the unrefined pose of a heavier one already refined, so the budgets
+  /// above go to distinct poses (ours, not the paper's). Measured on ln66: baseline B F +3.6
+  /// and +1.7 on two seeds; inside midlevel's class regions, where the heaviest hypotheses
+  /// are mostly one instance, it cost 0-1.4 F, so region runs leave it off.
+  bool cluster_before_refinement = true;
   int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
 
   absl::Status Validate() const;

@@ -40,6 +40,10 @@ struct RecognitionRequest {
   /// Hypothesis verification follows: return the refined hypotheses of every object without
   /// the final conflict filtering across objects (the verifier chooses among them).
   bool keep_overlapping = false;
+  /// The scene is the whole frame, not one segmented region: the recogniser's budget of
+  /// refinements must then cover every object in view (see ObjRecRansacOptions::
+  /// cluster_before_refinement).
+  bool whole_scene = false;
   /// Polled while sampling (from any thread); true stops the call with CANCELLED. May be empty.
   std::function<bool()> cancelled;
 };

@@ -85,6 +85,68 @@ TEST_F(ObjRecRansacTest, FindsObjectAlone) {
   }
 }
 
+Eigen::Isometry3f Perturbed(const Eigen::Isometry3d& T, double mm, double deg, const Eigen::Vector3d& axis) {
+  Eigen::Isometry3d P = T;
+  P.linear() = Eigen::AngleAxisd(deg * M_PI / 180.0, axis.normalized()).toRotationMatrix() * T.linear();
+  P.translation() += 0.001 * mm * axis.normalized();
+  return P.cast<float>();
+}
+
+// The RANSAC loop's quick test continued by the full one (Screen twice) counts exactly what
+// one Evaluate of the full prefix counts, at the true pose and at poses off by a few
+// millimetres and degrees; at the true pose nearly every expected point matches.
+TEST_F(ObjRecRansacTest, ScreenContinuedCountsAsOneEvaluate) {
+  const auto& obj = objects_->front();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
+  const Frame f = RenderAlone(obj, T);
+  const std::vector<uint8_t> all(f.depth.size(), 1);
+  const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
+  const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
+  ASSERT_GT(pts.size(), 250u);
+  for (const Eigen::Isometry3f& P : {T.cast<float>(), Perturbed(T, 4, 3, {1, 2, 0}), Perturbed(T, 15, 20, {0, 1, 1})}) {
+    std::vector<int> one, two;
+    const PoseEvaluation e = view.Evaluate(pts, 250, P, &one);
+    PoseEvaluation s;
+    view.Screen(pts, 40, P, &s, &two);
+    EXPECT_EQ(s.tested, 40);
+    view.Screen(pts, 250, P, &s, &two);
+    EXPECT_EQ(s.tested, e.tested);
+    EXPECT_EQ(s.expected, e.expected);
+    EXPECT_EQ(s.matched, e.matched);
+    EXPECT_EQ(s.penalty, e.penalty);
+    EXPECT_EQ(s.occluded, e.occluded);
+    EXPECT_EQ(s.sum_sq_m2, 0.0);  // Screen leaves the residuals out
+    EXPECT_EQ(one, two);
+  }
+  const PoseEvaluation at_truth = view.Evaluate(pts, pts.size(), T.cast<float>());
+  EXPECT_GT(at_truth.score(), 0.95);
+  EXPECT_LT(at_truth.rms_m(), 0.001);
+}
+
+// Projective point-to-plane ICP from 5 mm and 4 degrees off comes back to the rendered pose
+// within a millimetre and half a degree.
+TEST_F(ObjRecRansacTest, RefineReturnsToTheTruePose) {
+  const auto& obj = objects_->front();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ())).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(-0.01, 0.02, 0.75);
+  const Frame f = RenderAlone(obj, T);
+  const std::vector<uint8_t> all(f.depth.size(), 1);
+  const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
+  const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
+  for (const Eigen::Vector3d& axis : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1), Eigen::Vector3d(1, -1, 1)}) {
+    const Eigen::Isometry3f R = view.Refine(pts, Perturbed(T, 5, 4, axis), 30);
+    const Eigen::Isometry3d Rd = R.cast<double>();
+    EXPECT_LT((Rd.translation() - T.translation()).norm(), 0.001) << axis.transpose();
+    EXPECT_LT(Eigen::AngleAxisd(Rd.linear().transpose() * T.linear()).angle(), 0.5 * M_PI / 180.0)
+        << axis.transpose();
+  }
+}
+
 // Random rotations on a table, with the plane removed: at least 9 of 10 seeded runs.
 TEST_F(ObjRecRansacTest, RecoversRandomRotationsOnTable) {
   const ObjRecRansac orr(*library_, {});
