@@ -17,7 +17,7 @@ namespace scenepose {
 
 
 PerceptionService::PerceptionService(ServiceOptions options)
-    : options_(std::move(options)), pool_(options_.workers, options_.queue_capacity) {}
+    : options_(std::move(options)), cores_(options_.shared_cores), pool_(options_.workers, options_.queue_capacity) {}
 
 PerceptionService::~PerceptionService() { Drain(); }
 
@@ -226,7 +226,6 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     return RichStatus(grpc::StatusCode::INVALID_ARGUMENT, std::string(options.status().message()),
                       details("INVALID_OPTIONS", "options"));
   }
-  options->threads = options_.threads_per_worker;
   options->scratch_budget_bytes = options_.request_memory_bytes;
   if (!options->support_workspace) options->support_workspace = options_.support_workspace;
   if (!options->verification) options->verification = options_.verification;
@@ -236,7 +235,11 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now();
   };
   const double decode_ms = MsSince(start);
+  std::optional<CoreShare::Lease> lease;
+  if (options_.shared_cores > 0) lease.emplace(cores_.Acquire());
+  options->threads = lease ? lease->threads() : options_.threads_per_worker;
   auto result = pipeline.Run(*frame, *options);
+  lease.reset();
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
     const bool expired = !ctx->IsCancelled();
     spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id, expired ? "deadline passed" : "cancelled",
@@ -267,6 +270,7 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   ResultToProto(*result, options->want_labels, response);
   response->set_queue_ms(queue_ms);
   response->set_compute_ms(MsSince(start));
+  response->set_threads(static_cast<uint32_t>(options->threads));
   spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms", frame_id, id,
                 response->detections_size(), queue_ms, response->compute_ms());
   return grpc::Status::OK;
@@ -525,7 +529,8 @@ grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerC
   }
   response->set_workers(options_.workers);
   response->set_queue_capacity(options_.queue_capacity);
-  response->set_threads_per_worker(options_.threads_per_worker);
+  response->set_threads_per_worker(options_.shared_cores > 0 ? 0 : options_.threads_per_worker);
+  response->set_shared_cores(options_.shared_cores);
   response->set_build_version(options_.build_version);
   response->set_max_message_bytes(options_.max_message_bytes);
   if (std::shared_ptr<const Pipeline> p = pipeline()) {

@@ -18,6 +18,7 @@
 #include "metrics.h"
 #include "pipeline/pipeline.h"
 #include "scenepose/v1/perception.grpc.pb.h"
+#include "core_share.h"
 #include "worker_pool.h"
 
 namespace scenepose {
@@ -26,6 +27,9 @@ struct ServiceOptions {
   int workers = 2;             ///< worker threads, >= 1
   int queue_capacity = 8;      ///< requests waiting for a worker, >= 1
   int threads_per_worker = 1;  ///< data-parallel threads inside one request, >= 1
+  /// > 0: requests share this many cores instead (CoreShare: each takes the idle ones, at
+  /// least 1), and threads_per_worker is not used.
+  int shared_cores = 0;
   uint64_t max_message_bytes = 64ull << 20;
   std::string build_version;
   /// Non-empty: calls need "authorization: Bearer <token>" metadata (UNAUTHENTICATED else).
@@ -115,6 +119,7 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   std::shared_ptr<const Pipeline> pipeline_;
   int generation_ = 0;
   bool draining_ = false;
+  mutable CoreShare cores_;
   WorkerPool pool_;
 };
 

@@ -15,6 +15,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "absl/strings/str_cat.h"
 #include "core/guard.h"
 #include "server_runner.h"
 
@@ -51,7 +52,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   app.add_option("--threads-per-worker", threads_per_worker,
-                 "data-parallel threads inside a request; 0 = cores / workers (at least 1)")
+                 "data-parallel threads inside a request; 0 = share the cores: each request takes "
+                 "those idle when it starts (at least 1), so a lone request uses them all")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();
   app.add_option("--max-message-mb", max_message_mb, "largest request or response, MiB")
@@ -181,6 +183,7 @@ int main(int argc, char** argv) {
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   so.threads_per_worker = threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
+  so.shared_cores = threads_per_worker > 0 ? 0 : cores;
   so.max_message_bytes = static_cast<uint64_t>(max_message_mb) << 20;
   so.request_memory_bytes = static_cast<size_t>(request_memory_mb) << 20;
   ro.reflection = !no_reflection;
@@ -206,8 +209,10 @@ int main(int argc, char** argv) {
     spdlog::error("refusing to serve: {}", s.ToString());
     return 1;
   }
-  spdlog::info("SERVING: {} workers x {} threads, queue {}, max message {} MiB", so.workers,
-               so.threads_per_worker, so.queue_capacity, max_message_mb);
+  spdlog::info("SERVING: {} workers, {}, queue {}, max message {} MiB", so.workers,
+               so.shared_cores > 0 ? absl::StrCat("sharing ", so.shared_cores, " cores")
+                                   : absl::StrCat(so.threads_per_worker, " threads each"),
+               so.queue_capacity, max_message_mb);
 
   std::mutex summary_mu;
   std::condition_variable summary_cv;

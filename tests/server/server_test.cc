@@ -3,6 +3,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <filesystem>
+#include <optional>
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -209,6 +210,57 @@ TEST_F(ServerTest, ListObjectsAndServerInfoDescribeTheBundle) {
   EXPECT_EQ(info.default_pipeline(), "baseline");
   ASSERT_EQ(info.pipelines_size(), 1);
   EXPECT_EQ(info.recognizers(0), "orr");
+}
+
+// A lone request takes every idle core; the ones started while they are taken get one each
+// (oversubscribed, never zero); released cores go to the next request.
+TEST(CoreShareTest, ALoneRequestTakesTheIdleCoresAndLaterOnesAtLeastOne) {
+  CoreShare share(3);
+  {
+    CoreShare::Lease a = share.Acquire();
+    EXPECT_EQ(a.threads(), 3);
+    CoreShare::Lease b = share.Acquire();
+    EXPECT_EQ(b.threads(), 1);
+    EXPECT_EQ(share.in_use(), 4);
+  }
+  EXPECT_EQ(share.in_use(), 0);
+  CoreShare::Lease c = share.Acquire();
+  EXPECT_EQ(c.threads(), 3);
+  std::optional<CoreShare::Lease> d;
+  {
+    CoreShare::Lease moved = std::move(c);  // a moved-from lease releases nothing
+    EXPECT_EQ(share.in_use(), 3);
+  }
+  EXPECT_EQ(share.in_use(), 0);
+  d.emplace(share.Acquire());
+  CoreShare::Lease e = share.Acquire();
+  EXPECT_EQ(e.threads(), 1);
+  d.reset();
+  EXPECT_EQ(share.Acquire().threads(), 2);  // e still holds one
+  EXPECT_EQ(CoreShare(0).Acquire().threads(), 1);
+}
+
+// With shared cores the answer says how many threads the pipeline had, and ServerInfo
+// reports the sharing instead of a fixed count.
+TEST_F(ServerTest, ALoneRequestRunsOnTheSharedCores) {
+  ServerRunnerOptions o;
+  o.service.shared_cores = 3;
+  auto shared = StartServer(2, 8, true, o);
+  v1::EstimateResponse resp;
+  ASSERT_TRUE(Estimate(shared->port(), testing::RequestFor(frame_->frame, "f"), &resp).ok());
+  EXPECT_EQ(resp.threads(), 3u);
+  auto stub = v1::Perception::NewStub(Channel(shared->port()));
+  grpc::ClientContext ctx;
+  Deadline(&ctx);
+  v1::ServerInfo info;
+  ASSERT_TRUE(stub->GetServerInfo(&ctx, v1::GetServerInfoRequest(), &info).ok());
+  EXPECT_EQ(info.shared_cores(), 3u);
+  EXPECT_EQ(info.threads_per_worker(), 0u);
+
+  auto fixed = StartServer(2, 8);  // ServiceOptions default: 1 thread per worker, no sharing
+  v1::EstimateResponse one;
+  ASSERT_TRUE(Estimate(fixed->port(), testing::RequestFor(frame_->frame, "f"), &one).ok());
+  EXPECT_EQ(one.threads(), 1u);
 }
 
 }  // namespace
