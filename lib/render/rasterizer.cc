@@ -24,6 +24,16 @@ class Canvas {
     r_.normal = Image<Vec3f>(k.width, k.height, Vec3f::Zero());
   }
 
+  /// The viewing rays' x and y at unit depth per column and row, the values the splat loop
+  /// would compute per pixel (same expressions, computed once).
+  void RayTables() {
+    if (!ray_x_.empty()) return;
+    ray_x_.resize(k_.width);
+    ray_y_.resize(k_.height);
+    for (int u = 0; u < k_.width; ++u) ray_x_[u] = static_cast<float>((u - k_.cx) / k_.fx);
+    for (int v = 0; v < k_.height; ++v) ray_y_[v] = static_cast<float>((v - k_.cy) / k_.fy);
+  }
+
   Rgb8 Shade(const Eigen::Vector3f& c, const Vec3f& n) const {
     float s = 1.0f;
     if (o_.shade) s = o_.ambient + (1.0f - o_.ambient) * std::max(0.0f, n.dot(o_.light_dir));
@@ -102,6 +112,7 @@ class Canvas {
     const Eigen::Matrix3f R = obj.pose.linear().cast<float>();
     const Vec3f t = obj.pose.translation().cast<float>();
     const Eigen::Vector3f dc(obj.default_color.r, obj.default_color.g, obj.default_color.b);
+    RayTables();
     for (size_t i = 0; i < pts.size(); ++i) {
       const Vec3f p = R * pts.points[i] + t;
       if (p.z() < o_.near_m) continue;
@@ -121,8 +132,9 @@ class Canvas {
       const int v1 = std::min(k_.height - 1, static_cast<int>(std::ceil(pv + rad_px)));
       const float np = n.dot(p);
       for (int v = v0; v <= v1; ++v) {
+        const float ry = ray_y_[v];
         for (int u = u0; u <= u1; ++u) {
-          const Vec3f ray((u - k_.cx) / k_.fx, (v - k_.cy) / k_.fy, 1.0f);
+          const Vec3f ray(ray_x_[u], ry, 1.0f);
           const float denom = n.dot(ray);
           if (std::abs(denom) < 1e-6f) continue;
           const float z = np / denom;  // ray * z lies on the splat plane
@@ -140,6 +152,7 @@ class Canvas {
   const Intrinsics& k_;
   const RenderOptions& o_;
   RenderResult r_;
+  std::vector<float> ray_x_, ray_y_;
 };
 
 }  // namespace
