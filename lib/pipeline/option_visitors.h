@@ -58,6 +58,7 @@ void Visit(ObjRecRansacOptions& o, V&& v) {
   v("min_samples", o.min_samples);
   v("max_samples", o.max_samples);
   v("max_hypotheses_per_sample", o.max_hypotheses_per_sample);
+  v("whole_scene_max_hypotheses_per_sample", o.whole_scene_max_hypotheses_per_sample);
   v("quick_test_points", o.quick_test_points);
   v("quick_min_score", o.quick_min_score);
   v("acceptance_test_points", o.acceptance_test_points);

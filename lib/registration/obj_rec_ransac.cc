@@ -209,7 +209,8 @@ absl::Status ObjRecRansacOptions::Validate() const {
     return absl::InvalidArgumentError("success_probability must be in (0, 1)");
   if (min_samples < 1 || max_samples < min_samples)
     return absl::InvalidArgumentError("need 1 <= min_samples <= max_samples");
-  if (max_hypotheses_per_sample < 1) return absl::InvalidArgumentError("max_hypotheses_per_sample must be >= 1");
+  if (max_hypotheses_per_sample < 1 || whole_scene_max_hypotheses_per_sample < 1)
+    return absl::InvalidArgumentError("max_hypotheses_per_sample and whole_scene_max_hypotheses_per_sample must be >= 1");
   if (quick_test_points < 1 || acceptance_test_points < quick_test_points)
     return absl::InvalidArgumentError("need 1 <= quick_test_points <= acceptance_test_points");
   if (!(quick_min_score >= 0.0 && quick_min_score <= 1.0))
@@ -271,6 +272,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   const EarlyRejection full_bounds{options_.acceptance.min_score, options_.acceptance.max_penalty_fraction,
                                    options_.acceptance.min_visible_fraction};
   const int width = scene.depth->width;
+  const int cap = req.whole_scene ? options_.whole_scene_max_hypotheses_per_sample : options_.max_hypotheses_per_sample;
   std::vector<Hypothesis> survivors;
   for (const auto* obj : objects) {
     const float d = static_cast<float>(obj->pair_width_m);
@@ -300,9 +302,9 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
         if (!DescribePair(P[u], N[u], P[v], N[v], library_->options().limits, &desc, &frame)) continue;
         cands.clear();
         library_->Candidates(*obj, desc, tol, &cands);
-        if (static_cast<int>(cands.size()) > options_.max_hypotheses_per_sample) {
+        if (static_cast<int>(cands.size()) > cap) {
           std::shuffle(cands.begin(), cands.end(), rng);
-          cands.resize(options_.max_hypotheses_per_sample);
+          cands.resize(cap);
         }
         for (size_t c = 0; c < cands.size(); ++c) {
           const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);

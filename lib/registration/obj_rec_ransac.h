@@ -26,6 +26,11 @@ struct ObjRecRansacOptions {
   int max_samples = 20000;            ///< cap on N per object, >= min_samples
   /// At most this many model pairs turn into hypotheses per scene pair (a seeded choice).
   int max_hypotheses_per_sample = 400;
+  /// The same on a whole scene (RecognitionRequest::whole_scene; ours): a scene pair there
+  /// matches ~240 model pairs, and keeping 150 of them cut baseline B's recognition by a third
+  /// at the same F on ln66 (seeds 66 and 1515, 24 frames each); inside midlevel's class
+  /// regions 150 cost 0.7-1.5 F, so regions keep max_hypotheses_per_sample.
+  int whole_scene_max_hypotheses_per_sample = 150;
   /// Model points tested before a hypothesis gets the full test (early rejection), >= 1.
   int quick_test_points = 40;
   /// Minimum score in the quick test, in [0, 1].
