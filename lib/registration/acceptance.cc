@@ -137,11 +137,18 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
   const int w = depth_.width;
   const float wf = static_cast<float>(w), hf = static_cast<float>(depth_.height);
   const float* depth = depth_.data.data();
-  const float tol2 = 2.0f * tol_;
+  const int coarse = iterations / 2;
   for (int it = 0; it < iterations; ++it) {
+    // Correspondences within 2 x the match tolerance in the first half (the basin a RANSAC
+    // hypothesis needs), within half of it in the second: with the wide gate, pixels of
+    // other surfaces within 2 cm (a part's inner faces, what lies behind an edge) pull the
+    // fit away; started at the true pose on clean depth, it settled 2 mm and 3.5 degrees off
+    // on the node (ObjRecRansacTest.RefineStaysAtTheTruePose).
+    const float gate = (it < coarse ? 2.0f : 0.5f) * tol_;
     // Normal equations of the point-to-plane residuals, upper triangle only (J J^T is
     // symmetric): 21 products per point instead of 36.
     double A[21] = {}, b[6] = {};
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     int n = 0;
     const Eigen::Matrix3f R = T.linear();
     const Eigen::Vector3f t = T.translation();
@@ -155,7 +162,7 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
       if (!(uf >= 0.0f && uf < wf && vf >= 0.0f && vf < hf)) continue;
       const int u = static_cast<int>(uf), v = static_cast<int>(vf), idx = v * w + u;
       const float zs = depth[idx];
-      if (!(zs > 0.0f) || std::abs(q.z() - zs) > tol2 || !Matchable(idx)) continue;
+      if (!(zs > 0.0f) || std::abs(q.z() - zs) > gate || !Matchable(idx)) continue;
       const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);
       // Residual along the model normal; small-angle update [omega, dt] of T.
       const double r = nq.cast<double>().dot((q - s).cast<double>());
@@ -165,14 +172,23 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
         for (int c = r0; c < 6; ++c) A[k++] += J[r0] * J[c];
         b[r0] -= J[r0] * r;
       }
+      centroid += q.cast<double>();
       ++n;
     }
     if (n < 12) break;
+    centroid /= n;
     Eigen::Matrix<double, 6, 6> Am;
     for (int r0 = 0, k = 0; r0 < 6; ++r0)
       for (int c = r0; c < 6; ++c) Am(r0, c) = Am(c, r0) = A[k++];
+    // Marquardt damping: a direction the correspondences do not constrain (a flat patch
+    // sliding in its plane) gets no step instead of an arbitrary one.
+    const double scale = Am.diagonal().maxCoeff();
+    Am.diagonal().array() += 1e-6 * scale + 1e-12;
     const Eigen::Matrix<double, 6, 1> x = Am.ldlt().solve(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(b));
-    if (!x.allFinite()) break;
+    // A step moving the matched points' centroid 5 cm or turning 30 degrees is not a
+    // Gauss-Newton step from a nearby pose (the rotation is about the camera centre, so the
+    // translation part alone says little): keep the last pose.
+    if (!x.allFinite() || (x.head<3>().cross(centroid) + x.tail<3>()).norm() > 0.05 || x.head<3>().norm() > 0.5) break;
     Eigen::Isometry3f dT = Eigen::Isometry3f::Identity();
     const Eigen::Vector3d w3 = x.head<3>();
     if (w3.norm() > 1e-12) {
@@ -180,9 +196,13 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
     }
     dT.translation() = x.tail<3>().cast<float>();
     T = dT * T;
-    // Converged: a step below 0.01 mm and 0.006 degrees moves no point of a hand-sized
-    // object by more than a few hundredths of a millimetre.
-    if (x.tail<3>().norm() < 1e-5 && w3.norm() < 1e-4) break;
+    // Converged (a step below 0.01 mm and 0.006 degrees moves no point of a hand-sized
+    // object by more than a few hundredths of a millimetre): with the wide gate, go on with
+    // the narrow one.
+    if (x.tail<3>().norm() < 1e-5 && w3.norm() < 1e-4) {
+      if (it >= coarse) break;
+      it = coarse - 1;
+    }
   }
   return T;
 }

@@ -8,6 +8,7 @@
 #include "eval/pose_metric.h"
 #include "pipeline/preprocess.h"
 #include "render/rasterizer.h"
+#include "synth/sensor_model.h"
 #include "test_support.h"
 
 namespace scenepose {
@@ -144,6 +145,41 @@ TEST_F(ObjRecRansacTest, RefineReturnsToTheTruePose) {
     EXPECT_LT((Rd.translation() - T.translation()).norm(), 0.001) << axis.transpose();
     EXPECT_LT(Eigen::AngleAxisd(Rd.linear().transpose() * T.linear()).angle(), 0.5 * M_PI / 180.0)
         << axis.transpose();
+  }
+}
+
+// Started at the true pose, ICP stays there: on clean and on Kinect-like depth every object
+// settles within half a millimetre and 0.6 degrees of the rendered pose. (With a 2 cm
+// correspondence gate throughout, the node settled 2 mm and 3.5 degrees off even on clean
+// depth: pixels of its other faces within the gate pulled the fit.)
+TEST_F(ObjRecRansacTest, RefineStaysAtTheTruePose) {
+  for (const auto& obj : *objects_) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitX()) *
+                  Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ())).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(-0.01, 0.02, 0.75);
+    RenderObject ro;
+    ro.mesh = &obj.mesh;
+    ro.pose = T;
+    auto img = Render({ro}, Intrinsics::Default());
+    ASSERT_TRUE(img.ok());
+    for (const bool noisy : {false, true}) {
+      Frame f;
+      f.intrinsics = Intrinsics::Default();
+      f.depth = img->depth;
+      if (noisy) {
+        auto sf = SimulateSensor(*img, f.intrinsics, SensorOptions{}, 3);
+        ASSERT_TRUE(sf.ok()) << sf.status();
+        f = *std::move(sf);
+      }
+      const std::vector<uint8_t> all(f.depth.size(), 1);
+      const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
+      const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
+      const Eigen::Isometry3d R = view.Refine(pts, T.cast<float>(), 10).cast<double>();
+      EXPECT_LT((R.translation() - T.translation()).norm(), 0.0005) << obj.name << (noisy ? " noisy" : " clean");
+      EXPECT_LT(Eigen::AngleAxisd(R.linear().transpose() * T.linear()).angle(), 0.6 * M_PI / 180.0)
+          << obj.name << (noisy ? " noisy" : " clean");
+    }
   }
 }
 
