@@ -184,7 +184,7 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
 
 int RunScenes(const std::string& preset_name, const std::string& objects_dir, const std::string& units,
               const std::string& out, const std::string& split, int scenes, int frames, uint64_t seed,
-              const std::string& environment, const SensorFlags& sensor) {
+              const std::string& environment, const SensorFlags& sensor, double sweep_deg, double jitter_deg) {
   auto preset = ParseScenePreset(preset_name);
   if (!preset.ok()) return Error(preset.status());
   // `--objects procedural` means the preset's own set.
@@ -201,6 +201,8 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
   if (auto s = WriteBopModels((fs::path(out) / "models").string(), models); !s.ok()) return Error(s);
   SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(*preset);
   o.frames = frames;
+  if (sweep_deg >= 0.0) o.sweep_deg_per_frame = sweep_deg;
+  if (jitter_deg >= 0.0) o.jitter_deg = jitter_deg;
   o.sensor = sensor.Apply(o.sensor);
   int n_frames = 0, instances = 0;
   std::vector<BopTarget> targets;
@@ -309,6 +311,7 @@ int main(int argc, char** argv) {
   auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
   std::string preset = "table", objects_dir, units, out, split = "test", environment;
   int n_scenes = 2, frames = 3;
+  double sweep_deg = -1.0, jitter_deg = -1.0;
   uint64_t seed = 1;
   SensorFlags sensor;
   scenes->add_option("--preset", preset,
@@ -326,6 +329,13 @@ int main(int argc, char** argv) {
   scenes->add_option("--scenes", n_scenes, "number of scenes")->check(CLI::PositiveNumber)->capture_default_str();
   scenes->add_option("--frames", frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
   scenes->add_option("--seed", seed, "random seed")->capture_default_str();
+  scenes->add_option("--sweep-deg", sweep_deg,
+                     "camera sweep: azimuth step per frame, degrees (-1: the preset's, 25 or 20; small steps make "
+                     "a hand-held video for tracking)")
+      ->check(CLI::Range(-1.0, 180.0));
+  scenes->add_option("--jitter-deg", jitter_deg,
+                     "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
+      ->check(CLI::Range(-1.0, 45.0));
   scenes->add_option("--environment", environment,
                      "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf | "
                      "cluttered_desk");
@@ -389,5 +399,6 @@ int main(int argc, char** argv) {
   if (*objects) return RunObjects(set, objects_out);
   if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
   if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
-  return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor);
+  return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor, sweep_deg,
+                   jitter_deg);
 }

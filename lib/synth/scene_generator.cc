@@ -194,7 +194,9 @@ std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::
                        o.jitter_deg * 0.5 * jitter(rng)) * deg;
     const double r = env.min_distance_m + (env.max_distance_m - env.min_distance_m) * (d0 + (d1 - d0) * t);
     const Eigen::Vector3d eye = target + r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-    const Eigen::Vector3d look = target + 0.02 * Eigen::Vector3d(jitter(rng), jitter(rng), 0.0);
+    // The look-at point wanders 2 cm at the default 4 degrees of jitter, in proportion
+    // otherwise (jitter 0 is a camera on a tripod).
+    const Eigen::Vector3d look = target + 0.02 * (o.jitter_deg / 4.0) * Eigen::Vector3d(jitter(rng), jitter(rng), 0.0);
     Eigen::Isometry3d cam = LookAt(eye, look, Eigen::Vector3d::UnitZ());
     // A little roll, as a hand-held sensor has.
     cam.rotate(Eigen::AngleAxisd(o.jitter_deg * 0.5 * deg * jitter(rng), Eigen::Vector3d::UnitZ()));
