@@ -73,6 +73,7 @@ add_library(scenepose_lib STATIC
   pipeline/pipeline_request.cc
   pipeline/stages.cc
   pipeline/orr_stages.cc
+  pipeline/tracking.cc
   pipeline/bundle_loader.cc
   pipelines/baseline/baseline.cc
   pipelines/midlevel/midlevel_pipeline.cc

@@ -1,10 +1,12 @@
 #include "pipeline/registry.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/tracking.h"
 
 #include <filesystem>
 
 #include <atomic>
 #include <memory>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -168,6 +170,106 @@ TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
   // Never cancelled: the same request completes.
   req.cancelled = [] { return false; };
   EXPECT_TRUE(pipeline.Run(f.frame, req).ok());
+}
+
+}  // namespace
+}  // namespace scenepose
+
+namespace scenepose {
+namespace {
+
+// A hand-held video of one scene: `frames` camera poses 1 degree apart with a little jitter.
+std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects, uint64_t seed, int frames) {
+  SceneGeneratorOptions so;
+  so.seed = seed;
+  so.frames = frames;
+  so.sweep_deg_per_frame = 1.0;
+  so.jitter_deg = 0.3;
+  so.sensor.depth_noise_at_1m = 0.0015;
+  auto s = GenerateScene(objects, so);
+  EXPECT_TRUE(s.ok());
+  std::vector<RenderedFrame> out;
+  for (int i = 0; i < frames; ++i) {
+    auto f = RenderSceneFrame(objects, *s, i, so);
+    EXPECT_TRUE(f.ok());
+    out.push_back(*std::move(f));
+  }
+  return out;
+}
+
+// Tracking a hand-held video: the first frame runs the full detection, the next ones are
+// tracked (until full_every), every detection keeps its track id and stays correct; a frame of
+// another scene (the objects moved) loses the tracks and is detected afresh the same frame.
+TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
+  const Pipeline pipeline(*bundle_);
+  std::map<int, std::vector<Vec3f>> pm;
+  for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
+  TrackingOptions to;
+  to.full_every = 4;
+  Tracker tracker(to);
+  PipelineRequest req;
+  req.threads = 2;
+  const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);
+  std::map<uint64_t, int> object_of_track;
+  std::set<uint64_t> first_ids;
+  for (size_t i = 0; i < video.size(); ++i) {
+    auto r = tracker.Step(pipeline, video[i].frame, req);
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_EQ(r->full_detection, i % 4 == 0) << "frame " << i;
+    EXPECT_EQ(r->lost, 0) << "frame " << i;
+    const auto& dets = r->result.detections;
+    ASSERT_GE(dets.size(), video[i].gt.size() - 1) << "frame " << i;
+    const FrameMatch m = MatchFrame(dets, video[i].gt, pm);
+    EXPECT_EQ(m.tp, static_cast<int>(dets.size())) << "frame " << i << ": a wrong detection";
+    for (const Detection& d : dets) {
+      EXPECT_GT(d.track_id, 0u);
+      EXPECT_GT(d.score, 0.0);
+      if (i == 0) first_ids.insert(d.track_id);
+      auto it = object_of_track.emplace(d.track_id, d.object_id).first;
+      EXPECT_EQ(it->second, d.object_id) << "track " << d.track_id << " changed object";
+      if (i > 0) {
+        EXPECT_TRUE(first_ids.count(d.track_id)) << "frame " << i << ": new track " << d.track_id;
+      }
+    }
+    if (i > 0 && !r->full_detection) {
+      EXPECT_EQ(r->result.registration, "track");
+      EXPECT_EQ(r->result.timings.front().stage, "track");
+    }
+  }
+  // Another layout: the tracks no longer fit, the frame is detected afresh.
+  const RenderedFrame moved = Scene(77);
+  auto r = tracker.Step(pipeline, moved.frame, req);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(r->full_detection);
+  EXPECT_GT(r->lost, 0);
+  const FrameMatch m = MatchFrame(r->result.detections, moved.gt, pm);
+  EXPECT_GE(m.tp, static_cast<int>(moved.gt.size()) - 1);
+}
+
+TEST_F(PipelineTest, TrackingRejectsBadOptionsAndBadFramesKeepTheTracks) {
+  const Pipeline pipeline(*bundle_);
+  TrackingOptions bad;
+  bad.full_every = 0;
+  Tracker broken(bad);
+  const RenderedFrame f = Scene(21);
+  PipelineRequest req;
+  EXPECT_EQ(broken.Step(pipeline, f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+
+  Tracker tracker;
+  ASSERT_TRUE(tracker.Step(pipeline, f.frame, req).ok());
+  const size_t tracks = tracker.tracks().size();
+  ASSERT_GT(tracks, 0u);
+  Frame nan = f.frame;
+  nan.intrinsics.fx = std::nan("");
+  EXPECT_EQ(tracker.Step(pipeline, nan, req).status().code(), absl::StatusCode::kInvalidArgument);
+  Frame empty = f.frame;
+  empty.depth = DepthImage();
+  EXPECT_EQ(tracker.Step(pipeline, empty, req).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(tracker.tracks().size(), tracks);
+  auto next = tracker.Step(pipeline, f.frame, req);
+  ASSERT_TRUE(next.ok()) << next.status();
+  EXPECT_FALSE(next->full_detection);  // the same frame again: every track still fits
+  EXPECT_EQ(next->result.detections.size(), tracks);
 }
 
 }  // namespace

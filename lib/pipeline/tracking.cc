@@ -1,0 +1,156 @@
+#include "pipeline/tracking.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "model/model_bundle.h"
+#include "pipeline/stages.h"
+#include "verification/verification_object.h"
+
+namespace scenepose {
+namespace {
+
+/// An even subsample of at most `n` of the model's points (all of them when fewer).
+OrientedPoints Thinned(const OrientedPoints& pts, int n) {
+  if (static_cast<int>(pts.size()) <= n) return pts;
+  OrientedPoints out;
+  const double step = static_cast<double>(pts.size()) / n;
+  for (int i = 0; i < n; ++i) {
+    const size_t k = static_cast<size_t>(i * step);
+    out.points.push_back(pts.points[k]);
+    out.normals.push_back(pts.normals[k]);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
+                                                 Detection* described) const {
+  auto it = bundle.verification_objects().find(t.object_id);
+  if (it == bundle.verification_objects().end()) return std::nullopt;
+  const OrientedPoints model = Thinned(it->second->points, options_.max_model_points);
+  const Eigen::Isometry3f T = view.Refine(model, t.pose.cast<float>(), options_.icp_iterations);
+  if (!view.Evaluate(model, model.size(), T).Accepted(options_.acceptance)) return std::nullopt;
+  if (described != nullptr) *described = view.Describe(t.object_id, it->second->name, model, T);
+  return T.cast<double>();
+}
+
+absl::Status TrackingOptions::Validate() const {
+  SP_RETURN_IF_ERROR(acceptance.Validate());
+  if (full_every < 1) return absl::InvalidArgumentError("tracking: full_every must be >= 1");
+  if (icp_iterations < 1) return absl::InvalidArgumentError("tracking: icp_iterations must be >= 1");
+  if (max_model_points < 50) return absl::InvalidArgumentError("tracking: max_model_points must be >= 50");
+  if (!(same_track_m > 0.0)) return absl::InvalidArgumentError("tracking: same_track_m must be > 0");
+  return absl::OkStatus();
+}
+
+Tracker::Tracker(TrackingOptions options) : options_(std::move(options)) {}
+
+absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Frame& frame,
+                                            const PipelineRequest& request, int lost) {
+  SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(frame, request));
+  // Where a track still fits this frame, a detection continuing it keeps the track's pose
+  // when the two differ only in rotation (a symmetric or nearly symmetric object detected
+  // in another of its equivalent poses): the pose a robot sees does not flip.
+  const std::vector<uint8_t> all(frame.depth.size(), 1);
+  const SceneView view(frame.intrinsics, frame.depth, all, nullptr, options_.acceptance.match_tolerance_m);
+  // Detections, best first, continue the nearest unclaimed track of their object.
+  std::vector<Track> next;
+  std::vector<bool> claimed(tracks_.size(), false);
+  for (Detection& d : r.detections) {
+    int best = -1;
+    double best_m = options_.same_track_m;
+    for (size_t k = 0; k < tracks_.size(); ++k) {
+      if (claimed[k] || tracks_[k].object_id != d.object_id) continue;
+      const double m = (tracks_[k].pose.translation() - d.pose.translation()).norm();
+      if (m <= best_m) {
+        best = static_cast<int>(k);
+        best_m = m;
+      }
+    }
+    if (best >= 0) {
+      claimed[best] = true;
+      if (auto followed = Follow(view, pipeline.bundle(), tracks_[best], nullptr);
+          followed && (followed->translation() - d.pose.translation()).norm() <= options_.same_track_m) {
+        d.pose = *followed;
+      }
+    }
+    d.track_id = best >= 0 ? tracks_[best].id : next_id_++;
+    next.push_back({d.track_id, d.object_id, d.pose});
+  }
+  tracks_ = std::move(next);
+  since_full_ = 0;
+  TrackedResult out;
+  out.result = std::move(r);
+  out.full_detection = true;
+  out.lost = lost;
+  return out;
+}
+
+absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Frame& frame,
+                                            const PipelineRequest& request) {
+  SP_RETURN_IF_ERROR(options_.Validate());
+  SP_RETURN_IF_ERROR(request.Validate());
+  if (!started_ || tracks_.empty() || since_full_ + 1 >= options_.full_every) {
+    SP_ASSIGN_OR_RETURN(TrackedResult r, Full(pipeline, frame, request, 0));
+    started_ = true;
+    return r;
+  }
+  SP_RETURN_IF_ERROR(frame.Validate());
+  const ModelBundle& bundle = pipeline.bundle();
+  const LoadedPipeline* loaded = pipeline.Find(request.pipeline);
+  if (loaded == nullptr) return absl::InvalidArgumentError("unknown pipeline '" + request.pipeline + "'");
+  SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, request));
+  const std::string name = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
+
+  const SteadyTime t0 = Now();
+  const std::vector<uint8_t> all(frame.depth.size(), 1);
+  const SceneView view(frame.intrinsics, frame.depth, all, nullptr, options_.acceptance.match_tolerance_m);
+  std::vector<Detection> candidates;
+  int lost = 0;
+  for (const Track& t : tracks_) {
+    if (!request.object_ids.empty() &&
+        std::find(request.object_ids.begin(), request.object_ids.end(), t.object_id) == request.object_ids.end()) {
+      continue;
+    }
+    if (bundle.verification_objects().count(t.object_id) == 0) {
+      return absl::InternalError(absl::StrCat("tracking: bundle has no verification model of object ", t.object_id));
+    }
+    Detection d;
+    if (!Follow(view, bundle, t, &d)) {
+      ++lost;
+      continue;
+    }
+    d.track_id = t.id;
+    candidates.push_back(std::move(d));
+  }
+  PipelineResult out;
+  out.pipeline = name;
+  out.segmentation = "none";
+  out.registration = "track";
+  out.timings.push_back({"track", MsSince(t0)});
+  const size_t refined = candidates.size();
+  SP_RETURN_IF_ERROR(VerifyStage(bundle, name, vmode, frame, {}, request, &candidates, &out));
+  lost += static_cast<int>(refined - candidates.size());
+  if (lost > 0) return Full(pipeline, frame, request, lost);  // a lost track: detect afresh now
+
+  ++since_full_;
+  std::vector<Track> next;
+  for (const Detection& d : candidates) next.push_back({d.track_id, d.object_id, d.pose});
+  tracks_ = std::move(next);
+  out.detections = KeepDetections(std::move(candidates), request, bundle);
+  if (request.want_labels) {
+    const SteadyTime t = Now();
+    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth, 0.01));
+    out.timings.push_back({"labels", MsSince(t)});
+  }
+  TrackedResult r;
+  r.result = std::move(out);
+  return r;
+}
+
+}  // namespace scenepose

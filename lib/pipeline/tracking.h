@@ -1,0 +1,72 @@
+// Tracking for streams (issue 15): a detection verified in one frame seeds the next. A
+// tracked frame refines every track's last pose by projective point-to-plane ICP on the new
+// depth image, keeps it when the acceptance test (Papazov's, as ObjRecRANSAC uses) still
+// holds, and verifies the refined poses (issue 7's verifier, calibrated scores). A full
+// detection (Pipeline::Run) runs on the first frame, every `full_every` frames, and whenever
+// a track is lost (fails acceptance or verification); its detections take over the ids of
+// the tracks they continue (same object, position within `same_track_m`).
+// One Tracker per stream; Step is not thread-safe (a stream runs its frames in order).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "pipeline/pipeline.h"
+#include "registration/acceptance.h"
+
+namespace scenepose {
+
+struct TrackingOptions {
+  /// A full detection every this many frames (1 = every frame, no tracked frames), >= 1.
+  int full_every = 10;
+  int icp_iterations = 15;             ///< ICP steps per track and frame, >= 1
+  /// Points of each object's verification model used by ICP and acceptance (an even
+  /// subsample), >= 50.
+  int max_model_points = 1500;
+  AcceptanceOptions acceptance;        ///< a track is kept while its refined pose passes
+  /// A full detection continues the nearest track of its object within this, metres, > 0
+  /// (by position only: a symmetric object's detections may differ by its symmetry).
+  double same_track_m = 0.03;
+
+  absl::Status Validate() const;
+};
+
+struct TrackedResult {
+  PipelineResult result;  ///< detections carry track_id
+  bool full_detection = false;  ///< this frame ran the pipeline (else it was tracked)
+  /// Tracks this frame lost (dropped before the full detection that replaced them).
+  int lost = 0;
+};
+
+class Tracker {
+ public:
+  explicit Tracker(TrackingOptions options = {});
+
+  /// The next frame of the stream. Errors are the pipeline's (INVALID_ARGUMENT for bad
+  /// frames or options, ...); after an error the tracks are kept for the next frame.
+  absl::StatusOr<TrackedResult> Step(const Pipeline& pipeline, const Frame& frame, const PipelineRequest& request);
+
+  struct Track {
+    uint64_t id = 0;
+    int object_id = 0;
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  };
+  const std::vector<Track>& tracks() const { return tracks_; }
+
+ private:
+  /// The track's pose refined on `view`'s frame when it still passes the acceptance test
+  /// (and then, with `described`, its detection there).
+  std::optional<Eigen::Isometry3d> Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
+                                          Detection* described) const;
+  absl::StatusOr<TrackedResult> Full(const Pipeline& pipeline, const Frame& frame, const PipelineRequest& request,
+                                     int lost);
+  TrackingOptions options_;
+  std::vector<Track> tracks_;
+  uint64_t next_id_ = 1;
+  int since_full_ = 0;
+  bool started_ = false;
+};
+
+}  // namespace scenepose
