@@ -113,7 +113,8 @@ struct EstimateFlags {
   std::string verification, workspace = "none", environment;
   double support_margin = 0.0, support_max_height = 0.0;
   std::vector<std::string> targets;  ///< ID[:COUNT]
-  bool json = false, labels = false, stream = false, newest_only = false;
+  bool json = false, labels = false, stream = false, newest_only = false, track = false;
+  unsigned track_full_every = 0;
   std::vector<int> object_ids;
   float score_threshold = 0;
   unsigned max_instances = 0;
@@ -150,6 +151,8 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_pipeline(f.pipeline);
   req.set_segmentation(f.segmentation);
   req.set_newest_only(f.newest_only);
+  req.set_track(f.track);
+  req.set_track_full_every(f.track_full_every);
   req.set_verification(f.verification);
   req.set_environment(f.environment);
   if (f.workspace == "support") {
@@ -188,14 +191,15 @@ json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double m
   json timings = json::object();
   for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
   json j = {{"scene_id", sf.scene_id}, {"im_id", sf.im_id}, {"frame_id", resp.frame_id()},
-            {"latency_ms", ms}, {"timings_ms", timings}, {"detections", json::array()}};
+            {"latency_ms", ms}, {"timings_ms", timings}, {"tracked", resp.tracked()}, {"detections", json::array()}};
   for (const auto& d : resp.detections()) {
     j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
                                {"score", d.score()}, {"raw_score", d.raw_score()},
                                {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
                                {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
                                {"fit_error_m", d.fit_error_m()},
-                               {"inliers", d.inliers()}});
+                               {"inliers", d.inliers()},
+                               {"track_id", d.track_id()}});
   }
   if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
   return j;
@@ -208,13 +212,14 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
                      const std::map<int, EvalModel>& models) {
   const std::string found =
       match ? ", " + std::to_string(match->tp) + "/" + std::to_string(match->gt) + " ground truth found" : "";
-  std::fprintf(out, "frame %s: %d detections%s, %.0f ms (server compute %.0f ms)\n", resp.frame_id().c_str(),
-               resp.detections_size(), found.c_str(), ms, resp.compute_ms());
+  std::fprintf(out, "frame %s: %d detections%s, %.0f ms (server compute %.0f ms)%s\n", resp.frame_id().c_str(),
+               resp.detections_size(), found.c_str(), ms, resp.compute_ms(), resp.tracked() ? ", tracked" : "");
   for (size_t k = 0; k < dets.size(); ++k) {
     const auto& d = dets[k];
     const char* verdict = !match ? "" : match->matched_gt[k] >= 0 ? "correct" : "wrong";
     const Eigen::AngleAxisd aa(d.pose.rotation());
-    const std::string inl = d.inliers > 0 ? "  " + std::to_string(d.inliers) + " inliers" : "";
+    const std::string inl = (d.inliers > 0 ? "  " + std::to_string(d.inliers) + " inliers" : "") +
+                            (d.track_id > 0 ? "  track " + std::to_string(d.track_id) : "");
     std::fprintf(out, "  %3d %-12s score %.2f (raw %.2f)  t = (%+.3f, %+.3f, %+.3f) m  R %.1f deg  fit %.1f mm%s  %s\n",
                  d.object_id, d.object_name.c_str(), d.score, d.raw_score, d.pose.translation().x(), d.pose.translation().y(),
                  d.pose.translation().z(), aa.angle() * 180.0 / M_PI, d.fit_error_m * 1e3, inl.c_str(), verdict);
@@ -279,6 +284,10 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
     }
   }
   const std::map<int, std::vector<Vec3f>> eval_points = PointsOf(eval_models);
+  if (f.track && !f.stream) {
+    std::fprintf(stderr, "--track needs --stream (a tracking stream carries its tracks from frame to frame)\n");
+    return 2;
+  }
   auto client = ConnectOrExit(c);
   // --stream: every frame on one StreamEstimate call, written by a second thread as fast as
   // flow control lets it; the answers come back in order.
@@ -557,6 +566,10 @@ int main(int argc, char** argv) {
   est->add_flag("--labels", f.labels, "ask for the label image");
   est->add_flag("--stream", f.stream, "send every frame on one StreamEstimate call");
   est->add_flag("--newest-only", f.newest_only, "with --stream: the server may skip frames it cannot keep up with");
+  est->add_flag("--track", f.track,
+                "with --stream: track (detections of one frame seed the next; each carries a track id)");
+  est->add_option("--track-full-every", f.track_full_every,
+                  "with --track: a full detection every N frames (0: the server's default, 10)");
   est->add_option("--csv", f.csv, "write BOP results CSV here");
   est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
   est->add_option("--summary-label", f.label, "first word of the summary line")->capture_default_str();
@@ -587,6 +600,9 @@ int main(int argc, char** argv) {
                  "StreamEstimate: --concurrency streams with a frame in flight each, or with --rate one stream "
                  "written on the schedule");
   load->add_flag("--newest-only", lf.options.newest_only, "with --stream: frames the server may skip (counted SKIPPED)");
+  load->add_flag("--track", lf.options.track, "with --stream: tracking streams (EstimateRequest.track)");
+  load->add_option("--track-full-every", lf.options.track_full_every,
+                   "with --track: a full detection every N frames (0: the server's default, 10)");
   load->add_option("--json", lf.json, "write the report (with --sweep: {\"sweep\": [...]}) here");
   load->add_option("--csv", lf.csv, "one row per phase here");
   CLI11_PARSE(app, argc, argv);

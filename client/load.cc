@@ -62,6 +62,7 @@ std::string LoadOptions::Validate() const {
   if (deadline_ms <= 0) return "--deadline-ms must be > 0";
   if (poisson && rate == 0) return "--poisson needs --rate";
   if (newest_only && !stream) return "--newest-only needs --stream";
+  if (track && !stream) return "--track needs --stream";
   return "";
 }
 
@@ -101,9 +102,13 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
   };
   // Frame i of the schedule, newest_only set as asked.
   std::vector<v1::EstimateRequest> marked;
-  if (o.stream && o.newest_only) {
+  if (o.stream && (o.newest_only || o.track)) {
     marked = requests;
-    for (auto& r : marked) r.set_newest_only(true);
+    for (auto& r : marked) {
+      r.set_newest_only(o.newest_only);
+      r.set_track(o.track);
+      r.set_track_full_every(o.track_full_every);
+    }
   }
   const std::vector<v1::EstimateRequest>& frames = marked.empty() ? requests : marked;
   auto stream_failed = [&](Client::Stream& st, Clock::time_point sent) {

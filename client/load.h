@@ -30,6 +30,8 @@ struct LoadOptions {
   /// flight each; open loop, one stream written on the arrival schedule (a camera).
   bool stream = false;
   bool newest_only = false;  ///< stream: mark frames newest_only (skipped ones count SKIPPED)
+  bool track = false;        ///< stream: tracking streams (EstimateRequest.track)
+  unsigned track_full_every = 0;  ///< with track: full detection every N frames, 0 = server default
 
   /// "" when valid, else what is wrong.
   std::string Validate() const;

@@ -91,6 +91,7 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     p->mutable_box()->set_x_max(d.box.x_max);
     p->mutable_box()->set_y_max(d.box.y_max);
     p->set_label(d.object_id);
+    p->set_track_id(d.track_id);
   }
   if (with_labels && !result.labels.empty()) {
     pb::LabelImage* l = out->mutable_label_image();

@@ -179,9 +179,9 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
 
 grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
                                         v1::EstimateResponse* response, const Pipeline& pipeline,
-                                        WorkerPool::Clock::duration queued, const char* method) const {
+                                        WorkerPool::Clock::duration queued, const char* method, Tracker* tracker) const {
   try {
-    return ComputeUnguarded(ctx, request, response, pipeline, queued);
+    return ComputeUnguarded(ctx, request, response, pipeline, queued, tracker);
   } catch (...) {
     const std::string id = response->request_id();
     const std::string& frame_id = request.frame().frame_id();
@@ -200,7 +200,7 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
 
 grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
                                                  v1::EstimateResponse* response, const Pipeline& pipeline,
-                                                 WorkerPool::Clock::duration queued) const {
+                                                 WorkerPool::Clock::duration queued, Tracker* tracker) const {
   const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
   const std::string& frame_id = request.frame().frame_id();
@@ -213,6 +213,11 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     return RichStatus(grpc::StatusCode::DEADLINE_EXCEEDED,
                       absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
                       details("DEADLINE_IN_QUEUE"));
+  }
+  if (request.track() && tracker == nullptr) {
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
+                      "track is a StreamEstimate option, set on the stream's first frame",
+                      details("TRACK_NEEDS_STREAM", "track"));
   }
   auto frame = FrameFromProto(request.frame(), options_.max_pixels);
   if (!frame.ok()) {
@@ -238,7 +243,19 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   std::optional<CoreShare::Lease> lease;
   if (options_.shared_cores > 0) lease.emplace(cores_.Acquire());
   options->threads = lease ? lease->threads() : options_.threads_per_worker;
-  auto result = pipeline.Run(*frame, *options);
+  absl::StatusOr<PipelineResult> result;
+  bool tracked = false;
+  if (tracker != nullptr) {
+    auto step = tracker->Step(pipeline, *frame, *options);
+    if (step.ok()) {
+      tracked = !step->full_detection;
+      result = std::move(step->result);
+    } else {
+      result = step.status();
+    }
+  } else {
+    result = pipeline.Run(*frame, *options);
+  }
   lease.reset();
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
     const bool expired = !ctx->IsCancelled();
@@ -271,6 +288,7 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   response->set_queue_ms(queue_ms);
   response->set_compute_ms(MsSince(start));
   response->set_threads(static_cast<uint32_t>(options->threads));
+  response->set_tracked(tracked);
   spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms", frame_id, id,
                 response->detections_size(), queue_ms, response->compute_ms());
   return grpc::Status::OK;
@@ -319,6 +337,16 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
         frame->seq = next_seq_++;
         frame->request.Swap(&incoming_);
         frame->request_id = absl::StrCat(id_, "/", frame->seq);
+        if (frame->seq == 0 && frame->request.track()) {
+          // A tracking stream: each frame starts from the previous one's tracks, so they run
+          // one at a time, in order.
+          TrackingOptions to;
+          if (frame->request.track_full_every() > 0) {
+            to.full_every = static_cast<int>(std::min<uint32_t>(frame->request.track_full_every(), 1u << 20));
+          }
+          tracker_ = std::make_unique<Tracker>(to);
+          limit_ = 1;
+        }
         if (pending_ != nullptr) {  // only a newest_only frame can be pending while we read
           Skip(*pending_);
           pending_.reset();
@@ -400,7 +428,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
       v1::EstimateResponse response;
       response.set_request_id(item->request_id);
       service_->metrics_.AddInFlight(1);
-      const grpc::Status status = service_->Compute(ctx_, item->request, &response, *p, queued, "StreamEstimate");
+      const grpc::Status status =
+          service_->Compute(ctx_, item->request, &response, *p, queued, "StreamEstimate", tracker_.get());
       service_->metrics_.AddInFlight(-1);
       Actions act;
       {
@@ -468,7 +497,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
   PerceptionService* service_;
   grpc::CallbackServerContext* ctx_;
   const std::string id_;
-  const int limit_;
+  int limit_;  // frames on the pool at once; 1 on a tracking stream
+  std::unique_ptr<Tracker> tracker_;  // set by the first frame of a tracking stream
   std::mutex mu_;
   v1::EstimateRequest incoming_;   // the read buffer
   v1::EstimateResponse outgoing_;  // the write buffer

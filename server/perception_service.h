@@ -17,6 +17,7 @@
 
 #include "metrics.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/tracking.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 #include "core_share.h"
 #include "worker_pool.h"
@@ -94,10 +95,12 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   /// once with the request id and counted; the worker goes on.
   grpc::Status Compute(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
                        ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued, const char* method) const;
+                       WorkerPool::Clock::duration queued, const char* method, Tracker* tracker = nullptr) const;
+  /// `tracker` (a tracking stream's, used by one frame at a time): the frame is tracked
+  /// through it instead of a plain pipeline run.
   grpc::Status ComputeUnguarded(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
                        ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued) const;
+                       WorkerPool::Clock::duration queued, Tracker* tracker) const;
   /// The errors of admission (not loaded, queue full), with their details.
   grpc::Status NotLoaded(const std::string& request_id) const;
   grpc::Status QueueFull(const std::string& request_id, const std::string& frame_id) const;

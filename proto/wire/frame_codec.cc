@@ -249,6 +249,7 @@ Detection DetectionFromProto(const pb::Detection& p) {
   d.inliers = p.inliers();
   d.inlier_fraction = p.inlier_fraction();
   d.box = {p.box().x_min(), p.box().y_min(), p.box().x_max(), p.box().y_max()};
+  d.track_id = p.track_id();
   return d;
 }
 

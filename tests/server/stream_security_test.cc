@@ -8,6 +8,7 @@
 #include <fstream>
 #include <mutex>
 #include <regex>
+#include <set>
 #include <thread>
 
 #include "wire/error_details.h"
@@ -56,6 +57,42 @@ std::vector<v1::EstimateResponse> RunStream(Client& client, const std::vector<v1
   writer.join();
   *finish = stream->Finish();
   return out;
+}
+
+// A tracking stream (track on its first frame): frames run in order, the first and every
+// track_full_every-th run the full detection, the others are tracked from the previous
+// frame, and every detection keeps its track id. Estimate refuses track.
+TEST_F(ServiceFeatureTest, ATrackingStreamKeepsTrackIdsAndTracksBetweenFullDetections) {
+  auto server = StartServer(/*workers=*/2, /*queue=*/8);
+  auto client = ClientFor(server->port());
+  std::vector<v1::EstimateRequest> reqs;
+  for (int i = 0; i < 5; ++i) {
+    reqs.push_back(Request("t" + std::to_string(i)));
+    reqs.back().set_track(true);
+    reqs.back().set_track_full_every(3);
+  }
+  grpc::Status finish;
+  const auto answers = RunStream(*client, reqs, &finish);
+  ASSERT_TRUE(finish.ok()) << finish.error_message();
+  ASSERT_EQ(answers.size(), 5u);
+  std::set<uint64_t> ids;
+  for (const auto& d : answers[0].detections()) ids.insert(d.track_id());
+  ASSERT_GE(ids.size(), 2u);
+  EXPECT_EQ(ids.count(0), 0u);
+  for (size_t i = 0; i < answers.size(); ++i) {
+    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    EXPECT_EQ(answers[i].frame_id(), "t" + std::to_string(i));
+    EXPECT_EQ(answers[i].tracked(), i % 3 != 0) << "frame " << i;
+    std::set<uint64_t> here;
+    for (const auto& d : answers[i].detections()) here.insert(d.track_id());
+    EXPECT_EQ(here, ids) << "frame " << i;  // the same frame each time: the same tracks
+  }
+  v1::EstimateResponse resp;
+  v1::EstimateRequest unary = Request("u");
+  unary.set_track(true);
+  const grpc::Status s = client->Estimate(unary, &resp);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("StreamEstimate"), std::string::npos) << s.error_message();
 }
 
 TEST_F(ServiceFeatureTest, StreamAnswersEveryFrameInOrderAndABadFrameDoesNotEndIt) {
