@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "model/model_bundle.h"
@@ -117,9 +116,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
         std::find(request.object_ids.begin(), request.object_ids.end(), t.object_id) == request.object_ids.end()) {
       continue;
     }
-    if (bundle.verification_objects().count(t.object_id) == 0) {
-      return absl::InternalError(absl::StrCat("tracking: bundle has no verification model of object ", t.object_id));
-    }
+    // A track the bundle no longer has a model for (a reload between frames) is lost too.
     Detection d;
     if (!Follow(view, bundle, t, &d)) {
       ++lost;
