@@ -132,12 +132,14 @@ bool WithinAngle(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b) {
   return a.linear().cwiseProduct(b.linear()).sum() > kMinTrace;
 }
 
-/// Same object, poses within 1 cm and 10 degrees: one hypothesis twice.
+/// Poses within 1 cm and 10 degrees: for one object, one hypothesis twice.
+bool SamePose(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b) {
+  return (a.translation() - b.translation()).norm() <= 0.01f && WithinAngle(a, b);
+}
+
 bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept) {
-  for (const auto& k : kept) {
-    if ((h.pose.translation() - k.pose.translation()).norm() > 0.01f) continue;
-    if (WithinAngle(h.pose, k.pose)) return true;
-  }
+  for (const auto& k : kept)
+    if (SamePose(h.pose, k.pose)) return true;
   return false;
 }
 
@@ -164,7 +166,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   std::vector<Eigen::Isometry3f> refined_from;
   auto same_start = [&](const Hypothesis& h) {
     for (const auto& T : refined_from)
-      if ((h.pose.translation() - T.translation()).norm() <= 0.01f && WithinAngle(h.pose, T)) return true;
+      if (SamePose(h.pose, T)) return true;
     return false;
   };
   const int budget = keep_overlapping ? o.max_refined_verified : o.max_refined;
@@ -319,11 +321,10 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
           }
           view.Screen(obj->test_points, options_.acceptance_test_points, T, &e, &pixels, &full_bounds);
           if (e.rejected_early || !e.Accepted(options_.acceptance)) continue;
-          const PoseEvaluation& full = e;
           Hypothesis h;
           h.object = obj;
           h.pose = T;
-          h.eval = full;
+          h.eval = e;
           h.blocks = Blocks(pixels, width, options_.conflict_block_px);
           h.order = (static_cast<uint64_t>(obj->id) << 48) | (static_cast<uint64_t>(s) << 16) | c;
           out.push_back(std::move(h));
