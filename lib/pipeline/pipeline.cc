@@ -14,36 +14,39 @@ const LoadedPipeline* Pipeline::Find(const std::string& name) const {
   return dynamic_cast<const LoadedPipeline*>(bundle_->artefacts(name.empty() ? bundle_->default_pipeline() : name));
 }
 
-absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
+absl::StatusOr<std::vector<int>> Pipeline::Check(const PipelineRequest& req) const {
   SP_RETURN_IF_ERROR(req.Validate());
-  {  // A repeated object id would rerun registration for it: keep the first of each. More
-    // distinct ids than the bundle has objects means an unknown one, so the list stops at the
-    // first extra: a long request list costs at most (objects + 1) comparisons per id.
-    std::vector<int> unique;
-    for (int id : req.object_ids) {
-      if (unique.size() > bundle_->objects().size()) break;
-      if (std::find(unique.begin(), unique.end(), id) == unique.end()) unique.push_back(id);
-    }
-    for (int id : unique) {
-      if (bundle_->Find(id) == nullptr) {
-        std::string known;
-        for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
-        return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
-                                                       " has ", known));
-      }
-    }
-    if (unique.size() != req.object_ids.size()) {
-      PipelineRequest once = req;
-      once.object_ids = std::move(unique);
-      return Run(frame, once);
+  // A repeated object id would rerun registration for it: keep the first of each. More
+  // distinct ids than the bundle has objects means an unknown one, so the list stops at the
+  // first extra: a long request list costs at most (objects + 1) comparisons per id.
+  std::vector<int> unique;
+  for (int id : req.object_ids) {
+    if (unique.size() > bundle_->objects().size()) break;
+    if (std::find(unique.begin(), unique.end(), id) == unique.end()) unique.push_back(id);
+  }
+  for (int id : unique) {
+    if (bundle_->Find(id) == nullptr) {
+      std::string known;
+      for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
+      return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
+                                                     " has ", known));
     }
   }
-  const LoadedPipeline* p = Find(req.pipeline);
-  if (p == nullptr) {
+  if (Find(req.pipeline) == nullptr) {
     return absl::InvalidArgumentError("unknown pipeline '" + req.pipeline + "'; this bundle has: " +
                                       absl::StrJoin(bundle_->pipelines(), ", "));
   }
-  return p->Run(*bundle_, frame, req);
+  return unique;
+}
+
+absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineRequest& req) const {
+  SP_ASSIGN_OR_RETURN(std::vector<int> unique, Check(req));
+  if (unique.size() != req.object_ids.size()) {
+    PipelineRequest once = req;
+    once.object_ids = std::move(unique);
+    return Run(frame, once);
+  }
+  return Find(req.pipeline)->Run(*bundle_, frame, req);
 }
 
 }  // namespace scenepose

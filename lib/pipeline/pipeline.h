@@ -161,6 +161,9 @@ class Pipeline {
   /// and recognizers; RESOURCE_EXHAUSTED when the frame needs more than the request's
   /// scratch budget.
   absl::StatusOr<PipelineResult> Run(const Frame& frame, const PipelineRequest& request) const;
+  /// Run's checks of a request against this bundle (valid options, known object ids and
+  /// pipeline); the request's object ids without repeats.
+  absl::StatusOr<std::vector<int>> Check(const PipelineRequest& request) const;
 
   const ModelBundle& bundle() const { return *bundle_; }
   /// The bundle's pipeline `name` ("" = its default), or nullptr.

@@ -93,7 +93,7 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
 absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Frame& frame,
                                             const PipelineRequest& request) {
   SP_RETURN_IF_ERROR(options_.Validate());
-  SP_RETURN_IF_ERROR(request.Validate());
+  SP_RETURN_IF_ERROR(pipeline.Check(request).status());
   if (!started_ || tracks_.empty() || since_full_ + 1 >= options_.full_every) {
     SP_ASSIGN_OR_RETURN(TrackedResult r, Full(pipeline, frame, request, 0));
     started_ = true;
@@ -101,8 +101,6 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   }
   SP_RETURN_IF_ERROR(frame.Validate());
   const ModelBundle& bundle = pipeline.bundle();
-  const LoadedPipeline* loaded = pipeline.Find(request.pipeline);
-  if (loaded == nullptr) return absl::InvalidArgumentError("unknown pipeline '" + request.pipeline + "'");
   SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, request));
   const std::string name = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
 

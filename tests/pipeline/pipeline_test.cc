@@ -265,6 +265,11 @@ TEST_F(PipelineTest, TrackingRejectsBadOptionsAndBadFramesKeepTheTracks) {
   Frame empty = f.frame;
   empty.depth = DepthImage();
   EXPECT_EQ(tracker.Step(pipeline, empty, req).status().code(), absl::StatusCode::kInvalidArgument);
+  PipelineRequest unknown = req;  // a tracked frame checks the request as a full one does
+  unknown.object_ids = {42};
+  const absl::Status s = tracker.Step(pipeline, f.frame, unknown).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("unknown object id 42"), std::string::npos) << s;
   EXPECT_EQ(tracker.tracks().size(), tracks);
   auto next = tracker.Step(pipeline, f.frame, req);
   ASSERT_TRUE(next.ok()) << next.status();
