@@ -24,15 +24,10 @@
 #include "pipeline/pipeline.h"
 #include "pipeline/registry.h"
 #include "pipeline/tracking.h"
+#include "workflow/evaluator.h"
 
 namespace scenepose {
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 /// Pose errors of one ground-truth instance over the frames where it was found.
 struct Errors {
@@ -106,8 +101,8 @@ struct Run {
                 name, p, r, p + r > 0 ? 2 * p * r / (p + r) : 0.0, tp, gt, predictions, n ? 1e3 * jt / n : 0.0, n,
                 nr ? jr / nr * 180.0 / M_PI : 0.0, nr);
     if (!ms_tracked.empty() || name[0] == 't') std::printf("; identity switches %d", switches);
-    std::printf("\n          median ms: tracked frames %.1f (%zu), full frames %.1f (%zu)\n", Median(ms_tracked),
-                ms_tracked.size(), Median(ms_full), ms_full.size());
+    std::printf("\n          median ms: tracked frames %.1f (%zu), full frames %.1f (%zu)\n", Percentile(ms_tracked, 0.5),
+                ms_tracked.size(), Percentile(ms_full, 0.5), ms_full.size());
   }
 };
 

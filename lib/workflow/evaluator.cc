@@ -54,13 +54,6 @@ MeanStd Stats(const std::vector<double>& v) {
   return m;
 }
 
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * v.size())) - (p > 0 ? 1 : 0));
-  return v[i];
-}
-
 /// ADD(-S) hits: ground truth instances matched (greedily by score, at most once each) by a
 /// prediction of the same object whose ADD (ADD-S for symmetric objects) is below the bound.
 int AddHits(const std::vector<Detection>& preds, const std::vector<GtInstance>& gt,
@@ -132,6 +125,13 @@ void SaveSegCache(const std::string& stem, const SegCache& c) {
 }
 
 }  // namespace
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * v.size())) - (p > 0 ? 1 : 0));
+  return v[i];
+}
 
 absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
                                                  const std::map<int, EvalModel>& models,

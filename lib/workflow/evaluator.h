@@ -120,6 +120,10 @@ struct EvaluationReport {
   std::string ToJson() const;
 };
 
+/// The nearest-rank p-quantile of `v` (p in [0, 1]; 0 for an empty v): the figures the report
+/// calls median (p = 0.5) and p90.
+double Percentile(std::vector<double> v, double p);
+
 absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
                                                  const std::map<int, EvalModel>& models,
                                                  const EvaluationOptions& options);
