@@ -52,8 +52,12 @@ double MinExtent(const std::vector<Vec3f>& points, const std::vector<int>& idx, 
     std::vector<double> t;
     t.reserve(q.size());
     for (const auto& p : q) t.push_back(es.eigenvectors().col(k).dot(p - mean));
-    std::sort(t.begin(), t.end());
-    extent = std::min(extent, t[static_cast<size_t>(0.98 * (t.size() - 1))] - t[static_cast<size_t>(0.02 * (t.size() - 1))]);
+    // The two order statistics by selection (linear) rather than a full sort.
+    const auto lo = t.begin() + static_cast<long>(0.02 * (t.size() - 1));
+    const auto hi = t.begin() + static_cast<long>(0.98 * (t.size() - 1));
+    std::nth_element(t.begin(), hi, t.end());
+    std::nth_element(t.begin(), lo, hi);
+    extent = std::min(extent, *hi - *lo);
   }
   return extent;
 }
@@ -71,6 +75,7 @@ absl::Status SupportPlaneOptions::Validate() const {
   if (!(max_behind_fraction >= 0.0 && max_behind_fraction <= 1.0))
     return absl::InvalidArgumentError("plane max_behind_fraction must be in [0, 1]");
   if (max_scoring_points < 100) return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
+  if (max_fit_points < 100) return absl::InvalidArgumentError("plane max_fit_points must be >= 100");
   return absl::OkStatus();
 }
 
@@ -119,16 +124,22 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
     }
   }
   if (best_count < 0) return r;
-  // Refine on all inliers twice (the second pass uses the refined plane's band).
+  // Refine on the inliers twice (the second pass uses the refined plane's band), on every
+  // fit_step-th finite point.
+  const size_t fit_step = std::max<size_t>(1, finite.size() / o.max_fit_points);
+  size_t fit_points = 0;
+  for (size_t i = 0; i < finite.size(); i += fit_step) ++fit_points;
   std::vector<int> inliers;
   for (int pass = 0; pass < 2; ++pass) {
     inliers.clear();
-    for (int i : finite)
+    for (size_t k = 0; k < finite.size(); k += fit_step) {
+      const int i = finite[k];
       if (std::abs(best.n.dot(points[i]) + best.d) < band) inliers.push_back(i);
+    }
     if (inliers.size() < 3) return r;
     best = FitLeastSquares(points, inliers);
   }
-  if (inliers.size() < o.min_inlier_fraction * finite.size()) return r;
+  if (inliers.size() < o.min_inlier_fraction * fit_points) return r;
   if (MinExtent(points, inliers, best.n) < o.min_extent_m) return r;
   // Orient the normal towards the camera at the origin: n . (0 - p) > 0 <=> d > 0.
   if (best.d < 0.0f) {
@@ -138,10 +149,14 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
   r.found = true;
   r.normal = best.n;
   r.d = best.d;
-  r.inliers = static_cast<int>(inliers.size());
   r.kept.clear();
-  for (int i : finite)
-    if (r.SignedDistance(points[i]) > o.keep_above_m) r.kept.push_back(i);
+  int count = 0;
+  for (int i : finite) {
+    const float sd = r.SignedDistance(points[i]);
+    count += std::abs(sd) < band;
+    if (sd > o.keep_above_m) r.kept.push_back(i);
+  }
+  r.inliers = count;
   return r;
 }
 

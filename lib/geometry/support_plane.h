@@ -26,6 +26,9 @@ struct SupportPlaneOptions {
   double keep_above_m = 0.01;
   /// At most this many points score each hypothesis (a deterministic subsample), >= 100.
   int max_scoring_points = 4000;
+  /// At most this many points (a deterministic subsample) refine the best plane by least
+  /// squares and measure its extent; the inlier count and the kept points use all, >= 100.
+  int max_fit_points = 40000;
   uint64_t seed = 1;  ///< RANSAC sampling seed
 
   absl::Status Validate() const;

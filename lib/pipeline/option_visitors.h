@@ -22,6 +22,7 @@ void Visit(SupportPlaneOptions& o, V&& v) {
   v("min_extent_m", o.min_extent_m);
   v("keep_above_m", o.keep_above_m);
   v("max_scoring_points", o.max_scoring_points);
+  v("max_fit_points", o.max_fit_points);
   v("seed", o.seed);
 }
 template <class V>

@@ -100,6 +100,19 @@ TEST(SupportPlaneTest, FindsTheTableAndKeepsTheBox) {
   // Same seed, same plane.
   auto again = FindSupportPlane(pts, SupportPlaneOptions{});
   EXPECT_EQ(again->kept, r->kept);
+  // Refined on a subsample of 100 points: the same plane, and the inlier count and the kept
+  // points still over all of them.
+  SupportPlaneOptions sub;
+  sub.max_fit_points = 100;
+  ASSERT_LT(sub.max_fit_points * 10, static_cast<int>(pts.size()));
+  auto s = FindSupportPlane(pts, sub);
+  ASSERT_TRUE(s.ok() && s->found);
+  EXPECT_NEAR(s->d, r->d, 1e-4f);
+  EXPECT_GT(s->normal.dot(r->normal), 0.99999f);
+  EXPECT_EQ(s->inliers, r->inliers);
+  EXPECT_EQ(s->kept, r->kept);
+  sub.max_fit_points = 99;
+  EXPECT_EQ(FindSupportPlane(pts, sub).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(SupportWorkspaceTest, KeepsWhatStandsOnTheTableNotBesideOrAboveIt) {
