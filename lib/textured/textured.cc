@@ -5,9 +5,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <map>
-#include <mutex>
 #include <numeric>
 #include <set>
 
@@ -37,6 +37,8 @@ absl::Status MatchOptions::Validate() const {
   if (ratio_neighbours < 2 || ratio_neighbours > 64) return absl::InvalidArgumentError("match ratio_neighbours must be in [2, 64]");
   if (kd_trees < 1 || kd_trees > 64) return absl::InvalidArgumentError("match kd_trees must be in [1, 64]");
   if (checks < 1) return absl::InvalidArgumentError("match checks must be >= 1");
+  if (shared_neighbours < 2 || shared_neighbours > 256) return absl::InvalidArgumentError("match shared_neighbours must be in [2, 256]");
+  if (shared_checks < 1) return absl::InvalidArgumentError("match shared_checks must be >= 1");
   return absl::OkStatus();
 }
 
@@ -126,7 +128,6 @@ absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vect
 struct TexturedModel::Index {
   cv::Mat data;  // n x 128 float, owned (the index refers to it)
   std::unique_ptr<cv::flann::Index> index;
-  std::mutex search;  // one knnSearch at a time on this index
 };
 
 TexturedModel::TexturedModel() = default;
@@ -134,10 +135,41 @@ TexturedModel::~TexturedModel() = default;
 TexturedModel::TexturedModel(TexturedModel&&) noexcept = default;
 TexturedModel& TexturedModel::operator=(TexturedModel&&) noexcept = default;
 
+namespace {
+
+// OpenCV 4.6's FLANN draws its kd-tree splits from cv::theRNG(), the calling thread's own
+// generator (not the C library's rand(), unless built with OPENCV_FLANN_USE_STD_RAND), so its
+// state is whatever this thread drew before. Seed it per index for the build and give the
+// thread its generator back afterwards.
+std::unique_ptr<cv::flann::Index> BuildIndex(const cv::Mat& data, int kd_trees, uint64_t seed) {
+  const cv::RNG thread_rng = cv::theRNG();
+  cv::theRNG() = cv::RNG(seed);
+  auto index = std::make_unique<cv::flann::Index>(data, cv::flann::KDTreeIndexParams(kd_trees), cvflann::FLANN_DIST_L2);
+  cv::theRNG() = thread_rng;
+  return index;
+}
+
+// knnSearch of `q`'s rows on up to `threads` threads, each on its own block of rows.
+void Search(cv::flann::Index& index, const cv::Mat& q, int k, int checks, int threads, cv::Mat* nn, cv::Mat* dist) {
+  nn->create(q.rows, k, CV_32S);
+  dist->create(q.rows, k, CV_32F);
+  const int blocks = std::max(1, std::min(threads, q.rows / 64));
+#pragma omp parallel for num_threads(blocks) schedule(static, 1)
+  for (int b = 0; b < blocks; ++b) {
+    const int r0 = static_cast<int>(int64_t(q.rows) * b / blocks), r1 = static_cast<int>(int64_t(q.rows) * (b + 1) / blocks);
+    if (r1 <= r0) continue;
+    cv::Mat nb = nn->rowRange(r0, r1), db = dist->rowRange(r0, r1);
+    index.knnSearch(q.rowRange(r0, r1), nb, db, k, cv::flann::SearchParams(checks));
+  }
+}
+
+}  // namespace
+
 absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectModel> objects, const MatchOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   std::set<int> ids;
   TexturedModel m;
+  size_t rows = 0;
   for (auto& obj : objects) {
     const Features3d& f = obj.features;
     if (!ids.insert(obj.id).second) return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " appears twice"));
@@ -152,21 +184,33 @@ absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectMod
     if (!(obj.extent.min.array() <= obj.extent.max.array()).all()) {
       return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has an empty extent"));
     }
-    auto idx = std::make_unique<Index>();
-    // OpenCV 4.6's FLANN draws its kd-tree splits from cv::theRNG(), the calling thread's
-    // own generator (not the C library's rand(), unless built with OPENCV_FLANN_USE_STD_RAND),
-    // so its state is whatever this thread drew before. Seed it per index for the build and
-    // give the thread its generator back afterwards.
-    const cv::RNG thread_rng = cv::theRNG();
-    cv::theRNG() = cv::RNG(static_cast<uint64_t>(obj.id) * 2654435761ull + 1ull);
-    idx->data = cv::Mat(static_cast<int>(f.size()), Features3d::kDim, CV_32F);
-    std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(), f.descriptors.size() * sizeof(float));
-    idx->index = std::make_unique<cv::flann::Index>(idx->data, cv::flann::KDTreeIndexParams(o.kd_trees),
-                                                    cvflann::FLANN_DIST_L2);
-    cv::theRNG() = thread_rng;
-    m.indices_.push_back(std::move(idx));
-    m.objects_.push_back(std::move(obj));
+    rows += f.size();
   }
+  if (rows > size_t(std::numeric_limits<int>::max())) return absl::InvalidArgumentError("textured model: too many features for one index");
+  if (o.one_index) {
+    auto idx = std::make_unique<Index>();
+    idx->data = cv::Mat(static_cast<int>(rows), Features3d::kDim, CV_32F);
+    int at = 0;
+    for (size_t oi = 0; oi < objects.size(); ++oi) {
+      const Features3d& f = objects[oi].features;
+      std::memcpy(idx->data.ptr<float>(at), f.descriptors.data(), f.descriptors.size() * sizeof(float));
+      m.first_row_.push_back(at);
+      m.owner_.insert(m.owner_.end(), f.size(), static_cast<int>(oi));
+      at += static_cast<int>(f.size());
+    }
+    idx->index = BuildIndex(idx->data, o.kd_trees, 0x5348415245ull);  // "SHARE"
+    m.shared_ = std::move(idx);
+  } else {
+    for (const auto& obj : objects) {
+      const Features3d& f = obj.features;
+      auto idx = std::make_unique<Index>();
+      idx->data = cv::Mat(static_cast<int>(f.size()), Features3d::kDim, CV_32F);
+      std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(), f.descriptors.size() * sizeof(float));
+      idx->index = BuildIndex(idx->data, o.kd_trees, static_cast<uint64_t>(obj.id) * 2654435761ull + 1ull);
+      m.indices_.push_back(std::move(idx));
+    }
+  }
+  m.objects_ = std::move(objects);
   return m;
 }
 
@@ -176,19 +220,21 @@ const TexturedObjectModel* TexturedModel::Find(int id) const {
   return nullptr;
 }
 
-std::vector<std::pair<int, int>> TexturedModel::Match(size_t index, const Features3d& scene, const MatchOptions& o) const {
-  std::vector<std::pair<int, int>> out;
+TexturedModel::Matches TexturedModel::Match(size_t index, const Features3d& scene, const MatchOptions& o) const {
+  return Match(std::vector<size_t>{index}, scene, o).front();
+}
+
+// Per-object index: the paper's matching, one search per object.
+TexturedModel::Matches TexturedModel::MatchOwn(size_t index, const Features3d& scene, const MatchOptions& o, int threads) const {
+  Matches out;
   if (index >= indices_.size() || scene.size() == 0) return out;
   Index& idx = *indices_[index];
   const std::vector<Vec3f>& where = objects_[index].features.points;
   const bool ratio = o.ratio < 1.0 && idx.data.rows >= 2;
   const int k = !ratio ? 1 : std::min(idx.data.rows, o.ratio_distinct_m > 0 ? o.ratio_neighbours : 2);
-  cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
-  cv::Mat nn(q.rows, k, CV_32S), dist(q.rows, k, CV_32F);
-  {
-    std::lock_guard<std::mutex> lock(idx.search);
-    idx.index->knnSearch(q, nn, dist, k, cv::flann::SearchParams(o.checks));
-  }
+  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
+  cv::Mat nn, dist;
+  Search(*idx.index, q, k, o.checks, threads, &nn, &dist);
   const double r2 = o.ratio * o.ratio;  // FLANN L2 returns squared distances
   const float distinct2 = static_cast<float>(o.ratio_distinct_m * o.ratio_distinct_m);
   for (int i = 0; i < q.rows; ++i) {
@@ -203,6 +249,65 @@ std::vector<std::pair<int, int>> TexturedModel::Match(size_t index, const Featur
       if (second > 0 && !(dist.at<float>(i, 0) < r2 * dist.at<float>(i, second))) continue;
     }
     out.emplace_back(i, j);
+  }
+  return out;
+}
+
+std::vector<TexturedModel::Matches> TexturedModel::Match(const std::vector<size_t>& objects, const Features3d& scene,
+                                                         const MatchOptions& o, int threads) const {
+  std::vector<Matches> out(objects.size());
+  threads = std::max(1, threads);
+  if (scene.size() == 0) return out;
+  if (!shared_) {
+    for (size_t k = 0; k < objects.size(); ++k) out[k] = MatchOwn(objects[k], scene, o, threads);
+    return out;
+  }
+  // One search over all objects; then, per object among each feature's neighbours, the
+  // per-object ratio test on that object's neighbours in distance order.
+  std::vector<int> slot(objects_.size(), -1);  // object index -> position in `objects`
+  for (size_t k = 0; k < objects.size(); ++k)
+    if (objects[k] < objects_.size()) slot[objects[k]] = static_cast<int>(k);
+  const int rows = shared_->data.rows;
+  const bool ratio = o.ratio < 1.0;
+  const int k = std::min(rows, o.shared_neighbours);
+  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
+  cv::Mat nn, dist;
+  Search(*shared_->index, q, k, o.shared_checks, threads, &nn, &dist);
+  const double r2 = o.ratio * o.ratio;
+  const float distinct2 = static_cast<float>(o.ratio_distinct_m * o.ratio_distinct_m);
+  std::vector<int> first(objects_.size(), -1), second(objects_.size(), -1), seen;
+  for (int i = 0; i < q.rows; ++i) {
+    seen.clear();
+    const int* ni = nn.ptr<int>(i);
+    const float* di = dist.ptr<float>(i);
+    int found = 0;  // neighbours FLANN returned (it pads with -1 when the index is small)
+    for (int c = 0; c < k; ++c) {
+      const int r = ni[c];
+      if (r < 0 || r >= rows) break;
+      found = c + 1;
+      const int ob = owner_[r];
+      if (slot[ob] < 0) continue;
+      if (first[ob] < 0) {
+        first[ob] = c;
+        seen.push_back(ob);
+      } else if (second[ob] < 0 && ratio) {
+        const int j0 = ni[first[ob]] - first_row_[ob], jc = r - first_row_[ob];
+        const auto& where = objects_[ob].features.points;
+        if ((where[jc] - where[j0]).squaredNorm() > distinct2) second[ob] = c;
+      }
+    }
+    for (int ob : seen) {
+      const int c0 = first[ob], c1 = second[ob];
+      bool keep = true;
+      if (ratio) {
+        // The object's second distinct neighbour, or, when it is not among the k fetched, a
+        // lower bound on its distance: the k-th neighbour's (none when the index ran out).
+        if (c1 >= 0) keep = di[c0] < r2 * di[c1];
+        else if (found == k && k < rows) keep = di[c0] < r2 * di[k - 1];
+      }
+      if (keep) out[slot[ob]].emplace_back(i, ni[c0] - first_row_[ob]);
+      first[ob] = second[ob] = -1;
+    }
   }
   return out;
 }
@@ -403,6 +508,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   SP_RETURN_IF_ERROR(o.Validate());
   SP_RETURN_IF_ERROR(frame.Validate());
   if (frame.color.empty()) return absl::InvalidArgumentError("the textured pipeline needs a colour image (SIFT on grey)");
+  if (req.threads < 1) return absl::InvalidArgumentError("textured: threads must be >= 1");
   auto stop = [&]() { return req.cancelled && req.cancelled(); };
   TexturedResult out;
   auto t = Now();
@@ -421,14 +527,22 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   out.sift_ms = MsSince(t);
   if (stop()) return absl::CancelledError("cancelled after SIFT");
 
+  std::vector<size_t> wanted;
+  for (size_t oi = 0; oi < model.objects().size(); ++oi) {
+    const int id = model.objects()[oi].id;
+    if (req.object_ids.empty() || std::find(req.object_ids.begin(), req.object_ids.end(), id) != req.object_ids.end()) wanted.push_back(oi);
+  }
+  t = Now();
+  const std::vector<TexturedModel::Matches> all = model.Match(wanted, scene, o.match, req.threads);
+  out.match_ms = MsSince(t);
+  if (stop()) return absl::CancelledError("cancelled after matching");
+
   std::vector<TexturedHypothesis> hyps;
   std::vector<HypothesisPoints> pairs;
-  for (size_t oi = 0; oi < model.objects().size(); ++oi) {
+  for (size_t w = 0; w < wanted.size(); ++w) {
+    const size_t oi = wanted[w];
     const TexturedObjectModel& obj = model.objects()[oi];
-    if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), obj.id) == req.object_ids.end()) continue;
-    t = Now();
-    const auto matches = model.Match(oi, scene, o.match);
-    out.match_ms += MsSince(t);
+    const TexturedModel::Matches& matches = all[w];
     out.matches += static_cast<int>(matches.size());
     if (matches.size() < 4) continue;
     t = Now();

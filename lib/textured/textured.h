@@ -65,8 +65,16 @@ struct MatchOptions {
   /// Neighbours fetched to find that second one, >= 2; when all are copies of the first
   /// point the match is kept.
   int ratio_neighbours = 8;
-  int kd_trees = 4;   ///< FLANN randomised kd-trees per object model, >= 1
-  int checks = 32;    ///< FLANN leaves visited per query, >= 1
+  int kd_trees = 4;   ///< FLANN randomised kd-trees per index, >= 1
+  int checks = 32;    ///< FLANN leaves visited per query and per-object index, >= 1
+  /// One FLANN index over every object's features instead of one per object (read when the
+  /// model is built or loaded). A scene feature then meets only the objects among its
+  /// `shared_neighbours` nearest model features overall, and the ratio test runs within each
+  /// of those objects as before; a feature whose nearest copy in an object is farther than
+  /// that is not a match to it. Not in the paper (which matches each object's model); faster.
+  bool one_index = true;
+  int shared_neighbours = 16;  ///< one_index: neighbours fetched per scene feature, in [2, 256]
+  int shared_checks = 128;     ///< one_index: FLANN leaves visited per query, >= 1
 
   absl::Status Validate() const;
 };
@@ -114,11 +122,13 @@ struct TexturedObjectModel {
   Features3d features;  ///< points in the object frame
 };
 
-/// The trained models of all objects, with one FLANN index per object built at load.
-/// Immutable after Build / Load; Match() is thread-safe by construction: each index is
-/// searched under its own mutex (FLANN does not document concurrent knnSearch on one index).
-/// The randomised kd-trees are built from an RNG seeded per object, so a bundle loads to the
-/// same trees, and answers, on any thread and after anything the thread did before.
+/// The trained models of all objects, with their FLANN index (one over all objects, or one per
+/// object: MatchOptions::one_index) built at load. Immutable after Build / Load; Match() is
+/// thread-safe: OpenCV 4.6's kd-tree search keeps its only mutable state in a per-query
+/// bitset and a heap pooled per thread id under a lock (opencv2/flann/heap.h,
+/// getPooledInstance), so concurrent searches of one index do not interfere. The randomised
+/// kd-trees are built from an RNG seeded per index, so a bundle loads to the same trees, and
+/// answers, on any thread and after anything the thread did before.
 class TexturedModel {
  public:
   TexturedModel();
@@ -136,14 +146,24 @@ class TexturedModel {
   const std::vector<TexturedObjectModel>& objects() const { return objects_; }
   const TexturedObjectModel* Find(int id) const;
 
-  /// For object `index` (into objects()): per scene feature with an accepted match, the
-  /// scene index and the model feature index.
-  std::vector<std::pair<int, int>> Match(size_t index, const Features3d& scene, const MatchOptions& o) const;
+  using Matches = std::vector<std::pair<int, int>>;  ///< (scene feature, model feature)
+  /// For each of `objects` (indices into objects()): per scene feature with an accepted match,
+  /// the scene index and the model feature index, in scene order. The scene's features are
+  /// searched on up to `threads` threads (>= 1); the answer does not depend on it.
+  std::vector<Matches> Match(const std::vector<size_t>& objects, const Features3d& scene, const MatchOptions& o,
+                             int threads = 1) const;
+  /// One object's matches (Match on {index}).
+  Matches Match(size_t index, const Features3d& scene, const MatchOptions& o) const;
+  bool one_index() const { return shared_ != nullptr; }
 
  private:
   struct Index;
+  Matches MatchOwn(size_t index, const Features3d& scene, const MatchOptions& o, int threads) const;
   std::vector<TexturedObjectModel> objects_;
-  std::vector<std::unique_ptr<Index>> indices_;
+  std::vector<std::unique_ptr<Index>> indices_;  ///< per object, when !one_index
+  std::unique_ptr<Index> shared_;                ///< over all objects, when one_index
+  std::vector<int> owner_;                       ///< shared_ row -> object index
+  std::vector<int> first_row_;                   ///< object index -> its first shared_ row
 };
 
 struct TexturedRequest {
@@ -154,6 +174,7 @@ struct TexturedRequest {
   /// Only features on the support (above it, inside its outline + margin); none without one.
   std::optional<SupportWorkspaceOptions> support_workspace;
   std::function<bool()> cancelled;  ///< checked between stages; may be empty
+  int threads = 1;  ///< data-parallel threads for the matching, >= 1
 };
 
 struct TexturedHypothesis {

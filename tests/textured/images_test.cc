@@ -49,7 +49,7 @@ Matched MatchImages(const std::string& model_png, const std::string& scene_png, 
   for (const auto& p : obj.features.points) obj.extent.Extend(p);
   MatchOptions mo;
   mo.ratio_distinct_m = 0;  // one view: no copies of a keypoint, plain second neighbour
-  mo.checks = checks;
+  mo.checks = mo.shared_checks = checks;
   auto tm = TexturedModel::Build({obj}, mo);
   EXPECT_TRUE(tm.ok()) << tm.status();
   Matched m;
@@ -121,6 +121,73 @@ TEST(SiftFlannImagesTest, FindsTheBoxInTheClutteredScene) {
     if (!H2.empty()) stray = cv::countNonZero(inl2);
   }
   EXPECT_LT(stray, inliers / 3);
+}
+
+// Lowe's matching of one scene against several objects: one index over both objects' features
+// keeps each object's correct matches (those the ground-truth homography confirms) as one index
+// per object does, and the answer does not depend on the number of search threads.
+TEST(SiftFlannImagesTest, OneIndexOverTwoObjectsKeepsEachObjectsCorrectMatches) {
+  SKIP_WITHOUT_SHARED_DATA();
+  const std::string dir = testing::SharedData() + "/images_2d/";
+  cv::FileStorage fsx(dir + "H1to3p.xml", cv::FileStorage::READ);
+  cv::Mat H;
+  fsx["H13"] >> H;
+  ASSERT_EQ(H.rows, 3);
+  SiftOptions so;
+  auto graf = ExtractFeatures3d(FlatFrame(dir + "graf1.png"), {}, so);
+  auto box = ExtractFeatures3d(FlatFrame(dir + "box.png"), {}, so);
+  auto scene = ExtractFeatures3d(FlatFrame(dir + "graf3.png"), {}, so);
+  ASSERT_TRUE(graf.ok() && box.ok() && scene.ok());
+  std::vector<TexturedObjectModel> objs(2);
+  objs[0].id = 7, objs[0].features = *graf;
+  objs[1].id = 9, objs[1].features = *box;
+  for (auto& o : objs)
+    for (const auto& p : o.features.points) o.extent.Extend(p);
+  auto correct = [&](const TexturedModel::Matches& m) {  // graffiti matches the homography confirms
+    std::vector<cv::Point2f> a, mapped;
+    for (auto [s, j] : m) a.emplace_back(graf->pixels[j].x(), graf->pixels[j].y());
+    if (a.empty()) return 0;
+    cv::perspectiveTransform(a, mapped, H);
+    int within = 0;
+    for (size_t i = 0; i < m.size(); ++i) {
+      const auto& b = scene->pixels[m[i].first];
+      within += cv::norm(mapped[i] - cv::Point2f(b.x(), b.y())) < 3.0;
+    }
+    return within;
+  };
+  MatchOptions own;
+  own.one_index = false;
+  own.ratio_distinct_m = 0;
+  MatchOptions shared = own;
+  shared.one_index = true;
+  auto m_own = TexturedModel::Build(objs, own);
+  auto m_shared = TexturedModel::Build(objs, shared);
+  ASSERT_TRUE(m_own.ok() && m_shared.ok());
+  EXPECT_FALSE(m_own->one_index());
+  EXPECT_TRUE(m_shared->one_index());
+  const auto a = m_own->Match({0, 1}, *scene, own), b = m_shared->Match({0, 1}, *scene, shared);
+  ASSERT_EQ(a.size(), 2u);
+  ASSERT_EQ(b.size(), 2u);
+  const int ca = correct(a[0]), cb = correct(b[0]);
+  std::printf("graf3 against graffiti + box: per-object indices %zu / %zu matches (%d correct), one index %zu / %zu (%d)\n",
+              a[0].size(), a[1].size(), ca, b[0].size(), b[1].size(), cb);
+  EXPECT_GE(ca, 300);
+  EXPECT_GE(cb, 0.95 * ca);
+  // The box is not in the scene: its matches are the ratio test's leftovers, no more of them
+  // with one index (a graffiti feature's nearest neighbours are graffiti features).
+  EXPECT_LE(b[1].size(), a[1].size());
+  // Indices into each object's own features, whichever index found them.
+  for (auto [s, j] : b[1]) {
+    ASSERT_GE(j, 0);
+    ASSERT_LT(size_t(j), box->size());
+    ASSERT_LT(size_t(s), scene->size());
+  }
+  // Only the objects asked for, in the order asked; the same answer on two threads.
+  const auto box_only = m_shared->Match({1}, *scene, shared, 2);
+  ASSERT_EQ(box_only.size(), 1u);
+  EXPECT_EQ(box_only[0], b[1]);
+  EXPECT_EQ(m_shared->Match({0, 1}, *scene, shared, 2), b);
+  EXPECT_EQ(m_own->Match({1, 0}, *scene, own, 2)[1], a[0]);
 }
 
 }  // namespace

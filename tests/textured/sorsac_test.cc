@@ -204,6 +204,66 @@ TEST(MeanShiftTest, SeparatesTwoInstancesOfOneObject) {
   EXPECT_FALSE(o.Validate().ok());
 }
 
+// Known answer for matching: a scene made of object 1's own descriptors (slightly perturbed),
+// each present twice in the model as copies of one physical point (two views) and once more as
+// a distinct point far away. Copies do not veto each other, the distinct twin does, and
+// object 2 (unrelated descriptors) gets no match; one index and per-object indices agree.
+TEST(TexturedMatchTest, RatioTestWithinEachObjectOnOneIndexAndOnPerObjectIndices) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> u(0.f, 100.f);
+  auto random_desc = [&](std::vector<float>* d) {
+    for (int k = 0; k < Features3d::kDim; ++k) d->push_back(u(rng));
+  };
+  std::vector<TexturedObjectModel> objs(2);
+  objs[0].id = 1, objs[1].id = 2;
+  Features3d scene;
+  for (int i = 0; i < 60; ++i) {
+    std::vector<float> d;
+    random_desc(&d);
+    const Vec3f p(0.001f * i, 0.f, 0.f);
+    for (int copy = 0; copy < 2; ++copy) {  // two views of the point, 0.5 mm apart
+      objs[0].features.points.push_back(p + Vec3f(0.f, 0.0005f * copy, 0.f));
+      objs[0].features.descriptors.insert(objs[0].features.descriptors.end(), d.begin(), d.end());
+    }
+    if (i >= 40) {  // a distinct twin 5 cm away with the same appearance: ambiguous
+      objs[0].features.points.push_back(p + Vec3f(0.f, 0.f, 0.05f));
+      objs[0].features.descriptors.insert(objs[0].features.descriptors.end(), d.begin(), d.end());
+    }
+    scene.points.push_back(p);
+    scene.pixels.emplace_back(float(i), 0.f);
+    for (float v : d) scene.descriptors.push_back(v + 0.5f * (u(rng) / 100.f - 0.5f));
+  }
+  for (int i = 0; i < 100; ++i) {
+    objs[1].features.points.emplace_back(0.f, 0.001f * i, 0.f);
+    random_desc(&objs[1].features.descriptors);
+  }
+  for (auto& o : objs)
+    for (const auto& p : o.features.points) o.extent.Extend(p);
+  for (bool one : {true, false}) {
+    MatchOptions mo;
+    mo.one_index = one;
+    auto tm = TexturedModel::Build(objs, mo);
+    ASSERT_TRUE(tm.ok()) << tm.status();
+    const auto m = tm->Match({0, 1}, scene, mo, 2);
+    ASSERT_EQ(m.size(), 2u);
+    ASSERT_EQ(m[0].size(), 40u) << "one index " << one;  // features 0..39; 40..59 ambiguous
+    for (size_t k = 0; k < m[0].size(); ++k) {
+      EXPECT_EQ(m[0][k].first, int(k));
+      const Vec3f& at = objs[0].features.points[m[0][k].second];
+      EXPECT_LT((at - scene.points[k]).norm(), 0.001f);
+    }
+    EXPECT_TRUE(m[1].empty()) << "one index " << one;
+  }
+  MatchOptions bad;
+  bad.shared_neighbours = 1;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+  bad.shared_neighbours = 257;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+  bad = MatchOptions{};
+  bad.shared_checks = 0;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+}
+
 // Hypotheses for pose combination on a two-object model.
 TexturedModel TwoObjectModel() {
   std::mt19937_64 rng(2);

@@ -38,6 +38,9 @@ void Visit(MatchOptions& o, V&& v) {
   v("ratio_neighbours", o.ratio_neighbours);
   v("kd_trees", o.kd_trees);
   v("checks", o.checks);
+  v("one_index", o.one_index);
+  v("shared_neighbours", o.shared_neighbours);
+  v("shared_checks", o.shared_checks);
 }
 template <class V>
 void Visit(MeanShiftOptions& o, V&& v) {
@@ -121,6 +124,7 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, 
   tr.workspace = req.workspace;
   tr.support_workspace = req.support_workspace;
   tr.cancelled = req.cancelled;
+  tr.threads = req.threads;
   SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, req));
   SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, model_, ts.options, tr));
   PipelineResult out;
