@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
        "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},
       {"--sift-contrast", "textured", "options.sift.contrast_threshold", "textured: SIFT contrast threshold (Lowe: 0.04)"},
       {"--ratio", "textured", "options.match.ratio", "textured: ratio test, 1 = off (Lowe: 0.8)"},
-      {"--kd-trees", "textured", "options.match.kd_trees", "textured: FLANN kd-trees per object"},
+      {"--kd-trees", "textured", "options.match.kd_trees", "textured: FLANN kd-trees per index"},
       {"--checks", "textured", "options.match.checks", "textured: FLANN leaves checked per query"},
       {"--bandwidth", "textured", "options.mean_shift.bandwidth_m", "textured: mean-shift bandwidth, m"},
       {"--min-cluster", "textured", "options.mean_shift.min_cluster_size", "textured: smallest cluster kept"},
