@@ -121,6 +121,9 @@ int main(int argc, char** argv) {
   app.add_option("--pipeline", pipeline_name, "pipeline (default: the bundle's)");
   app.add_option("--threads", threads, "threads per frame")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--full-every", to.full_every, "full detection every N frames")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--new-region-pixels", to.new_region_pixels,
+                 "full detection when this many more pixels than at the last one are unexplained (0 = off)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_flag("--one-stream", one_stream, "one stream over every scene (a new scene: objects moved)");
   CLI11_PARSE(app, argc, argv);
   auto bundle = LoadBundle(models);
@@ -136,7 +139,7 @@ int main(int argc, char** argv) {
   req.threads = threads;
   Run tracked, full;
   tracked.models = full.models = &*eval;
-  int lost = 0;
+  int lost = 0, new_regions = 0;
   std::unique_ptr<Tracker> tracker;
   int scene = -1;
   for (const auto& ref : dataset->frames()) {
@@ -150,6 +153,7 @@ int main(int argc, char** argv) {
     if (!step.ok()) return std::fprintf(stderr, "%s\n", step.status().ToString().c_str()), 1;
     (step->full_detection ? tracked.ms_full : tracked.ms_tracked).push_back(ms);
     lost += step->lost;
+    new_regions += step->new_region;
     tracked.Add(*f, step->result.detections, MatchFrame(step->result.detections, f->gt, points));
     t = Now();
     auto r = pipeline.Run(f->frame, req);
@@ -157,8 +161,9 @@ int main(int argc, char** argv) {
     if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
     full.Add(*f, r->detections, MatchFrame(r->detections, f->gt, points));
   }
-  std::printf("%s: %zu frames, full detection every %d frames%s; tracks lost %d\n", dataset_dir.c_str(),
-              dataset->frames().size(), to.full_every, one_stream ? ", one stream" : ", a stream per scene", lost);
+  std::printf("%s: %zu frames, full detection every %d frames%s; tracks lost %d; new regions %d\n", dataset_dir.c_str(),
+              dataset->frames().size(), to.full_every, one_stream ? ", one stream" : ", a stream per scene", lost,
+              new_regions);
   tracked.Print("tracked");
   full.Print("per-frame");
   return 0;

@@ -3,10 +3,14 @@
 #include <algorithm>
 #include <cmath>
 
+#include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
+#include "geometry/depth_cloud.h"
+#include "geometry/support_plane.h"
 #include "model/model_bundle.h"
 #include "pipeline/stages.h"
+#include "render/rasterizer.h"
 #include "verification/verification_object.h"
 
 namespace scenepose {
@@ -44,13 +48,52 @@ absl::Status TrackingOptions::Validate() const {
   if (icp_iterations < 1) return absl::InvalidArgumentError("tracking: icp_iterations must be >= 1");
   if (max_model_points < 50) return absl::InvalidArgumentError("tracking: max_model_points must be >= 50");
   if (!(same_track_m > 0.0)) return absl::InvalidArgumentError("tracking: same_track_m must be > 0");
+  if (new_region_pixels < 0) return absl::InvalidArgumentError("tracking: new_region_pixels must be >= 0");
+  if (region_stride < 1) return absl::InvalidArgumentError("tracking: region_stride must be >= 1");
+  if (!(explained_tolerance_m > 0.0)) return absl::InvalidArgumentError("tracking: explained_tolerance_m must be > 0");
   return absl::OkStatus();
 }
 
 Tracker::Tracker(TrackingOptions options) : options_(std::move(options)) {}
 
+absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const Frame& frame,
+                                         const std::vector<Detection>& detections) const {
+  if (options_.new_region_pixels == 0) return 0;
+  // The strided grid as a small frame: pixel (x, y) is the full frame's (s x, s y).
+  const int s = options_.region_stride;
+  Intrinsics k = frame.intrinsics;
+  k.width = (k.width + s - 1) / s;
+  k.height = (k.height + s - 1) / s;
+  k.fx /= s, k.fy /= s, k.cx /= s, k.cy /= s;
+  DepthImage depth(k.width, k.height, 0.0f);
+  for (int y = 0; y < k.height; ++y)
+    for (int x = 0; x < k.width; ++x) depth.at(x, y) = frame.depth.at(x * s, y * s);
+  SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(depth, k));
+  SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane, FindSupportPlane(cloud.points, SupportPlaneOptions{}));
+  // One rendering of every detection: a pixel is explained when the nearest rendered surface
+  // lies within the tolerance of its depth.
+  std::vector<RenderObject> objects;
+  for (const Detection& d : detections) {
+    const BundleObject* o = bundle.Find(d.object_id);
+    if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", d.object_id));
+    objects.push_back(RenderObjectOf(*o, d.pose));
+  }
+  RenderResult rendered;
+  if (!objects.empty()) {
+    SP_ASSIGN_OR_RETURN(rendered, Render(objects, k));
+  }
+  const float tol = static_cast<float>(options_.explained_tolerance_m);
+  int n = 0;
+  for (int i : plane.kept) {
+    if (!cloud.valid(i)) continue;
+    const float zr = objects.empty() ? 0.0f : rendered.depth.data[i];
+    n += !(zr > 0 && std::abs(zr - depth.data[i]) <= tol);
+  }
+  return n * s * s;
+}
+
 absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Frame& frame,
-                                            const PipelineRequest& request, int lost) {
+                                            const PipelineRequest& request, int lost, bool new_region) {
   SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(frame, request));
   // Where a track still fits this frame, a detection continuing it keeps the track's pose
   // when the two differ only in rotation (a symmetric or nearly symmetric object detected
@@ -84,9 +127,14 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
   tracks_ = std::move(next);
   since_full_ = 0;
   TrackedResult out;
+  const SteadyTime t = Now();
+  SP_ASSIGN_OR_RETURN(out.unexplained_pixels, Unexplained(pipeline.bundle(), frame, r.detections));
+  if (options_.new_region_pixels > 0) r.timings.push_back({"regions", MsSince(t)});
+  unexplained_at_full_ = out.unexplained_pixels;
   out.result = std::move(r);
   out.full_detection = true;
   out.lost = lost;
+  out.new_region = new_region;
   return out;
 }
 
@@ -95,7 +143,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   SP_RETURN_IF_ERROR(options_.Validate());
   SP_RETURN_IF_ERROR(pipeline.Check(request).status());
   if (!started_ || tracks_.empty() || since_full_ + 1 >= options_.full_every) {
-    SP_ASSIGN_OR_RETURN(TrackedResult r, Full(pipeline, frame, request, 0));
+    SP_ASSIGN_OR_RETURN(TrackedResult r, Full(pipeline, frame, request, 0, false));
     started_ = true;
     return r;
   }
@@ -131,7 +179,14 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   const size_t refined = candidates.size();
   SP_RETURN_IF_ERROR(VerifyStage(bundle, name, vmode, frame, {}, request, &candidates, &out));
   lost += static_cast<int>(refined - candidates.size());
-  if (lost > 0) return Full(pipeline, frame, request, lost);  // a lost track: detect afresh now
+  if (lost > 0) return Full(pipeline, frame, request, lost, false);  // a lost track: detect afresh now
+  const SteadyTime tr = Now();
+  SP_ASSIGN_OR_RETURN(const int unexplained, Unexplained(bundle, frame, candidates));
+  if (options_.new_region_pixels > 0) {
+    out.timings.push_back({"regions", MsSince(tr)});
+    // Something the tracks do not cover appeared (an object put down, one coming into view).
+    if (unexplained > unexplained_at_full_ + options_.new_region_pixels) return Full(pipeline, frame, request, 0, true);
+  }
 
   ++since_full_;
   std::vector<Track> next;
@@ -145,6 +200,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   }
   TrackedResult r;
   r.result = std::move(out);
+  r.unexplained_pixels = unexplained;
   return r;
 }
 

@@ -3,8 +3,10 @@
 // depth image, keeps it when the acceptance test (Papazov's, as ObjRecRANSAC uses) still
 // holds, and verifies the refined poses (issue 7's verifier, calibrated scores). A full
 // detection (Pipeline::Run) runs on the first frame, every `full_every` frames, and whenever
-// a track is lost (fails acceptance or verification); its detections take over the ids of
-// the tracks they continue (same object, position within `same_track_m`).
+// a track is lost (fails acceptance or verification) or a new region appears (more of the
+// frame above the support is explained by no track than at the last full detection); its
+// detections take over the ids of the tracks they continue (same object, position within
+// `same_track_m`).
 // One Tracker per stream; Step is not thread-safe (a stream runs its frames in order).
 #pragma once
 
@@ -29,6 +31,13 @@ struct TrackingOptions {
   /// A full detection continues the nearest track of its object within this, metres, > 0
   /// (by position only: a symmetric object's detections may differ by its symmetry).
   double same_track_m = 0.03;
+  /// A new region: a full detection as soon as the pixels with depth above the support plane
+  /// (all pixels with depth when there is none) that no track explains outnumber those of
+  /// the last full detection by this many (full-resolution pixels; counted on every
+  /// `region_stride`-th pixel of every `region_stride`-th row); 0 = no such trigger, >= 0.
+  int new_region_pixels = 1500;
+  int region_stride = 4;                 ///< >= 1
+  double explained_tolerance_m = 0.02;   ///< a track explains a pixel within this depth, > 0
 
   absl::Status Validate() const;
 };
@@ -38,6 +47,10 @@ struct TrackedResult {
   bool full_detection = false;  ///< this frame ran the pipeline (else it was tracked)
   /// Tracks this frame lost (dropped before the full detection that replaced them).
   int lost = 0;
+  /// The full detection ran because a new region appeared (its tracks all still fit).
+  bool new_region = false;
+  /// Full-resolution pixels above the support that no detection of this frame explains.
+  int unexplained_pixels = 0;
 };
 
 class Tracker {
@@ -61,11 +74,16 @@ class Tracker {
   std::optional<Eigen::Isometry3d> Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
                                           Detection* described) const;
   absl::StatusOr<TrackedResult> Full(const Pipeline& pipeline, const Frame& frame, const PipelineRequest& request,
-                                     int lost);
+                                     int lost, bool new_region);
+  /// Full-resolution pixels (estimated from the strided grid) with depth above the support
+  /// plane that none of `detections` explains.
+  absl::StatusOr<int> Unexplained(const ModelBundle& bundle, const Frame& frame,
+                                  const std::vector<Detection>& detections) const;
   TrackingOptions options_;
   std::vector<Track> tracks_;
   uint64_t next_id_ = 1;
   int since_full_ = 0;
+  int unexplained_at_full_ = 0;
   bool started_ = false;
 };
 

@@ -246,9 +246,88 @@ TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
   EXPECT_GE(m.tp, static_cast<int>(moved.gt.size()) - 1);
 }
 
+// An object put down in view of a tracking stream: the frames before it are tracked, the
+// frame it appears on runs a full detection though every track still fits (a new region), the
+// new object gets a new track id and the others keep theirs. Without the trigger the same
+// frame is tracked and the object waits for the next scheduled detection.
+TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
+  const Pipeline pipeline(*bundle_);
+  std::map<int, std::vector<Vec3f>> pm;
+  for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
+  SceneGeneratorOptions so;
+  so.seed = 41;
+  so.frames = 5;
+  so.sweep_deg_per_frame = 1.0;
+  so.jitter_deg = 0.3;
+  so.sensor.depth_noise_at_1m = 0.0015;
+  auto spec = GenerateScene(*objects_, so);
+  ASSERT_TRUE(spec.ok());
+  // The placed object most visible at frame 3 is put down between frames 2 and 3.
+  auto at3 = RenderSceneFrame(*objects_, *spec, 3, so);
+  ASSERT_TRUE(at3.ok());
+  size_t most = 0, most_px = 0;
+  for (size_t k = 0; k < at3->gt.size(); ++k) {
+    const size_t px = std::count(at3->mask_visib[k].data.begin(), at3->mask_visib[k].data.end(), 255);
+    if (px > most_px) most = k, most_px = px;
+  }
+  ASSERT_GT(most_px, 4000u);
+  SceneSpec before = *spec;
+  const Eigen::Isometry3d world_to_cam = spec->camera_to_world[3].inverse();
+  const size_t removed = before.objects.size();
+  for (size_t p = 0; p < before.objects.size(); ++p) {
+    const Eigen::Isometry3d pose = world_to_cam * before.objects[p].object_to_world;
+    if (before.objects[p].object_id == at3->gt[most].object_id &&
+        (pose.translation() - at3->gt[most].pose.translation()).norm() < 1e-6) {
+      before.objects.erase(before.objects.begin() + static_cast<long>(p));
+      break;
+    }
+  }
+  ASSERT_EQ(before.objects.size(), removed - 1);
+  const int appeared = at3->gt[most].object_id;
+  for (int trigger : {1500, 0}) {
+    TrackingOptions to;
+    to.full_every = 10;
+    to.new_region_pixels = trigger;
+    Tracker tracker(to);
+    PipelineRequest req;
+    req.threads = 2;
+    std::set<uint64_t> ids;
+    for (int i = 0; i < 5; ++i) {
+      auto f = RenderSceneFrame(*objects_, i < 3 ? before : *spec, i, so);
+      ASSERT_TRUE(f.ok());
+      auto r = tracker.Step(pipeline, f->frame, req);
+      ASSERT_TRUE(r.ok()) << r.status();
+      EXPECT_EQ(r->lost, 0) << "frame " << i;
+      const bool expect_full = i == 0 || (i == 3 && trigger > 0);
+      EXPECT_EQ(r->full_detection, expect_full) << "frame " << i << ", trigger " << trigger;
+      EXPECT_EQ(r->new_region, i == 3 && trigger > 0) << "frame " << i << ", trigger " << trigger;
+      const FrameMatch m = MatchFrame(r->result.detections, f->gt, pm);
+      EXPECT_EQ(m.tp, static_cast<int>(r->result.detections.size())) << "frame " << i << ": a wrong detection";
+      int of_appeared = 0;
+      for (const Detection& d : r->result.detections) {
+        if (i == 0) ids.insert(d.track_id);
+        if (i >= 3 && d.object_id == appeared && !ids.count(d.track_id)) ++of_appeared;
+        if (i < 3 || d.object_id != appeared) {
+          EXPECT_TRUE(ids.count(d.track_id)) << "frame " << i << ": track " << d.track_id << " is new";
+        }
+      }
+      if (trigger == 0) EXPECT_EQ(r->unexplained_pixels, 0);  // not counted when off
+      if (i >= 3) {
+        EXPECT_EQ(of_appeared, trigger > 0 ? 1 : 0) << "frame " << i << ", trigger " << trigger;
+      }
+    }
+  }
+}
+
 TEST_F(PipelineTest, TrackingRejectsBadOptionsAndBadFramesKeepTheTracks) {
   const Pipeline pipeline(*bundle_);
   TrackingOptions bad;
+  bad.new_region_pixels = -1;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+  bad = TrackingOptions{};
+  bad.region_stride = 0;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+  bad = TrackingOptions{};
   bad.full_every = 0;
   Tracker broken(bad);
   const RenderedFrame f = Scene(21);
