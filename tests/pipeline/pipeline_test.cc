@@ -179,13 +179,17 @@ namespace scenepose {
 namespace {
 
 // A hand-held video of one scene: `frames` camera poses 1 degree apart with a little jitter.
-std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects, uint64_t seed, int frames) {
+SceneGeneratorOptions VideoOptions(uint64_t seed, int frames) {
   SceneGeneratorOptions so;
   so.seed = seed;
   so.frames = frames;
   so.sweep_deg_per_frame = 1.0;
   so.jitter_deg = 0.3;
   so.sensor.depth_noise_at_1m = 0.0015;
+  return so;
+}
+std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects, uint64_t seed, int frames) {
+  const SceneGeneratorOptions so = VideoOptions(seed, frames);
   auto s = GenerateScene(objects, so);
   EXPECT_TRUE(s.ok());
   std::vector<RenderedFrame> out;
@@ -254,12 +258,7 @@ TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
   const Pipeline pipeline(*bundle_);
   std::map<int, std::vector<Vec3f>> pm;
   for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
-  SceneGeneratorOptions so;
-  so.seed = 41;
-  so.frames = 5;
-  so.sweep_deg_per_frame = 1.0;
-  so.jitter_deg = 0.3;
-  so.sensor.depth_noise_at_1m = 0.0015;
+  const SceneGeneratorOptions so = VideoOptions(41, 5);
   auto spec = GenerateScene(*objects_, so);
   ASSERT_TRUE(spec.ok());
   // The placed object most visible at frame 3 is put down between frames 2 and 3.

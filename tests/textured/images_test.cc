@@ -60,12 +60,18 @@ Matched MatchImages(const std::string& model_png, const std::string& scene_png, 
   return m;
 }
 
-TEST(SiftFlannImagesTest, GraffitiMatchesAgreeWithTheGroundTruthHomography) {
-  SKIP_WITHOUT_SHARED_DATA();
-  const std::string dir = testing::SharedData() + "/images_2d/";
+// The Oxford set's ground-truth homography from graf1 to graf3.
+cv::Mat GraffitiHomography(const std::string& dir) {
   cv::FileStorage fsx(dir + "H1to3p.xml", cv::FileStorage::READ);
   cv::Mat H;
   fsx["H13"] >> H;
+  return H;
+}
+
+TEST(SiftFlannImagesTest, GraffitiMatchesAgreeWithTheGroundTruthHomography) {
+  SKIP_WITHOUT_SHARED_DATA();
+  const std::string dir = testing::SharedData() + "/images_2d/";
+  const cv::Mat H = GraffitiHomography(dir);
   ASSERT_EQ(H.rows, 3);
   auto agree = [&](const Matched& m) {
     std::vector<cv::Point2f> mapped;
@@ -129,9 +135,7 @@ TEST(SiftFlannImagesTest, FindsTheBoxInTheClutteredScene) {
 TEST(SiftFlannImagesTest, OneIndexOverTwoObjectsKeepsEachObjectsCorrectMatches) {
   SKIP_WITHOUT_SHARED_DATA();
   const std::string dir = testing::SharedData() + "/images_2d/";
-  cv::FileStorage fsx(dir + "H1to3p.xml", cv::FileStorage::READ);
-  cv::Mat H;
-  fsx["H13"] >> H;
+  const cv::Mat H = GraffitiHomography(dir);
   ASSERT_EQ(H.rows, 3);
   SiftOptions so;
   auto graf = ExtractFeatures3d(FlatFrame(dir + "graf1.png"), {}, so);
