@@ -8,6 +8,8 @@
 // A benchmark, not a test: nothing is asserted, the machines are shared and noisy.
 #include <benchmark/benchmark.h>
 
+#include <CLI/CLI.hpp>
+
 #include <cstdio>
 #include <map>
 #include <string>
@@ -17,65 +19,35 @@
 #include "pipeline/pipeline.h"
 #include "pipeline/registry.h"
 
-namespace {
-
-struct Args {
-  std::string dataset, models, pipeline, registration;
-  int threads = 2, frames = 6;
-};
-
-bool TakeFlag(const std::string& arg, const char* name, std::string* out) {
-  const std::string prefix = std::string("--") + name + "=";
-  if (arg.rfind(prefix, 0) != 0) return false;
-  *out = arg.substr(prefix.size());
-  return true;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
-  Args a;
+  // Our flags by CLI11, as every tool here; what it does not know goes to Google Benchmark.
+  std::string dataset_dir, models, pipeline_name, registration;
+  int threads = 2, max_frames = 6;
+  CLI::App app{"per-stage timings of a pipeline over a dataset's frames (Google Benchmark)"};
+  app.allow_extras();
+  app.add_option("--dataset", dataset_dir, "BOP root or split folder")->required();
+  app.add_option("--models", models, "model bundle")->required();
+  app.add_option("--pipeline", pipeline_name, "pipeline (default: the bundle's)");
+  app.add_option("--registration", registration, "registration (B, GB, GO, SORSAC, ...)");
+  app.add_option("--threads", threads, "threads per frame")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--frames", max_frames, "frames to cycle through")->check(CLI::PositiveNumber)->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  std::vector<std::string> extras = app.remaining();
   std::vector<char*> rest{argv[0]};
-  for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i], v;
-    // Accept both --flag=value and --flag value for our own flags.
-    for (const char* name : {"dataset", "models", "pipeline", "registration", "threads", "frames"}) {
-      if (arg == std::string("--") + name && i + 1 < argc) arg = arg + "=" + argv[++i];
-    }
-    if (TakeFlag(arg, "dataset", &a.dataset) || TakeFlag(arg, "models", &a.models) ||
-        TakeFlag(arg, "pipeline", &a.pipeline) || TakeFlag(arg, "registration", &a.registration)) {
-      continue;
-    }
-    if (TakeFlag(arg, "threads", &v)) {
-      a.threads = std::atoi(v.c_str());
-      continue;
-    }
-    if (TakeFlag(arg, "frames", &v)) {
-      a.frames = std::atoi(v.c_str());
-      continue;
-    }
-    rest.push_back(argv[i]);
-  }
-  if (a.dataset.empty() || a.models.empty() || a.threads < 1 || a.frames < 1) {
-    std::fprintf(stderr,
-                 "usage: %s --dataset DIR --models BUNDLE [--pipeline NAME] [--registration R] [--threads N >= 1] "
-                 "[--frames N >= 1] [benchmark flags]\n",
-                 argv[0]);
-    return 2;
-  }
-  auto bundle = scenepose::LoadBundle(a.models);
+  for (auto& e : extras) rest.push_back(e.data());
+  auto bundle = scenepose::LoadBundle(models);
   if (!bundle.ok()) {
     std::fprintf(stderr, "%s\n", bundle.status().ToString().c_str());
     return 1;
   }
-  auto dataset = scenepose::BopDataset::Open(a.dataset);
+  auto dataset = scenepose::BopDataset::Open(dataset_dir);
   if (!dataset.ok()) {
     std::fprintf(stderr, "%s\n", dataset.status().ToString().c_str());
     return 1;
   }
   std::vector<scenepose::Frame> frames;
   for (const auto& ref : dataset->frames()) {
-    if (static_cast<int>(frames.size()) >= a.frames) break;
+    if (static_cast<int>(frames.size()) >= max_frames) break;
     auto f = dataset->Read(ref);
     if (!f.ok()) {
       std::fprintf(stderr, "%s\n", f.status().ToString().c_str());
@@ -84,14 +56,14 @@ int main(int argc, char** argv) {
     frames.push_back(std::move(f->frame));
   }
   if (frames.empty()) {
-    std::fprintf(stderr, "%s has no frames\n", a.dataset.c_str());
+    std::fprintf(stderr, "%s has no frames\n", dataset_dir.c_str());
     return 1;
   }
   scenepose::PipelineRequest req;
-  req.pipeline = a.pipeline;
-  req.threads = a.threads;
-  if (!a.registration.empty()) {
-    auto r = scenepose::ParseRegistration(a.registration);
+  req.pipeline = pipeline_name;
+  req.threads = threads;
+  if (!registration.empty()) {
+    auto r = scenepose::ParseRegistration(registration);
     if (!r.ok()) {
       std::fprintf(stderr, "%s\n", r.status().ToString().c_str());
       return 2;
@@ -99,8 +71,8 @@ int main(int argc, char** argv) {
     req.registration = *r;
   }
   const scenepose::Pipeline pipeline(*bundle);
-  const std::string name = (a.pipeline.empty() ? std::string("default") : a.pipeline) +
-                           (a.registration.empty() ? "" : "/" + a.registration) + "/threads:" + std::to_string(a.threads);
+  const std::string name = (pipeline_name.empty() ? std::string("default") : pipeline_name) +
+                           (registration.empty() ? "" : "/" + registration) + "/threads:" + std::to_string(threads);
   benchmark::RegisterBenchmark(name.c_str(), [&](benchmark::State& state) {
     std::map<std::string, double> stage_ms;
     size_t i = 0;
