@@ -135,7 +135,6 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
                                     int iterations) const {
   Eigen::Isometry3f T = T0;
   const int w = depth_.width;
-  const float wf = static_cast<float>(w), hf = static_cast<float>(depth_.height);
   const float* depth = depth_.data.data();
   const int coarse = iterations / 2;
   for (int it = 0; it < iterations; ++it) {
@@ -157,10 +156,9 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
       if (q.z() <= 0.0f) continue;
       const Eigen::Vector3f nq = R * model.normals[i];
       if (nq.dot(q) >= 0.0f) continue;
-      const float iz = 1.0f / q.z();
-      const float uf = fx_ * q.x() * iz + cx_ + 0.5f, vf = fy_ * q.y() * iz + cy_ + 0.5f;
-      if (!(uf >= 0.0f && uf < wf && vf >= 0.0f && vf < hf)) continue;
-      const int u = static_cast<int>(uf), v = static_cast<int>(vf), idx = v * w + u;
+      int u, v;
+      if (!PixelOf(q, &u, &v)) continue;
+      const int idx = v * w + u;
       const float zs = depth[idx];
       if (!(zs > 0.0f) || std::abs(q.z() - zs) > gate || !Matchable(idx)) continue;
       const Eigen::Vector3f s((u - cx_) * zs / fx_, (v - cy_) * zs / fy_, zs);

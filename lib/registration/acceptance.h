@@ -99,14 +99,16 @@ class SceneView {
   const Intrinsics& intrinsics() const { return k_; }
 
  private:
-  /// Linear index of the pixel whose centre is nearest the projection of q (z > 0); false
+  /// Column and row of the pixel whose centre is nearest the projection of q (z > 0); false
   /// outside the image. (Truncation of x + 0.5 on the checked range: lround costs ~15 % of
   /// recognition in callgrind.)
-  bool PixelOf(const Eigen::Vector3f& q, int w, int h, int* idx) const {
+  bool PixelOf(const Eigen::Vector3f& q, int* u, int* v) const {
     const float iz = 1.0f / q.z();
     const float uf = fx_ * q.x() * iz + cx_ + 0.5f, vf = fy_ * q.y() * iz + cy_ + 0.5f;
-    if (!(uf >= 0.0f && uf < static_cast<float>(w) && vf >= 0.0f && vf < static_cast<float>(h))) return false;
-    *idx = static_cast<int>(vf) * w + static_cast<int>(uf);
+    if (!(uf >= 0.0f && uf < static_cast<float>(depth_.width) && vf >= 0.0f && vf < static_cast<float>(depth_.height))) {
+      return false;
+    }
+    *u = static_cast<int>(uf), *v = static_cast<int>(vf);
     return true;
   }
   template <bool kResiduals>
