@@ -78,15 +78,12 @@ absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const Frame&
     if (o == nullptr) return absl::NotFoundError(absl::StrCat("unknown object id ", d.object_id));
     objects.push_back(RenderObjectOf(*o, d.pose));
   }
-  RenderResult rendered;
-  if (!objects.empty()) {
-    SP_ASSIGN_OR_RETURN(rendered, Render(objects, k));
-  }
+  SP_ASSIGN_OR_RETURN(const RenderResult rendered, Render(objects, k));  // no objects: all empty
   const float tol = static_cast<float>(options_.explained_tolerance_m);
   int n = 0;
   for (int i : plane.kept) {
     if (!cloud.valid(i)) continue;
-    const float zr = objects.empty() ? 0.0f : rendered.depth.data[i];
+    const float zr = rendered.depth.data[i];
     n += !(zr > 0 && std::abs(zr - depth.data[i]) <= tol);
   }
   return n * s * s;

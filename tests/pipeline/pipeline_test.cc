@@ -310,7 +310,9 @@ TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
           EXPECT_TRUE(ids.count(d.track_id)) << "frame " << i << ": track " << d.track_id << " is new";
         }
       }
-      if (trigger == 0) EXPECT_EQ(r->unexplained_pixels, 0);  // not counted when off
+      if (trigger == 0) {
+        EXPECT_EQ(r->unexplained_pixels, 0);  // not counted when off
+      }
       if (i >= 3) {
         EXPECT_EQ(of_appeared, trigger > 0 ? 1 : 0) << "frame " << i << ", trigger " << trigger;
       }
