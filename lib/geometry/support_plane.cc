@@ -75,7 +75,7 @@ absl::Status SupportPlaneOptions::Validate() const {
   if (!(max_behind_fraction >= 0.0 && max_behind_fraction <= 1.0))
     return absl::InvalidArgumentError("plane max_behind_fraction must be in [0, 1]");
   if (max_scoring_points < 100) return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
-  if (max_fit_points < 100) return absl::InvalidArgumentError("plane max_fit_points must be >= 100");
+  if (max_fit_points != 0 && max_fit_points < 100) return absl::InvalidArgumentError("plane max_fit_points must be 0 (all) or >= 100");
   return absl::OkStatus();
 }
 
@@ -126,7 +126,7 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
   if (best_count < 0) return r;
   // Refine on the inliers twice (the second pass uses the refined plane's band), on every
   // fit_step-th finite point.
-  const size_t fit_step = std::max<size_t>(1, finite.size() / o.max_fit_points);
+  const size_t fit_step = o.max_fit_points == 0 ? 1 : std::max<size_t>(1, finite.size() / o.max_fit_points);
   size_t fit_points = 0;
   for (size_t i = 0; i < finite.size(); i += fit_step) ++fit_points;
   std::vector<int> inliers;

@@ -27,8 +27,11 @@ struct SupportPlaneOptions {
   /// At most this many points score each hypothesis (a deterministic subsample), >= 100.
   int max_scoring_points = 4000;
   /// At most this many points (a deterministic subsample) refine the best plane by least
-  /// squares and measure its extent; the inlier count and the kept points use all, >= 100.
-  int max_fit_points = 40000;
+  /// squares and measure its extent; the inlier count and the kept points use all. 0 = all
+  /// points, else >= 100. (The textured pipeline uses 40,000; on the clutter preset baseline
+  /// lost 1.2 F with it, 0.243 +- 0.012 against 0.255 +- 0.014 over 4 trials, so 0 stays the
+  /// default.)
+  int max_fit_points = 0;
   uint64_t seed = 1;  ///< RANSAC sampling seed
 
   absl::Status Validate() const;
