@@ -258,7 +258,10 @@ TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
   const Pipeline pipeline(*bundle_);
   std::map<int, std::vector<Vec3f>> pm;
   for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
-  const SceneGeneratorOptions so = VideoOptions(41, 5);
+  // The generator spreads its elevation and distance drift over the whole sequence, so a
+  // 5-frame scene moves the camera centimetres per frame; 60 frames of which the first 5
+  // are rendered move it as a hand-held camera does (~1 degree per frame).
+  const SceneGeneratorOptions so = VideoOptions(41, 60);
   auto spec = GenerateScene(*objects_, so);
   ASSERT_TRUE(spec.ok());
   // The placed object most visible at frame 3 is put down between frames 2 and 3.
