@@ -68,6 +68,7 @@ void Visit(ObjRecRansacOptions& o, V&& v) {
   v("max_refined", o.max_refined);
   v("max_refined_verified", o.max_refined_verified);
   v("cluster_before_refinement", o.cluster_before_refinement);
+  v("duplicate_block_share", o.duplicate_block_share);
   v("icp_iterations", o.icp_iterations);
   v.Object("acceptance", o.acceptance);
 }

@@ -23,7 +23,7 @@ absl::StatusOr<std::shared_ptr<const OrrBackend>> OrrBackend::Build(const ModelB
   auto b = std::make_shared<OrrBackend>();
   b->settings_ = s;
   std::vector<ModelInput> inputs;
-  for (const auto& o : bundle.objects()) inputs.push_back({o.id, o.name, o.surface, o.diameter_m});
+  for (const auto& o : bundle.objects()) inputs.push_back({o.id, o.name, o.surface, o.diameter_m, o.symmetric});
   SP_ASSIGN_OR_RETURN(b->library_, ModelLibrary::Build(inputs, s.library));
   b->orr_ = std::make_unique<ObjRecRansac>(b->library_, s.orr);
   if (with_pcl) {

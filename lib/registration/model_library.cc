@@ -51,6 +51,7 @@ absl::StatusOr<std::shared_ptr<const ModelLibrary>> ModelLibrary::Build(
     Object o;
     o.id = in.id;
     o.name = in.name;
+    o.symmetric = in.symmetric;
     o.diameter_m = in.diameter_m > 0.0 ? in.diameter_m : Diameter(in.surface.points);
     o.pair_width_m = options.PairWidth(o.diameter_m);
     SP_ASSIGN_OR_RETURN(auto lib_pts, VoxelDownsample(in.surface, {options.library_voxel_m}));
@@ -67,6 +68,8 @@ absl::StatusOr<std::shared_ptr<const ModelLibrary>> ModelLibrary::Build(
         o.test_points.normals.push_back(test_pts.cloud.normals[i]);
       }
     }
+    for (const Vec3f& p : o.test_points.points) o.centroid += p;
+    o.centroid /= static_cast<float>(o.test_points.size());
     // Every ordered pair at the pair width (both orders, as the scene pair may come either way).
     const auto& P = o.library_points.points;
     const auto& N = o.library_points.normals;

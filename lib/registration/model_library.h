@@ -46,6 +46,8 @@ struct ModelInput {
   std::string name;
   OrientedPoints surface;
   double diameter_m = 0.0;  ///< 0 = compute from the points
+  /// Poses that put the surface in the same place are equivalent (the bundle's flag).
+  bool symmetric = false;
 };
 
 struct ModelPair {
@@ -63,6 +65,8 @@ class ModelLibrary {
     OrientedPoints library_points;
     /// Acceptance-test points in a fixed shuffled order: any prefix is spread over the model.
     OrientedPoints test_points;
+    Vec3f centroid = Vec3f::Zero();  ///< of the test points, object frame
+    bool symmetric = false;          ///< ModelInput::symmetric
     std::vector<uint32_t> cell_begin;  ///< CSR offsets into pairs, one per hash cell + 1
     std::vector<ModelPair> pairs;      ///< ordered pairs (both orders), grouped by cell
   };

@@ -137,9 +137,40 @@ bool SamePose(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b) {
   return (a.translation() - b.translation()).norm() <= 0.01f && WithinAngle(a, b);
 }
 
-bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept) {
+/// Share of a's matched pixel blocks that b claims too.
+double Covered(const Hypothesis& a, const Hypothesis& b) {
+  if (a.blocks.empty()) return 0.0;
+  size_t common = 0;
+  auto x = a.blocks.begin(), y = b.blocks.begin();
+  while (x != a.blocks.end() && y != b.blocks.end()) {
+    if (*x < *y) {
+      ++x;
+    } else if (*y < *x) {
+      ++y;
+    } else {
+      ++common, ++x, ++y;
+    }
+  }
+  return static_cast<double>(common) / a.blocks.size();
+}
+
+/// Hypothesis a of a symmetric object explains what b does: b claims at least `share` of a's
+/// matched pixel blocks (and, `both_ways`, a of b's) and their model centroids lie within
+/// 1 cm. Its equivalent poses are that, whatever their rotations. An unrefined hypothesis has
+/// matched only the acceptance test's points, so its blocks are sparse beside a refined one's:
+/// against a refined b it is tested one way. (An asymmetric object's poses that explain the
+/// same pixels, a flip of a nearly symmetric part, are not equivalent: the verifier chooses.)
+bool SameExplanation(const Hypothesis& a, const Hypothesis& b, double share, bool both_ways) {
+  if (share <= 0.0 || !a.object->symmetric) return false;
+  const Vec3f& c = a.object->centroid;
+  if ((a.pose * c - b.pose * c).norm() > 0.01f) return false;
+  return Covered(a, b) >= share && (!both_ways || Covered(b, a) >= share);
+}
+
+/// h duplicates a kept (refined) hypothesis; `refined`: h is refined too.
+bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept, double share, bool refined) {
   for (const auto& k : kept)
-    if (SamePose(h.pose, k.pose)) return true;
+    if (SamePose(h.pose, k.pose) || SameExplanation(h, k, share, refined)) return true;
   return false;
 }
 
@@ -157,16 +188,20 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   // passed over: an overlapping wrong fit must not suppress the right one, the verifier
   // chooses between them with more evidence than the matched-point count.
   std::vector<Hypothesis> kept;
-  auto passed_over = [&](const Hypothesis& h) {
-    return keep_overlapping ? Duplicates(h, kept) : Conflicts(h, kept, o.max_overlap_fraction);
+  auto passed_over = [&](const Hypothesis& h, bool refined) {
+    return keep_overlapping ? Duplicates(h, kept, o.duplicate_block_share, refined)
+                            : Conflicts(h, kept, o.max_overlap_fraction);
   };
   // The accepted hypotheses are thousands; a heavier one within 1 cm and 10 degrees has
   // already been refined (or is in the batch), and refining this one too would spend the
-  // budget on the same pose twice: pass over duplicates of the unrefined poses as well.
-  std::vector<Eigen::Isometry3f> refined_from;
+  // budget on the same pose twice: pass over duplicates of the unrefined poses as well
+  // (with verification to follow, a symmetric object's equivalent ones too).
+  std::vector<Hypothesis> refined_from;
   auto same_start = [&](const Hypothesis& h) {
-    for (const auto& T : refined_from)
-      if (SamePose(h.pose, T)) return true;
+    for (const auto& s : refined_from)
+      if (SamePose(h.pose, s.pose) ||
+          (keep_overlapping && SameExplanation(h, s, o.duplicate_block_share, true)))
+        return true;
     return false;
   };
   const int budget = keep_overlapping ? o.max_refined_verified : o.max_refined;
@@ -176,8 +211,8 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   while (next < hyps.size() && refinements < budget) {
     std::vector<Hypothesis> batch;
     while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < budget) {
-      if (!passed_over(hyps[next]) && !(distinct && same_start(hyps[next]))) {
-        refined_from.push_back(hyps[next].pose);
+      if (!passed_over(hyps[next], false) && !(distinct && same_start(hyps[next]))) {
+        refined_from.push_back(hyps[next]);
         batch.push_back(std::move(hyps[next]));
       }
       ++next;
@@ -193,7 +228,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
                                                       : std::vector<int>{};
     }
     for (auto& h : batch) {
-      if (!h.blocks.empty() && !passed_over(h)) kept.push_back(std::move(h));
+      if (!h.blocks.empty() && !passed_over(h, true)) kept.push_back(std::move(h));
     }
   }
   return kept;
@@ -219,6 +254,8 @@ absl::Status ObjRecRansacOptions::Validate() const {
     return absl::InvalidArgumentError("quick_min_score must be in [0, 1]");
   if (!(max_overlap_fraction >= 0.0 && max_overlap_fraction <= 1.0))
     return absl::InvalidArgumentError("max_overlap_fraction must be in [0, 1]");
+  if (!(duplicate_block_share >= 0.0 && duplicate_block_share <= 1.0))
+    return absl::InvalidArgumentError("duplicate_block_share must be in [0, 1]");
   if (conflict_block_px < 1 || max_refined < 1 || max_refined_verified < 1 || icp_iterations < 0)
     return absl::InvalidArgumentError("conflict_block_px and max_refined must be >= 1, icp_iterations >= 0");
   return absl::OkStatus();

@@ -54,6 +54,11 @@ struct ObjRecRansacOptions {
   /// and +1.7 on two seeds; inside midlevel's class regions, where the heaviest hypotheses
   /// are mostly one instance, it cost 0-1.4 F, so region runs leave it off.
   bool cluster_before_refinement = true;
+  /// With verification to follow, a refined hypothesis of a symmetric object is also passed
+  /// over as a duplicate when it and a kept one each claim this share of the other's matched
+  /// pixel blocks, their model centroids within 1 cm (ours): its equivalent poses differ by
+  /// far more than 10 degrees and would each be rendered and verified. 0 = off, in [0, 1].
+  double duplicate_block_share = 0.8;
   int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
 
   absl::Status Validate() const;

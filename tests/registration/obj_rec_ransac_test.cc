@@ -243,6 +243,59 @@ TEST_F(ObjRecRansacTest, SameSeedSamePoses) {
   }
 }
 
+// With verification to follow, recognition returns every distinct refined pose, and a
+// symmetric object's equivalent poses are not distinct: the node (a cube's 24 rotations) alone
+// on clean depth comes back as one candidate when its model says it is symmetric, and as
+// several copies of the one instance, each a symmetry of the truth, when it does not.
+TEST_F(ObjRecRansacTest, ASymmetricObjectsEquivalentPosesAreOneCandidate) {
+  const SynthObject& node = (*objects_)[1];
+  ASSERT_EQ(node.name, "node");
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.01, 0.02, 0.6);
+  const Frame f = RenderAlone(node, T);
+  auto scene = Preprocess(f, PreprocessOptions{.remove_support_plane = false});
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  std::vector<Eigen::Isometry3d> symmetries{Eigen::Isometry3d::Identity()};
+  for (const auto& S : CubeSymmetries()) symmetries.push_back(S);
+  // The symmetry of the truth a pose is within 2 mm and 3 degrees of, or -1.
+  auto equivalent = [&](const Eigen::Isometry3d& P) {
+    for (size_t k = 0; k < symmetries.size(); ++k) {
+      const Eigen::Isometry3d G = T * symmetries[k];
+      if ((P.translation() - G.translation()).norm() < 0.002 &&
+          Eigen::AngleAxisd(P.linear().transpose() * G.linear()).angle() < 3 * M_PI / 180)
+        return static_cast<int>(k);
+    }
+    return -1;
+  };
+  int copies[2] = {0, 0}, total[2] = {0, 0};
+  for (bool symmetric : {true, false}) {
+    auto lib = ModelLibrary::Build({{node.id, node.name, node.surface, 0.0, symmetric}}, {});
+    ASSERT_TRUE(lib.ok()) << lib.status();
+    const ObjRecRansac orr(*lib, {});
+    RecognitionRequest req;
+    req.seed = 3;
+    req.threads = 2;
+    req.keep_overlapping = true;
+    req.whole_scene = true;
+    auto res = orr.Recognize(scene->View(), req);
+    ASSERT_TRUE(res.ok()) << res.status();
+    for (const auto& d : res->detections) {
+      const int k = equivalent(d.pose);
+      copies[symmetric ? 0 : 1] += k >= 0;
+    }
+    total[symmetric ? 0 : 1] = static_cast<int>(res->detections.size());
+    std::printf("symmetric %d: %zu candidates, %d of them a symmetry of the truth\n", symmetric,
+                res->detections.size(), copies[symmetric ? 0 : 1]);
+    ASSERT_FALSE(res->detections.empty());
+    EXPECT_GE(equivalent(res->detections.front().pose), 0) << "symmetric " << symmetric;
+  }
+  EXPECT_EQ(copies[0], 1);
+  EXPECT_GE(copies[1], 2);
+  EXPECT_LT(4 * total[0], total[1]);  // here 2 against 47
+}
+
 TEST_F(ObjRecRansacTest, UnknownObjectIdIsInvalid) {
   const ObjRecRansac orr(*library_, {});
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
