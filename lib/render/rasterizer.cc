@@ -133,7 +133,26 @@ class Canvas {
       const float np = n.dot(p);
       for (int v = v0; v <= v1; ++v) {
         const float ry = ray_y_[v];
-        for (int u = u0; u <= u1; ++u) {
+        // The row's pixels whose rays meet the splat inside its disk: with the ray
+        // (x, ry, 1), denom = n . ray = d1 x + d0 and w = ray np - p denom = w1 x + w0, the
+        // point ray np / denom lies within r of p exactly when |w|^2 <= r^2 denom^2, a
+        // quadratic in x. Only the columns between its roots (one more either side, for
+        // rounding) get the per-pixel test below, which alone decides as before.
+        int ua = u0, ub = u1;
+        const double d1 = n.x(), d0 = n.y() * ry + n.z();
+        const Eigen::Vector3d w1(np - p.x() * d1, -p.y() * d1, -p.z() * d1);
+        const Eigen::Vector3d w0(-p.x() * d0, ry * np - p.y() * d0, np - p.z() * d0);
+        const double qa = w1.squaredNorm() - r2 * d1 * d1, qb = 2.0 * (w0.dot(w1) - r2 * d0 * d1),
+                     qc = w0.squaredNorm() - r2 * d0 * d0;
+        if (qa > 1e-12) {
+          const double disc = qb * qb - 4.0 * qa * qc;
+          if (disc < 0.0) continue;
+          const double sq = std::sqrt(disc);
+          const double xa = (-qb - sq) / (2.0 * qa), xb = (-qb + sq) / (2.0 * qa);
+          ua = std::max(u0, static_cast<int>(std::floor(std::max(xa * k_.fx + k_.cx, -1e6))) - 1);
+          ub = std::min(u1, static_cast<int>(std::ceil(std::min(xb * k_.fx + k_.cx, 1e6))) + 1);
+        }
+        for (int u = ua; u <= ub; ++u) {
           const Vec3f ray(ray_x_[u], ry, 1.0f);
           const float denom = n.dot(ray);
           if (std::abs(denom) < 1e-6f) continue;
