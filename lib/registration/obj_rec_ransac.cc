@@ -175,7 +175,8 @@ bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept, double
 }
 
 std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
-                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool distinct) {
+                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool distinct,
+                                      bool whole_scene) {
   // Greedy selection over one object's accepted hypotheses, heaviest first, where only
   // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
   // two touching instances would otherwise remove both and then fail after ICP itself.
@@ -188,8 +189,9 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   // passed over: an overlapping wrong fit must not suppress the right one, the verifier
   // chooses between them with more evidence than the matched-point count.
   std::vector<Hypothesis> kept;
+  const double share = whole_scene ? o.duplicate_block_share : 0.0;
   auto passed_over = [&](const Hypothesis& h, bool refined) {
-    return keep_overlapping ? Duplicates(h, kept, o.duplicate_block_share, refined)
+    return keep_overlapping ? Duplicates(h, kept, share, refined)
                             : Conflicts(h, kept, o.max_overlap_fraction);
   };
   // The accepted hypotheses are thousands; a heavier one within 1 cm and 10 degrees has
@@ -200,7 +202,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   auto same_start = [&](const Hypothesis& h) {
     for (const auto& s : refined_from)
       if (SamePose(h.pose, s.pose) ||
-          (keep_overlapping && SameExplanation(h, s, o.duplicate_block_share, true)))
+          (keep_overlapping && SameExplanation(h, s, share, true)))
         return true;
     return false;
   };
@@ -376,7 +378,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
       for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
     for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping,
-                                  options_.cluster_before_refinement && req.whole_scene)) {
+                                  options_.cluster_before_refinement && req.whole_scene, req.whole_scene)) {
       survivors.push_back(std::move(h));
     }
   }

@@ -54,10 +54,13 @@ struct ObjRecRansacOptions {
   /// and +1.7 on two seeds; inside midlevel's class regions, where the heaviest hypotheses
   /// are mostly one instance, it cost 0-1.4 F, so region runs leave it off.
   bool cluster_before_refinement = true;
-  /// With verification to follow, a refined hypothesis of a symmetric object is also passed
-  /// over as a duplicate when it and a kept one each claim this share of the other's matched
-  /// pixel blocks, their model centroids within 1 cm (ours): its equivalent poses differ by
-  /// far more than 10 degrees and would each be rendered and verified. 0 = off, in [0, 1].
+  /// With verification to follow, on a whole scene, a refined hypothesis of a symmetric
+  /// object is also passed over as a duplicate when it and a kept one each claim this share
+  /// of the other's matched pixel blocks, their model centroids within 1 cm (ours): its
+  /// equivalent poses differ by far more than 10 degrees and would each be refined, rendered
+  /// and verified. Baseline B on ln66: F +1.1, +7.8, +5.5 on seeds 66, 1515, 1519, 79 -> 37
+  /// candidates per frame; inside midlevel's class regions GB was unchanged and GO lost
+  /// 1.6 F on seed 1515, so region runs leave it off. 0 = off, in [0, 1].
   double duplicate_block_share = 0.8;
   int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
 
