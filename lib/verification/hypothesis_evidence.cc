@@ -57,21 +57,27 @@ void ErodeSplatRim(RenderResult* r, double overhang_m, double fx) {
   if (e <= 0) return;
   const int w = r->depth.width, h = r->depth.height;
   // Chebyshev erosion, separably: a pixel stays when every pixel within e (rows, then
-  // columns) is rendered.
-  Image<uint8_t> on(w, h, 0), rows(w, h, 0);
-  for (size_t i = 0; i < on.size(); ++i) on.data[i] = r->depth.data[i] > 0.0f;
-  for (int v = 0; v < h; ++v)
-    for (int u = 0; u < w; ++u) {
-      bool all = true;
-      for (int k = -e; k <= e && all; ++k) all = u + k >= 0 && u + k < w && on.at(u + k, v);
-      rows.at(u, v) = all;
+  // columns; inside the image) is rendered, i.e. when the run of rendered pixels through it
+  // reaches e past it on both sides. Runs are counted forwards and backwards, so the cost
+  // does not grow with e.
+  const int n = std::max(w, h);
+  std::vector<int> run(n);
+  auto erode_line = [&](int len, auto&& on, auto&& keep) {
+    for (int i = 0, c = 0; i < len; ++i) run[i] = c = on(i) ? c + 1 : 0;  // run ending at i
+    for (int i = len - 1, c = 0; i >= 0; --i) {
+      c = on(i) ? c + 1 : 0;  // run starting at i
+      keep(i, run[i] > e && c > e);
     }
+  };
+  Image<uint8_t> rows(w, h, 0);
   for (int v = 0; v < h; ++v)
-    for (int u = 0; u < w; ++u) {
-      bool all = true;
-      for (int k = -e; k <= e && all; ++k) all = v + k >= 0 && v + k < h && rows.at(u, v + k);
-      if (!all) r->depth.at(u, v) = 0.0f;
-    }
+    erode_line(w, [&](int u) { return r->depth.at(u, v) > 0.0f; },
+               [&](int u, bool k) { rows.at(u, v) = k; });
+  for (int u = 0; u < w; ++u)
+    erode_line(h, [&](int v) { return rows.at(u, v) != 0; },
+               [&](int v, bool k) {
+                 if (!k) r->depth.at(u, v) = 0.0f;
+               });
 }
 
 Eigen::Vector3d Chroma(const Eigen::Vector3d& c) {
