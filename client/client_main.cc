@@ -1,4 +1,5 @@
-// scenepose-client: health | objects | info | estimate | load against a scenepose server.
+// scenepose-client: health | objects | info | reload | estimate | view | load against a scenepose
+// server.
 // Every call carries a deadline (--deadline-ms).
 #include <algorithm>
 #include <chrono>
@@ -22,10 +23,12 @@
 #include "eval/overlay.h"
 #include "io/image_io.h"
 #include "eval/pose_metric.h"
+#include "estimate_flags.h"
 #include "frame_source.h"
 #include "wire/error_details.h"
 #include "load.h"
 #include "scenepose_client.h"
+#include "view.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 
 using namespace scenepose;
@@ -105,106 +108,6 @@ int RunReload(const ClientOptions& c, const std::string& models) {
   return 0;
 }
 
-struct EstimateFlags {
-  std::string dataset, split, pcd, depth, color, intrinsics = "525,525,319.5,239.5";
-  double depth_scale = 0.001;
-  int scene = -1, frame = -1;
-  std::string csv, recognizer, registration, pipeline, segmentation, label = "estimate", color_encoding = "png", overlay, overlay_models;
-  std::string verification, workspace = "none", environment;
-  double support_margin = 0.0, support_max_height = 0.0;
-  std::vector<std::string> targets;  ///< ID[:COUNT]
-  bool json = false, labels = false, stream = false, newest_only = false, track = false;
-  unsigned track_full_every = 0;
-  std::vector<int> object_ids;
-  float score_threshold = 0;
-  unsigned max_instances = 0;
-  uint64_t seed = 0;
-};
-
-absl::StatusOr<FrameSource> OpenSource(const EstimateFlags& f) {
-  if (!f.dataset.empty()) return FrameSource::FromDataset(f.dataset, f.split, f.scene, f.frame);
-  if (!f.pcd.empty()) {
-    auto k = ParseIntrinsics(f.intrinsics, 640, 480);
-    if (!k.ok()) return k.status();
-    return FrameSource::FromPcd(f.pcd, *k);
-  }
-  if (!f.depth.empty()) {
-    auto k = ParseIntrinsics(f.intrinsics, 1, 1);
-    if (!k.ok()) return k.status();
-    return FrameSource::FromImages(f.depth, f.color, *k, f.depth_scale);
-  }
-  return absl::InvalidArgumentError("estimate needs --dataset, --pcd or --depth");
-}
-
-absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const EstimateFlags& f) {
-  v1::EstimateRequest req;
-  FrameEncoding enc;
-  enc.color = f.color_encoding;
-  if (auto s = FrameToProto(frame, enc, req.mutable_frame()); !s.ok()) return s;
-  for (int id : f.object_ids) req.add_object_ids(id);
-  req.set_score_threshold(f.score_threshold);
-  req.set_max_instances_per_object(f.max_instances);
-  req.set_return_label_image(f.labels);
-  req.set_seed(f.seed);
-  req.set_recognizer(f.recognizer);
-  req.set_registration(f.registration);
-  req.set_pipeline(f.pipeline);
-  req.set_segmentation(f.segmentation);
-  req.set_newest_only(f.newest_only);
-  req.set_track(f.track);
-  req.set_track_full_every(f.track_full_every);
-  req.set_verification(f.verification);
-  req.set_environment(f.environment);
-  if (f.workspace == "support") {
-    req.mutable_support_workspace()->set_enabled(true);
-    req.mutable_support_workspace()->set_margin_m(f.support_margin);
-    req.mutable_support_workspace()->set_max_height_m(f.support_max_height);
-  }
-  for (const std::string& t : f.targets) {
-    const std::vector<std::string> parts = absl::StrSplit(t, ':');
-    int id = 0, n = 0;
-    if (parts.size() > 2 || !absl::SimpleAtoi(parts[0], &id) || (parts.size() == 2 && !absl::SimpleAtoi(parts[1], &n)) ||
-        id <= 0 || n < 0) {
-      return absl::InvalidArgumentError("--targets: expected ID or ID:COUNT, got '" + t + "'");
-    }
-    auto* target = req.add_targets();
-    target->set_object_id(id);
-    target->set_instances(static_cast<uint32_t>(n));
-  }
-  return req;
-}
-
-// Frame i of the source and its encoded request.
-absl::Status ReadRequest(const FrameSource& source, size_t i, const EstimateFlags& f, SourceFrame* frame,
-                         v1::EstimateRequest* request) {
-  auto sf = source.Get(i);
-  if (!sf.ok()) return sf.status();
-  auto req = BuildRequest(sf->frame, f);
-  if (!req.ok()) return req.status();
-  *frame = std::move(*sf);
-  *request = std::move(*req);
-  return absl::OkStatus();
-}
-
-json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
-               const std::optional<FrameMatch>& match) {
-  json timings = json::object();
-  for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
-  json j = {{"scene_id", sf.scene_id}, {"im_id", sf.im_id}, {"frame_id", resp.frame_id()},
-            {"latency_ms", ms}, {"timings_ms", timings}, {"tracked", resp.tracked()}, {"detections", json::array()}};
-  for (const auto& d : resp.detections()) {
-    j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
-                               {"score", d.score()}, {"raw_score", d.raw_score()},
-                               {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
-                               {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
-                               {"fit_error_m", d.fit_error_m()},
-                               {"inliers", d.inliers()},
-                               {"track_id", d.track_id()}});
-  }
-  if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
-  return j;
-}
-
 /// One table block per frame: the detections (correct / wrong when there is ground truth),
 /// then the ground truth nobody found.
 void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
@@ -241,22 +144,7 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
 /// One overlay PNG: `path` itself, or (several frames) `path`/SCENE_IMAGE.png.
 absl::Status WriteOverlay(const std::string& path, bool many, const SourceFrame& sf, const std::vector<Detection>& dets,
                           const std::optional<FrameMatch>& match, const std::map<int, EvalModel>& models) {
-  std::vector<OverlayItem> items;
-  for (size_t k = 0; k < dets.size(); ++k) {
-    char text[96];
-    std::snprintf(text, sizeof text, "%d %s %.2f", dets[k].object_id, dets[k].object_name.c_str(), dets[k].score);
-    const OverlayItem::Kind kind = !match ? OverlayItem::Kind::kDetection
-                                   : match->matched_gt[k] >= 0 ? OverlayItem::Kind::kCorrect
-                                                               : OverlayItem::Kind::kWrong;
-    items.push_back({dets[k].object_id, dets[k].pose, kind, text});
-  }
-  if (match) {
-    std::vector<char> found(sf.gt.size(), 0);
-    for (int g : match->matched_gt)
-      if (g >= 0) found[g] = 1;
-    for (size_t g = 0; g < sf.gt.size(); ++g)
-      if (!found[g]) items.push_back({sf.gt[g].object_id, sf.gt[g].pose, OverlayItem::Kind::kMissed, "missed"});
-  }
+  const std::vector<OverlayItem> items = OverlayItemsFor(sf, dets, match);
   auto img = DrawOverlay(sf.frame, items, models);
   if (!img.ok()) return img.status();
   std::string file = path;
@@ -525,44 +413,10 @@ int main(int argc, char** argv) {
 
   auto* est = app.add_subcommand("estimate", "send frames and print poses");
   EstimateFlags f;
-  est->add_option("--dataset", f.dataset, "BOP root (models/ + splits) or one split folder");
-  est->add_option("--split", f.split, "split of a BOP root (default: test, or the only one)");
-  est->add_option("--scene", f.scene, "only this scene id");
-  est->add_option("--frame", f.frame, "only this image id");
-  est->add_option("--pcd", f.pcd, "organised PCD frame (metres)");
-  est->add_option("--depth", f.depth, "16-bit depth PNG");
-  est->add_option("--color", f.color, "colour image registered to the depth");
-  est->add_option("--depth-scale", f.depth_scale, "metres per depth unit")->capture_default_str();
-  est->add_option("--intrinsics", f.intrinsics, "fx,fy,cx,cy for --pcd / --depth")->capture_default_str();
-  est->add_option("--object-ids", f.object_ids, "restrict to these object ids")->delimiter(',');
-  est->add_option("--score-threshold", f.score_threshold, "drop detections below, [0, 1]");
-  est->add_option("--max-instances", f.max_instances, "at most this many per object (0 = all)");
-  est->add_option("--seed", f.seed, "seed of the randomized stages (0 = server default)");
-  est->add_option("--recognizer", f.recognizer, "orr (default) | pcl");
-  est->add_option("--registration", f.registration, "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
-  est->add_option("--pipeline", f.pipeline, "baseline | midlevel (default: the server's)");
-  est->add_option("--segmentation", f.segmentation,
-                  "none | predicted | foreground (hierarchical) (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "none", "predicted", "foreground"}));
+  AddFrameOptions(est, &f);
+  AddRequestOptions(est, &f);
   est->add_option("--overlay", f.overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
   est->add_option("--overlay-models", f.overlay_models, "BOP models/ folder to draw (default: the dataset's)");
-  est->add_option("--color-encoding", f.color_encoding, "png | jpeg | raw | none")
-      ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
-      ->capture_default_str();
-  est->add_option("--environment", f.environment,
-                  "hierarchical: the environment the robot is in (as trained); default: chosen from the colours");
-  est->add_option("--verification", f.verification,
-                  "none (raw recogniser output) | local | global | pcl-go | pcl-papazov (default: the bundle's, global)")
-      ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
-  est->add_option("--workspace", f.workspace,
-                  "none | support: only what stands on the dominant support plane (default: the server's)")
-      ->check(CLI::IsMember({"none", "support"}))
-      ->capture_default_str();
-  est->add_option("--support-margin", f.support_margin, "support workspace: outline margin, m (0: server default)");
-  est->add_option("--support-max-height", f.support_max_height, "support workspace: highest point above it, m (0: default)");
-  est->add_option("--targets", f.targets, "which objects are present: ID or ID:COUNT, comma-separated (BOP's targets)")
-      ->delimiter(',');
   est->add_flag("--labels", f.labels, "ask for the label image");
   est->add_flag("--stream", f.stream, "send every frame on one StreamEstimate call");
   est->add_flag("--newest-only", f.newest_only, "with --stream: the server may skip frames it cannot keep up with");
@@ -573,6 +427,21 @@ int main(int argc, char** argv) {
   est->add_option("--csv", f.csv, "write BOP results CSV here");
   est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
   est->add_option("--summary-label", f.label, "first word of the summary line")->capture_default_str();
+  auto* view = app.add_subcommand("view", "stream frames to the server and show the answers live on a web page");
+  EstimateFlags vf;
+  ViewFlags vv;
+  AddFrameOptions(view, &vf);
+  AddRequestOptions(view, &vf);
+  view->add_option("--listen", vv.listen, "HOST:PORT of the page (loopback unless you say otherwise)")
+      ->capture_default_str();
+  view->add_option("--fps", vv.fps, "frames sent per second at most (0: as fast as they are answered)")
+      ->capture_default_str();
+  view->add_flag("--once", vv.once, "one pass over the frames, then keep showing the last (default: loop)");
+  view->add_flag("--track", vf.track, "a tracking stream (each detection carries a track id)");
+  view->add_option("--track-full-every", vf.track_full_every,
+                   "with --track: a full detection every N frames (0: the server's default, 10)");
+  view->add_option("--overlay-models", vf.overlay_models, "BOP models/ folder to draw (default: the dataset's)");
+  view->add_option("--jpeg-quality", vv.jpeg_quality, "of the frames on the page, 1..100")->capture_default_str();
   auto* load = app.add_subcommand("load", "load test: closed loop (--concurrency) or open loop (--rate), "
                                            "throughput, latency quantiles, status counts");
   EstimateFlags lfr;  // frames and request options
@@ -612,6 +481,7 @@ int main(int argc, char** argv) {
   // duration bounds it only when --duration is given too.
   if (lf.options.requests > 0 && duration->count() == 0) lf.options.duration_s = 0;
   if (*load) return RunLoadCommand(c, lfr, lf);
+  if (*view) return RunView(c, vf, vv);
   if (app.got_subcommand("objects")) return RunObjects(c);
   if (app.got_subcommand("info")) return RunInfo(c);
   if (*reload) return RunReload(c, reload_models);

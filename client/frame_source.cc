@@ -1,5 +1,8 @@
 #include "frame_source.h"
 
+#include <algorithm>
+#include <filesystem>
+
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -45,6 +48,42 @@ absl::StatusOr<FrameSource> FrameSource::FromPcd(const std::string& path, const 
   return s;
 }
 
+absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, const Intrinsics& k,
+                                                    double metres_per_unit) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return absl::NotFoundError("--frames: " + dir + " is not a folder");
+  auto files = [&](const fs::path& d, const std::string& ext) {
+    std::vector<std::string> out;
+    std::error_code e;
+    if (!fs::is_directory(d, e)) return out;
+    for (const auto& entry : fs::directory_iterator(d, e))
+      if (entry.is_regular_file(e) && entry.path().extension() == ext) out.push_back(entry.path().string());
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  FrameSource s;
+  s.folder_k_ = k;
+  s.metres_per_unit_ = metres_per_unit;
+  s.files_ = files(dir, ".pcd");
+  if (s.files_.empty()) {
+    s.files_ = files(fs::path(dir) / "depth", ".png");
+    for (const std::string& depth : s.files_) {
+      const std::string stem = fs::path(depth).stem().string();
+      std::string color;
+      for (const char* sub : {"rgb", "color"})
+        for (const char* ext : {".png", ".jpg"})
+          if (const fs::path c = fs::path(dir) / sub / (stem + ext); color.empty() && fs::exists(c, ec))
+            color = c.string();
+      s.colors_.push_back(color);
+    }
+  }
+  if (s.files_.empty()) {
+    return absl::NotFoundError("--frames: " + dir + " has no *.pcd and no depth/*.png");
+  }
+  return s;
+}
+
 absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png, const std::string& color,
                                                     const Intrinsics& k, double metres_per_unit) {
   SourceFrame f;
@@ -63,6 +102,19 @@ absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png
 }
 
 absl::StatusOr<SourceFrame> FrameSource::Get(size_t i) const {
+  if (!files_.empty()) {
+    if (i >= files_.size()) return absl::OutOfRangeError(absl::StrCat("frame ", i, " of ", files_.size()));
+    if (colors_.empty()) {
+      SourceFrame f;
+      SP_ASSIGN_OR_RETURN(f.frame, LoadPcdFrame(files_[i], folder_k_));
+      f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
+      return f;
+    }
+    SP_ASSIGN_OR_RETURN(FrameSource one, FromImages(files_[i], colors_[i], folder_k_, metres_per_unit_));
+    SP_ASSIGN_OR_RETURN(SourceFrame f, one.Get(0));
+    f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
+    return f;
+  }
   if (!dataset_) return *single_;
   SP_ASSIGN_OR_RETURN(BopFrame bf, dataset_->Read(refs_.at(i)));
   SourceFrame f;

@@ -25,11 +25,15 @@ class FrameSource {
   static absl::StatusOr<FrameSource> FromDataset(const std::string& dir, const std::string& split,
                                                  int scene, int frame);
   static absl::StatusOr<FrameSource> FromPcd(const std::string& path, const Intrinsics& k);
+  /// A folder of frames in name order: every organised *.pcd in `dir`, or (when it has none)
+  /// every dir/depth/*.png with the colour image of the same stem in dir/rgb or dir/color
+  /// (.png or .jpg), if any. NOT_FOUND for a folder with neither.
+  static absl::StatusOr<FrameSource> FromFolder(const std::string& dir, const Intrinsics& k, double metres_per_unit);
   static absl::StatusOr<FrameSource> FromImages(const std::string& depth_png,
                                                 const std::string& color, const Intrinsics& k,
                                                 double metres_per_unit);
 
-  size_t size() const { return dataset_ ? refs_.size() : 1; }
+  size_t size() const { return dataset_ ? refs_.size() : !files_.empty() ? files_.size() : 1; }
   absl::StatusOr<SourceFrame> Get(size_t i) const;
   /// The dataset's models/ folder, empty when there is none.
   std::string models_dir() const { return dataset_ ? dataset_->models_dir() : std::string(); }
@@ -38,6 +42,10 @@ class FrameSource {
   std::shared_ptr<const BopDataset> dataset_;
   std::vector<BopFrameRef> refs_;
   std::shared_ptr<const SourceFrame> single_;
+  // FromFolder: the frames' files (PCDs, or depth PNGs with their colour images, "" = none).
+  std::vector<std::string> files_, colors_;
+  Intrinsics folder_k_;
+  double metres_per_unit_ = 0.001;
 };
 
 /// "fx,fy,cx,cy" (width and height from the image) -> intrinsics.
