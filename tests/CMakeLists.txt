@@ -84,6 +84,13 @@ add_test(NAME load_client_test
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
 set_tests_properties(load_client_test PROPERTIES TIMEOUT 1800)  # the asan build takes seconds a frame
 
+# scenepose-client view in Debian's headless chromium against a server on loopback; the
+# screenshot it saves (build/view_screenshot.png) is for people, not committed.
+add_test(NAME view_browser_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/view_browser_test.py
+                 --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --out-dir ${CMAKE_BINARY_DIR})
+set_tests_properties(view_browser_test PROPERTIES TIMEOUT 1200)
+
 # Two server processes behind Debian's nginx with docker/nginx.conf (grpc_pass, round-robin).
 add_test(NAME nginx_balance_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/nginx_balance_test.py
