@@ -210,6 +210,7 @@ class Viewer {
       if (broken) {
         stream->Cancel();
         const grpc::Status st = stream->Finish();
+        if (Stopping()) break;  // cancelled by Stop: not an error
         SetError("StreamEstimate to " + c_.server, Describe(st));
         std::unique_lock<std::mutex> l(s_.mu);
         s_.status = "reconnecting";
@@ -320,6 +321,10 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
     return 2;
   }
   const std::string host = v.listen.substr(0, colon);
+  if (host != "127.0.0.1" && host != "localhost" && host != "::1" && host != "[::1]") {
+    std::fprintf(stderr, "view: warning: listening on %s, not loopback: the page has no login, anyone who can reach "
+                 "it sees the frames and can pause the stream\n", v.listen.c_str());
+  }
   if (!(v.fps >= 0) || !std::isfinite(v.fps)) {
     std::fprintf(stderr, "view: --fps must be >= 0, got %g\n", v.fps);
     return 2;
