@@ -106,21 +106,25 @@ std::vector<Hypothesis> FilterConflicts(std::vector<Hypothesis> hyps, double max
   return kept;
 }
 
-bool Conflicts(const Hypothesis& h, const std::vector<Hypothesis>& kept, double max_overlap) {
-  for (const auto& k : kept) {
-    size_t common = 0;
-    auto a = h.blocks.begin(), b = k.blocks.begin();
-    while (a != h.blocks.end() && b != k.blocks.end()) {
-      if (*a < *b) {
-        ++a;
-      } else if (*b < *a) {
-        ++b;
-      } else {
-        ++common, ++a, ++b;
-      }
+/// Pixel blocks both hypotheses claim (their sorted block lists merged).
+size_t SharedBlocks(const Hypothesis& h, const Hypothesis& k) {
+  size_t common = 0;
+  auto a = h.blocks.begin(), b = k.blocks.begin();
+  while (a != h.blocks.end() && b != k.blocks.end()) {
+    if (*a < *b) {
+      ++a;
+    } else if (*b < *a) {
+      ++b;
+    } else {
+      ++common, ++a, ++b;
     }
-    if (common > max_overlap * std::min(h.blocks.size(), k.blocks.size())) return true;
   }
+  return common;
+}
+
+bool Conflicts(const Hypothesis& h, const std::vector<Hypothesis>& kept, double max_overlap) {
+  for (const auto& k : kept)
+    if (SharedBlocks(h, k) > max_overlap * std::min(h.blocks.size(), k.blocks.size())) return true;
   return false;
 }
 
@@ -139,19 +143,7 @@ bool SamePose(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b) {
 
 /// Share of a's matched pixel blocks that b claims too.
 double Covered(const Hypothesis& a, const Hypothesis& b) {
-  if (a.blocks.empty()) return 0.0;
-  size_t common = 0;
-  auto x = a.blocks.begin(), y = b.blocks.begin();
-  while (x != a.blocks.end() && y != b.blocks.end()) {
-    if (*x < *y) {
-      ++x;
-    } else if (*y < *x) {
-      ++y;
-    } else {
-      ++common, ++x, ++y;
-    }
-  }
-  return static_cast<double>(common) / a.blocks.size();
+  return a.blocks.empty() ? 0.0 : static_cast<double>(SharedBlocks(a, b)) / a.blocks.size();
 }
 
 /// Hypothesis a of a symmetric object explains what b does: b claims at least `share` of a's
