@@ -114,25 +114,21 @@ std::string Describe(const grpc::Status& s) {
 
 class Viewer {
  public:
-  Viewer(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v, FrameSource source,
-         std::map<int, EvalModel> models)
-      : c_(c), f_(f), v_(v), source_(std::move(source)), models_(std::move(models)), points_(PointsOf(models_)) {}
+  Viewer(std::unique_ptr<Client> client, const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v,
+         FrameSource source, std::map<int, EvalModel> models)
+      : client_(std::move(client)), c_(c), f_(f), v_(v), source_(std::move(source)), models_(std::move(models)),
+        points_(PointsOf(models_)) {}
 
   /// The stream: frames in order, one in flight, paced at --fps, paused and stepped by the
   /// page; a broken stream is reported and opened again a second later.
   void StreamLoop() {
-    auto client = Client::Connect(c_);
-    if (!client.ok()) {
-      SetError("connect", client.status().ToString());
-      return;
-    }
     const auto period = std::chrono::duration<double>(v_.fps > 0 ? 1.0 / v_.fps : 0.0);
     size_t i = 0;
     bool done = false;
     uint64_t seq = 0;
     auto last_send = std::chrono::steady_clock::now() - std::chrono::hours(1);
     while (!Stopping() && !done) {
-      std::unique_ptr<Client::Stream> stream = (*client)->OpenStream(0);
+      std::unique_ptr<Client::Stream> stream = client_->OpenStream(0);
       {
         std::lock_guard<std::mutex> l(s_.mu);
         s_.stream = stream.get();
@@ -301,6 +297,7 @@ class Viewer {
     ++s_.errors;
   }
 
+  const std::unique_ptr<Client> client_;
   const ClientOptions c_;
   const EstimateFlags f_;
   const ViewFlags v_;
@@ -358,6 +355,11 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
       models = *std::move(m);
     }
   }
+  auto client = Client::Connect(c);  // makes the channel: bad TLS or token files fail here
+  if (!client.ok()) {
+    std::fprintf(stderr, "view: %s\n", client.status().ToString().c_str());
+    return 2;
+  }
   // SIGINT / SIGTERM go to one thread that stops everything; the others never see them.
   sigset_t signals;
   sigemptyset(&signals);
@@ -366,7 +368,7 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   const size_t frames = source->size();
-  Viewer viewer(c, f, v, *std::move(source), std::move(models));
+  Viewer viewer(*std::move(client), c, f, v, *std::move(source), std::move(models));
   httplib::Server http;
   http.set_default_headers({{"Cache-Control", "no-store"}});
   http.Get("/", [](const httplib::Request&, httplib::Response& res) {
