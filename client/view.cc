@@ -310,6 +310,14 @@ class Viewer {
 }  // namespace
 
 int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) {
+  // SIGINT / SIGTERM go to one thread that stops everything; the others never see them. Blocked
+  // first, before gRPC's channel, OpenCV or anything else starts a thread (threads inherit the
+  // mask: one started earlier would take SIGTERM's default action and kill the process).
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   const size_t colon = v.listen.rfind(':');
   int port = 0;
   if (colon == std::string::npos || colon == 0 || !absl::SimpleAtoi(v.listen.substr(colon + 1), &port) || port < 1 ||
@@ -360,12 +368,6 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
     std::fprintf(stderr, "view: %s\n", client.status().ToString().c_str());
     return 2;
   }
-  // SIGINT / SIGTERM go to one thread that stops everything; the others never see them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   const size_t frames = source->size();
   Viewer viewer(*std::move(client), c, f, v, *std::move(source), std::move(models));
