@@ -167,8 +167,7 @@ bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept, double
 }
 
 std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
-                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool distinct,
-                                      bool whole_scene) {
+                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool whole_scene) {
   // Greedy selection over one object's accepted hypotheses, heaviest first, where only
   // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
   // two touching instances would otherwise remove both and then fail after ICP itself.
@@ -181,7 +180,9 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   // passed over: an overlapping wrong fit must not suppress the right one, the verifier
   // chooses between them with more evidence than the matched-point count.
   std::vector<Hypothesis> kept;
-  const double share = whole_scene ? o.duplicate_block_share : 0.0;
+  // Both ours, on whole scenes only (inside class regions each cost F; see the options).
+  const bool distinct = o.cluster_before_refinement && whole_scene;
+  const double share = keep_overlapping && whole_scene ? o.duplicate_block_share : 0.0;
   auto passed_over = [&](const Hypothesis& h, bool refined) {
     return keep_overlapping ? Duplicates(h, kept, share, refined)
                             : Conflicts(h, kept, o.max_overlap_fraction);
@@ -193,9 +194,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   std::vector<Hypothesis> refined_from;
   auto same_start = [&](const Hypothesis& h) {
     for (const auto& s : refined_from)
-      if (SamePose(h.pose, s.pose) ||
-          (keep_overlapping && SameExplanation(h, s, share, true)))
-        return true;
+      if (SamePose(h.pose, s.pose) || SameExplanation(h, s, share, true)) return true;
     return false;
   };
   const int budget = keep_overlapping ? o.max_refined_verified : o.max_refined;
@@ -370,7 +369,7 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
       for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
     for (auto& h : SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping,
-                                  options_.cluster_before_refinement && req.whole_scene, req.whole_scene)) {
+                                  req.whole_scene)) {
       survivors.push_back(std::move(h));
     }
   }
