@@ -137,7 +137,9 @@ class Canvas {
         // (x, ry, 1), denom = n . ray = d1 x + d0 and w = ray np - p denom = w1 x + w0, the
         // point ray np / denom lies within r of p exactly when |w|^2 <= r^2 denom^2, a
         // quadratic in x. Only the columns between its roots (one more either side, for
-        // rounding) get the per-pixel test below, which alone decides as before.
+        // rounding) get the per-pixel test below, which alone decides as before. A row that
+        // only grazes the disk can round to a slightly negative discriminant: its vertex
+        // column is still tested, so only rows clearly off the disk are skipped.
         int ua = u0, ub = u1;
         const double d1 = n.x(), d0 = n.y() * ry + n.z();
         const Eigen::Vector3d w1(np - p.x() * d1, -p.y() * d1, -p.z() * d1);
@@ -146,8 +148,8 @@ class Canvas {
                      qc = w0.squaredNorm() - r2 * d0 * d0;
         if (qa > 1e-12) {
           const double disc = qb * qb - 4.0 * qa * qc;
-          if (disc < 0.0) continue;
-          const double sq = std::sqrt(disc);
+          if (disc < -1e-9 * (qb * qb + std::abs(4.0 * qa * qc))) continue;
+          const double sq = std::sqrt(std::max(0.0, disc));
           const double xa = (-qb - sq) / (2.0 * qa), xb = (-qb + sq) / (2.0 * qa);
           ua = std::max(u0, static_cast<int>(std::floor(std::max(xa * k_.fx + k_.cx, -1e6))) - 1);
           ub = std::min(u1, static_cast<int>(std::ceil(std::min(xb * k_.fx + k_.cx, 1e6))) + 1);
