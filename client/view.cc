@@ -62,17 +62,6 @@ std::array<double, 3> RollPitchYaw(const Eigen::Matrix3d& R) {
   return {roll * 180.0 / M_PI, pitch * 180.0 / M_PI, yaw * 180.0 / M_PI};
 }
 
-LabelImage LabelsOf(const v1::EstimateResponse& resp) {
-  const auto& l = resp.label_image();
-  LabelImage out;
-  const size_t n = static_cast<size_t>(l.width()) * l.height();
-  if (n == 0 || l.labels_uint16_le().size() != 2 * n) return out;
-  out = LabelImage(static_cast<int>(l.width()), static_cast<int>(l.height()), 0);
-  const auto* b = reinterpret_cast<const uint8_t*>(l.labels_uint16_le().data());
-  for (size_t i = 0; i < n; ++i) out.data[i] = b[2 * i] | (b[2 * i + 1] << 8);
-  return out;
-}
-
 json AnswerState(const Answer& a, const v1::EstimateResponse& resp, double ms,
                  const std::map<int, EvalModel>& models) {
   json j = FrameJson(a.source, resp, ms, a.match);
@@ -183,7 +172,7 @@ class Viewer {
           a->source = std::move(sf);
           for (const auto& d : resp.detections()) a->detections.push_back(DetectionFromProto(d));
           if (a->source.has_gt && !points_.empty()) a->match = MatchFrame(a->detections, a->source.gt, points_);
-          a->labels = LabelsOf(resp);
+          a->labels = LabelsFromProto(resp.label_image());
           a->state = AnswerState(*a, resp, ms, models_);
           std::lock_guard<std::mutex> l(s_.mu);
           s_.latest = std::move(a);

@@ -253,4 +253,14 @@ Detection DetectionFromProto(const pb::Detection& p) {
   return d;
 }
 
+LabelImage LabelsFromProto(const pb::LabelImage& l) {
+  LabelImage out;
+  const size_t n = static_cast<size_t>(l.width()) * l.height();
+  if (n == 0 || l.labels_uint16_le().size() != 2 * n) return out;
+  out = LabelImage(static_cast<int>(l.width()), static_cast<int>(l.height()), 0);
+  const auto* b = reinterpret_cast<const uint8_t*>(l.labels_uint16_le().data());
+  for (size_t i = 0; i < n; ++i) out.data[i] = b[2 * i] | (b[2 * i + 1] << 8);
+  return out;
+}
+
 }  // namespace scenepose

@@ -34,4 +34,8 @@ absl::Status FrameToProto(const Frame& frame, const FrameEncoding& enc, pb::Fram
 /// Reads a wire detection back into lib units.
 Detection DetectionFromProto(const pb::Detection& d);
 
+/// Reads a wire label image back (object id per pixel); empty when the message carries none
+/// or its bytes do not match its width x height.
+LabelImage LabelsFromProto(const pb::LabelImage& labels);
+
 }  // namespace scenepose

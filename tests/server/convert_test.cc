@@ -280,6 +280,13 @@ TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   const std::string& l = out.label_image().labels_uint16_le();
   ASSERT_EQ(l.size(), 12u);
   EXPECT_EQ(uint8_t(l[6]) | (uint8_t(l[7]) << 8), 300);
+  // What a client reads back (wire/frame_codec) is what the server sent.
+  const LabelImage back = LabelsFromProto(out.label_image());
+  EXPECT_EQ((std::pair{back.width, back.height}), (std::pair{3, 2}));
+  EXPECT_EQ(back.data, res.labels.data);
+  v1::LabelImage torn = out.label_image();
+  torn.mutable_labels_uint16_le()->pop_back();
+  EXPECT_TRUE(LabelsFromProto(torn).empty());
   const std::string& c = out.label_image().confidence_u8();
   ASSERT_EQ(c.size(), 6u);
   EXPECT_EQ(std::vector<uint8_t>(c.begin(), c.end()), (std::vector<uint8_t>{0, 255, 128, 64, 255, 0}));
