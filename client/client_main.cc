@@ -14,9 +14,6 @@
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
-#include "absl/strings/numbers.h"
-#include "absl/strings/str_split.h"
-
 #include "wire/frame_codec.h"
 #include "core/timing.h"
 #include "eval/model_points.h"

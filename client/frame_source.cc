@@ -84,18 +84,30 @@ absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, cons
   return s;
 }
 
+namespace {
+
+/// A depth PNG (and its registered colour image, if named) as a frame with `k`'s camera.
+absl::StatusOr<Frame> ReadImageFrame(const std::string& depth_png, const std::string& color, const Intrinsics& k,
+                                     double metres_per_unit) {
+  Frame f;
+  SP_ASSIGN_OR_RETURN(f.depth, ReadDepthImage(depth_png, metres_per_unit));
+  if (!color.empty()) {
+    SP_ASSIGN_OR_RETURN(f.color, ReadColorImage(color));
+  }
+  f.intrinsics = k;
+  f.intrinsics.width = f.depth.width;
+  f.intrinsics.height = f.depth.height;
+  f.frame_id = depth_png;
+  SP_RETURN_IF_ERROR(f.Validate());
+  return f;
+}
+
+}  // namespace
+
 absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png, const std::string& color,
                                                     const Intrinsics& k, double metres_per_unit) {
   SourceFrame f;
-  SP_ASSIGN_OR_RETURN(f.frame.depth, ReadDepthImage(depth_png, metres_per_unit));
-  if (!color.empty()) {
-    SP_ASSIGN_OR_RETURN(f.frame.color, ReadColorImage(color));
-  }
-  f.frame.intrinsics = k;
-  f.frame.intrinsics.width = f.frame.depth.width;
-  f.frame.intrinsics.height = f.frame.depth.height;
-  f.frame.frame_id = depth_png;
-  SP_RETURN_IF_ERROR(f.frame.Validate());
+  SP_ASSIGN_OR_RETURN(f.frame, ReadImageFrame(depth_png, color, k, metres_per_unit));
   FrameSource s;
   s.single_ = std::make_shared<const SourceFrame>(std::move(f));
   return s;
@@ -104,14 +116,12 @@ absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png
 absl::StatusOr<SourceFrame> FrameSource::Get(size_t i) const {
   if (!files_.empty()) {
     if (i >= files_.size()) return absl::OutOfRangeError(absl::StrCat("frame ", i, " of ", files_.size()));
+    SourceFrame f;
     if (colors_.empty()) {
-      SourceFrame f;
       SP_ASSIGN_OR_RETURN(f.frame, LoadPcdFrame(files_[i], folder_k_));
-      f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
-      return f;
+    } else {
+      SP_ASSIGN_OR_RETURN(f.frame, ReadImageFrame(files_[i], colors_[i], folder_k_, metres_per_unit_));
     }
-    SP_ASSIGN_OR_RETURN(FrameSource one, FromImages(files_[i], colors_[i], folder_k_, metres_per_unit_));
-    SP_ASSIGN_OR_RETURN(SourceFrame f, one.Get(0));
     f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
     return f;
   }
