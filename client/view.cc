@@ -124,6 +124,13 @@ class Viewer {
         if (s_.error.empty()) s_.status = "streaming";
       }
       bool broken = false;
+      // The next frame; at the end of a pass, the first again (--once: none).
+      auto advance = [&] {
+        if (++i == source_.size()) {
+          i = 0;
+          done = v_.once;
+        }
+      };
       while (!broken && !done) {
         {
           std::unique_lock<std::mutex> l(s_.mu);
@@ -138,7 +145,7 @@ class Viewer {
         v1::EstimateRequest req;
         if (auto st = ReadRequest(source_, i, f_, &sf, &req); !st.ok()) {
           SetError("frame " + std::to_string(i), st.ToString());
-          i = (i + 1) % source_.size();
+          advance();
           last_send = std::chrono::steady_clock::now();
           continue;
         }
@@ -182,10 +189,7 @@ class Viewer {
           s_.error.clear();
           s_.status = "streaming";
         }
-        if (++i == source_.size()) {
-          i = 0;
-          done = v_.once;
-        }
+        advance();
       }
       {
         std::lock_guard<std::mutex> l(s_.mu);

@@ -253,6 +253,16 @@ class ViewBrowserTest(unittest.TestCase):
         time.sleep(1)
         self.assertEqual(state(base)["sent"], n, "nothing is sent after the one pass")
         self.stop_view(p)
+        # A corrupt last frame is reported on the page, and the one pass still ends.
+        with open(f"{folder}/depth/zz_broken.png", "wb") as f:
+            f.write(b"\x89PNG not really")
+        p, base = self.start_view("--frames", folder, "--once", "--fps", "0",
+                                  "--intrinsics", f"{k[0]},{k[4]},{k[2]},{k[5]}")
+        wait_for("one pass over a folder with a corrupt frame", lambda: state(base)["status"].startswith("done"))
+        s = state(base)
+        self.assertEqual((s["sent"], s["answered"], s["frames"]), (n, n, n + 1))
+        self.assertIn("zz_broken.png", s["error"])
+        self.stop_view(p)
 
     def test_an_unreachable_server_is_shown_on_the_page(self):
         p, base = self.start_view("--dataset", f"{self.work}/ds", server=f"127.0.0.1:{free_port()}")
