@@ -158,16 +158,7 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
     std::fprintf(stderr, "%s\n", source.status().ToString().c_str());
     return 2;
   }
-  std::map<int, EvalModel> eval_models;
-  const std::string models_dir = !f.overlay_models.empty() ? f.overlay_models : source->models_dir();
-  if (!models_dir.empty()) {
-    auto m = LoadEvalModels(models_dir);
-    if (m.ok()) {
-      eval_models = *std::move(m);
-    } else {
-      std::fprintf(stderr, "no evaluation (models unreadable): %s\n", m.status().ToString().c_str());
-    }
-  }
+  const std::map<int, EvalModel> eval_models = LoadOverlayModels(f, *source, "estimate");
   const std::map<int, std::vector<Vec3f>> eval_points = PointsOf(eval_models);
   if (f.track && !f.stream) {
     std::fprintf(stderr, "--track needs --stream (a tracking stream carries its tracks from frame to frame)\n");

@@ -143,6 +143,17 @@ nlohmann::json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp
   return j;
 }
 
+std::map<int, EvalModel> LoadOverlayModels(const EstimateFlags& f, const FrameSource& source, const char* who) {
+  const std::string dir = !f.overlay_models.empty() ? f.overlay_models : source.models_dir();
+  if (dir.empty()) return {};
+  auto m = LoadEvalModels(dir);
+  if (!m.ok()) {
+    std::fprintf(stderr, "%s: no evaluation, models %s unreadable: %s\n", who, dir.c_str(), m.status().ToString().c_str());
+    return {};
+  }
+  return *std::move(m);
+}
+
 std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf, const std::vector<Detection>& dets,
                                          const std::optional<FrameMatch>& match, double min_score) {
   std::vector<OverlayItem> items;

@@ -3,6 +3,7 @@
 // shows.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/detection.h"
+#include "eval/model_points.h"
 #include "eval/overlay.h"
 #include "eval/pose_metric.h"
 #include "frame_source.h"
@@ -51,6 +53,11 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
 /// Frame i of the source and its encoded request.
 absl::Status ReadRequest(const FrameSource& source, size_t i, const EstimateFlags& f, SourceFrame* frame,
                          v1::EstimateRequest* request);
+
+/// The models overlays are drawn and answers are matched with: --overlay-models, else the
+/// dataset's models/ folder. Empty when there is neither, or (said on stderr, after `who`) when
+/// they cannot be read: the frames are then shown and sent without evaluation.
+std::map<int, EvalModel> LoadOverlayModels(const EstimateFlags& f, const FrameSource& source, const char* who);
 
 /// One answer as JSON: frame ids, latency, the server's stage timings, each detection.
 nlohmann::json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,

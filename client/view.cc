@@ -345,17 +345,7 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
       return 2;
     }
   }
-  std::map<int, EvalModel> models;
-  const std::string models_dir = !f.overlay_models.empty() ? f.overlay_models : source->models_dir();
-  if (!models_dir.empty()) {
-    auto m = LoadEvalModels(models_dir);
-    if (!m.ok()) {
-      std::fprintf(stderr, "view: models %s: %s (detections drawn as axes only)\n", models_dir.c_str(),
-                   m.status().ToString().c_str());
-    } else {
-      models = *std::move(m);
-    }
-  }
+  std::map<int, EvalModel> models = LoadOverlayModels(f, *source, "view");
   auto client = Client::Connect(c);  // makes the channel: bad TLS or token files fail here
   if (!client.ok()) {
     std::fprintf(stderr, "view: %s\n", client.status().ToString().c_str());
