@@ -31,15 +31,21 @@ bool NormaliseRow(float* v, int n) {
   for (int i = 0; i < n; ++i) v[i] *= inv;
   return true;
 }
-}  // namespace
 
-absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const CshotOptions& o) {
+// Describes `indices` of `cloud` (every point when `all`).
+absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud, const std::vector<int>& indices, bool all,
+                                          const CshotOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (!cloud.has_normals() || !cloud.has_colors()) {
     return absl::InvalidArgumentError("CSHOT needs a cloud with normals and colours");
   }
+  for (int i : indices) {
+    if (i < 0 || static_cast<size_t>(i) >= cloud.size()) {
+      return absl::InvalidArgumentError(absl::StrCat("CSHOT point index ", i, " outside a cloud of ", cloud.size()));
+    }
+  }
   CshotDescriptors d;
-  d.count = static_cast<int>(cloud.size());
+  d.count = static_cast<int>(all ? cloud.size() : indices.size());
   d.shape.assign(size_t(d.count) * CshotDescriptors::kShapeDim, 0.0f);
   d.color.assign(size_t(d.count) * CshotDescriptors::kColorDim, 0.0f);
   d.valid.assign(d.count, 0);
@@ -68,6 +74,7 @@ absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const
   pcl::SHOTColorEstimationOMP<pcl::PointXYZRGBA, pcl::Normal, pcl::SHOT1344> est(true, true, o.threads);
   est.setInputCloud(pts);
   est.setInputNormals(nrm);
+  if (!all) est.setIndices(std::make_shared<pcl::Indices>(indices.begin(), indices.end()));
   est.setSearchMethod(tree);
   est.setRadiusSearch(o.radius_m);
   pcl::PointCloud<pcl::SHOT1344> out;
@@ -76,8 +83,8 @@ absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const
   } catch (const std::exception& e) {
     return absl::InternalError(std::string("CSHOT failed: ") + e.what());
   }
-  if (out.size() != cloud.size()) {
-    return absl::InternalError(absl::StrCat("CSHOT returned ", out.size(), " descriptors for ", cloud.size(), " points"));
+  if (out.size() != static_cast<size_t>(d.count)) {
+    return absl::InternalError(absl::StrCat("CSHOT returned ", out.size(), " descriptors for ", d.count, " points"));
   }
   constexpr int S = CshotDescriptors::kShapeDim, C = CshotDescriptors::kColorDim;
   static_assert(S + C == 1344, "PCL's SHOT1344 layout");
@@ -94,6 +101,16 @@ absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const
     d.valid[i] = ok;
   }
   return d;
+}
+}  // namespace
+
+absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const CshotOptions& o) {
+  return Describe(cloud, {}, true, o);
+}
+
+absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+                                                const CshotOptions& o) {
+  return Describe(cloud, indices, false, o);
 }
 
 }  // namespace scenepose

@@ -31,4 +31,10 @@ struct CshotDescriptors {
 /// itself as the search surface. INVALID_ARGUMENT when normals or colours are missing.
 absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const CshotOptions& options);
 
+/// Descriptors at the points `indices` of `cloud` only (row i describes cloud point
+/// indices[i]), with every point of `cloud` as the search surface: the same rows as the full
+/// call gives those points. INVALID_ARGUMENT for an index outside the cloud.
+absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+                                                const CshotOptions& options);
+
 }  // namespace scenepose

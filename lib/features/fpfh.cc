@@ -1,6 +1,7 @@
 #include "features/fpfh.h"
 
 #include <cmath>
+#include <string>
 
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/point_types.h>
@@ -14,14 +15,24 @@ absl::Status FpfhOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const FpfhOptions& o) {
+namespace {
+// Describes `indices` of `cloud` (every point when `all`).
+absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud, const std::vector<int>& indices, bool all,
+                                         const FpfhOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (!cloud.has_normals() && !cloud.empty()) return absl::InvalidArgumentError("fpfh: the cloud needs normals");
+  for (int i : indices) {
+    if (i < 0 || static_cast<size_t>(i) >= cloud.size()) {
+      return absl::InvalidArgumentError("fpfh: point index " + std::to_string(i) + " outside a cloud of " +
+                                        std::to_string(cloud.size()));
+    }
+  }
   FpfhDescriptors out;
-  out.count = static_cast<int>(cloud.size());
-  out.rows.assign(cloud.size() * FpfhDescriptors::kDim, 0.0f);
-  out.valid.assign(cloud.size(), 0);
-  if (cloud.empty()) return out;
+  out.count = static_cast<int>(all ? cloud.size() : indices.size());
+  const size_t n = static_cast<size_t>(out.count);
+  out.rows.assign(n * FpfhDescriptors::kDim, 0.0f);
+  out.valid.assign(n, 0);
+  if (n == 0) return out;
   auto pts = pcl::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
   auto nrm = pcl::make_shared<pcl::PointCloud<pcl::Normal>>();
   pts->resize(cloud.size());
@@ -35,12 +46,13 @@ absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const F
   pcl::FPFHEstimationOMP<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> est(static_cast<unsigned>(o.threads));
   est.setInputCloud(pts);
   est.setInputNormals(nrm);
+  if (!all) est.setIndices(pcl::make_shared<pcl::Indices>(indices.begin(), indices.end()));
   est.setSearchMethod(pcl::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
   est.setRadiusSearch(o.radius_m);
   pcl::PointCloud<pcl::FPFHSignature33> desc;
   est.compute(desc);
-  if (desc.size() != cloud.size()) return absl::InternalError("fpfh: PCL returned a different number of descriptors");
-  for (size_t i = 0; i < cloud.size(); ++i) {
+  if (desc.size() != n) return absl::InternalError("fpfh: PCL returned a different number of descriptors");
+  for (size_t i = 0; i < n; ++i) {
     double n2 = 0;
     bool finite = true;
     for (int j = 0; j < FpfhDescriptors::kDim; ++j) {
@@ -54,6 +66,16 @@ absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const F
     out.valid[i] = 1;
   }
   return out;
+}
+}  // namespace
+
+absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const FpfhOptions& o) {
+  return Describe(cloud, {}, true, o);
+}
+
+absl::StatusOr<FpfhDescriptors> ComputeFpfhAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+                                              const FpfhOptions& o) {
+  return Describe(cloud, indices, false, o);
 }
 
 }  // namespace scenepose

@@ -1,6 +1,7 @@
 // Known-answer tests of the ISRR'15 segmentation's parts: LAB regions, integral-image pooling
 // against direct pooling, the hard encoder and hierarchical k-means, the linear SVM's primal
-// weights, and refusal of corrupt trained files.
+// weights, CSHOT at a subset of points, and refusal of corrupt trained files.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -8,6 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "features/codebook.h"
+#include "features/cshot.h"
+#include "features/fpfh.h"
 #include "pooling/integral_pooling.h"
 #include "pooling/lab_pooling.h"
 #include "segmentation/linear_svm.h"
@@ -16,6 +19,74 @@
 namespace scenepose {
 namespace {
 namespace fs = std::filesystem;
+
+// A wavy, multicoloured 10 x 10 cm patch at 0.8 m with exact normals, points 5 mm apart.
+OrientedPoints WavyPatch() {
+  OrientedPoints c;
+  for (int i = 0; i < 21; ++i)
+    for (int j = 0; j < 21; ++j) {
+      const float x = -0.05f + 0.005f * i, y = -0.05f + 0.005f * j;
+      const float z = 0.8f + 0.01f * std::sin(60.0f * x) * std::cos(40.0f * y);
+      const float dzdx = 0.6f * std::cos(60.0f * x) * std::cos(40.0f * y);
+      const float dzdy = -0.4f * std::sin(60.0f * x) * std::sin(40.0f * y);
+      c.points.emplace_back(x, y, z);
+      c.normals.push_back(Vec3f(dzdx, dzdy, -1.0f).normalized());
+      c.colors.push_back(Rgb8{static_cast<uint8_t>(40 + 10 * i), static_cast<uint8_t>(200 - 8 * j), 90});
+    }
+  return c;
+}
+
+// Training describes only the voxels its windows read (ComputeCshotAt); those rows must be the
+// rows the full call gives the same points, since the support is still the whole cloud.
+TEST(CshotTest, DescribingASubsetGivesTheFullCallsRows) {
+  const OrientedPoints cloud = WavyPatch();
+  const CshotOptions o{0.03, 1};
+  auto all = ComputeCshot(cloud, o);
+  ASSERT_TRUE(all.ok()) << all.status();
+  const std::vector<int> at{220, 0, 37, 440, 221};
+  auto some = ComputeCshotAt(cloud, at, o);
+  ASSERT_TRUE(some.ok()) << some.status();
+  ASSERT_EQ(some->count, 5);
+  int valid = 0;
+  for (int r = 0; r < 5; ++r) {
+    const int p = at[r];
+    EXPECT_EQ(some->valid[r], all->valid[p]) << "point " << p;
+    valid += some->valid[r];
+    for (int k = 0; k < CshotDescriptors::kShapeDim; ++k)
+      ASSERT_FLOAT_EQ(some->shape[size_t(r) * CshotDescriptors::kShapeDim + k],
+                      all->shape[size_t(p) * CshotDescriptors::kShapeDim + k]);
+    for (int k = 0; k < CshotDescriptors::kColorDim; ++k)
+      ASSERT_FLOAT_EQ(some->color[size_t(r) * CshotDescriptors::kColorDim + k],
+                      all->color[size_t(p) * CshotDescriptors::kColorDim + k]);
+  }
+  EXPECT_GE(valid, 3);  // the centre points have a full support, so their rows are compared
+  auto none = ComputeCshotAt(cloud, {}, o);
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(none->count, 0);
+  EXPECT_EQ(ComputeCshotAt(cloud, {3, 441}, o).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ComputeCshotAt(cloud, {-1}, o).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+// The same for FPFH (hierarchical training's seeds): PCL computes the simplified histograms of
+// the described points' neighbours only, and the rows must not change.
+TEST(FpfhTest, DescribingASubsetGivesTheFullCallsRows) {
+  const OrientedPoints cloud = WavyPatch();
+  const FpfhOptions o{0.02, 1};
+  auto all = ComputeFpfh(cloud, o);
+  ASSERT_TRUE(all.ok()) << all.status();
+  const std::vector<int> at{220, 0, 37, 440, 221};
+  auto some = ComputeFpfhAt(cloud, at, o);
+  ASSERT_TRUE(some.ok()) << some.status();
+  ASSERT_EQ(some->count, 5);
+  for (int r = 0; r < 5; ++r) {
+    const int p = at[r];
+    ASSERT_EQ(some->valid[r], all->valid[p]) << "point " << p;
+    EXPECT_TRUE(some->valid[r]);
+    for (int k = 0; k < FpfhDescriptors::kDim; ++k)
+      ASSERT_FLOAT_EQ(some->rows[size_t(r) * FpfhDescriptors::kDim + k], all->rows[size_t(p) * FpfhDescriptors::kDim + k]);
+  }
+  EXPECT_EQ(ComputeFpfhAt(cloud, {441}, o).status().code(), absl::StatusCode::kInvalidArgument);
+}
 
 TEST(LabPoolingTest, RegionsOfFourLevelsAndKnownColours) {
   EXPECT_EQ(LabRegionCount(4), 100);  // 1 + 8 + 27 + 64
