@@ -4,10 +4,10 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
-#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
+#include "core/mix.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "geometry/depth_cloud.h"
@@ -60,11 +60,9 @@ absl::Status MidlevelModel::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                               const MidlevelOptions& o, int threads,
-                                                               ScratchBudget* budget) {
+absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame, const std::vector<uint8_t>& mask,
+                                              const MidlevelOptions& o, int threads, ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(o.Validate());
-  const auto t0 = Now();
   if (frame.color.empty() || frame.color.width != frame.depth.width || frame.color.height != frame.depth.height) {
     return absl::InvalidArgumentError("the midlevel segmentation needs a colour image the size of the depth image");
   }
@@ -83,11 +81,47 @@ absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& fram
     fg.points.push_back(cloud.points[i]);
     fg.colors.push_back(frame.color.data[i]);
   }
-  MidlevelDescriptors d;
   SP_ASSIGN_OR_RETURN(VoxelGridResult vox, VoxelDownsample(fg, VoxelGridOptions{o.voxel_m}));
-  d.cloud = std::move(vox.cloud);
-  SP_ASSIGN_OR_RETURN(d.cloud.normals, EstimateNormals(d.cloud.points, NormalOptions{o.normal_radius_m, threads}));
-  KeepWithNormals(&d.cloud);
+  OrientedPoints out = std::move(vox.cloud);
+  SP_ASSIGN_OR_RETURN(out.normals, EstimateNormals(out.points, NormalOptions{o.normal_radius_m, threads}));
+  KeepWithNormals(&out);
+  return out;
+}
+
+namespace {
+// The grid of the integral images for intrinsics `k` (no points yet).
+MidlevelScene EmptyGrid(const Intrinsics& k, const MidlevelOptions& o) {
+  MidlevelScene s;
+  s.grid_width = (k.width + o.integral_scale - 1) / o.integral_scale;
+  s.grid_height = (k.height + o.integral_scale - 1) / o.integral_scale;
+  s.grid_fx = k.fx / o.integral_scale;
+  s.grid_fy = k.fy / o.integral_scale;
+  return s;
+}
+
+// The grid pixel of point p (false when it projects outside the grid or lies behind the camera).
+bool GridPixel(const Intrinsics& k, const MidlevelScene& s, int scale, const Vec3f& p, int* gu, int* gv) {
+  if (!(p.z() > 0)) return false;
+  const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
+  *gu = FloorClamped((u + 0.5) / scale, -1, s.grid_width);  // outside: dropped below
+  *gv = FloorClamped((v + 0.5) / scale, -1, s.grid_height);
+  return *gu >= 0 && *gv >= 0 && *gu < s.grid_width && *gv < s.grid_height;
+}
+
+// grid_depth from per-cell sums.
+void SetGridDepth(const std::vector<double>& zsum, const std::vector<int>& zn, MidlevelScene* s) {
+  s->grid_depth.assign(zsum.size(), 0.0f);
+  for (size_t g = 0; g < zsum.size(); ++g)
+    if (zn[g] > 0) s->grid_depth[g] = static_cast<float>(zsum[g] / zn[g]);
+}
+}  // namespace
+
+absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
+                                                               const MidlevelOptions& o, int threads,
+                                                               ScratchBudget* budget) {
+  const auto t0 = Now();
+  MidlevelDescriptors d;
+  SP_ASSIGN_OR_RETURN(d.cloud, MidlevelVoxels(frame, mask, o, threads, budget));
   if (budget != nullptr) {
     SP_RETURN_IF_ERROR(budget->Reserve(
         absl::StrCat("midlevel segmentation: CSHOT descriptors of ", d.cloud.size(), " points"),
@@ -104,12 +138,8 @@ absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const Midle
   const MidlevelOptions& o = model.options;
   if (model.color.size() == 0 || model.shape.size() == 0) return absl::FailedPreconditionError("midlevel: no codebooks");
   const Intrinsics& k = frame.intrinsics;
-  MidlevelScene s;
+  MidlevelScene s = EmptyGrid(k, o);
   s.cshot_ms = d.ms;
-  s.grid_width = (k.width + o.integral_scale - 1) / o.integral_scale;
-  s.grid_height = (k.height + o.integral_scale - 1) / o.integral_scale;
-  s.grid_fx = k.fx / o.integral_scale;
-  s.grid_fy = k.fy / o.integral_scale;
   const std::vector<int> cc = model.color.Encode(d.cshot.color.data(), d.cshot.count, &d.cshot.valid);
   const std::vector<int> sc = model.shape.Encode(d.cshot.shape.data(), d.cshot.count, &d.cshot.valid);
   const int cpr = model.codes_per_region(), kc = model.color.size();
@@ -118,12 +148,8 @@ absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const Midle
   for (int i = 0; i < d.cshot.count; ++i) {
     if (cc[i] < 0 || sc[i] < 0) continue;
     const Vec3f& p = d.cloud.points[i];
-    if (!(p.z() > 0)) continue;
-    const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
     PoolingPoint pp;
-    pp.u = FloorClamped((u + 0.5) / o.integral_scale, -1, s.grid_width);  // outside: dropped below
-    pp.v = FloorClamped((v + 0.5) / o.integral_scale, -1, s.grid_height);
-    if (pp.u < 0 || pp.v < 0 || pp.u >= s.grid_width || pp.v >= s.grid_height) continue;
+    if (!GridPixel(k, s, o.integral_scale, p, &pp.u, &pp.v)) continue;
     int regions[kMaxLabLevels];
     LabRegions(RgbToLab(d.cloud.colors[i]), o.lab_levels, regions);
     // x_i = [mu_c, mu_d]: a one at the colour code and one at the shape code, in each region.
@@ -136,9 +162,7 @@ absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const Midle
     zsum[g] += p.z();
     ++zn[g];
   }
-  s.grid_depth.assign(zsum.size(), 0.0f);
-  for (size_t g = 0; g < zsum.size(); ++g)
-    if (zn[g] > 0) s.grid_depth[g] = static_cast<float>(zsum[g] / zn[g]);
+  SetGridDepth(zsum, zn, &s);
   s.encode_ms = MsSince(t0);
   return s;
 }
@@ -285,6 +309,76 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const s
   return out;
 }
 
+namespace {
+
+// What training keeps of one view: its patch windows and the described points inside them.
+struct ViewSample {
+  Intrinsics intrinsics;
+  int class_id = 0;
+  std::vector<PoolWindow> windows;  ///< patches_per_view windows centred on random voxels
+  MidlevelDescriptors d;            ///< the voxels inside some window, with their CSHOT
+  std::vector<int> codebook_rows;   ///< rows of d.cshot sampled for the codebooks (valid ones)
+};
+
+// Each view is described once, and only where training reads it: the windows are drawn first
+// (centred on random voxels of the view, Eq. 6 at the mean depth of the centre's grid pixel),
+// then CSHOT runs only at the voxels inside them, on all voxels as the support. Those voxels
+// give both the codebook samples and the pooled patches. A background view of 640 x 480
+// pixels has ~40,000 voxels and its 30 windows of 3 cm hold ~1,000 of them.
+absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v, const std::vector<uint8_t>& mask,
+                                      const MidlevelOptions& o, int codebook_per_view, uint64_t seed) {
+  const auto t0 = Now();
+  ViewSample out;
+  out.intrinsics = v.frame.intrinsics;
+  out.class_id = v.class_id;
+  SP_ASSIGN_OR_RETURN(OrientedPoints cloud, MidlevelVoxels(v.frame, mask, o, 1, nullptr));
+  const Intrinsics& k = v.frame.intrinsics;
+  MidlevelScene grid = EmptyGrid(k, o);
+  std::vector<double> zsum(size_t(grid.grid_width) * grid.grid_height, 0.0);
+  std::vector<int> zn(zsum.size(), 0);
+  std::vector<int> cell(cloud.size(), -1), on_grid;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    int gu, gv;
+    if (!GridPixel(k, grid, o.integral_scale, cloud.points[i], &gu, &gv)) continue;
+    cell[i] = gv * grid.grid_width + gu;
+    zsum[cell[i]] += cloud.points[i].z();
+    ++zn[cell[i]];
+    on_grid.push_back(static_cast<int>(i));
+  }
+  SetGridDepth(zsum, zn, &grid);
+  if (on_grid.empty()) return out;
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<size_t> pick(0, on_grid.size() - 1);
+  std::vector<uint8_t> in_window(zsum.size(), 0);
+  for (int p = 0; p < o.patches_per_view; ++p) {
+    const int c = cell[on_grid[pick(rng)]];
+    const int gu = c % grid.grid_width, gv = c / grid.grid_width;
+    const PoolWindow w = WindowAt(grid, gu, gv, grid.grid_depth[c], o.window_m);
+    out.windows.push_back(w);
+    for (int y = std::max(0, w.v0); y <= std::min(grid.grid_height - 1, w.v1); ++y)
+      for (int x = std::max(0, w.u0); x <= std::min(grid.grid_width - 1, w.u1); ++x)
+        in_window[size_t(y) * grid.grid_width + x] = 1;
+  }
+  std::vector<int> described;
+  for (int i : on_grid)
+    if (in_window[cell[i]]) described.push_back(i);
+  SP_ASSIGN_OR_RETURN(out.d.cshot, ComputeCshotAt(cloud, described, CshotOptions{o.cshot_radius_m, 1}));
+  out.d.cloud.points.reserve(described.size());
+  for (int i : described) {
+    out.d.cloud.points.push_back(cloud.points[i]);
+    out.d.cloud.colors.push_back(cloud.colors[i]);
+    out.d.cloud.normals.push_back(cloud.normals[i]);
+  }
+  for (int r = 0; r < out.d.cshot.count; ++r)
+    if (out.d.cshot.valid[r]) out.codebook_rows.push_back(r);
+  std::shuffle(out.codebook_rows.begin(), out.codebook_rows.end(), rng);
+  if (static_cast<int>(out.codebook_rows.size()) > codebook_per_view) out.codebook_rows.resize(codebook_per_view);
+  out.d.ms = MsSince(t0);
+  return out;
+}
+
+}  // namespace
+
 absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
                                             const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
                                             const MidlevelOptions& o, int threads,
@@ -292,11 +386,11 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
                                             MidlevelTrainingReport* report) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (num_views < 1) return absl::InvalidArgumentError("midlevel training needs at least one view");
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   MidlevelTrainingReport rep;
   auto say = [&](const std::string& line) {
     if (progress) progress(line);
   };
-  std::mt19937_64 rng(o.seed);
   auto view_mask = [](const MidlevelTrainingView& v) {
     std::vector<uint8_t> m(v.frame.depth.size(), 0);
     for (size_t i = 0; i < m.size(); ++i) {
@@ -304,36 +398,40 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
     }
     return m;
   };
-  // Pass 1: descriptors of every view; a random share of them for the codebooks. The
-  // descriptors are kept for pass 2 while they fit in a memory budget.
-  constexpr size_t kKeepBudgetBytes = size_t(1) << 31;
-  size_t kept_bytes = 0;
-  std::vector<std::optional<MidlevelDescriptors>> kept(num_views);
-  std::vector<float> color_rows, shape_rows;
+  // Pass 1, one view per thread: each view's windows and descriptors (SampleView), with a
+  // generator of its own (seed, view) so that the model does not depend on the thread count.
   const int per_view = (o.codebook_samples + num_views - 1) / num_views;
+  std::vector<ViewSample> views(num_views);
+  std::vector<absl::Status> errors(num_views);
   auto t = Now();
+  int done = 0;
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < num_views; ++i) {
-    SP_ASSIGN_OR_RETURN(MidlevelTrainingView v, get(i));
-    SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(v.frame, view_mask(v), o, threads));
-    std::vector<int> valid;
-    for (int p = 0; p < d.cshot.count; ++p)
-      if (d.cshot.valid[p]) valid.push_back(p);
-    std::shuffle(valid.begin(), valid.end(), rng);
-    for (int k = 0; k < std::min<int>(per_view, int(valid.size())); ++k) {
-      const int p = valid[k];
-      color_rows.insert(color_rows.end(), &d.cshot.color[size_t(p) * CshotDescriptors::kColorDim],
-                        &d.cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
-      shape_rows.insert(shape_rows.end(), &d.cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
-                        &d.cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
+    absl::StatusOr<MidlevelTrainingView> v = get(i);
+    absl::StatusOr<ViewSample> vs = v.ok() ? SampleView(*v, view_mask(*v), o, per_view, SplitMix(o.seed ^ SplitMix(uint64_t(i))))
+                                           : absl::StatusOr<ViewSample>(v.status());
+    if (vs.ok()) {
+      views[i] = std::move(*vs);
+    } else {
+      errors[i] = vs.status();
     }
-    const size_t bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
-    if (kept_bytes + bytes <= kKeepBudgetBytes) {
-      kept_bytes += bytes;
-      kept[i] = std::move(d);
+#pragma omp critical(midlevel_training_progress)
+    {
+      ++done;
+      if (done % 20 == 0 || done == num_views) say(absl::StrCat("descriptors: view ", done, "/", num_views));
     }
-    if ((i + 1) % 20 == 0 || i + 1 == num_views) say(absl::StrCat("descriptors: view ", i + 1, "/", num_views));
   }
+  for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
   rep.descriptor_s = MsSince(t) / 1e3;
+  std::vector<float> color_rows, shape_rows;
+  for (const ViewSample& v : views) {
+    for (int r : v.codebook_rows) {
+      color_rows.insert(color_rows.end(), &v.d.cshot.color[size_t(r) * CshotDescriptors::kColorDim],
+                        &v.d.cshot.color[size_t(r + 1) * CshotDescriptors::kColorDim]);
+      shape_rows.insert(shape_rows.end(), &v.d.cshot.shape[size_t(r) * CshotDescriptors::kShapeDim],
+                        &v.d.cshot.shape[size_t(r + 1) * CshotDescriptors::kShapeDim]);
+    }
+  }
   if (color_rows.empty()) return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
 
   t = Now();
@@ -353,36 +451,46 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
   color_rows = {};
   shape_rows = {};
 
-  // Pass 2: 30 random windows per view, pooled exactly as at test time.
+  // Pass 2, one view per thread: the windows of pass 1, pooled exactly as at test time.
   t = Now();
+  const int cpr = model.codes_per_region();
+  std::vector<std::vector<SparseFeature>> per_view_features(num_views);
+  std::vector<uint8_t> pooled(num_views, 0);  // views with a pooling point
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (int i = 0; i < num_views; ++i) {
+    ViewSample& v = views[i];
+    if (v.d.cshot.count == 0) continue;
+    Frame f;
+    f.intrinsics = v.intrinsics;
+    absl::StatusOr<MidlevelScene> s = BuildMidlevelScene(f, v.d, model);
+    if (!s.ok()) {
+      errors[i] = s.status();
+      continue;
+    }
+    v.d = {};
+    if (s->points.empty()) continue;
+    pooled[i] = 1;
+    const SparseIntegralImages ii =
+        SparseIntegralImages::Build(s->points, s->grid_width, s->grid_height, MaxHalfSize(*s, o.window_m));
+    SparseCounts counts;
+    for (const PoolWindow& w : v.windows) {
+      ii.Pool(w, &counts);
+      if (counts.empty()) continue;
+      per_view_features[i].push_back(NormalisePooled(counts, cpr));
+    }
+  }
+  for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
   std::vector<SparseFeature> features;
   std::vector<int> labels;
-  const int cpr = model.codes_per_region();
   for (int i = 0; i < num_views; ++i) {
-    SP_ASSIGN_OR_RETURN(MidlevelTrainingView v, get(i));
-    MidlevelDescriptors d;
-    if (kept[i]) {
-      d = std::move(*kept[i]);
-      kept[i].reset();
-    } else {
-      SP_ASSIGN_OR_RETURN(d, ComputeMidlevelDescriptors(v.frame, view_mask(v), o, threads));
-    }
-    SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(v.frame, d, model));
-    if (s.points.empty()) continue;
-    const SparseIntegralImages ii =
-        SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, MaxHalfSize(s, o.window_m));
-    std::uniform_int_distribution<size_t> pick(0, s.points.size() - 1);
-    SparseCounts counts;
-    for (int k = 0; k < o.patches_per_view; ++k) {
-      const PoolingPoint& c = s.points[pick(rng)];
-      ii.Pool(WindowAt(s, c.u, c.v, s.grid_depth[size_t(c.v) * s.grid_width + c.u], o.window_m), &counts);
-      if (counts.empty()) continue;
-      features.push_back(NormalisePooled(counts, cpr));
-      labels.push_back(v.class_id);
-    }
+    if (!pooled[i]) continue;
     ++rep.views;
-    if ((i + 1) % 20 == 0 || i + 1 == num_views) say(absl::StrCat("patches: view ", i + 1, "/", num_views));
+    for (auto& f : per_view_features[i]) {
+      features.push_back(std::move(f));
+      labels.push_back(views[i].class_id);
+    }
   }
+  say(absl::StrCat("patches: ", features.size(), " from ", rep.views, " views"));
   rep.patches = static_cast<int>(features.size());
   rep.patches_s = MsSince(t) / 1e3;
 

@@ -72,6 +72,11 @@ absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& fram
                                                                const MidlevelOptions& o, int threads,
                                                                ScratchBudget* budget = nullptr);
 
+/// The voxel points (with colours and normals) of the masked pixels: the first half of
+/// ComputeMidlevelDescriptors, for callers that describe only some of them (ComputeCshotAt).
+absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame, const std::vector<uint8_t>& mask,
+                                              const MidlevelOptions& o, int threads, ScratchBudget* budget = nullptr);
+
 /// Encodes descriptors and projects the points onto the integral-image grid.
 absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const MidlevelDescriptors& d,
                                                  const MidlevelModel& model);

@@ -13,6 +13,7 @@
 #include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/registration_strategy.h"
+#include "segmentation/midlevel.h"
 #include "synth/bop_writer.h"
 #include "synth/training_views.h"
 #include "test_support.h"
@@ -204,6 +205,47 @@ TEST_F(MidlevelTest, GreedyRoundsStopWhenNothingNewIsFound) {
     EXPECT_EQ(rec.calls, 1);
     EXPECT_TRUE(r->detections.empty());
   }
+}
+
+// Training describes each view once, one view per thread, each with a generator of its own:
+// the model must not depend on the thread count, and a view's patches come only from where its
+// class is (an object view's mask, a background view's depth).
+TEST_F(MidlevelTest, TrainingIsTheSameOnOneThreadAndOnTwo) {
+  std::vector<MidlevelTrainingView> views;
+  for (uint64_t seed : {41, 42}) {
+    const RenderedFrame f = Pile(seed);
+    for (const auto& g : f.gt) views.push_back({f.frame, f.labels, g.object_id});
+    views.push_back({f.frame, f.labels, 0});  // the whole pile as a background view
+  }
+  MidlevelOptions o;
+  o.codewords = 16;
+  o.codebook_samples = 400;
+  o.patches_per_view = 10;
+  auto get = [&](int i) -> absl::StatusOr<MidlevelTrainingView> { return views[i]; };
+  MidlevelTrainingReport one_report, two_report;
+  auto one = TrainMidlevel(static_cast<int>(views.size()), get, o, 1, {}, &one_report);
+  auto two = TrainMidlevel(static_cast<int>(views.size()), get, o, 2, {}, &two_report);
+  ASSERT_TRUE(one.ok()) << one.status();
+  ASSERT_TRUE(two.ok()) << two.status();
+  EXPECT_EQ(one_report.views, static_cast<int>(views.size()));
+  EXPECT_EQ(one_report.patches, two_report.patches);
+  EXPECT_GE(one_report.patches, 8 * static_cast<int>(views.size()));
+  EXPECT_LE(one_report.patches, 10 * static_cast<int>(views.size()));
+  ASSERT_EQ(one->color.size(), two->color.size());
+  ASSERT_EQ(one->svm.classes(), two->svm.classes());
+  EXPECT_EQ(one->svm.classes().front(), 0);
+  for (size_t k = 0; k < one->svm.classes().size(); ++k) {
+    for (int j = 0; j < one->feature_dim(); ++j) ASSERT_EQ(one->svm.weights(k)[j], two->svm.weights(k)[j]);
+    EXPECT_EQ(one->svm.bias(k), two->svm.bias(k));
+  }
+  EXPECT_EQ(TrainMidlevel(static_cast<int>(views.size()), get, o, 0, {}, nullptr).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  auto broken = [&](int i) -> absl::StatusOr<MidlevelTrainingView> {
+    if (i == 3) return absl::DataLossError("view 3 is corrupt");
+    return views[i];
+  };
+  EXPECT_EQ(TrainMidlevel(static_cast<int>(views.size()), broken, o, 2, {}, nullptr).status().code(),
+            absl::StatusCode::kDataLoss);
 }
 
 TEST_F(MidlevelTest, BrokenTrainedArtefactsAreRefusedAtLoad) {
