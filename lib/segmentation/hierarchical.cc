@@ -1,6 +1,7 @@
 #include "segmentation/hierarchical.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/mix.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "features/cshot.h"
@@ -613,49 +615,79 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
   auto say = [&](const std::string& s) {
     if (progress) progress(s);
   };
-  std::mt19937_64 rng(o.seed);
   HierarchicalModel model;
   model.options = o;
   rep->views = in.views;
-
-  // 1. Codebooks (CSHOT parts) and seeds (SIFT, FPFH) from descriptors sampled across the views.
-  auto t = Now();
-  std::vector<float> crow, srow, frow, kprow;
-  const int per_view = std::max(1, o.codebook_samples / in.views + 1);
-  const int seeds_per_view = std::max(1, o.seed_samples / in.views + 1);
-  for (int i = 0; i < in.views; ++i) {
-    SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  // Every view and frame is handled on one thread with a generator of its own (seed, pass,
+  // index), so that the model does not depend on the thread count.
+  auto view_rng = [&](uint64_t pass, int i) { return std::mt19937_64(SplitMix(o.seed ^ SplitMix((pass << 32) + uint64_t(i)))); };
+  auto view_mask = [](const HierarchicalObjectView& view) {
     std::vector<uint8_t> mask(view.labels.size());
     for (size_t p = 0; p < mask.size(); ++p) mask[p] = view.labels.data[p] == view.class_id;
-    MidlevelOptions mo;
-    mo.voxel_m = o.voxel_m;
-    mo.normal_radius_m = o.normal_radius_m;
-    mo.cshot_radius_m = o.cshot_radius_m;
-    SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(view.frame, mask, mo, threads));
-    std::vector<int> valid;
-    for (int p = 0; p < d.cshot.count; ++p)
-      if (d.cshot.valid[p]) valid.push_back(p);
-    for (int p : Sample(valid, per_view, &rng)) {
-      crow.insert(crow.end(), &d.cshot.color[size_t(p) * CshotDescriptors::kColorDim],
-                  &d.cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
-      srow.insert(srow.end(), &d.cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
-                  &d.cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
-    }
-    SP_ASSIGN_OR_RETURN(FpfhDescriptors f, ComputeFpfh(d.cloud, FpfhOptions{o.fpfh_radius_m, threads}));
-    std::vector<int> fvalid;
-    for (int p = 0; p < f.count; ++p)
-      if (f.valid[p]) fvalid.push_back(p);
-    for (int p : Sample(fvalid, seeds_per_view, &rng))
-      frow.insert(frow.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim], &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
-    if (!view.frame.color.empty()) {
-      const SiftKeypoints kp = DetectSift(view.frame.color, mask, o);
-      std::vector<int> all(kp.pixel.size());
+    return mask;
+  };
+
+  // 1. Codebooks (CSHOT parts) and seeds (SIFT, FPFH) from descriptors sampled across the views.
+  // CSHOT and FPFH are computed only at the sampled voxels (with all of them as the support):
+  // the codebooks and seeds read nothing else of pass 1.
+  auto t = Now();
+  const int per_view = std::max(1, o.codebook_samples / in.views + 1);
+  const int seeds_per_view = std::max(1, o.seed_samples / in.views + 1);
+  struct Rows {
+    std::vector<float> c, s, f, k;
+  };
+  std::vector<Rows> rows(in.views);
+  std::vector<absl::Status> errors(in.views);
+  MidlevelOptions mo;
+  mo.voxel_m = o.voxel_m;
+  mo.normal_radius_m = o.normal_radius_m;
+  mo.cshot_radius_m = o.cshot_radius_m;
+  std::atomic<int> done{0};
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (int i = 0; i < in.views; ++i) {
+    errors[i] = [&]() -> absl::Status {
+      SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
+      const std::vector<uint8_t> mask = view_mask(view);
+      std::mt19937_64 rng = view_rng(1, i);
+      SP_ASSIGN_OR_RETURN(OrientedPoints cloud, MidlevelVoxels(view.frame, mask, mo, 1));
+      std::vector<int> all(cloud.size());
       std::iota(all.begin(), all.end(), 0);
-      for (int p : Sample(all, seeds_per_view, &rng))
-        kprow.insert(kprow.end(), &kp.descriptors[size_t(p) * 128], &kp.descriptors[size_t(p + 1) * 128]);
-    }
-    if ((i + 1) % 50 == 0) say(absl::StrCat("hierarchical: descriptors of ", i + 1, " / ", in.views, " views"));
+      SP_ASSIGN_OR_RETURN(CshotDescriptors cshot,
+                          ComputeCshotAt(cloud, Sample(all, per_view, &rng), CshotOptions{o.cshot_radius_m, 1}));
+      Rows& r = rows[i];
+      for (int p = 0; p < cshot.count; ++p) {
+        if (!cshot.valid[p]) continue;
+        r.c.insert(r.c.end(), &cshot.color[size_t(p) * CshotDescriptors::kColorDim],
+                   &cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
+        r.s.insert(r.s.end(), &cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
+                   &cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
+      }
+      SP_ASSIGN_OR_RETURN(FpfhDescriptors f,
+                          ComputeFpfhAt(cloud, Sample(all, seeds_per_view, &rng), FpfhOptions{o.fpfh_radius_m, 1}));
+      for (int p = 0; p < f.count; ++p)
+        if (f.valid[p])
+          r.f.insert(r.f.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim], &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
+      if (!view.frame.color.empty()) {
+        const SiftKeypoints kp = DetectSift(view.frame.color, mask, o);
+        std::vector<int> keys(kp.pixel.size());
+        std::iota(keys.begin(), keys.end(), 0);
+        for (int p : Sample(keys, seeds_per_view, &rng))
+          r.k.insert(r.k.end(), &kp.descriptors[size_t(p) * 128], &kp.descriptors[size_t(p + 1) * 128]);
+      }
+      return absl::OkStatus();
+    }();
+    if (const int n = ++done; n % 50 == 0) say(absl::StrCat("hierarchical: descriptors of ", n, " / ", in.views, " views"));
   }
+  for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
+  std::vector<float> crow, srow, frow, kprow;
+  for (Rows& r : rows) {
+    crow.insert(crow.end(), r.c.begin(), r.c.end());
+    srow.insert(srow.end(), r.s.begin(), r.s.end());
+    frow.insert(frow.end(), r.f.begin(), r.f.end());
+    kprow.insert(kprow.end(), r.k.begin(), r.k.end());
+  }
+  rows = {};
   rep->descriptors_s = MsSince(t) / 1e3;
   t = Now();
   CodebookOptions co;
@@ -673,30 +705,51 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
                    model.sift_seeds.size(), " FPFH ", model.fpfh_seeds.size(), " in ", rep->codebooks_s, " s"));
 
   // 2. Region features: sampled regions of every order from the views (objects; positives of
-  // the foreground SVMs) and from each environment's frames (negatives).
+  // the foreground SVMs) and from each environment's frames (negatives), one view per thread.
   t = Now();
   const PoolingLayout layout = model.layout();
   const PoolingDomains lab_only{true, false, false};
   const int orders = std::max(o.foreground_orders, o.object_orders);
-  std::vector<std::vector<SparseFeature>> fg_pos(o.foreground_orders), obj_x(o.object_orders + 1);
-  std::vector<std::vector<int>> obj_y(o.object_orders + 1);
+  struct ViewFeatures {
+    std::vector<std::vector<SparseFeature>> fg, obj;  // per order
+    int class_id = 0;
+  };
+  std::vector<ViewFeatures> vf(in.views);
+  done = 0;
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < in.views; ++i) {
-    SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
-    std::vector<uint8_t> mask(view.labels.size());
-    for (size_t p = 0; p < mask.size(); ++p) mask[p] = view.labels.data[p] == view.class_id;
-    SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(view.frame, mask, model, true, threads));
-    SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, orders, o.max_regions_per_order));
-    for (int k = 1; k <= orders; ++k) {
-      for (const Region& r : Sample(h[k - 1], o.regions_per_order, &rng)) {
-        if (k <= o.foreground_orders) fg_pos[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
-        if (k >= 2 && k <= o.object_orders) {
-          obj_x[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
-          obj_y[k].push_back(view.class_id);
+    errors[i] = [&]() -> absl::Status {
+      SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
+      SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(view.frame, view_mask(view), model, true, 1));
+      SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, orders, o.max_regions_per_order));
+      std::mt19937_64 rng = view_rng(2, i);
+      ViewFeatures& f = vf[i];
+      f.class_id = view.class_id;
+      f.fg.resize(o.foreground_orders);
+      f.obj.resize(o.object_orders + 1);
+      for (int k = 1; k <= orders; ++k) {
+        for (const Region& r : Sample(h[k - 1], o.regions_per_order, &rng)) {
+          if (k <= o.foreground_orders) f.fg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+          if (k >= 2 && k <= o.object_orders) f.obj[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
         }
       }
-    }
-    if ((i + 1) % 50 == 0) say(absl::StrCat("hierarchical: region features of ", i + 1, " / ", in.views, " views"));
+      return absl::OkStatus();
+    }();
+    if (const int n = ++done; n % 50 == 0) say(absl::StrCat("hierarchical: region features of ", n, " / ", in.views, " views"));
   }
+  for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
+  std::vector<std::vector<SparseFeature>> fg_pos(o.foreground_orders), obj_x(o.object_orders + 1);
+  std::vector<std::vector<int>> obj_y(o.object_orders + 1);
+  for (ViewFeatures& f : vf) {
+    for (int k = 1; k <= o.foreground_orders; ++k)
+      for (auto& x : f.fg[k - 1]) fg_pos[k - 1].push_back(std::move(x));
+    for (int k = 2; k <= o.object_orders; ++k)
+      for (auto& x : f.obj[k]) {
+        obj_x[k].push_back(std::move(x));
+        obj_y[k].push_back(f.class_id);
+      }
+  }
+  vf = {};
   for (int k = 2; k <= o.object_orders; ++k) {
     rep->object_samples.push_back(static_cast<int>(obj_x[k].size()));
     const auto ts = Now();
@@ -713,13 +766,30 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
     env.lab_histogram.assign(layout.lab_regions, 0.0f);
     std::vector<std::vector<SparseFeature>> neg(o.foreground_orders);
     const int per_frame = std::max(1, o.regions_per_order * in.views / in.background_frames[e]);  // balanced classes
-    for (int i = 0; i < in.background_frames[e]; ++i) {
-      SP_ASSIGN_OR_RETURN(HierarchicalBackgroundFrame bg, in.background(static_cast<int>(e), i));
-      SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(bg.frame, bg.mask, model, false, threads));
-      for (size_t r = 0; r < s.lab_histogram.size(); ++r) env.lab_histogram[r] += s.lab_histogram[r];
-      SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
+    const int frames = in.background_frames[e];
+    std::vector<std::vector<std::vector<SparseFeature>>> frame_neg(frames);
+    std::vector<std::vector<float>> frame_hist(frames);
+    std::vector<absl::Status> frame_errors(frames);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+    for (int i = 0; i < frames; ++i) {
+      frame_errors[i] = [&]() -> absl::Status {
+        SP_ASSIGN_OR_RETURN(HierarchicalBackgroundFrame bg, in.background(static_cast<int>(e), i));
+        SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(bg.frame, bg.mask, model, false, 1));
+        frame_hist[i] = s.lab_histogram;
+        SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
+        std::mt19937_64 rng = view_rng(3 + e, i);
+        frame_neg[i].resize(o.foreground_orders);
+        for (int k = 1; k <= o.foreground_orders; ++k)
+          for (const Region& r : Sample(h[k - 1], per_frame, &rng))
+            frame_neg[i][k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+        return absl::OkStatus();
+      }();
+    }
+    for (const auto& err : frame_errors) SP_RETURN_IF_ERROR(err);
+    for (int i = 0; i < frames; ++i) {
+      for (size_t r = 0; r < frame_hist[i].size() && r < env.lab_histogram.size(); ++r) env.lab_histogram[r] += frame_hist[i][r];
       for (int k = 1; k <= o.foreground_orders; ++k)
-        for (const Region& r : Sample(h[k - 1], per_frame, &rng)) neg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+        for (auto& x : frame_neg[i][k - 1]) neg[k - 1].push_back(std::move(x));
       ++rep->background_frames;
     }
     const float total = std::accumulate(env.lab_histogram.begin(), env.lab_histogram.end(), 0.0f);
