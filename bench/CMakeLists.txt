@@ -14,3 +14,8 @@ add_executable(scenepose-ppf-peers ppf_peers.cc)
 target_include_directories(scenepose-ppf-peers SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(scenepose-ppf-peers PRIVATE ${PCL_DEFINITIONS})
 target_link_libraries(scenepose-ppf-peers PRIVATE scenepose_lib CLI11::CLI11 opencv_surface_matching ${PCL_LIBRARIES})
+
+# The machine's reference figure printed beside every benchmark row (scripts/benchmark-speed.sh).
+add_executable(scenepose-reference reference.cc)
+target_link_libraries(scenepose-reference PRIVATE Eigen3::Eigen CLI11::CLI11)
+target_compile_options(scenepose-reference PRIVATE ${SCENEPOSE_WARNINGS})

@@ -6,12 +6,18 @@
 //                   [--recognizer orr|ppf|union] [--threads N] [--frames N]
 //                   [Google Benchmark flags, e.g. --benchmark_repetitions=5]
 //
+// Memory: `loaded_mb` is the resident set once the bundle and frames are loaded (what every worker
+// of a server shares), `request_peak_mb` the peak above it while the frames run one at a time
+// (what one worker adds while it answers a request): the kernel's high-water mark is reset
+// (/proc/self/clear_refs) before the first frame and read (VmHWM) after the last.
+//
 // A benchmark, not a test: nothing is asserted, the machines are shared and noisy.
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
@@ -19,6 +25,28 @@
 #include "io/bop_dataset.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/registry.h"
+
+namespace {
+
+// A field of /proc/self/status in MB ("VmRSS", "VmHWM"); -1 where it cannot be read.
+double StatusMb(const std::string& field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024.0;
+  }
+  return -1.0;
+}
+
+// Resets the peak resident set to the current one; false where the kernel does not allow it.
+bool ResetPeakRss() {
+  std::ofstream out("/proc/self/clear_refs");
+  out << "5";
+  out.flush();
+  return static_cast<bool>(out);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   // Our flags by CLI11, as every tool here; what it does not know goes to Google Benchmark.
@@ -89,6 +117,8 @@ int main(int argc, char** argv) {
     std::map<std::string, double> stage_ms;
     size_t i = 0;
     int64_t detections = 0;
+    const bool reset = ResetPeakRss();
+    const double loaded_mb = StatusMb("VmRSS");
     for (auto _ : state) {
       auto r = pipeline.Run(frames[i++ % frames.size()], req);
       if (!r.ok()) {
@@ -102,6 +132,8 @@ int main(int argc, char** argv) {
       state.counters[stage + "_ms"] = benchmark::Counter(ms, benchmark::Counter::kAvgIterations);
     }
     state.counters["detections"] = benchmark::Counter(static_cast<double>(detections), benchmark::Counter::kAvgIterations);
+    state.counters["loaded_mb"] = loaded_mb;
+    if (reset) state.counters["request_peak_mb"] = StatusMb("VmHWM") - loaded_mb;
   })->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(static_cast<int64_t>(frames.size()));
   int bargc = static_cast<int>(rest.size());
   benchmark::Initialize(&bargc, rest.data());
