@@ -124,6 +124,7 @@ void Visit(StrategyOptions& o, V&& v) {
   v("t_d_m", o.t_d_m);
   v("max_rounds", o.max_rounds);
   v("max_explained_fraction", o.max_explained_fraction);
+  v("go_reuse_detections", o.go_reuse_detections);
 }
 template <class V>
 void Visit(LinearSvmOptions& o, V&& v) {

@@ -27,6 +27,11 @@ struct StrategyOptions {
   /// A round's detection counts as new when at most this fraction of the pixels it explains
   /// were explained by earlier rounds, in [0, 1]; a round with nothing new stops GB / GO.
   double max_explained_fraction = 0.5;
+  /// GO only (ours, not the paper's): take the next detection from the last ObjRecRANSAC run's
+  /// list (best-scored first, skipping those whose pixels are mostly explained by now) and run
+  /// ObjRecRANSAC again only when that list holds nothing new. The paper re-runs it after each
+  /// detection; false does so.
+  bool go_reuse_detections = false;
 };
 
 /// Pixels (linear indices into a depth-sized mask) that `detections` explain.

@@ -190,6 +190,25 @@ TEST_F(MidlevelTest, GreedyRoundsStopWhenNothingNewIsFound) {
     EXPECT_DOUBLE_EQ(r->detections[0].score, 0.9) << "GO takes the best-scored new detection first";
   }
   {
+    // GO reusing the list: the same detections in the same order, from two runs (the first
+    // list, then one fresh run that has nothing new) instead of one run per detection.
+    ScriptedRecognizer paper(truth), reuse(truth);
+    StrategyOptions ro = so;
+    ro.go_reuse_detections = true;
+    auto a = RunRegistration(paper, **bundle_, scene, {}, RegistrationStrategy::kGreedyOne, so);
+    auto b = RunRegistration(reuse, **bundle_, scene, {}, RegistrationStrategy::kGreedyOne, ro);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(reuse.calls, 2);
+    EXPECT_EQ(b->stats.rounds, 2);
+    ASSERT_EQ(b->detections.size(), a->detections.size());
+    for (size_t k = 0; k < a->detections.size(); ++k) EXPECT_DOUBLE_EQ(b->detections[k].score, a->detections[k].score);
+    ro.max_rounds = 2;
+    ScriptedRecognizer capped(truth);
+    auto c = RunRegistration(capped, **bundle_, scene, {}, RegistrationStrategy::kGreedyOne, ro);
+    ASSERT_TRUE(c.ok());
+    EXPECT_EQ(c->detections.size(), std::min<size_t>(2, a->detections.size())) << "max_rounds bounds the detections";
+  }
+  {
     ScriptedRecognizer rec(truth);
     StrategyOptions one = so;
     one.max_rounds = 1;
