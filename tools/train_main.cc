@@ -64,8 +64,8 @@ int main(int argc, char** argv) {
       {"--patches-per-view", "midlevel", "segmentation.patches_per_view", "midlevel: random patches per view (ISRR'15: 30)"},
       {"--svm-c", nullptr, "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
       {"--svm-solver", nullptr, "segmentation.svm.solver",
-       "midlevel, hierarchical: libsvm (default, the papers') | liblinear (the same linear SVM, dual coordinate "
-       "descent: minutes instead of hours on the hierarchy's regions)"},
+       "midlevel, hierarchical: liblinear (default: the same linear SVM by dual coordinate descent, seconds "
+       "instead of minutes) | libsvm (C-SVC with a linear kernel)"},
       {"--seed", "midlevel", "segmentation.seed", "midlevel: seed of sampling and k-means"},
       {"--v-tau", "textured", "options.plane.keep_above_m",
        "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},

@@ -58,7 +58,7 @@ struct HierarchicalOptions {
   /// which order it stopped at); in H_f or in training it is RESOURCE_EXHAUSTED. >= 1.
   int max_regions_per_order = 1000000;
   bool use_lab = true, use_sift = true, use_fpfh = true;  ///< pooling domains of the object stage
-  LinearSvmOptions svm;
+  LinearSvmOptions svm = LiblinearSvm();  ///< linear SVMs (liblinear; libsvm with svm.solver)
   uint64_t seed = 1;               ///< sampling, k-means
 
   absl::Status Validate() const;

@@ -27,6 +27,16 @@ struct LinearSvmOptions {
   absl::Status Validate() const;
 };
 
+/// The segmentation pipelines' default: liblinear. The papers name a linear SVM, not a solver;
+/// on lmo_frame3's 468 training views liblinear trains midlevel's 9 one-vs-rest machines in
+/// 1.5 s where libsvm takes 179 s, at F within 0.4 of libsvm's on ln66 seeds 66 and 2626 and
+/// +1.2 on the clutter preset (issue 27); hierarchical's published figures all used it.
+inline LinearSvmOptions LiblinearSvm() {
+  LinearSvmOptions o;
+  o.solver = "liblinear";
+  return o;
+}
+
 class LinearClassifier {
  public:
   LinearClassifier() = default;

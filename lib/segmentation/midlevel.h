@@ -33,7 +33,7 @@ struct MidlevelOptions {
   int patches_per_view = 30;       ///< random training patches per view (Sec. 4: 30), >= 1
   /// A window needs at least this many points to be classified and to vote, >= 1.
   int min_window_points = 3;
-  LinearSvmOptions svm;
+  LinearSvmOptions svm = LiblinearSvm();  ///< linear SVMs (liblinear; libsvm with svm.solver)
   uint64_t seed = 1;               ///< codebook sampling, k-means and patch sampling
 
   absl::Status Validate() const;
