@@ -133,6 +133,7 @@ void Visit(LinearSvmOptions& o, V&& v) {
   v("cache_mb", o.cache_mb);
   v("solver", o.solver);
   v("liblinear_epsilon", o.liblinear_epsilon);
+  v("liblinear_seed", o.liblinear_seed);
 }
 
 template <class V>

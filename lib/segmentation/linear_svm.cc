@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -60,6 +61,7 @@ absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& node
   p.eps = o.liblinear_epsilon;
   if (const char* err = check_parameter(&prob, &p)) return absl::InternalError(std::string("liblinear: ") + err);
   set_print_string_function(&Quiet);
+  std::srand(o.liblinear_seed);  // liblinear's coordinate order comes from std::rand()
   model* m = train(&prob, &p);
   if (m == nullptr) return absl::InternalError("liblinear returned no model");
   const double sign = m->label[0] == 1 ? 1.0 : -1.0;  // decision values are for label[0]

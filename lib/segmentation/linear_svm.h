@@ -23,6 +23,10 @@ struct LinearSvmOptions {
   /// its bias is regularised).
   std::string solver = "libsvm";
   double liblinear_epsilon = 0.1;  ///< liblinear's stopping tolerance (its default for dual solvers), > 0
+  /// liblinear visits the samples in an order it draws from std::rand(), so a machine depended
+  /// on how many were trained before it in the process; std::srand(seed) before each one makes
+  /// it depend on its data only.
+  unsigned liblinear_seed = 1;
 
   absl::Status Validate() const;
 };
