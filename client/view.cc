@@ -142,10 +142,20 @@ class Viewer {
           s_.cv.wait(l, [&] { return s_.stop || !s_.paused || s_.steps > 0; });
           if (s_.stop) break;
           if (s_.paused) --s_.steps;
+          // Counted as sent under the lock that the pause takes: a pause that arrives from
+          // here on finds this frame among `sent`, so waiting for answered >= sent waits for it.
+          ++s_.sent;
+          s_.pending = true;
+          s_.pending_since = Now();
         }
         SourceFrame sf;
         v1::EstimateRequest req;
         if (auto st = ReadRequest(source_, i, f_, &sf, &req); !st.ok()) {
+          {
+            std::lock_guard<std::mutex> l(s_.mu);
+            --s_.sent;  // never sent
+            s_.pending = false;
+          }
           SetError("frame " + std::to_string(i), st.ToString());
           advance();
           last_send = std::chrono::steady_clock::now();
@@ -157,8 +167,6 @@ class Viewer {
           std::lock_guard<std::mutex> l(s_.mu);
           // The label image costs the server a rendering: only while the page shows it.
           req.set_return_label_image(f_.labels || s_.want_labels);
-          ++s_.sent;
-          s_.pending = true;
           s_.pending_since = t0;
         }
         v1::EstimateResponse resp;
