@@ -393,7 +393,10 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
   DepthNormalOptions dn;
   dn.radius_m = o.scene_normal_radius_m;
   dn.threads = req.threads;
-  dn.stride_px = std::max(1, static_cast<int>(std::floor(0.5 * min_step * std::min(K.fx, K.fy) / zs[zs.size() / 2])));
+  // A median depth near zero (a corrupt frame) would ask for a stride beyond int: clamp it to
+  // the image, which still samples one point.
+  const double stride = std::floor(0.5 * min_step * std::min(K.fx, K.fy) / zs[zs.size() / 2]);
+  dn.stride_px = stride >= 1.0 ? static_cast<int>(std::min<double>(stride, std::max(depth.width, depth.height))) : 1;
   const size_t centres = static_cast<size_t>(std::count(mask.begin(), mask.end(), 1));
   const size_t est = centres / (dn.stride_px * dn.stride_px) * 2 * (sizeof(Vec3f) * 2 + 8) +
                      static_cast<size_t>(req.threads) * largest_table;

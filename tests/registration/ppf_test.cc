@@ -254,6 +254,17 @@ TEST_F(PpfTest, BadRequestsHaveClearErrors) {
   EXPECT_EQ(ppf.RawScore(scene->View(), 999, Oblique()).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+// A corrupt frame whose depths are finite but near zero (the pipeline fuzzer found one) put
+// the scene sampling's stride beyond int; it is clamped to the image and the frame is answered.
+TEST_F(PpfTest, NearZeroDepthsAreAnsweredWithoutOverflow) {
+  const PpfRecognizer ppf(*library_, {});
+  Frame f = RenderAlone(objects_->front(), Oblique(), false);
+  for (float& z : f.depth.data) z = z > 0.0f ? 1e-30f : 0.0f;
+  const auto r = Recognize(ppf, f, {}, 3);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(r->detections.empty());
+}
+
 // An empty class region (midlevel's calibration met one) samples to no points, and points
 // without normals are an error.
 TEST(PpfModelTest, NoPointsSampleToNoPointsAndMissingNormalsAreRefused) {
