@@ -184,7 +184,8 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
 
 int RunScenes(const std::string& preset_name, const std::string& objects_dir, const std::string& units,
               const std::string& out, const std::string& split, int scenes, int frames, uint64_t seed,
-              const std::string& environment, const SensorFlags& sensor, double sweep_deg, double jitter_deg) {
+              const std::string& environment, const SensorFlags& sensor, double sweep_deg, double jitter_deg,
+              const std::string& trajectory, double camera_noise_mm, double camera_noise_deg) {
   auto preset = ParseScenePreset(preset_name);
   if (!preset.ok()) return Error(preset.status());
   // `--objects procedural` means the preset's own set.
@@ -203,6 +204,11 @@ int RunScenes(const std::string& preset_name, const std::string& objects_dir, co
   o.frames = frames;
   if (sweep_deg >= 0.0) o.sweep_deg_per_frame = sweep_deg;
   if (jitter_deg >= 0.0) o.jitter_deg = jitter_deg;
+  auto traj = ParseCameraTrajectory(trajectory);
+  if (!traj.ok()) return Error(traj.status());
+  o.trajectory = *traj;
+  o.camera_pose_noise_m = camera_noise_mm * 1e-3;
+  o.camera_pose_noise_deg = camera_noise_deg;
   o.sensor = sensor.Apply(o.sensor);
   int n_frames = 0, instances = 0;
   std::vector<BopTarget> targets;
@@ -311,7 +317,8 @@ int main(int argc, char** argv) {
   auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
   std::string preset = "table", objects_dir, units, out, split = "test", environment;
   int n_scenes = 2, frames = 3;
-  double sweep_deg = -1.0, jitter_deg = -1.0;
+  double sweep_deg = -1.0, jitter_deg = -1.0, camera_noise_mm = 0.0, camera_noise_deg = 0.0;
+  std::string trajectory = "arc";
   uint64_t seed = 1;
   SensorFlags sensor;
   scenes->add_option("--preset", preset,
@@ -336,6 +343,20 @@ int main(int argc, char** argv) {
   scenes->add_option("--jitter-deg", jitter_deg,
                      "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
       ->check(CLI::Range(-1.0, 45.0));
+  scenes->add_option("--trajectory", trajectory,
+                     "how the camera moves: arc (a hand-held sweep, --sweep-deg apart) | orbit (the environment's "
+                     "whole azimuth span at one elevation and distance) | random (each frame anywhere in the "
+                     "environment's ranges)")
+      ->check(CLI::IsMember({"arc", "orbit", "random"}))
+      ->capture_default_str();
+  scenes->add_option("--camera-noise-mm", camera_noise_mm,
+                     "RMS error of the camera pose each frame reports (cam_R_w2c / cam_t_w2c), millimetres; the "
+                     "true pose is written beside it as cam_R_w2c_true / cam_t_w2c_true")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  scenes->add_option("--camera-noise-deg", camera_noise_deg, "RMS rotation error of the reported camera pose, degrees")
+      ->check(CLI::Range(0.0, 45.0))
+      ->capture_default_str();
   scenes->add_option("--environment", environment,
                      "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf | "
                      "cluttered_desk");
@@ -400,5 +421,5 @@ int main(int argc, char** argv) {
   if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
   if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
   return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor, sweep_deg,
-                   jitter_deg);
+                   jitter_deg, trajectory, camera_noise_mm, camera_noise_deg);
 }

@@ -1,6 +1,7 @@
 // What recognition returns for one object instance.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,8 @@ struct Detection {
   int object_id = 0;
   std::string object_name;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  ///< object-to-camera, metres
+  /// Object-to-world (Frame::camera_to_world * pose) when the frame carried its camera's pose.
+  std::optional<Eigen::Isometry3d> pose_in_world;
   /// After verification (lib/verification): the estimated probability that the detection is
   /// correct by the seeds' criterion, calibrated per bundle and pipeline, in [0, 1]. Without
   /// verification or without a calibrated bundle: the raw score.

@@ -20,6 +20,7 @@ struct BopDataset::SceneData {
   std::string dir;
   std::map<int, Intrinsics> intrinsics;
   std::map<int, double> depth_scale;  // BOP: stored value * depth_scale = millimetres
+  std::map<int, Eigen::Isometry3d> camera_to_world, true_camera_to_world;  // from cam_R_w2c, cam_t_w2c
   std::map<int, std::vector<GtInstance>> gt;
 };
 
@@ -37,11 +38,13 @@ bool IsSceneDir(const fs::path& p) {
   return fs::is_directory(p) && fs::exists(p / "scene_camera.json");
 }
 
-absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e, const std::string& what) {
-  const json& R = e.at("cam_R_m2c");
-  const json& t = e.at("cam_t_m2c");
+absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e, const std::string& what,
+                                               const std::string& r_key = "cam_R_m2c",
+                                               const std::string& t_key = "cam_t_m2c") {
+  const json& R = e.at(r_key);
+  const json& t = e.at(t_key);
   if (!R.is_array() || R.size() != 9 || !t.is_array() || t.size() != 3) {
-    return absl::InvalidArgumentError(what + ": cam_R_m2c needs 9 and cam_t_m2c 3 numbers");
+    return absl::InvalidArgumentError(what + ": " + r_key + " needs 9 and " + t_key + " 3 numbers");
   }
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = R[i].get<double>();
@@ -67,6 +70,18 @@ absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has
       k.height = e.value("height", default_h);
       s->intrinsics[im] = k;
       s->depth_scale[im] = e.value("depth_scale", 1.0);
+      const std::string what = absl::StrCat((dir / "scene_camera.json").string(), " image ", im);
+      if (e.contains("cam_R_w2c") || e.contains("cam_t_w2c")) {
+        SP_ASSIGN_OR_RETURN(Eigen::Isometry3d w2c, PoseFromJson(e, what, "cam_R_w2c", "cam_t_w2c"));
+        SP_RETURN_IF_ERROR(ValidateRigid(w2c, what + " cam_R_w2c / cam_t_w2c"));
+        s->camera_to_world[im] = w2c.inverse();
+        s->true_camera_to_world[im] = w2c.inverse();
+      }
+      if (e.contains("cam_R_w2c_true") || e.contains("cam_t_w2c_true")) {
+        SP_ASSIGN_OR_RETURN(Eigen::Isometry3d w2c, PoseFromJson(e, what, "cam_R_w2c_true", "cam_t_w2c_true"));
+        SP_RETURN_IF_ERROR(ValidateRigid(w2c, what + " cam_R_w2c_true / cam_t_w2c_true"));
+        s->true_camera_to_world[im] = w2c.inverse();
+      }
     }
     const fs::path gt_path = dir / "scene_gt.json";
     if (fs::exists(gt_path)) {
@@ -213,6 +228,10 @@ absl::StatusOr<BopFrame> BopDataset::Read(const BopFrameRef& ref) const {
   out.frame.intrinsics.width = out.frame.depth.width;
   out.frame.intrinsics.height = out.frame.depth.height;
   if (auto g = s.gt.find(ref.im_id); g != s.gt.end()) out.gt = g->second;
+  if (auto c = s.camera_to_world.find(ref.im_id); c != s.camera_to_world.end()) out.frame.camera_to_world = c->second;
+  if (auto c = s.true_camera_to_world.find(ref.im_id); c != s.true_camera_to_world.end()) {
+    out.true_camera_to_world = c->second;
+  }
   SP_RETURN_IF_ERROR(out.frame.Validate());
   return out;
 }

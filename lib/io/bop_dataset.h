@@ -31,6 +31,10 @@ struct BopFrame {
   Frame frame;
   std::vector<GtInstance> gt;
   LabelImage labels;  ///< per-pixel object ids from labels/, empty when the set has none
+  /// The camera's true pose in the world (scene_camera.json cam_R_w2c_true / cam_t_w2c_true,
+  /// our addition for frames whose reported pose carries a simulated error), else the
+  /// reported one (frame.camera_to_world, from cam_R_w2c / cam_t_w2c), else unset.
+  std::optional<Eigen::Isometry3d> true_camera_to_world;
 };
 
 /// Per-object entry of models_info.json, converted to metres.

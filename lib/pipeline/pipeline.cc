@@ -59,7 +59,12 @@ absl::StatusOr<PipelineResult> Pipeline::Run(const Frame& frame, const PipelineR
     once.object_ids = std::move(unique);
     return Run(frame, once);
   }
-  return Find(req.pipeline)->Run(*bundle_, frame, req);
+  SP_ASSIGN_OR_RETURN(PipelineResult result, Find(req.pipeline)->Run(*bundle_, frame, req));
+  if (frame.camera_to_world.has_value()) {
+    for (Detection& d : result.detections) d.pose_in_world = *frame.camera_to_world * d.pose;
+    for (Detection& d : result.candidates) d.pose_in_world = *frame.camera_to_world * d.pose;
+  }
+  return result;
 }
 
 }  // namespace scenepose

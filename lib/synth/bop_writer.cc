@@ -98,8 +98,23 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   SP_RETURN_IF_ERROR(WriteDepthPng((d / "depth" / (stem + ".png")).string(), f.frame.depth, 1e-3));
   SP_RETURN_IF_ERROR(WriteLabelPng((d / "labels" / (stem + ".png")).string(), f.labels));
   const Intrinsics& k = f.frame.intrinsics;
-  camera_[im_id] = json({{"cam_K", {k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0}},
-                         {"depth_scale", 1.0}, {"width", k.width}, {"height", k.height}}).dump();
+  json cam = {{"cam_K", {k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0}},
+              {"depth_scale", 1.0}, {"width", k.width}, {"height", k.height}};
+  // BOP's world-to-camera fields: the pose the frame reports; when that carries a simulated
+  // kinematic error, the true one beside it (our addition) for scoring in the world frame.
+  auto w2c = [&cam](const Eigen::Isometry3d& camera_to_world, const std::string& suffix) {
+    const Eigen::Isometry3d w = camera_to_world.inverse();
+    json R = json::array(), t = json::array();
+    for (int i = 0; i < 9; ++i) R.push_back(w.linear()(i / 3, i % 3));
+    for (int i = 0; i < 3; ++i) t.push_back(w.translation()[i] * 1e3);
+    cam["cam_R_w2c" + suffix] = R;
+    cam["cam_t_w2c" + suffix] = t;
+  };
+  if (f.frame.camera_to_world.has_value()) {
+    w2c(*f.frame.camera_to_world, "");
+    if (!f.frame.camera_to_world->isApprox(f.true_camera_to_world, 1e-12)) w2c(f.true_camera_to_world, "_true");
+  }
+  camera_[im_id] = cam.dump();
   json gt = json::array(), info = json::array();
   auto box = [](const PixelBox& b) {
     return b.empty() ? json::array({-1, -1, 0, 0})

@@ -175,24 +175,34 @@ struct Placer {
   }
 };
 
-/// A hand-held sweep: azimuth advances by a fixed step with jitter; elevation and distance
-/// drift smoothly inside the environment's ranges.
+/// The camera poses of one scene (CameraTrajectory): arc advances the azimuth by a fixed step
+/// while elevation and distance drift smoothly inside the environment's ranges; orbit covers
+/// the whole azimuth span at the middle elevation and distance; random draws each frame
+/// anywhere in the ranges. All add the hand-held jitter.
 std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::Vector3d& target,
                                            const SceneGeneratorOptions& o, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> jitter(0.0, 1.0);
   const double deg = M_PI / 180.0;
   const double span = env.azimuth_span_deg;
-  const double total = std::min(span, o.sweep_deg_per_frame * std::max(0, o.frames - 1));
+  const bool orbit = o.trajectory == CameraTrajectory::kOrbit;
+  const double total = orbit ? span : std::min(span, o.sweep_deg_per_frame * std::max(0, o.frames - 1));
   const double start = env.azimuth_centre_deg - span / 2 + (span - total) * uni(rng);
-  const double el0 = uni(rng), el1 = uni(rng), d0 = uni(rng), d1 = uni(rng);
+  double el0 = uni(rng), el1 = uni(rng), d0 = uni(rng), d1 = uni(rng);
+  if (orbit) el0 = el1 = d0 = d1 = 0.5;
   std::vector<Eigen::Isometry3d> out;
   for (int f = 0; f < o.frames; ++f) {
-    const double t = o.frames > 1 ? static_cast<double>(f) / (o.frames - 1) : 0.5;
-    const double az = (start + total * t + o.jitter_deg * jitter(rng)) * deg;
-    const double el = (env.min_elevation_deg + (env.max_elevation_deg - env.min_elevation_deg) * (el0 + (el1 - el0) * t) +
+    double t = o.frames > 1 ? static_cast<double>(f) / (o.frames - 1) : 0.5;
+    double az_t = t, el_t = el0 + (el1 - el0) * t, d_t = d0 + (d1 - d0) * t;
+    if (o.trajectory == CameraTrajectory::kRandom) {
+      az_t = uni(rng);
+      el_t = uni(rng);
+      d_t = uni(rng);
+    }
+    const double az = (start + total * az_t + o.jitter_deg * jitter(rng)) * deg;
+    const double el = (env.min_elevation_deg + (env.max_elevation_deg - env.min_elevation_deg) * el_t +
                        o.jitter_deg * 0.5 * jitter(rng)) * deg;
-    const double r = env.min_distance_m + (env.max_distance_m - env.min_distance_m) * (d0 + (d1 - d0) * t);
+    const double r = env.min_distance_m + (env.max_distance_m - env.min_distance_m) * d_t;
     const Eigen::Vector3d eye = target + r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     // The look-at point wanders 2 cm at the default 4 degrees of jitter, in proportion
     // otherwise (jitter 0 is a camera on a tripod).
@@ -204,6 +214,22 @@ std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::
   }
   return out;
 }
+
+/// The pose a frame reports: `truth` moved by a translation of RMS length `noise_m` and a
+/// rotation of RMS angle `noise_deg` (about the camera's centre), seeded per frame.
+Eigen::Isometry3d ReportedCameraPose(const Eigen::Isometry3d& truth, const SceneGeneratorOptions& o, int frame_index) {
+  if (o.camera_pose_noise_m <= 0.0 && o.camera_pose_noise_deg <= 0.0) return truth;
+  std::mt19937_64 rng(o.seed * 2654435761ull + static_cast<uint64_t>(frame_index) * 40503ull + 5ull);
+  std::normal_distribution<double> n(0.0, 1.0 / std::sqrt(3.0));
+  const Eigen::Vector3d dt(n(rng), n(rng), n(rng));
+  const Eigen::Vector3d dr(n(rng), n(rng), n(rng));
+  const Eigen::Vector3d w = dr * o.camera_pose_noise_deg * M_PI / 180.0;
+  Eigen::Isometry3d reported = truth;
+  if (w.norm() > 0.0) reported.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() * truth.linear();
+  reported.translation() += dt * o.camera_pose_noise_m;
+  return reported;
+}
+
 
 /// Whether the segment a -> b passes through a triangle of `mesh` (Moller-Trumbore), ignoring
 /// hits within `end_margin` of b (the support surface the segment ends on).
@@ -232,6 +258,13 @@ bool SegmentHitsMesh(const Mesh& mesh, const Eigen::Vector3d& a, const Eigen::Ve
 }
 
 }  // namespace
+
+absl::StatusOr<CameraTrajectory> ParseCameraTrajectory(const std::string& name) {
+  if (name == "arc") return CameraTrajectory::kArc;
+  if (name == "orbit") return CameraTrajectory::kOrbit;
+  if (name == "random") return CameraTrajectory::kRandom;
+  return absl::InvalidArgumentError("unknown trajectory '" + name + "'; expected arc, orbit or random");
+}
 
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
   if (name == "table") return ScenePreset::kTable;
@@ -309,6 +342,9 @@ absl::Status SceneGeneratorOptions::Validate() const {
   if (min_distractors < 0 || max_distractors < min_distractors)
     return absl::InvalidArgumentError("scene: need 0 <= min_distractors <= max_distractors");
   if (frames < 1) return absl::InvalidArgumentError("scene: frames must be >= 1");
+  if (!(camera_pose_noise_m >= 0.0) || !(camera_pose_noise_deg >= 0.0) || camera_pose_noise_m > 1.0 ||
+      camera_pose_noise_deg > 45.0)
+    return absl::InvalidArgumentError("scene: camera pose noise must be in [0, 1] m and [0, 45] degrees");
   if (!(footprint_cell_m > 0) || footprint_margin_m < 0)
     return absl::InvalidArgumentError("scene: footprint_cell_m must be > 0 and the margin >= 0");
   if (!(area_scale > 0 && area_scale <= 1)) return absl::InvalidArgumentError("scene: area_scale must be in (0, 1]");
@@ -438,9 +474,11 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
     for (size_t p = 0; p < full.instance.size(); ++p) shiny.data[p] |= full.instance.data[p] == kDistractorBase + static_cast<int>(i);
   }
   RenderedFrame out;
+  out.true_camera_to_world = s.camera_to_world[frame_index];
   SP_ASSIGN_OR_RETURN(out.frame, SimulateSensor(full, o.intrinsics, o.sensor,
                                                 o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull,
                                                 shiny.empty() ? nullptr : &shiny));
+  out.frame.camera_to_world = ReportedCameraPose(out.true_camera_to_world, o, frame_index);
   const int n = static_cast<int>(s.objects.size());
   auto is_object = [n](int inst) { return inst >= 1 && inst <= n; };
   out.labels = LabelImage(o.intrinsics.width, o.intrinsics.height);

@@ -43,6 +43,14 @@ enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured, kClutter };
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name);
 std::string PresetName(ScenePreset p);
 
+/// How the camera moves through a scene's frames, inside the environment's azimuth,
+/// elevation and distance ranges: `arc` (a hand-held sweep, sweep_deg_per_frame apart, while
+/// elevation and distance drift), `orbit` (the whole azimuth span in equal steps at one
+/// elevation and distance, a robot head panning) or `random` (each frame anywhere in the
+/// ranges, a wrist camera between grasps). Every trajectory adds the hand-held jitter.
+enum class CameraTrajectory { kArc, kOrbit, kRandom };
+absl::StatusOr<CameraTrajectory> ParseCameraTrajectory(const std::string& name);
+
 struct SceneGeneratorOptions {
   ScenePreset preset = ScenePreset::kTable;
   /// Environment name (see MakeEnvironment); "" = the preset's (jhuscene: chosen by the caller).
@@ -72,6 +80,11 @@ struct SceneGeneratorOptions {
   /// Camera sweep: azimuth advance per frame, degrees, and jitter of the hand-held pose.
   double sweep_deg_per_frame = 25.0;
   double jitter_deg = 4.0;
+  CameraTrajectory trajectory = CameraTrajectory::kArc;
+  /// Error of the camera pose each frame reports (Frame::camera_to_world), as a robot's
+  /// kinematics have: a translation of this RMS length, metres, and a rotation of this RMS
+  /// angle, degrees, drawn per frame; the rendering uses the true pose. >= 0.
+  double camera_pose_noise_m = 0.0, camera_pose_noise_deg = 0.0;
   Intrinsics intrinsics = Intrinsics::Default();
   SensorOptions sensor;
   uint64_t seed = 1;
@@ -110,7 +123,8 @@ struct GtInfo {
 };
 
 struct RenderedFrame {
-  Frame frame;
+  Frame frame;  ///< camera_to_world: the reported pose (with SceneGeneratorOptions' error)
+  Eigen::Isometry3d true_camera_to_world = Eigen::Isometry3d::Identity();
   std::vector<GtInstance> gt;      ///< every placed object in view (visib_fract filled in)
   std::vector<GtInfo> gt_info;     ///< parallel to gt
   std::vector<Image<uint8_t>> mask_visib;  ///< parallel to gt: 255 where visible
