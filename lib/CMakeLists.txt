@@ -76,6 +76,7 @@ add_library(scenepose_lib STATIC
   pipeline/pipeline_request.cc
   pipeline/stages.cc
   pipeline/orr_stages.cc
+  pipeline/fusion.cc
   pipeline/tracking.cc
   pipeline/bundle_loader.cc
   pipelines/baseline/baseline.cc
@@ -92,6 +93,7 @@ add_library(scenepose_lib STATIC
   verification/verifier.cc
   verification/verification_mode.cc
   workflow/evaluator.cc
+  workflow/fusion_eval.cc
   model/model_bundle.cc
   model/verification_settings.cc
   workflow/calibration_trainer.cc

@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "workflow/evaluator.h"
+#include "workflow/fusion_eval.h"
 #include "workflow/pose_scoring.h"
 #include "eval/overlay.h"
 #include "pipeline/registry.h"
@@ -199,6 +200,54 @@ int ScorePosesCommand(const Pipeline& pipeline, const BopDataset& dataset, const
 
 }  // namespace
 
+int FuseCommand(const Pipeline& pipeline, const BopDataset& dataset, const std::map<int, EvalModel>& models,
+                EvaluationOptions o, const FusionEvaluationOptions& fo, const std::string& json_path,
+                const std::string& fit_path) {
+  const auto start = std::chrono::steady_clock::now();
+  o.progress = [&](int, size_t done, size_t total) {
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "\r[fuse] frame %zu/%zu, %.1f frames/s   ", done, total, done / std::max(1e-9, s));
+  };
+  auto rep = EvaluateFusion(pipeline, dataset, models, o, fo);
+  std::fprintf(stderr, "\n");
+  if (!rep.ok()) {
+    spdlog::error("{}", rep.status().ToString());
+    return 1;
+  }
+  std::printf("fusion: %d sequences, %d frames, operating threshold %.2f\n", rep->sequences, rep->frames,
+              rep->operating_threshold);
+  std::printf("%-8s %9s %9s %9s %12s\n", "views", "P", "R", "gt", "t err mm");
+  for (size_t i = 0; i < rep->views.size(); ++i) {
+    std::printf("%-8d %9.3f %9.3f %9d %12.2f\n", rep->views[i], rep->precision[i], rep->recall[i], rep->gt_instances[i],
+                rep->translation_error_m[i] * 1e3);
+  }
+  std::printf("%-8s %9.3f %9.3f %9s %12.2f\n", "single", rep->single_view_precision, rep->single_view_recall, "",
+              rep->single_view_translation_error_m * 1e3);
+  std::printf("fusion ms per frame: median %.2f, p90 %.2f (pipeline median %.0f); removed on free space: %d (%d of them correct); "
+              "ECE of fused probabilities %.3f over %d instances\n",
+              rep->fusion_ms_median, rep->fusion_ms_p90, rep->pipeline_ms_median, rep->removed_free_space, rep->removed_free_space_correct,
+              rep->reliability.ece, rep->reliability.detections);
+  if (!json_path.empty()) {
+    std::ofstream(json_path) << rep->ToJson() << "\n";
+    spdlog::info("wrote {}", json_path);
+  }
+  if (!fit_path.empty()) {
+    auto m = FitFusionCalibration(rep->samples);
+    if (!m.ok()) {
+      spdlog::error("{}", m.status().ToString());
+      return 1;
+    }
+    std::ofstream out(fit_path);
+    out << m->ToJson() << "\n";
+    if (!out) {
+      spdlog::error("cannot write {}", fit_path);
+      return 1;
+    }
+    spdlog::info("wrote {} (fitted on {} instances, {} correct)", fit_path, m->samples(), m->positives());
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};
   std::string log_level = "info", dataset_dir, split, bundle_dir, json_path, csv_path, overlays;
@@ -278,7 +327,36 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--turned", perturb.turned_per_pose, "with --score-poses gt: copies turned by 15 degrees per pose")
       ->capture_default_str();
+  bool fuse = false;
+  FusionEvaluationOptions fuse_o;
+  app.add_flag("--fuse", fuse,
+               "score multi-view fusion: each scene is one camera sequence (frames with cam_R_w2c / cam_t_w2c, "
+               "in im_id order), fused by one scene per sequence and scored in the world frame after --fuse-views "
+               "views, beside the same frames' own detections (JSON key fusion)");
+  app.add_option("--fuse-views", fuse_o.views, "with --fuse: score the fused scene after this many views (ascending)")
+      ->capture_default_str();
+  app.add_option("--fuse-prior", fuse_o.fusion.prior, "with --fuse: FusionOptions::prior")->capture_default_str();
+  app.add_option("--fuse-free-space-fraction", fuse_o.fusion.free_space_fraction,
+                 "with --fuse: FusionOptions::free_space_fraction")
+      ->capture_default_str();
+  app.add_option("--fuse-refine-iterations", fuse_o.fusion.refine_iterations,
+                 "with --fuse: FusionOptions::refine_iterations (0: no joint refinement)")
+      ->capture_default_str();
+  std::string fuse_fit, fuse_calibration;
+  app.add_option("--fuse-fit", fuse_fit,
+                 "with --fuse: fit the fused probability (logistic regression on FusionFeatureNames()) on these "
+                 "sequences and write it here (JSON, for --fuse-calibration and scenepose-server "
+                 "--fusion-calibration)");
+  app.add_option("--fuse-calibration", fuse_calibration, "with --fuse: the fused probability's model (from --fuse-fit)");
   CLI11_PARSE(app, argc, argv);
+  if (!fuse_calibration.empty()) {
+    auto m = ReadFusionCalibration(fuse_calibration);
+    if (!m.ok()) {
+      spdlog::error("{}", m.status().ToString());
+      return 2;
+    }
+    fuse_o.fusion.calibration = *std::move(m);
+  }
   tools::SetUpLogging("eval", log_level);
   if (workspace == "support") o.support_workspace = support;
   {  // The choices are parsed once, here (CLI11 has checked their spelling).
@@ -351,6 +429,7 @@ int main(int argc, char** argv) {
     for (const auto& e : *t) o.targets[{e.scene_id, e.im_id}][e.obj_id] = e.inst_count;
     spdlog::info("targets: {} entries for {} images from {}", t->size(), o.targets.size(), targets_path);
   }
+  if (fuse) return FuseCommand(Pipeline(*bundle), *dataset, models, o, fuse_o, json_path, fuse_fit);
   if (!overlays.empty()) fs::create_directories(overlays);
   o.candidates = !candidates_csv.empty();
   std::ofstream cand_out;

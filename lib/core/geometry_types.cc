@@ -71,4 +71,17 @@ double Diameter(const std::vector<Vec3f>& points) {
   return std::sqrt(best);
 }
 
+OrientedPoints EvenSubsample(const OrientedPoints& pts, int n) {
+  if (n < 0 || pts.size() <= static_cast<size_t>(n)) return pts;
+  OrientedPoints out;
+  const double step = static_cast<double>(pts.size()) / n;
+  for (int i = 0; i < n; ++i) {
+    const size_t k = static_cast<size_t>(i * step);
+    out.points.push_back(pts.points[k]);
+    if (pts.has_normals()) out.normals.push_back(pts.normals[k]);
+    if (pts.has_colors()) out.colors.push_back(pts.colors[k]);
+  }
+  return out;
+}
+
 }  // namespace scenepose

@@ -81,4 +81,8 @@ inline Eigen::Vector3i CellOf(const Vec3f& p, float inv_cell) {
 /// extremes of a subsample; error below 1 % for the project's models). Metres.
 double Diameter(const std::vector<Vec3f>& points);
 
+/// An even subsample of at most `n` of the points (every one when there are fewer), keeping
+/// their normals and colours.
+OrientedPoints EvenSubsample(const OrientedPoints& pts, int n);
+
 }  // namespace scenepose

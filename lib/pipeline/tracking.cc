@@ -14,28 +14,12 @@
 #include "verification/verification_object.h"
 
 namespace scenepose {
-namespace {
-
-/// An even subsample of at most `n` of the model's points (all of them when fewer).
-OrientedPoints Thinned(const OrientedPoints& pts, int n) {
-  if (static_cast<int>(pts.size()) <= n) return pts;
-  OrientedPoints out;
-  const double step = static_cast<double>(pts.size()) / n;
-  for (int i = 0; i < n; ++i) {
-    const size_t k = static_cast<size_t>(i * step);
-    out.points.push_back(pts.points[k]);
-    out.normals.push_back(pts.normals[k]);
-  }
-  return out;
-}
-
-}  // namespace
 
 std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
                                                  Detection* described) const {
   auto it = bundle.verification_objects().find(t.object_id);
   if (it == bundle.verification_objects().end()) return std::nullopt;
-  const OrientedPoints model = Thinned(it->second->points, options_.max_model_points);
+  const OrientedPoints model = EvenSubsample(it->second->points, options_.max_model_points);
   const Eigen::Isometry3f T = view.Refine(model, t.pose.cast<float>(), options_.icp_iterations);
   if (!view.Evaluate(model, model.size(), T).Accepted(options_.acceptance)) return std::nullopt;
   if (described != nullptr) *described = view.Describe(t.object_id, it->second->name, model, T);

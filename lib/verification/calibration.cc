@@ -63,7 +63,12 @@ absl::Status CalibrationOptions::Validate() const {
 absl::StatusOr<LogisticModel> LogisticModel::Fit(const std::vector<CalibrationSample>& samples,
                                                  const std::vector<std::string>& names,
                                                  const CalibrationOptions& o) {
-  SP_RETURN_IF_ERROR(o.Validate());
+  {  // The features are checked against `names` (Select): a model of other features than
+     // verification's (the fused probability's) fits too.
+    CalibrationOptions general = o;
+    general.features.clear();
+    SP_RETURN_IF_ERROR(general.Validate());
+  }
   for (const auto& s : samples) {
     if (s.features.size() != names.size()) {
       return absl::InvalidArgumentError(

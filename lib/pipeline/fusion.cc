@@ -1,0 +1,397 @@
+#include "pipeline/fusion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "core/status_macros.h"
+#include "core/timing.h"
+#include "model/model_bundle.h"
+#include "verification/verification_object.h"
+
+namespace scenepose {
+namespace {
+
+double Logit(double p) {
+  p = std::clamp(p, 0.01, 0.99);
+  return std::log(p / (1.0 - p));
+}
+
+double Sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
+
+/// The pixel of the subsampled view nearest the projection of camera point q (q.z > 0).
+bool PixelOf(const Intrinsics& k, const Eigen::Vector3d& q, int* u, int* v) {
+  const double uf = k.fx * q.x() / q.z() + k.cx + 0.5, vf = k.fy * q.y() / q.z() + k.cy + 0.5;
+  if (!(uf >= 0.0 && uf < k.width && vf >= 0.0 && vf < k.height)) return false;
+  *u = static_cast<int>(uf);
+  *v = static_cast<int>(vf);
+  return true;
+}
+
+}  // namespace
+
+absl::Status FusionOptions::Validate() const {
+  if (!(associate_m > 0.0)) return absl::InvalidArgumentError("fusion: associate_m must be > 0");
+  if (!(min_candidate_probability >= 0.0 && min_candidate_probability < 1.0))
+    return absl::InvalidArgumentError("fusion: min_candidate_probability must be in [0, 1)");
+  if (!(prior > 0.0 && prior < 1.0)) return absl::InvalidArgumentError("fusion: prior must be in (0, 1)");
+  if (max_views < 1) return absl::InvalidArgumentError("fusion: max_views must be >= 1");
+  if (max_instances < 1) return absl::InvalidArgumentError("fusion: max_instances must be >= 1");
+  if (view_stride < 1) return absl::InvalidArgumentError("fusion: view_stride must be >= 1");
+  if (model_points < 50) return absl::InvalidArgumentError("fusion: model_points must be >= 50");
+  if (!(agree_m > 0.0) || !(free_space_m > 0.0))
+    return absl::InvalidArgumentError("fusion: agree_m and free_space_m must be > 0");
+  if (!(free_space_fraction > 0.0 && free_space_fraction <= 1.0))
+    return absl::InvalidArgumentError("fusion: free_space_fraction must be in (0, 1]");
+  if (min_seen_points < 1) return absl::InvalidArgumentError("fusion: min_seen_points must be >= 1");
+  if (refine_iterations < 0) return absl::InvalidArgumentError("fusion: refine_iterations must be >= 0");
+  return absl::OkStatus();
+}
+
+SceneFusion::SceneFusion(FusionOptions options) : options_(std::move(options)) {}
+
+void SceneFusion::Reset() {
+  views_.clear();
+  entries_.clear();
+  instances_.clear();
+}
+
+SceneFusion::Evidence SceneFusion::Observe(const View& view, const OrientedPoints& model,
+                                           const Eigen::Isometry3d& object_to_world, const FusionOptions& o) {
+  Evidence e;
+  const Eigen::Isometry3d T = view.camera_to_world.inverse() * object_to_world;
+  const Eigen::Matrix3d R = T.linear();
+  for (size_t i = 0; i < model.size(); ++i) {
+    const Eigen::Vector3d q = T * model.points[i].cast<double>();
+    if (!(q.z() > 0.0)) continue;
+    if (model.has_normals() && (R * model.normals[i].cast<double>()).dot(q) >= 0.0) continue;  // faces away
+    int u, v;
+    if (!PixelOf(view.intrinsics, q, &u, &v)) continue;
+    const float z = view.depth.at(u, v);
+    if (!(z > 0.0f)) continue;
+    ++e.seen;
+    const double d = z - q.z();
+    if (std::abs(d) <= o.agree_m) {
+      ++e.agree;
+    } else if (d < 0.0) {
+      ++e.occluded;
+    } else if (d > o.free_space_m) {
+      // Free only when the whole 3 x 3 neighbourhood lies beyond: a point on the silhouette
+      // may fall on the background pixel next to it (the view is subsampled).
+      bool beyond = true;
+      for (int dv = -1; dv <= 1 && beyond; ++dv)
+        for (int du = -1; du <= 1 && beyond; ++du) {
+          if (!view.depth.Contains(u + du, v + dv)) continue;
+          const float zn = view.depth.at(u + du, v + dv);
+          beyond = !(zn > 0.0f) || zn - q.z() > o.free_space_m;
+        }
+      e.free += beyond;
+    }
+  }
+  return e;
+}
+
+const SceneFusion::ObjectModel* SceneFusion::Model(const ModelBundle& bundle, int object_id) {
+  if (models_of_ != &bundle) {  // a reloaded bundle: its models
+    models_.clear();
+    models_of_ = &bundle;
+  }
+  auto it = models_.find(object_id);
+  if (it != models_.end()) return &it->second;
+  auto v = bundle.verification_objects().find(object_id);
+  if (v == bundle.verification_objects().end()) return nullptr;
+  ObjectModel m{EvenSubsample(v->second->points, options_.model_points), v->second->extent, v->second->diameter_m};
+  return &models_.emplace(object_id, std::move(m)).first->second;
+}
+
+bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
+  SceneInstance& inst = e->instance;
+  // Joint point-to-plane ICP in the world frame: for each view, each seen model point x (world)
+  // with normal n (world) and the measured point m (world) at its pixel, r = n . (x - m); the
+  // update exp([w, t]) T changes x by w x x + t, so dr = (x x n) . w + n . t.
+  for (int it = 0; it < options_.refine_iterations; ++it) {
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    int n = 0;
+    for (const View& view : views_) {
+      const Eigen::Isometry3d w2c = view.camera_to_world.inverse();
+      const Eigen::Isometry3d T = w2c * inst.pose_in_world;
+      const Intrinsics& k = view.intrinsics;
+      for (size_t i = 0; i < model.size(); ++i) {
+        const Eigen::Vector3d q = T * model.points[i].cast<double>();
+        if (!(q.z() > 0.0)) continue;
+        const Eigen::Vector3d nc = T.linear() * model.normals[i].cast<double>();
+        if (nc.dot(q) >= 0.0) continue;
+        int u, v;
+        if (!PixelOf(k, q, &u, &v)) continue;
+        const float z = view.depth.at(u, v);
+        if (!(z > 0.0f) || std::abs(z - q.z()) > options_.agree_m) continue;
+        const Eigen::Vector3d mc((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
+        const Eigen::Vector3d x = view.camera_to_world * q, m = view.camera_to_world * mc;
+        const Eigen::Vector3d nw = view.camera_to_world.linear() * nc;
+        const double r = nw.dot(x - m);
+        Eigen::Matrix<double, 6, 1> J;
+        J << x.cross(nw), nw;
+        H += J * J.transpose();
+        g += J * r;
+        ++n;
+      }
+    }
+    if (n < 12) break;
+    H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
+    const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(g);
+    if (!d.allFinite()) break;
+    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d w = d.head<3>();
+    if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+    step.translation() = d.tail<3>();
+    inst.pose_in_world = step * inst.pose_in_world;
+    // Keep the rotation orthonormal after many small steps.
+    inst.pose_in_world.linear() = Eigen::Quaterniond(inst.pose_in_world.rotation()).normalized().toRotationMatrix();
+    if (d.norm() < 1e-6) break;
+  }
+  inst.seen_views = 0;
+  inst.free_space_share = 0.0;
+  e->agree_share = 0.0;
+  bool free = false;
+  for (const View& view : views_) {
+    const Evidence ev = Observe(view, model, inst.pose_in_world, options_);
+    if (ev.seen < options_.min_seen_points) continue;
+    ++inst.seen_views;
+    const double share = static_cast<double>(ev.free) / ev.seen;
+    inst.free_space_share = std::max(inst.free_space_share, share);
+    e->agree_share += static_cast<double>(ev.agree) / ev.seen;
+    free = free || share >= options_.free_space_fraction;
+  }
+  if (inst.seen_views > 0) e->agree_share /= inst.seen_views;
+  return !free;
+}
+
+const std::vector<std::string>& FusionFeatureNames() {
+  static const std::vector<std::string> names{"sum_logit",         "max_logit",   "support_views", "kept_views",
+                                              "unsupported_views", "agree_share", "free_share",    "inside_share"};
+  return names;
+}
+
+absl::StatusOr<LogisticModel> FitFusionCalibration(const std::vector<CalibrationSample>& samples) {
+  CalibrationOptions co;
+  co.signs = {{"sum_logit", 1},     {"max_logit", 1},   {"support_views", 1}, {"kept_views", 1},
+              {"unsupported_views", -1}, {"agree_share", 1}, {"free_share", -1},   {"inside_share", -1}};
+  return LogisticModel::Fit(samples, FusionFeatureNames(), co);
+}
+
+absl::StatusOr<LogisticModel> ReadFusionCalibration(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return absl::NotFoundError("cannot open fusion calibration " + path);
+  std::stringstream text;
+  text << in.rdbuf();
+  auto m = LogisticModel::FromJson(text.str(), FusionFeatureNames());
+  if (!m.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", m.status().message()));
+  return m;
+}
+
+void SceneFusion::Score(const ModelBundle& bundle) {
+  const double prior = Logit(options_.prior);
+  // The rule first (it orders the instances for the interpenetration test).
+  std::vector<double> rule(entries_.size());
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    double L = prior;
+    for (double l : entries_[i].logits) L += l - prior;
+    rule[i] = L;
+  }
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    Entry& a = entries_[i];
+    const ObjectModel& ma = *Model(bundle, a.instance.object_id);
+    double inside = 0.0;
+    for (size_t j = 0; j < entries_.size(); ++j) {
+      if (j == i || !(rule[j] > rule[i] || (rule[j] == rule[i] && j < i))) continue;
+      const Entry& b = entries_[j];
+      const ObjectModel& mb = *Model(bundle, b.instance.object_id);
+      const double reach = 0.5 * (ma.diameter_m + mb.diameter_m);
+      if ((a.instance.pose_in_world.translation() - b.instance.pose_in_world.translation()).norm() > reach) continue;
+      // a's points in b's frame, inside b's extent shrunk by the margin.
+      const Eigen::Isometry3f ab = (b.instance.pose_in_world.inverse() * a.instance.pose_in_world).cast<float>();
+      const Eigen::Vector3f lo = mb.extent.min.array() + static_cast<float>(options_.inside_margin_m);
+      const Eigen::Vector3f hi = mb.extent.max.array() - static_cast<float>(options_.inside_margin_m);
+      int n = 0;
+      for (const Vec3f& p : ma.points.points) {
+        const Eigen::Vector3f q = ab * p;
+        n += (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
+      }
+      inside = std::max(inside, static_cast<double>(n) / std::max<size_t>(1, ma.points.size()));
+    }
+    double sum = 0.0, mx = -1e9;
+    int kept = 0;
+    for (size_t k = 0; k < a.logits.size(); ++k) {
+      sum += a.logits[k];
+      mx = std::max(mx, a.logits[k]);
+      kept += a.kept[k];
+    }
+    const int support = static_cast<int>(a.logits.size());
+    a.instance.features = {sum,
+                           mx,
+                           static_cast<double>(support),
+                           static_cast<double>(kept),
+                           static_cast<double>(std::max(0, a.instance.seen_views - support)),
+                           a.agree_share,
+                           a.instance.free_space_share,
+                           inside};
+    a.instance.probability = options_.calibration.has_value() ? options_.calibration->Probability(a.instance.features)
+                                                              : Sigmoid(rule[i]);
+  }
+}
+
+absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const Frame& frame, const PipelineResult& result) {
+  const auto t0 = Now();
+  SP_RETURN_IF_ERROR(options_.Validate());
+  if (!frame.camera_to_world.has_value()) {
+    return absl::InvalidArgumentError("fusion: the frame carries no camera_to_world (the camera's pose in the world)");
+  }
+  SP_RETURN_IF_ERROR(ValidateRigid(*frame.camera_to_world, "fusion: camera_to_world"));
+  if (static_cast<int>(views_.size()) >= options_.max_views) {
+    return absl::ResourceExhaustedError(absl::StrCat("fusion: the scene keeps at most ", options_.max_views,
+                                                     " views (fusion max_views); reset the scene (ResetScene) or "
+                                                     "start a new stream"));
+  }
+  // The view, subsampled.
+  View view;
+  const int s = options_.view_stride;
+  view.intrinsics = frame.intrinsics;
+  view.intrinsics.width = (frame.intrinsics.width + s - 1) / s;
+  view.intrinsics.height = (frame.intrinsics.height + s - 1) / s;
+  view.intrinsics.fx /= s, view.intrinsics.fy /= s, view.intrinsics.cx /= s, view.intrinsics.cy /= s;
+  view.depth = DepthImage(view.intrinsics.width, view.intrinsics.height, 0.0f);
+  for (int y = 0; y < view.intrinsics.height; ++y)
+    for (int x = 0; x < view.intrinsics.width; ++x) view.depth.at(x, y) = frame.depth.at(x * s, y * s);
+  view.camera_to_world = *frame.camera_to_world;
+  const int view_index = static_cast<int>(views_.size());
+
+  // This frame's candidates in the world, most probable first; at most one per instance.
+  struct Candidate {
+    const Detection* d;
+    bool kept;
+  };
+  // The detections with their final scores, and the candidates verification kept back with
+  // their candidate probabilities (a kept candidate is one of the detections).
+  std::vector<Candidate> cands;
+  for (const Detection& d : result.detections)
+    if (d.score >= options_.min_candidate_probability) cands.push_back({&d, true});
+  for (size_t i = 0; i < result.candidates.size(); ++i) {
+    const bool kept = i < result.candidate_verdicts.size() && result.candidate_verdicts[i] == "kept";
+    if (!kept && result.candidates[i].score >= options_.min_candidate_probability) {
+      cands.push_back({&result.candidates[i], false});
+    }
+  }
+  std::stable_sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.d->score > b.d->score; });
+  std::vector<Entry> entries = entries_;  // the scene changes only when the frame is accepted
+  std::vector<uint8_t> touched(entries.size(), 0);
+  FusionStats stats;
+  for (const Candidate& c : cands) {
+    const Detection* d = c.d;
+    const Eigen::Isometry3d pw = *frame.camera_to_world * d->pose;
+    int best = -1;
+    double best_dist = options_.associate_m;
+    for (size_t i = 0; i < entries.size(); ++i) {
+      if (entries[i].instance.object_id != d->object_id) continue;
+      const double dist = (entries[i].instance.pose_in_world.translation() - pw.translation()).norm();
+      if (dist <= best_dist) best = static_cast<int>(i), best_dist = dist;
+    }
+    if (best >= 0 && touched[best]) {  // a weaker candidate of an instance this view supports
+      entries[best].kept.back() = entries[best].kept.back() || c.kept;
+      continue;
+    }
+    if (best < 0) {
+      if (static_cast<int>(entries.size()) >= options_.max_instances) {
+        return absl::ResourceExhaustedError(absl::StrCat("fusion: the scene holds at most ", options_.max_instances,
+                                                         " instances (fusion max_instances); reset the scene "
+                                                         "(ResetScene) or start a new stream"));
+      }
+      Entry e;
+      e.instance.id = next_id_ + stats.started;
+      e.instance.object_id = d->object_id;
+      e.instance.object_name = d->object_name;
+      e.instance.pose_in_world = pw;
+      entries.push_back(std::move(e));
+      touched.push_back(0);
+      best = static_cast<int>(entries.size()) - 1;
+      ++stats.started;
+    } else {
+      ++stats.associated;
+    }
+    Entry& e = entries[best];
+    touched[best] = 1;
+    e.instance.views.push_back(view_index);
+    e.logits.push_back(Logit(d->score));
+    e.kept.push_back(c.kept);
+    if (d->score > e.best_probability) {  // the most probable candidate's pose seeds the refinement
+      e.best_probability = d->score;
+      e.instance.pose_in_world = pw;
+    }
+  }
+  for (const Entry& e : entries) {
+    if (Model(bundle, e.instance.object_id) == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat("fusion: object ", e.instance.object_id, " is not in the bundle"));
+    }
+  }
+  next_id_ += stats.started;
+  views_.push_back(std::move(view));
+  entries_ = std::move(entries);
+
+  // Refine and check the instances this view proposed or sees; drop those it shows to be free space.
+  std::vector<Entry> kept;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    Entry& e = entries_[i];
+    const ObjectModel& model = *Model(bundle, e.instance.object_id);
+    const bool sees =
+        touched[i] || Observe(views_.back(), model.points, e.instance.pose_in_world, options_).seen >= options_.min_seen_points;
+    if (sees && !RefineAndCheck(&e, model.points)) {
+      ++stats.removed_free_space;
+      stats.removed.push_back(e.instance);
+      continue;
+    }
+    kept.push_back(std::move(e));
+  }
+  // Two instances of one object that refinement brought together are one: the views the
+  // weaker adds go to the stronger (each view once).
+  std::sort(kept.begin(), kept.end(), [](const Entry& a, const Entry& b) { return a.best_probability > b.best_probability; });
+  entries_.clear();
+  for (Entry& e : kept) {
+    Entry* into = nullptr;
+    for (Entry& f : entries_) {
+      if (f.instance.object_id == e.instance.object_id &&
+          (f.instance.pose_in_world.translation() - e.instance.pose_in_world.translation()).norm() <= options_.associate_m) {
+        into = &f;
+        break;
+      }
+    }
+    if (into == nullptr) {
+      entries_.push_back(std::move(e));
+      continue;
+    }
+    for (size_t k = 0; k < e.instance.views.size(); ++k) {
+      auto at = std::find(into->instance.views.begin(), into->instance.views.end(), e.instance.views[k]);
+      if (at != into->instance.views.end()) {
+        const size_t j = static_cast<size_t>(at - into->instance.views.begin());
+        into->logits[j] = std::max(into->logits[j], e.logits[k]);
+        into->kept[j] = into->kept[j] || e.kept[k];
+        continue;
+      }
+      into->instance.views.push_back(e.instance.views[k]);
+      into->logits.push_back(e.logits[k]);
+      into->kept.push_back(e.kept[k]);
+    }
+    ++stats.merged;
+  }
+  Score(bundle);
+  instances_.clear();
+  for (const Entry& e : entries_) instances_.push_back(e.instance);
+  std::sort(instances_.begin(), instances_.end(),
+            [](const SceneInstance& a, const SceneInstance& b) { return a.probability > b.probability; });
+  stats.views = static_cast<int>(views_.size());
+  stats.ms = MsSince(t0);
+  return stats;
+}
+
+}  // namespace scenepose
