@@ -124,6 +124,15 @@ void PrintFrameTable(FILE* out, const SourceFrame& sf, const v1::EstimateRespons
                  d.object_id, d.object_name.c_str(), d.score, d.raw_score, d.pose.translation().x(), d.pose.translation().y(),
                  d.pose.translation().z(), aa.angle() * 180.0 / M_PI, d.fit_error_m * 1e3, inl.c_str(), verdict);
   }
+  if (resp.scene_views() > 0) {
+    std::fprintf(out, "  scene after %u views: %d instances\n", resp.scene_views(), resp.scene_instances_size());
+    for (const auto& s : resp.scene_instances()) {
+      const auto& t = s.pose_in_world().translation_m();
+      std::fprintf(out, "    #%-4llu %3d %-12s p %.2f  world t = (%+.3f, %+.3f, %+.3f) m  from %d views\n",
+                   static_cast<unsigned long long>(s.id()), s.object_id(), s.object_name().c_str(), s.probability(),
+                   t.x(), t.y(), t.z(), s.views_size());
+    }
+  }
   if (!match) return;
   std::vector<char> matched(sf.gt.size(), 0);
   for (int g : match->matched_gt)
@@ -162,6 +171,10 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
   const std::map<int, std::vector<Vec3f>> eval_points = PointsOf(eval_models);
   if (f.track && !f.stream) {
     std::fprintf(stderr, "--track needs --stream (a tracking stream carries its tracks from frame to frame)\n");
+    return 2;
+  }
+  if (f.fuse && !f.stream) {
+    std::fprintf(stderr, "--fuse needs --stream (a fusing stream builds one scene from its frames)\n");
     return 2;
   }
   auto client = ConnectOrExit(c);
@@ -410,6 +423,9 @@ int main(int argc, char** argv) {
   est->add_flag("--newest-only", f.newest_only, "with --stream: the server may skip frames it cannot keep up with");
   est->add_flag("--track", f.track,
                 "with --stream: track (detections of one frame seed the next; each carries a track id)");
+  est->add_flag("--fuse", f.fuse,
+                "with --stream: fuse the frames (each with its camera pose: a BOP dataset's or --frames folder's "
+                "scene_camera.json cam_R_w2c / cam_t_w2c) into one scene of instances in the world frame");
   est->add_option("--track-full-every", f.track_full_every,
                   "with --track: a full detection every N frames (0: the server's default, 10)");
   est->add_option("--csv", f.csv, "write BOP results CSV here");

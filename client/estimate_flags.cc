@@ -93,6 +93,7 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   req.set_newest_only(f.newest_only);
   req.set_track(f.track);
   req.set_track_full_every(f.track_full_every);
+  req.set_fuse(f.fuse);
   req.set_verification(f.verification);
   req.set_environment(f.environment);
   if (f.workspace == "support") {
@@ -143,6 +144,18 @@ nlohmann::json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp
                                {"track_id", d.track_id()}});
   }
   if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
+  if (resp.scene_views() > 0) {
+    j["scene_views"] = resp.scene_views();
+    j["scene"] = json::array();
+    for (const auto& s : resp.scene_instances()) {
+      j["scene"].push_back({{"id", s.id()}, {"object_id", s.object_id()}, {"name", s.object_name()},
+                            {"probability", s.probability()},
+                            {"R", std::vector<double>(s.pose_in_world().rotation().begin(), s.pose_in_world().rotation().end())},
+                            {"t_m", {s.pose_in_world().translation_m().x(), s.pose_in_world().translation_m().y(),
+                                     s.pose_in_world().translation_m().z()}},
+                            {"views", std::vector<uint32_t>(s.views().begin(), s.views().end())}});
+    }
+  }
   return j;
 }
 

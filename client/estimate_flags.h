@@ -32,7 +32,7 @@ struct EstimateFlags {
   std::string verification, workspace = "none", environment;
   double support_margin = 0.0, support_max_height = 0.0;
   std::vector<std::string> targets;  ///< ID[:COUNT]
-  bool json = false, labels = false, stream = false, newest_only = false, track = false;
+  bool json = false, labels = false, stream = false, newest_only = false, track = false, fuse = false;
   unsigned track_full_every = 0;
   std::vector<int> object_ids;
   float score_threshold = 0;

@@ -81,6 +81,10 @@ absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, cons
   if (s.files_.empty()) {
     return absl::NotFoundError("--frames: " + dir + " has no *.pcd and no depth/*.png");
   }
+  // A BOP scene folder: its frames' camera poses, by image id (the file's stem).
+  if (const fs::path cam = fs::path(dir) / "scene_camera.json"; fs::exists(cam, ec)) {
+    SP_ASSIGN_OR_RETURN(s.camera_to_world_, ReadSceneCameraPoses(cam.string()));
+  }
   return s;
 }
 
@@ -123,6 +127,10 @@ absl::StatusOr<SourceFrame> FrameSource::Get(size_t i) const {
       SP_ASSIGN_OR_RETURN(f.frame, ReadImageFrame(files_[i], colors_[i], folder_k_, metres_per_unit_));
     }
     f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
+    int im_id = 0;
+    if (absl::SimpleAtoi(std::filesystem::path(files_[i]).stem().string(), &im_id)) {
+      if (auto c = camera_to_world_.find(im_id); c != camera_to_world_.end()) f.frame.camera_to_world = c->second;
+    }
     return f;
   }
   if (!dataset_) return *single_;

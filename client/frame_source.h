@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,8 @@ class FrameSource {
   std::shared_ptr<const SourceFrame> single_;
   // FromFolder: the frames' files (PCDs, or depth PNGs with their colour images, "" = none).
   std::vector<std::string> files_, colors_;
+  /// --frames folder with a scene_camera.json: each image id's camera pose (cam_R_w2c / cam_t_w2c).
+  std::map<int, Eigen::Isometry3d> camera_to_world_;
   Intrinsics folder_k_;
   double metres_per_unit_ = 0.001;
 };

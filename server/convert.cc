@@ -64,6 +64,21 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   return out;
 }
 
+void SceneToProto(const SceneFusion& scene, pb::EstimateResponse* out) {
+  out->set_scene_views(static_cast<uint32_t>(scene.views()));
+  for (const SceneInstance& s : scene.instances()) {
+    pb::SceneInstance* p = out->add_scene_instances();
+    p->set_id(s.id);
+    p->set_object_id(s.object_id);
+    p->set_object_name(s.object_name);
+    TransformToProto(s.pose_in_world, p->mutable_pose_in_world());
+    p->set_probability(static_cast<float>(s.probability));
+    for (int v : s.views) p->add_views(static_cast<uint32_t>(v));
+    p->set_seen_views(static_cast<uint32_t>(s.seen_views));
+    p->set_free_space_share(static_cast<float>(s.free_space_share));
+  }
+}
+
 void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateResponse* out) {
   out->set_pipeline(result.pipeline);
   out->set_verification(result.verification);
@@ -92,6 +107,7 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     p->mutable_box()->set_y_max(d.box.y_max);
     p->set_label(d.object_id);
     p->set_track_id(d.track_id);
+    if (d.pose_in_world.has_value()) TransformToProto(*d.pose_in_world, p->mutable_pose_in_world());
   }
   if (with_labels && !result.labels.empty()) {
     pb::LabelImage* l = out->mutable_label_image();

@@ -9,6 +9,7 @@
 #include "absl/status/statusor.h"
 #include "core/frame.h"
 #include "wire/frame_codec.h"
+#include "pipeline/fusion.h"
 #include "pipeline/pipeline.h"
 #include "scenepose/v1/perception.pb.h"
 
@@ -22,6 +23,9 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& requ
 /// Fills detections, labels and timings; frame id, timestamp and bundle id are set by the
 /// caller.
 void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateResponse* out);
+
+/// A fusing stream's scene: scene_instances and scene_views.
+void SceneToProto(const SceneFusion& scene, pb::EstimateResponse* out);
 
 /// The single absl -> gRPC status mapping (codes are numerically identical).
 grpc::Status ToGrpcStatus(const absl::Status& status);

@@ -179,9 +179,9 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
 
 grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
                                         v1::EstimateResponse* response, const Pipeline& pipeline,
-                                        WorkerPool::Clock::duration queued, const char* method, Tracker* tracker) const {
+                                        WorkerPool::Clock::duration queued, const char* method, StreamState* stream) const {
   try {
-    return ComputeUnguarded(ctx, request, response, pipeline, queued, tracker);
+    return ComputeUnguarded(ctx, request, response, pipeline, queued, stream);
   } catch (...) {
     const std::string id = response->request_id();
     const std::string& frame_id = request.frame().frame_id();
@@ -200,7 +200,9 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
 
 grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
                                                  v1::EstimateResponse* response, const Pipeline& pipeline,
-                                                 WorkerPool::Clock::duration queued, Tracker* tracker) const {
+                                                 WorkerPool::Clock::duration queued, StreamState* stream) const {
+  Tracker* tracker = stream != nullptr ? stream->tracker.get() : nullptr;
+  SceneFusion* fusion = stream != nullptr ? stream->fusion.get() : nullptr;
   const SteadyTime start = Now();
   const double queue_ms = std::chrono::duration<double, std::milli>(queued).count();
   const std::string& frame_id = request.frame().frame_id();
@@ -219,6 +221,11 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
                       "track is a StreamEstimate option, set on the stream's first frame",
                       details("TRACK_NEEDS_STREAM", "track"));
   }
+  if ((request.fuse() || request.reset_scene()) && fusion == nullptr) {
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
+                      "fuse and reset_scene are StreamEstimate options; fuse is set on the stream's first frame",
+                      details("FUSE_NEEDS_STREAM", request.fuse() ? "fuse" : "reset_scene"));
+  }
   auto frame = FrameFromProto(request.frame(), options_.max_pixels);
   if (!frame.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", frame_id, id, frame.status().ToString());
@@ -231,6 +238,12 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     return RichStatus(grpc::StatusCode::INVALID_ARGUMENT, std::string(options.status().message()),
                       details("INVALID_OPTIONS", "options"));
   }
+  if (fusion != nullptr && !frame->camera_to_world.has_value()) {
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
+                      "a fusing stream's frames need frame.camera_to_world (the camera's pose in the world)",
+                      details("FUSE_NEEDS_CAMERA_POSE", "frame.camera_to_world"));
+  }
+  options->keep_candidates = options->keep_candidates || fusion != nullptr;
   options->scratch_budget_bytes = options_.request_memory_bytes;
   if (!options->support_workspace) options->support_workspace = options_.support_workspace;
   if (!options->verification) options->verification = options_.verification;
@@ -278,6 +291,18 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
                                                                              : CodeName(code),
                               bad_request ? "request" : ""));
   }
+  std::optional<FusionStats> fused;
+  if (fusion != nullptr) {
+    if (request.reset_scene()) fusion->Reset();
+    auto st = fusion->Step(pipeline.bundle(), *frame, *result);
+    if (!st.ok()) {
+      spdlog::debug("Estimate {} [{}]: {}", frame_id, id, st.status().ToString());
+      const grpc::StatusCode code = static_cast<grpc::StatusCode>(static_cast<int>(st.status().code()));
+      return RichStatus(code, std::string(st.status().message()),
+                        details(code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "FUSION_LIMIT" : "INVALID_REQUEST"));
+    }
+    fused = *st;
+  }
   response->set_frame_id(frame_id);
   *response->mutable_timestamp() = request.frame().timestamp();
   response->set_bundle_id(pipeline.bundle().id());
@@ -285,6 +310,12 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   decode->set_stage("decode");
   decode->set_ms(decode_ms);
   ResultToProto(*result, options->want_labels, response);
+  if (fused.has_value()) {
+    auto* t = response->add_timings();
+    t->set_stage("fuse");
+    t->set_ms(fused->ms);
+    SceneToProto(*fusion, response);
+  }
   response->set_queue_ms(queue_ms);
   response->set_compute_ms(MsSince(start));
   response->set_threads(static_cast<uint32_t>(options->threads));
@@ -344,7 +375,17 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
           if (frame->request.track_full_every() > 0) {
             to.full_every = static_cast<int>(std::min<uint32_t>(frame->request.track_full_every(), 1u << 20));
           }
-          tracker_ = std::make_unique<Tracker>(to);
+          state_.tracker = std::make_unique<Tracker>(to);
+          limit_ = 1;
+        }
+        if (frame->seq == 0 && frame->request.fuse()) {
+          // A fusing stream: each frame is fused into the scene of the ones before it.
+          FusionOptions fo = service_->options_.fusion;
+          if (frame->request.fusion_max_views() > 0)
+            fo.max_views = static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_views(), 1024));
+          if (frame->request.fusion_max_instances() > 0)
+            fo.max_instances = static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_instances(), 4096));
+          state_.fusion = std::make_unique<SceneFusion>(fo);
           limit_ = 1;
         }
         if (pending_ != nullptr) {  // only a newest_only frame can be pending while we read
@@ -429,7 +470,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
       response.set_request_id(item->request_id);
       service_->metrics_.AddInFlight(1);
       const grpc::Status status =
-          service_->Compute(ctx_, item->request, &response, *p, queued, "StreamEstimate", tracker_.get());
+          service_->Compute(ctx_, item->request, &response, *p, queued, "StreamEstimate",
+                            state_.tracker || state_.fusion ? &state_ : nullptr);
       service_->metrics_.AddInFlight(-1);
       Actions act;
       {
@@ -497,8 +539,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
   PerceptionService* service_;
   grpc::CallbackServerContext* ctx_;
   const std::string id_;
-  int limit_;  // frames on the pool at once; 1 on a tracking stream
-  std::unique_ptr<Tracker> tracker_;  // set by the first frame of a tracking stream
+  int limit_;  // frames on the pool at once; 1 on a tracking or fusing stream
+  StreamState state_;  // set by the first frame of a tracking or fusing stream
   std::mutex mu_;
   v1::EstimateRequest incoming_;   // the read buffer
   v1::EstimateResponse outgoing_;  // the write buffer

@@ -17,6 +17,7 @@
 
 #include "metrics.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/fusion.h"
 #include "pipeline/tracking.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 #include "core_share.h"
@@ -50,9 +51,18 @@ struct ServiceOptions {
   /// stream then holds at most this + workers + 1 answers: the frames on the pool finish, and
   /// a read already under way may skip one more.)
   int stream_max_buffered = 8;
+  /// Fusing streams (EstimateRequest.fuse): the scene's options (--fusion-calibration gives
+  /// its fused probability; the request's fusion_max_views / fusion_max_instances its caps).
+  FusionOptions fusion;
   /// Tests only: called with the frame id at every stage boundary of every request (inside
   /// Pipeline::Run), e.g. to throw there.
   std::function<void(const std::string& frame_id)> test_stage_hook;
+};
+
+/// What a stream carries from frame to frame (each runs one frame at a time, in order).
+struct StreamState {
+  std::unique_ptr<Tracker> tracker;      ///< a tracking stream's (EstimateRequest.track)
+  std::unique_ptr<SceneFusion> fusion;   ///< a fusing stream's scene (EstimateRequest.fuse)
 };
 
 class PerceptionService final : public ::scenepose::v1::Perception::CallbackService {
@@ -93,12 +103,12 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   /// once with the request id and counted; the worker goes on.
   grpc::Status Compute(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
                        ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued, const char* method, Tracker* tracker = nullptr) const;
-  /// `tracker` (a tracking stream's, used by one frame at a time): the frame is tracked
-  /// through it instead of a plain pipeline run.
+                       WorkerPool::Clock::duration queued, const char* method, StreamState* stream = nullptr) const;
+  /// `stream` (a tracking or fusing stream's, used by one frame at a time): the frame is
+  /// tracked through its tracker instead of a plain pipeline run, and fused into its scene.
   grpc::Status ComputeUnguarded(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
                        ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued, Tracker* tracker) const;
+                       WorkerPool::Clock::duration queued, StreamState* stream) const;
   /// The errors of admission (not loaded, queue full), with their details.
   grpc::Status NotLoaded(const std::string& request_id) const;
   grpc::Status QueueFull(const std::string& request_id, const std::string& frame_id) const;

@@ -72,6 +72,10 @@ int main(int argc, char** argv) {
                  "answers a StreamEstimate call may hold unwritten before it stops reading the client's frames")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
+  std::string fusion_calibration;
+  app.add_option("--fusion-calibration", fusion_calibration,
+                 "fusing streams: the fused probability's model (scenepose-eval --fuse --fuse-fit); default: the "
+                 "built-in one, fitted on rendered clutter-preset sequences");
   app.add_option("--drain-seconds", drain_s, "on SIGINT/SIGTERM, wait this long for in-flight work")
       ->capture_default_str();
   double summary_s = 60.0;
@@ -122,6 +126,14 @@ int main(int argc, char** argv) {
   app.allow_config_extras(false);  // a misspelt key in the file is an error, not ignored
   CLI11_PARSE(app, argc, argv);
   if (!verification.empty()) so.verification = *ParseVerificationMode(verification);  // CLI11 checked the name
+  if (!fusion_calibration.empty()) {
+    auto m = ReadFusionCalibration(fusion_calibration);
+    if (!m.ok()) {
+      std::fprintf(stderr, "scenepose-server: %s\n", std::string(m.status().message()).c_str());
+      return 2;
+    }
+    so.fusion.calibration = *std::move(m);
+  }
   if (workspace == "support") {
     if (auto st = support.Validate(); !st.ok()) {
       std::fprintf(stderr, "scenepose-server: %s\n", std::string(st.message()).c_str());

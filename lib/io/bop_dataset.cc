@@ -54,7 +54,7 @@ absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e, const std::string&
 }
 
 absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has_gt,
-                        int default_w, int default_h) {
+                        int default_w, int default_h, bool with_gt = true) {
   s->dir = dir.string();
   SP_ASSIGN_OR_RETURN(json cam, ReadJson((dir / "scene_camera.json").string()));
   try {
@@ -84,7 +84,7 @@ absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has
       }
     }
     const fs::path gt_path = dir / "scene_gt.json";
-    if (fs::exists(gt_path)) {
+    if (with_gt && fs::exists(gt_path)) {
       *has_gt = true;
       SP_ASSIGN_OR_RETURN(json gt, ReadJson(gt_path.string()));
       json info;
@@ -234,6 +234,13 @@ absl::StatusOr<BopFrame> BopDataset::Read(const BopFrameRef& ref) const {
   }
   SP_RETURN_IF_ERROR(out.frame.Validate());
   return out;
+}
+
+absl::StatusOr<std::map<int, Eigen::Isometry3d>> ReadSceneCameraPoses(const std::string& path) {
+  BopDataset::SceneData s;
+  bool has_gt = false;
+  SP_RETURN_IF_ERROR(ParseScene(fs::path(path).parent_path(), &s, &has_gt, 0, 0, /*with_gt=*/false));
+  return s.camera_to_world;
 }
 
 absl::StatusOr<std::map<int, BopModelInfo>> ReadModelsInfo(const std::string& path) {

@@ -75,6 +75,10 @@ class BopDataset {
   std::map<int, std::shared_ptr<const SceneData>> scenes_;
 };
 
+/// The camera poses of a scene_camera.json (cam_R_w2c / cam_t_w2c, inverted: camera-to-world,
+/// metres) by image id; images without them are left out. NOT_FOUND / INVALID_ARGUMENT.
+absl::StatusOr<std::map<int, Eigen::Isometry3d>> ReadSceneCameraPoses(const std::string& path);
+
 /// Reads models/models_info.json (millimetres) into metres, keyed by obj_id.
 absl::StatusOr<std::map<int, BopModelInfo>> ReadModelsInfo(const std::string& path);
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -108,6 +109,7 @@ const SceneFusion::ObjectModel* SceneFusion::Model(const ModelBundle& bundle, in
 
 bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
   SceneInstance& inst = e->instance;
+  inst.pose_in_world = e->seed;  // every refinement starts from the most probable candidate
   // Joint point-to-plane ICP in the world frame: for each view, each seen model point x (world)
   // with normal n (world) and the measured point m (world) at its pixel, r = n . (x - m); the
   // update exp([w, t]) T changes x by w x x + t, so dr = (x x n) . w + n . t.
@@ -152,6 +154,9 @@ bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
     inst.pose_in_world.linear() = Eigen::Quaterniond(inst.pose_in_world.rotation()).normalized().toRotationMatrix();
     if (d.norm() < 1e-6) break;
   }
+  if ((inst.pose_in_world.translation() - e->seed.translation()).norm() > 0.5 * options_.associate_m) {
+    inst.pose_in_world = e->seed;
+  }
   inst.seen_views = 0;
   inst.free_space_share = 0.0;
   e->agree_share = 0.0;
@@ -167,6 +172,15 @@ bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
   }
   if (inst.seen_views > 0) e->agree_share /= inst.seen_views;
   return !free;
+}
+
+LogisticModel DefaultFusionCalibration() {
+  // scenepose-eval --dataset clutter-2803 --fuse --fuse-fit (see the header).
+  static const char* kModel =
+      R"json({"bias":-4.806459715506368,"features":["sum_logit","max_logit","kept_views","unsupported_views","agree_share","free_share","inside_share"],"mean":[-1.1535916741400551,-0.8120066364936657,0.6298092466860576,2.796314258001969,0.5783184822293521,0.025659829562348448,0.19730143334411035],"model":"logistic","positives":341,"samples":3093,"scale":[3.085075691270812,1.5616039551264003,1.3292612714551115,2.420389596948323,0.23190024848271965,0.052596839933788886,0.2049397807730864],"weights":[0.45074780991317875,0.462167371815643,1.6552447913777493,-1.1813801272257212,0.17902596745353605,-0.9731919552952284,-1.57369268706438]})json";
+  auto m = LogisticModel::FromJson(kModel, FusionFeatureNames());
+  if (!m.ok()) std::abort();  // a malformed constant: caught by every fusion test
+  return *std::move(m);
 }
 
 const std::vector<std::string>& FusionFeatureNames() {
@@ -312,7 +326,7 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
       e.instance.id = next_id_ + stats.started;
       e.instance.object_id = d->object_id;
       e.instance.object_name = d->object_name;
-      e.instance.pose_in_world = pw;
+      e.instance.pose_in_world = e.seed = pw;
       entries.push_back(std::move(e));
       touched.push_back(0);
       best = static_cast<int>(entries.size()) - 1;
@@ -327,7 +341,7 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
     e.kept.push_back(c.kept);
     if (d->score > e.best_probability) {  // the most probable candidate's pose seeds the refinement
       e.best_probability = d->score;
-      e.instance.pose_in_world = pw;
+      e.instance.pose_in_world = e.seed = pw;
     }
   }
   for (const Entry& e : entries) {

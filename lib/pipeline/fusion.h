@@ -30,6 +30,12 @@ namespace scenepose {
 
 class ModelBundle;
 
+/// The fused probability's default model: fitted (scenepose-eval --fuse --fuse-fit) on 20
+/// rendered clutter-preset sequences of 8 views (seed 2803, arcs, the desk objects' bundle with
+/// ppf and global verification; 3,093 fused instances, 341 correct). Its inputs are the views'
+/// calibrated probabilities and geometric shares, not the bundle's own features.
+LogisticModel DefaultFusionCalibration();
+
 struct FusionOptions {
   /// A candidate continues an instance of its object whose position is within this, metres
   /// (by position only: a symmetric object's candidates may differ by its symmetry), > 0.
@@ -41,8 +47,9 @@ struct FusionOptions {
   /// - (n - 1) logit prior, with each p_v clamped to [0.01, 0.99]. (0, 1).
   double prior = 0.5;
   /// The fused probability from FusionFeatureNames() (logistic regression fitted on
-  /// multi-view sequences, scenepose-eval --fuse --fuse-fit); unset: the rule above.
-  std::optional<LogisticModel> calibration;
+  /// multi-view sequences, scenepose-eval --fuse --fuse-fit); unset: the rule above. The
+  /// default: DefaultFusionCalibration().
+  std::optional<LogisticModel> calibration = DefaultFusionCalibration();
   /// Interpenetration: an instance's points inside a more probable instance's box (its
   /// model's extent shrunk by this on every side), metres, >= 0.
   double inside_margin_m = 0.005;
@@ -67,7 +74,9 @@ struct FusionOptions {
   double free_space_fraction = 0.3;
   int min_seen_points = 40;
   /// Joint point-to-plane ICP over the views an instance is seen in, steps per frame, >= 0
-  /// (0: an instance keeps the pose of its most probable candidate).
+  /// (0: an instance keeps the pose of its most probable candidate). A refinement that moves
+  /// an instance more than associate_m / 2 from that candidate's pose is not taken (it slid
+  /// onto something else).
   int refine_iterations = 5;
 
   absl::Status Validate() const;
@@ -146,6 +155,7 @@ class SceneFusion {
     std::vector<double> logits;  ///< per supporting view (parallel to instance.views)
     std::vector<uint8_t> kept;   ///< per supporting view: verification kept it
     double best_probability = 0.0;
+    Eigen::Isometry3d seed = Eigen::Isometry3d::Identity();  ///< the most probable candidate's pose
     double agree_share = 0.0;
     int inside_points = 0;
   };

@@ -122,20 +122,22 @@ absl::StatusOr<ColorImage> ColorPixels(const pb::ColorImage& c, int w, int h) {
   }
 }
 
-absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t) {
+absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t, const std::string& what,
+                                                     double max_translation_m) {
   if (t.rotation_size() != 9) {
-    return absl::InvalidArgumentError(absl::StrCat("rotation has ", t.rotation_size(), " values; expected 9 (row-major 3x3)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " rotation has ", t.rotation_size(), " values; expected 9 (row-major 3x3)"));
   }
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = t.rotation(i);
   T.translation() = Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
   if (!T.matrix().allFinite() || !(T.linear() * T.linear().transpose()).isIdentity(1e-4) ||
       T.linear().determinant() < 0) {
-    return absl::InvalidArgumentError("rotation is not orthonormal with determinant +1");
+    return absl::InvalidArgumentError(what + " rotation is not orthonormal with determinant +1");
   }
-  if (T.translation().norm() > kMaxDepthToColorM) {
-    return absl::InvalidArgumentError(absl::StrCat("depth_to_color translation is ", T.translation().norm(),
-                                                   " m; expected at most ", kMaxDepthToColorM, " m"));
+  if (T.translation().norm() > max_translation_m) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " translation is ", T.translation().norm(),
+                                                   " m; expected at most ", max_translation_m, " m"));
   }
   return T;
 }
@@ -179,12 +181,15 @@ absl::StatusOr<Frame> FrameFromProto(const pb::Frame& in, uint64_t max_pixels) {
     if (c.has_intrinsics() || c.has_depth_to_color()) {
       Eigen::Isometry3d d2c = Eigen::Isometry3d::Identity();
       if (c.has_depth_to_color()) {
-        SP_ASSIGN_OR_RETURN(d2c, TransformFromProto(c.depth_to_color()));
+        SP_ASSIGN_OR_RETURN(d2c, TransformFromProto(c.depth_to_color(), "depth_to_color", kMaxDepthToColorM));
       }
       f.color = Register(pixels, ck, d2c, f.depth, f.intrinsics);
     } else {
       f.color = std::move(pixels);
     }
+  }
+  if (in.has_camera_to_world()) {
+    SP_ASSIGN_OR_RETURN(f.camera_to_world, TransformFromProto(in.camera_to_world(), "camera_to_world", 1e4));
   }
   SP_RETURN_IF_ERROR(f.Validate());
   if (f.ValidDepthCount() == 0) return absl::InvalidArgumentError("depth has no valid (non-zero) pixel");
@@ -220,6 +225,7 @@ absl::Status FrameToProto(const Frame& f, const FrameEncoding& enc, pb::Frame* o
     }
     d->set_data(std::move(bytes));
   }
+  if (f.camera_to_world.has_value()) TransformToProto(*f.camera_to_world, out->mutable_camera_to_world());
   if (!f.color.empty() && enc.color != "none") {
     pb::ColorImage* c = out->mutable_color();
     if (enc.color == "raw") {
@@ -250,7 +256,19 @@ Detection DetectionFromProto(const pb::Detection& p) {
   d.inlier_fraction = p.inlier_fraction();
   d.box = {p.box().x_min(), p.box().y_min(), p.box().x_max(), p.box().y_max()};
   d.track_id = p.track_id();
+  if (p.has_pose_in_world()) {
+    auto w = TransformFromProto(p.pose_in_world(), "pose_in_world", 1e4);
+    if (w.ok()) d.pose_in_world = *w;
+  }
   return d;
+}
+
+void TransformToProto(const Eigen::Isometry3d& T, pb::RigidTransform* out) {
+  out->clear_rotation();
+  for (int i = 0; i < 9; ++i) out->add_rotation(T.linear()(i / 3, i % 3));
+  out->mutable_translation_m()->set_x(T.translation().x());
+  out->mutable_translation_m()->set_y(T.translation().y());
+  out->mutable_translation_m()->set_z(T.translation().z());
 }
 
 LabelImage LabelsFromProto(const pb::LabelImage& l) {

@@ -31,6 +31,9 @@ struct FrameEncoding {
 };
 absl::Status FrameToProto(const Frame& frame, const FrameEncoding& enc, pb::Frame* out);
 
+/// A rigid transform as the wire's RigidTransform (rotation row-major, metres).
+void TransformToProto(const Eigen::Isometry3d& T, pb::RigidTransform* out);
+
 /// Reads a wire detection back into lib units.
 Detection DetectionFromProto(const pb::Detection& d);
 

@@ -84,5 +84,27 @@ TEST(GeometryTypesTest, DiameterOfABoxIsItsDiagonal) {
   EXPECT_NEAR(Diameter(pts), 1.3, 1e-6);
 }
 
+// camera_to_world (issue 28) must be a rigid transform; unset is fine.
+TEST(FrameTest, CameraToWorldMustBeRigid) {
+  Frame f;
+  f.intrinsics = Intrinsics::Default();
+  f.depth = DepthImage(f.intrinsics.width, f.intrinsics.height, 1.0f);
+  EXPECT_TRUE(f.Validate().ok());
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.5, -0.2, 1.1);
+  f.camera_to_world = T;
+  EXPECT_TRUE(f.Validate().ok());
+  f.camera_to_world->linear()(0, 0) = 1.5;
+  EXPECT_EQ(f.Validate().code(), absl::StatusCode::kInvalidArgument);
+  f.camera_to_world = T;
+  f.camera_to_world->linear() = -T.linear();  // a reflection
+  EXPECT_EQ(f.Validate().code(), absl::StatusCode::kInvalidArgument);
+  f.camera_to_world = T;
+  f.camera_to_world->translation().x() = std::nan("");
+  EXPECT_EQ(f.Validate().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(f.Validate().message()).find("camera_to_world"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace scenepose

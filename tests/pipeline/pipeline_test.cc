@@ -1,5 +1,6 @@
 #include "pipeline/registry.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/fusion.h"
 #include "pipeline/tracking.h"
 
 #include <filesystem>
@@ -365,6 +366,196 @@ TEST_F(PipelineTest, TrackingRejectsBadOptionsAndBadFramesKeepTheTracks) {
   ASSERT_TRUE(next.ok()) << next.status();
   EXPECT_FALSE(next->full_detection);  // the same frame again: every track still fits
   EXPECT_EQ(next->result.detections.size(), tracks);
+}
+
+}  // namespace
+}  // namespace scenepose
+
+namespace scenepose {
+namespace {
+
+// Multi-view fusion (issue 28). The scene's frames carry the camera's pose in the world.
+class FusionTest : public PipelineTest {
+ protected:
+  struct Sequence {
+    SceneSpec spec;
+    std::vector<RenderedFrame> frames;
+  };
+  static Sequence Sweep(uint64_t seed, int frames) {
+    SceneGeneratorOptions so;
+    so.seed = seed;
+    so.frames = frames;
+    so.sensor.depth_noise_at_1m = 0.0015;
+    Sequence s;
+    auto spec = GenerateScene(*objects_, so);
+    EXPECT_TRUE(spec.ok());
+    s.spec = *spec;
+    for (int i = 0; i < frames; ++i) {
+      auto f = RenderSceneFrame(*objects_, s.spec, i, so);
+      EXPECT_TRUE(f.ok());
+      s.frames.push_back(*std::move(f));
+    }
+    return s;
+  }
+  /// A frame's result holding one detection of `object_id` at object-to-world `pose`.
+  static PipelineResult Proposing(const RenderedFrame& f, int object_id, const Eigen::Isometry3d& pose, double p) {
+    PipelineResult r;
+    Detection d;
+    d.object_id = object_id;
+    d.pose = f.frame.camera_to_world->inverse() * pose;
+    d.score = p;
+    r.detections.push_back(d);
+    return r;
+  }
+  static double Diameter(int object_id) {
+    return (*bundle_)->verification_objects().at(object_id)->diameter_m;
+  }
+};
+
+// The pipeline on every frame of a sweep, fused: each detection's pose_in_world is the camera's
+// pose times its pose; the fused instances more likely right than wrong are correct in the
+// world frame, most are supported by more than one view, and no placed object is missed by
+// more than one instance.
+TEST_F(FusionTest, FusingASweepFindsThePlacedObjectsInTheWorld) {
+  const Pipeline pipeline(*bundle_);
+  const Sequence s = Sweep(61, 3);
+  std::map<int, std::vector<Vec3f>> pm;
+  for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
+  std::vector<GtInstance> world;
+  for (const PlacedObject& p : s.spec.objects) world.push_back({p.object_id, p.object_to_world, 1.0});
+  SceneFusion fusion;
+  PipelineRequest req;
+  req.threads = 2;
+  req.keep_candidates = true;
+  for (const RenderedFrame& f : s.frames) {
+    ASSERT_TRUE(f.frame.camera_to_world.has_value());
+    auto r = pipeline.Run(f.frame, req);
+    ASSERT_TRUE(r.ok()) << r.status();
+    for (const Detection& d : r->detections) {
+      ASSERT_TRUE(d.pose_in_world.has_value());
+      EXPECT_TRUE(d.pose_in_world->isApprox(*f.frame.camera_to_world * d.pose, 1e-9));
+    }
+    auto st = fusion.Step(pipeline.bundle(), f.frame, *r);
+    ASSERT_TRUE(st.ok()) << st.status();
+  }
+  EXPECT_EQ(fusion.views(), 3);
+  std::vector<Detection> likely;
+  int multi = 0;
+  for (const SceneInstance& i : fusion.instances()) {
+    if (i.probability < 0.5) continue;
+    Detection d;
+    d.object_id = i.object_id;
+    d.pose = i.pose_in_world;
+    d.score = i.probability;
+    likely.push_back(d);
+    multi += i.views.size() > 1;
+    EXPECT_GT(i.id, 0u);
+  }
+  const FrameMatch m = MatchFrame(likely, world, pm);
+  EXPECT_EQ(m.tp, static_cast<int>(likely.size())) << "a fused instance is wrong";
+  EXPECT_GE(m.tp, static_cast<int>(world.size()) - 1);
+  EXPECT_GE(multi, m.tp - 1);
+}
+
+// Joint refinement: a candidate 6 mm off the truth in each of two views ends within 2 mm of it;
+// without refinement it keeps its error. Probabilities of the views combine (0.8 and 0.8 on a
+// prior of 0.5 without a calibration: 0.94).
+TEST_F(FusionTest, TwoViewsRefineAnInstanceAndCombineTheirProbabilities) {
+  const Sequence s = Sweep(62, 2);
+  const PlacedObject& truth = s.spec.objects.front();
+  Eigen::Isometry3d off = truth.object_to_world;
+  off.translation() += Eigen::Vector3d(0.006, 0.0, 0.0);
+  for (int iterations : {5, 0}) {
+    FusionOptions o;
+    o.calibration.reset();
+    o.refine_iterations = iterations;
+    SceneFusion fusion(o);
+    for (const RenderedFrame& f : s.frames) {
+      auto st = fusion.Step(**bundle_, f.frame, Proposing(f, truth.object_id, off, 0.8));
+      ASSERT_TRUE(st.ok()) << st.status();
+    }
+    ASSERT_EQ(fusion.instances().size(), 1u);
+    const SceneInstance& i = fusion.instances().front();
+    EXPECT_EQ(i.views, (std::vector<int>{0, 1}));
+    EXPECT_NEAR(i.probability, 0.8 * 0.8 / (0.8 * 0.8 + 0.2 * 0.2), 1e-9);
+    const double err = (i.pose_in_world.translation() - truth.object_to_world.translation()).norm();
+    if (iterations > 0) {
+      EXPECT_LT(err, 0.002) << "refined";
+    } else {
+      EXPECT_NEAR(err, 0.006, 1e-6) << "not refined";
+    }
+  }
+}
+
+// Free space: an instance floating between the camera and the table is seen through (the
+// table is measured behind it) and removed by the view that proposes it; one beneath the
+// table top is occluded, not free, and stays.
+TEST_F(FusionTest, AViewShowingFreeSpaceRemovesAnInstanceAndOcclusionDoesNot) {
+  const Sequence s = Sweep(63, 1);
+  const RenderedFrame& f = s.frames.front();
+  const PlacedObject& truth = s.spec.objects.front();
+  const Eigen::Vector3d cam = f.frame.camera_to_world->translation();
+  Eigen::Isometry3d floating = truth.object_to_world;
+  floating.translation() += 0.5 * (cam - truth.object_to_world.translation());  // half-way to the camera
+  SceneFusion fusion;
+  auto st = fusion.Step(**bundle_, f.frame, Proposing(f, truth.object_id, floating, 0.9));
+  ASSERT_TRUE(st.ok()) << st.status();
+  EXPECT_EQ(st->removed_free_space, 1);
+  EXPECT_TRUE(fusion.instances().empty());
+  Eigen::Isometry3d below = truth.object_to_world;
+  below.translation().z() -= 0.1 + Diameter(truth.object_id);
+  SceneFusion occluded;
+  st = occluded.Step(**bundle_, f.frame, Proposing(f, truth.object_id, below, 0.9));
+  ASSERT_TRUE(st.ok()) << st.status();
+  EXPECT_EQ(st->removed_free_space, 0);
+  ASSERT_EQ(occluded.instances().size(), 1u);
+  EXPECT_EQ(occluded.instances().front().free_space_share, 0.0);
+}
+
+// Bad input and the caps: no camera pose or bad options are INVALID_ARGUMENT; a frame beyond
+// max_views or max_instances is RESOURCE_EXHAUSTED and leaves the scene as it was; Reset
+// starts over and ids keep increasing.
+TEST_F(FusionTest, CapsAndBadFramesHaveClearStatusesAndResetStartsOver) {
+  const Sequence s = Sweep(64, 2);
+  const PlacedObject& a = s.spec.objects[0];
+  const PlacedObject& b = s.spec.objects[1];
+  Frame no_pose = s.frames[0].frame;
+  no_pose.camera_to_world.reset();
+  SceneFusion fusion;
+  EXPECT_EQ(fusion.Step(**bundle_, no_pose, PipelineResult{}).status().code(), absl::StatusCode::kInvalidArgument);
+  FusionOptions bad;
+  bad.associate_m = 0.0;
+  EXPECT_EQ(SceneFusion(bad).Step(**bundle_, s.frames[0].frame, PipelineResult{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  PipelineResult unknown = Proposing(s.frames[0], 999, a.object_to_world, 0.9);
+  EXPECT_EQ(fusion.Step(**bundle_, s.frames[0].frame, unknown).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(fusion.views(), 0);
+
+  FusionOptions capped;
+  capped.max_views = 1;
+  capped.max_instances = 1;
+  SceneFusion small(capped);
+  PipelineResult two = Proposing(s.frames[0], a.object_id, a.object_to_world, 0.9);
+  two.detections.push_back(Proposing(s.frames[0], b.object_id, b.object_to_world, 0.9).detections[0]);
+  auto st = small.Step(**bundle_, s.frames[0].frame, two);
+  EXPECT_EQ(st.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(std::string(st.status().message()).find("max_instances"), std::string::npos) << st.status();
+  EXPECT_EQ(small.views(), 0);
+  EXPECT_TRUE(small.instances().empty());
+  ASSERT_TRUE(small.Step(**bundle_, s.frames[0].frame, Proposing(s.frames[0], a.object_id, a.object_to_world, 0.9)).ok());
+  ASSERT_EQ(small.instances().size(), 1u);
+  const uint64_t first = small.instances().front().id;
+  st = small.Step(**bundle_, s.frames[1].frame, Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9));
+  EXPECT_EQ(st.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(std::string(st.status().message()).find("max_views"), std::string::npos) << st.status();
+  EXPECT_EQ(small.views(), 1);
+  EXPECT_EQ(small.instances().front().views, std::vector<int>{0});
+  small.Reset();
+  EXPECT_EQ(small.views(), 0);
+  EXPECT_TRUE(small.instances().empty());
+  ASSERT_TRUE(small.Step(**bundle_, s.frames[1].frame, Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9)).ok());
+  ASSERT_EQ(small.instances().size(), 1u);
+  EXPECT_GT(small.instances().front().id, first);
 }
 
 }  // namespace

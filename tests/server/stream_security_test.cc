@@ -6,12 +6,14 @@
 #include <condition_variable>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <regex>
 #include <set>
 #include <thread>
 
 #include "wire/error_details.h"
+#include "wire/frame_codec.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
 
@@ -90,6 +92,79 @@ TEST_F(ServiceFeatureTest, ATrackingStreamKeepsTrackIdsAndTracksBetweenFullDetec
   v1::EstimateResponse resp;
   v1::EstimateRequest unary = Request("u");
   unary.set_track(true);
+  const grpc::Status s = client->Estimate(unary, &resp);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("StreamEstimate"), std::string::npos) << s.error_message();
+}
+
+// A fusing stream (fuse on its first frame, frames with camera_to_world): every answer
+// carries the scene; the same view twice supports the same instances from views 0 and 1,
+// reset_scene starts a new scene with new ids, a frame without its camera pose and a frame
+// beyond fusion_max_views are answered on the stream with their codes. Estimate refuses fuse.
+TEST_F(ServiceFeatureTest, AFusingStreamBuildsOneSceneInTheWorld) {
+  auto server = StartServer(/*workers=*/2, /*queue=*/8);
+  auto client = ClientFor(server->port());
+  ASSERT_TRUE(frame_->frame.camera_to_world.has_value());
+  std::vector<v1::EstimateRequest> reqs;
+  for (int i = 0; i < 5; ++i) {
+    reqs.push_back(Request("w" + std::to_string(i)));
+    reqs.back().set_fuse(i == 0);
+    reqs.back().set_fusion_max_views(3);
+  }
+  reqs[2].set_reset_scene(true);
+  reqs[3].mutable_frame()->clear_camera_to_world();
+  grpc::Status finish;
+  const auto answers = RunStream(*client, reqs, &finish);
+  ASSERT_TRUE(finish.ok()) << finish.error_message();
+  ASSERT_EQ(answers.size(), 5u);
+  for (int i : {0, 1, 2}) {
+    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    ASSERT_GE(answers[i].detections_size(), 2);
+    for (const auto& d : answers[i].detections()) {
+      const Detection got = DetectionFromProto(d);
+      ASSERT_TRUE(got.pose_in_world.has_value());
+      EXPECT_TRUE(got.pose_in_world->isApprox(*frame_->frame.camera_to_world * got.pose, 1e-5));
+    }
+  }
+  EXPECT_EQ(answers[0].scene_views(), 1u);
+  EXPECT_EQ(answers[1].scene_views(), 2u);
+  EXPECT_EQ(answers[2].scene_views(), 1u);
+  std::map<uint64_t, int> first;
+  for (const auto& s : answers[0].scene_instances()) {
+    first[s.id()] = s.object_id();
+    EXPECT_EQ(std::vector<uint32_t>(s.views().begin(), s.views().end()), std::vector<uint32_t>{0});
+  }
+  ASSERT_GE(first.size(), 2u);
+  int both = 0;
+  for (const auto& s : answers[1].scene_instances()) {
+    ASSERT_TRUE(first.count(s.id())) << "the same view started instance " << s.id();
+    EXPECT_EQ(first[s.id()], s.object_id());
+    both += s.views_size() == 2;
+    EXPECT_GE(s.probability(), 0.0f);
+    EXPECT_LE(s.probability(), 1.0f);
+  }
+  EXPECT_GE(both, 2);
+  for (const auto& s : answers[2].scene_instances()) EXPECT_GT(s.id(), first.rbegin()->first) << "reset keeps ids";
+  bool timed = false;
+  for (const auto& t : answers[2].timings()) timed = timed || t.stage() == "fuse";
+  EXPECT_TRUE(timed);
+  EXPECT_EQ(answers[3].frame_status(), v1::EstimateResponse::FRAME_STATUS_ERROR);
+  EXPECT_EQ(answers[3].error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(answers[3].error_message().find("camera_to_world"), std::string::npos) << answers[3].error_message();
+  // Views since the reset: w2, w4; max 3, so w4 fits. A second stream capped at one view:
+  EXPECT_EQ(answers[4].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[4].error_message();
+  std::vector<v1::EstimateRequest> capped = {Request("c0"), Request("c1")};
+  capped[0].set_fuse(true);
+  capped[0].set_fusion_max_views(1);
+  const auto c = RunStream(*client, capped, &finish);
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c[0].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK);
+  EXPECT_EQ(c[1].frame_status(), v1::EstimateResponse::FRAME_STATUS_ERROR);
+  EXPECT_EQ(c[1].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(c[1].error_message().find("max_views"), std::string::npos) << c[1].error_message();
+  v1::EstimateResponse resp;
+  v1::EstimateRequest unary = Request("u");
+  unary.set_fuse(true);
   const grpc::Status s = client->Estimate(unary, &resp);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("StreamEstimate"), std::string::npos) << s.error_message();

@@ -365,5 +365,83 @@ TEST(BopWriterTest, MasksAndGtInfoRoundTrip) {
   fs::remove_all(root);
 }
 
+// Camera poses (issue 28): the reported pose is the true one moved by the requested error
+// (RMS over frames near the setting, seeded), the BOP files carry both (cam_R_w2c and
+// cam_R_w2c_true) and read back; orbit keeps one elevation and distance, random does not;
+// a corrupt cam_R_w2c is INVALID_ARGUMENT naming the file.
+TEST(CameraTrajectoryTest, TrajectoriesAndNoisyPosesRoundTripThroughBop) {
+  const fs::path root = fs::temp_directory_path() / ("scenepose_traj_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  const auto objects = testing::ProceduralSynthObjects();
+  SceneGeneratorOptions o;
+  o.seed = 5;
+  o.frames = 12;
+  o.camera_pose_noise_m = 0.005;
+  o.camera_pose_noise_deg = 1.0;
+  for (auto t : {CameraTrajectory::kOrbit, CameraTrajectory::kRandom}) {
+    o.trajectory = t;
+    o.jitter_deg = 0.0;
+    auto s = GenerateScene(objects, o);
+    ASSERT_TRUE(s.ok()) << s.status();
+    std::set<long> heights;
+    for (const auto& c : s->camera_to_world) heights.insert(std::lround(c.translation().z() * 1e4));
+    if (t == CameraTrajectory::kOrbit) {
+      EXPECT_EQ(heights.size(), 1u) << "an orbit keeps one elevation and distance";
+    } else {
+      EXPECT_GT(heights.size(), 6u);
+    }
+  }
+  o.trajectory = CameraTrajectory::kArc;
+  o.jitter_deg = 4.0;
+  auto s = GenerateScene(objects, o);
+  ASSERT_TRUE(s.ok());
+  BopSceneWriter w(root.string(), (root / "test").string(), 1);
+  double sum_t = 0.0, sum_r = 0.0;
+  std::vector<RenderedFrame> frames;
+  for (int i = 0; i < o.frames; ++i) {
+    auto f = RenderSceneFrame(objects, *s, i, o);
+    ASSERT_TRUE(f.ok());
+    ASSERT_TRUE(f->frame.camera_to_world.has_value());
+    EXPECT_TRUE(f->true_camera_to_world.isApprox(s->camera_to_world[i], 1e-12));
+    const Eigen::Isometry3d e = f->true_camera_to_world.inverse() * *f->frame.camera_to_world;
+    sum_r += std::pow(Eigen::AngleAxisd(e.rotation()).angle() * 180.0 / M_PI, 2);
+    sum_t += (f->frame.camera_to_world->translation() - f->true_camera_to_world.translation()).squaredNorm();
+    ASSERT_TRUE(w.Add(i, *f).ok());
+    frames.push_back(*std::move(f));
+  }
+  EXPECT_NEAR(std::sqrt(sum_t / o.frames), 0.005, 0.0025);
+  EXPECT_NEAR(std::sqrt(sum_r / o.frames), 1.0, 0.5);
+  ASSERT_TRUE(w.Finish().ok());
+  auto ds = BopDataset::Open(root.string());
+  ASSERT_TRUE(ds.ok()) << ds.status();
+  for (int i = 0; i < o.frames; ++i) {
+    auto back = ds->Read(ds->frames()[i]);
+    ASSERT_TRUE(back.ok()) << back.status();
+    const int im = back->ref.im_id;
+    ASSERT_TRUE(back->frame.camera_to_world.has_value());
+    ASSERT_TRUE(back->true_camera_to_world.has_value());
+    EXPECT_TRUE(back->frame.camera_to_world->isApprox(*frames[im].frame.camera_to_world, 1e-6)) << im;
+    EXPECT_TRUE(back->true_camera_to_world->isApprox(frames[im].true_camera_to_world, 1e-6)) << im;
+  }
+  auto poses = ReadSceneCameraPoses((root / "test" / "000001" / "scene_camera.json").string());
+  ASSERT_TRUE(poses.ok()) << poses.status();
+  EXPECT_EQ(poses->size(), static_cast<size_t>(o.frames));
+  // A rotation that is not one.
+  const fs::path cam = root / "test" / "000001" / "scene_camera.json";
+  nlohmann::json j;
+  {
+    std::ifstream in(cam);
+    j = nlohmann::json::parse(in);
+  }
+  j["0"]["cam_R_w2c"] = {2, 0, 0, 0, 1, 0, 0, 0, 1};
+  std::ofstream(cam) << j.dump();
+  const auto broken = BopDataset::Open(root.string());
+  const absl::Status st = broken.ok() ? broken->Read(broken->frames()[0]).status() : broken.status();
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(st.message()).find("cam_R_w2c"), std::string::npos) << st;
+  EXPECT_EQ(ReadSceneCameraPoses(cam.string()).status().code(), absl::StatusCode::kInvalidArgument);
+  fs::remove_all(root);
+}
+
 }  // namespace
 }  // namespace scenepose

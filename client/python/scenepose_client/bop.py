@@ -8,6 +8,9 @@ split folder. Units:
 - depth PNGs: 16-bit, value * depth_scale = millimetres, so metres_per_unit = depth_scale * 0.001.
 - scene_gt.json cam_R_m2c (3x3 row-major) and cam_t_m2c (millimetres), object-to-camera;
   ground_truth() returns the translation in metres.
+- scene_camera.json cam_R_w2c / cam_t_w2c (millimetres), world-to-camera, when the set has
+  them: frame_request() sends their inverse as Frame.camera_to_world (metres), for fusing
+  streams (EstimateRequest.fuse).
 The image files are sent as they are (DEPTH_ENCODING_PNG16, COLOR_ENCODING_PNG / JPEG); the
 server decodes them.
 """
@@ -126,6 +129,12 @@ def frame_request(dataset_dir, scene_id, image_id, *, split=None, color=True, fr
     f.depth.encoding = pb.DepthImage.DEPTH_ENCODING_PNG16
     f.depth.data = depth
     f.depth.metres_per_unit = cam.get("depth_scale", 1.0) * 0.001
+    pose = camera_to_world(cam, f"{scene}/scene_camera.json image {image_id}")
+    if pose is not None:
+        rotation, translation_m = pose
+        f.camera_to_world.rotation.extend(rotation)
+        f.camera_to_world.translation_m.x, f.camera_to_world.translation_m.y, f.camera_to_world.translation_m.z = \
+            translation_m
     if color:
         rgb_path, rgb = _image(os.path.join(scene, "rgb"), image_id, (".png", ".jpg", ".jpeg"))
         if rgb is not None:
@@ -137,6 +146,21 @@ def frame_request(dataset_dir, scene_id, image_id, *, split=None, color=True, fr
                 raise ValueError(f"{rgb_path}: neither PNG nor JPEG")
             f.color.data = rgb
     return req
+
+
+def camera_to_world(cam, where="scene_camera.json"):
+    """(rotation 9 values row-major, translation_m 3 values) of the camera in the world, the
+    inverse of a scene_camera.json entry's cam_R_w2c / cam_t_w2c (millimetres); None when the
+    entry has neither. Raises ValueError for a malformed pair."""
+    R, t = cam.get("cam_R_w2c"), cam.get("cam_t_w2c")
+    if R is None and t is None:
+        return None
+    if not isinstance(R, list) or len(R) != 9 or not isinstance(t, list) or len(t) != 3:
+        raise ValueError(f"{where}: cam_R_w2c needs 9 and cam_t_w2c 3 numbers")
+    # camera-to-world = (R, t)^-1 = (R^T, -R^T t), t in metres.
+    Rt = [R[3 * c + r] for r in range(3) for c in range(3)]
+    tm = [v * 0.001 for v in t]
+    return Rt, [-sum(Rt[3 * r + c] * tm[c] for c in range(3)) for r in range(3)]
 
 
 def ground_truth(dataset_dir, scene_id, image_id, *, split=None):
