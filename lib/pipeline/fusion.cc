@@ -48,6 +48,10 @@ absl::Status FusionOptions::Validate() const {
     return absl::InvalidArgumentError("fusion: free_space_fraction must be in (0, 1]");
   if (min_seen_points < 1) return absl::InvalidArgumentError("fusion: min_seen_points must be >= 1");
   if (refine_iterations < 0) return absl::InvalidArgumentError("fusion: refine_iterations must be >= 0");
+  if (camera_iterations < 0 || !(camera_match_m > 0.0) || camera_min_points < 1 || !(camera_max_m > 0.0) ||
+      !(camera_max_deg > 0.0))
+    return absl::InvalidArgumentError(
+        "fusion: camera_iterations >= 0, camera_min_points >= 1 and camera_match_m, camera_max_m, camera_max_deg > 0");
   return absl::OkStatus();
 }
 
@@ -55,6 +59,7 @@ SceneFusion::SceneFusion(FusionOptions options) : options_(std::move(options)) {
 
 void SceneFusion::Reset() {
   views_.clear();
+  reported_.clear();
   entries_.clear();
   instances_.clear();
 }
@@ -257,6 +262,89 @@ void SceneFusion::Score(const ModelBundle& bundle) {
   }
 }
 
+bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
+  // r = n . (m - x) for a model point x (world, normal n) and the measured point m = C m_c;
+  // the update exp([w, t]) C moves m by w x m + t: dr = (m x n) . w + n . t.
+  Eigen::Isometry3d C = view->camera_to_world;
+  const Intrinsics& k = view->intrinsics;
+  bool ok = false;
+  for (int it = 0; it < options_.camera_iterations; ++it) {
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    int n = 0, instances = 0;
+    const Eigen::Isometry3d w2c = C.inverse();
+    for (const Entry& e : entries_) {
+      if (e.instance.probability < 0.5) continue;
+      const OrientedPoints& model = Model(bundle, e.instance.object_id)->points;
+      const Eigen::Isometry3d T = w2c * e.instance.pose_in_world;
+      int here = 0;
+      for (size_t i = 0; i < model.size(); ++i) {
+        const Eigen::Vector3d q = T * model.points[i].cast<double>();
+        if (!(q.z() > 0.0)) continue;
+        const Eigen::Vector3d nc = T.linear() * model.normals[i].cast<double>();
+        if (nc.dot(q) >= 0.0) continue;
+        int u, v;
+        if (!PixelOf(k, q, &u, &v)) continue;
+        const float z = view->depth.at(u, v);
+        if (!(z > 0.0f) || std::abs(z - q.z()) > options_.camera_match_m) continue;
+        const Eigen::Vector3d m = C * Eigen::Vector3d((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
+        const Eigen::Vector3d x = e.instance.pose_in_world * model.points[i].cast<double>();
+        const Eigen::Vector3d nw = C.linear() * nc;
+        Eigen::Matrix<double, 6, 1> J;
+        J << m.cross(nw), nw;
+        H += J * J.transpose();
+        g += J * nw.dot(m - x);
+        ++here;
+      }
+      n += here;
+      instances += here > 20;
+    }
+    if (n < options_.camera_min_points || instances < 2) break;
+    H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
+    const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(g);
+    if (!d.allFinite()) break;
+    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d w = d.head<3>();
+    if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+    step.translation() = d.tail<3>();
+    C = step * C;
+    C.linear() = Eigen::Quaterniond(C.rotation()).normalized().toRotationMatrix();
+    ok = true;
+    if (d.norm() < 1e-7) break;
+  }
+  if (!ok) return false;
+  const Eigen::Isometry3d delta = C * view->camera_to_world.inverse();
+  if ((C.translation() - view->camera_to_world.translation()).norm() > options_.camera_max_m ||
+      Eigen::AngleAxisd(delta.rotation()).angle() > options_.camera_max_deg * M_PI / 180.0) {
+    return false;
+  }
+  view->camera_to_world = C;
+  return true;
+}
+
+void SceneFusion::Recentre() {
+  // The mean correction (small: its rotation vectors and translations averaged).
+  Eigen::Vector3d w = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+  for (size_t v = 0; v < views_.size(); ++v) {
+    const Eigen::Isometry3d delta = views_[v].camera_to_world * reported_[v].inverse();
+    const Eigen::AngleAxisd aa(delta.rotation());
+    w += aa.angle() * aa.axis();
+    t += delta.translation();
+  }
+  w /= static_cast<double>(views_.size());
+  t /= static_cast<double>(views_.size());
+  if (w.norm() < 1e-12 && t.norm() < 1e-12) return;
+  Eigen::Isometry3d mean = Eigen::Isometry3d::Identity();
+  if (w.norm() > 1e-12) mean.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  mean.translation() = t;
+  const Eigen::Isometry3d G = mean.inverse();
+  for (View& v : views_) v.camera_to_world = G * v.camera_to_world;
+  for (Entry& e : entries_) {
+    e.instance.pose_in_world = G * e.instance.pose_in_world;
+    e.seed = G * e.seed;
+  }
+}
+
 absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const Frame& frame, const PipelineResult& result) {
   const auto t0 = Now();
   SP_RETURN_IF_ERROR(options_.Validate());
@@ -281,6 +369,12 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
     for (int x = 0; x < view.intrinsics.width; ++x) view.depth.at(x, y) = frame.depth.at(x * s, y * s);
   view.camera_to_world = *frame.camera_to_world;
   const int view_index = static_cast<int>(views_.size());
+  FusionStats stats;
+  if (options_.camera_iterations > 0 && AlignCamera(bundle, &view)) {
+    stats.camera_corrected = true;
+    stats.camera_correction = view.camera_to_world * frame.camera_to_world->inverse();
+  }
+  const Eigen::Isometry3d camera_to_world = view.camera_to_world;
 
   // This frame's candidates in the world, most probable first; at most one per instance.
   struct Candidate {
@@ -301,10 +395,9 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   std::stable_sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.d->score > b.d->score; });
   std::vector<Entry> entries = entries_;  // the scene changes only when the frame is accepted
   std::vector<uint8_t> touched(entries.size(), 0);
-  FusionStats stats;
   for (const Candidate& c : cands) {
     const Detection* d = c.d;
-    const Eigen::Isometry3d pw = *frame.camera_to_world * d->pose;
+    const Eigen::Isometry3d pw = camera_to_world * d->pose;
     int best = -1;
     double best_dist = options_.associate_m;
     for (size_t i = 0; i < entries.size(); ++i) {
@@ -351,6 +444,7 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   }
   next_id_ += stats.started;
   views_.push_back(std::move(view));
+  reported_.push_back(*frame.camera_to_world);
   entries_ = std::move(entries);
 
   // Refine and check the instances this view proposed or sees; drop those it shows to be free space.
@@ -399,6 +493,7 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
     ++stats.merged;
   }
   Score(bundle);
+  if (options_.camera_iterations > 0) Recentre();
   instances_.clear();
   for (const Entry& e : entries_) instances_.push_back(e.instance);
   std::sort(instances_.begin(), instances_.end(),

@@ -78,6 +78,17 @@ struct FusionOptions {
   /// an instance more than associate_m / 2 from that candidate's pose is not taken (it slid
   /// onto something else).
   int refine_iterations = 5;
+  /// Kinematic chains are not exact: each new view's reported camera pose is first corrected
+  /// by point-to-plane ICP of its depth against the scene's instances of probability >= 0.5
+  /// (correspondences within camera_match_m, camera_iterations steps; taken when at least
+  /// camera_min_points correspond on two instances or more and the correction stays within
+  /// camera_max_m and camera_max_deg). The scene is then re-centred so that the mean
+  /// correction over its views is the identity: the world stays the one the robot reports.
+  /// camera_iterations 0: the reported poses are used as they are.
+  int camera_iterations = 8;
+  double camera_match_m = 0.03;
+  int camera_min_points = 200;
+  double camera_max_m = 0.05, camera_max_deg = 5.0;
 
   absl::Status Validate() const;
 };
@@ -118,6 +129,10 @@ struct FusionStats {
   int removed_free_space = 0;  ///< instances this frame removed on free-space evidence
   std::vector<SceneInstance> removed;  ///< those instances, as they were
   int merged = 0;              ///< instances merged into another after refinement
+  /// The correction of this view's reported camera pose (identity when none was taken), and
+  /// whether one was.
+  Eigen::Isometry3d camera_correction = Eigen::Isometry3d::Identity();
+  bool camera_corrected = false;
   double ms = 0.0;             ///< the fusion's own time, this frame
 };
 
@@ -134,6 +149,8 @@ class SceneFusion {
 
   const std::vector<SceneInstance>& instances() const { return instances_; }
   int views() const { return static_cast<int>(views_.size()); }
+  /// Kept view `v`'s camera pose as the scene now has it (corrected and re-centred).
+  const Eigen::Isometry3d& camera_to_world(int v) const { return views_.at(static_cast<size_t>(v)).camera_to_world; }
   const FusionOptions& options() const { return options_; }
 
   /// A kept view: its depth at every view_stride-th pixel and the camera's pose.
@@ -170,6 +187,11 @@ class SceneFusion {
   /// Refines `e`'s pose on every kept view and recomputes its evidence; false when a view
   /// shows free space where it would be.
   bool RefineAndCheck(Entry* e, const OrientedPoints& model);
+  /// `view`'s camera pose aligned to the established instances (FusionOptions::camera_*).
+  bool AlignCamera(const ModelBundle& bundle, View* view);
+  /// Moves every view and instance by the inverse of the views' mean correction.
+  void Recentre();
+  std::vector<Eigen::Isometry3d> reported_;  ///< per kept view: the pose its frame reported
   FusionOptions options_;
   std::vector<View> views_;
   std::vector<Entry> entries_;

@@ -558,5 +558,40 @@ TEST_F(FusionTest, CapsAndBadFramesHaveClearStatusesAndResetStartsOver) {
   EXPECT_GT(small.instances().front().id, first);
 }
 
+// A kinematic error: the second view reports its camera 8 mm and 1 degree off. Its depth,
+// aligned to the two instances of the first view, corrects it: the cameras' relative pose is
+// the true one within 2.5 mm (from 7.8) and 0.2 degrees, and each placed object stays one
+// instance.
+TEST_F(FusionTest, AViewsCameraPoseIsCorrectedOnTheScene) {
+  const Sequence s = Sweep(65, 2);
+  ASSERT_GE(s.spec.objects.size(), 2u);
+  Eigen::Isometry3d wrong = s.spec.camera_to_world[1];
+  wrong.translation() += Eigen::Vector3d(0.006, -0.005, 0.0);
+  wrong.linear() = Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix() * wrong.linear();
+  SceneFusion fusion;
+  for (int v = 0; v < 2; ++v) {
+    RenderedFrame f = s.frames[v];
+    PipelineResult r;
+    for (const PlacedObject& p : s.spec.objects) {  // what a detector sees: poses in the true camera
+      PipelineResult one = Proposing(f, p.object_id, p.object_to_world, 0.95);
+      r.detections.push_back(one.detections[0]);
+    }
+    if (v == 1) f.frame.camera_to_world = wrong;
+    auto st = fusion.Step(**bundle_, f.frame, r);
+    ASSERT_TRUE(st.ok()) << st.status();
+    if (v == 1) EXPECT_TRUE(st->camera_corrected);
+  }
+  const Eigen::Isometry3d truth = s.spec.camera_to_world[0].inverse() * s.spec.camera_to_world[1];
+  const Eigen::Isometry3d got = fusion.camera_to_world(0).inverse() * fusion.camera_to_world(1);
+  const Eigen::Isometry3d reported = s.spec.camera_to_world[0].inverse() * wrong;
+  EXPECT_GT((reported.translation() - truth.translation()).norm(), 0.005);
+  EXPECT_LT((got.translation() - truth.translation()).norm(), 0.0025);
+  EXPECT_LT(Eigen::AngleAxisd((got.inverse() * truth).rotation()).angle() * 180.0 / M_PI, 0.2);
+  std::map<int, int> per_object, placed;
+  for (const SceneInstance& i : fusion.instances()) ++per_object[i.object_id];
+  for (const PlacedObject& p : s.spec.objects) ++placed[p.object_id];
+  EXPECT_EQ(per_object, placed);
+}
+
 }  // namespace
 }  // namespace scenepose
