@@ -442,6 +442,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   view->add_flag("--once", vv.once, "one pass over the frames, then keep showing the last (default: loop)");
   view->add_flag("--track", vf.track, "a tracking stream (each detection carries a track id)");
+  view->add_flag("--fuse", vf.fuse,
+                 "a fusing stream (frames with camera poses): the scene's instances are listed and drawn on each frame");
   view->add_option("--track-full-every", vf.track_full_every,
                    "with --track: a full detection every N frames (0: the server's default, 10)");
   view->add_option("--overlay-models", vf.overlay_models, "BOP models/ folder to draw (default: the dataset's)");

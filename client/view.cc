@@ -33,6 +33,8 @@ struct Answer {
   uint64_t seq = 0;  ///< 1, 2, ... in the order answered
   SourceFrame source;
   std::vector<Detection> detections;
+  /// A fusing stream's scene instances, posed in this frame's camera (for the overlay).
+  std::vector<Detection> fused;
   std::optional<FrameMatch> match;
   LabelImage labels;  ///< empty when the answer carried none
   json state;         ///< the frame's part of /state
@@ -189,6 +191,19 @@ class Viewer {
           a->source = std::move(sf);
           for (const auto& d : resp.detections()) a->detections.push_back(DetectionFromProto(d));
           if (a->source.has_gt && !points_.empty()) a->match = MatchFrame(a->detections, a->source.gt, points_);
+          if (a->source.frame.camera_to_world.has_value()) {
+            const Eigen::Isometry3d w2c = a->source.frame.camera_to_world->inverse();
+            for (const auto& s : resp.scene_instances()) {
+              Detection d;
+              d.object_id = s.object_id();
+              d.object_name = "scene #" + std::to_string(s.id()) + " " + s.object_name();
+              d.score = s.probability();
+              const auto pose = TransformFromProto(s.pose_in_world(), "scene instance pose_in_world");
+              if (!pose.ok()) continue;
+              d.pose = w2c * *pose;
+              a->fused.push_back(std::move(d));
+            }
+          }
           a->labels = LabelsFromProto(resp.label_image());
           a->state = AnswerState(*a, resp, ms, models_);
           std::lock_guard<std::mutex> l(s_.mu);
@@ -283,7 +298,9 @@ class Viewer {
     }
     if (!a) return absl::NotFoundError("no frame answered yet");
     const LabelImage* lab = labels && !a->labels.empty() ? &a->labels : nullptr;
-    auto img = DrawOverlay(a->source.frame, OverlayItemsFor(a->source, a->detections, a->match, min_score), models_, lab);
+    std::vector<OverlayItem> items = OverlayItemsFor(a->source, a->detections, a->match, min_score);
+    for (const OverlayItem& f : OverlayItemsFor(a->source, a->fused, std::nullopt, min_score)) items.push_back(f);
+    auto img = DrawOverlay(a->source.frame, items, models_, lab);
     if (!img.ok()) return img.status();
     return EncodeColorImage(*img, v_.jpeg_quality);
   }

@@ -122,26 +122,6 @@ absl::StatusOr<ColorImage> ColorPixels(const pb::ColorImage& c, int w, int h) {
   }
 }
 
-absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t, const std::string& what,
-                                                     double max_translation_m) {
-  if (t.rotation_size() != 9) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(what, " rotation has ", t.rotation_size(), " values; expected 9 (row-major 3x3)"));
-  }
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = t.rotation(i);
-  T.translation() = Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
-  if (!T.matrix().allFinite() || !(T.linear() * T.linear().transpose()).isIdentity(1e-4) ||
-      T.linear().determinant() < 0) {
-    return absl::InvalidArgumentError(what + " rotation is not orthonormal with determinant +1");
-  }
-  if (T.translation().norm() > max_translation_m) {
-    return absl::InvalidArgumentError(absl::StrCat(what, " translation is ", T.translation().norm(),
-                                                   " m; expected at most ", max_translation_m, " m"));
-  }
-  return T;
-}
-
 /// Nearest-pixel registration of a colour image from another camera onto the depth pixels.
 ColorImage Register(const ColorImage& color, const Intrinsics& ck, const Eigen::Isometry3d& d2c,
                     const DepthImage& depth, const Intrinsics& dk) {
@@ -162,6 +142,26 @@ ColorImage Register(const ColorImage& color, const Intrinsics& ck, const Eigen::
 
 
 }  // namespace
+
+absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t, const std::string& what,
+                                                     double max_translation_m) {
+  if (t.rotation_size() != 9) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " rotation has ", t.rotation_size(), " values; expected 9 (row-major 3x3)"));
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = t.rotation(i);
+  T.translation() = Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
+  if (!T.matrix().allFinite() || !(T.linear() * T.linear().transpose()).isIdentity(1e-4) ||
+      T.linear().determinant() < 0) {
+    return absl::InvalidArgumentError(what + " rotation is not orthonormal with determinant +1");
+  }
+  if (T.translation().norm() > max_translation_m) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " translation is ", T.translation().norm(),
+                                                   " m; expected at most ", max_translation_m, " m"));
+  }
+  return T;
+}
 
 absl::StatusOr<Frame> FrameFromProto(const pb::Frame& in, uint64_t max_pixels) {
   if (!in.has_depth_intrinsics()) return absl::InvalidArgumentError("frame.depth_intrinsics is missing");

@@ -137,6 +137,19 @@ class PackageTest(unittest.TestCase):
         self.assertAlmostEqual(gt[0].translation_m[2], self.gt(1)[0]["cam_t_m2c"][2] / 1000.0)
         with self.assertRaises(FileNotFoundError):
             sp.bop.frame_request(self.ds, 1, 7)
+        # cam_R_w2c / cam_t_w2c (mm) go out inverted as camera_to_world (m): applied to the
+        # world-to-camera transform they give the identity.
+        self.assertTrue(f.HasField("camera_to_world"))
+        R, t = cam["cam_R_w2c"], [v / 1000.0 for v in cam["cam_t_w2c"]]
+        Rc, tc = list(f.camera_to_world.rotation), f.camera_to_world.translation_m
+        tc = [tc.x, tc.y, tc.z]
+        for r in range(3):
+            for c in range(3):
+                self.assertAlmostEqual(sum(Rc[3 * r + k] * R[3 * k + c] for k in range(3)), float(r == c), places=9)
+            self.assertAlmostEqual(sum(Rc[3 * r + k] * t[k] for k in range(3)) + tc[r], 0.0, places=9)
+        with self.assertRaises(ValueError):
+            sp.bop.camera_to_world({"cam_R_w2c": [1, 0, 0], "cam_t_w2c": [0, 0, 0]})
+        self.assertIsNone(sp.bop.camera_to_world({"cam_K": [1] * 9}))
 
     def test_estimate_finds_the_ground_truth_objects(self):
         r = self.client.estimate(sp.bop.frame_request(self.ds, 1, 0), request_id="pkg-estimate-1")
