@@ -342,6 +342,9 @@ int main(int argc, char** argv) {
   app.add_option("--fuse-refine-iterations", fuse_o.fusion.refine_iterations,
                  "with --fuse: FusionOptions::refine_iterations (0: no joint refinement)")
       ->capture_default_str();
+  app.add_option("--fuse-camera-iterations", fuse_o.fusion.camera_iterations,
+                 "with --fuse: FusionOptions::camera_iterations (0: the reported camera poses as they are)")
+      ->capture_default_str();
   std::string fuse_fit, fuse_calibration;
   app.add_option("--fuse-fit", fuse_fit,
                  "with --fuse: fit the fused probability (logistic regression on FusionFeatureNames()) on these "

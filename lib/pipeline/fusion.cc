@@ -49,9 +49,11 @@ absl::Status FusionOptions::Validate() const {
   if (min_seen_points < 1) return absl::InvalidArgumentError("fusion: min_seen_points must be >= 1");
   if (refine_iterations < 0) return absl::InvalidArgumentError("fusion: refine_iterations must be >= 0");
   if (camera_iterations < 0 || !(camera_match_m > 0.0) || camera_min_points < 1 || !(camera_max_m > 0.0) ||
-      !(camera_max_deg > 0.0))
+      !(camera_max_deg > 0.0) || !(camera_min_m >= 0.0) || !(camera_min_deg >= 0.0) ||
+      !(camera_min_gain > 0.0 && camera_min_gain <= 1.0))
     return absl::InvalidArgumentError(
-        "fusion: camera_iterations >= 0, camera_min_points >= 1 and camera_match_m, camera_max_m, camera_max_deg > 0");
+        "fusion: camera_iterations >= 0, camera_min_points >= 1, camera_match_m, camera_max_m, camera_max_deg > 0 "
+        "camera_min_m, camera_min_deg >= 0 and camera_min_gain in (0, 1]");
   return absl::OkStatus();
 }
 
@@ -114,7 +116,6 @@ const SceneFusion::ObjectModel* SceneFusion::Model(const ModelBundle& bundle, in
 
 bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
   SceneInstance& inst = e->instance;
-  inst.pose_in_world = e->seed;  // every refinement starts from the most probable candidate
   // Joint point-to-plane ICP in the world frame: for each view, each seen model point x (world)
   // with normal n (world) and the measured point m (world) at its pixel, r = n . (x - m); the
   // update exp([w, t]) T changes x by w x x + t, so dr = (x x n) . w + n . t.
@@ -268,10 +269,12 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
   Eigen::Isometry3d C = view->camera_to_world;
   const Intrinsics& k = view->intrinsics;
   bool ok = false;
-  for (int it = 0; it < options_.camera_iterations; ++it) {
+  double rms_reported = -1.0, rms = -1.0;
+  for (int it = 0; it <= options_.camera_iterations; ++it) {  // the last pass only measures
     Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     int n = 0, instances = 0;
+    double sum_sq = 0.0;
     const Eigen::Isometry3d w2c = C.inverse();
     for (const Entry& e : entries_) {
       if (e.instance.probability < 0.5) continue;
@@ -292,14 +295,19 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
         const Eigen::Vector3d nw = C.linear() * nc;
         Eigen::Matrix<double, 6, 1> J;
         J << m.cross(nw), nw;
+        const double r = nw.dot(m - x);
         H += J * J.transpose();
-        g += J * nw.dot(m - x);
+        g += J * r;
+        sum_sq += r * r;
         ++here;
       }
       n += here;
       instances += here > 20;
     }
     if (n < options_.camera_min_points || instances < 2) break;
+    rms = std::sqrt(sum_sq / n);
+    if (it == 0) rms_reported = rms;
+    if (it == options_.camera_iterations) break;
     H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
     const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(g);
     if (!d.allFinite()) break;
@@ -312,10 +320,16 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
     ok = true;
     if (d.norm() < 1e-7) break;
   }
-  if (!ok) return false;
+  // Taken only when it explains the instances clearly better than the reported pose (on a
+  // pose that is right already, the alignment would only fit the sensor's noise).
+  if (!ok || !(rms >= 0.0) || rms > options_.camera_min_gain * rms_reported) return false;
   const Eigen::Isometry3d delta = C * view->camera_to_world.inverse();
   if ((C.translation() - view->camera_to_world.translation()).norm() > options_.camera_max_m ||
       Eigen::AngleAxisd(delta.rotation()).angle() > options_.camera_max_deg * M_PI / 180.0) {
+    return false;
+  }
+  if ((C.translation() - view->camera_to_world.translation()).norm() < options_.camera_min_m &&
+      Eigen::AngleAxisd(delta.rotation()).angle() < options_.camera_min_deg * M_PI / 180.0) {
     return false;
   }
   view->camera_to_world = C;

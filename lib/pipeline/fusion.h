@@ -85,8 +85,14 @@ struct FusionOptions {
   /// camera_max_m and camera_max_deg). The scene is then re-centred so that the mean
   /// correction over its views is the identity: the world stays the one the robot reports.
   /// camera_iterations 0: the reported poses are used as they are.
+  /// A correction smaller than camera_min_m and camera_min_deg is not taken (the reported
+  /// pose is as good as the alignment; taking it would only add the alignment's noise).
   int camera_iterations = 8;
   double camera_match_m = 0.03;
+  double camera_min_m = 0.002, camera_min_deg = 0.2;
+  /// ... nor one whose RMS point-to-plane residual is above this share of the reported
+  /// pose's, (0, 1].
+  double camera_min_gain = 0.7;
   int camera_min_points = 200;
   double camera_max_m = 0.05, camera_max_deg = 5.0;
 
