@@ -31,6 +31,39 @@ bool PixelOf(const Intrinsics& k, const Eigen::Vector3d& q, int* u, int* v) {
   return true;
 }
 
+/// Every model point of `model` at `object_to_world` that `view` sees facing it with a
+/// measurement within `gate` of its depth: f(x, n, m) with the point, its normal and the
+/// measured point, all in the world frame.
+template <typename F>
+void ForEachCorrespondence(const SceneFusion::View& view, const OrientedPoints& model,
+                           const Eigen::Isometry3d& object_to_world, double gate, F&& f) {
+  const Eigen::Isometry3d T = view.camera_to_world.inverse() * object_to_world;
+  const Intrinsics& k = view.intrinsics;
+  for (size_t i = 0; i < model.size(); ++i) {
+    const Eigen::Vector3d q = T * model.points[i].cast<double>();
+    if (!(q.z() > 0.0)) continue;
+    const Eigen::Vector3d nc = T.linear() * model.normals[i].cast<double>();
+    if (nc.dot(q) >= 0.0) continue;
+    int u, v;
+    if (!PixelOf(k, q, &u, &v)) continue;
+    const float z = view.depth.at(u, v);
+    if (!(z > 0.0f) || std::abs(z - q.z()) > gate) continue;
+    const Eigen::Vector3d mc((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
+    f(view.camera_to_world * q, view.camera_to_world.linear() * nc, view.camera_to_world * mc);
+  }
+}
+
+/// exp([w, t]) * T for the twist d = (w, t), with T's rotation kept orthonormal.
+Eigen::Isometry3d TwistStep(const Eigen::Matrix<double, 6, 1>& d, const Eigen::Isometry3d& T) {
+  Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+  const Eigen::Vector3d w = d.head<3>();
+  if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  step.translation() = d.tail<3>();
+  Eigen::Isometry3d out = step * T;
+  out.linear() = Eigen::Quaterniond(out.rotation()).normalized().toRotationMatrix();
+  return out;
+}
+
 }  // namespace
 
 absl::Status FusionOptions::Validate() const {
@@ -124,40 +157,20 @@ bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     int n = 0;
     for (const View& view : views_) {
-      const Eigen::Isometry3d w2c = view.camera_to_world.inverse();
-      const Eigen::Isometry3d T = w2c * inst.pose_in_world;
-      const Intrinsics& k = view.intrinsics;
-      for (size_t i = 0; i < model.size(); ++i) {
-        const Eigen::Vector3d q = T * model.points[i].cast<double>();
-        if (!(q.z() > 0.0)) continue;
-        const Eigen::Vector3d nc = T.linear() * model.normals[i].cast<double>();
-        if (nc.dot(q) >= 0.0) continue;
-        int u, v;
-        if (!PixelOf(k, q, &u, &v)) continue;
-        const float z = view.depth.at(u, v);
-        if (!(z > 0.0f) || std::abs(z - q.z()) > options_.agree_m) continue;
-        const Eigen::Vector3d mc((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
-        const Eigen::Vector3d x = view.camera_to_world * q, m = view.camera_to_world * mc;
-        const Eigen::Vector3d nw = view.camera_to_world.linear() * nc;
-        const double r = nw.dot(x - m);
-        Eigen::Matrix<double, 6, 1> J;
-        J << x.cross(nw), nw;
-        H += J * J.transpose();
-        g += J * r;
-        ++n;
-      }
+      ForEachCorrespondence(view, model, inst.pose_in_world, options_.agree_m,
+                            [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
+                              Eigen::Matrix<double, 6, 1> J;
+                              J << x.cross(nw), nw;
+                              H += J * J.transpose();
+                              g += J * nw.dot(x - m);
+                              ++n;
+                            });
     }
     if (n < 12) break;
     H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
     const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(g);
     if (!d.allFinite()) break;
-    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
-    const Eigen::Vector3d w = d.head<3>();
-    if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
-    step.translation() = d.tail<3>();
-    inst.pose_in_world = step * inst.pose_in_world;
-    // Keep the rotation orthonormal after many small steps.
-    inst.pose_in_world.linear() = Eigen::Quaterniond(inst.pose_in_world.rotation()).normalized().toRotationMatrix();
+    inst.pose_in_world = TwistStep(d, inst.pose_in_world);
     if (d.norm() < 1e-6) break;
   }
   if ((inst.pose_in_world.translation() - e->seed.translation()).norm() > 0.5 * options_.associate_m) {
@@ -266,8 +279,8 @@ void SceneFusion::Score(const ModelBundle& bundle) {
 bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
   // r = n . (m - x) for a model point x (world, normal n) and the measured point m = C m_c;
   // the update exp([w, t]) C moves m by w x m + t: dr = (m x n) . w + n . t.
-  Eigen::Isometry3d C = view->camera_to_world;
-  const Intrinsics& k = view->intrinsics;
+  const Eigen::Isometry3d reported = view->camera_to_world;
+  Eigen::Isometry3d C = reported;
   bool ok = false;
   double rms_reported = -1.0, rms = -1.0;
   for (int it = 0; it <= options_.camera_iterations; ++it) {  // the last pass only measures
@@ -275,32 +288,22 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     int n = 0, instances = 0;
     double sum_sq = 0.0;
-    const Eigen::Isometry3d w2c = C.inverse();
+    view->camera_to_world = C;
     for (const Entry& e : entries_) {
       if (e.instance.probability < 0.5) continue;
-      const OrientedPoints& model = Model(bundle, e.instance.object_id)->points;
-      const Eigen::Isometry3d T = w2c * e.instance.pose_in_world;
       int here = 0;
-      for (size_t i = 0; i < model.size(); ++i) {
-        const Eigen::Vector3d q = T * model.points[i].cast<double>();
-        if (!(q.z() > 0.0)) continue;
-        const Eigen::Vector3d nc = T.linear() * model.normals[i].cast<double>();
-        if (nc.dot(q) >= 0.0) continue;
-        int u, v;
-        if (!PixelOf(k, q, &u, &v)) continue;
-        const float z = view->depth.at(u, v);
-        if (!(z > 0.0f) || std::abs(z - q.z()) > options_.camera_match_m) continue;
-        const Eigen::Vector3d m = C * Eigen::Vector3d((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
-        const Eigen::Vector3d x = e.instance.pose_in_world * model.points[i].cast<double>();
-        const Eigen::Vector3d nw = C.linear() * nc;
-        Eigen::Matrix<double, 6, 1> J;
-        J << m.cross(nw), nw;
-        const double r = nw.dot(m - x);
-        H += J * J.transpose();
-        g += J * r;
-        sum_sq += r * r;
-        ++here;
-      }
+      // The measured point m moves with the camera: dr = (m x n) . w + n . t.
+      ForEachCorrespondence(*view, Model(bundle, e.instance.object_id)->points, e.instance.pose_in_world,
+                            options_.camera_match_m,
+                            [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
+                              Eigen::Matrix<double, 6, 1> J;
+                              J << m.cross(nw), nw;
+                              const double r = nw.dot(m - x);
+                              H += J * J.transpose();
+                              g += J * r;
+                              sum_sq += r * r;
+                              ++here;
+                            });
       n += here;
       instances += here > 20;
     }
@@ -311,25 +314,25 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
     H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
     const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(g);
     if (!d.allFinite()) break;
-    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
-    const Eigen::Vector3d w = d.head<3>();
-    if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
-    step.translation() = d.tail<3>();
-    C = step * C;
-    C.linear() = Eigen::Quaterniond(C.rotation()).normalized().toRotationMatrix();
+    C = TwistStep(d, C);
     ok = true;
     if (d.norm() < 1e-7) break;
   }
   // Taken only when it explains the instances clearly better than the reported pose (on a
   // pose that is right already, the alignment would only fit the sensor's noise).
-  if (!ok || !(rms >= 0.0) || rms > options_.camera_min_gain * rms_reported) return false;
-  const Eigen::Isometry3d delta = C * view->camera_to_world.inverse();
-  if ((C.translation() - view->camera_to_world.translation()).norm() > options_.camera_max_m ||
-      Eigen::AngleAxisd(delta.rotation()).angle() > options_.camera_max_deg * M_PI / 180.0) {
+  if (!ok || !(rms >= 0.0) || rms > options_.camera_min_gain * rms_reported) {
+    view->camera_to_world = reported;
     return false;
   }
-  if ((C.translation() - view->camera_to_world.translation()).norm() < options_.camera_min_m &&
+  const Eigen::Isometry3d delta = C * reported.inverse();
+  if ((C.translation() - reported.translation()).norm() > options_.camera_max_m ||
+      Eigen::AngleAxisd(delta.rotation()).angle() > options_.camera_max_deg * M_PI / 180.0) {
+    view->camera_to_world = reported;
+    return false;
+  }
+  if ((C.translation() - reported.translation()).norm() < options_.camera_min_m &&
       Eigen::AngleAxisd(delta.rotation()).angle() < options_.camera_min_deg * M_PI / 180.0) {
+    view->camera_to_world = reported;
     return false;
   }
   view->camera_to_world = C;

@@ -126,6 +126,29 @@ void SaveSegCache(const std::string& stem, const SegCache& c) {
 
 }  // namespace
 
+PipelineRequest EvaluationRequest(const EvaluationOptions& o, const BopFrame& f, const std::string& environment,
+                                  uint64_t seed) {
+  PipelineRequest req;
+  req.pipeline = o.pipeline;
+  req.segmentation = o.segmentation;
+  req.registration = o.registration;
+  req.region_dilation_px = o.region_dilation_px;
+  req.recognizer = o.recognizer;
+  req.verification = o.verification;
+  req.support_workspace = o.support_workspace;
+  req.environment = o.environment == "dataset" ? environment : o.environment;
+  req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
+  req.seed = seed;
+  if (auto tg = o.targets.find({f.ref.scene_id, f.ref.im_id}); tg != o.targets.end()) {
+    for (const auto& [id, n] : tg->second) {
+      req.object_ids.push_back(id);
+      req.instance_limits[id] = n;
+    }
+  }
+  req.threads = o.threads;
+  return req;
+}
+
 double Percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -200,26 +223,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       std::vector<GtInstance> gt;
       for (const auto& g : f.gt)
         if (g.visib_fract < 0 || g.visib_fract >= o.min_visib) gt.push_back(g);
-      PipelineRequest req;
-      req.pipeline = o.pipeline;
-      req.segmentation = o.segmentation;
-      req.registration = o.registration;
-      req.region_dilation_px = o.region_dilation_px;
-      req.recognizer = o.recognizer;
-      req.verification = o.verification;
-      req.support_workspace = o.support_workspace;
-      req.environment = o.environment == "dataset" ? environment_of[i] : o.environment;
-      req.ground_truth_labels = f.labels.empty() ? nullptr : &f.labels;
-      req.seed = o.seed + static_cast<uint64_t>(t);
+      PipelineRequest req = EvaluationRequest(o, f, environment_of[i], o.seed + static_cast<uint64_t>(t));
       req.want_labels = predicted;
       req.keep_candidates = o.candidates;
-      if (auto tg = o.targets.find({f.ref.scene_id, f.ref.im_id}); tg != o.targets.end()) {
-        for (const auto& [id, n] : tg->second) {
-          req.object_ids.push_back(id);
-          req.instance_limits[id] = n;
-        }
-      }
-      req.threads = o.threads;
       SegCache& cache = seg_cache[i];
       if (predicted && t == 0 && !o.segmentation_cache_dir.empty()) {
         if (LoadSegCache(CachePath(o, pipeline, f.ref), &cache)) ++rep.segmentation_cache_hits;

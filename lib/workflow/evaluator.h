@@ -125,6 +125,12 @@ struct EvaluationReport {
   std::string ToJson() const;
 };
 
+/// The request the evaluation sends for frame `f` of scene environment `environment` (its
+/// scene_info.json "environment"): the options' choices, BOP targets of the frame, the
+/// dataset's labels for segmentation "groundtruth", `seed`.
+PipelineRequest EvaluationRequest(const EvaluationOptions& o, const BopFrame& f, const std::string& environment,
+                                  uint64_t seed);
+
 /// The nearest-rank p-quantile of `v` (p in [0, 1]; 0 for an empty v): the figures the report
 /// calls median (p = 0.5) and p90.
 double Percentile(std::vector<double> v, double p);

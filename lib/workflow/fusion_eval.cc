@@ -84,24 +84,8 @@ absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopD
         return absl::InvalidArgumentError(absl::StrCat("fusion evaluation: scene ", scene_id, " image ", refs[k].im_id,
                                                        " has no cam_R_w2c / cam_t_w2c"));
       }
-      PipelineRequest req;
-      req.pipeline = o.pipeline;
-      req.segmentation = o.segmentation;
-      req.registration = o.registration;
-      req.region_dilation_px = o.region_dilation_px;
-      req.recognizer = o.recognizer;
-      req.verification = o.verification;
-      req.support_workspace = o.support_workspace;
-      req.environment = o.environment == "dataset" ? dataset.SceneInfo(scene_id, "environment") : o.environment;
-      req.seed = o.seed;
+      PipelineRequest req = EvaluationRequest(o, f, dataset.SceneInfo(scene_id, "environment"), o.seed);
       req.keep_candidates = true;
-      req.threads = o.threads;
-      if (auto tg = o.targets.find({scene_id, refs[k].im_id}); tg != o.targets.end()) {
-        for (const auto& [id, n] : tg->second) {
-          req.object_ids.push_back(id);
-          req.instance_limits[id] = n;
-        }
-      }
       const SteadyTime t0 = Now();
       SP_ASSIGN_OR_RETURN(PipelineResult r, Guarded(absl::StrCat("scene ", scene_id, " image ", refs[k].im_id),
                                                     [&] { return pipeline.Run(f.frame, req); }));
