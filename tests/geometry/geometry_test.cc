@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "geometry/depth_cloud.h"
+#include "geometry/depth_normals.h"
 #include "geometry/normals.h"
 #include "geometry/support_plane.h"
 #include "geometry/support_workspace.h"
@@ -208,6 +209,19 @@ TEST(SurfaceSamplingTest, SamplesLieOnTheBoxWithOutwardNormals) {
   }
   // Area-weighted: the top face is 0.02 of 0.035 m^2 total / 2 faces.
   EXPECT_NEAR(on_top / 3000.0, 0.02 / 0.07, 0.03);
+}
+
+// Depths that are finite but near zero (the pipeline fuzzer's input
+// tests/fuzz/regressions/pipeline_near_zero_depth_normals) asked for a neighbourhood wider than
+// int; it is bounded by the image and the frame is answered.
+TEST(DepthNormalsTest, NearZeroDepthsAreBoundedByTheImage) {
+  const Intrinsics k = Intrinsics::Default();
+  DepthImage depth(k.width, k.height, 1e-12f);
+  DepthNormalOptions o;
+  o.stride_px = 64;
+  auto r = DepthNormals(depth, k, {}, o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_LE(r->points.size(), static_cast<size_t>((k.width / 64 + 1) * (k.height / 64 + 1)));
 }
 
 }  // namespace
