@@ -48,8 +48,9 @@ absl::StatusOr<DepthNormalsResult> DepthNormals(const DepthImage& depth, const I
     const float z0 = depth.data[centres[c]];
     const Vec3f p0 = point(u0, v0, z0);
     // A depth near zero (a corrupt frame) would ask for a window beyond int: the image bounds it.
-    const int half = static_cast<int>(std::clamp(std::ceil(static_cast<double>(r) * std::min(fx, fy) / z0), 1.0,
-                                                 static_cast<double>(std::max(W, H))));
+    // (In float, as before the bound: the same windows for every depth in range.)
+    const float reach = std::ceil(r * std::min(fx, fy) / z0);
+    const int half = static_cast<int>(std::clamp(reach, 1.0f, static_cast<float>(std::max(W, H))));
     const int step = std::max(1, (2 * half + o.max_samples_per_side - 1) / o.max_samples_per_side);
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
