@@ -1,5 +1,6 @@
 #include "geometry/depth_cloud.h"
 
+#include <algorithm>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -29,6 +30,19 @@ absl::StatusOr<OrganizedCloud> BackProject(const DepthImage& depth, const Intrin
     }
   }
   return c;
+}
+
+DepthImage SubsampleDepth(const DepthImage& depth, const Intrinsics& k, int stride, Intrinsics* small_k) {
+  const int s = std::max(1, stride);
+  Intrinsics& q = *small_k;
+  q = k;
+  q.width = (k.width + s - 1) / s;
+  q.height = (k.height + s - 1) / s;
+  q.fx /= s, q.fy /= s, q.cx /= s, q.cy /= s;
+  DepthImage out(q.width, q.height, 0.0f);
+  for (int y = 0; y < q.height; ++y)
+    for (int x = 0; x < q.width; ++x) out.at(x, y) = depth.at(x * s, y * s);
+  return out;
 }
 
 }  // namespace scenepose

@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
 #include "core/timing.h"
+#include "geometry/depth_cloud.h"
 #include "model/model_bundle.h"
 #include "verification/verification_object.h"
 
@@ -319,24 +320,15 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
     if (d.norm() < 1e-7) break;
   }
   // Taken only when it explains the instances clearly better than the reported pose (on a
-  // pose that is right already, the alignment would only fit the sensor's noise).
-  if (!ok || !(rms >= 0.0) || rms > options_.camera_min_gain * rms_reported) {
-    view->camera_to_world = reported;
-    return false;
-  }
-  const Eigen::Isometry3d delta = C * reported.inverse();
-  if ((C.translation() - reported.translation()).norm() > options_.camera_max_m ||
-      Eigen::AngleAxisd(delta.rotation()).angle() > options_.camera_max_deg * M_PI / 180.0) {
-    view->camera_to_world = reported;
-    return false;
-  }
-  if ((C.translation() - reported.translation()).norm() < options_.camera_min_m &&
-      Eigen::AngleAxisd(delta.rotation()).angle() < options_.camera_min_deg * M_PI / 180.0) {
-    view->camera_to_world = reported;
-    return false;
-  }
-  view->camera_to_world = C;
-  return true;
+  // pose that is right already, the alignment would only fit the sensor's noise), and when it
+  // is neither implausibly large nor too small to matter.
+  const double moved_m = (C.translation() - reported.translation()).norm();
+  const double turned = Eigen::AngleAxisd((C * reported.inverse()).rotation()).angle();
+  const bool take = ok && rms >= 0.0 && rms <= options_.camera_min_gain * rms_reported &&
+                    moved_m <= options_.camera_max_m && turned <= options_.camera_max_deg * M_PI / 180.0 &&
+                    (moved_m >= options_.camera_min_m || turned >= options_.camera_min_deg * M_PI / 180.0);
+  view->camera_to_world = take ? C : reported;
+  return take;
 }
 
 void SceneFusion::Recentre() {
@@ -376,14 +368,7 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   }
   // The view, subsampled.
   View view;
-  const int s = options_.view_stride;
-  view.intrinsics = frame.intrinsics;
-  view.intrinsics.width = (frame.intrinsics.width + s - 1) / s;
-  view.intrinsics.height = (frame.intrinsics.height + s - 1) / s;
-  view.intrinsics.fx /= s, view.intrinsics.fy /= s, view.intrinsics.cx /= s, view.intrinsics.cy /= s;
-  view.depth = DepthImage(view.intrinsics.width, view.intrinsics.height, 0.0f);
-  for (int y = 0; y < view.intrinsics.height; ++y)
-    for (int x = 0; x < view.intrinsics.width; ++x) view.depth.at(x, y) = frame.depth.at(x * s, y * s);
+  view.depth = SubsampleDepth(frame.depth, frame.intrinsics, options_.view_stride, &view.intrinsics);
   view.camera_to_world = *frame.camera_to_world;
   const int view_index = static_cast<int>(views_.size());
   FusionStats stats;

@@ -45,13 +45,8 @@ absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const Frame&
   if (options_.new_region_pixels == 0) return 0;
   // The strided grid as a small frame: pixel (x, y) is the full frame's (s x, s y).
   const int s = options_.region_stride;
-  Intrinsics k = frame.intrinsics;
-  k.width = (k.width + s - 1) / s;
-  k.height = (k.height + s - 1) / s;
-  k.fx /= s, k.fy /= s, k.cx /= s, k.cy /= s;
-  DepthImage depth(k.width, k.height, 0.0f);
-  for (int y = 0; y < k.height; ++y)
-    for (int x = 0; x < k.width; ++x) depth.at(x, y) = frame.depth.at(x * s, y * s);
+  Intrinsics k;
+  const DepthImage depth = SubsampleDepth(frame.depth, frame.intrinsics, s, &k);
   SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(depth, k));
   SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane, FindSupportPlane(cloud.points, SupportPlaneOptions{}));
   // One rendering of every detection: a pixel is explained when the nearest rendered surface

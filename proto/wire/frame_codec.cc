@@ -152,14 +152,11 @@ absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   for (int i = 0; i < 9; ++i) T.linear()(i / 3, i % 3) = t.rotation(i);
   T.translation() = Eigen::Vector3d(t.translation_m().x(), t.translation_m().y(), t.translation_m().z());
-  if (!T.matrix().allFinite() || !(T.linear() * T.linear().transpose()).isIdentity(1e-4) ||
-      T.linear().determinant() < 0) {
-    return absl::InvalidArgumentError(what + " rotation is not orthonormal with determinant +1");
-  }
   if (T.translation().norm() > max_translation_m) {
     return absl::InvalidArgumentError(absl::StrCat(what, " translation is ", T.translation().norm(),
                                                    " m; expected at most ", max_translation_m, " m"));
   }
+  SP_RETURN_IF_ERROR(ValidateRigid(T, what));  // finite, orthonormal within 1e-4, det +1
   return T;
 }
 
