@@ -198,8 +198,6 @@ int ScorePosesCommand(const Pipeline& pipeline, const BopDataset& dataset, const
   return 0;
 }
 
-}  // namespace
-
 int FuseCommand(const Pipeline& pipeline, const BopDataset& dataset, const std::map<int, EvalModel>& models,
                 EvaluationOptions o, const FusionEvaluationOptions& fo, const std::string& json_path,
                 const std::string& fit_path) {
@@ -247,6 +245,8 @@ int FuseCommand(const Pipeline& pipeline, const BopDataset& dataset, const std::
   }
   return 0;
 }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};

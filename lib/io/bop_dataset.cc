@@ -70,16 +70,15 @@ absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has
       k.height = e.value("height", default_h);
       s->intrinsics[im] = k;
       s->depth_scale[im] = e.value("depth_scale", 1.0);
+      // The reported camera pose (BOP's world-to-camera, inverted), and the true one beside it
+      // when a simulated kinematic error was written (else the reported one is the truth).
       const std::string what = absl::StrCat((dir / "scene_camera.json").string(), " image ", im);
-      if (e.contains("cam_R_w2c") || e.contains("cam_t_w2c")) {
-        SP_ASSIGN_OR_RETURN(Eigen::Isometry3d w2c, PoseFromJson(e, what, "cam_R_w2c", "cam_t_w2c"));
-        SP_RETURN_IF_ERROR(ValidateRigid(w2c, what + " cam_R_w2c / cam_t_w2c"));
-        s->camera_to_world[im] = w2c.inverse();
-        s->true_camera_to_world[im] = w2c.inverse();
-      }
-      if (e.contains("cam_R_w2c_true") || e.contains("cam_t_w2c_true")) {
-        SP_ASSIGN_OR_RETURN(Eigen::Isometry3d w2c, PoseFromJson(e, what, "cam_R_w2c_true", "cam_t_w2c_true"));
-        SP_RETURN_IF_ERROR(ValidateRigid(w2c, what + " cam_R_w2c_true / cam_t_w2c_true"));
+      for (const std::string suffix : {"", "_true"}) {
+        const std::string r = "cam_R_w2c" + suffix, t = "cam_t_w2c" + suffix;
+        if (!e.contains(r) && !e.contains(t)) continue;
+        SP_ASSIGN_OR_RETURN(Eigen::Isometry3d w2c, PoseFromJson(e, what, r, t));
+        SP_RETURN_IF_ERROR(ValidateRigid(w2c, what + " " + r + " / " + t));
+        if (suffix.empty()) s->camera_to_world[im] = w2c.inverse();
         s->true_camera_to_world[im] = w2c.inverse();
       }
     }

@@ -57,8 +57,7 @@ absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopD
       return absl::InvalidArgumentError("fusion evaluation: view counts must be ascending and >= 1");
   }
   if (!dataset.has_ground_truth()) return absl::InvalidArgumentError("fusion evaluation: the dataset has no ground truth");
-  std::map<int, std::vector<Vec3f>> points;
-  for (const auto& [id, m] : models) points[id] = m.points;
+  const std::map<int, std::vector<Vec3f>> points = PointsOf(models);
   // Scenes are the sequences, their frames in im_id order.
   std::map<int, std::vector<BopFrameRef>> sequences;
   for (const BopFrameRef& r : dataset.frames()) sequences[r.scene_id].push_back(r);
