@@ -182,61 +182,72 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
   return writer.Finish();
 }
 
-int RunScenes(const std::string& preset_name, const std::string& objects_dir, const std::string& units,
-              const std::string& out, const std::string& split, int scenes, int frames, uint64_t seed,
-              const std::string& environment, const SensorFlags& sensor, double sweep_deg, double jitter_deg,
-              const std::string& trajectory, double camera_noise_mm, double camera_noise_deg) {
-  auto preset = ParseScenePreset(preset_name);
+// `scenepose-synth scenes`' flags.
+struct ScenesFlags {
+  std::string preset = "table", objects_dir, units, out, split = "test", environment;
+  int scenes = 2, frames = 3;
+  int background_scenes = 1;  ///< jhuscene: object-free sequences per environment, each its own layout
+  double sweep_deg = -1.0, jitter_deg = -1.0, camera_noise_mm = 0.0, camera_noise_deg = 0.0;
+  std::string trajectory = "arc";
+  uint64_t seed = 1;
+  SensorFlags sensor;
+};
+
+int RunScenes(const ScenesFlags& f) {
+  auto preset = ParseScenePreset(f.preset);
   if (!preset.ok()) return Error(preset.status());
   // `--objects procedural` means the preset's own set.
   const std::string own_set = *preset == ScenePreset::kTable     ? "demo"
                               : *preset == ScenePreset::kClutter ? "desk"
                                                                  : PresetName(*preset);
-  auto objects = tools::LoadSynthObjects(objects_dir, units, own_set);
+  auto objects = tools::LoadSynthObjects(f.objects_dir, f.units, own_set);
   if (!objects.ok()) return Error(objects.status());
   // The dataset carries its models (BOP layout) so tools can evaluate it on its own.
   std::vector<BopModelEntry> models;
   for (const auto& obj : *objects) {
     models.push_back({obj.id, obj.name, obj.mesh, obj.points, obj.symmetries, obj.symmetry_axis});
   }
-  if (auto s = WriteBopModels((fs::path(out) / "models").string(), models); !s.ok()) return Error(s);
+  if (auto s = WriteBopModels((fs::path(f.out) / "models").string(), models); !s.ok()) return Error(s);
   SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(*preset);
-  o.frames = frames;
-  if (sweep_deg >= 0.0) o.sweep_deg_per_frame = sweep_deg;
-  if (jitter_deg >= 0.0) o.jitter_deg = jitter_deg;
-  auto traj = ParseCameraTrajectory(trajectory);
+  o.frames = f.frames;
+  if (f.sweep_deg >= 0.0) o.sweep_deg_per_frame = f.sweep_deg;
+  if (f.jitter_deg >= 0.0) o.jitter_deg = f.jitter_deg;
+  auto traj = ParseCameraTrajectory(f.trajectory);
   if (!traj.ok()) return Error(traj.status());
   o.trajectory = *traj;
-  o.camera_pose_noise_m = camera_noise_mm * 1e-3;
-  o.camera_pose_noise_deg = camera_noise_deg;
-  o.sensor = sensor.Apply(o.sensor);
+  o.camera_pose_noise_m = f.camera_noise_mm * 1e-3;
+  o.camera_pose_noise_deg = f.camera_noise_deg;
+  o.sensor = f.sensor.Apply(o.sensor);
   int n_frames = 0, instances = 0;
   std::vector<BopTarget> targets;
   const auto& envs = JhuSceneEnvironments();
-  for (int sc = 1; sc <= scenes; ++sc) {
-    o.seed = seed * 7919 + sc;
-    o.environment = !environment.empty() ? environment
+  for (int sc = 1; sc <= f.scenes; ++sc) {
+    o.seed = f.seed * 7919 + sc;
+    o.environment = !f.environment.empty() ? f.environment
                     : *preset == ScenePreset::kJhuScene ? envs[(sc - 1) % envs.size()]
                                                         : o.environment;
-    if (auto s = WriteScene(*objects, o, out, split, sc, &n_frames, &instances, &targets); !s.ok()) return Error(s);
+    if (auto s = WriteScene(*objects, o, f.out, f.split, sc, &n_frames, &instances, &targets); !s.ok()) return Error(s);
   }
-  const std::string targets_file = (fs::path(out) / (split + "_targets_bop19.json")).string();
+  const std::string targets_file = (fs::path(f.out) / (f.split + "_targets_bop19.json")).string();
   if (auto s = WriteBopTargets(targets_file, targets); !s.ok()) return Error(s);
   if (*preset == ScenePreset::kJhuScene) {
-    // One object-free sequence per environment for the background class (ICRA'16).
+    // Object-free sequences of each environment for the background class (ICRA'16), each of
+    // its own layout: scene e * background_scenes + k + 1 is environment e's k-th.
     int bg_frames = 0, none = 0;
     for (size_t e = 0; e < envs.size(); ++e) {
-      SceneGeneratorOptions b = o;
-      b.environment = envs[e];
-      b.min_objects = b.max_objects = 0;
-      b.seed = seed * 104729 + e;
-      if (auto s = WriteScene(*objects, b, out, "background", static_cast<int>(e) + 1, &bg_frames, &none); !s.ok()) {
-        return Error(s);
+      for (int k = 0; k < f.background_scenes; ++k) {
+        SceneGeneratorOptions b = o;
+        b.environment = envs[e];
+        b.min_objects = b.max_objects = 0;
+        // The first layout's seed is the one a single sequence always had.
+        b.seed = f.seed * 104729 + e + 7717 * static_cast<uint64_t>(k);
+        const int id = static_cast<int>(e) * f.background_scenes + k + 1;
+        if (auto s = WriteScene(*objects, b, f.out, "background", id, &bg_frames, &none); !s.ok()) return Error(s);
       }
     }
-    spdlog::info("wrote {} object-free background frames to {}/background", bg_frames, out);
+    spdlog::info("wrote {} object-free background frames to {}/background", bg_frames, f.out);
   }
-  spdlog::info("wrote {} frames with {} ground-truth instances to {}/{}", n_frames, instances, out, split);
+  spdlog::info("wrote {} frames with {} ground-truth instances to {}/{}", n_frames, instances, f.out, f.split);
   return 0;
 }
 
@@ -315,52 +326,52 @@ int main(int argc, char** argv) {
   objects->add_option("--out", objects_out, "output folder")->required();
 
   auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
-  std::string preset = "table", objects_dir, units, out, split = "test", environment;
-  int n_scenes = 2, frames = 3;
-  double sweep_deg = -1.0, jitter_deg = -1.0, camera_noise_mm = 0.0, camera_noise_deg = 0.0;
-  std::string trajectory = "arc";
-  uint64_t seed = 1;
-  SensorFlags sensor;
-  scenes->add_option("--preset", preset,
+  ScenesFlags sf;
+  scenes->add_option("--preset", sf.preset,
                      "table | ln66 | jhuscene | textured | clutter (the known objects among at least as many unknown "
                      "ones on a cluttered desk, Kinect v1 sensor)")
       ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured", "clutter"}))
       ->capture_default_str();
-  scenes->add_option("--objects", objects_dir,
+  scenes->add_option("--objects", sf.objects_dir,
                      "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ folder | folder of "
                      "PLY/PCD models")
       ->required();
-  scenes->add_option("--units", units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
-  scenes->add_option("--out", out, "dataset root")->required();
-  scenes->add_option("--split", split, "split folder name")->capture_default_str();
-  scenes->add_option("--scenes", n_scenes, "number of scenes")->check(CLI::PositiveNumber)->capture_default_str();
-  scenes->add_option("--frames", frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
-  scenes->add_option("--seed", seed, "random seed")->capture_default_str();
-  scenes->add_option("--sweep-deg", sweep_deg,
+  scenes->add_option("--units", sf.units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
+  scenes->add_option("--out", sf.out, "dataset root")->required();
+  scenes->add_option("--split", sf.split, "split folder name")->capture_default_str();
+  scenes->add_option("--scenes", sf.scenes, "number of scenes")->check(CLI::PositiveNumber)->capture_default_str();
+  scenes->add_option("--frames", sf.frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
+  scenes->add_option("--seed", sf.seed, "random seed")->capture_default_str();
+  scenes->add_option("--sweep-deg", sf.sweep_deg,
                      "camera sweep: azimuth step per frame, degrees (-1: the preset's, 25 or 20; small steps make "
                      "a hand-held video for tracking)")
       ->check(CLI::Range(-1.0, 180.0));
-  scenes->add_option("--jitter-deg", jitter_deg,
+  scenes->add_option("--jitter-deg", sf.jitter_deg,
                      "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
       ->check(CLI::Range(-1.0, 45.0));
-  scenes->add_option("--trajectory", trajectory,
+  scenes->add_option("--trajectory", sf.trajectory,
                      "how the camera moves: arc (a hand-held sweep, --sweep-deg apart) | orbit (the environment's "
                      "whole azimuth span at one elevation and distance) | random (each frame anywhere in the "
                      "environment's ranges)")
       ->check(CLI::IsMember({"arc", "orbit", "random"}))
       ->capture_default_str();
-  scenes->add_option("--camera-noise-mm", camera_noise_mm,
+  scenes->add_option("--camera-noise-mm", sf.camera_noise_mm,
                      "RMS error of the camera pose each frame reports (cam_R_w2c / cam_t_w2c), millimetres; the "
                      "true pose is written beside it as cam_R_w2c_true / cam_t_w2c_true")
       ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();
-  scenes->add_option("--camera-noise-deg", camera_noise_deg, "RMS rotation error of the reported camera pose, degrees")
+  scenes->add_option("--camera-noise-deg", sf.camera_noise_deg, "RMS rotation error of the reported camera pose, degrees")
       ->check(CLI::Range(0.0, 45.0))
       ->capture_default_str();
-  scenes->add_option("--environment", environment,
+  scenes->add_option("--environment", sf.environment,
                      "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf | "
                      "cluttered_desk");
-  AddSensorFlags(scenes, &sensor);
+  scenes->add_option("--background-scenes", sf.background_scenes,
+                     "jhuscene: object-free sequences of --frames poses per environment (the background/ split), "
+                     "each of its own layout")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  AddSensorFlags(scenes, &sf.sensor);
 
   auto* views = app.add_subcommand("views", "training views on a virtual turntable plus background views");
   std::string views_objects, views_units, views_out;
@@ -420,6 +431,5 @@ int main(int argc, char** argv) {
   if (*objects) return RunObjects(set, objects_out);
   if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
   if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
-  return RunScenes(preset, objects_dir, units, out, split, n_scenes, frames, seed, environment, sensor, sweep_deg,
-                   jitter_deg, trajectory, camera_noise_mm, camera_noise_deg);
+  return RunScenes(sf);
 }
