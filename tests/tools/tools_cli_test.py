@@ -74,6 +74,27 @@ class ToolsCliTest(unittest.TestCase):
         self.assertEqual(envs, {"office_desk", "lab_table", "robot_platform", "inside_box", "shelf"})
         self.assertEqual(read_json(f"{bg}/000001/scene_gt.json")["0"], [])
 
+    def test_jhuscene_background_scenes_are_layouts_of_each_environment(self):
+        """--background-scenes N: N object-free sequences per environment, each its own layout; the
+        first of each is the one a single sequence writes."""
+        def synth(out, *extra):
+            tool("scenepose-synth", "scenes", "--preset", "jhuscene", "--objects", "procedural", "--out", out,
+                 "--scenes", "1", "--frames", "1", "--seed", "5", *extra)
+        one, three = f"{self.work}/bg1", f"{self.work}/bg3"
+        synth(one)
+        synth(three, "--background-scenes", "3")
+        bg = f"{three}/background"
+        self.assertEqual(len(os.listdir(bg)), 15)
+        envs = [read_json(f"{bg}/{e * 3 + k + 1:06d}/scene_info.json")["environment"] for e in range(5) for k in range(3)]
+        for e in range(5):
+            self.assertEqual(len(set(envs[3 * e:3 * e + 3])), 1, envs)
+            first = open(f"{one}/background/{e + 1:06d}/depth/000000.png", "rb").read()
+            self.assertEqual(open(f"{bg}/{3 * e + 1:06d}/depth/000000.png", "rb").read(), first)
+            self.assertNotEqual(open(f"{bg}/{3 * e + 2:06d}/depth/000000.png", "rb").read(), first)
+        self.assertEqual(len(set(envs)), 5)
+        self.assertNotEqual(tool("scenepose-synth", "scenes", "--preset", "jhuscene", "--objects", "procedural",
+                                 "--out", f"{self.work}/bg0", "--background-scenes", "0", check=False).returncode, 0)
+
     def test_scenes_from_a_folder_of_real_models(self):
         """--objects takes any folder of PLY/PCD models in metres (the JHU lab's models)."""
         jhu = os.path.join(ARGS.shared_data, "jhu_objects")
