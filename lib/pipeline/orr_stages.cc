@@ -316,7 +316,7 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
     if (d.recognizer.empty()) d.recognizer = recognizer->name();
   out.stats = rec.stats;
   if (run.after_registration && req.given_poses == nullptr) {
-    SP_RETURN_IF_ERROR(run.after_registration(scene, &rec.detections, &out.timings));
+    SP_RETURN_IF_ERROR(run.after_registration(scene, regions, &rec.detections, &out.timings));
   }
   SP_RETURN_IF_ERROR(VerifyStage(bundle, run.pipeline, vmode, frame, scene.explainable, req, &rec.detections, &out));
 

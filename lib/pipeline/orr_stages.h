@@ -111,9 +111,10 @@ struct OrrRun {
   Segmenter foreground_segmenter;
   int region_dilation_px = 0;            ///< growth of predicted class regions, resolved
   /// Runs on the registration's candidates before verification (e.g. a pipeline's own
-  /// non-maximum suppression); may be empty.
-  std::function<absl::Status(const PreparedScene& scene, std::vector<Detection>* candidates,
-                             std::vector<StageTime>* timings)>
+  /// non-maximum suppression); `regions` are the class regions they were registered in (null
+  /// without a class segmentation); may be empty.
+  std::function<absl::Status(const PreparedScene& scene, const LabelImage* regions,
+                             std::vector<Detection>* candidates, std::vector<StageTime>* timings)>
       after_registration;
 };
 

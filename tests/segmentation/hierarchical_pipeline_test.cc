@@ -8,8 +8,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "geometry/depth_cloud.h"
 #include "pipeline/registry.h"
 #include "pipelines/hierarchical/hierarchical_pipeline.h"
+#include "pipelines/hierarchical/nms.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
@@ -201,6 +203,71 @@ TEST_F(HierarchicalPipelineTest, BadRequestsAreInvalidArgumentAndBrokenArtefacts
   b = LoadBundle(copy.string());
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << b.status();
   EXPECT_NE(b.status().message().find("kitchen"), std::string::npos) << b.status();
+}
+
+// The class-consistency test (nms.min_class_share, ours) on one object rendered alone: its
+// visible pixels all in its own region keep it, all in another's drop it, and a region that
+// covers the left part of its silhouette gives that part's share exactly.
+TEST_F(HierarchicalPipelineTest, ClassConsistencyDropsAPoseOutsideItsClassRegion) {
+  const SynthObject& obj = objects_->front();
+  const int other = (*objects_)[1].id;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = Eigen::Vector3d(0.02, -0.01, 0.6);
+  pose.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+  const Frame f = testing::RenderAlone(obj, pose);
+  auto cloud = BackProject(f.depth, f.intrinsics);
+  ASSERT_TRUE(cloud.ok()) << cloud.status();
+  Detection d;
+  d.object_id = obj.id;
+  d.pose = pose;
+  LabelImage mine(f.intrinsics.width, f.intrinsics.height, obj.id), theirs(f.intrinsics.width, f.intrinsics.height, other);
+  NmsOptions o;
+  o.min_class_share = 0.5;
+  const ModelBundle& b = **bundle_;
+  auto kept = SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &mine);
+  ASSERT_TRUE(kept.ok()) << kept.status();
+  EXPECT_EQ(kept->kept.size(), 1u);
+  EXPECT_EQ(kept->inconsistent, 0);
+  auto dropped = SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &theirs);
+  ASSERT_TRUE(dropped.ok()) << dropped.status();
+  EXPECT_TRUE(dropped->kept.empty());
+  EXPECT_EQ(dropped->inconsistent, 1);
+  o.min_class_share = 0;  // off: the paper's suppression alone, labels not read
+  auto off = SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o);
+  ASSERT_TRUE(off.ok()) << off.status();
+  EXPECT_EQ(off->kept.size(), 1u);
+
+  // The left part of the silhouette (columns below its middle) in the object's region.
+  int lo = f.intrinsics.width, hi = -1;
+  for (int v = 0; v < f.depth.height; ++v)
+    for (int u = 0; u < f.depth.width; ++u)
+      if (f.depth.at(u, v) > 0) lo = std::min(lo, u), hi = std::max(hi, u);
+  ASSERT_LT(lo, hi);
+  const int mid = (lo + hi) / 2;
+  LabelImage left(f.intrinsics.width, f.intrinsics.height, other);
+  size_t all = 0, in_left = 0;
+  for (int v = 0; v < f.depth.height; ++v)
+    for (int u = 0; u < f.depth.width; ++u) {
+      if (u < mid) left.at(u, v) = obj.id;
+      if (f.depth.at(u, v) > 0) ++all, in_left += u < mid;
+    }
+  EXPECT_DOUBLE_EQ(ClassShare(f.depth, f.depth, left, obj.id, 0.01), double(in_left) / double(all));
+  EXPECT_DOUBLE_EQ(ClassShare(f.depth, f.depth, left, other, 0.01), double(all - in_left) / double(all));
+  // A rendering 5 cm behind the frame's surface sees none of it.
+  DepthImage behind = f.depth;
+  for (float& z : behind.data)
+    if (z > 0) z += 0.05f;
+  EXPECT_EQ(ClassShare(behind, f.depth, left, obj.id, 0.01), 0.0);
+
+  // The test needs the frame's depth and labels of its size, and a share in [0, 1].
+  o.min_class_share = 0.5;
+  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o).status().code(), absl::StatusCode::kInvalidArgument);
+  const LabelImage small(4, 4, obj.id);
+  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &small).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  o.min_class_share = 1.5;
+  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &mine).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -60,6 +60,7 @@ void Visit(NmsOptions& o, V&& v) {
   v("delta_d_m", o.delta_d_m);
   v("max_iou", o.max_iou);
   v("max_vertices", o.max_vertices);
+  v("min_class_share", o.min_class_share);
 }
 template <class V>
 void Visit(HierarchicalSettings& o, V&& v) {
@@ -123,11 +124,14 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
   run.segmenter = segment(false);
   run.foreground_segmenter = segment(true);
   const NmsOptions nms = settings_.nms;
-  run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene, std::vector<Detection>* candidates,
+  run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene, const LabelImage* regions,
+                                                  std::vector<Detection>* candidates,
                                                   std::vector<StageTime>* timings) -> absl::Status {
     const auto t = Now();
+    NmsOptions o = nms;
+    if (regions == nullptr) o.min_class_share = 0;  // no class regions (foreground seg, NS): nothing to check
     SP_ASSIGN_OR_RETURN(NmsResult r, SuppressNonMaxima(bundle, std::move(*candidates), scene.points.points,
-                                                       frame.intrinsics, nms));
+                                                       frame.intrinsics, o, &frame.depth, regions));
     *candidates = std::move(r.kept);
     timings->push_back({"nms", MsSince(t)});
     return absl::OkStatus();

@@ -14,6 +14,7 @@ absl::Status NmsOptions::Validate() const {
   if (!(delta_d_m > 0)) return absl::InvalidArgumentError("nms: delta_d_m must be > 0");
   if (!(max_iou > 0 && max_iou <= 1)) return absl::InvalidArgumentError("nms: max_iou must be in (0, 1]");
   if (max_vertices < 1) return absl::InvalidArgumentError("nms: max_vertices must be >= 1");
+  if (!(min_class_share >= 0 && min_class_share <= 1)) return absl::InvalidArgumentError("nms: min_class_share must be in [0, 1]");
   return absl::OkStatus();
 }
 
@@ -60,26 +61,56 @@ int SceneGrid::Q(const std::vector<Vec3f>& model, const Eigen::Isometry3d& pose,
   return q;
 }
 
+double ClassShare(const DepthImage& rendered, const DepthImage& depth, const LabelImage& labels, int object_id,
+                  double delta_d_m) {
+  size_t visible = 0, inside = 0;
+  const size_t n = std::min({rendered.size(), depth.size(), labels.size()});
+  for (size_t p = 0; p < n; ++p) {
+    const float r = rendered.data[p], d = depth.data[p];
+    if (!(r > 0) || !(d > 0) || std::abs(r - d) >= delta_d_m) continue;
+    ++visible;
+    inside += labels.data[p] == object_id;
+  }
+  return visible == 0 ? 0.0 : double(inside) / double(visible);
+}
+
 absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vector<Detection> dets,
                                             const std::vector<Vec3f>& scene, const Intrinsics& k,
-                                            const NmsOptions& o) {
+                                            const NmsOptions& o, const DepthImage* depth, const LabelImage* labels) {
   SP_RETURN_IF_ERROR(o.Validate());
-  const SceneGrid grid(scene, o.delta_d_m);
-  const size_t n = dets.size();
-  std::vector<int> q(n);
-  std::vector<std::vector<int32_t>> mask(n);  // projected pixels, sorted
-  for (size_t i = 0; i < n; ++i) {
-    const BundleObject* obj = bundle.Find(dets[i].object_id);
-    if (obj == nullptr) return absl::NotFoundError(absl::StrCat("nms: unknown object id ", dets[i].object_id));
-    q[i] = grid.Q(obj->surface.points, dets[i].pose, o.max_vertices);
-    SP_ASSIGN_OR_RETURN(RenderResult img, Render({RenderObjectOf(*obj, dets[i].pose)}, k));
-    for (size_t p = 0; p < img.depth.size(); ++p)
-      if (img.depth.data[p] > 0) mask[i].push_back(static_cast<int32_t>(p));
+  const bool consistency = o.min_class_share > 0;
+  if (consistency) {
+    const auto fits = [&k](const auto* img) {
+      return img != nullptr && img->width == k.width && img->height == k.height;
+    };
+    if (!fits(depth) || !fits(labels)) {
+      return absl::InvalidArgumentError("nms: min_class_share needs the frame's depth and the class labels, both of the intrinsics' size");
+    }
   }
+  const SceneGrid grid(scene, o.delta_d_m);
+  NmsResult out;
+  std::vector<int> q;
+  std::vector<std::vector<int32_t>> mask;  // projected pixels, sorted
+  std::vector<Detection> candidates;
+  for (Detection& d : dets) {
+    const BundleObject* obj = bundle.Find(d.object_id);
+    if (obj == nullptr) return absl::NotFoundError(absl::StrCat("nms: unknown object id ", d.object_id));
+    SP_ASSIGN_OR_RETURN(RenderResult img, Render({RenderObjectOf(*obj, d.pose)}, k));
+    if (consistency && ClassShare(img.depth, *depth, *labels, d.object_id, o.delta_d_m) < o.min_class_share) {
+      ++out.inconsistent;
+      continue;
+    }
+    q.push_back(grid.Q(obj->surface.points, d.pose, o.max_vertices));
+    mask.emplace_back();
+    for (size_t p = 0; p < img.depth.size(); ++p)
+      if (img.depth.data[p] > 0) mask.back().push_back(static_cast<int32_t>(p));
+    candidates.push_back(std::move(d));
+  }
+  dets = std::move(candidates);
+  const size_t n = dets.size();
   std::vector<size_t> order(n);
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return q[a] > q[b]; });
-  NmsResult out;
   std::vector<size_t> kept;
   for (size_t i : order) {
     bool drop = mask[i].empty();

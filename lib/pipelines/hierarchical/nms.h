@@ -9,6 +9,7 @@
 #include "absl/status/statusor.h"
 #include "core/detection.h"
 #include "core/geometry_types.h"
+#include "core/image.h"
 #include "core/intrinsics.h"
 #include "model/model_bundle.h"
 
@@ -18,6 +19,10 @@ struct NmsOptions {
   double delta_d_m = 0.01;     ///< delta_D of Eq. 6, metres, > 0
   double max_iou = 0.5;        ///< projected-mask IoU above which the lower Q goes (Sec. V: 50 %), (0, 1]
   int max_vertices = 2000;     ///< model vertices tested per hypothesis (evenly subsampled), >= 1
+  /// Ours (ICRA'16 has no such test): a hypothesis is dropped before the suppression when less
+  /// than this share of its visible pixels (rendered depth within delta_D of the frame's) lie in
+  /// its own class region of the segmentation. In [0, 1]; 0 = off.
+  double min_class_share = 0.0;
   absl::Status Validate() const;
 };
 
@@ -40,11 +45,20 @@ struct NmsResult {
   std::vector<Detection> kept;  ///< by Q, highest first
   std::vector<int> q;           ///< Q of each kept detection
   int suppressed = 0;
+  int inconsistent = 0;         ///< dropped by min_class_share
 };
 
-/// Keeps the hypotheses that survive Sec. V's suppression (their scores unchanged).
+/// The share of a hypothesis' visible pixels (its rendered depth within `delta_d_m` of
+/// `depth`'s) whose label is its object id; 0 when no pixel is visible.
+double ClassShare(const DepthImage& rendered, const DepthImage& depth, const LabelImage& labels, int object_id,
+                  double delta_d_m);
+
+/// Keeps the hypotheses that survive Sec. V's suppression (their scores unchanged). With
+/// `options.min_class_share` > 0, `depth` and `labels` (the frame's, the segmentation's class
+/// regions) must be given and the same size as `k`.
 absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vector<Detection> detections,
                                             const std::vector<Vec3f>& scene, const Intrinsics& k,
-                                            const NmsOptions& options);
+                                            const NmsOptions& options, const DepthImage* depth = nullptr,
+                                            const LabelImage* labels = nullptr);
 
 }  // namespace scenepose
