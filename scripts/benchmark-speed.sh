@@ -53,17 +53,19 @@ if [ ! -d "$OUT/jhu_views" ]; then
       --scenes 1 --frames 8 --seed 77
 fi
 if [ ! -d "$OUT/jhu_hierarchical" ]; then
-  h=$(timed "$OUT/train_jhu_hierarchical.log" "$BIN/scenepose-train" --no-calibration --pipeline hierarchical \
-      --objects procedural:jhuscene --views "$OUT/jhu_views" --background "$OUT/jhu_background" --svm-solver liblinear \
-      --out "$OUT/jhu_hierarchical")
+  # Calibrated on jhuscene validation frames, for the served configuration's row (global
+  # verification at the operating point); the paper's rows below use --verification none.
+  h=$(timed "$OUT/train_jhu_hierarchical.log" "$BIN/scenepose-train" --validation-presets jhuscene \
+      --pipeline hierarchical --objects procedural:jhuscene --views "$OUT/jhu_views" \
+      --background "$OUT/jhu_background" --svm-solver liblinear --out "$OUT/jhu_hierarchical")
   echo "$h" > "$OUT/train_jhu_hierarchical.txt"
 fi
 
 # --- per-frame rows ---------------------------------------------------------------------------
-evaluate() {  # tag dataset bundle eval-args...
+evaluate() {  # tag dataset bundle eval-args... (VERIFICATION=global for the served configuration)
   local tag=$1 ds=$2 bundle=$3; shift 3
-  "$BIN/scenepose-eval" --log-level warn --verification none --dataset "$ds" --models "$bundle" --seed 1 \
-      --json "$OUT/$tag.json" "$@" > "$OUT/$tag.log" 2>&1
+  "$BIN/scenepose-eval" --log-level warn --verification "${VERIFICATION:-none}" --dataset "$ds" --models "$bundle" \
+      --seed 1 --json "$OUT/$tag.json" "$@" > "$OUT/$tag.log" 2>&1
   /usr/bin/python3 - "$OUT/$tag.json" "$tag" <<'PY' | tee -a "$ROWS"
 import json, sys
 r = json.load(open(sys.argv[1]))
@@ -81,7 +83,11 @@ for s in 66 2727; do
   done
 done
 for s in 50 2728; do
-  evaluate "hierarchical_jhuscene_s$s" "$OUT/jhu_s$s" "$OUT/jhu_hierarchical" --pipeline hierarchical --environment dataset
+  evaluate "hierarchical_jhuscene_s$s" "$OUT/jhu_s$s" "$OUT/jhu_hierarchical" --pipeline hierarchical --environment dataset \
+      --segmentation-cache "$OUT/jhu_segcache_s$s"
+  # The same labels (cached), then global verification with the calibrated score (served default).
+  VERIFICATION=global evaluate "hierarchical_global_jhuscene_s$s" "$OUT/jhu_s$s" "$OUT/jhu_hierarchical" \
+      --pipeline hierarchical --environment dataset --segmentation-cache "$OUT/jhu_segcache_s$s"
 done
 
 # --- memory: resident set once loaded (shared by a server's workers) and the peak above it while
@@ -102,7 +108,9 @@ memory midlevel_ln66 "$OUT/ln66_s2727" "$OUT/ln66_midlevel" --pipeline midlevel 
 memory hierarchical_jhuscene "$OUT/jhu_s2728" "$OUT/jhu_hierarchical" --pipeline hierarchical
 
 # --- training rows ----------------------------------------------------------------------------
-row "hierarchical training (jhuscene, 280 views + 8 background frames x 5 environments): $(cat "$OUT/train_jhu_hierarchical.txt")"
+hier_s=$(/usr/bin/python3 -c 'import json, sys; print(round(json.load(open(sys.argv[1]))["pipelines"]["hierarchical"]["training"]["seconds"]))' \
+    "$OUT/jhu_hierarchical/manifest.json")
+row "hierarchical training (jhuscene, 280 views + 8 background frames x 5 environments): ${hier_s} s; with ppf and the calibration: $(cat "$OUT/train_jhu_hierarchical.txt")"
 [ -f "$OUT/train_ln66_midlevel.log" ] && row "midlevel training (ln66, 96 views): $(tail -1 "$OUT/train_ln66_midlevel.log")"
 if [ -d "$SHARED/lmo_frame3/models" ]; then
   [ -d "$OUT/lmo_views" ] || "$BIN/scenepose-synth" --log-level warn views --objects "$SHARED/lmo_frame3/models" \
