@@ -6,11 +6,16 @@
 // instance's frames of the pose error (estimate against ground truth), mean over instances.
 //
 //   scenepose-track-bench --dataset DIR --models BUNDLE [--pipeline NAME] [--threads N]
-//                         [--full-every N] [--one-stream]
+//                         [--full-every N] [--one-stream] [--dump FILE]
+//
+// --dump writes every detection of both runs (pose, scores, explained pixels, track id) and a
+// hash of each frame's label image, at full precision and without times: the golden runs
+// (scripts/golden.sh) compare these files byte for byte before and after a refactor.
 //
 // A benchmark, not a test: figures are printed, nothing is asserted.
 #include <algorithm>
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
@@ -106,6 +111,37 @@ struct Run {
   }
 };
 
+/// FNV-1a over bytes: a label image's or a pixel list's fingerprint in the dump.
+uint64_t Fnv(const void* data, size_t n, uint64_t h = 1469598103934665603ull) {
+  const auto* b = static_cast<const unsigned char*>(data);
+  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  return h;
+}
+
+/// One run's answer for one frame, as a line per detection plus one for the labels.
+void Dump(std::ofstream& out, const char* run, const BopFrameRef& ref, const PipelineResult& r) {
+  char buf[64];
+  out << run << ' ' << ref.scene_id << ' ' << ref.im_id << " labels " << r.labels.width << 'x'
+      << r.labels.height << ' '
+      << Fnv(r.labels.data.data(), r.labels.data.size() * sizeof(int32_t)) << '\n';
+  for (const Detection& d : r.detections) {
+    out << run << ' ' << ref.scene_id << ' ' << ref.im_id << " det " << d.object_id << " track "
+        << d.track_id;
+    for (double v : {d.score, d.raw_score, d.fit_error_m, d.visible_fraction}) {
+      std::snprintf(buf, sizeof buf, " %.17g", v);
+      out << buf;
+    }
+    const Eigen::Matrix4d m = d.pose.matrix();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 4; ++j) {
+        std::snprintf(buf, sizeof buf, " %.17g", m(i, j));
+        out << buf;
+      }
+    out << " pixels " << d.pixels.size() << ' '
+        << Fnv(d.pixels.data(), d.pixels.size() * sizeof(int)) << '\n';
+  }
+}
+
 }  // namespace
 }  // namespace scenepose
 
@@ -125,6 +161,9 @@ int main(int argc, char** argv) {
                  "full detection when this many more pixels than at the last one are unexplained (0 = off)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_flag("--one-stream", one_stream, "one stream over every scene (a new scene: objects moved)");
+  std::string dump_path;
+  app.add_option("--dump", dump_path,
+                 "write every detection and label image hash of both runs here (golden runs; no times)");
   CLI11_PARSE(app, argc, argv);
   auto bundle = LoadBundle(models);
   if (!bundle.ok()) return std::fprintf(stderr, "%s\n", bundle.status().ToString().c_str()), 1;
@@ -137,6 +176,12 @@ int main(int argc, char** argv) {
   PipelineRequest req;
   req.pipeline = pipeline_name;
   req.threads = threads;
+  std::ofstream dump;
+  if (!dump_path.empty()) {
+    dump.open(dump_path);
+    if (!dump) return std::fprintf(stderr, "cannot write %s\n", dump_path.c_str()), 1;
+    req.want_labels = true;
+  }
   Run tracked, full;
   tracked.models = full.models = &*eval;
   int lost = 0, new_regions = 0;
@@ -155,11 +200,13 @@ int main(int argc, char** argv) {
     lost += step->lost;
     new_regions += step->new_region;
     tracked.Add(*f, step->result.detections, MatchFrame(step->result.detections, f->gt, points));
+    if (dump.is_open()) Dump(dump, step->full_detection ? "tracked-full" : "tracked", ref, step->result);
     t = Now();
     auto r = pipeline.Run(f->frame, req);
     full.ms_full.push_back(MsSince(t));
     if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
     full.Add(*f, r->detections, MatchFrame(r->detections, f->gt, points));
+    if (dump.is_open()) Dump(dump, "per-frame", ref, *r);
   }
   std::printf("%s: %zu frames, full detection every %d frames%s; tracks lost %d; new regions %d\n", dataset_dir.c_str(),
               dataset->frames().size(), to.full_every, one_stream ? ", one stream" : ", a stream per scene", lost,
