@@ -63,6 +63,8 @@ nlohmann::json WithPrePpfRecognizer(const nlohmann::json& settings) {
   return s;
 }
 
+RunTail OrrTail(const OrrSettings& s) { return {s.label_tolerance_m, s.preprocess.plane}; }
+
 absl::Status OrrSettings::Validate() const {
   SP_RETURN_IF_ERROR(preprocess.Validate());
   SP_RETURN_IF_ERROR(library.Validate());
@@ -318,21 +320,10 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   if (run.after_registration && req.given_poses == nullptr) {
     SP_RETURN_IF_ERROR(run.after_registration(scene, regions, &rec.detections, &out.timings));
   }
-  SP_RETURN_IF_ERROR(VerifyStage(bundle, run.pipeline, vmode, frame, scene.explainable, req, &rec.detections, &out));
-
-  out.detections = KeepDetections(std::move(rec.detections), req, bundle);
-  if (seg == SegmentationChoice::kPredicted) {
-    if (!req.want_labels) {
-      out.labels = LabelImage();
-      out.confidence = Image<float>();
-    }
-  } else if (req.want_labels) {
-    SP_RETURN_IF_ERROR(CheckCancelled(req, "before the label image"));
-    t = Now();
-    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth,
-                                                         s.label_tolerance_m));
-    out.timings.push_back({"labels", MsSince(t)});
-  }
+  SP_RETURN_IF_ERROR(FinishStages(bundle, run.pipeline, vmode, frame, scene.explainable, req, OrrTail(s),
+                                  seg == SegmentationChoice::kPredicted ? LabelSource::kSegmentation
+                                                                        : LabelSource::kDetections,
+                                  std::move(rec.detections), &out));
   return out;
 }
 

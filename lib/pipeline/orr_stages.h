@@ -54,6 +54,9 @@ struct OrrSettings {
   absl::Status Validate() const;
 };
 
+/// The label tolerance and the preprocessing's support plane of an ObjRecRANSAC pipeline.
+RunTail OrrTail(const OrrSettings& s);
+
 /// INVALID_ARGUMENT naming `what` unless `r` can be a pipeline's default recogniser: orr, ppf
 /// or union (not kDefault, and not pcl, which is loaded on request only).
 absl::Status ValidateDefaultRecognizer(RecognizerChoice r, const std::string& what);

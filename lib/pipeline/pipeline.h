@@ -18,6 +18,7 @@
 #include "core/detection.h"
 #include "core/frame.h"
 #include "core/image.h"
+#include "geometry/support_plane.h"
 #include "geometry/support_workspace.h"
 #include "model/model_bundle.h"
 #include "registration/recognizer.h"
@@ -152,6 +153,14 @@ struct PipelineResult {
   size_t integral_image_bytes = 0;
 };
 
+/// The settings of a pipeline that the end of every run reads, also when the run is a tracked
+/// frame (pipeline/tracking.h) and not the pipeline's own: the depth tolerance of the label
+/// image of the detections, and how the support plane is found.
+struct RunTail {
+  double label_tolerance_m = 0.01;
+  SupportPlaneOptions support_plane;
+};
+
 /// A pipeline as loaded from a bundle: its settings and trained models (immutable) and how
 /// it runs a frame.
 class LoadedPipeline : public PipelineArtefacts {
@@ -165,6 +174,8 @@ class LoadedPipeline : public PipelineArtefacts {
   /// The recognisers a request may name (each calibrated on its own); empty for a pipeline
   /// that has no choice of recogniser (textured).
   virtual std::vector<RecognizerChoice> recognizers() const { return {}; }
+  /// Its label tolerance and support plane settings.
+  virtual RunTail tail() const = 0;
 };
 
 class Pipeline {

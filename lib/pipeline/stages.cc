@@ -111,4 +111,32 @@ absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,
   return labels;
 }
 
+absl::Status KeepStage(const ModelBundle& bundle, const Frame& frame, const PipelineRequest& req,
+                       const RunTail& tail, LabelSource source, std::vector<Detection> verified,
+                       PipelineResult* out) {
+  out->detections = KeepDetections(std::move(verified), req, bundle);
+  if (source == LabelSource::kSegmentation) {
+    if (!req.want_labels) {
+      out->labels = LabelImage();
+      out->confidence = Image<float>();
+    }
+    return absl::OkStatus();
+  }
+  if (!req.want_labels) return absl::OkStatus();
+  SP_RETURN_IF_ERROR(CheckCancelled(req, "before the label image"));
+  const SteadyTime t = Now();
+  SP_ASSIGN_OR_RETURN(out->labels, LabelsFromDetections(bundle, out->detections, frame.intrinsics, frame.depth,
+                                                        tail.label_tolerance_m));
+  out->timings.push_back({"labels", MsSince(t)});
+  return absl::OkStatus();
+}
+
+absl::Status FinishStages(const ModelBundle& bundle, const std::string& pipeline, VerificationMode mode,
+                          const Frame& frame, std::vector<uint8_t> explainable, const PipelineRequest& req,
+                          const RunTail& tail, LabelSource source, std::vector<Detection> candidates,
+                          PipelineResult* out) {
+  SP_RETURN_IF_ERROR(VerifyStage(bundle, pipeline, mode, frame, std::move(explainable), req, &candidates, out));
+  return KeepStage(bundle, frame, req, tail, source, std::move(candidates), out);
+}
+
 }  // namespace scenepose

@@ -28,6 +28,24 @@ absl::Status VerifyStage(const ModelBundle& bundle, const std::string& pipeline,
 std::vector<Detection> KeepDetections(std::vector<Detection> detections, const PipelineRequest& request,
                                       const ModelBundle& bundle);
 
+/// Where the label image of a run comes from.
+enum class LabelSource {
+  kDetections,    ///< rendered from the kept detections (LabelsFromDetections)
+  kSegmentation,  ///< the segmenter's, already in out->labels (dropped unless asked for)
+};
+
+/// After verification: out->detections = the ones the request keeps, and when it asks for
+/// labels, the label image (`source`; from the detections with tail.label_tolerance_m).
+absl::Status KeepStage(const ModelBundle& bundle, const Frame& frame, const PipelineRequest& request,
+                       const RunTail& tail, LabelSource source, std::vector<Detection> verified,
+                       PipelineResult* out);
+
+/// The end of every run: VerifyStage, then KeepStage.
+absl::Status FinishStages(const ModelBundle& bundle, const std::string& pipeline, VerificationMode mode,
+                          const Frame& frame, std::vector<uint8_t> explainable, const PipelineRequest& request,
+                          const RunTail& tail, LabelSource source, std::vector<Detection> candidates,
+                          PipelineResult* out);
+
 /// Pixels where a detection's model, rendered at its pose, lies within `tolerance_m` of the
 /// measured depth get the detection's object id (higher-scored detections first).
 absl::StatusOr<LabelImage> LabelsFromDetections(const ModelBundle& bundle,

@@ -40,7 +40,7 @@ absl::Status TrackingOptions::Validate() const {
 
 Tracker::Tracker(TrackingOptions options) : options_(std::move(options)) {}
 
-absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const Frame& frame,
+absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const RunTail& tail, const Frame& frame,
                                          const std::vector<Detection>& detections) const {
   if (options_.new_region_pixels == 0) return 0;
   // The strided grid as a small frame: pixel (x, y) is the full frame's (s x, s y).
@@ -48,7 +48,7 @@ absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const Frame&
   Intrinsics k;
   const DepthImage depth = SubsampleDepth(frame.depth, frame.intrinsics, s, &k);
   SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(depth, k));
-  SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane, FindSupportPlane(cloud.points, SupportPlaneOptions{}));
+  SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane, FindSupportPlane(cloud.points, tail.support_plane));
   // One rendering of every detection: a pixel is explained when the nearest rendered surface
   // lies within the tolerance of its depth.
   std::vector<RenderObject> objects;
@@ -104,7 +104,8 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
   since_full_ = 0;
   TrackedResult out;
   const SteadyTime t = Now();
-  SP_ASSIGN_OR_RETURN(out.unexplained_pixels, Unexplained(pipeline.bundle(), frame, r.detections));
+  SP_ASSIGN_OR_RETURN(out.unexplained_pixels,
+                      Unexplained(pipeline.bundle(), pipeline.Find(request.pipeline)->tail(), frame, r.detections));
   if (options_.new_region_pixels > 0) r.timings.push_back({"regions", MsSince(t)});
   unexplained_at_full_ = out.unexplained_pixels;
   out.result = std::move(r);
@@ -127,6 +128,8 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   const ModelBundle& bundle = pipeline.bundle();
   SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, request));
   const std::string name = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
+  // Tracked frames end as the pipeline's own runs do: its label tolerance, its support plane.
+  const RunTail tail = pipeline.Find(request.pipeline)->tail();
 
   const SteadyTime t0 = Now();
   const std::vector<uint8_t> all(frame.depth.size(), 1);
@@ -157,7 +160,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   lost += static_cast<int>(refined - candidates.size());
   if (lost > 0) return Full(pipeline, frame, request, lost, false);  // a lost track: detect afresh now
   const SteadyTime tr = Now();
-  SP_ASSIGN_OR_RETURN(const int unexplained, Unexplained(bundle, frame, candidates));
+  SP_ASSIGN_OR_RETURN(const int unexplained, Unexplained(bundle, tail, frame, candidates));
   if (options_.new_region_pixels > 0) {
     out.timings.push_back({"regions", MsSince(tr)});
     // Something the tracks do not cover appeared (an object put down, one coming into view).
@@ -168,12 +171,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   std::vector<Track> next;
   for (const Detection& d : candidates) next.push_back({d.track_id, d.object_id, d.pose});
   tracks_ = std::move(next);
-  out.detections = KeepDetections(std::move(candidates), request, bundle);
-  if (request.want_labels) {
-    const SteadyTime t = Now();
-    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth, 0.01));
-    out.timings.push_back({"labels", MsSince(t)});
-  }
+  SP_RETURN_IF_ERROR(KeepStage(bundle, frame, request, tail, LabelSource::kDetections, std::move(candidates), &out));
   TrackedResult r;
   r.result = std::move(out);
   r.unexplained_pixels = unexplained;

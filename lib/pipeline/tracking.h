@@ -77,7 +77,7 @@ class Tracker {
                                      int lost, bool new_region);
   /// Full-resolution pixels (estimated from the strided grid) with depth above the support
   /// plane that none of `detections` explains.
-  absl::StatusOr<int> Unexplained(const ModelBundle& bundle, const Frame& frame,
+  absl::StatusOr<int> Unexplained(const ModelBundle& bundle, const RunTail& tail, const Frame& frame,
                                   const std::vector<Detection>& detections) const;
   TrackingOptions options_;
   std::vector<Track> tracks_;

@@ -4,14 +4,17 @@
 #include "pipeline/tracking.h"
 
 #include <filesystem>
+#include <fstream>
 
 #include <atomic>
 #include <memory>
 #include <set>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "eval/pose_metric.h"
+#include "pipeline/stages.h"
 #include "test_support.h"
 #include "verification/calibration.h"
 
@@ -29,9 +32,9 @@ class PipelineTest : public ::testing::Test {
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
     objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());
-    fs::remove_all(root);
   }
   static void TearDownTestSuite() {
+    fs::remove_all(fs::path((*bundle_)->dir()).parent_path());
     delete bundle_;
     delete objects_;
   }
@@ -262,6 +265,48 @@ TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
 // frame it appears on runs a full detection though every track still fits (a new region), the
 // new object gets a new track id and the others keep theirs. Without the trigger the same
 // frame is tracked and the object waits for the next scheduled detection.
+// A tracked frame ends as the pipeline's own runs do: its label image uses the pipeline's
+// label_tolerance_m (here 3 cm, not the 1 cm the tracker once hard-coded).
+TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
+  const fs::path copy = fs::path((*bundle_)->dir()).parent_path() / "wide_labels";
+  fs::remove_all(copy);
+  fs::copy((*bundle_)->dir(), copy, fs::copy_options::recursive);
+  {
+    std::ifstream in(copy / "manifest.json");
+    nlohmann::json m = nlohmann::json::parse(in);
+    m["pipelines"]["baseline"]["label_tolerance_m"] = 0.03;
+    std::ofstream(copy / "manifest.json") << m.dump(2);
+  }
+  auto wide = LoadBundle(copy.string());
+  ASSERT_TRUE(wide.ok()) << wide.status();
+  const Pipeline pipeline(*wide);
+  ASSERT_DOUBLE_EQ(pipeline.Find("")->tail().label_tolerance_m, 0.03);
+  TrackingOptions to;
+  to.full_every = 4;
+  to.new_region_pixels = 0;
+  Tracker tracker(to);
+  PipelineRequest req;
+  req.threads = 2;
+  req.want_labels = true;
+  const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);  // the video the test above tracks
+  ASSERT_TRUE(tracker.Step(pipeline, video[0].frame, req).ok());
+  auto r = tracker.Step(pipeline, video[1].frame, req);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_FALSE(r->full_detection);
+  ASSERT_FALSE(r->result.detections.empty());
+  const Frame& f = video[1].frame;
+  auto at = [&](double tol) {
+    auto l = LabelsFromDetections(**wide, r->result.detections, f.intrinsics, f.depth, tol);
+    EXPECT_TRUE(l.ok()) << l.status();
+    return l.ok() ? *l : LabelImage();
+  };
+  const LabelImage wide_labels = at(0.03), narrow = at(0.01);
+  auto labelled = [](const LabelImage& l) { return std::count_if(l.data.begin(), l.data.end(), [](int32_t v) { return v != 0; }); };
+  ASSERT_GT(labelled(wide_labels), labelled(narrow));  // the tolerance is visible in the labels
+  EXPECT_EQ(r->result.labels.data, wide_labels.data);
+  fs::remove_all(copy);
+}
+
 TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
   const Pipeline pipeline(*bundle_);
   std::map<int, std::vector<Vec3f>> pm;

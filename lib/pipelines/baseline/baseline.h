@@ -18,6 +18,7 @@ class BaselinePipeline : public LoadedPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
+  RunTail tail() const override { return OrrTail(backend_->settings()); }
   const OrrSettings& settings() const { return settings_; }
   const std::shared_ptr<const OrrBackend>& backend() const { return backend_; }
 

@@ -42,6 +42,7 @@ class HierarchicalPipeline : public LoadedPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
+  RunTail tail() const override { return OrrTail(backend_->settings()); }
   SegmentationChoice default_segmentation() const override { return SegmentationChoice::kPredicted; }
   const HierarchicalSettings& settings() const { return settings_; }
   const HierarchicalModel& model() const { return model_; }

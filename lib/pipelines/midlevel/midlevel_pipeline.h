@@ -40,6 +40,7 @@ class MidlevelPipeline : public LoadedPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
+  RunTail tail() const override { return OrrTail(backend_->settings()); }
   SegmentationChoice default_segmentation() const override { return SegmentationChoice::kPredicted; }
   const MidlevelSettings& settings() const { return settings_; }
   const MidlevelModel& model() const { return model_; }

@@ -144,14 +144,8 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, 
   out.stats.hypotheses = r.iterations;
   out.stats.accepted = r.hypotheses;
   out.stats.hypotheses_on_accepted = r.iterations_accepted;
-  SP_RETURN_IF_ERROR(VerifyStage(bundle, "textured", vmode, frame, std::move(r.mask), req, &r.detections, &out));
-  out.detections = KeepDetections(std::move(r.detections), req, bundle);
-  if (req.want_labels) {
-    const auto t = Now();
-    SP_ASSIGN_OR_RETURN(out.labels, LabelsFromDetections(bundle, out.detections, frame.intrinsics, frame.depth,
-                                                         ts.label_tolerance_m));
-    out.timings.push_back({"labels", MsSince(t)});
-  }
+  SP_RETURN_IF_ERROR(FinishStages(bundle, "textured", vmode, frame, std::move(r.mask), req, tail(),
+                                  LabelSource::kDetections, std::move(r.detections), &out));
   return out;
 }
 

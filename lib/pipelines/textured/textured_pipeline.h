@@ -31,6 +31,7 @@ class TexturedPipeline : public LoadedPipeline {
       : settings_(std::move(settings)), model_(std::move(model)), default_sampler_(default_sampler) {}
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
                                      const PipelineRequest& request) const override;
+  RunTail tail() const override { return {settings_.label_tolerance_m, settings_.options.plane}; }
   const TexturedSettings& settings() const { return settings_; }
   const TexturedModel& model() const { return model_; }
 
