@@ -75,7 +75,7 @@ add_subdirectory(tools)
 
 if(SCENEPOSE_FUZZ)
   add_executable(pipeline_fuzz tests/fuzz/pipeline_fuzz.cc)
-  target_link_libraries(pipeline_fuzz PRIVATE scenepose_convert)
+  target_link_libraries(pipeline_fuzz PRIVATE scenepose_wire_pipeline)
   target_include_directories(pipeline_fuzz PRIVATE tests/fuzz)
   target_link_options(pipeline_fuzz PRIVATE -fsanitize=fuzzer)
 endif()

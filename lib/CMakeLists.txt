@@ -1,4 +1,4 @@
-# libscenepose: the perception library. No gRPC and no protobuf here (server/convert.cc and
+# libscenepose: the perception library. No gRPC and no protobuf here (proto/wire/pipeline_codec.cc and
 # proto/wire/ are where the wire format meets these types).
 # PCL's heavy headers are confined to a few .cc files of scenepose_lib (normals, supervoxels,
 # pcl_obj_rec_ransac, cshot, fpfh, pcl_verification); public headers use Eigen, absl and

@@ -43,9 +43,18 @@ target_include_directories(scenepose_proto SYSTEM PUBLIC ${GEN_DIR})
 target_link_libraries(scenepose_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 add_custom_target(scenepose_proto_python ALL DEPENDS ${PY_OUTS})
 
-# scenepose_wire: frames and detections between the wire and lib types, and the rich error
-# details; shared by the server and the client (which links no pipeline and no server code).
+# The wire module (proto/wire/): every conversion between the wire and lib types, and every
+# status crossing into gRPC (ToGrpcStatus). scenepose_wire: frames and detections, the rich
+# error details; shared by the server and the client (which links no pipeline and no server code).
 add_library(scenepose_wire STATIC wire/frame_codec.cc wire/error_details.cc)
 target_include_directories(scenepose_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(scenepose_wire PUBLIC scenepose_proto scenepose_base gRPC::grpc++)
+
+# scenepose_wire_pipeline: the rest of the wire module, request options and results between the
+# wire and the pipeline library's types. The same folder, a second archive only so that the
+# client, which links scenepose_wire alone, keeps no pipeline, PCL or OpenCV on its link line
+# (tests/layers/check_layers.py checks its binary).
+add_library(scenepose_wire_pipeline STATIC wire/pipeline_codec.cc)
+target_link_libraries(scenepose_wire_pipeline PUBLIC scenepose_wire scenepose_lib scenepose_proto)
 target_compile_options(scenepose_wire PRIVATE ${SCENEPOSE_WARNINGS})
+target_compile_options(scenepose_wire_pipeline PRIVATE ${SCENEPOSE_WARNINGS})

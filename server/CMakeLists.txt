@@ -1,13 +1,8 @@
-# scenepose_convert: proto <-> lib (used by the server and the client).
-add_library(scenepose_convert STATIC convert.cc)
-target_link_libraries(scenepose_convert PUBLIC scenepose_lib scenepose_wire scenepose_proto)
-target_include_directories(scenepose_convert PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_options(scenepose_convert PRIVATE ${SCENEPOSE_WARNINGS})
-
 # scenepose_service: the service and worker pool, a library so tests can link it.
 add_library(scenepose_service STATIC perception_service.cc server_runner.cc worker_pool.cc core_share.cc admin_service.cc metrics.cc)
-target_link_libraries(scenepose_service PUBLIC scenepose_convert gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog Threads::Threads
+target_link_libraries(scenepose_service PUBLIC scenepose_wire_pipeline gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog Threads::Threads
                       PRIVATE prometheus-cpp::pull prometheus-cpp::core)
+target_include_directories(scenepose_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(scenepose_service PRIVATE ${SCENEPOSE_WARNINGS})
 
 add_executable(scenepose-server server_main.cc)

@@ -2,7 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 #include "core/guard.h"
 #include "wire/error_details.h"
 
@@ -82,9 +82,9 @@ grpc::ServerUnaryReactor* AdminService::ReloadBundle(grpc::CallbackServerContext
     if (!result.ok()) {
       spdlog::error("Admin.ReloadBundle refused, still serving the previous bundle: {}", result.status().ToString());
       if (result.status().code() == absl::StatusCode::kInternal) perception_->metrics().Exception("ReloadBundle");
-      const auto code = static_cast<grpc::StatusCode>(static_cast<int>(result.status().code()));
-      const char* reason = code == grpc::StatusCode::PERMISSION_DENIED ? "OUTSIDE_MODELS_ROOT" : "BUNDLE_REFUSED";
-      status = RichStatus(code, std::string(result.status().message()), {reason, {{"models_dir", dir}}, -1, ""});
+      const char* reason = result.status().code() == absl::StatusCode::kPermissionDenied ? "OUTSIDE_MODELS_ROOT"
+                                                                                          : "BUNDLE_REFUSED";
+      status = ToGrpcStatus(result.status(), {reason, {{"models_dir", dir}}, -1, ""});
     }
     grpc::ServerUnaryReactor* call = nullptr;
     {

@@ -8,7 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "absl/strings/str_cat.h"
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 #include "wire/error_details.h"
 #include "core/guard.h"
 #include "core/timing.h"
@@ -191,9 +191,7 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
     spdlog::error("{} [{}]: {}; answered {}, still serving", method, id, std::string(s.message()),
                   s.code() == absl::StatusCode::kResourceExhausted ? "RESOURCE_EXHAUSTED" : "INTERNAL");
     metrics_.Exception(method);
-    const auto code = static_cast<grpc::StatusCode>(static_cast<int>(s.code()));
-    return RichStatus(code, std::string(s.message()),
-                      {s.code() == absl::StatusCode::kResourceExhausted ? "OUT_OF_MEMORY" : "EXCEPTION",
+    return ToGrpcStatus(s, {s.code() == absl::StatusCode::kResourceExhausted ? "OUT_OF_MEMORY" : "EXCEPTION",
                        {{"request_id", id}, {"frame_id", frame_id}}, -1, ""});
   }
 }
@@ -283,10 +281,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   }
   if (!result.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", frame_id, id, result.status().ToString());
-    const grpc::StatusCode code = static_cast<grpc::StatusCode>(static_cast<int>(result.status().code()));
+    const grpc::StatusCode code = ToGrpcCode(result.status().code());
     const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
-    return RichStatus(code, std::string(result.status().message()),
-                      details(bad_request                                     ? "INVALID_REQUEST"
+    return ToGrpcStatus(result.status(),
+                        details(bad_request                                     ? "INVALID_REQUEST"
                               : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
                                                                              : CodeName(code),
                               bad_request ? "request" : ""));
@@ -297,9 +295,8 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     auto st = fusion->Step(pipeline.bundle(), *frame, *result);
     if (!st.ok()) {
       spdlog::debug("Estimate {} [{}]: {}", frame_id, id, st.status().ToString());
-      const grpc::StatusCode code = static_cast<grpc::StatusCode>(static_cast<int>(st.status().code()));
-      return RichStatus(code, std::string(st.status().message()),
-                        details(code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "FUSION_LIMIT" : "INVALID_REQUEST"));
+      return ToGrpcStatus(st.status(),
+                          details(st.status().code() == absl::StatusCode::kResourceExhausted ? "FUSION_LIMIT" : "INVALID_REQUEST"));
     }
     fused = *st;
   }

@@ -43,10 +43,10 @@ scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc tex
 target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 
 # The proto <-> lib boundary.
-add_executable(convert_test server/convert_test.cc)
-target_link_libraries(convert_test PRIVATE scenepose_convert GTest::gtest_main)
-target_compile_options(convert_test PRIVATE ${SCENEPOSE_WARNINGS})
-gtest_discover_tests(convert_test DISCOVERY_TIMEOUT 60)
+add_executable(wire_test wire/pipeline_codec_test.cc)
+target_link_libraries(wire_test PRIVATE scenepose_wire_pipeline GTest::gtest_main)
+target_compile_options(wire_test PRIVATE ${SCENEPOSE_WARNINGS})
+gtest_discover_tests(wire_test DISCOVERY_TIMEOUT 60)
 
 # Loopback integration tests of the service (in-process server, C++ stubs).
 add_executable(server_test server/server_test.cc server/stream_security_test.cc server/hardening_test.cc)

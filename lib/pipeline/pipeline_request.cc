@@ -1,4 +1,4 @@
-// PipelineRequest's validation on its own, so the request decoding path (server/convert.cc)
+// PipelineRequest's validation on its own, so the request decoding path (proto/wire/pipeline_codec.cc)
 // can be built without the pipelines (the fuzz target links only that path).
 #include <cmath>
 

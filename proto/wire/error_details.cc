@@ -16,6 +16,19 @@ const char* CodeName(int code) {
   return code >= 0 && code < 17 ? kNames[code] : "UNKNOWN";
 }
 
+grpc::StatusCode ToGrpcCode(absl::StatusCode code) {
+  return static_cast<grpc::StatusCode>(static_cast<int>(code));
+}
+
+grpc::Status ToGrpcStatus(const absl::Status& s) {
+  if (s.ok()) return grpc::Status::OK;
+  return grpc::Status(ToGrpcCode(s.code()), std::string(s.message()));
+}
+
+grpc::Status ToGrpcStatus(const absl::Status& s, const ErrorDetails& details) {
+  return RichStatus(ToGrpcCode(s.code()), std::string(s.message()), details);
+}
+
 grpc::Status RichStatus(grpc::StatusCode code, const std::string& message, const ErrorDetails& d) {
   google::rpc::Status status;
   status.set_code(static_cast<int>(code));

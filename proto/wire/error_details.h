@@ -10,6 +10,8 @@
 
 #include <grpcpp/support/status.h>
 
+#include "absl/status/status.h"
+
 namespace scenepose {
 
 inline constexpr char kErrorDomain[] = "scenepose.v1";
@@ -27,6 +29,13 @@ const char* CodeName(int code);
 
 /// A status whose error_details() holds the serialised google.rpc.Status.
 grpc::Status RichStatus(grpc::StatusCode code, const std::string& message, const ErrorDetails& details);
+
+/// The single absl -> gRPC mapping: every status the server answers with crosses here (the
+/// codes are numerically identical).
+grpc::StatusCode ToGrpcCode(absl::StatusCode code);
+grpc::Status ToGrpcStatus(const absl::Status& status);
+/// `status` (not OK) with its message and `details`.
+grpc::Status ToGrpcStatus(const absl::Status& status, const ErrorDetails& details);
 
 /// Reads the details back (the client side and the tests); false when the status has none or
 /// they do not parse.

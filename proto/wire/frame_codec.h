@@ -1,6 +1,6 @@
 // Frames and detections between the wire (scenepose.v1 protos) and lib types, both ways:
 // what a client encodes and a server decodes. No pipeline types here, so a client links this
-// without the perception library's pipelines (server/convert.h adds the request and result).
+// without the perception library's pipelines (wire/pipeline_codec.h adds the request and result).
 #pragma once
 
 #include <cstdint>

@@ -29,7 +29,7 @@ add_custom_command(
 set(FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
 add_library(decode_path STATIC
   ${GEN}/scenepose/v1/perception.pb.cc
-  ${ROOT}/server/convert.cc
+  ${ROOT}/proto/wire/pipeline_codec.cc
   ${ROOT}/proto/wire/frame_codec.cc
   ${ROOT}/lib/core/frame.cc
   ${ROOT}/lib/core/geometry_types.cc

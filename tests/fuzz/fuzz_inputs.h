@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 
 namespace scenepose::fuzz {
 

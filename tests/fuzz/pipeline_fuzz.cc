@@ -22,7 +22,7 @@
 #include <string>
 
 #include "pipeline/registry.h"
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 #include "fuzz_inputs.h"
 #include "geometry/voxel_grid.h"
 #include "workflow/trainer.h"

@@ -15,7 +15,7 @@
 #include <fstream>
 #include <string>
 
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 #include "fuzz_inputs.h"
 
 namespace {

@@ -74,7 +74,8 @@ def main():
                 continue
             if dep not in ALLOWED[top]:
                 bad.append(f"{path}:{n}: {top} -> {dep}")
-    server_only = {p.name for p in (ROOT / "server").glob("*.h")}
+    # The server's headers, and the wire module's half that speaks the pipeline library's types.
+    server_only = {p.name for p in (ROOT / "server").glob("*.h")} | {"wire/pipeline_codec.h"}
     for path in sources(ROOT / "client"):
         for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
             m = INCLUDE.match(line)

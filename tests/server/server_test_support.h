@@ -16,7 +16,7 @@
 
 #include <gtest/gtest.h>
 
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 #include "test_support.h"
 
 namespace scenepose::testing {

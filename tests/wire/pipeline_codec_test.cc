@@ -1,7 +1,7 @@
 #include <cmath>
 // The wire <-> lib boundary: round trips of every depth and colour encoding, registration of
 // colour from another camera, and the status mapping.
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 
 #include <functional>
 #include <limits>
@@ -29,7 +29,7 @@ Frame TestFrame() {
   return f;
 }
 
-TEST(ConvertTest, EveryEncodingRoundTrips) {
+TEST(PipelineCodecTest, EveryEncodingRoundTrips) {
   const Frame f = TestFrame();
   for (bool png : {true, false}) {
     for (const char* color : {"png", "raw", "jpeg", "none"}) {
@@ -54,7 +54,7 @@ TEST(ConvertTest, EveryEncodingRoundTrips) {
   }
 }
 
-TEST(ConvertTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
+TEST(PipelineCodecTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
   const Frame f = TestFrame();
   v1::Frame wire;
   ASSERT_TRUE(FrameToProto(f, FrameEncoding{}, &wire).ok());
@@ -80,7 +80,7 @@ TEST(ConvertTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
 
 // Issue 13: cameras no sensor has are refused on the wire, so no back-projected coordinate
 // overflows a float (or an int grid cell) inside the pipelines; the bounds themselves pass.
-TEST(ConvertTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
+TEST(PipelineCodecTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
   v1::Frame wire;
   ASSERT_TRUE(FrameToProto(TestFrame(), FrameEncoding{}, &wire).ok());
   auto refused = [&](const std::function<void(v1::Frame*)>& change, const std::string& says) {
@@ -116,7 +116,7 @@ TEST(ConvertTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
 }
 
 // Float-to-int conversions of grid coordinates clamp instead of overflowing (UB).
-TEST(ConvertTest, GridCoordinatesClampNaNInfinityAndHugeValues) {
+TEST(PipelineCodecTest, GridCoordinatesClampNaNInfinityAndHugeValues) {
   EXPECT_EQ(GridCoord(2.5), 2);
   EXPECT_EQ(GridCoord(-2.5), -3);
   EXPECT_EQ(GridCoord(1e30), (1 << 20) - 1);
@@ -129,7 +129,7 @@ TEST(ConvertTest, GridCoordinatesClampNaNInfinityAndHugeValues) {
   EXPECT_EQ(CellOf(Vec3f(1e30f, -1e30f, 0.01f), 100.0f), Eigen::Vector3i((1 << 20) - 1, -(1 << 20), 1));
 }
 
-TEST(ConvertTest, RegistersColourFromAnotherCamera) {
+TEST(PipelineCodecTest, RegistersColourFromAnotherCamera) {
   const Frame f = TestFrame();
   v1::Frame wire;
   FrameEncoding enc;
@@ -176,7 +176,7 @@ TEST(ConvertTest, RegistersColourFromAnotherCamera) {
   EXPECT_EQ(FrameFromProto(wire).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
-TEST(ConvertTest, RequestOptionsAndStatusMapping) {
+TEST(PipelineCodecTest, RequestOptionsAndStatusMapping) {
   v1::EstimateRequest r;
   r.add_object_ids(3);
   r.set_score_threshold(0.25f);
@@ -199,9 +199,17 @@ TEST(ConvertTest, RequestOptionsAndStatusMapping) {
   EXPECT_EQ(ToGrpcStatus(absl::ResourceExhaustedError("x")).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_EQ(ToGrpcStatus(absl::NotFoundError("x")).error_message(), "x");
   EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
+  // With details: the code, the message and the details survive the crossing.
+  const grpc::Status rich = ToGrpcStatus(absl::PermissionDeniedError("outside"), {"OUTSIDE_MODELS_ROOT", {{"models_dir", "/x"}}, -1, ""});
+  EXPECT_EQ(rich.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(rich.error_message(), "outside");
+  ErrorDetails back;
+  ASSERT_TRUE(ParseErrorDetails(rich, &back));
+  EXPECT_EQ(back.reason, "OUTSIDE_MODELS_ROOT");
+  EXPECT_EQ(back.metadata.at("models_dir"), "/x");
 }
 
-TEST(ConvertTest, VerificationSupportWorkspaceTargetsAndRawScore) {
+TEST(PipelineCodecTest, VerificationSupportWorkspaceTargetsAndRawScore) {
   v1::EstimateRequest r;
   r.set_verification("local");
   r.mutable_support_workspace()->set_enabled(true);
@@ -254,7 +262,7 @@ TEST(ConvertTest, VerificationSupportWorkspaceTargetsAndRawScore) {
   EXPECT_NEAR(DetectionFromProto(resp.detections(0)).raw_score, 0.97, 1e-6);
 }
 
-TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
+TEST(PipelineCodecTest, SegmentationOptionAndConfidenceImage) {
   v1::EstimateRequest r;
   r.set_pipeline("midlevel");
   r.set_segmentation("predicted");
@@ -297,7 +305,7 @@ TEST(ConvertTest, SegmentationOptionAndConfidenceImage) {
   EXPECT_TRUE(plain.label_image().confidence_u8().empty());
 }
 
-TEST(ConvertTest, TexturedDetectionFieldsRoundTrip) {
+TEST(PipelineCodecTest, TexturedDetectionFieldsRoundTrip) {
   v1::EstimateRequest r;
   r.set_pipeline("textured");
   r.set_registration("RANSAC");

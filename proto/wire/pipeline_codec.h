@@ -8,6 +8,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
+#include "wire/error_details.h"
 #include "wire/frame_codec.h"
 #include "pipeline/fusion.h"
 #include "pipeline/pipeline.h"
@@ -26,8 +27,5 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
 
 /// A fusing stream's scene: scene_instances and scene_views.
 void SceneToProto(const SceneFusion& scene, pb::EstimateResponse* out);
-
-/// The single absl -> gRPC status mapping (codes are numerically identical).
-grpc::Status ToGrpcStatus(const absl::Status& status);
 
 }  // namespace scenepose

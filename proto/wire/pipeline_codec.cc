@@ -1,4 +1,4 @@
-#include "convert.h"
+#include "wire/pipeline_codec.h"
 
 #include <algorithm>
 #include <cmath>
@@ -134,11 +134,6 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     st->set_stage(t.stage);
     st->set_ms(t.ms);
   }
-}
-
-grpc::Status ToGrpcStatus(const absl::Status& s) {
-  if (s.ok()) return grpc::Status::OK;
-  return grpc::Status(static_cast<grpc::StatusCode>(static_cast<int>(s.code())), std::string(s.message()));
 }
 
 }  // namespace scenepose
