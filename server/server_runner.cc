@@ -118,7 +118,7 @@ absl::StatusOr<::scenepose::v1::ReloadBundleResponse> ServerRunner::Reload(const
           .push_back(ModelBundle::CalibrationKey(p, RecognizerName(r)));
     }
   }
-  spdlog::info("verification {} by default; scores calibrated for [{}]", bundle->verification().default_mode,
+  spdlog::info("verification {} by default; scores calibrated for [{}]", VerificationModeName(bundle->verification().default_mode),
                fmt::join(calibrated, ", "));
   if (!raw.empty()) {
     spdlog::warn("bundle {} has no score calibration for [{}]: their scores are raw, not probabilities "

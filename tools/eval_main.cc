@@ -471,7 +471,7 @@ int main(int argc, char** argv) {
       cand_out << "\n";
     }
     if (overlays.empty()) return;
-    const bool segments = r.segmentation == "predicted";
+    const bool segments = r.segmentation == SegmentationChoice::kPredicted;
     auto img = DrawOverlay(f.frame, OverlayItems(r, m, gt, models), models, segments ? &r.labels : nullptr);
     const std::string path = (fs::path(overlays) / (BopId(f.ref.scene_id) + "_" + BopId(f.ref.im_id) + ".png")).string();
     if (!img.ok() || !WriteColorPng(path, *img).ok()) spdlog::warn("could not write overlay {}", path);

@@ -123,13 +123,15 @@ int main(int argc, char** argv) {
   app.add_option("--calibration-features", features,
                  "the verification features the candidate calibration uses (comma-separated; default: the robust "
                  "set, see the README)");
-  app.add_option("--verification", o.verification.default_mode,
+  std::string verification = VerificationModeName(o.verification.default_mode);
+  app.add_option("--verification", verification,
                  "default verification of the bundle: none | local | global | pcl-go | pcl-papazov")
       ->check(CLI::IsMember({"none", "local", "global", "pcl-go", "pcl-papazov"}))
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("train", log_level);
   o.calibrate = !no_calibration;
+  o.verification.default_mode = *ParseVerificationMode(verification);  // checked by IsMember
   o.calibration.presets.clear();
   for (const auto& p : absl::StrSplit(presets, ',')) o.calibration.presets.emplace_back(p);
   o.calibration.kinect_sensor = !presets_sensor;

@@ -43,7 +43,7 @@ void Visit(PclVerifierOptions& o, V&& v) {
 }
 template <class V>
 void Visit(VerificationSettings& o, V&& v) {
-  v("default_mode", o.default_mode);
+  v.Enum("default_mode", o.default_mode, ParseVerificationMode, VerificationModeName);
   v("voxel_m", o.objects.voxel_m);
   v("max_violation_fraction", o.options.max_violation_fraction);
   v("min_inlier_px", o.options.min_inlier_px);
@@ -60,7 +60,6 @@ absl::StatusOr<VerificationSettings> VerificationSettingsFromJson(const std::str
                       settings_json::FromJsonText<VerificationSettings>(text, "verification settings"));
   SP_RETURN_IF_ERROR(s.options.Validate());
   SP_RETURN_IF_ERROR(s.objects.Validate());
-  SP_RETURN_IF_ERROR(ParseVerificationMode(s.default_mode).status());
   return s;
 }
 

@@ -14,9 +14,9 @@ namespace scenepose {
 struct VerificationSettings {
   VerifierOptions options;
   VerificationObjectOptions objects;
-  /// Verification when the request names none: "none", "local", "global", "pcl-go",
-  /// "pcl-papazov" (verifier.h).
-  std::string default_mode = "global";
+  /// Verification when the request names none (verifier.h): none, local, global, pcl-go,
+  /// pcl-papazov.
+  VerificationMode default_mode = VerificationMode::kGlobal;
 };
 
 std::string VerificationSettingsToJson(const VerificationSettings& s);

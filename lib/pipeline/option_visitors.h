@@ -131,7 +131,7 @@ void Visit(LinearSvmOptions& o, V&& v) {
   v("c", o.c);
   v("epsilon", o.epsilon);
   v("cache_mb", o.cache_mb);
-  v("solver", o.solver);
+  v.Enum("solver", o.solver, ParseSvmSolver, SvmSolverName);
   v("liblinear_epsilon", o.liblinear_epsilon);
   v("liblinear_seed", o.liblinear_seed);
 }

@@ -196,7 +196,7 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   const OrrSettings& s = backend.settings();
   PipelineResult out;
   out.pipeline = run.pipeline;
-  out.segmentation = SegmentationName(seg);
+  out.segmentation = seg;
   out.registration = StrategyName(run.strategy);
   out.recognizer = RecognizerName(choice);
 

@@ -126,7 +126,8 @@ struct StageTime {
 
 struct PipelineResult {
   std::string pipeline;
-  std::string segmentation;  ///< as run: "none", "groundtruth" or "predicted"
+  /// As run: kNone, kGroundTruth, kPredicted or kForeground (never kDefault).
+  SegmentationChoice segmentation = SegmentationChoice::kNone;
   std::string registration;  ///< as run: "B", "GB" or "GO"
   std::string recognizer;    ///< as run: "orr", "pcl", "ppf", "union" ("" for textured)
   std::string verification;  ///< as run: "none", "local", "global", "pcl-go", "pcl-papazov"

@@ -46,7 +46,7 @@ std::vector<Detection> KeepDetections(std::vector<Detection> detections, const P
 
 absl::StatusOr<VerificationMode> VerificationModeOf(const ModelBundle& bundle, const PipelineRequest& req) {
   if (req.verification) return *req.verification;
-  return ParseVerificationMode(bundle.verification().default_mode);
+  return bundle.verification().default_mode;
 }
 
 // Hypothesis verification of a pipeline's candidates (every pipeline, the same way).

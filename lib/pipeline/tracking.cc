@@ -152,7 +152,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   }
   PipelineResult out;
   out.pipeline = name;
-  out.segmentation = "none";
+  out.segmentation = SegmentationChoice::kNone;
   out.registration = "track";
   out.timings.push_back({"track", MsSince(t0)});
   const size_t refined = candidates.size();

@@ -15,12 +15,20 @@
 
 namespace scenepose {
 
+absl::StatusOr<SvmSolver> ParseSvmSolver(const std::string& name) {
+  if (name == "libsvm") return SvmSolver::kLibsvm;
+  if (name == "liblinear") return SvmSolver::kLiblinear;
+  return absl::InvalidArgumentError("SVM solver '" + name + "'; expected libsvm or liblinear");
+}
+
+std::string SvmSolverName(SvmSolver s) { return s == SvmSolver::kLiblinear ? "liblinear" : "libsvm"; }
+
 absl::Status LinearSvmOptions::Validate() const {
   if (!(c > 0.0) || !std::isfinite(c)) return absl::InvalidArgumentError(absl::StrCat("SVM C ", c, "; expected > 0"));
   if (!(epsilon > 0.0)) return absl::InvalidArgumentError("SVM epsilon must be > 0");
   if (!(cache_mb > 0.0)) return absl::InvalidArgumentError("SVM cache_mb must be > 0");
-  if (solver != "libsvm" && solver != "liblinear") {
-    return absl::InvalidArgumentError("SVM solver '" + solver + "'; expected libsvm or liblinear");
+  if (solver != SvmSolver::kLibsvm && solver != SvmSolver::kLiblinear) {
+    return absl::InvalidArgumentError(absl::StrCat("SVM solver ", static_cast<int>(solver), "; expected libsvm or liblinear"));
   }
   if (!(liblinear_epsilon > 0.0)) return absl::InvalidArgumentError("SVM liblinear_epsilon must be > 0");
   return absl::OkStatus();
@@ -135,7 +143,7 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Train(const std::vector<Spars
     }
     nodes[i].push_back(svm_node{-1, 0.0});
   }
-  const auto binary = o.solver == "liblinear" ? &TrainBinaryLiblinear : &TrainBinary;
+  const auto binary = o.solver == SvmSolver::kLiblinear ? &TrainBinaryLiblinear : &TrainBinary;
   std::vector<int> classes(distinct.begin(), distinct.end());
   std::vector<float> weights(classes.size() * size_t(dim)), bias(classes.size());
   std::vector<uint8_t> positive(features.size());

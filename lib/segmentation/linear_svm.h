@@ -14,14 +14,23 @@ namespace scenepose {
 
 using SparseFeature = std::vector<std::pair<int32_t, float>>;  ///< (index, value), index < dim
 
+/// How a linear SVM is trained.
+enum class SvmSolver {
+  kLibsvm,     ///< C-SVC with a linear kernel (the papers')
+  kLiblinear,  ///< the same hinge-loss linear SVM by dual coordinate descent
+};
+/// "libsvm" | "liblinear"; INVALID_ARGUMENT otherwise.
+absl::StatusOr<SvmSolver> ParseSvmSolver(const std::string& name);
+std::string SvmSolverName(SvmSolver s);
+
 struct LinearSvmOptions {
   double c = 1.0;         ///< libsvm's cost C, > 0
   double epsilon = 1e-3;  ///< libsvm's stopping tolerance, > 0
   double cache_mb = 200;  ///< libsvm kernel cache, MB, > 0
-  /// "libsvm" (C-SVC with a linear kernel, the papers') or "liblinear" (the same hinge-loss
+  /// libsvm (C-SVC with a linear kernel, the papers') or liblinear (the same hinge-loss
   /// linear SVM by dual coordinate descent, much faster on many high-dimensional samples;
   /// its bias is regularised).
-  std::string solver = "libsvm";
+  SvmSolver solver = SvmSolver::kLibsvm;
   double liblinear_epsilon = 0.1;  ///< liblinear's stopping tolerance (its default for dual solvers), > 0
   /// liblinear visits the samples in an order it draws from std::rand(), so a machine depended
   /// on how many were trained before it in the process; std::srand(seed) before each one makes
@@ -37,7 +46,7 @@ struct LinearSvmOptions {
 /// +1.2 on the clutter preset (issue 27); hierarchical's published figures all used it.
 inline LinearSvmOptions LiblinearSvm() {
   LinearSvmOptions o;
-  o.solver = "liblinear";
+  o.solver = SvmSolver::kLiblinear;
   return o;
 }
 

@@ -238,7 +238,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
                                   [&] { return pipeline.Run(f.frame, req); }));
       double ms = MsSince(t0);
       rep.pipeline = r.pipeline;
-      rep.segmentation = r.segmentation;
+      rep.segmentation = SegmentationName(r.segmentation);
       rep.registration = r.registration;
       rep.verification = r.verification;
       rep.recognizer = r.recognizer;
@@ -271,7 +271,7 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       frame_ms.push_back(ms);
       for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
-      if (t == 0 && r.segmentation == "predicted" && !f.labels.empty() && !r.labels.empty()) {
+      if (t == 0 && r.segmentation == SegmentationChoice::kPredicted && !f.labels.empty() && !r.labels.empty()) {
         rep.has_segmentation_scores = true;
         const SegmentationCounts sc = ScoreSegmentation(r.labels, f.labels, f.frame.depth);
         rep.segmentation_scores.Add(sc);

@@ -120,7 +120,9 @@ int main(int argc, char** argv) {
     std::printf("%-16s %-8s", sets[k].name, paper.c_str());
     for (const auto& sv : solvers) {
       LinearSvmOptions svm = model.options.svm;
-      svm.solver = sv;
+      auto parsed = ParseSvmSolver(sv);
+      if (!parsed.ok()) return fail(parsed.status());
+      svm.solver = *parsed;
       const auto ts = Now();
       auto c = LinearClassifier::Train(x, y, model.layout().dim(), svm);
       if (!c.ok()) return fail(c.status());

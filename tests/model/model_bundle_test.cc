@@ -147,7 +147,7 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
   auto plain = LoadBundle((*root_ / "bundle").string());
   ASSERT_TRUE(plain.ok()) << plain.status();
   EXPECT_EQ((*plain)->calibration("baseline"), nullptr);
-  EXPECT_EQ((*plain)->verification().default_mode, "global");
+  EXPECT_EQ((*plain)->verification().default_mode, VerificationMode::kGlobal);
   EXPECT_EQ((*plain)->verification_objects().size(), (*plain)->objects().size());
   // A calibration for a pipeline the bundle does not have, a malformed one, an unknown
   // setting and an unknown mode are refused, naming the field.

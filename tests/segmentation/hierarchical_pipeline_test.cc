@@ -120,7 +120,7 @@ TEST_F(HierarchicalPipelineTest, TrainsPerEnvironmentAndSegmentsAClutteredFrameB
     auto r = pipeline.Run(f.frame, req);
     ASSERT_TRUE(r.ok()) << r.status();
     EXPECT_EQ(r->pipeline, "hierarchical");
-    EXPECT_EQ(r->segmentation, "predicted");
+    EXPECT_EQ(r->segmentation, SegmentationChoice::kPredicted);
     EXPECT_EQ(r->registration, "B");
     ASSERT_EQ(r->labels.size(), f.labels.size());
     bool has_nms = false;
@@ -132,7 +132,7 @@ TEST_F(HierarchicalPipelineTest, TrainsPerEnvironmentAndSegmentsAClutteredFrameB
     fg.segmentation = SegmentationChoice::kForeground;
     auto rf = pipeline.Run(f.frame, fg);
     ASSERT_TRUE(rf.ok()) << rf.status();
-    EXPECT_EQ(rf->segmentation, "foreground");
+    EXPECT_EQ(rf->segmentation, SegmentationChoice::kForeground);
     std::vector<uint8_t> all(f.labels.size(), 1);
     auto hs = SegmentHierarchical(f.frame, all, h->model(), "office_desk", 2);
     ASSERT_TRUE(hs.ok()) << hs.status();

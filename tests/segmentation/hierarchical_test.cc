@@ -238,7 +238,7 @@ TEST(LinearSvmSolverTest, LibsvmAndLiblinearLearnTheSameSeparatingPlane) {
     y.push_back(10 + c);
   }
   LinearSvmOptions a, b;
-  b.solver = "liblinear";
+  b.solver = SvmSolver::kLiblinear;
   auto sa = LinearClassifier::Train(x, y, 3, a);
   auto sb = LinearClassifier::Train(x, y, 3, b);
   ASSERT_TRUE(sa.ok()) << sa.status();
@@ -250,9 +250,8 @@ TEST(LinearSvmSolverTest, LibsvmAndLiblinearLearnTheSameSeparatingPlane) {
   const SparseFeature fresh{{0, 0.1f}, {1, 0.9f}, {2, 0.0f}};
   EXPECT_EQ(sa->Predict(fresh), 11);
   EXPECT_EQ(sb->Predict(fresh), 11);
-  LinearSvmOptions bad;
-  bad.solver = "svmlight";
-  EXPECT_EQ(LinearClassifier::Train(x, y, 3, bad).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseSvmSolver("svmlight").status().code(), absl::StatusCode::kInvalidArgument);
+  for (SvmSolver s : {SvmSolver::kLibsvm, SvmSolver::kLiblinear}) EXPECT_EQ(*ParseSvmSolver(SvmSolverName(s)), s);
 }
 
 }  // namespace

@@ -102,7 +102,7 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
     auto r = pipeline.Run(f.frame, req);
     ASSERT_TRUE(r.ok()) << r.status();
     EXPECT_EQ(r->pipeline, "midlevel");
-    EXPECT_EQ(r->segmentation, "predicted");
+    EXPECT_EQ(r->segmentation, SegmentationChoice::kPredicted);
     EXPECT_EQ(r->registration, "GB");
     pr.Add(MatchFrame(r->detections, f.gt, Pm()));
     ASSERT_EQ(r->labels.size(), f.labels.size());

@@ -64,7 +64,7 @@ void Visit(NmsOptions& o, V&& v) {
 }
 template <class V>
 void Visit(HierarchicalSettings& o, V&& v) {
-  v("default_registration", o.default_registration);
+  v.Enum("default_registration", o.default_registration, ParseRegistrationStrategy, StrategyName);
   v("default_environment", o.default_environment);
   v("files", o.files);
   v.Object("segmentation", o.segmentation);
@@ -87,7 +87,6 @@ absl::Status HierarchicalSettings::Validate() const {
   SP_RETURN_IF_ERROR(segmentation.Validate());
   SP_RETURN_IF_ERROR(registration.Validate());
   SP_RETURN_IF_ERROR(nms.Validate());
-  SP_RETURN_IF_ERROR(ParseRegistrationStrategy(default_registration).status());
   if (files.empty()) return absl::InvalidArgumentError("hierarchical files must name a folder");
   return absl::OkStatus();
 }
@@ -262,7 +261,7 @@ class Kind : public KindWithSettings<HierarchicalSettings> {
       auto e = model.ChooseEnvironment(s.default_environment, {});
       if (!e.ok()) return absl::InvalidArgumentError("default_environment: " + std::string(e.status().message()));
     }
-    SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(s.default_registration));
+    const RegistrationStrategy strategy = s.default_registration;
     SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend, OrrBackend::Build(bundle, s.registration, o.with_pcl_recognizer));
     return std::shared_ptr<const LoadedPipeline>(
         std::make_shared<HierarchicalPipeline>(std::move(s), std::move(model), strategy, std::move(backend)));

@@ -22,9 +22,9 @@ struct HierarchicalSettings {
   /// Sec. VI): pair_width_fraction 1 and max_pair_width_m 0.07.
   OrrSettings registration = DefaultRegistration();
   NmsOptions nms;
-  /// Strategy when the request names none: "B" (ICRA'16 runs ObjRecRANSAC once per class),
-  /// "GB" or "GO".
-  std::string default_registration = "B";
+  /// Strategy when the request names none: B (ICRA'16 runs ObjRecRANSAC once per class), GB
+  /// or GO.
+  RegistrationStrategy default_registration = RegistrationStrategy::kBatch;
   /// The environment when the request names none; "" = the one whose background colours the
   /// frame matches best.
   std::string default_environment;

@@ -33,7 +33,7 @@ void Visit(MidlevelOptions& o, V&& v) {
 }
 template <class V>
 void Visit(MidlevelSettings& o, V&& v) {
-  v("default_registration", o.default_registration);
+  v.Enum("default_registration", o.default_registration, ParseRegistrationStrategy, StrategyName);
   v("region_dilation_px", o.region_dilation_px);
   v.Enum("recognizer", o.recognizer, ParseRecognizer, RecognizerName);
   v("color_codebook", o.color_codebook);
@@ -44,7 +44,6 @@ void Visit(MidlevelSettings& o, V&& v) {
 
 absl::Status MidlevelSettings::Validate() const {
   SP_RETURN_IF_ERROR(segmentation.Validate());
-  SP_RETURN_IF_ERROR(ParseRegistrationStrategy(default_registration).status());
   if (region_dilation_px < 0 || region_dilation_px > 200) {
     return absl::InvalidArgumentError("midlevel region_dilation_px must be in [0, 200]");
   }
@@ -187,7 +186,7 @@ class Kind : public KindWithSettings<MidlevelSettings> {
         return absl::InvalidArgumentError(absl::StrCat(s.svm, " has class ", c, ", which is not an object of the bundle"));
       }
     }
-    SP_ASSIGN_OR_RETURN(const RegistrationStrategy strategy, ParseRegistrationStrategy(s.default_registration));
+    const RegistrationStrategy strategy = s.default_registration;
     return std::shared_ptr<const LoadedPipeline>(
         std::make_shared<MidlevelPipeline>(std::move(s), std::move(model), strategy, base->backend()));
   }

@@ -15,8 +15,8 @@ namespace scenepose {
 
 struct MidlevelSettings {
   MidlevelOptions segmentation;
-  /// Strategy when the request names none: "B", "GB" or "GO" (ISRR'15 Sec. 3.2).
-  std::string default_registration = "GO";
+  /// Strategy when the request names none: B, GB or GO (ISRR'15 Sec. 3.2).
+  RegistrationStrategy default_registration = RegistrationStrategy::kGreedyOne;
   /// Each class region is grown by this many pixels (within the explainable pixels) before
   /// registration, so that a part's border that windows gave to its neighbour still reaches
   /// its own class. 0 = the paper (registration on exactly the points labelled c). [0, 200].

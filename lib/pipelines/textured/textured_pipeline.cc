@@ -77,7 +77,7 @@ void Visit(TexturedOptions& o, V&& v) {
 }
 template <class V>
 void Visit(TexturedSettings& o, V&& v) {
-  v("default_registration", o.default_registration);
+  v.Enum("default_registration", o.default_registration, ParsePoseSampler, PoseSamplerName);
   v("label_tolerance_m", o.label_tolerance_m);
   v("features", o.features);
   v.Object("options", o.options);
@@ -89,9 +89,10 @@ absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name) {
   return absl::InvalidArgumentError("unknown registration '" + name + "' for the textured pipeline; expected SORSAC or RANSAC");
 }
 
+std::string PoseSamplerName(PoseSampler s) { return s == PoseSampler::kRansac ? "RANSAC" : "SORSAC"; }
+
 absl::Status TexturedSettings::Validate() const {
   SP_RETURN_IF_ERROR(options.Validate());
-  SP_RETURN_IF_ERROR(ParsePoseSampler(default_registration).status());
   if (!(label_tolerance_m > 0)) return absl::InvalidArgumentError("textured label_tolerance_m must be > 0");
   return absl::OkStatus();
 }
@@ -136,8 +137,8 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, 
   SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, model_, ts.options, tr));
   PipelineResult out;
   out.pipeline = "textured";
-  out.segmentation = "none";
-  out.registration = sampler == PoseSampler::kSorsac ? "SORSAC" : "RANSAC";
+  out.segmentation = SegmentationChoice::kNone;
+  out.registration = PoseSamplerName(sampler);
   out.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms},        {"match", r.match_ms},
                  {"cluster", r.cluster_ms},     {"pose", r.pose_ms},        {"combine", r.combine_ms}};
   out.stats.samples = r.matches;
@@ -250,7 +251,7 @@ class Kind : public KindWithSettings<TexturedSettings> {
         return absl::InvalidArgumentError(absl::StrCat(s.features, " has object ", o.id, ", which is not an object of the bundle"));
       }
     }
-    SP_ASSIGN_OR_RETURN(const PoseSampler sampler, ParsePoseSampler(s.default_registration));
+    const PoseSampler sampler = s.default_registration;
     return std::shared_ptr<const LoadedPipeline>(std::make_shared<TexturedPipeline>(std::move(s), std::move(model), sampler));
   }
 

@@ -11,9 +11,9 @@ namespace scenepose {
 
 struct TexturedSettings {
   TexturedOptions options;
-  /// Pose estimation per cluster when the request names none: "SORSAC" (Alg. 1) or "RANSAC"
-  /// (the paper's comparison: uniform samples, same inlier test and budget).
-  std::string default_registration = "SORSAC";
+  /// Pose estimation per cluster when the request names none: SORSAC (Alg. 1) or RANSAC (the
+  /// paper's comparison: uniform samples, same inlier test and budget).
+  PoseSampler default_registration = PoseSampler::kSorsac;
   std::string features = "textured/features.bin";  ///< relative to the bundle
   /// Pixels whose measured depth is within this of a detection's rendered surface are
   /// labelled with its object id, metres, > 0.
@@ -24,6 +24,7 @@ struct TexturedSettings {
 
 /// "SORSAC" or "RANSAC"; INVALID_ARGUMENT otherwise.
 absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name);
+std::string PoseSamplerName(PoseSampler s);
 
 class TexturedPipeline : public LoadedPipeline {
  public:
