@@ -3,9 +3,12 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
@@ -94,6 +97,34 @@ inline void WriteTrainingViews(const std::vector<SynthObject>& objects, const Tr
     for (size_t i = 0; i < v->size(); ++i) ASSERT_TRUE(w.Add(int(i), (*v)[i]).ok());
     ASSERT_TRUE(w.Finish().ok());
   }
+}
+
+/// A test suite's own scratch folder, temp/scenepose_NAME_PID, empty.
+inline std::filesystem::path FreshTempDir(const std::string& name) {
+  const std::filesystem::path p =
+      std::filesystem::temp_directory_path() / ("scenepose_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(p);
+  return p;
+}
+
+/// The objects of procedural set `set` that `keep` accepts (all when empty), as recognizable
+/// objects, with their BOP models written to `models_dir` (the fixture of the pipeline tests).
+inline std::vector<SynthObject> WriteProceduralModels(
+    const std::string& set, const std::string& models_dir,
+    const std::function<bool(const ProceduralObject&)>& keep = {}) {
+  std::vector<SynthObject> objects;
+  auto procedural = ProceduralObjects(set);
+  EXPECT_TRUE(procedural.ok()) << procedural.status();
+  if (!procedural.ok()) return objects;
+  std::vector<BopModelEntry> models;
+  for (const auto& p : *procedural) {
+    if (keep && !keep(p)) continue;
+    objects.push_back(ToSynth(p));
+    models.push_back(BopModelOf(p));
+  }
+  const absl::Status written = WriteBopModels(models_dir, models);
+  EXPECT_TRUE(written.ok()) << written;
+  return objects;
 }
 
 /// Trains a bundle with `o` (printing the trainer's report) and loads it; nullptr, and a

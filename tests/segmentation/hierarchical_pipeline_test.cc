@@ -26,18 +26,11 @@ namespace fs = std::filesystem;
 class HierarchicalPipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_hierarchical_" + std::to_string(::getpid())));
-    fs::remove_all(*root_);
-    auto set = ProceduralObjects("jhuscene");
-    ASSERT_TRUE(set.ok()) << set.status();
-    objects_ = new std::vector<SynthObject>();
-    std::vector<BopModelEntry> models;
-    for (size_t i = 0; i < 3 && i < set->size(); ++i) {
-      const auto& p = (*set)[i];
-      objects_->push_back(testing::ToSynth(p));
-      models.push_back(BopModelOf(p));
-    }
-    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
+    root_ = new fs::path(testing::FreshTempDir("hierarchical"));
+    int taken = 0;  // the set's first three
+    objects_ = new std::vector<SynthObject>(testing::WriteProceduralModels(
+        "jhuscene", (*root_ / "objects").string(), [&](const ProceduralObject&) { return taken++ < 3; }));
+    ASSERT_EQ(objects_->size(), 3u);
     TrainingViewOptions vo;
     vo.azimuths = 5;
     vo.random_views = 1;

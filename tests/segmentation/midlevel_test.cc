@@ -25,17 +25,9 @@ namespace fs = std::filesystem;
 class MidlevelTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_midlevel_" + std::to_string(::getpid())));
-    fs::remove_all(*root_);
-    auto set = ProceduralObjects("ln66");
-    ASSERT_TRUE(set.ok()) << set.status();
-    objects_ = new std::vector<SynthObject>();
-    std::vector<BopModelEntry> models;
-    for (const auto& p : *set) {
-      objects_->push_back(testing::ToSynth(p));
-      models.push_back(BopModelOf(p));
-    }
-    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
+    root_ = new fs::path(testing::FreshTempDir("midlevel"));
+    objects_ = new std::vector<SynthObject>(testing::WriteProceduralModels("ln66", (*root_ / "objects").string()));
+    ASSERT_FALSE(objects_->empty());
     TrainingViewOptions vo;
     vo.azimuths = 8;
     vo.random_views = 4;

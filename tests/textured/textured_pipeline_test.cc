@@ -32,24 +32,19 @@ namespace fs = std::filesystem;
 class TexturedPipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_textured_" + std::to_string(::getpid())));
-    fs::remove_all(*root_);
-    auto set = ProceduralObjects("textured");
-    ASSERT_TRUE(set.ok()) << set.status();
-    objects_ = new std::vector<SynthObject>();
-    std::vector<BopModelEntry> models;
-    for (const auto& p : *set) {
-      // The four smallest (fewest mesh vertices: quick to render, scan and train).
-      if (p.name != "tea_box" && p.name != "juice_carton" && p.name != "soup_can" && p.name != "spice_jar") continue;
-      objects_->push_back(testing::ToSynth(p));
-      // Placement only needs footprints and resting heights: a coarser surface is enough.
-      auto coarse = VoxelDownsample(objects_->back().surface, {0.006});
-      ASSERT_TRUE(coarse.ok());
-      objects_->back().surface = coarse->cloud;
-      models.push_back(BopModelOf(p));
-    }
+    root_ = new fs::path(testing::FreshTempDir("textured"));
+    // The four smallest (fewest mesh vertices: quick to render, scan and train).
+    objects_ = new std::vector<SynthObject>(
+        testing::WriteProceduralModels("textured", (*root_ / "objects").string(), [](const ProceduralObject& p) {
+          return p.name == "tea_box" || p.name == "juice_carton" || p.name == "soup_can" || p.name == "spice_jar";
+        }));
     ASSERT_EQ(objects_->size(), 4u);
-    ASSERT_TRUE(WriteBopModels((*root_ / "objects").string(), models).ok());
+    for (SynthObject& o : *objects_) {
+      // Placement only needs footprints and resting heights: a coarser surface is enough.
+      auto coarse = VoxelDownsample(o.surface, {0.006});
+      ASSERT_TRUE(coarse.ok());
+      o.surface = coarse->cloud;
+    }
     TrainingViewOptions vo;
     vo.azimuths = 6;
     vo.random_views = 0;
