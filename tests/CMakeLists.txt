@@ -104,6 +104,10 @@ add_test(NAME layers_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py ${CMAKE_SOURCE_DIR}
                  ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/scenepose-client)
 
+# The tree formatted with its own .clang-format (the check first proves it fails on an
+# unformatted line).
+add_test(NAME format_test COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-format.sh --self-test)
+
 # The offline tools through their command lines.
 add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py
