@@ -15,7 +15,6 @@
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
-
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -60,8 +59,12 @@ int main(int argc, char** argv) {
   app.add_option("--registration", registration, "registration (B, GB, GO, SORSAC, ...)");
   app.add_option("--recognizer", recognizer, "orr | ppf | union (default: the pipeline's)")
       ->check(CLI::IsMember({"", "orr", "ppf", "union"}));
-  app.add_option("--threads", threads, "threads per frame")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--frames", max_frames, "frames to cycle through")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--threads", threads, "threads per frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--frames", max_frames, "frames to cycle through")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   std::vector<std::string> extras = app.remaining();
   std::vector<char*> rest{argv[0]};
@@ -112,29 +115,37 @@ int main(int argc, char** argv) {
   const scenepose::Pipeline pipeline(*bundle);
   const std::string name = (pipeline_name.empty() ? std::string("default") : pipeline_name) +
                            (registration.empty() ? "" : "/" + registration) +
-                           (recognizer.empty() ? "" : "/" + recognizer) + "/threads:" + std::to_string(threads);
-  benchmark::RegisterBenchmark(name.c_str(), [&](benchmark::State& state) {
-    std::map<std::string, double> stage_ms;
-    size_t i = 0;
-    int64_t detections = 0;
-    const bool reset = ResetPeakRss();
-    const double loaded_mb = StatusMb("VmRSS");
-    for (auto _ : state) {
-      auto r = pipeline.Run(frames[i++ % frames.size()], req);
-      if (!r.ok()) {
-        state.SkipWithError(r.status().ToString().c_str());
-        return;
-      }
-      for (const auto& t : r->timings) stage_ms[t.stage] += t.ms;
-      detections += static_cast<int64_t>(r->detections.size());
-    }
-    for (const auto& [stage, ms] : stage_ms) {
-      state.counters[stage + "_ms"] = benchmark::Counter(ms, benchmark::Counter::kAvgIterations);
-    }
-    state.counters["detections"] = benchmark::Counter(static_cast<double>(detections), benchmark::Counter::kAvgIterations);
-    state.counters["loaded_mb"] = loaded_mb;
-    if (reset) state.counters["request_peak_mb"] = StatusMb("VmHWM") - loaded_mb;
-  })->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(static_cast<int64_t>(frames.size()));
+                           (recognizer.empty() ? "" : "/" + recognizer) +
+                           "/threads:" + std::to_string(threads);
+  benchmark::RegisterBenchmark(
+      name.c_str(),
+      [&](benchmark::State& state) {
+        std::map<std::string, double> stage_ms;
+        size_t i = 0;
+        int64_t detections = 0;
+        const bool reset = ResetPeakRss();
+        const double loaded_mb = StatusMb("VmRSS");
+        for (auto _ : state) {
+          auto r = pipeline.Run(frames[i++ % frames.size()], req);
+          if (!r.ok()) {
+            state.SkipWithError(r.status().ToString().c_str());
+            return;
+          }
+          for (const auto& t : r->timings) stage_ms[t.stage] += t.ms;
+          detections += static_cast<int64_t>(r->detections.size());
+        }
+        for (const auto& [stage, ms] : stage_ms) {
+          state.counters[stage + "_ms"] =
+              benchmark::Counter(ms, benchmark::Counter::kAvgIterations);
+        }
+        state.counters["detections"] =
+            benchmark::Counter(static_cast<double>(detections), benchmark::Counter::kAvgIterations);
+        state.counters["loaded_mb"] = loaded_mb;
+        if (reset) state.counters["request_peak_mb"] = StatusMb("VmHWM") - loaded_mb;
+      })
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime()
+      ->Iterations(static_cast<int64_t>(frames.size()));
   int bargc = static_cast<int>(rest.size());
   benchmark::Initialize(&bargc, rest.data());
   if (benchmark::ReportUnrecognizedArguments(bargc, rest.data())) return 2;

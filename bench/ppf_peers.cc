@@ -12,22 +12,21 @@
 //
 // Parameters are the libraries' documented defaults with Drost's values: sampling and distance
 // step 0.05 of the diameter, 30 angles, every 5th scene point a reference.
-#include <CLI/CLI.hpp>
-
-#include <chrono>
-#include <cstdio>
-#include <map>
-#include <set>
-#include <string>
-#include <vector>
-
-#include <opencv2/core.hpp>
-#include <opencv2/surface_matching.hpp>
-#include <opencv2/surface_matching/ppf_helpers.hpp>
 #include <pcl/features/ppf.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/ppf_registration.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <opencv2/core.hpp>
+#include <opencv2/surface_matching.hpp>
+#include <opencv2/surface_matching/ppf_helpers.hpp>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "eval/pose_metric.h"
 #include "geometry/depth_normals.h"
@@ -64,8 +63,11 @@ pcl::PointCloud<pcl::PointNormal>::Ptr ToPcl(const OrientedPoints& p) {
 }
 
 /// The top poses of one object in the scene: OpenCV's detector (trained once per object).
-std::vector<Eigen::Isometry3d> OpenCvPoses(cv::ppf_match_3d::PPF3DDetector& det, const cv::Mat& model,
-                                           const cv::Mat& scene, int top, bool icp) {
+std::vector<Eigen::Isometry3d> OpenCvPoses(cv::ppf_match_3d::PPF3DDetector& det,
+                                           const cv::Mat& model,
+                                           const cv::Mat& scene,
+                                           int top,
+                                           bool icp) {
   std::vector<cv::ppf_match_3d::Pose3DPtr> results;
   det.match(scene, results, 1.0 / 5.0, 0.05);
   if (static_cast<int>(results.size()) > top) results.resize(top);
@@ -85,14 +87,15 @@ std::vector<Eigen::Isometry3d> OpenCvPoses(cv::ppf_match_3d::PPF3DDetector& det,
 
 /// PCL's registration gives one pose: the best cluster's.
 Eigen::Isometry3d PclPose(const pcl::PointCloud<pcl::PointNormal>::Ptr& model,
-                          const pcl::PointCloud<pcl::PointNormal>::Ptr& scene, double diameter) {
+                          const pcl::PointCloud<pcl::PointNormal>::Ptr& scene,
+                          double diameter) {
   pcl::PointCloud<pcl::PPFSignature>::Ptr features(new pcl::PointCloud<pcl::PPFSignature>);
   pcl::PPFEstimation<pcl::PointNormal, pcl::PointNormal, pcl::PPFSignature> est;
   est.setInputCloud(model);
   est.setInputNormals(model);
   est.compute(*features);
-  pcl::PPFHashMapSearch::Ptr hash(
-      new pcl::PPFHashMapSearch(12.0f / 180.0f * static_cast<float>(M_PI), static_cast<float>(0.05 * diameter)));
+  pcl::PPFHashMapSearch::Ptr hash(new pcl::PPFHashMapSearch(
+      12.0f / 180.0f * static_cast<float>(M_PI), static_cast<float>(0.05 * diameter)));
   hash->setInputFeatureCloud(features);
   pcl::PPFRegistration<pcl::PointNormal, pcl::PointNormal> reg;
   reg.setSceneReferencePointSamplingRate(5);
@@ -114,21 +117,30 @@ int main(int argc, char** argv) {
   std::string dataset_dir, split, models_dir, peer = "opencv", targets_path;
   bool use_targets = false, icp = false;
   int top = 5;
-  CLI::App app{"OpenCV's and PCL's point-pair-feature recognisers on a BOP dataset, scored like scenepose's"};
+  CLI::App app{
+      "OpenCV's and PCL's point-pair-feature recognisers on a BOP dataset, scored like "
+      "scenepose's"};
   app.add_option("--dataset", dataset_dir, "BOP root")->required();
   app.add_option("--split", split, "split (default: test, or the only one)");
-  app.add_option("--models", models_dir, "a scenepose bundle of the dataset's objects (its surfaces are the models)")
+  app.add_option("--models", models_dir,
+                 "a scenepose bundle of the dataset's objects (its surfaces are the models)")
       ->required();
-  app.add_option("--peer", peer, "opencv | pcl")->check(CLI::IsMember({"opencv", "pcl"}))->capture_default_str();
-  app.add_option("--top", top, "poses kept per object (opencv; pcl gives one)")->check(CLI::PositiveNumber)
+  app.add_option("--peer", peer, "opencv | pcl")
+      ->check(CLI::IsMember({"opencv", "pcl"}))
       ->capture_default_str();
-  app.add_flag("--icp", icp, "opencv: refine the kept poses with OpenCV's ICP (100 iterations, as its sample)");
-  app.add_flag("--targets", use_targets, "only the objects of ROOT/test_targets_bop19.json per image");
+  app.add_option("--top", top, "poses kept per object (opencv; pcl gives one)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--icp", icp,
+               "opencv: refine the kept poses with OpenCV's ICP (100 iterations, as its sample)");
+  app.add_flag("--targets", use_targets,
+               "only the objects of ROOT/test_targets_bop19.json per image");
   CLI11_PARSE(app, argc, argv);
   auto bundle = LoadBundle(models_dir);
   auto dataset = BopDataset::Open(dataset_dir, split);
   if (!bundle.ok() || !dataset.ok()) {
-    std::fprintf(stderr, "%s\n", (!bundle.ok() ? bundle.status() : dataset.status()).ToString().c_str());
+    std::fprintf(stderr, "%s\n",
+                 (!bundle.ok() ? bundle.status() : dataset.status()).ToString().c_str());
     return 1;
   }
   std::map<std::pair<int, int>, std::set<int>> targets;
@@ -200,17 +212,21 @@ int main(int argc, char** argv) {
         per_object[id].second += any;
       }
     }
-    ms_total += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ms_total +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ++frames;
   }
-  std::printf("%s peer%s on %s: %d frames, %d ground-truth instances\n", peer.c_str(), icp ? " + ICP" : "",
-              dataset_dir.c_str(), frames, gt_total);
-  std::printf("candidates (top %d) correct for %d (%.3f), top 1 correct for %d (%.3f); %.1f poses per frame; %.0f ms "
-              "per frame\n",
-              peer == "pcl" ? 1 : top, found, gt_total ? double(found) / gt_total : 0.0, top1,
-              gt_total ? double(top1) / gt_total : 0.0, frames ? double(poses_total) / frames : 0.0,
-              frames ? ms_total / frames : 0.0);
-  for (const auto& [id, c] : per_object) std::printf("  object %d: %d of %d\n", id, c.second, c.first);
+  std::printf("%s peer%s on %s: %d frames, %d ground-truth instances\n", peer.c_str(),
+              icp ? " + ICP" : "", dataset_dir.c_str(), frames, gt_total);
+  std::printf(
+      "candidates (top %d) correct for %d (%.3f), top 1 correct for %d (%.3f); %.1f poses per "
+      "frame; %.0f ms "
+      "per frame\n",
+      peer == "pcl" ? 1 : top, found, gt_total ? double(found) / gt_total : 0.0, top1,
+      gt_total ? double(top1) / gt_total : 0.0, frames ? double(poses_total) / frames : 0.0,
+      frames ? ms_total / frames : 0.0);
+  for (const auto& [id, c] : per_object)
+    std::printf("  object %d: %d of %d\n", id, c.second, c.first);
   for (auto& [id, d] : detectors) delete d;
   return 0;
 }

@@ -11,10 +11,8 @@
 //   like the recognisers' hashing and voting).
 // Prints one JSON object: {"gemm_ms": ..., "scalar_ms": ..., "repetitions": N}; each figure is
 // the median of N runs. A benchmark, not a test: nothing is asserted.
-#include <Eigen/Core>
-
 #include <CLI/CLI.hpp>
-
+#include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -30,7 +28,8 @@ double MedianMs(int reps, const Work& work) {
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     work();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   return ms[ms.size() / 2];
@@ -66,7 +65,8 @@ int main(int argc, char** argv) {
     std::sort(v.begin(), v.end());
     sink2 += v[12345];
   });
-  std::printf("{\"gemm_ms\": %.1f, \"scalar_ms\": %.1f, \"repetitions\": %d, \"check\": %u}\n", gemm, scalar, reps,
+  std::printf("{\"gemm_ms\": %.1f, \"scalar_ms\": %.1f, \"repetitions\": %d, \"check\": %u}\n",
+              gemm, scalar, reps,
               static_cast<unsigned>((static_cast<uint64_t>(sink) + sink2) & 1u));
   return 0;
 }

@@ -13,14 +13,13 @@
 // (scripts/golden.sh) compare these files byte for byte before and after a refactor.
 //
 // A benchmark, not a test: figures are printed, nothing is asserted.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "core/timing.h"
 #include "eval/model_points.h"
@@ -68,7 +67,7 @@ struct Run {
   int tp = 0, predictions = 0, gt = 0;
   std::vector<double> ms_tracked, ms_full;
   std::map<std::pair<int, int>, Errors> per_instance;  // (scene, gt index)
-  const std::map<int, EvalModel>* models = nullptr;   // for the symmetric flags
+  const std::map<int, EvalModel>* models = nullptr;    // for the symmetric flags
   void Add(const BopFrame& f, const std::vector<Detection>& dets, const FrameMatch& m) {
     tp += m.tp;
     predictions += m.predictions;
@@ -100,14 +99,18 @@ struct Run {
       }
       for (size_t i = 1; i < e.tracks.size(); ++i) switches += e.tracks[i] != e.tracks[i - 1];
     }
-    const double p = predictions ? static_cast<double>(tp) / predictions : 0.0, r = gt ? static_cast<double>(tp) / gt : 0.0;
-    std::printf("%-9s P %.3f R %.3f F %.3f (%d/%d found, %d predictions); jitter: %.2f mm over %d instances, "
-                "%.2f deg over the %d of asymmetric objects",
-                name, p, r, p + r > 0 ? 2 * p * r / (p + r) : 0.0, tp, gt, predictions, n ? 1e3 * jt / n : 0.0, n,
-                nr ? jr / nr * 180.0 / M_PI : 0.0, nr);
+    const double p = predictions ? static_cast<double>(tp) / predictions : 0.0,
+                 r = gt ? static_cast<double>(tp) / gt : 0.0;
+    std::printf(
+        "%-9s P %.3f R %.3f F %.3f (%d/%d found, %d predictions); jitter: %.2f mm over %d "
+        "instances, "
+        "%.2f deg over the %d of asymmetric objects",
+        name, p, r, p + r > 0 ? 2 * p * r / (p + r) : 0.0, tp, gt, predictions,
+        n ? 1e3 * jt / n : 0.0, n, nr ? jr / nr * 180.0 / M_PI : 0.0, nr);
     if (!ms_tracked.empty() || name[0] == 't') std::printf("; identity switches %d", switches);
-    std::printf("\n          median ms: tracked frames %.1f (%zu), full frames %.1f (%zu)\n", Percentile(ms_tracked, 0.5),
-                ms_tracked.size(), Percentile(ms_full, 0.5), ms_full.size());
+    std::printf("\n          median ms: tracked frames %.1f (%zu), full frames %.1f (%zu)\n",
+                Percentile(ms_tracked, 0.5), ms_tracked.size(), Percentile(ms_full, 0.5),
+                ms_full.size());
   }
 };
 
@@ -122,8 +125,8 @@ uint64_t Fnv(const void* data, size_t n, uint64_t h = 1469598103934665603ull) {
 void Dump(std::ofstream& out, const char* run, const BopFrameRef& ref, const PipelineResult& r) {
   char buf[64];
   out << run << ' ' << ref.scene_id << ' ' << ref.im_id << " labels " << r.labels.width << 'x'
-      << r.labels.height << ' '
-      << Fnv(r.labels.data.data(), r.labels.data.size() * sizeof(int32_t)) << '\n';
+      << r.labels.height << ' ' << Fnv(r.labels.data.data(), r.labels.data.size() * sizeof(int32_t))
+      << '\n';
   for (const Detection& d : r.detections) {
     out << run << ' ' << ref.scene_id << ' ' << ref.im_id << " det " << d.object_id << " track "
         << d.track_id;
@@ -152,18 +155,27 @@ int main(int argc, char** argv) {
   int threads = 2;
   bool one_stream = false;
   TrackingOptions to;
-  app.add_option("--dataset", dataset_dir, "BOP root or split folder (frames in order)")->required();
+  app.add_option("--dataset", dataset_dir, "BOP root or split folder (frames in order)")
+      ->required();
   app.add_option("--models", models, "model bundle")->required();
   app.add_option("--pipeline", pipeline_name, "pipeline (default: the bundle's)");
-  app.add_option("--threads", threads, "threads per frame")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--full-every", to.full_every, "full detection every N frames")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--new-region-pixels", to.new_region_pixels,
-                 "full detection when this many more pixels than at the last one are unexplained (0 = off)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_flag("--one-stream", one_stream, "one stream over every scene (a new scene: objects moved)");
+  app.add_option("--threads", threads, "threads per frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--full-every", to.full_every, "full detection every N frames")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option(
+         "--new-region-pixels", to.new_region_pixels,
+         "full detection when this many more pixels than at the last one are unexplained (0 = off)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_flag("--one-stream", one_stream,
+               "one stream over every scene (a new scene: objects moved)");
   std::string dump_path;
-  app.add_option("--dump", dump_path,
-                 "write every detection and label image hash of both runs here (golden runs; no times)");
+  app.add_option(
+      "--dump", dump_path,
+      "write every detection and label image hash of both runs here (golden runs; no times)");
   CLI11_PARSE(app, argc, argv);
   auto bundle = LoadBundle(models);
   if (!bundle.ok()) return std::fprintf(stderr, "%s\n", bundle.status().ToString().c_str()), 1;
@@ -200,7 +212,8 @@ int main(int argc, char** argv) {
     lost += step->lost;
     new_regions += step->new_region;
     tracked.Add(*f, step->result.detections, MatchFrame(step->result.detections, f->gt, points));
-    if (dump.is_open()) Dump(dump, step->full_detection ? "tracked-full" : "tracked", ref, step->result);
+    if (dump.is_open())
+      Dump(dump, step->full_detection ? "tracked-full" : "tracked", ref, step->result);
     t = Now();
     auto r = pipeline.Run(f->frame, req);
     full.ms_full.push_back(MsSince(t));
@@ -208,9 +221,9 @@ int main(int argc, char** argv) {
     full.Add(*f, r->detections, MatchFrame(r->detections, f->gt, points));
     if (dump.is_open()) Dump(dump, "per-frame", ref, *r);
   }
-  std::printf("%s: %zu frames, full detection every %d frames%s; tracks lost %d; new regions %d\n", dataset_dir.c_str(),
-              dataset->frames().size(), to.full_every, one_stream ? ", one stream" : ", a stream per scene", lost,
-              new_regions);
+  std::printf("%s: %zu frames, full detection every %d frames%s; tracks lost %d; new regions %d\n",
+              dataset_dir.c_str(), dataset->frames().size(), to.full_every,
+              one_stream ? ", one stream" : ", a stream per scene", lost, new_regions);
   tracked.Print("tracked");
   full.Print("per-frame");
   return 0;

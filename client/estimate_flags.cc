@@ -14,13 +14,15 @@ void AddFrameOptions(CLI::App* app, EstimateFlags* f) {
   app->add_option("--scene", f->scene, "only this scene id");
   app->add_option("--frame", f->frame, "only this image id");
   app->add_option("--pcd", f->pcd, "organised PCD frame (metres)");
-  app->add_option("--frames", f->frames,
-                  "a folder of frames in name order: organised PCDs, or depth/*.png with rgb/ (or color/) "
-                  "images of the same names");
+  app->add_option(
+      "--frames", f->frames,
+      "a folder of frames in name order: organised PCDs, or depth/*.png with rgb/ (or color/) "
+      "images of the same names");
   app->add_option("--depth", f->depth, "16-bit depth PNG");
   app->add_option("--color", f->color, "colour image registered to the depth");
   app->add_option("--depth-scale", f->depth_scale, "metres per depth unit")->capture_default_str();
-  app->add_option("--intrinsics", f->intrinsics, "fx,fy,cx,cy for --pcd / --frames / --depth")->capture_default_str();
+  app->add_option("--intrinsics", f->intrinsics, "fx,fy,cx,cy for --pcd / --frames / --depth")
+      ->capture_default_str();
 }
 
 void AddRequestOptions(CLI::App* app, EstimateFlags* f) {
@@ -29,10 +31,12 @@ void AddRequestOptions(CLI::App* app, EstimateFlags* f) {
   app->add_option("--max-instances", f->max_instances, "at most this many per object (0 = all)");
   app->add_option("--seed", f->seed, "seed of the randomized stages (0 = server default)");
   app->add_option("--recognizer", f->recognizer,
-                  "orr (ObjRecRANSAC) | ppf (point-pair features) | union (both) | pcl (PCL's ObjRecRANSAC, with the "
+                  "orr (ObjRecRANSAC) | ppf (point-pair features) | union (both) | pcl (PCL's "
+                  "ObjRecRANSAC, with the "
                   "server's --enable-pcl); default: the pipeline's")
       ->check(CLI::IsMember({"", "orr", "ppf", "union", "pcl"}));
-  app->add_option("--registration", f->registration, "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
+  app->add_option("--registration", f->registration,
+                  "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
       ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
   app->add_option("--pipeline", f->pipeline, "baseline | midlevel (default: the server's)");
   app->add_option("--segmentation", f->segmentation,
@@ -42,17 +46,23 @@ void AddRequestOptions(CLI::App* app, EstimateFlags* f) {
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();
   app->add_option("--environment", f->environment,
-                  "hierarchical: the environment the robot is in (as trained); default: chosen from the colours");
+                  "hierarchical: the environment the robot is in (as trained); default: chosen "
+                  "from the colours");
   app->add_option("--verification", f->verification,
-                  "none (raw recogniser output) | local | global | pcl-go | pcl-papazov (default: the bundle's, global)")
+                  "none (raw recogniser output) | local | global | pcl-go | pcl-papazov (default: "
+                  "the bundle's, global)")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
-  app->add_option("--workspace", f->workspace,
-                  "none | support: only what stands on the dominant support plane (default: the server's)")
+  app->add_option(
+         "--workspace", f->workspace,
+         "none | support: only what stands on the dominant support plane (default: the server's)")
       ->check(CLI::IsMember({"none", "support"}))
       ->capture_default_str();
-  app->add_option("--support-margin", f->support_margin, "support workspace: outline margin, m (0: server default)");
-  app->add_option("--support-max-height", f->support_max_height, "support workspace: highest point above it, m (0: default)");
-  app->add_option("--targets", f->targets, "which objects are present: ID or ID:COUNT, comma-separated (BOP's targets)")
+  app->add_option("--support-margin", f->support_margin,
+                  "support workspace: outline margin, m (0: server default)");
+  app->add_option("--support-max-height", f->support_max_height,
+                  "support workspace: highest point above it, m (0: default)");
+  app->add_option("--targets", f->targets,
+                  "which objects are present: ID or ID:COUNT, comma-separated (BOP's targets)")
       ->delimiter(',');
 }
 
@@ -104,8 +114,8 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
   for (const std::string& t : f.targets) {
     const std::vector<std::string> parts = absl::StrSplit(t, ':');
     int id = 0, n = 0;
-    if (parts.size() > 2 || !absl::SimpleAtoi(parts[0], &id) || (parts.size() == 2 && !absl::SimpleAtoi(parts[1], &n)) ||
-        id <= 0 || n < 0) {
+    if (parts.size() > 2 || !absl::SimpleAtoi(parts[0], &id) ||
+        (parts.size() == 2 && !absl::SimpleAtoi(parts[1], &n)) || id <= 0 || n < 0) {
       return absl::InvalidArgumentError("--targets: expected ID or ID:COUNT, got '" + t + "'");
     }
     auto* target = req.add_targets();
@@ -116,7 +126,10 @@ absl::StatusOr<v1::EstimateRequest> BuildRequest(const Frame& frame, const Estim
 }
 
 // Frame i of the source and its encoded request.
-absl::Status ReadRequest(const FrameSource& source, size_t i, const EstimateFlags& f, SourceFrame* frame,
+absl::Status ReadRequest(const FrameSource& source,
+                         size_t i,
+                         const EstimateFlags& f,
+                         SourceFrame* frame,
                          v1::EstimateRequest* request) {
   auto sf = source.Get(i);
   if (!sf.ok()) return sf.status();
@@ -127,57 +140,75 @@ absl::Status ReadRequest(const FrameSource& source, size_t i, const EstimateFlag
   return absl::OkStatus();
 }
 
-nlohmann::json FrameJson(const SourceFrame& sf, const v1::EstimateResponse& resp, double ms,
-               const std::optional<FrameMatch>& match) {
+nlohmann::json FrameJson(const SourceFrame& sf,
+                         const v1::EstimateResponse& resp,
+                         double ms,
+                         const std::optional<FrameMatch>& match) {
   using nlohmann::json;
   json timings = json::object();
   for (const auto& t : resp.timings()) timings[t.stage()] = t.ms();
-  json j = {{"scene_id", sf.scene_id}, {"im_id", sf.im_id}, {"frame_id", resp.frame_id()},
-            {"latency_ms", ms}, {"timings_ms", timings}, {"tracked", resp.tracked()}, {"detections", json::array()}};
+  json j = {{"scene_id", sf.scene_id},    {"im_id", sf.im_id},     {"frame_id", resp.frame_id()},
+            {"latency_ms", ms},           {"timings_ms", timings}, {"tracked", resp.tracked()},
+            {"detections", json::array()}};
   for (const auto& d : resp.detections()) {
-    j["detections"].push_back({{"object_id", d.object_id()}, {"name", d.object_name()},
-                               {"score", d.score()}, {"raw_score", d.raw_score()},
-                               {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
-                               {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
-                               {"fit_error_m", d.fit_error_m()},
-                               {"inliers", d.inliers()},
-                               {"track_id", d.track_id()}});
+    j["detections"].push_back(
+        {{"object_id", d.object_id()},
+         {"name", d.object_name()},
+         {"score", d.score()},
+         {"raw_score", d.raw_score()},
+         {"R", std::vector<double>(d.rotation().begin(), d.rotation().end())},
+         {"t_m", {d.translation_m().x(), d.translation_m().y(), d.translation_m().z()}},
+         {"fit_error_m", d.fit_error_m()},
+         {"inliers", d.inliers()},
+         {"track_id", d.track_id()}});
   }
-  if (match) j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
+  if (match)
+    j["eval"] = {{"tp", match->tp}, {"predictions", match->predictions}, {"gt", match->gt}};
   if (resp.scene_views() > 0) {
     j["scene_views"] = resp.scene_views();
     j["scene"] = json::array();
     for (const auto& s : resp.scene_instances()) {
-      j["scene"].push_back({{"id", s.id()}, {"object_id", s.object_id()}, {"name", s.object_name()},
-                            {"probability", s.probability()},
-                            {"R", std::vector<double>(s.pose_in_world().rotation().begin(), s.pose_in_world().rotation().end())},
-                            {"t_m", {s.pose_in_world().translation_m().x(), s.pose_in_world().translation_m().y(),
-                                     s.pose_in_world().translation_m().z()}},
-                            {"views", std::vector<uint32_t>(s.views().begin(), s.views().end())}});
+      j["scene"].push_back(
+          {{"id", s.id()},
+           {"object_id", s.object_id()},
+           {"name", s.object_name()},
+           {"probability", s.probability()},
+           {"R", std::vector<double>(s.pose_in_world().rotation().begin(),
+                                     s.pose_in_world().rotation().end())},
+           {"t_m",
+            {s.pose_in_world().translation_m().x(), s.pose_in_world().translation_m().y(),
+             s.pose_in_world().translation_m().z()}},
+           {"views", std::vector<uint32_t>(s.views().begin(), s.views().end())}});
     }
   }
   return j;
 }
 
-std::map<int, EvalModel> LoadOverlayModels(const EstimateFlags& f, const FrameSource& source, const char* who) {
+std::map<int, EvalModel> LoadOverlayModels(const EstimateFlags& f,
+                                           const FrameSource& source,
+                                           const char* who) {
   const std::string dir = !f.overlay_models.empty() ? f.overlay_models : source.models_dir();
   if (dir.empty()) return {};
   auto m = LoadEvalModels(dir);
   if (!m.ok()) {
-    std::fprintf(stderr, "%s: no evaluation, models %s unreadable: %s\n", who, dir.c_str(), m.status().ToString().c_str());
+    std::fprintf(stderr, "%s: no evaluation, models %s unreadable: %s\n", who, dir.c_str(),
+                 m.status().ToString().c_str());
     return {};
   }
   return *std::move(m);
 }
 
-std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf, const std::vector<Detection>& dets,
-                                         const std::optional<FrameMatch>& match, double min_score) {
+std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf,
+                                         const std::vector<Detection>& dets,
+                                         const std::optional<FrameMatch>& match,
+                                         double min_score) {
   std::vector<OverlayItem> items;
   for (size_t k = 0; k < dets.size(); ++k) {
     if (dets[k].score < min_score) continue;
     char text[96];
-    std::snprintf(text, sizeof text, "%d %s %.2f", dets[k].object_id, dets[k].object_name.c_str(), dets[k].score);
-    const OverlayItem::Kind kind = !match ? OverlayItem::Kind::kDetection
+    std::snprintf(text, sizeof text, "%d %s %.2f", dets[k].object_id, dets[k].object_name.c_str(),
+                  dets[k].score);
+    const OverlayItem::Kind kind = !match                      ? OverlayItem::Kind::kDetection
                                    : match->matched_gt[k] >= 0 ? OverlayItem::Kind::kCorrect
                                                                : OverlayItem::Kind::kWrong;
     items.push_back({dets[k].object_id, dets[k].pose, kind, text});
@@ -187,7 +218,8 @@ std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf, const std::vecto
     for (int g : match->matched_gt)
       if (g >= 0) found[g] = 1;
     for (size_t g = 0; g < sf.gt.size(); ++g)
-      if (!found[g]) items.push_back({sf.gt[g].object_id, sf.gt[g].pose, OverlayItem::Kind::kMissed, "missed"});
+      if (!found[g])
+        items.push_back({sf.gt[g].object_id, sf.gt[g].pose, OverlayItem::Kind::kMissed, "missed"});
   }
   return items;
 }

@@ -15,7 +15,8 @@ namespace scenepose {
 absl::StatusOr<Intrinsics> ParseIntrinsics(const std::string& text, int width, int height) {
   std::vector<std::string> parts = absl::StrSplit(text, ',');
   double v[4];
-  if (parts.size() != 4) return absl::InvalidArgumentError("--intrinsics wants fx,fy,cx,cy; got '" + text + "'");
+  if (parts.size() != 4)
+    return absl::InvalidArgumentError("--intrinsics wants fx,fy,cx,cy; got '" + text + "'");
   for (int i = 0; i < 4; ++i) {
     if (!absl::SimpleAtod(parts[i], &v[i])) {
       return absl::InvalidArgumentError("--intrinsics: '" + parts[i] + "' is not a number");
@@ -26,15 +27,18 @@ absl::StatusOr<Intrinsics> ParseIntrinsics(const std::string& text, int width, i
   return k;
 }
 
-absl::StatusOr<FrameSource> FrameSource::FromDataset(const std::string& dir, const std::string& split,
-                                                     int scene, int frame) {
+absl::StatusOr<FrameSource> FrameSource::FromDataset(const std::string& dir,
+                                                     const std::string& split,
+                                                     int scene,
+                                                     int frame) {
   SP_ASSIGN_OR_RETURN(BopDataset ds, BopDataset::Open(dir, split));
   FrameSource s;
   for (const auto& r : ds.frames()) {
     if ((scene < 0 || r.scene_id == scene) && (frame < 0 || r.im_id == frame)) s.refs_.push_back(r);
   }
   if (s.refs_.empty()) {
-    return absl::NotFoundError(absl::StrCat("no frame matches --scene ", scene, " --frame ", frame, " in ", dir));
+    return absl::NotFoundError(
+        absl::StrCat("no frame matches --scene ", scene, " --frame ", frame, " in ", dir));
   }
   s.dataset_ = std::make_shared<const BopDataset>(std::move(ds));
   return s;
@@ -48,17 +52,20 @@ absl::StatusOr<FrameSource> FrameSource::FromPcd(const std::string& path, const 
   return s;
 }
 
-absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, const Intrinsics& k,
+absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir,
+                                                    const Intrinsics& k,
                                                     double metres_per_unit) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return absl::NotFoundError("--frames: " + dir + " is not a folder");
+  if (!fs::is_directory(dir, ec))
+    return absl::NotFoundError("--frames: " + dir + " is not a folder");
   auto files = [&](const fs::path& d, const std::string& ext) {
     std::vector<std::string> out;
     std::error_code e;
     if (!fs::is_directory(d, e)) return out;
     for (const auto& entry : fs::directory_iterator(d, e))
-      if (entry.is_regular_file(e) && entry.path().extension() == ext) out.push_back(entry.path().string());
+      if (entry.is_regular_file(e) && entry.path().extension() == ext)
+        out.push_back(entry.path().string());
     std::sort(out.begin(), out.end());
     return out;
   };
@@ -73,7 +80,8 @@ absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, cons
       std::string color;
       for (const char* sub : {"rgb", "color"})
         for (const char* ext : {".png", ".jpg"})
-          if (const fs::path c = fs::path(dir) / sub / (stem + ext); color.empty() && fs::exists(c, ec))
+          if (const fs::path c = fs::path(dir) / sub / (stem + ext);
+              color.empty() && fs::exists(c, ec))
             color = c.string();
       s.colors_.push_back(color);
     }
@@ -91,7 +99,9 @@ absl::StatusOr<FrameSource> FrameSource::FromFolder(const std::string& dir, cons
 namespace {
 
 /// A depth PNG (and its registered colour image, if named) as a frame with `k`'s camera.
-absl::StatusOr<Frame> ReadImageFrame(const std::string& depth_png, const std::string& color, const Intrinsics& k,
+absl::StatusOr<Frame> ReadImageFrame(const std::string& depth_png,
+                                     const std::string& color,
+                                     const Intrinsics& k,
                                      double metres_per_unit) {
   Frame f;
   SP_ASSIGN_OR_RETURN(f.depth, ReadDepthImage(depth_png, metres_per_unit));
@@ -108,8 +118,10 @@ absl::StatusOr<Frame> ReadImageFrame(const std::string& depth_png, const std::st
 
 }  // namespace
 
-absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png, const std::string& color,
-                                                    const Intrinsics& k, double metres_per_unit) {
+absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png,
+                                                    const std::string& color,
+                                                    const Intrinsics& k,
+                                                    double metres_per_unit) {
   SourceFrame f;
   SP_ASSIGN_OR_RETURN(f.frame, ReadImageFrame(depth_png, color, k, metres_per_unit));
   FrameSource s;
@@ -119,17 +131,20 @@ absl::StatusOr<FrameSource> FrameSource::FromImages(const std::string& depth_png
 
 absl::StatusOr<SourceFrame> FrameSource::Get(size_t i) const {
   if (!files_.empty()) {
-    if (i >= files_.size()) return absl::OutOfRangeError(absl::StrCat("frame ", i, " of ", files_.size()));
+    if (i >= files_.size())
+      return absl::OutOfRangeError(absl::StrCat("frame ", i, " of ", files_.size()));
     SourceFrame f;
     if (colors_.empty()) {
       SP_ASSIGN_OR_RETURN(f.frame, LoadPcdFrame(files_[i], folder_k_));
     } else {
-      SP_ASSIGN_OR_RETURN(f.frame, ReadImageFrame(files_[i], colors_[i], folder_k_, metres_per_unit_));
+      SP_ASSIGN_OR_RETURN(f.frame,
+                          ReadImageFrame(files_[i], colors_[i], folder_k_, metres_per_unit_));
     }
     f.frame.frame_id = std::filesystem::path(files_[i]).filename().string();
     int im_id = 0;
     if (absl::SimpleAtoi(std::filesystem::path(files_[i]).stem().string(), &im_id)) {
-      if (auto c = camera_to_world_.find(im_id); c != camera_to_world_.end()) f.frame.camera_to_world = c->second;
+      if (auto c = camera_to_world_.find(im_id); c != camera_to_world_.end())
+        f.frame.camera_to_world = c->second;
     }
     return f;
   }

@@ -2,8 +2,8 @@
 // PCD, or a depth PNG with an optional colour image.
 #pragma once
 
-#include <memory>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -23,15 +23,20 @@ struct SourceFrame {
 class FrameSource {
  public:
   /// `scene` / `frame` < 0 select all.
-  static absl::StatusOr<FrameSource> FromDataset(const std::string& dir, const std::string& split,
-                                                 int scene, int frame);
+  static absl::StatusOr<FrameSource> FromDataset(const std::string& dir,
+                                                 const std::string& split,
+                                                 int scene,
+                                                 int frame);
   static absl::StatusOr<FrameSource> FromPcd(const std::string& path, const Intrinsics& k);
   /// A folder of frames in name order: every organised *.pcd in `dir`, or (when it has none)
   /// every dir/depth/*.png with the colour image of the same stem in dir/rgb or dir/color
   /// (.png or .jpg), if any. NOT_FOUND for a folder with neither.
-  static absl::StatusOr<FrameSource> FromFolder(const std::string& dir, const Intrinsics& k, double metres_per_unit);
+  static absl::StatusOr<FrameSource> FromFolder(const std::string& dir,
+                                                const Intrinsics& k,
+                                                double metres_per_unit);
   static absl::StatusOr<FrameSource> FromImages(const std::string& depth_png,
-                                                const std::string& color, const Intrinsics& k,
+                                                const std::string& color,
+                                                const Intrinsics& k,
                                                 double metres_per_unit);
 
   size_t size() const { return dataset_ ? refs_.size() : !files_.empty() ? files_.size() : 1; }

@@ -6,10 +6,9 @@
 #include <cmath>
 #include <deque>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
-
-#include <nlohmann/json.hpp>
 
 #include "wire/error_details.h"
 
@@ -66,16 +65,20 @@ std::string LoadOptions::Validate() const {
   return "";
 }
 
-LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& requests, const LoadOptions& o) {
+LoadReport RunLoad(Client& client,
+                   const std::vector<v1::EstimateRequest>& requests,
+                   const LoadOptions& o) {
   v1::Perception::Stub& stub = client.stub();
   LoadReport rep;
   rep.concurrency = o.rate > 0 ? 0 : o.concurrency;
   rep.rate = o.rate;
   if (requests.empty()) return rep;
   const Clock::time_point start = Clock::now();
-  const Clock::time_point counted_from = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.warmup_s));
+  const Clock::time_point counted_from = start + std::chrono::duration_cast<Clock::duration>(
+                                                     std::chrono::duration<double>(o.warmup_s));
   const double limit_s = o.duration_s > 0 ? o.duration_s : 1e9;
-  const Clock::time_point stop_at = counted_from + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(limit_s));
+  const Clock::time_point stop_at = counted_from + std::chrono::duration_cast<Clock::duration>(
+                                                       std::chrono::duration<double>(limit_s));
   std::mutex mu;
   std::vector<Sample> samples;
   std::atomic<int64_t> counted{0}, next{0};
@@ -93,7 +96,8 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
     x.code = s.error_code();
     // A stream answers each frame inside an OK call: its own status is in the response.
     if (s.ok() && r.frame_status() == v1::EstimateResponse::FRAME_STATUS_SKIPPED) x.code = -1;
-    if (s.ok() && r.frame_status() == v1::EstimateResponse::FRAME_STATUS_ERROR) x.code = r.error_code();
+    if (s.ok() && r.frame_status() == v1::EstimateResponse::FRAME_STATUS_ERROR)
+      x.code = r.error_code();
     x.queue_ms = r.queue_ms();
     x.compute_ms = r.compute_ms();
     x.bundle_id = r.bundle_id();
@@ -113,7 +117,8 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
   const std::vector<v1::EstimateRequest>& frames = marked.empty() ? requests : marked;
   auto stream_failed = [&](Client::Stream& st, Clock::time_point sent) {
     const grpc::Status s = st.Finish();
-    record(sent, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s, v1::EstimateResponse());
+    record(sent, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s,
+           v1::EstimateResponse());
   };
   if (o.stream && o.rate <= 0) {
     // Closed loop on streams: each caller keeps one frame in flight on its own stream.
@@ -125,14 +130,16 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
           const Clock::time_point now = Clock::now();
           if (!may_send(now)) break;
           v1::EstimateResponse resp;
-          if (!st->Write(frames[static_cast<size_t>(next.fetch_add(1)) % frames.size()]) || !st->Read(&resp)) {
+          if (!st->Write(frames[static_cast<size_t>(next.fetch_add(1)) % frames.size()]) ||
+              !st->Read(&resp)) {
             stream_failed(*st, now);
             return;
           }
           record(now, grpc::Status::OK, resp);
         }
         st->WritesDone();
-        if (const grpc::Status s = st->Finish(); !s.ok()) record(Clock::now(), s, v1::EstimateResponse());
+        if (const grpc::Status s = st->Finish(); !s.ok())
+          record(Clock::now(), s, v1::EstimateResponse());
       });
     }
     for (auto& t : callers) t.join();
@@ -177,7 +184,8 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
     const grpc::Status s = st->Finish();
     std::lock_guard<std::mutex> lock(sent_mu);
     for (const auto& t : sent_at) {  // frames never answered
-      record(t, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s, v1::EstimateResponse());
+      record(t, s.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "stream ended early") : s,
+             v1::EstimateResponse());
     }
   } else if (o.rate <= 0) {
     // Closed loop: `concurrency` synchronous callers, each sending as soon as it has an answer.
@@ -236,7 +244,8 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
   for (const Sample& s : samples) {
     if (s.sent < counted_from) continue;  // warm-up
     ++rep.requests;
-    last = std::max(last, s.sent + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(s.latency_ms)));
+    last = std::max(last, s.sent + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double, std::milli>(s.latency_ms)));
     if (s.code != 0) {
       ++rep.errors[CodeName(s.code)];
       continue;
@@ -247,7 +256,8 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
     queue.push_back(s.queue_ms);
     compute.push_back(s.compute_ms);
   }
-  rep.duration_s = rep.requests > 0 ? std::chrono::duration<double>(last - counted_from).count() : 0.0;
+  rep.duration_s =
+      rep.requests > 0 ? std::chrono::duration<double>(last - counted_from).count() : 0.0;
   rep.throughput_rps = rep.duration_s > 0 ? rep.ok / rep.duration_s : 0.0;
   rep.latency_ms = Summarise(lat);
   rep.server_queue_ms = Summarise(queue);
@@ -257,7 +267,9 @@ LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& reque
 
 std::string LoadReport::ToJson() const {
   using nlohmann::json;
-  auto q = [](const Quantiles& x) { return json{{"p50", x.p50}, {"p90", x.p90}, {"p95", x.p95}, {"p99", x.p99}, {"max", x.max}}; };
+  auto q = [](const Quantiles& x) {
+    return json{{"p50", x.p50}, {"p90", x.p90}, {"p95", x.p95}, {"p99", x.p99}, {"max", x.max}};
+  };
   auto q3 = [](const Quantiles& x) { return json{{"p50", x.p50}, {"p90", x.p90}, {"p99", x.p99}}; };
   json j = {{"requests", requests},
             {"ok", ok},

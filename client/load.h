@@ -5,13 +5,13 @@
 // are sent but not counted.
 #pragma once
 
+#include <grpcpp/grpcpp.h>
+
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <grpcpp/grpcpp.h>
 
 #include "scenepose_client.h"
 
@@ -29,8 +29,8 @@ struct LoadOptions {
   /// StreamEstimate instead of Estimate: closed loop, `concurrency` streams with one frame in
   /// flight each; open loop, one stream written on the arrival schedule (a camera).
   bool stream = false;
-  bool newest_only = false;  ///< stream: mark frames newest_only (skipped ones count SKIPPED)
-  bool track = false;        ///< stream: tracking streams (EstimateRequest.track)
+  bool newest_only = false;       ///< stream: mark frames newest_only (skipped ones count SKIPPED)
+  bool track = false;             ///< stream: tracking streams (EstimateRequest.track)
   unsigned track_full_every = 0;  ///< with track: full detection every N frames, 0 = server default
 
   /// "" when valid, else what is wrong.
@@ -45,10 +45,11 @@ struct LoadReport {
   int concurrency = 0;  ///< closed loop; 0 in open loop
   double rate = 0.0;    ///< open loop; 0 in closed loop
   int64_t requests = 0, ok = 0;
-  std::map<std::string, int64_t> errors;  ///< counted requests by gRPC status name (SKIPPED: stream)
-  double duration_s = 0.0;                ///< of the timed phase
-  double throughput_rps = 0.0;            ///< OK answers per second of the timed phase
-  Quantiles latency_ms;                   ///< client-observed, OK answers
+  std::map<std::string, int64_t>
+      errors;                   ///< counted requests by gRPC status name (SKIPPED: stream)
+  double duration_s = 0.0;      ///< of the timed phase
+  double throughput_rps = 0.0;  ///< OK answers per second of the timed phase
+  Quantiles latency_ms;         ///< client-observed, OK answers
   Quantiles server_queue_ms, server_compute_ms;  ///< from the OK responses
   /// OK answers per bundle id (replicas behind a balancer or --server A,B serve their own).
   std::map<std::string, int64_t> served_by;
@@ -58,7 +59,9 @@ struct LoadReport {
 
 /// Runs one load phase over `requests` (sent round-robin) through `client` (its deadline is
 /// replaced by options.deadline_ms; it must not retry).
-LoadReport RunLoad(Client& client, const std::vector<v1::EstimateRequest>& requests, const LoadOptions& options);
+LoadReport RunLoad(Client& client,
+                   const std::vector<v1::EstimateRequest>& requests,
+                   const LoadOptions& options);
 
 /// p-quantile (0..1) of unsorted values, nearest rank; 0 for none.
 double Quantile(std::vector<double> values, double p);

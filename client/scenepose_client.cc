@@ -23,20 +23,24 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) 
 absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& o) {
   if (o.server.empty()) return absl::InvalidArgumentError("no server address");
   if (o.deadline_ms <= 0) return absl::InvalidArgumentError("deadline must be > 0 ms");
-  if (o.retries < 0 || o.backoff_ms < 0) return absl::InvalidArgumentError("retries and back-off must be >= 0");
+  if (o.retries < 0 || o.backoff_ms < 0)
+    return absl::InvalidArgumentError("retries and back-off must be >= 0");
   if (o.tls_cert_file.empty() != o.tls_key_file.empty())
     return absl::InvalidArgumentError("a client certificate and its key go together");
   if (!o.tls_cert_file.empty() && o.tls_ca_file.empty())
-    return absl::InvalidArgumentError("a client certificate (mutual TLS) needs the server's CA (TLS)");
+    return absl::InvalidArgumentError(
+        "a client certificate (mutual TLS) needs the server's CA (TLS)");
   std::unique_ptr<Client> c(new Client(o));
   if (!o.token_file.empty()) {
     auto t = ReadFile(o.token_file, "token");
     if (!t.ok()) return t.status();
     c->options_.token = *t;
   }
-  while (!c->options_.token.empty() && std::isspace(static_cast<unsigned char>(c->options_.token.back())))
+  while (!c->options_.token.empty() &&
+         std::isspace(static_cast<unsigned char>(c->options_.token.back())))
     c->options_.token.pop_back();
-  if (!o.token_file.empty() && c->options_.token.empty()) return absl::InvalidArgumentError("token file is empty");
+  if (!o.token_file.empty() && c->options_.token.empty())
+    return absl::InvalidArgumentError("token file is empty");
 
   std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
   grpc::ChannelArguments args;
@@ -73,8 +77,9 @@ absl::StatusOr<std::unique_ptr<Client>> Client::Connect(const ClientOptions& o) 
 }
 
 void Client::Prepare(grpc::ClientContext* ctx, int deadline_ms) const {
-  ctx->set_deadline(std::chrono::system_clock::now() +
-                    std::chrono::milliseconds(deadline_ms >= 0 ? deadline_ms : options_.deadline_ms));
+  ctx->set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(deadline_ms >= 0 ? deadline_ms : options_.deadline_ms));
   if (!options_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + options_.token);
   if (!options_.request_id.empty()) ctx->AddMetadata("x-request-id", options_.request_id);
 }
@@ -98,7 +103,8 @@ grpc::Status Client::Health(const std::string& service, bool* serving) {
   grpc::health::v1::HealthCheckRequest req;
   req.set_service(service);
   grpc::health::v1::HealthCheckResponse resp;
-  const grpc::Status s = WithRetries([&](grpc::ClientContext* ctx) { return stub->Check(ctx, req, &resp); });
+  const grpc::Status s =
+      WithRetries([&](grpc::ClientContext* ctx) { return stub->Check(ctx, req, &resp); });
   *serving = s.ok() && resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
   return s;
 }
@@ -111,19 +117,23 @@ grpc::Status Client::Estimate(const v1::EstimateRequest& request, v1::EstimateRe
 }
 
 grpc::Status Client::ListObjects(v1::ListObjectsResponse* response) {
-  return WithRetries(
-      [&](grpc::ClientContext* ctx) { return perception_->ListObjects(ctx, v1::ListObjectsRequest(), response); });
+  return WithRetries([&](grpc::ClientContext* ctx) {
+    return perception_->ListObjects(ctx, v1::ListObjectsRequest(), response);
+  });
 }
 
 grpc::Status Client::GetServerInfo(v1::ServerInfo* response) {
-  return WithRetries(
-      [&](grpc::ClientContext* ctx) { return perception_->GetServerInfo(ctx, v1::GetServerInfoRequest(), response); });
+  return WithRetries([&](grpc::ClientContext* ctx) {
+    return perception_->GetServerInfo(ctx, v1::GetServerInfoRequest(), response);
+  });
 }
 
-grpc::Status Client::ReloadBundle(const std::string& models_dir, v1::ReloadBundleResponse* response) {
+grpc::Status Client::ReloadBundle(const std::string& models_dir,
+                                  v1::ReloadBundleResponse* response) {
   v1::ReloadBundleRequest req;
   req.set_models_dir(models_dir);
-  return WithRetries([&](grpc::ClientContext* ctx) { return admin_->ReloadBundle(ctx, req, response); });
+  return WithRetries(
+      [&](grpc::ClientContext* ctx) { return admin_->ReloadBundle(ctx, req, response); });
 }
 
 std::unique_ptr<Client::Stream> Client::OpenStream(int deadline_ms) {

@@ -5,16 +5,15 @@
 // DEADLINE_EXCEEDED are the server's answer under load and go back to the caller.
 #pragma once
 
+#include <grpcpp/grpcpp.h>
+
 #include <memory>
 #include <string>
-
-#include <grpcpp/grpcpp.h>
 
 #include "absl/status/statusor.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 
 namespace scenepose {
-
 
 struct ClientOptions {
   /// HOST:PORT; several as HOST:PORT,HOST:PORT, or a gRPC target such as dns:///NAME:PORT
@@ -22,8 +21,8 @@ struct ClientOptions {
   std::string server = "127.0.0.1:50051";
   int deadline_ms = 30000;  ///< per attempt, > 0
   int max_message_mb = 64;
-  int retries = 2;          ///< further attempts after UNAVAILABLE, >= 0
-  int backoff_ms = 100;     ///< wait before the first retry; doubles, at most 2 s
+  int retries = 2;       ///< further attempts after UNAVAILABLE, >= 0
+  int backoff_ms = 100;  ///< wait before the first retry; doubles, at most 2 s
   /// TLS: the CA that signed the server's certificate (PEM file). Empty: plaintext.
   std::string tls_ca_file;
   /// Mutual TLS: this client's certificate and key (PEM files).

@@ -17,8 +17,8 @@ namespace scenepose {
 struct ViewFlags {
   std::string listen = "127.0.0.1:8080";  ///< HOST:PORT of the page (loopback by default)
   double fps = 5.0;                       ///< frames sent per second at most; 0 = as answered
-  bool once = false;  ///< one pass over the frames, then keep serving the last (default: loop)
-  int jpeg_quality = 85;                  ///< of /frame.jpg, 1..100
+  bool once = false;      ///< one pass over the frames, then keep serving the last (default: loop)
+  int jpeg_quality = 85;  ///< of /frame.jpg, 1..100
 };
 
 /// Runs until SIGINT / SIGTERM. Returns the exit code: 0 when stopped, 2 for bad flags, no

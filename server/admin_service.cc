@@ -2,15 +2,20 @@
 
 #include <spdlog/spdlog.h>
 
-#include "wire/pipeline_codec.h"
 #include "core/guard.h"
 #include "wire/error_details.h"
+#include "wire/pipeline_codec.h"
 
 namespace scenepose {
 
-
-AdminService::AdminService(const PerceptionService* perception, bool enabled, std::string token, Reload reload)
-    : perception_(perception), enabled_(enabled), token_(std::move(token)), reload_(std::move(reload)) {}
+AdminService::AdminService(const PerceptionService* perception,
+                           bool enabled,
+                           std::string token,
+                           Reload reload)
+    : perception_(perception),
+      enabled_(enabled),
+      token_(std::move(token)),
+      reload_(std::move(reload)) {}
 
 AdminService::~AdminService() {
   Abandon();
@@ -38,7 +43,8 @@ bool AdminService::Abandon() {
   }
   if (call != nullptr) {
     perception_->metrics().Answered("ReloadBundle", grpc::StatusCode::UNAVAILABLE);
-    call->Finish(RichStatus(grpc::StatusCode::UNAVAILABLE, "the server is shutting down; the bundle reload was abandoned",
+    call->Finish(RichStatus(grpc::StatusCode::UNAVAILABLE,
+                            "the server is shutting down; the bundle reload was abandoned",
                             {"SHUTTING_DOWN", {}, -1, ""}));
   }
   return was_busy;
@@ -50,10 +56,11 @@ grpc::ServerUnaryReactor* AdminService::ReloadBundle(grpc::CallbackServerContext
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
   if (!enabled_) {
     perception_->metrics().Answered("ReloadBundle", grpc::StatusCode::PERMISSION_DENIED);
-    reactor->Finish(RichStatus(grpc::StatusCode::PERMISSION_DENIED,
-                               "Admin is off on this server: start it with --admin-token-file (or --auth-token-file), "
-                               "or with --admin-insecure-loopback when it listens on loopback only",
-                               {"ADMIN_DISABLED", {}, -1, ""}));
+    reactor->Finish(RichStatus(
+        grpc::StatusCode::PERMISSION_DENIED,
+        "Admin is off on this server: start it with --admin-token-file (or --auth-token-file), "
+        "or with --admin-insecure-loopback when it listens on loopback only",
+        {"ADMIN_DISABLED", {}, -1, ""}));
     return reactor;
   }
   if (grpc::Status auth = perception_->Authenticate(ctx, token_); !auth.ok()) {
@@ -64,7 +71,8 @@ grpc::ServerUnaryReactor* AdminService::ReloadBundle(grpc::CallbackServerContext
   std::lock_guard<std::mutex> lock(mu_);
   if (busy_ || abandoned_) {
     const bool down = abandoned_;
-    perception_->metrics().Answered("ReloadBundle", down ? grpc::StatusCode::UNAVAILABLE : grpc::StatusCode::ABORTED);
+    perception_->metrics().Answered(
+        "ReloadBundle", down ? grpc::StatusCode::UNAVAILABLE : grpc::StatusCode::ABORTED);
     reactor->Finish(down ? RichStatus(grpc::StatusCode::UNAVAILABLE, "the server is shutting down",
                                       {"SHUTTING_DOWN", {}, -1, ""})
                          : RichStatus(grpc::StatusCode::ABORTED,
@@ -76,14 +84,18 @@ grpc::ServerUnaryReactor* AdminService::ReloadBundle(grpc::CallbackServerContext
   running_ = reactor;
   if (worker_.joinable()) worker_.join();  // the previous reload, already finished
   worker_ = std::thread([this, dir = request->models_dir(), response] {
-    spdlog::info("Admin.ReloadBundle: loading {}", dir.empty() ? "the server's bundle folder" : dir);
+    spdlog::info("Admin.ReloadBundle: loading {}",
+                 dir.empty() ? "the server's bundle folder" : dir);
     auto result = Guarded("Admin.ReloadBundle", [&] { return reload_(dir); });
     grpc::Status status = grpc::Status::OK;
     if (!result.ok()) {
-      spdlog::error("Admin.ReloadBundle refused, still serving the previous bundle: {}", result.status().ToString());
-      if (result.status().code() == absl::StatusCode::kInternal) perception_->metrics().Exception("ReloadBundle");
-      const char* reason = result.status().code() == absl::StatusCode::kPermissionDenied ? "OUTSIDE_MODELS_ROOT"
-                                                                                          : "BUNDLE_REFUSED";
+      spdlog::error("Admin.ReloadBundle refused, still serving the previous bundle: {}",
+                    result.status().ToString());
+      if (result.status().code() == absl::StatusCode::kInternal)
+        perception_->metrics().Exception("ReloadBundle");
+      const char* reason = result.status().code() == absl::StatusCode::kPermissionDenied
+                               ? "OUTSIDE_MODELS_ROOT"
+                               : "BUNDLE_REFUSED";
       status = ToGrpcStatus(result.status(), {reason, {{"models_dir", dir}}, -1, ""});
     }
     grpc::ServerUnaryReactor* call = nullptr;
@@ -94,7 +106,8 @@ grpc::ServerUnaryReactor* AdminService::ReloadBundle(grpc::CallbackServerContext
       if (call != nullptr && result.ok()) *response = *result;
     }
     if (call == nullptr) {
-      spdlog::info("Admin.ReloadBundle: finished after the server began shutting down; result dropped");
+      spdlog::info(
+          "Admin.ReloadBundle: finished after the server began shutting down; result dropped");
       return;
     }
     perception_->metrics().Answered("ReloadBundle", status.error_code());

@@ -21,7 +21,8 @@ class AdminService final : public ::scenepose::v1::Admin::CallbackService {
  public:
   /// Loads `dir` ("" = the server's own folder) and swaps it in, or says why not
   /// (PERMISSION_DENIED for a folder outside the models root).
-  using Reload = std::function<absl::StatusOr<::scenepose::v1::ReloadBundleResponse>(const std::string& dir)>;
+  using Reload =
+      std::function<absl::StatusOr<::scenepose::v1::ReloadBundleResponse>(const std::string& dir)>;
   /// `enabled` false: every call is PERMISSION_DENIED. `token` empty: no token is asked for
   /// (only with enabled on loopback).
   AdminService(const PerceptionService* perception, bool enabled, std::string token, Reload reload);

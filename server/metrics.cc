@@ -1,10 +1,5 @@
 #include "metrics.h"
 
-#include "wire/error_details.h"
-
-#include <map>
-#include <mutex>
-
 #include <prometheus/counter.h>
 #include <prometheus/exposer.h>
 #include <prometheus/family.h>
@@ -12,6 +7,11 @@
 #include <prometheus/histogram.h>
 #include <prometheus/registry.h>
 #include <prometheus/text_serializer.h>
+
+#include <map>
+#include <mutex>
+
+#include "wire/error_details.h"
 
 namespace scenepose {
 
@@ -28,34 +28,62 @@ prometheus::Histogram::BucketBoundaries LatencyBuckets() {
 
 struct ServiceMetrics::Impl {
   std::shared_ptr<prometheus::Registry> registry = std::make_shared<prometheus::Registry>();
-  prometheus::Family<prometheus::Counter>& requests = prometheus::BuildCounter()
-      .Name("scenepose_requests_total").Help("Answers by RPC method and gRPC status (stream frames one each)")
-      .Register(*registry);
-  prometheus::Counter& skipped = prometheus::BuildCounter()
-      .Name("scenepose_frames_skipped_total").Help("StreamEstimate frames replaced by a newer one (newest_only)")
-      .Register(*registry).Add({});
-  prometheus::Family<prometheus::Counter>& exceptions = prometheus::BuildCounter()
-      .Name("scenepose_exceptions_total").Help("Exceptions caught at a request boundary (answered INTERNAL or RESOURCE_EXHAUSTED)")
-      .Register(*registry);
-  prometheus::Gauge& stream_buffered = prometheus::BuildGauge()
-      .Name("scenepose_stream_buffered_max").Help("Most answers one StreamEstimate call held waiting to be written")
-      .Register(*registry).Add({});
+  prometheus::Family<prometheus::Counter>& requests =
+      prometheus::BuildCounter()
+          .Name("scenepose_requests_total")
+          .Help("Answers by RPC method and gRPC status (stream frames one each)")
+          .Register(*registry);
+  prometheus::Counter& skipped =
+      prometheus::BuildCounter()
+          .Name("scenepose_frames_skipped_total")
+          .Help("StreamEstimate frames replaced by a newer one (newest_only)")
+          .Register(*registry)
+          .Add({});
+  prometheus::Family<prometheus::Counter>& exceptions =
+      prometheus::BuildCounter()
+          .Name("scenepose_exceptions_total")
+          .Help("Exceptions caught at a request boundary (answered INTERNAL or RESOURCE_EXHAUSTED)")
+          .Register(*registry);
+  prometheus::Gauge& stream_buffered =
+      prometheus::BuildGauge()
+          .Name("scenepose_stream_buffered_max")
+          .Help("Most answers one StreamEstimate call held waiting to be written")
+          .Register(*registry)
+          .Add({});
   prometheus::Gauge& queue_depth = prometheus::BuildGauge()
-      .Name("scenepose_queue_depth").Help("Requests waiting for a worker").Register(*registry).Add({});
+                                       .Name("scenepose_queue_depth")
+                                       .Help("Requests waiting for a worker")
+                                       .Register(*registry)
+                                       .Add({});
   prometheus::Gauge& in_flight = prometheus::BuildGauge()
-      .Name("scenepose_in_flight").Help("Requests being computed by a worker").Register(*registry).Add({});
+                                     .Name("scenepose_in_flight")
+                                     .Help("Requests being computed by a worker")
+                                     .Register(*registry)
+                                     .Add({});
   prometheus::Histogram& queue_s = prometheus::BuildHistogram()
-      .Name("scenepose_queue_seconds").Help("Time from admission to a worker taking the request")
-      .Register(*registry).Add({}, LatencyBuckets());
-  prometheus::Histogram& compute_s = prometheus::BuildHistogram()
-      .Name("scenepose_compute_seconds").Help("Time from dequeue to response ready, decoding included")
-      .Register(*registry).Add({}, LatencyBuckets());
+                                       .Name("scenepose_queue_seconds")
+                                       .Help("Time from admission to a worker taking the request")
+                                       .Register(*registry)
+                                       .Add({}, LatencyBuckets());
+  prometheus::Histogram& compute_s =
+      prometheus::BuildHistogram()
+          .Name("scenepose_compute_seconds")
+          .Help("Time from dequeue to response ready, decoding included")
+          .Register(*registry)
+          .Add({}, LatencyBuckets());
   prometheus::Family<prometheus::Histogram>& stage_s = prometheus::BuildHistogram()
-      .Name("scenepose_stage_seconds").Help("Pipeline stage durations").Register(*registry);
+                                                           .Name("scenepose_stage_seconds")
+                                                           .Help("Pipeline stage durations")
+                                                           .Register(*registry);
   prometheus::Family<prometheus::Gauge>& bundle_info = prometheus::BuildGauge()
-      .Name("scenepose_bundle_info").Help("1 for the bundle being served").Register(*registry);
+                                                           .Name("scenepose_bundle_info")
+                                                           .Help("1 for the bundle being served")
+                                                           .Register(*registry);
   prometheus::Gauge& generation = prometheus::BuildGauge()
-      .Name("scenepose_bundle_generation").Help("Bundle loads since start").Register(*registry).Add({});
+                                      .Name("scenepose_bundle_generation")
+                                      .Help("Bundle loads since start")
+                                      .Register(*registry)
+                                      .Add({});
 
   std::mutex mu;  // guards the label caches below and the bundle gauge swap
   std::map<std::pair<std::string, int>, prometheus::Counter*> by_code;
@@ -91,7 +119,8 @@ void ServiceMetrics::Answered(std::string_view method, int code) {
     auto it = impl_->by_code.find(key);
     if (it == impl_->by_code.end()) {
       it = impl_->by_code
-               .emplace(key, &impl_->requests.Add({{"method", std::string(method)}, {"code", CodeName(code)}}))
+               .emplace(key, &impl_->requests.Add(
+                                 {{"method", std::string(method)}, {"code", CodeName(code)}}))
                .first;
     }
     c = it->second;
@@ -122,7 +151,8 @@ void ServiceMetrics::Stage(const std::string& stage, double ms) {
     std::lock_guard<std::mutex> lock(impl_->mu);
     auto it = impl_->by_stage.find(stage);
     if (it == impl_->by_stage.end())
-      it = impl_->by_stage.emplace(stage, &impl_->stage_s.Add({{"stage", stage}}, LatencyBuckets())).first;
+      it = impl_->by_stage.emplace(stage, &impl_->stage_s.Add({{"stage", stage}}, LatencyBuckets()))
+               .first;
     h = it->second;
   }
   h->Observe(ms * 1e-3);
@@ -130,8 +160,10 @@ void ServiceMetrics::Stage(const std::string& stage, double ms) {
 
 void ServiceMetrics::SetQueueDepth(int n) { impl_->queue_depth.Set(n); }
 void ServiceMetrics::AddInFlight(int delta) {
-  if (delta >= 0) impl_->in_flight.Increment(delta);
-  else impl_->in_flight.Decrement(-delta);
+  if (delta >= 0)
+    impl_->in_flight.Increment(delta);
+  else
+    impl_->in_flight.Decrement(-delta);
 }
 
 void ServiceMetrics::SetBundle(const std::string& id, const std::string& version, int generation) {

@@ -37,7 +37,8 @@ class ServiceMetrics {
   /// One answer; grpc_code -1 counts a skipped stream frame (code="SKIPPED").
   void Answered(std::string_view method, int grpc_code);
   void Skipped();
-  /// An exception caught at a request boundary ("worker", "Estimate", "StreamEstimate", "ReloadBundle").
+  /// An exception caught at a request boundary ("worker", "Estimate", "StreamEstimate",
+  /// "ReloadBundle").
   void Exception(const std::string& where);
   /// A stream holds `n` answers not yet written (the gauge keeps the largest seen).
   void StreamBuffered(int n);

@@ -1,23 +1,24 @@
 #include "perception_service.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 
-#include <spdlog/spdlog.h>
-
 #include "absl/strings/str_cat.h"
-#include "wire/pipeline_codec.h"
-#include "wire/error_details.h"
 #include "core/guard.h"
 #include "core/timing.h"
+#include "wire/error_details.h"
+#include "wire/pipeline_codec.h"
 
 namespace scenepose {
 
-
 PerceptionService::PerceptionService(ServiceOptions options)
-    : options_(std::move(options)), cores_(options_.shared_cores), pool_(options_.workers, options_.queue_capacity) {}
+    : options_(std::move(options)),
+      cores_(options_.shared_cores),
+      pool_(options_.workers, options_.queue_capacity) {}
 
 PerceptionService::~PerceptionService() { Drain(); }
 
@@ -63,21 +64,25 @@ std::string RequestId(const grpc::CallbackServerContext* ctx) {
     if (std::all_of(id.begin(), id.end(), [](char c) { return c > 32 && c < 127; })) return id;
   }
   static std::atomic<uint64_t> next{1};
-  static const uint64_t boot = static_cast<uint64_t>(std::chrono::system_clock::now().time_since_epoch().count());
+  static const uint64_t boot =
+      static_cast<uint64_t>(std::chrono::system_clock::now().time_since_epoch().count());
   char buf[48];
-  std::snprintf(buf, sizeof buf, "sp-%08llx-%llu", static_cast<unsigned long long>(boot & 0xffffffffull),
+  std::snprintf(buf, sizeof buf, "sp-%08llx-%llu",
+                static_cast<unsigned long long>(boot & 0xffffffffull),
                 static_cast<unsigned long long>(next.fetch_add(1)));
   return buf;
 }
 
 }  // namespace
 
-grpc::Status PerceptionService::Authenticate(const grpc::CallbackServerContext* ctx, const std::string& token) const {
+grpc::Status PerceptionService::Authenticate(const grpc::CallbackServerContext* ctx,
+                                             const std::string& token) const {
   if (options_.auth_token.empty()) return grpc::Status::OK;
   const auto& md = ctx->client_metadata();
   const auto it = md.find("authorization");
   if (it == md.end()) {
-    return RichStatus(grpc::StatusCode::UNAUTHENTICATED, "this server needs \"authorization: Bearer <token>\" metadata",
+    return RichStatus(grpc::StatusCode::UNAUTHENTICATED,
+                      "this server needs \"authorization: Bearer <token>\" metadata",
                       {"MISSING_TOKEN", {}, -1, ""});
   }
   // Constant time in the length of the expected value, so the comparison leaks nothing.
@@ -85,11 +90,15 @@ grpc::Status PerceptionService::Authenticate(const grpc::CallbackServerContext* 
   const std::string_view got(it->second.data(), it->second.size());
   unsigned char diff = got.size() == expected.size() ? 0 : 1;
   for (size_t i = 0; i < expected.size(); ++i) diff |= expected[i] ^ (i < got.size() ? got[i] : 0);
-  if (diff != 0) return RichStatus(grpc::StatusCode::UNAUTHENTICATED, "bearer token not accepted", {"BAD_TOKEN", {}, -1, ""});
+  if (diff != 0)
+    return RichStatus(grpc::StatusCode::UNAUTHENTICATED, "bearer token not accepted",
+                      {"BAD_TOKEN", {}, -1, ""});
   return grpc::Status::OK;
 }
 
-void PerceptionService::Record(const char* method, const grpc::Status& status, const v1::EstimateResponse* response) const {
+void PerceptionService::Record(const char* method,
+                               const grpc::Status& status,
+                               const v1::EstimateResponse* response) const {
   metrics_.Answered(method, status.error_code());
   const bool computed = status.ok() && response != nullptr;
   {
@@ -106,7 +115,8 @@ void PerceptionService::Record(const char* method, const grpc::Status& status, c
   metrics_.SetQueueDepth(pool_.queued());
 }
 
-void PerceptionService::Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status,
+void PerceptionService::Finish(grpc::ServerUnaryReactor* reactor,
+                               const grpc::Status& status,
                                const v1::EstimateResponse* response) const {
   Record("Estimate", status, response);
   reactor->Finish(status);
@@ -127,23 +137,32 @@ std::string PerceptionService::TakeSummary() {
     absl::StrAppend(&by_code, by_code.empty() ? "" : ", ", CodeName(code), " ", n);
   }
   std::sort(compute.begin(), compute.end());
-  auto q = [&](double p) { return compute.empty() ? 0.0 : compute[std::min(compute.size() - 1, size_t(p * compute.size()))]; };
-  return absl::StrCat(total, " Estimate calls / stream frames", by_code.empty() ? "" : " (" + by_code + ")",
-                      "; compute p50 ", absl::SixDigits(q(0.5)), " ms, p99 ", absl::SixDigits(q(0.99)), " ms; queue ",
+  auto q = [&](double p) {
+    return compute.empty() ? 0.0
+                           : compute[std::min(compute.size() - 1, size_t(p * compute.size()))];
+  };
+  return absl::StrCat(total, " Estimate calls / stream frames",
+                      by_code.empty() ? "" : " (" + by_code + ")", "; compute p50 ",
+                      absl::SixDigits(q(0.5)), " ms, p99 ", absl::SixDigits(q(0.99)), " ms; queue ",
                       pool_.queued(), " / ", options_.queue_capacity);
 }
 
 grpc::Status PerceptionService::NotLoaded(const std::string& request_id) const {
-  return RichStatus(grpc::StatusCode::UNAVAILABLE, "the model bundle is not loaded yet, or the server is draining",
+  return RichStatus(grpc::StatusCode::UNAVAILABLE,
+                    "the model bundle is not loaded yet, or the server is draining",
                     {"BUNDLE_NOT_LOADED", {{"request_id", request_id}}, 1000.0, ""});
 }
 
-grpc::Status PerceptionService::QueueFull(const std::string& request_id, const std::string& frame_id) const {
+grpc::Status PerceptionService::QueueFull(const std::string& request_id,
+                                          const std::string& frame_id) const {
   // A retry can succeed once a worker has finished one request: suggest a typical compute time.
   return RichStatus(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                    absl::StrCat("request queue full (", options_.queue_capacity, " waiting for ", options_.workers,
-                                 " workers); retry later"),
-                    {"QUEUE_FULL", {{"request_id", request_id}, {"frame_id", frame_id}}, typical_compute_ms_.load(), ""});
+                    absl::StrCat("request queue full (", options_.queue_capacity, " waiting for ",
+                                 options_.workers, " workers); retry later"),
+                    {"QUEUE_FULL",
+                     {{"request_id", request_id}, {"frame_id", frame_id}},
+                     typical_compute_ms_.load(),
+                     ""});
 }
 
 grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContext* ctx,
@@ -177,9 +196,13 @@ grpc::ServerUnaryReactor* PerceptionService::Estimate(grpc::CallbackServerContex
   return reactor;
 }
 
-grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
-                                        v1::EstimateResponse* response, const Pipeline& pipeline,
-                                        WorkerPool::Clock::duration queued, const char* method, StreamState* stream) const {
+grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx,
+                                        const v1::EstimateRequest& request,
+                                        v1::EstimateResponse* response,
+                                        const Pipeline& pipeline,
+                                        WorkerPool::Clock::duration queued,
+                                        const char* method,
+                                        StreamState* stream) const {
   try {
     return ComputeUnguarded(ctx, request, response, pipeline, queued, stream);
   } catch (...) {
@@ -188,17 +211,24 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx, const 
     const absl::Status s = StatusOfCurrentException(absl::StrCat(method, " ", frame_id));
     response->Clear();  // nothing half-computed goes out
     response->set_request_id(id);
-    spdlog::error("{} [{}]: {}; answered {}, still serving", method, id, std::string(s.message()),
-                  s.code() == absl::StatusCode::kResourceExhausted ? "RESOURCE_EXHAUSTED" : "INTERNAL");
+    spdlog::error(
+        "{} [{}]: {}; answered {}, still serving", method, id, std::string(s.message()),
+        s.code() == absl::StatusCode::kResourceExhausted ? "RESOURCE_EXHAUSTED" : "INTERNAL");
     metrics_.Exception(method);
-    return ToGrpcStatus(s, {s.code() == absl::StatusCode::kResourceExhausted ? "OUT_OF_MEMORY" : "EXCEPTION",
-                       {{"request_id", id}, {"frame_id", frame_id}}, -1, ""});
+    return ToGrpcStatus(
+        s, {s.code() == absl::StatusCode::kResourceExhausted ? "OUT_OF_MEMORY" : "EXCEPTION",
+            {{"request_id", id}, {"frame_id", frame_id}},
+            -1,
+            ""});
   }
 }
 
-grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx, const v1::EstimateRequest& request,
-                                                 v1::EstimateResponse* response, const Pipeline& pipeline,
-                                                 WorkerPool::Clock::duration queued, StreamState* stream) const {
+grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx,
+                                                 const v1::EstimateRequest& request,
+                                                 v1::EstimateResponse* response,
+                                                 const Pipeline& pipeline,
+                                                 WorkerPool::Clock::duration queued,
+                                                 StreamState* stream) const {
   Tracker* tracker = stream != nullptr ? stream->tracker.get() : nullptr;
   SceneFusion* fusion = stream != nullptr ? stream->fusion.get() : nullptr;
   const SteadyTime start = Now();
@@ -208,7 +238,8 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   auto details = [&](const char* reason, std::string field = "") {
     return ErrorDetails{reason, {{"request_id", id}, {"frame_id", frame_id}}, -1, std::move(field)};
   };
-  if (ctx->IsCancelled()) return RichStatus(grpc::StatusCode::CANCELLED, "cancelled while queued", details("CANCELLED"));
+  if (ctx->IsCancelled())
+    return RichStatus(grpc::StatusCode::CANCELLED, "cancelled while queued", details("CANCELLED"));
   if (ctx->deadline() < std::chrono::system_clock::now()) {
     return RichStatus(grpc::StatusCode::DEADLINE_EXCEEDED,
                       absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
@@ -220,9 +251,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
                       details("TRACK_NEEDS_STREAM", "track"));
   }
   if ((request.fuse() || request.reset_scene()) && fusion == nullptr) {
-    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
-                      "fuse and reset_scene are StreamEstimate options; fuse is set on the stream's first frame",
-                      details("FUSE_NEEDS_STREAM", request.fuse() ? "fuse" : "reset_scene"));
+    return RichStatus(
+        grpc::StatusCode::INVALID_ARGUMENT,
+        "fuse and reset_scene are StreamEstimate options; fuse is set on the stream's first frame",
+        details("FUSE_NEEDS_STREAM", request.fuse() ? "fuse" : "reset_scene"));
   }
   auto frame = FrameFromProto(request.frame(), options_.max_pixels);
   if (!frame.ok()) {
@@ -237,9 +269,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
                       details("INVALID_OPTIONS", "options"));
   }
   if (fusion != nullptr && !frame->camera_to_world.has_value()) {
-    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
-                      "a fusing stream's frames need frame.camera_to_world (the camera's pose in the world)",
-                      details("FUSE_NEEDS_CAMERA_POSE", "frame.camera_to_world"));
+    return RichStatus(
+        grpc::StatusCode::INVALID_ARGUMENT,
+        "a fusing stream's frames need frame.camera_to_world (the camera's pose in the world)",
+        details("FUSE_NEEDS_CAMERA_POSE", "frame.camera_to_world"));
   }
   options->keep_candidates = options->keep_candidates || fusion != nullptr;
   options->scratch_budget_bytes = options_.request_memory_bytes;
@@ -270,13 +303,14 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   lease.reset();
   if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
     const bool expired = !ctx->IsCancelled();
-    spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id, expired ? "deadline passed" : "cancelled",
+    spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id,
+                  expired ? "deadline passed" : "cancelled",
                   std::string(result.status().message()));
     auto d = details(expired ? "DEADLINE_IN_PIPELINE" : "CANCELLED");
     d.metadata["stage"] = std::string(result.status().message());
     return RichStatus(expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED,
-                      absl::StrCat(expired ? "deadline passed; " : "cancelled; ", result.status().message(), " after ",
-                                   MsSince(start), " ms"),
+                      absl::StrCat(expired ? "deadline passed; " : "cancelled; ",
+                                   result.status().message(), " after ", MsSince(start), " ms"),
                       d);
   }
   if (!result.ok()) {
@@ -284,10 +318,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     const grpc::StatusCode code = ToGrpcCode(result.status().code());
     const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
     return ToGrpcStatus(result.status(),
-                        details(bad_request                                     ? "INVALID_REQUEST"
-                              : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
-                                                                             : CodeName(code),
-                              bad_request ? "request" : ""));
+                        details(bad_request                                    ? "INVALID_REQUEST"
+                                : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
+                                                                               : CodeName(code),
+                                bad_request ? "request" : ""));
   }
   std::optional<FusionStats> fused;
   if (fusion != nullptr) {
@@ -295,8 +329,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     auto st = fusion->Step(pipeline.bundle(), *frame, *result);
     if (!st.ok()) {
       spdlog::debug("Estimate {} [{}]: {}", frame_id, id, st.status().ToString());
-      return ToGrpcStatus(st.status(),
-                          details(st.status().code() == absl::StatusCode::kResourceExhausted ? "FUSION_LIMIT" : "INVALID_REQUEST"));
+      return ToGrpcStatus(
+          st.status(),
+          details(st.status().code() == absl::StatusCode::kResourceExhausted ? "FUSION_LIMIT"
+                                                                             : "INVALID_REQUEST"));
     }
     fused = *st;
   }
@@ -329,15 +365,20 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
 // replaces it (the older one is answered SKIPPED). Answers are kept by number and written one
 // at a time in arrival order; once `stream_max_buffered` of them wait for the client to take
 // them, reading stops too (so a client that sends and never reads holds a bounded stream:
-// at most stream_max_buffered + limit + 1 answers and one pending frame). The call finishes once the client has closed its side (or gone)
-// and every frame is answered and written; finishing waits for the frames on the pool, so
-// no worker ever touches a reactor that gRPC has released.
-class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse> {
+// at most stream_max_buffered + limit + 1 answers and one pending frame). The call finishes once
+// the client has closed its side (or gone) and every frame is answered and written; finishing waits
+// for the frames on the pool, so no worker ever touches a reactor that gRPC has released.
+class EstimateStream final
+    : public grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse> {
  public:
   EstimateStream(PerceptionService* service, grpc::CallbackServerContext* ctx)
-      : service_(service), ctx_(ctx), id_(RequestId(ctx)), limit_(std::max(1, service->options_.workers)) {
+      : service_(service),
+        ctx_(ctx),
+        id_(RequestId(ctx)),
+        limit_(std::max(1, service->options_.workers)) {
     ctx->AddTrailingMetadata("x-request-id", id_);
-    if (grpc::Status auth = service_->Authenticate(ctx, service_->options_.auth_token); !auth.ok()) {
+    if (grpc::Status auth = service_->Authenticate(ctx, service_->options_.auth_token);
+        !auth.ok()) {
       service_->Record("StreamEstimate", auth);
       Finish(auth);
       return;
@@ -370,7 +411,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
           // one at a time, in order.
           TrackingOptions to;
           if (frame->request.track_full_every() > 0) {
-            to.full_every = static_cast<int>(std::min<uint32_t>(frame->request.track_full_every(), 1u << 20));
+            to.full_every =
+                static_cast<int>(std::min<uint32_t>(frame->request.track_full_every(), 1u << 20));
           }
           state_.tracker = std::make_unique<Tracker>(to);
           limit_ = 1;
@@ -379,9 +421,11 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
           // A fusing stream: each frame is fused into the scene of the ones before it.
           FusionOptions fo = service_->options_.fusion;
           if (frame->request.fusion_max_views() > 0)
-            fo.max_views = static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_views(), 1024));
+            fo.max_views =
+                static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_views(), 1024));
           if (frame->request.fusion_max_instances() > 0)
-            fo.max_instances = static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_instances(), 4096));
+            fo.max_instances =
+                static_cast<int>(std::min<uint32_t>(frame->request.fusion_max_instances(), 4096));
           state_.fusion = std::make_unique<SceneFusion>(fo);
           limit_ = 1;
         }
@@ -442,7 +486,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
     Answer(item).set_frame_status(v1::EstimateResponse::FRAME_STATUS_SKIPPED);
     service_->metrics_.Skipped();
     service_->metrics_.Answered("StreamEstimate", -1);
-    spdlog::debug("StreamEstimate {} [{}]: skipped for a newer frame", item.request.frame().frame_id(), item.request_id);
+    spdlog::debug("StreamEstimate {} [{}]: skipped for a newer frame",
+                  item.request.frame().frame_id(), item.request_id);
   }
 
   void Fail(const Item& item, const grpc::Status& status) {
@@ -516,8 +561,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
       }
     }
     // A stream with no pending read, nothing on the pool and nothing left to write is done.
-    if (reads_done_ && in_flight_ == 0 && pending_ == nullptr && !writing_ && (ready_.empty() || broken_) &&
-        !finished_ && !act.write) {
+    if (reads_done_ && in_flight_ == 0 && pending_ == nullptr && !writing_ &&
+        (ready_.empty() || broken_) && !finished_ && !act.write) {
       finished_ = act.finish = true;
     }
     return act;
@@ -527,8 +572,9 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
     if (act.read) StartRead(&incoming_);
     if (act.write) StartWrite(act.write);
     if (act.finish) {
-      const grpc::Status s = ctx_->IsCancelled() ? grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled")
-                                                 : grpc::Status::OK;
+      const grpc::Status s = ctx_->IsCancelled()
+                                 ? grpc::Status(grpc::StatusCode::CANCELLED, "stream cancelled")
+                                 : grpc::Status::OK;
       Finish(s);
     }
   }
@@ -536,7 +582,7 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
   PerceptionService* service_;
   grpc::CallbackServerContext* ctx_;
   const std::string id_;
-  int limit_;  // frames on the pool at once; 1 on a tracking or fusing stream
+  int limit_;          // frames on the pool at once; 1 on a tracking or fusing stream
   StreamState state_;  // set by the first frame of a tracking or fusing stream
   std::mutex mu_;
   v1::EstimateRequest incoming_;   // the read buffer
@@ -548,8 +594,8 @@ class EstimateStream final : public grpc::ServerBidiReactor<v1::EstimateRequest,
   bool reading_ = false, reads_done_ = false, writing_ = false, broken_ = false, finished_ = false;
 };
 
-grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse>* PerceptionService::StreamEstimate(
-    grpc::CallbackServerContext* ctx) {
+grpc::ServerBidiReactor<v1::EstimateRequest, v1::EstimateResponse>*
+PerceptionService::StreamEstimate(grpc::CallbackServerContext* ctx) {
   return new EstimateStream(this, ctx);
 }
 

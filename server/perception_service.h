@@ -10,17 +10,17 @@
 #include <functional>
 #include <map>
 #include <memory>
-#include <optional>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "core_share.h"
 #include "metrics.h"
-#include "pipeline/pipeline.h"
 #include "pipeline/fusion.h"
+#include "pipeline/pipeline.h"
 #include "pipeline/tracking.h"
 #include "scenepose/v1/perception.grpc.pb.h"
-#include "core_share.h"
 #include "worker_pool.h"
 
 namespace scenepose {
@@ -61,8 +61,8 @@ struct ServiceOptions {
 
 /// What a stream carries from frame to frame (each runs one frame at a time, in order).
 struct StreamState {
-  std::unique_ptr<Tracker> tracker;      ///< a tracking stream's (EstimateRequest.track)
-  std::unique_ptr<SceneFusion> fusion;   ///< a fusing stream's scene (EstimateRequest.fuse)
+  std::unique_ptr<Tracker> tracker;     ///< a tracking stream's (EstimateRequest.track)
+  std::unique_ptr<SceneFusion> fusion;  ///< a fusing stream's scene (EstimateRequest.fuse)
 };
 
 class PerceptionService final : public ::scenepose::v1::Perception::CallbackService {
@@ -86,8 +86,8 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   grpc::ServerUnaryReactor* Estimate(grpc::CallbackServerContext* ctx,
                                      const ::scenepose::v1::EstimateRequest* request,
                                      ::scenepose::v1::EstimateResponse* response) override;
-  grpc::ServerBidiReactor<::scenepose::v1::EstimateRequest, ::scenepose::v1::EstimateResponse>* StreamEstimate(
-      grpc::CallbackServerContext* ctx) override;
+  grpc::ServerBidiReactor<::scenepose::v1::EstimateRequest, ::scenepose::v1::EstimateResponse>*
+  StreamEstimate(grpc::CallbackServerContext* ctx) override;
   grpc::ServerUnaryReactor* ListObjects(grpc::CallbackServerContext* ctx,
                                         const ::scenepose::v1::ListObjectsRequest* request,
                                         ::scenepose::v1::ListObjectsResponse* response) override;
@@ -101,23 +101,32 @@ class PerceptionService final : public ::scenepose::v1::Perception::CallbackServ
   /// Decodes, validates and runs one request on a worker; fills `response` when OK. An
   /// exception from any stage is answered INTERNAL (RESOURCE_EXHAUSTED for bad_alloc), logged
   /// once with the request id and counted; the worker goes on.
-  grpc::Status Compute(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
-                       ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued, const char* method, StreamState* stream = nullptr) const;
+  grpc::Status Compute(grpc::CallbackServerContext* ctx,
+                       const ::scenepose::v1::EstimateRequest& request,
+                       ::scenepose::v1::EstimateResponse* response,
+                       const Pipeline& pipeline,
+                       WorkerPool::Clock::duration queued,
+                       const char* method,
+                       StreamState* stream = nullptr) const;
   /// `stream` (a tracking or fusing stream's, used by one frame at a time): the frame is
   /// tracked through its tracker instead of a plain pipeline run, and fused into its scene.
-  grpc::Status ComputeUnguarded(grpc::CallbackServerContext* ctx, const ::scenepose::v1::EstimateRequest& request,
-                       ::scenepose::v1::EstimateResponse* response, const Pipeline& pipeline,
-                       WorkerPool::Clock::duration queued, StreamState* stream) const;
+  grpc::Status ComputeUnguarded(grpc::CallbackServerContext* ctx,
+                                const ::scenepose::v1::EstimateRequest& request,
+                                ::scenepose::v1::EstimateResponse* response,
+                                const Pipeline& pipeline,
+                                WorkerPool::Clock::duration queued,
+                                StreamState* stream) const;
   /// The errors of admission (not loaded, queue full), with their details.
   grpc::Status NotLoaded(const std::string& request_id) const;
   grpc::Status QueueFull(const std::string& request_id, const std::string& frame_id) const;
 
   /// Records one answer (summary and metrics). `response` is the OK answer, for its timings.
-  void Record(const char* method, const grpc::Status& status,
+  void Record(const char* method,
+              const grpc::Status& status,
               const ::scenepose::v1::EstimateResponse* response = nullptr) const;
   /// Records the answer, then finishes the call.
-  void Finish(grpc::ServerUnaryReactor* reactor, const grpc::Status& status,
+  void Finish(grpc::ServerUnaryReactor* reactor,
+              const grpc::Status& status,
               const ::scenepose::v1::EstimateResponse* response = nullptr) const;
 
   ServiceOptions options_;

@@ -2,18 +2,18 @@
 // standard grpc.health.v1.Health service and server reflection. Health reports NOT_SERVING
 // until the bundle is loaded. SIGINT / SIGTERM drain in-flight work and exit 0; SIGHUP reloads
 // the bundle folder without dropping a request.
-#include <atomic>
-#include <condition_variable>
-#include <cstdlib>
-#include <csignal>
-#include <mutex>
-#include <fstream>
-#include <iterator>
-#include <thread>
-
-#include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <condition_variable>
+#include <csignal>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <mutex>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "core/guard.h"
@@ -42,13 +42,15 @@ int main(int argc, char** argv) {
   double drain_s = 30.0;
   bool enable_pcl = false;
   app.add_option("--models", models, "model bundle folder (holds manifest.json)")->required();
-  app.add_option("--listen", ro.listen, "HOST:PORT; port 0 = any free (plaintext unless --tls-cert: keep it on loopback)")
+  app.add_option("--listen", ro.listen,
+                 "HOST:PORT; port 0 = any free (plaintext unless --tls-cert: keep it on loopback)")
       ->capture_default_str();
   app.add_option("--port-file", port_file, "write the bound port here once listening");
   app.add_option("--workers", so.workers, "worker threads running the pipeline")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  app.add_option("--queue", so.queue_capacity, "requests waiting for a worker before RESOURCE_EXHAUSTED")
+  app.add_option("--queue", so.queue_capacity,
+                 "requests waiting for a worker before RESOURCE_EXHAUSTED")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   app.add_option("--threads-per-worker", threads_per_worker,
@@ -60,72 +62,91 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   app.add_option("--max-pixels", so.max_pixels,
-                 "largest image a request may send, pixels (refused from the intrinsics, before decoding); 0 = no limit")
+                 "largest image a request may send, pixels (refused from the intrinsics, before "
+                 "decoding); 0 = no limit")
       ->capture_default_str();
   int request_memory_mb = static_cast<int>(so.request_memory_bytes >> 20);
   app.add_option("--request-memory-mb", request_memory_mb,
-                 "working memory one request may take in the pipeline's stages, MiB (RESOURCE_EXHAUSTED beyond); "
+                 "working memory one request may take in the pipeline's stages, MiB "
+                 "(RESOURCE_EXHAUSTED beyond); "
                  "size the process for --workers times this plus the bundle")
       ->check(CLI::Range(0, 1 << 20))
       ->capture_default_str();
   app.add_option("--stream-buffer", so.stream_max_buffered,
-                 "answers a StreamEstimate call may hold unwritten before it stops reading the client's frames")
+                 "answers a StreamEstimate call may hold unwritten before it stops reading the "
+                 "client's frames")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   std::string fusion_calibration;
   app.add_option("--fusion-calibration", fusion_calibration,
-                 "fusing streams: the fused probability's model (scenepose-eval --fuse --fuse-fit); default: the "
+                 "fusing streams: the fused probability's model (scenepose-eval --fuse "
+                 "--fuse-fit); default: the "
                  "built-in one, fitted on rendered clutter-preset sequences");
   app.add_option("--drain-seconds", drain_s, "on SIGINT/SIGTERM, wait this long for in-flight work")
       ->capture_default_str();
   double summary_s = 60.0;
-  app.add_option("--summary-seconds", summary_s, "log one info line about the calls of each period; 0 = off")
+  app.add_option("--summary-seconds", summary_s,
+                 "log one info line about the calls of each period; 0 = off")
       ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();
   std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
-  app.add_option("--tls-cert", tls_cert, "server certificate chain (PEM); with --tls-key turns TLS on")
+  app.add_option("--tls-cert", tls_cert,
+                 "server certificate chain (PEM); with --tls-key turns TLS on")
       ->check(CLI::ExistingFile);
   app.add_option("--tls-key", tls_key, "server private key (PEM)")->check(CLI::ExistingFile);
-  app.add_option("--tls-client-ca", tls_client_ca,
-                 "CA certificates (PEM) for mutual TLS: clients must present a certificate they signed")
+  app.add_option(
+         "--tls-client-ca", tls_client_ca,
+         "CA certificates (PEM) for mutual TLS: clients must present a certificate they signed")
       ->check(CLI::ExistingFile);
-  app.add_option("--auth-token-file", token_file,
-                 "file holding a bearer token; every call then needs \"authorization: Bearer <token>\"")
+  app.add_option(
+         "--auth-token-file", token_file,
+         "file holding a bearer token; every call then needs \"authorization: Bearer <token>\"")
       ->check(CLI::ExistingFile);
-  app.add_option("--admin-token-file", admin_token_file, "token for the Admin service (default: --auth-token-file's)")
+  app.add_option("--admin-token-file", admin_token_file,
+                 "token for the Admin service (default: --auth-token-file's)")
       ->check(CLI::ExistingFile);
   app.add_flag("--admin-insecure-loopback", ro.admin_insecure_loopback,
-               "turn Admin on without a token (only with a loopback --listen); without it and without a token "
+               "turn Admin on without a token (only with a loopback --listen); without it and "
+               "without a token "
                "Admin answers PERMISSION_DENIED");
   app.add_option("--models-root", ro.models_root,
-                 "Admin.ReloadBundle loads only folders inside this one, symlinks resolved (default: the parent of --models)");
+                 "Admin.ReloadBundle loads only folders inside this one, symlinks resolved "
+                 "(default: the parent of --models)");
   bool no_reflection = false;
   app.add_flag("--no-reflection", no_reflection, "do not serve gRPC server reflection");
-  app.add_option("--metrics-listen", ro.metrics_listen, "serve Prometheus metrics on HOST:PORT /metrics (off when empty)");
+  app.add_option("--metrics-listen", ro.metrics_listen,
+                 "serve Prometheus metrics on HOST:PORT /metrics (off when empty)");
   std::string metrics_port_file;
-  app.add_option("--metrics-port-file", metrics_port_file, "write the metrics port here once listening");
+  app.add_option("--metrics-port-file", metrics_port_file,
+                 "write the metrics port here once listening");
   app.add_flag("--enable-pcl", enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
   std::string workspace = "none", verification;
   SupportWorkspaceOptions support;
   app.add_option("--workspace", workspace,
-                 "for requests that ask for none: none | support (keep only what stands on the dominant support plane: "
+                 "for requests that ask for none: none | support (keep only what stands on the "
+                 "dominant support plane: "
                  "above it, inside its outline plus --support-margin, below --support-max-height)")
       ->check(CLI::IsMember({"none", "support"}))
       ->capture_default_str();
-  app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")->capture_default_str();
-  app.add_option("--support-max-height", support.max_height_m, "support workspace: highest point above the support, m")
+  app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")
+      ->capture_default_str();
+  app.add_option("--support-max-height", support.max_height_m,
+                 "support workspace: highest point above the support, m")
       ->capture_default_str();
   app.add_option("--verification", verification,
-                 "for requests that name none: none | local | global | pcl-go | pcl-papazov (default: the bundle's)")
+                 "for requests that name none: none | local | global | pcl-go | pcl-papazov "
+                 "(default: the bundle's)")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();
-  app.set_config("--config", "",
-                 "TOML / INI file of these flags (workers = 2, queue = 16, ...); the command line wins");
+  app.set_config(
+      "--config", "",
+      "TOML / INI file of these flags (workers = 2, queue = 16, ...); the command line wins");
   app.allow_config_extras(false);  // a misspelt key in the file is an error, not ignored
   CLI11_PARSE(app, argc, argv);
-  if (!verification.empty()) so.verification = *ParseVerificationMode(verification);  // CLI11 checked the name
+  if (!verification.empty())
+    so.verification = *ParseVerificationMode(verification);  // CLI11 checked the name
   if (!fusion_calibration.empty()) {
     auto m = ReadFusionCalibration(fusion_calibration);
     if (!m.ok()) {
@@ -149,7 +170,8 @@ int main(int argc, char** argv) {
   {  // the effective configuration, defaults included, one flag per line
     std::string config = app.config_to_str(/*default_also=*/true, /*write_description=*/false);
     while (!config.empty() && config.back() == '\n') config.pop_back();
-    for (size_t at = 0; (at = config.find('\n', at)) != std::string::npos;) config.replace(at, 1, "; "), at += 2;
+    for (size_t at = 0; (at = config.find('\n', at)) != std::string::npos;)
+      config.replace(at, 1, "; "), at += 2;
     spdlog::info("configuration: {}", config);
   }
 
@@ -173,9 +195,10 @@ int main(int argc, char** argv) {
     spdlog::error("--tls-client-ca (mutual TLS) needs --tls-cert and --tls-key");
     return 2;
   }
-  for (auto [path, out] : {std::pair{&tls_cert, &ro.tls.cert_chain_pem}, std::pair{&tls_key, &ro.tls.private_key_pem},
-                           std::pair{&tls_client_ca, &ro.tls.client_ca_pem}, std::pair{&token_file, &so.auth_token},
-                           std::pair{&admin_token_file, &ro.admin_token}}) {
+  for (auto [path, out] :
+       {std::pair{&tls_cert, &ro.tls.cert_chain_pem}, std::pair{&tls_key, &ro.tls.private_key_pem},
+        std::pair{&tls_client_ca, &ro.tls.client_ca_pem}, std::pair{&token_file, &so.auth_token},
+        std::pair{&admin_token_file, &ro.admin_token}}) {
     if (!path->empty() && !read_file(*path, out)) {
       spdlog::error("cannot read {}", *path);
       return 2;
@@ -183,17 +206,22 @@ int main(int argc, char** argv) {
   }
   so.auth_token = trim(so.auth_token);
   ro.admin_token = trim(ro.admin_token);
-  if ((!token_file.empty() && so.auth_token.empty()) || (!admin_token_file.empty() && ro.admin_token.empty())) {
+  if ((!token_file.empty() && so.auth_token.empty()) ||
+      (!admin_token_file.empty() && ro.admin_token.empty())) {
     spdlog::error("a token file is empty");
     return 2;
   }
   if (ro.tls.cert_chain_pem.empty() && !IsLoopbackAddress(ro.listen)) {
-    spdlog::warn("plaintext on {}: frames and tokens cross the network unencrypted; use --tls-cert / --tls-key "
-                 "unless a TLS-terminating proxy or a private network is in front", ro.listen);
+    spdlog::warn(
+        "plaintext on {}: frames and tokens cross the network unencrypted; use --tls-cert / "
+        "--tls-key "
+        "unless a TLS-terminating proxy or a private network is in front",
+        ro.listen);
   }
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  so.threads_per_worker = threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
+  so.threads_per_worker =
+      threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
   so.shared_cores = threads_per_worker > 0 ? 0 : cores;
   so.max_message_bytes = static_cast<uint64_t>(max_message_mb) << 20;
   so.request_memory_bytes = static_cast<size_t>(request_memory_mb) << 20;
@@ -207,10 +235,14 @@ int main(int argc, char** argv) {
   }
   spdlog::info("listening on {} (port {}, {}{}); loading {} (NOT_SERVING until loaded)", ro.listen,
                (*runner)->port(),
-               ro.tls.cert_chain_pem.empty() ? "plaintext" : ro.tls.client_ca_pem.empty() ? "TLS" : "mutual TLS",
+               ro.tls.cert_chain_pem.empty()  ? "plaintext"
+               : ro.tls.client_ca_pem.empty() ? "TLS"
+                                              : "mutual TLS",
                so.auth_token.empty() ? "" : ", bearer token", models);
-  if (!ro.metrics_listen.empty()) spdlog::info("metrics on {} (port {}) /metrics", ro.metrics_listen, (*runner)->metrics_port());
-  if (!metrics_port_file.empty()) std::ofstream(metrics_port_file) << (*runner)->metrics_port() << "\n";
+  if (!ro.metrics_listen.empty())
+    spdlog::info("metrics on {} (port {}) /metrics", ro.metrics_listen, (*runner)->metrics_port());
+  if (!metrics_port_file.empty())
+    std::ofstream(metrics_port_file) << (*runner)->metrics_port() << "\n";
   if (!port_file.empty()) {
     std::ofstream(port_file) << (*runner)->port() << "\n";
   }
@@ -256,7 +288,9 @@ int main(int argc, char** argv) {
     spdlog::info("SIGHUP: reloading {}", models);
     sighup_reload = std::thread([&runner, &sighup_loading] {
       auto s = Guarded("SIGHUP reload", [&] { return (*runner)->Reload(""); });
-      if (!s.ok()) spdlog::error("reload refused, still serving the previous bundle: {}", s.status().ToString());
+      if (!s.ok())
+        spdlog::error("reload refused, still serving the previous bundle: {}",
+                      s.status().ToString());
       sighup_loading = false;
     });
   }

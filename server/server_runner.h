@@ -1,15 +1,15 @@
 // Owns a running gRPC server: the Perception service, gRPC's health service (NOT_SERVING
 // until a bundle is loaded), reflection (unless turned off) and Admin (off unless it has a
-// token or loopback-only insecure access was asked for). Used by scenepose-server's main and, in-process,
-// by the integration tests.
+// token or loopback-only insecure access was asked for). Used by scenepose-server's main and,
+// in-process, by the integration tests.
 #pragma once
+
+#include <grpcpp/server.h>
 
 #include <chrono>
 #include <memory>
 #include <mutex>
 #include <string>
-
-#include <grpcpp/server.h>
 
 #include "absl/status/statusor.h"
 #include "admin_service.h"

@@ -1,8 +1,8 @@
 #include "worker_pool.h"
 
-#include <exception>
-
 #include <spdlog/spdlog.h>
+
+#include <exception>
 
 namespace scenepose {
 

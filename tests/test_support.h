@@ -1,6 +1,9 @@
 // Shared helpers for tests: the procedural objects as recognizable models, rendered scenes.
 #pragma once
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -8,27 +11,25 @@
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
-#include <gtest/gtest.h>
-
 #include "geometry/voxel_grid.h"
 #include "pipeline/registry.h"
-#include "workflow/trainer.h"
-#include "synth/bop_writer.h"
 #include "registration/model_library.h"
 #include "render/rasterizer.h"
 #include "render/virtual_scan.h"
+#include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
 #include "synth/sensor_model.h"
 #include "synth/training_views.h"
+#include "workflow/trainer.h"
 
 namespace scenepose::testing {
 
 /// `obj` alone at `pose` (no table) with the default camera; `kinect`: through the Kinect v1
 /// model (seed 11).
-inline Frame RenderAlone(const SynthObject& obj, const Eigen::Isometry3d& pose, bool kinect = false) {
+inline Frame RenderAlone(const SynthObject& obj,
+                         const Eigen::Isometry3d& pose,
+                         bool kinect = false) {
   RenderObject r;
   r.mesh = &obj.mesh;
   r.pose = pose;
@@ -52,8 +53,8 @@ inline std::string SharedData() {
   return std::filesystem::is_directory(p) ? p : std::string();
 }
 
-#define SKIP_WITHOUT_SHARED_DATA()                                                     \
-  if (::scenepose::testing::SharedData().empty()) {                                    \
+#define SKIP_WITHOUT_SHARED_DATA()                                                  \
+  if (::scenepose::testing::SharedData().empty()) {                                 \
     GTEST_SKIP() << "../shared/data is absent: skipping the test on the real data"; \
   }
 
@@ -88,7 +89,8 @@ inline std::shared_ptr<const ModelLibrary> LibraryFor(const std::vector<SynthObj
 
 /// Renders turntable views of each object and writes them as `dir`/train (one BOP scene per
 /// object, as scenepose-synth views does).
-inline void WriteTrainingViews(const std::vector<SynthObject>& objects, const TrainingViewOptions& vo,
+inline void WriteTrainingViews(const std::vector<SynthObject>& objects,
+                               const TrainingViewOptions& vo,
                                const std::string& dir) {
   for (const auto& obj : objects) {
     auto v = RenderTrainingViews(obj, vo);
@@ -101,8 +103,8 @@ inline void WriteTrainingViews(const std::vector<SynthObject>& objects, const Tr
 
 /// A test suite's own scratch folder, temp/scenepose_NAME_PID, empty.
 inline std::filesystem::path FreshTempDir(const std::string& name) {
-  const std::filesystem::path p =
-      std::filesystem::temp_directory_path() / ("scenepose_" + name + "_" + std::to_string(::getpid()));
+  const std::filesystem::path p = std::filesystem::temp_directory_path() /
+                                  ("scenepose_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(p);
   return p;
 }
@@ -110,7 +112,8 @@ inline std::filesystem::path FreshTempDir(const std::string& name) {
 /// The objects of procedural set `set` that `keep` accepts (all when empty), as recognizable
 /// objects, with their BOP models written to `models_dir` (the fixture of the pipeline tests).
 inline std::vector<SynthObject> WriteProceduralModels(
-    const std::string& set, const std::string& models_dir,
+    const std::string& set,
+    const std::string& models_dir,
     const std::function<bool(const ProceduralObject&)>& keep = {}) {
   std::vector<SynthObject> objects;
   auto procedural = ProceduralObjects(set);

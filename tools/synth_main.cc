@@ -7,11 +7,11 @@
 //     model cut out of it as a one-frame BOP set, ground truth = identity)
 //   scenepose-synth sensor-stats --pcd FRAME.pcd | --depth FRAME.png [--simulate]  (depth noise,
 //     steps and missing depth near edges of a frame, and of the Kinect model on its geometry)
+#include <spdlog/spdlog.h>
+
 #include <filesystem>
 #include <map>
 #include <sstream>
-
-#include <spdlog/spdlog.h>
 
 #include "io/bop_dataset.h"
 #include "io/image_io.h"
@@ -36,7 +36,10 @@ int Error(const absl::Status& s) {
 // A real organised frame and a model cut out of it (every model point is a scene point, so
 // its pose is the identity) as a one-frame BOP dataset: labels and mask are the pixels the
 // model's points project to where the measured depth agrees within `tolerance_m`.
-int RunImportPcd(const std::string& pcd, const std::string& model_path, int object_id, const std::string& out,
+int RunImportPcd(const std::string& pcd,
+                 const std::string& model_path,
+                 int object_id,
+                 const std::string& out,
                  double tolerance_m) {
   auto frame = LoadPcdFrame(pcd, Intrinsics::Default());
   if (!frame.ok()) return Error(frame.status());
@@ -53,7 +56,8 @@ int RunImportPcd(const std::string& pcd, const std::string& model_path, int obje
     if (!(p.z() > 0)) continue;
     const Eigen::Vector2d uv = k.Project(p.cast<double>());
     const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
-    if (!rf.labels.Contains(u, v) || std::abs(rf.frame.depth.at(u, v) - p.z()) > tolerance_m) continue;
+    if (!rf.labels.Contains(u, v) || std::abs(rf.frame.depth.at(u, v) - p.z()) > tolerance_m)
+      continue;
     if (mask.at(u, v)) continue;
     mask.at(u, v) = 255;
     rf.labels.at(u, v) = object_id;
@@ -63,7 +67,8 @@ int RunImportPcd(const std::string& pcd, const std::string& model_path, int obje
     b.x_min = std::min(b.x_min, u), b.x_max = std::max(b.x_max, u);
     b.y_min = std::min(b.y_min, v), b.y_max = std::max(b.y_max, v);
   }
-  if (info.px_count_visib == 0) return Error(absl::InvalidArgumentError(model_path + " has no point on a pixel of " + pcd));
+  if (info.px_count_visib == 0)
+    return Error(absl::InvalidArgumentError(model_path + " has no point on a pixel of " + pcd));
   info.px_count_all = info.px_count_valid = info.px_count_visib;
   info.bbox_obj = info.bbox_visib;
   GtInstance gt;
@@ -76,21 +81,28 @@ int RunImportPcd(const std::string& pcd, const std::string& model_path, int obje
   w.SetInfo("source", fs::absolute(pcd).string());
   if (auto st = w.Add(0, rf); !st.ok()) return Error(st);
   if (auto st = w.Finish(); !st.ok()) return Error(st);
-  spdlog::info("wrote {}: 1 frame, object {} on {} pixels (identity pose)", out, object_id, info.px_count_visib);
+  spdlog::info("wrote {}: 1 frame, object {} on {} pixels (identity pose)", out, object_id,
+               info.px_count_visib);
   return 0;
 }
 
 void PrintStats(const char* what, const SensorStats& s) {
-  std::printf("%-22s planar noise %.2f mm at 1 m (%d patches), step %.2f mm at 1 m, missing %.1f %% "
-              "(within edge bands %.1f %% of %d px; %.0f %% of it left of the near side)\n",
-              what, 1e3 * s.planar_noise_at_1m, s.planar_patches, 1e3 * s.quantum_at_1m, 100 * s.missing_fraction,
-              100 * s.edge_missing_fraction, s.edge_band_pixels, 100 * s.shadow_left_share);
+  std::printf(
+      "%-22s planar noise %.2f mm at 1 m (%d patches), step %.2f mm at 1 m, missing %.1f %% "
+      "(within edge bands %.1f %% of %d px; %.0f %% of it left of the near side)\n",
+      what, 1e3 * s.planar_noise_at_1m, s.planar_patches, 1e3 * s.quantum_at_1m,
+      100 * s.missing_fraction, 100 * s.edge_missing_fraction, s.edge_band_pixels,
+      100 * s.shadow_left_share);
 }
 
 // Sensor statistics of a real frame and, with `simulate`, of the Kinect v1 model applied to
 // that frame's own geometry (the check of tests/synth/kinect_statistics_test.cc).
-int RunSensorStats(const std::string& pcd, const std::string& depth_path, const std::string& color_path,
-                   double depth_scale, bool simulate, uint64_t seed) {
+int RunSensorStats(const std::string& pcd,
+                   const std::string& depth_path,
+                   const std::string& color_path,
+                   double depth_scale,
+                   bool simulate,
+                   uint64_t seed) {
   Frame frame;
   if (!pcd.empty()) {
     auto f = LoadPcdFrame(pcd, Intrinsics::Default());
@@ -137,8 +149,8 @@ int RunObjects(const std::string& set, const std::string& out) {
 /// Sensor flags: --clean first, then any effect set explicitly (negative = keep the default).
 struct SensorFlags {
   bool clean = false;
-  double noise = -1, quantum = -1, edge_dropout = -1, max_incidence = -1, color_noise = -1, gain = -1,
-         offset = -1, temperature = -1;
+  double noise = -1, quantum = -1, edge_dropout = -1, max_incidence = -1, color_noise = -1,
+         gain = -1, offset = -1, temperature = -1;
   SensorOptions Apply(SensorOptions s) const {
     if (clean) s = SensorOptions::Clean();
     auto set = [](double flag, double* field) {
@@ -156,8 +168,13 @@ struct SensorFlags {
   }
 };
 
-absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGeneratorOptions& o, const std::string& root,
-                        const std::string& split, int scene_id, int* frames, int* instances,
+absl::Status WriteScene(const std::vector<SynthObject>& objects,
+                        const SceneGeneratorOptions& o,
+                        const std::string& root,
+                        const std::string& split,
+                        int scene_id,
+                        int* frames,
+                        int* instances,
                         std::vector<BopTarget>* targets = nullptr) {
   auto spec = GenerateScene(objects, o);
   if (!spec.ok()) return spec.status();
@@ -177,8 +194,9 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
     if (targets != nullptr)
       for (const auto& [id, n] : count) targets->push_back({scene_id, f, id, n});
   }
-  spdlog::info("{} scene {}: {} in {}, {} objects, {} distractors, {} frames", split, scene_id, PresetName(o.preset),
-               spec->environment.name, spec->objects.size(), spec->distractors.size(), o.frames);
+  spdlog::info("{} scene {}: {} in {}, {} objects, {} distractors, {} frames", split, scene_id,
+               PresetName(o.preset), spec->environment.name, spec->objects.size(),
+               spec->distractors.size(), o.frames);
   return writer.Finish();
 }
 
@@ -186,7 +204,8 @@ absl::Status WriteScene(const std::vector<SynthObject>& objects, const SceneGene
 struct ScenesFlags {
   std::string preset = "table", objects_dir, units, out, split = "test", environment;
   int scenes = 2, frames = 3;
-  int background_scenes = 1;  ///< jhuscene: object-free sequences per environment, each its own layout
+  int background_scenes =
+      1;  ///< jhuscene: object-free sequences per environment, each its own layout
   double sweep_deg = -1.0, jitter_deg = -1.0, camera_noise_mm = 0.0, camera_noise_deg = 0.0;
   std::string trajectory = "arc";
   uint64_t seed = 1;
@@ -207,7 +226,8 @@ int RunScenes(const ScenesFlags& f) {
   for (const auto& obj : *objects) {
     models.push_back({obj.id, obj.name, obj.mesh, obj.points, obj.symmetries, obj.symmetry_axis});
   }
-  if (auto s = WriteBopModels((fs::path(f.out) / "models").string(), models); !s.ok()) return Error(s);
+  if (auto s = WriteBopModels((fs::path(f.out) / "models").string(), models); !s.ok())
+    return Error(s);
   SceneGeneratorOptions o = SceneGeneratorOptions::ForPreset(*preset);
   o.frames = f.frames;
   if (f.sweep_deg >= 0.0) o.sweep_deg_per_frame = f.sweep_deg;
@@ -223,10 +243,12 @@ int RunScenes(const ScenesFlags& f) {
   const auto& envs = JhuSceneEnvironments();
   for (int sc = 1; sc <= f.scenes; ++sc) {
     o.seed = f.seed * 7919 + sc;
-    o.environment = !f.environment.empty() ? f.environment
+    o.environment = !f.environment.empty()              ? f.environment
                     : *preset == ScenePreset::kJhuScene ? envs[(sc - 1) % envs.size()]
                                                         : o.environment;
-    if (auto s = WriteScene(*objects, o, f.out, f.split, sc, &n_frames, &instances, &targets); !s.ok()) return Error(s);
+    if (auto s = WriteScene(*objects, o, f.out, f.split, sc, &n_frames, &instances, &targets);
+        !s.ok())
+      return Error(s);
   }
   const std::string targets_file = (fs::path(f.out) / (f.split + "_targets_bop19.json")).string();
   if (auto s = WriteBopTargets(targets_file, targets); !s.ok()) return Error(s);
@@ -242,20 +264,26 @@ int RunScenes(const ScenesFlags& f) {
         // The first layout's seed is the one a single sequence always had.
         b.seed = f.seed * 104729 + e + 7717 * static_cast<uint64_t>(k);
         const int id = static_cast<int>(e) * f.background_scenes + k + 1;
-        if (auto s = WriteScene(*objects, b, f.out, "background", id, &bg_frames, &none); !s.ok()) return Error(s);
+        if (auto s = WriteScene(*objects, b, f.out, "background", id, &bg_frames, &none); !s.ok())
+          return Error(s);
       }
     }
     spdlog::info("wrote {} object-free background frames to {}/background", bg_frames, f.out);
   }
-  spdlog::info("wrote {} frames with {} ground-truth instances to {}/{}", n_frames, instances, f.out, f.split);
+  spdlog::info("wrote {} frames with {} ground-truth instances to {}/{}", n_frames, instances,
+               f.out, f.split);
   return 0;
 }
 
-int RunViews(const std::string& objects_dir, const std::string& units, const std::string& out,
-             TrainingViewOptions o, const SensorFlags& sensor) {
+int RunViews(const std::string& objects_dir,
+             const std::string& units,
+             const std::string& out,
+             TrainingViewOptions o,
+             const SensorFlags& sensor) {
   // A scan seen from around its sensor keeps its colours and sensor-facing normals.
-  auto objects = tools::LoadSynthObjects(objects_dir, units, "all",
-                                         o.viewpoints == "sensor" ? PointNormals::kSensor : PointNormals::kScan);
+  auto objects = tools::LoadSynthObjects(
+      objects_dir, units, "all",
+      o.viewpoints == "sensor" ? PointNormals::kSensor : PointNormals::kScan);
   if (!objects.ok()) return Error(objects.status());
   o.sensor = sensor.Apply(o.sensor);
   int total = 0;
@@ -285,8 +313,9 @@ int RunViews(const std::string& objects_dir, const std::string& units, const std
       if (auto s = w.Add(static_cast<int>(i), (*views)[i]); !s.ok()) return Error(s);
     if (auto s = w.Finish(); !s.ok()) return Error(s);
   }
-  spdlog::info("wrote {} object views ({}/train) and {} background views per environment ({}/background)", total, out,
-               o.background_views, out);
+  spdlog::info(
+      "wrote {} object views ({}/train) and {} background views per environment ({}/background)",
+      total, out, o.background_views, out);
   return 0;
 }
 
@@ -297,136 +326,205 @@ void AddSensorFlags(CLI::App* app, SensorFlags* f) {
     os << " (default " << v << ")";
     return os.str();
   };
-  app->add_flag("--clean", f->clean, "turn every sensor effect off (then any effect flag turns it back on)");
-  app->add_option("--depth-noise", f->noise, "depth noise std at 1 m, metres, grows with range^2" + dflt(d.depth_noise_at_1m));
-  app->add_option("--quantum", f->quantum, "depth quantisation step at 1 m, metres, grows with range^2" + dflt(d.quantum_at_1m));
-  app->add_option("--edge-dropout", f->edge_dropout, "chance of losing a pixel at a depth jump" + dflt(d.edge_dropout));
-  app->add_option("--max-incidence", f->max_incidence, "no depth beyond this angle to the normal, degrees" + dflt(d.max_incidence_deg));
-  app->add_option("--color-noise", f->color_noise, "colour noise std, 0..255" + dflt(d.color_noise));
-  app->add_option("--gain-jitter", f->gain, "per-frame brightness gain jitter" + dflt(d.gain_jitter));
-  app->add_option("--offset-jitter", f->offset, "per-frame brightness offset jitter, 0..255" + dflt(d.offset_jitter));
-  app->add_option("--temperature-jitter", f->temperature, "per-frame red/blue balance jitter" + dflt(d.temperature_jitter));
+  app->add_flag("--clean", f->clean,
+                "turn every sensor effect off (then any effect flag turns it back on)");
+  app->add_option("--depth-noise", f->noise,
+                  "depth noise std at 1 m, metres, grows with range^2" + dflt(d.depth_noise_at_1m));
+  app->add_option(
+      "--quantum", f->quantum,
+      "depth quantisation step at 1 m, metres, grows with range^2" + dflt(d.quantum_at_1m));
+  app->add_option("--edge-dropout", f->edge_dropout,
+                  "chance of losing a pixel at a depth jump" + dflt(d.edge_dropout));
+  app->add_option("--max-incidence", f->max_incidence,
+                  "no depth beyond this angle to the normal, degrees" + dflt(d.max_incidence_deg));
+  app->add_option("--color-noise", f->color_noise,
+                  "colour noise std, 0..255" + dflt(d.color_noise));
+  app->add_option("--gain-jitter", f->gain,
+                  "per-frame brightness gain jitter" + dflt(d.gain_jitter));
+  app->add_option("--offset-jitter", f->offset,
+                  "per-frame brightness offset jitter, 0..255" + dflt(d.offset_jitter));
+  app->add_option("--temperature-jitter", f->temperature,
+                  "per-frame red/blue balance jitter" + dflt(d.temperature_jitter));
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"scenepose-synth: procedural objects, synthetic cluttered BOP datasets, training views"};
+  CLI::App app{
+      "scenepose-synth: procedural objects, synthetic cluttered BOP datasets, training views"};
   std::string log_level = "info";
   tools::AddLogFlag(app, &log_level);
   app.require_subcommand(1);
 
-  auto* objects = app.add_subcommand("objects", "write a procedural object set as a BOP models/ folder (mm)");
+  auto* objects =
+      app.add_subcommand("objects", "write a procedural object set as a BOP models/ folder (mm)");
   std::string set = "all", objects_out;
-  objects->add_option("--set", set,
-                      "ln66 | jhuscene | textured | desk (the clutter benchmark's eight) | all | demo (link, node, "
-                      "hammer, drill)")
+  objects
+      ->add_option("--set", set,
+                   "ln66 | jhuscene | textured | desk (the clutter benchmark's eight) | all | demo "
+                   "(link, node, "
+                   "hammer, drill)")
       ->check(CLI::IsMember({"ln66", "jhuscene", "textured", "desk", "all", "demo"}))
       ->capture_default_str();
   objects->add_option("--out", objects_out, "output folder")->required();
 
   auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
   ScenesFlags sf;
-  scenes->add_option("--preset", sf.preset,
-                     "table | ln66 | jhuscene | textured | clutter (the known objects among at least as many unknown "
-                     "ones on a cluttered desk, Kinect v1 sensor)")
+  scenes
+      ->add_option("--preset", sf.preset,
+                   "table | ln66 | jhuscene | textured | clutter (the known objects among at least "
+                   "as many unknown "
+                   "ones on a cluttered desk, Kinect v1 sensor)")
       ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured", "clutter"}))
       ->capture_default_str();
-  scenes->add_option("--objects", sf.objects_dir,
-                     "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ folder | folder of "
-                     "PLY/PCD models")
+  scenes
+      ->add_option("--objects", sf.objects_dir,
+                   "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ "
+                   "folder | folder of "
+                   "PLY/PCD models")
       ->required();
-  scenes->add_option("--units", sf.units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
+  scenes->add_option("--units", sf.units, "override model units: m | mm")
+      ->check(CLI::IsMember({"", "m", "mm"}));
   scenes->add_option("--out", sf.out, "dataset root")->required();
   scenes->add_option("--split", sf.split, "split folder name")->capture_default_str();
-  scenes->add_option("--scenes", sf.scenes, "number of scenes")->check(CLI::PositiveNumber)->capture_default_str();
-  scenes->add_option("--frames", sf.frames, "camera poses per scene")->check(CLI::PositiveNumber)->capture_default_str();
+  scenes->add_option("--scenes", sf.scenes, "number of scenes")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  scenes->add_option("--frames", sf.frames, "camera poses per scene")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   scenes->add_option("--seed", sf.seed, "random seed")->capture_default_str();
-  scenes->add_option("--sweep-deg", sf.sweep_deg,
-                     "camera sweep: azimuth step per frame, degrees (-1: the preset's, 25 or 20; small steps make "
-                     "a hand-held video for tracking)")
+  scenes
+      ->add_option("--sweep-deg", sf.sweep_deg,
+                   "camera sweep: azimuth step per frame, degrees (-1: the preset's, 25 or 20; "
+                   "small steps make "
+                   "a hand-held video for tracking)")
       ->check(CLI::Range(-1.0, 180.0));
-  scenes->add_option("--jitter-deg", sf.jitter_deg,
-                     "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
+  scenes
+      ->add_option("--jitter-deg", sf.jitter_deg,
+                   "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
       ->check(CLI::Range(-1.0, 45.0));
-  scenes->add_option("--trajectory", sf.trajectory,
-                     "how the camera moves: arc (a hand-held sweep, --sweep-deg apart) | orbit (the environment's "
-                     "whole azimuth span at one elevation and distance) | random (each frame anywhere in the "
-                     "environment's ranges)")
+  scenes
+      ->add_option(
+          "--trajectory", sf.trajectory,
+          "how the camera moves: arc (a hand-held sweep, --sweep-deg apart) | orbit (the "
+          "environment's "
+          "whole azimuth span at one elevation and distance) | random (each frame anywhere in the "
+          "environment's ranges)")
       ->check(CLI::IsMember({"arc", "orbit", "random"}))
       ->capture_default_str();
-  scenes->add_option("--camera-noise-mm", sf.camera_noise_mm,
-                     "RMS error of the camera pose each frame reports (cam_R_w2c / cam_t_w2c), millimetres; the "
-                     "true pose is written beside it as cam_R_w2c_true / cam_t_w2c_true")
+  scenes
+      ->add_option("--camera-noise-mm", sf.camera_noise_mm,
+                   "RMS error of the camera pose each frame reports (cam_R_w2c / cam_t_w2c), "
+                   "millimetres; the "
+                   "true pose is written beside it as cam_R_w2c_true / cam_t_w2c_true")
       ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();
-  scenes->add_option("--camera-noise-deg", sf.camera_noise_deg, "RMS rotation error of the reported camera pose, degrees")
+  scenes
+      ->add_option("--camera-noise-deg", sf.camera_noise_deg,
+                   "RMS rotation error of the reported camera pose, degrees")
       ->check(CLI::Range(0.0, 45.0))
       ->capture_default_str();
   scenes->add_option("--environment", sf.environment,
-                     "force one environment: table | office_desk | lab_table | robot_platform | inside_box | shelf | "
+                     "force one environment: table | office_desk | lab_table | robot_platform | "
+                     "inside_box | shelf | "
                      "cluttered_desk");
-  scenes->add_option("--background-scenes", sf.background_scenes,
-                     "jhuscene: object-free sequences of --frames poses per environment (the background/ split), "
-                     "each of its own layout")
+  scenes
+      ->add_option("--background-scenes", sf.background_scenes,
+                   "jhuscene: object-free sequences of --frames poses per environment (the "
+                   "background/ split), "
+                   "each of its own layout")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   AddSensorFlags(scenes, &sf.sensor);
 
-  auto* views = app.add_subcommand("views", "training views on a virtual turntable plus background views");
+  auto* views =
+      app.add_subcommand("views", "training views on a virtual turntable plus background views");
   std::string views_objects, views_units, views_out;
   TrainingViewOptions vo;
   SensorFlags view_sensor;
-  views->add_option("--objects", views_objects, "procedural[:SET] | BOP models/ folder | folder of PLY/PCD models")
+  views
+      ->add_option("--objects", views_objects,
+                   "procedural[:SET] | BOP models/ folder | folder of PLY/PCD models")
       ->required();
-  views->add_option("--units", views_units, "override model units: m | mm")->check(CLI::IsMember({"", "m", "mm"}));
+  views->add_option("--units", views_units, "override model units: m | mm")
+      ->check(CLI::IsMember({"", "m", "mm"}));
   views->add_option("--out", views_out, "output root (train/ and background/ splits)")->required();
-  views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")->capture_default_str();
-  views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")->capture_default_str();
-  views->add_option("--viewpoints", vo.viewpoints,
-                    "turntable (objects on a table) | sensor (a scan cut from a frame, seen from a cone "
-                    "around its recording direction, no table)")
+  views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")
+      ->capture_default_str();
+  views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")
+      ->capture_default_str();
+  views
+      ->add_option(
+          "--viewpoints", vo.viewpoints,
+          "turntable (objects on a table) | sensor (a scan cut from a frame, seen from a cone "
+          "around its recording direction, no table)")
       ->check(CLI::IsMember({"turntable", "sensor"}))
       ->capture_default_str();
-  views->add_option("--cone", vo.cone_deg, "sensor viewpoints: largest angle from the recording direction, degrees")
+  views
+      ->add_option("--cone", vo.cone_deg,
+                   "sensor viewpoints: largest angle from the recording direction, degrees")
       ->capture_default_str();
   views->add_flag("--all-orientations", vo.all_resting_orientations,
-                  "render the rings once per stable resting orientation (every face; for the textured pipeline)");
-  views->add_option("--background-views", vo.background_views, "object-free views per environment")->capture_default_str();
-  views->add_option("--background-unknown", vo.background_unknown_objects,
-                    "unknown objects (cables, mugs, boxes, other sets' objects) per background view; 0 = none")
+                  "render the rings once per stable resting orientation (every face; for the "
+                  "textured pipeline)");
+  views->add_option("--background-views", vo.background_views, "object-free views per environment")
+      ->capture_default_str();
+  views
+      ->add_option("--background-unknown", vo.background_unknown_objects,
+                   "unknown objects (cables, mugs, boxes, other sets' objects) per background "
+                   "view; 0 = none")
       ->capture_default_str();
   views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
   AddSensorFlags(views, &view_sensor);
 
-  auto* import = app.add_subcommand("import-pcd", "a real organised PCD frame and a model cut out of it as a one-frame "
-                                                   "BOP dataset (ground truth: identity pose)");
+  auto* import =
+      app.add_subcommand("import-pcd",
+                         "a real organised PCD frame and a model cut out of it as a one-frame "
+                         "BOP dataset (ground truth: identity pose)");
   std::string import_pcd, import_model, import_out;
   int import_id = 1;
   double import_tol = 0.002;
-  import->add_option("--pcd", import_pcd, "organised frame (metres, fx = fy = 525, cx = 319.5, cy = 239.5)")->required();
-  import->add_option("--model", import_model, "model cut out of that frame (metres, same coordinates)")->required();
-  import->add_option("--object-id", import_id, "its object id")->check(CLI::PositiveNumber)->capture_default_str();
-  import->add_option("--tolerance", import_tol, "model point and measured depth agree within, m")->capture_default_str();
+  import
+      ->add_option("--pcd", import_pcd,
+                   "organised frame (metres, fx = fy = 525, cx = 319.5, cy = 239.5)")
+      ->required();
+  import
+      ->add_option("--model", import_model,
+                   "model cut out of that frame (metres, same coordinates)")
+      ->required();
+  import->add_option("--object-id", import_id, "its object id")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  import->add_option("--tolerance", import_tol, "model point and measured depth agree within, m")
+      ->capture_default_str();
   import->add_option("--out", import_out, "dataset root")->required();
-  auto* stats = app.add_subcommand("sensor-stats", "depth noise on planar patches, depth steps and missing depth near "
-                                                  "edges of a frame (and of the Kinect v1 model on its geometry)");
+  auto* stats =
+      app.add_subcommand("sensor-stats",
+                         "depth noise on planar patches, depth steps and missing depth near "
+                         "edges of a frame (and of the Kinect v1 model on its geometry)");
   std::string stats_pcd, stats_depth, stats_color;
   double stats_scale = 0.001;
   bool stats_simulate = false;
   uint64_t stats_seed = 1;
   auto* stats_src = stats->add_option("--pcd", stats_pcd, "organised PCD frame (metres, f = 525)");
-  stats->add_option("--depth", stats_depth, "16-bit depth image (PNG / TIFF), f = 525, centred principal point")
+  stats
+      ->add_option("--depth", stats_depth,
+                   "16-bit depth image (PNG / TIFF), f = 525, centred principal point")
       ->excludes(stats_src);
-  stats->add_option("--color", stats_color, "colour image registered to --depth (for the simulation's dark surfaces)");
+  stats->add_option("--color", stats_color,
+                    "colour image registered to --depth (for the simulation's dark surfaces)");
   stats->add_option("--depth-scale", stats_scale, "metres per depth unit")->capture_default_str();
-  stats->add_flag("--simulate", stats_simulate, "also measure the Kinect v1 model applied to the frame's geometry");
+  stats->add_flag("--simulate", stats_simulate,
+                  "also measure the Kinect v1 model applied to the frame's geometry");
   stats->add_option("--seed", stats_seed, "seed of the simulation")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("synth", log_level);
   if (*stats) {
-    if (stats_pcd.empty() == stats_depth.empty()) return Error(absl::InvalidArgumentError("sensor-stats: give --pcd or --depth"));
-    return RunSensorStats(stats_pcd, stats_depth, stats_color, stats_scale, stats_simulate, stats_seed);
+    if (stats_pcd.empty() == stats_depth.empty())
+      return Error(absl::InvalidArgumentError("sensor-stats: give --pcd or --depth"));
+    return RunSensorStats(stats_pcd, stats_depth, stats_color, stats_scale, stats_simulate,
+                          stats_seed);
   }
   if (*objects) return RunObjects(set, objects_out);
   if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);

@@ -1,11 +1,10 @@
 // What recognition returns for one object instance.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 namespace scenepose {
 
@@ -36,8 +35,8 @@ struct Detection {
   /// votes (inlier_fraction 0); 0 for the others.
   int inliers = 0;
   double inlier_fraction = 0.0;
-  PixelBox box;                   ///< box of the matched pixels
-  std::vector<int> pixels;        ///< linear indices of the pixels this detection explains
+  PixelBox box;             ///< box of the matched pixels
+  std::vector<int> pixels;  ///< linear indices of the pixels this detection explains
   /// The calibrator's inputs (verification/calibration.h FeatureNames()), empty when the
   /// detection was not verified.
   std::vector<double> verification_features;

@@ -31,7 +31,8 @@ absl::Status Frame::Validate() const {
                                                    color.height, "; expected the depth size ",
                                                    depth.width, " x ", depth.height));
   }
-  if (camera_to_world.has_value()) SP_RETURN_IF_ERROR(ValidateRigid(*camera_to_world, "frame: camera_to_world"));
+  if (camera_to_world.has_value())
+    SP_RETURN_IF_ERROR(ValidateRigid(*camera_to_world, "frame: camera_to_world"));
   return absl::OkStatus();
 }
 
@@ -40,8 +41,9 @@ absl::Status ValidateRigid(const Eigen::Isometry3d& T, const std::string& what) 
   const Eigen::Matrix3d R = T.linear();
   const double off = (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (off > 1e-4 || R.determinant() < 0.0) {
-    return absl::InvalidArgumentError(absl::StrCat(what, ": rotation is not orthonormal with determinant +1 (|R R^T - I| = ",
-                                                   off, ", det ", R.determinant(), ")"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": rotation is not orthonormal with determinant +1 (|R R^T - I| = ", off,
+                     ", det ", R.determinant(), ")"));
   }
   if (T.translation().cwiseAbs().maxCoeff() > 1e4) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": translation beyond 10 km"));

@@ -1,10 +1,9 @@
 // One RGB-D frame in lib units (depth in metres).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <optional>
 #include <string>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/status.h"
 #include "core/image.h"

@@ -7,8 +7,7 @@ namespace scenepose {
 void Mesh::Append(const Mesh& other) {
   const bool keep_colors = (vertices.empty() || has_colors()) && other.has_colors();
   const bool keep_normals = (vertices.empty() || normals.size() == vertices.size()) &&
-                            other.normals.size() == other.vertices.size() &&
-                            !other.normals.empty();
+                            other.normals.size() == other.vertices.size() && !other.normals.empty();
   const int32_t offset = static_cast<int32_t>(vertices.size());
   vertices.insert(vertices.end(), other.vertices.begin(), other.vertices.end());
   if (keep_colors) {
@@ -21,7 +20,8 @@ void Mesh::Append(const Mesh& other) {
   } else {
     normals.clear();
   }
-  for (const auto& t : other.triangles) triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  for (const auto& t : other.triangles)
+    triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
 }
 
 void Mesh::Transform(const Eigen::Isometry3f& T) {

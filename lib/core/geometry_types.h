@@ -1,13 +1,12 @@
 // Point sets and meshes in lib units (metres).
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "core/image.h"
 
@@ -29,9 +28,9 @@ struct OrientedPoints {
 
 /// A triangle mesh with optional per-vertex normals and colours.
 struct Mesh {
-  std::vector<Vec3f> vertices;                  ///< metres
-  std::vector<Vec3f> normals;                   ///< per vertex, or empty
-  std::vector<Rgb8> colors;                     ///< per vertex, or empty
+  std::vector<Vec3f> vertices;                    ///< metres
+  std::vector<Vec3f> normals;                     ///< per vertex, or empty
+  std::vector<Rgb8> colors;                       ///< per vertex, or empty
   std::vector<std::array<int32_t, 3>> triangles;  ///< counter-clockwise seen from outside
 
   bool has_colors() const { return !colors.empty() && colors.size() == vertices.size(); }
@@ -70,12 +69,14 @@ inline int GridCoord(double v) { return FloorClamped(v, -(1 << 20), (1 << 20) - 
 
 /// A hash key of an integer grid cell (each coordinate within +-2^20), for cell maps.
 inline uint64_t CellKey(const Eigen::Vector3i& c) {
-  return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) | (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) |
+  return (static_cast<uint64_t>(c.x() + (1 << 20)) << 42) |
+         (static_cast<uint64_t>(c.y() + (1 << 20)) << 21) |
          static_cast<uint64_t>(c.z() + (1 << 20));
 }
 /// The grid cell of edge 1 / `inv_cell` holding p.
 inline Eigen::Vector3i CellOf(const Vec3f& p, float inv_cell) {
-  return Eigen::Vector3i(GridCoord(p.x() * inv_cell), GridCoord(p.y() * inv_cell), GridCoord(p.z() * inv_cell));
+  return Eigen::Vector3i(GridCoord(p.x() * inv_cell), GridCoord(p.y() * inv_cell),
+                         GridCoord(p.z() * inv_cell));
 }
 /// Largest distance between two points (exact for <= 4000 points, else over the convex
 /// extremes of a subsample; error below 1 % for the project's models). Metres.

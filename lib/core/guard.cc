@@ -12,7 +12,8 @@ absl::Status StatusOfCurrentException(const std::string& where) {
   } catch (const std::bad_alloc& e) {
     return absl::ResourceExhaustedError(absl::StrCat(where, ": out of memory (", e.what(), ")"));
   } catch (const std::exception& e) {
-    return absl::InternalError(absl::StrCat(where, ": unexpected exception ", typeid(e).name(), ": ", e.what()));
+    return absl::InternalError(
+        absl::StrCat(where, ": unexpected exception ", typeid(e).name(), ": ", e.what()));
   } catch (...) {
     return absl::InternalError(absl::StrCat(where, ": unexpected exception of unknown type"));
   }

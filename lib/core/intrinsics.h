@@ -8,12 +8,12 @@
 namespace scenepose {
 
 struct Intrinsics {
-  double fx = 525.0;   ///< focal length along x, pixels, > 0
-  double fy = 525.0;   ///< focal length along y, pixels, > 0
-  double cx = 319.5;   ///< principal point x, pixels, in [0, width)
-  double cy = 239.5;   ///< principal point y, pixels, in [0, height)
-  int width = 640;     ///< pixels, > 0
-  int height = 480;    ///< pixels, > 0
+  double fx = 525.0;  ///< focal length along x, pixels, > 0
+  double fy = 525.0;  ///< focal length along y, pixels, > 0
+  double cx = 319.5;  ///< principal point x, pixels, in [0, width)
+  double cy = 239.5;  ///< principal point y, pixels, in [0, height)
+  int width = 640;    ///< pixels, > 0
+  int height = 480;   ///< pixels, > 0
 
   /// The project's default camera (Kinect-like): 640 x 480, f = 525, c = (319.5, 239.5).
   static Intrinsics Default() { return Intrinsics{}; }

@@ -10,10 +10,10 @@
 #define SP_CONCAT_(a, b) SP_CONCAT_INNER_(a, b)
 
 /// Returns from the enclosing function when `expr` (an absl::Status) is not OK.
-#define SP_RETURN_IF_ERROR(expr)              \
-  do {                                        \
-    ::absl::Status sp_status_ = (expr);       \
-    if (!sp_status_.ok()) return sp_status_;  \
+#define SP_RETURN_IF_ERROR(expr)             \
+  do {                                       \
+    ::absl::Status sp_status_ = (expr);      \
+    if (!sp_status_.ok()) return sp_status_; \
   } while (false)
 
 #define SP_ASSIGN_OR_RETURN_IMPL_(tmp, lhs, expr) \

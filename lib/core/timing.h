@@ -11,7 +11,8 @@ inline SteadyTime Now() { return std::chrono::steady_clock::now(); }
 
 /// Milliseconds from `start` to now.
 inline double MsSince(SteadyTime start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
 }
 
 }  // namespace scenepose

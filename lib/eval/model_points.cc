@@ -2,7 +2,6 @@
 
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 
 #include "core/status_macros.h"
@@ -13,9 +12,11 @@
 namespace scenepose {
 
 absl::StatusOr<std::map<int, EvalModel>> LoadEvalModels(const std::string& models_dir,
-                                                        int num_points, uint64_t seed) {
+                                                        int num_points,
+                                                        uint64_t seed) {
   namespace fs = std::filesystem;
-  SP_ASSIGN_OR_RETURN(auto info, ReadModelsInfo((fs::path(models_dir) / "models_info.json").string()));
+  SP_ASSIGN_OR_RETURN(auto info,
+                      ReadModelsInfo((fs::path(models_dir) / "models_info.json").string()));
   std::map<int, std::string> names;
   if (std::ifstream in(fs::path(models_dir) / "objects.json"); in) {
     const auto j = nlohmann::json::parse(in, nullptr, false);

@@ -22,7 +22,8 @@ struct EvalModel {
 /// Reads models_info.json and obj_XXXXXX.ply (mm) from `models_dir`; `num_points` samples
 /// per mesh (seeded, so every run scores against the same P_M).
 absl::StatusOr<std::map<int, EvalModel>> LoadEvalModels(const std::string& models_dir,
-                                                        int num_points = 2000, uint64_t seed = 1);
+                                                        int num_points = 2000,
+                                                        uint64_t seed = 1);
 
 /// id -> P_M view of LoadEvalModels' result.
 std::map<int, std::vector<Vec3f>> PointsOf(const std::map<int, EvalModel>& models);

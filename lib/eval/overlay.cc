@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 #include "core/status_macros.h"
@@ -21,10 +20,14 @@ cv::Scalar ObjectColour(int id) {  // distinct hues per object id (BGR)
 
 cv::Scalar KindColour(const OverlayItem& it) {
   switch (it.kind) {
-    case OverlayItem::Kind::kCorrect: return cv::Scalar(60, 220, 60);
-    case OverlayItem::Kind::kWrong: return cv::Scalar(40, 40, 230);
-    case OverlayItem::Kind::kMissed: return cv::Scalar(0, 230, 255);
-    default: return ObjectColour(it.object_id);
+    case OverlayItem::Kind::kCorrect:
+      return cv::Scalar(60, 220, 60);
+    case OverlayItem::Kind::kWrong:
+      return cv::Scalar(40, 40, 230);
+    case OverlayItem::Kind::kMissed:
+      return cv::Scalar(0, 230, 255);
+    default:
+      return ObjectColour(it.object_id);
   }
 }
 
@@ -37,7 +40,8 @@ cv::Mat Base(const Frame& f) {
         img.at<cv::Vec3b>(v, u) = cv::Vec3b(c.b, c.g, c.r);
       } else {
         const float z = f.depth.at(u, v);
-        const uint8_t g = z > 0 ? static_cast<uint8_t>(std::clamp(255.0f - 100.0f * z, 30.0f, 255.0f)) : 0;
+        const uint8_t g =
+            z > 0 ? static_cast<uint8_t>(std::clamp(255.0f - 100.0f * z, 30.0f, 255.0f)) : 0;
         img.at<cv::Vec3b>(v, u) = cv::Vec3b(g, g, g);
       }
     }
@@ -45,7 +49,9 @@ cv::Mat Base(const Frame& f) {
   return img;
 }
 
-void DashedContours(cv::Mat& img, const std::vector<std::vector<cv::Point>>& contours, const cv::Scalar& c) {
+void DashedContours(cv::Mat& img,
+                    const std::vector<std::vector<cv::Point>>& contours,
+                    const cv::Scalar& c) {
   for (const auto& ct : contours)
     for (size_t i = 0; i + 1 < ct.size(); ++i)
       if ((i / 6) % 2 == 0) cv::line(img, ct[i], ct[i + 1], c, 2, cv::LINE_AA);
@@ -55,19 +61,23 @@ void Axes(cv::Mat& img, const Intrinsics& k, const Eigen::Isometry3d& T, double 
   const Eigen::Vector3d o = T.translation();
   if (o.z() <= 0.05) return;
   const Eigen::Vector2d po = k.Project(o);
-  const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0), cv::Scalar(255, 80, 0)};
+  const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0),
+                                 cv::Scalar(255, 80, 0)};
   for (int a = 0; a < 3; ++a) {
     const Eigen::Vector3d e = o + len * T.linear().col(a);
     if (e.z() <= 0.05) continue;
     const Eigen::Vector2d pe = k.Project(e);
-    cv::line(img, cv::Point2d(po.x(), po.y()), cv::Point2d(pe.x(), pe.y()), colours[a], 2, cv::LINE_AA);
+    cv::line(img, cv::Point2d(po.x(), po.y()), cv::Point2d(pe.x(), pe.y()), colours[a], 2,
+             cv::LINE_AA);
   }
 }
 
 }  // namespace
 
-absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame, const std::vector<OverlayItem>& items,
-                                       const std::map<int, EvalModel>& models, const LabelImage* labels) {
+absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame,
+                                       const std::vector<OverlayItem>& items,
+                                       const std::map<int, EvalModel>& models,
+                                       const LabelImage* labels) {
   SP_RETURN_IF_ERROR(frame.intrinsics.Validate());
   const Intrinsics& k = frame.intrinsics;
   cv::Mat img = Base(frame);
@@ -75,7 +85,8 @@ absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame, const std::vector<Ove
   for (const OverlayItem& it : items) {
     auto m = models.find(it.object_id);
     const cv::Scalar colour = KindColour(it);
-    cv::Point text_at(static_cast<int>(k.Project(it.pose.translation()).x()), static_cast<int>(k.Project(it.pose.translation()).y()));
+    cv::Point text_at(static_cast<int>(k.Project(it.pose.translation()).x()),
+                      static_cast<int>(k.Project(it.pose.translation()).y()));
     if (m != models.end()) {
       RenderObject r;
       OrientedPoints pts;
@@ -102,13 +113,15 @@ absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame, const std::vector<Ove
         cv::drawContours(img, contours, -1, colour, 2, cv::LINE_AA);
         Axes(img, k, it.pose, 0.4 * m->second.diameter_m);
       }
-      const cv::Rect box = contours.empty() ? cv::Rect(text_at, cv::Size(1, 1)) : cv::boundingRect(contours[0]);
+      const cv::Rect box =
+          contours.empty() ? cv::Rect(text_at, cv::Size(1, 1)) : cv::boundingRect(contours[0]);
       text_at = cv::Point(box.x, std::max(12, box.y - 4));
     } else {
       Axes(img, k, it.pose, 0.05);
     }
     if (!it.text.empty()) {
-      cv::putText(img, it.text, text_at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+      cv::putText(img, it.text, text_at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3,
+                  cv::LINE_AA);
       cv::putText(img, it.text, text_at, cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv::LINE_AA);
     }
   }

@@ -4,11 +4,10 @@
 // dashed outline; a label image, when given, is blended into a second panel beside it.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
@@ -27,7 +26,8 @@ struct OverlayItem {
 
 /// `models` supplies the meshes (or points) and diameters; items of unknown objects are drawn
 /// as axes only. Without colour the depth is shown in grey.
-absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame, const std::vector<OverlayItem>& items,
+absl::StatusOr<ColorImage> DrawOverlay(const Frame& frame,
+                                       const std::vector<OverlayItem>& items,
                                        const std::map<int, EvalModel>& models,
                                        const LabelImage* labels = nullptr);
 

@@ -13,7 +13,8 @@ namespace {
 class RadiusGrid {
  public:
   RadiusGrid(const std::vector<Eigen::Vector3d>& pts, double cell) : pts_(pts), inv_(1.0 / cell) {
-    for (size_t i = 0; i < pts.size(); ++i) cells_[Key(Cell(pts[i]))].push_back(static_cast<int>(i));
+    for (size_t i = 0; i < pts.size(); ++i)
+      cells_[Key(Cell(pts[i]))].push_back(static_cast<int>(i));
   }
   /// Squared distance to the nearest point within the 27 neighbouring cells (inf if none).
   double NearestSq(const Eigen::Vector3d& p) const {
@@ -48,8 +49,10 @@ std::vector<Eigen::Vector3d> Apply(const Eigen::Isometry3d& T, const std::vector
 
 }  // namespace
 
-double PoseOverlap(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                   const std::vector<Vec3f>& model_points, double delta_d_m) {
+double PoseOverlap(const Eigen::Isometry3d& T,
+                   const Eigen::Isometry3d& Tg,
+                   const std::vector<Vec3f>& model_points,
+                   double delta_d_m) {
   if (model_points.empty()) return 0.0;
   const auto gt = Apply(Tg, model_points);
   const RadiusGrid grid(gt, delta_d_m);
@@ -59,13 +62,17 @@ double PoseOverlap(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
   return static_cast<double>(hits) / model_points.size();
 }
 
-bool PoseCorrect(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                 const std::vector<Vec3f>& model_points, const PoseCriterionOptions& o) {
+bool PoseCorrect(const Eigen::Isometry3d& T,
+                 const Eigen::Isometry3d& Tg,
+                 const std::vector<Vec3f>& model_points,
+                 const PoseCriterionOptions& o) {
   return PoseOverlap(T, Tg, model_points, o.delta_d_m) >= o.r_d;
 }
 
-double AddError(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                const std::vector<Vec3f>& model_points, bool symmetric) {
+double AddError(const Eigen::Isometry3d& T,
+                const Eigen::Isometry3d& Tg,
+                const std::vector<Vec3f>& model_points,
+                bool symmetric) {
   if (model_points.empty()) return std::numeric_limits<double>::infinity();
   double sum = 0.0;
   if (!symmetric) {
@@ -82,7 +89,8 @@ double AddError(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
   return sum / model_points.size();
 }
 
-FrameMatch MatchFrame(const std::vector<Detection>& preds, const std::vector<GtInstance>& gt,
+FrameMatch MatchFrame(const std::vector<Detection>& preds,
+                      const std::vector<GtInstance>& gt,
                       const std::map<int, std::vector<Vec3f>>& model_points,
                       const PoseCriterionOptions& o) {
   FrameMatch m;

@@ -4,10 +4,9 @@
 // construction: a pose moved by a symmetry of the model maps P_M onto itself.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <map>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "core/detection.h"
 #include "core/geometry_types.h"
@@ -21,16 +20,22 @@ struct PoseCriterionOptions {
 };
 
 /// D(T, Tg; P_M) in [0, 1], higher is better.
-double PoseOverlap(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                   const std::vector<Vec3f>& model_points, double delta_d_m);
+double PoseOverlap(const Eigen::Isometry3d& T,
+                   const Eigen::Isometry3d& Tg,
+                   const std::vector<Vec3f>& model_points,
+                   double delta_d_m);
 
-bool PoseCorrect(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                 const std::vector<Vec3f>& model_points, const PoseCriterionOptions& o = {});
+bool PoseCorrect(const Eigen::Isometry3d& T,
+                 const Eigen::Isometry3d& Tg,
+                 const std::vector<Vec3f>& model_points,
+                 const PoseCriterionOptions& o = {});
 
 /// ADD (or ADD-S when `symmetric`): mean distance between T(p) and Tg(p) (nearest Tg(P_M)
 /// point for ADD-S), metres, lower is better.
-double AddError(const Eigen::Isometry3d& T, const Eigen::Isometry3d& Tg,
-                const std::vector<Vec3f>& model_points, bool symmetric);
+double AddError(const Eigen::Isometry3d& T,
+                const Eigen::Isometry3d& Tg,
+                const std::vector<Vec3f>& model_points,
+                bool symmetric);
 
 struct FrameMatch {
   int predictions = 0;
@@ -46,7 +51,8 @@ struct FrameMatch {
 /// Greedy matching by descending score: each ground truth instance matches at most one
 /// prediction of the same object for which the criterion holds. `model_points` maps object
 /// id to P_M; predictions of objects missing from it count as wrong.
-FrameMatch MatchFrame(const std::vector<Detection>& predictions, const std::vector<GtInstance>& gt,
+FrameMatch MatchFrame(const std::vector<Detection>& predictions,
+                      const std::vector<GtInstance>& gt,
                       const std::map<int, std::vector<Vec3f>>& model_points,
                       const PoseCriterionOptions& o = {});
 

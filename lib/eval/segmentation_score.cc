@@ -16,7 +16,9 @@ void SegmentationCounts::Add(const SegmentationCounts& o) {
   }
 }
 
-SegmentationCounts ScoreSegmentation(const LabelImage& predicted, const LabelImage& truth, const DepthImage& depth) {
+SegmentationCounts ScoreSegmentation(const LabelImage& predicted,
+                                     const LabelImage& truth,
+                                     const DepthImage& depth) {
   SegmentationCounts s;
   if (predicted.size() != truth.size() || truth.size() != depth.size()) return s;
   for (size_t i = 0; i < truth.size(); ++i) {

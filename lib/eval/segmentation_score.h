@@ -12,16 +12,17 @@
 namespace scenepose {
 
 struct SegmentationCounts {
-  PrecisionRecall foreground;               ///< object (any) vs background
+  PrecisionRecall foreground;                ///< object (any) vs background
   std::map<int, PrecisionRecall> per_class;  ///< by object id
-  int64_t points = 0;   ///< pixels with depth
+  int64_t points = 0;                        ///< pixels with depth
   int64_t correct = 0;  ///< of them, predicted label == true label (0 included)
   void Add(const SegmentationCounts& o);
 };
 
 /// Counts over pixels with depth > 0: a pixel predicted c and labelled c is a true positive
 /// of class c; predictions count towards c's precision, ground truth towards its recall.
-SegmentationCounts ScoreSegmentation(const LabelImage& predicted, const LabelImage& truth,
+SegmentationCounts ScoreSegmentation(const LabelImage& predicted,
+                                     const LabelImage& truth,
                                      const DepthImage& depth);
 
 }  // namespace scenepose

@@ -1,5 +1,6 @@
 #include "features/codebook.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -8,14 +9,13 @@
 #include <queue>
 #include <random>
 
-#include <Eigen/Core>
-
 #include "absl/strings/str_cat.h"
 
 namespace scenepose {
 
 absl::Status CodebookOptions::Validate() const {
-  if (codewords < 1) return absl::InvalidArgumentError(absl::StrCat("codewords ", codewords, "; expected >= 1"));
+  if (codewords < 1)
+    return absl::InvalidArgumentError(absl::StrCat("codewords ", codewords, "; expected >= 1"));
   if (max_iterations < 1) return absl::InvalidArgumentError("max_iterations must be >= 1");
   return absl::OkStatus();
 }
@@ -24,7 +24,8 @@ Codebook::Codebook(int dim, std::vector<float> centers) : dim_(dim), centers_(st
   sq_norms_.resize(size());
   for (int k = 0; k < size(); ++k) {
     double s = 0.0;
-    for (int j = 0; j < dim_; ++j) s += double(centers_[size_t(k) * dim_ + j]) * centers_[size_t(k) * dim_ + j];
+    for (int j = 0; j < dim_; ++j)
+      s += double(centers_[size_t(k) * dim_ + j]) * centers_[size_t(k) * dim_ + j];
     sq_norms_[k] = static_cast<float>(s);
   }
 }
@@ -65,8 +66,13 @@ Leaf MakeLeaf(const std::vector<float>& rows, int dim, std::vector<int> members)
 }
 
 // 2-means on the leaf's members (k-means++ seeding, Lloyd); false when it cannot split.
-bool Bisect(const std::vector<float>& rows, int dim, const Leaf& leaf, int iterations, std::mt19937_64& rng,
-            std::vector<int>* a, std::vector<int>* b) {
+bool Bisect(const std::vector<float>& rows,
+            int dim,
+            const Leaf& leaf,
+            int iterations,
+            std::mt19937_64& rng,
+            std::vector<int>* a,
+            std::vector<int>* b) {
   const auto& m = leaf.members;
   if (m.size() < 2 || !(leaf.sse > 0.0)) return false;
   std::uniform_int_distribution<size_t> pick(0, m.size() - 1);
@@ -75,7 +81,8 @@ bool Bisect(const std::vector<float>& rows, int dim, const Leaf& leaf, int itera
   // k-means++: the second centre with probability proportional to the squared distance.
   std::vector<double> d2(m.size());
   double total = 0.0;
-  for (size_t i = 0; i < m.size(); ++i) total += d2[i] = SqDist(&rows[size_t(m[i]) * dim], c0.data(), dim);
+  for (size_t i = 0; i < m.size(); ++i)
+    total += d2[i] = SqDist(&rows[size_t(m[i]) * dim], c0.data(), dim);
   if (!(total > 0.0)) return false;
   std::uniform_real_distribution<double> u(0.0, total);
   double r = u(rng);
@@ -87,7 +94,8 @@ bool Bisect(const std::vector<float>& rows, int dim, const Leaf& leaf, int itera
       break;
     }
   }
-  std::vector<float> c1(rows.begin() + size_t(m[second]) * dim, rows.begin() + size_t(m[second]) * dim + dim);
+  std::vector<float> c1(rows.begin() + size_t(m[second]) * dim,
+                        rows.begin() + size_t(m[second]) * dim + dim);
   std::vector<uint8_t> side(m.size(), 0);
   for (int it = 0; it < iterations; ++it) {
     bool changed = false;
@@ -119,13 +127,17 @@ bool Bisect(const std::vector<float>& rows, int dim, const Leaf& leaf, int itera
 
 }  // namespace
 
-absl::StatusOr<Codebook> Codebook::Train(const std::vector<float>& rows, int dim, const CodebookOptions& o) {
+absl::StatusOr<Codebook> Codebook::Train(const std::vector<float>& rows,
+                                         int dim,
+                                         const CodebookOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (dim < 1 || rows.empty() || rows.size() % dim != 0) {
-    return absl::InvalidArgumentError(absl::StrCat("codebook training data: ", rows.size(), " floats for dim ", dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat("codebook training data: ", rows.size(), " floats for dim ", dim));
   }
   for (float v : rows)
-    if (!std::isfinite(v)) return absl::InvalidArgumentError("codebook training data is not finite");
+    if (!std::isfinite(v))
+      return absl::InvalidArgumentError("codebook training data is not finite");
   const int n = static_cast<int>(rows.size() / dim);
   std::mt19937_64 rng(o.seed);
   std::vector<int> all(n);
@@ -151,7 +163,8 @@ absl::StatusOr<Codebook> Codebook::Train(const std::vector<float>& rows, int dim
   }
   // Deterministic order: by first member.
   std::sort(done.begin(), done.end(), [](const Leaf& x, const Leaf& y) {
-    return *std::min_element(x.members.begin(), x.members.end()) < *std::min_element(y.members.begin(), y.members.end());
+    return *std::min_element(x.members.begin(), x.members.end()) <
+           *std::min_element(y.members.begin(), y.members.end());
   });
   std::vector<float> centers;
   centers.reserve(done.size() * dim);
@@ -160,7 +173,9 @@ absl::StatusOr<Codebook> Codebook::Train(const std::vector<float>& rows, int dim
   return Codebook(dim, std::move(centers));
 }
 
-std::vector<int> Codebook::Encode(const float* rows, int n, const std::vector<uint8_t>* valid) const {
+std::vector<int> Codebook::Encode(const float* rows,
+                                  int n,
+                                  const std::vector<uint8_t>* valid) const {
   std::vector<int> code(n, -1);
   if (n <= 0 || size() == 0) return code;
   Eigen::Map<const RowMat> X(rows, n, dim_);
@@ -195,14 +210,16 @@ absl::Status Codebook::Save(const std::string& path) const {
   f.write(reinterpret_cast<const char*>(&version), 4);
   f.write(reinterpret_cast<const char*>(&dim), 4);
   f.write(reinterpret_cast<const char*>(&k), 4);
-  f.write(reinterpret_cast<const char*>(centers_.data()), std::streamsize(centers_.size() * sizeof(float)));
+  f.write(reinterpret_cast<const char*>(centers_.data()),
+          std::streamsize(centers_.size() * sizeof(float)));
   if (!f) return absl::InternalError("failed writing " + path);
   return absl::OkStatus();
 }
 
 absl::StatusOr<Codebook> Codebook::Load(const std::string& path, int expected_dim) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return absl::NotFoundError("codebook " + path + " is missing");
+  if (!std::filesystem::is_regular_file(path, ec))
+    return absl::NotFoundError("codebook " + path + " is missing");
   const auto bytes = std::filesystem::file_size(path, ec);
   std::ifstream f(path, std::ios::binary);
   char magic[4] = {};
@@ -212,20 +229,24 @@ absl::StatusOr<Codebook> Codebook::Load(const std::string& path, int expected_di
   f.read(reinterpret_cast<char*>(&dim), 4);
   f.read(reinterpret_cast<char*>(&k), 4);
   if (!f || std::memcmp(magic, "SPCB", 4) != 0 || version != 1) {
-    return absl::InvalidArgumentError("codebook " + path + ": not a scenepose codebook (magic SPCB, version 1)");
+    return absl::InvalidArgumentError("codebook " + path +
+                                      ": not a scenepose codebook (magic SPCB, version 1)");
   }
   if (dim == 0 || k == 0 || dim > 100000 || k > 100000 || bytes != 16 + uint64_t(dim) * k * 4) {
-    return absl::InvalidArgumentError(absl::StrCat("codebook ", path, ": header says ", k, " x ", dim,
-                                                   " floats but the file has ", bytes, " bytes"));
+    return absl::InvalidArgumentError(absl::StrCat("codebook ", path, ": header says ", k, " x ",
+                                                   dim, " floats but the file has ", bytes,
+                                                   " bytes"));
   }
   if (expected_dim > 0 && int(dim) != expected_dim) {
-    return absl::InvalidArgumentError(absl::StrCat("codebook ", path, ": dim ", dim, "; expected ", expected_dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat("codebook ", path, ": dim ", dim, "; expected ", expected_dim));
   }
   std::vector<float> c(size_t(dim) * k);
   f.read(reinterpret_cast<char*>(c.data()), std::streamsize(c.size() * sizeof(float)));
   if (!f) return absl::InvalidArgumentError("codebook " + path + " is truncated");
   for (float v : c)
-    if (!std::isfinite(v)) return absl::InvalidArgumentError("codebook " + path + " has non-finite values");
+    if (!std::isfinite(v))
+      return absl::InvalidArgumentError("codebook " + path + " has non-finite values");
   return Codebook(int(dim), std::move(c));
 }
 

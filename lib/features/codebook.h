@@ -14,7 +14,7 @@
 namespace scenepose {
 
 struct CodebookOptions {
-  int codewords = 200;   ///< K per CSHOT part (ISRR'15 Sec. 4: 200), >= 1
+  int codewords = 200;      ///< K per CSHOT part (ISRR'15 Sec. 4: 200), >= 1
   int max_iterations = 25;  ///< Lloyd iterations per split, >= 1
   uint64_t seed = 1;
 
@@ -28,7 +28,9 @@ class Codebook {
 
   /// Learns from `n` rows of `dim` floats (row-major). Fewer distinct rows than K give fewer
   /// codewords. INVALID_ARGUMENT for empty or non-finite data.
-  static absl::StatusOr<Codebook> Train(const std::vector<float>& rows, int dim, const CodebookOptions& o);
+  static absl::StatusOr<Codebook> Train(const std::vector<float>& rows,
+                                        int dim,
+                                        const CodebookOptions& o);
 
   int size() const { return dim_ == 0 ? 0 : static_cast<int>(centers_.size() / dim_); }
   int dim() const { return dim_; }
@@ -36,7 +38,9 @@ class Codebook {
 
   /// Hard assignment (Eq. 2): the index of the nearest codeword (Euclidean) of each of the
   /// `n` rows; -1 for rows flagged invalid in `valid` (when given).
-  std::vector<int> Encode(const float* rows, int n, const std::vector<uint8_t>* valid = nullptr) const;
+  std::vector<int> Encode(const float* rows,
+                          int n,
+                          const std::vector<uint8_t>* valid = nullptr) const;
 
   /// Binary file: magic "SPCB", version 1, dim, K, K x dim float32 (little endian).
   absl::Status Save(const std::string& path) const;
@@ -46,8 +50,8 @@ class Codebook {
 
  private:
   int dim_ = 0;
-  std::vector<float> centers_;  ///< K x dim
-  std::vector<float> sq_norms_; ///< K
+  std::vector<float> centers_;   ///< K x dim
+  std::vector<float> sq_norms_;  ///< K
 };
 
 }  // namespace scenepose

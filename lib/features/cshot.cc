@@ -1,10 +1,10 @@
 #include "features/cshot.h"
 
-#include <cmath>
-
 #include <pcl/features/shot_omp.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
+
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 
@@ -33,7 +33,9 @@ bool NormaliseRow(float* v, int n) {
 }
 
 // Describes `indices` of `cloud` (every point when `all`).
-absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud, const std::vector<int>& indices, bool all,
+absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud,
+                                          const std::vector<int>& indices,
+                                          bool all,
                                           const CshotOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (!cloud.has_normals() || !cloud.has_colors()) {
@@ -41,7 +43,8 @@ absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud, const std
   }
   for (int i : indices) {
     if (i < 0 || static_cast<size_t>(i) >= cloud.size()) {
-      return absl::InvalidArgumentError(absl::StrCat("CSHOT point index ", i, " outside a cloud of ", cloud.size()));
+      return absl::InvalidArgumentError(
+          absl::StrCat("CSHOT point index ", i, " outside a cloud of ", cloud.size()));
     }
   }
   CshotDescriptors d;
@@ -71,7 +74,8 @@ absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud, const std
   }
   auto tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZRGBA>>();
   tree->setInputCloud(pts);
-  pcl::SHOTColorEstimationOMP<pcl::PointXYZRGBA, pcl::Normal, pcl::SHOT1344> est(true, true, o.threads);
+  pcl::SHOTColorEstimationOMP<pcl::PointXYZRGBA, pcl::Normal, pcl::SHOT1344> est(true, true,
+                                                                                 o.threads);
   est.setInputCloud(pts);
   est.setInputNormals(nrm);
   if (!all) est.setIndices(std::make_shared<pcl::Indices>(indices.begin(), indices.end()));
@@ -84,7 +88,8 @@ absl::StatusOr<CshotDescriptors> Describe(const OrientedPoints& cloud, const std
     return absl::InternalError(std::string("CSHOT failed: ") + e.what());
   }
   if (out.size() != static_cast<size_t>(d.count)) {
-    return absl::InternalError(absl::StrCat("CSHOT returned ", out.size(), " descriptors for ", d.count, " points"));
+    return absl::InternalError(
+        absl::StrCat("CSHOT returned ", out.size(), " descriptors for ", d.count, " points"));
   }
   constexpr int S = CshotDescriptors::kShapeDim, C = CshotDescriptors::kColorDim;
   static_assert(S + C == 1344, "PCL's SHOT1344 layout");
@@ -108,7 +113,8 @@ absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const
   return Describe(cloud, {}, true, o);
 }
 
-absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud,
+                                                const std::vector<int>& indices,
                                                 const CshotOptions& o) {
   return Describe(cloud, indices, false, o);
 }

@@ -22,19 +22,21 @@ struct CshotDescriptors {
   static constexpr int kShapeDim = 352;
   static constexpr int kColorDim = 992;
   int count = 0;
-  std::vector<float> shape;   ///< count x kShapeDim, row-major, unit rows (zero when invalid)
-  std::vector<float> color;   ///< count x kColorDim, row-major, unit rows (zero when invalid)
-  std::vector<uint8_t> valid; ///< per point: PCL produced a finite, non-empty descriptor
+  std::vector<float> shape;    ///< count x kShapeDim, row-major, unit rows (zero when invalid)
+  std::vector<float> color;    ///< count x kColorDim, row-major, unit rows (zero when invalid)
+  std::vector<uint8_t> valid;  ///< per point: PCL produced a finite, non-empty descriptor
 };
 
 /// Descriptors at every point of `cloud` (which needs normals and colours), using `cloud`
 /// itself as the search surface. INVALID_ARGUMENT when normals or colours are missing.
-absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud, const CshotOptions& options);
+absl::StatusOr<CshotDescriptors> ComputeCshot(const OrientedPoints& cloud,
+                                              const CshotOptions& options);
 
 /// Descriptors at the points `indices` of `cloud` only (row i describes cloud point
 /// indices[i]), with every point of `cloud` as the search surface: the same rows as the full
 /// call gives those points. INVALID_ARGUMENT for an index outside the cloud.
-absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+absl::StatusOr<CshotDescriptors> ComputeCshotAt(const OrientedPoints& cloud,
+                                                const std::vector<int>& indices,
                                                 const CshotOptions& options);
 
 }  // namespace scenepose

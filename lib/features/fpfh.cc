@@ -1,11 +1,11 @@
 #include "features/fpfh.h"
 
-#include <cmath>
-#include <string>
-
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
+
+#include <cmath>
+#include <string>
 
 namespace scenepose {
 
@@ -17,14 +17,17 @@ absl::Status FpfhOptions::Validate() const {
 
 namespace {
 // Describes `indices` of `cloud` (every point when `all`).
-absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud, const std::vector<int>& indices, bool all,
+absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud,
+                                         const std::vector<int>& indices,
+                                         bool all,
                                          const FpfhOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
-  if (!cloud.has_normals() && !cloud.empty()) return absl::InvalidArgumentError("fpfh: the cloud needs normals");
+  if (!cloud.has_normals() && !cloud.empty())
+    return absl::InvalidArgumentError("fpfh: the cloud needs normals");
   for (int i : indices) {
     if (i < 0 || static_cast<size_t>(i) >= cloud.size()) {
-      return absl::InvalidArgumentError("fpfh: point index " + std::to_string(i) + " outside a cloud of " +
-                                        std::to_string(cloud.size()));
+      return absl::InvalidArgumentError("fpfh: point index " + std::to_string(i) +
+                                        " outside a cloud of " + std::to_string(cloud.size()));
     }
   }
   FpfhDescriptors out;
@@ -43,7 +46,8 @@ absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud, const std:
     (*nrm)[i].normal_y = cloud.normals[i].y();
     (*nrm)[i].normal_z = cloud.normals[i].z();
   }
-  pcl::FPFHEstimationOMP<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> est(static_cast<unsigned>(o.threads));
+  pcl::FPFHEstimationOMP<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> est(
+      static_cast<unsigned>(o.threads));
   est.setInputCloud(pts);
   est.setInputNormals(nrm);
   if (!all) est.setIndices(pcl::make_shared<pcl::Indices>(indices.begin(), indices.end()));
@@ -51,7 +55,8 @@ absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud, const std:
   est.setRadiusSearch(o.radius_m);
   pcl::PointCloud<pcl::FPFHSignature33> desc;
   est.compute(desc);
-  if (desc.size() != n) return absl::InternalError("fpfh: PCL returned a different number of descriptors");
+  if (desc.size() != n)
+    return absl::InternalError("fpfh: PCL returned a different number of descriptors");
   for (size_t i = 0; i < n; ++i) {
     double n2 = 0;
     bool finite = true;
@@ -62,7 +67,8 @@ absl::StatusOr<FpfhDescriptors> Describe(const OrientedPoints& cloud, const std:
     }
     if (!finite || !(n2 > 0)) continue;
     const float inv = static_cast<float>(1.0 / std::sqrt(n2));
-    for (int j = 0; j < FpfhDescriptors::kDim; ++j) out.rows[i * FpfhDescriptors::kDim + j] = desc[i].histogram[j] * inv;
+    for (int j = 0; j < FpfhDescriptors::kDim; ++j)
+      out.rows[i * FpfhDescriptors::kDim + j] = desc[i].histogram[j] * inv;
     out.valid[i] = 1;
   }
   return out;
@@ -73,7 +79,8 @@ absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const F
   return Describe(cloud, {}, true, o);
 }
 
-absl::StatusOr<FpfhDescriptors> ComputeFpfhAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+absl::StatusOr<FpfhDescriptors> ComputeFpfhAt(const OrientedPoints& cloud,
+                                              const std::vector<int>& indices,
                                               const FpfhOptions& o) {
   return Describe(cloud, indices, false, o);
 }

@@ -23,12 +23,14 @@ struct FpfhDescriptors {
 };
 
 /// Descriptors at every point of `cloud` (needs normals), `cloud` itself the search surface.
-absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud, const FpfhOptions& options);
+absl::StatusOr<FpfhDescriptors> ComputeFpfh(const OrientedPoints& cloud,
+                                            const FpfhOptions& options);
 
 /// Descriptors at the points `indices` of `cloud` only (row i describes cloud point
 /// indices[i]), with every point of `cloud` as the support: PCL then computes the simplified
 /// histograms of those points' neighbours only. INVALID_ARGUMENT for an index outside the cloud.
-absl::StatusOr<FpfhDescriptors> ComputeFpfhAt(const OrientedPoints& cloud, const std::vector<int>& indices,
+absl::StatusOr<FpfhDescriptors> ComputeFpfhAt(const OrientedPoints& cloud,
+                                              const std::vector<int>& indices,
                                               const FpfhOptions& options);
 
 }  // namespace scenepose

@@ -32,7 +32,10 @@ absl::StatusOr<OrganizedCloud> BackProject(const DepthImage& depth, const Intrin
   return c;
 }
 
-DepthImage SubsampleDepth(const DepthImage& depth, const Intrinsics& k, int stride, Intrinsics* small_k) {
+DepthImage SubsampleDepth(const DepthImage& depth,
+                          const Intrinsics& k,
+                          int stride,
+                          Intrinsics* small_k) {
   const int s = std::max(1, stride);
   Intrinsics& q = *small_k;
   q = k;

@@ -26,6 +26,9 @@ absl::StatusOr<OrganizedCloud> BackProject(const DepthImage& depth, const Intrin
 /// Every `stride`-th pixel of every `stride`-th row of `depth` (of camera `k`, stride >= 1) as
 /// a small image: its pixel (x, y) is the full image's (stride x, stride y), and `*small_k`
 /// its camera (focal lengths and principal point divided by the stride).
-DepthImage SubsampleDepth(const DepthImage& depth, const Intrinsics& k, int stride, Intrinsics* small_k);
+DepthImage SubsampleDepth(const DepthImage& depth,
+                          const Intrinsics& k,
+                          int stride,
+                          Intrinsics* small_k);
 
 }  // namespace scenepose

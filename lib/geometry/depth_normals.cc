@@ -2,10 +2,9 @@
 
 #include <omp.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Eigenvalues>
 
 #include "absl/strings/str_cat.h"
 
@@ -16,29 +15,37 @@ absl::Status DepthNormalOptions::Validate() const {
     return absl::InvalidArgumentError("depth normals: radius_m must be > 0");
   if (stride_px < 1 || max_samples_per_side < 3 || min_neighbours < 3 || threads < 1)
     return absl::InvalidArgumentError(
-        "depth normals: need stride_px >= 1, max_samples_per_side >= 3, min_neighbours >= 3, threads >= 1");
+        "depth normals: need stride_px >= 1, max_samples_per_side >= 3, min_neighbours >= 3, "
+        "threads >= 1");
   return absl::OkStatus();
 }
 
-absl::StatusOr<DepthNormalsResult> DepthNormals(const DepthImage& depth, const Intrinsics& k,
-                                                const std::vector<uint8_t>& mask, const DepthNormalOptions& o) {
+absl::StatusOr<DepthNormalsResult> DepthNormals(const DepthImage& depth,
+                                                const Intrinsics& k,
+                                                const std::vector<uint8_t>& mask,
+                                                const DepthNormalOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (auto s = k.Validate(); !s.ok()) return s;
-  if (depth.width != k.width || depth.height != k.height || depth.data.size() != size_t(k.width) * k.height)
-    return absl::InvalidArgumentError(absl::StrCat("depth normals: depth is ", depth.width, " x ", depth.height,
-                                                   ", intrinsics say ", k.width, " x ", k.height));
+  if (depth.width != k.width || depth.height != k.height ||
+      depth.data.size() != size_t(k.width) * k.height)
+    return absl::InvalidArgumentError(absl::StrCat("depth normals: depth is ", depth.width, " x ",
+                                                   depth.height, ", intrinsics say ", k.width,
+                                                   " x ", k.height));
   if (!mask.empty() && mask.size() != depth.data.size())
     return absl::InvalidArgumentError("depth normals: mask size differs from the depth image");
   const int W = depth.width, H = depth.height;
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy);
   const float cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
   const float r = static_cast<float>(o.radius_m), r2 = r * r;
-  auto point = [&](int u, int v, float z) { return Vec3f((u - cx) * z / fx, (v - cy) * z / fy, z); };
+  auto point = [&](int u, int v, float z) {
+    return Vec3f((u - cx) * z / fx, (v - cy) * z / fy, z);
+  };
   std::vector<int> centres;
   for (int v = 0; v < H; v += o.stride_px)
     for (int u = 0; u < W; u += o.stride_px) {
       const int i = v * W + u;
-      if ((mask.empty() || mask[i]) && depth.data[i] > 0.0f && std::isfinite(depth.data[i])) centres.push_back(i);
+      if ((mask.empty() || mask[i]) && depth.data[i] > 0.0f && std::isfinite(depth.data[i]))
+        centres.push_back(i);
     }
   std::vector<Vec3f> normals(centres.size(), Vec3f::Zero());
   std::vector<float> residual(centres.size(), 0.0f);

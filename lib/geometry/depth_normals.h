@@ -42,7 +42,8 @@ double NoiseAt1m(const DepthNormalsResult& normals);
 /// Points and normals of the pixels on the stride grid where `mask` (same size as depth, or
 /// empty = every pixel) is set and depth is measured; the neighbourhood uses every measured
 /// pixel. INVALID_ARGUMENT for bad options or sizes.
-absl::StatusOr<DepthNormalsResult> DepthNormals(const DepthImage& depth, const Intrinsics& k,
+absl::StatusOr<DepthNormalsResult> DepthNormals(const DepthImage& depth,
+                                                const Intrinsics& k,
                                                 const std::vector<uint8_t>& mask,
                                                 const DepthNormalOptions& options);
 

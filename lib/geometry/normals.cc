@@ -1,10 +1,10 @@
 #include "geometry/normals.h"
 
-#include <cmath>
-
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
+
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 

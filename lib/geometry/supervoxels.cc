@@ -1,16 +1,18 @@
 #include "geometry/supervoxels.h"
 
-#include <map>
-
 #include <pcl/point_types.h>
 #include <pcl/segmentation/supervoxel_clustering.h>
+
+#include <map>
 
 namespace scenepose {
 
 absl::Status SupervoxelOptions::Validate() const {
-  if (!(voxel_resolution_m > 0)) return absl::InvalidArgumentError("supervoxels: voxel_resolution_m must be > 0");
+  if (!(voxel_resolution_m > 0))
+    return absl::InvalidArgumentError("supervoxels: voxel_resolution_m must be > 0");
   if (!(seed_resolution_m > voxel_resolution_m)) {
-    return absl::InvalidArgumentError("supervoxels: seed_resolution_m must exceed voxel_resolution_m");
+    return absl::InvalidArgumentError(
+        "supervoxels: seed_resolution_m must exceed voxel_resolution_m");
   }
   if (!(color_importance >= 0) || !(spatial_importance >= 0) || !(normal_importance >= 0)) {
     return absl::InvalidArgumentError("supervoxels: importances must be >= 0");
@@ -18,12 +20,14 @@ absl::Status SupervoxelOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<Supervoxels> ComputeSupervoxels(const OrientedPoints& cloud, const SupervoxelOptions& o) {
+absl::StatusOr<Supervoxels> ComputeSupervoxels(const OrientedPoints& cloud,
+                                               const SupervoxelOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   Supervoxels out;
   out.label.assign(cloud.size(), -1);
   if (cloud.size() == 0) return out;
-  const bool colours = cloud.colors.size() == cloud.size(), normals = cloud.normals.size() == cloud.size();
+  const bool colours = cloud.colors.size() == cloud.size(),
+             normals = cloud.normals.size() == cloud.size();
   auto in = pcl::make_shared<pcl::PointCloud<pcl::PointXYZRGBA>>();
   in->resize(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i) {

@@ -12,9 +12,11 @@
 namespace scenepose {
 
 struct SupervoxelOptions {
-  double voxel_resolution_m = 0.003;  ///< PCL's voxel resolution (ICRA'16 downsamples at 0.003 m), > 0
-  double seed_resolution_m = 0.02;    ///< spacing of the supervoxel seeds, metres, > voxel resolution
-  double color_importance = 0.2;      ///< PCL's weights of the colour, spatial and normal distances, >= 0
+  double voxel_resolution_m =
+      0.003;  ///< PCL's voxel resolution (ICRA'16 downsamples at 0.003 m), > 0
+  double seed_resolution_m = 0.02;  ///< spacing of the supervoxel seeds, metres, > voxel resolution
+  double color_importance =
+      0.2;  ///< PCL's weights of the colour, spatial and normal distances, >= 0
   double spatial_importance = 0.4;
   double normal_importance = 1.0;
   absl::Status Validate() const;
@@ -28,6 +30,7 @@ struct Supervoxels {
 
 /// Clusters `cloud` (camera frame, metres; colours and normals used when present).
 /// INVALID_ARGUMENT for bad options; an empty cloud gives no supervoxels.
-absl::StatusOr<Supervoxels> ComputeSupervoxels(const OrientedPoints& cloud, const SupervoxelOptions& options);
+absl::StatusOr<Supervoxels> ComputeSupervoxels(const OrientedPoints& cloud,
+                                               const SupervoxelOptions& options);
 
 }  // namespace scenepose

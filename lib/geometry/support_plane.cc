@@ -1,11 +1,10 @@
 #include "geometry/support_plane.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
-
-#include <Eigen/Eigenvalues>
 
 #include "absl/strings/str_cat.h"
 
@@ -33,7 +32,9 @@ Plane FitLeastSquares(const std::vector<Vec3f>& points, const std::vector<int>& 
 }
 
 /// The smaller of the inliers' two in-plane extents (2nd to 98th percentile), metres.
-double MinExtent(const std::vector<Vec3f>& points, const std::vector<int>& idx, const Eigen::Vector3f& n) {
+double MinExtent(const std::vector<Vec3f>& points,
+                 const std::vector<int>& idx,
+                 const Eigen::Vector3f& n) {
   const Eigen::Vector3f a = n.unitOrthogonal(), b = n.cross(a);
   // In-plane principal axes from the 2-D scatter of the inliers.
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
@@ -70,12 +71,15 @@ absl::Status SupportPlaneOptions::Validate() const {
   if (iterations < 1) return absl::InvalidArgumentError("plane iterations must be >= 1");
   if (!(min_inlier_fraction > 0.0 && min_inlier_fraction <= 1.0))
     return absl::InvalidArgumentError("plane min_inlier_fraction must be in (0, 1]");
-  if (!std::isfinite(keep_above_m)) return absl::InvalidArgumentError("plane keep_above_m must be finite");
+  if (!std::isfinite(keep_above_m))
+    return absl::InvalidArgumentError("plane keep_above_m must be finite");
   if (!(min_extent_m >= 0.0)) return absl::InvalidArgumentError("plane min_extent_m must be >= 0");
   if (!(max_behind_fraction >= 0.0 && max_behind_fraction <= 1.0))
     return absl::InvalidArgumentError("plane max_behind_fraction must be in [0, 1]");
-  if (max_scoring_points < 100) return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
-  if (max_fit_points != 0 && max_fit_points < 100) return absl::InvalidArgumentError("plane max_fit_points must be 0 (all) or >= 100");
+  if (max_scoring_points < 100)
+    return absl::InvalidArgumentError("plane max_scoring_points must be >= 100");
+  if (max_fit_points != 0 && max_fit_points < 100)
+    return absl::InvalidArgumentError("plane max_fit_points must be 0 (all) or >= 100");
   return absl::OkStatus();
 }
 
@@ -126,7 +130,8 @@ absl::StatusOr<SupportPlaneResult> FindSupportPlane(const std::vector<Vec3f>& po
   if (best_count < 0) return r;
   // Refine on the inliers twice (the second pass uses the refined plane's band), on every
   // fit_step-th finite point.
-  const size_t fit_step = o.max_fit_points == 0 ? 1 : std::max<size_t>(1, finite.size() / o.max_fit_points);
+  const size_t fit_step =
+      o.max_fit_points == 0 ? 1 : std::max<size_t>(1, finite.size() / o.max_fit_points);
   size_t fit_points = 0;
   for (size_t i = 0; i < finite.size(); i += fit_step) ++fit_points;
   std::vector<int> inliers;

@@ -42,8 +42,8 @@ struct SupportPlaneResult {
   /// Plane n . p + d = 0 with unit n pointing towards the camera (n . (0 - p) > 0).
   Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
   float d = 0.0f;
-  int inliers = 0;            ///< points within inlier_distance_m, higher is better
-  std::vector<int> kept;      ///< indices of points above the plane (all points if !found)
+  int inliers = 0;        ///< points within inlier_distance_m, higher is better
+  std::vector<int> kept;  ///< indices of points above the plane (all points if !found)
   float SignedDistance(const Vec3f& p) const { return normal.dot(p) + d; }
 };
 

@@ -27,8 +27,8 @@ absl::StatusOr<OrientedPoints> SampleSurface(const Mesh& mesh,
   const bool colors = mesh.has_colors();
   for (int i = 0; i < options.num_points; ++i) {
     const double x = uni(rng) * total;
-    const size_t f = std::min<size_t>(std::lower_bound(cdf.begin(), cdf.end(), x) - cdf.begin(),
-                                      cdf.size() - 1);
+    const size_t f =
+        std::min<size_t>(std::lower_bound(cdf.begin(), cdf.end(), x) - cdf.begin(), cdf.size() - 1);
     const auto& t = mesh.triangles[f];
     double r1 = std::sqrt(uni(rng)), r2 = uni(rng);
     const float wa = static_cast<float>(1.0 - r1), wb = static_cast<float>(r1 * (1.0 - r2)),
@@ -42,7 +42,8 @@ absl::StatusOr<OrientedPoints> SampleSurface(const Mesh& mesh,
       auto mix = [&](uint8_t x0, uint8_t x1, uint8_t x2) {
         return static_cast<uint8_t>(std::clamp(wa * x0 + wb * x1 + wc * x2 + 0.5f, 0.0f, 255.0f));
       };
-      out.colors.push_back(Rgb8{mix(ca.r, cb.r, cc.r), mix(ca.g, cb.g, cc.g), mix(ca.b, cb.b, cc.b)});
+      out.colors.push_back(
+          Rgb8{mix(ca.r, cb.r, cc.r), mix(ca.g, cb.g, cc.g), mix(ca.b, cb.b, cc.b)});
     }
   }
   return out;

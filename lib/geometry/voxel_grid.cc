@@ -64,8 +64,7 @@ absl::StatusOr<VoxelGridResult> VoxelDownsample(const OrientedPoints& in,
     out.cloud.points.push_back(centroid);
     if (normals) {
       const double len = nsum.norm();
-      out.cloud.normals.push_back(len > 1e-9 ? Vec3f((nsum / len).cast<float>())
-                                             : in.normals[rep]);
+      out.cloud.normals.push_back(len > 1e-9 ? Vec3f((nsum / len).cast<float>()) : in.normals[rep]);
     }
     if (colors) {
       const Eigen::Vector3d c = csum / n;

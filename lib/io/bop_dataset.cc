@@ -3,9 +3,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -20,7 +19,8 @@ struct BopDataset::SceneData {
   std::string dir;
   std::map<int, Intrinsics> intrinsics;
   std::map<int, double> depth_scale;  // BOP: stored value * depth_scale = millimetres
-  std::map<int, Eigen::Isometry3d> camera_to_world, true_camera_to_world;  // from cam_R_w2c, cam_t_w2c
+  std::map<int, Eigen::Isometry3d> camera_to_world,
+      true_camera_to_world;  // from cam_R_w2c, cam_t_w2c
   std::map<int, std::vector<GtInstance>> gt;
 };
 
@@ -38,7 +38,8 @@ bool IsSceneDir(const fs::path& p) {
   return fs::is_directory(p) && fs::exists(p / "scene_camera.json");
 }
 
-absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e, const std::string& what,
+absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e,
+                                               const std::string& what,
                                                const std::string& r_key = "cam_R_m2c",
                                                const std::string& t_key = "cam_t_m2c") {
   const json& R = e.at(r_key);
@@ -53,8 +54,12 @@ absl::StatusOr<Eigen::Isometry3d> PoseFromJson(const json& e, const std::string&
   return T;
 }
 
-absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has_gt,
-                        int default_w, int default_h, bool with_gt = true) {
+absl::Status ParseScene(const fs::path& dir,
+                        BopDataset::SceneData* s,
+                        bool* has_gt,
+                        int default_w,
+                        int default_h,
+                        bool with_gt = true) {
   s->dir = dir.string();
   SP_ASSIGN_OR_RETURN(json cam, ReadJson((dir / "scene_camera.json").string()));
   try {
@@ -105,7 +110,8 @@ absl::Status ParseScene(const fs::path& dir, BopDataset::SceneData* s, bool* has
       }
     }
   } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(absl::StrCat(dir.string(), ": malformed BOP json: ", e.what()));
+    return absl::InvalidArgumentError(
+        absl::StrCat(dir.string(), ": malformed BOP json: ", e.what()));
   }
   return absl::OkStatus();
 }
@@ -142,7 +148,8 @@ absl::StatusOr<BopDataset> BopDataset::Open(const std::string& dir, const std::s
   if (!split.empty()) {
     split_dir = root / split;
     if (!has_scenes(split_dir)) {
-      return absl::NotFoundError(absl::StrCat("split '", split, "' with scene folders not found in ", dir));
+      return absl::NotFoundError(
+          absl::StrCat("split '", split, "' with scene folders not found in ", dir));
     }
   } else if (has_scenes(root)) {
     split_dir = root;
@@ -227,7 +234,8 @@ absl::StatusOr<BopFrame> BopDataset::Read(const BopFrameRef& ref) const {
   out.frame.intrinsics.width = out.frame.depth.width;
   out.frame.intrinsics.height = out.frame.depth.height;
   if (auto g = s.gt.find(ref.im_id); g != s.gt.end()) out.gt = g->second;
-  if (auto c = s.camera_to_world.find(ref.im_id); c != s.camera_to_world.end()) out.frame.camera_to_world = c->second;
+  if (auto c = s.camera_to_world.find(ref.im_id); c != s.camera_to_world.end())
+    out.frame.camera_to_world = c->second;
   if (auto c = s.true_camera_to_world.find(ref.im_id); c != s.true_camera_to_world.end()) {
     out.true_camera_to_world = c->second;
   }
@@ -238,7 +246,8 @@ absl::StatusOr<BopFrame> BopDataset::Read(const BopFrameRef& ref) const {
 absl::StatusOr<std::map<int, Eigen::Isometry3d>> ReadSceneCameraPoses(const std::string& path) {
   BopDataset::SceneData s;
   bool has_gt = false;
-  SP_RETURN_IF_ERROR(ParseScene(fs::path(path).parent_path(), &s, &has_gt, 0, 0, /*with_gt=*/false));
+  SP_RETURN_IF_ERROR(
+      ParseScene(fs::path(path).parent_path(), &s, &has_gt, 0, 0, /*with_gt=*/false));
   return s.camera_to_world;
 }
 
@@ -249,21 +258,27 @@ absl::StatusOr<std::map<int, BopModelInfo>> ReadModelsInfo(const std::string& pa
     for (const auto& [key, e] : j.items()) {
       BopModelInfo m;
       m.diameter_m = e.at("diameter").get<double>() * 1e-3;
-      m.min_m = Eigen::Vector3d(e.value("min_x", 0.0), e.value("min_y", 0.0), e.value("min_z", 0.0)) * 1e-3;
-      m.size_m = Eigen::Vector3d(e.value("size_x", 0.0), e.value("size_y", 0.0), e.value("size_z", 0.0)) * 1e-3;
+      m.min_m =
+          Eigen::Vector3d(e.value("min_x", 0.0), e.value("min_y", 0.0), e.value("min_z", 0.0)) *
+          1e-3;
+      m.size_m =
+          Eigen::Vector3d(e.value("size_x", 0.0), e.value("size_y", 0.0), e.value("size_z", 0.0)) *
+          1e-3;
       m.has_symmetries = e.contains("symmetries_discrete") || e.contains("symmetries_continuous");
       if (e.contains("symmetries_discrete")) {
         for (const auto& flat : e["symmetries_discrete"]) {
           if (flat.size() != 16) continue;
           Eigen::Isometry3d S = Eigen::Isometry3d::Identity();
           for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 4; ++c) S.matrix()(r, c) = flat[r * 4 + c].get<double>() * (c == 3 ? 1e-3 : 1.0);
+            for (int c = 0; c < 4; ++c)
+              S.matrix()(r, c) = flat[r * 4 + c].get<double>() * (c == 3 ? 1e-3 : 1.0);
           m.symmetries.push_back(S);
         }
       }
       if (e.contains("symmetries_continuous") && !e["symmetries_continuous"].empty()) {
         const auto& a = e["symmetries_continuous"][0].at("axis");
-        m.symmetry_axis = Eigen::Vector3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+        m.symmetry_axis =
+            Eigen::Vector3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
       }
       out[std::stoi(key)] = m;
     }
@@ -284,7 +299,8 @@ absl::StatusOr<std::vector<BopTarget>> ReadBopTargets(const std::string& path) {
       t.im_id = j[i].at("im_id").get<int>();
       t.obj_id = j[i].at("obj_id").get<int>();
       t.inst_count = j[i].at("inst_count").get<int>();
-      if (t.inst_count < 1) return absl::InvalidArgumentError(absl::StrCat(path, "[", i, "]: inst_count must be >= 1"));
+      if (t.inst_count < 1)
+        return absl::InvalidArgumentError(absl::StrCat(path, "[", i, "]: inst_count must be >= 1"));
       out.push_back(t);
     } catch (const std::exception& e) {
       return absl::InvalidArgumentError(absl::StrCat(path, "[", i, "]: ", e.what()));
@@ -296,7 +312,10 @@ absl::StatusOr<std::vector<BopTarget>> ReadBopTargets(const std::string& path) {
 absl::Status WriteBopTargets(const std::string& path, const std::vector<BopTarget>& targets) {
   json j = json::array();
   for (const auto& t : targets)
-    j.push_back({{"im_id", t.im_id}, {"inst_count", t.inst_count}, {"obj_id", t.obj_id}, {"scene_id", t.scene_id}});
+    j.push_back({{"im_id", t.im_id},
+                 {"inst_count", t.inst_count},
+                 {"obj_id", t.obj_id},
+                 {"scene_id", t.scene_id}});
   std::ofstream out(path);
   if (!out) return absl::InternalError("cannot write " + path);
   out << j.dump() << "\n";
@@ -318,8 +337,8 @@ absl::Status WriteBopResultsCsv(const std::string& path, const std::vector<BopRe
   out << "scene_id,im_id,obj_id,score,R,t,time\n";
   out.precision(9);
   for (const auto& r : rows) {
-    out << r.scene_id << ',' << r.im_id << ',' << r.obj_id << ',' << r.score << ',' << BopPoseFields(r.pose) << ','
-        << r.time_s << '\n';
+    out << r.scene_id << ',' << r.im_id << ',' << r.obj_id << ',' << r.score << ','
+        << BopPoseFields(r.pose) << ',' << r.time_s << '\n';
   }
   return out ? absl::OkStatus() : absl::InternalError("write failed: " + path);
 }

@@ -3,12 +3,11 @@
 // returned here is metres.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
@@ -43,8 +42,8 @@ struct BopModelInfo {
   Eigen::Vector3d min_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d size_m = Eigen::Vector3d::Zero();
   bool has_symmetries = false;
-  std::vector<Eigen::Isometry3d> symmetries;      ///< symmetries_discrete, metres
-  std::optional<Eigen::Vector3d> symmetry_axis;   ///< first of symmetries_continuous
+  std::vector<Eigen::Isometry3d> symmetries;     ///< symmetries_discrete, metres
+  std::optional<Eigen::Vector3d> symmetry_axis;  ///< first of symmetries_continuous
 };
 
 class BopDataset {
@@ -89,7 +88,7 @@ struct BopResult {
   int obj_id = 0;
   double score = 0.0;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  ///< metres
-  double time_s = -1.0;  ///< per image; -1 when unknown
+  double time_s = -1.0;                                    ///< per image; -1 when unknown
 };
 
 /// A pose as a BOP results file's `R,t` fields: R's 9 entries row-major and t in millimetres,

@@ -3,10 +3,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <vector>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 
@@ -15,19 +14,20 @@ namespace {
 
 absl::Status CheckScale(double metres_per_unit) {
   if (!std::isfinite(metres_per_unit) || metres_per_unit <= 0.0) {
-    return absl::InvalidArgumentError(absl::StrCat("depth scale ", metres_per_unit,
-                                                   " metres per unit; expected a value > 0"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("depth scale ", metres_per_unit, " metres per unit; expected a value > 0"));
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<DepthImage> DepthFromMat(const cv::Mat& m, double metres_per_unit,
+absl::StatusOr<DepthImage> DepthFromMat(const cv::Mat& m,
+                                        double metres_per_unit,
                                         const std::string& what) {
   if (m.empty()) return absl::InvalidArgumentError(what + ": not a decodable image");
   if (m.channels() != 1 || m.depth() != CV_16U) {
-    return absl::InvalidArgumentError(absl::StrCat(what, ": depth must be 16-bit single-channel; got ",
-                                                   m.channels(), " channel(s) of OpenCV depth ",
-                                                   m.depth()));
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": depth must be 16-bit single-channel; got ", m.channels(),
+                     " channel(s) of OpenCV depth ", m.depth()));
   }
   DepthImage d(m.cols, m.rows);
   for (int v = 0; v < m.rows; ++v) {
@@ -108,8 +108,7 @@ absl::Status Write(const std::string& path, const cv::Mat& m) {
 cv::Mat Decode(const std::string& bytes, int flags) {
   if (bytes.empty()) return {};
   try {
-    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1,
-                      const_cast<char*>(bytes.data()));
+    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
     return cv::imdecode(buf, flags);
   } catch (const cv::Exception&) {
     return {};
@@ -141,7 +140,8 @@ absl::StatusOr<ColorImage> ReadColorImage(const std::string& path) {
   return ColorFromMat(m, path);
 }
 
-absl::Status WriteDepthPng(const std::string& path, const DepthImage& depth,
+absl::Status WriteDepthPng(const std::string& path,
+                           const DepthImage& depth,
                            double metres_per_unit) {
   if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
   return Write(path, DepthToMat(depth, metres_per_unit));
@@ -180,7 +180,8 @@ absl::StatusOr<LabelImage> ReadLabelPng(const std::string& path) {
     return absl::InvalidArgumentError(path + ": " + e.what());
   }
   if (m.empty() || m.channels() != 1 || (m.depth() != CV_8U && m.depth() != CV_16U)) {
-    return absl::InvalidArgumentError(path + ": labels must be an 8- or 16-bit single-channel image");
+    return absl::InvalidArgumentError(path +
+                                      ": labels must be an 8- or 16-bit single-channel image");
   }
   cv::Mat wide;
   m.convertTo(wide, CV_32S);
@@ -194,13 +195,17 @@ absl::StatusOr<std::pair<int, int>> EncodedImageSize(const std::string& bytes) {
   const auto* b = reinterpret_cast<const uint8_t*>(bytes.data());
   const size_t n = bytes.size();
   auto be16 = [&](size_t i) { return (b[i] << 8) | b[i + 1]; };
-  auto be32 = [&](size_t i) { return (static_cast<uint32_t>(be16(i)) << 16) | static_cast<uint32_t>(be16(i + 2)); };
+  auto be32 = [&](size_t i) {
+    return (static_cast<uint32_t>(be16(i)) << 16) | static_cast<uint32_t>(be16(i + 2));
+  };
   static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   if (n >= 8 && std::memcmp(b, kPng, 8) == 0) {
     // The first chunk must be IHDR: length (4), type (4), width (4), height (4).
-    if (n < 24 || std::memcmp(b + 12, "IHDR", 4) != 0) return absl::InvalidArgumentError("PNG without an IHDR header");
+    if (n < 24 || std::memcmp(b + 12, "IHDR", 4) != 0)
+      return absl::InvalidArgumentError("PNG without an IHDR header");
     const uint32_t w = be32(16), h = be32(20);
-    if (w > INT32_MAX || h > INT32_MAX) return absl::InvalidArgumentError("PNG header size out of range");
+    if (w > INT32_MAX || h > INT32_MAX)
+      return absl::InvalidArgumentError("PNG header size out of range");
     return std::make_pair(static_cast<int>(w), static_cast<int>(h));
   }
   if (n >= 4 && b[0] == 0xff && b[1] == 0xd8) {
@@ -236,10 +241,14 @@ namespace {
 // Refuses what would decode to an absurd buffer, from the header alone.
 absl::Status CheckDecodable(const std::string& bytes, const char* what) {
   auto size = EncodedImageSize(bytes);
-  if (!size.ok()) return absl::InvalidArgumentError(std::string(what) + ": " + std::string(size.status().message()));
-  if (size->first <= 0 || size->second <= 0 || size->first > kMaxDecodedSide || size->second > kMaxDecodedSide) {
-    return absl::InvalidArgumentError(absl::StrCat(what, ": header says ", size->first, " x ", size->second,
-                                                   " pixels; expected 1..", kMaxDecodedSide, " per side"));
+  if (!size.ok())
+    return absl::InvalidArgumentError(std::string(what) + ": " +
+                                      std::string(size.status().message()));
+  if (size->first <= 0 || size->second <= 0 || size->first > kMaxDecodedSide ||
+      size->second > kMaxDecodedSide) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": header says ", size->first, " x ",
+                                                   size->second, " pixels; expected 1..",
+                                                   kMaxDecodedSide, " per side"));
   }
   return absl::OkStatus();
 }
@@ -248,8 +257,8 @@ absl::Status CheckDecodable(const std::string& bytes, const char* what) {
 absl::StatusOr<DepthImage> DecodeDepthPng(const std::string& bytes, double metres_per_unit) {
   if (auto s = CheckScale(metres_per_unit); !s.ok()) return s;
   if (auto s = CheckDecodable(bytes, "depth PNG"); !s.ok()) return s;
-  return DepthFromMat(Decode(bytes, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE),
-                      metres_per_unit, "depth PNG");
+  return DepthFromMat(Decode(bytes, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE), metres_per_unit,
+                      "depth PNG");
 }
 
 absl::StatusOr<ColorImage> DecodeColorImage(const std::string& bytes) {

@@ -17,7 +17,8 @@ absl::StatusOr<ColorImage> ReadColorImage(const std::string& path);
 
 /// Writes depth as a 16-bit PNG in units of `metres_per_unit` (BOP: 0.001, millimetres),
 /// rounding to the nearest unit; depths beyond the uint16 range become 0 (no measurement).
-absl::Status WriteDepthPng(const std::string& path, const DepthImage& depth,
+absl::Status WriteDepthPng(const std::string& path,
+                           const DepthImage& depth,
                            double metres_per_unit = 0.001);
 absl::Status WriteColorPng(const std::string& path, const ColorImage& color);
 /// Writes a label image as a 16-bit PNG (labels must be in [0, 65535]).

@@ -18,9 +18,13 @@ const PointField* FindEither(const PointTable& t, const char* a, const char* b) 
   return f != nullptr ? f : t.Find(b);
 }
 
-uint8_t Channel(double v) { return static_cast<uint8_t>(std::isfinite(v) ? std::clamp(v, 0.0, 255.0) : 0.0); }
+uint8_t Channel(double v) {
+  return static_cast<uint8_t>(std::isfinite(v) ? std::clamp(v, 0.0, 255.0) : 0.0);
+}
 
-absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, const std::string& path) {
+absl::StatusOr<OrientedPoints> FromTable(const PointTable& t,
+                                         double scale,
+                                         const std::string& path) {
   const PointField* fx = t.Find("x");
   const PointField* fy = t.Find("y");
   const PointField* fz = t.Find("z");
@@ -28,7 +32,8 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, cons
     return absl::InvalidArgumentError(path + ": model has no x, y, z fields");
   }
   for (const auto* f : {fx, fy, fz}) {
-    if (f->type != 'F') return absl::InvalidArgumentError(path + ": coordinates must be float or double");
+    if (f->type != 'F')
+      return absl::InvalidArgumentError(path + ": coordinates must be float or double");
   }
   // PCD names normals normal_x.., PLY nx..; PCD packs colours in rgb / rgba, PLY has red..
   const PointField* nx = FindEither(t, "normal_x", "nx");
@@ -60,7 +65,8 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t, double scale, cons
     if (packed != nullptr) {
       out.colors.push_back(t.Colour(*packed, i));
     } else if (channels) {
-      out.colors.push_back(Rgb8{Channel(t.Get(*red, i)), Channel(t.Get(*green, i)), Channel(t.Get(*blue, i))});
+      out.colors.push_back(
+          Rgb8{Channel(t.Get(*red, i)), Channel(t.Get(*green, i)), Channel(t.Get(*blue, i))});
     }
   }
   if (out.points.empty()) return absl::InvalidArgumentError(path + ": model has no points");
@@ -75,8 +81,8 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
     return absl::NotFoundError("model file not found: " + path);
   }
   if (!std::isfinite(metres_per_unit) || metres_per_unit <= 0.0) {
-    return absl::InvalidArgumentError(absl::StrCat("model units: ", metres_per_unit,
-                                                   " metres per unit; expected > 0"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("model units: ", metres_per_unit, " metres per unit; expected > 0"));
   }
   ModelGeometry g;
   if (absl::EndsWithIgnoreCase(path, ".pcd")) {
@@ -97,7 +103,8 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
   if (!pts.ok()) return pts.status();
   g.points = *std::move(pts);
   for (const auto& v : ply->faces) {  // indices were checked against the vertex count
-    for (size_t k = 2; k < v.size(); ++k) g.mesh.triangles.push_back({v[0], v[k - 1], v[k]});  // fan
+    for (size_t k = 2; k < v.size(); ++k)
+      g.mesh.triangles.push_back({v[0], v[k - 1], v[k]});  // fan
   }
   if (!g.mesh.triangles.empty()) {
     g.mesh.vertices = g.points.points;
@@ -138,10 +145,12 @@ absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path) {
   return std::move(g->points);
 }
 
-absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& pts,
+absl::Status SaveOrientedPointsPcd(const std::string& path,
+                                   const OrientedPoints& pts,
                                    const Vec3f& sensor_origin) {
   PointTable t;
-  for (const char* f : {"x", "y", "z", "normal_x", "normal_y", "normal_z", "curvature"}) t.AddField(f, 'F', 4);
+  for (const char* f : {"x", "y", "z", "normal_x", "normal_y", "normal_z", "curvature"})
+    t.AddField(f, 'F', 4);
   t.width = static_cast<uint32_t>(pts.size());
   t.viewpoint = sensor_origin;
   t.data.assign(t.size() * t.point_step, 0);

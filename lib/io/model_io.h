@@ -11,8 +11,8 @@ namespace scenepose {
 
 /// A model as read from disk: a mesh (empty for point-only models) and its points.
 struct ModelGeometry {
-  Mesh mesh;             ///< triangles; empty for point-only models (PCD, PLY without faces)
-  OrientedPoints points; ///< the file's vertices / points, with normals and colours if present
+  Mesh mesh;              ///< triangles; empty for point-only models (PCD, PLY without faces)
+  OrientedPoints points;  ///< the file's vertices / points, with normals and colours if present
   /// Where the recording sensor was, in the model frame (PCD VIEWPOINT; origin otherwise).
   Vec3f sensor_origin = Vec3f::Zero();
   bool is_mesh() const { return !mesh.triangles.empty(); }
@@ -29,7 +29,8 @@ absl::Status SaveMeshPly(const std::string& path, const Mesh& mesh, double metre
 
 /// Reads / writes oriented points as binary PCD (metres) with normal fields.
 absl::StatusOr<OrientedPoints> LoadOrientedPointsPcd(const std::string& path);
-absl::Status SaveOrientedPointsPcd(const std::string& path, const OrientedPoints& points,
+absl::Status SaveOrientedPointsPcd(const std::string& path,
+                                   const OrientedPoints& points,
                                    const Vec3f& sensor_origin = Vec3f::Zero());
 
 }  // namespace scenepose

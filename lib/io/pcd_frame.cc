@@ -4,8 +4,8 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
-#include "io/point_files.h"
 #include "core/status_macros.h"
+#include "io/point_files.h"
 
 namespace scenepose {
 
@@ -15,11 +15,13 @@ absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path) {
     return absl::NotFoundError("PCD file not found: " + path);
   }
   SP_ASSIGN_OR_RETURN(const PointTable t, ReadPcd(path));
-  if (t.height <= 1) return absl::InvalidArgumentError(path + ": cloud is not organised (height 1)");
+  if (t.height <= 1)
+    return absl::InvalidArgumentError(path + ": cloud is not organised (height 1)");
   const PointField* x = t.Find("x");
   const PointField* y = t.Find("y");
   const PointField* z = t.Find("z");
-  if (x == nullptr || y == nullptr || z == nullptr) return absl::InvalidArgumentError(path + ": cloud has no x y z fields");
+  if (x == nullptr || y == nullptr || z == nullptr)
+    return absl::InvalidArgumentError(path + ": cloud has no x y z fields");
   const PointField* rgb = t.PackedColour();
   OrganizedPcd out;
   out.cloud.width = static_cast<int>(t.width);
@@ -27,14 +29,16 @@ absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path) {
   out.cloud.points.reserve(t.size());
   if (rgb != nullptr) out.color = ColorImage(out.cloud.width, out.cloud.height);
   for (size_t i = 0; i < t.size(); ++i) {
-    out.cloud.points.emplace_back(static_cast<float>(t.Get(*x, i)), static_cast<float>(t.Get(*y, i)),
+    out.cloud.points.emplace_back(static_cast<float>(t.Get(*x, i)),
+                                  static_cast<float>(t.Get(*y, i)),
                                   static_cast<float>(t.Get(*z, i)));
     if (rgb != nullptr) out.color.data[i] = t.Colour(*rgb, i);
   }
   return out;
 }
 
-absl::StatusOr<Frame> LoadPcdFrame(const std::string& path, const Intrinsics& intrinsics,
+absl::StatusOr<Frame> LoadPcdFrame(const std::string& path,
+                                   const Intrinsics& intrinsics,
                                    const PcdFrameOptions& options) {
   SP_RETURN_IF_ERROR(intrinsics.Validate());
   SP_ASSIGN_OR_RETURN(OrganizedPcd pcd, LoadOrganizedPcd(path));
@@ -64,8 +68,8 @@ absl::StatusOr<Frame> LoadPcdFrame(const std::string& path, const Intrinsics& in
   const double mean_err = err_sum / n;
   if (mean_err > options.max_reprojection_px) {
     return absl::InvalidArgumentError(
-        absl::StrCat(path, ": points do not fit the intrinsics (mean reprojection error ",
-                     mean_err, " px > ", options.max_reprojection_px, " px)"));
+        absl::StrCat(path, ": points do not fit the intrinsics (mean reprojection error ", mean_err,
+                     " px > ", options.max_reprojection_px, " px)"));
   }
   return frame;
 }

@@ -27,7 +27,8 @@ struct OrganizedPcd {
 };
 absl::StatusOr<OrganizedPcd> LoadOrganizedPcd(const std::string& path);
 
-absl::StatusOr<Frame> LoadPcdFrame(const std::string& path, const Intrinsics& intrinsics,
+absl::StatusOr<Frame> LoadPcdFrame(const std::string& path,
+                                   const Intrinsics& intrinsics,
                                    const PcdFrameOptions& options = {});
 
 }  // namespace scenepose

@@ -16,7 +16,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 
-static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "point records are kept little endian, as the host's");
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "point records are kept little endian, as the host's");
 
 namespace scenepose {
 namespace {
@@ -39,20 +40,24 @@ absl::Status Bad(const std::string& path, const std::string& why) {
 
 absl::StatusOr<std::string> ReadAll(const std::string& path) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return absl::NotFoundError("file not found: " + path);
+  if (!std::filesystem::is_regular_file(path, ec))
+    return absl::NotFoundError("file not found: " + path);
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError("cannot open " + path);
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) return absl::NotFoundError("cannot read the size of " + path);
   std::string bytes(static_cast<size_t>(size), '\0');
-  if (!in.read(bytes.data(), static_cast<std::streamsize>(size))) return absl::InvalidArgumentError(path + ": read failed");
+  if (!in.read(bytes.data(), static_cast<std::streamsize>(size)))
+    return absl::InvalidArgumentError(path + ": read failed");
   return bytes;
 }
 
 /// Splits the header lines off `bytes` up to and including the line whose first word is
 /// `last` ("DATA" / "end_header"); `*body` is the offset after it.
-absl::StatusOr<std::vector<std::string>> HeaderLines(const std::string& bytes, const std::string& last,
-                                                     const std::string& path, size_t* body) {
+absl::StatusOr<std::vector<std::string>> HeaderLines(const std::string& bytes,
+                                                     const std::string& last,
+                                                     const std::string& path,
+                                                     size_t* body) {
   std::vector<std::string> lines;
   size_t pos = 0;
   while (pos < bytes.size() && pos < kMaxHeaderBytes) {
@@ -110,7 +115,8 @@ double ScalarValue(char type, int size, const uint8_t* p) {
       int64_t v = 0;
       std::memcpy(&v, p, size);
       const int shift = 64 - 8 * size;  // sign-extend the low bytes
-      return static_cast<double>(shift > 0 ? static_cast<int64_t>(static_cast<uint64_t>(v) << shift) >> shift : v);
+      return static_cast<double>(
+          shift > 0 ? static_cast<int64_t>(static_cast<uint64_t>(v) << shift) >> shift : v);
     }
     default: {
       uint64_t v = 0;
@@ -120,7 +126,9 @@ double ScalarValue(char type, int size, const uint8_t* p) {
   }
 }
 
-bool IsPackedColour(const PointField& f) { return (f.name == "rgb" || f.name == "rgba") && f.size == 4; }
+bool IsPackedColour(const PointField& f) {
+  return (f.name == "rgb" || f.name == "rgba") && f.size == 4;
+}
 
 }  // namespace
 
@@ -131,7 +139,8 @@ const PointField* PointTable::Find(const std::string& name) const {
 }
 
 double PointTable::Get(const PointField& f, size_t i, int k) const {
-  return ScalarValue(f.type, f.size, data.data() + i * point_step + f.offset + static_cast<size_t>(k) * f.size);
+  return ScalarValue(f.type, f.size,
+                     data.data() + i * point_step + f.offset + static_cast<size_t>(k) * f.size);
 }
 
 uint32_t PointTable::Bits32(const PointField& f, size_t i) const {
@@ -177,10 +186,12 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
     h[key] = w;
   }
   for (const char* key : {"FIELDS", "SIZE", "TYPE", "WIDTH", "DATA"}) {
-    if (!h.count(key) || h[key].empty()) return Bad(path, absl::StrCat("PCD header has no ", key, " line"));
+    if (!h.count(key) || h[key].empty())
+      return Bad(path, absl::StrCat("PCD header has no ", key, " line"));
   }
   const size_t nf = h["FIELDS"].size();
-  if (h["SIZE"].size() != nf || h["TYPE"].size() != nf || (h.count("COUNT") && h["COUNT"].size() != nf)) {
+  if (h["SIZE"].size() != nf || h["TYPE"].size() != nf ||
+      (h.count("COUNT") && h["COUNT"].size() != nf)) {
     return Bad(path, "PCD header: FIELDS, SIZE, TYPE and COUNT disagree in length");
   }
   PointTable t;
@@ -190,8 +201,10 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
       return Bad(path, "PCD header: SIZE must be 1, 2, 4 or 8");
     }
     const std::string& type = h["TYPE"][i];
-    if (type != "F" && type != "I" && type != "U") return Bad(path, "PCD header: TYPE must be F, I or U");
-    if (type == "F" && size != 4 && size != 8) return Bad(path, "PCD header: a float field must have SIZE 4 or 8");
+    if (type != "F" && type != "I" && type != "U")
+      return Bad(path, "PCD header: TYPE must be F, I or U");
+    if (type == "F" && size != 4 && size != 8)
+      return Bad(path, "PCD header: a float field must have SIZE 4 or 8");
     if (h.count("COUNT") && (!ToInt(h["COUNT"][i], &count) || count < 1 || count > 1 << 20)) {
       return Bad(path, "PCD header: COUNT must be >= 1");
     }
@@ -199,7 +212,8 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
   }
   long long width = 0, height = 1;
   if (!ToInt(h["WIDTH"][0], &width) || width < 0) return Bad(path, "PCD header: bad WIDTH");
-  if (h.count("HEIGHT") && (!ToInt(h["HEIGHT"][0], &height) || height < 1)) return Bad(path, "PCD header: bad HEIGHT");
+  if (h.count("HEIGHT") && (!ToInt(h["HEIGHT"][0], &height) || height < 1))
+    return Bad(path, "PCD header: bad HEIGHT");
   if (static_cast<uint64_t>(width) > kMaxPoints / static_cast<uint64_t>(height)) {
     return Bad(path, "PCD header: WIDTH x HEIGHT too large");
   }
@@ -220,15 +234,16 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
         !absl::SimpleAtod(v[2], &x[2])) {
       return Bad(path, "PCD header: VIEWPOINT must be 7 numbers");
     }
-    t.viewpoint = Vec3f(static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2]));
+    t.viewpoint =
+        Vec3f(static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2]));
   }
   const uint64_t total = n * t.point_step;
   const std::string data = h["DATA"][0];
   const size_t remaining = bytes.size() - body;
   if (data == "binary") {
     if (remaining < total) {
-      return Bad(path, absl::StrCat("PCD binary data truncated: ", remaining, " bytes for ", n, " points of ",
-                                    t.point_step, " bytes"));
+      return Bad(path, absl::StrCat("PCD binary data truncated: ", remaining, " bytes for ", n,
+                                    " points of ", t.point_step, " bytes"));
     }
     t.data.assign(bytes.begin() + body, bytes.begin() + body + total);
     return t;
@@ -237,23 +252,29 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
     uint32_t sizes[2] = {0, 0};  // compressed, uncompressed
     if (remaining < sizeof sizes) return Bad(path, "PCD compressed data truncated");
     std::memcpy(sizes, bytes.data() + body, sizeof sizes);
-    if (sizes[1] != total) return Bad(path, "PCD compressed data: uncompressed size disagrees with the header");
+    if (sizes[1] != total)
+      return Bad(path, "PCD compressed data: uncompressed size disagrees with the header");
     if (remaining - sizeof sizes < sizes[0]) return Bad(path, "PCD compressed data truncated");
     // LZF expands at most ~ 90x; a larger claim is a corrupt header, not a reason to allocate.
-    if (total > 100ull * sizes[0] + 4096) return Bad(path, "PCD compressed data: implausible uncompressed size");
+    if (total > 100ull * sizes[0] + 4096)
+      return Bad(path, "PCD compressed data: implausible uncompressed size");
     std::vector<uint8_t> soa(total);
-    const unsigned got = lzf_decompress(bytes.data() + body + sizeof sizes, sizes[0], soa.data(), sizes[1]);
-    if (got != sizes[1]) return Bad(path, "PCD compressed data does not decompress (corrupt LZF stream)");
+    const unsigned got =
+        lzf_decompress(bytes.data() + body + sizeof sizes, sizes[0], soa.data(), sizes[1]);
+    if (got != sizes[1])
+      return Bad(path, "PCD compressed data does not decompress (corrupt LZF stream)");
     // Stored field by field (all x, then all y, ...): back to one record per point.
     t.data.resize(total);
     size_t src = 0;
     for (const PointField& f : t.fields) {
       const size_t w = static_cast<size_t>(f.size) * f.count;
-      for (size_t i = 0; i < n; ++i, src += w) std::memcpy(t.data.data() + i * t.point_step + f.offset, soa.data() + src, w);
+      for (size_t i = 0; i < n; ++i, src += w)
+        std::memcpy(t.data.data() + i * t.point_step + f.offset, soa.data() + src, w);
     }
     return t;
   }
-  if (data != "ascii") return Bad(path, "PCD header: DATA must be ascii, binary or binary_compressed");
+  if (data != "ascii")
+    return Bad(path, "PCD header: DATA must be ascii, binary or binary_compressed");
   t.data.assign(total, 0);
   const char* p = bytes.data() + body;
   const char* end = bytes.data() + bytes.size();
@@ -268,9 +289,11 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
   for (size_t i = 0; i < n; ++i) {
     for (const PointField& f : t.fields) {
       for (int k = 0; k < f.count; ++k) {
-        if (!next_token(&tok)) return Bad(path, absl::StrCat("PCD ascii data truncated at point ", i, " of ", n));
+        if (!next_token(&tok))
+          return Bad(path, absl::StrCat("PCD ascii data truncated at point ", i, " of ", n));
         double v = 0;
-        uint8_t* dst = t.data.data() + i * t.point_step + f.offset + static_cast<size_t>(k) * f.size;
+        uint8_t* dst =
+            t.data.data() + i * t.point_step + f.offset + static_cast<size_t>(k) * f.size;
         // PCL writes a packed colour as the integer of its bits: keep those bits.
         uint32_t bits = 0;
         if (IsPackedColour(f) && absl::SimpleAtoi(tok, &bits)) {
@@ -280,7 +303,8 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
         if (tok == "nan" || tok == "NaN" || tok == "-nan") {
           v = std::numeric_limits<double>::quiet_NaN();
         } else if (!absl::SimpleAtod(tok, &v)) {
-          return Bad(path, absl::StrCat("PCD ascii data: '", tok, "' is not a number (point ", i, ")"));
+          return Bad(path,
+                     absl::StrCat("PCD ascii data: '", tok, "' is not a number (point ", i, ")"));
         }
         StoreValue(dst, f.type, f.size, v);
       }
@@ -290,7 +314,8 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
 }
 
 absl::Status WritePcdBinary(const std::string& path, const PointTable& t) {
-  if (t.data.size() != t.size() * t.point_step) return absl::InvalidArgumentError("WritePcdBinary: data size disagrees with the table");
+  if (t.data.size() != t.size() * t.point_step)
+    return absl::InvalidArgumentError("WritePcdBinary: data size disagrees with the table");
   std::vector<std::string> names, sizes, types, counts;
   for (const PointField& f : t.fields) {
     names.push_back(f.name);
@@ -300,12 +325,14 @@ absl::Status WritePcdBinary(const std::string& path, const PointTable& t) {
   }
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) return absl::InternalError("could not write " + path);
-  out << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS " << absl::StrJoin(names, " ")
-      << "\nSIZE " << absl::StrJoin(sizes, " ") << "\nTYPE " << absl::StrJoin(types, " ") << "\nCOUNT "
-      << absl::StrJoin(counts, " ") << "\nWIDTH " << t.width << "\nHEIGHT " << t.height << "\nVIEWPOINT "
-      << t.viewpoint.x() << " " << t.viewpoint.y() << " " << t.viewpoint.z() << " 1 0 0 0\nPOINTS " << t.size()
+  out << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS "
+      << absl::StrJoin(names, " ") << "\nSIZE " << absl::StrJoin(sizes, " ") << "\nTYPE "
+      << absl::StrJoin(types, " ") << "\nCOUNT " << absl::StrJoin(counts, " ") << "\nWIDTH "
+      << t.width << "\nHEIGHT " << t.height << "\nVIEWPOINT " << t.viewpoint.x() << " "
+      << t.viewpoint.y() << " " << t.viewpoint.z() << " 1 0 0 0\nPOINTS " << t.size()
       << "\nDATA binary\n";
-  out.write(reinterpret_cast<const char*>(t.data.data()), static_cast<std::streamsize>(t.data.size()));
+  out.write(reinterpret_cast<const char*>(t.data.data()),
+            static_cast<std::streamsize>(t.data.size()));
   if (!out) return absl::InternalError("could not write " + path);
   return absl::OkStatus();
 }
@@ -330,10 +357,10 @@ struct PlyElement {
 
 bool PlyType(const std::string& s, char* type, int* size) {
   static const std::map<std::string, std::pair<char, int>> kTypes = {
-      {"char", {'I', 1}},   {"int8", {'I', 1}},    {"uchar", {'U', 1}},  {"uint8", {'U', 1}},
-      {"short", {'I', 2}},  {"int16", {'I', 2}},   {"ushort", {'U', 2}}, {"uint16", {'U', 2}},
-      {"int", {'I', 4}},    {"int32", {'I', 4}},   {"uint", {'U', 4}},   {"uint32", {'U', 4}},
-      {"float", {'F', 4}},  {"float32", {'F', 4}}, {"double", {'F', 8}}, {"float64", {'F', 8}}};
+      {"char", {'I', 1}},  {"int8", {'I', 1}},    {"uchar", {'U', 1}},  {"uint8", {'U', 1}},
+      {"short", {'I', 2}}, {"int16", {'I', 2}},   {"ushort", {'U', 2}}, {"uint16", {'U', 2}},
+      {"int", {'I', 4}},   {"int32", {'I', 4}},   {"uint", {'U', 4}},   {"uint32", {'U', 4}},
+      {"float", {'F', 4}}, {"float32", {'F', 4}}, {"double", {'F', 8}}, {"float64", {'F', 8}}};
   auto it = kTypes.find(s);
   if (it == kTypes.end()) return false;
   *type = it->second.first;
@@ -344,19 +371,23 @@ bool PlyType(const std::string& s, char* type, int* size) {
 /// Reads PLY scalars from a binary body (either endianness) or from ascii tokens.
 class PlyReader {
  public:
-  PlyReader(const std::string& bytes, size_t pos, int format) : bytes_(bytes), pos_(pos), format_(format) {}
+  PlyReader(const std::string& bytes, size_t pos, int format)
+      : bytes_(bytes), pos_(pos), format_(format) {}
   /// One value of the given type into `raw` (little endian, `size` bytes) and as a double.
   bool Read(char type, int size, uint8_t* raw, double* value) {
     if (format_ == 0) {
       std::string tok;
       while (pos_ < bytes_.size() && std::isspace(static_cast<unsigned char>(bytes_[pos_]))) ++pos_;
       const size_t s = pos_;
-      while (pos_ < bytes_.size() && !std::isspace(static_cast<unsigned char>(bytes_[pos_]))) ++pos_;
+      while (pos_ < bytes_.size() && !std::isspace(static_cast<unsigned char>(bytes_[pos_])))
+        ++pos_;
       if (s == pos_) return false;
       tok = bytes_.substr(s, pos_ - s);
       double v = 0;
-      if (tok == "nan" || tok == "-nan") v = std::numeric_limits<double>::quiet_NaN();
-      else if (!absl::SimpleAtod(tok, &v)) return false;
+      if (tok == "nan" || tok == "-nan")
+        v = std::numeric_limits<double>::quiet_NaN();
+      else if (!absl::SimpleAtod(tok, &v))
+        return false;
       *value = v;
       StoreValue(raw, type, size, v);
       return true;
@@ -392,13 +423,18 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
     if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
     if (w[0] == "format") {
       if (w.size() < 2) return Bad(path, "PLY format line without a format");
-      if (w[1] == "ascii") format = 0;
-      else if (w[1] == "binary_little_endian") format = 1;
-      else if (w[1] == "binary_big_endian") format = 2;
-      else return Bad(path, "PLY format must be ascii, binary_little_endian or binary_big_endian");
+      if (w[1] == "ascii")
+        format = 0;
+      else if (w[1] == "binary_little_endian")
+        format = 1;
+      else if (w[1] == "binary_big_endian")
+        format = 2;
+      else
+        return Bad(path, "PLY format must be ascii, binary_little_endian or binary_big_endian");
     } else if (w[0] == "element") {
       long long count = 0;
-      if (w.size() != 3 || !ToInt(w[2], &count) || count < 0 || static_cast<uint64_t>(count) > kMaxPoints) {
+      if (w.size() != 3 || !ToInt(w[2], &count) || count < 0 ||
+          static_cast<uint64_t>(count) > kMaxPoints) {
         return Bad(path, "PLY element line must be 'element NAME COUNT'");
       }
       elements.push_back({w[1], static_cast<uint64_t>(count), {}});
@@ -408,12 +444,14 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
       if (w.size() == 5 && w[1] == "list") {
         p.list = true;
         p.name = w[4];
-        if (!PlyType(w[2], &p.count_type, &p.count_size) || p.count_type == 'F' || !PlyType(w[3], &p.type, &p.size)) {
+        if (!PlyType(w[2], &p.count_type, &p.count_size) || p.count_type == 'F' ||
+            !PlyType(w[3], &p.type, &p.size)) {
           return Bad(path, "PLY list property has an unknown or non-integer count type");
         }
       } else if (w.size() == 3) {
         p.name = w[2];
-        if (!PlyType(w[1], &p.type, &p.size)) return Bad(path, "PLY property type '" + w[1] + "' is unknown");
+        if (!PlyType(w[1], &p.type, &p.size))
+          return Bad(path, "PLY property type '" + w[1] + "' is unknown");
       } else {
         return Bad(path, "PLY property line is malformed: " + (*lines)[li]);
       }
@@ -446,8 +484,10 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
       size_t field = 0;
       for (const PlyProperty& p : e.properties) {
         if (!p.list) {
-          if (!r.Read(p.type, p.size, raw, &value)) return Bad(path, absl::StrCat("PLY data truncated in ", e.name, " ", i));
-          if (is_vertex) std::memcpy(v.data.data() + i * v.point_step + v.fields[field++].offset, raw, p.size);
+          if (!r.Read(p.type, p.size, raw, &value))
+            return Bad(path, absl::StrCat("PLY data truncated in ", e.name, " ", i));
+          if (is_vertex)
+            std::memcpy(v.data.data() + i * v.point_step + v.fields[field++].offset, raw, p.size);
           continue;
         }
         if (!r.Read(p.count_type, p.count_size, raw, &value) || value < 0 || value > 1 << 16) {
@@ -457,10 +497,12 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         std::vector<int32_t> face;
         for (int k = 0; k < items; ++k) {
-          if (!r.Read(p.type, p.size, raw, &value)) return Bad(path, absl::StrCat("PLY data truncated in ", e.name, " ", i));
+          if (!r.Read(p.type, p.size, raw, &value))
+            return Bad(path, absl::StrCat("PLY data truncated in ", e.name, " ", i));
           if (indices) {
             if (!(value >= 0) || value >= static_cast<double>(v.size())) {
-              return Bad(path, absl::StrCat("PLY face ", i, " index ", value, " beyond ", v.size(), " vertices"));
+              return Bad(path, absl::StrCat("PLY face ", i, " index ", value, " beyond ", v.size(),
+                                            " vertices"));
             }
             face.push_back(static_cast<int32_t>(value));
           }
@@ -475,25 +517,37 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
 
 absl::Status WritePlyBinary(const std::string& path, const PlyData& ply) {
   const PointTable& t = ply.vertices;
-  if (t.data.size() != t.size() * t.point_step) return absl::InvalidArgumentError("WritePlyBinary: data size disagrees with the table");
+  if (t.data.size() != t.size() * t.point_step)
+    return absl::InvalidArgumentError("WritePlyBinary: data size disagrees with the table");
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) return absl::InternalError("could not write " + path);
-  out << "ply\nformat binary_little_endian 1.0\ncomment scenepose\nelement vertex " << t.size() << "\n";
+  out << "ply\nformat binary_little_endian 1.0\ncomment scenepose\nelement vertex " << t.size()
+      << "\n";
   for (const PointField& f : t.fields) {
-    if (f.count != 1) return absl::InvalidArgumentError("WritePlyBinary: field " + f.name + " has COUNT > 1");
-    const char* type = f.type == 'F' ? (f.size == 4 ? "float" : "double")
-                       : f.type == 'I' ? (f.size == 1 ? "char" : f.size == 2 ? "short" : "int")
-                                       : (f.size == 1 ? "uchar" : f.size == 2 ? "ushort" : "uint");
-    if (f.type != 'F' && f.size == 8) return absl::InvalidArgumentError("WritePlyBinary: PLY has no 64-bit integers");
+    if (f.count != 1)
+      return absl::InvalidArgumentError("WritePlyBinary: field " + f.name + " has COUNT > 1");
+    const char* type = f.type == 'F'   ? (f.size == 4 ? "float" : "double")
+                       : f.type == 'I' ? (f.size == 1   ? "char"
+                                          : f.size == 2 ? "short"
+                                                        : "int")
+                                       : (f.size == 1   ? "uchar"
+                                          : f.size == 2 ? "ushort"
+                                                        : "uint");
+    if (f.type != 'F' && f.size == 8)
+      return absl::InvalidArgumentError("WritePlyBinary: PLY has no 64-bit integers");
     out << "property " << type << " " << f.name << "\n";
   }
-  out << "element face " << ply.faces.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
-  out.write(reinterpret_cast<const char*>(t.data.data()), static_cast<std::streamsize>(t.data.size()));
+  out << "element face " << ply.faces.size()
+      << "\nproperty list uchar int vertex_indices\nend_header\n";
+  out.write(reinterpret_cast<const char*>(t.data.data()),
+            static_cast<std::streamsize>(t.data.size()));
   for (const auto& face : ply.faces) {
-    if (face.size() > 255) return absl::InvalidArgumentError("WritePlyBinary: a face of over 255 vertices");
+    if (face.size() > 255)
+      return absl::InvalidArgumentError("WritePlyBinary: a face of over 255 vertices");
     const uint8_t k = static_cast<uint8_t>(face.size());
     out.write(reinterpret_cast<const char*>(&k), 1);
-    out.write(reinterpret_cast<const char*>(face.data()), static_cast<std::streamsize>(face.size() * sizeof(int32_t)));
+    out.write(reinterpret_cast<const char*>(face.data()),
+              static_cast<std::streamsize>(face.size() * sizeof(int32_t)));
   }
   if (!out) return absl::InternalError("could not write " + path);
   return absl::OkStatus();

@@ -18,10 +18,10 @@ namespace scenepose {
 /// One field of a point record: PCD's FIELDS / SIZE / TYPE / COUNT, or a PLY scalar property.
 struct PointField {
   std::string name;
-  char type = 'F';   ///< 'F' float, 'I' signed, 'U' unsigned
-  int size = 4;      ///< bytes per value: 1, 2, 4 or 8
-  int count = 1;     ///< values per point
-  size_t offset = 0; ///< within the record, bytes
+  char type = 'F';    ///< 'F' float, 'I' signed, 'U' unsigned
+  int size = 4;       ///< bytes per value: 1, 2, 4 or 8
+  int count = 1;      ///< values per point
+  size_t offset = 0;  ///< within the record, bytes
 };
 
 /// Points as records of `point_step` bytes, little endian, row-major (`width` x `height`).

@@ -1,12 +1,11 @@
 #include "model/model_bundle.h"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <algorithm>
-#include <set>
-
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -43,7 +42,8 @@ absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size
   const fs::path model_path = dir / o.model_file, surface_path = dir / o.surface_file;
   for (const auto& p : {model_path, surface_path}) {
     if (!fs::is_regular_file(p)) {
-      return absl::NotFoundError(absl::StrCat("bundle file missing: ", p.string(), " (", where, ")"));
+      return absl::NotFoundError(
+          absl::StrCat("bundle file missing: ", p.string(), " (", where, ")"));
     }
   }
   auto geometry = LoadModel(model_path.string(), 1.0);
@@ -59,14 +59,15 @@ absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size
   o.surface = *std::move(surface);
   const size_t stated = e.value("surface_points", size_t{0});
   if (stated != o.surface.size()) {
-    return absl::InvalidArgumentError(absl::StrCat(surface_path.string(), ": holds ", o.surface.size(),
-                                                   " points; manifest says ", stated));
+    return absl::InvalidArgumentError(absl::StrCat(
+        surface_path.string(), ": holds ", o.surface.size(), " points; manifest says ", stated));
   }
   const double measured = Diameter(o.surface.points);
-  if (!(o.diameter_m > 0) || std::abs(measured - o.diameter_m) > kDiameterTolerance * o.diameter_m) {
+  if (!(o.diameter_m > 0) ||
+      std::abs(measured - o.diameter_m) > kDiameterTolerance * o.diameter_m) {
     return absl::InvalidArgumentError(absl::StrCat(where, ": diameter_m ", o.diameter_m,
-                                                   " disagrees with ", surface_path.string(),
-                                                   " (", measured, " m): wrong units?"));
+                                                   " disagrees with ", surface_path.string(), " (",
+                                                   measured, " m): wrong units?"));
   }
   o.extent = BoundingBox(o.model_points.points);
   return o;
@@ -90,14 +91,15 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   bundle->dir_ = dir_str;
   try {
     if (m.value("format", std::string()) != kFormat) {
-      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": format must be '",
-                                                     kFormat, "'"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(manifest_path.string(), ": format must be '", kFormat, "'"));
     }
     bundle->id_ = m.at("bundle_id").get<std::string>();
     bundle->version_ = m.at("version").get<std::string>();
     bundle->default_pipeline_ = m.value("default_pipeline", std::string());
     if (!m.contains("objects") || !m["objects"].is_array() || m["objects"].empty()) {
-      return absl::InvalidArgumentError(manifest_path.string() + ": needs a non-empty 'objects' list");
+      return absl::InvalidArgumentError(manifest_path.string() +
+                                        ": needs a non-empty 'objects' list");
     }
   } catch (const std::exception& ex) {
     return absl::InvalidArgumentError(manifest_path.string() + ": " + ex.what());
@@ -106,25 +108,31 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   for (size_t i = 0; i < m["objects"].size(); ++i) {
     SP_ASSIGN_OR_RETURN(BundleObject o, LoadObject(m["objects"][i], dir, i));
     if (!ids.insert(o.id).second) {
-      return absl::InvalidArgumentError(absl::StrCat(manifest_path.string(), ": object id ", o.id, " appears twice"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(manifest_path.string(), ": object id ", o.id, " appears twice"));
     }
     bundle->objects_.push_back(std::move(o));
   }
   const json pipelines = m.contains("pipelines") ? m["pipelines"] : json::object();
-  if (!pipelines.is_object()) return absl::InvalidArgumentError(manifest_path.string() + ": 'pipelines' must be an object");
+  if (!pipelines.is_object())
+    return absl::InvalidArgumentError(manifest_path.string() + ": 'pipelines' must be an object");
   {
     auto loaded = loader(pipelines, *bundle, lo);
     if (!loaded.ok()) {
-      return absl::Status(loaded.status().code(), absl::StrCat("bundle ", dir_str, ": ", loaded.status().message()));
+      return absl::Status(loaded.status().code(),
+                          absl::StrCat("bundle ", dir_str, ": ", loaded.status().message()));
     }
     bundle->pipelines_ = std::move(*loaded);
   }
   const auto names = bundle->pipelines();
-  if (names.empty()) return absl::InvalidArgumentError(manifest_path.string() + ": holds no pipeline");
-  if (bundle->default_pipeline_.empty()) bundle->default_pipeline_ = names.front();  // a manifest without one
+  if (names.empty())
+    return absl::InvalidArgumentError(manifest_path.string() + ": holds no pipeline");
+  if (bundle->default_pipeline_.empty())
+    bundle->default_pipeline_ = names.front();  // a manifest without one
   if (std::find(names.begin(), names.end(), bundle->default_pipeline_) == names.end()) {
-    return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" + bundle->default_pipeline_ +
-                                      "' is not in this bundle (" + absl::StrJoin(names, ", ") + ")");
+    return absl::InvalidArgumentError(manifest_path.string() + ": default_pipeline '" +
+                                      bundle->default_pipeline_ + "' is not in this bundle (" +
+                                      absl::StrJoin(names, ", ") + ")");
   }
   SP_RETURN_IF_ERROR(bundle->LoadVerification(m, manifest_path.string()));
   bundle->load_ms_ = MsSince(t0);
@@ -142,12 +150,16 @@ const PipelineArtefacts* ModelBundle::artefacts(const std::string& name) const {
   return it == pipelines_.end() ? nullptr : it->second.get();
 }
 
-std::string ModelBundle::CalibrationKey(const std::string& pipeline, const std::string& recognizer) {
+std::string ModelBundle::CalibrationKey(const std::string& pipeline,
+                                        const std::string& recognizer) {
   // PCL's port is ObjRecRANSAC too: its raw score means ours.
-  return recognizer.empty() || recognizer == "orr" || recognizer == "pcl" ? pipeline : pipeline + "/" + recognizer;
+  return recognizer.empty() || recognizer == "orr" || recognizer == "pcl"
+             ? pipeline
+             : pipeline + "/" + recognizer;
 }
 
-const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline, const std::string& recognizer) const {
+const ScoreCalibration* ModelBundle::calibration(const std::string& pipeline,
+                                                 const std::string& recognizer) const {
   auto it = calibrations_.find(CalibrationKey(pipeline, recognizer));
   return it == calibrations_.end() ? nullptr : &it->second;
 }
@@ -163,23 +175,32 @@ absl::Status ModelBundle::LoadVerification(const json& m, const std::string& whe
       settings.erase("validation");  // a record of the calibration run
     }
     auto s = VerificationSettingsFromJson(settings.dump());
-    if (!s.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification: ", s.status().message()));
+    if (!s.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, ": verification: ", s.status().message()));
     verification_ = *s;
-    if (!calibration.is_object()) return absl::InvalidArgumentError(where + ": verification.calibration must be an object");
+    if (!calibration.is_object())
+      return absl::InvalidArgumentError(where + ": verification.calibration must be an object");
     for (const auto& [name, c] : calibration.items()) {
       const std::string pipeline = name.substr(0, name.find('/'));  // "NAME" or "NAME/RECOGNIZER"
       if (std::find(pipelines.begin(), pipelines.end(), pipeline) == pipelines.end()) {
-        return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name, ": no such pipeline in the bundle"));
+        return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name,
+                                                       ": no such pipeline in the bundle"));
       }
       auto cal = ScoreCalibration::FromJson(c.dump());
-      if (!cal.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": verification.calibration.", name, ": ", cal.status().message()));
+      if (!cal.ok())
+        return absl::InvalidArgumentError(
+            absl::StrCat(where, ": verification.calibration.", name, ": ", cal.status().message()));
       calibrations_.emplace(name, std::move(*cal));
     }
   }
   verification_objects_.reserve(objects_.size());
   for (const auto& o : objects_) {
-    auto v = BuildVerificationObject(o.id, o.name, o.surface, o.mesh, o.model_points, verification_.objects);
-    if (!v.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ": object ", o.id, ": ", v.status().message()));
+    auto v = BuildVerificationObject(o.id, o.name, o.surface, o.mesh, o.model_points,
+                                     verification_.objects);
+    if (!v.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, ": object ", o.id, ": ", v.status().message()));
     verification_objects_.push_back(std::move(*v));
   }
   for (const auto& v : verification_objects_) verification_index_[v.id] = &v;

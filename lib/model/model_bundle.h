@@ -21,11 +21,10 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json_fwd.hpp>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -39,11 +38,11 @@ namespace scenepose {
 struct BundleObject {
   int id = 0;
   std::string name;
-  std::string model_file;   ///< relative to the bundle
-  std::string surface_file; ///< relative to the bundle
-  Mesh mesh;                ///< empty for point models
+  std::string model_file;       ///< relative to the bundle
+  std::string surface_file;     ///< relative to the bundle
+  Mesh mesh;                    ///< empty for point models
   OrientedPoints model_points;  ///< the model file's points (splats for point models)
-  OrientedPoints surface;   ///< visible-surface samples, outward normals (trained artefact)
+  OrientedPoints surface;       ///< visible-surface samples, outward normals (trained artefact)
   double diameter_m = 0.0;
   bool symmetric = false;
   Box3 extent;
@@ -68,14 +67,18 @@ class PipelineArtefacts {
 class ModelBundle;
 /// Loads the manifest's "pipelines" object (name -> settings) for `bundle` (objects loaded,
 /// no pipelines yet): the registry's loader (pipeline/registry.h) or a test's.
-using PipelineLoader = std::function<absl::StatusOr<std::map<std::string, std::shared_ptr<const PipelineArtefacts>>>(
-    const nlohmann::json& pipelines, const ModelBundle& bundle, const BundleLoadOptions& options)>;
+using PipelineLoader =
+    std::function<absl::StatusOr<std::map<std::string, std::shared_ptr<const PipelineArtefacts>>>(
+        const nlohmann::json& pipelines,
+        const ModelBundle& bundle,
+        const BundleLoadOptions& options)>;
 
 class ModelBundle {
  public:
   /// Loads and validates `dir`/manifest.json; `loader` loads its pipelines. INVALID_ARGUMENT /
   /// NOT_FOUND name the file (and field) that is missing or inconsistent.
-  static absl::StatusOr<std::shared_ptr<const ModelBundle>> Load(const std::string& dir, const PipelineLoader& loader,
+  static absl::StatusOr<std::shared_ptr<const ModelBundle>> Load(const std::string& dir,
+                                                                 const PipelineLoader& loader,
                                                                  const BundleLoadOptions& o = {});
 
   const std::string& id() const { return id_; }
@@ -90,11 +93,14 @@ class ModelBundle {
   const PipelineArtefacts* artefacts(const std::string& name) const;
   const VerificationSettings& verification() const { return verification_; }
   /// The verifier's view of every object, by id.
-  const std::map<int, const VerificationObject*>& verification_objects() const { return verification_index_; }
+  const std::map<int, const VerificationObject*>& verification_objects() const {
+    return verification_index_;
+  }
   /// The score calibration of `pipeline`'s candidates from `recognizer` ("", "orr" or "pcl":
   /// the pipeline's own, kept under its name; others under "PIPELINE/RECOGNIZER"), or nullptr when
   /// the bundle has none for it (scores then stay raw).
-  const ScoreCalibration* calibration(const std::string& pipeline, const std::string& recognizer = "") const;
+  const ScoreCalibration* calibration(const std::string& pipeline,
+                                      const std::string& recognizer = "") const;
   static std::string CalibrationKey(const std::string& pipeline, const std::string& recognizer);
   double load_ms() const { return load_ms_; }
 

@@ -1,16 +1,16 @@
 // Settings structs <-> JSON, each struct described once by a visitor used in both directions:
 //
-//   template <class V> void Visit(MyOptions& o, V&& v) { v("radius_m", o.radius_m); v.Object("svm", o.svm); }
+//   template <class V> void Visit(MyOptions& o, V&& v) { v("radius_m", o.radius_m); v.Object("svm",
+//   o.svm); }
 //
 // declared in the namespace of the struct (found by argument-dependent lookup). Reading keeps
 // the defaults of missing keys and refuses unknown keys (typos stay visible), naming the path.
 // Header-only; include it from .cc files only (it pulls in nlohmann/json.hpp).
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "absl/status/statusor.h"
 
@@ -19,7 +19,9 @@ namespace scenepose::settings_json {
 struct Writer {
   nlohmann::json& j;
   template <class T>
-  void operator()(const char* key, T& value) { j[key] = value; }
+  void operator()(const char* key, T& value) {
+    j[key] = value;
+  }
   template <class T>
   void Object(const char* key, T& value) {
     nlohmann::json sub = nlohmann::json::object();
@@ -28,7 +30,9 @@ struct Writer {
   }
   /// A typed choice, stored as its name.
   template <class E, class ParseFn, class NameFn>
-  void Enum(const char* key, E& value, ParseFn&&, NameFn&& name) { j[key] = name(value); }
+  void Enum(const char* key, E& value, ParseFn&&, NameFn&& name) {
+    j[key] = name(value);
+  }
 };
 
 struct Reader {
@@ -66,9 +70,13 @@ struct Reader {
     value = *e;
   }
   template <class T>
-  static void Read(const nlohmann::json& j, const std::string& path, T& value, absl::Status* status) {
+  static void Read(const nlohmann::json& j,
+                   const std::string& path,
+                   T& value,
+                   absl::Status* status) {
     if (!j.is_object()) {
-      *status = absl::InvalidArgumentError((path.empty() ? std::string("settings") : path) + ": expected an object");
+      *status = absl::InvalidArgumentError((path.empty() ? std::string("settings") : path) +
+                                           ": expected an object");
       return;
     }
     Reader r{j, path, status, {}};

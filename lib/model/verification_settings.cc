@@ -53,11 +53,13 @@ void Visit(VerificationSettings& o, V&& v) {
   v.Object("pcl", o.options.pcl);
 }
 
-std::string VerificationSettingsToJson(const VerificationSettings& s) { return settings_json::ToJson(s).dump(2); }
+std::string VerificationSettingsToJson(const VerificationSettings& s) {
+  return settings_json::ToJson(s).dump(2);
+}
 
 absl::StatusOr<VerificationSettings> VerificationSettingsFromJson(const std::string& text) {
-  SP_ASSIGN_OR_RETURN(VerificationSettings s,
-                      settings_json::FromJsonText<VerificationSettings>(text, "verification settings"));
+  SP_ASSIGN_OR_RETURN(VerificationSettings s, settings_json::FromJsonText<VerificationSettings>(
+                                                  text, "verification settings"));
   SP_RETURN_IF_ERROR(s.options.Validate());
   SP_RETURN_IF_ERROR(s.objects.Validate());
   return s;

@@ -21,11 +21,13 @@ std::string RegisteredPipelineNames() {
 
 namespace {
 
-absl::StatusOr<LoadedPipelines> LoadRegistered(const nlohmann::json& pipelines, const ModelBundle& bundle,
+absl::StatusOr<LoadedPipelines> LoadRegistered(const nlohmann::json& pipelines,
+                                               const ModelBundle& bundle,
                                                const BundleLoadOptions& o) {
   for (const auto& [name, unused] : pipelines.items()) {
     if (FindPipelineKind(name) == nullptr) {
-      return absl::InvalidArgumentError(absl::StrCat("manifest.json: pipelines.", name, ": no such pipeline in this build (",
+      return absl::InvalidArgumentError(absl::StrCat("manifest.json: pipelines.", name,
+                                                     ": no such pipeline in this build (",
                                                      RegisteredPipelineNames(), ")"));
     }
   }
@@ -39,12 +41,15 @@ absl::StatusOr<LoadedPipelines> LoadRegistered(const nlohmann::json& pipelines, 
     for (const std::string& d : kind->depends_on()) {
       auto it = loaded.find(d);
       if (it == loaded.end()) {
-        return absl::InvalidArgumentError(absl::StrCat("manifest.json: pipelines.", name, " needs pipelines.", d));
+        return absl::InvalidArgumentError(
+            absl::StrCat("manifest.json: pipelines.", name, " needs pipelines.", d));
       }
       deps.insert(*it);
     }
     auto p = kind->Load(settings, bundle, deps, o);
-    if (!p.ok()) return absl::Status(p.status().code(), absl::StrCat(name, " pipeline: ", p.status().message()));
+    if (!p.ok())
+      return absl::Status(p.status().code(),
+                          absl::StrCat(name, " pipeline: ", p.status().message()));
     loaded.emplace(name, std::move(*p));
   }
   return loaded;
@@ -52,7 +57,8 @@ absl::StatusOr<LoadedPipelines> LoadRegistered(const nlohmann::json& pipelines, 
 
 }  // namespace
 
-absl::StatusOr<std::shared_ptr<const ModelBundle>> LoadBundle(const std::string& dir, const BundleLoadOptions& o) {
+absl::StatusOr<std::shared_ptr<const ModelBundle>> LoadBundle(const std::string& dir,
+                                                              const BundleLoadOptions& o) {
   return ModelBundle::Load(dir, LoadRegistered, o);
 }
 

@@ -36,8 +36,11 @@ bool PixelOf(const Intrinsics& k, const Eigen::Vector3d& q, int* u, int* v) {
 /// measurement within `gate` of its depth: f(x, n, m) with the point, its normal and the
 /// measured point, all in the world frame.
 template <typename F>
-void ForEachCorrespondence(const SceneFusion::View& view, const OrientedPoints& model,
-                           const Eigen::Isometry3d& object_to_world, double gate, F&& f) {
+void ForEachCorrespondence(const SceneFusion::View& view,
+                           const OrientedPoints& model,
+                           const Eigen::Isometry3d& object_to_world,
+                           double gate,
+                           F&& f) {
   const Eigen::Isometry3d T = view.camera_to_world.inverse() * object_to_world;
   const Intrinsics& k = view.intrinsics;
   for (size_t i = 0; i < model.size(); ++i) {
@@ -58,7 +61,8 @@ void ForEachCorrespondence(const SceneFusion::View& view, const OrientedPoints& 
 Eigen::Isometry3d TwistStep(const Eigen::Matrix<double, 6, 1>& d, const Eigen::Isometry3d& T) {
   Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
   const Eigen::Vector3d w = d.head<3>();
-  if (w.norm() > 1e-12) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  if (w.norm() > 1e-12)
+    step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
   step.translation() = d.tail<3>();
   Eigen::Isometry3d out = step * T;
   out.linear() = Eigen::Quaterniond(out.rotation()).normalized().toRotationMatrix();
@@ -71,7 +75,8 @@ absl::Status FusionOptions::Validate() const {
   if (!(associate_m > 0.0)) return absl::InvalidArgumentError("fusion: associate_m must be > 0");
   if (!(min_candidate_probability >= 0.0 && min_candidate_probability < 1.0))
     return absl::InvalidArgumentError("fusion: min_candidate_probability must be in [0, 1)");
-  if (!(prior > 0.0 && prior < 1.0)) return absl::InvalidArgumentError("fusion: prior must be in (0, 1)");
+  if (!(prior > 0.0 && prior < 1.0))
+    return absl::InvalidArgumentError("fusion: prior must be in (0, 1)");
   if (max_views < 1) return absl::InvalidArgumentError("fusion: max_views must be >= 1");
   if (max_instances < 1) return absl::InvalidArgumentError("fusion: max_instances must be >= 1");
   if (view_stride < 1) return absl::InvalidArgumentError("fusion: view_stride must be >= 1");
@@ -80,13 +85,16 @@ absl::Status FusionOptions::Validate() const {
     return absl::InvalidArgumentError("fusion: agree_m and free_space_m must be > 0");
   if (!(free_space_fraction > 0.0 && free_space_fraction <= 1.0))
     return absl::InvalidArgumentError("fusion: free_space_fraction must be in (0, 1]");
-  if (min_seen_points < 1) return absl::InvalidArgumentError("fusion: min_seen_points must be >= 1");
-  if (refine_iterations < 0) return absl::InvalidArgumentError("fusion: refine_iterations must be >= 0");
-  if (camera_iterations < 0 || !(camera_match_m > 0.0) || camera_min_points < 1 || !(camera_max_m > 0.0) ||
-      !(camera_max_deg > 0.0) || !(camera_min_m >= 0.0) || !(camera_min_deg >= 0.0) ||
-      !(camera_min_gain > 0.0 && camera_min_gain <= 1.0))
+  if (min_seen_points < 1)
+    return absl::InvalidArgumentError("fusion: min_seen_points must be >= 1");
+  if (refine_iterations < 0)
+    return absl::InvalidArgumentError("fusion: refine_iterations must be >= 0");
+  if (camera_iterations < 0 || !(camera_match_m > 0.0) || camera_min_points < 1 ||
+      !(camera_max_m > 0.0) || !(camera_max_deg > 0.0) || !(camera_min_m >= 0.0) ||
+      !(camera_min_deg >= 0.0) || !(camera_min_gain > 0.0 && camera_min_gain <= 1.0))
     return absl::InvalidArgumentError(
-        "fusion: camera_iterations >= 0, camera_min_points >= 1, camera_match_m, camera_max_m, camera_max_deg > 0 "
+        "fusion: camera_iterations >= 0, camera_min_points >= 1, camera_match_m, camera_max_m, "
+        "camera_max_deg > 0 "
         "camera_min_m, camera_min_deg >= 0 and camera_min_gain in (0, 1]");
   return absl::OkStatus();
 }
@@ -100,15 +108,18 @@ void SceneFusion::Reset() {
   instances_.clear();
 }
 
-SceneFusion::Evidence SceneFusion::Observe(const View& view, const OrientedPoints& model,
-                                           const Eigen::Isometry3d& object_to_world, const FusionOptions& o) {
+SceneFusion::Evidence SceneFusion::Observe(const View& view,
+                                           const OrientedPoints& model,
+                                           const Eigen::Isometry3d& object_to_world,
+                                           const FusionOptions& o) {
   Evidence e;
   const Eigen::Isometry3d T = view.camera_to_world.inverse() * object_to_world;
   const Eigen::Matrix3d R = T.linear();
   for (size_t i = 0; i < model.size(); ++i) {
     const Eigen::Vector3d q = T * model.points[i].cast<double>();
     if (!(q.z() > 0.0)) continue;
-    if (model.has_normals() && (R * model.normals[i].cast<double>()).dot(q) >= 0.0) continue;  // faces away
+    if (model.has_normals() && (R * model.normals[i].cast<double>()).dot(q) >= 0.0)
+      continue;  // faces away
     int u, v;
     if (!PixelOf(view.intrinsics, q, &u, &v)) continue;
     const float z = view.depth.at(u, v);
@@ -144,7 +155,8 @@ const SceneFusion::ObjectModel* SceneFusion::Model(const ModelBundle& bundle, in
   if (it != models_.end()) return &it->second;
   auto v = bundle.verification_objects().find(object_id);
   if (v == bundle.verification_objects().end()) return nullptr;
-  ObjectModel m{EvenSubsample(v->second->points, options_.model_points), v->second->extent, v->second->diameter_m};
+  ObjectModel m{EvenSubsample(v->second->points, options_.model_points), v->second->extent,
+                v->second->diameter_m};
   return &models_.emplace(object_id, std::move(m)).first->second;
 }
 
@@ -158,14 +170,15 @@ bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     int n = 0;
     for (const View& view : views_) {
-      ForEachCorrespondence(view, model, inst.pose_in_world, options_.agree_m,
-                            [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
-                              Eigen::Matrix<double, 6, 1> J;
-                              J << x.cross(nw), nw;
-                              H += J * J.transpose();
-                              g += J * nw.dot(x - m);
-                              ++n;
-                            });
+      ForEachCorrespondence(
+          view, model, inst.pose_in_world, options_.agree_m,
+          [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
+            Eigen::Matrix<double, 6, 1> J;
+            J << x.cross(nw), nw;
+            H += J * J.transpose();
+            g += J * nw.dot(x - m);
+            ++n;
+          });
     }
     if (n < 12) break;
     H.diagonal().array() += 1e-6 * (1.0 + H.diagonal().array());
@@ -174,7 +187,8 @@ bool SceneFusion::RefineAndCheck(Entry* e, const OrientedPoints& model) {
     inst.pose_in_world = TwistStep(d, inst.pose_in_world);
     if (d.norm() < 1e-6) break;
   }
-  if ((inst.pose_in_world.translation() - e->seed.translation()).norm() > 0.5 * options_.associate_m) {
+  if ((inst.pose_in_world.translation() - e->seed.translation()).norm() >
+      0.5 * options_.associate_m) {
     inst.pose_in_world = e->seed;
   }
   inst.seen_views = 0;
@@ -204,15 +218,17 @@ LogisticModel DefaultFusionCalibration() {
 }
 
 const std::vector<std::string>& FusionFeatureNames() {
-  static const std::vector<std::string> names{"sum_logit",         "max_logit",   "support_views", "kept_views",
-                                              "unsupported_views", "agree_share", "free_share",    "inside_share"};
+  static const std::vector<std::string> names{"sum_logit",  "max_logit",         "support_views",
+                                              "kept_views", "unsupported_views", "agree_share",
+                                              "free_share", "inside_share"};
   return names;
 }
 
 absl::StatusOr<LogisticModel> FitFusionCalibration(const std::vector<CalibrationSample>& samples) {
   CalibrationOptions co;
-  co.signs = {{"sum_logit", 1},     {"max_logit", 1},   {"support_views", 1}, {"kept_views", 1},
-              {"unsupported_views", -1}, {"agree_share", 1}, {"free_share", -1},   {"inside_share", -1}};
+  co.signs = {{"sum_logit", 1},   {"max_logit", 1},          {"support_views", 1},
+              {"kept_views", 1},  {"unsupported_views", -1}, {"agree_share", 1},
+              {"free_share", -1}, {"inside_share", -1}};
   return LogisticModel::Fit(samples, FusionFeatureNames(), co);
 }
 
@@ -244,11 +260,16 @@ void SceneFusion::Score(const ModelBundle& bundle) {
       const Entry& b = entries_[j];
       const ObjectModel& mb = *Model(bundle, b.instance.object_id);
       const double reach = 0.5 * (ma.diameter_m + mb.diameter_m);
-      if ((a.instance.pose_in_world.translation() - b.instance.pose_in_world.translation()).norm() > reach) continue;
+      if ((a.instance.pose_in_world.translation() - b.instance.pose_in_world.translation()).norm() >
+          reach)
+        continue;
       // a's points in b's frame, inside b's extent shrunk by the margin.
-      const Eigen::Isometry3f ab = (b.instance.pose_in_world.inverse() * a.instance.pose_in_world).cast<float>();
-      const Eigen::Vector3f lo = mb.extent.min.array() + static_cast<float>(options_.inside_margin_m);
-      const Eigen::Vector3f hi = mb.extent.max.array() - static_cast<float>(options_.inside_margin_m);
+      const Eigen::Isometry3f ab =
+          (b.instance.pose_in_world.inverse() * a.instance.pose_in_world).cast<float>();
+      const Eigen::Vector3f lo =
+          mb.extent.min.array() + static_cast<float>(options_.inside_margin_m);
+      const Eigen::Vector3f hi =
+          mb.extent.max.array() - static_cast<float>(options_.inside_margin_m);
       int n = 0;
       for (const Vec3f& p : ma.points.points) {
         const Eigen::Vector3f q = ab * p;
@@ -272,8 +293,9 @@ void SceneFusion::Score(const ModelBundle& bundle) {
                            a.agree_share,
                            a.instance.free_space_share,
                            inside};
-    a.instance.probability = options_.calibration.has_value() ? options_.calibration->Probability(a.instance.features)
-                                                              : Sigmoid(rule[i]);
+    a.instance.probability = options_.calibration.has_value()
+                                 ? options_.calibration->Probability(a.instance.features)
+                                 : Sigmoid(rule[i]);
   }
 }
 
@@ -294,17 +316,18 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
       if (e.instance.probability < 0.5) continue;
       int here = 0;
       // The measured point m moves with the camera: dr = (m x n) . w + n . t.
-      ForEachCorrespondence(*view, Model(bundle, e.instance.object_id)->points, e.instance.pose_in_world,
-                            options_.camera_match_m,
-                            [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
-                              Eigen::Matrix<double, 6, 1> J;
-                              J << m.cross(nw), nw;
-                              const double r = nw.dot(m - x);
-                              H += J * J.transpose();
-                              g += J * r;
-                              sum_sq += r * r;
-                              ++here;
-                            });
+      ForEachCorrespondence(
+          *view, Model(bundle, e.instance.object_id)->points, e.instance.pose_in_world,
+          options_.camera_match_m,
+          [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nw, const Eigen::Vector3d& m) {
+            Eigen::Matrix<double, 6, 1> J;
+            J << m.cross(nw), nw;
+            const double r = nw.dot(m - x);
+            H += J * J.transpose();
+            g += J * r;
+            sum_sq += r * r;
+            ++here;
+          });
       n += here;
       instances += here > 20;
     }
@@ -324,9 +347,10 @@ bool SceneFusion::AlignCamera(const ModelBundle& bundle, View* view) {
   // is neither implausibly large nor too small to matter.
   const double moved_m = (C.translation() - reported.translation()).norm();
   const double turned = Eigen::AngleAxisd((C * reported.inverse()).rotation()).angle();
-  const bool take = ok && rms >= 0.0 && rms <= options_.camera_min_gain * rms_reported &&
-                    moved_m <= options_.camera_max_m && turned <= options_.camera_max_deg * M_PI / 180.0 &&
-                    (moved_m >= options_.camera_min_m || turned >= options_.camera_min_deg * M_PI / 180.0);
+  const bool take =
+      ok && rms >= 0.0 && rms <= options_.camera_min_gain * rms_reported &&
+      moved_m <= options_.camera_max_m && turned <= options_.camera_max_deg * M_PI / 180.0 &&
+      (moved_m >= options_.camera_min_m || turned >= options_.camera_min_deg * M_PI / 180.0);
   view->camera_to_world = take ? C : reported;
   return take;
 }
@@ -344,7 +368,8 @@ void SceneFusion::Recentre() {
   t /= static_cast<double>(views_.size());
   if (w.norm() < 1e-12 && t.norm() < 1e-12) return;
   Eigen::Isometry3d mean = Eigen::Isometry3d::Identity();
-  if (w.norm() > 1e-12) mean.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  if (w.norm() > 1e-12)
+    mean.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
   mean.translation() = t;
   const Eigen::Isometry3d G = mean.inverse();
   for (View& v : views_) v.camera_to_world = G * v.camera_to_world;
@@ -354,21 +379,26 @@ void SceneFusion::Recentre() {
   }
 }
 
-absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const Frame& frame, const PipelineResult& result) {
+absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
+                                              const Frame& frame,
+                                              const PipelineResult& result) {
   const auto t0 = Now();
   SP_RETURN_IF_ERROR(options_.Validate());
   if (!frame.camera_to_world.has_value()) {
-    return absl::InvalidArgumentError("fusion: the frame carries no camera_to_world (the camera's pose in the world)");
+    return absl::InvalidArgumentError(
+        "fusion: the frame carries no camera_to_world (the camera's pose in the world)");
   }
   SP_RETURN_IF_ERROR(ValidateRigid(*frame.camera_to_world, "fusion: camera_to_world"));
   if (static_cast<int>(views_.size()) >= options_.max_views) {
-    return absl::ResourceExhaustedError(absl::StrCat("fusion: the scene keeps at most ", options_.max_views,
-                                                     " views (fusion max_views); reset the scene (ResetScene) or "
-                                                     "start a new stream"));
+    return absl::ResourceExhaustedError(
+        absl::StrCat("fusion: the scene keeps at most ", options_.max_views,
+                     " views (fusion max_views); reset the scene (ResetScene) or "
+                     "start a new stream"));
   }
   // The view, subsampled.
   View view;
-  view.depth = SubsampleDepth(frame.depth, frame.intrinsics, options_.view_stride, &view.intrinsics);
+  view.depth =
+      SubsampleDepth(frame.depth, frame.intrinsics, options_.view_stride, &view.intrinsics);
   view.camera_to_world = *frame.camera_to_world;
   const int view_index = static_cast<int>(views_.size());
   FusionStats stats;
@@ -389,12 +419,14 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   for (const Detection& d : result.detections)
     if (d.score >= options_.min_candidate_probability) cands.push_back({&d, true});
   for (size_t i = 0; i < result.candidates.size(); ++i) {
-    const bool kept = i < result.candidate_verdicts.size() && result.candidate_verdicts[i] == "kept";
+    const bool kept =
+        i < result.candidate_verdicts.size() && result.candidate_verdicts[i] == "kept";
     if (!kept && result.candidates[i].score >= options_.min_candidate_probability) {
       cands.push_back({&result.candidates[i], false});
     }
   }
-  std::stable_sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.d->score > b.d->score; });
+  std::stable_sort(cands.begin(), cands.end(),
+                   [](const Candidate& a, const Candidate& b) { return a.d->score > b.d->score; });
   std::vector<Entry> entries = entries_;  // the scene changes only when the frame is accepted
   std::vector<uint8_t> touched(entries.size(), 0);
   for (const Candidate& c : cands) {
@@ -404,7 +436,8 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
     double best_dist = options_.associate_m;
     for (size_t i = 0; i < entries.size(); ++i) {
       if (entries[i].instance.object_id != d->object_id) continue;
-      const double dist = (entries[i].instance.pose_in_world.translation() - pw.translation()).norm();
+      const double dist =
+          (entries[i].instance.pose_in_world.translation() - pw.translation()).norm();
       if (dist <= best_dist) best = static_cast<int>(i), best_dist = dist;
     }
     if (best >= 0 && touched[best]) {  // a weaker candidate of an instance this view supports
@@ -413,9 +446,10 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
     }
     if (best < 0) {
       if (static_cast<int>(entries.size()) >= options_.max_instances) {
-        return absl::ResourceExhaustedError(absl::StrCat("fusion: the scene holds at most ", options_.max_instances,
-                                                         " instances (fusion max_instances); reset the scene "
-                                                         "(ResetScene) or start a new stream"));
+        return absl::ResourceExhaustedError(
+            absl::StrCat("fusion: the scene holds at most ", options_.max_instances,
+                         " instances (fusion max_instances); reset the scene "
+                         "(ResetScene) or start a new stream"));
       }
       Entry e;
       e.instance.id = next_id_ + stats.started;
@@ -441,7 +475,8 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   }
   for (const Entry& e : entries) {
     if (Model(bundle, e.instance.object_id) == nullptr) {
-      return absl::InvalidArgumentError(absl::StrCat("fusion: object ", e.instance.object_id, " is not in the bundle"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("fusion: object ", e.instance.object_id, " is not in the bundle"));
     }
   }
   next_id_ += stats.started;
@@ -449,13 +484,16 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   reported_.push_back(*frame.camera_to_world);
   entries_ = std::move(entries);
 
-  // Refine and check the instances this view proposed or sees; drop those it shows to be free space.
+  // Refine and check the instances this view proposed or sees; drop those it shows to be free
+  // space.
   std::vector<Entry> kept;
   for (size_t i = 0; i < entries_.size(); ++i) {
     Entry& e = entries_[i];
     const ObjectModel& model = *Model(bundle, e.instance.object_id);
     const bool sees =
-        touched[i] || Observe(views_.back(), model.points, e.instance.pose_in_world, options_).seen >= options_.min_seen_points;
+        touched[i] ||
+        Observe(views_.back(), model.points, e.instance.pose_in_world, options_).seen >=
+            options_.min_seen_points;
     if (sees && !RefineAndCheck(&e, model.points)) {
       ++stats.removed_free_space;
       stats.removed.push_back(e.instance);
@@ -465,13 +503,15 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   }
   // Two instances of one object that refinement brought together are one: the views the
   // weaker adds go to the stronger (each view once).
-  std::sort(kept.begin(), kept.end(), [](const Entry& a, const Entry& b) { return a.best_probability > b.best_probability; });
+  std::sort(kept.begin(), kept.end(),
+            [](const Entry& a, const Entry& b) { return a.best_probability > b.best_probability; });
   entries_.clear();
   for (Entry& e : kept) {
     Entry* into = nullptr;
     for (Entry& f : entries_) {
       if (f.instance.object_id == e.instance.object_id &&
-          (f.instance.pose_in_world.translation() - e.instance.pose_in_world.translation()).norm() <= options_.associate_m) {
+          (f.instance.pose_in_world.translation() - e.instance.pose_in_world.translation())
+                  .norm() <= options_.associate_m) {
         into = &f;
         break;
       }
@@ -481,7 +521,8 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
       continue;
     }
     for (size_t k = 0; k < e.instance.views.size(); ++k) {
-      auto at = std::find(into->instance.views.begin(), into->instance.views.end(), e.instance.views[k]);
+      auto at =
+          std::find(into->instance.views.begin(), into->instance.views.end(), e.instance.views[k]);
       if (at != into->instance.views.end()) {
         const size_t j = static_cast<size_t>(at - into->instance.views.begin());
         into->logits[j] = std::max(into->logits[j], e.logits[k]);
@@ -498,8 +539,9 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle, const F
   if (options_.camera_iterations > 0) Recentre();
   instances_.clear();
   for (const Entry& e : entries_) instances_.push_back(e.instance);
-  std::sort(instances_.begin(), instances_.end(),
-            [](const SceneInstance& a, const SceneInstance& b) { return a.probability > b.probability; });
+  std::sort(
+      instances_.begin(), instances_.end(),
+      [](const SceneInstance& a, const SceneInstance& b) { return a.probability > b.probability; });
   stats.views = static_cast<int>(views_.size());
   stats.ms = MsSince(t0);
   return stats;

@@ -13,13 +13,12 @@
 // One SceneFusion per stream; Step is not thread-safe (a stream runs its frames in order).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
@@ -129,17 +128,17 @@ absl::StatusOr<LogisticModel> FitFusionCalibration(const std::vector<Calibration
 absl::StatusOr<LogisticModel> ReadFusionCalibration(const std::string& path);
 
 struct FusionStats {
-  int views = 0;               ///< kept, this one included
-  int associated = 0;          ///< this frame's candidates that continued an instance
-  int started = 0;             ///< instances this frame started
-  int removed_free_space = 0;  ///< instances this frame removed on free-space evidence
+  int views = 0;                       ///< kept, this one included
+  int associated = 0;                  ///< this frame's candidates that continued an instance
+  int started = 0;                     ///< instances this frame started
+  int removed_free_space = 0;          ///< instances this frame removed on free-space evidence
   std::vector<SceneInstance> removed;  ///< those instances, as they were
-  int merged = 0;              ///< instances merged into another after refinement
+  int merged = 0;                      ///< instances merged into another after refinement
   /// The correction of this view's reported camera pose (identity when none was taken), and
   /// whether one was.
   Eigen::Isometry3d camera_correction = Eigen::Isometry3d::Identity();
   bool camera_corrected = false;
-  double ms = 0.0;             ///< the fusion's own time, this frame
+  double ms = 0.0;  ///< the fusion's own time, this frame
 };
 
 class SceneFusion {
@@ -149,14 +148,18 @@ class SceneFusion {
   /// Fuses one frame's result (its candidates; run the pipeline with keep_candidates).
   /// INVALID_ARGUMENT without frame.camera_to_world or for bad options, RESOURCE_EXHAUSTED
   /// when a cap is reached (the scene is then unchanged).
-  absl::StatusOr<FusionStats> Step(const ModelBundle& bundle, const Frame& frame, const PipelineResult& result);
+  absl::StatusOr<FusionStats> Step(const ModelBundle& bundle,
+                                   const Frame& frame,
+                                   const PipelineResult& result);
   /// Starts over (ResetScene): no views, no instances; ids keep increasing.
   void Reset();
 
   const std::vector<SceneInstance>& instances() const { return instances_; }
   int views() const { return static_cast<int>(views_.size()); }
   /// Kept view `v`'s camera pose as the scene now has it (corrected and re-centred).
-  const Eigen::Isometry3d& camera_to_world(int v) const { return views_.at(static_cast<size_t>(v)).camera_to_world; }
+  const Eigen::Isometry3d& camera_to_world(int v) const {
+    return views_.at(static_cast<size_t>(v)).camera_to_world;
+  }
   const FusionOptions& options() const { return options_; }
 
   /// A kept view: its depth at every view_stride-th pixel and the camera's pose.
@@ -169,7 +172,9 @@ class SceneFusion {
   struct Evidence {
     int seen = 0, agree = 0, occluded = 0, free = 0;
   };
-  static Evidence Observe(const View& view, const OrientedPoints& model, const Eigen::Isometry3d& object_to_world,
+  static Evidence Observe(const View& view,
+                          const OrientedPoints& model,
+                          const Eigen::Isometry3d& object_to_world,
                           const FusionOptions& options);
 
  private:

@@ -1,11 +1,10 @@
 #include "pipeline/orr_stages.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <filesystem>
-#include <optional>
-
-#include <Eigen/SVD>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
@@ -49,10 +48,10 @@ std::string PpfFile(const std::string& dir, int id) { return dir + "/obj_" + Bop
 
 }  // namespace
 
-
 absl::Status ValidateDefaultRecognizer(RecognizerChoice r, const std::string& what) {
   if (r == RecognizerChoice::kDefault || r == RecognizerChoice::kPcl) {
-    return absl::InvalidArgumentError(what + " must be orr, ppf or union (pcl is loaded on request only)");
+    return absl::InvalidArgumentError(what +
+                                      " must be orr, ppf or union (pcl is loaded on request only)");
   }
   return absl::OkStatus();
 }
@@ -72,7 +71,8 @@ absl::Status OrrSettings::Validate() const {
   SP_RETURN_IF_ERROR(ppf.model.Validate());
   SP_RETURN_IF_ERROR(ppf.search.Validate());
   SP_RETURN_IF_ERROR(ValidateDefaultRecognizer(recognizer, "recognizer"));
-  if (ppf.models_dir.empty() || ppf.models_dir.find("..") != std::string::npos || ppf.models_dir.front() == '/') {
+  if (ppf.models_dir.empty() || ppf.models_dir.find("..") != std::string::npos ||
+      ppf.models_dir.front() == '/') {
     return absl::InvalidArgumentError("ppf.models_dir must be a folder inside the bundle");
   }
   return absl::OkStatus();
@@ -83,29 +83,35 @@ absl::StatusOr<nlohmann::json> TrainPpfModels(const TrainContext& ctx, const Ppf
   const fs::path dir = fs::path(ctx.out_dir) / s.models_dir;
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) return absl::InternalError(absl::StrCat("cannot create ", dir.string(), ": ", ec.message()));
+  if (ec)
+    return absl::InternalError(absl::StrCat("cannot create ", dir.string(), ": ", ec.message()));
   nlohmann::json record = nlohmann::json::array();
   for (const TrainObject& o : ctx.objects) {
     const SteadyTime t = Now();
     SP_ASSIGN_OR_RETURN(PpfModel m, PpfModel::Build(o.id, o.surface, o.diameter_m, s.model));
     SP_RETURN_IF_ERROR(m.Write(PpfFile(dir.string(), o.id)));
     const double sec = MsSince(t) / 1e3;
-    record.push_back({{"id", o.id}, {"points", m.points().size()}, {"pairs", m.pairs()}, {"bytes", m.bytes()},
+    record.push_back({{"id", o.id},
+                      {"points", m.points().size()},
+                      {"pairs", m.pairs()},
+                      {"bytes", m.bytes()},
                       {"seconds", sec}});
     if (ctx.progress) {
-      ctx.progress(absl::StrCat("ppf model of ", o.name, ": ", m.points().size(), " points, ", m.pairs(), " pairs, ",
-                                sec, " s"));
+      ctx.progress(absl::StrCat("ppf model of ", o.name, ": ", m.points().size(), " points, ",
+                                m.pairs(), " pairs, ", sec, " s"));
     }
   }
   return nlohmann::json{{"ppf_models", record}};
 }
 
-absl::StatusOr<std::shared_ptr<const OrrBackend>> OrrBackend::Build(const ModelBundle& bundle, const OrrSettings& s,
+absl::StatusOr<std::shared_ptr<const OrrBackend>> OrrBackend::Build(const ModelBundle& bundle,
+                                                                    const OrrSettings& s,
                                                                     bool with_pcl) {
   auto b = std::make_shared<OrrBackend>();
   b->settings_ = s;
   std::vector<ModelInput> inputs;
-  for (const auto& o : bundle.objects()) inputs.push_back({o.id, o.name, o.surface, o.diameter_m, o.symmetric});
+  for (const auto& o : bundle.objects())
+    inputs.push_back({o.id, o.name, o.surface, o.diameter_m, o.symmetric});
   SP_ASSIGN_OR_RETURN(b->library_, ModelLibrary::Build(inputs, s.library));
   b->orr_ = std::make_unique<ObjRecRansac>(b->library_, s.orr);
   if (with_pcl) {
@@ -117,28 +123,35 @@ absl::StatusOr<std::shared_ptr<const OrrBackend>> OrrBackend::Build(const ModelB
     PpfLibrary lib;
     for (const auto& o : bundle.objects()) {
       SP_ASSIGN_OR_RETURN(PpfModel m, PpfModel::Read(PpfFile(dir, o.id)));
-      if (m.object_id() != o.id || std::abs(m.diameter_m() - o.diameter_m) > 1e-6 * std::max(1.0, o.diameter_m)) {
-        return absl::InvalidArgumentError(absl::StrCat(PpfFile(dir, o.id), " was built for another object (id ",
-                                                       m.object_id(), ", diameter ", m.diameter_m(), " m)"));
+      if (m.object_id() != o.id ||
+          std::abs(m.diameter_m() - o.diameter_m) > 1e-6 * std::max(1.0, o.diameter_m)) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(PpfFile(dir, o.id), " was built for another object (id ", m.object_id(),
+                         ", diameter ", m.diameter_m(), " m)"));
       }
       lib[o.id] = {std::make_shared<const PpfModel>(std::move(m)), o.name, o.symmetric};
     }
     b->ppf_ = std::make_unique<PpfRecognizer>(std::move(lib), s.ppf.search);
-    b->union_ = std::make_unique<UnionRecognizer>(std::vector<const Recognizer*>{b->orr_.get(), b->ppf_.get()});
+    b->union_ = std::make_unique<UnionRecognizer>(
+        std::vector<const Recognizer*>{b->orr_.get(), b->ppf_.get()});
   } else if (s.recognizer != RecognizerChoice::kOrr) {
-    return absl::InvalidArgumentError(absl::StrCat("the default recognizer is ", RecognizerName(s.recognizer),
-                                                   " but the bundle has no ppf models in ", dir,
-                                                   "; train the bundle again"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("the default recognizer is ", RecognizerName(s.recognizer),
+                     " but the bundle has no ppf models in ", dir, "; train the bundle again"));
   }
   return std::shared_ptr<const OrrBackend>(std::move(b));
 }
 
 const Recognizer* OrrBackend::Get(RecognizerChoice which) const {
   switch (Resolve(which)) {
-    case RecognizerChoice::kPcl: return pcl_.get();
-    case RecognizerChoice::kPpf: return ppf_.get();
-    case RecognizerChoice::kUnion: return union_.get();
-    default: return orr_.get();
+    case RecognizerChoice::kPcl:
+      return pcl_.get();
+    case RecognizerChoice::kPpf:
+      return ppf_.get();
+    case RecognizerChoice::kUnion:
+      return union_.get();
+    default:
+      return orr_.get();
   }
 }
 
@@ -149,47 +162,63 @@ std::vector<RecognizerChoice> OrrBackend::Available() const {
   return out;
 }
 
-absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice, RegistrationStrategy fallback,
+absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice,
+                                                RegistrationStrategy fallback,
                                                 const std::string& pipeline) {
   switch (choice) {
-    case RegistrationChoice::kDefault: return fallback;
-    case RegistrationChoice::kB: return RegistrationStrategy::kBatch;
-    case RegistrationChoice::kGB: return RegistrationStrategy::kGreedyBatch;
-    case RegistrationChoice::kGO: return RegistrationStrategy::kGreedyOne;
-    default: break;
+    case RegistrationChoice::kDefault:
+      return fallback;
+    case RegistrationChoice::kB:
+      return RegistrationStrategy::kBatch;
+    case RegistrationChoice::kGB:
+      return RegistrationStrategy::kGreedyBatch;
+    case RegistrationChoice::kGO:
+      return RegistrationStrategy::kGreedyOne;
+    default:
+      break;
   }
-  return absl::InvalidArgumentError(absl::StrCat("registration ", RegistrationName(choice), " is not one of pipeline ",
-                                                 pipeline, "'s; expected B, GB or GO"));
+  return absl::InvalidArgumentError(absl::StrCat("registration ", RegistrationName(choice),
+                                                 " is not one of pipeline ", pipeline,
+                                                 "'s; expected B, GB or GO"));
 }
 
-absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const OrrBackend& backend, const OrrRun& run,
-                                            const Frame& frame, const PipelineRequest& req) {
-  const RecognizerChoice choice = backend.Resolve(req.recognizer != RecognizerChoice::kDefault ? req.recognizer
-                                                                                               : run.recognizer);
+absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle,
+                                            const OrrBackend& backend,
+                                            const OrrRun& run,
+                                            const Frame& frame,
+                                            const PipelineRequest& req) {
+  const RecognizerChoice choice = backend.Resolve(
+      req.recognizer != RecognizerChoice::kDefault ? req.recognizer : run.recognizer);
   const Recognizer* recognizer = backend.Get(choice);
   if (recognizer == nullptr) {
-    return absl::InvalidArgumentError("recognizer '" + RecognizerName(choice) +
-                                      "' is not loaded (orr always; ppf and union when the bundle holds ppf models; "
-                                      "pcl when the server enables it)");
+    return absl::InvalidArgumentError(
+        "recognizer '" + RecognizerName(choice) +
+        "' is not loaded (orr always; ppf and union when the bundle holds ppf models; "
+        "pcl when the server enables it)");
   }
   const SegmentationChoice seg = run.segmentation;
   if (seg == SegmentationChoice::kPredicted && !run.segmenter) {
-    return absl::InvalidArgumentError("pipeline " + run.pipeline + " has no segmenter; use segmentation none or groundtruth");
+    return absl::InvalidArgumentError("pipeline " + run.pipeline +
+                                      " has no segmenter; use segmentation none or groundtruth");
   }
   if (seg == SegmentationChoice::kForeground && !run.foreground_segmenter) {
-    return absl::InvalidArgumentError("pipeline " + run.pipeline +
-                                      " has no foreground / background stage; use segmentation none, predicted or groundtruth");
+    return absl::InvalidArgumentError(
+        "pipeline " + run.pipeline +
+        " has no foreground / background stage; use segmentation none, predicted or groundtruth");
   }
   if (seg == SegmentationChoice::kGroundTruth) {
     if (req.ground_truth_labels == nullptr) {
-      return absl::InvalidArgumentError("segmentation groundtruth needs a label image (the dataset's labels/)");
+      return absl::InvalidArgumentError(
+          "segmentation groundtruth needs a label image (the dataset's labels/)");
     }
-    if (req.ground_truth_labels->width != frame.intrinsics.width || req.ground_truth_labels->height != frame.intrinsics.height) {
+    if (req.ground_truth_labels->width != frame.intrinsics.width ||
+        req.ground_truth_labels->height != frame.intrinsics.height) {
       return absl::InvalidArgumentError("ground-truth labels differ in size from the frame");
     }
   }
   if (seg == SegmentationChoice::kPredicted && req.precomputed_labels != nullptr &&
-      (req.precomputed_labels->width != frame.intrinsics.width || req.precomputed_labels->height != frame.intrinsics.height)) {
+      (req.precomputed_labels->width != frame.intrinsics.width ||
+       req.precomputed_labels->height != frame.intrinsics.height)) {
     return absl::InvalidArgumentError("precomputed labels differ in size from the frame");
   }
   SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, req));
@@ -201,7 +230,8 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   out.recognizer = RecognizerName(choice);
 
   ScratchBudget budget(req.scratch_budget_bytes);
-  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) * std::max(0, frame.intrinsics.height);
+  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) *
+                        std::max(0, frame.intrinsics.height);
   auto t = Now();
   PreprocessOptions po = s.preprocess;
   po.workspace = req.workspace;
@@ -209,9 +239,10 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   po.normals.threads = req.threads;
   // The ppf recogniser alone on the whole scene needs no voxel grid and normals (segmenters
   // and the hierarchical pipeline's non-maximum suppression read them).
-  po.scene_points = !(choice == RecognizerChoice::kPpf && (seg == SegmentationChoice::kNone ||
-                                                          seg == SegmentationChoice::kGroundTruth) &&
-                      !run.after_registration);
+  po.scene_points =
+      !(choice == RecognizerChoice::kPpf &&
+        (seg == SegmentationChoice::kNone || seg == SegmentationChoice::kGroundTruth) &&
+        !run.after_registration);
   SP_RETURN_IF_ERROR(budget.Reserve(absl::StrCat("preprocessing a ", frame.intrinsics.width, " x ",
                                                  frame.intrinsics.height, " frame"),
                                     pixels * kPreprocessBytesPerPixel));
@@ -223,7 +254,8 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   const LabelImage* regions = nullptr;
   std::optional<PreparedScene::Region> foreground;
   if (seg == SegmentationChoice::kForeground) {
-    SP_ASSIGN_OR_RETURN(Segmentation fs, run.foreground_segmenter(frame, scene, req.threads, &budget));
+    SP_ASSIGN_OR_RETURN(Segmentation fs,
+                        run.foreground_segmenter(frame, scene, req.threads, &budget));
     for (auto& st : fs.timings) {
       st.segmentation = true;
       out.timings.push_back(std::move(st));
@@ -273,7 +305,8 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
       d.object_id = g.object_id;
       d.pose = g.pose;
       // The nearest rotation (a results file's or BOP's ground truth is orthonormal to ~1e-3).
-      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(g.pose.linear(), Eigen::ComputeFullU | Eigen::ComputeFullV);
+      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(g.pose.linear(),
+                                                  Eigen::ComputeFullU | Eigen::ComputeFullV);
       d.pose.linear() = svd.matrixU() * svd.matrixV().transpose();
       d.recognizer = recognizer->name();
       SP_ASSIGN_OR_RETURN(d.raw_score, recognizer->RawScore(scene.View(), g.object_id, g.pose));
@@ -281,30 +314,39 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
       rec.detections.push_back(std::move(d));
     }
   } else if (foreground) {
-    const RecognitionScene view{&scene.intrinsics, &scene.depth, &foreground->explainable, &foreground->points};
-    SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, view, rr, run.strategy, s.strategy));
+    const RecognitionScene view{&scene.intrinsics, &scene.depth, &foreground->explainable,
+                                &foreground->points};
+    SP_ASSIGN_OR_RETURN(rec,
+                        RunRegistration(*recognizer, bundle, view, rr, run.strategy, s.strategy));
   } else if (regions == nullptr) {
     rr.whole_scene = true;
-    SP_ASSIGN_OR_RETURN(rec, RunRegistration(*recognizer, bundle, scene.View(), rr, run.strategy, s.strategy));
+    SP_ASSIGN_OR_RETURN(
+        rec, RunRegistration(*recognizer, bundle, scene.View(), rr, run.strategy, s.strategy));
   } else {
     // Each object class is registered in its own region (label 0, background, is not).
     std::vector<int> classes;
     for (int32_t l : regions->data)
-      if (l != 0 && bundle.Find(l) != nullptr && std::find(classes.begin(), classes.end(), l) == classes.end()) classes.push_back(l);
+      if (l != 0 && bundle.Find(l) != nullptr &&
+          std::find(classes.begin(), classes.end(), l) == classes.end())
+        classes.push_back(l);
     std::sort(classes.begin(), classes.end());
     for (int c : classes) {
       SP_RETURN_IF_ERROR(CheckCancelled(req, "between class regions"));
-      if (!req.object_ids.empty() && std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end()) continue;
+      if (!req.object_ids.empty() &&
+          std::find(req.object_ids.begin(), req.object_ids.end(), c) == req.object_ids.end())
+        continue;
       std::vector<uint8_t> keep(regions->size());
       for (size_t i = 0; i < keep.size(); ++i) keep[i] = regions->data[i] == c;
       if (seg == SegmentationChoice::kPredicted && run.region_dilation_px > 0) {
         keep = DilateMask(keep, regions->width, regions->height, run.region_dilation_px);
       }
       const PreparedScene::Region region = scene.Restrict(keep);
-      const RecognitionScene view{&scene.intrinsics, &scene.depth, &region.explainable, &region.points};
+      const RecognitionScene view{&scene.intrinsics, &scene.depth, &region.explainable,
+                                  &region.points};
       RecognitionRequest one = rr;
       one.object_ids = {c};
-      SP_ASSIGN_OR_RETURN(RecognitionResult r, RunRegistration(*recognizer, bundle, view, one, run.strategy, s.strategy));
+      SP_ASSIGN_OR_RETURN(RecognitionResult r, RunRegistration(*recognizer, bundle, view, one,
+                                                               run.strategy, s.strategy));
       rec.stats.samples += r.stats.samples;
       rec.stats.hypotheses += r.stats.hypotheses;
       rec.stats.accepted += r.stats.accepted;
@@ -320,10 +362,10 @@ absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const Orr
   if (run.after_registration && req.given_poses == nullptr) {
     SP_RETURN_IF_ERROR(run.after_registration(scene, regions, &rec.detections, &out.timings));
   }
-  SP_RETURN_IF_ERROR(FinishStages(bundle, run.pipeline, vmode, frame, scene.explainable, req, OrrTail(s),
-                                  seg == SegmentationChoice::kPredicted ? LabelSource::kSegmentation
-                                                                        : LabelSource::kDetections,
-                                  std::move(rec.detections), &out));
+  SP_RETURN_IF_ERROR(FinishStages(
+      bundle, run.pipeline, vmode, frame, scene.explainable, req, OrrTail(s),
+      seg == SegmentationChoice::kPredicted ? LabelSource::kSegmentation : LabelSource::kDetections,
+      std::move(rec.detections), &out));
   return out;
 }
 

@@ -70,7 +70,8 @@ nlohmann::json WithPrePpfRecognizer(const nlohmann::json& settings);
 /// point-pair one when the bundle holds its models, PCL's when asked.
 class OrrBackend {
  public:
-  static absl::StatusOr<std::shared_ptr<const OrrBackend>> Build(const ModelBundle& bundle, const OrrSettings& s,
+  static absl::StatusOr<std::shared_ptr<const OrrBackend>> Build(const ModelBundle& bundle,
+                                                                 const OrrSettings& s,
                                                                  bool with_pcl);
   /// nullptr when `which` was not loaded (pcl without BundleLoadOptions::with_pcl_recognizer,
   /// ppf and union when the bundle has no ppf models); kDefault is the settings' choice.
@@ -96,28 +97,30 @@ absl::StatusOr<nlohmann::json> TrainPpfModels(const TrainContext& ctx, const Ppf
 /// A pipeline's own segmentation of a prepared frame: object id per pixel (0 = none).
 struct Segmentation {
   LabelImage labels;
-  Image<float> confidence;  ///< per pixel in [0, 1], may be empty
+  Image<float> confidence;         ///< per pixel in [0, 1], may be empty
   std::vector<StageTime> timings;  ///< the segmenter's own stages, then "segment"
   size_t scratch_bytes = 0, integral_image_bytes = 0;
 };
-using Segmenter = std::function<absl::StatusOr<Segmentation>(const Frame& frame, const PreparedScene& scene,
-                                                             int threads, ScratchBudget* budget)>;
+using Segmenter = std::function<absl::StatusOr<Segmentation>(
+    const Frame& frame, const PreparedScene& scene, int threads, ScratchBudget* budget)>;
 
 struct OrrRun {
-  std::string pipeline;                  ///< for the result and the calibration
+  std::string pipeline;  ///< for the result and the calibration
   /// The recogniser when the request names none; kDefault = the backend's settings.
   RecognizerChoice recognizer = RecognizerChoice::kDefault;
-  SegmentationChoice segmentation;       ///< resolved: not kDefault
-  RegistrationStrategy strategy;         ///< resolved
-  Segmenter segmenter;                   ///< for kPredicted
+  SegmentationChoice segmentation;  ///< resolved: not kDefault
+  RegistrationStrategy strategy;    ///< resolved
+  Segmenter segmenter;              ///< for kPredicted
   /// For kForeground: labels != 0 on the foreground (every class is registered over it).
   Segmenter foreground_segmenter;
-  int region_dilation_px = 0;            ///< growth of predicted class regions, resolved
+  int region_dilation_px = 0;  ///< growth of predicted class regions, resolved
   /// Runs on the registration's candidates before verification (e.g. a pipeline's own
   /// non-maximum suppression); `regions` are the class regions they were registered in (null
   /// without a class segmentation); may be empty.
-  std::function<absl::Status(const PreparedScene& scene, const LabelImage* regions,
-                             std::vector<Detection>* candidates, std::vector<StageTime>* timings)>
+  std::function<absl::Status(const PreparedScene& scene,
+                             const LabelImage* regions,
+                             std::vector<Detection>* candidates,
+                             std::vector<StageTime>* timings)>
       after_registration;
 };
 
@@ -128,11 +131,15 @@ struct OrrRun {
 constexpr size_t kPreprocessBytesPerPixel = 96;
 
 /// Preprocess -> (segment) -> register per class region -> verify -> keep -> labels.
-absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle, const OrrBackend& backend, const OrrRun& run,
-                                            const Frame& frame, const PipelineRequest& request);
+absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle,
+                                            const OrrBackend& backend,
+                                            const OrrRun& run,
+                                            const Frame& frame,
+                                            const PipelineRequest& request);
 
 /// B, GB or GO from a request's choice; INVALID_ARGUMENT for the textured samplers.
-absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice, RegistrationStrategy fallback,
+absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice,
+                                                RegistrationStrategy fallback,
                                                 const std::string& pipeline);
 
 }  // namespace scenepose

@@ -11,7 +11,8 @@ namespace scenepose {
 const LoadedPipeline* Pipeline::Find(const std::string& name) const {
   // Only pipelines put artefacts into a bundle (pipeline/registry.h), and every one is a
   // LoadedPipeline.
-  return dynamic_cast<const LoadedPipeline*>(bundle_->artefacts(name.empty() ? bundle_->default_pipeline() : name));
+  return dynamic_cast<const LoadedPipeline*>(
+      bundle_->artefacts(name.empty() ? bundle_->default_pipeline() : name));
 }
 
 std::vector<std::string> Pipeline::RecognizerNames(const std::string& name) const {
@@ -19,7 +20,8 @@ std::vector<std::string> Pipeline::RecognizerNames(const std::string& name) cons
   const LoadedPipeline* p = Find(name);
   if (p == nullptr) return out;
   for (RecognizerChoice r : p->recognizers()) out.push_back(RecognizerName(r));
-  if (std::find(out.begin(), out.end(), "ppf") != out.end()) out.push_back(RecognizerName(RecognizerChoice::kUnion));
+  if (std::find(out.begin(), out.end(), "ppf") != out.end())
+    out.push_back(RecognizerName(RecognizerChoice::kUnion));
   return out;
 }
 
@@ -40,9 +42,10 @@ absl::StatusOr<std::vector<int>> Pipeline::Check(const PipelineRequest& req) con
   for (int id : known_needed) {
     if (bundle_->Find(id) == nullptr) {
       std::string known;
-      for (const auto& o : bundle_->objects()) absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
-      return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(),
-                                                     " has ", known));
+      for (const auto& o : bundle_->objects())
+        absl::StrAppend(&known, known.empty() ? "" : ", ", o.id);
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(), " has ", known));
     }
   }
   if (Find(req.pipeline) == nullptr) {

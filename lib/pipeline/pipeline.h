@@ -57,7 +57,7 @@ absl::StatusOr<RecognizerChoice> ParseRecognizer(const std::string& name);
 std::string RecognizerName(RecognizerChoice r);  ///< "" for kDefault
 
 struct PipelineRequest {
-  std::string pipeline;          ///< "" = the bundle's default
+  std::string pipeline;  ///< "" = the bundle's default
   /// kDefault = the pipeline's setting (the manifest's "recognizer"); the textured pipeline
   /// has none and refuses any other choice.
   RecognizerChoice recognizer = RecognizerChoice::kDefault;
@@ -88,7 +88,7 @@ struct PipelineRequest {
   /// pipelines only). With keep_candidates every one comes back with its features, candidate
   /// probability and verdict (highest raw score first). May be null.
   const std::vector<Detection>* given_poses = nullptr;
-  std::vector<int> object_ids;   ///< empty = all objects; duplicates run once
+  std::vector<int> object_ids;  ///< empty = all objects; duplicates run once
   /// Pipelines with per-environment models (hierarchical): the environment the frame was
   /// taken in; "" = the bundle's default, or the one whose colours the frame matches best.
   std::string environment;
@@ -99,7 +99,7 @@ struct PipelineRequest {
   /// Per object id, at most this many instances (BOP's target counts; 0 = no limit); objects
   /// not listed keep max_instances_per_object.
   std::map<int, int> instance_limits;
-  std::optional<Box3> workspace;     ///< camera frame, metres
+  std::optional<Box3> workspace;  ///< camera frame, metres
   /// Keep only what stands on the dominant support plane: above it (up to max_height_m) and
   /// inside its outline plus margin_m. Frames without a support then yield no detections.
   std::optional<SupportWorkspaceOptions> support_workspace;
@@ -146,7 +146,7 @@ struct PipelineResult {
   /// When asked: object id per pixel, 0 = none. With segmentation "predicted" the segmenter's
   /// labels, otherwise the pixels the detections explain.
   LabelImage labels;
-  Image<float> confidence;            ///< with "predicted" and labels: per pixel, in [0, 1]
+  Image<float> confidence;  ///< with "predicted" and labels: per pixel, in [0, 1]
   std::vector<StageTime> timings;
   RecognitionStats stats;
   /// Scratch of the segmentation (CSHOT descriptors + integral images), bytes; 0 when none ran.
@@ -168,7 +168,8 @@ class LoadedPipeline : public PipelineArtefacts {
  public:
   /// `request` has passed Pipeline::Run's shared checks (valid, known and distinct object
   /// ids). INVALID_ARGUMENT for choices this pipeline does not offer.
-  virtual absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+  virtual absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
+                                             const Frame& frame,
                                              const PipelineRequest& request) const = 0;
   /// What SegmentationChoice::kDefault means for this pipeline (kNone or kPredicted).
   virtual SegmentationChoice default_segmentation() const { return SegmentationChoice::kNone; }

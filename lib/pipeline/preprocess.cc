@@ -15,7 +15,8 @@ absl::Status PreprocessOptions::Validate() const {
   }
   if (support_workspace) {
     SP_RETURN_IF_ERROR(support_workspace->Validate());
-    if (!remove_support_plane) return absl::InvalidArgumentError("support workspace needs remove_support_plane");
+    if (!remove_support_plane)
+      return absl::InvalidArgumentError("support workspace needs remove_support_plane");
   }
   if (workspace && !(workspace->min.array() < workspace->max.array()).all()) {
     return absl::InvalidArgumentError("workspace box: min must be below max on every axis");
@@ -59,7 +60,8 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
       s.outline = SupportOutline::Of(s.plane, pts, o.plane.inlier_distance_m);
       std::vector<int> on_support;
       for (int i : kept_pixels)
-        if (s.outline.Contains(s.cloud.points[i], o.plane.keep_above_m, *o.support_workspace)) on_support.push_back(i);
+        if (s.outline.Contains(s.cloud.points[i], o.plane.keep_above_m, *o.support_workspace))
+          on_support.push_back(i);
       kept_pixels = std::move(on_support);
     }
   }
@@ -77,7 +79,8 @@ absl::StatusOr<PreparedScene> Preprocess(const Frame& frame, const PreprocessOpt
   t = Now();
   s.points.points = std::move(vox.cloud.points);
   SP_ASSIGN_OR_RETURN(s.points.normals, EstimateNormals(s.points.points, o.normals));
-  for (int k : KeepWithNormals(&s.points)) s.point_pixels.push_back(kept_pixels[vox.representative[k]]);
+  for (int k : KeepWithNormals(&s.points))
+    s.point_pixels.push_back(kept_pixels[vox.representative[k]]);
   s.normals_ms = MsSince(t);
   return s;
 }

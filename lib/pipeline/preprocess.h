@@ -17,7 +17,7 @@
 namespace scenepose {
 
 struct PreprocessOptions {
-  std::optional<Box3> workspace;   ///< camera-frame crop, metres; none = whole frame
+  std::optional<Box3> workspace;  ///< camera-frame crop, metres; none = whole frame
   /// Keep only what stands on the support (above it, inside its outline plus a margin); no
   /// support found then means nothing to explain. Needs remove_support_plane.
   std::optional<SupportWorkspaceOptions> support_workspace;
@@ -38,13 +38,13 @@ struct PreprocessOptions {
 
 struct PreparedScene {
   Intrinsics intrinsics;
-  DepthImage depth;                  ///< measured depth, metres
+  DepthImage depth;  ///< measured depth, metres
   OrganizedCloud cloud;
   std::vector<uint8_t> explainable;  ///< per pixel: in workspace, above the plane, with depth
   SupportPlaneResult plane;
-  SupportOutline outline;            ///< with support_workspace: the support's outline
-  OrientedPoints points;             ///< downsampled explainable points with normals
-  std::vector<int> point_pixels;     ///< per point: the linear index of a pixel it came from
+  SupportOutline outline;         ///< with support_workspace: the support's outline
+  OrientedPoints points;          ///< downsampled explainable points with normals
+  std::vector<int> point_pixels;  ///< per point: the linear index of a pixel it came from
   double plane_ms = 0.0, voxel_ms = 0.0, normals_ms = 0.0;
 
   /// A view for a recognizer over the whole prepared scene.

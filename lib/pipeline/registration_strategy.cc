@@ -13,30 +13,42 @@ absl::StatusOr<RegistrationStrategy> ParseRegistrationStrategy(const std::string
   if (name == "B" || name.empty()) return RegistrationStrategy::kBatch;
   if (name == "GB") return RegistrationStrategy::kGreedyBatch;
   if (name == "GO") return RegistrationStrategy::kGreedyOne;
-  return absl::InvalidArgumentError("unknown registration strategy '" + name + "'; expected B, GB or GO");
+  return absl::InvalidArgumentError("unknown registration strategy '" + name +
+                                    "'; expected B, GB or GO");
 }
 
 std::string StrategyName(RegistrationStrategy s) {
   switch (s) {
-    case RegistrationStrategy::kGreedyBatch: return "GB";
-    case RegistrationStrategy::kGreedyOne: return "GO";
-    default: return "B";
+    case RegistrationStrategy::kGreedyBatch:
+      return "GB";
+    case RegistrationStrategy::kGreedyOne:
+      return "GO";
+    default:
+      return "B";
   }
 }
 
-absl::StatusOr<std::vector<uint8_t>> ExplainedPixels(const ModelBundle& bundle, const std::vector<Detection>& detections,
-                                                     const Intrinsics& k, const DepthImage& depth, double t_d_m) {
+absl::StatusOr<std::vector<uint8_t>> ExplainedPixels(const ModelBundle& bundle,
+                                                     const std::vector<Detection>& detections,
+                                                     const Intrinsics& k,
+                                                     const DepthImage& depth,
+                                                     double t_d_m) {
   SP_ASSIGN_OR_RETURN(LabelImage labels, LabelsFromDetections(bundle, detections, k, depth, t_d_m));
   std::vector<uint8_t> out(labels.size(), 0);
   for (size_t i = 0; i < labels.size(); ++i) out[i] = labels.data[i] != 0;
   return out;
 }
 
-absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, const ModelBundle& bundle,
-                                                  const RecognitionScene& scene, const RecognitionRequest& request,
-                                                  RegistrationStrategy strategy, const StrategyOptions& o) {
-  if (!(o.t_d_m > 0) || o.max_rounds < 1 || !(o.max_explained_fraction >= 0 && o.max_explained_fraction <= 1)) {
-    return absl::InvalidArgumentError("strategy: need t_d_m > 0, max_rounds >= 1, max_explained_fraction in [0, 1]");
+absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer,
+                                                  const ModelBundle& bundle,
+                                                  const RecognitionScene& scene,
+                                                  const RecognitionRequest& request,
+                                                  RegistrationStrategy strategy,
+                                                  const StrategyOptions& o) {
+  if (!(o.t_d_m > 0) || o.max_rounds < 1 ||
+      !(o.max_explained_fraction >= 0 && o.max_explained_fraction <= 1)) {
+    return absl::InvalidArgumentError(
+        "strategy: need t_d_m > 0, max_rounds >= 1, max_explained_fraction in [0, 1]");
   }
   if (strategy == RegistrationStrategy::kBatch) return recognizer.Recognize(scene, request);
   RecognitionResult all;
@@ -45,7 +57,8 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
   req.already_explained = &explained;
   // The pixels a detection explains and whether it is new: most of them not explained so far.
   auto is_new = [&](const Detection& d, std::vector<uint8_t>* px) -> absl::StatusOr<bool> {
-    SP_ASSIGN_OR_RETURN(*px, ExplainedPixels(bundle, {d}, *scene.intrinsics, *scene.depth, o.t_d_m));
+    SP_ASSIGN_OR_RETURN(*px,
+                        ExplainedPixels(bundle, {d}, *scene.intrinsics, *scene.depth, o.t_d_m));
     size_t mine = 0, before = 0;
     for (size_t i = 0; i < px->size(); ++i) {
       if (!(*px)[i]) continue;
@@ -55,7 +68,8 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, 
     return mine > 0 && before <= o.max_explained_fraction * mine;
   };
   auto run = [&](int round) -> absl::StatusOr<RecognitionResult> {
-    if (request.cancelled && request.cancelled()) return absl::CancelledError("stopped between registration rounds");
+    if (request.cancelled && request.cancelled())
+      return absl::CancelledError("stopped between registration rounds");
     req.seed = request.seed + static_cast<uint64_t>(round) * 0x9e3779b9ull;
     SP_ASSIGN_OR_RETURN(RecognitionResult r, recognizer.Recognize(scene, req));
     all.stats.samples += r.stats.samples;

@@ -37,11 +37,13 @@ struct StrategyOptions {
 /// Pixels (linear indices into a depth-sized mask) that `detections` explain.
 absl::StatusOr<std::vector<uint8_t>> ExplainedPixels(const ModelBundle& bundle,
                                                      const std::vector<Detection>& detections,
-                                                     const Intrinsics& k, const DepthImage& depth,
+                                                     const Intrinsics& k,
+                                                     const DepthImage& depth,
                                                      double t_d_m);
 
 /// Runs `recognizer` on `scene` with `strategy`; stats add up over rounds.
-absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer, const ModelBundle& bundle,
+absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer,
+                                                  const ModelBundle& bundle,
                                                   const RecognitionScene& scene,
                                                   const RecognitionRequest& request,
                                                   RegistrationStrategy strategy,

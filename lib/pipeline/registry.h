@@ -6,10 +6,9 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json_fwd.hpp>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -22,8 +21,8 @@ namespace scenepose {
 struct TrainObject {
   int id = 0;
   std::string name;
-  Box3 extent;  ///< of its surface samples, object frame, metres
-  OrientedPoints surface;   ///< visible-surface samples, outward normals (as the bundle stores them)
+  Box3 extent;             ///< of its surface samples, object frame, metres
+  OrientedPoints surface;  ///< visible-surface samples, outward normals (as the bundle stores them)
   double diameter_m = 0.0;  ///< as the manifest states it
   bool symmetric = false;
 };
@@ -40,7 +39,7 @@ struct TrainContext {
   std::string background = "auto";
   /// Accept turntable views of objects resting one way only.
   bool allow_partial_views = false;
-  int threads = 2;  ///< >= 1
+  int threads = 2;      ///< >= 1
   std::string out_dir;  ///< the bundle folder; artefact paths in the settings are relative to it
   std::function<void(const std::string&)> progress;  ///< one line per step; may be empty
   /// Human-readable lines for the training report.
@@ -67,12 +66,14 @@ class PipelineKind {
   /// Trains its artefacts into ctx.out_dir (the file names its settings give); returns a
   /// record of the run (kept as "training" beside the settings), or null when it has nothing
   /// to train.
-  virtual absl::StatusOr<nlohmann::json> Train(const TrainContext& ctx, const nlohmann::json& settings) const = 0;
+  virtual absl::StatusOr<nlohmann::json> Train(const TrainContext& ctx,
+                                               const nlohmann::json& settings) const = 0;
   /// Loads its artefacts from bundle.dir(); `loaded` holds the pipelines of depends_on().
-  virtual absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const nlohmann::json& settings,
-                                                                     const ModelBundle& bundle,
-                                                                     const LoadedPipelines& loaded,
-                                                                     const BundleLoadOptions& options) const = 0;
+  virtual absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(
+      const nlohmann::json& settings,
+      const ModelBundle& bundle,
+      const LoadedPipelines& loaded,
+      const BundleLoadOptions& options) const = 0;
 };
 
 /// Every pipeline of this build, dependencies before their dependants (pipelines/registry.cc).
@@ -84,6 +85,7 @@ std::string RegisteredPipelineNames();
 
 /// ModelBundle::Load with the registered pipelines: every entry of the manifest's
 /// "pipelines" is loaded by the pipeline of that name; an unknown name is INVALID_ARGUMENT.
-absl::StatusOr<std::shared_ptr<const ModelBundle>> LoadBundle(const std::string& dir, const BundleLoadOptions& o = {});
+absl::StatusOr<std::shared_ptr<const ModelBundle>> LoadBundle(const std::string& dir,
+                                                              const BundleLoadOptions& o = {});
 
 }  // namespace scenepose

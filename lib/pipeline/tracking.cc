@@ -15,7 +15,9 @@
 
 namespace scenepose {
 
-std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
+std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view,
+                                                 const ModelBundle& bundle,
+                                                 const Track& t,
                                                  Detection* described) const {
   auto it = bundle.verification_objects().find(t.object_id);
   if (it == bundle.verification_objects().end()) return std::nullopt;
@@ -29,18 +31,25 @@ std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view, const Mo
 absl::Status TrackingOptions::Validate() const {
   SP_RETURN_IF_ERROR(acceptance.Validate());
   if (full_every < 1) return absl::InvalidArgumentError("tracking: full_every must be >= 1");
-  if (icp_iterations < 1) return absl::InvalidArgumentError("tracking: icp_iterations must be >= 1");
-  if (max_model_points < 50) return absl::InvalidArgumentError("tracking: max_model_points must be >= 50");
-  if (!(same_track_m > 0.0)) return absl::InvalidArgumentError("tracking: same_track_m must be > 0");
-  if (new_region_pixels < 0) return absl::InvalidArgumentError("tracking: new_region_pixels must be >= 0");
+  if (icp_iterations < 1)
+    return absl::InvalidArgumentError("tracking: icp_iterations must be >= 1");
+  if (max_model_points < 50)
+    return absl::InvalidArgumentError("tracking: max_model_points must be >= 50");
+  if (!(same_track_m > 0.0))
+    return absl::InvalidArgumentError("tracking: same_track_m must be > 0");
+  if (new_region_pixels < 0)
+    return absl::InvalidArgumentError("tracking: new_region_pixels must be >= 0");
   if (region_stride < 1) return absl::InvalidArgumentError("tracking: region_stride must be >= 1");
-  if (!(explained_tolerance_m > 0.0)) return absl::InvalidArgumentError("tracking: explained_tolerance_m must be > 0");
+  if (!(explained_tolerance_m > 0.0))
+    return absl::InvalidArgumentError("tracking: explained_tolerance_m must be > 0");
   return absl::OkStatus();
 }
 
 Tracker::Tracker(TrackingOptions options) : options_(std::move(options)) {}
 
-absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const RunTail& tail, const Frame& frame,
+absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle,
+                                         const RunTail& tail,
+                                         const Frame& frame,
                                          const std::vector<Detection>& detections) const {
   if (options_.new_region_pixels == 0) return 0;
   // The strided grid as a small frame: pixel (x, y) is the full frame's (s x, s y).
@@ -48,7 +57,8 @@ absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const RunTai
   Intrinsics k;
   const DepthImage depth = SubsampleDepth(frame.depth, frame.intrinsics, s, &k);
   SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(depth, k));
-  SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane, FindSupportPlane(cloud.points, tail.support_plane));
+  SP_ASSIGN_OR_RETURN(const SupportPlaneResult plane,
+                      FindSupportPlane(cloud.points, tail.support_plane));
   // One rendering of every detection: a pixel is explained when the nearest rendered surface
   // lies within the tolerance of its depth.
   std::vector<RenderObject> objects;
@@ -68,14 +78,18 @@ absl::StatusOr<int> Tracker::Unexplained(const ModelBundle& bundle, const RunTai
   return n * s * s;
 }
 
-absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Frame& frame,
-                                            const PipelineRequest& request, int lost, bool new_region) {
+absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline,
+                                            const Frame& frame,
+                                            const PipelineRequest& request,
+                                            int lost,
+                                            bool new_region) {
   SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(frame, request));
   // Where a track still fits this frame, a detection continuing it keeps the track's pose
   // when the two differ only in rotation (a symmetric or nearly symmetric object detected
   // in another of its equivalent poses): the pose a robot sees does not flip.
   const std::vector<uint8_t> all(frame.depth.size(), 1);
-  const SceneView view(frame.intrinsics, frame.depth, all, nullptr, options_.acceptance.match_tolerance_m);
+  const SceneView view(frame.intrinsics, frame.depth, all, nullptr,
+                       options_.acceptance.match_tolerance_m);
   // Detections, best first, continue the nearest unclaimed track of their object.
   std::vector<Track> next;
   std::vector<bool> claimed(tracks_.size(), false);
@@ -93,7 +107,8 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
     if (best >= 0) {
       claimed[best] = true;
       if (auto followed = Follow(view, pipeline.bundle(), tracks_[best], nullptr);
-          followed && (followed->translation() - d.pose.translation()).norm() <= options_.same_track_m) {
+          followed &&
+          (followed->translation() - d.pose.translation()).norm() <= options_.same_track_m) {
         d.pose = *followed;
       }
     }
@@ -104,8 +119,9 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
   since_full_ = 0;
   TrackedResult out;
   const SteadyTime t = Now();
-  SP_ASSIGN_OR_RETURN(out.unexplained_pixels,
-                      Unexplained(pipeline.bundle(), pipeline.Find(request.pipeline)->tail(), frame, r.detections));
+  SP_ASSIGN_OR_RETURN(
+      out.unexplained_pixels,
+      Unexplained(pipeline.bundle(), pipeline.Find(request.pipeline)->tail(), frame, r.detections));
   if (options_.new_region_pixels > 0) r.timings.push_back({"regions", MsSince(t)});
   unexplained_at_full_ = out.unexplained_pixels;
   out.result = std::move(r);
@@ -115,7 +131,8 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline, const Fram
   return out;
 }
 
-absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Frame& frame,
+absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline,
+                                            const Frame& frame,
                                             const PipelineRequest& request) {
   SP_RETURN_IF_ERROR(options_.Validate());
   SP_RETURN_IF_ERROR(pipeline.Check(request).status());
@@ -133,12 +150,14 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
 
   const SteadyTime t0 = Now();
   const std::vector<uint8_t> all(frame.depth.size(), 1);
-  const SceneView view(frame.intrinsics, frame.depth, all, nullptr, options_.acceptance.match_tolerance_m);
+  const SceneView view(frame.intrinsics, frame.depth, all, nullptr,
+                       options_.acceptance.match_tolerance_m);
   std::vector<Detection> candidates;
   int lost = 0;
   for (const Track& t : tracks_) {
     if (!request.object_ids.empty() &&
-        std::find(request.object_ids.begin(), request.object_ids.end(), t.object_id) == request.object_ids.end()) {
+        std::find(request.object_ids.begin(), request.object_ids.end(), t.object_id) ==
+            request.object_ids.end()) {
       continue;
     }
     // A track the bundle no longer has a model for (a reload between frames) is lost too.
@@ -158,20 +177,23 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline, const Fram
   const size_t refined = candidates.size();
   SP_RETURN_IF_ERROR(VerifyStage(bundle, name, vmode, frame, {}, request, &candidates, &out));
   lost += static_cast<int>(refined - candidates.size());
-  if (lost > 0) return Full(pipeline, frame, request, lost, false);  // a lost track: detect afresh now
+  if (lost > 0)
+    return Full(pipeline, frame, request, lost, false);  // a lost track: detect afresh now
   const SteadyTime tr = Now();
   SP_ASSIGN_OR_RETURN(const int unexplained, Unexplained(bundle, tail, frame, candidates));
   if (options_.new_region_pixels > 0) {
     out.timings.push_back({"regions", MsSince(tr)});
     // Something the tracks do not cover appeared (an object put down, one coming into view).
-    if (unexplained > unexplained_at_full_ + options_.new_region_pixels) return Full(pipeline, frame, request, 0, true);
+    if (unexplained > unexplained_at_full_ + options_.new_region_pixels)
+      return Full(pipeline, frame, request, 0, true);
   }
 
   ++since_full_;
   std::vector<Track> next;
   for (const Detection& d : candidates) next.push_back({d.track_id, d.object_id, d.pose});
   tracks_ = std::move(next);
-  SP_RETURN_IF_ERROR(KeepStage(bundle, frame, request, tail, LabelSource::kDetections, std::move(candidates), &out));
+  SP_RETURN_IF_ERROR(KeepStage(bundle, frame, request, tail, LabelSource::kDetections,
+                               std::move(candidates), &out));
   TrackedResult r;
   r.result = std::move(out);
   r.unexplained_pixels = unexplained;

@@ -23,11 +23,11 @@ namespace scenepose {
 struct TrackingOptions {
   /// A full detection every this many frames (1 = every frame, no tracked frames), >= 1.
   int full_every = 10;
-  int icp_iterations = 15;             ///< ICP steps per track and frame, >= 1
+  int icp_iterations = 15;  ///< ICP steps per track and frame, >= 1
   /// Points of each object's verification model used by ICP and acceptance (an even
   /// subsample), >= 50.
   int max_model_points = 1500;
-  AcceptanceOptions acceptance;        ///< a track is kept while its refined pose passes
+  AcceptanceOptions acceptance;  ///< a track is kept while its refined pose passes
   /// A full detection continues the nearest track of its object within this, metres, > 0
   /// (by position only: a symmetric object's detections may differ by its symmetry).
   double same_track_m = 0.03;
@@ -36,14 +36,14 @@ struct TrackingOptions {
   /// the last full detection by this many (full-resolution pixels; counted on every
   /// `region_stride`-th pixel of every `region_stride`-th row); 0 = no such trigger, >= 0.
   int new_region_pixels = 1500;
-  int region_stride = 4;                 ///< >= 1
-  double explained_tolerance_m = 0.02;   ///< a track explains a pixel within this depth, > 0
+  int region_stride = 4;                ///< >= 1
+  double explained_tolerance_m = 0.02;  ///< a track explains a pixel within this depth, > 0
 
   absl::Status Validate() const;
 };
 
 struct TrackedResult {
-  PipelineResult result;  ///< detections carry track_id
+  PipelineResult result;        ///< detections carry track_id
   bool full_detection = false;  ///< this frame ran the pipeline (else it was tracked)
   /// Tracks this frame lost (dropped before the full detection that replaced them).
   int lost = 0;
@@ -59,7 +59,9 @@ class Tracker {
 
   /// The next frame of the stream. Errors are the pipeline's (INVALID_ARGUMENT for bad
   /// frames or options, ...); after an error the tracks are kept for the next frame.
-  absl::StatusOr<TrackedResult> Step(const Pipeline& pipeline, const Frame& frame, const PipelineRequest& request);
+  absl::StatusOr<TrackedResult> Step(const Pipeline& pipeline,
+                                     const Frame& frame,
+                                     const PipelineRequest& request);
 
   struct Track {
     uint64_t id = 0;
@@ -71,13 +73,20 @@ class Tracker {
  private:
   /// The track's pose refined on `view`'s frame when it still passes the acceptance test
   /// (and then, with `described`, its detection there).
-  std::optional<Eigen::Isometry3d> Follow(const SceneView& view, const ModelBundle& bundle, const Track& t,
+  std::optional<Eigen::Isometry3d> Follow(const SceneView& view,
+                                          const ModelBundle& bundle,
+                                          const Track& t,
                                           Detection* described) const;
-  absl::StatusOr<TrackedResult> Full(const Pipeline& pipeline, const Frame& frame, const PipelineRequest& request,
-                                     int lost, bool new_region);
+  absl::StatusOr<TrackedResult> Full(const Pipeline& pipeline,
+                                     const Frame& frame,
+                                     const PipelineRequest& request,
+                                     int lost,
+                                     bool new_region);
   /// Full-resolution pixels (estimated from the strided grid) with depth above the support
   /// plane that none of `detections` explains.
-  absl::StatusOr<int> Unexplained(const ModelBundle& bundle, const RunTail& tail, const Frame& frame,
+  absl::StatusOr<int> Unexplained(const ModelBundle& bundle,
+                                  const RunTail& tail,
+                                  const Frame& frame,
                                   const std::vector<Detection>& detections) const;
   TrackingOptions options_;
   std::vector<Track> tracks_;

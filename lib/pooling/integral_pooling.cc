@@ -14,8 +14,8 @@ SparseCounts DirectPool(const std::vector<PoolingPoint>& points, const PoolWindo
   return SparseCounts(acc.begin(), acc.end());
 }
 
-SparseIntegralImages SparseIntegralImages::Build(const std::vector<PoolingPoint>& points, int width, int height,
-                                                 int max_half, int tile) {
+SparseIntegralImages SparseIntegralImages::Build(
+    const std::vector<PoolingPoint>& points, int width, int height, int max_half, int tile) {
   SparseIntegralImages s;
   s.width_ = std::max(0, width);
   s.height_ = std::max(0, height);
@@ -42,7 +42,8 @@ SparseIntegralImages SparseIntegralImages::Build(const std::vector<PoolingPoint>
     int u0 = s.width_, v0 = s.height_, u1 = -1, v1 = -1;
     for (; b < pairs.size() && pairs[b].first == c.id; ++b) {
       const auto& p = points[pairs[b].second];
-      u0 = std::min(u0, p.u), v0 = std::min(v0, p.v), u1 = std::max(u1, p.u), v1 = std::max(v1, p.v);
+      u0 = std::min(u0, p.u), v0 = std::min(v0, p.v), u1 = std::max(u1, p.u),
+      v1 = std::max(v1, p.v);
     }
     c.u0 = int16_t(u0), c.v0 = int16_t(v0), c.u1 = int16_t(u1), c.v1 = int16_t(v1);
     c.offset = static_cast<uint32_t>(total);
@@ -73,13 +74,16 @@ SparseIntegralImages SparseIntegralImages::Build(const std::vector<PoolingPoint>
   std::vector<std::vector<uint32_t>> lists(size_t(s.tiles_x_) * s.tiles_y_);
   for (uint32_t ci = 0; ci < s.cells_.size(); ++ci) {
     const Cell& c = s.cells_[ci];
-    const int tx0 = std::max(0, (c.u0 - s.max_half_) / s.tile_), tx1 = std::min(s.tiles_x_ - 1, (c.u1 + s.max_half_) / s.tile_);
-    const int ty0 = std::max(0, (c.v0 - s.max_half_) / s.tile_), ty1 = std::min(s.tiles_y_ - 1, (c.v1 + s.max_half_) / s.tile_);
+    const int tx0 = std::max(0, (c.u0 - s.max_half_) / s.tile_),
+              tx1 = std::min(s.tiles_x_ - 1, (c.u1 + s.max_half_) / s.tile_);
+    const int ty0 = std::max(0, (c.v0 - s.max_half_) / s.tile_),
+              ty1 = std::min(s.tiles_y_ - 1, (c.v1 + s.max_half_) / s.tile_);
     for (int ty = ty0; ty <= ty1; ++ty)
       for (int tx = tx0; tx <= tx1; ++tx) lists[size_t(ty) * s.tiles_x_ + tx].push_back(ci);
   }
   s.tile_start_.assign(lists.size() + 1, 0);
-  for (size_t t = 0; t < lists.size(); ++t) s.tile_start_[t + 1] = s.tile_start_[t] + uint32_t(lists[t].size());
+  for (size_t t = 0; t < lists.size(); ++t)
+    s.tile_start_[t + 1] = s.tile_start_[t] + uint32_t(lists[t].size());
   s.tile_cells_.reserve(s.tile_start_.back());
   for (const auto& l : lists) s.tile_cells_.insert(s.tile_cells_.end(), l.begin(), l.end());
   return s;
@@ -103,11 +107,13 @@ void SparseIntegralImages::Pool(const PoolWindow& w_in, SparseCounts* out) const
     const Cell& c = cells_[ci];
     if (c.u1 < w.u0 || c.u0 > w.u1 || c.v1 < w.v0 || c.v0 > w.v1) return;
     // Eq. (5): four lookups.
-    const uint32_t n = At(c, w.u1, w.v1) - At(c, w.u0 - 1, w.v1) - At(c, w.u1, w.v0 - 1) + At(c, w.u0 - 1, w.v0 - 1);
+    const uint32_t n = At(c, w.u1, w.v1) - At(c, w.u0 - 1, w.v1) - At(c, w.u1, w.v0 - 1) +
+                       At(c, w.u0 - 1, w.v0 - 1);
     if (n > 0) out->emplace_back(c.id, n);
   };
   const int cu = (w.u0 + w.u1) / 2, cv = (w.v0 + w.v1) / 2;
-  const bool fits = cu - w.u0 <= max_half_ && w.u1 - cu <= max_half_ && cv - w.v0 <= max_half_ && w.v1 - cv <= max_half_;
+  const bool fits = cu - w.u0 <= max_half_ && w.u1 - cu <= max_half_ && cv - w.v0 <= max_half_ &&
+                    w.v1 - cv <= max_half_;
   if (!fits) {
     for (uint32_t ci = 0; ci < cells_.size(); ++ci) visit(ci);
     return;

@@ -22,8 +22,8 @@
 namespace scenepose {
 
 struct PoolingPoint {
-  int u = 0, v = 0;   ///< integral-image pixel
-  int num_cells = 0;  ///< valid entries of `cells`
+  int u = 0, v = 0;                                ///< integral-image pixel
+  int num_cells = 0;                               ///< valid entries of `cells`
   std::array<int32_t, 2 * kMaxLabLevels> cells{};  ///< region * codes_per_region + code
 };
 
@@ -42,8 +42,8 @@ class SparseIntegralImages {
  public:
   /// `max_half` bounds the half-size of the windows Pool() will be asked for (larger windows
   /// are still exact, only slower). Points outside width x height are ignored.
-  static SparseIntegralImages Build(const std::vector<PoolingPoint>& points, int width, int height, int max_half,
-                                    int tile = 8);
+  static SparseIntegralImages Build(
+      const std::vector<PoolingPoint>& points, int width, int height, int max_half, int tile = 8);
 
   /// The window's counts, read from the integral images (Eq. 5): equal to DirectPool.
   void Pool(const PoolWindow& w, SparseCounts* out) const;

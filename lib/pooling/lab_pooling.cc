@@ -36,7 +36,8 @@ Vec3f RgbToLab(const Rgb8& c) {
 void LabRegions(const Vec3f& lab, int levels, int* out) {
   int offset = 0;
   for (int k = 1; k <= levels; ++k) {
-    const int l = Bin(lab.x(), 0.0, 100.0, k), a = Bin(lab.y(), -128.0, 128.0, k), b = Bin(lab.z(), -128.0, 128.0, k);
+    const int l = Bin(lab.x(), 0.0, 100.0, k), a = Bin(lab.y(), -128.0, 128.0, k),
+              b = Bin(lab.z(), -128.0, 128.0, k);
     out[k - 1] = offset + (l * k + a) * k + b;
     offset += k * k * k;
   }

@@ -1,25 +1,26 @@
 #include "registration/acceptance.h"
 
-#include <cmath>
-
 #include <Eigen/Cholesky>
+#include <cmath>
 
 namespace scenepose {
 
 absl::Status AcceptanceOptions::Validate() const {
-  if (!(match_tolerance_m > 0.0)) return absl::InvalidArgumentError("match_tolerance_m must be > 0");
+  if (!(match_tolerance_m > 0.0))
+    return absl::InvalidArgumentError("match_tolerance_m must be > 0");
   for (double f : {min_score, min_visible_fraction, max_penalty_fraction}) {
-    if (!(f >= 0.0 && f <= 1.0)) return absl::InvalidArgumentError("acceptance fractions must be in [0, 1]");
+    if (!(f >= 0.0 && f <= 1.0))
+      return absl::InvalidArgumentError("acceptance fractions must be in [0, 1]");
   }
   return absl::OkStatus();
 }
 
-double PoseEvaluation::rms_m() const {
-  return matched > 0 ? std::sqrt(sum_sq_m2 / matched) : 0.0;
-}
+double PoseEvaluation::rms_m() const { return matched > 0 ? std::sqrt(sum_sq_m2 / matched) : 0.0; }
 
-SceneView::SceneView(const Intrinsics& k, const DepthImage& depth,
-                     const std::vector<uint8_t>& explainable, const std::vector<uint8_t>* explained,
+SceneView::SceneView(const Intrinsics& k,
+                     const DepthImage& depth,
+                     const std::vector<uint8_t>& explainable,
+                     const std::vector<uint8_t>* explained,
                      double match_tolerance_m)
     : k_(k),
       fx_(static_cast<float>(k.fx)),
@@ -31,16 +32,22 @@ SceneView::SceneView(const Intrinsics& k, const DepthImage& depth,
       explained_(explained),
       tol_(static_cast<float>(match_tolerance_m)) {}
 
-PoseEvaluation SceneView::Evaluate(const OrientedPoints& model, size_t count,
-                                   const Eigen::Isometry3f& T, std::vector<int>* matched_pixels,
+PoseEvaluation SceneView::Evaluate(const OrientedPoints& model,
+                                   size_t count,
+                                   const Eigen::Isometry3f& T,
+                                   std::vector<int>* matched_pixels,
                                    const EarlyRejection* reject) const {
   PoseEvaluation e;
   Run<true>(model, count, T, &e, matched_pixels, reject);
   return e;
 }
 
-void SceneView::Screen(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T,
-                       PoseEvaluation* e, std::vector<int>* matched_pixels, const EarlyRejection* reject) const {
+void SceneView::Screen(const OrientedPoints& model,
+                       size_t count,
+                       const Eigen::Isometry3f& T,
+                       PoseEvaluation* e,
+                       std::vector<int>* matched_pixels,
+                       const EarlyRejection* reject) const {
   Run<false>(model, count, T, e, matched_pixels, reject);
 }
 
@@ -49,8 +56,12 @@ void SceneView::Screen(const OrientedPoints& model, size_t count, const Eigen::I
 // (H.x / H.z, H.y / H.z) and H.z is the depth; the normal faces the camera when
 // (R n) . (R p + t) = n . (p + R^T t) < 0, three products instead of a rotation and a dot.
 template <bool kResiduals>
-void SceneView::Run(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
-                    std::vector<int>* matched_pixels, const EarlyRejection* reject) const {
+void SceneView::Run(const OrientedPoints& model,
+                    size_t count,
+                    const Eigen::Isometry3f& T,
+                    PoseEvaluation* e,
+                    std::vector<int>* matched_pixels,
+                    const EarlyRejection* reject) const {
   count = std::min(count, model.size());
   const Eigen::Matrix3f R = T.linear();
   const Eigen::Vector3f t = T.translation();
@@ -76,7 +87,8 @@ void SceneView::Run(const OrientedPoints& model, size_t count, const Eigen::Isom
     ++e->tested;
     const Eigen::Vector3f& p = model.points[i];
     const Eigen::Vector3f& n = model.normals[i];
-    if (n.x() * (p.x() + a.x()) + n.y() * (p.y() + a.y()) + n.z() * (p.z() + a.z()) >= 0.0f) continue;
+    if (n.x() * (p.x() + a.x()) + n.y() * (p.y() + a.y()) + n.z() * (p.z() + a.z()) >= 0.0f)
+      continue;
     const float z = M(2, 0) * p.x() + M(2, 1) * p.y() + M(2, 2) * p.z() + m.z();
     if (z <= 0.0f) continue;
     const float iz = 1.0f / z;
@@ -110,7 +122,9 @@ void SceneView::Run(const OrientedPoints& model, size_t count, const Eigen::Isom
   }
 }
 
-Detection SceneView::Describe(int object_id, const std::string& name, const OrientedPoints& model,
+Detection SceneView::Describe(int object_id,
+                              const std::string& name,
+                              const OrientedPoints& model,
                               const Eigen::Isometry3f& T) const {
   Detection d;
   d.object_id = object_id;
@@ -131,7 +145,8 @@ Detection SceneView::Describe(int object_id, const std::string& name, const Orie
   return d;
 }
 
-Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Isometry3f& T0,
+Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model,
+                                    const Eigen::Isometry3f& T0,
                                     int iterations) const {
   Eigen::Isometry3f T = T0;
   const int w = depth_.width;
@@ -182,11 +197,14 @@ Eigen::Isometry3f SceneView::Refine(const OrientedPoints& model, const Eigen::Is
     // sliding in its plane) gets no step instead of an arbitrary one.
     const double scale = Am.diagonal().maxCoeff();
     Am.diagonal().array() += 1e-6 * scale + 1e-12;
-    const Eigen::Matrix<double, 6, 1> x = Am.ldlt().solve(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(b));
+    const Eigen::Matrix<double, 6, 1> x =
+        Am.ldlt().solve(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(b));
     // A step moving the matched points' centroid 5 cm or turning 30 degrees is not a
     // Gauss-Newton step from a nearby pose (the rotation is about the camera centre, so the
     // translation part alone says little): keep the last pose.
-    if (!x.allFinite() || (x.head<3>().cross(centroid) + x.tail<3>()).norm() > 0.05 || x.head<3>().norm() > 0.5) break;
+    if (!x.allFinite() || (x.head<3>().cross(centroid) + x.tail<3>()).norm() > 0.05 ||
+        x.head<3>().norm() > 0.5)
+      break;
     Eigen::Isometry3f dT = Eigen::Isometry3f::Identity();
     const Eigen::Vector3d w3 = x.head<3>();
     if (w3.norm() > 1e-12) {

@@ -5,10 +5,9 @@
 // neither when it lies behind it (occluded).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/status.h"
 #include "core/detection.h"
@@ -33,20 +32,24 @@ struct AcceptanceOptions {
 
 /// Counts over the tested model points; fractions say which direction is better.
 struct PoseEvaluation {
-  int tested = 0;    ///< model points tested
-  int expected = 0;  ///< facing the camera, in the image, measured, not behind the surface
-  int matched = 0;   ///< expected points on an explainable measured surface
-  int penalty = 0;   ///< expected points in front of the measured surface
-  int occluded = 0;  ///< facing points behind the measured surface (not in `expected`)
+  int tested = 0;          ///< model points tested
+  int expected = 0;        ///< facing the camera, in the image, measured, not behind the surface
+  int matched = 0;         ///< expected points on an explainable measured surface
+  int penalty = 0;         ///< expected points in front of the measured surface
+  int occluded = 0;        ///< facing points behind the measured surface (not in `expected`)
   double sum_sq_m2 = 0.0;  ///< squared point-to-surface residuals of matched points
   bool rejected_early = false;  ///< stopped once the EarlyRejection bounds became unreachable
 
   /// Matched / expected, higher is better.
   double score() const { return expected > 0 ? static_cast<double>(matched) / expected : 0.0; }
   /// Matched / tested, higher is better.
-  double visible_fraction() const { return tested > 0 ? static_cast<double>(matched) / tested : 0.0; }
+  double visible_fraction() const {
+    return tested > 0 ? static_cast<double>(matched) / tested : 0.0;
+  }
   /// Penalty / expected, lower is better.
-  double penalty_fraction() const { return expected > 0 ? static_cast<double>(penalty) / expected : 1.0; }
+  double penalty_fraction() const {
+    return expected > 0 ? static_cast<double>(penalty) / expected : 1.0;
+  }
   /// RMS distance of matched points to the measured surface (along the model normal),
   /// metres, lower is better.
   double rms_m() const;
@@ -69,13 +72,18 @@ class SceneView {
  public:
   /// `explainable[i]` = 1 when pixel i may be explained by an object; `explained` (optional)
   /// marks pixels already taken by earlier detections, which no longer count as matches.
-  SceneView(const Intrinsics& k, const DepthImage& depth, const std::vector<uint8_t>& explainable,
-            const std::vector<uint8_t>* explained, double match_tolerance_m);
+  SceneView(const Intrinsics& k,
+            const DepthImage& depth,
+            const std::vector<uint8_t>& explainable,
+            const std::vector<uint8_t>* explained,
+            double match_tolerance_m);
 
   /// Evaluates the first `count` points of `model` at pose `T` (object-to-camera). When
   /// `matched_pixels` is given, the linear pixel index of every match is appended. With
   /// `reject`, stops early (rejected_early) once its bounds cannot be met.
-  PoseEvaluation Evaluate(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T,
+  PoseEvaluation Evaluate(const OrientedPoints& model,
+                          size_t count,
+                          const Eigen::Isometry3f& T,
                           std::vector<int>* matched_pixels = nullptr,
                           const EarlyRejection* reject = nullptr) const;
 
@@ -83,17 +91,24 @@ class SceneView {
   /// pose, or empty) from point e->tested up to point `count`, with the same counts and
   /// early rejection as Evaluate but without the residuals (sum_sq_m2 stays 0), so a quick
   /// test followed by a full one looks at every point once.
-  void Screen(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
-              std::vector<int>* matched_pixels = nullptr, const EarlyRejection* reject = nullptr) const;
+  void Screen(const OrientedPoints& model,
+              size_t count,
+              const Eigen::Isometry3f& T,
+              PoseEvaluation* e,
+              std::vector<int>* matched_pixels = nullptr,
+              const EarlyRejection* reject = nullptr) const;
 
   /// Projective point-to-plane ICP on the matched points (model normals): a few Gauss-Newton
   /// steps from `T`. Returns the refined pose (T itself if there were too few matches).
-  Eigen::Isometry3f Refine(const OrientedPoints& model, const Eigen::Isometry3f& T,
+  Eigen::Isometry3f Refine(const OrientedPoints& model,
+                           const Eigen::Isometry3f& T,
                            int iterations) const;
 
   /// A detection of `model` at `T`: its evaluation on all points as score, fit and visible
   /// fraction, and the matched pixels with their box.
-  Detection Describe(int object_id, const std::string& name, const OrientedPoints& model,
+  Detection Describe(int object_id,
+                     const std::string& name,
+                     const OrientedPoints& model,
                      const Eigen::Isometry3f& T) const;
 
   const Intrinsics& intrinsics() const { return k_; }
@@ -105,15 +120,20 @@ class SceneView {
   bool PixelOf(const Eigen::Vector3f& q, int* u, int* v) const {
     const float iz = 1.0f / q.z();
     const float uf = fx_ * q.x() * iz + cx_ + 0.5f, vf = fy_ * q.y() * iz + cy_ + 0.5f;
-    if (!(uf >= 0.0f && uf < static_cast<float>(depth_.width) && vf >= 0.0f && vf < static_cast<float>(depth_.height))) {
+    if (!(uf >= 0.0f && uf < static_cast<float>(depth_.width) && vf >= 0.0f &&
+          vf < static_cast<float>(depth_.height))) {
       return false;
     }
     *u = static_cast<int>(uf), *v = static_cast<int>(vf);
     return true;
   }
   template <bool kResiduals>
-  void Run(const OrientedPoints& model, size_t count, const Eigen::Isometry3f& T, PoseEvaluation* e,
-           std::vector<int>* matched_pixels, const EarlyRejection* reject) const;
+  void Run(const OrientedPoints& model,
+           size_t count,
+           const Eigen::Isometry3f& T,
+           PoseEvaluation* e,
+           std::vector<int>* matched_pixels,
+           const EarlyRejection* reject) const;
   bool Matchable(int idx) const {
     return explainable_[idx] && (explained_ == nullptr || !(*explained_)[idx]);
   }

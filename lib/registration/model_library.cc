@@ -14,8 +14,10 @@ namespace scenepose {
 absl::Status ModelLibraryOptions::Validate() const {
   if (!(pair_width_fraction > 0.0 && pair_width_fraction <= 1.0))
     return absl::InvalidArgumentError("pair_width_fraction must be in (0, 1]");
-  if (!(max_pair_width_m >= 0.0)) return absl::InvalidArgumentError("max_pair_width_m must be >= 0");
-  if (!(pair_width_tolerance_m > 0.0)) return absl::InvalidArgumentError("pair_width_tolerance_m must be > 0");
+  if (!(max_pair_width_m >= 0.0))
+    return absl::InvalidArgumentError("max_pair_width_m must be >= 0");
+  if (!(pair_width_tolerance_m > 0.0))
+    return absl::InvalidArgumentError("pair_width_tolerance_m must be > 0");
   if (!(library_voxel_m > 0.0)) return absl::InvalidArgumentError("library_voxel_m must be > 0");
   if (!(test_voxel_m > 0.0)) return absl::InvalidArgumentError("test_voxel_m must be > 0");
   if (!(angle_bin_rad > 0.0 && angle_bin_rad <= M_PI / 2))
@@ -42,8 +44,8 @@ absl::StatusOr<std::shared_ptr<const ModelLibrary>> ModelLibrary::Build(
   const int cells = lib->bins_ * lib->bins_ * lib->bins_;
   for (const ModelInput& in : models) {
     if (!in.surface.has_normals() || in.surface.size() < 10) {
-      return absl::InvalidArgumentError(absl::StrCat("model ", in.id, " (", in.name,
-                                                     "): needs >= 10 points with normals"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("model ", in.id, " (", in.name, "): needs >= 10 points with normals"));
     }
     if (lib->Find(in.id) != nullptr) {
       return absl::InvalidArgumentError(absl::StrCat("model id ", in.id, " appears twice"));
@@ -89,9 +91,8 @@ absl::StatusOr<std::shared_ptr<const ModelLibrary>> ModelLibrary::Build(
       }
     }
     if (keyed.empty()) {
-      return absl::InvalidArgumentError(absl::StrCat("model ", in.id, " (", in.name,
-                                                     "): no oriented pairs at width ",
-                                                     o.pair_width_m, " m"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "model ", in.id, " (", in.name, "): no oriented pairs at width ", o.pair_width_m, " m"));
     }
     std::stable_sort(keyed.begin(), keyed.end(),
                      [](const auto& a, const auto& b) { return a.first < b.first; });
@@ -111,7 +112,9 @@ const ModelLibrary::Object* ModelLibrary::Find(int id) const {
   return nullptr;
 }
 
-void ModelLibrary::Candidates(const Object& object, const PairDescriptor& desc, float tol,
+void ModelLibrary::Candidates(const Object& object,
+                              const PairDescriptor& desc,
+                              float tol,
                               std::vector<const ModelPair*>* out) const {
   const float inv = static_cast<float>(1.0 / options_.angle_bin_rad);
   int lo[3], hi[3];
@@ -125,7 +128,8 @@ void ModelLibrary::Candidates(const Object& object, const PairDescriptor& desc, 
         const int cell = (b0 * bins_ + b1) * bins_ + b2;
         for (uint32_t i = object.cell_begin[cell]; i < object.cell_begin[cell + 1]; ++i) {
           const ModelPair& mp = object.pairs[i];
-          if (std::abs(mp.desc.a[0] - desc.a[0]) <= tol && std::abs(mp.desc.a[1] - desc.a[1]) <= tol &&
+          if (std::abs(mp.desc.a[0] - desc.a[0]) <= tol &&
+              std::abs(mp.desc.a[1] - desc.a[1]) <= tol &&
               std::abs(mp.desc.a[2] - desc.a[2]) <= tol) {
             out->push_back(&mp);
           }

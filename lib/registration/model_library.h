@@ -65,8 +65,8 @@ class ModelLibrary {
     OrientedPoints library_points;
     /// Acceptance-test points in a fixed shuffled order: any prefix is spread over the model.
     OrientedPoints test_points;
-    Vec3f centroid = Vec3f::Zero();  ///< of the test points, object frame
-    bool symmetric = false;          ///< ModelInput::symmetric
+    Vec3f centroid = Vec3f::Zero();    ///< of the test points, object frame
+    bool symmetric = false;            ///< ModelInput::symmetric
     std::vector<uint32_t> cell_begin;  ///< CSR offsets into pairs, one per hash cell + 1
     std::vector<ModelPair> pairs;      ///< ordered pairs (both orders), grouped by cell
   };
@@ -81,7 +81,9 @@ class ModelLibrary {
 
   /// Appends to `out` the pairs of `object` whose descriptor is within `tolerance_rad` of
   /// `desc` in every angle.
-  void Candidates(const Object& object, const PairDescriptor& desc, float tolerance_rad,
+  void Candidates(const Object& object,
+                  const PairDescriptor& desc,
+                  float tolerance_rad,
                   std::vector<const ModelPair*>* out) const;
   int CellIndex(const PairDescriptor& d) const;
 

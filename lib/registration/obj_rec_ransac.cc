@@ -6,8 +6,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <random>
 #include <limits>
+#include <random>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
@@ -23,7 +23,8 @@ namespace {
 class ShellGrid {
  public:
   ShellGrid(const std::vector<Vec3f>& pts, float cell) : pts_(pts), inv_(1.0f / cell) {
-    for (size_t i = 0; i < pts.size(); ++i) cells_[Key(Cell(pts[i]))].push_back(static_cast<int>(i));
+    for (size_t i = 0; i < pts.size(); ++i)
+      cells_[Key(Cell(pts[i]))].push_back(static_cast<int>(i));
   }
   /// Indices j with lo <= |p_j - p| <= hi.
   void Shell(const Vec3f& p, float lo, float hi, std::vector<int>* out) const {
@@ -72,7 +73,8 @@ std::vector<int> Blocks(const std::vector<int>& pixels, int width, int block) {
 /// Greedy maximum-weight independent set of the conflict graph (an edge joins hypotheses
 /// sharing more than `max_overlap` of the smaller one's pixel blocks): hypotheses in
 /// decreasing weight, each kept unless it conflicts with a kept one.
-std::vector<Hypothesis> FilterConflicts(std::vector<Hypothesis> hyps, double max_overlap,
+std::vector<Hypothesis> FilterConflicts(std::vector<Hypothesis> hyps,
+                                        double max_overlap,
                                         size_t limit) {
   std::sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) {
     return a.Weight() != b.Weight() ? a.Weight() > b.Weight() : a.order < b.order;
@@ -154,14 +156,22 @@ bool SameExplanation(const Hypothesis& a, const Hypothesis& b, double share, boo
 }
 
 /// h duplicates a kept (refined) hypothesis; `refined`: h is refined too.
-bool Duplicates(const Hypothesis& h, const std::vector<Hypothesis>& kept, double share, bool refined) {
+bool Duplicates(const Hypothesis& h,
+                const std::vector<Hypothesis>& kept,
+                double share,
+                bool refined) {
   for (const auto& k : kept)
     if (SamePose(h.pose, k.pose) || SameExplanation(h, k, share, refined)) return true;
   return false;
 }
 
-std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneView& view, int width, int threads,
-                                      const ObjRecRansacOptions& o, bool keep_overlapping, bool whole_scene) {
+std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps,
+                                      const SceneView& view,
+                                      int width,
+                                      int threads,
+                                      const ObjRecRansacOptions& o,
+                                      bool keep_overlapping,
+                                      bool whole_scene) {
   // Greedy selection over one object's accepted hypotheses, heaviest first, where only
   // refined, re-accepted hypotheses may suppress others: an unrefined hypothesis straddling
   // two touching instances would otherwise remove both and then fail after ICP itself.
@@ -197,7 +207,8 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
   size_t next = 0;
   while (next < hyps.size() && refinements < budget) {
     std::vector<Hypothesis> batch;
-    while (next < hyps.size() && batch.size() < kBatch && refinements + static_cast<int>(batch.size()) < budget) {
+    while (next < hyps.size() && batch.size() < kBatch &&
+           refinements + static_cast<int>(batch.size()) < budget) {
       if (!passed_over(hyps[next], false) && !(distinct && same_start(hyps[next]))) {
         refined_from.push_back(hyps[next]);
         batch.push_back(std::move(hyps[next]));
@@ -212,7 +223,7 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps, const SceneV
       std::vector<int> pixels;
       h.eval = view.Evaluate(h.object->test_points, h.object->test_points.size(), h.pose, &pixels);
       h.blocks = h.eval.Accepted(o.acceptance) ? Blocks(pixels, width, o.conflict_block_px)
-                                                      : std::vector<int>{};
+                                               : std::vector<int>{};
     }
     for (auto& h : batch) {
       if (!h.blocks.empty() && !passed_over(h, true)) kept.push_back(std::move(h));
@@ -234,7 +245,8 @@ absl::Status ObjRecRansacOptions::Validate() const {
   if (min_samples < 1 || max_samples < min_samples)
     return absl::InvalidArgumentError("need 1 <= min_samples <= max_samples");
   if (max_hypotheses_per_sample < 1 || whole_scene_max_hypotheses_per_sample < 1)
-    return absl::InvalidArgumentError("max_hypotheses_per_sample and whole_scene_max_hypotheses_per_sample must be >= 1");
+    return absl::InvalidArgumentError(
+        "max_hypotheses_per_sample and whole_scene_max_hypotheses_per_sample must be >= 1");
   if (quick_test_points < 1 || acceptance_test_points < quick_test_points)
     return absl::InvalidArgumentError("need 1 <= quick_test_points <= acceptance_test_points");
   if (!(quick_min_score >= 0.0 && quick_min_score <= 1.0))
@@ -244,18 +256,21 @@ absl::Status ObjRecRansacOptions::Validate() const {
   if (!(duplicate_block_share >= 0.0 && duplicate_block_share <= 1.0))
     return absl::InvalidArgumentError("duplicate_block_share must be in [0, 1]");
   if (conflict_block_px < 1 || max_refined < 1 || max_refined_verified < 1 || icp_iterations < 0)
-    return absl::InvalidArgumentError("conflict_block_px and max_refined must be >= 1, icp_iterations >= 0");
+    return absl::InvalidArgumentError(
+        "conflict_block_px and max_refined must be >= 1, icp_iterations >= 0");
   return absl::OkStatus();
 }
 
 ObjRecRansac::ObjRecRansac(std::shared_ptr<const ModelLibrary> library, ObjRecRansacOptions options)
     : library_(std::move(library)), options_(std::move(options)) {}
 
-absl::StatusOr<double> ObjRecRansac::RawScore(const RecognitionScene& scene, int object_id,
+absl::StatusOr<double> ObjRecRansac::RawScore(const RecognitionScene& scene,
+                                              int object_id,
                                               const Eigen::Isometry3d& pose) const {
   SP_RETURN_IF_ERROR(scene.Validate());
   const ModelLibrary::Object* o = library_->Find(object_id);
-  if (o == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", object_id));
+  if (o == nullptr)
+    return absl::InvalidArgumentError(absl::StrCat("unknown object id ", object_id));
   const SceneView view(*scene.intrinsics, *scene.depth, *scene.explainable, nullptr,
                        options_.acceptance.match_tolerance_m);
   return view.Evaluate(o->test_points, o->test_points.size(), pose.cast<float>()).score();
@@ -293,8 +308,10 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
     const Vec3f& p = scene.points->points[i];
     if (req.already_explained != nullptr && p.z() > 0.0f) {
       const Eigen::Vector2d uv = scene.intrinsics->Project(p.cast<double>());
-      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
-      if (scene.depth->Contains(u, v) && (*req.already_explained)[v * scene.depth->width + u]) continue;
+      const int u = static_cast<int>(std::lround(uv.x())),
+                v = static_cast<int>(std::lround(uv.y()));
+      if (scene.depth->Contains(u, v) && (*req.already_explained)[v * scene.depth->width + u])
+        continue;
     }
     P.push_back(p);
     N.push_back(scene.points->normals[i]);
@@ -304,11 +321,14 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
 
   const float tol = static_cast<float>(options_.angle_tolerance_rad);
   // The quick test allows twice the penalty of the full one (40 points are a noisy sample).
-  const EarlyRejection quick_bounds{options_.quick_min_score, 2.0 * options_.acceptance.max_penalty_fraction, 0.0};
-  const EarlyRejection full_bounds{options_.acceptance.min_score, options_.acceptance.max_penalty_fraction,
+  const EarlyRejection quick_bounds{options_.quick_min_score,
+                                    2.0 * options_.acceptance.max_penalty_fraction, 0.0};
+  const EarlyRejection full_bounds{options_.acceptance.min_score,
+                                   options_.acceptance.max_penalty_fraction,
                                    options_.acceptance.min_visible_fraction};
   const int width = scene.depth->width;
-  const int cap = req.whole_scene ? options_.whole_scene_max_hypotheses_per_sample : options_.max_hypotheses_per_sample;
+  const int cap = req.whole_scene ? options_.whole_scene_max_hypotheses_per_sample
+                                  : options_.max_hypotheses_per_sample;
   std::vector<Hypothesis> survivors;
   for (const auto* obj : objects) {
     const float d = static_cast<float>(obj->pair_width_m);
@@ -326,16 +346,19 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
       auto& out = per_thread[omp_get_thread_num()];
 #pragma omp for schedule(dynamic, 16)
       for (int s = 0; s < samples; ++s) {
-        if (req.cancelled && (s & 63) == 0 && req.cancelled()) stop.store(true, std::memory_order_relaxed);
+        if (req.cancelled && (s & 63) == 0 && req.cancelled())
+          stop.store(true, std::memory_order_relaxed);
         if (stop.load(std::memory_order_relaxed)) continue;  // an OpenMP loop cannot break
-        std::mt19937_64 rng(SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
+        std::mt19937_64 rng(
+            SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
         const int u = static_cast<int>(rng() % P.size());
         grid.Shell(P[u], d - dtol, d + dtol, &shell);
         if (shell.empty()) continue;
         const int v = shell[rng() % shell.size()];
         PairDescriptor desc;
         PairFrame frame;
-        if (!DescribePair(P[u], N[u], P[v], N[v], library_->options().limits, &desc, &frame)) continue;
+        if (!DescribePair(P[u], N[u], P[v], N[v], library_->options().limits, &desc, &frame))
+          continue;
         cands.clear();
         library_->Candidates(*obj, desc, tol, &cands);
         if (static_cast<int>(cands.size()) > cap) {
@@ -353,7 +376,8 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
               e.penalty_fraction() > quick_bounds.max_penalty_fraction) {
             continue;
           }
-          view.Screen(obj->test_points, options_.acceptance_test_points, T, &e, &pixels, &full_bounds);
+          view.Screen(obj->test_points, options_.acceptance_test_points, T, &e, &pixels,
+                      &full_bounds);
           if (e.rejected_early || !e.Accepted(options_.acceptance)) continue;
           Hypothesis h;
           h.object = obj;
@@ -387,7 +411,8 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
         if (!seen) chosen.push_back(std::move(h));
       }
     } else {
-      chosen = SelectRefined(std::move(mine), view, width, req.threads, options_, req.keep_overlapping, req.whole_scene);
+      chosen = SelectRefined(std::move(mine), view, width, req.threads, options_,
+                             req.keep_overlapping, req.whole_scene);
     }
     for (auto& h : chosen) survivors.push_back(std::move(h));
   }
@@ -398,7 +423,8 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
                                              std::numeric_limits<size_t>::max());
 
   for (const auto& h : final_set) {
-    result.detections.push_back(view.Describe(h.object->id, h.object->name, h.object->test_points, h.pose));
+    result.detections.push_back(
+        view.Describe(h.object->id, h.object->name, h.object->test_points, h.pose));
   }
   std::stable_sort(result.detections.begin(), result.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });

@@ -42,8 +42,8 @@ struct ObjRecRansacOptions {
   /// Two hypotheses conflict when this share of the smaller one's matched pixel blocks is
   /// also claimed by the other, in [0, 1].
   double max_overlap_fraction = 0.25;
-  int conflict_block_px = 4;          ///< pixel block edge of the conflict test, >= 1
-  int max_refined = 30;               ///< per object: most hypotheses refined (ICP), >= 1
+  int conflict_block_px = 4;  ///< pixel block edge of the conflict test, >= 1
+  int max_refined = 30;       ///< per object: most hypotheses refined (ICP), >= 1
   /// The same when verification follows (RecognitionRequest::keep_overlapping): then only
   /// duplicates (same pose within 1 cm, 10 degrees) are passed over, not overlapping
   /// hypotheses, so more distinct ones need refining, >= 1.
@@ -62,7 +62,7 @@ struct ObjRecRansacOptions {
   /// candidates per frame; inside midlevel's class regions GB was unchanged and GO lost
   /// 1.6 F on seed 1515, so region runs leave it off. 0 = off, in [0, 1].
   double duplicate_block_share = 0.8;
-  int icp_iterations = 10;            ///< projective ICP steps per refined hypothesis, >= 0
+  int icp_iterations = 10;  ///< projective ICP steps per refined hypothesis, >= 0
   /// With verification to follow, inside class regions, hand it the union of the published
   /// selection (conflicts suppressed, max_refined) and the duplicate-only one
   /// (max_refined_verified), so that it never sees less than ObjRecRANSAC's own output (ours;
@@ -83,7 +83,8 @@ class ObjRecRansac final : public Recognizer {
                                               const RecognitionRequest& request) const override;
   /// The acceptance test's score (matched / expected-visible points) at `pose`, as a
   /// candidate's raw score.
-  absl::StatusOr<double> RawScore(const RecognitionScene& scene, int object_id,
+  absl::StatusOr<double> RawScore(const RecognitionScene& scene,
+                                  int object_id,
                                   const Eigen::Isometry3d& pose) const override;
   std::string name() const override { return "orr"; }
 

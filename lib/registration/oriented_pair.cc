@@ -8,8 +8,13 @@ namespace {
 float Angle(const Vec3f& a, const Vec3f& b) { return std::acos(std::clamp(a.dot(b), -1.0f, 1.0f)); }
 }  // namespace
 
-bool DescribePair(const Vec3f& pu, const Vec3f& nu, const Vec3f& pv, const Vec3f& nv,
-                  const PairLimits& limits, PairDescriptor* desc, PairFrame* frame) {
+bool DescribePair(const Vec3f& pu,
+                  const Vec3f& nu,
+                  const Vec3f& pv,
+                  const Vec3f& nv,
+                  const PairLimits& limits,
+                  PairDescriptor* desc,
+                  PairFrame* frame) {
   Vec3f d = pv - pu;
   const float len = d.norm();
   if (len < 1e-9f) return false;
@@ -20,7 +25,8 @@ bool DescribePair(const Vec3f& pu, const Vec3f& nu, const Vec3f& pv, const Vec3f
       std::abs(a2 - half_pi) < limits.max_coplanarity_rad) {
     return false;
   }
-  if (a1 < limits.min_normal_line_rad || a1 > static_cast<float>(M_PI) - limits.min_normal_line_rad) {
+  if (a1 < limits.min_normal_line_rad ||
+      a1 > static_cast<float>(M_PI) - limits.min_normal_line_rad) {
     return false;
   }
   desc->a[0] = a0;

@@ -30,8 +30,13 @@ struct PairLimits {
 };
 
 /// False for degenerate pairs (coincident points, coplanar, n_u along the line).
-bool DescribePair(const Vec3f& pu, const Vec3f& nu, const Vec3f& pv, const Vec3f& nv,
-                  const PairLimits& limits, PairDescriptor* desc, PairFrame* frame);
+bool DescribePair(const Vec3f& pu,
+                  const Vec3f& nu,
+                  const Vec3f& pv,
+                  const Vec3f& nv,
+                  const PairLimits& limits,
+                  PairDescriptor* desc,
+                  PairFrame* frame);
 
 /// The transform taking the model pair's frame onto the scene pair's frame.
 inline Eigen::Isometry3f AlignFrames(const PairFrame& model, const PairFrame& scene) {

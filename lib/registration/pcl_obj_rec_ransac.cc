@@ -35,7 +35,9 @@ class ConfigurableOrr : public pcl::recognition::ObjRecRANSAC {
   }
 };
 
-void ToPcl(const OrientedPoints& in, const Eigen::Isometry3f& T, pcl::PointCloud<pcl::PointXYZ>* p,
+void ToPcl(const OrientedPoints& in,
+           const Eigen::Isometry3f& T,
+           pcl::PointCloud<pcl::PointXYZ>* p,
            pcl::PointCloud<pcl::Normal>* n) {
   for (size_t i = 0; i < in.size(); ++i) {
     const Vec3f q = (T * in.points[i]) * kMm;
@@ -61,9 +63,11 @@ struct PclObjRecRansac::Impl {
 
 absl::Status PclObjRecRansacOptions::Validate() const {
   SP_RETURN_IF_ERROR(scoring.Validate());
-  if (!(pair_width_fraction > 0 && pair_width_fraction <= 1)) return absl::InvalidArgumentError("pcl pair_width_fraction must be in (0, 1]");
+  if (!(pair_width_fraction > 0 && pair_width_fraction <= 1))
+    return absl::InvalidArgumentError("pcl pair_width_fraction must be in (0, 1]");
   if (!(voxel_m > 0)) return absl::InvalidArgumentError("pcl voxel_m must be > 0");
-  if (!(success_probability > 0 && success_probability < 1)) return absl::InvalidArgumentError("pcl success_probability must be in (0, 1)");
+  if (!(success_probability > 0 && success_probability < 1))
+    return absl::InvalidArgumentError("pcl success_probability must be in (0, 1)");
   return absl::OkStatus();
 }
 
@@ -82,8 +86,9 @@ absl::StatusOr<std::unique_ptr<PclObjRecRansac>> PclObjRecRansac::Create(
     e.name = m.name;
     SP_ASSIGN_OR_RETURN(auto vox, VoxelDownsample(m.surface, {o.voxel_m}));
     e.test_points = vox.cloud;
-    e.orr = std::make_unique<ConfigurableOrr>(static_cast<float>(o.pair_width_fraction * diameter) * kMm,
-                                              static_cast<float>(o.voxel_m) * kMm, o);
+    e.orr = std::make_unique<ConfigurableOrr>(
+        static_cast<float>(o.pair_width_fraction * diameter) * kMm,
+        static_cast<float>(o.voxel_m) * kMm, o);
     pcl::PointCloud<pcl::PointXYZ> pts;
     pcl::PointCloud<pcl::Normal> nrm;
     ToPcl(vox.cloud, Eigen::Isometry3f::Identity(), &pts, &nrm);

@@ -18,10 +18,10 @@
 namespace scenepose {
 
 struct PclObjRecRansacOptions {
-  double pair_width_fraction = 0.6;    ///< of each object's diameter (ISRR'15 Sec. 2.1)
-  double voxel_m = 0.004;              ///< PCL's voxel_size, metres, > 0
-  double visibility = 0.2;             ///< PCL's visibility_ threshold, in (0, 1]
-  double relative_object_size = 0.05;  ///< PCL's relative_obj_size_, in (0, 1]
+  double pair_width_fraction = 0.6;           ///< of each object's diameter (ISRR'15 Sec. 2.1)
+  double voxel_m = 0.004;                     ///< PCL's voxel_size, metres, > 0
+  double visibility = 0.2;                    ///< PCL's visibility_ threshold, in (0, 1]
+  double relative_object_size = 0.05;         ///< PCL's relative_obj_size_, in (0, 1]
   double relative_num_of_illegal_pts = 0.02;  ///< PCL's penalty threshold, in [0, 1]
   double intersection_fraction = 0.03;        ///< PCL's conflict-graph overlap, in [0, 1]
   double max_coplanarity_angle_deg = 3.0;     ///< PCL's coplanar-pair test, degrees

@@ -27,7 +27,9 @@ float FastAcos(float x) {
       1.5707963050f +
       a * (-0.2145988016f +
            a * (0.0889789874f +
-                a * (-0.0501743046f + a * (0.0308918810f + a * (-0.0170881256f + a * (0.0066700901f - 0.0012624911f * a))))));
+                a * (-0.0501743046f +
+                     a * (0.0308918810f +
+                          a * (-0.0170881256f + a * (0.0066700901f - 0.0012624911f * a))))));
   const float r = std::sqrt(1.0f - a) * p;
   return x >= 0.0f ? r : static_cast<float>(M_PI) - r;
 }
@@ -38,7 +40,10 @@ float FastAtan2(float y, float x) {
   const float mx = std::max(ax, ay);
   if (mx == 0.0f) return 0.0f;
   const float z = std::min(ax, ay) / mx, z2 = z * z;
-  float r = z * (0.99997726f + z2 * (-0.33262347f + z2 * (0.19354346f + z2 * (-0.11643287f + z2 * (0.05265332f - 0.01172120f * z2)))));
+  float r =
+      z * (0.99997726f +
+           z2 * (-0.33262347f +
+                 z2 * (0.19354346f + z2 * (-0.11643287f + z2 * (0.05265332f - 0.01172120f * z2)))));
   if (ay > ax) r = static_cast<float>(M_PI / 2) - r;
   if (x < 0.0f) r = static_cast<float>(M_PI) - r;
   return y < 0.0f ? -r : r;
@@ -54,7 +59,8 @@ void Put(std::ofstream& f, const T& v) {
 template <class T>
 void PutVector(std::ofstream& f, const std::vector<T>& v) {
   Put<uint64_t>(f, v.size());
-  f.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(T)));
+  f.write(reinterpret_cast<const char*>(v.data()),
+          static_cast<std::streamsize>(v.size() * sizeof(T)));
 }
 template <class T>
 bool Get(std::ifstream& f, T* v) {
@@ -65,7 +71,8 @@ bool GetVector(std::ifstream& f, uint64_t max_size, std::vector<T>* v) {
   uint64_t n = 0;
   if (!Get(f, &n) || n > max_size) return false;
   v->resize(n);
-  return static_cast<bool>(f.read(reinterpret_cast<char*>(v->data()), static_cast<std::streamsize>(n * sizeof(T))));
+  return static_cast<bool>(
+      f.read(reinterpret_cast<char*>(v->data()), static_cast<std::streamsize>(n * sizeof(T))));
 }
 
 void PutPoints(std::ofstream& f, const OrientedPoints& p) {
@@ -90,8 +97,10 @@ absl::Status PpfModelOptions::Validate() const {
     return absl::InvalidArgumentError("ppf: distance_step_fraction must be in (0, 0.5]");
   if (angle_bins < 4 || angle_bins > 64 || angle_bins % 2 != 0)
     return absl::InvalidArgumentError("ppf: angle_bins must be even and in [4, 64]");
-  if (!(normal_cluster_deg > 0.0 && normal_cluster_deg <= 180.0) || !(flat_cluster_deg > 0.0 && flat_cluster_deg <= 180.0))
-    return absl::InvalidArgumentError("ppf: normal_cluster_deg and flat_cluster_deg must be in (0, 180]");
+  if (!(normal_cluster_deg > 0.0 && normal_cluster_deg <= 180.0) ||
+      !(flat_cluster_deg > 0.0 && flat_cluster_deg <= 180.0))
+    return absl::InvalidArgumentError(
+        "ppf: normal_cluster_deg and flat_cluster_deg must be in (0, 180]");
   if (!(flat_step_factor == 0.0 || (flat_step_factor >= 1.0 && flat_step_factor <= 8.0)))
     return absl::InvalidArgumentError("ppf: flat_step_factor must be 0 (off) or in [1, 8]");
   if (!(refine_voxel_m > 0.0)) return absl::InvalidArgumentError("ppf: refine_voxel_m must be > 0");
@@ -105,16 +114,20 @@ PpfQuantizer::PpfQuantizer(double distance_step_m, double diameter_m, int angle_
       distance_bins_(static_cast<int>(std::floor(diameter_m / distance_step_m)) + 1),
       feature_angle_bins_(angle_bins / 2) {}
 
-bool PpfQuantizer::Quantize(const Vec3f& p1, const Vec3f& n1, const Vec3f& p2, const Vec3f& n2, PpfKey* key) const {
+bool PpfQuantizer::Quantize(
+    const Vec3f& p1, const Vec3f& n1, const Vec3f& p2, const Vec3f& n2, PpfKey* key) const {
   const Vec3f d = p2 - p1;
   const float len = d.norm();
   if (!(len > 1e-9f) || len > max_distance_) return false;
   const Vec3f u = d / len;
   const float v[4] = {len * inv_distance_step_, AngleBetween(n1, u) * inv_angle_step_,
-                      AngleBetween(n2, u) * inv_angle_step_, AngleBetween(n1, n2) * inv_angle_step_};
-  const int top[4] = {distance_bins_ - 1, feature_angle_bins_ - 1, feature_angle_bins_ - 1, feature_angle_bins_ - 1};
+                      AngleBetween(n2, u) * inv_angle_step_,
+                      AngleBetween(n1, n2) * inv_angle_step_};
+  const int top[4] = {distance_bins_ - 1, feature_angle_bins_ - 1, feature_angle_bins_ - 1,
+                      feature_angle_bins_ - 1};
   for (int k = 0; k < 4; ++k) {
-    const int b = std::min(static_cast<int>(v[k]), top[k]);  // an angle of exactly pi is in the last bin
+    const int b =
+        std::min(static_cast<int>(v[k]), top[k]);  // an angle of exactly pi is in the last bin
     key->bin[k] = b;
     key->frac[k] = std::min(1.0f, v[k] - static_cast<float>(b));
   }
@@ -128,7 +141,8 @@ Eigen::Matrix3f RotationToX(const Vec3f& n) {
   const float s = axis.norm(), c = n.dot(x);
   if (s < 1e-6f) {
     // n along +x needs no turn; along -x half a turn about y (any axis orthogonal to x).
-    return c > 0 ? Eigen::Matrix3f::Identity() : Eigen::Matrix3f(Eigen::AngleAxisf(float(M_PI), Vec3f::UnitY()));
+    return c > 0 ? Eigen::Matrix3f::Identity()
+                 : Eigen::Matrix3f(Eigen::AngleAxisf(float(M_PI), Vec3f::UnitY()));
   }
   return Eigen::AngleAxisf(std::atan2(s, c), axis / s).toRotationMatrix();
 }
@@ -140,11 +154,14 @@ uint16_t AlphaOf(const Vec3f& q) {
   return static_cast<uint16_t>(steps & 0xffff);
 }
 
-absl::StatusOr<OrientedPoints> SampleWithNormalClusters(const OrientedPoints& in, double step_m, double cluster_deg) {
+absl::StatusOr<OrientedPoints> SampleWithNormalClusters(const OrientedPoints& in,
+                                                        double step_m,
+                                                        double cluster_deg) {
   // No points (a class region without depth, or a second pass over nothing) is no points,
   // not an error: the region then simply has no candidates.
   if (in.empty()) return OrientedPoints{};
-  if (!in.has_normals()) return absl::InvalidArgumentError("ppf sampling: the points have no normals");
+  if (!in.has_normals())
+    return absl::InvalidArgumentError("ppf sampling: the points have no normals");
   if (!(step_m > 0.0)) return absl::InvalidArgumentError("ppf sampling: step must be > 0");
   const float inv = static_cast<float>(1.0 / step_m);
   const float min_cos = static_cast<float>(std::cos(cluster_deg * M_PI / 180.0));
@@ -193,30 +210,40 @@ absl::StatusOr<OrientedPoints> SampleWithNormalClusters(const OrientedPoints& in
   return out;
 }
 
-absl::StatusOr<OrientedPoints> SamplePpfPoints(const OrientedPoints& in, double step_m, const PpfModelOptions& o) {
-  SP_ASSIGN_OR_RETURN(OrientedPoints fine, SampleWithNormalClusters(in, step_m, o.normal_cluster_deg));
+absl::StatusOr<OrientedPoints> SamplePpfPoints(const OrientedPoints& in,
+                                               double step_m,
+                                               const PpfModelOptions& o) {
+  SP_ASSIGN_OR_RETURN(OrientedPoints fine,
+                      SampleWithNormalClusters(in, step_m, o.normal_cluster_deg));
   if (o.flat_step_factor <= 0.0) return fine;
   return SampleWithNormalClusters(fine, o.flat_step_factor * step_m, o.flat_cluster_deg);
 }
 
-absl::StatusOr<PpfModel> PpfModel::Build(int object_id, const OrientedPoints& surface, double diameter_m,
+absl::StatusOr<PpfModel> PpfModel::Build(int object_id,
+                                         const OrientedPoints& surface,
+                                         double diameter_m,
                                          const PpfModelOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (!(diameter_m > 0.0) || !std::isfinite(diameter_m))
-    return absl::InvalidArgumentError(absl::StrCat("ppf model of object ", object_id, ": diameter must be > 0"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("ppf model of object ", object_id, ": diameter must be > 0"));
   if (!surface.has_normals())
-    return absl::InvalidArgumentError(absl::StrCat("ppf model of object ", object_id, ": the surface has no normals"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("ppf model of object ", object_id, ": the surface has no normals"));
   PpfModel m;
   m.object_id_ = object_id;
   m.diameter_m_ = diameter_m;
   m.options_ = o;
-  SP_ASSIGN_OR_RETURN(m.points_, SamplePpfPoints(surface, o.sampling_step_fraction * diameter_m, o));
+  SP_ASSIGN_OR_RETURN(m.points_,
+                      SamplePpfPoints(surface, o.sampling_step_fraction * diameter_m, o));
   if (m.points_.size() > 65535) {
-    return absl::FailedPreconditionError(absl::StrCat("ppf model of object ", object_id, ": ", m.points_.size(),
-                                                      " sampled points, at most 65535: raise sampling_step_fraction"));
+    return absl::FailedPreconditionError(
+        absl::StrCat("ppf model of object ", object_id, ": ", m.points_.size(),
+                     " sampled points, at most 65535: raise sampling_step_fraction"));
   }
   if (m.points_.size() < 2)
-    return absl::InvalidArgumentError(absl::StrCat("ppf model of object ", object_id, ": fewer than 2 sampled points"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("ppf model of object ", object_id, ": fewer than 2 sampled points"));
   SP_ASSIGN_OR_RETURN(VoxelGridResult dense, VoxelDownsample(surface, {o.refine_voxel_m}));
   m.refine_points_ = std::move(dense.cloud);
   for (auto& n : m.refine_points_.normals) n.normalize();
@@ -241,7 +268,8 @@ absl::StatusOr<PpfModel> PpfModel::Build(int object_id, const OrientedPoints& su
     const Vec3f& pr = m.points_.points[r];
     const Vec3f& nr = m.points_.normals[r];
     for (int i = 0; i < n; ++i) {
-      if (i == r || !m.quantizer_.Quantize(pr, nr, m.points_.points[i], m.points_.normals[i], &key)) continue;
+      if (i == r || !m.quantizer_.Quantize(pr, nr, m.points_.points[i], m.points_.normals[i], &key))
+        continue;
       const int c = m.quantizer_.Cell(key.bin[0], key.bin[1], key.bin[2], key.bin[3]);
       const uint16_t alpha = AlphaOf(m.to_x_[r] * (m.points_.points[i] - pr));
       cell_entries.push_back({c, PpfEntry{static_cast<uint16_t>(r), alpha}});
@@ -251,7 +279,9 @@ absl::StatusOr<PpfModel> PpfModel::Build(int object_id, const OrientedPoints& su
   // one rotation bin vote for the same accumulator entry: one entry, at their mean alpha, so
   // that a scene pair votes once per (model point, angle).
   const int n_alpha = o.angle_bins;
-  auto bin_of = [n_alpha](uint16_t a) { return static_cast<int>((static_cast<uint32_t>(a) * n_alpha) >> 16); };
+  auto bin_of = [n_alpha](uint16_t a) {
+    return static_cast<int>((static_cast<uint32_t>(a) * n_alpha) >> 16);
+  };
   std::sort(cell_entries.begin(), cell_entries.end(), [&](const auto& a, const auto& b) {
     if (a.first != b.first) return a.first < b.first;
     if (a.second.reference != b.second.reference) return a.second.reference < b.second.reference;
@@ -278,7 +308,8 @@ absl::StatusOr<PpfModel> PpfModel::Build(int object_id, const OrientedPoints& su
 }
 
 absl::Status PpfModel::Finish() {
-  quantizer_ = PpfQuantizer(options_.distance_step_fraction * diameter_m_, diameter_m_, options_.angle_bins);
+  quantizer_ =
+      PpfQuantizer(options_.distance_step_fraction * diameter_m_, diameter_m_, options_.angle_bins);
   to_x_.clear();
   to_x_.reserve(points_.size());
   for (const auto& nrm : points_.normals) to_x_.push_back(RotationToX(nrm));
@@ -287,7 +318,8 @@ absl::Status PpfModel::Finish() {
 
 size_t PpfModel::bytes() const {
   return entries_.size() * sizeof(PpfEntry) + cell_begin_.size() * sizeof(uint32_t) +
-         (points_.size() + refine_points_.size()) * 2 * sizeof(Vec3f) + to_x_.size() * sizeof(Eigen::Matrix3f);
+         (points_.size() + refine_points_.size()) * 2 * sizeof(Vec3f) +
+         to_x_.size() * sizeof(Eigen::Matrix3f);
 }
 
 absl::Status PpfModel::Write(const std::string& path) const {
@@ -320,24 +352,29 @@ absl::StatusOr<PpfModel> PpfModel::Read(const std::string& path) {
   };
   char magic[8];
   uint32_t version = 0;
-  if (!f.read(magic, sizeof magic) || std::memcmp(magic, kMagic, sizeof kMagic) != 0) return bad("not a ppf model file");
-  if (!Get(f, &version) || version != kVersion) return bad(absl::StrCat("version ", version, ", expected ", kVersion));
+  if (!f.read(magic, sizeof magic) || std::memcmp(magic, kMagic, sizeof kMagic) != 0)
+    return bad("not a ppf model file");
+  if (!Get(f, &version) || version != kVersion)
+    return bad(absl::StrCat("version ", version, ", expected ", kVersion));
   PpfModel m;
   int32_t id = 0, bins = 0;
   if (!Get(f, &id) || !Get(f, &m.diameter_m_) || !Get(f, &m.options_.sampling_step_fraction) ||
-      !Get(f, &m.options_.distance_step_fraction) || !Get(f, &bins) || !Get(f, &m.options_.normal_cluster_deg) ||
-      !Get(f, &m.options_.flat_step_factor) || !Get(f, &m.options_.flat_cluster_deg) ||
-      !Get(f, &m.options_.refine_voxel_m))
+      !Get(f, &m.options_.distance_step_fraction) || !Get(f, &bins) ||
+      !Get(f, &m.options_.normal_cluster_deg) || !Get(f, &m.options_.flat_step_factor) ||
+      !Get(f, &m.options_.flat_cluster_deg) || !Get(f, &m.options_.refine_voxel_m))
     return bad("truncated header");
   m.object_id_ = id;
   m.options_.angle_bins = bins;
   if (auto s = m.options_.Validate(); !s.ok()) return bad(std::string(s.message()));
   if (!(m.diameter_m_ > 0.0 && m.diameter_m_ < 100.0)) return bad("diameter out of range");
-  if (!GetPoints(f, &m.points_) || !GetPoints(f, &m.refine_points_)) return bad("truncated or invalid points");
-  if (m.points_.size() < 2 || m.points_.size() > 65535) return bad("sampled point count out of range");
+  if (!GetPoints(f, &m.points_) || !GetPoints(f, &m.refine_points_))
+    return bad("truncated or invalid points");
+  if (m.points_.size() < 2 || m.points_.size() > 65535)
+    return bad("sampled point count out of range");
   SP_RETURN_IF_ERROR(m.Finish());
   const size_t cells = static_cast<size_t>(m.quantizer_.cells());
-  if (!GetVector(f, cells + 1, &m.cell_begin_) || m.cell_begin_.size() != cells + 1) return bad("truncated table");
+  if (!GetVector(f, cells + 1, &m.cell_begin_) || m.cell_begin_.size() != cells + 1)
+    return bad("truncated table");
   if (!GetVector(f, uint64_t{1} << 32, &m.entries_)) return bad("truncated entries");
   if (m.cell_begin_.front() != 0 || m.cell_begin_.back() != m.entries_.size() ||
       !std::is_sorted(m.cell_begin_.begin(), m.cell_begin_.end()))

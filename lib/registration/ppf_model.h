@@ -7,12 +7,11 @@
 // normal. Built at training time, stored in the bundle, immutable and shared once loaded.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -66,7 +65,8 @@ class PpfQuantizer {
   PpfQuantizer() = default;
   PpfQuantizer(double distance_step_m, double diameter_m, int angle_bins);
   /// False when the points coincide or lie farther apart than the diameter.
-  bool Quantize(const Vec3f& p1, const Vec3f& n1, const Vec3f& p2, const Vec3f& n2, PpfKey* key) const;
+  bool Quantize(
+      const Vec3f& p1, const Vec3f& n1, const Vec3f& p2, const Vec3f& n2, PpfKey* key) const;
   /// Linear cell index of bins (b0, b1, b2, b3); -1 when one lies outside the table.
   int Cell(int b0, int b1, int b2, int b3) const {
     if (b0 < 0 || b0 >= distance_bins_ || b1 < 0 || b1 >= feature_angle_bins_ || b2 < 0 ||
@@ -74,7 +74,9 @@ class PpfQuantizer {
       return -1;
     return ((b0 * feature_angle_bins_ + b1) * feature_angle_bins_ + b2) * feature_angle_bins_ + b3;
   }
-  int cells() const { return distance_bins_ * feature_angle_bins_ * feature_angle_bins_ * feature_angle_bins_; }
+  int cells() const {
+    return distance_bins_ * feature_angle_bins_ * feature_angle_bins_ * feature_angle_bins_;
+  }
   int distance_bins() const { return distance_bins_; }
   int feature_angle_bins() const { return feature_angle_bins_; }
   float max_distance_m() const { return max_distance_; }
@@ -95,7 +97,9 @@ class PpfModel {
   /// Samples `surface` (object frame, metres, outward unit normals) and hashes its pairs.
   /// INVALID_ARGUMENT for bad options, no normals, or a diameter <= 0; FAILED_PRECONDITION when
   /// the sampled model has more than 65,535 points (the step is too fine for the object).
-  static absl::StatusOr<PpfModel> Build(int object_id, const OrientedPoints& surface, double diameter_m,
+  static absl::StatusOr<PpfModel> Build(int object_id,
+                                        const OrientedPoints& surface,
+                                        double diameter_m,
                                         const PpfModelOptions& options);
 
   /// Binary file: magic, version, the options it was built with, points, table. Reading
@@ -136,11 +140,14 @@ class PpfModel {
 /// normal (a point joins the first group whose mean normal is within `cluster_deg`), and each
 /// group gives one point (mean position, normalised mean normal). Input without normals is
 /// INVALID_ARGUMENT. Deterministic (sorted by cell).
-absl::StatusOr<OrientedPoints> SampleWithNormalClusters(const OrientedPoints& in, double step_m,
+absl::StatusOr<OrientedPoints> SampleWithNormalClusters(const OrientedPoints& in,
+                                                        double step_m,
                                                         double cluster_deg);
 /// The sampling of model and scene alike (Vidal Sec. 2.2.1): the pass above at `step_m` and
 /// normal_cluster_deg, then (flat_step_factor > 0) at flat_step_factor x step_m and
 /// flat_cluster_deg.
-absl::StatusOr<OrientedPoints> SamplePpfPoints(const OrientedPoints& in, double step_m, const PpfModelOptions& o);
+absl::StatusOr<OrientedPoints> SamplePpfPoints(const OrientedPoints& in,
+                                               double step_m,
+                                               const PpfModelOptions& o);
 
 }  // namespace scenepose

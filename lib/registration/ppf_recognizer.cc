@@ -23,12 +23,14 @@ class CellIndex {
  public:
   CellIndex(const std::vector<Vec3f>& pts, float cell) : inv_(1.0f / cell) {
     std::vector<std::pair<uint64_t, int>> keyed(pts.size());
-    for (size_t i = 0; i < pts.size(); ++i) keyed[i] = {CellKey(CellOf(pts[i], inv_)), static_cast<int>(i)};
+    for (size_t i = 0; i < pts.size(); ++i)
+      keyed[i] = {CellKey(CellOf(pts[i], inv_)), static_cast<int>(i)};
     std::sort(keyed.begin(), keyed.end());
     order_.resize(keyed.size());
     for (size_t i = 0; i < keyed.size(); ++i) {
       order_[i] = keyed[i].second;
-      if (i == 0 || keyed[i].first != keyed[i - 1].first) ranges_[keyed[i].first] = {static_cast<int>(i), 0};
+      if (i == 0 || keyed[i].first != keyed[i - 1].first)
+        ranges_[keyed[i].first] = {static_cast<int>(i), 0};
       ++ranges_[keyed[i].first].second;
     }
   }
@@ -40,7 +42,8 @@ class CellIndex {
         for (int dz = -1; dz <= 1; ++dz) {
           auto it = ranges_.find(CellKey(c + Eigen::Vector3i(dx, dy, dz)));
           if (it == ranges_.end()) continue;
-          for (int k = it->second.first; k < it->second.first + it->second.second; ++k) f(order_[k]);
+          for (int k = it->second.first; k < it->second.first + it->second.second; ++k)
+            f(order_[k]);
         }
   }
 
@@ -68,8 +71,8 @@ struct Cluster {
   double votes = 0.0;
   Eigen::Isometry3f Mean() const {
     Eigen::Isometry3f T = Eigen::Isometry3f::Identity();
-    Eigen::Quaternionf q(static_cast<float>(q_sum[3]), static_cast<float>(q_sum[0]), static_cast<float>(q_sum[1]),
-                         static_cast<float>(q_sum[2]));
+    Eigen::Quaternionf q(static_cast<float>(q_sum[3]), static_cast<float>(q_sum[0]),
+                         static_cast<float>(q_sum[1]), static_cast<float>(q_sum[2]));
     T.linear() = q.normalized().toRotationMatrix();
     T.translation() = (t_sum / votes).cast<float>();
     return T;
@@ -81,14 +84,17 @@ bool WithinTrace(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b, float min_t
   return a.cwiseProduct(b).sum() > min_trace;
 }
 
-std::vector<Cluster> ClusterPoses(std::vector<VotedPose> poses, float max_dist, float max_angle_rad) {
+std::vector<Cluster> ClusterPoses(std::vector<VotedPose> poses,
+                                  float max_dist,
+                                  float max_angle_rad) {
   std::sort(poses.begin(), poses.end(), [](const VotedPose& a, const VotedPose& b) {
     return a.votes != b.votes ? a.votes > b.votes : a.order < b.order;
   });
   const float min_trace = 1.0f + 2.0f * std::cos(max_angle_rad);
   const float inv = 1.0f / max_dist;
   std::vector<Cluster> clusters;
-  std::unordered_map<uint64_t, std::vector<int>> grid;  // representative translation cell -> clusters
+  std::unordered_map<uint64_t, std::vector<int>>
+      grid;  // representative translation cell -> clusters
   for (const VotedPose& p : poses) {
     const Eigen::Vector3i c = CellOf(p.t, inv);
     int best = -1;
@@ -100,7 +106,8 @@ std::vector<Cluster> ClusterPoses(std::vector<VotedPose> poses, float max_dist, 
           for (int k : it->second) {
             if (best >= 0 && k > best) continue;  // the earliest (heaviest) matching cluster
             const Cluster& cl = clusters[k];
-            if ((cl.rep_t - p.t).norm() <= max_dist && WithinTrace(cl.rep_R, p.R, min_trace)) best = k;
+            if ((cl.rep_t - p.t).norm() <= max_dist && WithinTrace(cl.rep_R, p.R, min_trace))
+              best = k;
           }
         }
     if (best < 0) {
@@ -119,14 +126,16 @@ std::vector<Cluster> ClusterPoses(std::vector<VotedPose> poses, float max_dist, 
     cl.t_sum += p.votes * p.t.cast<double>();
     cl.votes += p.votes;
   }
-  std::stable_sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) { return a.votes > b.votes; });
+  std::stable_sort(clusters.begin(), clusters.end(),
+                   [](const Cluster& a, const Cluster& b) { return a.votes > b.votes; });
   return clusters;
 }
 
 /// Per thread: the accumulator (model point x alpha bin) and the vote-once flags (quantised
 /// feature -> 32 scene alpha bins), each with the list of entries to clear.
 struct VoteScratch {
-  std::vector<uint16_t> acc;  // a peak above 65,535 votes would need that many partner pairs x cells
+  std::vector<uint16_t>
+      acc;  // a peak above 65,535 votes would need that many partner pairs x cells
   std::vector<uint32_t> flags;
   std::vector<int> touched, touched_flags;
   std::vector<int> cells;
@@ -134,7 +143,10 @@ struct VoteScratch {
 };
 
 /// The cells a scene feature is looked up in (its own first).
-void SpreadCells(const PpfQuantizer& q, const PpfKey& key, PpfSpreading spreading, float margin,
+void SpreadCells(const PpfQuantizer& q,
+                 const PpfKey& key,
+                 PpfSpreading spreading,
+                 float margin,
                  std::vector<int>* out) {
   out->clear();
   int alt[4][3], n[4];
@@ -171,31 +183,37 @@ absl::StatusOr<PpfSpreading> ParsePpfSpreading(const std::string& name) {
   if (name == "none") return PpfSpreading::kNone;
   if (name == "toward_error") return PpfSpreading::kTowardError;
   if (name == "all") return PpfSpreading::kAll;
-  return absl::InvalidArgumentError(absl::StrCat("ppf spreading '", name, "': expected none, toward_error or all"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("ppf spreading '", name, "': expected none, toward_error or all"));
 }
 
 std::string PpfSpreadingName(PpfSpreading s) {
   switch (s) {
-    case PpfSpreading::kNone: return "none";
-    case PpfSpreading::kTowardError: return "toward_error";
-    case PpfSpreading::kAll: return "all";
+    case PpfSpreading::kNone:
+      return "none";
+    case PpfSpreading::kTowardError:
+      return "toward_error";
+    case PpfSpreading::kAll:
+      return "all";
   }
   return "toward_error";
 }
 
 absl::Status PpfOptions::Validate() const {
   SP_RETURN_IF_ERROR(acceptance.Validate());
-  if (reference_stride < 1 || peaks_per_reference < 1 || min_votes < 1 || max_candidates < 1 || max_clusters < 1 ||
-      icp_iterations < 0)
+  if (reference_stride < 1 || peaks_per_reference < 1 || min_votes < 1 || max_candidates < 1 ||
+      max_clusters < 1 || icp_iterations < 0)
     return absl::InvalidArgumentError(
-        "ppf: reference_stride, peaks_per_reference, min_votes, max_clusters and max_candidates must be >= 1, "
+        "ppf: reference_stride, peaks_per_reference, min_votes, max_clusters and max_candidates "
+        "must be >= 1, "
         "icp_iterations >= 0");
   if (!(cluster_distance_fraction > 0.0 && cluster_distance_fraction <= 1.0))
     return absl::InvalidArgumentError("ppf: cluster_distance_fraction must be in (0, 1]");
   if (!(cluster_angle_deg > 0.0 && cluster_angle_deg < 180.0))
     return absl::InvalidArgumentError("ppf: cluster_angle_deg must be in (0, 180)");
   if (!(scene_normal_radius_m > 0.0) || !(match_tolerance_m > 0.0))
-    return absl::InvalidArgumentError("ppf: scene_normal_radius_m and match_tolerance_m must be > 0");
+    return absl::InvalidArgumentError(
+        "ppf: scene_normal_radius_m and match_tolerance_m must be > 0");
   if (!(spread_margin > 0.0 && spread_margin <= 0.5))
     return absl::InvalidArgumentError("ppf: spread_margin must be in (0, 0.5]");
   if (!(max_overlap_fraction >= 0.0 && max_overlap_fraction <= 1.0))
@@ -210,8 +228,11 @@ namespace {
 
 /// Votes of every reference point of `S` for `model` (Drost Sec. 3.3-3.4), the peaks of each
 /// reference's accumulator as poses.
-absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const OrientedPoints& S, const PpfOptions& o,
-                                            const RecognitionRequest& req, ObjectRun* run) {
+absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model,
+                                            const OrientedPoints& S,
+                                            const PpfOptions& o,
+                                            const RecognitionRequest& req,
+                                            ObjectRun* run) {
   const PpfQuantizer& q = model.quantizer();
   const int n_alpha = model.options().angle_bins;
   // Accumulator rows of 64 entries (>= angle_bins, the options' bound): an index is a shift,
@@ -219,8 +240,9 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
   constexpr int kRowShift = 6;
   const int n_model = static_cast<int>(model.points().size());
   const CellIndex grid(S.points, q.max_distance_m());
-  const int offset = static_cast<int>(SplitMix(req.seed ^ (static_cast<uint64_t>(model.object_id()) << 20)) %
-                                      static_cast<uint64_t>(o.reference_stride));
+  const int offset =
+      static_cast<int>(SplitMix(req.seed ^ (static_cast<uint64_t>(model.object_id()) << 20)) %
+                       static_cast<uint64_t>(o.reference_stride));
   std::vector<int> refs;
   for (int r = offset; r < static_cast<int>(S.size()); r += o.reference_stride) refs.push_back(r);
   std::vector<std::vector<VotedPose>> found(refs.size());
@@ -235,7 +257,8 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
     PpfKey key;
 #pragma omp for schedule(dynamic, 8)
     for (size_t k = 0; k < refs.size(); ++k) {
-      if (req.cancelled && (k & 31) == 0 && req.cancelled()) stop.store(true, std::memory_order_relaxed);
+      if (req.cancelled && (k & 31) == 0 && req.cancelled())
+        stop.store(true, std::memory_order_relaxed);
       if (stop.load(std::memory_order_relaxed)) continue;
       const int r = refs[k];
       const Vec3f& sr = S.points[r];
@@ -263,7 +286,8 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
       size_t touched = 0;
       constexpr size_t kAhead = 8;
       const size_t nl = w.lookups.size();
-      for (size_t l = 0; l < std::min(nl, 2 * kAhead); ++l) __builtin_prefetch(model.begin(w.lookups[l].first));
+      for (size_t l = 0; l < std::min(nl, 2 * kAhead); ++l)
+        __builtin_prefetch(model.begin(w.lookups[l].first));
       for (size_t l = 0; l < nl; ++l) {
         if (l + 2 * kAhead < nl) __builtin_prefetch(model.begin(w.lookups[l + 2 * kAhead].first));
         const int c = w.lookups[l].first;
@@ -271,7 +295,8 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
         votes += model.end(c) - model.begin(c);
         for (const PpfEntry* e = model.begin(c); e != model.end(c); ++e) {
           const uint16_t diff = static_cast<uint16_t>(e->alpha - alpha_s);
-          const int idx = (e->reference << kRowShift) | static_cast<int>((static_cast<uint32_t>(diff) * n_alpha) >> 16);
+          const int idx = (e->reference << kRowShift) |
+                          static_cast<int>((static_cast<uint32_t>(diff) * n_alpha) >> 16);
           const uint16_t before = w.acc[idx];
           // Without a branch: a first vote's index is kept (half of the votes are first
           // ones, and a mispredicted branch per vote cost more than the vote).
@@ -289,9 +314,12 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
         const int v = static_cast<int>(w.acc[idx]);
         if (v < o.min_votes || (nb == want && v < best_votes[want - 1])) continue;
         int pos = nb;
-        while (pos > 0 && (best_votes[pos - 1] < v || (best_votes[pos - 1] == v && best[pos - 1] > idx))) --pos;
+        while (pos > 0 &&
+               (best_votes[pos - 1] < v || (best_votes[pos - 1] == v && best[pos - 1] > idx)))
+          --pos;
         if (pos >= want) continue;
-        for (int m = std::min(nb, want - 1); m > pos; --m) best[m] = best[m - 1], best_votes[m] = best_votes[m - 1];
+        for (int m = std::min(nb, want - 1); m > pos; --m)
+          best[m] = best[m - 1], best_votes[m] = best_votes[m - 1];
         best[pos] = idx, best_votes[pos] = v;
         nb = std::min(nb + 1, want);
       }
@@ -303,7 +331,8 @@ absl::StatusOr<std::vector<VotedPose>> Vote(const PpfModel& model, const Oriente
         const float alpha = (bin + 0.5f) * static_cast<float>(2.0 * M_PI) / n_alpha;
         // T = T_{s->g}^-1 R_x(alpha) T_{m->g} (Drost Eq. 2).
         VotedPose vp;
-        vp.R = Rs.transpose() * Eigen::AngleAxisf(alpha, Vec3f::UnitX()).toRotationMatrix() * model.to_x()[m];
+        vp.R = Rs.transpose() * Eigen::AngleAxisf(alpha, Vec3f::UnitX()).toRotationMatrix() *
+               model.to_x()[m];
         vp.t = sr - vp.R * model.points().points[m];
         vp.votes = best_votes[p];
         vp.order = static_cast<int>(k) * 8 + p;
@@ -337,13 +366,16 @@ size_t Shared(const std::vector<int>& a, const std::vector<int>& b) {
 
 }  // namespace
 
-absl::StatusOr<double> PpfRecognizer::RawScore(const RecognitionScene& scene, int object_id,
+absl::StatusOr<double> PpfRecognizer::RawScore(const RecognitionScene& scene,
+                                               int object_id,
                                                const Eigen::Isometry3d& pose) const {
   SP_RETURN_IF_ERROR(scene.Validate());
   auto it = library_.find(object_id);
-  if (it == library_.end()) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", object_id));
+  if (it == library_.end())
+    return absl::InvalidArgumentError(absl::StrCat("unknown object id ", object_id));
   const OrientedPoints& pts = it->second.model->refine_points();
-  const SceneView view(*scene.intrinsics, *scene.depth, *scene.explainable, nullptr, options_.match_tolerance_m);
+  const SceneView view(*scene.intrinsics, *scene.depth, *scene.explainable, nullptr,
+                       options_.match_tolerance_m);
   return view.Evaluate(pts, pts.size(), pose.cast<float>()).score();
 }
 
@@ -362,7 +394,8 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
   }
   for (int id : ids) {
     auto it = library_.find(id);
-    if (it == library_.end()) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
+    if (it == library_.end())
+      return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
     objects.push_back(&it->second);
   }
   RecognitionResult result;
@@ -387,8 +420,9 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
   size_t largest_table = 0;
   for (const auto* e : objects) {
     min_step = std::min(min_step, e->model->step_m());
-    largest_table = std::max(largest_table, e->model->points().size() * e->model->options().angle_bins * 4 +
-                                                e->model->quantizer().cells() * 4u);
+    largest_table =
+        std::max(largest_table, e->model->points().size() * e->model->options().angle_bins * 4 +
+                                    e->model->quantizer().cells() * 4u);
   }
   DepthNormalOptions dn;
   dn.radius_m = o.scene_normal_radius_m;
@@ -396,11 +430,15 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
   // A median depth near zero (a corrupt frame) would ask for a stride beyond int: clamp it to
   // the image, which still samples one point.
   const double stride = std::floor(0.5 * min_step * std::min(K.fx, K.fy) / zs[zs.size() / 2]);
-  dn.stride_px = stride >= 1.0 ? static_cast<int>(std::min<double>(stride, std::max(depth.width, depth.height))) : 1;
+  dn.stride_px =
+      stride >= 1.0
+          ? static_cast<int>(std::min<double>(stride, std::max(depth.width, depth.height)))
+          : 1;
   const size_t centres = static_cast<size_t>(std::count(mask.begin(), mask.end(), 1));
   const size_t est = centres / (dn.stride_px * dn.stride_px) * 2 * (sizeof(Vec3f) * 2 + 8) +
                      static_cast<size_t>(req.threads) * largest_table;
-  if (req.scratch != nullptr) SP_RETURN_IF_ERROR(req.scratch->Reserve("ppf scene sampling and vote tables", est));
+  if (req.scratch != nullptr)
+    SP_RETURN_IF_ERROR(req.scratch->Reserve("ppf scene sampling and vote tables", est));
   struct Release {
     ScratchBudget* b;
     size_t n;
@@ -415,12 +453,13 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
   ObjectRun run;
   for (const PpfLibraryEntry* e : objects) {
     const PpfModel& model = *e->model;
-    SP_ASSIGN_OR_RETURN(OrientedPoints S, SamplePpfPoints(samples.points, model.step_m(), model.options()));
+    SP_ASSIGN_OR_RETURN(OrientedPoints S,
+                        SamplePpfPoints(samples.points, model.step_m(), model.options()));
     if (S.size() < 2) continue;
     SP_ASSIGN_OR_RETURN(std::vector<VotedPose> poses, Vote(model, S, o, req, &run));
-    std::vector<Cluster> clusters =
-        ClusterPoses(std::move(poses), static_cast<float>(o.cluster_distance_fraction * model.diameter_m()),
-                     static_cast<float>(o.cluster_angle_deg * M_PI / 180.0));
+    std::vector<Cluster> clusters = ClusterPoses(
+        std::move(poses), static_cast<float>(o.cluster_distance_fraction * model.diameter_m()),
+        static_cast<float>(o.cluster_angle_deg * M_PI / 180.0));
     if (static_cast<int>(clusters.size()) > o.max_clusters) clusters.resize(o.max_clusters);
     // The heaviest clusters are refined and re-scored from the camera's view (Vidal's
     // view-dependent re-scoring: the share of the model points facing the camera that the
@@ -432,7 +471,8 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
     std::vector<PoseEvaluation> evals(clusters.size());
 #pragma omp parallel for num_threads(req.threads) schedule(dynamic, 1)
     for (size_t c = 0; c < clusters.size(); ++c) {
-      const Eigen::Isometry3f T = view.Refine(model.refine_points(), clusters[c].Mean(), o.icp_iterations);
+      const Eigen::Isometry3f T =
+          view.Refine(model.refine_points(), clusters[c].Mean(), o.icp_iterations);
       dets[c] = view.Describe(model.object_id(), e->name, model.refine_points(), T);
       evals[c] = view.Evaluate(model.refine_points(), model.refine_points().size(), T);
       dets[c].inliers = static_cast<int>(clusters[c].votes);
@@ -455,7 +495,8 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
       bool dup = false;
       for (const Detection& k : kept) {
         const Eigen::Isometry3f a = d.pose.cast<float>(), b = k.pose.cast<float>();
-        if ((a.translation() - b.translation()).norm() <= 0.01f && WithinTrace(a.linear(), b.linear(), kMinTrace10)) {
+        if ((a.translation() - b.translation()).norm() <= 0.01f &&
+            WithinTrace(a.linear(), b.linear(), kMinTrace10)) {
           dup = true;
         } else if (e->symmetric && (a * centre - b * centre).norm() <= 0.01f) {
           const size_t s = Shared(d.pixels, k.pixels);
@@ -467,14 +508,16 @@ absl::StatusOr<RecognitionResult> PpfRecognizer::Recognize(const RecognitionScen
     }
     for (auto& d : kept) all.push_back(std::move(d));
   }
-  std::stable_sort(all.begin(), all.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  std::stable_sort(all.begin(), all.end(),
+                   [](const Detection& a, const Detection& b) { return a.score > b.score; });
   if (!req.keep_overlapping) {
     // Without verification: of candidates that claim the same pixels, the better voted one.
     std::vector<Detection> chosen;
     for (auto& d : all) {
       bool conflict = false;
       for (const Detection& k : chosen)
-        if (Shared(d.pixels, k.pixels) > o.max_overlap_fraction * std::min(d.pixels.size(), k.pixels.size())) {
+        if (Shared(d.pixels, k.pixels) >
+            o.max_overlap_fraction * std::min(d.pixels.size(), k.pixels.size())) {
           conflict = true;
           break;
         }

@@ -29,7 +29,8 @@ enum class PpfSpreading {
   kTowardError,  ///< per dimension the neighbour its value lies nearest: 2^4 cells (Vidal)
   kAll,          ///< every neighbour: 3^4 cells (Hinterstoisser)
 };
-absl::StatusOr<PpfSpreading> ParsePpfSpreading(const std::string& name);  ///< none | toward_error | all
+absl::StatusOr<PpfSpreading> ParsePpfSpreading(
+    const std::string& name);  ///< none | toward_error | all
 std::string PpfSpreadingName(PpfSpreading s);
 
 struct PpfOptions {
@@ -89,7 +90,8 @@ class PpfRecognizer final : public Recognizer {
                                               const RecognitionRequest& request) const override;
   /// The acceptance test's score (matched / expected-visible points) at `pose`, as a
   /// candidate's raw score.
-  absl::StatusOr<double> RawScore(const RecognitionScene& scene, int object_id,
+  absl::StatusOr<double> RawScore(const RecognitionScene& scene,
+                                  int object_id,
                                   const Eigen::Isometry3d& pose) const override;
   std::string name() const override { return "ppf"; }
   const PpfOptions& options() const { return options_; }

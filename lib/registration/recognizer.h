@@ -55,10 +55,10 @@ struct RecognitionRequest {
 };
 
 struct RecognitionStats {
-  int64_t samples = 0;      ///< scene point pairs drawn
-  int64_t hypotheses = 0;   ///< pose hypotheses tested
-  int64_t accepted = 0;     ///< hypotheses passing the acceptance test
-  int rounds = 0;           ///< GB / GO rounds run, the last one finding nothing new (B: 0)
+  int64_t samples = 0;     ///< scene point pairs drawn
+  int64_t hypotheses = 0;  ///< pose hypotheses tested
+  int64_t accepted = 0;    ///< hypotheses passing the acceptance test
+  int rounds = 0;          ///< GB / GO rounds run, the last one finding nothing new (B: 0)
   /// textured: of `hypotheses` (SORSAC / RANSAC 4-point poses), those spent on clusters that
   /// gave a pose; `accepted` counts those clusters.
   int64_t hypotheses_on_accepted = 0;
@@ -81,7 +81,8 @@ class Recognizer {
   /// camera) in `scene`, as Detection::raw_score: what verification's calibration takes of a
   /// pose that came from elsewhere (ground truth, another system). UNIMPLEMENTED where the
   /// score is not a function of the pose alone; INVALID_ARGUMENT for an unknown object.
-  virtual absl::StatusOr<double> RawScore(const RecognitionScene& scene, int object_id,
+  virtual absl::StatusOr<double> RawScore(const RecognitionScene& scene,
+                                          int object_id,
                                           const Eigen::Isometry3d& pose) const;
 };
 

@@ -11,7 +11,7 @@ namespace scenepose {
 namespace {
 
 struct ClipVertex {
-  Vec3f p;  // camera frame
+  Vec3f p;            // camera frame
   Eigen::Vector3f c;  // colour 0..255
 };
 
@@ -61,12 +61,17 @@ class Canvas {
       s[i] = Eigen::Vector2f(k_.fx * t[i].p.x() / t[i].p.z() + k_.cx,
                              k_.fy * t[i].p.y() / t[i].p.z() + k_.cy);
     }
-    const float area = (s[1] - s[0]).x() * (s[2] - s[0]).y() - (s[1] - s[0]).y() * (s[2] - s[0]).x();
+    const float area =
+        (s[1] - s[0]).x() * (s[2] - s[0]).y() - (s[1] - s[0]).y() * (s[2] - s[0]).x();
     if (std::abs(area) < 1e-12f) return;
-    const int u0 = std::max(0, static_cast<int>(std::ceil(std::min({s[0].x(), s[1].x(), s[2].x()}))));
-    const int u1 = std::min(k_.width - 1, static_cast<int>(std::floor(std::max({s[0].x(), s[1].x(), s[2].x()}))));
-    const int v0 = std::max(0, static_cast<int>(std::ceil(std::min({s[0].y(), s[1].y(), s[2].y()}))));
-    const int v1 = std::min(k_.height - 1, static_cast<int>(std::floor(std::max({s[0].y(), s[1].y(), s[2].y()}))));
+    const int u0 =
+        std::max(0, static_cast<int>(std::ceil(std::min({s[0].x(), s[1].x(), s[2].x()}))));
+    const int u1 = std::min(k_.width - 1,
+                            static_cast<int>(std::floor(std::max({s[0].x(), s[1].x(), s[2].x()}))));
+    const int v0 =
+        std::max(0, static_cast<int>(std::ceil(std::min({s[0].y(), s[1].y(), s[2].y()}))));
+    const int v1 = std::min(k_.height - 1,
+                            static_cast<int>(std::floor(std::max({s[0].y(), s[1].y(), s[2].y()}))));
     const float iz[3] = {1.0f / t[0].p.z(), 1.0f / t[1].p.z(), 1.0f / t[2].p.z()};
     for (int v = v0; v <= v1; ++v) {
       for (int u = u0; u <= u1; ++u) {
@@ -107,7 +112,8 @@ class Canvas {
 
   void Splats(const RenderObject& obj) {
     const OrientedPoints& pts = *obj.points;
-    const double radius = obj.splat_radius_m > 0.0 ? obj.splat_radius_m : 1.5 * MedianSpacing(pts.points);
+    const double radius =
+        obj.splat_radius_m > 0.0 ? obj.splat_radius_m : 1.5 * MedianSpacing(pts.points);
     const float r = static_cast<float>(radius), r2 = r * r;
     const Eigen::Matrix3f R = obj.pose.linear().cast<float>();
     const Vec3f t = obj.pose.translation().cast<float>();
@@ -122,7 +128,8 @@ class Canvas {
         n = -n;
       }
       const Eigen::Vector3f c =
-          pts.has_colors() ? Eigen::Vector3f(pts.colors[i].r, pts.colors[i].g, pts.colors[i].b) : dc;
+          pts.has_colors() ? Eigen::Vector3f(pts.colors[i].r, pts.colors[i].g, pts.colors[i].b)
+                           : dc;
       const Rgb8 shaded = Shade(c, n);
       const float pu = k_.fx * p.x() / p.z() + k_.cx, pv = k_.fy * p.y() / p.z() + k_.cy;
       const float rad_px = std::max(k_.fx, k_.fy) * r / p.z() + 1.0f;
@@ -180,15 +187,17 @@ class Canvas {
 
 absl::Status RenderOptions::Validate() const {
   if (!(near_m > 0.0) || !(far_m > near_m)) {
-    return absl::InvalidArgumentError(absl::StrCat("render: need 0 < near (", near_m,
-                                                   ") < far (", far_m, ")"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("render: need 0 < near (", near_m, ") < far (", far_m, ")"));
   }
-  if (!(ambient >= 0.0f && ambient <= 1.0f)) return absl::InvalidArgumentError("render: ambient outside [0, 1]");
+  if (!(ambient >= 0.0f && ambient <= 1.0f))
+    return absl::InvalidArgumentError("render: ambient outside [0, 1]");
   return absl::OkStatus();
 }
 
 absl::StatusOr<RenderResult> Render(const std::vector<RenderObject>& objects,
-                                    const Intrinsics& k, const RenderOptions& options) {
+                                    const Intrinsics& k,
+                                    const RenderOptions& options) {
   SP_RETURN_IF_ERROR(k.Validate());
   SP_RETURN_IF_ERROR(options.Validate());
   Canvas canvas(k, options);

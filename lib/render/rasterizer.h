@@ -2,9 +2,8 @@
 // splats) at given poses -> depth (metres), colour and per-pixel instance ids.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Geometry>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -14,13 +13,13 @@
 namespace scenepose {
 
 struct RenderObject {
-  const Mesh* mesh = nullptr;                ///< triangles; or
-  const OrientedPoints* points = nullptr;    ///< a point model, drawn as oriented discs
+  const Mesh* mesh = nullptr;              ///< triangles; or
+  const OrientedPoints* points = nullptr;  ///< a point model, drawn as oriented discs
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  ///< object-to-camera, metres
-  int instance_id = 1;                       ///< written to RenderResult::instance, > 0
+  int instance_id = 1;  ///< written to RenderResult::instance, > 0
   /// Splat disc radius, metres; 0 = 1.5 x the median spacing of the points.
   double splat_radius_m = 0.0;
-  Rgb8 default_color{180, 180, 180};         ///< where the model has no colours
+  Rgb8 default_color{180, 180, 180};  ///< where the model has no colours
 };
 
 struct RenderOptions {
@@ -38,10 +37,10 @@ struct RenderOptions {
 };
 
 struct RenderResult {
-  DepthImage depth;          ///< metres, 0 where nothing was drawn
+  DepthImage depth;  ///< metres, 0 where nothing was drawn
   ColorImage color;
-  Image<int32_t> instance;   ///< instance_id of the nearest surface, 0 = none
-  Image<Vec3f> normal;       ///< camera-frame unit normal of the nearest surface
+  Image<int32_t> instance;  ///< instance_id of the nearest surface, 0 = none
+  Image<Vec3f> normal;      ///< camera-frame unit normal of the nearest surface
 };
 
 absl::StatusOr<RenderResult> Render(const std::vector<RenderObject>& objects,

@@ -25,7 +25,8 @@ ViewSetup MakeViews(const std::vector<Vec3f>& pts, const VirtualScanOptions& o) 
   s.k.fx = s.k.fy = dist / o.pixel_m;
   s.k.cx = s.k.cy = (side - 1) / 2.0;
   for (const auto& d : SphereDirections(o.views)) {
-    const Eigen::Vector3d up = std::abs(d.z()) > 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d up =
+        std::abs(d.z()) > 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ();
     const Eigen::Isometry3d cam_to_obj = LookAt(centre + dist * d, centre, up);
     s.object_to_camera.push_back(cam_to_obj.inverse());
   }
@@ -37,8 +38,10 @@ ViewSetup MakeViews(const std::vector<Vec3f>& pts, const VirtualScanOptions& o) 
 absl::Status VirtualScanOptions::Validate() const {
   if (views < 6) return absl::InvalidArgumentError("virtual scan: views must be >= 6");
   if (!(pixel_m > 0.0)) return absl::InvalidArgumentError("virtual scan: pixel_m must be > 0");
-  if (!(distance_factor > 1.0)) return absl::InvalidArgumentError("virtual scan: distance_factor must be > 1");
-  if (!(visibility_tolerance > 0.0)) return absl::InvalidArgumentError("virtual scan: visibility_tolerance must be > 0");
+  if (!(distance_factor > 1.0))
+    return absl::InvalidArgumentError("virtual scan: distance_factor must be > 1");
+  if (!(visibility_tolerance > 0.0))
+    return absl::InvalidArgumentError("virtual scan: visibility_tolerance must be > 0");
   return absl::OkStatus();
 }
 
@@ -53,7 +56,8 @@ std::vector<Eigen::Vector3d> SphereDirections(int n) {
   return out;
 }
 
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye,
+                         const Eigen::Vector3d& target,
                          const Eigen::Vector3d& up) {
   const Eigen::Vector3d z = (target - eye).normalized();
   Eigen::Vector3d y = -up + up.dot(z) * z;  // "down" in the image
@@ -68,7 +72,8 @@ Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& targ
 
 absl::StatusOr<OrientedPoints> ScanMesh(const Mesh& mesh, const VirtualScanOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (mesh.triangles.empty()) return absl::InvalidArgumentError("virtual scan: mesh has no triangles");
+  if (mesh.triangles.empty())
+    return absl::InvalidArgumentError("virtual scan: mesh has no triangles");
   const ViewSetup views = MakeViews(mesh.vertices, o);
   OrientedPoints out;
   for (const auto& T : views.object_to_camera) {
@@ -94,7 +99,8 @@ absl::StatusOr<OrientedPoints> ScanMesh(const Mesh& mesh, const VirtualScanOptio
 
 absl::StatusOr<int> OrientNormalsByVisibility(OrientedPoints* points, const VirtualScanOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (!points->has_normals()) return absl::InvalidArgumentError("orient normals: points have no normals");
+  if (!points->has_normals())
+    return absl::InvalidArgumentError("orient normals: points have no normals");
   const double spacing = MedianSpacing(points->points);
   const ViewSetup views = MakeViews(points->points, o);
   std::vector<int> votes(points->size(), 0);
@@ -111,7 +117,8 @@ absl::StatusOr<int> OrientNormalsByVisibility(OrientedPoints* points, const Virt
     for (size_t i = 0; i < points->size(); ++i) {
       const Eigen::Vector3d p = T * points->points[i].cast<double>();
       const Eigen::Vector2d uv = views.k.Project(p);
-      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      const int u = static_cast<int>(std::lround(uv.x())),
+                v = static_cast<int>(std::lround(uv.y()));
       if (!r.depth.Contains(u, v)) continue;
       const float z = r.depth.at(u, v);
       if (!(z > 0.0f) || std::abs(z - static_cast<float>(p.z())) > tol) continue;

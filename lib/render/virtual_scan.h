@@ -8,9 +8,9 @@
 namespace scenepose {
 
 struct VirtualScanOptions {
-  int views = 64;               ///< viewpoints on a Fibonacci sphere, >= 6
-  double pixel_m = 0.0015;      ///< image sampling on the object, metres per pixel, > 0
-  double distance_factor = 3.0; ///< camera distance / model diameter, > 1
+  int views = 64;                ///< viewpoints on a Fibonacci sphere, >= 6
+  double pixel_m = 0.0015;       ///< image sampling on the object, metres per pixel, > 0
+  double distance_factor = 3.0;  ///< camera distance / model diameter, > 1
   /// Tolerance of the visibility test when orienting point normals, in point spacings, > 0.
   double visibility_tolerance = 1.5;
 
@@ -29,7 +29,8 @@ absl::StatusOr<int> OrientNormalsByVisibility(OrientedPoints* points,
 /// Unit directions on a Fibonacci sphere (deterministic).
 std::vector<Eigen::Vector3d> SphereDirections(int n);
 /// Camera pose (camera-to-world) at `eye` looking at `target`, y axis towards -`up`.
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye,
+                         const Eigen::Vector3d& target,
                          const Eigen::Vector3d& up);
 
 }  // namespace scenepose

@@ -5,14 +5,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <numeric>
-#include <random>
-#include <unordered_map>
-
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
+#include <unordered_map>
 
 #include "absl/strings/str_cat.h"
 #include "core/mix.h"
@@ -27,11 +26,14 @@ namespace scenepose {
 namespace fs = std::filesystem;
 
 absl::Status HierarchicalOptions::Validate() const {
-  auto bad = [](const std::string& what) { return absl::InvalidArgumentError("hierarchical: " + what); };
+  auto bad = [](const std::string& what) {
+    return absl::InvalidArgumentError("hierarchical: " + what);
+  };
   if (!(voxel_m > 0) || !(normal_radius_m > 0) || !(cshot_radius_m > 0) || !(fpfh_radius_m > 0)) {
     return bad("voxel_m and the radii must be > 0");
   }
-  if (codewords < 1 || codebook_samples < codewords) return bad("codewords >= 1 and codebook_samples >= codewords");
+  if (codewords < 1 || codebook_samples < codewords)
+    return bad("codewords >= 1 and codebook_samples >= codewords");
   if (soft_knn < 1 || soft_knn > codewords) return bad("soft_knn must be in [1, codewords]");
   if (!(beta < 0)) return bad("beta of Eq. 1 must be < 0");
   if (lab_levels < 1 || lab_levels > kMaxLabLevels) return bad("lab_levels must be in [1, 8]");
@@ -41,12 +43,16 @@ absl::Status HierarchicalOptions::Validate() const {
   if (sift_sigmas.empty()) return bad("sift_sigmas needs at least one detector");
   for (double s : sift_sigmas)
     if (!(s > 0)) return bad("sift_sigmas must be > 0");
-  if (sift_max_keypoints < 1 || seed_trees < 1 || seed_checks < 1) return bad("sift_max_keypoints, seed_trees, seed_checks >= 1");
+  if (sift_max_keypoints < 1 || seed_trees < 1 || seed_checks < 1)
+    return bad("sift_max_keypoints, seed_trees, seed_checks >= 1");
   SP_RETURN_IF_ERROR(supervoxels.Validate());
-  if (foreground_orders < 1 || foreground_orders > 5) return bad("foreground_orders must be in [1, 5]");
+  if (foreground_orders < 1 || foreground_orders > 5)
+    return bad("foreground_orders must be in [1, 5]");
   if (object_orders < 2 || object_orders > 6) return bad("object_orders must be in [2, 6]");
-  if (regions_per_order < 1 || max_regions_per_order < 1) return bad("regions_per_order, max_regions_per_order >= 1");
-  if (!use_lab && !use_sift && !use_fpfh) return bad("the object stage needs at least one pooling domain");
+  if (regions_per_order < 1 || max_regions_per_order < 1)
+    return bad("regions_per_order, max_regions_per_order >= 1");
+  if (!use_lab && !use_sift && !use_fpfh)
+    return bad("the object stage needs at least one pooling domain");
   return svm.Validate();
 }
 
@@ -67,29 +73,37 @@ absl::Status HierarchicalModel::Validate() const {
   }
   if (color.dim() != CshotDescriptors::kColorDim || shape.dim() != CshotDescriptors::kShapeDim ||
       sift_seeds.dim() != 128 || fpfh_seeds.dim() != FpfhDescriptors::kDim) {
-    return absl::InvalidArgumentError("hierarchical: codebook or seed dimensions do not match CSHOT / SIFT / FPFH");
+    return absl::InvalidArgumentError(
+        "hierarchical: codebook or seed dimensions do not match CSHOT / SIFT / FPFH");
   }
   if (static_cast<int>(objects.size()) != options.object_orders - 1) {
-    return absl::InvalidArgumentError(absl::StrCat("hierarchical: ", objects.size(), " object SVMs for orders 2..",
-                                                   options.object_orders));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "hierarchical: ", objects.size(), " object SVMs for orders 2..", options.object_orders));
   }
   for (const auto& svm : objects)
-    if (svm.dim() != l.dim()) return absl::InvalidArgumentError("hierarchical: an object SVM has the wrong dimension");
-  if (environments.empty()) return absl::InvalidArgumentError("hierarchical: no environment (train with background frames)");
+    if (svm.dim() != l.dim())
+      return absl::InvalidArgumentError("hierarchical: an object SVM has the wrong dimension");
+  if (environments.empty())
+    return absl::InvalidArgumentError(
+        "hierarchical: no environment (train with background frames)");
   for (const auto& e : environments) {
     if (static_cast<int>(e.foreground.size()) != options.foreground_orders) {
-      return absl::InvalidArgumentError("hierarchical: environment " + e.name + " lacks a foreground SVM per order");
+      return absl::InvalidArgumentError("hierarchical: environment " + e.name +
+                                        " lacks a foreground SVM per order");
     }
     for (const auto& svm : e.foreground)
-      if (svm.dim() != l.lab_dim()) return absl::InvalidArgumentError("hierarchical: a foreground SVM has the wrong dimension");
+      if (svm.dim() != l.lab_dim())
+        return absl::InvalidArgumentError("hierarchical: a foreground SVM has the wrong dimension");
     if (static_cast<int>(e.lab_histogram.size()) != l.lab_regions) {
-      return absl::InvalidArgumentError("hierarchical: environment " + e.name + " has a LAB histogram of the wrong size");
+      return absl::InvalidArgumentError("hierarchical: environment " + e.name +
+                                        " has a LAB histogram of the wrong size");
     }
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<int> HierarchicalModel::ChooseEnvironment(const std::string& name, const std::vector<float>& h) const {
+absl::StatusOr<int> HierarchicalModel::ChooseEnvironment(const std::string& name,
+                                                         const std::vector<float>& h) const {
   if (!name.empty()) {
     for (size_t e = 0; e < environments.size(); ++e)
       if (environments[e].name == name) return static_cast<int>(e);
@@ -111,7 +125,8 @@ absl::StatusOr<int> HierarchicalModel::ChooseEnvironment(const std::string& name
   return best;
 }
 
-void SoftAssign(const Codebook& cb, const float* row, int knn, double beta, int offset, SparseFeature* out) {
+void SoftAssign(
+    const Codebook& cb, const float* row, int knn, double beta, int offset, SparseFeature* out) {
   const int k = cb.size(), dim = cb.dim();
   if (k == 0) return;
   std::vector<std::pair<float, int>> d(k);
@@ -126,12 +141,14 @@ void SoftAssign(const Codebook& cb, const float* row, int knn, double beta, int 
   }
   const int n = std::min(knn, k);
   std::partial_sort(d.begin(), d.begin() + n, d.end());
-  // exp(beta d_j) / sum_k exp(beta d_k): shifted by the nearest distance (same ratios, no underflow).
+  // exp(beta d_j) / sum_k exp(beta d_k): shifted by the nearest distance (same ratios, no
+  // underflow).
   double sum = 0;
   std::vector<double> w(n);
   for (int j = 0; j < n; ++j) sum += (w[j] = std::exp(beta * (double(d[j].first) - d[0].first)));
   const size_t first = out->size();
-  for (int j = 0; j < n; ++j) out->emplace_back(offset + d[j].second, static_cast<float>(w[j] / sum));
+  for (int j = 0; j < n; ++j)
+    out->emplace_back(offset + d[j].second, static_cast<float>(w[j] / sum));
   std::sort(out->begin() + first, out->end());
 }
 
@@ -139,8 +156,12 @@ namespace {
 
 // Nearest seed of each valid row (-1 for invalid rows), by a kd-tree forest (OpenCV FLANN),
 // built per call: the seeds are few and the index is not shared between threads.
-std::vector<int> NearestSeeds(const Codebook& seeds, const float* rows, int n, const std::vector<uint8_t>& valid,
-                              int trees, int checks) {
+std::vector<int> NearestSeeds(const Codebook& seeds,
+                              const float* rows,
+                              int n,
+                              const std::vector<uint8_t>& valid,
+                              int trees,
+                              int checks) {
   std::vector<int> out(n, -1);
   if (n == 0 || seeds.size() == 0) return out;
   cv::Mat centers(seeds.size(), seeds.dim(), CV_32F, const_cast<float*>(seeds.centers().data()));
@@ -149,7 +170,8 @@ std::vector<int> NearestSeeds(const Codebook& seeds, const float* rows, int n, c
     if (valid[i]) idx.push_back(i);
   if (idx.empty()) return out;
   cv::Mat q(static_cast<int>(idx.size()), seeds.dim(), CV_32F);
-  for (size_t r = 0; r < idx.size(); ++r) std::copy_n(rows + size_t(idx[r]) * seeds.dim(), seeds.dim(), q.ptr<float>(int(r)));
+  for (size_t r = 0; r < idx.size(); ++r)
+    std::copy_n(rows + size_t(idx[r]) * seeds.dim(), seeds.dim(), q.ptr<float>(int(r)));
   cv::Mat nn, dist;
   cv::flann::Index index(centers, cv::flann::KDTreeIndexParams(trees));
   index.knnSearch(q, nn, dist, 1, cv::flann::SearchParams(checks));
@@ -158,12 +180,14 @@ std::vector<int> NearestSeeds(const Codebook& seeds, const float* rows, int n, c
 }
 
 struct SiftKeypoints {
-  std::vector<int32_t> pixel;  // linear pixel
+  std::vector<int32_t> pixel;      // linear pixel
   std::vector<float> descriptors;  // n x 128
 };
 
 // Several SIFT detectors (one per sigma), no contrast and no edge threshold (ICRA'16 Sec. VI).
-SiftKeypoints DetectSift(const ColorImage& color, const std::vector<uint8_t>& mask, const HierarchicalOptions& o) {
+SiftKeypoints DetectSift(const ColorImage& color,
+                         const std::vector<uint8_t>& mask,
+                         const HierarchicalOptions& o) {
   SiftKeypoints out;
   cv::Mat rgb(color.height, color.width, CV_8UC3, const_cast<Rgb8*>(color.data.data()));
   cv::Mat grey;
@@ -174,12 +198,14 @@ SiftKeypoints DetectSift(const ColorImage& color, const std::vector<uint8_t>& ma
     for (size_t i = 0; i < mask.size(); ++i) m.data[i] = mask[i] ? 255 : 0;
   }
   for (double sigma : o.sift_sigmas) {
-    auto sift = cv::SIFT::create(o.sift_max_keypoints, 3, /*contrastThreshold=*/0.0, /*edgeThreshold=*/1e9, sigma);
+    auto sift = cv::SIFT::create(o.sift_max_keypoints, 3, /*contrastThreshold=*/0.0,
+                                 /*edgeThreshold=*/1e9, sigma);
     std::vector<cv::KeyPoint> kp;
     cv::Mat desc;
     sift->detectAndCompute(grey, m, kp, desc);
     for (size_t i = 0; i < kp.size() && int(i) < desc.rows; ++i) {
-      const int u = static_cast<int>(std::lround(kp[i].pt.x)), v = static_cast<int>(std::lround(kp[i].pt.y));
+      const int u = static_cast<int>(std::lround(kp[i].pt.x)),
+                v = static_cast<int>(std::lround(kp[i].pt.y));
       if (u < 0 || v < 0 || u >= color.width || v >= color.height) continue;
       out.pixel.push_back(v * color.width + u);
       const float* d = desc.ptr<float>(static_cast<int>(i));
@@ -194,7 +220,8 @@ SiftKeypoints DetectSift(const ColorImage& color, const std::vector<uint8_t>& ma
 
 // Sparse (region * codes + code) -> value entries of one supervoxel, into sorted blocks.
 PooledFeature ToBlocks(std::vector<std::pair<int64_t, float>>& entries, int codes) {
-  std::sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::sort(entries.begin(), entries.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
   PooledFeature f;
   for (size_t i = 0; i < entries.size();) {
     const int64_t key = entries[i].first;
@@ -214,11 +241,15 @@ PooledFeature ToBlocks(std::vector<std::pair<int64_t, float>>& entries, int code
 
 }  // namespace
 
-absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                const HierarchicalModel& model, bool full, int threads,
+absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame,
+                                                const std::vector<uint8_t>& mask,
+                                                const HierarchicalModel& model,
+                                                bool full,
+                                                int threads,
                                                 ScratchBudget* budget) {
   const HierarchicalOptions& o = model.options;
-  if (model.color.size() == 0 || model.shape.size() == 0) return absl::FailedPreconditionError("hierarchical: no codebooks");
+  if (model.color.size() == 0 || model.shape.size() == 0)
+    return absl::FailedPreconditionError("hierarchical: no codebooks");
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   HierarchicalScene s;
   auto t = Now();
@@ -226,7 +257,8 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
   mo.voxel_m = o.voxel_m;
   mo.normal_radius_m = o.normal_radius_m;
   mo.cshot_radius_m = o.cshot_radius_m;
-  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, mo, threads, budget));
+  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d,
+                      ComputeMidlevelDescriptors(frame, mask, mo, threads, budget));
   s.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
   const Intrinsics& k = frame.intrinsics;
   // Keep the points with a valid CSHOT (the responses are all that is pooled).
@@ -239,8 +271,10 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
     s.cloud.normals.push_back(d.cloud.normals[i]);
     s.cloud.colors.push_back(d.cloud.colors[i]);
     const Vec3f& p = d.cloud.points[i];
-    const int u = std::clamp(static_cast<int>(std::lround(k.fx * p.x() / p.z() + k.cx)), 0, k.width - 1);
-    const int v = std::clamp(static_cast<int>(std::lround(k.fy * p.y() / p.z() + k.cy)), 0, k.height - 1);
+    const int u =
+        std::clamp(static_cast<int>(std::lround(k.fx * p.x() / p.z() + k.cx)), 0, k.width - 1);
+    const int v =
+        std::clamp(static_cast<int>(std::lround(k.fy * p.y() / p.z() + k.cy)), 0, k.height - 1);
     s.pixel.push_back(v * k.width + u);
   }
   s.descriptors_ms = MsSince(t);
@@ -251,13 +285,16 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
   for (int i = 0; i < n; ++i) {
     x[i].reserve(2 * o.soft_knn);
-    SoftAssign(model.color, &d.cshot.color[size_t(keep[i]) * CshotDescriptors::kColorDim], o.soft_knn, o.beta, 0, &x[i]);
-    SoftAssign(model.shape, &d.cshot.shape[size_t(keep[i]) * CshotDescriptors::kShapeDim], o.soft_knn, o.beta, kc, &x[i]);
+    SoftAssign(model.color, &d.cshot.color[size_t(keep[i]) * CshotDescriptors::kColorDim],
+               o.soft_knn, o.beta, 0, &x[i]);
+    SoftAssign(model.shape, &d.cshot.shape[size_t(keep[i]) * CshotDescriptors::kShapeDim],
+               o.soft_knn, o.beta, kc, &x[i]);
   }
   s.codes_ms = MsSince(t);
   t = Now();
   SP_ASSIGN_OR_RETURN(s.supervoxels, ComputeSupervoxels(s.cloud, o.supervoxels));
-  SP_ASSIGN_OR_RETURN(s.graph, SupervoxelGraph::FromEdges(s.supervoxels.count, s.supervoxels.edges));
+  SP_ASSIGN_OR_RETURN(s.graph,
+                      SupervoxelGraph::FromEdges(s.supervoxels.count, s.supervoxels.edges));
   s.supervoxels_ms = MsSince(t);
   t = Now();
   const PoolingLayout layout = model.layout();
@@ -277,8 +314,10 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
   if (total > 0)
     for (float& h : s.lab_histogram) h /= total;
   if (full && n > 0) {
-    SP_ASSIGN_OR_RETURN(FpfhDescriptors fpfh, ComputeFpfh(s.cloud, FpfhOptions{o.fpfh_radius_m, threads}));
-    const std::vector<int> seed = NearestSeeds(model.fpfh_seeds, fpfh.rows.data(), n, fpfh.valid, o.seed_trees, o.seed_checks);
+    SP_ASSIGN_OR_RETURN(FpfhDescriptors fpfh,
+                        ComputeFpfh(s.cloud, FpfhOptions{o.fpfh_radius_m, threads}));
+    const std::vector<int> seed = NearestSeeds(model.fpfh_seeds, fpfh.rows.data(), n, fpfh.valid,
+                                               o.seed_trees, o.seed_checks);
     for (int i = 0; i < n; ++i)
       if (seed[i] >= 0) regions[i].push_back(layout.lab_regions + layout.sift_regions + seed[i]);
     if (!frame.color.empty()) {
@@ -288,7 +327,8 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
       const SiftKeypoints kp = DetectSift(frame.color, mask, o);
       const int nk = static_cast<int>(kp.pixel.size());
       std::vector<uint8_t> valid(nk, 1);
-      const std::vector<int> sseed = NearestSeeds(model.sift_seeds, kp.descriptors.data(), nk, valid, o.seed_trees, o.seed_checks);
+      const std::vector<int> sseed = NearestSeeds(model.sift_seeds, kp.descriptors.data(), nk,
+                                                  valid, o.seed_trees, o.seed_checks);
       for (int j = 0; j < nk; ++j) {
         const int u0 = kp.pixel[j] % k.width, v0 = kp.pixel[j] / k.width;
         int best = -1, best_d = 1 << 30;
@@ -324,13 +364,16 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame, const std::v
   return s;
 }
 
-SparseFeature RegionFeature(const std::vector<PooledFeature>& pooled, const Region& region, const PoolingLayout& layout,
+SparseFeature RegionFeature(const std::vector<PooledFeature>& pooled,
+                            const Region& region,
+                            const PoolingLayout& layout,
                             const PoolingDomains& domains) {
   std::vector<std::pair<int64_t, float>> all;
   for (int sv : region)
     for (const auto& b : pooled[sv])
       if (domains.Uses(b.region, layout))
-        for (const auto& [c, v] : b.codes) all.emplace_back(int64_t(b.region) * layout.codes + c, v);
+        for (const auto& [c, v] : b.codes)
+          all.emplace_back(int64_t(b.region) * layout.codes + c, v);
   std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   SparseFeature f;
   for (size_t i = 0; i < all.size();) {  // one pooling region at a time
@@ -350,8 +393,10 @@ SparseFeature RegionFeature(const std::vector<PooledFeature>& pooled, const Regi
   return f;
 }
 
-RegionScorer::RegionScorer(const std::vector<PooledFeature>& pooled, const LinearClassifier& svm,
-                           const PoolingLayout& layout, const PoolingDomains& domains)
+RegionScorer::RegionScorer(const std::vector<PooledFeature>& pooled,
+                           const LinearClassifier& svm,
+                           const PoolingLayout& layout,
+                           const PoolingDomains& domains)
     : pooled_(pooled), svm_(svm), codes_(layout.codes), dots_(pooled.size()) {
   const int nc = static_cast<int>(svm.classes().size());
   for (size_t s = 0; s < pooled.size(); ++s) {
@@ -386,7 +431,8 @@ std::vector<float> RegionScorer::Scores(const Region& region) const {
     if (r == INT32_MAX) break;
     members.clear();
     for (size_t m = 0; m < region.size(); ++m)
-      if (pos[m] < dots_[region[m]].size() && dots_[region[m]][pos[m]].region == r) members.push_back(static_cast<int>(m));
+      if (pos[m] < dots_[region[m]].size() && dots_[region[m]][pos[m]].region == r)
+        members.push_back(static_cast<int>(m));
     double norm;
     if (members.size() == 1) {
       norm = pooled_[region[members[0]]][dots_[region[members[0]]][pos[members[0]]].block].norm;
@@ -423,8 +469,11 @@ namespace {
 
 // Per supervoxel: the best (score, class index) over the regions of one order set that
 // contain it, updated in place (a supervoxel keeps the label of its best-scoring region).
-void ScoreOrder(const std::vector<Region>& regions, const RegionScorer& scorer,
-                std::vector<float>* best, std::vector<int>* label, int threads) {
+void ScoreOrder(const std::vector<Region>& regions,
+                const RegionScorer& scorer,
+                std::vector<float>* best,
+                std::vector<int>* label,
+                int threads) {
   std::vector<std::pair<float, int>> region_best(regions.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
   for (size_t i = 0; i < regions.size(); ++i) {
@@ -443,14 +492,17 @@ void ScoreOrder(const std::vector<Region>& regions, const RegionScorer& scorer,
 
 }  // namespace
 
-absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame, const std::vector<uint8_t>& mask,
+absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
+                                                             const std::vector<uint8_t>& mask,
                                                              const HierarchicalModel& model,
-                                                             const std::string& environment, int threads,
+                                                             const std::string& environment,
+                                                             int threads,
                                                              ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(model.Validate());
   const HierarchicalOptions& o = model.options;
   HierarchicalSegmentation out;
-  SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(frame, mask, model, /*full=*/true, threads, budget));
+  SP_ASSIGN_OR_RETURN(HierarchicalScene s,
+                      DescribeScene(frame, mask, model, /*full=*/true, threads, budget));
   out.descriptors_ms = s.descriptors_ms + s.codes_ms;
   out.supervoxels_ms = s.supervoxels_ms;
   out.pooling_ms = s.pooling_ms;
@@ -470,7 +522,8 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
 
   // Stage 1: foreground / background on H_f = O_1..O_F over the whole scene, LAB features.
   auto t = Now();
-  SP_ASSIGN_OR_RETURN(auto hf, BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
+  SP_ASSIGN_OR_RETURN(auto hf,
+                      BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
   std::vector<float> fbest(nsv, -std::numeric_limits<float>::infinity());
   std::vector<int> fclass(nsv, 0);  // index into the SVM's classes {0, 1}
   const HierarchicalEnvironment& e = model.environments[env];
@@ -500,7 +553,8 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   std::vector<std::pair<int, int>> sub_edges;
   for (const auto& [a, b] : s.supervoxels.edges)
     if (to_sub[a] >= 0 && to_sub[b] >= 0) sub_edges.emplace_back(to_sub[a], to_sub[b]);
-  SP_ASSIGN_OR_RETURN(SupervoxelGraph sub, SupervoxelGraph::FromEdges(static_cast<int>(to_scene.size()), sub_edges));
+  SP_ASSIGN_OR_RETURN(SupervoxelGraph sub,
+                      SupervoxelGraph::FromEdges(static_cast<int>(to_scene.size()), sub_edges));
   // H_m grows order by order; an order that would exceed max_regions_per_order is not built
   // and the higher ones neither (the labels then come from the orders below it).
   std::vector<std::vector<Region>> hm(1);
@@ -521,7 +575,8 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   std::vector<int> object_id(nsv, 0);
   for (int k = 2; k <= o.object_orders; ++k) {
     if (k > out.object_orders_used) {  // not built: the labels of the orders below stand
-      out.object_by_order.push_back(out.object_by_order.empty() ? per_point(object_id, 0) : out.object_by_order.back());
+      out.object_by_order.push_back(out.object_by_order.empty() ? per_point(object_id, 0)
+                                                                : out.object_by_order.back());
       out.regions_per_order.push_back(0);
       continue;
     }
@@ -554,7 +609,8 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
       if ((!mask.empty() && !mask[px])) continue;
       const float z = frame.depth.data[px];
       if (!(z > 0)) continue;
-      const Vec3f p(static_cast<float>((u - k.cx) * z / k.fx), static_cast<float>((v - k.cy) * z / k.fy), z);
+      const Vec3f p(static_cast<float>((u - k.cx) * z / k.fx),
+                    static_cast<float>((v - k.cy) * z / k.fy), z);
       int best = -1;
       float best_d = std::numeric_limits<float>::infinity();
       const Vec3f c = p / static_cast<float>(o.voxel_m);
@@ -601,17 +657,22 @@ absl::Status SaveJson(const fs::path& p, const nlohmann::json& j) {
 
 }  // namespace
 
-absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingInput& in,
-                                                    const HierarchicalOptions& o, int threads,
-                                                    const std::function<void(const std::string&)>& progress,
-                                                    HierarchicalTrainingReport* rep) {
+absl::StatusOr<HierarchicalModel> TrainHierarchical(
+    const HierarchicalTrainingInput& in,
+    const HierarchicalOptions& o,
+    int threads,
+    const std::function<void(const std::string&)>& progress,
+    HierarchicalTrainingReport* rep) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (in.views < 1) return absl::InvalidArgumentError("hierarchical: no object views");
   if (in.environments.empty() || in.environments.size() != in.background_frames.size()) {
-    return absl::InvalidArgumentError("hierarchical: needs the background frames of at least one environment");
+    return absl::InvalidArgumentError(
+        "hierarchical: needs the background frames of at least one environment");
   }
   for (size_t e = 0; e < in.environments.size(); ++e)
-    if (in.background_frames[e] < 1) return absl::InvalidArgumentError("hierarchical: environment " + in.environments[e] + " has no frames");
+    if (in.background_frames[e] < 1)
+      return absl::InvalidArgumentError("hierarchical: environment " + in.environments[e] +
+                                        " has no frames");
   auto say = [&](const std::string& s) {
     if (progress) progress(s);
   };
@@ -621,7 +682,9 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   // Every view and frame is handled on one thread with a generator of its own (seed, pass,
   // index), so that the model does not depend on the thread count.
-  auto view_rng = [&](uint64_t pass, int i) { return std::mt19937_64(SplitMix(o.seed ^ SplitMix((pass << 32) + uint64_t(i)))); };
+  auto view_rng = [&](uint64_t pass, int i) {
+    return std::mt19937_64(SplitMix(o.seed ^ SplitMix((pass << 32) + uint64_t(i))));
+  };
   auto view_mask = [](const HierarchicalObjectView& view) {
     std::vector<uint8_t> mask(view.labels.size());
     for (size_t p = 0; p < mask.size(); ++p) mask[p] = view.labels.data[p] == view.class_id;
@@ -653,8 +716,9 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
       SP_ASSIGN_OR_RETURN(OrientedPoints cloud, MidlevelVoxels(view.frame, mask, mo, 1));
       std::vector<int> all(cloud.size());
       std::iota(all.begin(), all.end(), 0);
-      SP_ASSIGN_OR_RETURN(CshotDescriptors cshot,
-                          ComputeCshotAt(cloud, Sample(all, per_view, &rng), CshotOptions{o.cshot_radius_m, 1}));
+      SP_ASSIGN_OR_RETURN(
+          CshotDescriptors cshot,
+          ComputeCshotAt(cloud, Sample(all, per_view, &rng), CshotOptions{o.cshot_radius_m, 1}));
       Rows& r = rows[i];
       for (int p = 0; p < cshot.count; ++p) {
         if (!cshot.valid[p]) continue;
@@ -663,21 +727,24 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
         r.s.insert(r.s.end(), &cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
                    &cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
       }
-      SP_ASSIGN_OR_RETURN(FpfhDescriptors f,
-                          ComputeFpfhAt(cloud, Sample(all, seeds_per_view, &rng), FpfhOptions{o.fpfh_radius_m, 1}));
+      SP_ASSIGN_OR_RETURN(FpfhDescriptors f, ComputeFpfhAt(cloud, Sample(all, seeds_per_view, &rng),
+                                                           FpfhOptions{o.fpfh_radius_m, 1}));
       for (int p = 0; p < f.count; ++p)
         if (f.valid[p])
-          r.f.insert(r.f.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim], &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
+          r.f.insert(r.f.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim],
+                     &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
       if (!view.frame.color.empty()) {
         const SiftKeypoints kp = DetectSift(view.frame.color, mask, o);
         std::vector<int> keys(kp.pixel.size());
         std::iota(keys.begin(), keys.end(), 0);
         for (int p : Sample(keys, seeds_per_view, &rng))
-          r.k.insert(r.k.end(), &kp.descriptors[size_t(p) * 128], &kp.descriptors[size_t(p + 1) * 128]);
+          r.k.insert(r.k.end(), &kp.descriptors[size_t(p) * 128],
+                     &kp.descriptors[size_t(p + 1) * 128]);
       }
       return absl::OkStatus();
     }();
-    if (const int n = ++done; n % 50 == 0) say(absl::StrCat("hierarchical: descriptors of ", n, " / ", in.views, " views"));
+    if (const int n = ++done; n % 50 == 0)
+      say(absl::StrCat("hierarchical: descriptors of ", n, " / ", in.views, " views"));
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
   std::vector<float> crow, srow, frow, kprow;
@@ -698,11 +765,13 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
   co.codewords = o.fpfh_seeds;
   SP_ASSIGN_OR_RETURN(model.fpfh_seeds, Codebook::Train(frow, FpfhDescriptors::kDim, co));
   co.codewords = o.sift_seeds;
-  if (kprow.empty()) return absl::InvalidArgumentError("hierarchical: no SIFT keypoints in the views (no colour?)");
+  if (kprow.empty())
+    return absl::InvalidArgumentError("hierarchical: no SIFT keypoints in the views (no colour?)");
   SP_ASSIGN_OR_RETURN(model.sift_seeds, Codebook::Train(kprow, 128, co));
   rep->codebooks_s = MsSince(t) / 1e3;
-  say(absl::StrCat("hierarchical: codebooks ", model.color.size(), " + ", model.shape.size(), ", seeds SIFT ",
-                   model.sift_seeds.size(), " FPFH ", model.fpfh_seeds.size(), " in ", rep->codebooks_s, " s"));
+  say(absl::StrCat("hierarchical: codebooks ", model.color.size(), " + ", model.shape.size(),
+                   ", seeds SIFT ", model.sift_seeds.size(), " FPFH ", model.fpfh_seeds.size(),
+                   " in ", rep->codebooks_s, " s"));
 
   // 2. Region features: sampled regions of every order from the views (objects; positives of
   // the foreground SVMs) and from each environment's frames (negatives), one view per thread.
@@ -720,7 +789,8 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
   for (int i = 0; i < in.views; ++i) {
     errors[i] = [&]() -> absl::Status {
       SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
-      SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(view.frame, view_mask(view), model, true, 1));
+      SP_ASSIGN_OR_RETURN(HierarchicalScene s,
+                          DescribeScene(view.frame, view_mask(view), model, true, 1));
       SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, orders, o.max_regions_per_order));
       std::mt19937_64 rng = view_rng(2, i);
       ViewFeatures& f = vf[i];
@@ -729,13 +799,16 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
       f.obj.resize(o.object_orders + 1);
       for (int k = 1; k <= orders; ++k) {
         for (const Region& r : Sample(h[k - 1], o.regions_per_order, &rng)) {
-          if (k <= o.foreground_orders) f.fg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
-          if (k >= 2 && k <= o.object_orders) f.obj[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
+          if (k <= o.foreground_orders)
+            f.fg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+          if (k >= 2 && k <= o.object_orders)
+            f.obj[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
         }
       }
       return absl::OkStatus();
     }();
-    if (const int n = ++done; n % 50 == 0) say(absl::StrCat("hierarchical: region features of ", n, " / ", in.views, " views"));
+    if (const int n = ++done; n % 50 == 0)
+      say(absl::StrCat("hierarchical: region features of ", n, " / ", in.views, " views"));
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
   std::vector<std::vector<SparseFeature>> fg_pos(o.foreground_orders), obj_x(o.object_orders + 1);
@@ -753,19 +826,23 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
   for (int k = 2; k <= o.object_orders; ++k) {
     rep->object_samples.push_back(static_cast<int>(obj_x[k].size()));
     const auto ts = Now();
-    SP_ASSIGN_OR_RETURN(LinearClassifier svm, LinearClassifier::Train(obj_x[k], obj_y[k], layout.dim(), o.svm));
+    SP_ASSIGN_OR_RETURN(LinearClassifier svm,
+                        LinearClassifier::Train(obj_x[k], obj_y[k], layout.dim(), o.svm));
     rep->svm_s_per_order.push_back(MsSince(ts) / 1e3);
-    say(absl::StrCat("hierarchical: object SVM O_", k, " on ", obj_x[k].size(), " regions in ", rep->svm_s_per_order.back(), " s"));
+    say(absl::StrCat("hierarchical: object SVM O_", k, " on ", obj_x[k].size(), " regions in ",
+                     rep->svm_s_per_order.back(), " s"));
     model.objects.push_back(std::move(svm));
     std::vector<SparseFeature>().swap(obj_x[k]);
   }
-  for (int k = 1; k <= o.foreground_orders; ++k) rep->foreground_samples.push_back(static_cast<int>(fg_pos[k - 1].size()));
+  for (int k = 1; k <= o.foreground_orders; ++k)
+    rep->foreground_samples.push_back(static_cast<int>(fg_pos[k - 1].size()));
   for (size_t e = 0; e < in.environments.size(); ++e) {
     HierarchicalEnvironment env;
     env.name = in.environments[e];
     env.lab_histogram.assign(layout.lab_regions, 0.0f);
     std::vector<std::vector<SparseFeature>> neg(o.foreground_orders);
-    const int per_frame = std::max(1, o.regions_per_order * in.views / in.background_frames[e]);  // balanced classes
+    const int per_frame =
+        std::max(1, o.regions_per_order * in.views / in.background_frames[e]);  // balanced classes
     const int frames = in.background_frames[e];
     std::vector<std::vector<std::vector<SparseFeature>>> frame_neg(frames);
     std::vector<std::vector<float>> frame_hist(frames);
@@ -776,7 +853,8 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
         SP_ASSIGN_OR_RETURN(HierarchicalBackgroundFrame bg, in.background(static_cast<int>(e), i));
         SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(bg.frame, bg.mask, model, false, 1));
         frame_hist[i] = s.lab_histogram;
-        SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
+        SP_ASSIGN_OR_RETURN(auto h,
+                            BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
         std::mt19937_64 rng = view_rng(3 + e, i);
         frame_neg[i].resize(o.foreground_orders);
         for (int k = 1; k <= o.foreground_orders; ++k)
@@ -787,7 +865,8 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
     }
     for (const auto& err : frame_errors) SP_RETURN_IF_ERROR(err);
     for (int i = 0; i < frames; ++i) {
-      for (size_t r = 0; r < frame_hist[i].size() && r < env.lab_histogram.size(); ++r) env.lab_histogram[r] += frame_hist[i][r];
+      for (size_t r = 0; r < frame_hist[i].size() && r < env.lab_histogram.size(); ++r)
+        env.lab_histogram[r] += frame_hist[i][r];
       for (int k = 1; k <= o.foreground_orders; ++k)
         for (auto& x : frame_neg[i][k - 1]) neg[k - 1].push_back(std::move(x));
       ++rep->background_frames;
@@ -802,13 +881,17 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(const HierarchicalTrainingIn
         x.push_back(std::move(f));
         y.push_back(0);
       }
-      if (neg[k - 1].empty()) return absl::InvalidArgumentError("hierarchical: environment " + env.name + " gave no background regions");
+      if (neg[k - 1].empty())
+        return absl::InvalidArgumentError("hierarchical: environment " + env.name +
+                                          " gave no background regions");
       const auto ts = Now();
-      SP_ASSIGN_OR_RETURN(LinearClassifier svm, LinearClassifier::Train(x, y, layout.lab_dim(), o.svm));
+      SP_ASSIGN_OR_RETURN(LinearClassifier svm,
+                          LinearClassifier::Train(x, y, layout.lab_dim(), o.svm));
       rep->svm_s_per_order.push_back(MsSince(ts) / 1e3);
       env.foreground.push_back(std::move(svm));
     }
-    say(absl::StrCat("hierarchical: foreground SVMs of ", env.name, " from ", in.background_frames[e], " frames"));
+    say(absl::StrCat("hierarchical: foreground SVMs of ", env.name, " from ",
+                     in.background_frames[e], " frames"));
     model.environments.push_back(std::move(env));
   }
   rep->features_s = MsSince(t) / 1e3;
@@ -832,38 +915,49 @@ absl::Status HierarchicalModel::Save(const std::string& dir_str) const {
   nlohmann::json envs = nlohmann::json::array();
   for (size_t e = 0; e < environments.size(); ++e) {
     for (size_t k = 0; k < environments[e].foreground.size(); ++k)
-      SP_RETURN_IF_ERROR(environments[e].foreground[k].Save((dir / absl::StrCat("env_", e + 1, "_o", k + 1, ".svm")).string()));
-    envs.push_back({{"name", environments[e].name}, {"lab_histogram", environments[e].lab_histogram}});
+      SP_RETURN_IF_ERROR(environments[e].foreground[k].Save(
+          (dir / absl::StrCat("env_", e + 1, "_o", k + 1, ".svm")).string()));
+    envs.push_back(
+        {{"name", environments[e].name}, {"lab_histogram", environments[e].lab_histogram}});
   }
   return SaveJson(dir / "environments.json", envs);
 }
 
-absl::StatusOr<HierarchicalModel> HierarchicalModel::Load(const std::string& dir_str, const HierarchicalOptions& o) {
+absl::StatusOr<HierarchicalModel> HierarchicalModel::Load(const std::string& dir_str,
+                                                          const HierarchicalOptions& o) {
   const fs::path dir(dir_str);
   HierarchicalModel m;
   m.options = o;
   SP_RETURN_IF_ERROR(o.Validate());
-  SP_ASSIGN_OR_RETURN(m.color, Codebook::Load((dir / "codebook_color.bin").string(), CshotDescriptors::kColorDim));
-  SP_ASSIGN_OR_RETURN(m.shape, Codebook::Load((dir / "codebook_shape.bin").string(), CshotDescriptors::kShapeDim));
+  SP_ASSIGN_OR_RETURN(
+      m.color, Codebook::Load((dir / "codebook_color.bin").string(), CshotDescriptors::kColorDim));
+  SP_ASSIGN_OR_RETURN(
+      m.shape, Codebook::Load((dir / "codebook_shape.bin").string(), CshotDescriptors::kShapeDim));
   SP_ASSIGN_OR_RETURN(m.sift_seeds, Codebook::Load((dir / "seeds_sift.bin").string(), 128));
-  SP_ASSIGN_OR_RETURN(m.fpfh_seeds, Codebook::Load((dir / "seeds_fpfh.bin").string(), FpfhDescriptors::kDim));
+  SP_ASSIGN_OR_RETURN(m.fpfh_seeds,
+                      Codebook::Load((dir / "seeds_fpfh.bin").string(), FpfhDescriptors::kDim));
   const PoolingLayout l = m.layout();
   for (int k = 2; k <= o.object_orders; ++k) {
-    SP_ASSIGN_OR_RETURN(LinearClassifier svm, LinearClassifier::Load((dir / absl::StrCat("objects_o", k, ".svm")).string(), l.dim()));
+    SP_ASSIGN_OR_RETURN(
+        LinearClassifier svm,
+        LinearClassifier::Load((dir / absl::StrCat("objects_o", k, ".svm")).string(), l.dim()));
     m.objects.push_back(std::move(svm));
   }
   std::ifstream in(dir / "environments.json");
   if (!in) return absl::NotFoundError("missing " + (dir / "environments.json").string());
   const nlohmann::json envs = nlohmann::json::parse(in, nullptr, false);
-  if (envs.is_discarded() || !envs.is_array()) return absl::InvalidArgumentError((dir / "environments.json").string() + ": not a JSON array");
+  if (envs.is_discarded() || !envs.is_array())
+    return absl::InvalidArgumentError((dir / "environments.json").string() + ": not a JSON array");
   try {
     for (size_t e = 0; e < envs.size(); ++e) {
       HierarchicalEnvironment env;
       env.name = envs[e].at("name").get<std::string>();
       env.lab_histogram = envs[e].at("lab_histogram").get<std::vector<float>>();
       for (int k = 1; k <= o.foreground_orders; ++k) {
-        SP_ASSIGN_OR_RETURN(LinearClassifier svm,
-                            LinearClassifier::Load((dir / absl::StrCat("env_", e + 1, "_o", k, ".svm")).string(), l.lab_dim()));
+        SP_ASSIGN_OR_RETURN(
+            LinearClassifier svm,
+            LinearClassifier::Load((dir / absl::StrCat("env_", e + 1, "_o", k, ".svm")).string(),
+                                   l.lab_dim()));
         env.foreground.push_back(std::move(svm));
       }
       m.environments.push_back(std::move(env));

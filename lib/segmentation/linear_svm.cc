@@ -1,5 +1,8 @@
 #include "segmentation/linear_svm.h"
 
+#include <libsvm/svm.h>
+#include <linear.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -7,9 +10,6 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
-
-#include <libsvm/svm.h>
-#include <linear.h>
 
 #include "absl/strings/str_cat.h"
 
@@ -21,22 +21,32 @@ absl::StatusOr<SvmSolver> ParseSvmSolver(const std::string& name) {
   return absl::InvalidArgumentError("SVM solver '" + name + "'; expected libsvm or liblinear");
 }
 
-std::string SvmSolverName(SvmSolver s) { return s == SvmSolver::kLiblinear ? "liblinear" : "libsvm"; }
+std::string SvmSolverName(SvmSolver s) {
+  return s == SvmSolver::kLiblinear ? "liblinear" : "libsvm";
+}
 
 absl::Status LinearSvmOptions::Validate() const {
-  if (!(c > 0.0) || !std::isfinite(c)) return absl::InvalidArgumentError(absl::StrCat("SVM C ", c, "; expected > 0"));
+  if (!(c > 0.0) || !std::isfinite(c))
+    return absl::InvalidArgumentError(absl::StrCat("SVM C ", c, "; expected > 0"));
   if (!(epsilon > 0.0)) return absl::InvalidArgumentError("SVM epsilon must be > 0");
   if (!(cache_mb > 0.0)) return absl::InvalidArgumentError("SVM cache_mb must be > 0");
   if (solver != SvmSolver::kLibsvm && solver != SvmSolver::kLiblinear) {
-    return absl::InvalidArgumentError(absl::StrCat("SVM solver ", static_cast<int>(solver), "; expected libsvm or liblinear"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("SVM solver ", static_cast<int>(solver), "; expected libsvm or liblinear"));
   }
-  if (!(liblinear_epsilon > 0.0)) return absl::InvalidArgumentError("SVM liblinear_epsilon must be > 0");
+  if (!(liblinear_epsilon > 0.0))
+    return absl::InvalidArgumentError("SVM liblinear_epsilon must be > 0");
   return absl::OkStatus();
 }
 
-LinearClassifier::LinearClassifier(std::vector<int> classes, int dim, std::vector<float> weights,
+LinearClassifier::LinearClassifier(std::vector<int> classes,
+                                   int dim,
+                                   std::vector<float> weights,
                                    std::vector<float> bias)
-    : classes_(std::move(classes)), dim_(dim), weights_(std::move(weights)), bias_(std::move(bias)) {}
+    : classes_(std::move(classes)),
+      dim_(dim),
+      weights_(std::move(weights)),
+      bias_(std::move(bias)) {}
 
 namespace {
 
@@ -45,13 +55,18 @@ void Quiet(const char*) {}
 // The same binary linear SVM (L2-regularised hinge loss) by liblinear's dual coordinate
 // descent (solver L2R_L1LOSS_SVC_DUAL); the bias is a constant feature of value 1, so liblinear
 // regularises it where libsvm does not.
-absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& nodes, const std::vector<uint8_t>& positive,
-                                  int dim, const LinearSvmOptions& o, std::vector<float>* w, float* b) {
+absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& nodes,
+                                  const std::vector<uint8_t>& positive,
+                                  int dim,
+                                  const LinearSvmOptions& o,
+                                  std::vector<float>* w,
+                                  float* b) {
   std::vector<std::vector<feature_node>> fx(nodes.size());
   std::vector<feature_node*> x(nodes.size());
   std::vector<double> y(nodes.size());
   for (size_t i = 0; i < nodes.size(); ++i) {
-    for (const svm_node* n = nodes[i].data(); n->index != -1; ++n) fx[i].push_back(feature_node{n->index, n->value});
+    for (const svm_node* n = nodes[i].data(); n->index != -1; ++n)
+      fx[i].push_back(feature_node{n->index, n->value});
     fx[i].push_back(feature_node{dim + 1, 1.0});  // the bias feature
     fx[i].push_back(feature_node{-1, 0.0});
     x[i] = fx[i].data();
@@ -67,7 +82,8 @@ absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& node
   p.solver_type = L2R_L1LOSS_SVC_DUAL;
   p.C = o.c;
   p.eps = o.liblinear_epsilon;
-  if (const char* err = check_parameter(&prob, &p)) return absl::InternalError(std::string("liblinear: ") + err);
+  if (const char* err = check_parameter(&prob, &p))
+    return absl::InternalError(std::string("liblinear: ") + err);
   set_print_string_function(&Quiet);
   std::srand(o.liblinear_seed);  // liblinear's coordinate order comes from std::rand()
   model* m = train(&prob, &p);
@@ -82,8 +98,12 @@ absl::Status TrainBinaryLiblinear(const std::vector<std::vector<svm_node>>& node
 
 // One binary C-SVC: `positive[i]` says whether sample i is +1. Returns w (dim) and b with
 // decision value w.x + b > 0 for the positive class.
-absl::Status TrainBinary(const std::vector<std::vector<svm_node>>& nodes, const std::vector<uint8_t>& positive,
-                         int dim, const LinearSvmOptions& o, std::vector<float>* w, float* b) {
+absl::Status TrainBinary(const std::vector<std::vector<svm_node>>& nodes,
+                         const std::vector<uint8_t>& positive,
+                         int dim,
+                         const LinearSvmOptions& o,
+                         std::vector<float>* w,
+                         float* b) {
   svm_problem prob;
   prob.l = static_cast<int>(nodes.size());
   std::vector<double> y(nodes.size());
@@ -103,7 +123,8 @@ absl::Status TrainBinary(const std::vector<std::vector<svm_node>>& nodes, const 
   p.shrinking = 1;
   p.probability = 0;
   p.nr_weight = 0;
-  if (const char* err = svm_check_parameter(&prob, &p)) return absl::InternalError(std::string("libsvm: ") + err);
+  if (const char* err = svm_check_parameter(&prob, &p))
+    return absl::InternalError(std::string("libsvm: ") + err);
   svm_set_print_string_function(&Quiet);
   svm_model* m = svm_train(&prob, &p);
   if (m == nullptr) return absl::InternalError("libsvm returned no model");
@@ -124,20 +145,23 @@ absl::Status TrainBinary(const std::vector<std::vector<svm_node>>& nodes, const 
 }  // namespace
 
 absl::StatusOr<LinearClassifier> LinearClassifier::Train(const std::vector<SparseFeature>& features,
-                                                         const std::vector<int>& labels, int dim,
+                                                         const std::vector<int>& labels,
+                                                         int dim,
                                                          const LinearSvmOptions& o) {
   if (auto s = o.Validate(); !s.ok()) return s;
   if (features.size() != labels.size() || features.empty() || dim < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("SVM training: ", features.size(), " features, ", labels.size(),
-                                                   " labels, dim ", dim));
+    return absl::InvalidArgumentError(absl::StrCat("SVM training: ", features.size(), " features, ",
+                                                   labels.size(), " labels, dim ", dim));
   }
   const std::set<int> distinct(labels.begin(), labels.end());
-  if (distinct.size() < 2) return absl::InvalidArgumentError("SVM training needs at least two classes");
+  if (distinct.size() < 2)
+    return absl::InvalidArgumentError("SVM training needs at least two classes");
   std::vector<std::vector<svm_node>> nodes(features.size());
   for (size_t i = 0; i < features.size(); ++i) {
     for (const auto& [j, v] : features[i]) {
       if (j < 0 || j >= dim || !std::isfinite(v)) {
-        return absl::InvalidArgumentError(absl::StrCat("SVM training feature ", i, " has index ", j, " / value ", v));
+        return absl::InvalidArgumentError(
+            absl::StrCat("SVM training feature ", i, " has index ", j, " / value ", v));
       }
       nodes[i].push_back(svm_node{j + 1, v});
     }
@@ -204,7 +228,8 @@ absl::Status LinearClassifier::Save(const std::string& path) const {
 
 absl::StatusOr<LinearClassifier> LinearClassifier::Load(const std::string& path, int expected_dim) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return absl::NotFoundError("classifier " + path + " is missing");
+  if (!std::filesystem::is_regular_file(path, ec))
+    return absl::NotFoundError("classifier " + path + " is missing");
   const auto bytes = std::filesystem::file_size(path, ec);
   std::ifstream f(path, std::ios::binary);
   char magic[4] = {};
@@ -214,14 +239,18 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Load(const std::string& path,
   f.read(reinterpret_cast<char*>(&k), 4);
   f.read(reinterpret_cast<char*>(&dim), 4);
   if (!f || std::memcmp(magic, "SPSV", 4) != 0 || version != 1) {
-    return absl::InvalidArgumentError("classifier " + path + ": not a scenepose SVM (magic SPSV, version 1)");
+    return absl::InvalidArgumentError("classifier " + path +
+                                      ": not a scenepose SVM (magic SPSV, version 1)");
   }
-  if (k < 2 || k > 1000 || dim == 0 || dim > 10000000 || bytes != 16 + uint64_t(k) * 4 * (1 + uint64_t(dim) + 1)) {
-    return absl::InvalidArgumentError(absl::StrCat("classifier ", path, ": header says ", k, " classes x ", dim,
-                                                   " weights but the file has ", bytes, " bytes"));
+  if (k < 2 || k > 1000 || dim == 0 || dim > 10000000 ||
+      bytes != 16 + uint64_t(k) * 4 * (1 + uint64_t(dim) + 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("classifier ", path, ": header says ", k,
+                                                   " classes x ", dim, " weights but the file has ",
+                                                   bytes, " bytes"));
   }
   if (expected_dim > 0 && int(dim) != expected_dim) {
-    return absl::InvalidArgumentError(absl::StrCat("classifier ", path, ": dim ", dim, "; expected ", expected_dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat("classifier ", path, ": dim ", dim, "; expected ", expected_dim));
   }
   std::vector<int32_t> ids(k);
   std::vector<float> w(size_t(k) * dim), b(k);
@@ -230,10 +259,13 @@ absl::StatusOr<LinearClassifier> LinearClassifier::Load(const std::string& path,
   f.read(reinterpret_cast<char*>(b.data()), std::streamsize(b.size() * 4));
   if (!f) return absl::InvalidArgumentError("classifier " + path + " is truncated");
   for (float v : w)
-    if (!std::isfinite(v)) return absl::InvalidArgumentError("classifier " + path + " has non-finite weights");
+    if (!std::isfinite(v))
+      return absl::InvalidArgumentError("classifier " + path + " has non-finite weights");
   for (float v : b)
-    if (!std::isfinite(v)) return absl::InvalidArgumentError("classifier " + path + " has a non-finite bias");
-  return LinearClassifier(std::vector<int>(ids.begin(), ids.end()), int(dim), std::move(w), std::move(b));
+    if (!std::isfinite(v))
+      return absl::InvalidArgumentError("classifier " + path + " has a non-finite bias");
+  return LinearClassifier(std::vector<int>(ids.begin(), ids.end()), int(dim), std::move(w),
+                          std::move(b));
 }
 
 }  // namespace scenepose

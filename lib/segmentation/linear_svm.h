@@ -31,7 +31,8 @@ struct LinearSvmOptions {
   /// linear SVM by dual coordinate descent, much faster on many high-dimensional samples;
   /// its bias is regularised).
   SvmSolver solver = SvmSolver::kLibsvm;
-  double liblinear_epsilon = 0.1;  ///< liblinear's stopping tolerance (its default for dual solvers), > 0
+  double liblinear_epsilon =
+      0.1;  ///< liblinear's stopping tolerance (its default for dual solvers), > 0
   /// liblinear visits the samples in an order it draws from std::rand(), so a machine depended
   /// on how many were trained before it in the process; std::srand(seed) before each one makes
   /// it depend on its data only.
@@ -53,11 +54,15 @@ inline LinearSvmOptions LiblinearSvm() {
 class LinearClassifier {
  public:
   LinearClassifier() = default;
-  LinearClassifier(std::vector<int> classes, int dim, std::vector<float> weights, std::vector<float> bias);
+  LinearClassifier(std::vector<int> classes,
+                   int dim,
+                   std::vector<float> weights,
+                   std::vector<float> bias);
 
   /// `labels[i]` is the class of `features[i]`; at least two distinct classes.
   static absl::StatusOr<LinearClassifier> Train(const std::vector<SparseFeature>& features,
-                                                const std::vector<int>& labels, int dim,
+                                                const std::vector<int>& labels,
+                                                int dim,
                                                 const LinearSvmOptions& options);
 
   const std::vector<int>& classes() const { return classes_; }

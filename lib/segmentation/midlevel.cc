@@ -18,7 +18,8 @@ namespace scenepose {
 
 absl::Status MidlevelOptions::Validate() const {
   auto positive = [](double v, const char* name) -> absl::Status {
-    if (!std::isfinite(v) || v <= 0.0) return absl::InvalidArgumentError(absl::StrCat("midlevel ", name, " ", v, "; expected > 0"));
+    if (!std::isfinite(v) || v <= 0.0)
+      return absl::InvalidArgumentError(absl::StrCat("midlevel ", name, " ", v, "; expected > 0"));
     return absl::OkStatus();
   };
   SP_RETURN_IF_ERROR(positive(voxel_m, "voxel_m"));
@@ -26,13 +27,17 @@ absl::Status MidlevelOptions::Validate() const {
   SP_RETURN_IF_ERROR(positive(cshot_radius_m, "cshot_radius_m"));
   SP_RETURN_IF_ERROR(positive(window_m, "window_m"));
   if (codewords < 1) return absl::InvalidArgumentError("midlevel codewords must be >= 1");
-  if (codebook_samples < codewords) return absl::InvalidArgumentError("midlevel codebook_samples must be >= codewords");
+  if (codebook_samples < codewords)
+    return absl::InvalidArgumentError("midlevel codebook_samples must be >= codewords");
   if (lab_levels < 1 || lab_levels > kMaxLabLevels) {
-    return absl::InvalidArgumentError(absl::StrCat("midlevel lab_levels ", lab_levels, "; expected 1..", kMaxLabLevels));
+    return absl::InvalidArgumentError(
+        absl::StrCat("midlevel lab_levels ", lab_levels, "; expected 1..", kMaxLabLevels));
   }
   if (integral_scale < 1) return absl::InvalidArgumentError("midlevel integral_scale must be >= 1");
-  if (patches_per_view < 1) return absl::InvalidArgumentError("midlevel patches_per_view must be >= 1");
-  if (min_window_points < 1) return absl::InvalidArgumentError("midlevel min_window_points must be >= 1");
+  if (patches_per_view < 1)
+    return absl::InvalidArgumentError("midlevel patches_per_view must be >= 1");
+  if (min_window_points < 1)
+    return absl::InvalidArgumentError("midlevel min_window_points must be >= 1");
   return svm.Validate();
 }
 
@@ -44,27 +49,34 @@ bool MidlevelModel::has_background() const {
 absl::Status MidlevelModel::Validate() const {
   SP_RETURN_IF_ERROR(options.Validate());
   if (color.size() == 0 || color.dim() != CshotDescriptors::kColorDim) {
-    return absl::InvalidArgumentError(absl::StrCat("midlevel colour codebook: ", color.size(), " x ", color.dim(),
-                                                   "; expected K x ", CshotDescriptors::kColorDim));
+    return absl::InvalidArgumentError(absl::StrCat("midlevel colour codebook: ", color.size(),
+                                                   " x ", color.dim(), "; expected K x ",
+                                                   CshotDescriptors::kColorDim));
   }
   if (shape.size() == 0 || shape.dim() != CshotDescriptors::kShapeDim) {
-    return absl::InvalidArgumentError(absl::StrCat("midlevel shape codebook: ", shape.size(), " x ", shape.dim(),
-                                                   "; expected K x ", CshotDescriptors::kShapeDim));
+    return absl::InvalidArgumentError(absl::StrCat("midlevel shape codebook: ", shape.size(), " x ",
+                                                   shape.dim(), "; expected K x ",
+                                                   CshotDescriptors::kShapeDim));
   }
   if (svm.classes().size() < 2 || svm.dim() != feature_dim()) {
-    return absl::InvalidArgumentError(absl::StrCat("midlevel SVM: ", svm.classes().size(), " classes of dim ", svm.dim(),
-                                                   "; expected >= 2 classes of dim ", feature_dim(), " (",
-                                                   LabRegionCount(options.lab_levels), " regions x ", codes_per_region(),
-                                                   " codes)"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "midlevel SVM: ", svm.classes().size(), " classes of dim ", svm.dim(),
+        "; expected >= 2 classes of dim ", feature_dim(), " (", LabRegionCount(options.lab_levels),
+        " regions x ", codes_per_region(), " codes)"));
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame, const std::vector<uint8_t>& mask,
-                                              const MidlevelOptions& o, int threads, ScratchBudget* budget) {
+absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame,
+                                              const std::vector<uint8_t>& mask,
+                                              const MidlevelOptions& o,
+                                              int threads,
+                                              ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (frame.color.empty() || frame.color.width != frame.depth.width || frame.color.height != frame.depth.height) {
-    return absl::InvalidArgumentError("the midlevel segmentation needs a colour image the size of the depth image");
+  if (frame.color.empty() || frame.color.width != frame.depth.width ||
+      frame.color.height != frame.depth.height) {
+    return absl::InvalidArgumentError(
+        "the midlevel segmentation needs a colour image the size of the depth image");
   }
   if (!mask.empty() && mask.size() != frame.depth.size()) {
     return absl::InvalidArgumentError("midlevel: mask size differs from the depth image");
@@ -83,7 +95,8 @@ absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame, const std::vec
   }
   SP_ASSIGN_OR_RETURN(VoxelGridResult vox, VoxelDownsample(fg, VoxelGridOptions{o.voxel_m}));
   OrientedPoints out = std::move(vox.cloud);
-  SP_ASSIGN_OR_RETURN(out.normals, EstimateNormals(out.points, NormalOptions{o.normal_radius_m, threads}));
+  SP_ASSIGN_OR_RETURN(out.normals,
+                      EstimateNormals(out.points, NormalOptions{o.normal_radius_m, threads}));
   KeepWithNormals(&out);
   return out;
 }
@@ -100,7 +113,8 @@ MidlevelScene EmptyGrid(const Intrinsics& k, const MidlevelOptions& o) {
 }
 
 // The grid pixel of point p (false when it projects outside the grid or lies behind the camera).
-bool GridPixel(const Intrinsics& k, const MidlevelScene& s, int scale, const Vec3f& p, int* gu, int* gv) {
+bool GridPixel(
+    const Intrinsics& k, const MidlevelScene& s, int scale, const Vec3f& p, int* gu, int* gv) {
   if (!(p.z() > 0)) return false;
   const double u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
   *gu = FloorClamped((u + 0.5) / scale, -1, s.grid_width);  // outside: dropped below
@@ -116,8 +130,10 @@ void SetGridDepth(const std::vector<double>& zsum, const std::vector<int>& zn, M
 }
 }  // namespace
 
-absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                               const MidlevelOptions& o, int threads,
+absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame,
+                                                               const std::vector<uint8_t>& mask,
+                                                               const MidlevelOptions& o,
+                                                               int threads,
                                                                ScratchBudget* budget) {
   const auto t0 = Now();
   MidlevelDescriptors d;
@@ -125,23 +141,28 @@ absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& fram
   if (budget != nullptr) {
     SP_RETURN_IF_ERROR(budget->Reserve(
         absl::StrCat("midlevel segmentation: CSHOT descriptors of ", d.cloud.size(), " points"),
-        d.cloud.size() * (CshotDescriptors::kColorDim + CshotDescriptors::kShapeDim) * sizeof(float)));
+        d.cloud.size() * (CshotDescriptors::kColorDim + CshotDescriptors::kShapeDim) *
+            sizeof(float)));
   }
   SP_ASSIGN_OR_RETURN(d.cshot, ComputeCshot(d.cloud, CshotOptions{o.cshot_radius_m, threads}));
   d.ms = MsSince(t0);
   return d;
 }
 
-absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const MidlevelDescriptors& d,
+absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame,
+                                                 const MidlevelDescriptors& d,
                                                  const MidlevelModel& model) {
   const auto t0 = Now();
   const MidlevelOptions& o = model.options;
-  if (model.color.size() == 0 || model.shape.size() == 0) return absl::FailedPreconditionError("midlevel: no codebooks");
+  if (model.color.size() == 0 || model.shape.size() == 0)
+    return absl::FailedPreconditionError("midlevel: no codebooks");
   const Intrinsics& k = frame.intrinsics;
   MidlevelScene s = EmptyGrid(k, o);
   s.cshot_ms = d.ms;
-  const std::vector<int> cc = model.color.Encode(d.cshot.color.data(), d.cshot.count, &d.cshot.valid);
-  const std::vector<int> sc = model.shape.Encode(d.cshot.shape.data(), d.cshot.count, &d.cshot.valid);
+  const std::vector<int> cc =
+      model.color.Encode(d.cshot.color.data(), d.cshot.count, &d.cshot.valid);
+  const std::vector<int> sc =
+      model.shape.Encode(d.cshot.shape.data(), d.cshot.count, &d.cshot.valid);
   const int cpr = model.codes_per_region(), kc = model.color.size();
   std::vector<double> zsum(size_t(s.grid_width) * s.grid_height, 0.0);
   std::vector<int> zn(zsum.size(), 0);
@@ -195,27 +216,33 @@ SparseFeature NormalisePooled(const SparseCounts& counts, int cpr) {
     const int region = counts[a].first / cpr;
     size_t b = a;
     double sq = 0.0;
-    for (; b < counts.size() && counts[b].first / cpr == region; ++b) sq += double(counts[b].second) * counts[b].second;
+    for (; b < counts.size() && counts[b].first / cpr == region; ++b)
+      sq += double(counts[b].second) * counts[b].second;
     const double inv = 1.0 / std::sqrt(sq);
-    for (size_t k = a; k < b; ++k) f.emplace_back(counts[k].first, static_cast<float>(counts[k].second * inv));
+    for (size_t k = a; k < b; ++k)
+      f.emplace_back(counts[k].first, static_cast<float>(counts[k].second * inv));
     a = b;
   }
   return f;
 }
 
-absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                     const MidlevelModel& model, int threads, ScratchBudget* budget) {
+absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
+                                                     const std::vector<uint8_t>& mask,
+                                                     const MidlevelModel& model,
+                                                     int threads,
+                                                     ScratchBudget* budget) {
   SP_RETURN_IF_ERROR(model.Validate());
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
   const MidlevelOptions& o = model.options;
   MidlevelSegmentation out;
-  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d, ComputeMidlevelDescriptors(frame, mask, o, threads, budget));
+  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d,
+                      ComputeMidlevelDescriptors(frame, mask, o, threads, budget));
   out.cshot_ms = d.ms;
   out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
   auto t = Now();
   SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
-  const SparseIntegralImages ii =
-      SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height, MaxHalfSize(s, o.window_m));
+  const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height,
+                                                              MaxHalfSize(s, o.window_m));
   out.integral_ms = MsSince(t);
   out.integral_bytes = ii.memory_bytes();
   out.occupied_cells = ii.occupied_cells();
@@ -261,7 +288,8 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const s
     if (winner[w] < 0) continue;
     ++out.windows;
     const PoolWindow& b = windows[w];
-    const int u0 = std::max(0, b.u0), v0 = std::max(0, b.v0), u1 = std::min(gw - 1, b.u1), v1 = std::min(gh - 1, b.v1);
+    const int u0 = std::max(0, b.u0), v0 = std::max(0, b.v0), u1 = std::min(gw - 1, b.u1),
+              v1 = std::min(gh - 1, b.v1);
     int32_t* g = &votes[size_t(winner[w]) * dw * (gh + 1)];
     g[size_t(v0) * dw + u0] += 1;
     g[size_t(v0) * dw + u1 + 1] -= 1;
@@ -325,8 +353,11 @@ struct ViewSample {
 // then CSHOT runs only at the voxels inside them, on all voxels as the support. Those voxels
 // give both the codebook samples and the pooled patches. A background view of 640 x 480
 // pixels has ~40,000 voxels and its 30 windows of 3 cm hold ~1,000 of them.
-absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v, const std::vector<uint8_t>& mask,
-                                      const MidlevelOptions& o, int codebook_per_view, uint64_t seed) {
+absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v,
+                                      const std::vector<uint8_t>& mask,
+                                      const MidlevelOptions& o,
+                                      int codebook_per_view,
+                                      uint64_t seed) {
   const auto t0 = Now();
   ViewSample out;
   out.intrinsics = v.frame.intrinsics;
@@ -362,7 +393,8 @@ absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v, const std::
   std::vector<int> described;
   for (int i : on_grid)
     if (in_window[cell[i]]) described.push_back(i);
-  SP_ASSIGN_OR_RETURN(out.d.cshot, ComputeCshotAt(cloud, described, CshotOptions{o.cshot_radius_m, 1}));
+  SP_ASSIGN_OR_RETURN(out.d.cshot,
+                      ComputeCshotAt(cloud, described, CshotOptions{o.cshot_radius_m, 1}));
   out.d.cloud.points.reserve(described.size());
   for (int i : described) {
     out.d.cloud.points.push_back(cloud.points[i]);
@@ -372,18 +404,21 @@ absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v, const std::
   for (int r = 0; r < out.d.cshot.count; ++r)
     if (out.d.cshot.valid[r]) out.codebook_rows.push_back(r);
   std::shuffle(out.codebook_rows.begin(), out.codebook_rows.end(), rng);
-  if (static_cast<int>(out.codebook_rows.size()) > codebook_per_view) out.codebook_rows.resize(codebook_per_view);
+  if (static_cast<int>(out.codebook_rows.size()) > codebook_per_view)
+    out.codebook_rows.resize(codebook_per_view);
   out.d.ms = MsSince(t0);
   return out;
 }
 
 }  // namespace
 
-absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
-                                            const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
-                                            const MidlevelOptions& o, int threads,
-                                            const std::function<void(const std::string&)>& progress,
-                                            MidlevelTrainingReport* report) {
+absl::StatusOr<MidlevelModel> TrainMidlevel(
+    int num_views,
+    const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
+    const MidlevelOptions& o,
+    int threads,
+    const std::function<void(const std::string&)>& progress,
+    MidlevelTrainingReport* report) {
   SP_RETURN_IF_ERROR(o.Validate());
   if (num_views < 1) return absl::InvalidArgumentError("midlevel training needs at least one view");
   if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
@@ -394,7 +429,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
   auto view_mask = [](const MidlevelTrainingView& v) {
     std::vector<uint8_t> m(v.frame.depth.size(), 0);
     for (size_t i = 0; i < m.size(); ++i) {
-      m[i] = v.frame.depth.data[i] > 0 && (v.class_id == 0 || (v.labels.size() == m.size() && v.labels.data[i] == v.class_id));
+      m[i] = v.frame.depth.data[i] > 0 &&
+             (v.class_id == 0 || (v.labels.size() == m.size() && v.labels.data[i] == v.class_id));
     }
     return m;
   };
@@ -408,7 +444,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < num_views; ++i) {
     absl::StatusOr<MidlevelTrainingView> v = get(i);
-    absl::StatusOr<ViewSample> vs = v.ok() ? SampleView(*v, view_mask(*v), o, per_view, SplitMix(o.seed ^ SplitMix(uint64_t(i))))
+    absl::StatusOr<ViewSample> vs = v.ok() ? SampleView(*v, view_mask(*v), o, per_view,
+                                                        SplitMix(o.seed ^ SplitMix(uint64_t(i))))
                                            : absl::StatusOr<ViewSample>(v.status());
     if (vs.ok()) {
       views[i] = std::move(*vs);
@@ -418,7 +455,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
 #pragma omp critical(midlevel_training_progress)
     {
       ++done;
-      if (done % 20 == 0 || done == num_views) say(absl::StrCat("descriptors: view ", done, "/", num_views));
+      if (done % 20 == 0 || done == num_views)
+        say(absl::StrCat("descriptors: view ", done, "/", num_views));
     }
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
@@ -432,7 +470,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
                         &v.d.cshot.shape[size_t(r + 1) * CshotDescriptors::kShapeDim]);
     }
   }
-  if (color_rows.empty()) return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
+  if (color_rows.empty())
+    return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
 
   t = Now();
   MidlevelModel model;
@@ -446,8 +485,9 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
   rep.codebook_s = MsSince(t) / 1e3;
   rep.color_codewords = model.color.size();
   rep.shape_codewords = model.shape.size();
-  say(absl::StrCat("codebooks: ", model.color.size(), " colour and ", model.shape.size(), " shape codewords from ",
-                   color_rows.size() / CshotDescriptors::kColorDim, " descriptors in ", rep.codebook_s, " s"));
+  say(absl::StrCat("codebooks: ", model.color.size(), " colour and ", model.shape.size(),
+                   " shape codewords from ", color_rows.size() / CshotDescriptors::kColorDim,
+                   " descriptors in ", rep.codebook_s, " s"));
   color_rows = {};
   shape_rows = {};
 
@@ -470,8 +510,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
     v.d = {};
     if (s->points.empty()) continue;
     pooled[i] = 1;
-    const SparseIntegralImages ii =
-        SparseIntegralImages::Build(s->points, s->grid_width, s->grid_height, MaxHalfSize(*s, o.window_m));
+    const SparseIntegralImages ii = SparseIntegralImages::Build(
+        s->points, s->grid_width, s->grid_height, MaxHalfSize(*s, o.window_m));
     SparseCounts counts;
     for (const PoolWindow& w : v.windows) {
       ii.Pool(w, &counts);
@@ -496,13 +536,15 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
 
   t = Now();
   say(absl::StrCat("SVM: ", features.size(), " patches of dim ", model.feature_dim()));
-  SP_ASSIGN_OR_RETURN(model.svm, LinearClassifier::Train(features, labels, model.feature_dim(), o.svm));
+  SP_ASSIGN_OR_RETURN(model.svm,
+                      LinearClassifier::Train(features, labels, model.feature_dim(), o.svm));
   rep.svm_s = MsSince(t) / 1e3;
   rep.classes = static_cast<int>(model.svm.classes().size());
   int right = 0;
   for (size_t i = 0; i < features.size(); ++i) right += model.svm.Predict(features[i]) == labels[i];
   rep.train_accuracy = features.empty() ? 0.0 : double(right) / features.size();
-  say(absl::StrCat("SVM: ", rep.classes, " classes in ", rep.svm_s, " s, training accuracy ", rep.train_accuracy));
+  say(absl::StrCat("SVM: ", rep.classes, " classes in ", rep.svm_s, " s, training accuracy ",
+                   rep.train_accuracy));
   SP_RETURN_IF_ERROR(model.Validate());
   if (report) *report = rep;
   return model;

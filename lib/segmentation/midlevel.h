@@ -22,19 +22,20 @@
 namespace scenepose {
 
 struct MidlevelOptions {
-  double voxel_m = 0.005;          ///< downsampling leaf (ISRR'15 Sec. 3.1.1, footnote 2), metres, > 0
-  double normal_radius_m = 0.03;   ///< normal estimation radius (Sec. 4: 0.03 m), metres, > 0
-  double cshot_radius_m = 0.03;    ///< CSHOT support radius (Sec. 4: 0.03 m), metres, > 0
-  int codewords = 200;             ///< K per CSHOT part, hierarchical k-means (Sec. 4: 200), >= 1
-  int codebook_samples = 20000;    ///< descriptors sampled across all training views per codebook, >= K
-  int lab_levels = 4;              ///< LAB pooling levels (Sec. 4: 4, so 100 regions), 1..8
-  int integral_scale = 5;          ///< integral images at 1/scale of the frame (Sec. 4: 5), >= 1
-  double window_m = 0.03;          ///< w_B = h_B of Eq. (6), metres, > 0
-  int patches_per_view = 30;       ///< random training patches per view (Sec. 4: 30), >= 1
+  double voxel_m = 0.005;  ///< downsampling leaf (ISRR'15 Sec. 3.1.1, footnote 2), metres, > 0
+  double normal_radius_m = 0.03;  ///< normal estimation radius (Sec. 4: 0.03 m), metres, > 0
+  double cshot_radius_m = 0.03;   ///< CSHOT support radius (Sec. 4: 0.03 m), metres, > 0
+  int codewords = 200;            ///< K per CSHOT part, hierarchical k-means (Sec. 4: 200), >= 1
+  int codebook_samples =
+      20000;                  ///< descriptors sampled across all training views per codebook, >= K
+  int lab_levels = 4;         ///< LAB pooling levels (Sec. 4: 4, so 100 regions), 1..8
+  int integral_scale = 5;     ///< integral images at 1/scale of the frame (Sec. 4: 5), >= 1
+  double window_m = 0.03;     ///< w_B = h_B of Eq. (6), metres, > 0
+  int patches_per_view = 30;  ///< random training patches per view (Sec. 4: 30), >= 1
   /// A window needs at least this many points to be classified and to vote, >= 1.
   int min_window_points = 3;
   LinearSvmOptions svm = LiblinearSvm();  ///< linear SVMs (liblinear; libsvm with svm.solver)
-  uint64_t seed = 1;               ///< codebook sampling, k-means and patch sampling
+  uint64_t seed = 1;                      ///< codebook sampling, k-means and patch sampling
 
   absl::Status Validate() const;
 };
@@ -68,17 +69,23 @@ struct MidlevelDescriptors {
 };
 /// With a budget, the organised cloud and the descriptors are reserved there before they are
 /// allocated (RESOURCE_EXHAUSTED when they do not fit).
-absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                               const MidlevelOptions& o, int threads,
+absl::StatusOr<MidlevelDescriptors> ComputeMidlevelDescriptors(const Frame& frame,
+                                                               const std::vector<uint8_t>& mask,
+                                                               const MidlevelOptions& o,
+                                                               int threads,
                                                                ScratchBudget* budget = nullptr);
 
 /// The voxel points (with colours and normals) of the masked pixels: the first half of
 /// ComputeMidlevelDescriptors, for callers that describe only some of them (ComputeCshotAt).
-absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame, const std::vector<uint8_t>& mask,
-                                              const MidlevelOptions& o, int threads, ScratchBudget* budget = nullptr);
+absl::StatusOr<OrientedPoints> MidlevelVoxels(const Frame& frame,
+                                              const std::vector<uint8_t>& mask,
+                                              const MidlevelOptions& o,
+                                              int threads,
+                                              ScratchBudget* budget = nullptr);
 
 /// Encodes descriptors and projects the points onto the integral-image grid.
-absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame, const MidlevelDescriptors& d,
+absl::StatusOr<MidlevelScene> BuildMidlevelScene(const Frame& frame,
+                                                 const MidlevelDescriptors& d,
                                                  const MidlevelModel& model);
 
 /// The window of Eq. (6) centred on grid pixel (u, v) at depth z.
@@ -88,19 +95,21 @@ PoolWindow WindowAt(const MidlevelScene& scene, int u, int v, float z, double wi
 SparseFeature NormalisePooled(const SparseCounts& counts, int codes_per_region);
 
 struct MidlevelSegmentation {
-  LabelImage labels;         ///< full frame: object id per pixel, 0 = background / none
-  Image<float> confidence;   ///< full frame: winning share of the votes, in [0, 1]
-  double cshot_ms = 0;       ///< descriptors incl. voxel grid and normals (Table 2 S-CSHOT)
-  double integral_ms = 0;    ///< encoding + integral images (Table 2 S-Int)
-  double windows_ms = 0;     ///< window classification and voting (Table 2 S-Det)
-  size_t integral_bytes = 0; ///< memory of the integral images
+  LabelImage labels;            ///< full frame: object id per pixel, 0 = background / none
+  Image<float> confidence;      ///< full frame: winning share of the votes, in [0, 1]
+  double cshot_ms = 0;          ///< descriptors incl. voxel grid and normals (Table 2 S-CSHOT)
+  double integral_ms = 0;       ///< encoding + integral images (Table 2 S-Int)
+  double windows_ms = 0;        ///< window classification and voting (Table 2 S-Det)
+  size_t integral_bytes = 0;    ///< memory of the integral images
   size_t descriptor_bytes = 0;  ///< memory of the CSHOT descriptors (the larger scratch)
   int windows = 0, points = 0, occupied_cells = 0;
 };
 
 /// Segments the pixels `mask` accepts (depth-sized; empty = every pixel with depth).
-absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame, const std::vector<uint8_t>& mask,
-                                                     const MidlevelModel& model, int threads,
+absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
+                                                     const std::vector<uint8_t>& mask,
+                                                     const MidlevelModel& model,
+                                                     int threads,
                                                      ScratchBudget* budget = nullptr);
 
 /// One training view: `labels` marks the pixels of class `class_id` (object id, or 0 for an
@@ -121,10 +130,12 @@ struct MidlevelTrainingReport {
 /// Learns codebooks from descriptors sampled across all views, then the SVM from
 /// `patches_per_view` random windows per view. `views` is read through `get(i)` so that
 /// callers can stream them from disk; `progress` (may be empty) gets one line per step.
-absl::StatusOr<MidlevelModel> TrainMidlevel(int num_views,
-                                            const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
-                                            const MidlevelOptions& options, int threads,
-                                            const std::function<void(const std::string&)>& progress,
-                                            MidlevelTrainingReport* report);
+absl::StatusOr<MidlevelModel> TrainMidlevel(
+    int num_views,
+    const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
+    const MidlevelOptions& options,
+    int threads,
+    const std::function<void(const std::string&)>& progress,
+    MidlevelTrainingReport* report);
 
 }  // namespace scenepose

@@ -21,13 +21,15 @@ struct RegionHash {
 
 }  // namespace
 
-absl::StatusOr<SupervoxelGraph> SupervoxelGraph::FromEdges(int n, const std::vector<std::pair<int, int>>& edges) {
+absl::StatusOr<SupervoxelGraph> SupervoxelGraph::FromEdges(
+    int n, const std::vector<std::pair<int, int>>& edges) {
   if (n < 0) return absl::InvalidArgumentError("graph size must be >= 0");
   SupervoxelGraph g;
   g.neighbours.resize(n);
   for (const auto& [a, b] : edges) {
     if (a < 0 || b < 0 || a >= n || b >= n) {
-      return absl::InvalidArgumentError(absl::StrCat("edge (", a, ", ", b, ") outside a graph of ", n, " vertices"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("edge (", a, ", ", b, ") outside a graph of ", n, " vertices"));
     }
     if (a == b) continue;
     g.neighbours[a].push_back(b);
@@ -40,21 +42,25 @@ absl::StatusOr<SupervoxelGraph> SupervoxelGraph::FromEdges(int n, const std::vec
   return g;
 }
 
-absl::StatusOr<std::vector<Region>> GrowRegions(const std::vector<Region>& previous, const SupervoxelGraph& g,
+absl::StatusOr<std::vector<Region>> GrowRegions(const std::vector<Region>& previous,
+                                                const SupervoxelGraph& g,
                                                 size_t max_regions) {
   std::vector<Region> out;
   std::unordered_set<Region, RegionHash> seen;
   Region grown;
   for (const Region& r : previous) {
     for (int v : r) {
-      if (v < 0 || v >= g.size()) return absl::InvalidArgumentError(absl::StrCat("region holds vertex ", v, " outside the graph"));
+      if (v < 0 || v >= g.size())
+        return absl::InvalidArgumentError(
+            absl::StrCat("region holds vertex ", v, " outside the graph"));
       for (int n : g.neighbours[v]) {
         if (std::binary_search(r.begin(), r.end(), n)) continue;  // v_k already in the region
         grown = r;
         grown.insert(std::upper_bound(grown.begin(), grown.end(), n), n);
         if (!seen.insert(grown).second) continue;  // a duplicate of a region grown before
         if (max_regions > 0 && out.size() >= max_regions) {
-          return absl::ResourceExhaustedError(absl::StrCat("order ", grown.size(), " of the region hierarchy exceeds ",
+          return absl::ResourceExhaustedError(absl::StrCat("order ", grown.size(),
+                                                           " of the region hierarchy exceeds ",
                                                            max_regions, " regions"));
         }
         out.push_back(grown);
@@ -64,8 +70,9 @@ absl::StatusOr<std::vector<Region>> GrowRegions(const std::vector<Region>& previ
   return out;
 }
 
-absl::StatusOr<std::vector<std::vector<Region>>> BuildHierarchy(const SupervoxelGraph& g, int orders,
-                                                                 size_t max_regions) {
+absl::StatusOr<std::vector<std::vector<Region>>> BuildHierarchy(const SupervoxelGraph& g,
+                                                                int orders,
+                                                                size_t max_regions) {
   if (orders < 1) return absl::InvalidArgumentError("a hierarchy needs at least order 1");
   std::vector<std::vector<Region>> h(1);
   for (int v = 0; v < g.size(); ++v) h[0].push_back({v});

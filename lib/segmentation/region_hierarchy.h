@@ -18,7 +18,8 @@ struct SupervoxelGraph {
   int size() const { return static_cast<int>(neighbours.size()); }
   /// From an edge list; duplicates and self loops are dropped. INVALID_ARGUMENT for ids
   /// outside [0, n).
-  static absl::StatusOr<SupervoxelGraph> FromEdges(int n, const std::vector<std::pair<int, int>>& edges);
+  static absl::StatusOr<SupervoxelGraph> FromEdges(int n,
+                                                   const std::vector<std::pair<int, int>>& edges);
 };
 
 using Region = std::vector<int>;  ///< sorted supervoxel ids
@@ -26,11 +27,13 @@ using Region = std::vector<int>;  ///< sorted supervoxel ids
 /// O_k from O_(k-1) (Algorithm 1), in a deterministic order. `max_regions` > 0 stops growing
 /// once O_k holds that many regions (RESOURCE_EXHAUSTED then, so a caller never gets a
 /// silently truncated set); 0 = no limit.
-absl::StatusOr<std::vector<Region>> GrowRegions(const std::vector<Region>& previous, const SupervoxelGraph& g,
+absl::StatusOr<std::vector<Region>> GrowRegions(const std::vector<Region>& previous,
+                                                const SupervoxelGraph& g,
                                                 size_t max_regions = 0);
 
 /// H = {O_1, ..., O_orders}: element k-1 is O_k. Same limit per order as GrowRegions.
-absl::StatusOr<std::vector<std::vector<Region>>> BuildHierarchy(const SupervoxelGraph& g, int orders,
-                                                                 size_t max_regions = 0);
+absl::StatusOr<std::vector<std::vector<Region>>> BuildHierarchy(const SupervoxelGraph& g,
+                                                                int orders,
+                                                                size_t max_regions = 0);
 
 }  // namespace scenepose

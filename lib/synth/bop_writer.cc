@@ -2,7 +2,6 @@
 
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -60,23 +59,25 @@ absl::Status WriteBopModels(const std::string& dir, const std::vector<BopModelEn
       SP_RETURN_IF_ERROR(WritePointPly(path, m.points, 1e-3));
     }
     const Box3 b = BoundingBox(pts);
-    json e = {{"diameter", Diameter(pts) * 1e3},
-              {"min_x", b.min.x() * 1e3}, {"min_y", b.min.y() * 1e3}, {"min_z", b.min.z() * 1e3},
-              {"size_x", b.Extent().x() * 1e3}, {"size_y", b.Extent().y() * 1e3},
+    json e = {{"diameter", Diameter(pts) * 1e3}, {"min_x", b.min.x() * 1e3},
+              {"min_y", b.min.y() * 1e3},        {"min_z", b.min.z() * 1e3},
+              {"size_x", b.Extent().x() * 1e3},  {"size_y", b.Extent().y() * 1e3},
               {"size_z", b.Extent().z() * 1e3}};
     if (!m.symmetries.empty()) {
       json syms = json::array();
       for (const auto& S : m.symmetries) {
         json flat = json::array();
         for (int r = 0; r < 4; ++r)
-          for (int c = 0; c < 4; ++c) flat.push_back(S.matrix()(r, c) * (c == 3 && r < 3 ? 1e3 : 1.0));
+          for (int c = 0; c < 4; ++c)
+            flat.push_back(S.matrix()(r, c) * (c == 3 && r < 3 ? 1e3 : 1.0));
         syms.push_back(flat);
       }
       e["symmetries_discrete"] = syms;
     }
     if (m.symmetry_axis) {
       const Eigen::Vector3d a = m.symmetry_axis->normalized();
-      e["symmetries_continuous"] = json::array({{{"axis", {a.x(), a.y(), a.z()}}, {"offset", {0.0, 0.0, 0.0}}}});
+      e["symmetries_continuous"] =
+          json::array({{{"axis", {a.x(), a.y(), a.z()}}, {"offset", {0.0, 0.0, 0.0}}}});
     }
     info[std::to_string(m.id)] = e;
     names[std::to_string(m.id)] = m.name;
@@ -90,7 +91,8 @@ BopSceneWriter::BopSceneWriter(std::string root_dir, std::string split_dir, int 
 
 absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   std::error_code ec;
-  for (const char* sub : {"rgb", "depth", "labels"}) fs::create_directories(fs::path(dir_) / sub, ec);
+  for (const char* sub : {"rgb", "depth", "labels"})
+    fs::create_directories(fs::path(dir_) / sub, ec);
   if (ec) return absl::InternalError("cannot create " + dir_ + ": " + ec.message());
   const std::string stem = BopId(im_id);
   const fs::path d(dir_);
@@ -99,7 +101,9 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   SP_RETURN_IF_ERROR(WriteLabelPng((d / "labels" / (stem + ".png")).string(), f.labels));
   const Intrinsics& k = f.frame.intrinsics;
   json cam = {{"cam_K", {k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0}},
-              {"depth_scale", 1.0}, {"width", k.width}, {"height", k.height}};
+              {"depth_scale", 1.0},
+              {"width", k.width},
+              {"height", k.height}};
   // BOP's world-to-camera fields: the pose the frame reports; when that carries a simulated
   // kinematic error, the true one beside it (our addition) for scoring in the world frame.
   auto w2c = [&cam](const Eigen::Isometry3d& camera_to_world, const std::string& suffix) {
@@ -112,13 +116,15 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
   };
   if (f.frame.camera_to_world.has_value()) {
     w2c(*f.frame.camera_to_world, "");
-    if (!f.frame.camera_to_world->isApprox(f.true_camera_to_world, 1e-12)) w2c(f.true_camera_to_world, "_true");
+    if (!f.frame.camera_to_world->isApprox(f.true_camera_to_world, 1e-12))
+      w2c(f.true_camera_to_world, "_true");
   }
   camera_[im_id] = cam.dump();
   json gt = json::array(), info = json::array();
   auto box = [](const PixelBox& b) {
-    return b.empty() ? json::array({-1, -1, 0, 0})
-                     : json::array({b.x_min, b.y_min, b.x_max - b.x_min + 1, b.y_max - b.y_min + 1});
+    return b.empty()
+               ? json::array({-1, -1, 0, 0})
+               : json::array({b.x_min, b.y_min, b.x_max - b.x_min + 1, b.y_max - b.y_min + 1});
   };
   for (size_t i = 0; i < f.gt.size(); ++i) {
     const GtInstance& g = f.gt[i];
@@ -138,22 +144,29 @@ absl::Status BopSceneWriter::Add(int im_id, const RenderedFrame& f) {
     info.push_back(e);
     if (i < f.mask_visib.size()) {
       fs::create_directories(d / "mask_visib", ec);
-      const std::string mask = (d / "mask_visib" / (stem + "_" + BopId(static_cast<int>(i)) + ".png")).string();
+      const std::string mask =
+          (d / "mask_visib" / (stem + "_" + BopId(static_cast<int>(i)) + ".png")).string();
       SP_RETURN_IF_ERROR(WriteMaskPng(mask, f.mask_visib[i]));
     }
   }
   gt_[im_id] = gt.dump();
   gt_info_[im_id] = info.dump();
   if (!camera_written_ && !fs::exists(fs::path(root_) / "camera.json")) {
-    SP_RETURN_IF_ERROR(WriteJson(fs::path(root_) / "camera.json",
-                                 {{"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
-                                  {"width", k.width}, {"height", k.height}, {"depth_scale", 1.0}}));
+    SP_RETURN_IF_ERROR(WriteJson(fs::path(root_) / "camera.json", {{"fx", k.fx},
+                                                                   {"fy", k.fy},
+                                                                   {"cx", k.cx},
+                                                                   {"cy", k.cy},
+                                                                   {"width", k.width},
+                                                                   {"height", k.height},
+                                                                   {"depth_scale", 1.0}}));
   }
   camera_written_ = true;
   return absl::OkStatus();
 }
 
-void BopSceneWriter::SetInfo(const std::string& key, const std::string& value) { info_[key] = value; }
+void BopSceneWriter::SetInfo(const std::string& key, const std::string& value) {
+  info_[key] = value;
+}
 
 absl::Status BopSceneWriter::Finish() {
   json cam = json::object(), gt = json::object(), info = json::object();

@@ -140,7 +140,8 @@ Environment MakeClutteredDesk(uint64_t seed) {
   // A shelf unit on the floor beside the desk, with unknown things on its boards.
   const float side = rng() % 2 ? 1.0f : -1.0f, sx = side * 0.88f;
   const Rgb8 wood = RandomColor(rng, 120, 200);
-  for (float z : {-0.2f, 0.14f, 0.48f}) m.Append(Slab(0.3f, 0.35f, 0.02f, sx, 0.18f, z + 0.02f, wood));
+  for (float z : {-0.2f, 0.14f, 0.48f})
+    m.Append(Slab(0.3f, 0.35f, 0.02f, sx, 0.18f, z + 0.02f, wood));
   for (float dx : {-0.15f, 0.15f}) m.Append(Slab(0.02f, 0.35f, 1.27f, sx + dx, 0.18f, 0.52f, wood));
   std::vector<const Mesh*> none;
   for (float z : {0.16f, 0.5f}) {

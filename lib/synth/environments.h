@@ -3,11 +3,10 @@
 // with where objects may be placed and where a hand-held camera may stand.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"

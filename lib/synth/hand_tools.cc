@@ -15,7 +15,8 @@ const Rgb8 kRubber{40, 40, 45};
 const Rgb8 kRed{190, 30, 30};
 const Rgb8 kYellow{230, 200, 30};
 const Rgb8 kGreen{40, 140, 60};
-const Eigen::Vector3f kX = Eigen::Vector3f::UnitX(), kY = Eigen::Vector3f::UnitY(), kZ = Eigen::Vector3f::UnitZ();
+const Eigen::Vector3f kX = Eigen::Vector3f::UnitX(), kY = Eigen::Vector3f::UnitY(),
+                      kZ = Eigen::Vector3f::UnitZ();
 
 Eigen::Isometry3f Turned(float x, float y, float z, float angle, const Eigen::Vector3f& axis) {
   Eigen::Isometry3f T = At(x, y, z);

@@ -38,8 +38,8 @@ Mesh MakeBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose, Rgb8 co
   return m;
 }
 
-Mesh MakeCylinder(float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color,
-                  int segments) {
+Mesh MakeCylinder(
+    float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color, int segments) {
   Mesh m;
   const float h = length / 2.0f;
   auto add = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
@@ -88,7 +88,8 @@ Mesh MakeSphere(float radius, const Eigen::Isometry3f& pose, Rgb8 color, int seg
     const float th = static_cast<float>(M_PI) * r / rings;
     for (int s = 0; s <= segments; ++s) {
       const float ph = 2.0f * static_cast<float>(M_PI) * s / segments;
-      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph),
+                              std::cos(th));
       m.vertices.push_back(pose * (radius * n));
       m.normals.push_back(pose.linear() * n);
       m.colors.push_back(color);
@@ -107,7 +108,8 @@ Mesh MakeSphere(float radius, const Eigen::Isometry3f& pose, Rgb8 color, int seg
 
 Eigen::Isometry3f Along(const Eigen::Vector3f& axis, const Eigen::Vector3f& origin) {
   Eigen::Isometry3f T = Eigen::Isometry3f::Identity();
-  T.linear() = Eigen::Quaternionf::FromTwoVectors(Eigen::Vector3f::UnitZ(), axis).toRotationMatrix();
+  T.linear() =
+      Eigen::Quaternionf::FromTwoVectors(Eigen::Vector3f::UnitZ(), axis).toRotationMatrix();
   T.translation() = origin;
   return T;
 }

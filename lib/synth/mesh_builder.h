@@ -11,8 +11,8 @@ namespace scenepose {
 /// A box of size `size` (metres) centred at `pose`'s origin, faces counter-clockwise outward.
 Mesh MakeBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose, Rgb8 color);
 /// A capped cylinder along `pose`'s z axis, centred at its origin.
-Mesh MakeCylinder(float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color,
-                  int segments = 24);
+Mesh MakeCylinder(
+    float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color, int segments = 24);
 /// A UV sphere centred at `pose`'s origin.
 Mesh MakeSphere(float radius, const Eigen::Isometry3f& pose, Rgb8 color, int segments = 16);
 

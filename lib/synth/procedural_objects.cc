@@ -39,8 +39,10 @@ Mesh MakeLink() {
   Mesh m;
   const float o = W / 2 - rail / 2;
   for (float sx : {-1.f, 1.f})
-    for (float sy : {-1.f, 1.f}) m.Append(MakeBox({rail, rail, L - 2 * plate}, At(sx * o, sy * o, 0), kAnodised));
-  for (float sz : {-1.f, 1.f}) m.Append(MakeBox({W, W, plate}, At(0, 0, sz * (L / 2 - plate / 2)), kAnodised));
+    for (float sy : {-1.f, 1.f})
+      m.Append(MakeBox({rail, rail, L - 2 * plate}, At(sx * o, sy * o, 0), kAnodised));
+  for (float sz : {-1.f, 1.f})
+    m.Append(MakeBox({W, W, plate}, At(0, 0, sz * (L / 2 - plate / 2)), kAnodised));
   const float inner = W - 2 * rail;
   for (int k = -2; k <= 2; ++k) {
     const float z = k * 0.04f;
@@ -79,8 +81,9 @@ absl::StatusOr<std::vector<ProceduralObject>> ProceduralObjects(const std::strin
     if (!all.ok()) return all.status();
     std::vector<ProceduralObject> out;
     for (auto& o : *all)
-      if (o.name == "hammer" || o.name == "drill" || o.name == "sander" || o.name == "tape_measure" ||
-          o.name == "cereal_box" || o.name == "tea_box" || o.name == "soup_can" || o.name == "chips_tube") {
+      if (o.name == "hammer" || o.name == "drill" || o.name == "sander" ||
+          o.name == "tape_measure" || o.name == "cereal_box" || o.name == "tea_box" ||
+          o.name == "soup_can" || o.name == "chips_tube") {
         out.push_back(std::move(o));
       }
     return out;
@@ -112,7 +115,8 @@ absl::StatusOr<std::vector<ProceduralObject>> ProceduralObjects(const std::strin
   add(12, "tape_measure", "jhuscene", MakeTapeMeasure);
   if (set == "all" || set == "textured") {
     int id = kFirstTextured;
-    for (auto& h : MakeHouseholdObjects()) out.push_back({id++, h.name, "textured", std::move(h.mesh), {}, std::nullopt});
+    for (auto& h : MakeHouseholdObjects())
+      out.push_back({id++, h.name, "textured", std::move(h.mesh), {}, std::nullopt});
   }
   return out;
 }

@@ -5,11 +5,10 @@
 // their union.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
@@ -17,7 +16,7 @@
 namespace scenepose {
 
 struct ProceduralObject {
-  int id = 0;       ///< BOP obj_id, stable across sets
+  int id = 0;  ///< BOP obj_id, stable across sets
   std::string name;
   std::string set;  ///< "ln66", "jhuscene" or "textured"
   Mesh mesh;        ///< closed, metres, origin at the bounding-box centre

@@ -15,12 +15,18 @@
 namespace scenepose {
 Eigen::Matrix3d RestingOrientation(int k) {
   switch (k) {
-    case 0: return Eigen::Matrix3d::Identity();
-    case 1: return Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    case 2: return Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    case 3: return Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    case 4: return Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
-    default: return Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    case 0:
+      return Eigen::Matrix3d::Identity();
+    case 1:
+      return Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    case 2:
+      return Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    case 3:
+      return Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    case 4:
+      return Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    default:
+      return Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
   }
 }
 
@@ -52,13 +58,15 @@ constexpr int kDistractorBase = 1 << 16;
 /// the highest point under its footprint, so it never interpenetrates what lies below.
 class HeightMap {
  public:
-  HeightMap(double cell, double margin) : inv_(1.0 / cell), dilate_(static_cast<int>(std::ceil(margin / cell))) {}
+  HeightMap(double cell, double margin)
+      : inv_(1.0 / cell), dilate_(static_cast<int>(std::ceil(margin / cell))) {}
 
   using Cells = std::map<std::pair<int, int>, double>;  // cell -> lowest object z above it
   Cells Footprint(const std::vector<Eigen::Vector3d>& pts) const {
     Cells out;
     for (const auto& p : pts) {
-      const int x = static_cast<int>(std::floor(p.x() * inv_)), y = static_cast<int>(std::floor(p.y() * inv_));
+      const int x = static_cast<int>(std::floor(p.x() * inv_)),
+                y = static_cast<int>(std::floor(p.y() * inv_));
       for (int dx = -dilate_; dx <= dilate_; ++dx)
         for (int dy = -dilate_; dy <= dilate_; ++dy) {
           auto [it, inserted] = out.emplace(std::make_pair(x + dx, y + dy), p.z());
@@ -83,7 +91,8 @@ class HeightMap {
   }
   void Add(const std::vector<Eigen::Vector3d>& pts) {
     for (const auto& p : pts) {
-      auto key = std::make_pair(static_cast<int>(std::floor(p.x() * inv_)), static_cast<int>(std::floor(p.y() * inv_)));
+      auto key = std::make_pair(static_cast<int>(std::floor(p.x() * inv_)),
+                                static_cast<int>(std::floor(p.y() * inv_)));
       auto [it, inserted] = top_.emplace(key, p.z());
       if (!inserted) it->second = std::max(it->second, p.z());
     }
@@ -118,8 +127,9 @@ struct Placer {
     const bool stackable = allow_stacking && SupportsItselfOnATable(surface, stable);
     for (int attempt = 0; attempt < 60; ++attempt) {
       Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-      T.linear() = Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                   RestingOrientation(stable[rng() % stable.size()]);
+      T.linear() =
+          Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+          RestingOrientation(stable[rng() % stable.size()]);
       std::vector<Eigen::Vector3d> pts;
       pts.reserve(surface.size());
       double zmin = 1e9;
@@ -134,7 +144,8 @@ struct Placer {
       const Eigen::Vector2d room = half - 0.5 * (hi - lo);
       if ((room.array() < 0).any()) continue;
       const Eigen::Vector2d mid = 0.5 * (lo + hi);
-      const Eigen::Vector2d at = c + Eigen::Vector2d((2 * uni(rng) - 1) * room.x(), (2 * uni(rng) - 1) * room.y()) - mid;
+      const Eigen::Vector2d at =
+          c + Eigen::Vector2d((2 * uni(rng) - 1) * room.x(), (2 * uni(rng) - 1) * room.y()) - mid;
       for (auto& p : pts) p += Eigen::Vector3d(at.x(), at.y(), -zmin);
       const auto fp = map.Footprint(pts);
       double lift = 0.0;
@@ -179,14 +190,17 @@ struct Placer {
 /// while elevation and distance drift smoothly inside the environment's ranges; orbit covers
 /// the whole azimuth span at the middle elevation and distance; random draws each frame
 /// anywhere in the ranges. All add the hand-held jitter.
-std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::Vector3d& target,
-                                           const SceneGeneratorOptions& o, std::mt19937_64& rng) {
+std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env,
+                                           const Eigen::Vector3d& target,
+                                           const SceneGeneratorOptions& o,
+                                           std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> jitter(0.0, 1.0);
   const double deg = M_PI / 180.0;
   const double span = env.azimuth_span_deg;
   const bool orbit = o.trajectory == CameraTrajectory::kOrbit;
-  const double total = orbit ? span : std::min(span, o.sweep_deg_per_frame * std::max(0, o.frames - 1));
+  const double total =
+      orbit ? span : std::min(span, o.sweep_deg_per_frame * std::max(0, o.frames - 1));
   const double start = env.azimuth_centre_deg - span / 2 + (span - total) * uni(rng);
   double el0 = uni(rng), el1 = uni(rng), d0 = uni(rng), d1 = uni(rng);
   if (orbit) el0 = el1 = d0 = d1 = 0.5;
@@ -200,13 +214,18 @@ std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::
       d_t = uni(rng);
     }
     const double az = (start + total * az_t + o.jitter_deg * jitter(rng)) * deg;
-    const double el = (env.min_elevation_deg + (env.max_elevation_deg - env.min_elevation_deg) * el_t +
-                       o.jitter_deg * 0.5 * jitter(rng)) * deg;
+    const double el =
+        (env.min_elevation_deg + (env.max_elevation_deg - env.min_elevation_deg) * el_t +
+         o.jitter_deg * 0.5 * jitter(rng)) *
+        deg;
     const double r = env.min_distance_m + (env.max_distance_m - env.min_distance_m) * d_t;
-    const Eigen::Vector3d eye = target + r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Eigen::Vector3d eye =
+        target +
+        r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     // The look-at point wanders 2 cm at the default 4 degrees of jitter, in proportion
     // otherwise (jitter 0 is a camera on a tripod).
-    const Eigen::Vector3d look = target + 0.02 * (o.jitter_deg / 4.0) * Eigen::Vector3d(jitter(rng), jitter(rng), 0.0);
+    const Eigen::Vector3d look =
+        target + 0.02 * (o.jitter_deg / 4.0) * Eigen::Vector3d(jitter(rng), jitter(rng), 0.0);
     Eigen::Isometry3d cam = LookAt(eye, look, Eigen::Vector3d::UnitZ());
     // A little roll, as a hand-held sensor has.
     cam.rotate(Eigen::AngleAxisd(o.jitter_deg * 0.5 * deg * jitter(rng), Eigen::Vector3d::UnitZ()));
@@ -217,23 +236,30 @@ std::vector<Eigen::Isometry3d> CameraSweep(const Environment& env, const Eigen::
 
 /// The pose a frame reports: `truth` moved by a translation of RMS length `noise_m` and a
 /// rotation of RMS angle `noise_deg` (about the camera's centre), seeded per frame.
-Eigen::Isometry3d ReportedCameraPose(const Eigen::Isometry3d& truth, const SceneGeneratorOptions& o, int frame_index) {
+Eigen::Isometry3d ReportedCameraPose(const Eigen::Isometry3d& truth,
+                                     const SceneGeneratorOptions& o,
+                                     int frame_index) {
   if (o.camera_pose_noise_m <= 0.0 && o.camera_pose_noise_deg <= 0.0) return truth;
-  std::mt19937_64 rng(o.seed * 2654435761ull + static_cast<uint64_t>(frame_index) * 40503ull + 5ull);
+  std::mt19937_64 rng(o.seed * 2654435761ull + static_cast<uint64_t>(frame_index) * 40503ull +
+                      5ull);
   std::normal_distribution<double> n(0.0, 1.0 / std::sqrt(3.0));
   const Eigen::Vector3d dt(n(rng), n(rng), n(rng));
   const Eigen::Vector3d dr(n(rng), n(rng), n(rng));
   const Eigen::Vector3d w = dr * o.camera_pose_noise_deg * M_PI / 180.0;
   Eigen::Isometry3d reported = truth;
-  if (w.norm() > 0.0) reported.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() * truth.linear();
+  if (w.norm() > 0.0)
+    reported.linear() =
+        Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() * truth.linear();
   reported.translation() += dt * o.camera_pose_noise_m;
   return reported;
 }
 
-
 /// Whether the segment a -> b passes through a triangle of `mesh` (Moller-Trumbore), ignoring
 /// hits within `end_margin` of b (the support surface the segment ends on).
-bool SegmentHitsMesh(const Mesh& mesh, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double end_margin) {
+bool SegmentHitsMesh(const Mesh& mesh,
+                     const Eigen::Vector3d& a,
+                     const Eigen::Vector3d& b,
+                     double end_margin) {
   const Eigen::Vector3d dir = b - a;
   const double len = dir.norm();
   if (len <= end_margin) return false;
@@ -263,7 +289,8 @@ absl::StatusOr<CameraTrajectory> ParseCameraTrajectory(const std::string& name) 
   if (name == "arc") return CameraTrajectory::kArc;
   if (name == "orbit") return CameraTrajectory::kOrbit;
   if (name == "random") return CameraTrajectory::kRandom;
-  return absl::InvalidArgumentError("unknown trajectory '" + name + "'; expected arc, orbit or random");
+  return absl::InvalidArgumentError("unknown trajectory '" + name +
+                                    "'; expected arc, orbit or random");
 }
 
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
@@ -272,16 +299,22 @@ absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name) {
   if (name == "jhuscene") return ScenePreset::kJhuScene;
   if (name == "textured") return ScenePreset::kTextured;
   if (name == "clutter") return ScenePreset::kClutter;
-  return absl::InvalidArgumentError("unknown preset '" + name + "'; expected table, ln66, jhuscene, textured or clutter");
+  return absl::InvalidArgumentError("unknown preset '" + name +
+                                    "'; expected table, ln66, jhuscene, textured or clutter");
 }
 
 std::string PresetName(ScenePreset p) {
   switch (p) {
-    case ScenePreset::kLn66: return "ln66";
-    case ScenePreset::kJhuScene: return "jhuscene";
-    case ScenePreset::kTextured: return "textured";
-    case ScenePreset::kClutter: return "clutter";
-    default: return "table";
+    case ScenePreset::kLn66:
+      return "ln66";
+    case ScenePreset::kJhuScene:
+      return "jhuscene";
+    case ScenePreset::kTextured:
+      return "textured";
+    case ScenePreset::kClutter:
+      return "clutter";
+    default:
+      return "table";
   }
 }
 
@@ -342,27 +375,35 @@ absl::Status SceneGeneratorOptions::Validate() const {
   if (min_distractors < 0 || max_distractors < min_distractors)
     return absl::InvalidArgumentError("scene: need 0 <= min_distractors <= max_distractors");
   if (frames < 1) return absl::InvalidArgumentError("scene: frames must be >= 1");
-  if (!(camera_pose_noise_m >= 0.0) || !(camera_pose_noise_deg >= 0.0) || camera_pose_noise_m > 1.0 ||
-      camera_pose_noise_deg > 45.0)
-    return absl::InvalidArgumentError("scene: camera pose noise must be in [0, 1] m and [0, 45] degrees");
+  if (!(camera_pose_noise_m >= 0.0) || !(camera_pose_noise_deg >= 0.0) ||
+      camera_pose_noise_m > 1.0 || camera_pose_noise_deg > 45.0)
+    return absl::InvalidArgumentError(
+        "scene: camera pose noise must be in [0, 1] m and [0, 45] degrees");
   if (!(footprint_cell_m > 0) || footprint_margin_m < 0)
     return absl::InvalidArgumentError("scene: footprint_cell_m must be > 0 and the margin >= 0");
-  if (!(area_scale > 0 && area_scale <= 1)) return absl::InvalidArgumentError("scene: area_scale must be in (0, 1]");
+  if (!(area_scale > 0 && area_scale <= 1))
+    return absl::InvalidArgumentError("scene: area_scale must be in (0, 1]");
   if (!(min_support_fraction > 0 && min_support_fraction <= 1))
     return absl::InvalidArgumentError("scene: min_support_fraction must be in (0, 1]");
   SP_RETURN_IF_ERROR(sensor.Validate());
   return intrinsics.Validate();
 }
 
-absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects, const SceneGeneratorOptions& o) {
+absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
+                                        const SceneGeneratorOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (objects.empty() && o.max_objects > 0) return absl::InvalidArgumentError("scene: no objects to place");
+  if (objects.empty() && o.max_objects > 0)
+    return absl::InvalidArgumentError("scene: no objects to place");
   for (const auto& obj : objects) {
-    if (obj.surface.empty()) return absl::InvalidArgumentError(absl::StrCat("scene: object ", obj.id, " has no surface points"));
+    if (obj.surface.empty())
+      return absl::InvalidArgumentError(
+          absl::StrCat("scene: object ", obj.id, " has no surface points"));
   }
   std::mt19937_64 rng(o.seed);
   SceneSpec s;
-  SP_ASSIGN_OR_RETURN(s.environment, MakeEnvironment(o.environment.empty() ? "table" : o.environment, o.seed * 31 + 7));
+  SP_ASSIGN_OR_RETURN(
+      s.environment,
+      MakeEnvironment(o.environment.empty() ? "table" : o.environment, o.seed * 31 + 7));
   Placer placer{o, s.environment, rng, HeightMap(o.footprint_cell_m, o.footprint_margin_m)};
   const int target = o.min_objects + static_cast<int>(rng() % (o.max_objects - o.min_objects + 1));
   std::vector<int> pool(objects.size());
@@ -375,14 +416,16 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   if (o.unknown_per_object) {
     others_store = UnknownProceduralObjects(objects);
     for (const Mesh& m : others_store) others.push_back(&m);
-    unknown_total = target + o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
+    unknown_total = target + o.min_distractors +
+                    static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
     unknown_before = unknown_total / 2;
   }
   auto place_unknown = [&](int i) -> absl::Status {
     UnknownObject u = MakeUnknownObject(others, o.seed * 977 + static_cast<uint64_t>(i));
     auto scan = ScanMesh(u.mesh, VirtualScanOptions{16, 0.006, 3.0, 1.5});
     if (!scan.ok()) return scan.status();
-    if (auto T = placer.Place(*scan, o.stack)) s.distractors.push_back({std::move(u.mesh), *T, u.shiny, u.kind});
+    if (auto T = placer.Place(*scan, o.stack))
+      s.distractors.push_back({std::move(u.mesh), *T, u.shiny, u.kind});
     return absl::OkStatus();
   };
   for (int i = 0; i < unknown_before; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
@@ -398,9 +441,14 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     s.objects.push_back({idx, objects[idx].id, *T});
     ++n;
   }
-  if (s.objects.empty() && target > 0) return absl::InternalError("scene: could not place any object");
+  if (s.objects.empty() && target > 0)
+    return absl::InternalError("scene: could not place any object");
   for (int i = unknown_before; i < unknown_total; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
-  const int distractors = o.unknown_per_object ? 0 : o.min_distractors + static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
+  const int distractors =
+      o.unknown_per_object
+          ? 0
+          : o.min_distractors +
+                static_cast<int>(rng() % (o.max_distractors - o.min_distractors + 1));
   for (int i = 0; i < distractors; ++i) {
     PlacedMesh d;
     d.mesh = MakeDistractor(o.seed * 977 + i);
@@ -432,14 +480,17 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     if (clear) break;
     if (attempt + 1 == kSweepAttempts) {
       return absl::InternalError(absl::StrCat("scene: no camera sweep of ", s.environment.name,
-                                              " sees the objects in ", kSweepAttempts, " attempts"));
+                                              " sees the objects in ", kSweepAttempts,
+                                              " attempts"));
     }
   }
   return s;
 }
 
-absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects, const SceneSpec& s,
-                                               int frame_index, const SceneGeneratorOptions& o) {
+absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects,
+                                               const SceneSpec& s,
+                                               int frame_index,
+                                               const SceneGeneratorOptions& o) {
   if (frame_index < 0 || frame_index >= static_cast<int>(s.camera_to_world.size())) {
     return absl::OutOfRangeError(absl::StrCat("scene has no frame ", frame_index));
   }
@@ -471,13 +522,16 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
   for (size_t i = 0; i < s.distractors.size(); ++i) {
     if (!s.distractors[i].shiny) continue;
     if (shiny.empty()) shiny = Image<uint8_t>(o.intrinsics.width, o.intrinsics.height, 0);
-    for (size_t p = 0; p < full.instance.size(); ++p) shiny.data[p] |= full.instance.data[p] == kDistractorBase + static_cast<int>(i);
+    for (size_t p = 0; p < full.instance.size(); ++p)
+      shiny.data[p] |= full.instance.data[p] == kDistractorBase + static_cast<int>(i);
   }
   RenderedFrame out;
   out.true_camera_to_world = s.camera_to_world[frame_index];
-  SP_ASSIGN_OR_RETURN(out.frame, SimulateSensor(full, o.intrinsics, o.sensor,
-                                                o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull,
-                                                shiny.empty() ? nullptr : &shiny));
+  SP_ASSIGN_OR_RETURN(
+      out.frame,
+      SimulateSensor(full, o.intrinsics, o.sensor,
+                     o.seed * 1000003ull + static_cast<uint64_t>(frame_index) * 7919ull + 17ull,
+                     shiny.empty() ? nullptr : &shiny));
   out.frame.camera_to_world = ReportedCameraPose(out.true_camera_to_world, o, frame_index);
   const int n = static_cast<int>(s.objects.size());
   auto is_object = [n](int inst) { return inst >= 1 && inst <= n; };
@@ -492,7 +546,8 @@ absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& o
   }
   auto extend = [](PixelBox* b, int u, int v) {
     *b = b->empty() ? PixelBox{u, v, u, v}
-                    : PixelBox{std::min(b->x_min, u), std::min(b->y_min, v), std::max(b->x_max, u), std::max(b->y_max, v)};
+                    : PixelBox{std::min(b->x_min, u), std::min(b->y_min, v), std::max(b->x_max, u),
+                               std::max(b->y_max, v)};
   };
   for (int i = 0; i < n; ++i) {
     // BOP: visible fraction = visible pixels / pixels of the object rendered alone.

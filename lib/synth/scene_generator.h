@@ -10,12 +10,11 @@
 // seen 0.6-1.2 m away by a structured-light Kinect v1: how real cluttered desks fail).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
 #include "core/detection.h"
@@ -35,7 +34,7 @@ struct SynthObject {
   Mesh mesh;
   OrientedPoints points;  ///< used when mesh has no triangles
   OrientedPoints surface;
-  std::vector<Eigen::Isometry3d> symmetries;     ///< carried into models_info.json
+  std::vector<Eigen::Isometry3d> symmetries;  ///< carried into models_info.json
   std::optional<Eigen::Vector3d> symmetry_axis;
 };
 
@@ -125,10 +124,10 @@ struct GtInfo {
 struct RenderedFrame {
   Frame frame;  ///< camera_to_world: the reported pose (with SceneGeneratorOptions' error)
   Eigen::Isometry3d true_camera_to_world = Eigen::Isometry3d::Identity();
-  std::vector<GtInstance> gt;      ///< every placed object in view (visib_fract filled in)
-  std::vector<GtInfo> gt_info;     ///< parallel to gt
+  std::vector<GtInstance> gt;              ///< every placed object in view (visib_fract filled in)
+  std::vector<GtInfo> gt_info;             ///< parallel to gt
   std::vector<Image<uint8_t>> mask_visib;  ///< parallel to gt: 255 where visible
-  LabelImage labels;               ///< object id per pixel, 0 = background / clutter
+  LabelImage labels;                       ///< object id per pixel, 0 = background / clutter
 };
 
 absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
@@ -136,7 +135,8 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
 
 /// Renders camera `frame_index` of `scene`. Sensor noise is seeded by options.seed and the index.
 absl::StatusOr<RenderedFrame> RenderSceneFrame(const std::vector<SynthObject>& objects,
-                                               const SceneSpec& scene, int frame_index,
+                                               const SceneSpec& scene,
+                                               int frame_index,
                                                const SceneGeneratorOptions& options);
 
 /// The 6 orientations that put one of the object's axes straight down (k in [0, 6)).

@@ -2,9 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <random>
-
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "synth/mesh_builder.h"
 
@@ -26,13 +25,20 @@ Rgb8 Sample(const cv::Mat& img, float s, float t) {
 cv::Mat ToMat(const ColorImage& c) {
   cv::Mat m(c.height, c.width, CV_8UC3);
   for (int v = 0; v < c.height; ++v)
-    for (int u = 0; u < c.width; ++u) m.at<cv::Vec3b>(v, u) = cv::Vec3b(c.at(u, v).r, c.at(u, v).g, c.at(u, v).b);
+    for (int u = 0; u < c.width; ++u)
+      m.at<cv::Vec3b>(v, u) = cv::Vec3b(c.at(u, v).r, c.at(u, v).g, c.at(u, v).b);
   return m;
 }
 
 /// A grid of (nu + 1) x (nv + 1) vertices over origin + s * du + t * dv, coloured from `tex`.
-void AddGrid(const Eigen::Vector3f& origin, const Eigen::Vector3f& du, const Eigen::Vector3f& dv, int nu,
-             int nv, const cv::Mat& tex, const Eigen::Isometry3f& pose, Mesh* m) {
+void AddGrid(const Eigen::Vector3f& origin,
+             const Eigen::Vector3f& du,
+             const Eigen::Vector3f& dv,
+             int nu,
+             int nv,
+             const cv::Mat& tex,
+             const Eigen::Isometry3f& pose,
+             Mesh* m) {
   const Eigen::Vector3f n = du.cross(dv).normalized();
   const int base = static_cast<int>(m->vertices.size());
   for (int j = 0; j <= nv; ++j) {
@@ -52,7 +58,9 @@ void AddGrid(const Eigen::Vector3f& origin, const Eigen::Vector3f& du, const Eig
   }
 }
 
-int Cells(float length, float spacing) { return std::max(1, static_cast<int>(std::ceil(length / spacing))); }
+int Cells(float length, float spacing) {
+  return std::max(1, static_cast<int>(std::ceil(length / spacing)));
+}
 
 }  // namespace
 
@@ -77,7 +85,8 @@ ColorImage MakeLabelTexture(int width, int height, uint64_t seed) {
   if (rng() % 2) {  // diagonal stripes across one band
     const cv::Scalar col = RandomColour(rng);
     const int y0 = static_cast<int>(uni(rng) * height * 0.7), band = height / 6;
-    for (int x = -height; x < width; x += 14) cv::line(img, {x, y0}, {x + band, y0 + band}, col, 4, cv::LINE_AA);
+    for (int x = -height; x < width; x += 14)
+      cv::line(img, {x, y0}, {x + band, y0 + band}, col, 4, cv::LINE_AA);
   }
   // Rows of glyph-like marks ("text"): short bars and dots of varying size.
   const int rows = 3 + static_cast<int>(rng() % 5);
@@ -89,7 +98,8 @@ ColorImage MakeLabelTexture(int width, int height, uint64_t seed) {
       if (rng() % 4 == 0) {
         cv::circle(img, {x + gw / 2, y + gh / 2}, gw / 2 + 1, ink, cv::FILLED);
       } else {
-        cv::rectangle(img, {x, y + static_cast<int>(rng() % (gh / 2 + 1))}, {x + gw, y + gh}, ink, cv::FILLED);
+        cv::rectangle(img, {x, y + static_cast<int>(rng() % (gh / 2 + 1))}, {x + gw, y + gh}, ink,
+                      cv::FILLED);
       }
       x += gw + 2 + static_cast<int>(rng() % 6) + (rng() % 7 == 0 ? 12 : 0);
     }
@@ -103,7 +113,10 @@ ColorImage MakeLabelTexture(int width, int height, uint64_t seed) {
   return out;
 }
 
-Mesh MakeTexturedBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose, uint64_t seed, float spacing) {
+Mesh MakeTexturedBox(const Eigen::Vector3f& size,
+                     const Eigen::Isometry3f& pose,
+                     uint64_t seed,
+                     float spacing) {
   Mesh m;
   const Eigen::Vector3f h = size / 2.0f;
   for (int a = 0; a < 3; ++a) {
@@ -111,13 +124,15 @@ Mesh MakeTexturedBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose,
       const int b = (a + 1) % 3, c = (a + 2) % 3;
       // Face spanned by axes b and c (right-handed with a for s > 0, swapped for s < 0).
       const int ub = s > 0 ? b : c, vb = s > 0 ? c : b;
-      Eigen::Vector3f origin = Eigen::Vector3f::Zero(), du = Eigen::Vector3f::Zero(), dv = Eigen::Vector3f::Zero();
+      Eigen::Vector3f origin = Eigen::Vector3f::Zero(), du = Eigen::Vector3f::Zero(),
+                      dv = Eigen::Vector3f::Zero();
       origin[a] = s * h[a];
       origin[ub] = -h[ub];
       origin[vb] = -h[vb];
       du[ub] = size[ub];
       dv[vb] = size[vb];
-      const int px = std::max(32, static_cast<int>(size[ub] / 0.001f)), py = std::max(32, static_cast<int>(size[vb] / 0.001f));
+      const int px = std::max(32, static_cast<int>(size[ub] / 0.001f)),
+                py = std::max(32, static_cast<int>(size[vb] / 0.001f));
       const cv::Mat tex = ToMat(MakeLabelTexture(px, py, seed * 16 + a * 2 + (s > 0)));
       AddGrid(origin, du, dv, Cells(size[ub], spacing), Cells(size[vb], spacing), tex, pose, &m);
     }
@@ -125,12 +140,14 @@ Mesh MakeTexturedBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose,
   return m;
 }
 
-Mesh MakeTexturedCylinder(float radius, float length, const Eigen::Isometry3f& pose, uint64_t seed, float spacing) {
+Mesh MakeTexturedCylinder(
+    float radius, float length, const Eigen::Isometry3f& pose, uint64_t seed, float spacing) {
   Mesh m;
   const float circumference = 2.0f * static_cast<float>(M_PI) * radius;
   const int nu = Cells(circumference, spacing), nv = Cells(length, spacing);
-  const cv::Mat tex = ToMat(MakeLabelTexture(std::max(64, static_cast<int>(circumference / 0.001f)),
-                                             std::max(32, static_cast<int>(length / 0.001f)), seed));
+  const cv::Mat tex =
+      ToMat(MakeLabelTexture(std::max(64, static_cast<int>(circumference / 0.001f)),
+                             std::max(32, static_cast<int>(length / 0.001f)), seed));
   const int base = 0;
   for (int j = 0; j <= nv; ++j) {
     for (int i = 0; i <= nu; ++i) {
@@ -139,7 +156,8 @@ Mesh MakeTexturedCylinder(float radius, float length, const Eigen::Isometry3f& p
       const float z = -length / 2 + length * j / nv;
       m.vertices.push_back(pose * (radius * d + Eigen::Vector3f(0, 0, z)));
       m.normals.push_back(pose.linear() * d);
-      m.colors.push_back(Sample(tex, static_cast<float>(i) / nu, 1.0f - static_cast<float>(j) / nv));
+      m.colors.push_back(
+          Sample(tex, static_cast<float>(i) / nu, 1.0f - static_cast<float>(j) / nv));
     }
   }
   for (int j = 0; j < nv; ++j)
@@ -149,7 +167,8 @@ Mesh MakeTexturedCylinder(float radius, float length, const Eigen::Isometry3f& p
       m.triangles.push_back({a, d, c});
     }
   std::mt19937_64 rng(seed + 99);
-  const Rgb8 cap{static_cast<uint8_t>(rng() % 256), static_cast<uint8_t>(rng() % 256), static_cast<uint8_t>(rng() % 256)};
+  const Rgb8 cap{static_cast<uint8_t>(rng() % 256), static_cast<uint8_t>(rng() % 256),
+                 static_cast<uint8_t>(rng() % 256)};
   Mesh caps = MakeCylinder(radius * 0.999f, length, pose, cap, std::max(24, nu / 4));
   // Keep only the two caps of the plain cylinder (its side is replaced by the label).
   Mesh only_caps;

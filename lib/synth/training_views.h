@@ -13,11 +13,11 @@ namespace scenepose {
 
 struct TrainingViewOptions {
   std::vector<double> elevations_deg{30.0, 45.0, 60.0};  ///< turntable rings (JHUIT-50)
-  int azimuths = 12;              ///< views per ring, >= 1
-  int random_views = 12;          ///< extra views from random directions, >= 0
+  int azimuths = 12;                                     ///< views per ring, >= 1
+  int random_views = 12;  ///< extra views from random directions, >= 0
   double min_random_elevation_deg = 15.0, max_random_elevation_deg = 75.0;
-  double distance_m = 0.8;        ///< camera distance from the object centre, metres
-  int background_views = 12;      ///< per environment, >= 0
+  double distance_m = 0.8;    ///< camera distance from the object centre, metres
+  int background_views = 12;  ///< per environment, >= 0
   /// Background views hold unknown objects of every kind (cables, mugs, boxes, whole objects
   /// of other sets, as in the clutter preset), this many per view: a learned background class
   /// must have seen unknown things to call them background. 0: the environment's own props
@@ -48,8 +48,9 @@ absl::StatusOr<std::vector<RenderedFrame>> RenderTrainingViews(const SynthObject
 
 /// Object-free views of environment `name` (with its clutter), all ground truth empty.
 /// `known` are the objects being trained: no unknown object is one of them or looks like one.
-absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(const std::string& environment,
-                                                                 const TrainingViewOptions& options,
-                                                                 const std::vector<SynthObject>& known = {});
+absl::StatusOr<std::vector<RenderedFrame>> RenderBackgroundViews(
+    const std::string& environment,
+    const TrainingViewOptions& options,
+    const std::vector<SynthObject>& known = {});
 
 }  // namespace scenepose

@@ -1,19 +1,19 @@
 #include "textured/sorsac.h"
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <random>
 #include <unordered_map>
 
-#include <Eigen/SVD>
-#include <Eigen/Geometry>
-
 #include "absl/strings/str_cat.h"
 
 namespace scenepose {
 
-std::optional<Eigen::Isometry3d> EstimateRigid(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene,
+std::optional<Eigen::Isometry3d> EstimateRigid(const std::vector<Vec3f>& model,
+                                               const std::vector<Vec3f>& scene,
                                                const std::vector<int>& indices) {
   const size_t n = indices.empty() ? std::min(model.size(), scene.size()) : indices.size();
   if (n < 3) return std::nullopt;
@@ -25,7 +25,8 @@ std::optional<Eigen::Isometry3d> EstimateRigid(const std::vector<Vec3f>& model, 
   }
   // Collinear (or coincident) model points leave the rotation about their line free.
   const Eigen::Vector3d mean = src.rowwise().mean();
-  const Eigen::Matrix3d cov = (src.colwise() - mean) * (src.colwise() - mean).transpose() / static_cast<double>(n);
+  const Eigen::Matrix3d cov =
+      (src.colwise() - mean) * (src.colwise() - mean).transpose() / static_cast<double>(n);
   const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3d>(cov).singularValues();
   if (!(sv(0) > 1e-12) || sv(1) < 1e-8 * sv(0) || sv(1) < 1e-12) return std::nullopt;
   const Eigen::Matrix4d t = Eigen::umeyama(src, dst, /*with_scaling=*/false);
@@ -37,10 +38,14 @@ std::optional<Eigen::Isometry3d> EstimateRigid(const std::vector<Vec3f>& model, 
 }
 
 absl::Status MeanShiftOptions::Validate() const {
-  if (!(bandwidth_m > 0) || !std::isfinite(bandwidth_m)) return absl::InvalidArgumentError("mean shift bandwidth_m must be > 0");
-  if (max_iterations < 1) return absl::InvalidArgumentError("mean shift max_iterations must be >= 1");
-  if (!(convergence_m > 0)) return absl::InvalidArgumentError("mean shift convergence_m must be > 0");
-  if (min_cluster_size < 1) return absl::InvalidArgumentError("mean shift min_cluster_size must be >= 1");
+  if (!(bandwidth_m > 0) || !std::isfinite(bandwidth_m))
+    return absl::InvalidArgumentError("mean shift bandwidth_m must be > 0");
+  if (max_iterations < 1)
+    return absl::InvalidArgumentError("mean shift max_iterations must be >= 1");
+  if (!(convergence_m > 0))
+    return absl::InvalidArgumentError("mean shift convergence_m must be > 0");
+  if (min_cluster_size < 1)
+    return absl::InvalidArgumentError("mean shift min_cluster_size must be >= 1");
   return absl::OkStatus();
 }
 
@@ -66,10 +71,12 @@ class CellGrid {
 
  private:
   Eigen::Vector3i Cell(const Eigen::Vector3d& q) const {
-    return Eigen::Vector3i(GridCoord(q.x() * inv_), GridCoord(q.y() * inv_), GridCoord(q.z() * inv_));
+    return Eigen::Vector3i(GridCoord(q.x() * inv_), GridCoord(q.y() * inv_),
+                           GridCoord(q.z() * inv_));
   }
   static int64_t Pack(const Eigen::Vector3i& c) {
-    return (int64_t(c.x() & 0x1fffff) << 42) | (int64_t(c.y() & 0x1fffff) << 21) | int64_t(c.z() & 0x1fffff);
+    return (int64_t(c.x() & 0x1fffff) << 42) | (int64_t(c.y() & 0x1fffff) << 21) |
+           int64_t(c.z() & 0x1fffff);
   }
   int64_t Key(const Vec3f& p) const { return Pack(Cell(p.cast<double>())); }
   double inv_;
@@ -78,7 +85,8 @@ class CellGrid {
 
 }  // namespace
 
-std::vector<std::vector<int>> MeanShiftClusters(const std::vector<Vec3f>& points, const MeanShiftOptions& o) {
+std::vector<std::vector<int>> MeanShiftClusters(const std::vector<Vec3f>& points,
+                                                const MeanShiftOptions& o) {
   std::vector<std::vector<int>> out;
   if (points.empty() || !o.Validate().ok()) return out;
   const double h = o.bandwidth_m, h2 = h * h;
@@ -115,17 +123,24 @@ std::vector<std::vector<int>> MeanShiftClusters(const std::vector<Vec3f>& points
   for (size_t i = 0; i < points.size(); ++i) members[mode_of[i]].push_back(static_cast<int>(i));
   for (auto& m : members)
     if (static_cast<int>(m.size()) >= o.min_cluster_size) out.push_back(std::move(m));
-  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  std::stable_sort(out.begin(), out.end(),
+                   [](const auto& a, const auto& b) { return a.size() > b.size(); });
   return out;
 }
 
 absl::Status SorsacOptions::Validate() const {
-  if (!(epsilon_m > 0) || !std::isfinite(epsilon_m)) return absl::InvalidArgumentError("sorsac epsilon_m must be > 0");
-  if (!(tau > 0 && tau < 1)) return absl::InvalidArgumentError(absl::StrCat("sorsac tau ", tau, "; expected (0, 1)"));
-  if (drop_per_iteration < 1) return absl::InvalidArgumentError("sorsac drop_per_iteration must be >= 1");
-  if (!(d_tau_m >= 0) || !std::isfinite(d_tau_m)) return absl::InvalidArgumentError("sorsac d_tau_m must be >= 0");
+  if (!(epsilon_m > 0) || !std::isfinite(epsilon_m))
+    return absl::InvalidArgumentError("sorsac epsilon_m must be > 0");
+  if (!(tau > 0 && tau < 1))
+    return absl::InvalidArgumentError(absl::StrCat("sorsac tau ", tau, "; expected (0, 1)"));
+  if (drop_per_iteration < 1)
+    return absl::InvalidArgumentError("sorsac drop_per_iteration must be >= 1");
+  if (!(d_tau_m >= 0) || !std::isfinite(d_tau_m))
+    return absl::InvalidArgumentError("sorsac d_tau_m must be >= 0");
   if (min_inliers < 4) return absl::InvalidArgumentError("sorsac min_inliers must be >= 4");
-  if (ransac_iterations < 0) return absl::InvalidArgumentError("sorsac ransac_iterations must be >= 0 (0 = SORSAC's budget)");
+  if (ransac_iterations < 0)
+    return absl::InvalidArgumentError(
+        "sorsac ransac_iterations must be >= 0 (0 = SORSAC's budget)");
   return absl::OkStatus();
 }
 
@@ -138,13 +153,17 @@ double Residual(const Eigen::Isometry3d& t, const Vec3f& m, const Vec3f& c) {
 double Span(const std::vector<Vec3f>& p, const int* idx, int n) {
   double s = 0.0;
   for (int a = 0; a < n; ++a)
-    for (int b = a + 1; b < n; ++b) s = std::max(s, static_cast<double>((p[idx[a]] - p[idx[b]]).norm()));
+    for (int b = a + 1; b < n; ++b)
+      s = std::max(s, static_cast<double>((p[idx[a]] - p[idx[b]]).norm()));
   return s;
 }
 
 // Consistent matches among `candidates` (all matches when null).
-std::vector<int> Consistent(const Eigen::Isometry3d& t, const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene,
-                            const std::vector<int>* candidates, double eps) {
+std::vector<int> Consistent(const Eigen::Isometry3d& t,
+                            const std::vector<Vec3f>& model,
+                            const std::vector<Vec3f>& scene,
+                            const std::vector<int>* candidates,
+                            double eps) {
   std::vector<int> out;
   const size_t n = candidates ? candidates->size() : model.size();
   for (size_t k = 0; k < n; ++k) {
@@ -156,8 +175,11 @@ std::vector<int> Consistent(const Eigen::Isometry3d& t, const std::vector<Vec3f>
 
 }  // namespace
 
-PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene, const SorsacOptions& o,
-                PoseSampler sampler, uint64_t seed) {
+PoseFit FitPose(const std::vector<Vec3f>& model,
+                const std::vector<Vec3f>& scene,
+                const SorsacOptions& o,
+                PoseSampler sampler,
+                uint64_t seed) {
   PoseFit fit;
   const int n = static_cast<int>(std::min(model.size(), scene.size()));
   if (n < 4 || !o.Validate().ok()) return fit;
@@ -196,7 +218,8 @@ PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene
       }
     }
   } else {
-    const int budget = o.ransac_iterations > 0 ? o.ransac_iterations : (n - 4) / o.drop_per_iteration + 1;
+    const int budget =
+        o.ransac_iterations > 0 ? o.ransac_iterations : (n - 4) / o.drop_per_iteration + 1;
     std::mt19937_64 rng(seed);
     size_t best = 0;
     for (int it = 0; it < budget; ++it) {
@@ -227,7 +250,9 @@ PoseFit FitPose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene
   return refined;
 }
 
-PoseFit RefinePose(const std::vector<Vec3f>& model, const std::vector<Vec3f>& scene, const Eigen::Isometry3d& start,
+PoseFit RefinePose(const std::vector<Vec3f>& model,
+                   const std::vector<Vec3f>& scene,
+                   const Eigen::Isometry3d& start,
                    const SorsacOptions& o) {
   PoseFit fit;
   Eigen::Isometry3d pose = start;

@@ -5,15 +5,14 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <numeric>
-#include <set>
-
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
 #include <opencv2/imgproc.hpp>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
@@ -24,28 +23,39 @@ namespace scenepose {
 
 absl::Status SiftOptions::Validate() const {
   if (max_features < 0) return absl::InvalidArgumentError("sift max_features must be >= 0");
-  if (octave_layers < 1 || octave_layers > 10) return absl::InvalidArgumentError("sift octave_layers must be in [1, 10]");
+  if (octave_layers < 1 || octave_layers > 10)
+    return absl::InvalidArgumentError("sift octave_layers must be in [1, 10]");
   if (!(contrast_threshold > 0) || !(edge_threshold > 0) || !(sigma > 0)) {
-    return absl::InvalidArgumentError("sift contrast_threshold, edge_threshold and sigma must be > 0");
+    return absl::InvalidArgumentError(
+        "sift contrast_threshold, edge_threshold and sigma must be > 0");
   }
   return absl::OkStatus();
 }
 
 absl::Status MatchOptions::Validate() const {
-  if (!(ratio > 0 && ratio <= 1)) return absl::InvalidArgumentError(absl::StrCat("match ratio ", ratio, "; expected (0, 1] (1 = no ratio test)"));
-  if (!(ratio_distinct_m >= 0) || !std::isfinite(ratio_distinct_m)) return absl::InvalidArgumentError("match ratio_distinct_m must be >= 0");
-  if (ratio_neighbours < 2 || ratio_neighbours > 64) return absl::InvalidArgumentError("match ratio_neighbours must be in [2, 64]");
-  if (kd_trees < 1 || kd_trees > 64) return absl::InvalidArgumentError("match kd_trees must be in [1, 64]");
+  if (!(ratio > 0 && ratio <= 1))
+    return absl::InvalidArgumentError(
+        absl::StrCat("match ratio ", ratio, "; expected (0, 1] (1 = no ratio test)"));
+  if (!(ratio_distinct_m >= 0) || !std::isfinite(ratio_distinct_m))
+    return absl::InvalidArgumentError("match ratio_distinct_m must be >= 0");
+  if (ratio_neighbours < 2 || ratio_neighbours > 64)
+    return absl::InvalidArgumentError("match ratio_neighbours must be in [2, 64]");
+  if (kd_trees < 1 || kd_trees > 64)
+    return absl::InvalidArgumentError("match kd_trees must be in [1, 64]");
   if (checks < 1) return absl::InvalidArgumentError("match checks must be >= 1");
-  if (shared_neighbours < 2 || shared_neighbours > 256) return absl::InvalidArgumentError("match shared_neighbours must be in [2, 256]");
+  if (shared_neighbours < 2 || shared_neighbours > 256)
+    return absl::InvalidArgumentError("match shared_neighbours must be in [2, 256]");
   if (shared_checks < 1) return absl::InvalidArgumentError("match shared_checks must be >= 1");
   return absl::OkStatus();
 }
 
 absl::Status CombineOptions::Validate() const {
-  if (!(merge_agreement > 0 && merge_agreement <= 1)) return absl::InvalidArgumentError("combine merge_agreement must be in (0, 1]");
-  if (!(overlap_fraction > 0 && overlap_fraction <= 1)) return absl::InvalidArgumentError("combine overlap_fraction must be in (0, 1]");
-  if (!(box_shrink > 0 && box_shrink <= 1)) return absl::InvalidArgumentError("combine box_shrink must be in (0, 1]");
+  if (!(merge_agreement > 0 && merge_agreement <= 1))
+    return absl::InvalidArgumentError("combine merge_agreement must be in (0, 1]");
+  if (!(overlap_fraction > 0 && overlap_fraction <= 1))
+    return absl::InvalidArgumentError("combine overlap_fraction must be in (0, 1]");
+  if (!(box_shrink > 0 && box_shrink <= 1))
+    return absl::InvalidArgumentError("combine box_shrink must be in (0, 1]");
   return absl::OkStatus();
 }
 
@@ -56,21 +66,27 @@ absl::Status TexturedOptions::Validate() const {
   SP_RETURN_IF_ERROR(mean_shift.Validate());
   SP_RETURN_IF_ERROR(sorsac.Validate());
   SP_RETURN_IF_ERROR(combine.Validate());
-  if (!(score.half_score_inliers > 0)) return absl::InvalidArgumentError("score half_score_inliers must be > 0");
+  if (!(score.half_score_inliers > 0))
+    return absl::InvalidArgumentError("score half_score_inliers must be > 0");
   return absl::OkStatus();
 }
 
 // ---------------------------------------------------------------------------------------------
 // SIFT in the mask, lifted to 3-D.
 
-absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vector<uint8_t>& mask, const SiftOptions& o) {
+absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame,
+                                             const std::vector<uint8_t>& mask,
+                                             const SiftOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   const int w = frame.intrinsics.width, h = frame.intrinsics.height;
   if (frame.color.width != w || frame.color.height != h || frame.color.empty()) {
-    return absl::InvalidArgumentError("the textured pipeline needs a colour image registered to the depth image");
+    return absl::InvalidArgumentError(
+        "the textured pipeline needs a colour image registered to the depth image");
   }
-  if (frame.depth.width != w || frame.depth.height != h) return absl::InvalidArgumentError("depth differs in size from the intrinsics");
-  if (!mask.empty() && mask.size() != size_t(w) * h) return absl::InvalidArgumentError("mask differs in size from the frame");
+  if (frame.depth.width != w || frame.depth.height != h)
+    return absl::InvalidArgumentError("depth differs in size from the intrinsics");
+  if (!mask.empty() && mask.size() != size_t(w) * h)
+    return absl::InvalidArgumentError("mask differs in size from the frame");
   // Region to run SIFT on: the mask's bounding box plus a margin for the DoG support.
   int x0 = 0, y0 = 0, x1 = w, y1 = h;
   if (!mask.empty() && o.crop_to_mask) {
@@ -91,15 +107,18 @@ absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vect
   for (int y = 0; y < ch; ++y) {
     for (int x = 0; x < cw; ++x) {
       const Rgb8& c = frame.color.at(x + x0, y + y0);
-      grey.at<uint8_t>(y, x) = static_cast<uint8_t>((299 * c.r + 587 * c.g + 114 * c.b + 500) / 1000);
+      grey.at<uint8_t>(y, x) =
+          static_cast<uint8_t>((299 * c.r + 587 * c.g + 114 * c.b + 500) / 1000);
     }
   }
   if (!mask.empty()) {
     cmask.create(ch, cw, CV_8UC1);
     for (int y = 0; y < ch; ++y)
-      for (int x = 0; x < cw; ++x) cmask.at<uint8_t>(y, x) = mask[size_t(y + y0) * w + x + x0] ? 255 : 0;
+      for (int x = 0; x < cw; ++x)
+        cmask.at<uint8_t>(y, x) = mask[size_t(y + y0) * w + x + x0] ? 255 : 0;
   }
-  auto sift = cv::SIFT::create(o.max_features, o.octave_layers, o.contrast_threshold, o.edge_threshold, o.sigma);
+  auto sift = cv::SIFT::create(o.max_features, o.octave_layers, o.contrast_threshold,
+                               o.edge_threshold, o.sigma);
   std::vector<cv::KeyPoint> kps;
   cv::Mat desc;
   sift->detectAndCompute(grey, cmask, kps, desc);
@@ -144,19 +163,27 @@ namespace {
 std::unique_ptr<cv::flann::Index> BuildIndex(const cv::Mat& data, int kd_trees, uint64_t seed) {
   const cv::RNG thread_rng = cv::theRNG();
   cv::theRNG() = cv::RNG(seed);
-  auto index = std::make_unique<cv::flann::Index>(data, cv::flann::KDTreeIndexParams(kd_trees), cvflann::FLANN_DIST_L2);
+  auto index = std::make_unique<cv::flann::Index>(data, cv::flann::KDTreeIndexParams(kd_trees),
+                                                  cvflann::FLANN_DIST_L2);
   cv::theRNG() = thread_rng;
   return index;
 }
 
 // knnSearch of `q`'s rows on up to `threads` threads, each on its own block of rows.
-void Search(cv::flann::Index& index, const cv::Mat& q, int k, int checks, int threads, cv::Mat* nn, cv::Mat* dist) {
+void Search(cv::flann::Index& index,
+            const cv::Mat& q,
+            int k,
+            int checks,
+            int threads,
+            cv::Mat* nn,
+            cv::Mat* dist) {
   nn->create(q.rows, k, CV_32S);
   dist->create(q.rows, k, CV_32F);
   const int blocks = std::max(1, std::min(threads, q.rows / 64));
 #pragma omp parallel for num_threads(blocks) schedule(static, 1)
   for (int b = 0; b < blocks; ++b) {
-    const int r0 = static_cast<int>(int64_t(q.rows) * b / blocks), r1 = static_cast<int>(int64_t(q.rows) * (b + 1) / blocks);
+    const int r0 = static_cast<int>(int64_t(q.rows) * b / blocks),
+              r1 = static_cast<int>(int64_t(q.rows) * (b + 1) / blocks);
     if (r1 <= r0) continue;
     cv::Mat nb = nn->rowRange(r0, r1), db = dist->rowRange(r0, r1);
     index.knnSearch(q.rowRange(r0, r1), nb, db, k, cv::flann::SearchParams(checks));
@@ -165,35 +192,49 @@ void Search(cv::flann::Index& index, const cv::Mat& q, int k, int checks, int th
 
 }  // namespace
 
-absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectModel> objects, const MatchOptions& o) {
+absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectModel> objects,
+                                                   const MatchOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   std::set<int> ids;
   TexturedModel m;
   size_t rows = 0;
   for (auto& obj : objects) {
     const Features3d& f = obj.features;
-    if (!ids.insert(obj.id).second) return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " appears twice"));
-    if (f.size() < 4) return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has ", f.size(), " features; need >= 4"));
+    if (!ids.insert(obj.id).second)
+      return absl::InvalidArgumentError(
+          absl::StrCat("textured model: object ", obj.id, " appears twice"));
+    if (f.size() < 4)
+      return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has ",
+                                                     f.size(), " features; need >= 4"));
     if (f.descriptors.size() != f.size() * Features3d::kDim) {
-      return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has ", f.descriptors.size(), " descriptor values for ", f.size(), " features"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("textured model: object ", obj.id, " has ", f.descriptors.size(),
+                       " descriptor values for ", f.size(), " features"));
     }
     for (float v : f.descriptors)
-      if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has non-finite descriptors"));
+      if (!std::isfinite(v))
+        return absl::InvalidArgumentError(
+            absl::StrCat("textured model: object ", obj.id, " has non-finite descriptors"));
     for (const auto& p : f.points)
-      if (!p.allFinite()) return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has non-finite points"));
+      if (!p.allFinite())
+        return absl::InvalidArgumentError(
+            absl::StrCat("textured model: object ", obj.id, " has non-finite points"));
     if (!(obj.extent.min.array() <= obj.extent.max.array()).all()) {
-      return absl::InvalidArgumentError(absl::StrCat("textured model: object ", obj.id, " has an empty extent"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("textured model: object ", obj.id, " has an empty extent"));
     }
     rows += f.size();
   }
-  if (rows > size_t(std::numeric_limits<int>::max())) return absl::InvalidArgumentError("textured model: too many features for one index");
+  if (rows > size_t(std::numeric_limits<int>::max()))
+    return absl::InvalidArgumentError("textured model: too many features for one index");
   if (o.one_index) {
     auto idx = std::make_unique<Index>();
     idx->data = cv::Mat(static_cast<int>(rows), Features3d::kDim, CV_32F);
     int at = 0;
     for (size_t oi = 0; oi < objects.size(); ++oi) {
       const Features3d& f = objects[oi].features;
-      std::memcpy(idx->data.ptr<float>(at), f.descriptors.data(), f.descriptors.size() * sizeof(float));
+      std::memcpy(idx->data.ptr<float>(at), f.descriptors.data(),
+                  f.descriptors.size() * sizeof(float));
       m.first_row_.push_back(at);
       m.owner_.insert(m.owner_.end(), f.size(), static_cast<int>(oi));
       at += static_cast<int>(f.size());
@@ -205,8 +246,10 @@ absl::StatusOr<TexturedModel> TexturedModel::Build(std::vector<TexturedObjectMod
       const Features3d& f = obj.features;
       auto idx = std::make_unique<Index>();
       idx->data = cv::Mat(static_cast<int>(f.size()), Features3d::kDim, CV_32F);
-      std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(), f.descriptors.size() * sizeof(float));
-      idx->index = BuildIndex(idx->data, o.kd_trees, static_cast<uint64_t>(obj.id) * 2654435761ull + 1ull);
+      std::memcpy(idx->data.ptr<float>(0), f.descriptors.data(),
+                  f.descriptors.size() * sizeof(float));
+      idx->index =
+          BuildIndex(idx->data, o.kd_trees, static_cast<uint64_t>(obj.id) * 2654435761ull + 1ull);
       m.indices_.push_back(std::move(idx));
     }
   }
@@ -220,19 +263,26 @@ const TexturedObjectModel* TexturedModel::Find(int id) const {
   return nullptr;
 }
 
-TexturedModel::Matches TexturedModel::Match(size_t index, const Features3d& scene, const MatchOptions& o) const {
+TexturedModel::Matches TexturedModel::Match(size_t index,
+                                            const Features3d& scene,
+                                            const MatchOptions& o) const {
   return Match(std::vector<size_t>{index}, scene, o).front();
 }
 
 // Per-object index: the paper's matching, one search per object.
-TexturedModel::Matches TexturedModel::MatchOwn(size_t index, const Features3d& scene, const MatchOptions& o, int threads) const {
+TexturedModel::Matches TexturedModel::MatchOwn(size_t index,
+                                               const Features3d& scene,
+                                               const MatchOptions& o,
+                                               int threads) const {
   Matches out;
   if (index >= indices_.size() || scene.size() == 0) return out;
   Index& idx = *indices_[index];
   const std::vector<Vec3f>& where = objects_[index].features.points;
   const bool ratio = o.ratio < 1.0 && idx.data.rows >= 2;
-  const int k = !ratio ? 1 : std::min(idx.data.rows, o.ratio_distinct_m > 0 ? o.ratio_neighbours : 2);
-  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
+  const int k =
+      !ratio ? 1 : std::min(idx.data.rows, o.ratio_distinct_m > 0 ? o.ratio_neighbours : 2);
+  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F,
+                  const_cast<float*>(scene.descriptors.data()));
   cv::Mat nn, dist;
   Search(*idx.index, q, k, o.checks, threads, &nn, &dist);
   const double r2 = o.ratio * o.ratio;  // FLANN L2 returns squared distances
@@ -244,7 +294,8 @@ TexturedModel::Matches TexturedModel::MatchOwn(size_t index, const Features3d& s
       int second = -1;  // the nearest neighbour that is another physical point
       for (int c = 1; c < k && second < 0; ++c) {
         const int jc = nn.at<int>(i, c);
-        if (jc >= 0 && jc < idx.data.rows && (where[jc] - where[j]).squaredNorm() > distinct2) second = c;
+        if (jc >= 0 && jc < idx.data.rows && (where[jc] - where[j]).squaredNorm() > distinct2)
+          second = c;
       }
       if (second > 0 && !(dist.at<float>(i, 0) < r2 * dist.at<float>(i, second))) continue;
     }
@@ -253,8 +304,10 @@ TexturedModel::Matches TexturedModel::MatchOwn(size_t index, const Features3d& s
   return out;
 }
 
-std::vector<TexturedModel::Matches> TexturedModel::Match(const std::vector<size_t>& objects, const Features3d& scene,
-                                                         const MatchOptions& o, int threads) const {
+std::vector<TexturedModel::Matches> TexturedModel::Match(const std::vector<size_t>& objects,
+                                                         const Features3d& scene,
+                                                         const MatchOptions& o,
+                                                         int threads) const {
   std::vector<Matches> out(objects.size());
   threads = std::max(1, threads);
   if (scene.size() == 0) return out;
@@ -270,7 +323,8 @@ std::vector<TexturedModel::Matches> TexturedModel::Match(const std::vector<size_
   const int rows = shared_->data.rows;
   const bool ratio = o.ratio < 1.0;
   const int k = std::min(rows, o.shared_neighbours);
-  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F, const_cast<float*>(scene.descriptors.data()));
+  const cv::Mat q(static_cast<int>(scene.size()), Features3d::kDim, CV_32F,
+                  const_cast<float*>(scene.descriptors.data()));
   cv::Mat nn, dist;
   Search(*shared_->index, q, k, o.shared_checks, threads, &nn, &dist);
   const double r2 = o.ratio * o.ratio;
@@ -302,8 +356,10 @@ std::vector<TexturedModel::Matches> TexturedModel::Match(const std::vector<size_
       if (ratio) {
         // The object's second distinct neighbour, or, when it is not among the k fetched, a
         // lower bound on its distance: the k-th neighbour's (none when the index ran out).
-        if (c1 >= 0) keep = di[c0] < r2 * di[c1];
-        else if (found == k && k < rows) keep = di[c0] < r2 * di[k - 1];
+        if (c1 >= 0)
+          keep = di[c0] < r2 * di[c1];
+        else if (found == k && k < rows)
+          keep = di[c0] < r2 * di[k - 1];
       }
       if (keep) out[slot[ob]].emplace_back(i, ni[c0] - first_row_[ob]);
       first[ob] = second[ob] = -1;
@@ -342,7 +398,8 @@ absl::Status TexturedModel::Save(const std::string& path) const {
 
 absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const MatchOptions& o) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return absl::NotFoundError("textured model " + path + " is missing");
+  if (!std::filesystem::is_regular_file(path, ec))
+    return absl::NotFoundError("textured model " + path + " is missing");
   const uint64_t bytes = std::filesystem::file_size(path, ec);
   std::ifstream f(path, std::ios::binary);
   char magic[4] = {};
@@ -351,9 +408,11 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
   f.read(reinterpret_cast<char*>(&version), 4);
   f.read(reinterpret_cast<char*>(&n), 4);
   if (!f || std::memcmp(magic, kMagic, 4) != 0 || version != kVersion) {
-    return absl::InvalidArgumentError("textured model " + path + ": not a scenepose textured model (magic SPTX, version 1)");
+    return absl::InvalidArgumentError("textured model " + path +
+                                      ": not a scenepose textured model (magic SPTX, version 1)");
   }
-  if (n == 0 || n > kMaxObjects) return absl::InvalidArgumentError(absl::StrCat("textured model ", path, ": ", n, " objects"));
+  if (n == 0 || n > kMaxObjects)
+    return absl::InvalidArgumentError(absl::StrCat("textured model ", path, ": ", n, " objects"));
   uint64_t at = 12;
   std::vector<TexturedObjectModel> objects(n);
   for (auto& obj : objects) {
@@ -366,17 +425,22 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
     at += 32;
     const uint64_t need = uint64_t(count) * (12 + 4 * Features3d::kDim);
     if (!f || count > kMaxFeatures || at + need > bytes) {
-      return absl::InvalidArgumentError(absl::StrCat("textured model ", path, " is truncated or its header is corrupt (object ", id, ", ", count, " features)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("textured model ", path, " is truncated or its header is corrupt (object ",
+                       id, ", ", count, " features)"));
     }
     obj.id = id;
     obj.features.points.resize(count);
     for (auto& p : obj.features.points) f.read(reinterpret_cast<char*>(p.data()), 12);
     obj.features.descriptors.resize(size_t(count) * Features3d::kDim);
-    f.read(reinterpret_cast<char*>(obj.features.descriptors.data()), static_cast<std::streamsize>(obj.features.descriptors.size() * 4));
+    f.read(reinterpret_cast<char*>(obj.features.descriptors.data()),
+           static_cast<std::streamsize>(obj.features.descriptors.size() * 4));
     at += need;
     if (!f) return absl::InvalidArgumentError("textured model " + path + " is truncated");
   }
-  if (at != bytes) return absl::InvalidArgumentError(absl::StrCat("textured model ", path, ": ", bytes - at, " trailing bytes"));
+  if (at != bytes)
+    return absl::InvalidArgumentError(
+        absl::StrCat("textured model ", path, ": ", bytes - at, " trailing bytes"));
   auto m = Build(std::move(objects), o);
   if (!m.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", m.status().message()));
   return m;
@@ -385,8 +449,11 @@ absl::StatusOr<TexturedModel> TexturedModel::Load(const std::string& path, const
 // ---------------------------------------------------------------------------------------------
 // Eq. 1 mask.
 
-absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
-                                                      bool* found, const std::optional<SupportWorkspaceOptions>& support) {
+absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(
+    const OrganizedCloud& cloud,
+    const SupportPlaneOptions& o,
+    bool* found,
+    const std::optional<SupportWorkspaceOptions>& support) {
   std::vector<Vec3f> pts;
   std::vector<int> pix;
   pts.reserve(cloud.points.size());
@@ -416,8 +483,11 @@ namespace {
 Eigen::Vector3f BoxCentre(const Box3& b) { return 0.5f * (b.min + b.max); }
 
 // Fraction of `pts` (object frame of A, posed by pa) inside B's box (posed by pb, shrunk).
-double InsideFraction(const std::vector<Vec3f>& pts, const Eigen::Isometry3d& pa, const Box3& box_b,
-                      const Eigen::Isometry3d& pb, double shrink) {
+double InsideFraction(const std::vector<Vec3f>& pts,
+                      const Eigen::Isometry3d& pa,
+                      const Box3& box_b,
+                      const Eigen::Isometry3d& pb,
+                      double shrink) {
   if (pts.empty()) return 0.0;
   const Eigen::Isometry3d b_from_a = pb.inverse() * pa;
   const Eigen::Vector3f c = BoxCentre(box_b), half = 0.5f * shrink * (box_b.max - box_b.min);
@@ -442,8 +512,10 @@ void Refit(TexturedHypothesis* h, const HypothesisPoints& p, const SorsacOptions
 
 }  // namespace
 
-std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis> hyps, std::vector<HypothesisPoints> pairs,
-                                                  const TexturedModel& model, const TexturedOptions& o) {
+std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis> hyps,
+                                                  std::vector<HypothesisPoints> pairs,
+                                                  const TexturedModel& model,
+                                                  const TexturedOptions& o) {
   const double agree_m = 2.0 * o.sorsac.epsilon_m;
   // 1) One instance split over clusters: merge same-object hypotheses whose inliers agree.
   bool merged = true;
@@ -451,7 +523,8 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
     merged = false;
     std::vector<size_t> order(hyps.size());
     std::iota(order.begin(), order.end(), 0);
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return hyps[a].inliers > hyps[b].inliers; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t a, size_t b) { return hyps[a].inliers > hyps[b].inliers; });
     for (size_t ia = 0; ia < order.size() && !merged; ++ia) {
       for (size_t ib = ia + 1; ib < order.size() && !merged; ++ib) {
         const size_t a = order[ia], b = order[ib];
@@ -459,14 +532,18 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
         auto agrees = [&](size_t x, size_t y) {  // y's pairs under x's pose
           int n = 0;
           for (size_t i = 0; i < pairs[y].model.size(); ++i)
-            if ((hyps[x].pose * pairs[y].model[i].cast<double>() - pairs[y].scene[i].cast<double>()).norm() < agree_m) ++n;
+            if ((hyps[x].pose * pairs[y].model[i].cast<double>() - pairs[y].scene[i].cast<double>())
+                    .norm() < agree_m)
+              ++n;
           return pairs[y].model.empty() ? 0.0 : static_cast<double>(n) / pairs[y].model.size();
         };
-        if (agrees(a, b) < o.combine.merge_agreement && agrees(b, a) < o.combine.merge_agreement) continue;
+        if (agrees(a, b) < o.combine.merge_agreement && agrees(b, a) < o.combine.merge_agreement)
+          continue;
         pairs[a].model.insert(pairs[a].model.end(), pairs[b].model.begin(), pairs[b].model.end());
         pairs[a].scene.insert(pairs[a].scene.end(), pairs[b].scene.begin(), pairs[b].scene.end());
         hyps[a].matches += hyps[b].matches;
-        hyps[a].scene_features.insert(hyps[a].scene_features.end(), hyps[b].scene_features.begin(), hyps[b].scene_features.end());
+        hyps[a].scene_features.insert(hyps[a].scene_features.end(), hyps[b].scene_features.begin(),
+                                      hyps[b].scene_features.end());
         Refit(&hyps[a], pairs[a], o.sorsac);
         hyps.erase(hyps.begin() + static_cast<long>(b));
         pairs.erase(pairs.begin() + static_cast<long>(b));
@@ -488,8 +565,10 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
     for (const auto& h : kept) {
       const TexturedObjectModel* mh = model.Find(h.object_id);
       if (mk == nullptr || mh == nullptr) continue;
-      const double f1 = InsideFraction(mk->features.points, hyps[k].pose, mh->extent, h.pose, o.combine.box_shrink);
-      const double f2 = InsideFraction(mh->features.points, h.pose, mk->extent, hyps[k].pose, o.combine.box_shrink);
+      const double f1 = InsideFraction(mk->features.points, hyps[k].pose, mh->extent, h.pose,
+                                       o.combine.box_shrink);
+      const double f2 = InsideFraction(mh->features.points, h.pose, mk->extent, hyps[k].pose,
+                                       o.combine.box_shrink);
       if (std::max(f1, f2) > o.combine.overlap_fraction) {
         overlaps = true;
         break;
@@ -503,17 +582,21 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
 // ---------------------------------------------------------------------------------------------
 // The pipeline.
 
-absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedModel& model, const TexturedOptions& o,
+absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
+                                           const TexturedModel& model,
+                                           const TexturedOptions& o,
                                            const TexturedRequest& req) {
   SP_RETURN_IF_ERROR(o.Validate());
   SP_RETURN_IF_ERROR(frame.Validate());
-  if (frame.color.empty()) return absl::InvalidArgumentError("the textured pipeline needs a colour image (SIFT on grey)");
+  if (frame.color.empty())
+    return absl::InvalidArgumentError("the textured pipeline needs a colour image (SIFT on grey)");
   if (req.threads < 1) return absl::InvalidArgumentError("textured: threads must be >= 1");
   auto stop = [&]() { return req.cancelled && req.cancelled(); };
   TexturedResult out;
   auto t = Now();
   SP_ASSIGN_OR_RETURN(const OrganizedCloud cloud, BackProject(frame.depth, frame.intrinsics));
-  SP_ASSIGN_OR_RETURN(out.mask, SupportPlaneMask(cloud, o.plane, &out.plane_found, req.support_workspace));
+  SP_ASSIGN_OR_RETURN(out.mask,
+                      SupportPlaneMask(cloud, o.plane, &out.plane_found, req.support_workspace));
   if (req.workspace) {
     for (size_t i = 0; i < out.mask.size(); ++i)
       if (out.mask[i] && !req.workspace->Contains(cloud.points[i])) out.mask[i] = 0;
@@ -530,7 +613,9 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   std::vector<size_t> wanted;
   for (size_t oi = 0; oi < model.objects().size(); ++oi) {
     const int id = model.objects()[oi].id;
-    if (req.object_ids.empty() || std::find(req.object_ids.begin(), req.object_ids.end(), id) != req.object_ids.end()) wanted.push_back(oi);
+    if (req.object_ids.empty() ||
+        std::find(req.object_ids.begin(), req.object_ids.end(), id) != req.object_ids.end())
+      wanted.push_back(oi);
   }
   t = Now();
   const std::vector<TexturedModel::Matches> all = model.Match(wanted, scene, o.match, req.threads);
@@ -558,7 +643,8 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
         hp.model.push_back(obj.features.points[matches[i].second]);
         hp.scene.push_back(scene.points[matches[i].first]);
       }
-      const PoseFit fit = FitPose(hp.model, hp.scene, o.sorsac, req.sampler, req.seed + 7919 * oi + ci);
+      const PoseFit fit =
+          FitPose(hp.model, hp.scene, o.sorsac, req.sampler, req.seed + 7919 * oi + ci);
       out.iterations += fit.iterations;
       if (!fit.found) continue;
       out.iterations_accepted += fit.iterations;
@@ -577,17 +663,20 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedMod
   }
   out.hypotheses = static_cast<int>(hyps.size());
   t = Now();
-  std::vector<TexturedHypothesis> kept = CombineHypotheses(std::move(hyps), std::move(pairs), model, o);
+  std::vector<TexturedHypothesis> kept =
+      CombineHypotheses(std::move(hyps), std::move(pairs), model, o);
   out.combine_ms = MsSince(t);
   for (const auto& h : kept) {
     Detection d;
     d.object_id = h.object_id;
     d.pose = h.pose;
     d.inliers = h.inliers;
-    d.inlier_fraction = h.matches > 0 ? std::min(1.0, static_cast<double>(h.inliers) / h.matches) : 0.0;
+    d.inlier_fraction =
+        h.matches > 0 ? std::min(1.0, static_cast<double>(h.inliers) / h.matches) : 0.0;
     d.fit_error_m = h.mean_residual_m;
     const double n = h.inliers;
-    d.score = n / (n + o.score.half_score_inliers) * (1.0 - 0.5 * std::min(1.0, h.mean_residual_m / o.sorsac.epsilon_m));
+    d.score = n / (n + o.score.half_score_inliers) *
+              (1.0 - 0.5 * std::min(1.0, h.mean_residual_m / o.sorsac.epsilon_m));
     d.raw_score = d.score;
     for (int f : h.scene_features) {
       const auto& p = scene.pixels[f];

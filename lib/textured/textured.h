@@ -6,6 +6,7 @@
 // object frame from registered RGB-D views, merged across views. OpenCV stays in the .cc.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -13,20 +14,18 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Geometry>
-
 #include "absl/status/statusor.h"
 #include "core/detection.h"
 #include "core/frame.h"
-#include "geometry/support_workspace.h"
 #include "geometry/support_plane.h"
+#include "geometry/support_workspace.h"
 #include "textured/sorsac.h"
 
 namespace scenepose {
 
 /// OpenCV SIFT (Lowe's defaults, as the paper uses SIFT unmodified).
 struct SiftOptions {
-  int max_features = 0;             ///< 0 = all
+  int max_features = 0;  ///< 0 = all
   int octave_layers = 3;
   double contrast_threshold = 0.04;
   double edge_threshold = 10.0;
@@ -49,7 +48,8 @@ struct Features3d {
 
 /// SIFT on the grey image where `mask` (width x height, may be empty = everywhere) is set;
 /// keypoints without a depth measurement at their pixel are dropped. Needs colour.
-absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame, const std::vector<uint8_t>& mask,
+absl::StatusOr<Features3d> ExtractFeatures3d(const Frame& frame,
+                                             const std::vector<uint8_t>& mask,
                                              const SiftOptions& o);
 
 struct MatchOptions {
@@ -65,8 +65,8 @@ struct MatchOptions {
   /// Neighbours fetched to find that second one, >= 2; when all are copies of the first
   /// point the match is kept.
   int ratio_neighbours = 8;
-  int kd_trees = 4;   ///< FLANN randomised kd-trees per index, >= 1
-  int checks = 32;    ///< FLANN leaves visited per query and per-object index, >= 1
+  int kd_trees = 4;  ///< FLANN randomised kd-trees per index, >= 1
+  int checks = 32;   ///< FLANN leaves visited per query and per-object index, >= 1
   /// One FLANN index over every object's features instead of one per object (read when the
   /// model is built or loaded). A scene feature then meets only the objects among its
   /// `shared_neighbours` nearest model features overall, and the ratio test runs within each
@@ -140,7 +140,8 @@ class TexturedModel {
   TexturedModel& operator=(TexturedModel&&) noexcept;
 
   /// INVALID_ARGUMENT on duplicate ids, empty objects or bad descriptors.
-  static absl::StatusOr<TexturedModel> Build(std::vector<TexturedObjectModel> objects, const MatchOptions& o);
+  static absl::StatusOr<TexturedModel> Build(std::vector<TexturedObjectModel> objects,
+                                             const MatchOptions& o);
   /// Binary file "SPTX" v1; NOT_FOUND when missing, INVALID_ARGUMENT naming the file when
   /// truncated, oversized, non-finite or inconsistent.
   static absl::StatusOr<TexturedModel> Load(const std::string& path, const MatchOptions& o);
@@ -153,7 +154,9 @@ class TexturedModel {
   /// For each of `objects` (indices into objects()): per scene feature with an accepted match,
   /// the scene index and the model feature index, in scene order. The scene's features are
   /// searched on up to `threads` threads (>= 1); the answer does not depend on it.
-  std::vector<Matches> Match(const std::vector<size_t>& objects, const Features3d& scene, const MatchOptions& o,
+  std::vector<Matches> Match(const std::vector<size_t>& objects,
+                             const Features3d& scene,
+                             const MatchOptions& o,
                              int threads = 1) const;
   /// One object's matches (Match on {index}).
   Matches Match(size_t index, const Features3d& scene, const MatchOptions& o) const;
@@ -172,20 +175,20 @@ class TexturedModel {
 struct TexturedRequest {
   std::vector<int> object_ids;  ///< empty = all objects of the model
   PoseSampler sampler = PoseSampler::kSorsac;
-  uint64_t seed = 1;            ///< the RANSAC baseline's sampling
+  uint64_t seed = 1;              ///< the RANSAC baseline's sampling
   std::optional<Box3> workspace;  ///< camera frame, metres: features outside are ignored
   /// Only features on the support (above it, inside its outline + margin); none without one.
   std::optional<SupportWorkspaceOptions> support_workspace;
   std::function<bool()> cancelled;  ///< checked between stages; may be empty
-  int threads = 1;  ///< data-parallel threads for the matching, >= 1
+  int threads = 1;                  ///< data-parallel threads for the matching, >= 1
 };
 
 struct TexturedHypothesis {
   int object_id = 0;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   int inliers = 0;
-  int matches = 0;            ///< of the cluster(s) it came from
-  double mean_residual_m = 0; ///< Eq. 2
+  int matches = 0;                  ///< of the cluster(s) it came from
+  double mean_residual_m = 0;       ///< Eq. 2
   std::vector<int> scene_features;  ///< inlier scene feature indices
 };
 
@@ -194,14 +197,16 @@ struct TexturedResult {
   std::vector<uint8_t> mask;          ///< Eq. 1 mask
   bool plane_found = false;
   int scene_features = 0, matches = 0, clusters = 0, hypotheses = 0;
-  int64_t iterations = 0;  ///< SORSAC (or RANSAC) 4-point poses over all clusters
+  int64_t iterations = 0;           ///< SORSAC (or RANSAC) 4-point poses over all clusters
   int64_t iterations_accepted = 0;  ///< of those, spent on clusters that gave a pose
   double plane_ms = 0, sift_ms = 0, match_ms = 0, cluster_ms = 0, pose_ms = 0, combine_ms = 0;
 };
 
 /// The whole pipeline on one frame (metres). INVALID_ARGUMENT for frames without colour or
 /// bad options; CANCELLED when `cancelled` says so between stages.
-absl::StatusOr<TexturedResult> RunTextured(const Frame& frame, const TexturedModel& model, const TexturedOptions& o,
+absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
+                                           const TexturedModel& model,
+                                           const TexturedOptions& o,
                                            const TexturedRequest& request);
 
 /// Pose combination alone (Sec. III-B.5), on hypotheses with their correspondences:
@@ -210,15 +215,18 @@ struct HypothesisPoints {
   std::vector<Vec3f> model, scene;
 };
 std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis> hyps,
-                                                  std::vector<HypothesisPoints> pairs, const TexturedModel& model,
+                                                  std::vector<HypothesisPoints> pairs,
+                                                  const TexturedModel& model,
                                                   const TexturedOptions& o);
 
 struct OrganizedCloud;
 /// Eq. 1 support-plane mask of a back-projected frame: pixels with depth more than v_tau
 /// above the dominant plane (all pixels with depth when no plane is found). With `support`,
 /// only those on the support (above it, inside its outline + margin; none without a plane).
-absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(const OrganizedCloud& cloud, const SupportPlaneOptions& o,
-                                                      bool* found,
-                                                      const std::optional<SupportWorkspaceOptions>& support = std::nullopt);
+absl::StatusOr<std::vector<uint8_t>> SupportPlaneMask(
+    const OrganizedCloud& cloud,
+    const SupportPlaneOptions& o,
+    bool* found,
+    const std::optional<SupportWorkspaceOptions>& support = std::nullopt);
 
 }  // namespace scenepose

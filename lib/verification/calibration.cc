@@ -18,13 +18,22 @@ double Sigmoid(double z) {
 }  // namespace
 
 const std::vector<std::string>& FeatureNames() {
-  static const std::vector<std::string> kNames = {
-      "inlier_fraction",  "violation_fraction", "occluded_fraction",
-      "visible_fraction", "log_inlier_px",      "normal_agreement",
-      "has_color",        "color_agreement",    "texture_correlation",
-      "depth_rms_cm",     "edge_support",       "clutter_fraction",
-      "raw_score",        "interior_violation_fraction", "depth_rms_over_noise",
-      "unoccluded_inlier_fraction"};
+  static const std::vector<std::string> kNames = {"inlier_fraction",
+                                                  "violation_fraction",
+                                                  "occluded_fraction",
+                                                  "visible_fraction",
+                                                  "log_inlier_px",
+                                                  "normal_agreement",
+                                                  "has_color",
+                                                  "color_agreement",
+                                                  "texture_correlation",
+                                                  "depth_rms_cm",
+                                                  "edge_support",
+                                                  "clutter_fraction",
+                                                  "raw_score",
+                                                  "interior_violation_fraction",
+                                                  "depth_rms_over_noise",
+                                                  "unoccluded_inlier_fraction"};
   return kNames;
 }
 
@@ -71,8 +80,8 @@ absl::StatusOr<LogisticModel> LogisticModel::Fit(const std::vector<CalibrationSa
   }
   for (const auto& s : samples) {
     if (s.features.size() != names.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("calibration: a sample has ", s.features.size(), " features, expected ", names.size()));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "calibration: a sample has ", s.features.size(), " features, expected ", names.size()));
     }
   }
   LogisticModel c;
@@ -156,19 +165,28 @@ absl::StatusOr<LogisticModel> LogisticModel::Fit(const std::vector<CalibrationSa
   CalibrationOptions fewer = o;
   fewer.features = c.names_;
   fewer.features.erase(fewer.features.begin() + worst);
-  if (fewer.features.empty()) return absl::InvalidArgumentError("calibration: no feature keeps its expected sign");
+  if (fewer.features.empty())
+    return absl::InvalidArgumentError("calibration: no feature keeps its expected sign");
   if (!fewer.prior_weights.empty()) fewer.prior_weights.erase(fewer.prior_weights.begin() + worst);
   return Fit(samples, names, fewer);
 }
 
 const std::map<std::string, int>& ExpectedSigns() {
   // +1: evidence for the pose, -1: against it; occlusion and colour presence are neutral.
-  static const std::map<std::string, int> kSigns = {
-      {"inlier_fraction", 1},       {"violation_fraction", -1},         {"visible_fraction", 1},
-      {"log_inlier_px", 1},         {"normal_agreement", 1},            {"color_agreement", 1},
-      {"texture_correlation", 1},   {"depth_rms_cm", -1},               {"edge_support", 1},
-      {"clutter_fraction", -1},     {"raw_score", 1},                   {"interior_violation_fraction", -1},
-      {"depth_rms_over_noise", -1}, {"unoccluded_inlier_fraction", 1}};
+  static const std::map<std::string, int> kSigns = {{"inlier_fraction", 1},
+                                                    {"violation_fraction", -1},
+                                                    {"visible_fraction", 1},
+                                                    {"log_inlier_px", 1},
+                                                    {"normal_agreement", 1},
+                                                    {"color_agreement", 1},
+                                                    {"texture_correlation", 1},
+                                                    {"depth_rms_cm", -1},
+                                                    {"edge_support", 1},
+                                                    {"clutter_fraction", -1},
+                                                    {"raw_score", 1},
+                                                    {"interior_violation_fraction", -1},
+                                                    {"depth_rms_over_noise", -1},
+                                                    {"unoccluded_inlier_fraction", 1}};
   return kSigns;
 }
 
@@ -179,10 +197,18 @@ const std::vector<std::string>& RobustFeatureNames() {
   // poses 0.45 cm against 0.13 cm rendered: mesh and depth calibration, not noise, which
   // measured 1.15 mm at 1 m there and 1.1-1.6 mm rendered), the raw acceptance score (0.81
   // against 0.98) or violations at the silhouette (0.08 against 0.00).
-  static const std::vector<std::string> kNames = {
-      "inlier_fraction",  "occluded_fraction", "visible_fraction",    "log_inlier_px",
-      "normal_agreement", "has_color",         "color_agreement",     "texture_correlation",
-      "edge_support",     "clutter_fraction",  "interior_violation_fraction", "unoccluded_inlier_fraction"};
+  static const std::vector<std::string> kNames = {"inlier_fraction",
+                                                  "occluded_fraction",
+                                                  "visible_fraction",
+                                                  "log_inlier_px",
+                                                  "normal_agreement",
+                                                  "has_color",
+                                                  "color_agreement",
+                                                  "texture_correlation",
+                                                  "edge_support",
+                                                  "clutter_fraction",
+                                                  "interior_violation_fraction",
+                                                  "unoccluded_inlier_fraction"};
   return kNames;
 }
 
@@ -200,7 +226,8 @@ LogisticModel LogisticModel::Linear(const std::vector<std::string>& names,
   return m;
 }
 
-absl::Status LogisticModel::Select(const std::vector<std::string>& used, const std::vector<std::string>& universe) {
+absl::Status LogisticModel::Select(const std::vector<std::string>& used,
+                                   const std::vector<std::string>& universe) {
   names_.clear();
   index_.clear();
   for (const auto& n : used) {

@@ -82,7 +82,8 @@ class LogisticModel {
   int positives() const { return positives_; }
 
  private:
-  absl::Status Select(const std::vector<std::string>& used, const std::vector<std::string>& universe);
+  absl::Status Select(const std::vector<std::string>& used,
+                      const std::vector<std::string>& universe);
   std::vector<std::string> names_;  ///< the features used
   std::vector<int> index_;          ///< their positions in the vector Probability takes
   std::vector<double> mean_, scale_, weights_;

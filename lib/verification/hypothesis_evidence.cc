@@ -61,9 +61,11 @@ Image<uint8_t> Erode(const Image<uint8_t>& on, int e) {
   };
   Image<uint8_t> rows(w, h, 0), out(w, h, 0);
   for (int v = 0; v < h; ++v)
-    erode_line(w, [&](int u) { return on.at(u, v) != 0; }, [&](int u, bool k) { rows.at(u, v) = k; });
+    erode_line(
+        w, [&](int u) { return on.at(u, v) != 0; }, [&](int u, bool k) { rows.at(u, v) = k; });
   for (int u = 0; u < w; ++u)
-    erode_line(h, [&](int v) { return rows.at(u, v) != 0; }, [&](int v, bool k) { out.at(u, v) = k; });
+    erode_line(
+        h, [&](int v) { return rows.at(u, v) != 0; }, [&](int v, bool k) { out.at(u, v) = k; });
   return out;
 }
 
@@ -118,22 +120,32 @@ absl::Status EvidenceOptions::Validate() const {
     return absl::InvalidArgumentError(
         "verification: color_tolerance > 0, min_color_sum >= 0, edge_probe_px >= 1");
   if (!(normal_radius_m > 0) || violation_edge_px < 0)
-    return absl::InvalidArgumentError("verification: normal_radius_m > 0 and violation_edge_px >= 0");
-  if (!(hue_tolerance_deg >= 0 && hue_tolerance_deg < 90) || !(hue_min_saturation > 0 && hue_min_saturation <= 1))
-    return absl::InvalidArgumentError("verification: hue_tolerance_deg in [0, 90), hue_min_saturation in (0, 1]");
+    return absl::InvalidArgumentError(
+        "verification: normal_radius_m > 0 and violation_edge_px >= 0");
+  if (!(hue_tolerance_deg >= 0 && hue_tolerance_deg < 90) ||
+      !(hue_min_saturation > 0 && hue_min_saturation <= 1))
+    return absl::InvalidArgumentError(
+        "verification: hue_tolerance_deg in [0, 90), hue_min_saturation in (0, 1]");
   return absl::OkStatus();
 }
 
-void MarkCandidatePixels(const VerificationObject& object, const Eigen::Isometry3d& pose, const Intrinsics& k,
+void MarkCandidatePixels(const VerificationObject& object,
+                         const Eigen::Isometry3d& pose,
+                         const Intrinsics& k,
                          std::vector<uint8_t>* mask) {
   int u0, v0, u1, v1;
-  if (mask->size() != static_cast<size_t>(k.width) * k.height || !CropOf(object, pose, k, 3, &u0, &v0, &u1, &v1))
+  if (mask->size() != static_cast<size_t>(k.width) * k.height ||
+      !CropOf(object, pose, k, 3, &u0, &v0, &u1, &v1))
     return;
-  for (int v = v0; v <= v1; ++v) std::fill(mask->begin() + v * k.width + u0, mask->begin() + v * k.width + u1 + 1, 1);
+  for (int v = v0; v <= v1; ++v)
+    std::fill(mask->begin() + v * k.width + u0, mask->begin() + v * k.width + u1 + 1, 1);
 }
 
-absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame, std::vector<uint8_t> explainable,
-                                                double normal_radius_m, int threads, const std::vector<uint8_t>& where) {
+absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame,
+                                                std::vector<uint8_t> explainable,
+                                                double normal_radius_m,
+                                                int threads,
+                                                const std::vector<uint8_t>& where) {
   SP_RETURN_IF_ERROR(frame.Validate());
   const Intrinsics& k = frame.intrinsics;
   if (!explainable.empty() && explainable.size() != frame.depth.size()) {
@@ -152,14 +164,16 @@ absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame, std::vector<
   const DepthImage& d = frame.depth;
   auto point = [&](int u, int v) {
     const float z = d.at(u, v);
-    return Vec3f(static_cast<float>((u - k.cx) * z / k.fx), static_cast<float>((v - k.cy) * z / k.fy), z);
+    return Vec3f(static_cast<float>((u - k.cx) * z / k.fx),
+                 static_cast<float>((v - k.cy) * z / k.fy), z);
   };
   constexpr int r = 2;
   for (int v = r; v + r < k.height; ++v)
     for (int u = r; u + r < k.width; ++u) {
       const float z = d.at(u, v);
       if (!(z > 0.0f)) continue;
-      const float zl = d.at(u - r, v), zr = d.at(u + r, v), zu = d.at(u, v - r), zd = d.at(u, v + r);
+      const float zl = d.at(u - r, v), zr = d.at(u + r, v), zu = d.at(u, v - r),
+                  zd = d.at(u, v + r);
       const float smooth = 0.02f + 0.02f * z;  // a step across 4 pixels larger than this is an edge
       if (!(zl > 0 && zr > 0 && zu > 0 && zd > 0)) continue;
       if (std::abs(zl - z) > smooth || std::abs(zr - z) > smooth || std::abs(zu - z) > smooth ||
@@ -184,7 +198,8 @@ absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame, std::vector<
   s.normals = s.sharp_normals;
   for (size_t i = 0; i < n.pixels.size(); ++i) {
     const float z = n.points.points[i].z();
-    if (n.residual_m[i] <= 3.0 * s.noise_at_1m * z * z) s.normals.data[n.pixels[i]] = n.points.normals[i];
+    if (n.residual_m[i] <= 3.0 * s.noise_at_1m * z * z)
+      s.normals.data[n.pixels[i]] = n.points.normals[i];
   }
   return s;
 }
@@ -320,12 +335,15 @@ absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene
   if (ft.rendered_px > 0) ft.visible_fraction = static_cast<double>(ft.inlier_px) / ft.rendered_px;
   if (normals_tested > 0) ft.normal_agreement = static_cast<double>(normals_agree) / normals_tested;
   if (ft.inlier_px + ft.violation_px > 0)
-    ft.unoccluded_inlier_fraction = static_cast<double>(ft.inlier_px) / (ft.inlier_px + ft.violation_px);
-  if (interior_valid > 0) ft.interior_violation_fraction = static_cast<double>(interior_violations) / interior_valid;
+    ft.unoccluded_inlier_fraction =
+        static_cast<double>(ft.inlier_px) / (ft.inlier_px + ft.violation_px);
+  if (interior_valid > 0)
+    ft.interior_violation_fraction = static_cast<double>(interior_violations) / interior_valid;
   if (ft.inlier_px > 0) {
     ft.depth_rms_m = std::sqrt(ss / ft.inlier_px);
     const double zm = z_sum / ft.inlier_px;
-    if (scene.noise_at_1m > 0) ft.depth_rms_over_noise = ft.depth_rms_m / (scene.noise_at_1m * zm * zm);
+    if (scene.noise_at_1m > 0)
+      ft.depth_rms_over_noise = ft.depth_rms_m / (scene.noise_at_1m * zm * zm);
   }
   if (edge_support + edge_contra > 0)
     ft.edge_support = static_cast<double>(edge_support) / (edge_support + edge_contra);
@@ -357,7 +375,8 @@ absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene
       // The hue of the colour as observed, not white-balanced: the balance may move a grey
       // towards any model colour by up to its bound, and a saturated hue needs no balance.
       const Eigen::Vector3d co = Chroma(ob);
-      if (!same && hue_tol > 0 && Saturation(co) >= o.hue_min_saturation && Saturation(cm) >= o.hue_min_saturation) {
+      if (!same && hue_tol > 0 && Saturation(co) >= o.hue_min_saturation &&
+          Saturation(cm) >= o.hue_min_saturation) {
         same = std::abs(std::remainder(Hue(co) - Hue(cm), 2.0 * M_PI)) < hue_tol;
       }
       agree += same;

@@ -77,12 +77,16 @@ struct ObservedScene {
 /// Normals and noise from the organised depth; the plane-fit normals only where `where` is set
 /// (empty: everywhere; the pixels the candidates can cover, CandidatePixels). INVALID_ARGUMENT
 /// for an invalid frame.
-absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame, std::vector<uint8_t> explainable = {},
-                                                double normal_radius_m = 0.01, int threads = 1,
+absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame,
+                                                std::vector<uint8_t> explainable = {},
+                                                double normal_radius_m = 0.01,
+                                                int threads = 1,
                                                 const std::vector<uint8_t>& where = {});
 
 /// The pixels `object` can cover at each of `poses` (their projected bounding boxes).
-void MarkCandidatePixels(const VerificationObject& object, const Eigen::Isometry3d& pose, const Intrinsics& k,
+void MarkCandidatePixels(const VerificationObject& object,
+                         const Eigen::Isometry3d& pose,
+                         const Intrinsics& k,
                          std::vector<uint8_t>* mask);
 
 /// Features of one hypothesis; fractions say which direction is better.

@@ -1,5 +1,5 @@
-// The verification mode's names on their own, so the request decoding path (proto/wire/pipeline_codec.cc,
-// the request fuzz target) parses them without the verifier.
+// The verification mode's names on their own, so the request decoding path
+// (proto/wire/pipeline_codec.cc, the request fuzz target) parses them without the verifier.
 #include "verification/verifier.h"
 
 namespace scenepose {

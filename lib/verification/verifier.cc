@@ -49,9 +49,11 @@ absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
   if (static_cast<int>(cands.size()) > o.max_candidates) cands.resize(o.max_candidates);
   for (const Detection& d : cands) objs.push_back(in.objects.at(d.object_id));
   std::vector<uint8_t> where(in.frame->depth.size(), 0);
-  for (size_t i = 0; i < cands.size(); ++i) MarkCandidatePixels(*objs[i], cands[i].pose, in.frame->intrinsics, &where);
-  SP_ASSIGN_OR_RETURN(const ObservedScene scene, MakeObservedScene(*in.frame, in.explainable, o.evidence.normal_radius_m,
-                                                                   in.threads, where));
+  for (size_t i = 0; i < cands.size(); ++i)
+    MarkCandidatePixels(*objs[i], cands[i].pose, in.frame->intrinsics, &where);
+  SP_ASSIGN_OR_RETURN(
+      const ObservedScene scene,
+      MakeObservedScene(*in.frame, in.explainable, o.evidence.normal_radius_m, in.threads, where));
   const int n = static_cast<int>(cands.size());
   std::vector<HypothesisEvidence> ev(n);
   std::vector<absl::Status> st(n);

@@ -80,7 +80,7 @@ struct VerificationOutput {
   /// Kept detections, highest score first: score = calibrated probability (or raw),
   /// raw_score = the recogniser's, verification_features filled, pixels = inliers.
   std::vector<Detection> detections;
-  int candidates = 0;    ///< candidates rendered
+  int candidates = 0;  ///< candidates rendered
   /// Every candidate's score is a calibrated probability (each had a calibration).
   bool calibrated = false;
   int contradicted = 0;  ///< dropped for violations or no support

@@ -5,9 +5,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <numeric>
-
 #include <nlohmann/json.hpp>
+#include <numeric>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -56,12 +55,15 @@ MeanStd Stats(const std::vector<double>& v) {
 
 /// ADD(-S) hits: ground truth instances matched (greedily by score, at most once each) by a
 /// prediction of the same object whose ADD (ADD-S for symmetric objects) is below the bound.
-int AddHits(const std::vector<Detection>& preds, const std::vector<GtInstance>& gt,
-            const std::map<int, EvalModel>& models, const std::map<int, std::vector<Vec3f>>& sparse,
+int AddHits(const std::vector<Detection>& preds,
+            const std::vector<GtInstance>& gt,
+            const std::map<int, EvalModel>& models,
+            const std::map<int, std::vector<Vec3f>>& sparse,
             double fraction) {
   std::vector<size_t> order(preds.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return preds[a].score > preds[b].score; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return preds[a].score > preds[b].score; });
   std::vector<char> taken(gt.size(), 0);
   int hits = 0;
   for (size_t i : order) {
@@ -72,7 +74,8 @@ int AddHits(const std::vector<Detection>& preds, const std::vector<GtInstance>& 
     double best_e = bound;
     for (size_t g = 0; g < gt.size(); ++g) {
       if (taken[g] || gt[g].object_id != preds[i].object_id) continue;
-      const double e = AddError(preds[i].pose, gt[g].pose, sparse.at(preds[i].object_id), m->second.symmetric);
+      const double e =
+          AddError(preds[i].pose, gt[g].pose, sparse.at(preds[i].object_id), m->second.symmetric);
       if (e < best_e) {
         best_e = e;
         best = static_cast<int>(g);
@@ -97,7 +100,9 @@ std::string CachePath(const EvaluationOptions& o, const Pipeline& p, const BopFr
                     (o.pipeline.empty() ? p.bundle().default_pipeline() : o.pipeline);
   for (char& c : key)
     if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.') c = '_';
-  return (std::filesystem::path(o.segmentation_cache_dir) / key / (BopId(ref.scene_id) + "_" + BopId(ref.im_id))).string();
+  return (std::filesystem::path(o.segmentation_cache_dir) / key /
+          (BopId(ref.scene_id) + "_" + BopId(ref.im_id)))
+      .string();
 }
 
 bool LoadSegCache(const std::string& stem, SegCache* c) {
@@ -126,7 +131,9 @@ void SaveSegCache(const std::string& stem, const SegCache& c) {
 
 }  // namespace
 
-PipelineRequest EvaluationRequest(const EvaluationOptions& o, const BopFrame& f, const std::string& environment,
+PipelineRequest EvaluationRequest(const EvaluationOptions& o,
+                                  const BopFrame& f,
+                                  const std::string& environment,
                                   uint64_t seed) {
   PipelineRequest req;
   req.pipeline = o.pipeline;
@@ -152,14 +159,17 @@ PipelineRequest EvaluationRequest(const EvaluationOptions& o, const BopFrame& f,
 double Percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * v.size())) - (p > 0 ? 1 : 0));
+  const size_t i =
+      std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * v.size())) - (p > 0 ? 1 : 0));
   return v[i];
 }
 
-absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
+absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
+                                                 const BopDataset& dataset,
                                                  const std::map<int, EvalModel>& models,
                                                  const EvaluationOptions& o) {
-  if (o.trials < 1 || o.threads < 1) return absl::InvalidArgumentError("eval: trials and threads must be >= 1");
+  if (o.trials < 1 || o.threads < 1)
+    return absl::InvalidArgumentError("eval: trials and threads must be >= 1");
   if (models.empty()) return absl::InvalidArgumentError("eval: no models to score against (P_M)");
   const auto pm = PointsOf(models);
   std::map<int, std::vector<Vec3f>> sparse;  // ADD(-S) on <= 500 points of P_M
@@ -170,11 +180,13 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   // Frames are decoded once and reused by every trial.
   std::vector<BopFrame> frames;
   for (const auto& ref : dataset.frames()) {
-    if (!o.targets.empty() && !o.targets.count({ref.scene_id, ref.im_id})) continue;  // not a target image
+    if (!o.targets.empty() && !o.targets.count({ref.scene_id, ref.im_id}))
+      continue;  // not a target image
     SP_ASSIGN_OR_RETURN(BopFrame f, dataset.Read(ref));
     if (o.segmentation == SegmentationChoice::kGroundTruth && f.labels.empty()) {
-      return absl::InvalidArgumentError("segmentation groundtruth needs labels/ in the dataset (scene " +
-                                        std::to_string(ref.scene_id) + ")");
+      return absl::InvalidArgumentError(
+          "segmentation groundtruth needs labels/ in the dataset (scene " +
+          std::to_string(ref.scene_id) + ")");
     }
     frames.push_back(std::move(f));
   }
@@ -187,7 +199,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.operating_threshold = o.operating_threshold;
   const LoadedPipeline* loaded = pipeline.Find(o.pipeline);
   if (loaded == nullptr) {
-    return absl::InvalidArgumentError("eval: unknown pipeline '" + o.pipeline + "'; the bundle has " +
+    return absl::InvalidArgumentError("eval: unknown pipeline '" + o.pipeline +
+                                      "'; the bundle has " +
                                       absl::StrJoin(pipeline.bundle().pipelines(), ", "));
   }
   const bool predicted = o.segmentation == SegmentationChoice::kPredicted ||
@@ -223,7 +236,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       std::vector<GtInstance> gt;
       for (const auto& g : f.gt)
         if (g.visib_fract < 0 || g.visib_fract >= o.min_visib) gt.push_back(g);
-      PipelineRequest req = EvaluationRequest(o, f, environment_of[i], o.seed + static_cast<uint64_t>(t));
+      PipelineRequest req =
+          EvaluationRequest(o, f, environment_of[i], o.seed + static_cast<uint64_t>(t));
       req.want_labels = predicted;
       req.keep_candidates = o.candidates;
       SegCache& cache = seg_cache[i];
@@ -271,7 +285,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       frame_ms.push_back(ms);
       for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
-      if (t == 0 && r.segmentation == SegmentationChoice::kPredicted && !f.labels.empty() && !r.labels.empty()) {
+      if (t == 0 && r.segmentation == SegmentationChoice::kPredicted && !f.labels.empty() &&
+          !r.labels.empty()) {
         rep.has_segmentation_scores = true;
         const SegmentationCounts sc = ScoreSegmentation(r.labels, f.labels, f.frame.depth);
         rep.segmentation_scores.Add(sc);
@@ -284,7 +299,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       pr.Add(m);
       if (!environment_of[i].empty()) per_environment[environment_of[i]].Add(m);
       rep.calibrated = r.calibrated;
-      for (size_t k = 0; k < r.detections.size(); ++k) scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
+      for (size_t k = 0; k < r.detections.size(); ++k)
+        scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
       std::vector<Detection> above;
       for (const auto& d : r.detections)
         if (d.score >= o.operating_threshold) above.push_back(d);
@@ -296,7 +312,9 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
           int hit = -1;
           for (size_t g = 0; g < gt.size(); ++g) {
             if (gt[g].object_id != c.object_id || !pm.count(c.object_id)) continue;
-            if ((c.pose.translation() - gt[g].pose.translation()).norm() > models.at(c.object_id).diameter_m) continue;
+            if ((c.pose.translation() - gt[g].pose.translation()).norm() >
+                models.at(c.object_id).diameter_m)
+              continue;
             if (!PoseCorrect(c.pose, gt[g].pose, pm.at(c.object_id), o.criterion)) continue;
             if (hit < 0 || gt[g].visib_fract > gt[hit].visib_fract) hit = static_cast<int>(g);
           }
@@ -309,7 +327,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
       }
       for (size_t k = 0; k < r.detections.size(); ++k) {
         if (m.matched_gt[k] < 0) continue;
-        terr_sum += (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
+        terr_sum +=
+            (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
         fit_sum += r.detections[k].fit_error_m;
         ++tp_total;
       }
@@ -338,7 +357,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
           obj.tp_at += m_at.matched_gt[k] >= 0;
         }
         obj.add_hits += AddHits(mine, gt, models, sparse, o.add_fraction);
-        for (size_t g = 0; g < gt.size(); ++g) obj.candidate_found += gt[g].object_id == id && proposed[g];
+        for (size_t g = 0; g < gt.size(); ++g)
+          obj.candidate_found += gt[g].object_id == id && proposed[g];
       }
       if (t == 0 && o.on_frame) o.on_frame(f, r, m, gt, ms);
       if (o.progress) o.progress(t, i + 1, frames.size());
@@ -360,7 +380,8 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
   rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
   rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
   rep.hypotheses_per_frame = frame_runs > 0 ? hyp_sum / frame_runs : 0.0;
-  rep.hypotheses_per_accepted_cluster = accepted_sum > 0 && hyp_accepted_sum > 0 ? hyp_accepted_sum / accepted_sum : 0.0;
+  rep.hypotheses_per_accepted_cluster =
+      accepted_sum > 0 && hyp_accepted_sum > 0 ? hyp_accepted_sum / accepted_sum : 0.0;
   rep.candidates_per_frame = frame_runs > 0 ? cand_sum / frame_runs : 0.0;
   rep.candidate_recall = cand_gt > 0 ? static_cast<double>(cand_found) / cand_gt : 0.0;
   rep.precision_at = Stats(precision_at);
@@ -391,29 +412,50 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const
 std::string EvaluationReport::ToJson() const {
   using nlohmann::json;
   auto ms = [](const MeanStd& m) { return json{{"mean", m.mean}, {"std", m.std}}; };
-  json j = {{"pipeline", pipeline}, {"segmentation", segmentation}, {"registration", registration},
-            {"recognizer", recognizer}, {"verification", verification}, {"frames", frames}, {"gt_instances", gt_instances},
-            {"trials", trials}, {"precision", ms(precision)}, {"recall", ms(recall)}, {"f1", ms(f1)},
-            {"add_recall", ms(add_recall)}, {"ms_per_frame", {{"median", ms_median}, {"p90", ms_p90}}},
-            {"stages_ms", stages_ms}, {"tp_per_trial", tp_per_trial},
+  json j = {{"pipeline", pipeline},
+            {"segmentation", segmentation},
+            {"registration", registration},
+            {"recognizer", recognizer},
+            {"verification", verification},
+            {"frames", frames},
+            {"gt_instances", gt_instances},
+            {"trials", trials},
+            {"precision", ms(precision)},
+            {"recall", ms(recall)},
+            {"f1", ms(f1)},
+            {"add_recall", ms(add_recall)},
+            {"ms_per_frame", {{"median", ms_median}, {"p90", ms_p90}}},
+            {"stages_ms", stages_ms},
+            {"tp_per_trial", tp_per_trial},
             {"predictions_per_trial", predictions_per_trial},
-            {"translation_error_cm", translation_error_cm}, {"fit_error_cm", fit_error_cm},
+            {"translation_error_cm", translation_error_cm},
+            {"fit_error_cm", fit_error_cm},
             {"hypotheses_per_frame", hypotheses_per_frame},
             {"hypotheses_per_accepted_cluster", hypotheses_per_accepted_cluster}};
-  j["operating_point"] = {{"score_threshold", operating_threshold}, {"precision", ms(precision_at)},
-                          {"recall", ms(recall_at)}, {"f1", ms(f1_at)}};
+  j["operating_point"] = {{"score_threshold", operating_threshold},
+                          {"precision", ms(precision_at)},
+                          {"recall", ms(recall_at)},
+                          {"f1", ms(f1_at)}};
   json bins = json::array();
   for (const auto& b : reliability.bins)
-    bins.push_back({{"lo", b.lo}, {"hi", b.hi}, {"count", b.count}, {"mean_score", b.mean_score}, {"accuracy", b.accuracy}});
-  j["calibration"] = {{"calibrated", calibrated}, {"ece", reliability.ece}, {"detections", reliability.detections},
+    bins.push_back({{"lo", b.lo},
+                    {"hi", b.hi},
+                    {"count", b.count},
+                    {"mean_score", b.mean_score},
+                    {"accuracy", b.accuracy}});
+  j["calibration"] = {{"calibrated", calibrated},
+                      {"ece", reliability.ece},
+                      {"detections", reliability.detections},
                       {"bins", bins}};
   if (candidates_per_frame > 0) {
     j["candidates"] = {{"per_frame", candidates_per_frame}, {"recall", candidate_recall}};
   }
   auto group = [&ms](const ObjectReport& o) {
-    return json{{"gt", o.gt}, {"predictions", o.predictions},
+    return json{{"gt", o.gt},
+                {"predictions", o.predictions},
                 {"precision", o.predictions > 0 ? ms(o.precision) : json(nullptr)},
-                {"recall", ms(o.recall)}, {"f1", ms(o.f1)}};
+                {"recall", ms(o.recall)},
+                {"f1", ms(o.f1)}};
   };
   const bool with_candidates = candidates_per_frame > 0;
   json per = json::object();
@@ -422,9 +464,11 @@ std::string EvaluationReport::ToJson() const {
     e = group(o);
     e["name"] = o.name;
     const double all = static_cast<double>(o.gt) * std::max(1, o.trials);
-    e["operating_point"] = {{"predictions", o.predictions_at},
-                            {"precision", o.predictions_at > 0 ? json(double(o.tp_at) / o.predictions_at) : json(nullptr)},
-                            {"recall", all > 0 ? o.tp_at / all : 0.0}};
+    e["operating_point"] = {
+        {"predictions", o.predictions_at},
+        {"precision",
+         o.predictions_at > 0 ? json(double(o.tp_at) / o.predictions_at) : json(nullptr)},
+        {"recall", all > 0 ? o.tp_at / all : 0.0}};
     e["add_recall"] = all > 0 ? o.add_hits / all : 0.0;
     if (with_candidates) e["candidate_recall"] = all > 0 ? o.candidate_found / all : 0.0;
   }
@@ -433,14 +477,19 @@ std::string EvaluationReport::ToJson() const {
   for (const auto& [env, o] : per_environment) envs[env] = group(o);
   if (!per_environment.empty()) j["per_environment"] = envs;
   if (has_segmentation_scores) {
-    auto pr = [](const PrecisionRecall& p) { return json{{"precision", p.precision()}, {"recall", p.recall()}}; };
-    json seg = {{"foreground", pr(segmentation_scores.foreground)}, {"per_class", json::object()},
-                {"accuracy", segmentation_accuracy}, {"cache_hits", segmentation_cache_hits}};
+    auto pr = [](const PrecisionRecall& p) {
+      return json{{"precision", p.precision()}, {"recall", p.recall()}};
+    };
+    json seg = {{"foreground", pr(segmentation_scores.foreground)},
+                {"per_class", json::object()},
+                {"accuracy", segmentation_accuracy},
+                {"cache_hits", segmentation_cache_hits}};
     if (segmentation_mb_max > 0) {
       seg["scratch_mb"] = {{"median", segmentation_mb_median}, {"max", segmentation_mb_max}};
       seg["integral_images_mb"] = {{"median", integral_mb_median}, {"max", integral_mb_max}};
     }
-    for (const auto& [c, p] : segmentation_scores.per_class) seg["per_class"][std::to_string(c)] = pr(p);
+    for (const auto& [c, p] : segmentation_scores.per_class)
+      seg["per_class"][std::to_string(c)] = pr(p);
     j["segmentation_scores"] = seg;
   }
   return j.dump(2);

@@ -21,20 +21,20 @@
 namespace scenepose {
 
 struct EvaluationOptions {
-  std::string pipeline;      ///< "" = the bundle's default
+  std::string pipeline;  ///< "" = the bundle's default
   SegmentationChoice segmentation = SegmentationChoice::kDefault;
   RegistrationChoice registration = RegistrationChoice::kDefault;
   RecognizerChoice recognizer = RecognizerChoice::kDefault;  ///< kDefault = the pipeline's
-  std::optional<VerificationMode> verification;  ///< unset = the bundle's default
+  std::optional<VerificationMode> verification;              ///< unset = the bundle's default
   /// Pipelines with per-environment models: "" = chosen by the pipeline, "dataset" = each
   /// scene's scene_info.json "environment" (what the robot is told), else this name.
   std::string environment;
   /// Keep only what stands on the support (PipelineRequest::support_workspace); none = all.
   std::optional<SupportWorkspaceOptions> support_workspace;
   int region_dilation_px = -1;  ///< see PipelineRequest::region_dilation_px
-  int trials = 1;            ///< seeded repetitions, >= 1 (the papers report means of trials)
-  uint64_t seed = 1;         ///< trial t uses seed + t
-  int threads = 1;           ///< data-parallel threads per frame, >= 1
+  int trials = 1;               ///< seeded repetitions, >= 1 (the papers report means of trials)
+  uint64_t seed = 1;            ///< trial t uses seed + t
+  int threads = 1;              ///< data-parallel threads per frame, >= 1
   /// Ground truth counted: instances with visib_fract >= this (0 = every labelled pose).
   double min_visib = 0.0;
   PoseCriterionOptions criterion;
@@ -57,8 +57,11 @@ struct EvaluationOptions {
   /// Called after every frame: (trial, frames done in this trial, frames per trial).
   std::function<void(int, size_t, size_t)> progress;
   /// Called once per frame of the first trial, for overlays and CSV rows.
-  std::function<void(const BopFrame&, const PipelineResult&, const FrameMatch&,
-                     const std::vector<GtInstance>&, double ms)>
+  std::function<void(const BopFrame&,
+                     const PipelineResult&,
+                     const FrameMatch&,
+                     const std::vector<GtInstance>&,
+                     double ms)>
       on_frame;
 };
 
@@ -68,8 +71,8 @@ struct MeanStd {
 
 struct ObjectReport {
   std::string name;
-  int gt = 0;              ///< per trial (the same in every trial)
-  int predictions = 0;     ///< over all trials (0: precision is undefined, printed "-")
+  int gt = 0;           ///< per trial (the same in every trial)
+  int predictions = 0;  ///< over all trials (0: precision is undefined, printed "-")
   MeanStd precision, recall, f1;
   /// Pooled over all trials (per object only): detections scoring >= the operating threshold
   /// and the correct ones among them, ADD(-S) hits, and (with candidates) ground truth
@@ -84,7 +87,7 @@ struct EvaluationReport {
   int gt_instances = 0;  ///< per trial
   int trials = 0;
   MeanStd precision, recall, f1;
-  MeanStd add_recall;            ///< ADD(-S) < add_fraction x diameter, over ground truth
+  MeanStd add_recall;  ///< ADD(-S) < add_fraction x diameter, over ground truth
   /// The same for the detections scoring >= operating_threshold.
   double operating_threshold = 0.5;
   MeanStd precision_at, recall_at, f1_at;
@@ -100,7 +103,7 @@ struct EvaluationReport {
   double hypotheses_per_frame = 0.0;
   /// textured: 4-point poses per cluster that gave a pose (0 for the other pipelines).
   double hypotheses_per_accepted_cluster = 0.0;
-  double ms_median = 0.0, ms_p90 = 0.0;     ///< pipeline time per frame, all trials
+  double ms_median = 0.0, ms_p90 = 0.0;  ///< pipeline time per frame, all trials
   /// With `candidates`: candidates per frame, and the share of ground truth instances some
   /// candidate of the frame is correct for (recall if verification chose perfectly).
   double candidates_per_frame = 0.0, candidate_recall = 0.0;
@@ -119,7 +122,8 @@ struct EvaluationReport {
   int segmentation_cache_hits = 0;
   /// Per-request scratch of the segmentation over the frames segmented here, MB: median and
   /// maximum of descriptors + integral images, and of the integral images alone.
-  double segmentation_mb_median = 0.0, segmentation_mb_max = 0.0, integral_mb_median = 0.0, integral_mb_max = 0.0;  ///< frames whose labels came from segmentation_cache_dir
+  double segmentation_mb_median = 0.0, segmentation_mb_max = 0.0, integral_mb_median = 0.0,
+         integral_mb_max = 0.0;  ///< frames whose labels came from segmentation_cache_dir
 
   /// The JSON scenepose-eval writes (keys listed in the README's Benchmarks section).
   std::string ToJson() const;
@@ -128,14 +132,17 @@ struct EvaluationReport {
 /// The request the evaluation sends for frame `f` of scene environment `environment` (its
 /// scene_info.json "environment"): the options' choices, BOP targets of the frame, the
 /// dataset's labels for segmentation "groundtruth", `seed`.
-PipelineRequest EvaluationRequest(const EvaluationOptions& o, const BopFrame& f, const std::string& environment,
+PipelineRequest EvaluationRequest(const EvaluationOptions& o,
+                                  const BopFrame& f,
+                                  const std::string& environment,
                                   uint64_t seed);
 
 /// The nearest-rank p-quantile of `v` (p in [0, 1]; 0 for an empty v): the figures the report
 /// calls median (p = 0.5) and p90.
 double Percentile(std::vector<double> v, double p);
 
-absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline, const BopDataset& dataset,
+absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
+                                                 const BopDataset& dataset,
                                                  const std::map<int, EvalModel>& models,
                                                  const EvaluationOptions& options);
 

@@ -1,7 +1,6 @@
 #include "workflow/fusion_eval.h"
 
 #include <algorithm>
-
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -13,10 +12,13 @@ namespace scenepose {
 namespace {
 
 /// Median |t_est - t_gt| of the matched predictions (0 when none matched).
-void AddTranslationErrors(const std::vector<Detection>& pred, const std::vector<GtInstance>& gt, const FrameMatch& m,
+void AddTranslationErrors(const std::vector<Detection>& pred,
+                          const std::vector<GtInstance>& gt,
+                          const FrameMatch& m,
                           std::vector<double>* out) {
   for (size_t i = 0; i < pred.size(); ++i) {
-    if (m.matched_gt[i] >= 0) out->push_back((pred[i].pose.translation() - gt[m.matched_gt[i]].pose.translation()).norm());
+    if (m.matched_gt[i] >= 0)
+      out->push_back((pred[i].pose.translation() - gt[m.matched_gt[i]].pose.translation()).norm());
   }
 }
 
@@ -47,22 +49,27 @@ std::string FusionReport::ToJson() const {
   return json({{"fusion", f}}).dump(2);
 }
 
-absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopDataset& dataset,
-                                            const std::map<int, EvalModel>& models, const EvaluationOptions& o,
+absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline,
+                                            const BopDataset& dataset,
+                                            const std::map<int, EvalModel>& models,
+                                            const EvaluationOptions& o,
                                             const FusionEvaluationOptions& fo) {
   SP_RETURN_IF_ERROR(fo.fusion.Validate());
   if (fo.views.empty()) return absl::InvalidArgumentError("fusion evaluation: no view counts");
   for (size_t i = 0; i < fo.views.size(); ++i) {
     if (fo.views[i] < 1 || (i > 0 && fo.views[i] <= fo.views[i - 1]))
-      return absl::InvalidArgumentError("fusion evaluation: view counts must be ascending and >= 1");
+      return absl::InvalidArgumentError(
+          "fusion evaluation: view counts must be ascending and >= 1");
   }
-  if (!dataset.has_ground_truth()) return absl::InvalidArgumentError("fusion evaluation: the dataset has no ground truth");
+  if (!dataset.has_ground_truth())
+    return absl::InvalidArgumentError("fusion evaluation: the dataset has no ground truth");
   const std::map<int, std::vector<Vec3f>> points = PointsOf(models);
   // Scenes are the sequences, their frames in im_id order.
   std::map<int, std::vector<BopFrameRef>> sequences;
   for (const BopFrameRef& r : dataset.frames()) sequences[r.scene_id].push_back(r);
   for (auto& [id, refs] : sequences)
-    std::sort(refs.begin(), refs.end(), [](const BopFrameRef& a, const BopFrameRef& b) { return a.im_id < b.im_id; });
+    std::sort(refs.begin(), refs.end(),
+              [](const BopFrameRef& a, const BopFrameRef& b) { return a.im_id < b.im_id; });
 
   FusionReport rep;
   rep.views = fo.views;
@@ -80,14 +87,17 @@ absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopD
     for (size_t k = 0; k < refs.size() && next_count < nv; ++k) {
       SP_ASSIGN_OR_RETURN(BopFrame f, dataset.Read(refs[k]));
       if (!f.frame.camera_to_world.has_value() || !f.true_camera_to_world.has_value()) {
-        return absl::InvalidArgumentError(absl::StrCat("fusion evaluation: scene ", scene_id, " image ", refs[k].im_id,
+        return absl::InvalidArgumentError(absl::StrCat("fusion evaluation: scene ", scene_id,
+                                                       " image ", refs[k].im_id,
                                                        " has no cam_R_w2c / cam_t_w2c"));
       }
-      PipelineRequest req = EvaluationRequest(o, f, dataset.SceneInfo(scene_id, "environment"), o.seed);
+      PipelineRequest req =
+          EvaluationRequest(o, f, dataset.SceneInfo(scene_id, "environment"), o.seed);
       req.keep_candidates = true;
       const SteadyTime t0 = Now();
-      SP_ASSIGN_OR_RETURN(PipelineResult r, Guarded(absl::StrCat("scene ", scene_id, " image ", refs[k].im_id),
-                                                    [&] { return pipeline.Run(f.frame, req); }));
+      SP_ASSIGN_OR_RETURN(PipelineResult r,
+                          Guarded(absl::StrCat("scene ", scene_id, " image ", refs[k].im_id),
+                                  [&] { return pipeline.Run(f.frame, req); }));
       pipeline_ms.push_back(MsSince(t0));
       ++rep.frames;
       if (o.progress) o.progress(0, static_cast<size_t>(rep.frames), dataset.frames().size());
@@ -106,14 +116,16 @@ absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopD
         GtInstance w = g;
         w.pose = *f.true_camera_to_world * g.pose;
         const bool known = std::any_of(world_gt.begin(), world_gt.end(), [&](const GtInstance& x) {
-          return x.object_id == w.object_id && (x.pose.translation() - w.pose.translation()).norm() < 1e-3;
+          return x.object_id == w.object_id &&
+                 (x.pose.translation() - w.pose.translation()).norm() < 1e-3;
         });
         if (!known) world_gt.push_back(w);
       }
       SP_ASSIGN_OR_RETURN(FusionStats st, fusion.Step(pipeline.bundle(), f.frame, r));
       fusion_ms.push_back(st.ms);
       rep.removed_free_space += st.removed_free_space;
-      for (const SceneInstance& x : st.removed) {  // was it right? (any ground truth it is correct for)
+      for (const SceneInstance& x :
+           st.removed) {  // was it right? (any ground truth it is correct for)
         const bool right = std::any_of(world_gt.begin(), world_gt.end(), [&](const GtInstance& g) {
           auto p = points.find(x.object_id);
           return g.object_id == x.object_id && p != points.end() &&
@@ -123,7 +135,8 @@ absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopD
       }
       const int views = static_cast<int>(k) + 1;
       const bool last = k + 1 == refs.size();
-      while (next_count < nv && (views == fo.views[next_count] || (last && views < fo.views[next_count]))) {
+      while (next_count < nv &&
+             (views == fo.views[next_count] || (last && views < fo.views[next_count]))) {
         std::vector<Detection> all, thr;
         for (const SceneInstance& s : fusion.instances()) {
           Detection d;

@@ -38,7 +38,8 @@ struct FusionReport {
   std::vector<double> precision, recall, translation_error_m;
   std::vector<int> gt_instances, predictions, tp;
   /// The same frames one at a time (their own detections at the operating threshold).
-  double single_view_precision = 0.0, single_view_recall = 0.0, single_view_translation_error_m = 0.0;
+  double single_view_precision = 0.0, single_view_recall = 0.0,
+         single_view_translation_error_m = 0.0;
   /// The fusion's own time per frame, ms (median and p90), and instances removed on
   /// free-space evidence over all sequences (and how many of them were correct, by the
   /// criterion, when removed).
@@ -56,8 +57,10 @@ struct FusionReport {
   std::string ToJson() const;
 };
 
-absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline, const BopDataset& dataset,
-                                            const std::map<int, EvalModel>& models, const EvaluationOptions& options,
+absl::StatusOr<FusionReport> EvaluateFusion(const Pipeline& pipeline,
+                                            const BopDataset& dataset,
+                                            const std::map<int, EvalModel>& models,
+                                            const EvaluationOptions& options,
                                             const FusionEvaluationOptions& fusion);
 
 }  // namespace scenepose

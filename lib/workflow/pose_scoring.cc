@@ -23,15 +23,18 @@ Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
 }  // namespace
 
 absl::Status PerturbationOptions::Validate() const {
-  if (moved_per_pose < 0 || turned_per_pose < 0 || !(shift_m > 0.0) || !(turn_deg > 0.0 && turn_deg <= 180.0))
-    return absl::InvalidArgumentError("perturbations: counts >= 0, shift_m > 0, turn_deg in (0, 180]");
+  if (moved_per_pose < 0 || turned_per_pose < 0 || !(shift_m > 0.0) ||
+      !(turn_deg > 0.0 && turn_deg <= 180.0))
+    return absl::InvalidArgumentError(
+        "perturbations: counts >= 0, shift_m > 0, turn_deg in (0, 180]");
   return absl::OkStatus();
 }
 
 absl::StatusOr<std::vector<PoseToScore>> GroundTruthAndPerturbations(const BopDataset& dataset,
                                                                      const PerturbationOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
-  if (!dataset.has_ground_truth()) return absl::InvalidArgumentError("the dataset has no ground truth to perturb");
+  if (!dataset.has_ground_truth())
+    return absl::InvalidArgumentError("the dataset has no ground truth to perturb");
   std::vector<PoseToScore> out;
   std::mt19937_64 rng(o.seed);
   for (const BopFrameRef& ref : dataset.frames()) {
@@ -39,7 +42,8 @@ absl::StatusOr<std::vector<PoseToScore>> GroundTruthAndPerturbations(const BopDa
     const std::vector<GtInstance>& gt = frame.gt;
     for (size_t g = 0; g < gt.size(); ++g) {
       if (gt[g].visib_fract >= 0 && gt[g].visib_fract < o.min_visib) continue;
-      PoseToScore p{ref.scene_id, ref.im_id, gt[g].object_id, gt[g].pose, "gt", static_cast<int>(g)};
+      PoseToScore p{ref.scene_id, ref.im_id, gt[g].object_id,
+                    gt[g].pose,   "gt",      static_cast<int>(g)};
       out.push_back(p);
       for (int k = 0; k < o.moved_per_pose; ++k) {
         PoseToScore m = p;
@@ -50,7 +54,9 @@ absl::StatusOr<std::vector<PoseToScore>> GroundTruthAndPerturbations(const BopDa
       for (int k = 0; k < o.turned_per_pose; ++k) {
         PoseToScore t = p;
         t.kind = "turned";
-        t.pose.linear() = p.pose.linear() * Eigen::AngleAxisd(o.turn_deg * M_PI / 180.0, RandomUnit(rng)).toRotationMatrix();
+        t.pose.linear() =
+            p.pose.linear() *
+            Eigen::AngleAxisd(o.turn_deg * M_PI / 180.0, RandomUnit(rng)).toRotationMatrix();
         out.push_back(t);
       }
     }
@@ -65,7 +71,8 @@ absl::StatusOr<std::vector<PoseToScore>> PosesFromResults(const std::string& csv
   return out;
 }
 
-absl::StatusOr<std::vector<ScoredPose>> ScorePoses(const Pipeline& pipeline, const BopDataset& dataset,
+absl::StatusOr<std::vector<ScoredPose>> ScorePoses(const Pipeline& pipeline,
+                                                   const BopDataset& dataset,
                                                    const std::map<int, EvalModel>& models,
                                                    const std::vector<PoseToScore>& poses,
                                                    const PoseScoringOptions& o) {
@@ -74,8 +81,9 @@ absl::StatusOr<std::vector<ScoredPose>> ScorePoses(const Pipeline& pipeline, con
   std::vector<ScoredPose> out;
   for (const auto& [key, list] : by_frame) {
     const BopFrameRef ref{key.first, key.second};
-    SP_ASSIGN_OR_RETURN(BopFrame f, Guarded(absl::StrCat("scene ", ref.scene_id, " image ", ref.im_id),
-                                            [&] { return dataset.Read(ref); }));
+    SP_ASSIGN_OR_RETURN(BopFrame f,
+                        Guarded(absl::StrCat("scene ", ref.scene_id, " image ", ref.im_id),
+                                [&] { return dataset.Read(ref); }));
     std::vector<Detection> given;
     for (const PoseToScore* p : list) {
       Detection d;
@@ -92,8 +100,9 @@ absl::StatusOr<std::vector<ScoredPose>> ScorePoses(const Pipeline& pipeline, con
     req.threads = o.threads;
     SP_ASSIGN_OR_RETURN(PipelineResult r, pipeline.Run(f.frame, req));
     if (r.candidates.size() != list.size()) {
-      return absl::InternalError(absl::StrCat("scene ", ref.scene_id, " image ", ref.im_id, ": ", list.size(),
-                                              " poses given, ", r.candidates.size(), " verified"));
+      return absl::InternalError(absl::StrCat("scene ", ref.scene_id, " image ", ref.im_id, ": ",
+                                              list.size(), " poses given, ", r.candidates.size(),
+                                              " verified"));
     }
     const std::string name = r.pipeline;
     std::vector<char> used(list.size(), 0);

@@ -4,11 +4,10 @@
 #include <chrono>
 #include <ctime>
 #include <filesystem>
-#include <set>
-#include <optional>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -38,7 +37,8 @@ std::map<int, std::string> ReadNames(const fs::path& dir) {
   if (j.is_object()) {
     for (const auto& [k, v] : j.items()) {
       if (v.is_string()) names[std::atoi(k.c_str())] = v.get<std::string>();
-      if (v.is_object() && v.contains("name")) names[std::atoi(k.c_str())] = v["name"].get<std::string>();
+      if (v.is_object() && v.contains("name"))
+        names[std::atoi(k.c_str())] = v["name"].get<std::string>();
     }
   }
   return names;
@@ -78,7 +78,8 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
   fs::path dir(dir_str);
   if (fs::is_regular_file(dir)) {  // one model file: object 1, named by its stem
     const std::string ext = absl::AsciiStrToLower(dir.extension().string());
-    if (ext != ".ply" && ext != ".pcd") return absl::InvalidArgumentError("objects: " + dir_str + " is not a .ply or .pcd model");
+    if (ext != ".ply" && ext != ".pcd")
+      return absl::InvalidArgumentError("objects: " + dir_str + " is not a .ply or .pcd model");
     ObjectSource src;
     src.id = 1;
     src.name = dir.stem().string();
@@ -103,7 +104,8 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
       s.symmetric = mi.has_symmetries;
       s.symmetries = mi.symmetries;
       s.symmetry_axis = mi.symmetry_axis;
-      if (!fs::exists(s.path)) return absl::NotFoundError("models_info.json lists " + s.path + ", which is missing");
+      if (!fs::exists(s.path))
+        return absl::NotFoundError("models_info.json lists " + s.path + ", which is missing");
       out.push_back(s);
     }
   } else {
@@ -152,7 +154,8 @@ absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const Su
     no.radius_m = std::max(3.0 * spacing, 2.5 * o.voxel_m);
     SP_ASSIGN_OR_RETURN(surface.normals, EstimateNormals(surface.points, no, model.sensor_origin));
     KeepWithNormals(&surface);
-    if (surface.size() < 10) return absl::InvalidArgumentError("point model: too few points with normals");
+    if (surface.size() < 10)
+      return absl::InvalidArgumentError("point model: too few points with normals");
     if (o.point_normals == PointNormals::kScan) {
       SP_RETURN_IF_ERROR(OrientNormalsByVisibility(&surface, o.scan).status());
     }
@@ -169,7 +172,8 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
   // bad settings stop before anything is written.
   const PipelineKind* main = FindPipelineKind(o.pipeline);
   if (main == nullptr) {
-    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline + "'; expected one of " + RegisteredPipelineNames());
+    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline +
+                                      "'; expected one of " + RegisteredPipelineNames());
   }
   std::set<std::string> wanted(o.also.begin(), o.also.end());
   wanted.insert(o.pipeline);
@@ -177,12 +181,16 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     grew = false;
     for (const std::string& name : std::vector<std::string>(wanted.begin(), wanted.end())) {
       const PipelineKind* k = FindPipelineKind(name);
-      if (k == nullptr) return absl::InvalidArgumentError("train: unknown pipeline '" + name + "'; expected one of " + RegisteredPipelineNames());
+      if (k == nullptr)
+        return absl::InvalidArgumentError("train: unknown pipeline '" + name +
+                                          "'; expected one of " + RegisteredPipelineNames());
       for (const auto& d : k->depends_on()) grew |= wanted.insert(d).second;
     }
   }
   for (const auto& [name, unused] : o.settings) {
-    if (!wanted.count(name)) return absl::InvalidArgumentError("train: settings given for pipeline '" + name + "', which is not trained");
+    if (!wanted.count(name))
+      return absl::InvalidArgumentError("train: settings given for pipeline '" + name +
+                                        "', which is not trained");
   }
   std::vector<std::pair<const PipelineKind*, json>> plan;
   for (const PipelineKind* k : RegisteredPipelines()) {
@@ -191,12 +199,15 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     if (auto it = o.settings.find(k->name()); it != o.settings.end()) {
       const json over = json::parse(it->second, nullptr, false);
       if (over.is_discarded() || !over.is_object()) {
-        return absl::InvalidArgumentError("train: settings of " + k->name() + " are not a JSON object");
+        return absl::InvalidArgumentError("train: settings of " + k->name() +
+                                          " are not a JSON object");
       }
       settings.merge_patch(over);
     }
     auto checked = k->CheckSettings(settings);
-    if (!checked.ok()) return absl::InvalidArgumentError("train: " + k->name() + " settings: " + std::string(checked.status().message()));
+    if (!checked.ok())
+      return absl::InvalidArgumentError("train: " + k->name() +
+                                        " settings: " + std::string(checked.status().message()));
     plan.emplace_back(k, std::move(*checked));
   }
   SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(o.objects_dir, o.units));
@@ -227,21 +238,27 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     SP_RETURN_IF_ERROR(SaveOrientedPointsPcd((out / surface_rel).string(), surface));
     const double diameter = Diameter(surface.points);
     for (const auto& p : surface.points) extents[src.id].Extend(p);
-    objects.push_back({{"id", src.id}, {"name", src.name}, {"model", model_rel},
-                       {"surface", surface_rel}, {"surface_points", surface.size()},
-                       {"diameter_m", diameter}, {"symmetric", src.symmetric},
-                       {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
+    objects.push_back(
+        {{"id", src.id},
+         {"name", src.name},
+         {"model", model_rel},
+         {"surface", surface_rel},
+         {"surface_points", surface.size()},
+         {"diameter_m", diameter},
+         {"symmetric", src.symmetric},
+         {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
     report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
                                         " surface points, diameter ", diameter, " m"));
     ctx.objects.push_back({src.id, src.name, extents[src.id], surface, diameter, src.symmetric});
   }
-  json manifest = {{"format", "scenepose-bundle/1"},
-                   {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
-                   {"version", o.version.empty() ? UtcStamp() : o.version},
-                   {"default_pipeline", o.pipeline},
-                   {"units", "m"},
-                   {"objects", objects},
-                   {"pipelines", json::object()}};
+  json manifest = {
+      {"format", "scenepose-bundle/1"},
+      {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
+      {"version", o.version.empty() ? UtcStamp() : o.version},
+      {"default_pipeline", o.pipeline},
+      {"units", "m"},
+      {"objects", objects},
+      {"pipelines", json::object()}};
   ctx.views_dir = o.views_dir;
   ctx.background = o.background;
   ctx.background_dir = o.background_dir;
@@ -260,22 +277,29 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     std::ofstream f(out / "manifest.json");
     if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
     f << manifest.dump(2) << "\n";
-    return f ? absl::OkStatus() : absl::InternalError("cannot write " + (out / "manifest.json").string());
+    return f ? absl::OkStatus()
+             : absl::InternalError("cannot write " + (out / "manifest.json").string());
   };
   SP_RETURN_IF_ERROR(write());
   SP_ASSIGN_OR_RETURN(std::shared_ptr<const ModelBundle> loaded, LoadBundle(o.out_dir));
   if (o.calibrate) {
     CalibrationTrainOptions co = o.calibration;
     co.threads = o.threads;
-    SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal, TrainCalibration(loaded, co, o.progress));
+    SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal,
+                        TrainCalibration(loaded, co, o.progress));
     json record = json::object();
     for (const auto& c : cal) {
       manifest["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
-      record[c.pipeline] = {{"frames", c.frames}, {"candidates", c.candidates}, {"correct_candidates", c.correct_candidates},
-                            {"kept", c.kept}, {"correct_kept", c.correct_kept}, {"ece", c.ece}};
-      report.lines.push_back(absl::StrCat("calibration of ", c.pipeline, ": ", c.candidates, " candidates (",
-                                          c.correct_candidates, " correct) and ", c.kept, " kept detections (",
-                                          c.correct_kept, " correct) on ", c.frames, " validation frames; ECE ", c.ece));
+      record[c.pipeline] = {{"frames", c.frames},
+                            {"candidates", c.candidates},
+                            {"correct_candidates", c.correct_candidates},
+                            {"kept", c.kept},
+                            {"correct_kept", c.correct_kept},
+                            {"ece", c.ece}};
+      report.lines.push_back(absl::StrCat(
+          "calibration of ", c.pipeline, ": ", c.candidates, " candidates (", c.correct_candidates,
+          " correct) and ", c.kept, " kept detections (", c.correct_kept, " correct) on ", c.frames,
+          " validation frames; ECE ", c.ece));
     }
     record["presets"] = co.presets;
     record["scenes_per_preset"] = co.scenes;

@@ -11,9 +11,9 @@
 
 #include "absl/status/statusor.h"
 #include "io/model_io.h"
-#include "workflow/calibration_trainer.h"
 #include "model/verification_settings.h"
 #include "render/virtual_scan.h"
+#include "workflow/calibration_trainer.h"
 
 namespace scenepose {
 
@@ -23,16 +23,17 @@ struct ObjectSource {
   std::string path;  ///< model file; empty for a procedural object
   double metres_per_unit = 1.0;
   bool symmetric = false;
-  std::shared_ptr<const Mesh> procedural;  ///< the mesh of a procedural object
-  std::vector<Eigen::Isometry3d> symmetries;      ///< discrete symmetries, when known
-  std::optional<Eigen::Vector3d> symmetry_axis;   ///< continuous symmetry axis, when known
+  std::shared_ptr<const Mesh> procedural;        ///< the mesh of a procedural object
+  std::vector<Eigen::Isometry3d> symmetries;     ///< discrete symmetries, when known
+  std::optional<Eigen::Vector3d> symmetry_axis;  ///< continuous symmetry axis, when known
 };
 
 /// `dir` is `procedural:SET` (the project's procedural objects, SET = demo | ln66 | jhuscene |
 /// textured | all; plain `procedural` = `default_set`), a BOP models/ folder
 /// (models_info.json present: millimetres, obj_XXXXXX.ply, names from objects.json when
 /// present), any folder of .ply / .pcd models (metres, ids 1..N in file-name order, names =
-/// file stems) or one .ply / .pcd file (object 1). `units` "m" or "mm" overrides the folder's; "" = auto.
+/// file stems) or one .ply / .pcd file (object 1). `units` "m" or "mm" overrides the folder's; "" =
+/// auto.
 absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir,
                                                           const std::string& units = "",
                                                           const std::string& default_set = "all");
@@ -42,11 +43,12 @@ absl::StatusOr<ModelGeometry> LoadSource(const ObjectSource& source);
 
 enum class PointNormals {
   kScan,    ///< orient PCA normals by virtual views (closed point models, e.g. link_uniform)
-  kSensor,  ///< orient towards the recording sensor (PCD VIEWPOINT; a partial scan cut from a frame)
+  kSensor,  ///< orient towards the recording sensor (PCD VIEWPOINT; a partial scan cut from a
+            ///< frame)
 };
 
 struct SurfaceOptions {
-  double voxel_m = 0.002;        ///< spacing of the stored surface samples, metres, > 0
+  double voxel_m = 0.002;  ///< spacing of the stored surface samples, metres, > 0
   PointNormals point_normals = PointNormals::kScan;
   VirtualScanOptions scan;
 };
@@ -62,7 +64,7 @@ struct TrainOptions {
   /// Also in the bundle (trained first), e.g. "baseline" beside a learned pipeline.
   std::vector<std::string> also{"baseline"};
   std::string objects_dir;
-  std::string units;      ///< "", "m" or "mm"
+  std::string units;  ///< "", "m" or "mm"
   /// Training views for learned pipelines (scenepose-synth views: a BOP root with train/,
   /// one scene per object with labels/, and optionally background/); unused by baseline.
   std::string views_dir;

@@ -8,10 +8,23 @@
 namespace scenepose {
 
 const char* CodeName(int code) {
-  static const char* const kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
-                                       "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
+  static const char* const kNames[] = {"OK",
+                                       "CANCELLED",
+                                       "UNKNOWN",
+                                       "INVALID_ARGUMENT",
+                                       "DEADLINE_EXCEEDED",
+                                       "NOT_FOUND",
+                                       "ALREADY_EXISTS",
+                                       "PERMISSION_DENIED",
+                                       "RESOURCE_EXHAUSTED",
+                                       "FAILED_PRECONDITION",
+                                       "ABORTED",
+                                       "OUT_OF_RANGE",
+                                       "UNIMPLEMENTED",
+                                       "INTERNAL",
+                                       "UNAVAILABLE",
+                                       "DATA_LOSS",
+                                       "UNAUTHENTICATED"};
   if (code == -1) return "SKIPPED";
   return code >= 0 && code < 17 ? kNames[code] : "UNKNOWN";
 }
@@ -69,7 +82,8 @@ bool ParseErrorDetails(const grpc::Status& s, ErrorDetails* out) {
       for (const auto& [k, v] : info.metadata()) out->metadata[k] = v;
       any = true;
     } else if (a.UnpackTo(&retry)) {
-      out->retry_after_ms = retry.retry_delay().seconds() * 1e3 + retry.retry_delay().nanos() * 1e-6;
+      out->retry_after_ms =
+          retry.retry_delay().seconds() * 1e3 + retry.retry_delay().nanos() * 1e-6;
       any = true;
     } else if (a.UnpackTo(&bad) && bad.field_violations_size() > 0) {
       out->field = bad.field_violations(0).field();

@@ -5,10 +5,10 @@
 // part of the request that was wrong for INVALID_ARGUMENT. The message stays the plain text.
 #pragma once
 
+#include <grpcpp/support/status.h>
+
 #include <map>
 #include <string>
-
-#include <grpcpp/support/status.h>
 
 #include "absl/status/status.h"
 
@@ -17,7 +17,7 @@ namespace scenepose {
 inline constexpr char kErrorDomain[] = "scenepose.v1";
 
 struct ErrorDetails {
-  std::string reason;                          ///< UPPER_SNAKE, e.g. QUEUE_FULL, INVALID_FRAME
+  std::string reason;                           ///< UPPER_SNAKE, e.g. QUEUE_FULL, INVALID_FRAME
   std::map<std::string, std::string> metadata;  ///< request_id, frame_id, stage, ...
   double retry_after_ms = -1;                   ///< >= 0: a RetryInfo with this delay
   std::string field;                            ///< non-empty: a BadRequest field violation
@@ -28,7 +28,9 @@ struct ErrorDetails {
 const char* CodeName(int code);
 
 /// A status whose error_details() holds the serialised google.rpc.Status.
-grpc::Status RichStatus(grpc::StatusCode code, const std::string& message, const ErrorDetails& details);
+grpc::Status RichStatus(grpc::StatusCode code,
+                        const std::string& message,
+                        const ErrorDetails& details);
 
 /// The single absl -> gRPC mapping: every status the server answers with crosses here (the
 /// codes are numerically identical).

@@ -34,7 +34,8 @@ absl::Status FrameToProto(const Frame& frame, const FrameEncoding& enc, pb::Fram
 /// The wire's RigidTransform as a rigid transform: INVALID_ARGUMENT naming `what` unless it
 /// has 9 rotation values forming a rotation (orthonormal within 1e-4, det +1) and a
 /// translation within `max_translation_m`.
-absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t, const std::string& what,
+absl::StatusOr<Eigen::Isometry3d> TransformFromProto(const pb::RigidTransform& t,
+                                                     const std::string& what,
                                                      double max_translation_m = 1e4);
 /// A rigid transform as the wire's RigidTransform (rotation row-major, metres).
 void TransformToProto(const Eigen::Isometry3d& T, pb::RigidTransform* out);

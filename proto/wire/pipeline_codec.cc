@@ -24,18 +24,23 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   SP_ASSIGN_OR_RETURN(out.registration, ParseRegistration(r.registration()));
   SP_ASSIGN_OR_RETURN(out.segmentation, ParseSegmentation(r.segmentation()));
   if (out.segmentation == SegmentationChoice::kGroundTruth) {  // the wire carries no labels
-    return absl::InvalidArgumentError("segmentation '" + r.segmentation() + "'; expected \"\", none or predicted");
+    return absl::InvalidArgumentError("segmentation '" + r.segmentation() +
+                                      "'; expected \"\", none or predicted");
   }
   out.object_ids.assign(r.object_ids().begin(), r.object_ids().end());
   out.score_threshold = r.score_threshold();
   if (!std::isfinite(out.score_threshold) || out.score_threshold < 0 || out.score_threshold > 1) {
-    return absl::InvalidArgumentError(absl::StrCat("score_threshold = ", r.score_threshold(), "; expected [0, 1]"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("score_threshold = ", r.score_threshold(), "; expected [0, 1]"));
   }
-  out.max_instances_per_object = static_cast<int>(std::min<uint32_t>(r.max_instances_per_object(), 1u << 20));
+  out.max_instances_per_object =
+      static_cast<int>(std::min<uint32_t>(r.max_instances_per_object(), 1u << 20));
   if (r.has_workspace()) {
     Box3 b;
-    b.min = Eigen::Vector3f(r.workspace().min_m().x(), r.workspace().min_m().y(), r.workspace().min_m().z());
-    b.max = Eigen::Vector3f(r.workspace().max_m().x(), r.workspace().max_m().y(), r.workspace().max_m().z());
+    b.min = Eigen::Vector3f(r.workspace().min_m().x(), r.workspace().min_m().y(),
+                            r.workspace().min_m().z());
+    b.max = Eigen::Vector3f(r.workspace().max_m().x(), r.workspace().max_m().y(),
+                            r.workspace().max_m().z());
     out.workspace = b;
   }
   out.want_labels = r.return_label_image();
@@ -47,17 +52,20 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   if (r.has_support_workspace() && r.support_workspace().enabled()) {
     SupportWorkspaceOptions s;
     if (r.support_workspace().margin_m() != 0) s.margin_m = r.support_workspace().margin_m();
-    if (r.support_workspace().max_height_m() != 0) s.max_height_m = r.support_workspace().max_height_m();
+    if (r.support_workspace().max_height_m() != 0)
+      s.max_height_m = r.support_workspace().max_height_m();
     out.support_workspace = s;
   }
   if (r.targets_size() > 0) {
     out.object_ids.clear();
     for (const auto& t : r.targets()) {
       if (out.instance_limits.count(t.object_id())) {
-        return absl::InvalidArgumentError(absl::StrCat("targets: object ", t.object_id(), " appears twice"));
+        return absl::InvalidArgumentError(
+            absl::StrCat("targets: object ", t.object_id(), " appears twice"));
       }
       out.object_ids.push_back(t.object_id());
-      out.instance_limits[t.object_id()] = static_cast<int>(std::min<uint32_t>(t.instances(), 1u << 20));
+      out.instance_limits[t.object_id()] =
+          static_cast<int>(std::min<uint32_t>(t.instances(), 1u << 20));
     }
   }
   SP_RETURN_IF_ERROR(out.Validate());

@@ -2,17 +2,17 @@
 // the frames and detections), and where absl::Status becomes grpc::Status.
 #pragma once
 
-#include <string>
-
 #include <grpcpp/support/status.h>
+
+#include <string>
 
 #include "absl/status/statusor.h"
 #include "core/frame.h"
-#include "wire/error_details.h"
-#include "wire/frame_codec.h"
 #include "pipeline/fusion.h"
 #include "pipeline/pipeline.h"
 #include "scenepose/v1/perception.pb.h"
+#include "wire/error_details.h"
+#include "wire/frame_codec.h"
 
 namespace scenepose {
 

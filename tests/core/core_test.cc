@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
-
-#include <gtest/gtest.h>
 
 #include "core/frame.h"
 #include "core/geometry_types.h"
@@ -77,7 +77,8 @@ TEST(FrameTest, ValidatesSizesAndValues) {
 
 TEST(GeometryTypesTest, DiameterOfABoxIsItsDiagonal) {
   std::vector<Vec3f> pts;
-  for (int i = 0; i < 8; ++i) pts.emplace_back(i & 1 ? 0.3f : 0.0f, i & 2 ? 0.4f : 0.0f, i & 4 ? 1.2f : 0.0f);
+  for (int i = 0; i < 8; ++i)
+    pts.emplace_back(i & 1 ? 0.3f : 0.0f, i & 2 ? 0.4f : 0.0f, i & 4 ? 1.2f : 0.0f);
   EXPECT_NEAR(Diameter(pts), 1.3, 1e-6);
   // Many interior points do not change it (exercises the subsampled path).
   for (int i = 0; i < 6000; ++i) pts.emplace_back(0.15f, 0.2f, 1.2f * (i % 100) / 100.0f);

@@ -1,14 +1,14 @@
-#include <cmath>
-#include "pipeline/registry.h"
 #include "workflow/evaluator.h"
 
-#include <filesystem>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
 #include "eval/overlay.h"
 #include "eval/segmentation_score.h"
+#include "pipeline/registry.h"
 #include "synth/bop_writer.h"
 #include "test_support.h"
 
@@ -19,7 +19,8 @@ namespace fs = std::filesystem;
 class EvaluatorTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_evaluator_" + std::to_string(::getpid())));
+    root_ = new fs::path(fs::temp_directory_path() /
+                         ("scenepose_evaluator_" + std::to_string(::getpid())));
     fs::remove_all(*root_);
     bundle_ = new std::string(testing::TrainProceduralBundle(*root_));
     // A small dataset of the demo objects: models/ (mm) and one scene of three frames.
@@ -33,7 +34,8 @@ class EvaluatorTest : public ::testing::Test {
     auto spec = GenerateScene(objects, so);
     ASSERT_TRUE(spec.ok());
     BopSceneWriter w(((*root_) / "ds").string(), (*root_ / "ds" / "test").string(), 1);
-    for (int f = 0; f < 3; ++f) ASSERT_TRUE(w.Add(f, *RenderSceneFrame(objects, *spec, f, so)).ok());
+    for (int f = 0; f < 3; ++f)
+      ASSERT_TRUE(w.Add(f, *RenderSceneFrame(objects, *spec, f, so)).ok());
     ASSERT_TRUE(w.Finish().ok());
   }
   static void TearDownTestSuite() {
@@ -95,14 +97,15 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   o.trials = 2;
   o.threads = 2;
   int frames_seen = 0, progress_calls = 0;
-  o.on_frame = [&](const BopFrame& f, const PipelineResult& r, const FrameMatch& m, const std::vector<GtInstance>& gt,
-                   double) {
+  o.on_frame = [&](const BopFrame& f, const PipelineResult& r, const FrameMatch& m,
+                   const std::vector<GtInstance>& gt, double) {
     ++frames_seen;
     EXPECT_EQ(m.predictions, static_cast<int>(r.detections.size()));
     EXPECT_EQ(m.gt, static_cast<int>(gt.size()));
     // The overlay of a frame draws (and keeps the frame's size).
     std::vector<OverlayItem> items;
-    for (const auto& d : r.detections) items.push_back({d.object_id, d.pose, OverlayItem::Kind::kCorrect, "x"});
+    for (const auto& d : r.detections)
+      items.push_back({d.object_id, d.pose, OverlayItem::Kind::kCorrect, "x"});
     auto img = DrawOverlay(f.frame, items, *models);
     ASSERT_TRUE(img.ok()) << img.status();
     EXPECT_EQ(img->width, 640);
@@ -111,8 +114,8 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   auto rep = EvaluateDataset(Pipeline(*bundle), *ds, *models, o);
   ASSERT_TRUE(rep.ok()) << rep.status();
   EXPECT_EQ(rep->frames, 3);
-  EXPECT_EQ(frames_seen, 3);      // first trial only
-  EXPECT_EQ(progress_calls, 6);   // every frame of every trial
+  EXPECT_EQ(frames_seen, 3);     // first trial only
+  EXPECT_EQ(progress_calls, 6);  // every frame of every trial
   EXPECT_EQ(rep->trials, 2);
   EXPECT_EQ(rep->tp_per_trial.size(), 2u);
   EXPECT_GT(rep->gt_instances, 5);
@@ -130,8 +133,9 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   for (const auto& [id, obj] : rep->per_object) per_object_gt += obj.gt;
   EXPECT_EQ(per_object_gt, rep->gt_instances);
   const auto j = nlohmann::json::parse(rep->ToJson());
-  for (const char* key : {"pipeline", "segmentation", "registration", "frames", "gt_instances", "trials", "precision",
-                          "recall", "f1", "add_recall", "ms_per_frame", "stages_ms", "per_object"}) {
+  for (const char* key :
+       {"pipeline", "segmentation", "registration", "frames", "gt_instances", "trials", "precision",
+        "recall", "f1", "add_recall", "ms_per_frame", "stages_ms", "per_object"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j["segmentation"], "none");
@@ -147,7 +151,8 @@ TEST_F(EvaluatorTest, ReportsTrialsPerObjectAndTheJsonKeys) {
   EXPECT_EQ(gs->segmentation, "groundtruth");
   EXPECT_GE(gs->recall.mean, 0.6);
   o.segmentation = SegmentationChoice::kPredicted;
-  EXPECT_EQ(EvaluateDataset(Pipeline(*bundle), *ds, *models, o).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EvaluateDataset(Pipeline(*bundle), *ds, *models, o).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

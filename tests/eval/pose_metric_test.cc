@@ -46,7 +46,8 @@ TEST(PoseCriterionTest, HandMadePoses) {
 TEST(PoseCriterionTest, SymmetricNodeIsCorrectUnderItsSymmetry) {
   const auto pm = PM(MakeNode());
   const Eigen::Isometry3d gt = Pose(0.7, {0, 1, 1}, {0, 0.1, 0.8});
-  for (const auto& axis : {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}) {
+  for (const auto& axis :
+       {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}) {
     const Eigen::Isometry3d sym = gt * Pose(M_PI / 2, axis, {0, 0, 0});
     EXPECT_TRUE(PoseCorrect(sym, gt, pm)) << axis.transpose();
     EXPECT_GT(AddError(sym, gt, pm, false), 0.01);  // plain ADD calls it wrong

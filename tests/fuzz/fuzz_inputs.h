@@ -38,7 +38,8 @@ inline pb::EstimateRequest Framed(const uint8_t* data, size_t size, int mode, in
     for (size_t i = 0; i < depth.size(); i += 2) depth[i + 1] = 3;  // 768 mm everywhere
     f->mutable_depth()->set_encoding(pb::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
     f->mutable_depth()->set_data(depth);
-    f->mutable_color()->set_encoding(mode == 2 ? pb::ColorImage::COLOR_ENCODING_PNG : pb::ColorImage::COLOR_ENCODING_JPEG);
+    f->mutable_color()->set_encoding(mode == 2 ? pb::ColorImage::COLOR_ENCODING_PNG
+                                               : pb::ColorImage::COLOR_ENCODING_JPEG);
     f->mutable_color()->set_data(bytes);
   }
   return req;

@@ -21,16 +21,16 @@
 #include <memory>
 #include <string>
 
-#include "pipeline/registry.h"
-#include "wire/pipeline_codec.h"
 #include "fuzz_inputs.h"
 #include "geometry/voxel_grid.h"
-#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/registry.h"
 #include "render/virtual_scan.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"
+#include "wire/pipeline_codec.h"
+#include "workflow/trainer.h"
 
 namespace {
 
@@ -54,7 +54,8 @@ std::vector<ProceduralObject> TwoObjects() {
 }
 
 std::unique_ptr<Pipeline> TrainTinyBundle() {
-  const fs::path root = fs::temp_directory_path() / ("scenepose_pipeline_fuzz_" + std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("scenepose_pipeline_fuzz_" + std::to_string(::getpid()));
   fs::remove_all(root);
   std::vector<BopModelEntry> models;
   for (const auto& p : TwoObjects()) models.push_back(BopModelOf(p));
@@ -85,14 +86,17 @@ void Run(const pb::EstimateRequest& req) {
   options->scratch_budget_bytes = size_t{64} << 20;
   const auto start = std::chrono::steady_clock::now();
   options->cancelled = [start] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > kSecondsPerInput;
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >
+           kSecondsPerInput;
   };
   auto result = TinyPipeline().Run(*frame, *options);
   if (result.ok()) {
     for (const auto& d : result->detections) {
-      if (!d.pose.matrix().allFinite() || !std::isfinite(d.score)) Die("a detection with a non-finite pose or score");
+      if (!d.pose.matrix().allFinite() || !std::isfinite(d.score))
+        Die("a detection with a non-finite pose or score");
     }
-    if (options->want_labels && result->labels.size() != frame->depth.size()) Die("labels of the wrong size");
+    if (options->want_labels && result->labels.size() != frame->depth.size())
+      Die("labels of the wrong size");
   }
 }
 
@@ -124,13 +128,15 @@ void WriteSeeds(const std::string& dir) {
       FrameEncoding enc;
       enc.color = color;
       pb::EstimateRequest req;
-      if (!FrameToProto(rendered->frame, enc, req.mutable_frame()).ok()) Die("cannot encode the seed frame");
+      if (!FrameToProto(rendered->frame, enc, req.mutable_frame()).ok())
+        Die("cannot encode the seed frame");
       req.set_verification(verification);
       req.set_return_label_image(n % 2 == 0);
       req.set_seed(n + 1);
       if (n == 3) req.mutable_support_workspace()->set_enabled(true);
       if (n == 5) req.add_object_ids(objects[0].id);
-      std::ofstream(dir + "/seed" + std::to_string(n++), std::ios::binary) << '\0' << req.SerializeAsString();
+      std::ofstream(dir + "/seed" + std::to_string(n++), std::ios::binary)
+          << '\0' << req.SerializeAsString();
     }
   }
 }
@@ -147,6 +153,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  scenepose::fuzz::Dispatch(data, size, /*max_side=*/97, [](const pb::EstimateRequest& req) { Run(req); });
+  scenepose::fuzz::Dispatch(data, size, /*max_side=*/97,
+                            [](const pb::EstimateRequest& req) { Run(req); });
   return 0;
 }

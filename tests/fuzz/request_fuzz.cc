@@ -15,8 +15,8 @@
 #include <fstream>
 #include <string>
 
-#include "wire/pipeline_codec.h"
 #include "fuzz_inputs.h"
+#include "wire/pipeline_codec.h"
 
 namespace {
 
@@ -27,7 +27,8 @@ using scenepose::Frame;
 
 void Check(const pb::EstimateRequest& req) {
   auto frame = scenepose::FrameFromProto(req.frame());
-  if (frame.ok() && (frame->depth.width <= 0 || frame->depth.height <= 0)) std::abort();  // OK must be usable
+  if (frame.ok() && (frame->depth.width <= 0 || frame->depth.height <= 0))
+    std::abort();  // OK must be usable
   (void)scenepose::RequestFromProto(req);
 }
 
@@ -39,7 +40,8 @@ void WriteSeeds(const std::string& dir) {
   for (int v = 0; v < 24; ++v) {
     for (int u = 0; u < 32; ++u) {
       frame.depth.at(u, v) = (u + v) % 7 == 0 ? 0.0f : 0.6f + 0.01f * u;
-      frame.color.at(u, v) = {static_cast<uint8_t>(8 * u), static_cast<uint8_t>(10 * v), static_cast<uint8_t>(60 + u + v)};
+      frame.color.at(u, v) = {static_cast<uint8_t>(8 * u), static_cast<uint8_t>(10 * v),
+                              static_cast<uint8_t>(60 + u + v)};
     }
   }
   frame.frame_id = "seed";

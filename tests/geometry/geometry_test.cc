@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "geometry/depth_cloud.h"
 #include "geometry/depth_normals.h"
@@ -50,7 +50,8 @@ TEST(DepthCloudTest, MatchesThePclGrabberOnTheRealKinectFrame) {
 
 TEST(DepthCloudTest, RejectsMismatchedIntrinsics) {
   DepthImage d(10, 10, 1.0f);
-  EXPECT_EQ(BackProject(d, Intrinsics::Default()).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(BackProject(d, Intrinsics::Default()).status().code(),
+            absl::StatusCode::kInvalidArgument);
   Intrinsics k{0, 525, 4.5, 4.5, 10, 10};
   EXPECT_EQ(BackProject(d, k).status().code(), absl::StatusCode::kInvalidArgument);
 }
@@ -60,8 +61,8 @@ TEST(VoxelGridTest, OneCentroidPerCell) {
   // Two cells of 1 cm: 8 points each, plus a NaN that must be skipped.
   for (int c = 0; c < 2; ++c)
     for (int i = 0; i < 8; ++i)
-      in.points.emplace_back(0.001f + 0.002f * (i & 1) + 0.01f * c, 0.001f + 0.002f * ((i >> 1) & 1),
-                             0.001f + 0.002f * (i >> 2));
+      in.points.emplace_back(0.001f + 0.002f * (i & 1) + 0.01f * c,
+                             0.001f + 0.002f * ((i >> 1) & 1), 0.001f + 0.002f * (i >> 2));
   in.points.emplace_back(std::nanf(""), 0.0f, 0.0f);
   auto r = VoxelDownsample(in, {0.01});
   ASSERT_TRUE(r.ok());
@@ -123,7 +124,8 @@ TEST(SupportWorkspaceTest, KeepsWhatStandsOnTheTableNotBesideOrAboveIt) {
   const size_t beside = pts.size();
   for (float y = -0.2f; y <= 0.2f; y += 0.01f) pts.emplace_back(0.7f, y, 0.8f);
   const size_t high = pts.size();
-  for (float x = -0.1f; x <= 0.1f; x += 0.01f) pts.emplace_back(x, 0.0f, 0.3f);  // 0.7 m above the table
+  for (float x = -0.1f; x <= 0.1f; x += 0.01f)
+    pts.emplace_back(x, 0.0f, 0.3f);  // 0.7 m above the table
   auto plane = FindSupportPlane(pts, SupportPlaneOptions{});
   ASSERT_TRUE(plane.ok() && plane->found);
   const SupportOutline outline = SupportOutline::Of(*plane, pts, 0.01);
@@ -153,7 +155,8 @@ TEST(SupportWorkspaceTest, KeepsWhatStandsOnTheTableNotBesideOrAboveIt) {
   o.max_height_m = 0.8;
   EXPECT_TRUE(outline.Contains(Vec3f(0.0f, 0.0f, 0.3f), 0.01, o));
   // No plane: an empty outline contains nothing.
-  EXPECT_FALSE(SupportOutline::Of(SupportPlaneResult{}, pts, 0.01).Contains(Vec3f(0, 0, 0.9f), 0.01, o));
+  EXPECT_FALSE(
+      SupportOutline::Of(SupportPlaneResult{}, pts, 0.01).Contains(Vec3f(0, 0, 0.9f), 0.01, o));
   o.max_height_m = 0.0;
   EXPECT_EQ(o.Validate().code(), absl::StatusCode::kInvalidArgument);
 }

@@ -9,13 +9,12 @@
 //   hierarchical_ablation --models BUNDLE --train VIEWS [--test VIEWS | --azimuths A]
 //                         [--solver liblinear|libsvm|both]
 // The codebooks and seeds are the bundle's (trained on its own views, without labels).
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <functional>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "core/status_macros.h"
 #include "core/timing.h"
@@ -39,8 +38,10 @@ struct Described {
 };
 
 /// `keep(im_id)`: whether to use a view (by its index among its object's views).
-absl::StatusOr<std::vector<Described>> Describe(const std::string& dir, const HierarchicalModel& model,
-                                                const std::vector<DomainSet>& sets, int threads,
+absl::StatusOr<std::vector<Described>> Describe(const std::string& dir,
+                                                const HierarchicalModel& model,
+                                                const std::vector<DomainSet>& sets,
+                                                int threads,
                                                 const std::function<bool(int)>& keep) {
   SP_ASSIGN_OR_RETURN(BopDataset ds, BopDataset::Open(dir, "train"));
   const PoolingLayout layout = model.layout();
@@ -53,11 +54,13 @@ absl::StatusOr<std::vector<Described>> Describe(const std::string& dir, const Hi
     d.class_id = f.gt[0].object_id;
     std::vector<uint8_t> mask(f.labels.size());
     for (size_t p = 0; p < mask.size(); ++p) mask[p] = f.labels.data[p] == d.class_id;
-    SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(f.frame, mask, model, /*full=*/true, threads));
+    SP_ASSIGN_OR_RETURN(HierarchicalScene s,
+                        DescribeScene(f.frame, mask, model, /*full=*/true, threads));
     Region all(s.supervoxels.count);
     for (int v = 0; v < s.supervoxels.count; ++v) all[v] = v;
     if (all.empty()) continue;
-    for (const auto& set : sets) d.features.push_back(RegionFeature(s.pooled, all, layout, set.domains));
+    for (const auto& set : sets)
+      d.features.push_back(RegionFeature(s.pooled, all, layout, set.domains));
     out.push_back(std::move(d));
   }
   if (out.empty()) return absl::InvalidArgumentError(dir + ": no labelled views");
@@ -73,8 +76,10 @@ int main(int argc, char** argv) {
   app.add_option("--models", bundle_dir, "a bundle with the hierarchical pipeline")->required();
   app.add_option("--train", train_dir, "views to train on (scenepose-synth views)")->required();
   int azimuths = 8;
-  app.add_option("--test", test_dir, "held-out views of the same objects (default: the 45 degree ring of --train)");
-  app.add_option("--azimuths", azimuths, "without --test: views per ring of --train (its scenepose-synth views --azimuths)")
+  app.add_option("--test", test_dir,
+                 "held-out views of the same objects (default: the 45 degree ring of --train)");
+  app.add_option("--azimuths", azimuths,
+                 "without --test: views per ring of --train (its scenepose-synth views --azimuths)")
       ->check(CLI::PositiveNumber);
   app.add_option("--solver", solver, "libsvm | liblinear | both (side by side)")
       ->check(CLI::IsMember({"libsvm", "liblinear", "both"}));
@@ -87,25 +92,34 @@ int main(int argc, char** argv) {
   auto bundle = LoadBundle(bundle_dir);
   if (!bundle.ok()) return fail(bundle.status());
   const auto* h = dynamic_cast<const HierarchicalPipeline*>((*bundle)->artefacts("hierarchical"));
-  if (h == nullptr) return fail(absl::InvalidArgumentError("bundle " + bundle_dir + " has no hierarchical pipeline"));
+  if (h == nullptr)
+    return fail(
+        absl::InvalidArgumentError("bundle " + bundle_dir + " has no hierarchical pipeline"));
   const HierarchicalModel& model = h->model();
   const std::vector<DomainSet> sets = {
-      {"LAB", {true, false, false}, 89.1},        {"SIFT", {false, true, false}, 88.5},
-      {"FPFH", {false, false, true}, 74.5},       {"LAB+SIFT", {true, true, false}, -1},
-      {"LAB+FPFH", {true, false, true}, -1},      {"LAB+SIFT+FPFH", {true, true, true}, 95.7}};
+      {"LAB", {true, false, false}, 89.1},   {"SIFT", {false, true, false}, 88.5},
+      {"FPFH", {false, false, true}, 74.5},  {"LAB+SIFT", {true, true, false}, -1},
+      {"LAB+FPFH", {true, false, true}, -1}, {"LAB+SIFT+FPFH", {true, true, true}, 95.7}};
   const auto t = Now();
   const bool rings = test_dir.empty();
-  auto ring = [azimuths](int im) { return im < 3 * azimuths ? im / azimuths : -1; };  // 0: 30, 1: 45, 2: 60 degrees
-  auto train = Describe(train_dir, model, sets, threads, [&](int im) { return !rings || ring(im) == 0 || ring(im) == 2; });
+  auto ring = [azimuths](int im) {
+    return im < 3 * azimuths ? im / azimuths : -1;
+  };  // 0: 30, 1: 45, 2: 60 degrees
+  auto train = Describe(train_dir, model, sets, threads,
+                        [&](int im) { return !rings || ring(im) == 0 || ring(im) == 2; });
   if (!train.ok()) return fail(train.status());
-  auto test = rings ? Describe(train_dir, model, sets, threads, [&](int im) { return ring(im) == 1; })
-                    : Describe(test_dir, model, sets, threads, [](int) { return true; });
+  auto test = rings
+                  ? Describe(train_dir, model, sets, threads, [&](int im) { return ring(im) == 1; })
+                  : Describe(test_dir, model, sets, threads, [](int) { return true; });
   if (!test.ok()) return fail(test.status());
-  std::printf("hierarchical_ablation: %zu training views, %zu held-out views (%s), described in %.0f s\n\n",
-              train->size(), test->size(), rings ? "train on the 30 and 60 degree rings, test on 45" : test_dir.c_str(),
-              MsSince(t) / 1e3);
-  const std::vector<std::string> solvers =
-      solver == "both" ? std::vector<std::string>{"liblinear", "libsvm"} : std::vector<std::string>{solver};
+  std::printf(
+      "hierarchical_ablation: %zu training views, %zu held-out views (%s), described in %.0f s\n\n",
+      train->size(), test->size(),
+      rings ? "train on the 30 and 60 degree rings, test on 45" : test_dir.c_str(),
+      MsSince(t) / 1e3);
+  const std::vector<std::string> solvers = solver == "both"
+                                               ? std::vector<std::string>{"liblinear", "libsvm"}
+                                               : std::vector<std::string>{solver};
   std::printf("%-16s %-8s", "domains", "paper");
   for (const auto& sv : solvers) std::printf(" %-11s %-9s", (sv + " acc").c_str(), "train s");
   std::printf("\n");

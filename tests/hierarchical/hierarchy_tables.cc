@@ -5,11 +5,10 @@
 // Points are the hierarchy's 3 mm voxels; ground truth is the label image at their pixel
 // (foreground = any known object). Precision and recall are averaged over frames, as the
 // paper does, and pooled over all points beside it.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <map>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 #include "io/bop_dataset.h"
 #include "pipeline/preprocess.h"
@@ -27,8 +26,8 @@ struct Counts {
 };
 
 struct Acc {
-  std::vector<Counts> pooled;               // per column, over all points
-  std::vector<double> p_sum, r_sum;         // per column, frame means
+  std::vector<Counts> pooled;        // per column, over all points
+  std::vector<double> p_sum, r_sum;  // per column, frame means
   int frames = 0;
   void Add(const std::vector<Counts>& frame) {
     if (pooled.empty()) {
@@ -88,9 +87,11 @@ int main(int argc, char** argv) {
     const std::string env = scene_env.empty() ? "unknown" : scene_env;
     auto scene = Preprocess(f->frame, h->settings().registration.preprocess);
     if (!scene.ok()) continue;
-    auto seg = SegmentHierarchical(f->frame, scene->explainable, h->model(), environment == "given" ? env : "", threads);
+    auto seg = SegmentHierarchical(f->frame, scene->explainable, h->model(),
+                                   environment == "given" ? env : "", threads);
     if (!seg.ok()) {
-      std::fprintf(stderr, "scene %d image %d: %s\n", ref.scene_id, ref.im_id, seg.status().ToString().c_str());
+      std::fprintf(stderr, "scene %d image %d: %s\n", ref.scene_id, ref.im_id,
+                   seg.status().ToString().c_str());
       continue;
     }
     chose_right += seg->environment == env;
@@ -118,8 +119,10 @@ int main(int argc, char** argv) {
     sizes["foreground supervoxels"].push_back(seg->foreground_supervoxels);
     capped += seg->object_orders_used < h->model().options.object_orders;
     for (size_t k = 0; k < seg->regions_per_order.size(); ++k)
-      sizes[(k < size_t(F) ? "H_f |O_" + std::to_string(k + 1) : "H_m |O_" + std::to_string(k - F + 2)) + "|"].push_back(
-          seg->regions_per_order[k]);
+      sizes[(k < size_t(F) ? "H_f |O_" + std::to_string(k + 1)
+                           : "H_m |O_" + std::to_string(k - F + 2)) +
+            "|"]
+          .push_back(seg->regions_per_order[k]);
     times["descriptors"].push_back(seg->descriptors_ms);
     times["supervoxels"].push_back(seg->supervoxels_ms);
     times["pooling"].push_back(seg->pooling_ms);
@@ -128,15 +131,19 @@ int main(int argc, char** argv) {
     ++done;
     std::fprintf(stderr, "\rframe %d", done);
   }
-  std::printf("\n%d frames; environment %s (chosen right %d / %d); H_m stopped below O_%d (region bound) on %d\n", done,
-              environment.c_str(), chose_right, done, M, capped);
-  std::printf("\nforeground P / R (frame means; pooled over points in brackets)\n%-16s", "environment");
+  std::printf(
+      "\n%d frames; environment %s (chosen right %d / %d); H_m stopped below O_%d (region bound) "
+      "on %d\n",
+      done, environment.c_str(), chose_right, done, M, capped);
+  std::printf("\nforeground P / R (frame means; pooled over points in brackets)\n%-16s",
+              "environment");
   for (int k = 1; k <= F; ++k) std::printf("  O1..O%d           ", k);
   std::printf("\n");
   for (const auto& [env, a] : fg) {
     std::printf("%-16s", env.c_str());
     for (int k = 0; k < F; ++k)
-      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames, a.pooled[k].P(), a.pooled[k].R());
+      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames,
+                  a.pooled[k].P(), a.pooled[k].R());
     std::printf("\n");
   }
   std::printf("\nobjects P / R\n%-16s", "environment");
@@ -145,7 +152,8 @@ int main(int argc, char** argv) {
   for (const auto& [env, a] : obj) {
     std::printf("%-16s", env.c_str());
     for (int k = 0; k < M - 1; ++k)
-      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames, a.pooled[k].P(), a.pooled[k].R());
+      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames,
+                  a.pooled[k].P(), a.pooled[k].R());
     std::printf("\n");
   }
   auto median = [](std::vector<double> v) {

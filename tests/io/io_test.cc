@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 
 #include "io/bop_dataset.h"
 #include "io/image_io.h"
@@ -17,7 +17,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("scenepose_io_" + name + "_" + std::to_string(::getpid()));
+  const fs::path p =
+      fs::temp_directory_path() / ("scenepose_io_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p);
   return p;
@@ -33,13 +34,15 @@ TEST(ImageIoTest, DepthPngRoundTripIsExactToTheMillimetre) {
   auto back = DecodeDepthPng(*bytes, 0.001);
   ASSERT_TRUE(back.ok()) << back.status();
   ASSERT_EQ(back->width, 64);
-  for (size_t i = 0; i < d.size(); ++i) EXPECT_NEAR(back->data[i], std::round(d.data[i] * 1000) / 1000, 1e-6);
+  for (size_t i = 0; i < d.size(); ++i)
+    EXPECT_NEAR(back->data[i], std::round(d.data[i] * 1000) / 1000, 1e-6);
   EXPECT_EQ(back->data[0], 0.0f);
 }
 
 TEST(ImageIoTest, ColourPngRoundTripIsLossless) {
   ColorImage c(7, 5);
-  for (size_t i = 0; i < c.size(); ++i) c.data[i] = Rgb8{uint8_t(i * 3), uint8_t(255 - i), uint8_t(i * 7)};
+  for (size_t i = 0; i < c.size(); ++i)
+    c.data[i] = Rgb8{uint8_t(i * 3), uint8_t(255 - i), uint8_t(i * 7)};
   auto bytes = EncodeColorImage(c);
   ASSERT_TRUE(bytes.ok());
   auto back = DecodeColorImage(*bytes);
@@ -48,14 +51,17 @@ TEST(ImageIoTest, ColourPngRoundTripIsLossless) {
 }
 
 TEST(ImageIoTest, CorruptOrWrongImagesAreInvalidArgument) {
-  EXPECT_EQ(DecodeDepthPng("not a png at all", 0.001).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(DecodeDepthPng("not a png at all", 0.001).status().code(),
+            absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(DecodeDepthPng("", 0.001).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(DecodeColorImage("\x89PNG\r\n\x1a\n truncated").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(DecodeColorImage("\x89PNG\r\n\x1a\n truncated").status().code(),
+            absl::StatusCode::kInvalidArgument);
   // An 8-bit colour PNG is not depth.
   auto colour = EncodeColorImage(ColorImage(4, 4));
   EXPECT_EQ(DecodeDepthPng(*colour, 0.001).status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(DecodeDepthPng(*colour, 0.0).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(ReadDepthImage("/nonexistent/depth.png", 0.001).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(ReadDepthImage("/nonexistent/depth.png", 0.001).status().code(),
+            absl::StatusCode::kNotFound);
 }
 
 uint32_t Crc32(const std::string& bytes) {  // PNG's chunk CRC (ISO 3309), bit by bit
@@ -77,8 +83,10 @@ TEST(ImageIoTest, HeaderSizesAreReadWithoutDecoding) {
   EXPECT_EQ(*EncodedImageSize(*depth), std::make_pair(64, 48));
   EXPECT_EQ(EncodedImageSize("").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(EncodedImageSize("\xff\xd8\xff").status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(EncodedImageSize(jpeg->substr(0, 20)).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(EncodedImageSize(png->substr(0, 20)).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EncodedImageSize(jpeg->substr(0, 20)).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(EncodedImageSize(png->substr(0, 20)).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST(ImageIoTest, AHeaderClaimingAHugeImageIsRefusedBeforeDecoding) {
@@ -95,7 +103,8 @@ TEST(ImageIoTest, AHeaderClaimingAHugeImageIsRefusedBeforeDecoding) {
   EXPECT_EQ(*EncodedImageSize(bomb), std::make_pair(20000, 20000));
   auto d = DecodeDepthPng(bomb, 0.001);
   ASSERT_EQ(d.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(d.status().message().find("header says 20000 x 20000"), std::string::npos) << d.status();
+  EXPECT_NE(d.status().message().find("header says 20000 x 20000"), std::string::npos)
+      << d.status();
   EXPECT_EQ(DecodeColorImage(bomb).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
@@ -141,7 +150,8 @@ TEST(ModelIoTest, ReadsTheRealJhuModels) {
 
 TEST(ModelIoTest, CorruptAndMissingModelsAreClearErrors) {
   const fs::path dir = TempDir("corrupt");
-  EXPECT_EQ(LoadModel((dir / "missing.ply").string(), 1.0).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(LoadModel((dir / "missing.ply").string(), 1.0).status().code(),
+            absl::StatusCode::kNotFound);
   const std::string good = (dir / "good.ply").string();
   ASSERT_TRUE(SaveMeshPly(good, MakeNode(), 1.0).ok());
   std::string bytes;
@@ -165,7 +175,8 @@ TEST(ModelIoTest, CorruptAndMissingModelsAreClearErrors) {
   // A binary PCD cut short.
   const std::string pcd = (dir / "points.pcd").string();
   OrientedPoints pts;
-  for (int i = 0; i < 100; ++i) pts.points.emplace_back(0.01f * i, 0, 0), pts.normals.emplace_back(0, 0, 1);
+  for (int i = 0; i < 100; ++i)
+    pts.points.emplace_back(0.01f * i, 0, 0), pts.normals.emplace_back(0, 0, 1);
   ASSERT_TRUE(SaveOrientedPointsPcd(pcd, pts).ok());
   ASSERT_TRUE(LoadModel(pcd, 1.0).ok());
   std::string pcd_bytes;
@@ -207,7 +218,8 @@ TEST(BopTest, WrittenDatasetReadsBackInMetres) {
   rf.labels.at(10, 20) = 4;
   GtInstance g;
   g.object_id = 4;
-  g.pose.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  g.pose.linear() =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   g.pose.translation() = Eigen::Vector3d(0.1, -0.2, 0.9);
   g.visib_fract = 0.25;
   rf.gt.push_back(g);
@@ -233,7 +245,8 @@ TEST(BopTest, WrittenDatasetReadsBackInMetres) {
     EXPECT_DOUBLE_EQ(f->gt[0].visib_fract, 0.25);
     EXPECT_DOUBLE_EQ(f->frame.intrinsics.fx, 525.0);
   }
-  EXPECT_EQ(BopDataset::Open((root / "nothing").string()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(BopDataset::Open((root / "nothing").string()).status().code(),
+            absl::StatusCode::kNotFound);
 }
 
 TEST(BopTest, ModelsInfoAndResultsCsvRoundTrip) {

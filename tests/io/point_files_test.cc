@@ -3,16 +3,16 @@
 // known-answer files for what PCL does not write (ascii and big-endian PLY).
 #include "io/point_files.h"
 
-#include <cstring>
-#include <filesystem>
-#include <fstream>
-
 #include <gtest/gtest.h>
 #include <pcl/PolygonMesh.h>
 #include <pcl/conversions.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
 #include <pcl/point_types.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
@@ -35,7 +35,9 @@ std::string Bytes(const std::string& path) {
 }
 
 // Every field of every point equal, bit for bit, between our table and PCL's blob.
-void ExpectSameAsPcl(const PointTable& ours, const pcl::PCLPointCloud2& pcl, const std::string& what) {
+void ExpectSameAsPcl(const PointTable& ours,
+                     const pcl::PCLPointCloud2& pcl,
+                     const std::string& what) {
   ASSERT_EQ(ours.width, pcl.width) << what;
   ASSERT_EQ(ours.height, pcl.height) << what;
   size_t compared = 0;
@@ -61,9 +63,10 @@ void ExpectSameAsPcl(const PointTable& ours, const pcl::PCLPointCloud2& pcl, con
 TEST(PointFilesTest, SharedPcdFilesReadAsPclReadsThem) {
   SKIP_WITHOUT_SHARED_DATA();
   const std::string d = testing::SharedData();
-  for (const char* name : {"/kinect_frame/frame_20121214T142255.814212.pcd", "/kinect_milk/milk.pcd",
-                           "/kinect_milk/milk_color.pcd", "/kinect_milk/milk_cartoon_all_small_clorox.pcd",
-                           "/jhu_objects/node_uniform.pcd", "/jhu_objects/link_uniform.pcd"}) {
+  for (const char* name :
+       {"/kinect_frame/frame_20121214T142255.814212.pcd", "/kinect_milk/milk.pcd",
+        "/kinect_milk/milk_color.pcd", "/kinect_milk/milk_cartoon_all_small_clorox.pcd",
+        "/jhu_objects/node_uniform.pcd", "/jhu_objects/link_uniform.pcd"}) {
     const std::string path = d + name;
     auto ours = ReadPcd(path);
     ASSERT_TRUE(ours.ok()) << ours.status();
@@ -89,14 +92,17 @@ TEST(PointFilesTest, SharedPlyModelsReadAsPclReadsThem) {
     ASSERT_NE(x, nullptr);
     ASSERT_NE(nz, nullptr);
     for (size_t i = 0; i < cloud.size(); ++i) {
-      ASSERT_EQ(static_cast<float>(ours->vertices.Get(*x, i)), cloud[i].x) << path << " vertex " << i;
-      ASSERT_EQ(static_cast<float>(ours->vertices.Get(*nz, i)), cloud[i].normal_z) << path << " vertex " << i;
+      ASSERT_EQ(static_cast<float>(ours->vertices.Get(*x, i)), cloud[i].x)
+          << path << " vertex " << i;
+      ASSERT_EQ(static_cast<float>(ours->vertices.Get(*nz, i)), cloud[i].normal_z)
+          << path << " vertex " << i;
     }
     ASSERT_EQ(ours->faces.size(), theirs.polygons.size()) << path;
     for (size_t k = 0; k < ours->faces.size(); ++k) {
       ASSERT_EQ(ours->faces[k].size(), theirs.polygons[k].vertices.size());
       for (size_t j = 0; j < ours->faces[k].size(); ++j)
-        ASSERT_EQ(static_cast<uint32_t>(ours->faces[k][j]), theirs.polygons[k].vertices[j]) << path << " face " << k;
+        ASSERT_EQ(static_cast<uint32_t>(ours->faces[k][j]), theirs.polygons[k].vertices[j])
+            << path << " face " << k;
     }
   }
 }
@@ -212,12 +218,13 @@ TEST(PointFilesTest, AsciiAndBigEndianPlyKnownAnswers) {
   const fs::path dir = TempDir("ply");
   // A square (one quad face, fanned into two triangles) with an extra element to skip.
   const std::string ascii = (dir / "square.ply").string();
-  std::ofstream(ascii) << "ply\nformat ascii 1.0\ncomment hand-written\nelement vertex 4\n"
-                          "property double x\nproperty double y\nproperty double z\n"
-                          "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-                          "element face 1\nproperty list uchar int vertex_indices\n"
-                          "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n"
-                          "0 0 0 255 0 0\n1 0 0 0 255 0\n1 1 0 0 0 255\n0 1 0.5 10 20 30\n4 0 1 2 3\n0 2\n";
+  std::ofstream(ascii)
+      << "ply\nformat ascii 1.0\ncomment hand-written\nelement vertex 4\n"
+         "property double x\nproperty double y\nproperty double z\n"
+         "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+         "element face 1\nproperty list uchar int vertex_indices\n"
+         "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+         "0 0 0 255 0 0\n1 0 0 0 255 0\n1 1 0 0 0 255\n0 1 0.5 10 20 30\n4 0 1 2 3\n0 2\n";
   auto g = LoadModel(ascii, 0.5);
   ASSERT_TRUE(g.ok()) << g.status();
   ASSERT_EQ(g->mesh.triangles.size(), 2u);
@@ -226,8 +233,9 @@ TEST(PointFilesTest, AsciiAndBigEndianPlyKnownAnswers) {
   EXPECT_EQ(g->mesh.colors[3], (Rgb8{10, 20, 30}));
 
   // Big endian: two float vertices and a short list count.
-  std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                   "property float z\nelement face 1\nproperty list ushort uint vertex_indices\nend_header\n";
+  std::string be =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list ushort uint vertex_indices\nend_header\n";
   auto put = [&be](const void* p, size_t n) {
     const char* c = static_cast<const char*>(p);
     for (size_t k = n; k-- > 0;) be.push_back(c[k]);  // reversed: host is little endian
@@ -258,13 +266,19 @@ TEST(PointFilesTest, MalformedFilesAreInvalidArgumentNamingTheProblem) {
     EXPECT_NE(s.message().find(words), std::string::npos) << s;
   };
   EXPECT_EQ(ReadPcd((dir / "missing.pcd").string()).status().code(), absl::StatusCode::kNotFound);
-  const std::string head = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n";
+  const std::string head =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n";
   expect_bad(ReadPcd(write("nodata.pcd", head)).status(), "DATA");
-  expect_bad(ReadPcd(write("word.pcd", head + "DATA ascii\n1 2 3\n4 five 6\n")).status(), "'five' is not a number");
+  expect_bad(ReadPcd(write("word.pcd", head + "DATA ascii\n1 2 3\n4 five 6\n")).status(),
+             "'five' is not a number");
   expect_bad(ReadPcd(write("short.pcd", head + "DATA ascii\n1 2 3\n4\n")).status(), "truncated");
-  expect_bad(ReadPcd(write("size.pcd", "FIELDS x\nSIZE 3\nTYPE F\nWIDTH 1\nDATA ascii\n1\n")).status(), "SIZE");
-  expect_bad(ReadPcd(write("huge.pcd", "FIELDS x\nSIZE 4\nTYPE F\nWIDTH 99999999999\nDATA binary\n")).status(),
-             "too large");
+  expect_bad(
+      ReadPcd(write("size.pcd", "FIELDS x\nSIZE 3\nTYPE F\nWIDTH 1\nDATA ascii\n1\n")).status(),
+      "SIZE");
+  expect_bad(
+      ReadPcd(write("huge.pcd", "FIELDS x\nSIZE 4\nTYPE F\nWIDTH 99999999999\nDATA binary\n"))
+          .status(),
+      "too large");
   // A real compressed file with its LZF stream damaged, and with a lying size.
   const std::string good = (dir / "c.pcd").string();
   ASSERT_EQ(pcl::PCDWriter().writeBinaryCompressed(good, SampleCloud()), 0);
@@ -279,15 +293,23 @@ TEST(PointFilesTest, MalformedFilesAreInvalidArgumentNamingTheProblem) {
   expect_bad(ReadPcd(write("lying.pcd", lying)).status(), "uncompressed size");
   expect_bad(ReadPcd(write("cut.pcd", bytes.substr(0, bytes.size() - 20))).status(), "truncated");
 
-  const std::string ply = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
-                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 1 1\n";
+  const std::string ply =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float "
+      "z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 1 1\n";
   expect_bad(ReadPly(write("index.ply", ply + "3 0 1 2\n")).status(), "beyond 2 vertices");
   expect_bad(ReadPly(write("cutply.ply", ply + "3 0 1\n")).status(), "truncated");
-  expect_bad(ReadPly(write("type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty half x\nend_header\n0\n")).status(),
-             "unknown");
+  expect_bad(
+      ReadPly(write("type.ply",
+                    "ply\nformat ascii 1.0\nelement vertex 1\nproperty half x\nend_header\n0\n"))
+          .status(),
+      "unknown");
   expect_bad(ReadPly(write("magic.ply", "solid cube\n")).status(), "not a PLY file");
-  expect_bad(ReadPly(write("noend.ply", "ply\nformat ascii 1.0\nelement vertex 1\n")).status(), "end_header");
-  expect_bad(ReadPly(write("format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n")).status(), "format");
+  expect_bad(ReadPly(write("noend.ply", "ply\nformat ascii 1.0\nelement vertex 1\n")).status(),
+             "end_header");
+  expect_bad(
+      ReadPly(write("format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n")).status(),
+      "format");
 }
 
 }  // namespace

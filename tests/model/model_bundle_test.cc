@@ -1,9 +1,9 @@
 #include "model/model_bundle.h"
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/option_visitors.h"
@@ -11,10 +11,10 @@
 #include "pipeline/settings_kind.h"
 #include "pipelines/baseline/baseline.h"
 #include "pipelines/midlevel/midlevel_pipeline.h"
-#include "workflow/trainer.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "test_support.h"
+#include "workflow/trainer.h"
 
 namespace scenepose {
 namespace {
@@ -24,7 +24,8 @@ using nlohmann::json;
 class ModelBundleTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_bundle_" + std::to_string(::getpid())));
+    root_ = new fs::path(fs::temp_directory_path() /
+                         ("scenepose_bundle_" + std::to_string(::getpid())));
     fs::remove_all(*root_);
     testing::TrainProceduralBundle(*root_, "unit", "1");
   }
@@ -118,21 +119,34 @@ TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
   };
   const std::vector<Case> cases = {
       {"count", [](json& m) { m["objects"][0]["surface_points"] = 12; }, "manifest says 12"},
-      {"units", [](json& m) { m["objects"][1]["diameter_m"] = m["objects"][1]["diameter_m"].get<double>() * 1000; }, "wrong units"},
+      {"units",
+       [](json& m) {
+         m["objects"][1]["diameter_m"] = m["objects"][1]["diameter_m"].get<double>() * 1000;
+       },
+       "wrong units"},
       {"dup", [](json& m) { m["objects"][1]["id"] = 1; }, "appears twice"},
       {"format", [](json& m) { m["format"] = "something-else"; }, "format"},
-      {"setting", [](json& m) { m["pipelines"]["baseline"]["orr"]["angle_tolerance_radians"] = 1; }, "unknown setting orr.angle_tolerance_radians"},
-      {"range", [](json& m) { m["pipelines"]["baseline"]["orr"]["min_samples"] = 0; }, "min_samples"},
+      {"setting", [](json& m) { m["pipelines"]["baseline"]["orr"]["angle_tolerance_radians"] = 1; },
+       "unknown setting orr.angle_tolerance_radians"},
+      {"range", [](json& m) { m["pipelines"]["baseline"]["orr"]["min_samples"] = 0; },
+       "min_samples"},
       {"noobjects", [](json& m) { m["objects"] = json::array(); }, "objects"},
-      {"unknown_pipeline", [](json& m) { m["pipelines"]["holistic"] = json::object(); }, "pipelines.holistic: no such pipeline"},
-      {"missing_dependency", [](json& m) { m["pipelines"].erase("baseline"); m["pipelines"]["midlevel"] = json::object(); },
+      {"unknown_pipeline", [](json& m) { m["pipelines"]["holistic"] = json::object(); },
+       "pipelines.holistic: no such pipeline"},
+      {"missing_dependency",
+       [](json& m) {
+         m["pipelines"].erase("baseline");
+         m["pipelines"]["midlevel"] = json::object();
+       },
        "pipelines.midlevel needs pipelines.baseline"},
       {"no_pipeline", [](json& m) { m["pipelines"] = json::object(); }, "holds no pipeline"},
-      {"default", [](json& m) { m["default_pipeline"] = "textured"; }, "default_pipeline 'textured' is not in this bundle"},
+      {"default", [](json& m) { m["default_pipeline"] = "textured"; },
+       "default_pipeline 'textured' is not in this bundle"},
   };
   for (const auto& c : cases) {
     auto b = LoadBundle(CopyWith(c.name, c.edit).string());
-    EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << c.name << ": " << b.status();
+    EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument)
+        << c.name << ": " << b.status();
     EXPECT_NE(b.status().message().find(c.says), std::string::npos) << c.name << ": " << b.status();
   }
   const fs::path dir = CopyWith("corrupt", [](json&) {});
@@ -151,10 +165,14 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
   EXPECT_EQ((*plain)->verification_objects().size(), (*plain)->objects().size());
   // A calibration for a pipeline the bundle does not have, a malformed one, an unknown
   // setting and an unknown mode are refused, naming the field.
-  const json cal = json::parse(ScoreCalibration(LogisticModel::Linear(FeatureNames(), std::vector<double>(FeatureNames().size(), 0.1), 0.0),
-                                                LogisticModel::Linear(ScoreCalibration::FinalNames(), {1.0}, 0.0))
-                                   .ToJson());
-  auto good = LoadBundle(CopyWith("cal_ok", [&](json& m) { m["verification"]["calibration"]["baseline"] = cal; }).string());
+  const json cal = json::parse(
+      ScoreCalibration(LogisticModel::Linear(FeatureNames(),
+                                             std::vector<double>(FeatureNames().size(), 0.1), 0.0),
+                       LogisticModel::Linear(ScoreCalibration::FinalNames(), {1.0}, 0.0))
+          .ToJson());
+  auto good = LoadBundle(CopyWith("cal_ok", [&](json& m) {
+                           m["verification"]["calibration"]["baseline"] = cal;
+                         }).string());
   ASSERT_TRUE(good.ok()) << good.status();
   ASSERT_NE((*good)->calibration("baseline"), nullptr);
   const struct {
@@ -162,8 +180,13 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
     std::function<void(json&)> edit;
     const char* says;
   } cases[] = {
-      {"cal_other", [&](json& m) { m["verification"]["calibration"]["textured"] = cal; }, "no such pipeline"},
-      {"cal_bad", [&](json& m) { m["verification"]["calibration"]["baseline"] = {{"candidate", 3}}; }, "calibration"},
+      {"cal_other", [&](json& m) { m["verification"]["calibration"]["textured"] = cal; },
+       "no such pipeline"},
+      {"cal_bad",
+       [&](json& m) {
+         m["verification"]["calibration"]["baseline"] = {{"candidate", 3}};
+       },
+       "calibration"},
       {"cal_features",
        [&](json& m) {
          json c = cal;
@@ -172,7 +195,8 @@ TEST_F(ModelBundleTest, VerificationSettingsAndCalibrationsAreCheckedAtLoad) {
        },
        "retrain"},
       {"ver_key", [&](json& m) { m["verification"]["max_violation"] = 0.2; }, "unknown setting"},
-      {"ver_mode", [&](json& m) { m["verification"]["default_mode"] = "greedy"; }, "unknown verification"},
+      {"ver_mode", [&](json& m) { m["verification"]["default_mode"] = "greedy"; },
+       "unknown verification"},
   };
   for (const auto& c : cases) {
     auto b = LoadBundle(CopyWith(c.name, c.edit).string());
@@ -231,7 +255,8 @@ TEST(PipelineSettingsTest, EveryRegisteredPipelineRoundTripsItsDefaultsAndRefuse
     auto bad = k->CheckSettings(typo);
     EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_NE(bad.status().message().find("no_such_setting"), std::string::npos) << bad.status();
-    EXPECT_EQ(k->CheckSettings(json("not an object")).status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_EQ(k->CheckSettings(json("not an object")).status().code(),
+              absl::StatusCode::kInvalidArgument);
     for (const auto& dep : k->depends_on()) EXPECT_NE(FindPipelineKind(dep), nullptr) << dep;
   }
   EXPECT_EQ(FindPipelineKind("no-such-pipeline"), nullptr);
@@ -258,7 +283,8 @@ TEST(PipelineSettingsTest, JsonRoundTripKeepsEveryValue) {
   EXPECT_DOUBLE_EQ(s->pcl.voxel_m, 0.006);
   auto wrong_type = k->CheckSettings(json::parse(R"({"orr": {"min_samples": "many"}})"));
   EXPECT_EQ(wrong_type.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(wrong_type.status().message().find("orr.min_samples"), std::string::npos) << wrong_type.status();
+  EXPECT_NE(wrong_type.status().message().find("orr.min_samples"), std::string::npos)
+      << wrong_type.status();
 }
 
 TEST(PipelineSettingsTest, MidlevelJsonRoundTripAndPaperDefaults) {
@@ -312,7 +338,8 @@ TEST(TrainerTest, DiscoversFoldersOfModelsInMetres) {
   auto surface = BuildSurface(*g, SurfaceOptions{});
   ASSERT_TRUE(surface.ok()) << surface.status();
   size_t outward = 0;
-  for (size_t i = 0; i < surface->size(); ++i) outward += surface->normals[i].dot(surface->points[i]) > 0;
+  for (size_t i = 0; i < surface->size(); ++i)
+    outward += surface->normals[i].dot(surface->points[i]) > 0;
   EXPECT_GT(outward, 0.95 * surface->size());
 }
 

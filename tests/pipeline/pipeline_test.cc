@@ -1,20 +1,19 @@
-#include "pipeline/registry.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/fusion.h"
-#include "pipeline/tracking.h"
-
-#include <filesystem>
-#include <fstream>
-
-#include <atomic>
-#include <memory>
-#include <set>
 
 #include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "eval/pose_metric.h"
+#include "pipeline/fusion.h"
+#include "pipeline/registry.h"
 #include "pipeline/stages.h"
+#include "pipeline/tracking.h"
 #include "test_support.h"
 #include "verification/calibration.h"
 
@@ -25,7 +24,8 @@ namespace fs = std::filesystem;
 class PipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const fs::path root = fs::temp_directory_path() / ("scenepose_pipeline_" + std::to_string(::getpid()));
+    const fs::path root =
+        fs::temp_directory_path() / ("scenepose_pipeline_" + std::to_string(::getpid()));
     fs::remove_all(root);
     const std::string dir = testing::TrainProceduralBundle(root);
     auto b = LoadBundle(dir);
@@ -77,7 +77,8 @@ TEST_F(PipelineTest, BaselineFindsMostObjectsAndLabelsTheirPixels) {
     }
     std::vector<std::string> stages;
     for (const auto& t : r->timings) stages.push_back(t.stage);
-    EXPECT_EQ(stages, (std::vector<std::string>{"preprocess", "segment", "register", "verify", "labels"}));
+    EXPECT_EQ(stages,
+              (std::vector<std::string>{"preprocess", "segment", "register", "verify", "labels"}));
     EXPECT_EQ(r->verification, "global");
     EXPECT_FALSE(r->calibrated) << "the test bundle has no calibration: raw scores";
     for (const auto& d : r->detections) {
@@ -85,8 +86,9 @@ TEST_F(PipelineTest, BaselineFindsMostObjectsAndLabelsTheirPixels) {
       EXPECT_EQ(d.verification_features.size(), FeatureNames().size());
     }
   }
-  std::printf("baseline on 3 rendered frames: %d/%d correct, precision %.2f, recall %.2f; labels %.3f\n",
-              pr.tp, pr.gt, pr.precision(), pr.recall(), double(label_agree) / std::max(1, label_total));
+  std::printf(
+      "baseline on 3 rendered frames: %d/%d correct, precision %.2f, recall %.2f; labels %.3f\n",
+      pr.tp, pr.gt, pr.precision(), pr.recall(), double(label_agree) / std::max(1, label_total));
   EXPECT_GE(pr.recall(), 0.6);
   EXPECT_GE(pr.precision(), 0.8);
   EXPECT_GT(label_agree, 0.9 * label_total);
@@ -136,7 +138,8 @@ TEST_F(PipelineTest, BadRequestsAreInvalidArgument) {
   EXPECT_EQ(pipeline.Run(f.frame, r).status().code(), absl::StatusCode::kInvalidArgument);
   Frame empty = f.frame;
   std::fill(empty.depth.data.begin(), empty.depth.data.end(), 0.0f);
-  EXPECT_EQ(pipeline.Run(empty, PipelineRequest{}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(pipeline.Run(empty, PipelineRequest{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
@@ -154,7 +157,8 @@ TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
   fg.segmentation = SegmentationChoice::kForeground;
   r = pipeline.Run(f.frame, fg);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(r.status().message().find("no foreground / background stage"), std::string::npos) << r.status();
+  EXPECT_NE(r.status().message().find("no foreground / background stage"), std::string::npos)
+      << r.status();
   // Cancelled after the segmentation stage (GS: one region per class, checked between them).
   checks = 0;
   req.segmentation = SegmentationChoice::kGroundTruth;
@@ -199,7 +203,9 @@ SceneGeneratorOptions VideoOptions(uint64_t seed, int frames) {
   so.sensor.depth_noise_at_1m = 0.0015;
   return so;
 }
-std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects, uint64_t seed, int frames) {
+std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects,
+                                 uint64_t seed,
+                                 int frames) {
   const SceneGeneratorOptions so = VideoOptions(seed, frames);
   auto s = GenerateScene(objects, so);
   EXPECT_TRUE(s.ok());
@@ -288,7 +294,8 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
   PipelineRequest req;
   req.threads = 2;
   req.want_labels = true;
-  const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);  // the video the test above tracks
+  const std::vector<RenderedFrame> video =
+      Video(*objects_, 41, 6);  // the video the test above tracks
   ASSERT_TRUE(tracker.Step(pipeline, video[0].frame, req).ok());
   auto r = tracker.Step(pipeline, video[1].frame, req);
   ASSERT_TRUE(r.ok()) << r.status();
@@ -301,7 +308,9 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
     return l.ok() ? *l : LabelImage();
   };
   const LabelImage wide_labels = at(0.03), narrow = at(0.01);
-  auto labelled = [](const LabelImage& l) { return std::count_if(l.data.begin(), l.data.end(), [](int32_t v) { return v != 0; }); };
+  auto labelled = [](const LabelImage& l) {
+    return std::count_if(l.data.begin(), l.data.end(), [](int32_t v) { return v != 0; });
+  };
   ASSERT_GT(labelled(wide_labels), labelled(narrow));  // the tolerance is visible in the labels
   EXPECT_EQ(r->result.labels.data, wide_labels.data);
   fs::remove_all(copy);
@@ -322,7 +331,8 @@ TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
   ASSERT_TRUE(at3.ok());
   size_t most = 0, most_px = 0;
   for (size_t k = 0; k < at3->gt.size(); ++k) {
-    const size_t px = std::count(at3->mask_visib[k].data.begin(), at3->mask_visib[k].data.end(), 255);
+    const size_t px =
+        std::count(at3->mask_visib[k].data.begin(), at3->mask_visib[k].data.end(), 255);
     if (px > most_px) most = k, most_px = px;
   }
   ASSERT_GT(most_px, 4000u);
@@ -357,13 +367,15 @@ TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
       EXPECT_EQ(r->full_detection, expect_full) << "frame " << i << ", trigger " << trigger;
       EXPECT_EQ(r->new_region, i == 3 && trigger > 0) << "frame " << i << ", trigger " << trigger;
       const FrameMatch m = MatchFrame(r->result.detections, f->gt, pm);
-      EXPECT_EQ(m.tp, static_cast<int>(r->result.detections.size())) << "frame " << i << ": a wrong detection";
+      EXPECT_EQ(m.tp, static_cast<int>(r->result.detections.size()))
+          << "frame " << i << ": a wrong detection";
       int of_appeared = 0;
       for (const Detection& d : r->result.detections) {
         if (i == 0) ids.insert(d.track_id);
         if (i >= 3 && d.object_id == appeared && !ids.count(d.track_id)) ++of_appeared;
         if (i < 3 || d.object_id != appeared) {
-          EXPECT_TRUE(ids.count(d.track_id)) << "frame " << i << ": track " << d.track_id << " is new";
+          EXPECT_TRUE(ids.count(d.track_id))
+              << "frame " << i << ": track " << d.track_id << " is new";
         }
       }
       if (trigger == 0) {
@@ -389,7 +401,8 @@ TEST_F(PipelineTest, TrackingRejectsBadOptionsAndBadFramesKeepTheTracks) {
   Tracker broken(bad);
   const RenderedFrame f = Scene(21);
   PipelineRequest req;
-  EXPECT_EQ(broken.Step(pipeline, f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(broken.Step(pipeline, f.frame, req).status().code(),
+            absl::StatusCode::kInvalidArgument);
 
   Tracker tracker;
   ASSERT_TRUE(tracker.Step(pipeline, f.frame, req).ok());
@@ -443,7 +456,10 @@ class FusionTest : public PipelineTest {
     return s;
   }
   /// A frame's result holding one detection of `object_id` at object-to-world `pose`.
-  static PipelineResult Proposing(const RenderedFrame& f, int object_id, const Eigen::Isometry3d& pose, double p) {
+  static PipelineResult Proposing(const RenderedFrame& f,
+                                  int object_id,
+                                  const Eigen::Isometry3d& pose,
+                                  double p) {
     PipelineResult r;
     Detection d;
     d.object_id = object_id;
@@ -467,7 +483,8 @@ TEST_F(FusionTest, FusingASweepFindsThePlacedObjectsInTheWorld) {
   std::map<int, std::vector<Vec3f>> pm;
   for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
   std::vector<GtInstance> world;
-  for (const PlacedObject& p : s.spec.objects) world.push_back({p.object_id, p.object_to_world, 1.0});
+  for (const PlacedObject& p : s.spec.objects)
+    world.push_back({p.object_id, p.object_to_world, 1.0});
   SceneFusion fusion;
   PipelineRequest req;
   req.threads = 2;
@@ -541,7 +558,8 @@ TEST_F(FusionTest, AViewShowingFreeSpaceRemovesAnInstanceAndOcclusionDoesNot) {
   const PlacedObject& truth = s.spec.objects.front();
   const Eigen::Vector3d cam = f.frame.camera_to_world->translation();
   Eigen::Isometry3d floating = truth.object_to_world;
-  floating.translation() += 0.5 * (cam - truth.object_to_world.translation());  // half-way to the camera
+  floating.translation() +=
+      0.5 * (cam - truth.object_to_world.translation());  // half-way to the camera
   SceneFusion fusion;
   auto st = fusion.Step(**bundle_, f.frame, Proposing(f, truth.object_id, floating, 0.9));
   ASSERT_TRUE(st.ok()) << st.status();
@@ -567,13 +585,15 @@ TEST_F(FusionTest, CapsAndBadFramesHaveClearStatusesAndResetStartsOver) {
   Frame no_pose = s.frames[0].frame;
   no_pose.camera_to_world.reset();
   SceneFusion fusion;
-  EXPECT_EQ(fusion.Step(**bundle_, no_pose, PipelineResult{}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(fusion.Step(**bundle_, no_pose, PipelineResult{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
   FusionOptions bad;
   bad.associate_m = 0.0;
   EXPECT_EQ(SceneFusion(bad).Step(**bundle_, s.frames[0].frame, PipelineResult{}).status().code(),
             absl::StatusCode::kInvalidArgument);
   PipelineResult unknown = Proposing(s.frames[0], 999, a.object_to_world, 0.9);
-  EXPECT_EQ(fusion.Step(**bundle_, s.frames[0].frame, unknown).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(fusion.Step(**bundle_, s.frames[0].frame, unknown).status().code(),
+            absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(fusion.views(), 0);
 
   FusionOptions capped;
@@ -581,16 +601,22 @@ TEST_F(FusionTest, CapsAndBadFramesHaveClearStatusesAndResetStartsOver) {
   capped.max_instances = 1;
   SceneFusion small(capped);
   PipelineResult two = Proposing(s.frames[0], a.object_id, a.object_to_world, 0.9);
-  two.detections.push_back(Proposing(s.frames[0], b.object_id, b.object_to_world, 0.9).detections[0]);
+  two.detections.push_back(
+      Proposing(s.frames[0], b.object_id, b.object_to_world, 0.9).detections[0]);
   auto st = small.Step(**bundle_, s.frames[0].frame, two);
   EXPECT_EQ(st.status().code(), absl::StatusCode::kResourceExhausted);
-  EXPECT_NE(std::string(st.status().message()).find("max_instances"), std::string::npos) << st.status();
+  EXPECT_NE(std::string(st.status().message()).find("max_instances"), std::string::npos)
+      << st.status();
   EXPECT_EQ(small.views(), 0);
   EXPECT_TRUE(small.instances().empty());
-  ASSERT_TRUE(small.Step(**bundle_, s.frames[0].frame, Proposing(s.frames[0], a.object_id, a.object_to_world, 0.9)).ok());
+  ASSERT_TRUE(small
+                  .Step(**bundle_, s.frames[0].frame,
+                        Proposing(s.frames[0], a.object_id, a.object_to_world, 0.9))
+                  .ok());
   ASSERT_EQ(small.instances().size(), 1u);
   const uint64_t first = small.instances().front().id;
-  st = small.Step(**bundle_, s.frames[1].frame, Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9));
+  st = small.Step(**bundle_, s.frames[1].frame,
+                  Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9));
   EXPECT_EQ(st.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(std::string(st.status().message()).find("max_views"), std::string::npos) << st.status();
   EXPECT_EQ(small.views(), 1);
@@ -598,7 +624,10 @@ TEST_F(FusionTest, CapsAndBadFramesHaveClearStatusesAndResetStartsOver) {
   small.Reset();
   EXPECT_EQ(small.views(), 0);
   EXPECT_TRUE(small.instances().empty());
-  ASSERT_TRUE(small.Step(**bundle_, s.frames[1].frame, Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9)).ok());
+  ASSERT_TRUE(small
+                  .Step(**bundle_, s.frames[1].frame,
+                        Proposing(s.frames[1], a.object_id, a.object_to_world, 0.9))
+                  .ok());
   ASSERT_EQ(small.instances().size(), 1u);
   EXPECT_GT(small.instances().front().id, first);
 }
@@ -612,12 +641,15 @@ TEST_F(FusionTest, AViewsCameraPoseIsCorrectedOnTheScene) {
   ASSERT_GE(s.spec.objects.size(), 2u);
   Eigen::Isometry3d wrong = s.spec.camera_to_world[1];
   wrong.translation() += Eigen::Vector3d(0.006, -0.005, 0.0);
-  wrong.linear() = Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix() * wrong.linear();
+  wrong.linear() =
+      Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix() *
+      wrong.linear();
   SceneFusion fusion;
   for (int v = 0; v < 2; ++v) {
     RenderedFrame f = s.frames[v];
     PipelineResult r;
-    for (const PlacedObject& p : s.spec.objects) {  // what a detector sees: poses in the true camera
+    for (const PlacedObject& p :
+         s.spec.objects) {  // what a detector sees: poses in the true camera
       PipelineResult one = Proposing(f, p.object_id, p.object_to_world, 0.95);
       r.detections.push_back(one.detections[0]);
     }

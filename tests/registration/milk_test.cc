@@ -1,17 +1,17 @@
 // The real Kinect milk frame (../shared/data/kinect_milk): milk.pcd was cut out of the scene,
 // so its pose in the scene is the identity. Move the model by a known T, build a bundle from
 // it, recognise it in the real scene and expect T^-1 back.
-#include <filesystem>
-
 #include <gtest/gtest.h>
 
-#include "pipeline/registry.h"
+#include <filesystem>
+
 #include "eval/pose_metric.h"
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
-#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/registry.h"
 #include "test_support.h"
+#include "workflow/trainer.h"
 
 namespace scenepose {
 namespace {
@@ -25,12 +25,15 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
   ASSERT_EQ(milk->points.size(), 13704u);
 
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::AngleAxisd(0.8, Eigen::Vector3d(0.3, -1.0, 0.5).normalized()).toRotationMatrix();
+  T.linear() =
+      Eigen::AngleAxisd(0.8, Eigen::Vector3d(0.3, -1.0, 0.5).normalized()).toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.12, -0.35, -0.6);
   OrientedPoints moved;
-  for (const auto& p : milk->points.points) moved.points.push_back((T * p.cast<double>()).cast<float>());
+  for (const auto& p : milk->points.points)
+    moved.points.push_back((T * p.cast<double>()).cast<float>());
   moved.normals.assign(moved.size(), Vec3f(0, 0, 1));  // placeholder: the trainer re-estimates
-  const fs::path root = fs::temp_directory_path() / ("scenepose_milk_" + std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("scenepose_milk_" + std::to_string(::getpid()));
   fs::remove_all(root);
   fs::create_directories(root / "objects");
   // The moved file keeps the sensor position (T applied to the original origin) as VIEWPOINT.
@@ -41,7 +44,7 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
   o.objects_dir = (root / "objects").string();
   o.out_dir = (root / "bundle").string();
   o.surface.point_normals = PointNormals::kSensor;  // a partial view cut from a frame
-  o.calibrate = false;  // fast: the calibration has tests of its own
+  o.calibrate = false;                              // fast: the calibration has tests of its own
   auto report = TrainBundle(o);
   ASSERT_TRUE(report.ok()) << report.status();
   auto bundle = LoadBundle(o.out_dir);
@@ -62,8 +65,9 @@ TEST(MilkTest, RecognisesTheMovedModelInTheRealScene) {
     const Detection& d = result->detections.front();
     const double dt = (d.pose.translation() - expected.translation()).norm();
     const double dr = Eigen::AngleAxisd(d.pose.linear() * expected.linear().transpose()).angle();
-    std::printf("seed %lu: score %.2f, fit %.1f mm, translation error %.1f mm, rotation error %.2f deg\n",
-                static_cast<unsigned long>(seed), d.score, d.fit_error_m * 1e3, dt * 1e3, dr * 180 / M_PI);
+    std::printf(
+        "seed %lu: score %.2f, fit %.1f mm, translation error %.1f mm, rotation error %.2f deg\n",
+        static_cast<unsigned long>(seed), d.score, d.fit_error_m * 1e3, dt * 1e3, dr * 180 / M_PI);
     if (PoseCorrect(d.pose, expected, moved.points) && dt < 0.01) ++correct;
   }
   EXPECT_EQ(correct, 3);

@@ -1,12 +1,12 @@
 #include "registration/obj_rec_ransac.h"
-#include "registration/pcl_obj_rec_ransac.h"
-
-#include <random>
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "eval/pose_metric.h"
 #include "pipeline/preprocess.h"
+#include "registration/pcl_obj_rec_ransac.h"
 #include "render/rasterizer.h"
 #include "synth/sensor_model.h"
 #include "test_support.h"
@@ -18,9 +18,12 @@ using testing::LibraryFor;
 using testing::ProceduralSynthObjects;
 using testing::RenderAlone;
 
-absl::StatusOr<RecognitionResult> Recognize(const Recognizer& orr, const Frame& f,
-                                            std::vector<int> ids, uint64_t seed,
-                                            bool remove_plane = true, int threads = 2) {
+absl::StatusOr<RecognitionResult> Recognize(const Recognizer& orr,
+                                            const Frame& f,
+                                            std::vector<int> ids,
+                                            uint64_t seed,
+                                            bool remove_plane = true,
+                                            int threads = 2) {
   PreprocessOptions po;
   po.remove_support_plane = remove_plane;
   auto scene = Preprocess(f, po);
@@ -56,7 +59,8 @@ TEST_F(ObjRecRansacTest, FindsObjectAlone) {
   for (const auto& obj : *objects_) {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
-                  Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+                  Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()))
+                     .toRotationMatrix();
     T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
     auto res = Recognize(orr, RenderAlone(obj, T), {obj.id}, 7, /*remove_plane=*/false);
     ASSERT_TRUE(res.ok()) << res.status();
@@ -73,9 +77,13 @@ TEST_F(ObjRecRansacTest, FindsObjectAlone) {
   }
 }
 
-Eigen::Isometry3f Perturbed(const Eigen::Isometry3d& T, double mm, double deg, const Eigen::Vector3d& axis) {
+Eigen::Isometry3f Perturbed(const Eigen::Isometry3d& T,
+                            double mm,
+                            double deg,
+                            const Eigen::Vector3d& axis) {
   Eigen::Isometry3d P = T;
-  P.linear() = Eigen::AngleAxisd(deg * M_PI / 180.0, axis.normalized()).toRotationMatrix() * T.linear();
+  P.linear() =
+      Eigen::AngleAxisd(deg * M_PI / 180.0, axis.normalized()).toRotationMatrix() * T.linear();
   P.translation() += 0.001 * mm * axis.normalized();
   return P.cast<float>();
 }
@@ -87,14 +95,16 @@ TEST_F(ObjRecRansacTest, ScreenContinuedCountsAsOneEvaluate) {
   const auto& obj = objects_->front();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
-                Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+                Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()))
+                   .toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
   const Frame f = RenderAlone(obj, T);
   const std::vector<uint8_t> all(f.depth.size(), 1);
   const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
   const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
   ASSERT_GT(pts.size(), 250u);
-  for (const Eigen::Isometry3f& P : {T.cast<float>(), Perturbed(T, 4, 3, {1, 2, 0}), Perturbed(T, 15, 20, {0, 1, 1})}) {
+  for (const Eigen::Isometry3f& P :
+       {T.cast<float>(), Perturbed(T, 4, 3, {1, 2, 0}), Perturbed(T, 15, 20, {0, 1, 1})}) {
     std::vector<int> one, two;
     const PoseEvaluation e = view.Evaluate(pts, 250, P, &one);
     PoseEvaluation s;
@@ -120,13 +130,15 @@ TEST_F(ObjRecRansacTest, RefineReturnsToTheTruePose) {
   const auto& obj = objects_->front();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = (Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitX()) *
-                Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ())).toRotationMatrix();
+                Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ()))
+                   .toRotationMatrix();
   T.translation() = Eigen::Vector3d(-0.01, 0.02, 0.75);
   const Frame f = RenderAlone(obj, T);
   const std::vector<uint8_t> all(f.depth.size(), 1);
   const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
   const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
-  for (const Eigen::Vector3d& axis : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1), Eigen::Vector3d(1, -1, 1)}) {
+  for (const Eigen::Vector3d& axis :
+       {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1), Eigen::Vector3d(1, -1, 1)}) {
     const Eigen::Isometry3f R = view.Refine(pts, Perturbed(T, 5, 4, axis), 30);
     const Eigen::Isometry3d Rd = R.cast<double>();
     EXPECT_LT((Rd.translation() - T.translation()).norm(), 0.001) << axis.transpose();
@@ -143,7 +155,8 @@ TEST_F(ObjRecRansacTest, RefineStaysAtTheTruePose) {
   for (const auto& obj : *objects_) {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = (Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitX()) *
-                  Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ())).toRotationMatrix();
+                  Eigen::AngleAxisd(-0.5, Eigen::Vector3d::UnitZ()))
+                     .toRotationMatrix();
     T.translation() = Eigen::Vector3d(-0.01, 0.02, 0.75);
     RenderObject ro;
     ro.mesh = &obj.mesh;
@@ -163,7 +176,8 @@ TEST_F(ObjRecRansacTest, RefineStaysAtTheTruePose) {
       const SceneView view(f.intrinsics, f.depth, all, nullptr, 0.01);
       const OrientedPoints& pts = (*library_)->Find(obj.id)->test_points;
       const Eigen::Isometry3d R = view.Refine(pts, T.cast<float>(), 10).cast<double>();
-      EXPECT_LT((R.translation() - T.translation()).norm(), 0.0005) << obj.name << (noisy ? " noisy" : " clean");
+      EXPECT_LT((R.translation() - T.translation()).norm(), 0.0005)
+          << obj.name << (noisy ? " noisy" : " clean");
       EXPECT_LT(Eigen::AngleAxisd(R.linear().transpose() * T.linear()).angle(), 0.6 * M_PI / 180.0)
           << obj.name << (noisy ? " noisy" : " clean");
     }
@@ -224,7 +238,8 @@ TEST_F(ObjRecRansacTest, SameSeedSamePoses) {
     ASSERT_EQ(c->detections.size(), a->detections.size()) << threads << " threads";
     for (size_t i = 0; i < a->detections.size(); ++i) {
       EXPECT_EQ(c->detections[i].object_id, a->detections[i].object_id) << threads << " threads";
-      EXPECT_TRUE(c->detections[i].pose.isApprox(a->detections[i].pose, 1e-9)) << threads << " threads";
+      EXPECT_TRUE(c->detections[i].pose.isApprox(a->detections[i].pose, 1e-9))
+          << threads << " threads";
       EXPECT_EQ(c->detections[i].score, a->detections[i].score) << threads << " threads";
     }
   }
@@ -239,7 +254,8 @@ TEST_F(ObjRecRansacTest, ASymmetricObjectsEquivalentPosesAreOneCandidate) {
   ASSERT_EQ(node.name, "node");
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = (Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()) *
-                Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY())).toRotationMatrix();
+                Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()))
+                   .toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.01, 0.02, 0.6);
   const Frame f = RenderAlone(node, T);
   auto scene = Preprocess(f, PreprocessOptions{.remove_support_plane = false});
@@ -309,7 +325,9 @@ TEST(PclObjRecRansacTest, FindsALoneObjectThroughTheSameInterface) {
   ASSERT_TRUE(pcl.ok()) << pcl.status();
   const SynthObject& drill = objects[3];
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()))
+                   .toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.02, -0.03, 0.7);
   const Frame f = RenderAlone(drill, T);
   int found = 0;
@@ -320,7 +338,9 @@ TEST(PclObjRecRansacTest, FindsALoneObjectThroughTheSameInterface) {
       EXPECT_GE(d.score, 0.0);
       EXPECT_LE(d.score, 1.0);
     }
-    if (!res->detections.empty() && PoseCorrect(res->detections.front().pose, T, drill.surface.points)) ++found;
+    if (!res->detections.empty() &&
+        PoseCorrect(res->detections.front().pose, T, drill.surface.points))
+      ++found;
   }
   std::printf("PCL ObjRecRANSAC found the lone drill in %d of 5 runs\n", found);
   EXPECT_GE(found, 2);

@@ -10,14 +10,13 @@
 //    report, suppressed for libpcl_recognition in tests/lsan.supp).
 // The test asserts what 1.13 does; when it fails, PCL has fixed build() and the suppression
 // can go.
+#include <gtest/gtest.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/recognition/ransac_based/orr_octree.h>
 #include <pcl/recognition/ransac_based/orr_octree_zprojection.h>
 
 #include <cstdio>
-
-#include <gtest/gtest.h>
 
 namespace {
 
@@ -39,8 +38,10 @@ TEST(PclZProjectionTest, BuildOverwritesItsGridSizeWithTheLastLeafsPixel) {
   projection.getNumberOfPixels(nx, ny);
   size_t reachable = 0;
   for (const auto* leaf : leaves) reachable += projection.getPixel(leaf->getCenter()) != nullptr;
-  std::printf("PCL 1.13 ORROctreeZProjection of a 20 x 20 patch: grid %d x %d, %zu of %zu occupied pixels "
-              "reachable through getPixel\n", nx, ny, reachable, leaves.size());
+  std::printf(
+      "PCL 1.13 ORROctreeZProjection of a 20 x 20 patch: grid %d x %d, %zu of %zu occupied pixels "
+      "reachable through getPixel\n",
+      nx, ny, reachable, leaves.size());
   // A correct build would report a 20 x 20 grid and reach all 400.
   EXPECT_LT(nx * ny, 400);
   EXPECT_LT(reachable, leaves.size());

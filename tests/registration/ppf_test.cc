@@ -1,18 +1,17 @@
-#include "registration/ppf_recognizer.h"
+#include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 
-#include <gtest/gtest.h>
-
 #include "core/scratch_budget.h"
 #include "eval/pose_metric.h"
 #include "io/bop_dataset.h"
-#include "workflow/trainer.h"
 #include "pipeline/preprocess.h"
+#include "registration/ppf_recognizer.h"
 #include "render/rasterizer.h"
 #include "synth/sensor_model.h"
 #include "test_support.h"
+#include "workflow/trainer.h"
 
 namespace scenepose {
 namespace {
@@ -31,8 +30,12 @@ PpfLibrary LibraryOf(const std::vector<SynthObject>& objects, const PpfModelOpti
   return lib;
 }
 
-absl::StatusOr<RecognitionResult> Recognize(const Recognizer& rec, const Frame& f, std::vector<int> ids, uint64_t seed,
-                                      int threads = 2, bool keep_overlapping = true) {
+absl::StatusOr<RecognitionResult> Recognize(const Recognizer& rec,
+                                            const Frame& f,
+                                            std::vector<int> ids,
+                                            uint64_t seed,
+                                            int threads = 2,
+                                            bool keep_overlapping = true) {
   PreprocessOptions po;
   po.remove_support_plane = false;
   auto scene = Preprocess(f, po);
@@ -47,12 +50,15 @@ absl::StatusOr<RecognitionResult> Recognize(const Recognizer& rec, const Frame& 
 
 /// The candidate of the heaviest pose cluster (Detection::inliers holds its votes).
 const Detection& MostVoted(const std::vector<Detection>& d) {
-  return *std::max_element(d.begin(), d.end(), [](const Detection& a, const Detection& b) { return a.inliers < b.inliers; });
+  return *std::max_element(d.begin(), d.end(), [](const Detection& a, const Detection& b) {
+    return a.inliers < b.inliers;
+  });
 }
 
 Eigen::Isometry3d Oblique() {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()))
+  T.linear() = (Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()))
                    .toRotationMatrix();
   T.translation() = Eigen::Vector3d(0.02, -0.03, 0.8);
   return T;
@@ -84,9 +90,10 @@ TEST_F(PpfTest, FindsAKinectRenderedObjectAlone) {
     ASSERT_TRUE(res.ok()) << res.status();
     ASSERT_FALSE(res->detections.empty()) << obj.name << ": nothing found";
     const Detection& d = MostVoted(res->detections);
-    std::printf("%s: %ld pairs, %ld poses, %zu candidates, %.0f ms; most votes %d, re-score %.3f\n", obj.name.c_str(),
-                static_cast<long>(res->stats.samples), static_cast<long>(res->stats.hypotheses),
-                res->detections.size(), res->stats.ms, d.inliers, d.raw_score);
+    std::printf("%s: %ld pairs, %ld poses, %zu candidates, %.0f ms; most votes %d, re-score %.3f\n",
+                obj.name.c_str(), static_cast<long>(res->stats.samples),
+                static_cast<long>(res->stats.hypotheses), res->detections.size(), res->stats.ms,
+                d.inliers, d.raw_score);
     EXPECT_EQ(d.object_id, obj.id);
     EXPECT_TRUE(PoseCorrect(d.pose, T, obj.surface.points)) << obj.name;
     EXPECT_LT((d.pose.translation() - T.translation()).norm(), 0.01) << obj.name;
@@ -114,9 +121,10 @@ TEST_F(PpfTest, FindsTwoInstancesOfOneObject) {
   ASSERT_TRUE(res.ok()) << res.status();
   for (const auto& truth : {a, b}) {
     bool found = false;
-    for (const auto& d : res->detections) found = found || PoseCorrect(d.pose, truth, drill.surface.points);
-    EXPECT_TRUE(found) << "an instance at x = " << truth.translation().x() << " has no correct candidate of "
-                       << res->detections.size();
+    for (const auto& d : res->detections)
+      found = found || PoseCorrect(d.pose, truth, drill.surface.points);
+    EXPECT_TRUE(found) << "an instance at x = " << truth.translation().x()
+                       << " has no correct candidate of " << res->detections.size();
   }
 }
 
@@ -154,9 +162,11 @@ TEST(PpfClutterTest, ProposesMostObjectsOfClutterFrames) {
                                     [&](const SynthObject& o) { return o.id == gt.object_id; });
       bool found = false;
       for (const auto& d : res->detections)
-        found = found || (d.object_id == gt.object_id && PoseCorrect(d.pose, gt.pose, obj->surface.points));
+        found = found ||
+                (d.object_id == gt.object_id && PoseCorrect(d.pose, gt.pose, obj->surface.points));
       proposed += found;
-      std::printf("frame %d: %s %.2f visible: %s\n", frame, obj->name.c_str(), gt.visib_fract, found ? "proposed" : "missed");
+      std::printf("frame %d: %s %.2f visible: %s\n", frame, obj->name.c_str(), gt.visib_fract,
+                  found ? "proposed" : "missed");
     }
   }
   std::printf("clutter frames: %d of %d instances >= 50 %% visible proposed\n", proposed, visible);
@@ -204,12 +214,14 @@ TEST(PpfRealFrameTest, ProposesTheVisibleObjectsOfLmoFrame3) {
     ++visible;
     bool found = false;
     for (const auto& d : res->detections)
-      found = found || (d.object_id == gt.object_id && PoseCorrect(d.pose, gt.pose, points[gt.object_id]));
+      found = found ||
+              (d.object_id == gt.object_id && PoseCorrect(d.pose, gt.pose, points[gt.object_id]));
     proposed += found;
-    std::printf("object %d (%.2f visible): %s\n", gt.object_id, gt.visib_fract, found ? "proposed" : "missed");
+    std::printf("object %d (%.2f visible): %s\n", gt.object_id, gt.visib_fract,
+                found ? "proposed" : "missed");
   }
-  std::printf("lmo_frame3: %d of %d proposed, %zu candidates, %.0f ms\n", proposed, visible, res->detections.size(),
-              res->stats.ms);
+  std::printf("lmo_frame3: %d of %d proposed, %zu candidates, %.0f ms\n", proposed, visible,
+              res->detections.size(), res->stats.ms);
   EXPECT_EQ(visible, 6);
   EXPECT_GE(proposed, visible - 1);
 }
@@ -251,7 +263,8 @@ TEST_F(PpfTest, BadRequestsHaveClearErrors) {
   bad.reference_stride = 0;
   EXPECT_EQ(PpfRecognizer(*library_, bad).Recognize(scene->View(), {}).status().code(),
             absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(ppf.RawScore(scene->View(), 999, Oblique()).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ppf.RawScore(scene->View(), 999, Oblique()).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 // A corrupt frame whose depths are finite but near zero (the pipeline fuzzer found one) put
@@ -273,7 +286,8 @@ TEST(PpfModelTest, NoPointsSampleToNoPointsAndMissingNormalsAreRefused) {
   EXPECT_TRUE(none->empty());
   OrientedPoints bare;
   bare.points = {Vec3f(0, 0, 1), Vec3f(0.01f, 0, 1)};
-  EXPECT_EQ(SamplePpfPoints(bare, 0.01, PpfModelOptions{}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SamplePpfPoints(bare, 0.01, PpfModelOptions{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 // Known answers of the quantities the table is built on.
@@ -291,14 +305,17 @@ TEST(PpfModelTest, AlphaQuantiserAndSpreadingKnownAnswers) {
   EXPECT_EQ(q.feature_angle_bins(), 15);
   PpfKey key;
   // Two points 3.5 cm apart along x, normals along +z and along x: angles 90, 90 and 90 deg.
-  ASSERT_TRUE(q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0.035f, 0, 0), Vec3f::UnitX(), &key));
+  ASSERT_TRUE(
+      q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0.035f, 0, 0), Vec3f::UnitX(), &key));
   EXPECT_EQ(key.bin[0], 3);
   EXPECT_NEAR(key.frac[0], 0.5, 1e-4);
   EXPECT_EQ(key.bin[1], 7);  // 90 deg in 12-deg bins: [84, 96)
   EXPECT_EQ(key.bin[2], 0);  // the second normal along the line
   EXPECT_EQ(key.bin[3], 7);
-  EXPECT_FALSE(q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0.2f, 0, 0), Vec3f::UnitZ(), &key));  // beyond the diameter
-  EXPECT_FALSE(q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0, 0, 0), Vec3f::UnitZ(), &key));     // one point
+  EXPECT_FALSE(q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0.2f, 0, 0), Vec3f::UnitZ(),
+                          &key));  // beyond the diameter
+  EXPECT_FALSE(q.Quantize(Vec3f(0, 0, 0), Vec3f::UnitZ(), Vec3f(0, 0, 0), Vec3f::UnitZ(),
+                          &key));  // one point
 }
 
 // A model written and read back is the same model; a damaged file is an error, not a crash.
@@ -325,9 +342,11 @@ TEST_F(PpfTest, ModelFileRoundTripAndCorruption) {
   EXPECT_EQ(PpfModel::Read(dir + "/missing.ppf").status().code(), absl::StatusCode::kNotFound);
   const auto size = std::filesystem::file_size(path);
   for (const auto cut : {size_t{3}, size_t{60}, size / 2, size - 1}) {
-    std::filesystem::copy_file(path, dir + "/cut.ppf", std::filesystem::copy_options::overwrite_existing);
+    std::filesystem::copy_file(path, dir + "/cut.ppf",
+                               std::filesystem::copy_options::overwrite_existing);
     std::filesystem::resize_file(dir + "/cut.ppf", cut);
-    EXPECT_EQ(PpfModel::Read(dir + "/cut.ppf").status().code(), absl::StatusCode::kInvalidArgument) << cut;
+    EXPECT_EQ(PpfModel::Read(dir + "/cut.ppf").status().code(), absl::StatusCode::kInvalidArgument)
+        << cut;
   }
   {
     std::fstream f(dir + "/cut.ppf", std::ios::in | std::ios::out | std::ios::binary);
@@ -342,7 +361,8 @@ TEST_F(PpfTest, ModelFileRoundTripAndCorruption) {
             absl::StatusCode::kInvalidArgument);
   OrientedPoints no_normals;
   no_normals.points = objects_->front().surface.points;
-  EXPECT_EQ(PpfModel::Build(1, no_normals, 0.1, {}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(PpfModel::Build(1, no_normals, 0.1, {}).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -38,7 +38,8 @@ TEST(RasterizerTest, NearerObjectWinsTheDepthTest) {
   const Mesh b = MakeBox({0.4f, 0.4f, 0.1f}, At(0, 0, 0), Rgb8{0, 255, 0});
   RenderObject near_obj{&a, nullptr, Translation(0, 0, 0.8), 1};
   RenderObject far_obj{&b, nullptr, Translation(0, 0, 1.2), 2};
-  for (const auto& order : {std::vector<RenderObject>{near_obj, far_obj}, std::vector<RenderObject>{far_obj, near_obj}}) {
+  for (const auto& order : {std::vector<RenderObject>{near_obj, far_obj},
+                            std::vector<RenderObject>{far_obj, near_obj}}) {
     auto img = Render(order, Intrinsics::Default());
     ASSERT_TRUE(img.ok());
     EXPECT_EQ(img->instance.at(320, 240), 1);
@@ -93,7 +94,8 @@ TEST(RasterizerTest, RejectsBadInput) {
   RenderObject r{&box, nullptr, Translation(0, 0, 1), 0};
   EXPECT_EQ(Render({r}, Intrinsics::Default()).status().code(), absl::StatusCode::kInvalidArgument);
   RenderObject empty;
-  EXPECT_EQ(Render({empty}, Intrinsics::Default()).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Render({empty}, Intrinsics::Default()).status().code(),
+            absl::StatusCode::kInvalidArgument);
   Mesh broken = box;
   broken.triangles.push_back({0, 1, 999});
   RenderObject b{&broken, nullptr, Translation(0, 0, 1), 1};
@@ -128,7 +130,8 @@ TEST(VirtualScanTest, OrientsFlippedPointNormalsOutward) {
   ASSERT_TRUE(seen.ok());
   EXPECT_GT(*seen, static_cast<int>(0.95 * flipped.size()));
   size_t outward = 0;
-  for (size_t i = 0; i < flipped.size(); ++i) outward += flipped.normals[i].dot(flipped.points[i]) > 0;
+  for (size_t i = 0; i < flipped.size(); ++i)
+    outward += flipped.normals[i].dot(flipped.points[i]) > 0;
   EXPECT_GT(outward, static_cast<size_t>(0.98 * flipped.size()));
 }
 

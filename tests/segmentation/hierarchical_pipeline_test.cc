@@ -2,15 +2,16 @@
 // and one environment's object-free frames (small codebooks, liblinear: seconds, not the
 // paper's sizes), it segments a cluttered frame of that environment better than chance,
 // registers per class and refuses bad requests and broken artefacts.
-#include <filesystem>
-#include <fstream>
+#include "pipelines/hierarchical/hierarchical_pipeline.h"
 
 #include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "geometry/depth_cloud.h"
 #include "pipeline/registry.h"
-#include "pipelines/hierarchical/hierarchical_pipeline.h"
 #include "pipelines/hierarchical/nms.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
@@ -28,8 +29,9 @@ class HierarchicalPipelineTest : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = new fs::path(testing::FreshTempDir("hierarchical"));
     int taken = 0;  // the set's first three
-    objects_ = new std::vector<SynthObject>(testing::WriteProceduralModels(
-        "jhuscene", (*root_ / "objects").string(), [&](const ProceduralObject&) { return taken++ < 3; }));
+    objects_ = new std::vector<SynthObject>(
+        testing::WriteProceduralModels("jhuscene", (*root_ / "objects").string(),
+                                       [&](const ProceduralObject&) { return taken++ < 3; }));
     ASSERT_EQ(objects_->size(), 3u);
     TrainingViewOptions vo;
     vo.azimuths = 5;
@@ -37,7 +39,8 @@ class HierarchicalPipelineTest : public ::testing::Test {
     vo.background_views = 0;
     const std::string views = (*root_ / "views").string();
     ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews(*objects_, vo, views));
-    // The environment's object-free frames, as `scenepose-synth scenes --preset jhuscene` writes them.
+    // The environment's object-free frames, as `scenepose-synth scenes --preset jhuscene` writes
+    // them.
     const std::string bg = (*root_ / "bg").string();
     SceneGeneratorOptions so = SceneGeneratorOptions::ForPreset(ScenePreset::kJhuScene);
     so.environment = "office_desk";
@@ -60,7 +63,8 @@ class HierarchicalPipelineTest : public ::testing::Test {
     o.views_dir = views;
     o.background_dir = bg;
     o.out_dir = (*root_ / "bundle").string();
-    o.settings["hierarchical"] = R"({"segmentation": {"codewords": 40, "codebook_samples": 4000, "soft_knn": 8,
+    o.settings["hierarchical"] =
+        R"({"segmentation": {"codewords": 40, "codebook_samples": 4000, "soft_knn": 8,
         "sift_seeds": 60, "fpfh_seeds": 60, "seed_samples": 4000, "regions_per_order": 12,
         "svm": {"solver": "liblinear"}}})";
     o.calibrate = false;
@@ -100,7 +104,7 @@ TEST_F(HierarchicalPipelineTest, TrainsPerEnvironmentAndSegmentsAClutteredFrameB
   ASSERT_NE(h, nullptr);
   ASSERT_EQ(h->model().environments.size(), 1u);
   EXPECT_EQ(h->model().environments[0].name, "office_desk");
-  EXPECT_EQ(h->model().objects.size(), 4u);  // O_2..O_5
+  EXPECT_EQ(h->model().objects.size(), 4u);                                     // O_2..O_5
   EXPECT_DOUBLE_EQ(h->settings().registration.library.max_pair_width_m, 0.07);  // ICRA'16 Sec. VI
   const Pipeline pipeline(*bundle_);
   int64_t fg_right = 0, fg_gt = 0, obj_right = 0, labelled = 0;
@@ -150,8 +154,10 @@ TEST_F(HierarchicalPipelineTest, TrainsPerEnvironmentAndSegmentsAClutteredFrameB
     }
   }
   ASSERT_GT(fg_gt, 1000);
-  const double fg_recall = double(fg_right) / fg_gt, accuracy = labelled ? double(obj_right) / labelled : 0.0;
-  std::printf("object pixels labelled %.3f; of those, the right object %.3f\n", fg_recall, accuracy);
+  const double fg_recall = double(fg_right) / fg_gt,
+               accuracy = labelled ? double(obj_right) / labelled : 0.0;
+  std::printf("object pixels labelled %.3f; of those, the right object %.3f\n", fg_recall,
+              accuracy);
   EXPECT_GT(fg_recall, 0.75);  // seen: 0.93
   EXPECT_GT(accuracy, 0.75);   // seen: 0.93; three objects, so chance is 1/3
 }
@@ -184,10 +190,11 @@ TEST_F(HierarchicalPipelineTest, BadRequestsAreInvalidArgumentAndBrokenArtefacts
   EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument) << b.status();
   EXPECT_NE(b.status().message().find("objects_o3.svm"), std::string::npos) << b.status();
   fs::remove(copy / "hierarchical" / "environments.json");
-  fs::copy_file(*root_ / "bundle" / "hierarchical" / "objects_o3.svm", copy / "hierarchical" / "objects_o3.svm",
-                fs::copy_options::overwrite_existing);
+  fs::copy_file(*root_ / "bundle" / "hierarchical" / "objects_o3.svm",
+                copy / "hierarchical" / "objects_o3.svm", fs::copy_options::overwrite_existing);
   EXPECT_EQ(LoadBundle(copy.string()).status().code(), absl::StatusCode::kNotFound);
-  fs::copy_file(*root_ / "bundle" / "hierarchical" / "environments.json", copy / "hierarchical" / "environments.json");
+  fs::copy_file(*root_ / "bundle" / "hierarchical" / "environments.json",
+                copy / "hierarchical" / "environments.json");
   ASSERT_TRUE(LoadBundle(copy.string()).ok());
   std::ifstream in(copy / "manifest.json");
   nlohmann::json m = nlohmann::json::parse(in);
@@ -213,7 +220,8 @@ TEST_F(HierarchicalPipelineTest, ClassConsistencyDropsAPoseOutsideItsClassRegion
   Detection d;
   d.object_id = obj.id;
   d.pose = pose;
-  LabelImage mine(f.intrinsics.width, f.intrinsics.height, obj.id), theirs(f.intrinsics.width, f.intrinsics.height, other);
+  LabelImage mine(f.intrinsics.width, f.intrinsics.height, obj.id),
+      theirs(f.intrinsics.width, f.intrinsics.height, other);
   NmsOptions o;
   o.min_class_share = 0.5;
   const ModelBundle& b = **bundle_;
@@ -245,7 +253,8 @@ TEST_F(HierarchicalPipelineTest, ClassConsistencyDropsAPoseOutsideItsClassRegion
       if (f.depth.at(u, v) > 0) ++all, in_left += u < mid;
     }
   EXPECT_DOUBLE_EQ(ClassShare(f.depth, f.depth, left, obj.id, 0.01), double(in_left) / double(all));
-  EXPECT_DOUBLE_EQ(ClassShare(f.depth, f.depth, left, other, 0.01), double(all - in_left) / double(all));
+  EXPECT_DOUBLE_EQ(ClassShare(f.depth, f.depth, left, other, 0.01),
+                   double(all - in_left) / double(all));
   // A rendering 5 cm behind the frame's surface sees none of it.
   DepthImage behind = f.depth;
   for (float& z : behind.data)
@@ -254,13 +263,16 @@ TEST_F(HierarchicalPipelineTest, ClassConsistencyDropsAPoseOutsideItsClassRegion
 
   // The test needs the frame's depth and labels of its size, and a share in [0, 1].
   o.min_class_share = 0.5;
-  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o).status().code(),
+            absl::StatusCode::kInvalidArgument);
   const LabelImage small(4, 4, obj.id);
-  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &small).status().code(),
-            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &small).status().code(),
+      absl::StatusCode::kInvalidArgument);
   o.min_class_share = 1.5;
-  EXPECT_EQ(SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &mine).status().code(),
-            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      SuppressNonMaxima(b, {d}, cloud->points, f.intrinsics, o, &f.depth, &mine).status().code(),
+      absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -2,17 +2,18 @@
 // graphs, counted by hand), Eq. 1 (soft assignment), Eq. 5 (feature propagation: the factored
 // region scorer equals scoring the explicit summed-and-normalised feature), Eq. 6 (NMS
 // confidence) and supervoxels on a cloud of two separated boxes.
+#include "segmentation/hierarchical.h"
+
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
 
-#include <gtest/gtest.h>
-
 #include "features/codebook.h"
 #include "geometry/supervoxels.h"
 #include "pipelines/hierarchical/nms.h"
-#include "segmentation/hierarchical.h"
 #include "segmentation/region_hierarchy.h"
 
 namespace scenepose {
@@ -46,7 +47,8 @@ TEST(RegionHierarchyTest, CycleStarAndCompleteGraphsMatchTheirCounts) {
   ASSERT_TRUE(hc.ok());
   for (int k = 1; k < 6; ++k) EXPECT_EQ((*hc)[k - 1].size(), 6u) << "cycle order " << k;
   EXPECT_EQ((*hc)[5].size(), 1u);
-  // Star with centre 0 and 5 leaves: k-sets containing the centre, C(5, k - 1), plus the 6 singletons.
+  // Star with centre 0 and 5 leaves: k-sets containing the centre, C(5, k - 1), plus the 6
+  // singletons.
   const SupervoxelGraph star = Graph(6, {{0, 1}, {0, 2}, {0, 3}, {0, 4}, {0, 5}});
   auto hs = BuildHierarchy(star, 4);
   ASSERT_TRUE(hs.ok());
@@ -74,7 +76,8 @@ TEST(RegionHierarchyTest, CycleStarAndCompleteGraphsMatchTheirCounts) {
 }
 
 TEST(RegionHierarchyTest, BadGraphsAndTheRegionBoundAreRefused) {
-  EXPECT_EQ(SupervoxelGraph::FromEdges(3, {{0, 3}}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SupervoxelGraph::FromEdges(3, {{0, 3}}).status().code(),
+            absl::StatusCode::kInvalidArgument);
   std::vector<std::pair<int, int>> e;
   for (int a = 0; a < 8; ++a)
     for (int b = a + 1; b < 8; ++b) e.emplace_back(a, b);
@@ -94,7 +97,8 @@ TEST(SoftAssignTest, WeightsFollowEquationOneAndSumToOne) {
   EXPECT_EQ(f[0].first, 100);
   EXPECT_EQ(f[1].first, 101);
   EXPECT_EQ(f[2].first, 102);
-  const double e0 = std::exp(-2 * 0.25), e1 = std::exp(-2 * 0.75), e2 = std::exp(-2 * 1.75), z = e0 + e1 + e2;
+  const double e0 = std::exp(-2 * 0.25), e1 = std::exp(-2 * 0.75), e2 = std::exp(-2 * 1.75),
+               z = e0 + e1 + e2;
   EXPECT_NEAR(f[0].second, e0 / z, 1e-6);
   EXPECT_NEAR(f[1].second, e1 / z, 1e-6);
   EXPECT_NEAR(f[2].second, e2 / z, 1e-6);
@@ -144,8 +148,9 @@ TEST(FeaturePropagationTest, FactoredScoresEqualScoringTheExplicitEquationFiveFe
   for (int a = 0; a < 12; ++a) e.emplace_back(a, (a + 1) % 12), e.emplace_back(a, (a + 5) % 12);
   auto h = BuildHierarchy(Graph(12, e), 4);
   ASSERT_TRUE(h.ok());
-  for (const PoolingDomains d : {PoolingDomains{true, true, true}, PoolingDomains{true, false, false},
-                                 PoolingDomains{false, true, true}}) {
+  for (const PoolingDomains d :
+       {PoolingDomains{true, true, true}, PoolingDomains{true, false, false},
+        PoolingDomains{false, true, true}}) {
     const RegionScorer scorer(pooled, svm, l, d);
     int checked = 0;
     for (const auto& order : *h)
@@ -160,7 +165,8 @@ TEST(FeaturePropagationTest, FactoredScoresEqualScoringTheExplicitEquationFiveFe
         }
         const std::vector<float> want = svm.Scores(x), got = scorer.Scores(r);
         ASSERT_EQ(want.size(), got.size());
-        for (size_t c = 0; c < want.size(); ++c) EXPECT_NEAR(got[c], want[c], 1e-4) << "region of " << r.size();
+        for (size_t c = 0; c < want.size(); ++c)
+          EXPECT_NEAR(got[c], want[c], 1e-4) << "region of " << r.size();
         ++checked;
       }
     EXPECT_GT(checked, 100);
@@ -173,7 +179,8 @@ TEST(FeaturePropagationTest, FactoredScoresEqualScoringTheExplicitEquationFiveFe
 
 TEST(NmsTest, EquationSixCountsTheModelPointsWithinDeltaDOfTheScene) {
   std::vector<Vec3f> scene;
-  for (int i = 0; i < 100; ++i) scene.emplace_back(0.001f * i, 0.0f, 1.0f);  // a 10 cm line at z = 1 m
+  for (int i = 0; i < 100; ++i)
+    scene.emplace_back(0.001f * i, 0.0f, 1.0f);  // a 10 cm line at z = 1 m
   const SceneGrid grid(scene, 0.01);
   std::vector<Vec3f> model;
   for (int i = 0; i < 50; ++i) model.emplace_back(0.002f * i, 0.0f, 0.0f);  // 10 cm as well
@@ -213,10 +220,12 @@ TEST(SupervoxelsTest, TwoSeparatedBoxesGiveSupervoxelsThatNeverSpanBoth) {
     boxes[i / 900].insert(sv->label[i]);
   }
   EXPECT_GT(labelled, int(cloud.size() * 9 / 10));
-  for (int s : boxes[0]) EXPECT_EQ(boxes[1].count(s), 0u) << "supervoxel " << s << " spans both boxes";
+  for (int s : boxes[0])
+    EXPECT_EQ(boxes[1].count(s), 0u) << "supervoxel " << s << " spans both boxes";
   for (const auto& [a, b] : sv->edges) {
     EXPECT_LT(a, b);
-    EXPECT_FALSE(boxes[0].count(a) && boxes[1].count(b)) << "the boxes are 24 cm apart, not adjacent";
+    EXPECT_FALSE(boxes[0].count(a) && boxes[1].count(b))
+        << "the boxes are 24 cm apart, not adjacent";
   }
   SupervoxelOptions bad;
   bad.seed_resolution_m = 0.001;
@@ -251,7 +260,8 @@ TEST(LinearSvmSolverTest, LibsvmAndLiblinearLearnTheSameSeparatingPlane) {
   EXPECT_EQ(sa->Predict(fresh), 11);
   EXPECT_EQ(sb->Predict(fresh), 11);
   EXPECT_EQ(ParseSvmSolver("svmlight").status().code(), absl::StatusCode::kInvalidArgument);
-  for (SvmSolver s : {SvmSolver::kLibsvm, SvmSolver::kLiblinear}) EXPECT_EQ(*ParseSvmSolver(SvmSolverName(s)), s);
+  for (SvmSolver s : {SvmSolver::kLibsvm, SvmSolver::kLiblinear})
+    EXPECT_EQ(*ParseSvmSolver(SvmSolverName(s)), s);
 }
 
 }  // namespace

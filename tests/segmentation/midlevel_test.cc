@@ -1,22 +1,23 @@
 // The midlevel pipeline end to end on rendered LN-66 parts (train on turntable views, segment
 // and register a pile), the GB / GO stopping rules, and refusal of broken trained bundles.
-#include <filesystem>
-#include <fstream>
+#include "segmentation/midlevel.h"
 
 #include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "pipeline/registry.h"
-#include "pipelines/midlevel/midlevel_pipeline.h"
 #include "eval/pose_metric.h"
 #include "model/model_bundle.h"
-#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/registration_strategy.h"
-#include "segmentation/midlevel.h"
+#include "pipeline/registry.h"
+#include "pipelines/midlevel/midlevel_pipeline.h"
 #include "synth/bop_writer.h"
 #include "synth/training_views.h"
 #include "test_support.h"
+#include "workflow/trainer.h"
 
 namespace scenepose {
 namespace {
@@ -26,7 +27,8 @@ class MidlevelTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new fs::path(testing::FreshTempDir("midlevel"));
-    objects_ = new std::vector<SynthObject>(testing::WriteProceduralModels("ln66", (*root_ / "objects").string()));
+    objects_ = new std::vector<SynthObject>(
+        testing::WriteProceduralModels("ln66", (*root_ / "objects").string()));
     ASSERT_FALSE(objects_->empty());
     TrainingViewOptions vo;
     vo.azimuths = 8;
@@ -108,8 +110,8 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
     }
     std::vector<std::string> stages;
     for (const auto& t : r->timings) stages.push_back(t.stage);
-    EXPECT_EQ(stages, (std::vector<std::string>{"preprocess", "cshot", "integral_images", "window_classification",
-                                                "segment", "register"}));
+    EXPECT_EQ(stages, (std::vector<std::string>{"preprocess", "cshot", "integral_images",
+                                                "window_classification", "segment", "register"}));
     // Reusing the segmentation gives the same answer as segmenting again.
     PipelineRequest again = req;
     again.precomputed_labels = &r->labels;
@@ -120,8 +122,10 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
       EXPECT_TRUE(r2->detections[k].pose.isApprox(r->detections[k].pose, 1e-9));
   }
   const double accuracy = double(right) / std::max<int64_t>(1, points);
-  std::printf("S+GB on 2 rendered piles: %d/%d correct, precision %.2f, recall %.2f; segmentation accuracy %.3f\n",
-              pr.tp, pr.gt, pr.precision(), pr.recall(), accuracy);
+  std::printf(
+      "S+GB on 2 rendered piles: %d/%d correct, precision %.2f, recall %.2f; segmentation accuracy "
+      "%.3f\n",
+      pr.tp, pr.gt, pr.precision(), pr.recall(), accuracy);
   EXPECT_GT(accuracy, 0.85);
   EXPECT_GT(pr.recall(), 0.5);
   EXPECT_GE(pr.precision(), 0.8);
@@ -132,7 +136,8 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
 class ScriptedRecognizer : public Recognizer {
  public:
   explicit ScriptedRecognizer(std::vector<Detection> d) : d_(std::move(d)) {}
-  absl::StatusOr<RecognitionResult> Recognize(const RecognitionScene&, const RecognitionRequest&) const override {
+  absl::StatusOr<RecognitionResult> Recognize(const RecognitionScene&,
+                                              const RecognitionRequest&) const override {
     ++calls;
     RecognitionResult r;
     r.detections = d_;
@@ -193,12 +198,14 @@ TEST_F(MidlevelTest, GreedyRoundsStopWhenNothingNewIsFound) {
     EXPECT_EQ(reuse.calls, 2);
     EXPECT_EQ(b->stats.rounds, 2);
     ASSERT_EQ(b->detections.size(), a->detections.size());
-    for (size_t k = 0; k < a->detections.size(); ++k) EXPECT_DOUBLE_EQ(b->detections[k].score, a->detections[k].score);
+    for (size_t k = 0; k < a->detections.size(); ++k)
+      EXPECT_DOUBLE_EQ(b->detections[k].score, a->detections[k].score);
     ro.max_rounds = 2;
     ScriptedRecognizer capped(truth);
     auto c = RunRegistration(capped, **bundle_, scene, {}, RegistrationStrategy::kGreedyOne, ro);
     ASSERT_TRUE(c.ok());
-    EXPECT_EQ(c->detections.size(), std::min<size_t>(2, a->detections.size())) << "max_rounds bounds the detections";
+    EXPECT_EQ(c->detections.size(), std::min<size_t>(2, a->detections.size()))
+        << "max_rounds bounds the detections";
   }
   {
     ScriptedRecognizer rec(truth);
@@ -246,7 +253,8 @@ TEST_F(MidlevelTest, TrainingIsTheSameOnOneThreadAndOnTwo) {
   ASSERT_EQ(one->svm.classes(), two->svm.classes());
   EXPECT_EQ(one->svm.classes().front(), 0);
   for (size_t k = 0; k < one->svm.classes().size(); ++k) {
-    for (int j = 0; j < one->feature_dim(); ++j) ASSERT_EQ(one->svm.weights(k)[j], two->svm.weights(k)[j]);
+    for (int j = 0; j < one->feature_dim(); ++j)
+      ASSERT_EQ(one->svm.weights(k)[j], two->svm.weights(k)[j]);
     EXPECT_EQ(one->svm.bias(k), two->svm.bias(k));
   }
   EXPECT_EQ(TrainMidlevel(static_cast<int>(views.size()), get, o, 0, {}, nullptr).status().code(),
@@ -255,8 +263,9 @@ TEST_F(MidlevelTest, TrainingIsTheSameOnOneThreadAndOnTwo) {
     if (i == 3) return absl::DataLossError("view 3 is corrupt");
     return views[i];
   };
-  EXPECT_EQ(TrainMidlevel(static_cast<int>(views.size()), broken, o, 2, {}, nullptr).status().code(),
-            absl::StatusCode::kDataLoss);
+  EXPECT_EQ(
+      TrainMidlevel(static_cast<int>(views.size()), broken, o, 2, {}, nullptr).status().code(),
+      absl::StatusCode::kDataLoss);
 }
 
 TEST_F(MidlevelTest, BrokenTrainedArtefactsAreRefusedAtLoad) {
@@ -298,7 +307,8 @@ TEST_F(MidlevelTest, BrokenTrainedArtefactsAreRefusedAtLoad) {
   refused(d, absl::StatusCode::kInvalidArgument, "svm.bin");
   d = copy("no_midlevel");
   edit(d, [](nlohmann::json& m) { m["pipelines"].erase("midlevel"); });
-  refused(d, absl::StatusCode::kInvalidArgument, "default_pipeline 'midlevel' is not in this bundle");
+  refused(d, absl::StatusCode::kInvalidArgument,
+          "default_pipeline 'midlevel' is not in this bundle");
 }
 
 TEST_F(MidlevelTest, BadRequestsAreInvalidArgument) {

@@ -1,12 +1,12 @@
 // Known-answer tests of the ISRR'15 segmentation's parts: LAB regions, integral-image pooling
 // against direct pooling, the hard encoder and hierarchical k-means, the linear SVM's primal
 // weights, CSHOT at a subset of points, and refusal of corrupt trained files.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "features/codebook.h"
 #include "features/cshot.h"
@@ -31,7 +31,8 @@ OrientedPoints WavyPatch() {
       const float dzdy = -0.4f * std::sin(60.0f * x) * std::sin(40.0f * y);
       c.points.emplace_back(x, y, z);
       c.normals.push_back(Vec3f(dzdx, dzdy, -1.0f).normalized());
-      c.colors.push_back(Rgb8{static_cast<uint8_t>(40 + 10 * i), static_cast<uint8_t>(200 - 8 * j), 90});
+      c.colors.push_back(
+          Rgb8{static_cast<uint8_t>(40 + 10 * i), static_cast<uint8_t>(200 - 8 * j), 90});
     }
   return c;
 }
@@ -83,14 +84,16 @@ TEST(FpfhTest, DescribingASubsetGivesTheFullCallsRows) {
     ASSERT_EQ(some->valid[r], all->valid[p]) << "point " << p;
     EXPECT_TRUE(some->valid[r]);
     for (int k = 0; k < FpfhDescriptors::kDim; ++k)
-      ASSERT_FLOAT_EQ(some->rows[size_t(r) * FpfhDescriptors::kDim + k], all->rows[size_t(p) * FpfhDescriptors::kDim + k]);
+      ASSERT_FLOAT_EQ(some->rows[size_t(r) * FpfhDescriptors::kDim + k],
+                      all->rows[size_t(p) * FpfhDescriptors::kDim + k]);
   }
   EXPECT_EQ(ComputeFpfhAt(cloud, {441}, o).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(LabPoolingTest, RegionsOfFourLevelsAndKnownColours) {
   EXPECT_EQ(LabRegionCount(4), 100);  // 1 + 8 + 27 + 64
-  const Vec3f white = RgbToLab({255, 255, 255}), black = RgbToLab({0, 0, 0}), red = RgbToLab({255, 0, 0});
+  const Vec3f white = RgbToLab({255, 255, 255}), black = RgbToLab({0, 0, 0}),
+              red = RgbToLab({255, 0, 0});
   EXPECT_NEAR(white.x(), 100.0, 0.01);
   EXPECT_NEAR(white.y(), 0.0, 0.01);
   EXPECT_NEAR(white.z(), 0.0, 0.01);
@@ -137,7 +140,8 @@ TEST(IntegralPoolingTest, EqualsDirectPoolingOverWindows) {
   const int max_half = 6;
   const SparseIntegralImages ii = SparseIntegralImages::Build(pts, w, h, max_half);
   std::mt19937_64 rng(3);
-  std::uniform_int_distribution<int> cu(-3, w + 2), cv(-3, h + 2), half(0, 9);  // some beyond max_half
+  std::uniform_int_distribution<int> cu(-3, w + 2), cv(-3, h + 2),
+      half(0, 9);  // some beyond max_half
   SparseCounts fast;
   int nonempty = 0;
   for (int k = 0; k < 400; ++k) {
@@ -145,7 +149,8 @@ TEST(IntegralPoolingTest, EqualsDirectPoolingOverWindows) {
     const PoolWindow win{u - hu, v - hv, u + hu, v + hv};
     ii.Pool(win, &fast);
     const SparseCounts direct = DirectPool(pts, win);
-    ASSERT_EQ(fast, direct) << "window " << win.u0 << "," << win.v0 << " - " << win.u1 << "," << win.v1;
+    ASSERT_EQ(fast, direct) << "window " << win.u0 << "," << win.v0 << " - " << win.u1 << ","
+                            << win.v1;
     nonempty += !direct.empty();
   }
   EXPECT_GT(nonempty, 200);
@@ -155,7 +160,8 @@ TEST(IntegralPoolingTest, EqualsDirectPoolingOverWindows) {
   for (const auto& c : fast) total += c.second;
   EXPECT_EQ(total, 3000u * 8);
   // Far below dense float images of every cell (40,000 x 129 x 97 x 4 B = 2 GB).
-  std::printf("sparse integral images: %d occupied cells, %.1f MB\n", ii.occupied_cells(), ii.memory_bytes() / 1e6);
+  std::printf("sparse integral images: %d occupied cells, %.1f MB\n", ii.occupied_cells(),
+              ii.memory_bytes() / 1e6);
   EXPECT_LT(ii.memory_bytes(), size_t(200) << 20);
 }
 
@@ -237,7 +243,8 @@ TEST(CodebookTest, HierarchicalKMeansRecoversSeparatedClustersAndRoundTrips) {
   EXPECT_EQ(Codebook::Load(path).status().code(), absl::StatusCode::kInvalidArgument);
   std::ofstream(path) << "not a codebook";
   EXPECT_EQ(Codebook::Load(path).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(Codebook::Load((dir / "missing.bin").string()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(Codebook::Load((dir / "missing.bin").string()).status().code(),
+            absl::StatusCode::kNotFound);
   EXPECT_EQ(Codebook::Train({}, 3, o).status().code(), absl::StatusCode::kInvalidArgument);
   fs::remove_all(dir);
 }
@@ -279,7 +286,8 @@ TEST(LinearSvmTest, PrimalWeightsOfAKnownMarginAndOneVsRest) {
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ(loaded->classes(), three->classes());
   EXPECT_EQ(loaded->Scores(x[4]), three->Scores(x[4]));
-  EXPECT_EQ(LinearClassifier::Load(path, 40000).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LinearClassifier::Load(path, 40000).status().code(),
+            absl::StatusCode::kInvalidArgument);
   fs::resize_file(path, 20);
   EXPECT_EQ(LinearClassifier::Load(path).status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(LinearClassifier::Train(x, std::vector<int>(90, 1), 3, {}).status().code(),

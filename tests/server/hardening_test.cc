@@ -1,23 +1,25 @@
 // Issue 13: one caller must not be able to end the process, exhaust its memory or reach what
 // it should not. Each test here failed before its fix (the issue's note says how).
+#include <grpcpp/generic/generic_stub.h>
+
 #include <chrono>
 #include <fstream>
 #include <thread>
 
-#include <grpcpp/generic/generic_stub.h>
-
-#include "pipeline/registry.h"
-#include "wire/error_details.h"
 #include "io/image_io.h"
+#include "pipeline/registry.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
+#include "wire/error_details.h"
 
 namespace scenepose {
 namespace {
 
 class HardeningTest : public ServerTest {
  protected:
-  static v1::EstimateRequest Request(const std::string& id) { return testing::RequestFor(frame_->frame, id); }
+  static v1::EstimateRequest Request(const std::string& id) {
+    return testing::RequestFor(frame_->frame, id);
+  }
   // The value of the first metric line starting with `prefix` + " "; -1 if none.
   static double Metric(const ServerRunner& server, const std::string& prefix) {
     std::istringstream in(const_cast<ServerRunner&>(server).service().metrics().Text());
@@ -106,7 +108,8 @@ TEST_F(HardeningTest, FramesAboveMaxPixelsAreRefusedFromTheirIntrinsics) {
     const grpc::Status s = Estimate(server->port(), Request("big"), &resp);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
     EXPECT_NE(s.error_message().find("--max-pixels"), std::string::npos) << s.error_message();
-    EXPECT_NE(s.error_message().find(std::to_string(pixels) + " pixels"), std::string::npos) << s.error_message();
+    EXPECT_NE(s.error_message().find(std::to_string(pixels) + " pixels"), std::string::npos)
+        << s.error_message();
     o.service.max_pixels = pixels;
     auto exact = StartServer(1, 4, true, o);
     EXPECT_TRUE(Estimate(exact->port(), Request("fits"), &resp).ok());
@@ -145,7 +148,9 @@ TEST_F(HardeningTest, ANewestOnlyStreamThatIsNeverReadHoldsABoundedBuffer) {
   ServerRunnerOptions o;
   o.service.stream_max_buffered = 4;
   // Every frame takes at least 20 ms, so nearly every one waits and is skipped for a newer one.
-  o.service.test_stage_hook = [](const std::string&) { std::this_thread::sleep_for(std::chrono::milliseconds(20)); };
+  o.service.test_stage_hook = [](const std::string&) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  };
   auto server = StartServer(/*workers=*/1, /*queue=*/4, true, o);
   auto stub = v1::Perception::NewStub(Channel(server->port()));
   grpc::ClientContext ctx;
@@ -233,7 +238,8 @@ TEST_F(HardeningTest, AdminIsOffWithoutATokenAndLoadsOnlyInsideTheModelsRoot) {
   v1::ReloadBundleResponse r;
   grpc::Status s = (*client)->ReloadBundle(bundle.string(), &r);
   ASSERT_TRUE(s.ok()) << s.error_message();
-  const fs::path outside = fs::temp_directory_path() / ("scenepose_outside_" + std::to_string(::getpid()));
+  const fs::path outside =
+      fs::temp_directory_path() / ("scenepose_outside_" + std::to_string(::getpid()));
   fs::remove_all(outside);
   fs::copy(bundle, outside, fs::copy_options::recursive);
   const fs::path link = bundle.parent_path() / "link_to_outside";
@@ -241,7 +247,8 @@ TEST_F(HardeningTest, AdminIsOffWithoutATokenAndLoadsOnlyInsideTheModelsRoot) {
   fs::create_directory_symlink(outside, link);
   for (const fs::path& p : {outside, link, bundle / ".." / ".." / outside.filename()}) {
     s = (*client)->ReloadBundle(p.string(), &r);
-    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << p << ": " << s.error_message();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED)
+        << p << ": " << s.error_message();
     ErrorDetails d;
     ASSERT_TRUE(ParseErrorDetails(s, &d));
     EXPECT_EQ(d.reason, "OUTSIDE_MODELS_ROOT");
@@ -262,7 +269,8 @@ TEST_F(HardeningTest, AdminIsOffWithoutATokenAndLoadsOnlyInsideTheModelsRoot) {
 // grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with one list_services request,
 // through the generic stub (the reflection protos are not installed for C++ clients).
 grpc::Status ListServices(int port, std::string* answer) {
-  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+  auto channel =
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   grpc::GenericStub stub(channel);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
@@ -273,8 +281,8 @@ grpc::Status ListServices(int port, std::string* answer) {
   std::condition_variable cv;
   bool done = false;
   grpc::Status status;
-  stub.UnaryCall(&ctx, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", grpc::StubOptions(),
-                 &request, &response, [&](grpc::Status s) {
+  stub.UnaryCall(&ctx, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+                 grpc::StubOptions(), &request, &response, [&](grpc::Status s) {
                    std::lock_guard<std::mutex> lock(mu);
                    status = s;
                    done = true;
@@ -284,7 +292,8 @@ grpc::Status ListServices(int port, std::string* answer) {
   cv.wait(lock, [&] { return done; });
   std::vector<grpc::Slice> slices;
   if (status.ok() && response.Dump(&slices).ok()) {
-    for (const auto& sl : slices) answer->append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+    for (const auto& sl : slices)
+      answer->append(reinterpret_cast<const char*>(sl.begin()), sl.size());
   }
   return status;
 }

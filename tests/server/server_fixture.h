@@ -2,15 +2,15 @@
 // one trained procedural bundle and one rendered frame per test suite, servers started per test.
 #pragma once
 
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
 #include <condition_variable>
 #include <filesystem>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
-
-#include <grpcpp/grpcpp.h>
-#include <gtest/gtest.h>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server_runner.h"
@@ -23,7 +23,8 @@ using grpc::health::v1::HealthCheckResponse;
 class ServerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_server_" + std::to_string(::getpid())));
+    root_ = new fs::path(fs::temp_directory_path() /
+                         ("scenepose_server_" + std::to_string(::getpid())));
     fs::remove_all(*root_);
     bundle_dir_ = new std::string(testing::TrainProceduralBundle(*root_));
     objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());
@@ -37,7 +38,9 @@ class ServerTest : public ::testing::Test {
     delete frame_;
   }
 
-  std::unique_ptr<ServerRunner> StartServer(int workers = 2, int queue = 8, bool load = true,
+  std::unique_ptr<ServerRunner> StartServer(int workers = 2,
+                                            int queue = 8,
+                                            bool load = true,
                                             ServerRunnerOptions o = {}) {
     o.listen = "127.0.0.1:0";
     o.service.workers = workers;
@@ -54,7 +57,8 @@ class ServerTest : public ::testing::Test {
     grpc::ChannelArguments args;
     args.SetMaxSendMessageSize(max_mb << 20);
     args.SetMaxReceiveMessageSize(max_mb << 20);
-    return grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials(), args);
+    return grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port),
+                                     grpc::InsecureChannelCredentials(), args);
   }
   static void Deadline(grpc::ClientContext* ctx, int ms = 30000) {
     ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
@@ -69,7 +73,9 @@ class ServerTest : public ::testing::Test {
     EXPECT_TRUE(stub->Check(&ctx, req, &resp).ok());
     return resp.status();
   }
-  static grpc::Status Estimate(int port, const v1::EstimateRequest& req, v1::EstimateResponse* resp,
+  static grpc::Status Estimate(int port,
+                               const v1::EstimateRequest& req,
+                               v1::EstimateResponse* resp,
                                int max_mb = 64) {
     auto stub = v1::Perception::NewStub(Channel(port, max_mb));
     grpc::ClientContext ctx;
@@ -109,6 +115,5 @@ inline fs::path* ServerTest::root_ = nullptr;
 inline std::string* ServerTest::bundle_dir_ = nullptr;
 inline std::vector<SynthObject>* ServerTest::objects_ = nullptr;
 inline RenderedFrame* ServerTest::frame_ = nullptr;
-
 
 }  // namespace scenepose

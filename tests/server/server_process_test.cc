@@ -1,6 +1,8 @@
 // scenepose-server as a process: refuses a broken bundle at start-up naming the file, and on
 // SIGTERM finishes the request in flight and exits 0.
 #include <fcntl.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -8,14 +10,11 @@
 
 #include <condition_variable>
 #include <cstdlib>
-#include <mutex>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <mutex>
 #include <thread>
-
-#include <grpcpp/grpcpp.h>
-#include <gtest/gtest.h>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "scenepose/v1/perception.grpc.pb.h"
@@ -51,7 +50,8 @@ Child Spawn(const std::vector<std::string>& args, const fs::path& log) {
 int Wait(pid_t pid, int timeout_s) {
   for (int i = 0; i < timeout_s * 10; ++i) {
     int status = 0;
-    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (waitpid(pid, &status, WNOHANG) == pid)
+      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   kill(pid, SIGKILL);
@@ -98,7 +98,8 @@ struct PendingCall {
 class ServerProcessTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new fs::path(fs::temp_directory_path() / ("scenepose_proc_" + std::to_string(::getpid())));
+    root_ =
+        new fs::path(fs::temp_directory_path() / ("scenepose_proc_" + std::to_string(::getpid())));
     fs::remove_all(*root_);
     bundle_ = new std::string(testing::TrainProceduralBundle(*root_));
   }
@@ -118,7 +119,8 @@ TEST_F(ServerProcessTest, RefusesABrokenBundleNamingTheFile) {
   const fs::path broken = *root_ / "broken";
   fs::copy(*bundle_, broken, fs::copy_options::recursive);
   fs::remove(broken / "models" / "obj_000002.ply");
-  Child c = Spawn({Binary(), "--models", broken.string(), "--listen", "127.0.0.1:0"}, *root_ / "broken.log");
+  Child c = Spawn({Binary(), "--models", broken.string(), "--listen", "127.0.0.1:0"},
+                  *root_ / "broken.log");
   EXPECT_EQ(Wait(c.pid, 60), 1);
   const std::string log = Slurp(c.log);
   EXPECT_NE(log.find("obj_000002.ply"), std::string::npos) << log;
@@ -129,8 +131,8 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   std::ofstream(config) << "workers = 3\nqueue = 5\nlisten = \"127.0.0.1:0\"\n";
   const fs::path port_file = *root_ / "config_port";
   // The command line overrides the file (queue 7, not 5).
-  Child c = Spawn({Binary(), "--config", config.string(), "--models", *bundle_, "--queue", "7", "--port-file",
-                   port_file.string(), "--summary-seconds", "0.5"},
+  Child c = Spawn({Binary(), "--config", config.string(), "--models", *bundle_, "--queue", "7",
+                   "--port-file", port_file.string(), "--summary-seconds", "0.5"},
                   *root_ / "config.log");
   std::string log;
   for (int i = 0; i < 300 && log.find("Estimate calls") == std::string::npos; ++i) {
@@ -146,19 +148,23 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
   EXPECT_NE(log.find("SERVING: 3 workers"), std::string::npos) << log;
   EXPECT_NE(log.find("queue 7"), std::string::npos) << log;
   // The periodic summary line (no calls in this period).
-  EXPECT_NE(log.find("last 0.5 s: 0 Estimate calls / stream frames; compute p50 0 ms, p99 0 ms; queue 0 / 7"),
-            std::string::npos)
+  EXPECT_NE(
+      log.find(
+          "last 0.5 s: 0 Estimate calls / stream frames; compute p50 0 ms, p99 0 ms; queue 0 / 7"),
+      std::string::npos)
       << log;
   // An unknown key in the file is refused.
   std::ofstream(config) << "wrokers = 3\n";
-  Child bad = Spawn({Binary(), "--config", config.string(), "--models", *bundle_}, *root_ / "bad_config.log");
+  Child bad = Spawn({Binary(), "--config", config.string(), "--models", *bundle_},
+                    *root_ / "bad_config.log");
   EXPECT_NE(Wait(bad.pid, 60), 0);
   EXPECT_NE(Slurp(bad.log).find("wrokers"), std::string::npos) << Slurp(bad.log);
 }
 
 // Runs a command line, returns its exit code and (in *out) what it printed.
 int RunCommand(const std::string& cmd, std::string* out) {
-  const fs::path capture = fs::temp_directory_path() / ("scenepose_cmd_" + std::to_string(::getpid()));
+  const fs::path capture =
+      fs::temp_directory_path() / ("scenepose_cmd_" + std::to_string(::getpid()));
   const int rc = std::system((cmd + " > '" + capture.string() + "' 2>&1").c_str());
   *out = Slurp(capture);
   fs::remove(capture);
@@ -171,16 +177,17 @@ TEST_F(ServerProcessTest, TlsTokenAndMetricsFlagsWorkThroughBothCommandLines) {
   const fs::path token = *root_ / "token";
   std::ofstream(token) << "tok-5ecret-value\n";
   const fs::path port_file = *root_ / "tls_port", metrics_file = *root_ / "tls_metrics_port";
-  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file", port_file.string(),
-                   "--tls-cert", (certs / "server.crt").string(), "--tls-key", (certs / "server.key").string(),
-                   "--auth-token-file", token.string(), "--metrics-listen", "127.0.0.1:0", "--metrics-port-file",
-                   metrics_file.string()},
+  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
+                   port_file.string(), "--tls-cert", (certs / "server.crt").string(), "--tls-key",
+                   (certs / "server.key").string(), "--auth-token-file", token.string(),
+                   "--metrics-listen", "127.0.0.1:0", "--metrics-port-file", metrics_file.string()},
                   *root_ / "tls.log");
   for (int i = 0; i < 300 && !(fs::exists(port_file) && fs::file_size(port_file) > 0); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   const std::string port = std::to_string(std::stoi(Slurp(port_file)));
-  const std::string client = std::string(SCENEPOSE_BIN_DIR) + "/scenepose-client --server localhost:" + port +
-                             " --tls-ca " + (certs / "ca.crt").string();
+  const std::string client = std::string(SCENEPOSE_BIN_DIR) +
+                             "/scenepose-client --server localhost:" + port + " --tls-ca " +
+                             (certs / "ca.crt").string();
   std::string out;
   ASSERT_EQ(RunCommand(client + " --deadline-ms 30000 health --wait", &out), 0) << out;
   EXPECT_EQ(RunCommand(client + " --token-file " + token.string() + " info", &out), 0) << out;
@@ -189,14 +196,18 @@ TEST_F(ServerProcessTest, TlsTokenAndMetricsFlagsWorkThroughBothCommandLines) {
   EXPECT_NE(out.find("UNAUTHENTICATED"), std::string::npos) << out;
   EXPECT_NE(out.find("reason MISSING_TOKEN"), std::string::npos) << out;
   // Plaintext against the TLS port fails.
-  EXPECT_EQ(RunCommand(std::string(SCENEPOSE_BIN_DIR) + "/scenepose-client --server 127.0.0.1:" + port +
-                    " --retries 0 --deadline-ms 3000 info",
-                &out),
+  EXPECT_EQ(RunCommand(std::string(SCENEPOSE_BIN_DIR) + "/scenepose-client --server 127.0.0.1:" +
+                           port + " --retries 0 --deadline-ms 3000 info",
+                       &out),
             1)
       << out;
   const std::string page = testing::HttpGet(std::stoi(Slurp(metrics_file)), "/metrics");
-  EXPECT_NE(page.find("scenepose_requests_total{code=\"OK\",method=\"GetServerInfo\"} 1"), std::string::npos) << page;
-  EXPECT_NE(page.find("scenepose_requests_total{code=\"UNAUTHENTICATED\",method=\"GetServerInfo\"} 1"), std::string::npos)
+  EXPECT_NE(page.find("scenepose_requests_total{code=\"OK\",method=\"GetServerInfo\"} 1"),
+            std::string::npos)
+      << page;
+  EXPECT_NE(
+      page.find("scenepose_requests_total{code=\"UNAUTHENTICATED\",method=\"GetServerInfo\"} 1"),
+      std::string::npos)
       << page;
   kill(c.pid, SIGTERM);
   EXPECT_EQ(Wait(c.pid, 60), 0);
@@ -204,9 +215,12 @@ TEST_F(ServerProcessTest, TlsTokenAndMetricsFlagsWorkThroughBothCommandLines) {
   EXPECT_NE(log.find("TLS, bearer token"), std::string::npos) << log;
   EXPECT_EQ(log.find("tok-5ecret-value"), std::string::npos) << "the token must never be logged";
   // Half a key pair is refused before anything starts.
-  Child half = Spawn({Binary(), "--models", *bundle_, "--tls-cert", (certs / "server.crt").string()}, *root_ / "half.log");
+  Child half =
+      Spawn({Binary(), "--models", *bundle_, "--tls-cert", (certs / "server.crt").string()},
+            *root_ / "half.log");
   EXPECT_EQ(Wait(half.pid, 60), 2);
-  EXPECT_NE(Slurp(half.log).find("--tls-cert and --tls-key go together"), std::string::npos) << Slurp(half.log);
+  EXPECT_NE(Slurp(half.log).find("--tls-cert and --tls-key go together"), std::string::npos)
+      << Slurp(half.log);
 }
 
 TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIsBroken) {
@@ -214,12 +228,13 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
   fs::remove_all(copy);
   fs::copy(*bundle_, copy, fs::copy_options::recursive);
   const fs::path port_file = *root_ / "reload_port";
-  Child c = Spawn({Binary(), "--models", copy.string(), "--listen", "127.0.0.1:0", "--port-file", port_file.string()},
+  Child c = Spawn({Binary(), "--models", copy.string(), "--listen", "127.0.0.1:0", "--port-file",
+                   port_file.string()},
                   *root_ / "reload.log");
   const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
-  auto stub = v1::Perception::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
-                                                          grpc::InsecureChannelCredentials()));
+  auto stub = v1::Perception::NewStub(
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
   auto version = [&]() {
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
@@ -258,7 +273,8 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     log = Slurp(c.log);
   }
-  EXPECT_NE(log.find("reload refused, still serving the previous bundle"), std::string::npos) << log;
+  EXPECT_NE(log.find("reload refused, still serving the previous bundle"), std::string::npos)
+      << log;
   EXPECT_EQ(version(), "reloaded-2");
   kill(c.pid, SIGTERM);
   EXPECT_EQ(Wait(c.pid, 60), 0);
@@ -271,20 +287,23 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
                   *root_ / "server.log");
   const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
-  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+  auto channel =
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto health = grpc::health::v1::Health::NewStub(channel);
   bool serving = false;
   for (int i = 0; i < 300 && !serving; ++i) {
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
     grpc::health::v1::HealthCheckResponse r;
-    serving = health->Check(&ctx, {}, &r).ok() && r.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    serving = health->Check(&ctx, {}, &r).ok() &&
+              r.status() == grpc::health::v1::HealthCheckResponse::SERVING;
     if (!serving) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   ASSERT_TRUE(serving) << Slurp(c.log);
 
   const auto objects = testing::ProceduralSynthObjects();
-  const v1::EstimateRequest req = testing::RequestFor(testing::RenderScene(objects, 8).frame, "last");
+  const v1::EstimateRequest req =
+      testing::RequestFor(testing::RenderScene(objects, 8).frame, "last");
   auto stub = v1::Perception::NewStub(channel);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
@@ -309,12 +328,13 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
   fs::create_directories(stuck);
   ASSERT_EQ(mkfifo((stuck / "manifest.json").c_str(), 0644), 0);
   const fs::path port_file = *root_ / "stuck_port";
-  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file", port_file.string(),
-                   "--admin-insecure-loopback", "--drain-seconds", "30"},
+  Child c = Spawn({Binary(), "--models", *bundle_, "--listen", "127.0.0.1:0", "--port-file",
+                   port_file.string(), "--admin-insecure-loopback", "--drain-seconds", "30"},
                   *root_ / "stuck.log");
   const int port = WaitForPort(port_file);
   ASSERT_GT(port, 0) << Slurp(c.log);
-  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+  auto channel =
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto info = v1::Perception::NewStub(channel);
   bool serving = false;
   for (int i = 0; i < 300 && !serving; ++i) {

@@ -1,17 +1,17 @@
 // In-process loopback tests of the service: health transitions, a real estimate, exact status
 // codes for bad input, queue overload, and that the server keeps serving afterwards.
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <condition_variable>
 #include <filesystem>
 #include <optional>
 
-#include <grpcpp/grpcpp.h>
-#include <gtest/gtest.h>
-
 #include "eval/pose_metric.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server_runner.h"
 #include "server_fixture.h"
+#include "server_runner.h"
 
 namespace scenepose {
 namespace {
@@ -24,8 +24,9 @@ TEST_F(ServerTest, HealthIsNotServingUntilTheBundleIsLoaded) {
   EXPECT_EQ(Health(server->port(), ""), HealthCheckResponse::NOT_SERVING);
   EXPECT_EQ(Health(server->port(), "scenepose.v1.Perception"), HealthCheckResponse::NOT_SERVING);
   v1::EstimateResponse resp;
-  EXPECT_EQ(Estimate(server->port(), testing::RequestFor(frame_->frame, "early"), &resp).error_code(),
-            grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(
+      Estimate(server->port(), testing::RequestFor(frame_->frame, "early"), &resp).error_code(),
+      grpc::StatusCode::UNAVAILABLE);
   ASSERT_TRUE(server->LoadBundle(*bundle_dir_, {}).ok());
   EXPECT_EQ(Health(server->port(), ""), HealthCheckResponse::SERVING);
   EXPECT_EQ(Health(server->port(), "scenepose.v1.Perception"), HealthCheckResponse::SERVING);
@@ -52,7 +53,8 @@ TEST_F(ServerTest, EstimateReturnsCorrectPosesWithEchoedIds) {
     EXPECT_GE(d.score(), 0.0f);
     EXPECT_LE(d.score(), 1.0f);
     // The quaternion is the same rotation as the matrix.
-    const Eigen::Quaterniond q(d.quaternion().w(), d.quaternion().x(), d.quaternion().y(), d.quaternion().z());
+    const Eigen::Quaterniond q(d.quaternion().w(), d.quaternion().x(), d.quaternion().y(),
+                               d.quaternion().z());
     EXPECT_TRUE(q.toRotationMatrix().isApprox(dets.back().pose.linear(), 1e-6));
     EXPECT_LE(d.box().x_min(), d.box().x_max());
   }
@@ -62,7 +64,8 @@ TEST_F(ServerTest, EstimateReturnsCorrectPosesWithEchoedIds) {
   EXPECT_EQ(resp.label_image().labels_uint16_le().size(), 640u * 480u * 2u);
   std::set<std::string> stages;
   for (const auto& t : resp.timings()) stages.insert(t.stage());
-  for (const char* st : {"decode", "preprocess", "segment", "register", "labels"}) EXPECT_TRUE(stages.count(st)) << st;
+  for (const char* st : {"decode", "preprocess", "segment", "register", "labels"})
+    EXPECT_TRUE(stages.count(st)) << st;
 }
 
 TEST_F(ServerTest, RequestIdsComeFromTheCallerOrTheServer) {
@@ -101,10 +104,15 @@ TEST_F(ServerTest, RequestIdsComeFromTheCallerOrTheServer) {
   EXPECT_EQ(stub->Estimate(&ctx, bad, &r).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   const auto& md = ctx.GetServerTrailingMetadata();
   ASSERT_NE(md.find("x-request-id"), md.end());
-  EXPECT_EQ(std::string(md.find("x-request-id")->second.data(), md.find("x-request-id")->second.size()), "bad-1");
+  EXPECT_EQ(
+      std::string(md.find("x-request-id")->second.data(), md.find("x-request-id")->second.size()),
+      "bad-1");
   // The periodic summary counts these four calls by status, then starts over.
   const std::string summary = server->service().TakeSummary();
-  EXPECT_EQ(summary.rfind("4 Estimate calls / stream frames (OK 3, INVALID_ARGUMENT 1); compute p50 ", 0), 0u) << summary;
+  EXPECT_EQ(
+      summary.rfind("4 Estimate calls / stream frames (OK 3, INVALID_ARGUMENT 1); compute p50 ", 0),
+      0u)
+      << summary;
   EXPECT_EQ(server->service().TakeSummary().rfind("0 Estimate calls / stream frames;", 0), 0u);
 }
 
@@ -118,13 +126,17 @@ TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
     const char* says;
   };
   const std::vector<Case> cases = {
-      {"depth size", [](auto& r) {
-         r.mutable_frame()->mutable_depth()->set_encoding(v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+      {"depth size",
+       [](auto& r) {
+         r.mutable_frame()->mutable_depth()->set_encoding(
+             v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
          r.mutable_frame()->mutable_depth()->set_data(std::string(1000, '\0'));
-       }, grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 2 = 614400"},
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 2 = 614400"},
       {"zero fx", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_fx(0); },
        grpc::StatusCode::INVALID_ARGUMENT, "fx"},
-      {"nan fy", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_fy(std::nan("")); },
+      {"nan fy",
+       [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_fy(std::nan("")); },
        grpc::StatusCode::INVALID_ARGUMENT, "fy"},
       {"zero width", [](auto& r) { r.mutable_frame()->mutable_depth_intrinsics()->set_width(0); },
        grpc::StatusCode::INVALID_ARGUMENT, "size"},
@@ -134,23 +146,30 @@ TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
        grpc::StatusCode::INVALID_ARGUMENT, "depth.data is empty"},
       {"zero scale", [](auto& r) { r.mutable_frame()->mutable_depth()->set_metres_per_unit(0); },
        grpc::StatusCode::INVALID_ARGUMENT, "metres_per_unit"},
-      {"corrupt png", [](auto& r) { r.mutable_frame()->mutable_depth()->set_data("\x89PNG garbage"); },
+      {"corrupt png",
+       [](auto& r) { r.mutable_frame()->mutable_depth()->set_data("\x89PNG garbage"); },
        grpc::StatusCode::INVALID_ARGUMENT, "depth PNG"},
-      {"no valid depth", [](auto& r) {
-         r.mutable_frame()->mutable_depth()->set_encoding(v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
+      {"no valid depth",
+       [](auto& r) {
+         r.mutable_frame()->mutable_depth()->set_encoding(
+             v1::DepthImage::DEPTH_ENCODING_RAW_UINT16_LE);
          r.mutable_frame()->mutable_depth()->set_data(std::string(640 * 480 * 2, '\0'));
-       }, grpc::StatusCode::INVALID_ARGUMENT, "no valid"},
-      {"colour size", [](auto& r) {
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "no valid"},
+      {"colour size",
+       [](auto& r) {
          r.mutable_frame()->mutable_color()->set_encoding(v1::ColorImage::COLOR_ENCODING_RAW_RGB8);
          r.mutable_frame()->mutable_color()->set_data(std::string(12, '\0'));
-       }, grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 3"},
-      {"unknown object", [](auto& r) { r.add_object_ids(77); },
-       grpc::StatusCode::INVALID_ARGUMENT, "unknown object id 77"},
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "expected width * height * 3"},
+      {"unknown object", [](auto& r) { r.add_object_ids(77); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "unknown object id 77"},
       {"score threshold", [](auto& r) { r.set_score_threshold(3); },
        grpc::StatusCode::INVALID_ARGUMENT, "score_threshold"},
       {"workspace", [](auto& r) { r.mutable_workspace()->mutable_max_m()->set_z(-1); },
        grpc::StatusCode::INVALID_ARGUMENT, "workspace"},
-      {"pipeline", [](auto& r) { r.set_pipeline("nope"); }, grpc::StatusCode::INVALID_ARGUMENT, "unknown pipeline"},
+      {"pipeline", [](auto& r) { r.set_pipeline("nope"); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "unknown pipeline"},
   };
   for (const auto& c : cases) {
     v1::EstimateRequest req = good;
@@ -158,7 +177,8 @@ TEST_F(ServerTest, BadInputGetsExactCodesAndTheServerKeepsServing) {
     v1::EstimateResponse resp;
     const grpc::Status s = Estimate(server->port(), req, &resp);
     EXPECT_EQ(s.error_code(), c.code) << c.name << ": " << s.error_message();
-    EXPECT_NE(s.error_message().find(c.says), std::string::npos) << c.name << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find(c.says), std::string::npos)
+        << c.name << ": " << s.error_message();
   }
   // A 100 MB message is refused by the transport before any work.
   v1::EstimateRequest huge = good;

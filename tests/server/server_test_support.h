@@ -4,6 +4,7 @@
 #pragma once
 
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -14,10 +15,8 @@
 #include <memory>
 #include <string>
 
-#include <gtest/gtest.h>
-
-#include "wire/pipeline_codec.h"
 #include "test_support.h"
+#include "wire/pipeline_codec.h"
 
 namespace scenepose::testing {
 
@@ -37,18 +36,23 @@ inline RenderedFrame RenderScene(const std::vector<SynthObject>& objects, uint64
 // openssl in `dir`.
 inline void MakeCertificates(const std::filesystem::path& dir) {
   std::filesystem::create_directories(dir);
-  std::ofstream(dir / "server.ext") << "subjectAltName=DNS:localhost,IP:127.0.0.1\nextendedKeyUsage=serverAuth\n";
+  std::ofstream(dir / "server.ext")
+      << "subjectAltName=DNS:localhost,IP:127.0.0.1\nextendedKeyUsage=serverAuth\n";
   std::ofstream(dir / "client.ext") << "extendedKeyUsage=clientAuth\n";
   const std::string d = dir.string();
   const std::string key = " -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes ";
   const std::string cmd =
-      "cd '" + d + "' && (openssl req -x509" + key + "-keyout ca.key -out ca.crt -days 2 -subj /CN=scenepose-test-ca" +
-      " && openssl req" + key + "-keyout server.key -out server.csr -subj /CN=localhost" +
-      " && openssl x509 -req -in server.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 2 -extfile server.ext" +
-      " -out server.crt && openssl req" + key + "-keyout client.key -out client.csr -subj /CN=robot-1" +
-      " && openssl x509 -req -in client.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 2 -extfile client.ext" +
-      " -out client.crt && openssl req -x509" + key + "-keyout other.key -out other.crt -days 2 -subj /CN=stranger" +
-      ") >/dev/null 2>&1";
+      "cd '" + d + "' && (openssl req -x509" + key +
+      "-keyout ca.key -out ca.crt -days 2 -subj /CN=scenepose-test-ca" + " && openssl req" + key +
+      "-keyout server.key -out server.csr -subj /CN=localhost" +
+      " && openssl x509 -req -in server.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 2 "
+      "-extfile server.ext" +
+      " -out server.crt && openssl req" + key +
+      "-keyout client.key -out client.csr -subj /CN=robot-1" +
+      " && openssl x509 -req -in client.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 2 "
+      "-extfile client.ext" +
+      " -out client.crt && openssl req -x509" + key +
+      "-keyout other.key -out other.crt -days 2 -subj /CN=stranger" + ") >/dev/null 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
 }
 

@@ -12,10 +12,10 @@
 #include <set>
 #include <thread>
 
-#include "wire/error_details.h"
-#include "wire/frame_codec.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
+#include "wire/error_details.h"
+#include "wire/frame_codec.h"
 
 namespace scenepose {
 namespace {
@@ -28,7 +28,9 @@ class ServiceFeatureTest : public ServerTest {
     EXPECT_TRUE(c.ok()) << c.status();
     return std::move(*c);
   }
-  static v1::EstimateRequest Request(const std::string& id) { return testing::RequestFor(frame_->frame, id); }
+  static v1::EstimateRequest Request(const std::string& id) {
+    return testing::RequestFor(frame_->frame, id);
+  }
   static v1::EstimateRequest BadRequest(const std::string& id) {
     v1::EstimateRequest r = Request(id);
     r.mutable_frame()->mutable_depth_intrinsics()->set_fx(0);
@@ -45,7 +47,8 @@ class ServiceFeatureTest : public ServerTest {
 };
 
 // Writes the requests from a second thread, reads every answer on this one.
-std::vector<v1::EstimateResponse> RunStream(Client& client, const std::vector<v1::EstimateRequest>& requests,
+std::vector<v1::EstimateResponse> RunStream(Client& client,
+                                            const std::vector<v1::EstimateRequest>& requests,
                                             grpc::Status* finish) {
   auto stream = client.OpenStream(120000);
   std::thread writer([&] {
@@ -82,7 +85,8 @@ TEST_F(ServiceFeatureTest, ATrackingStreamKeepsTrackIdsAndTracksBetweenFullDetec
   ASSERT_GE(ids.size(), 2u);
   EXPECT_EQ(ids.count(0), 0u);
   for (size_t i = 0; i < answers.size(); ++i) {
-    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK)
+        << answers[i].error_message();
     EXPECT_EQ(answers[i].frame_id(), "t" + std::to_string(i));
     EXPECT_EQ(answers[i].tracked(), i % 3 != 0) << "frame " << i;
     std::set<uint64_t> here;
@@ -118,7 +122,8 @@ TEST_F(ServiceFeatureTest, AFusingStreamBuildsOneSceneInTheWorld) {
   ASSERT_TRUE(finish.ok()) << finish.error_message();
   ASSERT_EQ(answers.size(), 5u);
   for (int i : {0, 1, 2}) {
-    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK)
+        << answers[i].error_message();
     ASSERT_GE(answers[i].detections_size(), 2);
     for (const auto& d : answers[i].detections()) {
       const Detection got = DetectionFromProto(d);
@@ -144,15 +149,18 @@ TEST_F(ServiceFeatureTest, AFusingStreamBuildsOneSceneInTheWorld) {
     EXPECT_LE(s.probability(), 1.0f);
   }
   EXPECT_GE(both, 2);
-  for (const auto& s : answers[2].scene_instances()) EXPECT_GT(s.id(), first.rbegin()->first) << "reset keeps ids";
+  for (const auto& s : answers[2].scene_instances())
+    EXPECT_GT(s.id(), first.rbegin()->first) << "reset keeps ids";
   bool timed = false;
   for (const auto& t : answers[2].timings()) timed = timed || t.stage() == "fuse";
   EXPECT_TRUE(timed);
   EXPECT_EQ(answers[3].frame_status(), v1::EstimateResponse::FRAME_STATUS_ERROR);
   EXPECT_EQ(answers[3].error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(answers[3].error_message().find("camera_to_world"), std::string::npos) << answers[3].error_message();
+  EXPECT_NE(answers[3].error_message().find("camera_to_world"), std::string::npos)
+      << answers[3].error_message();
   // Views since the reset: w2, w4; max 3, so w4 fits. A second stream capped at one view:
-  EXPECT_EQ(answers[4].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[4].error_message();
+  EXPECT_EQ(answers[4].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK)
+      << answers[4].error_message();
   std::vector<v1::EstimateRequest> capped = {Request("c0"), Request("c1")};
   capped[0].set_fuse(true);
   capped[0].set_fusion_max_views(1);
@@ -173,8 +181,8 @@ TEST_F(ServiceFeatureTest, AFusingStreamBuildsOneSceneInTheWorld) {
 TEST_F(ServiceFeatureTest, StreamAnswersEveryFrameInOrderAndABadFrameDoesNotEndIt) {
   auto server = StartServer(/*workers=*/2, /*queue=*/8);
   auto client = ClientFor(server->port());
-  std::vector<v1::EstimateRequest> reqs = {Request("f0"), Request("f1"), BadRequest("f2"), Request("f3"),
-                                           Request("f4")};
+  std::vector<v1::EstimateRequest> reqs = {Request("f0"), Request("f1"), BadRequest("f2"),
+                                           Request("f3"), Request("f4")};
   grpc::Status finish;
   const auto answers = RunStream(*client, reqs, &finish);
   ASSERT_TRUE(finish.ok()) << finish.error_message();
@@ -185,7 +193,8 @@ TEST_F(ServiceFeatureTest, StreamAnswersEveryFrameInOrderAndABadFrameDoesNotEndI
     if (i == 2) {
       EXPECT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_ERROR);
       EXPECT_EQ(answers[i].error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-      EXPECT_NE(answers[i].error_message().find("fx"), std::string::npos) << answers[i].error_message();
+      EXPECT_NE(answers[i].error_message().find("fx"), std::string::npos)
+          << answers[i].error_message();
       EXPECT_EQ(answers[i].detections_size(), 0);
     } else {
       EXPECT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK);
@@ -200,7 +209,9 @@ TEST_F(ServiceFeatureTest, StreamAnswersEveryFrameInOrderAndABadFrameDoesNotEndI
             answers[1].request_id().substr(0, answers[1].request_id().find('/')));
   const std::string metrics = server->service().metrics().Text();
   EXPECT_EQ(Metric(metrics, R"(scenepose_requests_total{code="OK",method="StreamEstimate"})"), 4);
-  EXPECT_EQ(Metric(metrics, R"(scenepose_requests_total{code="INVALID_ARGUMENT",method="StreamEstimate"})"), 1);
+  EXPECT_EQ(Metric(metrics,
+                   R"(scenepose_requests_total{code="INVALID_ARGUMENT",method="StreamEstimate"})"),
+            1);
 }
 
 TEST_F(ServiceFeatureTest, NewestOnlySkipsFramesThatWaitedAndRunsTheNewest) {
@@ -223,7 +234,8 @@ TEST_F(ServiceFeatureTest, NewestOnlySkipsFramesThatWaitedAndRunsTheNewest) {
       EXPECT_EQ(answers[i].detections_size(), 0);
       EXPECT_EQ(answers[i].compute_ms(), 0);
     } else {
-      ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+      ASSERT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK)
+          << answers[i].error_message();
       ++ok;
       EXPECT_GE(answers[i].detections_size(), 2);
     }
@@ -236,7 +248,8 @@ TEST_F(ServiceFeatureTest, NewestOnlySkipsFramesThatWaitedAndRunsTheNewest) {
   EXPECT_EQ(ok + skipped, 6);
   const std::string metrics = server->service().metrics().Text();
   EXPECT_EQ(Metric(metrics, "scenepose_frames_skipped_total"), skipped);
-  EXPECT_EQ(Metric(metrics, R"(scenepose_requests_total{code="SKIPPED",method="StreamEstimate"})"), skipped);
+  EXPECT_EQ(Metric(metrics, R"(scenepose_requests_total{code="SKIPPED",method="StreamEstimate"})"),
+            skipped);
 }
 
 TEST_F(ServiceFeatureTest, WithoutNewestOnlyAStreamKeepsAtMostWorkersFramesOnThePool) {
@@ -251,7 +264,8 @@ TEST_F(ServiceFeatureTest, WithoutNewestOnlyAStreamKeepsAtMostWorkersFramesOnThe
   ASSERT_TRUE(finish.ok());
   ASSERT_EQ(answers.size(), 4u);
   for (size_t i = 0; i < answers.size(); ++i) {
-    EXPECT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK) << answers[i].error_message();
+    EXPECT_EQ(answers[i].frame_status(), v1::EstimateResponse::FRAME_STATUS_OK)
+        << answers[i].error_message();
     // A frame put on the pool behind the one before waits about that frame's compute time;
     // held back in flow control it is queued only once the worker is free. A ratio of the
     // same frames' own times, not a wall-clock bound (was queue_ms < 50).
@@ -324,19 +338,23 @@ TEST_F(ServiceFeatureTest, TlsAndMutualTls) {
   EXPECT_GE(resp.detections_size(), 2);
   // A plaintext client, or one trusting another CA, cannot talk to it.
   v1::ListObjectsResponse objects;
-  EXPECT_EQ(ClientFor(tls->port(), ClientOptions{})->ListObjects(&objects).error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ClientFor(tls->port(), ClientOptions{})->ListObjects(&objects).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
   ClientOptions stranger = c;
   stranger.tls_ca_file = (certs / "other.crt").string();
-  EXPECT_EQ(ClientFor(tls->port(), stranger)->ListObjects(&objects).error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ClientFor(tls->port(), stranger)->ListObjects(&objects).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
 
   // Mutual TLS: no client certificate, or one the CA did not sign, is refused in the handshake.
   o.tls.client_ca_pem = Slurp(certs / "ca.crt");
   auto mtls = StartServer(2, 8, true, o);
-  EXPECT_EQ(ClientFor(mtls->port(), c)->ListObjects(&objects).error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ClientFor(mtls->port(), c)->ListObjects(&objects).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
   ClientOptions self_signed = c;
   self_signed.tls_cert_file = (certs / "other.crt").string();
   self_signed.tls_key_file = (certs / "other.key").string();
-  EXPECT_EQ(ClientFor(mtls->port(), self_signed)->ListObjects(&objects).error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ClientFor(mtls->port(), self_signed)->ListObjects(&objects).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
   ClientOptions robot = c;
   robot.tls_cert_file = (certs / "client.crt").string();
   robot.tls_key_file = (certs / "client.key").string();
@@ -462,23 +480,28 @@ TEST_F(ServiceFeatureTest, PrometheusEndpointCountsRequestsByMethodAndCode) {
   v1::EstimateResponse resp;
   ASSERT_TRUE(client->Estimate(Request("m"), &resp).ok());
   v1::EstimateResponse refused;
-  EXPECT_EQ(client->Estimate(BadRequest("m"), &refused).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(client->Estimate(BadRequest("m"), &refused).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
   v1::ListObjectsResponse objects;
   ASSERT_TRUE(client->ListObjects(&objects).ok());
   const std::string page = testing::HttpGet(server->metrics_port(), "/metrics");
   ASSERT_NE(page.find("200 OK"), std::string::npos) << page.substr(0, 200);
   const std::string body = page.substr(page.find("\r\n\r\n") + 4);
   EXPECT_EQ(Metric(body, R"(scenepose_requests_total{code="OK",method="Estimate"})"), 1);
-  EXPECT_EQ(Metric(body, R"(scenepose_requests_total{code="INVALID_ARGUMENT",method="Estimate"})"), 1);
+  EXPECT_EQ(Metric(body, R"(scenepose_requests_total{code="INVALID_ARGUMENT",method="Estimate"})"),
+            1);
   EXPECT_EQ(Metric(body, R"(scenepose_requests_total{code="OK",method="ListObjects"})"), 1);
   EXPECT_EQ(Metric(body, "scenepose_compute_seconds_count"), 1);
   EXPECT_EQ(Metric(body, "scenepose_queue_seconds_count"), 1);
   // Compute in the histogram is the response's compute_ms.
   EXPECT_NEAR(Metric(body, "scenepose_compute_seconds_sum"), resp.compute_ms() * 1e-3, 1e-6);
   for (const char* stage : {"decode", "preprocess", "register"}) {
-    EXPECT_EQ(Metric(body, std::string("scenepose_stage_seconds_count{stage=\"") + stage + "\"}"), 1) << stage;
+    EXPECT_EQ(Metric(body, std::string("scenepose_stage_seconds_count{stage=\"") + stage + "\"}"),
+              1)
+        << stage;
   }
-  EXPECT_TRUE(std::regex_search(body, std::regex(R"(scenepose_bundle_info\{bundle_id="itest",version="[^"]*"\} 1)")));
+  EXPECT_TRUE(std::regex_search(
+      body, std::regex(R"(scenepose_bundle_info\{bundle_id="itest",version="[^"]*"\} 1)")));
   EXPECT_EQ(Metric(body, "scenepose_bundle_generation"), 1);
   EXPECT_EQ(Metric(body, "scenepose_queue_depth"), 0);
   EXPECT_EQ(Metric(body, "scenepose_in_flight"), 0);
@@ -499,14 +522,16 @@ TEST_F(ServiceFeatureTest, TheClientRetriesUnavailableWithBackOffAndNothingElse)
   v1::ListObjectsResponse objects;
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_EQ(client->ListObjects(&objects).error_code(), grpc::StatusCode::UNAVAILABLE);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(client->last_attempts(), 3);
   EXPECT_GE(ms, 300.0);  // waited 100 + 200 ms between the attempts
   // INVALID_ARGUMENT is the answer, not a reason to retry.
   auto server = StartServer(1, 2);
   auto live = ClientFor(server->port(), o);
   v1::EstimateResponse resp;
-  EXPECT_EQ(live->Estimate(BadRequest("once"), &resp).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(live->Estimate(BadRequest("once"), &resp).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_EQ(live->last_attempts(), 1);
   // Bad options are refused before any call.
   ClientOptions bad;

@@ -1,11 +1,11 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <set>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "io/bop_dataset.h"
 #include "io/image_io.h"
@@ -82,13 +82,15 @@ TEST(SensorModelTest, DropsGrazingAndEdgePixelsAndChangesIllumination) {
   o = SensorOptions::Clean();
   o.gain_jitter = 0.3;
   o.temperature_jitter = 0.2;
-  auto a = SimulateSensor(img, Intrinsics::Default(), o, 1), b = SimulateSensor(img, Intrinsics::Default(), o, 2);
+  auto a = SimulateSensor(img, Intrinsics::Default(), o, 1),
+       b = SimulateSensor(img, Intrinsics::Default(), o, 2);
   const Rgb8 ca = a->color.at(320, 400), cb = b->color.at(320, 400);
   EXPECT_FALSE(ca == cb) << "frames with different seeds see different illumination";
   EXPECT_EQ(clean->color.at(320, 400), img.color.at(320, 400));
   SensorOptions bad;
   bad.edge_dropout = 2;
-  EXPECT_EQ(SimulateSensor(img, Intrinsics::Default(), bad, 1).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SimulateSensor(img, Intrinsics::Default(), bad, 1).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST(ObjectSetsTest, SetsCoverWhatThePapersTest) {
@@ -140,9 +142,11 @@ TEST(ScenePresetsTest, Ln66StacksWithoutInterpenetrationAndRemovesTheBackground)
       for (const auto& q : objects[p.object_index].surface.points) {
         const Eigen::Vector3d w = p.object_to_world * q.cast<double>();
         zmin = std::min(zmin, w.z());
-        const auto key = std::make_pair(static_cast<int>(std::floor(w.x() * inv)), static_cast<int>(std::floor(w.y() * inv)));
+        const auto key = std::make_pair(static_cast<int>(std::floor(w.x() * inv)),
+                                        static_cast<int>(std::floor(w.y() * inv)));
         auto [it, fresh] = c.emplace(key, std::make_pair(w.z(), w.z()));
-        if (!fresh) it->second = {std::min(it->second.first, w.z()), std::max(it->second.second, w.z())};
+        if (!fresh)
+          it->second = {std::min(it->second.first, w.z()), std::max(it->second.second, w.z())};
       }
       EXPECT_GE(zmin, -1e-9);
       stacked += zmin > 0.01;
@@ -153,7 +157,8 @@ TEST(ScenePresetsTest, Ln66StacksWithoutInterpenetrationAndRemovesTheBackground)
         for (const auto& [cell, zj] : columns[j]) {
           auto it = columns[i].find(cell);
           if (it != columns[i].end()) {
-            ASSERT_GE(zj.first, it->second.second - 1e-6) << "seed " << seed << ": object " << j << " dips into " << i;
+            ASSERT_GE(zj.first, it->second.second - 1e-6)
+                << "seed " << seed << ": object " << j << " dips into " << i;
           }
         }
     auto f = RenderSceneFrame(objects, *s, 0, o);
@@ -182,7 +187,8 @@ TEST(ScenePresetsTest, JhuSceneUsesItsEnvironmentsAndClutter) {
     EXPECT_GE(s->objects.size(), 3u) << env;
     EXPECT_GE(s->distractors.size(), 1u) << env;
     std::set<int> ids;
-    for (const auto& p : s->objects) EXPECT_TRUE(ids.insert(p.object_id).second) << "tools do not repeat";
+    for (const auto& p : s->objects)
+      EXPECT_TRUE(ids.insert(p.object_id).second) << "tools do not repeat";
     auto f = RenderSceneFrame(objects, *s, 1, o);
     ASSERT_TRUE(f.ok());
     EXPECT_GE(f->gt.size(), 2u) << env;
@@ -231,7 +237,8 @@ TEST(ScenePresetsTest, ClutterHidesTheKnownObjectsAmongMoreUnknownOnesSeenByAKin
   ASSERT_TRUE(s.ok()) << s.status();
   EXPECT_EQ(s->environment.name, "cluttered_desk");
   EXPECT_GE(s->objects.size(), 5u);
-  EXPECT_GE(s->distractors.size(), s->objects.size()) << "at least as many unknown objects as known ones";
+  EXPECT_GE(s->distractors.size(), s->objects.size())
+      << "at least as many unknown objects as known ones";
   std::set<std::string> kinds;
   for (const auto& d : s->distractors) kinds.insert(d.kind);
   EXPECT_GE(kinds.size(), 3u);
@@ -290,7 +297,8 @@ TEST(ScenePresetsTest, ClutterPlacesAPartialScanThatHasNoUndersideToStackOn) {
     auto s = GenerateScene({patch}, o);
     ASSERT_TRUE(s.ok()) << s.status();
     ASSERT_EQ(s->objects.size(), 1u);
-    EXPECT_NEAR(s->objects[0].object_to_world.translation().z(), 0.0, 0.1) << "on the table, not on clutter";
+    EXPECT_NEAR(s->objects[0].object_to_world.translation().z(), 0.0, 0.1)
+        << "on the table, not on clutter";
     EXPECT_GE(s->distractors.size(), 2u);
   }
 }
@@ -310,7 +318,8 @@ TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
     EXPECT_GT(v.gt[0].visib_fract, 0.95);
   }
   // The first ring is at 30 degrees elevation: the optical axis points 30 degrees down.
-  const Eigen::Vector3d axis_in_object = (*views)[0].gt[0].pose.inverse().linear() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d axis_in_object =
+      (*views)[0].gt[0].pose.inverse().linear() * Eigen::Vector3d::UnitZ();
   EXPECT_NEAR(std::asin(-axis_in_object.z()) * 180 / M_PI, 30.0, 0.5);
   auto bg = RenderBackgroundViews("shelf", o, {drill});
   ASSERT_TRUE(bg.ok()) << bg.status();
@@ -331,7 +340,8 @@ TEST(TrainingViewsTest, TurntableRingsAndBackgroundViews) {
 }
 
 TEST(BopWriterTest, MasksAndGtInfoRoundTrip) {
-  const fs::path root = fs::temp_directory_path() / ("scenepose_bopw_" + std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("scenepose_bopw_" + std::to_string(::getpid()));
   fs::remove_all(root);
   const auto objects = testing::ProceduralSynthObjects();
   SceneGeneratorOptions o;
@@ -370,7 +380,8 @@ TEST(BopWriterTest, MasksAndGtInfoRoundTrip) {
 // cam_R_w2c_true) and read back; orbit keeps one elevation and distance, random does not;
 // a corrupt cam_R_w2c is INVALID_ARGUMENT naming the file.
 TEST(CameraTrajectoryTest, TrajectoriesAndNoisyPosesRoundTripThroughBop) {
-  const fs::path root = fs::temp_directory_path() / ("scenepose_traj_" + std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("scenepose_traj_" + std::to_string(::getpid()));
   fs::remove_all(root);
   const auto objects = testing::ProceduralSynthObjects();
   SceneGeneratorOptions o;
@@ -405,7 +416,8 @@ TEST(CameraTrajectoryTest, TrajectoriesAndNoisyPosesRoundTripThroughBop) {
     EXPECT_TRUE(f->true_camera_to_world.isApprox(s->camera_to_world[i], 1e-12));
     const Eigen::Isometry3d e = f->true_camera_to_world.inverse() * *f->frame.camera_to_world;
     sum_r += std::pow(Eigen::AngleAxisd(e.rotation()).angle() * 180.0 / M_PI, 2);
-    sum_t += (f->frame.camera_to_world->translation() - f->true_camera_to_world.translation()).squaredNorm();
+    sum_t += (f->frame.camera_to_world->translation() - f->true_camera_to_world.translation())
+                 .squaredNorm();
     ASSERT_TRUE(w.Add(i, *f).ok());
     frames.push_back(*std::move(f));
   }
@@ -420,7 +432,8 @@ TEST(CameraTrajectoryTest, TrajectoriesAndNoisyPosesRoundTripThroughBop) {
     const int im = back->ref.im_id;
     ASSERT_TRUE(back->frame.camera_to_world.has_value());
     ASSERT_TRUE(back->true_camera_to_world.has_value());
-    EXPECT_TRUE(back->frame.camera_to_world->isApprox(*frames[im].frame.camera_to_world, 1e-6)) << im;
+    EXPECT_TRUE(back->frame.camera_to_world->isApprox(*frames[im].frame.camera_to_world, 1e-6))
+        << im;
     EXPECT_TRUE(back->true_camera_to_world->isApprox(frames[im].true_camera_to_world, 1e-6)) << im;
   }
   auto poses = ReadSceneCameraPoses((root / "test" / "000001" / "scene_camera.json").string());
@@ -436,7 +449,8 @@ TEST(CameraTrajectoryTest, TrajectoriesAndNoisyPosesRoundTripThroughBop) {
   j["0"]["cam_R_w2c"] = {2, 0, 0, 0, 1, 0, 0, 0, 1};
   std::ofstream(cam) << j.dump();
   const auto broken = BopDataset::Open(root.string());
-  const absl::Status st = broken.ok() ? broken->Read(broken->frames()[0]).status() : broken.status();
+  const absl::Status st =
+      broken.ok() ? broken->Read(broken->frames()[0]).status() : broken.status();
   EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(std::string(st.message()).find("cam_R_w2c"), std::string::npos) << st;
   EXPECT_EQ(ReadSceneCameraPoses(cam.string()).status().code(), absl::StatusCode::kInvalidArgument);

@@ -21,8 +21,8 @@ TEST(ProceduralObjectsTest, FourDistinctCentredObjects) {
     diameters.push_back(Diameter(o.mesh.vertices));
   }
   EXPECT_NEAR(BoundingBox(set[0].mesh.vertices).Extent().z(), 0.24, 1e-5);  // link length
-  EXPECT_LT(diameters[1], 0.08);                                           // node is small
-  EXPECT_GT(diameters[2], 0.28);                                           // hammer is long
+  EXPECT_LT(diameters[1], 0.08);                                            // node is small
+  EXPECT_GT(diameters[2], 0.28);                                            // hammer is long
 }
 
 TEST(SceneGeneratorTest, DeterministicForASeed) {
@@ -115,7 +115,8 @@ TEST(SceneGeneratorTest, RejectsBadOptions) {
   o.min_objects = 4;
   o.max_objects = 2;
   EXPECT_EQ(GenerateScene(objects, o).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(GenerateScene({}, SceneGeneratorOptions{}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(GenerateScene({}, SceneGeneratorOptions{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -2,9 +2,9 @@
 // documentation data (../shared/data/images_2d): the Oxford graffiti pair against its
 // ground-truth homography, and the textured box found in a cluttered scene with a consistent
 // geometric fit. Depth is a flat 1 m plane here; only the 2-D side is under test.
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -35,7 +35,9 @@ struct Matched {
 };
 
 // Features of `model_png` as a one-object model, matched from `scene_png` (Lowe's ratio 0.8).
-Matched MatchImages(const std::string& model_png, const std::string& scene_png, int checks = MatchOptions{}.checks) {
+Matched MatchImages(const std::string& model_png,
+                    const std::string& scene_png,
+                    int checks = MatchOptions{}.checks) {
   const Frame model = FlatFrame(model_png), scene = FlatFrame(scene_png);
   SiftOptions so;
   auto fm = ExtractFeatures3d(model, {}, so);
@@ -84,8 +86,10 @@ TEST(SiftFlannImagesTest, GraffitiMatchesAgreeWithTheGroundTruthHomography) {
   const Matched exact = MatchImages(dir + "graf1.png", dir + "graf3.png", 1 << 20);  // every leaf
   ASSERT_GT(m.a.size(), 50u);
   const int within = agree(m), within_exact = agree(exact);
-  std::printf("graf1 -> graf3: %zu ratio-test matches, %d within 3 px of the true homography "
-              "(exhaustive search: %zu, %d)\n", m.a.size(), within, exact.a.size(), within_exact);
+  std::printf(
+      "graf1 -> graf3: %zu ratio-test matches, %d within 3 px of the true homography "
+      "(exhaustive search: %zu, %d)\n",
+      m.a.size(), within, exact.a.size(), within_exact);
   EXPECT_GE(within, 300);  // 40 degrees of viewpoint change: many, not all, survive
   EXPECT_GT(double(within) / m.a.size(), 0.5);
   // The approximate search keeps nearly all the correct matches an exhaustive one finds.
@@ -173,8 +177,10 @@ TEST(SiftFlannImagesTest, OneIndexOverTwoObjectsKeepsEachObjectsCorrectMatches) 
   ASSERT_EQ(a.size(), 2u);
   ASSERT_EQ(b.size(), 2u);
   const int ca = correct(a[0]), cb = correct(b[0]);
-  std::printf("graf3 against graffiti + box: per-object indices %zu / %zu matches (%d correct), one index %zu / %zu (%d)\n",
-              a[0].size(), a[1].size(), ca, b[0].size(), b[1].size(), cb);
+  std::printf(
+      "graf3 against graffiti + box: per-object indices %zu / %zu matches (%d correct), one index "
+      "%zu / %zu (%d)\n",
+      a[0].size(), a[1].size(), ca, b[0].size(), b[1].size(), cb);
   EXPECT_GE(ca, 300);
   EXPECT_GE(cb, 0.95 * ca);
   // The box is not in the scene: its matches are the ratio test's leftovers, no more of them

@@ -1,12 +1,13 @@
 // Known answers for the geometric stages of the textured pipeline (ICARCV'14): Kabsch / SVD
 // poses, SORSAC and the RANSAC baseline with 50 % random outliers, mean shift of two
 // instances, and pose combination.
-#include <cmath>
-#include <random>
+#include "textured/sorsac.h"
 
 #include <gtest/gtest.h>
 
-#include "textured/sorsac.h"
+#include <cmath>
+#include <random>
+
 #include "textured/textured.h"
 
 namespace scenepose {
@@ -61,7 +62,9 @@ TEST(RigidFitTest, NoisyCorrespondencesStayWithinTheNoise) {
   const Eigen::Isometry3d T = SomePose(-2.3, {1, 1, 0}, {-0.2, 0.1, 1.2});
   std::normal_distribution<float> noise(0.f, 0.002f);  // Kinect-like 2 mm at 1 m
   std::vector<Vec3f> scene;
-  for (const auto& p : model) scene.push_back((T * p.cast<double>()).cast<float>() + Vec3f(noise(rng), noise(rng), noise(rng)));
+  for (const auto& p : model)
+    scene.push_back((T * p.cast<double>()).cast<float>() +
+                    Vec3f(noise(rng), noise(rng), noise(rng)));
   const auto fit = EstimateRigid(model, scene);
   ASSERT_TRUE(fit.has_value());
   EXPECT_LT(AngleDeg(*fit, T), 1.0);
@@ -72,7 +75,7 @@ TEST(RigidFitTest, DegenerateSetsAreRefused) {
   const std::vector<Vec3f> two{{0, 0, 0}, {1, 0, 0}};
   EXPECT_FALSE(EstimateRigid(two, two).has_value());
   const std::vector<Vec3f> line{{0, 0, 0}, {0.1f, 0, 0}, {0.2f, 0, 0}, {0.3f, 0, 0}};
-  EXPECT_FALSE(EstimateRigid(line, line).has_value());  // rotation about the line is free
+  EXPECT_FALSE(EstimateRigid(line, line).has_value());        // rotation about the line is free
   const std::vector<Vec3f> same(4, Vec3f(0.1f, 0.2f, 0.3f));  // one keypoint, four orientations
   EXPECT_FALSE(EstimateRigid(same, same).has_value());
 }
@@ -90,7 +93,8 @@ Cluster HalfOutliers(const Eigen::Isometry3d& T, int n, uint64_t seed) {
   std::normal_distribution<float> noise(0.f, 0.0015f);
   for (const auto& p : good) {
     c.model.push_back(p);
-    c.scene.push_back((T * p.cast<double>()).cast<float>() + Vec3f(noise(rng), noise(rng), noise(rng)));
+    c.scene.push_back((T * p.cast<double>()).cast<float>() +
+                      Vec3f(noise(rng), noise(rng), noise(rng)));
     c.inlier.push_back(true);
   }
   const auto wrong_model = BoxKeypoints(n - n / 2, rng);
@@ -132,7 +136,8 @@ TEST(SorsacTest, RecoversThePoseWithHalfTheMatchesWrong) {
     EXPECT_LE(fit.iterations, (80 - 4) / 2 + 1);
     total_iterations += fit.iterations;
   }
-  std::printf("SORSAC: %.1f iterations per 80-match cluster with 50 %% outliers\n", total_iterations / 10.0);
+  std::printf("SORSAC: %.1f iterations per 80-match cluster with 50 %% outliers\n",
+              total_iterations / 10.0);
 }
 
 TEST(SorsacTest, RansacBaselineSharesTheTestAndBudget) {
@@ -150,7 +155,8 @@ TEST(SorsacTest, RansacBaselineSharesTheTestAndBudget) {
   }
   // P(4 inliers in one uniform sample) = 1/16, so 39 samples succeed with p = 0.92.
   EXPECT_GE(found, 8);
-  std::printf("RANSAC: %.1f iterations per cluster, %d / 10 found\n", total_iterations / 10.0, found);
+  std::printf("RANSAC: %.1f iterations per cluster, %d / 10 found\n", total_iterations / 10.0,
+              found);
   // Same seed, same answer.
   const Cluster c = HalfOutliers(T, 80, 7);
   const PoseFit a = FitPose(c.model, c.scene, o, PoseSampler::kRansac, 5);
@@ -172,7 +178,8 @@ TEST(SorsacTest, GivesUpOnClustersWithoutAConsistentPose) {
   EXPECT_FALSE(fit.found);
   EXPECT_GT(fit.iterations, 5);  // it dropped matches pairwise until d_tau stopped it
   EXPECT_FALSE(FitPose({model.begin(), model.begin() + 3}, {scene.begin(), scene.begin() + 3}, o,
-                       PoseSampler::kSorsac, 1).found);  // fewer than 4 matches
+                       PoseSampler::kSorsac, 1)
+                   .found);  // fewer than 4 matches
   SorsacOptions bad;
   bad.tau = 1.5;
   EXPECT_FALSE(bad.Validate().ok());
@@ -273,7 +280,8 @@ TexturedModel TwoObjectModel() {
     m.id = id;
     m.features.points = BoxKeypoints(200, rng);
     m.features.descriptors.assign(200 * Features3d::kDim, 0.f);
-    for (size_t i = 0; i < m.features.descriptors.size(); ++i) m.features.descriptors[i] = float(rng() % 100);
+    for (size_t i = 0; i < m.features.descriptors.size(); ++i)
+      m.features.descriptors[i] = float(rng() % 100);
     m.extent.min = Vec3f(-0.06f, -0.04f, -0.025f);
     m.extent.max = Vec3f(0.06f, 0.04f, 0.025f);
     objs.push_back(std::move(m));

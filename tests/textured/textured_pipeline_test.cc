@@ -2,28 +2,28 @@
 // rendered views of four small textured household objects finds them in rendered clutter, with
 // SORSAC and with the RANSAC baseline; the real Kinect milk frame with a model trained on
 // views rendered from the milk points; bad requests and corrupt model files.
-#include <atomic>
-#include <filesystem>
-#include <thread>
-
-#include <opencv2/core.hpp>
-#include <fstream>
+#include "pipelines/textured/textured_pipeline.h"
 
 #include <gtest/gtest.h>
 
-#include "pipeline/registry.h"
-#include "pipelines/textured/textured_pipeline.h"
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <thread>
+
 #include "geometry/normals.h"
 #include "geometry/voxel_grid.h"
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
-#include "workflow/trainer.h"
 #include "pipeline/pipeline.h"
+#include "pipeline/registry.h"
 #include "render/rasterizer.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/training_views.h"
 #include "test_support.h"
+#include "workflow/trainer.h"
 
 namespace scenepose {
 namespace {
@@ -34,9 +34,10 @@ class TexturedPipelineTest : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = new fs::path(testing::FreshTempDir("textured"));
     // The four smallest (fewest mesh vertices: quick to render, scan and train).
-    objects_ = new std::vector<SynthObject>(
-        testing::WriteProceduralModels("textured", (*root_ / "objects").string(), [](const ProceduralObject& p) {
-          return p.name == "tea_box" || p.name == "juice_carton" || p.name == "soup_can" || p.name == "spice_jar";
+    objects_ = new std::vector<SynthObject>(testing::WriteProceduralModels(
+        "textured", (*root_ / "objects").string(), [](const ProceduralObject& p) {
+          return p.name == "tea_box" || p.name == "juice_carton" || p.name == "soup_can" ||
+                 p.name == "spice_jar";
         }));
     ASSERT_EQ(objects_->size(), 4u);
     for (SynthObject& o : *objects_) {
@@ -83,7 +84,9 @@ class TexturedPipelineTest : public ::testing::Test {
   }
   // Detections matching a ground-truth pose by ADD(-S) < 0.1 diameter (BOP's recall measure)
   // and wrong ones; `gt_count` = instances at least half visible.
-  static std::pair<int, int> Score(const RenderedFrame& f, const std::vector<Detection>& dets, int* gt_count) {
+  static std::pair<int, int> Score(const RenderedFrame& f,
+                                   const std::vector<Detection>& dets,
+                                   int* gt_count) {
     int found = 0, wrong = 0;
     std::vector<char> used(f.gt.size(), 0);
     for (const auto& d : dets) {
@@ -94,7 +97,9 @@ class TexturedPipelineTest : public ::testing::Test {
         double sum = 0;
         int n = 0;
         for (size_t i = 0; i < o->surface.size(); i += 20, ++n)
-          sum += (d.pose * o->surface.points[i].cast<double>() - f.gt[g].pose * o->surface.points[i].cast<double>()).norm();
+          sum += (d.pose * o->surface.points[i].cast<double>() -
+                  f.gt[g].pose * o->surface.points[i].cast<double>())
+                     .norm();
         if (sum / n < 0.1 * o->diameter_m) ok = (used[g] = 1);
       }
       ok ? ++found : ++wrong;
@@ -119,7 +124,8 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
   const auto* textured = dynamic_cast<const TexturedPipeline*>(b.artefacts("textured"));
   ASSERT_NE(textured, nullptr);
   EXPECT_EQ(textured->model().objects().size(), 4u);
-  for (const auto& o : textured->model().objects()) EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
+  for (const auto& o : textured->model().objects())
+    EXPECT_GT(o.features.size(), 200u) << "object " << o.id;
   EXPECT_DOUBLE_EQ(textured->settings().options.plane.keep_above_m, 0.005);  // Eq. 1 v_tau
   EXPECT_DOUBLE_EQ(textured->settings().options.sorsac.tau, 0.8);
   const Pipeline pipeline(*bundle_);
@@ -148,8 +154,8 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
       }
       EXPECT_EQ(r->labels.width, f.frame.intrinsics.width);
     }
-    std::printf("%s: %d / %d half-visible instances found, %d wrong, %ld iterations\n", sampler, found, gt, wrong,
-                static_cast<long>(iterations));
+    std::printf("%s: %d / %d half-visible instances found, %d wrong, %ld iterations\n", sampler,
+                found, gt, wrong, static_cast<long>(iterations));
     EXPECT_GE(found, gt * 3 / 4) << sampler;
     EXPECT_EQ(wrong, 0) << sampler;
   }
@@ -182,7 +188,8 @@ TEST_F(TexturedPipelineTest, ABundleLoadsToTheSameAnswersOnAnyThreadAfterAnythin
   std::vector<std::string> answers;
   for (int variant = 0; variant < 3; ++variant) {
     std::thread loader([&] {
-      for (int i = 0; i < 1000 * variant; ++i) (void)cv::theRNG().next();  // what the thread did before
+      for (int i = 0; i < 1000 * variant; ++i)
+        (void)cv::theRNG().next();  // what the thread did before
       auto b = LoadBundle(dir);
       ASSERT_TRUE(b.ok()) << b.status();
       const Pipeline pipeline(*b);
@@ -249,7 +256,8 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   Frame grey_less = f.frame;
   grey_less.color = ColorImage();  // SIFT needs the image
-  EXPECT_EQ(pipeline.Run(grey_less, PipelineRequest{}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(pipeline.Run(grey_less, PipelineRequest{}).status().code(),
+            absl::StatusCode::kInvalidArgument);
   Frame empty_depth = f.frame;
   std::fill(empty_depth.depth.data.begin(), empty_depth.depth.data.end(), 0.0f);
   auto none = pipeline.Run(empty_depth, PipelineRequest{});  // nothing measured: nothing found
@@ -316,7 +324,8 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
 TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   SKIP_WITHOUT_SHARED_DATA();
   const std::string dir = testing::SharedData() + "/kinect_milk/";
-  const fs::path root = fs::temp_directory_path() / ("scenepose_texmilk_" + std::to_string(::getpid()));
+  const fs::path root =
+      fs::temp_directory_path() / ("scenepose_texmilk_" + std::to_string(::getpid()));
   fs::remove_all(root);
   auto g = LoadModel(dir + "milk_color.pcd", 1.0);
   ASSERT_TRUE(g.ok()) << g.status();
@@ -365,8 +374,11 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
     const Detection& d = r->detections.front();
     const double angle = Eigen::AngleAxisd(d.pose.rotation()).angle() * 180.0 / M_PI;
     const double err = (d.pose * centroid - centroid).norm();
-    std::printf("milk %s: centroid error %.1f mm, R error %.2f deg, %d inliers, Eq. 2 residual %.1f mm, %ld iterations\n",
-                sampler, err * 1e3, angle, d.inliers, d.fit_error_m * 1e3, static_cast<long>(r->stats.hypotheses));
+    std::printf(
+        "milk %s: centroid error %.1f mm, R error %.2f deg, %d inliers, Eq. 2 residual %.1f mm, "
+        "%ld iterations\n",
+        sampler, err * 1e3, angle, d.inliers, d.fit_error_m * 1e3,
+        static_cast<long>(r->stats.hypotheses));
     EXPECT_LT(err, 0.01) << sampler;
     EXPECT_LT(angle, 3.0) << sampler;
     EXPECT_EQ(r->detections.size(), 1u) << sampler;  // one carton, one detection

@@ -1,14 +1,13 @@
 #include <cmath>
 // The wire <-> lib boundary: round trips of every depth and colour encoding, registration of
 // colour from another camera, and the status mapping.
-#include "wire/pipeline_codec.h"
+#include <gtest/gtest.h>
 
 #include <functional>
 #include <limits>
 
-#include <gtest/gtest.h>
-
 #include "io/image_io.h"
+#include "wire/pipeline_codec.h"
 
 namespace scenepose {
 namespace {
@@ -42,7 +41,8 @@ TEST(PipelineCodecTest, EveryEncodingRoundTrips) {
       ASSERT_TRUE(back.ok()) << back.status();
       EXPECT_EQ(back->frame_id, "f1");
       EXPECT_DOUBLE_EQ(back->timestamp_s, 12.5);
-      for (size_t i = 0; i < f.depth.size(); ++i) ASSERT_NEAR(back->depth.data[i], f.depth.data[i], 5e-4);
+      for (size_t i = 0; i < f.depth.size(); ++i)
+        ASSERT_NEAR(back->depth.data[i], f.depth.data[i], 5e-4);
       if (std::string(color) == "none") {
         EXPECT_TRUE(back->color.empty());
       } else if (std::string(color) == "jpeg") {
@@ -64,7 +64,8 @@ TEST(PipelineCodecTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
   wrong.mutable_depth_intrinsics()->set_height(480);
   auto back = FrameFromProto(wrong);
   ASSERT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(back.status().message().find("depth PNG header says 64 x 48; intrinsics say 640 x 480"), std::string::npos)
+  EXPECT_NE(back.status().message().find("depth PNG header says 64 x 48; intrinsics say 640 x 480"),
+            std::string::npos)
       << back.status();
   // A JPEG colour image of another size than the depth.
   wrong = wire;
@@ -74,7 +75,8 @@ TEST(PipelineCodecTest, ImagesOfAnotherSizeAreRefusedFromTheirHeaders) {
   wrong.mutable_color()->set_data(*small);
   back = FrameFromProto(wrong);
   ASSERT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(back.status().message().find("colour image header says 32 x 24; expected 64 x 48"), std::string::npos)
+  EXPECT_NE(back.status().message().find("colour image header says 32 x 24; expected 64 x 48"),
+            std::string::npos)
       << back.status();
 }
 
@@ -90,16 +92,21 @@ TEST(PipelineCodecTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
     EXPECT_EQ(f.status().code(), absl::StatusCode::kInvalidArgument) << says;
     EXPECT_NE(f.status().message().find(says), std::string::npos) << f.status();
   };
-  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_fx(1e-30); }, "fx = 1e-30 pixels; expected 1 to 100000");
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_fx(1e-30); },
+          "fx = 1e-30 pixels; expected 1 to 100000");
   refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_fy(2e5); }, "fy = 200000 pixels");
-  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_cx(1e300); }, "cx = 1e+300 pixels; expected within -64 to 128");
+  refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_cx(1e300); },
+          "cx = 1e+300 pixels; expected within -64 to 128");
   refused([](v1::Frame* w) { w->mutable_depth_intrinsics()->set_cy(-49); }, "cy = -49 pixels");
-  refused([](v1::Frame* w) { w->mutable_depth()->set_metres_per_unit(1e30); }, "expected > 0 and at most 0.01");
-  refused([](v1::Frame* w) {
-    auto* t = w->mutable_color()->mutable_depth_to_color();
-    for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) t->add_rotation(r);
-    t->mutable_translation_m()->set_x(1e30);
-  }, "expected at most 10 m");
+  refused([](v1::Frame* w) { w->mutable_depth()->set_metres_per_unit(1e30); },
+          "expected > 0 and at most 0.01");
+  refused(
+      [](v1::Frame* w) {
+        auto* t = w->mutable_color()->mutable_depth_to_color();
+        for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) t->add_rotation(r);
+        t->mutable_translation_m()->set_x(1e30);
+      },
+      "expected at most 10 m");
   v1::Frame edge = wire;  // every bound itself is accepted
   edge.mutable_depth_intrinsics()->set_fx(1);
   edge.mutable_depth_intrinsics()->set_fy(1e5);
@@ -111,7 +118,8 @@ TEST(PipelineCodecTest, AbsurdCamerasAndDepthScalesAreRefusedAndTheBoundsPass) {
   EXPECT_TRUE(FrameFromProto(wire, 3072).ok());
   auto over = FrameFromProto(wire, 3071);
   EXPECT_EQ(over.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(over.status().message().find("64 x 48 = 3072 pixels; this server takes at most 3071"), std::string::npos)
+  EXPECT_NE(over.status().message().find("64 x 48 = 3072 pixels; this server takes at most 3071"),
+            std::string::npos)
       << over.status();
 }
 
@@ -126,7 +134,8 @@ TEST(PipelineCodecTest, GridCoordinatesClampNaNInfinityAndHugeValues) {
   EXPECT_EQ(CeilClamped(2.5, 0, 10), 3);
   EXPECT_EQ(CeilClamped(std::numeric_limits<double>::infinity(), 0, 10), 10);
   EXPECT_EQ(FloorClamped(-7.0, 0, 10), 0);
-  EXPECT_EQ(CellOf(Vec3f(1e30f, -1e30f, 0.01f), 100.0f), Eigen::Vector3i((1 << 20) - 1, -(1 << 20), 1));
+  EXPECT_EQ(CellOf(Vec3f(1e30f, -1e30f, 0.01f), 100.0f),
+            Eigen::Vector3i((1 << 20) - 1, -(1 << 20), 1));
 }
 
 TEST(PipelineCodecTest, RegistersColourFromAnotherCamera) {
@@ -140,7 +149,8 @@ TEST(PipelineCodecTest, RegistersColourFromAnotherCamera) {
   const Intrinsics ck{1000, 1000, 63.5, 47.5, 128, 96};
   ColorImage big(128, 96);
   for (int v = 0; v < 96; ++v)
-    for (int u = 0; u < 128; ++u) big.at(u, v) = Rgb8{static_cast<uint8_t>(u), static_cast<uint8_t>(v), 0};
+    for (int u = 0; u < 128; ++u)
+      big.at(u, v) = Rgb8{static_cast<uint8_t>(u), static_cast<uint8_t>(v), 0};
   v1::ColorImage* c = wire.mutable_color();
   c->set_encoding(v1::ColorImage::COLOR_ENCODING_PNG);
   c->set_data(*EncodeColorImage(big));
@@ -158,9 +168,11 @@ TEST(PipelineCodecTest, RegistersColourFromAnotherCamera) {
   int checked = 0;
   for (int v = 5; v < 40; v += 7) {
     for (int u = 5; u < 50; u += 9) {
-      const Eigen::Vector3d p = f.intrinsics.BackProject(u, v, f.depth.at(u, v)) + Eigen::Vector3d(-0.01, 0, 0);
+      const Eigen::Vector3d p =
+          f.intrinsics.BackProject(u, v, f.depth.at(u, v)) + Eigen::Vector3d(-0.01, 0, 0);
       const Eigen::Vector2d uv = ck.Project(p);
-      const int cu = static_cast<int>(std::lround(uv.x())), cv = static_cast<int>(std::lround(uv.y()));
+      const int cu = static_cast<int>(std::lround(uv.x())),
+                cv = static_cast<int>(std::lround(uv.y()));
       if (!big.Contains(cu, cv)) {
         EXPECT_EQ(back->color.at(u, v), (Rgb8{0, 0, 0})) << "outside the colour image";
         continue;
@@ -195,12 +207,15 @@ TEST(PipelineCodecTest, RequestOptionsAndStatusMapping) {
   EXPECT_FLOAT_EQ(o->workspace->min.z(), 0.2f);
   r.set_score_threshold(std::nanf(""));
   EXPECT_EQ(RequestFromProto(r).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(ToGrpcStatus(absl::InvalidArgumentError("x")).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_EQ(ToGrpcStatus(absl::ResourceExhaustedError("x")).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(ToGrpcStatus(absl::InvalidArgumentError("x")).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(ToGrpcStatus(absl::ResourceExhaustedError("x")).error_code(),
+            grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_EQ(ToGrpcStatus(absl::NotFoundError("x")).error_message(), "x");
   EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
   // With details: the code, the message and the details survive the crossing.
-  const grpc::Status rich = ToGrpcStatus(absl::PermissionDeniedError("outside"), {"OUTSIDE_MODELS_ROOT", {{"models_dir", "/x"}}, -1, ""});
+  const grpc::Status rich = ToGrpcStatus(absl::PermissionDeniedError("outside"),
+                                         {"OUTSIDE_MODELS_ROOT", {{"models_dir", "/x"}}, -1, ""});
   EXPECT_EQ(rich.error_code(), grpc::StatusCode::PERMISSION_DENIED);
   EXPECT_EQ(rich.error_message(), "outside");
   ErrorDetails back;
@@ -223,7 +238,8 @@ TEST(PipelineCodecTest, VerificationSupportWorkspaceTargetsAndRawScore) {
   ASSERT_TRUE(o.ok()) << o.status();
   EXPECT_EQ(o->verification, VerificationMode::kLocal);
   ASSERT_TRUE(o->support_workspace.has_value());
-  EXPECT_DOUBLE_EQ(o->support_workspace->margin_m, SupportWorkspaceOptions{}.margin_m);  // 0 = the default
+  EXPECT_DOUBLE_EQ(o->support_workspace->margin_m,
+                   SupportWorkspaceOptions{}.margin_m);  // 0 = the default
   EXPECT_DOUBLE_EQ(o->support_workspace->max_height_m, 0.3);
   EXPECT_EQ(o->object_ids, (std::vector<int>{4, 3}));
   EXPECT_EQ(o->instance_limits.at(4), 2);
@@ -242,7 +258,8 @@ TEST(PipelineCodecTest, VerificationSupportWorkspaceTargetsAndRawScore) {
   EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument);
   bad = r;
   bad.add_targets()->set_object_id(4);
-  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument) << "a target twice";
+  EXPECT_EQ(RequestFromProto(bad).status().code(), absl::StatusCode::kInvalidArgument)
+      << "a target twice";
   // Results: the calibrated score, the raw one and what ran.
   PipelineResult res;
   res.verification = "global";
@@ -297,7 +314,8 @@ TEST(PipelineCodecTest, SegmentationOptionAndConfidenceImage) {
   EXPECT_TRUE(LabelsFromProto(torn).empty());
   const std::string& c = out.label_image().confidence_u8();
   ASSERT_EQ(c.size(), 6u);
-  EXPECT_EQ(std::vector<uint8_t>(c.begin(), c.end()), (std::vector<uint8_t>{0, 255, 128, 64, 255, 0}));
+  EXPECT_EQ(std::vector<uint8_t>(c.begin(), c.end()),
+            (std::vector<uint8_t>{0, 255, 128, 64, 255, 0}));
   // Without segmentation there is no confidence image.
   res.confidence = Image<float>();
   v1::EstimateResponse plain;
@@ -311,7 +329,8 @@ TEST(PipelineCodecTest, TexturedDetectionFieldsRoundTrip) {
   r.set_registration("RANSAC");
   auto o = RequestFromProto(r);
   ASSERT_TRUE(o.ok()) << o.status();
-  EXPECT_EQ(o->registration, RegistrationChoice::kRansac);  // whether it fits the pipeline: the pipeline says
+  EXPECT_EQ(o->registration,
+            RegistrationChoice::kRansac);  // whether it fits the pipeline: the pipeline says
   v1::EstimateRequest typo = r;
   typo.set_registration("RANSAK");  // parsed once, here
   EXPECT_EQ(RequestFromProto(typo).status().code(), absl::StatusCode::kInvalidArgument);
@@ -342,7 +361,8 @@ TEST(PipelineCodecTest, TexturedDetectionFieldsRoundTrip) {
   // (where a quaternion's w is near 0).
   for (double angle : {2.1, M_PI - 1e-4, 0.3}) {
     Detection r = d;
-    r.pose.linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+    r.pose.linear() =
+        Eigen::AngleAxisd(angle, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
     PipelineResult rr;
     rr.detections.push_back(r);
     v1::EstimateResponse wire;
@@ -350,7 +370,9 @@ TEST(PipelineCodecTest, TexturedDetectionFieldsRoundTrip) {
     ASSERT_EQ(wire.detections_size(), 1);
     const Detection again = DetectionFromProto(wire.detections(0));
     EXPECT_LT((again.pose.linear() - r.pose.linear()).norm(), 1e-6) << angle;
-    EXPECT_LT((again.pose.linear().transpose() * again.pose.linear() - Eigen::Matrix3d::Identity()).norm(), 1e-6);
+    EXPECT_LT((again.pose.linear().transpose() * again.pose.linear() - Eigen::Matrix3d::Identity())
+                  .norm(),
+              1e-6);
     EXPECT_NEAR((again.pose.translation() - r.pose.translation()).norm(), 0.0, 1e-9);
   }
 }

@@ -8,12 +8,15 @@
 
 namespace scenepose {
 
-absl::StatusOr<PipelineResult> BaselinePipeline::Run(const ModelBundle& bundle, const Frame& frame,
+absl::StatusOr<PipelineResult> BaselinePipeline::Run(const ModelBundle& bundle,
+                                                     const Frame& frame,
                                                      const PipelineRequest& req) const {
   OrrRun run;
   run.pipeline = "baseline";
-  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kNone : req.segmentation;
-  SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, RegistrationStrategy::kBatch, run.pipeline));
+  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kNone
+                                                                      : req.segmentation;
+  SP_ASSIGN_OR_RETURN(run.strategy,
+                      StrategyOf(req.registration, RegistrationStrategy::kBatch, run.pipeline));
   return RunOrrStages(bundle, *backend_, run, frame, req);
 }
 
@@ -23,20 +26,26 @@ class Kind : public KindWithSettings<OrrSettings> {
  public:
   std::string name() const override { return "baseline"; }
   std::string summary() const override {
-    return "ISRR'15 NS+B: ObjRecRANSAC over the scene left after support-plane removal (no segmentation)";
+    return "ISRR'15 NS+B: ObjRecRANSAC over the scene left after support-plane removal (no "
+           "segmentation)";
   }
-  absl::StatusOr<nlohmann::json> Train(const TrainContext& ctx, const nlohmann::json& j) const override {
+  absl::StatusOr<nlohmann::json> Train(const TrainContext& ctx,
+                                       const nlohmann::json& j) const override {
     // ObjRecRANSAC builds its pair tables from the objects' surfaces at load; the point-pair
     // models are trained here and stored.
     SP_ASSIGN_OR_RETURN(OrrSettings s, Parse(j));
     return TrainPpfModels(ctx, s.ppf);
   }
-  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const nlohmann::json& j, const ModelBundle& bundle,
-                                                             const LoadedPipelines&,
-                                                             const BundleLoadOptions& o) const override {
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(
+      const nlohmann::json& j,
+      const ModelBundle& bundle,
+      const LoadedPipelines&,
+      const BundleLoadOptions& o) const override {
     SP_ASSIGN_OR_RETURN(OrrSettings s, Parse(WithPrePpfRecognizer(j)));
-    SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend, OrrBackend::Build(bundle, s, o.with_pcl_recognizer));
-    return std::shared_ptr<const LoadedPipeline>(std::make_shared<BaselinePipeline>(std::move(s), std::move(backend)));
+    SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend,
+                        OrrBackend::Build(bundle, s, o.with_pcl_recognizer));
+    return std::shared_ptr<const LoadedPipeline>(
+        std::make_shared<BaselinePipeline>(std::move(s), std::move(backend)));
   }
 };
 

@@ -15,7 +15,8 @@ class BaselinePipeline : public LoadedPipeline {
  public:
   BaselinePipeline(OrrSettings settings, std::shared_ptr<const OrrBackend> backend)
       : settings_(std::move(settings)), backend_(std::move(backend)) {}
-  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
+                                     const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
   RunTail tail() const override { return OrrTail(backend_->settings()); }

@@ -2,9 +2,8 @@
 
 #include <filesystem>
 #include <map>
-#include <set>
-
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
@@ -76,7 +75,8 @@ OrrSettings HierarchicalSettings::DefaultRegistration() {
   OrrSettings s;
   s.library.pair_width_fraction = 1.0;  // every pair length is then min(diameter, 0.07 m)
   s.library.max_pair_width_m = 0.07;
-  s.ppf.models_dir = "hierarchical_ppf";  // beside baseline's "ppf", which a bundle usually holds too
+  s.ppf.models_dir =
+      "hierarchical_ppf";  // beside baseline's "ppf", which a bundle usually holds too
   // ppf per class region is trained and offered (--recognizer ppf) but not yet measured on
   // jhuscene's regions against the published ObjRecRANSAC, so the default stays ICRA'16's.
   s.recognizer = RecognizerChoice::kOrr;
@@ -91,14 +91,18 @@ absl::Status HierarchicalSettings::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bundle, const Frame& frame,
+absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bundle,
+                                                         const Frame& frame,
                                                          const PipelineRequest& req) const {
   OrrRun run;
   run.pipeline = "hierarchical";
-  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kPredicted : req.segmentation;
+  run.segmentation = req.segmentation == SegmentationChoice::kDefault
+                         ? SegmentationChoice::kPredicted
+                         : req.segmentation;
   SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, strategy_, run.pipeline));
   run.region_dilation_px = std::max(0, req.region_dilation_px);
-  const std::string environment = req.environment.empty() ? settings_.default_environment : req.environment;
+  const std::string environment =
+      req.environment.empty() ? settings_.default_environment : req.environment;
   if (!environment.empty()) {
     auto e = model_.ChooseEnvironment(environment, {});
     if (!e.ok()) return absl::InvalidArgumentError(std::string(e.status().message()));
@@ -106,14 +110,17 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
   // Both stages; `foreground_only` hands on the first stage's foreground instead of the
   // object labels (Table III's "foreground seg + ORR"; the object stage still runs and counts).
   auto segment = [this, environment](bool foreground_only) -> Segmenter {
-    return [this, environment, foreground_only](const Frame& f, const PreparedScene& scene, int threads,
-                                                ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
+    return [this, environment, foreground_only](
+               const Frame& f, const PreparedScene& scene, int threads,
+               ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
       const auto t = Now();
-      SP_ASSIGN_OR_RETURN(HierarchicalSegmentation hs,
-                          SegmentHierarchical(f, scene.explainable, model_, environment, threads, budget));
+      SP_ASSIGN_OR_RETURN(
+          HierarchicalSegmentation hs,
+          SegmentHierarchical(f, scene.explainable, model_, environment, threads, budget));
       Segmentation s;
-      s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms}, {"pooling", hs.pooling_ms},
-                   {"foreground", hs.foreground_ms},   {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
+      s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms},
+                   {"pooling", hs.pooling_ms},         {"foreground", hs.foreground_ms},
+                   {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
       s.scratch_bytes = hs.descriptor_bytes;
       s.labels = foreground_only ? std::move(hs.foreground) : std::move(hs.labels);
       if (!foreground_only) s.confidence = std::move(hs.confidence);
@@ -123,14 +130,17 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
   run.segmenter = segment(false);
   run.foreground_segmenter = segment(true);
   const NmsOptions nms = settings_.nms;
-  run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene, const LabelImage* regions,
+  run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene,
+                                                  const LabelImage* regions,
                                                   std::vector<Detection>* candidates,
                                                   std::vector<StageTime>* timings) -> absl::Status {
     const auto t = Now();
     NmsOptions o = nms;
-    if (regions == nullptr) o.min_class_share = 0;  // no class regions (foreground seg, NS): nothing to check
-    SP_ASSIGN_OR_RETURN(NmsResult r, SuppressNonMaxima(bundle, std::move(*candidates), scene.points.points,
-                                                       frame.intrinsics, o, &frame.depth, regions));
+    if (regions == nullptr)
+      o.min_class_share = 0;  // no class regions (foreground seg, NS): nothing to check
+    SP_ASSIGN_OR_RETURN(NmsResult r,
+                        SuppressNonMaxima(bundle, std::move(*candidates), scene.points.points,
+                                          frame.intrinsics, o, &frame.depth, regions));
     *candidates = std::move(r.kept);
     timings->push_back({"nms", MsSince(t)});
     return absl::OkStatus();
@@ -148,7 +158,9 @@ std::string EnvironmentOf(const BopDataset& d, int scene_id) {
 }
 
 absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalSettings& s) {
-  if (ctx.views_dir.empty()) return absl::InvalidArgumentError("train hierarchical: --views is required (scenepose-synth views)");
+  if (ctx.views_dir.empty())
+    return absl::InvalidArgumentError(
+        "train hierarchical: --views is required (scenepose-synth views)");
   SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(ctx.views_dir, "train"));
   std::set<int> ids;
   for (const auto& o : ctx.objects) ids.insert(o.id);
@@ -159,22 +171,27 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalS
     SP_ASSIGN_OR_RETURN(BopFrame f, train.Read(r));
     if (f.gt.empty() || !ids.count(f.gt[0].object_id)) continue;
     if (f.labels.empty()) {
-      return absl::InvalidArgumentError(absl::StrCat("train hierarchical: view ", r.scene_id, "/", r.im_id, " has no labels/ image"));
+      return absl::InvalidArgumentError(absl::StrCat("train hierarchical: view ", r.scene_id, "/",
+                                                     r.im_id, " has no labels/ image"));
     }
     seen.insert(f.gt[0].object_id);
     views.push_back(r);
   }
   for (int id : ids)
-    if (!seen.count(id)) return absl::InvalidArgumentError(absl::StrCat("train hierarchical: no views of object ", id, " in ", ctx.views_dir));
+    if (!seen.count(id))
+      return absl::InvalidArgumentError(
+          absl::StrCat("train hierarchical: no views of object ", id, " in ", ctx.views_dir));
   // Background: one environment per scene of `--background` (a BOP root with a background/
   // split, or a split folder), else the views' own background/.
   std::string bg_root = ctx.background_dir.empty() ? ctx.views_dir : ctx.background_dir;
   auto bg = BopDataset::Open(bg_root, "background");
   if (!bg.ok()) bg = BopDataset::Open(bg_root, "");
   if (!bg.ok()) {
-    return absl::InvalidArgumentError("train hierarchical: needs object-free frames of each environment: --background DIR "
-                                      "(scenepose-synth scenes --preset jhuscene writes DIR/background), or views with "
-                                      "background/; " + std::string(bg.status().message()));
+    return absl::InvalidArgumentError(
+        "train hierarchical: needs object-free frames of each environment: --background DIR "
+        "(scenepose-synth scenes --preset jhuscene writes DIR/background), or views with "
+        "background/; " +
+        std::string(bg.status().message()));
   }
   std::vector<std::string> envs;
   std::vector<std::vector<BopFrameRef>> env_frames;
@@ -192,7 +209,8 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalS
     }
     env_frames[env_of_scene[r.scene_id]].push_back(r);
   }
-  if (envs.empty()) return absl::InvalidArgumentError("train hierarchical: no background frames in " + bg_root);
+  if (envs.empty())
+    return absl::InvalidArgumentError("train hierarchical: no background frames in " + bg_root);
   HierarchicalTrainingInput in;
   in.views = static_cast<int>(views.size());
   in.view = [&](int i) -> absl::StatusOr<HierarchicalObjectView> {
@@ -216,13 +234,15 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& ctx, const HierarchicalS
     return b;
   };
   HierarchicalTrainingReport rep;
-  SP_ASSIGN_OR_RETURN(HierarchicalModel model, TrainHierarchical(in, s.segmentation, ctx.threads, ctx.progress, &rep));
+  SP_ASSIGN_OR_RETURN(HierarchicalModel model,
+                      TrainHierarchical(in, s.segmentation, ctx.threads, ctx.progress, &rep));
   SP_RETURN_IF_ERROR(model.Save((fs::path(ctx.out_dir) / s.files).string()));
   if (ctx.report) {
-    ctx.report->push_back(absl::StrCat("hierarchical: ", rep.views, " views, ", envs.size(), " environments (",
-                                       rep.background_frames, " background frames); descriptors ", rep.descriptors_s,
-                                       " s, codebooks and seeds ", rep.codebooks_s, " s, region features and SVMs ",
-                                       rep.features_s, " s (SVMs ", rep.svm_s, " s)"));
+    ctx.report->push_back(
+        absl::StrCat("hierarchical: ", rep.views, " views, ", envs.size(), " environments (",
+                     rep.background_frames, " background frames); descriptors ", rep.descriptors_s,
+                     " s, codebooks and seeds ", rep.codebooks_s, " s, region features and SVMs ",
+                     rep.features_s, " s (SVMs ", rep.svm_s, " s)"));
   }
   SP_ASSIGN_OR_RETURN(json ppf, TrainPpfModels(ctx, s.registration.ppf));
   return json{{"views", rep.views},
@@ -239,34 +259,41 @@ class Kind : public KindWithSettings<HierarchicalSettings> {
  public:
   std::string name() const override { return "hierarchical"; }
   std::string summary() const override {
-    return "ICRA'16: per-environment foreground SVMs and multi-class SVMs on a supervoxel region hierarchy with "
+    return "ICRA'16: per-environment foreground SVMs and multi-class SVMs on a supervoxel region "
+           "hierarchy with "
            "LAB / SIFT / FPFH pooling, then ObjRecRANSAC per class and non-maximum suppression";
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(HierarchicalSettings s, Parse(j));
     return TrainArtefacts(ctx, s);
   }
-  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const json& j, const ModelBundle& bundle,
-                                                             const LoadedPipelines&,
-                                                             const BundleLoadOptions& o) const override {
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(
+      const json& j,
+      const ModelBundle& bundle,
+      const LoadedPipelines&,
+      const BundleLoadOptions& o) const override {
     SP_ASSIGN_OR_RETURN(HierarchicalSettings s, Parse(j));
-    SP_ASSIGN_OR_RETURN(HierarchicalModel model,
-                        HierarchicalModel::Load((fs::path(bundle.dir()) / s.files).string(), s.segmentation));
+    SP_ASSIGN_OR_RETURN(
+        HierarchicalModel model,
+        HierarchicalModel::Load((fs::path(bundle.dir()) / s.files).string(), s.segmentation));
     for (int c : model.objects.front().classes()) {
       if (bundle.Find(c) == nullptr) {
-        return absl::InvalidArgumentError(absl::StrCat(s.files, "/objects_o2.svm has class ", c, ", which is not an object of the bundle"));
+        return absl::InvalidArgumentError(absl::StrCat(s.files, "/objects_o2.svm has class ", c,
+                                                       ", which is not an object of the bundle"));
       }
     }
     if (!s.default_environment.empty()) {
       auto e = model.ChooseEnvironment(s.default_environment, {});
-      if (!e.ok()) return absl::InvalidArgumentError("default_environment: " + std::string(e.status().message()));
+      if (!e.ok())
+        return absl::InvalidArgumentError("default_environment: " +
+                                          std::string(e.status().message()));
     }
     const RegistrationStrategy strategy = s.default_registration;
-    SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend, OrrBackend::Build(bundle, s.registration, o.with_pcl_recognizer));
-    return std::shared_ptr<const LoadedPipeline>(
-        std::make_shared<HierarchicalPipeline>(std::move(s), std::move(model), strategy, std::move(backend)));
+    SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend,
+                        OrrBackend::Build(bundle, s.registration, o.with_pcl_recognizer));
+    return std::shared_ptr<const LoadedPipeline>(std::make_shared<HierarchicalPipeline>(
+        std::move(s), std::move(model), strategy, std::move(backend)));
   }
-
 };
 
 }  // namespace

@@ -36,14 +36,22 @@ struct HierarchicalSettings {
 
 class HierarchicalPipeline : public LoadedPipeline {
  public:
-  HierarchicalPipeline(HierarchicalSettings settings, HierarchicalModel model, RegistrationStrategy strategy,
+  HierarchicalPipeline(HierarchicalSettings settings,
+                       HierarchicalModel model,
+                       RegistrationStrategy strategy,
                        std::shared_ptr<const OrrBackend> backend)
-      : settings_(std::move(settings)), model_(std::move(model)), strategy_(strategy), backend_(std::move(backend)) {}
-  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+      : settings_(std::move(settings)),
+        model_(std::move(model)),
+        strategy_(strategy),
+        backend_(std::move(backend)) {}
+  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
+                                     const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
   RunTail tail() const override { return OrrTail(backend_->settings()); }
-  SegmentationChoice default_segmentation() const override { return SegmentationChoice::kPredicted; }
+  SegmentationChoice default_segmentation() const override {
+    return SegmentationChoice::kPredicted;
+  }
   const HierarchicalSettings& settings() const { return settings_; }
   const HierarchicalModel& model() const { return model_; }
 

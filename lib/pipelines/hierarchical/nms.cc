@@ -12,9 +12,11 @@ namespace scenepose {
 
 absl::Status NmsOptions::Validate() const {
   if (!(delta_d_m > 0)) return absl::InvalidArgumentError("nms: delta_d_m must be > 0");
-  if (!(max_iou > 0 && max_iou <= 1)) return absl::InvalidArgumentError("nms: max_iou must be in (0, 1]");
+  if (!(max_iou > 0 && max_iou <= 1))
+    return absl::InvalidArgumentError("nms: max_iou must be in (0, 1]");
   if (max_vertices < 1) return absl::InvalidArgumentError("nms: max_vertices must be >= 1");
-  if (!(min_class_share >= 0 && min_class_share <= 1)) return absl::InvalidArgumentError("nms: min_class_share must be in [0, 1]");
+  if (!(min_class_share >= 0 && min_class_share <= 1))
+    return absl::InvalidArgumentError("nms: min_class_share must be in [0, 1]");
   return absl::OkStatus();
 }
 
@@ -27,9 +29,12 @@ SceneGrid::SceneGrid(const std::vector<Vec3f>& scene, double delta_d_m) : cell_(
   keyed.reserve(scene.size());
   for (const Vec3f& p : scene) {
     if (!p.allFinite()) continue;
-    keyed.emplace_back(Key(int(std::floor(p.x() / cell_)), int(std::floor(p.y() / cell_)), int(std::floor(p.z() / cell_))), p);
+    keyed.emplace_back(Key(int(std::floor(p.x() / cell_)), int(std::floor(p.y() / cell_)),
+                           int(std::floor(p.z() / cell_))),
+                       p);
   }
-  std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::sort(keyed.begin(), keyed.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
   for (const auto& [key, p] : keyed) {
     if (keys_.empty() || keys_.back() != key) {
       keys_.push_back(key);
@@ -40,7 +45,8 @@ SceneGrid::SceneGrid(const std::vector<Vec3f>& scene, double delta_d_m) : cell_(
 }
 
 bool SceneGrid::Near(const Vec3f& p) const {
-  const int x = int(std::floor(p.x() / cell_)), y = int(std::floor(p.y() / cell_)), z = int(std::floor(p.z() / cell_));
+  const int x = int(std::floor(p.x() / cell_)), y = int(std::floor(p.y() / cell_)),
+            z = int(std::floor(p.z() / cell_));
   const double r2 = cell_ * cell_;
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
@@ -53,7 +59,9 @@ bool SceneGrid::Near(const Vec3f& p) const {
   return false;
 }
 
-int SceneGrid::Q(const std::vector<Vec3f>& model, const Eigen::Isometry3d& pose, int max_vertices) const {
+int SceneGrid::Q(const std::vector<Vec3f>& model,
+                 const Eigen::Isometry3d& pose,
+                 int max_vertices) const {
   const size_t step = std::max<size_t>(1, model.size() / size_t(max_vertices));
   const Eigen::Isometry3f T = pose.cast<float>();
   int q = 0;
@@ -61,7 +69,10 @@ int SceneGrid::Q(const std::vector<Vec3f>& model, const Eigen::Isometry3d& pose,
   return q;
 }
 
-double ClassShare(const DepthImage& rendered, const DepthImage& depth, const LabelImage& labels, int object_id,
+double ClassShare(const DepthImage& rendered,
+                  const DepthImage& depth,
+                  const LabelImage& labels,
+                  int object_id,
                   double delta_d_m) {
   size_t visible = 0, inside = 0;
   const size_t n = std::min({rendered.size(), depth.size(), labels.size()});
@@ -74,9 +85,13 @@ double ClassShare(const DepthImage& rendered, const DepthImage& depth, const Lab
   return visible == 0 ? 0.0 : double(inside) / double(visible);
 }
 
-absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vector<Detection> dets,
-                                            const std::vector<Vec3f>& scene, const Intrinsics& k,
-                                            const NmsOptions& o, const DepthImage* depth, const LabelImage* labels) {
+absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle,
+                                            std::vector<Detection> dets,
+                                            const std::vector<Vec3f>& scene,
+                                            const Intrinsics& k,
+                                            const NmsOptions& o,
+                                            const DepthImage* depth,
+                                            const LabelImage* labels) {
   SP_RETURN_IF_ERROR(o.Validate());
   const bool consistency = o.min_class_share > 0;
   if (consistency) {
@@ -84,7 +99,9 @@ absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vect
       return img != nullptr && img->width == k.width && img->height == k.height;
     };
     if (!fits(depth) || !fits(labels)) {
-      return absl::InvalidArgumentError("nms: min_class_share needs the frame's depth and the class labels, both of the intrinsics' size");
+      return absl::InvalidArgumentError(
+          "nms: min_class_share needs the frame's depth and the class labels, both of the "
+          "intrinsics' size");
     }
   }
   const SceneGrid grid(scene, o.delta_d_m);
@@ -94,9 +111,11 @@ absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vect
   std::vector<Detection> candidates;
   for (Detection& d : dets) {
     const BundleObject* obj = bundle.Find(d.object_id);
-    if (obj == nullptr) return absl::NotFoundError(absl::StrCat("nms: unknown object id ", d.object_id));
+    if (obj == nullptr)
+      return absl::NotFoundError(absl::StrCat("nms: unknown object id ", d.object_id));
     SP_ASSIGN_OR_RETURN(RenderResult img, Render({RenderObjectOf(*obj, d.pose)}, k));
-    if (consistency && ClassShare(img.depth, *depth, *labels, d.object_id, o.delta_d_m) < o.min_class_share) {
+    if (consistency &&
+        ClassShare(img.depth, *depth, *labels, d.object_id, o.delta_d_m) < o.min_class_share) {
       ++out.inconsistent;
       continue;
     }
@@ -117,7 +136,8 @@ absl::StatusOr<NmsResult> SuppressNonMaxima(const ModelBundle& bundle, std::vect
     for (size_t j : kept) {
       if (drop) break;
       std::vector<int32_t> inter;
-      std::set_intersection(mask[i].begin(), mask[i].end(), mask[j].begin(), mask[j].end(), std::back_inserter(inter));
+      std::set_intersection(mask[i].begin(), mask[i].end(), mask[j].begin(), mask[j].end(),
+                            std::back_inserter(inter));
       const double uni = double(mask[i].size() + mask[j].size() - inter.size());
       drop = uni > 0 && inter.size() / uni > o.max_iou;
     }

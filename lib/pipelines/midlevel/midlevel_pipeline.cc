@@ -51,20 +51,27 @@ absl::Status MidlevelSettings::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<PipelineResult> MidlevelPipeline::Run(const ModelBundle& bundle, const Frame& frame,
+absl::StatusOr<PipelineResult> MidlevelPipeline::Run(const ModelBundle& bundle,
+                                                     const Frame& frame,
                                                      const PipelineRequest& req) const {
   OrrRun run;
   run.pipeline = "midlevel";
-  run.segmentation = req.segmentation == SegmentationChoice::kDefault ? SegmentationChoice::kPredicted : req.segmentation;
+  run.segmentation = req.segmentation == SegmentationChoice::kDefault
+                         ? SegmentationChoice::kPredicted
+                         : req.segmentation;
   SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, default_strategy_, run.pipeline));
-  run.region_dilation_px = req.region_dilation_px >= 0 ? req.region_dilation_px : settings_.region_dilation_px;
+  run.region_dilation_px =
+      req.region_dilation_px >= 0 ? req.region_dilation_px : settings_.region_dilation_px;
   run.recognizer = settings_.recognizer;
   run.segmenter = [this](const Frame& f, const PreparedScene& scene, int threads,
                          ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
     const auto t = Now();
-    SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms, SegmentMidlevel(f, scene.explainable, model_, threads, budget));
+    SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms,
+                        SegmentMidlevel(f, scene.explainable, model_, threads, budget));
     Segmentation s;
-    s.timings = {{"cshot", ms.cshot_ms}, {"integral_images", ms.integral_ms}, {"window_classification", ms.windows_ms},
+    s.timings = {{"cshot", ms.cshot_ms},
+                 {"integral_images", ms.integral_ms},
+                 {"window_classification", ms.windows_ms},
                  {"segment", MsSince(t)}};
     s.scratch_bytes = ms.descriptor_bytes + ms.integral_bytes;
     s.integral_image_bytes = ms.integral_bytes;
@@ -81,7 +88,9 @@ namespace {
 absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSettings& s) {
   std::set<int> ids;
   for (const auto& obj : o.objects) ids.insert(obj.id);
-  if (o.views_dir.empty()) return absl::InvalidArgumentError("train midlevel: --views is required (scenepose-synth views)");
+  if (o.views_dir.empty())
+    return absl::InvalidArgumentError(
+        "train midlevel: --views is required (scenepose-synth views)");
   SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
   struct Ref {
     const BopDataset* set;
@@ -93,7 +102,8 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
   for (const auto& r : train.frames()) refs.push_back({&train, r});
   const bool has_bg = fs::is_directory(fs::path(o.views_dir) / "background");
   if (o.background == "on" && !has_bg) {
-    return absl::InvalidArgumentError("train midlevel: --background-class on but " + o.views_dir + "/background is missing");
+    return absl::InvalidArgumentError("train midlevel: --background-class on but " + o.views_dir +
+                                      "/background is missing");
   }
   if (has_bg && o.background != "off") {
     SP_ASSIGN_OR_RETURN(background, BopDataset::Open(o.views_dir, "background"));
@@ -108,8 +118,8 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
       SP_ASSIGN_OR_RETURN(BopFrame f, r.set->Read(r.ref));
       if (f.gt.empty() || !ids.count(f.gt[0].object_id)) continue;
       if (f.labels.empty()) {
-        return absl::InvalidArgumentError(absl::StrCat("train midlevel: view ", r.ref.scene_id, "/", r.ref.im_id,
-                                                       " has no labels/ image"));
+        return absl::InvalidArgumentError(absl::StrCat("train midlevel: view ", r.ref.scene_id, "/",
+                                                       r.ref.im_id, " has no labels/ image"));
       }
       c = f.gt[0].object_id;
       seen.insert(c);
@@ -118,7 +128,9 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
     cls.push_back(c);
   }
   for (int id : ids) {
-    if (!seen.count(id)) return absl::InvalidArgumentError(absl::StrCat("train midlevel: no training views of object ", id, " in ", o.views_dir));
+    if (!seen.count(id))
+      return absl::InvalidArgumentError(
+          absl::StrCat("train midlevel: no training views of object ", id, " in ", o.views_dir));
   }
   auto get = [&](int i) -> absl::StatusOr<MidlevelTrainingView> {
     SP_ASSIGN_OR_RETURN(BopFrame f, use[i].set->Read(use[i].ref));
@@ -130,7 +142,8 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
   };
   MidlevelTrainingReport rep;
   SP_ASSIGN_OR_RETURN(MidlevelModel model,
-                      TrainMidlevel(static_cast<int>(use.size()), get, s.segmentation, o.threads, o.progress, &rep));
+                      TrainMidlevel(static_cast<int>(use.size()), get, s.segmentation, o.threads,
+                                    o.progress, &rep));
   const fs::path out(o.out_dir);
   std::error_code ec;
   fs::create_directories((out / s.color_codebook).parent_path(), ec);
@@ -138,12 +151,13 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const MidlevelSetting
   SP_RETURN_IF_ERROR(model.color.Save((out / s.color_codebook).string()));
   SP_RETURN_IF_ERROR(model.shape.Save((out / s.shape_codebook).string()));
   SP_RETURN_IF_ERROR(model.svm.Save((out / s.svm).string()));
-  if (o.report) o.report->push_back(absl::StrCat("midlevel: ", rep.views, " views, ", rep.patches, " patches, ", rep.classes,
-                                       " classes", model.has_background() ? " (with background)" : "", "; codebooks ",
-                                       rep.color_codewords, " + ", rep.shape_codewords, "; descriptors ",
-                                       rep.descriptor_s, " s, codebooks ", rep.codebook_s, " s, patches ",
-                                       rep.patches_s, " s, SVM ", rep.svm_s, " s; training accuracy ",
-                                       rep.train_accuracy));
+  if (o.report)
+    o.report->push_back(absl::StrCat(
+        "midlevel: ", rep.views, " views, ", rep.patches, " patches, ", rep.classes, " classes",
+        model.has_background() ? " (with background)" : "", "; codebooks ", rep.color_codewords,
+        " + ", rep.shape_codewords, "; descriptors ", rep.descriptor_s, " s, codebooks ",
+        rep.codebook_s, " s, patches ", rep.patches_s, " s, SVM ", rep.svm_s,
+        " s; training accuracy ", rep.train_accuracy));
   return json{{"views", rep.views},
               {"patches", rep.patches},
               {"classes", model.svm.classes()},
@@ -157,40 +171,48 @@ class Kind : public KindWithSettings<MidlevelSettings> {
  public:
   std::string name() const override { return "midlevel"; }
   std::string summary() const override {
-    return "ISRR'15: sliding-window SVM segmentation on pooled CSHOT codes, then ObjRecRANSAC per class region";
+    return "ISRR'15: sliding-window SVM segmentation on pooled CSHOT codes, then ObjRecRANSAC per "
+           "class region";
   }
   std::vector<std::string> depends_on() const override { return {"baseline"}; }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(j));
     return TrainArtefacts(ctx, s);
   }
-  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const json& j, const ModelBundle& bundle,
-                                                             const LoadedPipelines& loaded,
-                                                             const BundleLoadOptions&) const override {
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(
+      const json& j,
+      const ModelBundle& bundle,
+      const LoadedPipelines& loaded,
+      const BundleLoadOptions&) const override {
     SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(WithPrePpfRecognizer(j)));
     const auto* base = dynamic_cast<const BaselinePipeline*>(loaded.at("baseline").get());
-    if (base == nullptr) return absl::InternalError("pipelines.baseline is not the baseline pipeline");
+    if (base == nullptr)
+      return absl::InternalError("pipelines.baseline is not the baseline pipeline");
     if (base->backend()->Get(s.recognizer) == nullptr) {
-      return absl::InvalidArgumentError("midlevel recognizer " + RecognizerName(s.recognizer) +
-                                        " needs the baseline's ppf models, which the bundle does not have");
+      return absl::InvalidArgumentError(
+          "midlevel recognizer " + RecognizerName(s.recognizer) +
+          " needs the baseline's ppf models, which the bundle does not have");
     }
     const fs::path dir(bundle.dir());
     MidlevelModel model;
     model.options = s.segmentation;
-    SP_ASSIGN_OR_RETURN(model.color, Codebook::Load((dir / s.color_codebook).string(), CshotDescriptors::kColorDim));
-    SP_ASSIGN_OR_RETURN(model.shape, Codebook::Load((dir / s.shape_codebook).string(), CshotDescriptors::kShapeDim));
-    SP_ASSIGN_OR_RETURN(model.svm, LinearClassifier::Load((dir / s.svm).string(), model.feature_dim()));
+    SP_ASSIGN_OR_RETURN(model.color, Codebook::Load((dir / s.color_codebook).string(),
+                                                    CshotDescriptors::kColorDim));
+    SP_ASSIGN_OR_RETURN(model.shape, Codebook::Load((dir / s.shape_codebook).string(),
+                                                    CshotDescriptors::kShapeDim));
+    SP_ASSIGN_OR_RETURN(model.svm,
+                        LinearClassifier::Load((dir / s.svm).string(), model.feature_dim()));
     SP_RETURN_IF_ERROR(model.Validate());
     for (int c : model.svm.classes()) {
       if (c != 0 && bundle.Find(c) == nullptr) {
-        return absl::InvalidArgumentError(absl::StrCat(s.svm, " has class ", c, ", which is not an object of the bundle"));
+        return absl::InvalidArgumentError(
+            absl::StrCat(s.svm, " has class ", c, ", which is not an object of the bundle"));
       }
     }
     const RegistrationStrategy strategy = s.default_registration;
-    return std::shared_ptr<const LoadedPipeline>(
-        std::make_shared<MidlevelPipeline>(std::move(s), std::move(model), strategy, base->backend()));
+    return std::shared_ptr<const LoadedPipeline>(std::make_shared<MidlevelPipeline>(
+        std::move(s), std::move(model), strategy, base->backend()));
   }
-
 };
 
 }  // namespace

@@ -33,15 +33,22 @@ struct MidlevelSettings {
 
 class MidlevelPipeline : public LoadedPipeline {
  public:
-  MidlevelPipeline(MidlevelSettings settings, MidlevelModel model, RegistrationStrategy default_strategy,
+  MidlevelPipeline(MidlevelSettings settings,
+                   MidlevelModel model,
+                   RegistrationStrategy default_strategy,
                    std::shared_ptr<const OrrBackend> backend)
-      : settings_(std::move(settings)), model_(std::move(model)), default_strategy_(default_strategy),
+      : settings_(std::move(settings)),
+        model_(std::move(model)),
+        default_strategy_(default_strategy),
         backend_(std::move(backend)) {}
-  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
+                                     const Frame& frame,
                                      const PipelineRequest& request) const override;
   std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
   RunTail tail() const override { return OrrTail(backend_->settings()); }
-  SegmentationChoice default_segmentation() const override { return SegmentationChoice::kPredicted; }
+  SegmentationChoice default_segmentation() const override {
+    return SegmentationChoice::kPredicted;
+  }
   const MidlevelSettings& settings() const { return settings_; }
   const MidlevelModel& model() const { return model_; }
 

@@ -3,9 +3,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <set>
-
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -86,35 +85,45 @@ void Visit(TexturedSettings& o, V&& v) {
 absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name) {
   if (name == "SORSAC") return PoseSampler::kSorsac;
   if (name == "RANSAC") return PoseSampler::kRansac;
-  return absl::InvalidArgumentError("unknown registration '" + name + "' for the textured pipeline; expected SORSAC or RANSAC");
+  return absl::InvalidArgumentError("unknown registration '" + name +
+                                    "' for the textured pipeline; expected SORSAC or RANSAC");
 }
 
-std::string PoseSamplerName(PoseSampler s) { return s == PoseSampler::kRansac ? "RANSAC" : "SORSAC"; }
+std::string PoseSamplerName(PoseSampler s) {
+  return s == PoseSampler::kRansac ? "RANSAC" : "SORSAC";
+}
 
 absl::Status TexturedSettings::Validate() const {
   SP_RETURN_IF_ERROR(options.Validate());
-  if (!(label_tolerance_m > 0)) return absl::InvalidArgumentError("textured label_tolerance_m must be > 0");
+  if (!(label_tolerance_m > 0))
+    return absl::InvalidArgumentError("textured label_tolerance_m must be > 0");
   return absl::OkStatus();
 }
 
 // The ICARCV'14 pipeline: its own stages (no ObjRecRANSAC, no segmenter).
-absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, const Frame& frame,
+absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
+                                                     const Frame& frame,
                                                      const PipelineRequest& req) const {
-  if (req.segmentation != SegmentationChoice::kDefault && req.segmentation != SegmentationChoice::kNone) {
+  if (req.segmentation != SegmentationChoice::kDefault &&
+      req.segmentation != SegmentationChoice::kNone) {
     return absl::InvalidArgumentError("pipeline textured has no segmenter; use segmentation none");
   }
   if (req.given_poses != nullptr) {
-    return absl::InvalidArgumentError("pipeline textured cannot score given poses (its raw score comes from matches)");
+    return absl::InvalidArgumentError(
+        "pipeline textured cannot score given poses (its raw score comes from matches)");
   }
   if (req.recognizer != RecognizerChoice::kDefault) {
-    return absl::InvalidArgumentError("pipeline textured matches SIFT features and has no choice of recognizer (" +
-                                      RecognizerName(req.recognizer) + "); leave recognizer empty");
+    return absl::InvalidArgumentError(
+        "pipeline textured matches SIFT features and has no choice of recognizer (" +
+        RecognizerName(req.recognizer) + "); leave recognizer empty");
   }
   ScratchBudget budget(req.scratch_budget_bytes);
-  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) * std::max(0, frame.intrinsics.height);
-  SP_RETURN_IF_ERROR(budget.Reserve(absl::StrCat("the textured pipeline on a ", frame.intrinsics.width, " x ",
-                                                 frame.intrinsics.height, " frame"),
-                                    pixels * kTexturedBytesPerPixel));
+  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) *
+                        std::max(0, frame.intrinsics.height);
+  SP_RETURN_IF_ERROR(
+      budget.Reserve(absl::StrCat("the textured pipeline on a ", frame.intrinsics.width, " x ",
+                                  frame.intrinsics.height, " frame"),
+                     pixels * kTexturedBytesPerPixel));
   const TexturedSettings& ts = settings_;
   PoseSampler sampler = default_sampler_;
   if (req.registration == RegistrationChoice::kSorsac) {
@@ -122,7 +131,8 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, 
   } else if (req.registration == RegistrationChoice::kRansac) {
     sampler = PoseSampler::kRansac;
   } else if (req.registration != RegistrationChoice::kDefault) {
-    return absl::InvalidArgumentError("unknown registration '" + RegistrationName(req.registration) +
+    return absl::InvalidArgumentError("unknown registration '" +
+                                      RegistrationName(req.registration) +
                                       "' for the textured pipeline; expected SORSAC or RANSAC");
   }
   TexturedRequest tr;
@@ -139,8 +149,8 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle, 
   out.pipeline = "textured";
   out.segmentation = SegmentationChoice::kNone;
   out.registration = PoseSamplerName(sampler);
-  out.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms},        {"match", r.match_ms},
-                 {"cluster", r.cluster_ms},     {"pose", r.pose_ms},        {"combine", r.combine_ms}};
+  out.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms}, {"match", r.match_ms},
+                 {"cluster", r.cluster_ms},     {"pose", r.pose_ms}, {"combine", r.combine_ms}};
   out.stats.samples = r.matches;
   out.stats.hypotheses = r.iterations;
   out.stats.accepted = r.hypotheses;
@@ -162,15 +172,18 @@ absl::Status CheckTexturedViews(const BopDataset& train, bool allow_partial) {
     if (!in) continue;  // recorded views: nothing to check
     const json info = json::parse(in, nullptr, false);
     if (!info.is_object()) continue;
-    if (info.value("viewpoints", "turntable") == "turntable" && info.value("all_orientations", "true") == "false") {
+    if (info.value("viewpoints", "turntable") == "turntable" &&
+        info.value("all_orientations", "true") == "false") {
       partial.insert(info.value("object", entry.path().filename().string()));
     }
   }
   if (partial.empty() || allow_partial) return absl::OkStatus();
   return absl::InvalidArgumentError(
       absl::StrCat("train textured: the views of ", absl::StrJoin(partial, ", "),
-                   " show each object resting one way only, so the model would miss the faces a dropped object turns "
-                   "up; render them with `scenepose-synth views --all-orientations` (or pass --allow-partial-views)"));
+                   " show each object resting one way only, so the model would miss the faces a "
+                   "dropped object turns "
+                   "up; render them with `scenepose-synth views --all-orientations` (or pass "
+                   "--allow-partial-views)"));
 }
 
 // SIFT keypoints of every training view inside the object's labels, lifted to 3-D and moved
@@ -178,7 +191,10 @@ absl::Status CheckTexturedViews(const BopDataset& train, bool allow_partial) {
 absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const TexturedSettings& s) {
   std::map<int, Box3> extents;
   for (const auto& obj : o.objects) extents[obj.id] = obj.extent;
-  if (o.views_dir.empty()) return absl::InvalidArgumentError("train textured: --views is required (scenepose-synth views, or recorded views with poses)");
+  if (o.views_dir.empty())
+    return absl::InvalidArgumentError(
+        "train textured: --views is required (scenepose-synth views, or recorded views with "
+        "poses)");
   const SteadyTime t0 = Now();
   SP_ASSIGN_OR_RETURN(BopDataset train, BopDataset::Open(o.views_dir, "train"));
   SP_RETURN_IF_ERROR(CheckTexturedViews(train, o.allow_partial_views));
@@ -188,14 +204,17 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const TexturedSetting
   for (const auto& ref : train.frames()) {
     SP_ASSIGN_OR_RETURN(BopFrame f, train.Read(ref));
     ++done;
-    if (o.progress && done % 50 == 0) o.progress(absl::StrCat("textured: ", done, " / ", train.frames().size(), " views"));
+    if (o.progress && done % 50 == 0)
+      o.progress(absl::StrCat("textured: ", done, " / ", train.frames().size(), " views"));
     for (const GtInstance& gt : f.gt) {
       if (!extents.count(gt.object_id)) continue;  // not an object of this bundle
       if (f.labels.empty()) {
-        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/", ref.im_id, " has no labels/ image"));
+        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/",
+                                                       ref.im_id, " has no labels/ image"));
       }
       if (f.frame.color.empty()) {
-        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/", ref.im_id, " has no colour image"));
+        return absl::InvalidArgumentError(absl::StrCat("train textured: view ", ref.scene_id, "/",
+                                                       ref.im_id, " has no colour image"));
       }
       std::vector<uint8_t> mask(f.labels.size());
       for (size_t i = 0; i < mask.size(); ++i) mask[i] = f.labels.data[i] == gt.object_id;
@@ -204,8 +223,10 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const TexturedSetting
       m.id = gt.object_id;
       m.extent = extents.at(gt.object_id);
       const Eigen::Isometry3d to_object = gt.pose.inverse();
-      for (size_t i = 0; i < feats.size(); ++i) m.features.points.push_back((to_object * feats.points[i].cast<double>()).cast<float>());
-      m.features.descriptors.insert(m.features.descriptors.end(), feats.descriptors.begin(), feats.descriptors.end());
+      for (size_t i = 0; i < feats.size(); ++i)
+        m.features.points.push_back((to_object * feats.points[i].cast<double>()).cast<float>());
+      m.features.descriptors.insert(m.features.descriptors.end(), feats.descriptors.begin(),
+                                    feats.descriptors.end());
       ++views[gt.object_id];
     }
   }
@@ -214,13 +235,16 @@ absl::StatusOr<json> TrainArtefacts(const TrainContext& o, const TexturedSetting
   for (const auto& [id, box] : extents) {
     auto it = objects.find(id);
     if (it == objects.end() || it->second.features.size() < 4) {
-      return absl::InvalidArgumentError(absl::StrCat("train textured: object ", id, " has ",
-                                                     it == objects.end() ? 0 : it->second.features.size(),
-                                                     " SIFT features in the views of ", o.views_dir, " (need >= 4)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("train textured: object ", id, " has ",
+                       it == objects.end() ? 0 : it->second.features.size(),
+                       " SIFT features in the views of ", o.views_dir, " (need >= 4)"));
     }
-    per_object[std::to_string(id)] = {{"views", views[id]}, {"features", it->second.features.size()}};
-    if (o.report) o.report->push_back(absl::StrCat("textured: object ", id, ": ", it->second.features.size(), " features from ",
-                                         views[id], " views"));
+    per_object[std::to_string(id)] = {{"views", views[id]},
+                                      {"features", it->second.features.size()}};
+    if (o.report)
+      o.report->push_back(absl::StrCat("textured: object ", id, ": ", it->second.features.size(),
+                                       " features from ", views[id], " views"));
     list.push_back(std::move(it->second));
   }
   SP_ASSIGN_OR_RETURN(TexturedModel model, TexturedModel::Build(std::move(list), s.options.match));
@@ -241,20 +265,25 @@ class Kind : public KindWithSettings<TexturedSettings> {
     SP_ASSIGN_OR_RETURN(TexturedSettings s, Parse(j));
     return TrainArtefacts(ctx, s);
   }
-  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(const json& j, const ModelBundle& bundle,
-                                                             const LoadedPipelines&,
-                                                             const BundleLoadOptions&) const override {
+  absl::StatusOr<std::shared_ptr<const LoadedPipeline>> Load(
+      const json& j,
+      const ModelBundle& bundle,
+      const LoadedPipelines&,
+      const BundleLoadOptions&) const override {
     SP_ASSIGN_OR_RETURN(TexturedSettings s, Parse(j));
-    SP_ASSIGN_OR_RETURN(TexturedModel model, TexturedModel::Load((fs::path(bundle.dir()) / s.features).string(), s.options.match));
+    SP_ASSIGN_OR_RETURN(
+        TexturedModel model,
+        TexturedModel::Load((fs::path(bundle.dir()) / s.features).string(), s.options.match));
     for (const auto& o : model.objects()) {
       if (bundle.Find(o.id) == nullptr) {
-        return absl::InvalidArgumentError(absl::StrCat(s.features, " has object ", o.id, ", which is not an object of the bundle"));
+        return absl::InvalidArgumentError(absl::StrCat(s.features, " has object ", o.id,
+                                                       ", which is not an object of the bundle"));
       }
     }
     const PoseSampler sampler = s.default_registration;
-    return std::shared_ptr<const LoadedPipeline>(std::make_shared<TexturedPipeline>(std::move(s), std::move(model), sampler));
+    return std::shared_ptr<const LoadedPipeline>(
+        std::make_shared<TexturedPipeline>(std::move(s), std::move(model), sampler));
   }
-
 };
 
 }  // namespace

@@ -29,8 +29,11 @@ std::string PoseSamplerName(PoseSampler s);
 class TexturedPipeline : public LoadedPipeline {
  public:
   TexturedPipeline(TexturedSettings settings, TexturedModel model, PoseSampler default_sampler)
-      : settings_(std::move(settings)), model_(std::move(model)), default_sampler_(default_sampler) {}
-  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle, const Frame& frame,
+      : settings_(std::move(settings)),
+        model_(std::move(model)),
+        default_sampler_(default_sampler) {}
+  absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
+                                     const Frame& frame,
                                      const PipelineRequest& request) const override;
   RunTail tail() const override { return {settings_.label_tolerance_m, settings_.options.plane}; }
   const TexturedSettings& settings() const { return settings_; }
