@@ -24,17 +24,16 @@ namespace fs = std::filesystem;
 class PipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const fs::path root =
-        fs::temp_directory_path() / ("scenepose_pipeline_" + std::to_string(::getpid()));
-    fs::remove_all(root);
-    const std::string dir = testing::TrainProceduralBundle(root);
+    root_ = new fs::path(testing::FreshTempDir("pipeline"));
+    const std::string dir = testing::TrainProceduralBundle(*root_);
     auto b = LoadBundle(dir);
     ASSERT_TRUE(b.ok()) << b.status();
     bundle_ = new std::shared_ptr<const ModelBundle>(*b);
     objects_ = new std::vector<SynthObject>(testing::ProceduralSynthObjects());
   }
   static void TearDownTestSuite() {
-    fs::remove_all(fs::path((*bundle_)->dir()).parent_path());
+    fs::remove_all(*root_);
+    delete root_;
     delete bundle_;
     delete objects_;
   }
@@ -49,9 +48,11 @@ class PipelineTest : public ::testing::Test {
     EXPECT_TRUE(f.ok());
     return *f;
   }
+  static fs::path* root_;  // the bundle's folder, kept for tests that copy it
   static std::shared_ptr<const ModelBundle>* bundle_;
   static std::vector<SynthObject>* objects_;
 };
+fs::path* PipelineTest::root_ = nullptr;
 std::shared_ptr<const ModelBundle>* PipelineTest::bundle_ = nullptr;
 std::vector<SynthObject>* PipelineTest::objects_ = nullptr;
 
@@ -274,7 +275,7 @@ TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
 // A tracked frame ends as the pipeline's own runs do: its label image uses the pipeline's
 // label_tolerance_m (here 3 cm, not the 1 cm the tracker once hard-coded).
 TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
-  const fs::path copy = fs::path((*bundle_)->dir()).parent_path() / "wide_labels";
+  const fs::path copy = *root_ / "wide_labels";
   fs::remove_all(copy);
   fs::copy((*bundle_)->dir(), copy, fs::copy_options::recursive);
   {
