@@ -9,7 +9,8 @@
 # textured, hierarchical) is trained from the same seeded views with small settings (seconds,
 # not the papers' sizes), then run per frame and as a tracking stream by scenepose-track-bench
 # --dump (poses, scores, explained pixels, label image hashes, track ids; no times) and scored by
-# scenepose-eval (BOP CSV without its time column, candidates CSV). The bundles' model files
+# scenepose-eval (BOP CSV without its time column, candidates CSV), and on hand-held videos
+# whose frames between full detections are tracked. The bundles' model files
 # are compared too, except the manifest's training times. About 10 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,6 +42,12 @@ q=(--log-level warn)
   --preset jhuscene --scenes 1 --frames 2 --seed 2028
 "$BIN/scenepose-synth" "${q[@]}" views --objects "$D/jhu/models" --out "$D/jhu_views" \
   --azimuths 3 --random-views 0 --background-views 0 --seed 7
+# Hand-held videos (1 degree a frame): the frames between full detections are tracked. The
+# scenes above move the camera too far between frames for a track to survive.
+"$BIN/scenepose-synth" "${q[@]}" scenes --objects "$D/demo" --out "$D/video" --preset table \
+  --scenes 1 --frames 8 --sweep-deg 1 --jitter-deg 0.3 --seed 2029
+"$BIN/scenepose-synth" "${q[@]}" scenes --objects "$D/textured/models" --out "$D/textured_video" \
+  --preset textured --scenes 1 --frames 6 --sweep-deg 1 --jitter-deg 0.3 --seed 2030
 
 small_mid='midlevel.segmentation.codewords=40'
 train() {  # NAME PIPELINE ARGS...
@@ -70,6 +77,13 @@ run baseline "$D/table"
 run midlevel "$D/table"
 run textured "$D/textured"
 run hierarchical "$D/jhu"
+video() {  # NAME DATASET FULL_EVERY: a tracking stream with tracked frames
+  "$BIN/scenepose-track-bench" --dataset "$2" --models "$B/$1" --threads 2 --full-every "$3" \
+    --dump "$O/$1.video.txt" > /dev/null
+}
+video baseline "$D/video" 4
+video midlevel "$D/video" 4
+video textured "$D/textured_video" 3
 
 # The bundles' files, without the manifest's measured training times and the source paths.
 (cd "$B" && find . -type f ! -name manifest.json | LC_ALL=C sort | xargs sha256sum) > "$O/bundles.sha256"
