@@ -71,14 +71,15 @@ add_library(scenepose_lib STATIC
   textured/sorsac.cc
   textured/textured.cc
   pipeline/preprocess.cc
-  pipeline/registration_strategy.cc
   pipeline/pipeline.cc
   pipeline/pipeline_request.cc
   pipeline/stages.cc
-  pipeline/orr_stages.cc
+  pipeline/driver.cc
   pipeline/fusion.cc
   pipeline/tracking.cc
   pipeline/bundle_loader.cc
+  pipelines/orr/orr.cc
+  pipelines/orr/rounds.cc
   pipelines/baseline/baseline.cc
   pipelines/midlevel/midlevel_pipeline.cc
   pipelines/textured/textured_pipeline.cc

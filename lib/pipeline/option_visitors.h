@@ -3,12 +3,12 @@
 #pragma once
 
 #include "model/settings_json.h"
-#include "pipeline/orr_stages.h"
 #include "pipeline/preprocess.h"
-#include "pipeline/registration_strategy.h"
 #include "registration/model_library.h"
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
+#include "registration/ppf_model.h"
+#include "registration/ppf_recognizer.h"
 #include "segmentation/linear_svm.h"
 
 namespace scenepose {
@@ -114,19 +114,6 @@ void Visit(PpfOptions& o, V&& v) {
   v.Object("acceptance", o.acceptance);
 }
 template <class V>
-void Visit(PpfSettings& o, V&& v) {
-  v("models_dir", o.models_dir);
-  v.Object("model", o.model);
-  v.Object("search", o.search);
-}
-template <class V>
-void Visit(StrategyOptions& o, V&& v) {
-  v("t_d_m", o.t_d_m);
-  v("max_rounds", o.max_rounds);
-  v("max_explained_fraction", o.max_explained_fraction);
-  v("go_reuse_detections", o.go_reuse_detections);
-}
-template <class V>
 void Visit(LinearSvmOptions& o, V&& v) {
   v("c", o.c);
   v("epsilon", o.epsilon);
@@ -134,18 +121,6 @@ void Visit(LinearSvmOptions& o, V&& v) {
   v.Enum("solver", o.solver, ParseSvmSolver, SvmSolverName);
   v("liblinear_epsilon", o.liblinear_epsilon);
   v("liblinear_seed", o.liblinear_seed);
-}
-
-template <class V>
-void Visit(OrrSettings& o, V&& v) {
-  v("label_tolerance_m", o.label_tolerance_m);
-  v.Enum("recognizer", o.recognizer, ParseRecognizer, RecognizerName);
-  v.Object("preprocess", o.preprocess);
-  v.Object("model_library", o.library);
-  v.Object("orr", o.orr);
-  v.Object("pcl", o.pcl);
-  v.Object("strategy", o.strategy);
-  v.Object("ppf", o.ppf);
 }
 
 }  // namespace scenepose

@@ -21,6 +21,7 @@
 #include "geometry/support_plane.h"
 #include "geometry/support_workspace.h"
 #include "model/model_bundle.h"
+#include "pipeline/preprocess.h"
 #include "registration/recognizer.h"
 #include "verification/verifier.h"
 
@@ -162,6 +163,14 @@ struct RunTail {
   SupportPlaneOptions support_plane;
 };
 
+/// The settings of a pipeline's stages that a tracked frame runs with too: how a frame is
+/// prepared (none: the pipeline prepares frames its own way, as textured does) and how the run
+/// ends.
+struct StageSettings {
+  std::optional<PreprocessOptions> preprocess;
+  RunTail tail;
+};
+
 /// A pipeline as loaded from a bundle: its settings and trained models (immutable) and how
 /// it runs a frame.
 class LoadedPipeline : public PipelineArtefacts {
@@ -176,8 +185,8 @@ class LoadedPipeline : public PipelineArtefacts {
   /// The recognisers a request may name (each calibrated on its own); empty for a pipeline
   /// that has no choice of recogniser (textured).
   virtual std::vector<RecognizerChoice> recognizers() const { return {}; }
-  /// Its label tolerance and support plane settings.
-  virtual RunTail tail() const = 0;
+  /// Its preprocessing, label tolerance and support plane settings.
+  virtual StageSettings stages() const = 0;
 };
 
 class Pipeline {

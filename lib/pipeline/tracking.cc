@@ -119,9 +119,9 @@ absl::StatusOr<TrackedResult> Tracker::Full(const Pipeline& pipeline,
   since_full_ = 0;
   TrackedResult out;
   const SteadyTime t = Now();
-  SP_ASSIGN_OR_RETURN(
-      out.unexplained_pixels,
-      Unexplained(pipeline.bundle(), pipeline.Find(request.pipeline)->tail(), frame, r.detections));
+  SP_ASSIGN_OR_RETURN(out.unexplained_pixels,
+                      Unexplained(pipeline.bundle(), pipeline.Find(request.pipeline)->stages().tail,
+                                  frame, r.detections));
   if (options_.new_region_pixels > 0) r.timings.push_back({"regions", MsSince(t)});
   unexplained_at_full_ = out.unexplained_pixels;
   out.result = std::move(r);
@@ -146,7 +146,7 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline,
   SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, request));
   const std::string name = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
   // Tracked frames end as the pipeline's own runs do: its label tolerance, its support plane.
-  const RunTail tail = pipeline.Find(request.pipeline)->tail();
+  const RunTail tail = pipeline.Find(request.pipeline)->stages().tail;
 
   const SteadyTime t0 = Now();
   const std::vector<uint8_t> all(frame.depth.size(), 1);

@@ -36,8 +36,9 @@ BELOW_PIPELINE = set(ALLOWED) - {"model"}
 ALLOWED["pipeline"] = BELOW_PIPELINE | {"model"}
 ALLOWED["pipelines"] = ALLOWED["pipeline"] | {"pipeline"}
 ALLOWED["workflow"] = ALLOWED["pipelines"] | {"pipelines", "eval", "synth"}
-# lib/pipelines/NAME -> the pipelines it builds on (its PipelineKind::depends_on()).
-PIPELINE_DEPS = {"midlevel": {"baseline"}}
+# lib/pipelines/NAME -> the folders of lib/pipelines it includes: orr, the module the
+# ObjRecRANSAC pipelines share (settings, recognisers, round strategies), is no pipeline.
+PIPELINE_DEPS = {"baseline": {"orr"}, "midlevel": {"orr"}, "hierarchical": {"orr"}}
 
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
 

@@ -287,7 +287,7 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
   auto wide = LoadBundle(copy.string());
   ASSERT_TRUE(wide.ok()) << wide.status();
   const Pipeline pipeline(*wide);
-  ASSERT_DOUBLE_EQ(pipeline.Find("")->tail().label_tolerance_m, 0.03);
+  ASSERT_DOUBLE_EQ(pipeline.Find("")->stages().tail.label_tolerance_m, 0.03);
   TrackingOptions to;
   to.full_every = 4;
   to.new_region_pixels = 0;

@@ -3,8 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/status_macros.h"
-#include "pipeline/option_visitors.h"
 #include "pipeline/settings_kind.h"
+#include "pipelines/orr/orr_visitors.h"
 
 namespace scenepose {
 
@@ -17,7 +17,7 @@ absl::StatusOr<PipelineResult> BaselinePipeline::Run(const ModelBundle& bundle,
                                                                       : req.segmentation;
   SP_ASSIGN_OR_RETURN(run.strategy,
                       StrategyOf(req.registration, RegistrationStrategy::kBatch, run.pipeline));
-  return RunOrrStages(bundle, *backend_, run, frame, req);
+  return RunOrr(bundle, *backend_, run, frame, req);
 }
 
 namespace {

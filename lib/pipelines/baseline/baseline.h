@@ -6,26 +6,22 @@
 
 #include <memory>
 
-#include "pipeline/orr_stages.h"
 #include "pipeline/registry.h"
+#include "pipelines/orr/orr.h"
 
 namespace scenepose {
 
-class BaselinePipeline : public LoadedPipeline {
+class BaselinePipeline : public OrrPipeline {
  public:
   BaselinePipeline(OrrSettings settings, std::shared_ptr<const OrrBackend> backend)
-      : settings_(std::move(settings)), backend_(std::move(backend)) {}
+      : OrrPipeline(std::move(backend)), settings_(std::move(settings)) {}
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
-  std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
-  RunTail tail() const override { return OrrTail(backend_->settings()); }
   const OrrSettings& settings() const { return settings_; }
-  const std::shared_ptr<const OrrBackend>& backend() const { return backend_; }
 
  private:
   OrrSettings settings_;
-  std::shared_ptr<const OrrBackend> backend_;
 };
 
 const PipelineKind* BaselineKind();

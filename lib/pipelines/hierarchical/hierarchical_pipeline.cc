@@ -10,8 +10,8 @@
 #include "core/timing.h"
 #include "io/bop_dataset.h"
 #include "model/settings_json.h"
-#include "pipeline/option_visitors.h"
 #include "pipeline/settings_kind.h"
+#include "pipelines/orr/orr_visitors.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -91,6 +91,40 @@ absl::Status HierarchicalSettings::Validate() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<Segmentation> HierarchicalSegmenter::Segment(const Frame& f,
+                                                            const PreparedScene& scene,
+                                                            int threads,
+                                                            ScratchBudget* budget) const {
+  const auto t = Now();
+  SP_ASSIGN_OR_RETURN(
+      HierarchicalSegmentation hs,
+      SegmentHierarchical(f, scene.explainable, model_, environment_, threads, budget));
+  Segmentation s;
+  s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms},
+               {"pooling", hs.pooling_ms},         {"foreground", hs.foreground_ms},
+               {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
+  s.scratch_bytes = hs.descriptor_bytes;
+  s.labels = foreground_only_ ? std::move(hs.foreground) : std::move(hs.labels);
+  if (!foreground_only_) s.confidence = std::move(hs.confidence);
+  return s;
+}
+
+absl::Status NmsRefine::Refine(const Frame& frame,
+                               const PreparedScene& scene,
+                               const LabelImage* regions,
+                               std::vector<Detection>* candidates,
+                               std::vector<StageTime>* timings) const {
+  const auto t = Now();
+  NmsOptions o = options_;
+  if (regions == nullptr) o.min_class_share = 0;  // no class regions (foreground seg, NS)
+  SP_ASSIGN_OR_RETURN(NmsResult r,
+                      SuppressNonMaxima(bundle_, std::move(*candidates), scene.points.points,
+                                        frame.intrinsics, o, &frame.depth, regions));
+  *candidates = std::move(r.kept);
+  timings->push_back({"nms", MsSince(t)});
+  return absl::OkStatus();
+}
+
 absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bundle,
                                                          const Frame& frame,
                                                          const PipelineRequest& req) const {
@@ -99,7 +133,8 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
   run.segmentation = req.segmentation == SegmentationChoice::kDefault
                          ? SegmentationChoice::kPredicted
                          : req.segmentation;
-  SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, strategy_, run.pipeline));
+  SP_ASSIGN_OR_RETURN(run.strategy,
+                      StrategyOf(req.registration, settings_.default_registration, run.pipeline));
   run.region_dilation_px = std::max(0, req.region_dilation_px);
   const std::string environment =
       req.environment.empty() ? settings_.default_environment : req.environment;
@@ -107,45 +142,13 @@ absl::StatusOr<PipelineResult> HierarchicalPipeline::Run(const ModelBundle& bund
     auto e = model_.ChooseEnvironment(environment, {});
     if (!e.ok()) return absl::InvalidArgumentError(std::string(e.status().message()));
   }
-  // Both stages; `foreground_only` hands on the first stage's foreground instead of the
-  // object labels (Table III's "foreground seg + ORR"; the object stage still runs and counts).
-  auto segment = [this, environment](bool foreground_only) -> Segmenter {
-    return [this, environment, foreground_only](
-               const Frame& f, const PreparedScene& scene, int threads,
-               ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
-      const auto t = Now();
-      SP_ASSIGN_OR_RETURN(
-          HierarchicalSegmentation hs,
-          SegmentHierarchical(f, scene.explainable, model_, environment, threads, budget));
-      Segmentation s;
-      s.timings = {{"descriptors", hs.descriptors_ms}, {"supervoxels", hs.supervoxels_ms},
-                   {"pooling", hs.pooling_ms},         {"foreground", hs.foreground_ms},
-                   {"objects", hs.objects_ms},         {"segment", MsSince(t)}};
-      s.scratch_bytes = hs.descriptor_bytes;
-      s.labels = foreground_only ? std::move(hs.foreground) : std::move(hs.labels);
-      if (!foreground_only) s.confidence = std::move(hs.confidence);
-      return s;
-    };
-  };
-  run.segmenter = segment(false);
-  run.foreground_segmenter = segment(true);
-  const NmsOptions nms = settings_.nms;
-  run.after_registration = [&bundle, nms, &frame](const PreparedScene& scene,
-                                                  const LabelImage* regions,
-                                                  std::vector<Detection>* candidates,
-                                                  std::vector<StageTime>* timings) -> absl::Status {
-    const auto t = Now();
-    NmsOptions o = nms;
-    if (regions == nullptr)
-      o.min_class_share = 0;  // no class regions (foreground seg, NS): nothing to check
-    SP_ASSIGN_OR_RETURN(NmsResult r,
-                        SuppressNonMaxima(bundle, std::move(*candidates), scene.points.points,
-                                          frame.intrinsics, o, &frame.depth, regions));
-    *candidates = std::move(r.kept);
-    timings->push_back({"nms", MsSince(t)});
-    return absl::OkStatus();
-  };
-  return RunOrrStages(bundle, *backend_, run, frame, req);
+  const HierarchicalSegmenter objects(model_, environment, false);
+  const HierarchicalSegmenter foreground(model_, environment, true);
+  const NmsRefine nms(bundle, settings_.nms);
+  run.segmenter = &objects;
+  run.foreground = &foreground;
+  run.refine = &nms;
+  return RunOrr(bundle, *backend_, run, frame, req);
 }
 
 namespace {
@@ -288,11 +291,10 @@ class Kind : public KindWithSettings<HierarchicalSettings> {
         return absl::InvalidArgumentError("default_environment: " +
                                           std::string(e.status().message()));
     }
-    const RegistrationStrategy strategy = s.default_registration;
     SP_ASSIGN_OR_RETURN(std::shared_ptr<const OrrBackend> backend,
                         OrrBackend::Build(bundle, s.registration, o.with_pcl_recognizer));
-    return std::shared_ptr<const LoadedPipeline>(std::make_shared<HierarchicalPipeline>(
-        std::move(s), std::move(model), strategy, std::move(backend)));
+    return std::shared_ptr<const LoadedPipeline>(
+        std::make_shared<HierarchicalPipeline>(std::move(s), std::move(model), std::move(backend)));
   }
 };
 

@@ -9,9 +9,9 @@
 #include <memory>
 #include <string>
 
-#include "pipeline/orr_stages.h"
 #include "pipeline/registry.h"
 #include "pipelines/hierarchical/nms.h"
+#include "pipelines/orr/orr.h"
 #include "segmentation/hierarchical.h"
 
 namespace scenepose {
@@ -34,21 +34,51 @@ struct HierarchicalSettings {
   absl::Status Validate() const;
 };
 
-class HierarchicalPipeline : public LoadedPipeline {
+/// Both stages of the segmentation in one environment, as the stage driver runs them. With
+/// `foreground_only` it hands on the first stage's foreground instead of the object labels
+/// (Table III's "foreground seg + ORR"; the object stage still runs and counts).
+class HierarchicalSegmenter final : public SegmentStage {
+ public:
+  HierarchicalSegmenter(const HierarchicalModel& model,
+                        std::string environment,
+                        bool foreground_only)
+      : model_(model), environment_(std::move(environment)), foreground_only_(foreground_only) {}
+  absl::StatusOr<Segmentation> Segment(const Frame& frame,
+                                       const PreparedScene& scene,
+                                       int threads,
+                                       ScratchBudget* budget) const override;
+
+ private:
+  const HierarchicalModel& model_;
+  std::string environment_;
+  bool foreground_only_;
+};
+
+/// The non-maximum suppression of Eq. 6 on the registration's candidates.
+class NmsRefine final : public RefineStage {
+ public:
+  NmsRefine(const ModelBundle& bundle, NmsOptions options)
+      : bundle_(bundle), options_(std::move(options)) {}
+  absl::Status Refine(const Frame& frame,
+                      const PreparedScene& scene,
+                      const LabelImage* regions,
+                      std::vector<Detection>* candidates,
+                      std::vector<StageTime>* timings) const override;
+
+ private:
+  const ModelBundle& bundle_;
+  NmsOptions options_;
+};
+
+class HierarchicalPipeline : public OrrPipeline {
  public:
   HierarchicalPipeline(HierarchicalSettings settings,
                        HierarchicalModel model,
-                       RegistrationStrategy strategy,
                        std::shared_ptr<const OrrBackend> backend)
-      : settings_(std::move(settings)),
-        model_(std::move(model)),
-        strategy_(strategy),
-        backend_(std::move(backend)) {}
+      : OrrPipeline(std::move(backend)), settings_(std::move(settings)), model_(std::move(model)) {}
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
-  std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
-  RunTail tail() const override { return OrrTail(backend_->settings()); }
   SegmentationChoice default_segmentation() const override {
     return SegmentationChoice::kPredicted;
   }
@@ -58,8 +88,6 @@ class HierarchicalPipeline : public LoadedPipeline {
  private:
   HierarchicalSettings settings_;
   HierarchicalModel model_;
-  RegistrationStrategy strategy_;
-  std::shared_ptr<const OrrBackend> backend_;
 };
 
 const PipelineKind* HierarchicalKind();

@@ -8,9 +8,8 @@
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "io/bop_dataset.h"
-#include "pipeline/option_visitors.h"
 #include "pipeline/settings_kind.h"
-#include "pipelines/baseline/baseline.h"
+#include "pipelines/orr/orr_visitors.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -51,6 +50,25 @@ absl::Status MidlevelSettings::Validate() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<Segmentation> MidlevelSegmenter::Segment(const Frame& f,
+                                                        const PreparedScene& scene,
+                                                        int threads,
+                                                        ScratchBudget* budget) const {
+  const auto t = Now();
+  SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms,
+                      SegmentMidlevel(f, scene.explainable, model_, threads, budget));
+  Segmentation s;
+  s.timings = {{"cshot", ms.cshot_ms},
+               {"integral_images", ms.integral_ms},
+               {"window_classification", ms.windows_ms},
+               {"segment", MsSince(t)}};
+  s.scratch_bytes = ms.descriptor_bytes + ms.integral_bytes;
+  s.integral_image_bytes = ms.integral_bytes;
+  s.labels = std::move(ms.labels);
+  s.confidence = std::move(ms.confidence);
+  return s;
+}
+
 absl::StatusOr<PipelineResult> MidlevelPipeline::Run(const ModelBundle& bundle,
                                                      const Frame& frame,
                                                      const PipelineRequest& req) const {
@@ -59,27 +77,14 @@ absl::StatusOr<PipelineResult> MidlevelPipeline::Run(const ModelBundle& bundle,
   run.segmentation = req.segmentation == SegmentationChoice::kDefault
                          ? SegmentationChoice::kPredicted
                          : req.segmentation;
-  SP_ASSIGN_OR_RETURN(run.strategy, StrategyOf(req.registration, default_strategy_, run.pipeline));
+  SP_ASSIGN_OR_RETURN(run.strategy,
+                      StrategyOf(req.registration, settings_.default_registration, run.pipeline));
   run.region_dilation_px =
       req.region_dilation_px >= 0 ? req.region_dilation_px : settings_.region_dilation_px;
   run.recognizer = settings_.recognizer;
-  run.segmenter = [this](const Frame& f, const PreparedScene& scene, int threads,
-                         ScratchBudget* budget) -> absl::StatusOr<Segmentation> {
-    const auto t = Now();
-    SP_ASSIGN_OR_RETURN(MidlevelSegmentation ms,
-                        SegmentMidlevel(f, scene.explainable, model_, threads, budget));
-    Segmentation s;
-    s.timings = {{"cshot", ms.cshot_ms},
-                 {"integral_images", ms.integral_ms},
-                 {"window_classification", ms.windows_ms},
-                 {"segment", MsSince(t)}};
-    s.scratch_bytes = ms.descriptor_bytes + ms.integral_bytes;
-    s.integral_image_bytes = ms.integral_bytes;
-    s.labels = std::move(ms.labels);
-    s.confidence = std::move(ms.confidence);
-    return s;
-  };
-  return RunOrrStages(bundle, *backend_, run, frame, req);
+  const MidlevelSegmenter segmenter(model_);
+  run.segmenter = &segmenter;
+  return RunOrr(bundle, *backend_, run, frame, req);
 }
 
 namespace {
@@ -185,9 +190,10 @@ class Kind : public KindWithSettings<MidlevelSettings> {
       const LoadedPipelines& loaded,
       const BundleLoadOptions&) const override {
     SP_ASSIGN_OR_RETURN(MidlevelSettings s, Parse(WithPrePpfRecognizer(j)));
-    const auto* base = dynamic_cast<const BaselinePipeline*>(loaded.at("baseline").get());
+    // The baseline's recognisers: midlevel registers with the same models.
+    const auto* base = dynamic_cast<const OrrPipeline*>(loaded.at("baseline").get());
     if (base == nullptr)
-      return absl::InternalError("pipelines.baseline is not the baseline pipeline");
+      return absl::InternalError("pipelines.baseline is not an ObjRecRANSAC pipeline");
     if (base->backend()->Get(s.recognizer) == nullptr) {
       return absl::InvalidArgumentError(
           "midlevel recognizer " + RecognizerName(s.recognizer) +
@@ -209,9 +215,8 @@ class Kind : public KindWithSettings<MidlevelSettings> {
             absl::StrCat(s.svm, " has class ", c, ", which is not an object of the bundle"));
       }
     }
-    const RegistrationStrategy strategy = s.default_registration;
-    return std::shared_ptr<const LoadedPipeline>(std::make_shared<MidlevelPipeline>(
-        std::move(s), std::move(model), strategy, base->backend()));
+    return std::shared_ptr<const LoadedPipeline>(
+        std::make_shared<MidlevelPipeline>(std::move(s), std::move(model), base->backend()));
   }
 };
 

@@ -7,8 +7,8 @@
 #include <memory>
 #include <string>
 
-#include "pipeline/orr_stages.h"
 #include "pipeline/registry.h"
+#include "pipelines/orr/orr.h"
 #include "segmentation/midlevel.h"
 
 namespace scenepose {
@@ -31,21 +31,28 @@ struct MidlevelSettings {
   absl::Status Validate() const;
 };
 
-class MidlevelPipeline : public LoadedPipeline {
+/// The sliding-window segmentation as the stage driver runs it.
+class MidlevelSegmenter final : public SegmentStage {
+ public:
+  explicit MidlevelSegmenter(const MidlevelModel& model) : model_(model) {}
+  absl::StatusOr<Segmentation> Segment(const Frame& frame,
+                                       const PreparedScene& scene,
+                                       int threads,
+                                       ScratchBudget* budget) const override;
+
+ private:
+  const MidlevelModel& model_;
+};
+
+class MidlevelPipeline : public OrrPipeline {
  public:
   MidlevelPipeline(MidlevelSettings settings,
                    MidlevelModel model,
-                   RegistrationStrategy default_strategy,
                    std::shared_ptr<const OrrBackend> backend)
-      : settings_(std::move(settings)),
-        model_(std::move(model)),
-        default_strategy_(default_strategy),
-        backend_(std::move(backend)) {}
+      : OrrPipeline(std::move(backend)), settings_(std::move(settings)), model_(std::move(model)) {}
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
-  std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
-  RunTail tail() const override { return OrrTail(backend_->settings()); }
   SegmentationChoice default_segmentation() const override {
     return SegmentationChoice::kPredicted;
   }
@@ -55,8 +62,6 @@ class MidlevelPipeline : public LoadedPipeline {
  private:
   MidlevelSettings settings_;
   MidlevelModel model_;
-  RegistrationStrategy default_strategy_;
-  std::shared_ptr<const OrrBackend> backend_;
 };
 
 const PipelineKind* MidlevelKind();

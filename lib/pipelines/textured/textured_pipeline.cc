@@ -13,9 +13,9 @@
 #include "core/timing.h"
 #include "io/bop_dataset.h"
 #include "model/settings_json.h"
+#include "pipeline/driver.h"
 #include "pipeline/option_visitors.h"
 #include "pipeline/settings_kind.h"
-#include "pipeline/stages.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -100,7 +100,60 @@ absl::Status TexturedSettings::Validate() const {
   return absl::OkStatus();
 }
 
-// The ICARCV'14 pipeline: its own stages (no ObjRecRANSAC, no segmenter).
+namespace {
+
+// SIFT matching, mean shift and SORSAC / RANSAC per cluster (RunTextured) as the stage driver's
+// recognition: it prepares the frame itself (its own support plane) and times its own stages.
+class TexturedRecognize final : public RecognizeStage {
+ public:
+  TexturedRecognize(const TexturedModel& model,
+                    const TexturedOptions& options,
+                    PoseSampler sampler,
+                    const PipelineRequest& request)
+      : model_(model), options_(options), sampler_(sampler), request_(request) {}
+  std::string name() const override { return ""; }
+  std::string timing() const override { return ""; }
+  bool needs_points() const override { return false; }
+  absl::StatusOr<Proposals> Recognize(const RecognizeInput& in) const override {
+    const Frame& frame = *in.frame;
+    const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) *
+                          std::max(0, frame.intrinsics.height);
+    SP_RETURN_IF_ERROR(in.request.scratch->Reserve(
+        absl::StrCat("the textured pipeline on a ", frame.intrinsics.width, " x ",
+                     frame.intrinsics.height, " frame"),
+        pixels * TexturedPipeline::kTexturedBytesPerPixel));
+    TexturedRequest tr;
+    tr.object_ids = in.request.object_ids;
+    tr.sampler = sampler_;
+    tr.seed = in.request.seed;
+    tr.workspace = request_.workspace;
+    tr.support_workspace = request_.support_workspace;
+    tr.cancelled = request_.cancelled;
+    tr.threads = in.request.threads;
+    SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, model_, options_, tr));
+    Proposals p;
+    p.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms}, {"match", r.match_ms},
+                 {"cluster", r.cluster_ms},     {"pose", r.pose_ms}, {"combine", r.combine_ms}};
+    p.stats.samples = r.matches;
+    p.stats.hypotheses = r.iterations;
+    p.stats.accepted = r.hypotheses;
+    p.stats.hypotheses_on_accepted = r.iterations_accepted;
+    p.detections = std::move(r.detections);
+    p.explainable = std::move(r.mask);
+    return p;
+  }
+
+ private:
+  const TexturedModel& model_;
+  const TexturedOptions& options_;
+  PoseSampler sampler_;
+  const PipelineRequest& request_;
+};
+
+}  // namespace
+
+// The ICARCV'14 pipeline: its own recognition (no ObjRecRANSAC, no segmenter), then the tail
+// every pipeline shares.
 absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
                                                      const Frame& frame,
                                                      const PipelineRequest& req) const {
@@ -117,14 +170,6 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
         "pipeline textured matches SIFT features and has no choice of recognizer (" +
         RecognizerName(req.recognizer) + "); leave recognizer empty");
   }
-  ScratchBudget budget(req.scratch_budget_bytes);
-  const size_t pixels = static_cast<size_t>(std::max(0, frame.intrinsics.width)) *
-                        std::max(0, frame.intrinsics.height);
-  SP_RETURN_IF_ERROR(
-      budget.Reserve(absl::StrCat("the textured pipeline on a ", frame.intrinsics.width, " x ",
-                                  frame.intrinsics.height, " frame"),
-                     pixels * kTexturedBytesPerPixel));
-  const TexturedSettings& ts = settings_;
   PoseSampler sampler = default_sampler_;
   if (req.registration == RegistrationChoice::kSorsac) {
     sampler = PoseSampler::kSorsac;
@@ -135,29 +180,14 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
                                       RegistrationName(req.registration) +
                                       "' for the textured pipeline; expected SORSAC or RANSAC");
   }
-  TexturedRequest tr;
-  tr.object_ids = req.object_ids;
-  tr.sampler = sampler;
-  tr.seed = req.seed == 0 ? Pipeline::kDefaultSeed : req.seed;
-  tr.workspace = req.workspace;
-  tr.support_workspace = req.support_workspace;
-  tr.cancelled = req.cancelled;
-  tr.threads = req.threads;
-  SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, req));
-  SP_ASSIGN_OR_RETURN(TexturedResult r, RunTextured(frame, model_, ts.options, tr));
-  PipelineResult out;
-  out.pipeline = "textured";
-  out.segmentation = SegmentationChoice::kNone;
-  out.registration = PoseSamplerName(sampler);
-  out.timings = {{"support_plane", r.plane_ms}, {"sift", r.sift_ms}, {"match", r.match_ms},
-                 {"cluster", r.cluster_ms},     {"pose", r.pose_ms}, {"combine", r.combine_ms}};
-  out.stats.samples = r.matches;
-  out.stats.hypotheses = r.iterations;
-  out.stats.accepted = r.hypotheses;
-  out.stats.hypotheses_on_accepted = r.iterations_accepted;
-  SP_RETURN_IF_ERROR(FinishStages(bundle, "textured", vmode, frame, std::move(r.mask), req, tail(),
-                                  LabelSource::kDetections, std::move(r.detections), &out));
-  return out;
+  const TexturedRecognize recognize(model_, settings_.options, sampler, req);
+  StageRun run;
+  run.pipeline = "textured";
+  run.registration = PoseSamplerName(sampler);
+  run.reports_segment_stage = false;
+  run.recognizer = &recognize;
+  run.tail = stages().tail;
+  return RunStages(bundle, run, frame, req);
 }
 
 namespace {

@@ -35,7 +35,10 @@ class TexturedPipeline : public LoadedPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
-  RunTail tail() const override { return {settings_.label_tolerance_m, settings_.options.plane}; }
+  /// No preprocessing of the driver's: RunTextured finds its own support plane.
+  StageSettings stages() const override {
+    return {std::nullopt, {settings_.label_tolerance_m, settings_.options.plane}};
+  }
   const TexturedSettings& settings() const { return settings_; }
   const TexturedModel& model() const { return model_; }
 

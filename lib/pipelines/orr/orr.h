@@ -1,10 +1,10 @@
-// The ObjRecRANSAC half that the baseline, midlevel and hierarchical pipelines share:
-// preprocessing (depth -> cloud -> voxel grid -> normals -> support plane), then ObjRecRANSAC
-// (ours, or PCL's port) over the whole prepared scene or per class region of a segmentation,
-// with strategy B, GB or GO (ISRR'15 Sec. 3.2), then verification and the label image.
+// What the ObjRecRANSAC pipelines (baseline, midlevel, hierarchical) share: their settings
+// (preprocessing, the recognisers' options, the round strategies' options), the recognisers
+// built once from a bundle (OrrBackend: ObjRecRANSAC, PCL's port, point pairs, their union),
+// and their recognition stage for the stage driver (pipeline/driver.h): the chosen recogniser
+// under B, GB or GO (ISRR'15 Sec. 3.2, rounds.h).
 #pragma once
 
-#include <functional>
 #include <memory>
 #include <nlohmann/json_fwd.hpp>
 #include <string>
@@ -12,10 +12,11 @@
 
 #include "absl/status/statusor.h"
 #include "core/scratch_budget.h"
+#include "pipeline/driver.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/preprocess.h"
-#include "pipeline/registration_strategy.h"
 #include "pipeline/registry.h"
+#include "pipelines/orr/rounds.h"
 #include "registration/model_library.h"
 #include "registration/obj_rec_ransac.h"
 #include "registration/pcl_obj_rec_ransac.h"
@@ -54,9 +55,6 @@ struct OrrSettings {
   absl::Status Validate() const;
 };
 
-/// The label tolerance and the preprocessing's support plane of an ObjRecRANSAC pipeline.
-RunTail OrrTail(const OrrSettings& s);
-
 /// INVALID_ARGUMENT naming `what` unless `r` can be a pipeline's default recogniser: orr, ppf
 /// or union (not kDefault, and not pcl, which is loaded on request only).
 absl::Status ValidateDefaultRecognizer(RecognizerChoice r, const std::string& what);
@@ -90,52 +88,48 @@ class OrrBackend {
   std::unique_ptr<Recognizer> orr_, pcl_, ppf_, union_;
 };
 
+/// The loaded form the ObjRecRANSAC pipelines share: the recognisers of their backend and the
+/// stage settings it was built with.
+class OrrPipeline : public LoadedPipeline {
+ public:
+  explicit OrrPipeline(std::shared_ptr<const OrrBackend> backend) : backend_(std::move(backend)) {}
+  std::vector<RecognizerChoice> recognizers() const override { return backend_->Available(); }
+  StageSettings stages() const override;
+  const std::shared_ptr<const OrrBackend>& backend() const { return backend_; }
+
+ protected:
+  std::shared_ptr<const OrrBackend> backend_;
+};
+
 /// Builds the ppf model of every object of a bundle being trained into
 /// out_dir/settings.models_dir; returns the training record (points, pairs, seconds per object).
 absl::StatusOr<nlohmann::json> TrainPpfModels(const TrainContext& ctx, const PpfSettings& settings);
 
-/// A pipeline's own segmentation of a prepared frame: object id per pixel (0 = none).
-struct Segmentation {
-  LabelImage labels;
-  Image<float> confidence;         ///< per pixel in [0, 1], may be empty
-  std::vector<StageTime> timings;  ///< the segmenter's own stages, then "segment"
-  size_t scratch_bytes = 0, integral_image_bytes = 0;
-};
-using Segmenter = std::function<absl::StatusOr<Segmentation>(
-    const Frame& frame, const PreparedScene& scene, int threads, ScratchBudget* budget)>;
-
+/// What an ObjRecRANSAC pipeline runs for one request: the stages of its own around the shared
+/// recognition (the recogniser of the backend under the round strategy).
 struct OrrRun {
   std::string pipeline;  ///< for the result and the calibration
   /// The recogniser when the request names none; kDefault = the backend's settings.
   RecognizerChoice recognizer = RecognizerChoice::kDefault;
-  SegmentationChoice segmentation;  ///< resolved: not kDefault
-  RegistrationStrategy strategy;    ///< resolved
-  Segmenter segmenter;              ///< for kPredicted
+  SegmentationChoice segmentation;          ///< resolved: not kDefault
+  RegistrationStrategy strategy;            ///< resolved
+  const SegmentStage* segmenter = nullptr;  ///< for kPredicted; may be null
   /// For kForeground: labels != 0 on the foreground (every class is registered over it).
-  Segmenter foreground_segmenter;
-  int region_dilation_px = 0;  ///< growth of predicted class regions, resolved
-  /// Runs on the registration's candidates before verification (e.g. a pipeline's own
-  /// non-maximum suppression); `regions` are the class regions they were registered in (null
-  /// without a class segmentation); may be empty.
-  std::function<absl::Status(const PreparedScene& scene,
-                             const LabelImage* regions,
-                             std::vector<Detection>* candidates,
-                             std::vector<StageTime>* timings)>
-      after_registration;
+  const SegmentStage* foreground = nullptr;
+  int region_dilation_px = 0;           ///< growth of predicted class regions, resolved
+  const RefineStage* refine = nullptr;  ///< e.g. a pipeline's own non-maximum suppression
 };
 
-/// Working memory of preprocessing per pixel of the frame, bytes: an upper bound over its
-/// per-pixel arrays (depth copy, organised cloud, workspace and plane candidates, the
-/// foreground cloud and the voxel grid's keys), used for the scratch budget. Measured: a
-/// 1920 x 1080 baseline request raises the server's peak RSS by about 190 MB (92 B / px).
-constexpr size_t kPreprocessBytesPerPixel = 96;
+/// The backend's recogniser under the run's round strategy, through the stage driver:
+/// preprocess -> (segment) -> register per class region -> (refine) -> verify -> keep -> labels.
+absl::StatusOr<PipelineResult> RunOrr(const ModelBundle& bundle,
+                                      const OrrBackend& backend,
+                                      const OrrRun& run,
+                                      const Frame& frame,
+                                      const PipelineRequest& request);
 
-/// Preprocess -> (segment) -> register per class region -> verify -> keep -> labels.
-absl::StatusOr<PipelineResult> RunOrrStages(const ModelBundle& bundle,
-                                            const OrrBackend& backend,
-                                            const OrrRun& run,
-                                            const Frame& frame,
-                                            const PipelineRequest& request);
+/// The preprocessing, label tolerance and support plane of an ObjRecRANSAC pipeline.
+StageSettings OrrStageSettings(const OrrSettings& s);
 
 /// B, GB or GO from a request's choice; INVALID_ARGUMENT for the textured samplers.
 absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice,

@@ -1,4 +1,4 @@
-#include "pipeline/registration_strategy.h"
+#include "pipelines/orr/rounds.h"
 
 #include <algorithm>
 
@@ -126,6 +126,31 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer,
   std::stable_sort(all.detections.begin(), all.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
   return all;
+}
+
+namespace {
+
+class StrategyRounds final : public RoundStrategy {
+ public:
+  StrategyRounds(RegistrationStrategy s, const StrategyOptions& o) : strategy_(s), options_(o) {}
+  std::string name() const override { return StrategyName(strategy_); }
+  absl::StatusOr<RecognitionResult> Run(const Recognizer& recognizer,
+                                        const ModelBundle& bundle,
+                                        const RecognitionScene& scene,
+                                        const RecognitionRequest& request) const override {
+    return RunRegistration(recognizer, bundle, scene, request, strategy_, options_);
+  }
+
+ private:
+  RegistrationStrategy strategy_;
+  StrategyOptions options_;
+};
+
+}  // namespace
+
+std::unique_ptr<const RoundStrategy> MakeRounds(RegistrationStrategy strategy,
+                                                const StrategyOptions& options) {
+  return std::make_unique<StrategyRounds>(strategy, options);
 }
 
 }  // namespace scenepose

@@ -1,9 +1,11 @@
-// How registration is run over a region (ISRR'15 Sec. 3.2): B, ObjRecRANSAC once; GB
-// (greedy batch, Eq. 7), repeated on the points the detections so far do not explain until
-// a round finds nothing new, the union of all rounds; GO (greedy one), like GB but each round
-// keeps only its best-scored detection.
+// The round strategies of the ObjRecRANSAC pipelines (ISRR'15 Sec. 3.2): how a recogniser is
+// run over one region. B, the recogniser once; GB (greedy batch, Eq. 7), repeated on the points
+// the detections so far do not explain until a round finds nothing new, the union of all
+// rounds; GO (greedy one), like GB but each round keeps only its best-scored detection. Any
+// Recognizer (ours, PCL's port, point pairs, their union) runs under any of them.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -48,5 +50,20 @@ absl::StatusOr<RecognitionResult> RunRegistration(const Recognizer& recognizer,
                                                   const RecognitionRequest& request,
                                                   RegistrationStrategy strategy,
                                                   const StrategyOptions& options);
+
+/// A round strategy as the ObjRecRANSAC pipelines pass it to their recognition stage.
+class RoundStrategy {
+ public:
+  virtual ~RoundStrategy() = default;
+  virtual std::string name() const = 0;  ///< "B", "GB" or "GO"
+  virtual absl::StatusOr<RecognitionResult> Run(const Recognizer& recognizer,
+                                                const ModelBundle& bundle,
+                                                const RecognitionScene& scene,
+                                                const RecognitionRequest& request) const = 0;
+};
+
+/// B, GB or GO with `options` (RunRegistration).
+std::unique_ptr<const RoundStrategy> MakeRounds(RegistrationStrategy strategy,
+                                                const StrategyOptions& options);
 
 }  // namespace scenepose
