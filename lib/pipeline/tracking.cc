@@ -9,7 +9,7 @@
 #include "geometry/depth_cloud.h"
 #include "geometry/support_plane.h"
 #include "model/model_bundle.h"
-#include "pipeline/stages.h"
+#include "pipeline/driver.h"
 #include "render/rasterizer.h"
 #include "verification/verification_object.h"
 
@@ -27,6 +27,44 @@ std::optional<Eigen::Isometry3d> Tracker::Follow(const SceneView& view,
   if (described != nullptr) *described = view.Describe(t.object_id, it->second->name, model, T);
   return T.cast<double>();
 }
+
+// The tracks, each refined on the prepared frame, as the stage driver's recognition of a
+// tracked frame; counts the tracks that no longer fit.
+class TrackPrior final : public RecognizeStage {
+ public:
+  TrackPrior(const Tracker& tracker, const ModelBundle& bundle, int* lost)
+      : tracker_(tracker), bundle_(bundle), lost_(lost) {}
+  std::string name() const override { return ""; }
+  std::string timing() const override { return "track"; }
+  bool needs_points() const override { return false; }
+  absl::StatusOr<Proposals> Recognize(const RecognizeInput& in) const override {
+    const Frame& frame = *in.frame;
+    // The pixels the pipeline's preprocessing leaves, or every pixel when it has none.
+    const std::vector<uint8_t> all(in.scene != nullptr ? 0 : frame.depth.size(), 1);
+    const SceneView view(frame.intrinsics, frame.depth,
+                         in.scene != nullptr ? in.scene->explainable : all, nullptr,
+                         tracker_.options_.acceptance.match_tolerance_m);
+    const std::vector<int>& ids = in.request.object_ids;
+    Proposals p;
+    for (const Tracker::Track& t : tracker_.tracks_) {
+      if (!ids.empty() && std::find(ids.begin(), ids.end(), t.object_id) == ids.end()) continue;
+      // A track the bundle no longer has a model for (a reload between frames) is lost too.
+      Detection d;
+      if (!tracker_.Follow(view, bundle_, t, &d)) {
+        ++*lost_;
+        continue;
+      }
+      d.track_id = t.id;
+      p.detections.push_back(std::move(d));
+    }
+    return p;
+  }
+
+ private:
+  const Tracker& tracker_;
+  const ModelBundle& bundle_;
+  int* lost_;
+};
 
 absl::Status TrackingOptions::Validate() const {
   SP_RETURN_IF_ERROR(acceptance.Validate());
@@ -143,46 +181,32 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline,
   }
   SP_RETURN_IF_ERROR(frame.Validate());
   const ModelBundle& bundle = pipeline.bundle();
-  SP_ASSIGN_OR_RETURN(const VerificationMode vmode, VerificationModeOf(bundle, request));
-  const std::string name = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
-  // Tracked frames end as the pipeline's own runs do: its label tolerance, its support plane.
-  const RunTail tail = pipeline.Find(request.pipeline)->stages().tail;
-
-  const SteadyTime t0 = Now();
-  const std::vector<uint8_t> all(frame.depth.size(), 1);
-  const SceneView view(frame.intrinsics, frame.depth, all, nullptr,
-                       options_.acceptance.match_tolerance_m);
-  std::vector<Detection> candidates;
+  // Tracked frames run as the pipeline's own do: its preprocessing, label tolerance and
+  // support plane.
+  const StageSettings settings = pipeline.Find(request.pipeline)->stages();
   int lost = 0;
-  for (const Track& t : tracks_) {
-    if (!request.object_ids.empty() &&
-        std::find(request.object_ids.begin(), request.object_ids.end(), t.object_id) ==
-            request.object_ids.end()) {
-      continue;
-    }
-    // A track the bundle no longer has a model for (a reload between frames) is lost too.
-    Detection d;
-    if (!Follow(view, bundle, t, &d)) {
-      ++lost;
-      continue;
-    }
-    d.track_id = t.id;
-    candidates.push_back(std::move(d));
-  }
-  PipelineResult out;
-  out.pipeline = name;
-  out.segmentation = SegmentationChoice::kNone;
-  out.registration = "track";
-  out.timings.push_back({"track", MsSince(t0)});
-  const size_t refined = candidates.size();
-  SP_RETURN_IF_ERROR(VerifyStage(bundle, name, vmode, frame, {}, request, &candidates, &out));
-  lost += static_cast<int>(refined - candidates.size());
+  const TrackPrior prior(*this, bundle, &lost);
+  StageRun run;
+  run.pipeline = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
+  run.registration = "track";
+  run.preprocess = settings.preprocess;
+  run.reports_segment_stage = false;
+  run.recognizer = &prior;
+  run.tail = settings.tail;
+  StageDriver driver(bundle, run, frame, request);
+  SP_RETURN_IF_ERROR(driver.Check());
+  SP_RETURN_IF_ERROR(driver.Prepare());
+  SP_RETURN_IF_ERROR(driver.Recognize());
+  const size_t followed = driver.detections().size();
+  SP_RETURN_IF_ERROR(driver.Verify());
+  lost += static_cast<int>(followed - driver.detections().size());
   if (lost > 0)
     return Full(pipeline, frame, request, lost, false);  // a lost track: detect afresh now
   const SteadyTime tr = Now();
-  SP_ASSIGN_OR_RETURN(const int unexplained, Unexplained(bundle, tail, frame, candidates));
+  SP_ASSIGN_OR_RETURN(const int unexplained,
+                      Unexplained(bundle, settings.tail, frame, driver.detections()));
   if (options_.new_region_pixels > 0) {
-    out.timings.push_back({"regions", MsSince(tr)});
+    driver.result().timings.push_back({"regions", MsSince(tr)});
     // Something the tracks do not cover appeared (an object put down, one coming into view).
     if (unexplained > unexplained_at_full_ + options_.new_region_pixels)
       return Full(pipeline, frame, request, 0, true);
@@ -190,12 +214,11 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline,
 
   ++since_full_;
   std::vector<Track> next;
-  for (const Detection& d : candidates) next.push_back({d.track_id, d.object_id, d.pose});
+  for (const Detection& d : driver.detections()) next.push_back({d.track_id, d.object_id, d.pose});
   tracks_ = std::move(next);
-  SP_RETURN_IF_ERROR(KeepStage(bundle, frame, request, tail, LabelSource::kDetections,
-                               std::move(candidates), &out));
+  SP_RETURN_IF_ERROR(driver.Keep());
   TrackedResult r;
-  r.result = std::move(out);
+  r.result = std::move(driver.result());
   r.unexplained_pixels = unexplained;
   return r;
 }

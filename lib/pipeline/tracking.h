@@ -7,6 +7,9 @@
 // frame above the support is explained by no track than at the last full detection); its
 // detections take over the ids of the tracks they continue (same object, position within
 // `same_track_m`).
+// A tracked frame runs the pipeline's own stage driver (pipeline/driver.h) with the tracks as
+// its recognition: preprocessed as the pipeline prepares its frames (workspace, support
+// plane), verified and labelled as the pipeline ends its runs.
 // One Tracker per stream; Step is not thread-safe (a stream runs its frames in order).
 #pragma once
 
@@ -71,6 +74,7 @@ class Tracker {
   const std::vector<Track>& tracks() const { return tracks_; }
 
  private:
+  friend class TrackPrior;
   /// The track's pose refined on `view`'s frame when it still passes the acceptance test
   /// (and then, with `described`, its detection there).
   std::optional<Eigen::Isometry3d> Follow(const SceneView& view,

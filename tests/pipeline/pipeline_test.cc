@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -255,7 +256,10 @@ TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
     }
     if (i > 0 && !r->full_detection) {
       EXPECT_EQ(r->result.registration, "track");
-      EXPECT_EQ(r->result.timings.front().stage, "track");
+      // Prepared as the pipeline's own frames are, then followed.
+      ASSERT_GE(r->result.timings.size(), 2u);
+      EXPECT_EQ(r->result.timings[0].stage, "preprocess");
+      EXPECT_EQ(r->result.timings[1].stage, "track");
     }
   }
   // Another layout: the tracks no longer fit, the frame is detected afresh.
@@ -315,6 +319,51 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
   ASSERT_GT(labelled(wide_labels), labelled(narrow));  // the tolerance is visible in the labels
   EXPECT_EQ(r->result.labels.data, wide_labels.data);
   fs::remove_all(copy);
+}
+
+// A tracked frame is prepared as the pipeline prepares its own (the stage driver's
+// preprocessing): the request's workspace holds for it too. The second frame's workspace
+// leaves out the object seen furthest right in the first; the tracker, which once followed
+// every track over the whole depth image, loses that track there and detects afresh, so no
+// answer lies outside the workspace.
+TEST_F(PipelineTest, TrackedFramesArePreparedLikeThePipelinesOwn) {
+  const Pipeline pipeline(*bundle_);
+  TrackingOptions to;
+  to.full_every = 4;
+  to.new_region_pixels = 0;
+  Tracker tracker(to);
+  PipelineRequest req;
+  req.threads = 2;
+  const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);
+  auto first = tracker.Step(pipeline, video[0].frame, req);
+  ASSERT_TRUE(first.ok()) << first.status();
+  const std::vector<Detection>& seen = first->result.detections;
+  ASSERT_GE(seen.size(), 2u);
+  std::vector<double> xs;
+  for (const Detection& d : seen) xs.push_back(d.pose.translation().x());
+  std::sort(xs.begin(), xs.end());
+  ASSERT_GT(xs.back() - xs[xs.size() - 2], 0.04);  // the right-most object stands apart
+  const float cut = static_cast<float>((xs.back() + xs[xs.size() - 2]) / 2);
+  // Without the workspace the second frame is tracked and keeps the right-most object.
+  Tracker control(to);
+  ASSERT_TRUE(control.Step(pipeline, video[0].frame, req).ok());
+  auto tracked = control.Step(pipeline, video[1].frame, req);
+  ASSERT_TRUE(tracked.ok()) << tracked.status();
+  ASSERT_FALSE(tracked->full_detection);
+  auto right = [cut](const std::vector<Detection>& ds) {
+    return std::count_if(ds.begin(), ds.end(),
+                         [cut](const Detection& d) { return d.pose.translation().x() > cut; });
+  };
+  ASSERT_EQ(right(tracked->result.detections), 1);
+  Box3 left;
+  left.min = Eigen::Vector3f::Constant(-10.f);
+  left.max = Eigen::Vector3f(cut, 10.f, 10.f);
+  req.workspace = left;
+  auto r = tracker.Step(pipeline, video[1].frame, req);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(right(r->result.detections), 0);
+  EXPECT_TRUE(r->full_detection);
+  EXPECT_GE(r->lost, 1);
 }
 
 TEST_F(PipelineTest, TrackingDetectsAfreshWhenANewObjectAppears) {
