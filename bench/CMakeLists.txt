@@ -19,3 +19,12 @@ target_link_libraries(scenepose-ppf-peers PRIVATE scenepose_lib CLI11::CLI11 ope
 add_executable(scenepose-reference reference.cc)
 target_link_libraries(scenepose-reference PRIVATE Eigen3::Eigen CLI11::CLI11)
 target_compile_options(scenepose-reference PRIVATE ${SCENEPOSE_WARNINGS})
+
+# ICRA'16 Table II (a benchmark, not a test): hierarchical_tables --dataset DIR --models BUNDLE
+add_executable(hierarchical_tables hierarchical_tables.cc)
+target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11)
+target_compile_options(hierarchical_tables PRIVATE ${SCENEPOSE_WARNINGS})
+# ICRA'16 Table I, UW-RGBD-like (a benchmark): hierarchical_ablation --models B --train V --test V
+add_executable(hierarchical_ablation hierarchical_ablation.cc)
+target_link_libraries(hierarchical_ablation PRIVATE scenepose_lib CLI11::CLI11)
+target_compile_options(hierarchical_ablation PRIVATE ${SCENEPOSE_WARNINGS})

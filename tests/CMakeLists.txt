@@ -30,7 +30,7 @@ scenepose_test(eval_test eval/pose_metric_test.cc eval/evaluator_test.cc)
 scenepose_test(model_test model/model_bundle_test.cc)
 scenepose_test(pipeline_test pipeline/pipeline_test.cc)
 scenepose_test(segmentation_test segmentation/pooling_and_codes_test.cc segmentation/midlevel_test.cc)
-scenepose_test(hierarchical_test segmentation/hierarchical_test.cc segmentation/hierarchical_pipeline_test.cc)
+scenepose_test(hierarchical_test segmentation/hierarchical_test.cc pipelines/hierarchical/hierarchical_pipeline_test.cc)
 scenepose_test(registration_test registration/obj_rec_ransac_test.cc)
 scenepose_test(milk_test registration/milk_test.cc)
 scenepose_test(ppf_test registration/ppf_test.cc)
@@ -39,7 +39,7 @@ scenepose_test(pcl_zprojection_test registration/pcl_zprojection_test.cc)
 target_include_directories(pcl_zprojection_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_link_libraries(pcl_zprojection_test PRIVATE ${PCL_RECOGNITION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 scenepose_test(verification_test verification/verification_test.cc)
-scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc textured/textured_pipeline_test.cc)
+scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc pipelines/textured/textured_pipeline_test.cc)
 target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 
 # The proto <-> lib boundary.
@@ -114,11 +114,3 @@ add_test(NAME tools_cli_test
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --shared-data ${SCENEPOSE_SHARED_DATA})
 set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)
 
-# ICRA'16 Table II (a benchmark, not a test): hierarchical_tables --dataset DIR --models BUNDLE
-add_executable(hierarchical_tables hierarchical/hierarchy_tables.cc)
-target_link_libraries(hierarchical_tables PRIVATE scenepose_lib CLI11::CLI11)
-target_compile_options(hierarchical_tables PRIVATE ${SCENEPOSE_WARNINGS})
-# ICRA'16 Table I, UW-RGBD-like (a benchmark): hierarchical_ablation --models B --train V --test V
-add_executable(hierarchical_ablation hierarchical/domain_ablation.cc)
-target_link_libraries(hierarchical_ablation PRIVATE scenepose_lib CLI11::CLI11)
-target_compile_options(hierarchical_ablation PRIVATE ${SCENEPOSE_WARNINGS})
