@@ -96,14 +96,7 @@ int main(int argc, char** argv) {
   scenepose::PipelineRequest req;
   req.pipeline = pipeline_name;
   req.threads = threads;
-  if (!registration.empty()) {
-    auto r = scenepose::ParseRegistration(registration);
-    if (!r.ok()) {
-      std::fprintf(stderr, "%s\n", r.status().ToString().c_str());
-      return 2;
-    }
-    req.registration = *r;
-  }
+  req.registration = registration;  // checked against the pipeline's by Pipeline::Check
   {
     auto r = scenepose::ParseRecognizer(recognizer);
     if (!r.ok()) {

@@ -185,6 +185,18 @@ absl::Status WriteOverlay(const std::string& path,
   return WriteColorPng(file, *img);
 }
 
+// The flags' choices against what the server's pipeline takes (GetServerInfo); 2 and a
+// message when they do not fit. A server that does not answer is not checked here.
+int CheckWithServer(Client* client, const EstimateFlags& f) {
+  v1::ServerInfo info;
+  if (!client->GetServerInfo(&info).ok()) return 0;
+  const std::string bad =
+      CheckChoices(info, f.pipeline, f.registration, f.segmentation, f.recognizer);
+  if (bad.empty()) return 0;
+  std::fprintf(stderr, "%s\n", bad.c_str());
+  return 2;
+}
+
 int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
   auto source = OpenSource(f);
   if (!source.ok()) {
@@ -205,6 +217,7 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
     return 2;
   }
   auto client = ConnectOrExit(c);
+  if (int rc = CheckWithServer(client.get(), f); rc != 0) return rc;
   // --stream: every frame on one StreamEstimate call, written by a second thread as fast as
   // flow control lets it; the answers come back in order.
   std::unique_ptr<Client::Stream> stream;
@@ -367,6 +380,7 @@ int RunLoadCommand(const ClientOptions& c, const EstimateFlags& f, LoadFlags lf)
   ClientOptions once = c;
   once.retries = 0;  // a load test counts UNAVAILABLE instead of hiding it
   auto client = ConnectOrExit(once);
+  if (int rc = CheckWithServer(client.get(), f); rc != 0) return rc;
   std::vector<LoadReport> reports;
   std::vector<int> levels = lf.sweep;
   if (levels.empty()) levels.push_back(lf.options.concurrency);
@@ -518,8 +532,9 @@ int main(int argc, char** argv) {
   load->add_option("--split", lfr.split, "split of a BOP root");
   load->add_option("--scene", lfr.scene, "only this scene id");
   load->add_option("--pipeline", lfr.pipeline, "pipeline (default: the server's)");
-  load->add_option("--registration", lfr.registration, "registration (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
+  load->add_option("--registration", lfr.registration,
+                   "one of the pipeline's registrations (scenepose-client info lists them; "
+                   "default: the pipeline's)");
   load->add_option("--color-encoding", lfr.color_encoding, "png | jpeg | raw | none")
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();

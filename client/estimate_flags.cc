@@ -30,18 +30,16 @@ void AddRequestOptions(CLI::App* app, EstimateFlags* f) {
   app->add_option("--score-threshold", f->score_threshold, "drop detections below, [0, 1]");
   app->add_option("--max-instances", f->max_instances, "at most this many per object (0 = all)");
   app->add_option("--seed", f->seed, "seed of the randomized stages (0 = server default)");
+  // The accepted values are the server's pipeline's (GetServerInfo; `scenepose-client info`
+  // lists them): the client checks against them before it sends a frame.
   app->add_option("--recognizer", f->recognizer,
-                  "orr (ObjRecRANSAC) | ppf (point-pair features) | union (both) | pcl (PCL's "
-                  "ObjRecRANSAC, with the "
-                  "server's --enable-pcl); default: the pipeline's")
-      ->check(CLI::IsMember({"", "orr", "ppf", "union", "pcl"}));
+                  "one of the pipeline's recognisers (orr, ppf, union, pcl with the server's "
+                  "--enable-pcl; default: the pipeline's)");
   app->add_option("--registration", f->registration,
-                  "B | GB | GO; textured: SORSAC | RANSAC (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
-  app->add_option("--pipeline", f->pipeline, "baseline | midlevel (default: the server's)");
+                  "one of the pipeline's registrations (default: the pipeline's)");
+  app->add_option("--pipeline", f->pipeline, "one of the server's pipelines (default: its own)");
   app->add_option("--segmentation", f->segmentation,
-                  "none | predicted | foreground (hierarchical) (default: the pipeline's)")
-      ->check(CLI::IsMember({"", "none", "predicted", "foreground"}));
+                  "one of the pipeline's segmentations (default: the pipeline's)");
   app->add_option("--color-encoding", f->color_encoding, "png | jpeg | raw | none")
       ->check(CLI::IsMember({"png", "jpeg", "raw", "none"}))
       ->capture_default_str();

@@ -122,6 +122,37 @@ grpc::Status Client::ListObjects(v1::ListObjectsResponse* response) {
   });
 }
 
+std::string CheckChoices(const v1::ServerInfo& info,
+                         const std::string& pipeline,
+                         const std::string& registration,
+                         const std::string& segmentation,
+                         const std::string& recognizer) {
+  if (info.pipeline_vocabulary().empty()) return "";
+  const std::string name = pipeline.empty() ? info.default_pipeline() : pipeline;
+  const v1::PipelineVocabulary* v = nullptr;
+  std::string names;
+  for (const auto& p : info.pipeline_vocabulary()) {
+    names += (names.empty() ? "" : ", ") + p.name();
+    if (p.name() == name) v = &p;
+  }
+  if (v == nullptr) return "pipeline '" + name + "' is not one of the server's: " + names;
+  auto check = [&](const char* what, const std::string& value,
+                   const google::protobuf::RepeatedPtrField<std::string>& accepted) {
+    if (value.empty() || std::find(accepted.begin(), accepted.end(), value) != accepted.end())
+      return std::string();
+    std::string list;
+    for (const auto& a : accepted) list += (list.empty() ? "" : ", ") + a;
+    return std::string(what) + " '" + value + "' is not one of pipeline " + name + "'s" +
+           (list.empty() ? " (it takes none)" : ": " + list);
+  };
+  for (const std::string& bad : {check("registration", registration, v->registrations()),
+                                 check("segmentation", segmentation, v->segmentations()),
+                                 check("recognizer", recognizer, v->recognizers())}) {
+    if (!bad.empty()) return bad;
+  }
+  return "";
+}
+
 grpc::Status Client::GetServerInfo(v1::ServerInfo* response) {
   return WithRetries([&](grpc::ClientContext* ctx) {
     return perception_->GetServerInfo(ctx, v1::GetServerInfoRequest(), response);

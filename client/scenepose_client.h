@@ -34,6 +34,17 @@ struct ClientOptions {
   std::string request_id;  ///< sent as x-request-id when set
 };
 
+/// The request's choices against what the server's pipeline `pipeline` ("" = the server's
+/// default) takes (ServerInfo.pipeline_vocabulary, as each pipeline's plug-in declares it): ""
+/// when they fit, else a message naming the accepted values. "" = the pipeline's default is
+/// always accepted. A server that lists no vocabulary is not checked (it refuses bad names
+/// itself).
+std::string CheckChoices(const v1::ServerInfo& info,
+                         const std::string& pipeline,
+                         const std::string& registration,
+                         const std::string& segmentation,
+                         const std::string& recognizer);
+
 class Client {
  public:
   /// Reads the certificate and token files and makes the channel (no call yet).

@@ -655,6 +655,7 @@ grpc::ServerUnaryReactor* PerceptionService::GetServerInfo(grpc::CallbackServerC
     for (const auto& name : b.pipelines()) response->add_pipelines(name);
     response->set_default_pipeline(b.default_pipeline());
     for (const auto& r : p->RecognizerNames("")) response->add_recognizers(r);
+    VocabularyToProto(*p, response);
   }
   response->set_bundle_generation(bundle_generation());
   metrics_.Answered("GetServerInfo", grpc::StatusCode::OK);

@@ -306,10 +306,10 @@ int main(int argc, char** argv) {
          "output) (default: the pipeline's; baseline: none, midlevel and hierarchical: predicted)")
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted", "foreground"}));
   app.add_option(
-         "--registration", registration,
-         "B | GB | GO (baseline, midlevel), SORSAC | RANSAC (textured); default: the pipeline's "
-         "(baseline B, midlevel and textured: the bundle's, GO / SORSAC)")
-      ->check(CLI::IsMember({"", "B", "GB", "GO", "SORSAC", "RANSAC"}));
+      "--registration", registration,
+      "one of the pipeline's (" + RegisteredRegistrations() +
+          "); default: the pipeline's (baseline B, midlevel and textured: the bundle's, GO / "
+          "SORSAC)");
   app.add_option("--region-dilation", o.region_dilation_px,
                  "grow predicted class regions by N px before registration (-1: the bundle's; 0: "
                  "the paper)")
@@ -436,16 +436,15 @@ int main(int argc, char** argv) {
   if (workspace == "support") o.support_workspace = support;
   {  // The choices are parsed once, here (CLI11 has checked their spelling).
     auto seg = ParseSegmentation(segmentation);
-    auto reg = ParseRegistration(registration);
     auto rec = ParseRecognizer(recognizer);
-    for (const absl::Status& st : {seg.status(), reg.status(), rec.status()}) {
+    for (const absl::Status& st : {seg.status(), rec.status()}) {
       if (!st.ok()) {
         spdlog::error("{}", st.ToString());
         return 2;
       }
     }
     o.segmentation = *seg;
-    o.registration = *reg;
+    o.registration = registration;  // checked against the pipeline's when it runs
     o.recognizer = *rec;
     if (!verification.empty()) {
       auto v = ParseVerificationMode(verification);

@@ -2,10 +2,12 @@
 //   scenepose-train --pipeline baseline --objects DIR [--views DIR] --out DIR
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/guard.h"
 #include "pipeline/registry.h"
@@ -51,72 +53,19 @@ int main(int argc, char** argv) {
       "--set", sets,
       "a pipeline setting over its default, PIPELINE.KEY[.KEY...]=JSON-VALUE (repeatable), e.g. "
       "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
-  struct Alias {
-    const char* flag;
-    const char* pipeline;  // nullptr: the trained pipeline's
-    const char* path;
-    const char* help;
-  };
-  static const Alias kAliases[] = {
-      {"--default-registration", nullptr, "default_registration",
-       "when a request names none: midlevel B | GB | GO (ISRR'15 Sec. 3.2; default GO), textured "
-       "SORSAC | RANSAC "
-       "(default SORSAC)"},
-      {"--voxel", "midlevel", "segmentation.voxel_m",
-       "midlevel: downsampling leaf, m (ISRR'15: 0.005)"},
-      {"--normal-radius", "midlevel", "segmentation.normal_radius_m",
-       "midlevel: normal radius, m (ISRR'15: 0.03)"},
-      {"--cshot-radius", "midlevel", "segmentation.cshot_radius_m",
-       "midlevel: CSHOT radius, m (ISRR'15: 0.03)"},
-      {"--codewords", "midlevel", "segmentation.codewords",
-       "midlevel: codewords per CSHOT part (ISRR'15: 200)"},
-      {"--codebook-samples", "midlevel", "segmentation.codebook_samples",
-       "midlevel: descriptors sampled per codebook"},
-      {"--lab-levels", "midlevel", "segmentation.lab_levels",
-       "midlevel: LAB pooling levels (ISRR'15: 4 = 100 regions)"},
-      {"--integral-scale", "midlevel", "segmentation.integral_scale",
-       "midlevel: integral images at 1/N of the frame (ISRR'15: 5)"},
-      {"--window", "midlevel", "segmentation.window_m",
-       "midlevel: w_B = h_B of Eq. 6, m (ISRR'15: 0.03)"},
-      {"--patches-per-view", "midlevel", "segmentation.patches_per_view",
-       "midlevel: random patches per view (ISRR'15: 30)"},
-      {"--svm-c", nullptr, "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
-      {"--svm-solver", nullptr, "segmentation.svm.solver",
-       "midlevel, hierarchical: liblinear (default: the same linear SVM by dual coordinate "
-       "descent, seconds "
-       "instead of minutes) | libsvm (C-SVC with a linear kernel)"},
-      {"--seed", "midlevel", "segmentation.seed", "midlevel: seed of sampling and k-means"},
-      {"--v-tau", "textured", "options.plane.keep_above_m",
-       "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},
-      {"--sift-contrast", "textured", "options.sift.contrast_threshold",
-       "textured: SIFT contrast threshold (Lowe: 0.04)"},
-      {"--ratio", "textured", "options.match.ratio", "textured: ratio test, 1 = off (Lowe: 0.8)"},
-      {"--kd-trees", "textured", "options.match.kd_trees", "textured: FLANN kd-trees per index"},
-      {"--checks", "textured", "options.match.checks", "textured: FLANN leaves checked per query"},
-      {"--bandwidth", "textured", "options.mean_shift.bandwidth_m",
-       "textured: mean-shift bandwidth, m"},
-      {"--min-cluster", "textured", "options.mean_shift.min_cluster_size",
-       "textured: smallest cluster kept"},
-      {"--epsilon", "textured", "options.sorsac.epsilon_m",
-       "textured: SORSAC consistency epsilon, m"},
-      {"--tau", "textured", "options.sorsac.tau",
-       "textured: SORSAC acceptance fraction (ICARCV'14: 0.8)"},
-      {"--d-tau", "textured", "options.sorsac.d_tau_m",
-       "textured: SORSAC gives up when the sample spans less, m"},
-      {"--min-inliers", "textured", "options.sorsac.min_inliers",
-       "textured: inliers an accepted pose needs"},
-      {"--ransac-iterations", "textured", "options.sorsac.ransac_iterations",
-       "textured: RANSAC baseline budget, 0 = SORSAC's"},
-      {"--overlap-fraction", "textured", "options.combine.overlap_fraction",
-       "textured: overlap that suppresses the weaker hypothesis"},
-      {"--pair-width-fraction", "baseline", "model_library.pair_width_fraction",
-       "ObjRecRANSAC pair width / object diameter (ISRR'15: 0.6)"},
-      {"--max-pair-width", "baseline", "model_library.max_pair_width_m",
-       "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand tools)"},
-  };
-  std::vector<std::string> alias_values(std::size(kAliases));
-  for (size_t i = 0; i < std::size(kAliases); ++i)
-    app.add_option(kAliases[i].flag, alias_values[i], kAliases[i].help);
+  // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag.
+  std::vector<std::string> flags;
+  std::map<std::string, std::vector<std::pair<const PipelineKind*, std::string>>> declared;
+  std::map<std::string, std::string> flag_values;
+  for (const PipelineKind* k : RegisteredPipelines()) {
+    for (const PipelineKind::TrainFlag& f : k->train_flags()) {
+      if (!declared.count(f.flag)) {
+        flags.push_back(f.flag);
+        app.add_option(f.flag, flag_values[f.flag], f.help);
+      }
+      declared[f.flag].emplace_back(k, f.path);
+    }
+  }
   bool ransac_full_budget = false;
   app.add_flag("--ransac-full-budget", ransac_full_budget,
                "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
@@ -183,10 +132,28 @@ int main(int argc, char** argv) {
     for (const auto& key : absl::StrSplit(path, '.')) at = &(*at)[std::string(key)];
     *at = value;
   };
-  for (size_t i = 0; i < std::size(kAliases); ++i) {
-    if (app.count(kAliases[i].flag) == 0) continue;
-    put(kAliases[i].pipeline ? kAliases[i].pipeline : o.pipeline, kAliases[i].path,
-        alias_values[i]);
+  // A flag goes to the trained pipeline when it declares it, else to the first pipeline
+  // trained beside it that does.
+  if (o.pipeline != "baseline") o.also = {"baseline"};  // every bundle can also run the baseline
+  for (const std::string& flag : flags) {
+    if (app.count(flag) == 0) continue;
+    const auto& to = declared.at(flag);
+    auto trained = [&](const std::string& name) {
+      return name == o.pipeline || std::find(o.also.begin(), o.also.end(), name) != o.also.end();
+    };
+    auto it = std::find_if(to.begin(), to.end(),
+                           [&](const auto& d) { return d.first->name() == o.pipeline; });
+    if (it == to.end())
+      it = std::find_if(to.begin(), to.end(),
+                        [&](const auto& d) { return trained(d.first->name()); });
+    if (it == to.end()) {
+      std::vector<std::string> names;
+      for (const auto& d : to) names.push_back(d.first->name());
+      spdlog::error("{} is a setting of {}, not of pipeline {}", flag, absl::StrJoin(names, ", "),
+                    o.pipeline);
+      return 2;
+    }
+    put(it->first->name(), it->second, flag_values.at(flag));
   }
   if (ransac_full_budget) put("textured", "options.sorsac.ransac_stop_at_tau", "false");
   for (const std::string& s : sets) {
@@ -197,7 +164,6 @@ int main(int argc, char** argv) {
     }
     put(s.substr(0, dot), s.substr(dot + 1, eq - dot - 1), s.substr(eq + 1));
   }
-  if (o.pipeline != "baseline") o.also = {"baseline"};  // every bundle can also run the baseline
   for (const auto& [pipeline, patch] : patches) o.settings[pipeline] = patch.dump();
   o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
   if (!o.views_dir.empty() && o.pipeline == "baseline")

@@ -19,6 +19,15 @@ std::string RegisteredPipelineNames() {
   return absl::StrJoin(names, ", ");
 }
 
+std::string RegisteredRegistrations() {
+  std::vector<std::string> parts;
+  for (const PipelineKind* k : RegisteredPipelines()) {
+    const std::vector<std::string> r = k->registrations();
+    if (!r.empty()) parts.push_back(k->name() + ": " + absl::StrJoin(r, " | "));
+  }
+  return absl::StrJoin(parts, "; ");
+}
+
 namespace {
 
 absl::StatusOr<LoadedPipelines> LoadRegistered(const nlohmann::json& pipelines,

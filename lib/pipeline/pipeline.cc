@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/status_macros.h"
+#include "pipeline/registry.h"
 
 namespace scenepose {
 
@@ -48,9 +49,28 @@ absl::StatusOr<std::vector<int>> Pipeline::Check(const PipelineRequest& req) con
           absl::StrCat("unknown object id ", id, "; bundle ", bundle_->id(), " has ", known));
     }
   }
-  if (Find(req.pipeline) == nullptr) {
+  const LoadedPipeline* p = Find(req.pipeline);
+  if (p == nullptr) {
     return absl::InvalidArgumentError("unknown pipeline '" + req.pipeline + "'; this bundle has: " +
                                       absl::StrJoin(bundle_->pipelines(), ", "));
+  }
+  // What the pipeline's plug-in declares it takes.
+  const PipelineKind& kind = p->kind();
+  const std::vector<std::string> regs = kind.registrations();
+  if (!req.registration.empty() &&
+      std::find(regs.begin(), regs.end(), req.registration) == regs.end()) {
+    return absl::InvalidArgumentError(
+        "registration '" + req.registration + "' is not one of pipeline " + kind.name() + "'s" +
+        (regs.empty() ? " (it takes none)" : "; expected " + absl::StrJoin(regs, ", ")));
+  }
+  const std::vector<SegmentationChoice> segs = kind.segmentations();
+  if (req.segmentation != SegmentationChoice::kDefault &&
+      std::find(segs.begin(), segs.end(), req.segmentation) == segs.end()) {
+    std::vector<std::string> names;
+    for (SegmentationChoice s : segs) names.push_back(SegmentationName(s));
+    return absl::InvalidArgumentError("segmentation '" + SegmentationName(req.segmentation) +
+                                      "' is not one of pipeline " + kind.name() + "'s; expected " +
+                                      absl::StrJoin(names, ", "));
   }
   return unique;
 }

@@ -41,14 +41,6 @@ enum class SegmentationChoice {
 absl::StatusOr<SegmentationChoice> ParseSegmentation(const std::string& name);
 std::string SegmentationName(SegmentationChoice s);  ///< "" for kDefault
 
-/// Which registration a request runs: ObjRecRANSAC strategies (ISRR'15 Sec. 3.2) for the
-/// ObjRecRANSAC pipelines, pose samplers (ICARCV'14) for textured.
-enum class RegistrationChoice { kDefault, kB, kGB, kGO, kSorsac, kRansac };
-/// "" = kDefault, "B", "GB", "GO", "SORSAC", "RANSAC" (case-sensitive, as in the papers'
-/// tables); INVALID_ARGUMENT otherwise.
-absl::StatusOr<RegistrationChoice> ParseRegistration(const std::string& name);
-std::string RegistrationName(RegistrationChoice r);  ///< "" for kDefault
-
 /// Which recogniser proposes the candidate poses of the depth pipelines: ObjRecRANSAC (ours,
 /// or PCL 1.13's port, loaded on request), the point-pair-feature voting recogniser, or the
 /// union of ours and the point-pair one (every candidate of both goes to verification).
@@ -70,10 +62,12 @@ struct PipelineRequest {
   /// For "predicted": a segmentation this pipeline computed earlier for this very frame, used
   /// instead of segmenting again (evaluation trials that change only seed or strategy).
   const LabelImage* precomputed_labels = nullptr;
-  /// kDefault = the pipeline's default (baseline: B, midlevel: the bundle's, GO unless trained
-  /// otherwise; textured: the bundle's, SORSAC); B, GB, GO (ObjRecRANSAC pipelines), SORSAC,
-  /// RANSAC (textured).
-  RegistrationChoice registration = RegistrationChoice::kDefault;
+  /// "" = the pipeline's default (baseline: B, midlevel: the bundle's, GO unless trained
+  /// otherwise; textured: the bundle's, SORSAC); otherwise one of the names its PipelineKind
+  /// declares (PipelineKind::registrations(): B, GB, GO for the ObjRecRANSAC pipelines, SORSAC,
+  /// RANSAC for textured). The pipeline parses it into its own enum; Pipeline::Check refuses a
+  /// name it does not declare.
+  std::string registration;
   /// Growth of predicted class regions before registration, pixels: -1 = the bundle's
   /// setting (midlevel region_dilation_px), 0 = none (the paper), > 0 = this many.
   int region_dilation_px = -1;
@@ -129,7 +123,9 @@ struct PipelineResult {
   std::string pipeline;
   /// As run: kNone, kGroundTruth, kPredicted or kForeground (never kDefault).
   SegmentationChoice segmentation = SegmentationChoice::kNone;
-  std::string registration;  ///< as run: "B", "GB" or "GO"
+  /// As run: one of the pipeline's registrations (PipelineKind::registrations()), or "track"
+  /// for a tracked frame.
+  std::string registration;
   std::string recognizer;    ///< as run: "orr", "pcl", "ppf", "union" ("" for textured)
   std::string verification;  ///< as run: "none", "local", "global", "pcl-go", "pcl-papazov"
   /// Scores are calibrated probabilities (the bundle has a calibration for this pipeline and
@@ -171,10 +167,14 @@ struct StageSettings {
   RunTail tail;
 };
 
+class PipelineKind;  // pipeline/registry.h
+
 /// A pipeline as loaded from a bundle: its settings and trained models (immutable) and how
 /// it runs a frame.
 class LoadedPipeline : public PipelineArtefacts {
  public:
+  /// The plug-in that loaded it: its name and vocabulary (what a request may name for it).
+  virtual const PipelineKind& kind() const = 0;
   /// `request` has passed Pipeline::Run's shared checks (valid, known and distinct object
   /// ids). INVALID_ARGUMENT for choices this pipeline does not offer.
   virtual absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,

@@ -34,36 +34,6 @@ std::string SegmentationName(SegmentationChoice s) {
   return "";
 }
 
-absl::StatusOr<RegistrationChoice> ParseRegistration(const std::string& name) {
-  if (name.empty()) return RegistrationChoice::kDefault;
-  if (name == "B") return RegistrationChoice::kB;
-  if (name == "GB") return RegistrationChoice::kGB;
-  if (name == "GO") return RegistrationChoice::kGO;
-  if (name == "SORSAC") return RegistrationChoice::kSorsac;
-  if (name == "RANSAC") return RegistrationChoice::kRansac;
-  return absl::InvalidArgumentError(
-      "unknown registration '" + name +
-      "'; expected B, GB or GO (ObjRecRANSAC pipelines), SORSAC or RANSAC (textured)");
-}
-
-std::string RegistrationName(RegistrationChoice r) {
-  switch (r) {
-    case RegistrationChoice::kB:
-      return "B";
-    case RegistrationChoice::kGB:
-      return "GB";
-    case RegistrationChoice::kGO:
-      return "GO";
-    case RegistrationChoice::kSorsac:
-      return "SORSAC";
-    case RegistrationChoice::kRansac:
-      return "RANSAC";
-    case RegistrationChoice::kDefault:
-      break;
-  }
-  return "";
-}
-
 absl::StatusOr<RecognizerChoice> ParseRecognizer(const std::string& name) {
   if (name.empty()) return RecognizerChoice::kDefault;
   if (name == "orr") return RecognizerChoice::kOrr;

@@ -58,6 +58,25 @@ class PipelineKind {
   /// Pipelines whose settings and loaded artefacts this one uses: trained with it, loaded
   /// before it (registry order lists them first).
   virtual std::vector<std::string> depends_on() const { return {}; }
+
+  // Its vocabulary: what a request may name for it. Pipeline::Check refuses anything else,
+  // GetServerInfo lists it, and the client checks its flags against the server's list.
+  /// The registration names (PipelineRequest::registration), as the papers' tables write them;
+  /// empty: it takes none.
+  virtual std::vector<std::string> registrations() const { return {}; }
+  /// The segmentations a request may name besides kDefault.
+  virtual std::vector<SegmentationChoice> segmentations() const {
+    return {SegmentationChoice::kNone};
+  }
+  /// A short flag of scenepose-train for one of its settings: `--voxel 0.005` sets
+  /// "segmentation.voxel_m" of its settings (a flag several pipelines declare goes to the one
+  /// being trained, else to the first of them in registry order).
+  struct TrainFlag {
+    std::string flag;  ///< "--voxel"
+    std::string path;  ///< dotted path into its settings, "segmentation.voxel_m"
+    std::string help;
+  };
+  virtual std::vector<TrainFlag> train_flags() const { return {}; }
   /// Its settings with every default: the manifest's "pipelines"."NAME" object.
   virtual nlohmann::json DefaultSettings() const = 0;
   /// Parses and validates `settings` (missing keys keep defaults, unknown keys are
@@ -82,6 +101,8 @@ const std::vector<const PipelineKind*>& RegisteredPipelines();
 const PipelineKind* FindPipelineKind(const std::string& name);
 /// The registered names, comma-separated (for error messages and --help).
 std::string RegisteredPipelineNames();
+/// Each registered pipeline's registrations, "baseline: B | GB | GO; ..." (for --help).
+std::string RegisteredRegistrations();
 
 /// ModelBundle::Load with the registered pipelines: every entry of the manifest's
 /// "pipelines" is loaded by the pipeline of that name; an unknown name is INVALID_ARGUMENT.

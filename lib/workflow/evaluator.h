@@ -23,7 +23,7 @@ namespace scenepose {
 struct EvaluationOptions {
   std::string pipeline;  ///< "" = the bundle's default
   SegmentationChoice segmentation = SegmentationChoice::kDefault;
-  RegistrationChoice registration = RegistrationChoice::kDefault;
+  std::string registration;  ///< "" = the pipeline's default (PipelineRequest::registration)
   RecognizerChoice recognizer = RecognizerChoice::kDefault;  ///< kDefault = the pipeline's
   std::optional<VerificationMode> verification;              ///< unset = the bundle's default
   /// Pipelines with per-environment models: "" = chosen by the pipeline, "dataset" = each

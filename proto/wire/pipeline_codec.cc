@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
+#include "pipeline/registry.h"
 
 namespace scenepose {
 namespace {
@@ -21,7 +22,8 @@ absl::StatusOr<PipelineRequest> RequestFromProto(const pb::EstimateRequest& r) {
   PipelineRequest out;
   out.pipeline = r.pipeline();
   SP_ASSIGN_OR_RETURN(out.recognizer, ParseRecognizer(r.recognizer()));
-  SP_ASSIGN_OR_RETURN(out.registration, ParseRegistration(r.registration()));
+  // Whether the name is one of the pipeline's: Pipeline::Check asks its plug-in.
+  out.registration = r.registration();
   SP_ASSIGN_OR_RETURN(out.segmentation, ParseSegmentation(r.segmentation()));
   if (out.segmentation == SegmentationChoice::kGroundTruth) {  // the wire carries no labels
     return absl::InvalidArgumentError("segmentation '" + r.segmentation() +
@@ -141,6 +143,20 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     pb::StageTiming* st = out->add_timings();
     st->set_stage(t.stage);
     st->set_ms(t.ms);
+  }
+}
+
+void VocabularyToProto(const Pipeline& pipeline, pb::ServerInfo* out) {
+  for (const std::string& name : pipeline.bundle().pipelines()) {
+    const LoadedPipeline* p = pipeline.Find(name);
+    if (p == nullptr) continue;
+    pb::PipelineVocabulary* v = out->add_pipeline_vocabulary();
+    v->set_name(name);
+    v->set_summary(p->kind().summary());
+    for (const std::string& r : p->kind().registrations()) v->add_registrations(r);
+    for (SegmentationChoice s : p->kind().segmentations())
+      if (s != SegmentationChoice::kGroundTruth) v->add_segmentations(SegmentationName(s));
+    for (const std::string& r : pipeline.RecognizerNames(name)) v->add_recognizers(r);
   }
 }
 

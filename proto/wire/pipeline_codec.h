@@ -28,4 +28,8 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
 /// A fusing stream's scene: scene_instances and scene_views.
 void SceneToProto(const SceneFusion& scene, pb::EstimateResponse* out);
 
+/// What a request may name for each of the bundle's pipelines, as its plug-in declares it
+/// (ServerInfo.pipeline_vocabulary; the wire carries no ground-truth segmentation).
+void VocabularyToProto(const Pipeline& pipeline, pb::ServerInfo* out);
+
 }  // namespace scenepose

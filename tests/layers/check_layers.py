@@ -4,7 +4,8 @@
 Inside lib/, a folder may include only the folders listed for it below (and itself); a
 pipeline folder (lib/pipelines/NAME) may include another pipeline only when listed. Outside
 lib/: the client includes no server header, and nothing in lib/ includes generated protobuf
-or gRPC code. Given the client binary: it defines no server or pipeline symbol and links no
+or gRPC code; no registration name a pipeline declares is written outside lib/pipelines. Given
+the client binary: it defines no server or pipeline symbol and links no
 PCL, VTK or Boost library. Prints each violation as FILE:LINE: FOLDER -> FOLDER and exits 1 when any."""
 import pathlib
 import re
@@ -41,6 +42,11 @@ ALLOWED["workflow"] = ALLOWED["pipelines"] | {"pipelines", "eval", "synth"}
 PIPELINE_DEPS = {"baseline": {"orr"}, "midlevel": {"orr"}, "hierarchical": {"orr"}}
 
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
+# A pipeline's vocabulary is its plug-in's (PipelineKind::registrations()): the names it
+# declares appear as string literals nowhere outside lib/pipelines, so a new pipeline brings
+# its names in its own folder and the client takes them from GetServerInfo.
+DECLARED = re.compile(r"[Rr]egistrations\(\)[^{;]*\{\s*return\s*\{([^}]*)\}")
+VOCABULARY_FREE = ["client", "server", "proto/wire", "tools", "lib/pipeline", "lib/workflow"]
 
 
 def sources(folder):
@@ -82,6 +88,21 @@ def main():
             m = INCLUDE.match(line)
             if m and (m.group(1) in server_only or m.group(1).startswith("server/")):
                 bad.append(f"{path}:{n}: client -> server header {m.group(1)}")
+    names = set()
+    for path in sources(lib / "pipelines"):
+        for m in DECLARED.finditer(path.read_text(errors="replace")):
+            names |= set(re.findall(r'"([^"]+)"', m.group(1)))
+    if not names:
+        bad.append("lib/pipelines: no pipeline declares registrations() (the pattern is stale?)")
+    for folder in VOCABULARY_FREE:
+        for path in sources(ROOT / folder):
+            for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+                code = line.split("//")[0]
+                for lit in re.findall(r'"([^"]*)"', code):
+                    if lit in names:
+                        bad.append(f"{path}:{n}: registration '{lit}' outside its pipeline's plug-in")
+    print(f"registrations the plug-ins declare: {', '.join(sorted(names))}; "
+          f"none named in {', '.join(VOCABULARY_FREE)}")
     if CLIENT_BIN:
         nm = subprocess.run(["nm", "-C", "--defined-only", CLIENT_BIN], capture_output=True, text=True, check=True)
         found = sorted({m.group(0) for m in SERVER_SYMBOLS.finditer(nm.stdout)})
@@ -100,7 +121,7 @@ def main():
               else f"{CLIENT_BIN}: links PCL / VTK / Boost")
     for b in bad:
         print(b)
-    print(f"{'FAIL' if bad else 'ok'}: {len(bad)} include(s) against the dependency arrows")
+    print(f"{'FAIL' if bad else 'ok'}: {len(bad)} violation(s) of the dependency arrows and the plug-ins' vocabulary")
     return 1 if bad else 0
 
 

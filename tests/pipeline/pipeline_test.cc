@@ -159,7 +159,10 @@ TEST_F(PipelineTest, CancellationStopsAtTheNextStageBoundary) {
   fg.segmentation = SegmentationChoice::kForeground;
   r = pipeline.Run(f.frame, fg);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(r.status().message().find("no foreground / background stage"), std::string::npos)
+  EXPECT_NE(r.status().message().find(
+                "segmentation 'foreground' is not one of pipeline baseline's; expected none, "
+                "groundtruth"),
+            std::string::npos)
       << r.status();
   // Cancelled after the segmentation stage (GS: one region per class, checked between them).
   checks = 0;

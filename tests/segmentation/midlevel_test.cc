@@ -89,7 +89,7 @@ TEST_F(MidlevelTest, SegmentsAPileAndGreedyBatchFindsMostParts) {
   for (uint64_t seed : {31, 32}) {
     const RenderedFrame f = Pile(seed);
     PipelineRequest req;
-    req.registration = RegistrationChoice::kGB;
+    req.registration = "GB";
     req.verification = VerificationMode::kNone;  // the paper's pipeline, as published
     req.want_labels = true;
     req.threads = 2;
@@ -315,11 +315,17 @@ TEST_F(MidlevelTest, BadRequestsAreInvalidArgument) {
   const Pipeline pipeline(*bundle_);
   const RenderedFrame f = Pile(34);
   PipelineRequest req;
-  // Misspelt choices stop where they are parsed, at the boundary.
-  EXPECT_EQ(ParseRegistration("GX").status().code(), absl::StatusCode::kInvalidArgument);
+  // A misspelt segmentation stops where it is parsed, at the boundary; a registration is
+  // checked against the names midlevel's plug-in declares.
   EXPECT_EQ(ParseSegmentation("magic").status().code(), absl::StatusCode::kInvalidArgument);
-  req.registration = RegistrationChoice::kSorsac;  // the textured pipeline's, not midlevel's
-  EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
+  for (const char* bad : {"GX", "SORSAC"}) {  // a typo; the textured pipeline's, not midlevel's
+    req.registration = bad;
+    auto r = pipeline.Run(f.frame, req);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("is not one of pipeline midlevel's; expected B, GB, GO"),
+              std::string::npos)
+        << r.status();
+  }
   req = {};
   const LabelImage wrong(10, 10);
   req.precomputed_labels = &wrong;

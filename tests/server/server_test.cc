@@ -10,6 +10,7 @@
 
 #include "eval/pose_metric.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "scenepose_client.h"
 #include "server_fixture.h"
 #include "server_runner.h"
 
@@ -230,6 +231,37 @@ TEST_F(ServerTest, ListObjectsAndServerInfoDescribeTheBundle) {
   EXPECT_EQ(info.default_pipeline(), "baseline");
   ASSERT_EQ(info.pipelines_size(), 1);
   EXPECT_EQ(info.recognizers(0), "orr");
+  // What a request may name for each pipeline, as its plug-in declares it.
+  ASSERT_EQ(info.pipeline_vocabulary_size(), 1);
+  const v1::PipelineVocabulary& v = info.pipeline_vocabulary(0);
+  auto list = [](const auto& field) {
+    return std::vector<std::string>(field.begin(), field.end());
+  };
+  EXPECT_EQ(v.name(), "baseline");
+  EXPECT_EQ(list(v.registrations()), (std::vector<std::string>{"B", "GB", "GO"}));
+  EXPECT_EQ(list(v.segmentations()),
+            std::vector<std::string>{"none"});  // no ground truth on the wire
+  EXPECT_EQ(list(v.recognizers()), std::vector<std::string>{"orr"});
+  // The client checks its flags against that, with the server's words.
+  EXPECT_EQ(CheckChoices(info, "", "GB", "none", "orr"), "");
+  EXPECT_EQ(CheckChoices(info, "baseline", "", "", ""), "");
+  EXPECT_EQ(CheckChoices(info, "", "SORSAC", "", ""),
+            "registration 'SORSAC' is not one of pipeline baseline's: B, GB, GO");
+  EXPECT_EQ(CheckChoices(info, "", "", "predicted", ""),
+            "segmentation 'predicted' is not one of pipeline baseline's: none");
+  EXPECT_EQ(CheckChoices(info, "", "", "", "ppf"),
+            "recognizer 'ppf' is not one of pipeline baseline's: orr");
+  EXPECT_EQ(CheckChoices(info, "textured", "GB", "", ""),
+            "pipeline 'textured' is not one of the server's: baseline");
+  // And the server refuses what the client would.
+  v1::EstimateRequest bad = testing::RequestFor(frame_->frame, "f");
+  bad.set_registration("SORSAC");
+  v1::EstimateResponse resp;
+  const grpc::Status refused = Estimate(server->port(), bad, &resp);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(refused.error_message().find("is not one of pipeline baseline's; expected B, GB, GO"),
+            std::string::npos)
+      << refused.error_message();
 }
 
 // A lone request takes every idle core; the ones started while they are taken get one each

@@ -187,7 +187,7 @@ class ToolsCliTest(unittest.TestCase):
         self.assertIn("segmentation groundtruth", gs.stdout)
         bad = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--segmentation", "predicted", check=False)
         self.assertNotEqual(bad.returncode, 0)
-        self.assertIn("no segmenter", bad.stderr)
+        self.assertIn("segmentation 'predicted' is not one of pipeline baseline's", bad.stderr)
         missing = tool("scenepose-eval", "--dataset", f"{self.work}/nowhere", "--models", bundle, check=False)
         self.assertNotEqual(missing.returncode, 0)
 

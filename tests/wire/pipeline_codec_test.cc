@@ -288,7 +288,7 @@ TEST(PipelineCodecTest, SegmentationOptionAndConfidenceImage) {
   ASSERT_TRUE(o.ok()) << o.status();
   EXPECT_EQ(o->pipeline, "midlevel");
   EXPECT_EQ(o->segmentation, SegmentationChoice::kPredicted);
-  EXPECT_EQ(o->registration, RegistrationChoice::kGO);
+  EXPECT_EQ(o->registration, "GO");
   r.set_segmentation("foreground");
   ASSERT_TRUE(RequestFromProto(r).ok());
   EXPECT_EQ(RequestFromProto(r)->segmentation, SegmentationChoice::kForeground);
@@ -329,12 +329,9 @@ TEST(PipelineCodecTest, TexturedDetectionFieldsRoundTrip) {
   r.set_registration("RANSAC");
   auto o = RequestFromProto(r);
   ASSERT_TRUE(o.ok()) << o.status();
-  EXPECT_EQ(o->registration,
-            RegistrationChoice::kRansac);  // whether it fits the pipeline: the pipeline says
+  // Whether it is one of the pipeline's: the pipeline's plug-in says (Pipeline::Check).
+  EXPECT_EQ(o->registration, "RANSAC");
   v1::EstimateRequest typo = r;
-  typo.set_registration("RANSAK");  // parsed once, here
-  EXPECT_EQ(RequestFromProto(typo).status().code(), absl::StatusCode::kInvalidArgument);
-  typo = r;
   typo.set_recognizer("fast");
   EXPECT_EQ(RequestFromProto(typo).status().code(), absl::StatusCode::kInvalidArgument);
   PipelineResult res;

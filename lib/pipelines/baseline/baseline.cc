@@ -29,6 +29,17 @@ class Kind : public KindWithSettings<OrrSettings> {
     return "ISRR'15 NS+B: ObjRecRANSAC over the scene left after support-plane removal (no "
            "segmentation)";
   }
+  std::vector<std::string> registrations() const override { return OrrRegistrations(); }
+  std::vector<SegmentationChoice> segmentations() const override {
+    return {SegmentationChoice::kNone, SegmentationChoice::kGroundTruth};
+  }
+  std::vector<TrainFlag> train_flags() const override {
+    return {{"--pair-width-fraction", "model_library.pair_width_fraction",
+             "ObjRecRANSAC pair width / object diameter (ISRR'15: 0.6)"},
+            {"--max-pair-width", "model_library.max_pair_width_m",
+             "ObjRecRANSAC: longest pair width, m (0: none, ISRR'15; ICRA'16 uses 0.07 for hand "
+             "tools)"}};
+  }
   absl::StatusOr<nlohmann::json> Train(const TrainContext& ctx,
                                        const nlohmann::json& j) const override {
     // ObjRecRANSAC builds its pair tables from the objects' surfaces at load; the point-pair

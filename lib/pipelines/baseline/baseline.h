@@ -11,6 +11,8 @@
 
 namespace scenepose {
 
+const PipelineKind* BaselineKind();
+
 class BaselinePipeline : public OrrPipeline {
  public:
   BaselinePipeline(OrrSettings settings, std::shared_ptr<const OrrBackend> backend)
@@ -18,12 +20,11 @@ class BaselinePipeline : public OrrPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
+  const PipelineKind& kind() const override { return *BaselineKind(); }
   const OrrSettings& settings() const { return settings_; }
 
  private:
   OrrSettings settings_;
 };
-
-const PipelineKind* BaselineKind();
 
 }  // namespace scenepose

@@ -266,6 +266,23 @@ class Kind : public KindWithSettings<HierarchicalSettings> {
            "hierarchy with "
            "LAB / SIFT / FPFH pooling, then ObjRecRANSAC per class and non-maximum suppression";
   }
+  std::vector<std::string> registrations() const override { return OrrRegistrations(); }
+  std::vector<SegmentationChoice> segmentations() const override {
+    return {SegmentationChoice::kNone, SegmentationChoice::kGroundTruth,
+            SegmentationChoice::kPredicted, SegmentationChoice::kForeground};
+  }
+  std::vector<TrainFlag> train_flags() const override {
+    return {
+        {"--default-registration", "default_registration",
+         "when a request names none: midlevel, hierarchical B | GB | GO (ISRR'15 Sec. 3.2; "
+         "midlevel's default GO, hierarchical's B), textured SORSAC | RANSAC (default "
+         "SORSAC)"},
+        {"--svm-c", "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
+        {"--svm-solver", "segmentation.svm.solver",
+         "midlevel, hierarchical: liblinear (default: the same linear SVM by dual coordinate "
+         "descent, seconds instead of minutes) | libsvm (C-SVC with a linear kernel)"},
+    };
+  }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
     SP_ASSIGN_OR_RETURN(HierarchicalSettings s, Parse(j));
     return TrainArtefacts(ctx, s);

@@ -70,6 +70,8 @@ class NmsRefine final : public RefineStage {
   NmsOptions options_;
 };
 
+const PipelineKind* HierarchicalKind();
+
 class HierarchicalPipeline : public OrrPipeline {
  public:
   HierarchicalPipeline(HierarchicalSettings settings,
@@ -79,6 +81,7 @@ class HierarchicalPipeline : public OrrPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
+  const PipelineKind& kind() const override { return *HierarchicalKind(); }
   SegmentationChoice default_segmentation() const override {
     return SegmentationChoice::kPredicted;
   }
@@ -89,7 +92,5 @@ class HierarchicalPipeline : public OrrPipeline {
   HierarchicalSettings settings_;
   HierarchicalModel model_;
 };
-
-const PipelineKind* HierarchicalKind();
 
 }  // namespace scenepose

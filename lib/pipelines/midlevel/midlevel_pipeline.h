@@ -44,6 +44,8 @@ class MidlevelSegmenter final : public SegmentStage {
   const MidlevelModel& model_;
 };
 
+const PipelineKind* MidlevelKind();
+
 class MidlevelPipeline : public OrrPipeline {
  public:
   MidlevelPipeline(MidlevelSettings settings,
@@ -53,6 +55,7 @@ class MidlevelPipeline : public OrrPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
+  const PipelineKind& kind() const override { return *MidlevelKind(); }
   SegmentationChoice default_segmentation() const override {
     return SegmentationChoice::kPredicted;
   }
@@ -63,7 +66,5 @@ class MidlevelPipeline : public OrrPipeline {
   MidlevelSettings settings_;
   MidlevelModel model_;
 };
-
-const PipelineKind* MidlevelKind();
 
 }  // namespace scenepose

@@ -158,24 +158,19 @@ std::vector<RecognizerChoice> OrrBackend::Available() const {
   return out;
 }
 
-absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice,
+std::vector<std::string> OrrRegistrations() { return {"B", "GB", "GO"}; }
+
+absl::StatusOr<RegistrationStrategy> StrategyOf(const std::string& registration,
                                                 RegistrationStrategy fallback,
                                                 const std::string& pipeline) {
-  switch (choice) {
-    case RegistrationChoice::kDefault:
-      return fallback;
-    case RegistrationChoice::kB:
-      return RegistrationStrategy::kBatch;
-    case RegistrationChoice::kGB:
-      return RegistrationStrategy::kGreedyBatch;
-    case RegistrationChoice::kGO:
-      return RegistrationStrategy::kGreedyOne;
-    default:
-      break;
+  if (registration.empty()) return fallback;
+  auto s = ParseRegistrationStrategy(registration);
+  if (!s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("registration ", registration,
+                                                   " is not one of pipeline ", pipeline,
+                                                   "'s; expected B, GB or GO"));
   }
-  return absl::InvalidArgumentError(absl::StrCat("registration ", RegistrationName(choice),
-                                                 " is not one of pipeline ", pipeline,
-                                                 "'s; expected B, GB or GO"));
+  return *s;
 }
 
 namespace {

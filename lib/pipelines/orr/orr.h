@@ -131,8 +131,12 @@ absl::StatusOr<PipelineResult> RunOrr(const ModelBundle& bundle,
 /// The preprocessing, label tolerance and support plane of an ObjRecRANSAC pipeline.
 StageSettings OrrStageSettings(const OrrSettings& s);
 
-/// B, GB or GO from a request's choice; INVALID_ARGUMENT for the textured samplers.
-absl::StatusOr<RegistrationStrategy> StrategyOf(RegistrationChoice choice,
+/// The registrations an ObjRecRANSAC pipeline declares: "B", "GB", "GO".
+std::vector<std::string> OrrRegistrations();
+
+/// B, GB or GO from a request's registration ("" = `fallback`); INVALID_ARGUMENT naming
+/// `pipeline` otherwise (Pipeline::Check has refused other names already).
+absl::StatusOr<RegistrationStrategy> StrategyOf(const std::string& registration,
                                                 RegistrationStrategy fallback,
                                                 const std::string& pipeline);
 

@@ -26,6 +26,8 @@ struct TexturedSettings {
 absl::StatusOr<PoseSampler> ParsePoseSampler(const std::string& name);
 std::string PoseSamplerName(PoseSampler s);
 
+const PipelineKind* TexturedKind();
+
 class TexturedPipeline : public LoadedPipeline {
  public:
   TexturedPipeline(TexturedSettings settings, TexturedModel model, PoseSampler default_sampler)
@@ -35,6 +37,7 @@ class TexturedPipeline : public LoadedPipeline {
   absl::StatusOr<PipelineResult> Run(const ModelBundle& bundle,
                                      const Frame& frame,
                                      const PipelineRequest& request) const override;
+  const PipelineKind& kind() const override { return *TexturedKind(); }
   /// No preprocessing of the driver's: RunTextured finds its own support plane.
   StageSettings stages() const override {
     return {std::nullopt, {settings_.label_tolerance_m, settings_.options.plane}};
@@ -51,7 +54,5 @@ class TexturedPipeline : public LoadedPipeline {
   TexturedModel model_;
   PoseSampler default_sampler_;
 };
-
-const PipelineKind* TexturedKind();
 
 }  // namespace scenepose

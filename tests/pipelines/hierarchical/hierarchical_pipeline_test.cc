@@ -172,7 +172,7 @@ TEST_F(HierarchicalPipelineTest, BadRequestsAreInvalidArgumentAndBrokenArtefacts
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << r.status();
   EXPECT_NE(r.status().message().find("office_desk"), std::string::npos) << r.status();
   req = {};
-  req.registration = RegistrationChoice::kSorsac;
+  req.registration = "SORSAC";
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = {};
   req.segmentation = SegmentationChoice::kGroundTruth;  // without labels

@@ -135,7 +135,7 @@ TEST_F(TexturedPipelineTest, FindsTheObjectsInRenderedClutterWithSorsacAndRansac
     for (size_t seed = 0; seed < scenes_->size(); ++seed) {
       const RenderedFrame& f = (*scenes_)[seed];
       PipelineRequest req;
-      req.registration = *ParseRegistration(sampler);
+      req.registration = sampler;
       req.want_labels = true;
       auto r = pipeline.Run(f.frame, req);
       ASSERT_TRUE(r.ok()) << r.status();
@@ -244,7 +244,7 @@ TEST_F(TexturedPipelineTest, ObjectFilterBadRequestsAndCorruptFiles) {
   ASSERT_TRUE(r.ok()) << r.status();
   for (const auto& d : r->detections) EXPECT_EQ(d.object_id, (*objects_)[0].id);
   PipelineRequest req;
-  req.registration = RegistrationChoice::kGO;  // an ObjRecRANSAC strategy
+  req.registration = "GO";  // an ObjRecRANSAC strategy
   EXPECT_EQ(pipeline.Run(f.frame, req).status().code(), absl::StatusCode::kInvalidArgument);
   req = PipelineRequest{};
   req.segmentation = SegmentationChoice::kPredicted;
@@ -367,7 +367,7 @@ TEST(TexturedMilkTest, FindsTheMilkCartonInTheRealKinectFrame) {
   centroid /= static_cast<double>(g->points.size());
   for (const char* sampler : {"SORSAC", "RANSAC"}) {
     PipelineRequest req;
-    req.registration = *ParseRegistration(sampler);
+    req.registration = sampler;
     auto r = pipeline.Run(*frame, req);
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_FALSE(r->detections.empty()) << sampler;
