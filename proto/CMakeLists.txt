@@ -54,7 +54,7 @@ target_link_libraries(scenepose_wire PUBLIC scenepose_proto scenepose_base gRPC:
 # wire and the pipeline library's types. The same folder, a second archive only so that the
 # client, which links scenepose_wire alone, keeps no pipeline, PCL or OpenCV on its link line
 # (tests/layers/check_layers.py checks its binary).
-add_library(scenepose_wire_pipeline STATIC wire/pipeline_codec.cc)
+add_library(scenepose_wire_pipeline STATIC wire/pipeline_codec.cc wire/vocabulary.cc)
 target_link_libraries(scenepose_wire_pipeline PUBLIC scenepose_wire scenepose_lib scenepose_proto)
 target_compile_options(scenepose_wire PRIVATE ${SCENEPOSE_WARNINGS})
 target_compile_options(scenepose_wire_pipeline PRIVATE ${SCENEPOSE_WARNINGS})

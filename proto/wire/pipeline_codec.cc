@@ -5,7 +5,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/status_macros.h"
-#include "pipeline/registry.h"
 
 namespace scenepose {
 namespace {
@@ -143,20 +142,6 @@ void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateR
     pb::StageTiming* st = out->add_timings();
     st->set_stage(t.stage);
     st->set_ms(t.ms);
-  }
-}
-
-void VocabularyToProto(const Pipeline& pipeline, pb::ServerInfo* out) {
-  for (const std::string& name : pipeline.bundle().pipelines()) {
-    const LoadedPipeline* p = pipeline.Find(name);
-    if (p == nullptr) continue;
-    pb::PipelineVocabulary* v = out->add_pipeline_vocabulary();
-    v->set_name(name);
-    v->set_summary(p->kind().summary());
-    for (const std::string& r : p->kind().registrations()) v->add_registrations(r);
-    for (SegmentationChoice s : p->kind().segmentations())
-      if (s != SegmentationChoice::kGroundTruth) v->add_segmentations(SegmentationName(s));
-    for (const std::string& r : pipeline.RecognizerNames(name)) v->add_recognizers(r);
   }
 }
 

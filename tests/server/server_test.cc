@@ -241,7 +241,7 @@ TEST_F(ServerTest, ListObjectsAndServerInfoDescribeTheBundle) {
   EXPECT_EQ(list(v.registrations()), (std::vector<std::string>{"B", "GB", "GO"}));
   EXPECT_EQ(list(v.segmentations()),
             std::vector<std::string>{"none"});  // no ground truth on the wire
-  EXPECT_EQ(list(v.recognizers()), std::vector<std::string>{"orr"});
+  EXPECT_EQ(list(v.recognizers()), (std::vector<std::string>{"orr", "ppf", "union"}));
   // The client checks its flags against that, with the server's words.
   EXPECT_EQ(CheckChoices(info, "", "GB", "none", "orr"), "");
   EXPECT_EQ(CheckChoices(info, "baseline", "", "", ""), "");
@@ -249,8 +249,8 @@ TEST_F(ServerTest, ListObjectsAndServerInfoDescribeTheBundle) {
             "registration 'SORSAC' is not one of pipeline baseline's: B, GB, GO");
   EXPECT_EQ(CheckChoices(info, "", "", "predicted", ""),
             "segmentation 'predicted' is not one of pipeline baseline's: none");
-  EXPECT_EQ(CheckChoices(info, "", "", "", "ppf"),
-            "recognizer 'ppf' is not one of pipeline baseline's: orr");
+  EXPECT_EQ(CheckChoices(info, "", "", "", "pcl"),  // loaded only with --enable-pcl
+            "recognizer 'pcl' is not one of pipeline baseline's: orr, ppf, union");
   EXPECT_EQ(CheckChoices(info, "textured", "GB", "", ""),
             "pipeline 'textured' is not one of the server's: baseline");
   // And the server refuses what the client would.
