@@ -46,6 +46,110 @@ struct Acc {
   }
 };
 
+// The tables' sums over frames: foreground and object counts per environment (and overall),
+// the hierarchy's sizes and its stage times.
+struct Tables {
+  std::map<std::string, Acc> fg, obj;
+  std::map<std::string, std::vector<double>> sizes, times;
+  int done = 0, chose_right = 0, capped = 0;
+};
+
+// Counts one frame's voxel points against the ground truth labels: foreground after each of
+// the F orders (`cf`), object labels after each of the M - 1 object orders (`co`).
+void CountPoints(const HierarchicalSegmentation& seg,
+                 const LabelImage& labels,
+                 int F,
+                 int M,
+                 std::vector<Counts>* cf,
+                 std::vector<Counts>* co) {
+  for (size_t i = 0; i < seg.point_pixel.size(); ++i) {
+    const int gt = labels.data[seg.point_pixel[i]];
+    for (int k = 0; k < F; ++k) {
+      const bool p = seg.foreground_by_order[k][i];
+      (*cf)[k].tp += p && gt > 0;
+      (*cf)[k].fp += p && gt <= 0;
+      (*cf)[k].fn += !p && gt > 0;
+    }
+    for (int k = 0; k < M - 1; ++k) {
+      const int p = seg.object_by_order[k][i];
+      (*co)[k].tp += p > 0 && p == gt;
+      (*co)[k].fp += p > 0 && p != gt;
+      (*co)[k].fn += gt > 0 && p != gt;
+    }
+  }
+}
+
+// Adds one segmented frame of environment `env` to the tables (all but the frame count).
+void AddFrame(const HierarchicalSegmentation& seg,
+              const LabelImage& labels,
+              const std::string& env,
+              int F,
+              int M,
+              Tables* t) {
+  t->chose_right += seg.environment == env;
+  std::vector<Counts> cf(F), co(M - 1);
+  CountPoints(seg, labels, F, M, &cf, &co);
+  for (const std::string& key : {env, std::string("overall")}) {
+    t->fg[key].Add(cf);
+    t->obj[key].Add(co);
+  }
+  auto& sizes = t->sizes;
+  sizes["supervoxels"].push_back(seg.supervoxels);
+  sizes["foreground supervoxels"].push_back(seg.foreground_supervoxels);
+  t->capped += seg.object_orders_used < M;
+  for (size_t k = 0; k < seg.regions_per_order.size(); ++k)
+    sizes[(k < size_t(F) ? "H_f |O_" + std::to_string(k + 1)
+                         : "H_m |O_" + std::to_string(k - F + 2)) +
+          "|"]
+        .push_back(seg.regions_per_order[k]);
+  auto& times = t->times;
+  times["descriptors"].push_back(seg.descriptors_ms);
+  times["supervoxels"].push_back(seg.supervoxels_ms);
+  times["pooling"].push_back(seg.pooling_ms);
+  times["foreground"].push_back(seg.foreground_ms);
+  times["objects"].push_back(seg.objects_ms);
+}
+
+// Prints one row per environment: P / R of the first `columns` columns.
+void PrintRows(const std::map<std::string, Acc>& table, int columns) {
+  for (const auto& [env, a] : table) {
+    std::printf("%-16s", env.c_str());
+    for (int k = 0; k < columns; ++k)
+      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames,
+                  a.pooled[k].P(), a.pooled[k].R());
+    std::printf("\n");
+  }
+}
+
+// The median of `v` (0 when empty).
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Prints the summary line, both tables and the medians of sizes and stage times.
+void PrintTables(const Tables& t, const std::string& environment, int F, int M) {
+  std::printf(
+      "\n%d frames; environment %s (chosen right %d / %d); H_m stopped below O_%d (region bound) "
+      "on %d\n",
+      t.done, environment.c_str(), t.chose_right, t.done, M, t.capped);
+  std::printf("\nforeground P / R (frame means; pooled over points in brackets)\n%-16s",
+              "environment");
+  for (int k = 1; k <= F; ++k) std::printf("  O1..O%d           ", k);
+  std::printf("\n");
+  PrintRows(t.fg, F);
+  std::printf("\nobjects P / R\n%-16s", "environment");
+  for (int k = 2; k <= M; ++k) std::printf("  O2..O%d           ", k);
+  std::printf("\n");
+  PrintRows(t.obj, M - 1);
+  std::printf("\nmedians per frame:");
+  for (const auto& [k, v] : t.sizes) std::printf("  %s %.0f", k.c_str(), Median(v));
+  std::printf("\nstage medians, ms:");
+  for (const auto& [k, v] : t.times) std::printf("  %s %.0f", k.c_str(), Median(v));
+  std::printf("\n");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -76,11 +180,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   const int F = h->model().options.foreground_orders, M = h->model().options.object_orders;
-  std::map<std::string, Acc> fg, obj;
-  std::map<std::string, std::vector<double>> sizes, times;
-  int done = 0, chose_right = 0, capped = 0;
+  Tables t;
   for (const auto& ref : ds->frames()) {
-    if (max_frames > 0 && done >= max_frames) break;
+    if (max_frames > 0 && t.done >= max_frames) break;
     auto f = ds->Read(ref);
     if (!f.ok() || f->labels.empty()) continue;
     const std::string scene_env = ds->SceneInfo(ref.scene_id, "environment");
@@ -94,77 +196,10 @@ int main(int argc, char** argv) {
                    seg.status().ToString().c_str());
       continue;
     }
-    chose_right += seg->environment == env;
-    std::vector<Counts> cf(F), co(M - 1);
-    for (size_t i = 0; i < seg->point_pixel.size(); ++i) {
-      const int gt = f->labels.data[seg->point_pixel[i]];
-      for (int k = 0; k < F; ++k) {
-        const bool p = seg->foreground_by_order[k][i];
-        cf[k].tp += p && gt > 0;
-        cf[k].fp += p && gt <= 0;
-        cf[k].fn += !p && gt > 0;
-      }
-      for (int k = 0; k < M - 1; ++k) {
-        const int p = seg->object_by_order[k][i];
-        co[k].tp += p > 0 && p == gt;
-        co[k].fp += p > 0 && p != gt;
-        co[k].fn += gt > 0 && p != gt;
-      }
-    }
-    for (const std::string& key : {env, std::string("overall")}) {
-      fg[key].Add(cf);
-      obj[key].Add(co);
-    }
-    sizes["supervoxels"].push_back(seg->supervoxels);
-    sizes["foreground supervoxels"].push_back(seg->foreground_supervoxels);
-    capped += seg->object_orders_used < h->model().options.object_orders;
-    for (size_t k = 0; k < seg->regions_per_order.size(); ++k)
-      sizes[(k < size_t(F) ? "H_f |O_" + std::to_string(k + 1)
-                           : "H_m |O_" + std::to_string(k - F + 2)) +
-            "|"]
-          .push_back(seg->regions_per_order[k]);
-    times["descriptors"].push_back(seg->descriptors_ms);
-    times["supervoxels"].push_back(seg->supervoxels_ms);
-    times["pooling"].push_back(seg->pooling_ms);
-    times["foreground"].push_back(seg->foreground_ms);
-    times["objects"].push_back(seg->objects_ms);
-    ++done;
-    std::fprintf(stderr, "\rframe %d", done);
+    AddFrame(*seg, f->labels, env, F, M, &t);
+    ++t.done;
+    std::fprintf(stderr, "\rframe %d", t.done);
   }
-  std::printf(
-      "\n%d frames; environment %s (chosen right %d / %d); H_m stopped below O_%d (region bound) "
-      "on %d\n",
-      done, environment.c_str(), chose_right, done, M, capped);
-  std::printf("\nforeground P / R (frame means; pooled over points in brackets)\n%-16s",
-              "environment");
-  for (int k = 1; k <= F; ++k) std::printf("  O1..O%d           ", k);
-  std::printf("\n");
-  for (const auto& [env, a] : fg) {
-    std::printf("%-16s", env.c_str());
-    for (int k = 0; k < F; ++k)
-      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames,
-                  a.pooled[k].P(), a.pooled[k].R());
-    std::printf("\n");
-  }
-  std::printf("\nobjects P / R\n%-16s", "environment");
-  for (int k = 2; k <= M; ++k) std::printf("  O2..O%d           ", k);
-  std::printf("\n");
-  for (const auto& [env, a] : obj) {
-    std::printf("%-16s", env.c_str());
-    for (int k = 0; k < M - 1; ++k)
-      std::printf("  %.3f/%.3f (%.2f/%.2f)", a.p_sum[k] / a.frames, a.r_sum[k] / a.frames,
-                  a.pooled[k].P(), a.pooled[k].R());
-    std::printf("\n");
-  }
-  auto median = [](std::vector<double> v) {
-    if (v.empty()) return 0.0;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
-  std::printf("\nmedians per frame:");
-  for (const auto& [k, v] : sizes) std::printf("  %s %.0f", k.c_str(), median(v));
-  std::printf("\nstage medians, ms:");
-  for (const auto& [k, v] : times) std::printf("  %s %.0f", k.c_str(), median(v));
-  std::printf("\n");
+  PrintTables(t, environment, F, M);
   return 0;
 }

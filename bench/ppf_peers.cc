@@ -111,41 +111,137 @@ Eigen::Isometry3d PclPose(const pcl::PointCloud<pcl::PointNormal>::Ptr& model,
   return T;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// scenepose-ppf-peers' flags.
+struct PeerFlags {
   std::string dataset_dir, split, models_dir, peer = "opencv", targets_path;
   bool use_targets = false, icp = false;
   int top = 5;
+};
+
+// Declares every flag of scenepose-ppf-peers.
+void AddPeerFlags(CLI::App& app, PeerFlags* f) {
+  app.add_option("--dataset", f->dataset_dir, "BOP root")->required();
+  app.add_option("--split", f->split, "split (default: test, or the only one)");
+  app.add_option("--models", f->models_dir,
+                 "a scenepose bundle of the dataset's objects (its surfaces are the models)")
+      ->required();
+  app.add_option("--peer", f->peer, "opencv | pcl")
+      ->check(CLI::IsMember({"opencv", "pcl"}))
+      ->capture_default_str();
+  app.add_option("--top", f->top, "poses kept per object (opencv; pcl gives one)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--icp", f->icp,
+               "opencv: refine the kept poses with OpenCV's ICP (100 iterations, as its sample)");
+  app.add_flag("--targets", f->use_targets,
+               "only the objects of ROOT/test_targets_bop19.json per image");
+}
+
+// What the peer found over all frames.
+struct Tally {
+  int gt_total = 0, found = 0, top1 = 0, poses_total = 0;
+  std::map<int, std::pair<int, int>> per_object;  // id -> (ground truth, found)
+  double ms_total = 0;
+  int frames = 0;
+};
+
+// Scores one object's poses against the frame's ground truth instances of it.
+void ScoreObjectPoses(const std::vector<Eigen::Isometry3d>& poses,
+                      const std::vector<GtInstance>& gt,
+                      int id,
+                      const BundleObject& o,
+                      Tally* t) {
+  t->poses_total += static_cast<int>(poses.size());
+  for (const auto& g : gt) {
+    if (g.object_id != id) continue;
+    ++t->gt_total;
+    ++t->per_object[id].first;
+    bool any = false;
+    for (size_t k = 0; k < poses.size(); ++k) {
+      const bool ok = PoseCorrect(poses[k], g.pose, o.surface.points);
+      any = any || ok;
+      if (k == 0 && ok) ++t->top1;
+    }
+    t->found += any;
+    t->per_object[id].second += any;
+  }
+}
+
+// Runs the peer on the objects `ids` of one frame and scores its poses; false when a step
+// fails.
+bool RunFrame(const PeerFlags& fl,
+              const ModelBundle& bundle,
+              const BopFrame& frame,
+              const std::set<int>* target_ids,
+              const PpfModelOptions& mo,
+              std::map<int, OrientedPoints>* model_points,
+              std::map<int, cv::ppf_match_3d::PPF3DDetector*>* detectors,
+              Tally* t) {
+  auto scene = Preprocess(frame.frame, PreprocessOptions{});
+  if (!scene.ok()) return false;
+  DepthNormalOptions dn;
+  dn.radius_m = 0.012;
+  dn.threads = 2;
+  auto normals = DepthNormals(frame.frame.depth, frame.frame.intrinsics, scene->explainable, dn);
+  if (!normals.ok()) return false;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::set<int> ids;
+  for (const auto& g : frame.gt) ids.insert(g.object_id);
+  if (target_ids != nullptr) ids = *target_ids;
+  for (int id : ids) {
+    const BundleObject* o = bundle.Find(id);
+    if (o == nullptr) continue;
+    std::vector<Eigen::Isometry3d> poses;
+    if (fl.peer == "opencv") {
+      poses =
+          OpenCvPoses(*(*detectors)[id], ToCv(o->surface), ToCv(normals->points), fl.top, fl.icp);
+    } else {
+      auto s = SamplePpfPoints(normals->points, mo.sampling_step_fraction * o->diameter_m, mo);
+      if (!s.ok()) return false;
+      poses = {PclPose(ToPcl((*model_points)[id]), ToPcl(*s), o->diameter_m)};
+    }
+    ScoreObjectPoses(poses, frame.gt, id, *o, t);
+  }
+  t->ms_total +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ++t->frames;
+  return true;
+}
+
+// Prints the totals and the per-object counts.
+void PrintSummary(const PeerFlags& fl, const Tally& t) {
+  std::printf("%s peer%s on %s: %d frames, %d ground-truth instances\n", fl.peer.c_str(),
+              fl.icp ? " + ICP" : "", fl.dataset_dir.c_str(), t.frames, t.gt_total);
+  std::printf(
+      "candidates (top %d) correct for %d (%.3f), top 1 correct for %d (%.3f); %.1f poses per "
+      "frame; %.0f ms "
+      "per frame\n",
+      fl.peer == "pcl" ? 1 : fl.top, t.found, t.gt_total ? double(t.found) / t.gt_total : 0.0,
+      t.top1, t.gt_total ? double(t.top1) / t.gt_total : 0.0,
+      t.frames ? double(t.poses_total) / t.frames : 0.0, t.frames ? t.ms_total / t.frames : 0.0);
+  for (const auto& [id, c] : t.per_object)
+    std::printf("  object %d: %d of %d\n", id, c.second, c.first);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  PeerFlags fl;
   CLI::App app{
       "OpenCV's and PCL's point-pair-feature recognisers on a BOP dataset, scored like "
       "scenepose's"};
-  app.add_option("--dataset", dataset_dir, "BOP root")->required();
-  app.add_option("--split", split, "split (default: test, or the only one)");
-  app.add_option("--models", models_dir,
-                 "a scenepose bundle of the dataset's objects (its surfaces are the models)")
-      ->required();
-  app.add_option("--peer", peer, "opencv | pcl")
-      ->check(CLI::IsMember({"opencv", "pcl"}))
-      ->capture_default_str();
-  app.add_option("--top", top, "poses kept per object (opencv; pcl gives one)")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  app.add_flag("--icp", icp,
-               "opencv: refine the kept poses with OpenCV's ICP (100 iterations, as its sample)");
-  app.add_flag("--targets", use_targets,
-               "only the objects of ROOT/test_targets_bop19.json per image");
+  AddPeerFlags(app, &fl);
   CLI11_PARSE(app, argc, argv);
-  auto bundle = LoadBundle(models_dir);
-  auto dataset = BopDataset::Open(dataset_dir, split);
+  auto bundle = LoadBundle(fl.models_dir);
+  auto dataset = BopDataset::Open(fl.dataset_dir, fl.split);
   if (!bundle.ok() || !dataset.ok()) {
     std::fprintf(stderr, "%s\n",
                  (!bundle.ok() ? bundle.status() : dataset.status()).ToString().c_str());
     return 1;
   }
   std::map<std::pair<int, int>, std::set<int>> targets;
-  if (use_targets) {
-    auto t = ReadBopTargets(dataset_dir + "/test_targets_bop19.json");
+  if (fl.use_targets) {
+    auto t = ReadBopTargets(fl.dataset_dir + "/test_targets_bop19.json");
     if (!t.ok()) {
       std::fprintf(stderr, "%s\n", t.status().ToString().c_str());
       return 1;
@@ -161,72 +257,22 @@ int main(int argc, char** argv) {
     auto s = SamplePpfPoints(o.surface, mo.sampling_step_fraction * o.diameter_m, mo);
     if (!s.ok()) return 1;
     model_points[o.id] = *s;
-    if (peer == "opencv") {
+    if (fl.peer == "opencv") {
       auto* d = new cv::ppf_match_3d::PPF3DDetector(0.05, 0.05, 30);
       d->trainModel(ToCv(o.surface));
       detectors[o.id] = d;
     }
   }
-  int gt_total = 0, found = 0, top1 = 0, poses_total = 0;
-  std::map<int, std::pair<int, int>> per_object;  // id -> (ground truth, found)
-  double ms_total = 0;
-  int frames = 0;
+  Tally tally;
   for (const auto& ref : dataset->frames()) {
-    if (use_targets && !targets.count({ref.scene_id, ref.im_id})) continue;
+    if (fl.use_targets && !targets.count({ref.scene_id, ref.im_id})) continue;
     auto f = dataset->Read(ref);
     if (!f.ok()) return 1;
-    auto scene = Preprocess(f->frame, PreprocessOptions{});
-    if (!scene.ok()) return 1;
-    DepthNormalOptions dn;
-    dn.radius_m = 0.012;
-    dn.threads = 2;
-    auto normals = DepthNormals(f->frame.depth, f->frame.intrinsics, scene->explainable, dn);
-    if (!normals.ok()) return 1;
-    const auto t0 = std::chrono::steady_clock::now();
-    std::set<int> ids;
-    for (const auto& g : f->gt) ids.insert(g.object_id);
-    if (use_targets) ids = targets[{ref.scene_id, ref.im_id}];
-    for (int id : ids) {
-      const BundleObject* o = (*bundle)->Find(id);
-      if (o == nullptr) continue;
-      std::vector<Eigen::Isometry3d> poses;
-      if (peer == "opencv") {
-        poses = OpenCvPoses(*detectors[id], ToCv(o->surface), ToCv(normals->points), top, icp);
-      } else {
-        auto s = SamplePpfPoints(normals->points, mo.sampling_step_fraction * o->diameter_m, mo);
-        if (!s.ok()) return 1;
-        poses = {PclPose(ToPcl(model_points[id]), ToPcl(*s), o->diameter_m)};
-      }
-      poses_total += static_cast<int>(poses.size());
-      for (const auto& g : f->gt) {
-        if (g.object_id != id) continue;
-        ++gt_total;
-        ++per_object[id].first;
-        bool any = false;
-        for (size_t k = 0; k < poses.size(); ++k) {
-          const bool ok = PoseCorrect(poses[k], g.pose, o->surface.points);
-          any = any || ok;
-          if (k == 0 && ok) ++top1;
-        }
-        found += any;
-        per_object[id].second += any;
-      }
-    }
-    ms_total +=
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    ++frames;
+    const std::set<int>* target_ids =
+        fl.use_targets ? &targets[{ref.scene_id, ref.im_id}] : nullptr;
+    if (!RunFrame(fl, **bundle, *f, target_ids, mo, &model_points, &detectors, &tally)) return 1;
   }
-  std::printf("%s peer%s on %s: %d frames, %d ground-truth instances\n", peer.c_str(),
-              icp ? " + ICP" : "", dataset_dir.c_str(), frames, gt_total);
-  std::printf(
-      "candidates (top %d) correct for %d (%.3f), top 1 correct for %d (%.3f); %.1f poses per "
-      "frame; %.0f ms "
-      "per frame\n",
-      peer == "pcl" ? 1 : top, found, gt_total ? double(found) / gt_total : 0.0, top1,
-      gt_total ? double(top1) / gt_total : 0.0, frames ? double(poses_total) / frames : 0.0,
-      frames ? ms_total / frames : 0.0);
-  for (const auto& [id, c] : per_object)
-    std::printf("  object %d: %d of %d\n", id, c.second, c.first);
+  PrintSummary(fl, tally);
   for (auto& [id, d] : detectors) delete d;
   return 0;
 }

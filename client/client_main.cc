@@ -197,6 +197,105 @@ int CheckWithServer(Client* client, const EstimateFlags& f) {
   return 2;
 }
 
+// An --stream estimate call: the frames read before it opens, when each was written, and the
+// thread writing them.
+struct StreamedFrames {
+  std::unique_ptr<Client::Stream> stream;
+  std::thread writer;
+  std::vector<SteadyTime> sent;
+  std::vector<SourceFrame> frames;
+};
+
+// --stream: reads every frame of the source, then opens one StreamEstimate call and starts the
+// thread that writes them as fast as flow control lets it; 2 when a frame cannot be read.
+int StartStream(Client& client,
+                const ClientOptions& c,
+                const EstimateFlags& f,
+                const FrameSource& source,
+                StreamedFrames* s) {
+  std::vector<v1::EstimateRequest> reqs(source.size());
+  for (size_t i = 0; i < source.size(); ++i) {
+    if (auto st = ReadRequest(source, i, f, &s->frames[i], &reqs[i]); !st.ok()) {
+      std::fprintf(stderr, "%s\n", st.ToString().c_str());
+      return 2;
+    }
+  }
+  s->stream =
+      client.OpenStream(c.deadline_ms * static_cast<int>(std::max<size_t>(1, source.size())));
+  // `s` outlives the thread: RunEstimate joins it before `s` goes.
+  s->writer = std::thread([s, reqs = std::move(reqs)] {
+    for (size_t i = 0; i < reqs.size(); ++i) {
+      s->sent[i] = Now();
+      if (!s->stream->Write(reqs[i])) break;
+    }
+    s->stream->WritesDone();
+  });
+  return 0;
+}
+
+// What an estimate run gathers over its answers: the CSV rows, the latencies and the match
+// counts against the ground truth.
+struct EstimateTally {
+  std::vector<BopResult> csv_rows;
+  std::vector<double> latencies;
+  PrecisionRecall pr;
+  bool evaluated = false;
+};
+
+// One OK answer: counted in the tally (matched when there is ground truth), then printed as
+// JSON, drawn as an overlay and written to the table as the flags ask.
+void TakeAnswer(const EstimateFlags& f,
+                bool many,
+                const SourceFrame& sf,
+                const v1::EstimateResponse& resp,
+                double ms,
+                const std::map<int, EvalModel>& eval_models,
+                const std::map<int, std::vector<Vec3f>>& eval_points,
+                FILE* table,
+                EstimateTally* t) {
+  t->latencies.push_back(ms);
+  std::vector<Detection> dets;
+  for (const auto& d : resp.detections()) dets.push_back(DetectionFromProto(d));
+  std::optional<FrameMatch> match;
+  if (sf.has_gt && !eval_points.empty()) {
+    match = MatchFrame(dets, sf.gt, eval_points);
+    t->pr.Add(*match);
+    t->evaluated = true;
+  }
+  if (f.json) std::printf("%s\n", FrameJson(sf, resp, ms, match).dump().c_str());
+  if (!f.overlay.empty()) {
+    if (auto s = WriteOverlay(f.overlay, many, sf, dets, match, eval_models); !s.ok()) {
+      std::fprintf(stderr, "overlay: %s\n", s.ToString().c_str());
+    }
+  }
+  PrintFrameTable(table, sf, resp, ms, dets, match, eval_models);
+  for (const auto& d : dets)
+    t->csv_rows.push_back({sf.scene_id, sf.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+}
+
+// Writes --csv and prints the summary line of an estimate run; 2 when the CSV cannot be
+// written.
+int FinishEstimate(const EstimateFlags& f, EstimateTally* t, FILE* table) {
+  if (!f.csv.empty()) {
+    if (auto s = WriteBopResultsCsv(f.csv, t->csv_rows); !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 2;
+    }
+  }
+  std::vector<double>& latencies = t->latencies;
+  std::sort(latencies.begin(), latencies.end());
+  const double median = latencies.empty() ? 0.0 : latencies[latencies.size() / 2];
+  if (t->evaluated) {
+    std::fprintf(table,
+                 "%s: %d/%d poses correct, precision %.3f, recall %.3f, median %.0f ms/frame\n",
+                 f.label.c_str(), t->pr.tp, t->pr.gt, t->pr.precision(), t->pr.recall(), median);
+  } else {
+    std::fprintf(table, "%s: %zu frames, median %.0f ms/frame (no ground truth)\n", f.label.c_str(),
+                 latencies.size(), median);
+  }
+  return 0;
+}
+
 int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
   auto source = OpenSource(f);
   if (!source.ok()) {
@@ -220,32 +319,14 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
   if (int rc = CheckWithServer(client.get(), f); rc != 0) return rc;
   // --stream: every frame on one StreamEstimate call, written by a second thread as fast as
   // flow control lets it; the answers come back in order.
-  std::unique_ptr<Client::Stream> stream;
-  std::thread writer;
-  std::vector<SteadyTime> sent(source->size());
-  std::vector<SourceFrame> frames(source->size());
+  StreamedFrames streamed;
+  streamed.sent.resize(source->size());
+  streamed.frames.resize(source->size());
   if (f.stream) {
-    std::vector<v1::EstimateRequest> reqs(source->size());
-    for (size_t i = 0; i < source->size(); ++i) {
-      if (auto st = ReadRequest(*source, i, f, &frames[i], &reqs[i]); !st.ok()) {
-        std::fprintf(stderr, "%s\n", st.ToString().c_str());
-        return 2;
-      }
-    }
-    stream =
-        client->OpenStream(c.deadline_ms * static_cast<int>(std::max<size_t>(1, source->size())));
-    writer = std::thread([&, reqs = std::move(reqs)] {
-      for (size_t i = 0; i < reqs.size(); ++i) {
-        sent[i] = Now();
-        if (!stream->Write(reqs[i])) break;
-      }
-      stream->WritesDone();
-    });
+    if (int rc = StartStream(*client, c, f, *source, &streamed); rc != 0) return rc;
   }
-  std::vector<BopResult> csv_rows;
-  std::vector<double> latencies;
-  PrecisionRecall pr;
-  bool evaluated = false;
+  const std::unique_ptr<Client::Stream>& stream = streamed.stream;
+  EstimateTally tally;
   FILE* table = f.json ? stderr : stdout;
   for (size_t i = 0; i < source->size(); ++i) {
     SourceFrame sf;
@@ -253,8 +334,8 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
     double ms = 0;
     if (stream) {
       if (!stream->Read(&resp)) break;
-      ms = MsSince(sent[i]);
-      sf = std::move(frames[i]);
+      ms = MsSince(streamed.sent[i]);
+      sf = std::move(streamed.frames[i]);
       if (resp.frame_status() != v1::EstimateResponse::FRAME_STATUS_OK) {
         std::fprintf(table, "frame %s: %s%s%s\n", resp.frame_id().c_str(),
                      resp.frame_status() == v1::EstimateResponse::FRAME_STATUS_SKIPPED ? "skipped"
@@ -274,50 +355,16 @@ int RunEstimate(const ClientOptions& c, const EstimateFlags& f) {
       ms = MsSince(t0);
       if (!s.ok()) return Fail(s, "Estimate");
     }
-    latencies.push_back(ms);
-    std::vector<Detection> dets;
-    for (const auto& d : resp.detections()) dets.push_back(DetectionFromProto(d));
-    std::optional<FrameMatch> match;
-    if (sf.has_gt && !eval_points.empty()) {
-      match = MatchFrame(dets, sf.gt, eval_points);
-      pr.Add(*match);
-      evaluated = true;
-    }
-    if (f.json) std::printf("%s\n", FrameJson(sf, resp, ms, match).dump().c_str());
-    if (!f.overlay.empty()) {
-      if (auto s = WriteOverlay(f.overlay, source->size() > 1, sf, dets, match, eval_models);
-          !s.ok()) {
-        std::fprintf(stderr, "overlay: %s\n", s.ToString().c_str());
-      }
-    }
-    PrintFrameTable(table, sf, resp, ms, dets, match, eval_models);
-    for (const auto& d : dets)
-      csv_rows.push_back({sf.scene_id, sf.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    TakeAnswer(f, source->size() > 1, sf, resp, ms, eval_models, eval_points, table, &tally);
   }
   if (stream) {
-    writer.join();
+    streamed.writer.join();
     v1::EstimateResponse extra;
     while (stream->Read(&extra)) {
     }
     if (const grpc::Status s = stream->Finish(); !s.ok()) return Fail(s, "StreamEstimate");
   }
-  if (!f.csv.empty()) {
-    if (auto s = WriteBopResultsCsv(f.csv, csv_rows); !s.ok()) {
-      std::fprintf(stderr, "%s\n", s.ToString().c_str());
-      return 2;
-    }
-  }
-  std::sort(latencies.begin(), latencies.end());
-  const double median = latencies.empty() ? 0.0 : latencies[latencies.size() / 2];
-  if (evaluated) {
-    std::fprintf(table,
-                 "%s: %d/%d poses correct, precision %.3f, recall %.3f, median %.0f ms/frame\n",
-                 f.label.c_str(), pr.tp, pr.gt, pr.precision(), pr.recall(), median);
-  } else {
-    std::fprintf(table, "%s: %zu frames, median %.0f ms/frame (no ground truth)\n", f.label.c_str(),
-                 latencies.size(), median);
-  }
-  return 0;
+  return FinishEstimate(f, &tally, table);
 }
 
 struct LoadFlags {
@@ -427,80 +474,101 @@ int RunLoadCommand(const ClientOptions& c, const EstimateFlags& f, LoadFlags lf)
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"scenepose-client: talk to a scenepose server"};
+// Every flag of the client: the connection's, and each subcommand's (with the subcommands
+// and the option main needs after parsing).
+struct ClientFlags {
   ClientOptions c;
+  std::string service;  // health
+  bool wait = false;
+  std::string reload_models;
+  EstimateFlags f;   // estimate
+  EstimateFlags vf;  // view
+  ViewFlags vv;
+  EstimateFlags lfr;  // load: frames and request options
+  LoadFlags lf;
+  CLI::App* health = nullptr;
+  CLI::App* reload = nullptr;
+  CLI::App* view = nullptr;
+  CLI::App* load = nullptr;
+  CLI::Option* duration = nullptr;
+};
+
+// Declares the flags of the connection every subcommand uses.
+void AddConnectionFlags(CLI::App& app, ClientOptions* c) {
   app.add_option(
-         "--server", c.server,
+         "--server", c->server,
          "server HOST:PORT; several as HOST:PORT,HOST:PORT or dns:///NAME:PORT (round-robin)")
       ->capture_default_str();
-  app.add_option("--deadline-ms", c.deadline_ms, "deadline of every call, milliseconds")
+  app.add_option("--deadline-ms", c->deadline_ms, "deadline of every call, milliseconds")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--max-message-mb", c.max_message_mb, "largest message, MiB")
+  app.add_option("--max-message-mb", c->max_message_mb, "largest message, MiB")
       ->capture_default_str();
-  app.add_option("--retries", c.retries, "retries of a call answered UNAVAILABLE (not for load)")
+  app.add_option("--retries", c->retries, "retries of a call answered UNAVAILABLE (not for load)")
       ->check(CLI::Range(0, 20))
       ->capture_default_str();
-  app.add_option("--tls-ca", c.tls_ca_file,
+  app.add_option("--tls-ca", c->tls_ca_file,
                  "TLS: CA certificate (PEM) of the server; without it, plaintext")
       ->check(CLI::ExistingFile);
-  app.add_option("--tls-cert", c.tls_cert_file, "mutual TLS: this client's certificate (PEM)")
+  app.add_option("--tls-cert", c->tls_cert_file, "mutual TLS: this client's certificate (PEM)")
       ->check(CLI::ExistingFile);
-  app.add_option("--tls-key", c.tls_key_file, "mutual TLS: this client's key (PEM)")
+  app.add_option("--tls-key", c->tls_key_file, "mutual TLS: this client's key (PEM)")
       ->check(CLI::ExistingFile);
-  app.add_option("--tls-server-name", c.tls_server_name,
+  app.add_option("--tls-server-name", c->tls_server_name,
                  "name expected in the server's certificate");
-  app.add_option("--token-file", c.token_file,
+  app.add_option("--token-file", c->token_file,
                  "bearer token file (sent as authorization: Bearer ...)")
       ->check(CLI::ExistingFile);
-  app.add_option("--request-id", c.request_id, "x-request-id of the calls");
-  app.require_subcommand(1);
+  app.add_option("--request-id", c->request_id, "x-request-id of the calls");
+}
 
-  auto* health = app.add_subcommand("health", "grpc.health.v1 Check; exit 0 when SERVING");
-  std::string service;
-  bool wait = false;
-  health->add_option("--service", service, "service name ('' = the whole server)");
-  health->add_flag("--wait", wait, "poll until SERVING or the deadline passes");
+// Declares the health, objects, info and reload subcommands.
+void AddServerCommands(CLI::App& app, ClientFlags* cf) {
+  cf->health = app.add_subcommand("health", "grpc.health.v1 Check; exit 0 when SERVING");
+  cf->health->add_option("--service", cf->service, "service name ('' = the whole server)");
+  cf->health->add_flag("--wait", cf->wait, "poll until SERVING or the deadline passes");
   app.add_subcommand("objects", "list the bundle's objects");
   app.add_subcommand("info", "print GetServerInfo");
-  auto* reload =
+  cf->reload =
       app.add_subcommand("reload", "Admin.ReloadBundle: load the bundle again and swap it in");
-  std::string reload_models;
-  reload->add_option("--models", reload_models,
-                     "another bundle folder on the server (default: its own)");
+  cf->reload->add_option("--models", cf->reload_models,
+                         "another bundle folder on the server (default: its own)");
+}
 
+// Declares the estimate subcommand.
+void AddEstimateCommand(CLI::App& app, EstimateFlags* f) {
   auto* est = app.add_subcommand("estimate", "send frames and print poses");
-  EstimateFlags f;
-  AddFrameOptions(est, &f);
-  AddRequestOptions(est, &f);
-  est->add_option("--overlay", f.overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
-  est->add_option("--overlay-models", f.overlay_models,
+  AddFrameOptions(est, f);
+  AddRequestOptions(est, f);
+  est->add_option("--overlay", f->overlay, "write overlay PNGs: a FILE for one frame, else a DIR");
+  est->add_option("--overlay-models", f->overlay_models,
                   "BOP models/ folder to draw (default: the dataset's)");
-  est->add_flag("--labels", f.labels, "ask for the label image");
-  est->add_flag("--stream", f.stream, "send every frame on one StreamEstimate call");
-  est->add_flag("--newest-only", f.newest_only,
+  est->add_flag("--labels", f->labels, "ask for the label image");
+  est->add_flag("--stream", f->stream, "send every frame on one StreamEstimate call");
+  est->add_flag("--newest-only", f->newest_only,
                 "with --stream: the server may skip frames it cannot keep up with");
   est->add_flag(
-      "--track", f.track,
+      "--track", f->track,
       "with --stream: track (detections of one frame seed the next; each carries a track id)");
   est->add_flag(
-      "--fuse", f.fuse,
+      "--fuse", f->fuse,
       "with --stream: fuse the frames (each with its camera pose: a BOP dataset's or --frames "
       "folder's "
       "scene_camera.json cam_R_w2c / cam_t_w2c) into one scene of instances in the world frame");
-  est->add_option("--track-full-every", f.track_full_every,
+  est->add_option("--track-full-every", f->track_full_every,
                   "with --track: a full detection every N frames (0: the server's default, 10)");
-  est->add_option("--csv", f.csv, "write BOP results CSV here");
-  est->add_flag("--json", f.json, "one JSON object per frame on stdout (table on stderr)");
-  est->add_option("--summary-label", f.label, "first word of the summary line")
+  est->add_option("--csv", f->csv, "write BOP results CSV here");
+  est->add_flag("--json", f->json, "one JSON object per frame on stdout (table on stderr)");
+  est->add_option("--summary-label", f->label, "first word of the summary line")
       ->capture_default_str();
-  auto* view = app.add_subcommand(
+}
+
+// Declares the view subcommand.
+void AddViewCommand(CLI::App& app, ClientFlags* cf) {
+  EstimateFlags& vf = cf->vf;
+  ViewFlags& vv = cf->vv;
+  auto* view = cf->view = app.add_subcommand(
       "view", "stream frames to the server and show the answers live on a web page");
-  EstimateFlags vf;
-  ViewFlags vv;
   AddFrameOptions(view, &vf);
   AddRequestOptions(view, &vf);
   view->add_option("--listen", vv.listen,
@@ -521,11 +589,16 @@ int main(int argc, char** argv) {
                    "BOP models/ folder to draw (default: the dataset's)");
   view->add_option("--jpeg-quality", vv.jpeg_quality, "of the frames on the page, 1..100")
       ->capture_default_str();
-  auto* load = app.add_subcommand("load",
-                                  "load test: closed loop (--concurrency) or open loop (--rate), "
-                                  "throughput, latency quantiles, status counts");
-  EstimateFlags lfr;  // frames and request options
-  LoadFlags lf;
+}
+
+// Declares the load subcommand.
+void AddLoadCommand(CLI::App& app, ClientFlags* cf) {
+  EstimateFlags& lfr = cf->lfr;
+  LoadFlags& lf = cf->lf;
+  auto* load = cf->load =
+      app.add_subcommand("load",
+                         "load test: closed loop (--concurrency) or open loop (--rate), "
+                         "throughput, latency quantiles, status counts");
   load->add_option("--dataset", lfr.dataset,
                    "BOP root or split folder; its frames are sent round-robin")
       ->required();
@@ -543,10 +616,9 @@ int main(int argc, char** argv) {
   load->add_option("--rate", lf.options.rate,
                    "open loop: requests per second (instead of --concurrency)");
   load->add_flag("--poisson", lf.options.poisson, "open loop: Poisson arrivals");
-  CLI::Option* duration =
-      load->add_option("--duration", lf.options.duration_s,
-                       "timed phase, seconds (with --requests: a bound only when given)")
-          ->capture_default_str();
+  cf->duration = load->add_option("--duration", lf.options.duration_s,
+                                  "timed phase, seconds (with --requests: a bound only when given)")
+                     ->capture_default_str();
   load->add_option("--requests", lf.options.requests,
                    "stop after this many counted requests (0: by --duration)");
   load->add_option("--warmup", lf.options.warmup_s, "seconds sent but not counted")
@@ -567,16 +639,30 @@ int main(int argc, char** argv) {
                    "with --track: a full detection every N frames (0: the server's default, 10)");
   load->add_option("--json", lf.json, "write the report (with --sweep: {\"sweep\": [...]}) here");
   load->add_option("--csv", lf.csv, "one row per phase here");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scenepose-client: talk to a scenepose server"};
+  ClientFlags cf;
+  const ClientOptions& c = cf.c;
+  AddConnectionFlags(app, &cf.c);
+  app.require_subcommand(1);
+  AddServerCommands(app, &cf);
+  AddEstimateCommand(app, &cf.f);
+  AddViewCommand(app, &cf);
+  AddLoadCommand(app, &cf);
   CLI11_PARSE(app, argc, argv);
 
-  if (*health) return RunHealth(c, service, wait);
+  if (*cf.health) return RunHealth(c, cf.service, cf.wait);
   // --requests N alone runs until N are counted, however long they take; the default
   // duration bounds it only when --duration is given too.
-  if (lf.options.requests > 0 && duration->count() == 0) lf.options.duration_s = 0;
-  if (*load) return RunLoadCommand(c, lfr, lf);
-  if (*view) return RunView(c, vf, vv);
+  if (cf.lf.options.requests > 0 && cf.duration->count() == 0) cf.lf.options.duration_s = 0;
+  if (*cf.load) return RunLoadCommand(c, cf.lfr, cf.lf);
+  if (*cf.view) return RunView(c, cf.vf, cf.vv);
   if (app.got_subcommand("objects")) return RunObjects(c);
   if (app.got_subcommand("info")) return RunInfo(c);
-  if (*reload) return RunReload(c, reload_models);
-  return RunEstimate(c, f);
+  if (*cf.reload) return RunReload(c, cf.reload_models);
+  return RunEstimate(c, cf.f);
 }

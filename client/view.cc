@@ -147,24 +147,7 @@ class Viewer {
         }
       };
       while (!broken && !done) {
-        {
-          // The rate first, then the pause: a pause that arrives while waiting for the next
-          // slot holds that frame back too.
-          std::unique_lock<std::mutex> l(s_.mu);
-          s_.cv.wait_until(
-              l,
-              last_send + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period),
-              [&] { return s_.stop; });
-          if (s_.stop) break;
-          s_.cv.wait(l, [&] { return s_.stop || !s_.paused || s_.steps > 0; });
-          if (s_.stop) break;
-          if (s_.paused) --s_.steps;
-          // Counted as sent under the lock that the pause takes: a pause that arrives from
-          // here on finds this frame among `sent`, so waiting for answered >= sent waits for it.
-          ++s_.sent;
-          s_.pending = true;
-          s_.pending_since = Now();
-        }
+        if (!WaitToSend(last_send, period)) break;
         SourceFrame sf;
         v1::EstimateRequest req;
         if (auto st = ReadRequest(source_, i, f_, &sf, &req); !st.ok()) {
@@ -196,41 +179,7 @@ class Viewer {
           std::lock_guard<std::mutex> l(s_.mu);
           s_.pending = false;
         }
-        if (resp.frame_status() != v1::EstimateResponse::FRAME_STATUS_OK) {
-          SetError("frame " + resp.frame_id(),
-                   std::string(resp.error_code() ? CodeName(resp.error_code()) : "skipped") +
-                       (resp.error_message().empty() ? "" : ": " + resp.error_message()));
-        } else {
-          auto a = std::make_shared<Answer>();
-          a->seq = ++seq;
-          a->source = std::move(sf);
-          for (const auto& d : resp.detections()) a->detections.push_back(DetectionFromProto(d));
-          if (a->source.has_gt && !points_.empty())
-            a->match = MatchFrame(a->detections, a->source.gt, points_);
-          if (a->source.frame.camera_to_world.has_value()) {
-            const Eigen::Isometry3d w2c = a->source.frame.camera_to_world->inverse();
-            for (const auto& s : resp.scene_instances()) {
-              Detection d;
-              d.object_id = s.object_id();
-              d.object_name = "scene #" + std::to_string(s.id()) + " " + s.object_name();
-              d.score = s.probability();
-              const auto pose =
-                  TransformFromProto(s.pose_in_world(), "scene instance pose_in_world");
-              if (!pose.ok()) continue;
-              d.pose = w2c * *pose;
-              a->fused.push_back(std::move(d));
-            }
-          }
-          a->labels = LabelsFromProto(resp.label_image());
-          a->state = AnswerState(*a, resp, ms, models_);
-          std::lock_guard<std::mutex> l(s_.mu);
-          s_.latest = std::move(a);
-          s_.latency_ms.push_back(ms);
-          if (s_.latency_ms.size() > 100) s_.latency_ms.pop_front();
-          ++s_.answered;
-          s_.error.clear();
-          s_.status = "streaming";
-        }
+        TakeAnswer(resp, &sf, ms, &seq);
         advance();
       }
       {
@@ -331,6 +280,66 @@ class Viewer {
   }
 
  private:
+  // Waits for the frame's slot (the rate first, then the pause: a pause that arrives while
+  // waiting for the next slot holds that frame back too) and counts it as sent and pending;
+  // false when the viewer stops instead.
+  bool WaitToSend(std::chrono::steady_clock::time_point last_send,
+                  std::chrono::duration<double> period) {
+    std::unique_lock<std::mutex> l(s_.mu);
+    s_.cv.wait_until(
+        l, last_send + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period),
+        [&] { return s_.stop; });
+    if (s_.stop) return false;
+    s_.cv.wait(l, [&] { return s_.stop || !s_.paused || s_.steps > 0; });
+    if (s_.stop) return false;
+    if (s_.paused) --s_.steps;
+    // Counted as sent under the lock that the pause takes: a pause that arrives from
+    // here on finds this frame among `sent`, so waiting for answered >= sent waits for it.
+    ++s_.sent;
+    s_.pending = true;
+    s_.pending_since = Now();
+    return true;
+  }
+
+  // One answer of the stream: an error shown as such, else the page's latest answer (numbered
+  // with the next `seq`, matched, with the fused scene posed in its camera) and its latency.
+  void TakeAnswer(const v1::EstimateResponse& resp, SourceFrame* sf, double ms, uint64_t* seq) {
+    if (resp.frame_status() != v1::EstimateResponse::FRAME_STATUS_OK) {
+      SetError("frame " + resp.frame_id(),
+               std::string(resp.error_code() ? CodeName(resp.error_code()) : "skipped") +
+                   (resp.error_message().empty() ? "" : ": " + resp.error_message()));
+      return;
+    }
+    auto a = std::make_shared<Answer>();
+    a->seq = ++*seq;
+    a->source = std::move(*sf);
+    for (const auto& d : resp.detections()) a->detections.push_back(DetectionFromProto(d));
+    if (a->source.has_gt && !points_.empty())
+      a->match = MatchFrame(a->detections, a->source.gt, points_);
+    if (a->source.frame.camera_to_world.has_value()) {
+      const Eigen::Isometry3d w2c = a->source.frame.camera_to_world->inverse();
+      for (const auto& s : resp.scene_instances()) {
+        Detection d;
+        d.object_id = s.object_id();
+        d.object_name = "scene #" + std::to_string(s.id()) + " " + s.object_name();
+        d.score = s.probability();
+        const auto pose = TransformFromProto(s.pose_in_world(), "scene instance pose_in_world");
+        if (!pose.ok()) continue;
+        d.pose = w2c * *pose;
+        a->fused.push_back(std::move(d));
+      }
+    }
+    a->labels = LabelsFromProto(resp.label_image());
+    a->state = AnswerState(*a, resp, ms, models_);
+    std::lock_guard<std::mutex> l(s_.mu);
+    s_.latest = std::move(a);
+    s_.latency_ms.push_back(ms);
+    if (s_.latency_ms.size() > 100) s_.latency_ms.pop_front();
+    ++s_.answered;
+    s_.error.clear();
+    s_.status = "streaming";
+  }
+
   bool Stopping() {
     std::lock_guard<std::mutex> l(s_.mu);
     return s_.stop;
@@ -352,27 +361,18 @@ class Viewer {
   Shared s_;
 };
 
-}  // namespace
-
-int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) {
-  // SIGINT / SIGTERM go to one thread that stops everything; the others never see them. Blocked
-  // first, before gRPC's channel, OpenCV or anything else starts a thread (threads inherit the
-  // mask: one started earlier would take SIGTERM's default action and kill the process).
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+// Checks the page's flags: --listen split into `host` and `port` (with a warning when it is
+// not loopback), --fps and --jpeg-quality; 2 and a message when one is wrong.
+int CheckViewFlags(const ViewFlags& v, std::string* host, int* port) {
   const size_t colon = v.listen.rfind(':');
-  int port = 0;
   if (colon == std::string::npos || colon == 0 ||
-      !absl::SimpleAtoi(v.listen.substr(colon + 1), &port) || port < 1 || port > 65535) {
+      !absl::SimpleAtoi(v.listen.substr(colon + 1), port) || *port < 1 || *port > 65535) {
     std::fprintf(stderr, "view: --listen wants HOST:PORT (port 1..65535), got '%s'\n",
                  v.listen.c_str());
     return 2;
   }
-  const std::string host = v.listen.substr(0, colon);
-  if (host != "127.0.0.1" && host != "localhost" && host != "::1" && host != "[::1]") {
+  *host = v.listen.substr(0, colon);
+  if (*host != "127.0.0.1" && *host != "localhost" && *host != "::1" && *host != "[::1]") {
     std::fprintf(
         stderr,
         "view: warning: listening on %s, not loopback: the page has no login, anyone who can reach "
@@ -387,6 +387,59 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
     std::fprintf(stderr, "view: --jpeg-quality must be in 1..100\n");
     return 2;
   }
+  return 0;
+}
+
+// The page's routes: the page itself, /state, /frame.jpg and /control, answered by `viewer`
+// (which must outlive the server's listening).
+void AddRoutes(httplib::Server& http, Viewer& viewer) {
+  http.set_default_headers({{"Cache-Control", "no-store"}});
+  http.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content(kViewPage, "text/html; charset=utf-8");
+  });
+  http.Get("/state", [&viewer](const httplib::Request&, httplib::Response& res) {
+    res.set_content(viewer.State().dump(), "application/json");
+  });
+  http.Get("/frame.jpg", [&viewer](const httplib::Request& req, httplib::Response& res) {
+    double min_score = 0.0;
+    if (req.has_param("min_score") &&
+        !absl::SimpleAtod(req.get_param_value("min_score"), &min_score)) {
+      res.status = 400;
+      res.set_content("min_score is not a number", "text/plain");
+      return;
+    }
+    auto jpeg = viewer.FrameJpeg(req.get_param_value("labels") == "1", min_score);
+    if (!jpeg.ok()) {
+      res.status = absl::IsNotFound(jpeg.status()) ? 404 : 500;
+      res.set_content(std::string(jpeg.status().message()), "text/plain");
+      return;
+    }
+    res.set_content(*jpeg, "image/jpeg");
+  });
+  http.Post("/control", [&viewer](const httplib::Request& req, httplib::Response& res) {
+    if (!viewer.Control(req.get_param_value("action"))) {
+      res.status = 400;
+      res.set_content("action must be pause, play, step, labels_on or labels_off", "text/plain");
+      return;
+    }
+    res.set_content(viewer.State().dump(), "application/json");
+  });
+}
+
+}  // namespace
+
+int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) {
+  // SIGINT / SIGTERM go to one thread that stops everything; the others never see them. Blocked
+  // first, before gRPC's channel, OpenCV or anything else starts a thread (threads inherit the
+  // mask: one started earlier would take SIGTERM's default action and kill the process).
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::string host;
+  int port = 0;
+  if (int rc = CheckViewFlags(v, &host, &port); rc != 0) return rc;
   auto source = OpenSource(f);
   if (!source.ok()) {
     std::fprintf(stderr, "view: %s\n", source.status().ToString().c_str());
@@ -411,37 +464,7 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
   const size_t frames = source->size();
   Viewer viewer(*std::move(client), c, f, v, *std::move(source), std::move(models));
   httplib::Server http;
-  http.set_default_headers({{"Cache-Control", "no-store"}});
-  http.Get("/", [](const httplib::Request&, httplib::Response& res) {
-    res.set_content(kViewPage, "text/html; charset=utf-8");
-  });
-  http.Get("/state", [&](const httplib::Request&, httplib::Response& res) {
-    res.set_content(viewer.State().dump(), "application/json");
-  });
-  http.Get("/frame.jpg", [&](const httplib::Request& req, httplib::Response& res) {
-    double min_score = 0.0;
-    if (req.has_param("min_score") &&
-        !absl::SimpleAtod(req.get_param_value("min_score"), &min_score)) {
-      res.status = 400;
-      res.set_content("min_score is not a number", "text/plain");
-      return;
-    }
-    auto jpeg = viewer.FrameJpeg(req.get_param_value("labels") == "1", min_score);
-    if (!jpeg.ok()) {
-      res.status = absl::IsNotFound(jpeg.status()) ? 404 : 500;
-      res.set_content(std::string(jpeg.status().message()), "text/plain");
-      return;
-    }
-    res.set_content(*jpeg, "image/jpeg");
-  });
-  http.Post("/control", [&](const httplib::Request& req, httplib::Response& res) {
-    if (!viewer.Control(req.get_param_value("action"))) {
-      res.status = 400;
-      res.set_content("action must be pause, play, step, labels_on or labels_off", "text/plain");
-      return;
-    }
-    res.set_content(viewer.State().dump(), "application/json");
-  });
+  AddRoutes(http, viewer);
   if (!http.bind_to_port(host, port)) {
     std::fprintf(stderr, "view: cannot listen on %s (in use, or not an address of this machine)\n",
                  v.listen.c_str());

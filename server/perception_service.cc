@@ -223,6 +223,139 @@ grpc::Status PerceptionService::Compute(grpc::CallbackServerContext* ctx,
   }
 }
 
+namespace {
+
+// The details of one request's error: the reason, the request and frame ids, the field at fault.
+ErrorDetails RequestDetails(const std::string& id,
+                            const std::string& frame_id,
+                            const char* reason,
+                            std::string field = "") {
+  return ErrorDetails{reason, {{"request_id", id}, {"frame_id", frame_id}}, -1, std::move(field)};
+}
+
+// Refuses a request that was cancelled or expired in the queue, or that asks for tracking or
+// fusion outside a stream that does them; OK when it may be decoded and run.
+grpc::Status CheckRunnable(grpc::CallbackServerContext* ctx,
+                           const v1::EstimateRequest& request,
+                           const Tracker* tracker,
+                           const SceneFusion* fusion,
+                           double queue_ms,
+                           const std::string& id,
+                           const std::string& frame_id) {
+  if (ctx->IsCancelled())
+    return RichStatus(grpc::StatusCode::CANCELLED, "cancelled while queued",
+                      RequestDetails(id, frame_id, "CANCELLED"));
+  if (ctx->deadline() < std::chrono::system_clock::now()) {
+    return RichStatus(grpc::StatusCode::DEADLINE_EXCEEDED,
+                      absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
+                      RequestDetails(id, frame_id, "DEADLINE_IN_QUEUE"));
+  }
+  if (request.track() && tracker == nullptr) {
+    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
+                      "track is a StreamEstimate option, set on the stream's first frame",
+                      RequestDetails(id, frame_id, "TRACK_NEEDS_STREAM", "track"));
+  }
+  if ((request.fuse() || request.reset_scene()) && fusion == nullptr) {
+    return RichStatus(
+        grpc::StatusCode::INVALID_ARGUMENT,
+        "fuse and reset_scene are StreamEstimate options; fuse is set on the stream's first frame",
+        RequestDetails(id, frame_id, "FUSE_NEEDS_STREAM", request.fuse() ? "fuse" : "reset_scene"));
+  }
+  return grpc::Status::OK;
+}
+
+// Runs the pipeline on one frame (through the stream's tracker when there is one) on the
+// threads the service gives a request, set in `options`; `tracked` says a tracker skipped the
+// full detection.
+absl::StatusOr<PipelineResult> RunFrame(const Pipeline& pipeline,
+                                        const Frame& frame,
+                                        PipelineRequest& options,
+                                        Tracker* tracker,
+                                        CoreShare& cores,
+                                        const ServiceOptions& so,
+                                        bool* tracked) {
+  std::optional<CoreShare::Lease> lease;
+  if (so.shared_cores > 0) lease.emplace(cores.Acquire());
+  options.threads = lease ? lease->threads() : so.threads_per_worker;
+  absl::StatusOr<PipelineResult> result;
+  if (tracker != nullptr) {
+    auto step = tracker->Step(pipeline, frame, options);
+    if (step.ok()) {
+      *tracked = !step->full_detection;
+      result = std::move(step->result);
+    } else {
+      result = step.status();
+    }
+  } else {
+    result = pipeline.Run(frame, options);
+  }
+  lease.reset();
+  return result;
+}
+
+// The answer to a pipeline run that failed: cancelled or past its deadline (with the stage
+// it stopped at), else the pipeline's own error.
+grpc::Status PipelineFailure(grpc::CallbackServerContext* ctx,
+                             const absl::Status& status,
+                             SteadyTime start,
+                             const std::string& id,
+                             const std::string& frame_id) {
+  if (status.code() == absl::StatusCode::kCancelled) {
+    const bool expired = !ctx->IsCancelled();
+    spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id,
+                  expired ? "deadline passed" : "cancelled", std::string(status.message()));
+    auto d = RequestDetails(id, frame_id, expired ? "DEADLINE_IN_PIPELINE" : "CANCELLED");
+    d.metadata["stage"] = std::string(status.message());
+    return RichStatus(expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED,
+                      absl::StrCat(expired ? "deadline passed; " : "cancelled; ", status.message(),
+                                   " after ", MsSince(start), " ms"),
+                      d);
+  }
+  spdlog::debug("Estimate {} [{}]: {}", frame_id, id, status.ToString());
+  const grpc::StatusCode code = ToGrpcCode(status.code());
+  const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
+  return ToGrpcStatus(
+      status, RequestDetails(id, frame_id,
+                             bad_request                                    ? "INVALID_REQUEST"
+                             : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
+                                                                            : CodeName(code),
+                             bad_request ? "request" : ""));
+}
+
+// Fills an OK answer: frame id, timestamp, bundle, the decode timing, the result, the fuse
+// timing and the fused scene, queue and compute times, threads and whether it was tracked.
+void FillResponse(const v1::EstimateRequest& request,
+                  const Pipeline& pipeline,
+                  const PipelineResult& result,
+                  const PipelineRequest& options,
+                  const SceneFusion* fusion,
+                  const std::optional<FusionStats>& fused,
+                  double decode_ms,
+                  double queue_ms,
+                  SteadyTime start,
+                  bool tracked,
+                  v1::EstimateResponse* response) {
+  response->set_frame_id(request.frame().frame_id());
+  *response->mutable_timestamp() = request.frame().timestamp();
+  response->set_bundle_id(pipeline.bundle().id());
+  auto* decode = response->add_timings();
+  decode->set_stage("decode");
+  decode->set_ms(decode_ms);
+  ResultToProto(result, options.want_labels, response);
+  if (fused.has_value()) {
+    auto* t = response->add_timings();
+    t->set_stage("fuse");
+    t->set_ms(fused->ms);
+    SceneToProto(*fusion, response);
+  }
+  response->set_queue_ms(queue_ms);
+  response->set_compute_ms(MsSince(start));
+  response->set_threads(static_cast<uint32_t>(options.threads));
+  response->set_tracked(tracked);
+}
+
+}  // namespace
+
 grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ctx,
                                                  const v1::EstimateRequest& request,
                                                  v1::EstimateResponse* response,
@@ -236,26 +369,11 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
   const std::string& frame_id = request.frame().frame_id();
   const std::string& id = response->request_id();
   auto details = [&](const char* reason, std::string field = "") {
-    return ErrorDetails{reason, {{"request_id", id}, {"frame_id", frame_id}}, -1, std::move(field)};
+    return RequestDetails(id, frame_id, reason, std::move(field));
   };
-  if (ctx->IsCancelled())
-    return RichStatus(grpc::StatusCode::CANCELLED, "cancelled while queued", details("CANCELLED"));
-  if (ctx->deadline() < std::chrono::system_clock::now()) {
-    return RichStatus(grpc::StatusCode::DEADLINE_EXCEEDED,
-                      absl::StrCat("deadline passed after ", queue_ms, " ms in the queue; not run"),
-                      details("DEADLINE_IN_QUEUE"));
-  }
-  if (request.track() && tracker == nullptr) {
-    return RichStatus(grpc::StatusCode::INVALID_ARGUMENT,
-                      "track is a StreamEstimate option, set on the stream's first frame",
-                      details("TRACK_NEEDS_STREAM", "track"));
-  }
-  if ((request.fuse() || request.reset_scene()) && fusion == nullptr) {
-    return RichStatus(
-        grpc::StatusCode::INVALID_ARGUMENT,
-        "fuse and reset_scene are StreamEstimate options; fuse is set on the stream's first frame",
-        details("FUSE_NEEDS_STREAM", request.fuse() ? "fuse" : "reset_scene"));
-  }
+  if (grpc::Status s = CheckRunnable(ctx, request, tracker, fusion, queue_ms, id, frame_id);
+      !s.ok())
+    return s;
   auto frame = FrameFromProto(request.frame(), options_.max_pixels);
   if (!frame.ok()) {
     spdlog::debug("Estimate {} [{}]: {}", frame_id, id, frame.status().ToString());
@@ -284,45 +402,10 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     return ctx->IsCancelled() || ctx->deadline() < std::chrono::system_clock::now();
   };
   const double decode_ms = MsSince(start);
-  std::optional<CoreShare::Lease> lease;
-  if (options_.shared_cores > 0) lease.emplace(cores_.Acquire());
-  options->threads = lease ? lease->threads() : options_.threads_per_worker;
-  absl::StatusOr<PipelineResult> result;
   bool tracked = false;
-  if (tracker != nullptr) {
-    auto step = tracker->Step(pipeline, *frame, *options);
-    if (step.ok()) {
-      tracked = !step->full_detection;
-      result = std::move(step->result);
-    } else {
-      result = step.status();
-    }
-  } else {
-    result = pipeline.Run(*frame, *options);
-  }
-  lease.reset();
-  if (!result.ok() && result.status().code() == absl::StatusCode::kCancelled) {
-    const bool expired = !ctx->IsCancelled();
-    spdlog::debug("Estimate {} [{}]: {}, {}", frame_id, id,
-                  expired ? "deadline passed" : "cancelled",
-                  std::string(result.status().message()));
-    auto d = details(expired ? "DEADLINE_IN_PIPELINE" : "CANCELLED");
-    d.metadata["stage"] = std::string(result.status().message());
-    return RichStatus(expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED,
-                      absl::StrCat(expired ? "deadline passed; " : "cancelled; ",
-                                   result.status().message(), " after ", MsSince(start), " ms"),
-                      d);
-  }
-  if (!result.ok()) {
-    spdlog::debug("Estimate {} [{}]: {}", frame_id, id, result.status().ToString());
-    const grpc::StatusCode code = ToGrpcCode(result.status().code());
-    const bool bad_request = code == grpc::StatusCode::INVALID_ARGUMENT;
-    return ToGrpcStatus(result.status(),
-                        details(bad_request                                    ? "INVALID_REQUEST"
-                                : code == grpc::StatusCode::RESOURCE_EXHAUSTED ? "REQUEST_MEMORY"
-                                                                               : CodeName(code),
-                                bad_request ? "request" : ""));
-  }
+  absl::StatusOr<PipelineResult> result =
+      RunFrame(pipeline, *frame, *options, tracker, cores_, options_, &tracked);
+  if (!result.ok()) return PipelineFailure(ctx, result.status(), start, id, frame_id);
   std::optional<FusionStats> fused;
   if (fusion != nullptr) {
     if (request.reset_scene()) fusion->Reset();
@@ -336,23 +419,8 @@ grpc::Status PerceptionService::ComputeUnguarded(grpc::CallbackServerContext* ct
     }
     fused = *st;
   }
-  response->set_frame_id(frame_id);
-  *response->mutable_timestamp() = request.frame().timestamp();
-  response->set_bundle_id(pipeline.bundle().id());
-  auto* decode = response->add_timings();
-  decode->set_stage("decode");
-  decode->set_ms(decode_ms);
-  ResultToProto(*result, options->want_labels, response);
-  if (fused.has_value()) {
-    auto* t = response->add_timings();
-    t->set_stage("fuse");
-    t->set_ms(fused->ms);
-    SceneToProto(*fusion, response);
-  }
-  response->set_queue_ms(queue_ms);
-  response->set_compute_ms(MsSince(start));
-  response->set_threads(static_cast<uint32_t>(options->threads));
-  response->set_tracked(tracked);
+  FillResponse(request, pipeline, *result, *options, fusion, fused, decode_ms, queue_ms, start,
+               tracked, response);
   spdlog::debug("Estimate {} [{}]: {} detections, queue {:.1f} ms, compute {:.1f} ms", frame_id, id,
                 response->detections_size(), queue_ms, response->compute_ms());
   return grpc::Status::OK;

@@ -25,27 +25,34 @@
 
 using namespace scenepose;
 
-int main(int argc, char** argv) {
-  // Block the stop signals in every thread; main waits for them with sigwait.
-  sigset_t stop_signals;
-  sigemptyset(&stop_signals);
-  sigaddset(&stop_signals, SIGINT);
-  sigaddset(&stop_signals, SIGTERM);
-  sigaddset(&stop_signals, SIGHUP);  // reload the bundle
-  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+namespace {
 
-  CLI::App app{"scenepose-server: 6-DoF object poses from RGB-D frames over gRPC"};
+// Every flag of the server, before it is checked and turned into the runner's options.
+struct ServerFlags {
   std::string models, log_level = "info", port_file;
   ServerRunnerOptions ro;
-  ServiceOptions& so = ro.service;
   int max_message_mb = 64, threads_per_worker = 0;
   double drain_s = 30.0;
   bool enable_pcl = false;
-  app.add_option("--models", models, "model bundle folder (holds manifest.json)")->required();
+  int request_memory_mb = 0;
+  std::string fusion_calibration;
+  double summary_s = 60.0;
+  std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
+  bool no_reflection = false;
+  std::string metrics_port_file;
+  std::string workspace = "none", verification;
+  SupportWorkspaceOptions support;
+};
+
+// Declares the flags of where the server listens and how it admits and runs requests.
+void AddServingFlags(CLI::App& app, ServerFlags* f) {
+  ServerRunnerOptions& ro = f->ro;
+  ServiceOptions& so = ro.service;
+  app.add_option("--models", f->models, "model bundle folder (holds manifest.json)")->required();
   app.add_option("--listen", ro.listen,
                  "HOST:PORT; port 0 = any free (plaintext unless --tls-cert: keep it on loopback)")
       ->capture_default_str();
-  app.add_option("--port-file", port_file, "write the bound port here once listening");
+  app.add_option("--port-file", f->port_file, "write the bound port here once listening");
   app.add_option("--workers", so.workers, "worker threads running the pipeline")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
@@ -53,20 +60,20 @@ int main(int argc, char** argv) {
                  "requests waiting for a worker before RESOURCE_EXHAUSTED")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  app.add_option("--threads-per-worker", threads_per_worker,
+  app.add_option("--threads-per-worker", f->threads_per_worker,
                  "data-parallel threads inside a request; 0 = share the cores: each request takes "
                  "those idle when it starts (at least 1), so a lone request uses them all")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();
-  app.add_option("--max-message-mb", max_message_mb, "largest request or response, MiB")
+  app.add_option("--max-message-mb", f->max_message_mb, "largest request or response, MiB")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   app.add_option("--max-pixels", so.max_pixels,
                  "largest image a request may send, pixels (refused from the intrinsics, before "
                  "decoding); 0 = no limit")
       ->capture_default_str();
-  int request_memory_mb = static_cast<int>(so.request_memory_bytes >> 20);
-  app.add_option("--request-memory-mb", request_memory_mb,
+  f->request_memory_mb = static_cast<int>(so.request_memory_bytes >> 20);
+  app.add_option("--request-memory-mb", f->request_memory_mb,
                  "working memory one request may take in the pipeline's stages, MiB "
                  "(RESOURCE_EXHAUSTED beyond); "
                  "size the process for --workers times this plus the bundle")
@@ -77,32 +84,35 @@ int main(int argc, char** argv) {
                  "client's frames")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  std::string fusion_calibration;
-  app.add_option("--fusion-calibration", fusion_calibration,
+  app.add_option("--fusion-calibration", f->fusion_calibration,
                  "fusing streams: the fused probability's model (scenepose-eval --fuse "
                  "--fuse-fit); default: the "
                  "built-in one, fitted on rendered clutter-preset sequences");
-  app.add_option("--drain-seconds", drain_s, "on SIGINT/SIGTERM, wait this long for in-flight work")
+  app.add_option("--drain-seconds", f->drain_s,
+                 "on SIGINT/SIGTERM, wait this long for in-flight work")
       ->capture_default_str();
-  double summary_s = 60.0;
-  app.add_option("--summary-seconds", summary_s,
+  app.add_option("--summary-seconds", f->summary_s,
                  "log one info line about the calls of each period; 0 = off")
       ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();
-  std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
-  app.add_option("--tls-cert", tls_cert,
+}
+
+// Declares the flags of TLS, tokens, the Admin service, reflection and metrics.
+void AddSecurityFlags(CLI::App& app, ServerFlags* f) {
+  ServerRunnerOptions& ro = f->ro;
+  app.add_option("--tls-cert", f->tls_cert,
                  "server certificate chain (PEM); with --tls-key turns TLS on")
       ->check(CLI::ExistingFile);
-  app.add_option("--tls-key", tls_key, "server private key (PEM)")->check(CLI::ExistingFile);
+  app.add_option("--tls-key", f->tls_key, "server private key (PEM)")->check(CLI::ExistingFile);
   app.add_option(
-         "--tls-client-ca", tls_client_ca,
+         "--tls-client-ca", f->tls_client_ca,
          "CA certificates (PEM) for mutual TLS: clients must present a certificate they signed")
       ->check(CLI::ExistingFile);
   app.add_option(
-         "--auth-token-file", token_file,
+         "--auth-token-file", f->token_file,
          "file holding a bearer token; every call then needs \"authorization: Bearer <token>\"")
       ->check(CLI::ExistingFile);
-  app.add_option("--admin-token-file", admin_token_file,
+  app.add_option("--admin-token-file", f->admin_token_file,
                  "token for the Admin service (default: --auth-token-file's)")
       ->check(CLI::ExistingFile);
   app.add_flag("--admin-insecure-loopback", ro.admin_insecure_loopback,
@@ -112,57 +122,68 @@ int main(int argc, char** argv) {
   app.add_option("--models-root", ro.models_root,
                  "Admin.ReloadBundle loads only folders inside this one, symlinks resolved "
                  "(default: the parent of --models)");
-  bool no_reflection = false;
-  app.add_flag("--no-reflection", no_reflection, "do not serve gRPC server reflection");
+  app.add_flag("--no-reflection", f->no_reflection, "do not serve gRPC server reflection");
   app.add_option("--metrics-listen", ro.metrics_listen,
                  "serve Prometheus metrics on HOST:PORT /metrics (off when empty)");
-  std::string metrics_port_file;
-  app.add_option("--metrics-port-file", metrics_port_file,
+  app.add_option("--metrics-port-file", f->metrics_port_file,
                  "write the metrics port here once listening");
-  app.add_flag("--enable-pcl", enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
-  std::string workspace = "none", verification;
-  SupportWorkspaceOptions support;
-  app.add_option("--workspace", workspace,
+}
+
+// Declares the flags of what requests get by default (PCL, workspace, verification), the log
+// level and the config file.
+void AddPipelineFlags(CLI::App& app, ServerFlags* f) {
+  app.add_flag("--enable-pcl", f->enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
+  app.add_option("--workspace", f->workspace,
                  "for requests that ask for none: none | support (keep only what stands on the "
                  "dominant support plane: "
                  "above it, inside its outline plus --support-margin, below --support-max-height)")
       ->check(CLI::IsMember({"none", "support"}))
       ->capture_default_str();
-  app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")
+  app.add_option("--support-margin", f->support.margin_m,
+                 "support workspace: outline margin, metres")
       ->capture_default_str();
-  app.add_option("--support-max-height", support.max_height_m,
+  app.add_option("--support-max-height", f->support.max_height_m,
                  "support workspace: highest point above the support, m")
       ->capture_default_str();
-  app.add_option("--verification", verification,
+  app.add_option("--verification", f->verification,
                  "for requests that name none: none | local | global | pcl-go | pcl-papazov "
                  "(default: the bundle's)")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
-  app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
+  app.add_option("--log-level", f->log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();
   app.set_config(
       "--config", "",
       "TOML / INI file of these flags (workers = 2, queue = 16, ...); the command line wins");
   app.allow_config_extras(false);  // a misspelt key in the file is an error, not ignored
-  CLI11_PARSE(app, argc, argv);
-  if (!verification.empty())
-    so.verification = *ParseVerificationMode(verification);  // CLI11 checked the name
-  if (!fusion_calibration.empty()) {
-    auto m = ReadFusionCalibration(fusion_calibration);
+}
+
+// Puts the verification, fusion calibration and workspace flags into the service options;
+// 2 and a message when the calibration cannot be read or the workspace is invalid.
+int ApplyRequestDefaults(ServerFlags& f) {
+  ServiceOptions& so = f.ro.service;
+  if (!f.verification.empty())
+    so.verification = *ParseVerificationMode(f.verification);  // CLI11 checked the name
+  if (!f.fusion_calibration.empty()) {
+    auto m = ReadFusionCalibration(f.fusion_calibration);
     if (!m.ok()) {
       std::fprintf(stderr, "scenepose-server: %s\n", std::string(m.status().message()).c_str());
       return 2;
     }
     so.fusion.calibration = *std::move(m);
   }
-  if (workspace == "support") {
-    if (auto st = support.Validate(); !st.ok()) {
+  if (f.workspace == "support") {
+    if (auto st = f.support.Validate(); !st.ok()) {
       std::fprintf(stderr, "scenepose-server: %s\n", std::string(st.message()).c_str());
       return 2;
     }
-    so.support_workspace = support;
+    so.support_workspace = f.support;
   }
+  return 0;
+}
 
+// Makes the "server" logger the default at `log_level` and logs the effective configuration.
+void StartLogging(const CLI::App& app, const std::string& log_level) {
   auto logger = spdlog::stderr_color_mt("server");
   logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %n: %v");
   spdlog::set_default_logger(logger);
@@ -174,40 +195,50 @@ int main(int argc, char** argv) {
       config.replace(at, 1, "; "), at += 2;
     spdlog::info("configuration: {}", config);
   }
+}
 
-  // Secrets and certificates: read once here; their contents are never logged.
-  auto read_file = [](const std::string& path, std::string* out) {
-    std::ifstream in(path, std::ios::binary);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (!in.good() && !in.eof()) return false;
-    *out = std::move(text);
-    return true;
-  };
-  auto trim = [](std::string s) {
-    while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
-    return s;
-  };
-  if (tls_cert.empty() != tls_key.empty()) {
+// Reads the whole of `path` into `out`; false when it cannot be read.
+bool ReadWholeFile(const std::string& path, std::string* out) {
+  std::ifstream in(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in.good() && !in.eof()) return false;
+  *out = std::move(text);
+  return true;
+}
+
+// `s` without its trailing newlines, carriage returns and spaces.
+std::string TrimTrailing(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
+  return s;
+}
+
+// Checks the TLS flags, reads the certificates and tokens into the options (their contents are
+// never logged) and warns about plaintext off loopback; 2 when something does not fit.
+int ReadSecrets(ServerFlags& f) {
+  ServerRunnerOptions& ro = f.ro;
+  ServiceOptions& so = ro.service;
+  if (f.tls_cert.empty() != f.tls_key.empty()) {
     spdlog::error("--tls-cert and --tls-key go together");
     return 2;
   }
-  if (!tls_client_ca.empty() && tls_cert.empty()) {
+  if (!f.tls_client_ca.empty() && f.tls_cert.empty()) {
     spdlog::error("--tls-client-ca (mutual TLS) needs --tls-cert and --tls-key");
     return 2;
   }
-  for (auto [path, out] :
-       {std::pair{&tls_cert, &ro.tls.cert_chain_pem}, std::pair{&tls_key, &ro.tls.private_key_pem},
-        std::pair{&tls_client_ca, &ro.tls.client_ca_pem}, std::pair{&token_file, &so.auth_token},
-        std::pair{&admin_token_file, &ro.admin_token}}) {
-    if (!path->empty() && !read_file(*path, out)) {
+  for (auto [path, out] : {std::pair{&f.tls_cert, &ro.tls.cert_chain_pem},
+                           std::pair{&f.tls_key, &ro.tls.private_key_pem},
+                           std::pair{&f.tls_client_ca, &ro.tls.client_ca_pem},
+                           std::pair{&f.token_file, &so.auth_token},
+                           std::pair{&f.admin_token_file, &ro.admin_token}}) {
+    if (!path->empty() && !ReadWholeFile(*path, out)) {
       spdlog::error("cannot read {}", *path);
       return 2;
     }
   }
-  so.auth_token = trim(so.auth_token);
-  ro.admin_token = trim(ro.admin_token);
-  if ((!token_file.empty() && so.auth_token.empty()) ||
-      (!admin_token_file.empty() && ro.admin_token.empty())) {
+  so.auth_token = TrimTrailing(so.auth_token);
+  ro.admin_token = TrimTrailing(ro.admin_token);
+  if ((!f.token_file.empty() && so.auth_token.empty()) ||
+      (!f.admin_token_file.empty() && ro.admin_token.empty())) {
     spdlog::error("a token file is empty");
     return 2;
   }
@@ -218,45 +249,26 @@ int main(int argc, char** argv) {
         "unless a TLS-terminating proxy or a private network is in front",
         ro.listen);
   }
+  return 0;
+}
 
+// Puts the threads, message and memory limits, reflection and version into the options.
+void ApplyLimits(ServerFlags& f) {
+  ServiceOptions& so = f.ro.service;
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   so.threads_per_worker =
-      threads_per_worker > 0 ? threads_per_worker : std::max(1, cores / so.workers);
-  so.shared_cores = threads_per_worker > 0 ? 0 : cores;
-  so.max_message_bytes = static_cast<uint64_t>(max_message_mb) << 20;
-  so.request_memory_bytes = static_cast<size_t>(request_memory_mb) << 20;
-  ro.reflection = !no_reflection;
+      f.threads_per_worker > 0 ? f.threads_per_worker : std::max(1, cores / so.workers);
+  so.shared_cores = f.threads_per_worker > 0 ? 0 : cores;
+  so.max_message_bytes = static_cast<uint64_t>(f.max_message_mb) << 20;
+  so.request_memory_bytes = static_cast<size_t>(f.request_memory_mb) << 20;
+  f.ro.reflection = !f.no_reflection;
   so.build_version = SCENEPOSE_VERSION;
+}
 
-  auto runner = ServerRunner::Start(ro);
-  if (!runner.ok()) {
-    spdlog::error("{}", runner.status().ToString());
-    return 2;
-  }
-  spdlog::info("listening on {} (port {}, {}{}); loading {} (NOT_SERVING until loaded)", ro.listen,
-               (*runner)->port(),
-               ro.tls.cert_chain_pem.empty()  ? "plaintext"
-               : ro.tls.client_ca_pem.empty() ? "TLS"
-                                              : "mutual TLS",
-               so.auth_token.empty() ? "" : ", bearer token", models);
-  if (!ro.metrics_listen.empty())
-    spdlog::info("metrics on {} (port {}) /metrics", ro.metrics_listen, (*runner)->metrics_port());
-  if (!metrics_port_file.empty())
-    std::ofstream(metrics_port_file) << (*runner)->metrics_port() << "\n";
-  if (!port_file.empty()) {
-    std::ofstream(port_file) << (*runner)->port() << "\n";
-  }
-  BundleLoadOptions lo;
-  lo.with_pcl_recognizer = enable_pcl;
-  if (auto s = (*runner)->LoadBundle(models, lo); !s.ok()) {
-    spdlog::error("refusing to serve: {}", s.ToString());
-    return 1;
-  }
-  spdlog::info("SERVING: {} workers, {}, queue {}, max message {} MiB", so.workers,
-               so.shared_cores > 0 ? absl::StrCat("sharing ", so.shared_cores, " cores")
-                                   : absl::StrCat(so.threads_per_worker, " threads each"),
-               so.queue_capacity, max_message_mb);
-
+// Serves until SIGINT / SIGTERM: logs a summary every --summary-seconds, reloads the bundle on
+// SIGHUP, then drains and returns the exit code (or leaves at once while a reload still loads).
+int ServeUntilStopped(ServerRunner& server, const ServerFlags& f, const sigset_t& stop_signals) {
+  const double summary_s = f.summary_s;
   std::mutex summary_mu;
   std::condition_variable summary_cv;
   bool stopping = false;
@@ -266,7 +278,7 @@ int main(int argc, char** argv) {
       const auto period = std::chrono::milliseconds(static_cast<int64_t>(summary_s * 1000));
       std::unique_lock<std::mutex> lock(summary_mu);
       while (!summary_cv.wait_for(lock, period, [&] { return stopping; })) {
-        spdlog::info("last {} s: {}", summary_s, (*runner)->service().TakeSummary());
+        spdlog::info("last {} s: {}", summary_s, server.service().TakeSummary());
       }
     });
   }
@@ -285,9 +297,9 @@ int main(int argc, char** argv) {
       continue;
     }
     if (sighup_reload.joinable()) sighup_reload.join();
-    spdlog::info("SIGHUP: reloading {}", models);
-    sighup_reload = std::thread([&runner, &sighup_loading] {
-      auto s = Guarded("SIGHUP reload", [&] { return (*runner)->Reload(""); });
+    spdlog::info("SIGHUP: reloading {}", f.models);
+    sighup_reload = std::thread([&server, &sighup_loading] {
+      auto s = Guarded("SIGHUP reload", [&] { return server.Reload(""); });
       if (!s.ok())
         spdlog::error("reload refused, still serving the previous bundle: {}",
                       s.status().ToString());
@@ -300,10 +312,10 @@ int main(int argc, char** argv) {
   }
   summary_cv.notify_all();
   if (summary.joinable()) summary.join();
-  spdlog::info("signal {}: draining (up to {:.0f} s)", sig, drain_s);
-  (*runner)->Shutdown(std::chrono::system_clock::now() +
-                      std::chrono::milliseconds(static_cast<int64_t>(drain_s * 1000)));
-  if (sighup_loading || (*runner)->admin_reload_running()) {
+  spdlog::info("signal {}: draining (up to {:.0f} s)", sig, f.drain_s);
+  server.Shutdown(std::chrono::system_clock::now() +
+                  std::chrono::milliseconds(static_cast<int64_t>(f.drain_s * 1000)));
+  if (sighup_loading || server.admin_reload_running()) {
     // A bundle still loading is abandoned, not awaited: nothing else runs, so leave without
     // unwinding the objects the loader is still using.
     spdlog::info("stopped (a bundle reload was still loading and is abandoned)");
@@ -313,4 +325,64 @@ int main(int argc, char** argv) {
   if (sighup_reload.joinable()) sighup_reload.join();
   spdlog::info("stopped");
   return 0;
+}
+
+// Starts the runner, writes the port files, loads the bundle and serves until stopped; 2 when
+// the runner does not start, 1 when the bundle does not load.
+int Serve(const ServerFlags& f, const sigset_t& stop_signals) {
+  const ServerRunnerOptions& ro = f.ro;
+  const ServiceOptions& so = ro.service;
+  auto runner = ServerRunner::Start(ro);
+  if (!runner.ok()) {
+    spdlog::error("{}", runner.status().ToString());
+    return 2;
+  }
+  spdlog::info("listening on {} (port {}, {}{}); loading {} (NOT_SERVING until loaded)", ro.listen,
+               (*runner)->port(),
+               ro.tls.cert_chain_pem.empty()  ? "plaintext"
+               : ro.tls.client_ca_pem.empty() ? "TLS"
+                                              : "mutual TLS",
+               so.auth_token.empty() ? "" : ", bearer token", f.models);
+  if (!ro.metrics_listen.empty())
+    spdlog::info("metrics on {} (port {}) /metrics", ro.metrics_listen, (*runner)->metrics_port());
+  if (!f.metrics_port_file.empty())
+    std::ofstream(f.metrics_port_file) << (*runner)->metrics_port() << "\n";
+  if (!f.port_file.empty()) {
+    std::ofstream(f.port_file) << (*runner)->port() << "\n";
+  }
+  BundleLoadOptions lo;
+  lo.with_pcl_recognizer = f.enable_pcl;
+  if (auto s = (*runner)->LoadBundle(f.models, lo); !s.ok()) {
+    spdlog::error("refusing to serve: {}", s.ToString());
+    return 1;
+  }
+  spdlog::info("SERVING: {} workers, {}, queue {}, max message {} MiB", so.workers,
+               so.shared_cores > 0 ? absl::StrCat("sharing ", so.shared_cores, " cores")
+                                   : absl::StrCat(so.threads_per_worker, " threads each"),
+               so.queue_capacity, f.max_message_mb);
+  return ServeUntilStopped(**runner, f, stop_signals);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Block the stop signals in every thread; main waits for them with sigwait.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGHUP);  // reload the bundle
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  CLI::App app{"scenepose-server: 6-DoF object poses from RGB-D frames over gRPC"};
+  ServerFlags f;
+  AddServingFlags(app, &f);
+  AddSecurityFlags(app, &f);
+  AddPipelineFlags(app, &f);
+  CLI11_PARSE(app, argc, argv);
+  if (int rc = ApplyRequestDefaults(f); rc != 0) return rc;
+  StartLogging(app, f.log_level);
+  if (int rc = ReadSecrets(f); rc != 0) return rc;
+  ApplyLimits(f);
+  return Serve(f, stop_signals);
 }

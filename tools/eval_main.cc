@@ -283,30 +283,41 @@ int FuseCommand(const Pipeline& pipeline,
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};
+// Every flag of scenepose-eval, with its default.
+struct EvalFlags {
   std::string log_level = "info", dataset_dir, split, bundle_dir, json_path, csv_path, overlays;
   EvaluationOptions o;
   std::string segmentation, registration, recognizer, verification;
-  tools::AddLogFlag(app, &log_level);
-  app.add_option("--dataset", dataset_dir, "BOP root (models/ + splits) or one split folder")
+  std::string workspace = "none";
+  SupportWorkspaceOptions support;
+  std::string candidates_csv, reliability_png, targets_path;
+  bool use_targets = false;
+  std::string score_poses, score_out;
+  PerturbationOptions perturb;
+  bool fuse = false;
+  FusionEvaluationOptions fuse_o;
+  std::string fuse_fit, fuse_calibration;
+};
+
+// Declares the dataset, bundle and pipeline choice flags.
+void AddInputFlags(CLI::App& app, EvalFlags* f) {
+  EvaluationOptions& o = f->o;
+  app.add_option("--dataset", f->dataset_dir, "BOP root (models/ + splits) or one split folder")
       ->required();
-  app.add_option("--split", split, "split of a BOP root (default: test, or the only one)");
-  app.add_option("--models", bundle_dir, "model bundle (from scenepose-train)")->required();
+  app.add_option("--split", f->split, "split of a BOP root (default: test, or the only one)");
+  app.add_option("--models", f->bundle_dir, "model bundle (from scenepose-train)")->required();
   app.add_option("--pipeline", o.pipeline, "pipeline (default: the bundle's)");
   app.add_option(
       "--segmentation-cache", o.segmentation_cache_dir,
       "store / reuse predicted segmentations here (runs that change only seed or registration)");
   app.add_option(
-         "--segmentation", segmentation,
+         "--segmentation", f->segmentation,
          "none | groundtruth | predicted | foreground (hierarchical: every class over the "
          "foreground stage's "
          "output) (default: the pipeline's; baseline: none, midlevel and hierarchical: predicted)")
       ->check(CLI::IsMember({"", "none", "groundtruth", "predicted", "foreground"}));
   app.add_option(
-      "--registration", registration,
+      "--registration", f->registration,
       "one of the pipeline's (" + RegisteredRegistrations() +
           "); default: the pipeline's (baseline B, midlevel and textured: the bundle's, GO / "
           "SORSAC)");
@@ -314,26 +325,30 @@ int main(int argc, char** argv) {
                  "grow predicted class regions by N px before registration (-1: the bundle's; 0: "
                  "the paper)")
       ->capture_default_str();
-  app.add_option("--recognizer", recognizer,
+  app.add_option("--recognizer", f->recognizer,
                  "orr (ObjRecRANSAC, ours) | ppf (point-pair features) | union (orr and ppf) | pcl "
                  "(PCL 1.13's "
                  "ObjRecRANSAC); default: the pipeline's")
       ->check(CLI::IsMember({"", "orr", "pcl", "ppf", "union"}));
-  app.add_option("--verification", verification,
+  app.add_option("--verification", f->verification,
                  "none (the recogniser's output, raw scores) | local | global (ours, default) | "
                  "pcl-go | pcl-papazov")
       ->check(CLI::IsMember({"", "none", "local", "global", "pcl-go", "pcl-papazov"}));
-  std::string workspace = "none";
-  SupportWorkspaceOptions support;
-  app.add_option("--workspace", workspace,
+}
+
+// Declares the workspace, environment, trial and scoring criterion flags.
+void AddTrialFlags(CLI::App& app, EvalFlags* f) {
+  EvaluationOptions& o = f->o;
+  app.add_option("--workspace", f->workspace,
                  "none | support: keep only what stands on the dominant support plane (above it, "
                  "inside its outline "
                  "plus --support-margin, below --support-max-height)")
       ->check(CLI::IsMember({"none", "support"}))
       ->capture_default_str();
-  app.add_option("--support-margin", support.margin_m, "support workspace: outline margin, metres")
+  app.add_option("--support-margin", f->support.margin_m,
+                 "support workspace: outline margin, metres")
       ->capture_default_str();
-  app.add_option("--support-max-height", support.max_height_m,
+  app.add_option("--support-max-height", f->support.max_height_m,
                  "support workspace: highest point above the support, metres")
       ->capture_default_str();
   app.add_option("--environment", o.environment,
@@ -355,46 +370,53 @@ int main(int argc, char** argv) {
   app.add_option("--delta-d", o.criterion.delta_d_m, "delta_D of ISRR'15 Eq. 8, metres")
       ->capture_default_str();
   app.add_option("--r-d", o.criterion.r_d, "R_D of ISRR'15 Eq. 8")->capture_default_str();
-  app.add_option("--json", json_path, "write the report as JSON here");
-  app.add_option("--csv", csv_path, "write BOP results (first trial) here");
-  app.add_option("--overlays", overlays, "write one overlay PNG per frame (first trial) here");
-  std::string candidates_csv, reliability_png, targets_path;
-  bool use_targets = false;
-  app.add_option("--reliability", reliability_png,
+}
+
+// Declares the output, targets and candidate flags.
+void AddOutputFlags(CLI::App& app, EvalFlags* f) {
+  app.add_option("--json", f->json_path, "write the report as JSON here");
+  app.add_option("--csv", f->csv_path, "write BOP results (first trial) here");
+  app.add_option("--overlays", f->overlays, "write one overlay PNG per frame (first trial) here");
+  app.add_option("--reliability", f->reliability_png,
                  "write the reliability diagram of the scores (PNG) here");
-  app.add_option("--operating-threshold", o.operating_threshold,
+  app.add_option("--operating-threshold", f->o.operating_threshold,
                  "also report P / R / F of the detections scoring at least this")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  app.add_flag("--targets", use_targets,
+  app.add_flag("--targets", f->use_targets,
                "BOP's 'which objects are present' hint: run only the target images, each asked for "
                "its objects "
                "with their instance counts (ROOT/test_targets_bop19.json, or --targets-file)");
-  app.add_option("--targets-file", targets_path, "a BOP test targets file (implies --targets)");
-  app.add_option("--candidates-csv", candidates_csv,
+  app.add_option("--targets-file", f->targets_path, "a BOP test targets file (implies --targets)");
+  app.add_option("--candidates-csv", f->candidates_csv,
                  "keep every candidate before verification: report how many ground truth instances "
                  "some candidate "
                  "finds, and write one row per candidate (first trial: features, scores, verdict, "
                  "correct) here");
-  std::string score_poses, score_out;
-  PerturbationOptions perturb;
-  app.add_option("--score-poses", score_poses,
+}
+
+// Declares the --score-poses flags.
+void AddScorePosesFlags(CLI::App& app, EvalFlags* f) {
+  app.add_option("--score-poses", f->score_poses,
                  "score given poses instead of recognising: a BOP results CSV, or 'gt' for the "
                  "dataset's ground truth "
                  "(visib >= --min-visib) with --moved / --turned perturbations of each; the same "
                  "verification and "
                  "calibration as candidates get, the recognizer's raw score for each pose");
-  app.add_option("--score-out", score_out,
+  app.add_option("--score-out", f->score_out,
                  "with --score-poses: one CSV row per pose (features, probabilities)");
-  app.add_option("--moved", perturb.moved_per_pose,
+  app.add_option("--moved", f->perturb.moved_per_pose,
                  "with --score-poses gt: copies moved by 2 cm per pose")
       ->capture_default_str();
-  app.add_option("--turned", perturb.turned_per_pose,
+  app.add_option("--turned", f->perturb.turned_per_pose,
                  "with --score-poses gt: copies turned by 15 degrees per pose")
       ->capture_default_str();
-  bool fuse = false;
-  FusionEvaluationOptions fuse_o;
-  app.add_flag("--fuse", fuse,
+}
+
+// Declares the --fuse flags.
+void AddFuseFlags(CLI::App& app, EvalFlags* f) {
+  FusionEvaluationOptions& fuse_o = f->fuse_o;
+  app.add_flag("--fuse", f->fuse,
                "score multi-view fusion: each scene is one camera sequence (frames with cam_R_w2c "
                "/ cam_t_w2c, "
                "in im_id order), fused by one scene per sequence and scored in the world frame "
@@ -415,115 +437,184 @@ int main(int argc, char** argv) {
          "--fuse-camera-iterations", fuse_o.fusion.camera_iterations,
          "with --fuse: FusionOptions::camera_iterations (0: the reported camera poses as they are)")
       ->capture_default_str();
-  std::string fuse_fit, fuse_calibration;
-  app.add_option("--fuse-fit", fuse_fit,
+  app.add_option("--fuse-fit", f->fuse_fit,
                  "with --fuse: fit the fused probability (logistic regression on "
                  "FusionFeatureNames()) on these "
                  "sequences and write it here (JSON, for --fuse-calibration and scenepose-server "
                  "--fusion-calibration)");
-  app.add_option("--fuse-calibration", fuse_calibration,
+  app.add_option("--fuse-calibration", f->fuse_calibration,
                  "with --fuse: the fused probability's model (from --fuse-fit)");
-  CLI11_PARSE(app, argc, argv);
-  if (!fuse_calibration.empty()) {
-    auto m = ReadFusionCalibration(fuse_calibration);
-    if (!m.ok()) {
-      spdlog::error("{}", m.status().ToString());
-      return 2;
-    }
-    fuse_o.fusion.calibration = *std::move(m);
-  }
-  tools::SetUpLogging("eval", log_level);
-  if (workspace == "support") o.support_workspace = support;
-  {  // The choices are parsed once, here (CLI11 has checked their spelling).
-    auto seg = ParseSegmentation(segmentation);
-    auto rec = ParseRecognizer(recognizer);
-    for (const absl::Status& st : {seg.status(), rec.status()}) {
-      if (!st.ok()) {
-        spdlog::error("{}", st.ToString());
-        return 2;
-      }
-    }
-    o.segmentation = *seg;
-    o.registration = registration;  // checked against the pipeline's when it runs
-    o.recognizer = *rec;
-    if (!verification.empty()) {
-      auto v = ParseVerificationMode(verification);
-      if (!v.ok()) {
-        spdlog::error("{}", v.status().ToString());
-        return 2;
-      }
-      o.verification = *v;
-    }
-  }
+}
 
-  BundleLoadOptions lo;
-  lo.with_pcl_recognizer = o.recognizer == RecognizerChoice::kPcl;
-  auto bundle = LoadBundle(bundle_dir, lo);
-  if (!bundle.ok()) {
-    spdlog::error("{}", bundle.status().ToString());
-    return 1;
+// Declares every flag of scenepose-eval, in the order --help lists them.
+void AddEvalFlags(CLI::App& app, EvalFlags* f) {
+  tools::AddLogFlag(app, &f->log_level);
+  AddInputFlags(app, f);
+  AddTrialFlags(app, f);
+  AddOutputFlags(app, f);
+  AddScorePosesFlags(app, f);
+  AddFuseFlags(app, f);
+}
+
+// Parses the segmentation, recognizer and verification choices into `o`; false (logged) when
+// one does not parse.
+bool ParseChoices(const EvalFlags& f, EvaluationOptions* o) {
+  // The choices are parsed once, here (CLI11 has checked their spelling).
+  auto seg = ParseSegmentation(f.segmentation);
+  auto rec = ParseRecognizer(f.recognizer);
+  for (const absl::Status& st : {seg.status(), rec.status()}) {
+    if (!st.ok()) {
+      spdlog::error("{}", st.ToString());
+      return false;
+    }
   }
-  auto dataset = BopDataset::Open(dataset_dir, split);
-  if (!dataset.ok()) {
-    spdlog::error("{}", dataset.status().ToString());
-    return 1;
+  o->segmentation = *seg;
+  o->registration = f.registration;  // checked against the pipeline's when it runs
+  o->recognizer = *rec;
+  if (!f.verification.empty()) {
+    auto v = ParseVerificationMode(f.verification);
+    if (!v.ok()) {
+      spdlog::error("{}", v.status().ToString());
+      return false;
+    }
+    o->verification = *v;
   }
-  std::map<int, EvalModel> models;
-  if (!dataset->models_dir().empty()) {
-    auto m = LoadEvalModels(dataset->models_dir());
+  return true;
+}
+
+// The models to score against: the dataset's models/, else the bundle's surfaces; false
+// (logged) when the dataset's do not load.
+bool LoadScoringModels(const BopDataset& dataset,
+                       const ModelBundle& bundle,
+                       std::map<int, EvalModel>* models) {
+  if (!dataset.models_dir().empty()) {
+    auto m = LoadEvalModels(dataset.models_dir());
     if (!m.ok()) {
       spdlog::error("{}", m.status().ToString());
-      return 1;
+      return false;
     }
-    models = *std::move(m);
+    *models = *std::move(m);
   } else {
     spdlog::info("dataset has no models/: scoring against the bundle's surfaces");
-    models = ModelsFromBundle(**bundle);
+    *models = ModelsFromBundle(bundle);
   }
-  if (!score_poses.empty()) {
-    perturb.min_visib = o.min_visib;
-    perturb.seed = o.seed;
-    PoseScoringOptions so;
-    so.pipeline = o.pipeline;
-    so.recognizer = o.recognizer;
-    so.threads = o.threads;
-    so.criterion = o.criterion;
-    return ScorePosesCommand(Pipeline(*bundle), *dataset, models, score_poses, perturb, so,
-                             score_out);
+  return true;
+}
+
+// Reads the BOP targets file (--targets-file, or the split's) into o->targets; false (logged)
+// when it does not read.
+bool LoadTargets(const EvalFlags& f, const BopDataset& dataset, EvaluationOptions* o) {
+  std::string targets_path = f.targets_path;
+  if (targets_path.empty()) {
+    targets_path = (fs::path(dataset.split_dir()).parent_path() /
+                    (fs::path(dataset.split_dir()).filename().string() + "_targets_bop19.json"))
+                       .string();
   }
-  if (use_targets || !targets_path.empty()) {
-    if (targets_path.empty()) {
-      targets_path = (fs::path(dataset->split_dir()).parent_path() /
-                      (fs::path(dataset->split_dir()).filename().string() + "_targets_bop19.json"))
-                         .string();
-    }
-    auto t = ReadBopTargets(targets_path);
-    if (!t.ok()) {
-      spdlog::error("{}", t.status().ToString());
-      return 1;
-    }
-    for (const auto& e : *t) o.targets[{e.scene_id, e.im_id}][e.obj_id] = e.inst_count;
-    spdlog::info("targets: {} entries for {} images from {}", t->size(), o.targets.size(),
-                 targets_path);
+  auto t = ReadBopTargets(targets_path);
+  if (!t.ok()) {
+    spdlog::error("{}", t.status().ToString());
+    return false;
   }
-  if (fuse) return FuseCommand(Pipeline(*bundle), *dataset, models, o, fuse_o, json_path, fuse_fit);
-  if (!overlays.empty()) fs::create_directories(overlays);
-  o.candidates = !candidates_csv.empty();
-  std::ofstream cand_out;
-  if (o.candidates) {
-    cand_out.open(candidates_csv);
-    if (!cand_out) {
-      spdlog::error("cannot write {}", candidates_csv);
-      return 1;
-    }
-    cand_out << "scene_id,im_id,obj_id,recognizer,raw_score,score,verdict,correct,gt_visib,R,t";
-    for (const auto& n : FeatureNames())
-      cand_out << ",feature_" << n;  // raw_score is a feature too
+  for (const auto& e : *t) o->targets[{e.scene_id, e.im_id}][e.obj_id] = e.inst_count;
+  spdlog::info("targets: {} entries for {} images from {}", t->size(), o->targets.size(),
+               targets_path);
+  return true;
+}
+
+// Opens the --candidates-csv file and writes its header; false (logged) when it cannot.
+bool OpenCandidatesCsv(const std::string& path, std::ofstream* out) {
+  std::ofstream& cand_out = *out;
+  cand_out.open(path);
+  if (!cand_out) {
+    spdlog::error("cannot write {}", path);
+    return false;
+  }
+  cand_out << "scene_id,im_id,obj_id,recognizer,raw_score,score,verdict,correct,gt_visib,R,t";
+  for (const auto& n : FeatureNames()) cand_out << ",feature_" << n;  // raw_score is a feature too
+  cand_out << "\n";
+  return true;
+}
+
+// Writes one --candidates-csv row per candidate of a frame, while the stream is good.
+void WriteCandidateRows(std::ostream& cand_out,
+                        const BopFrame& f,
+                        const PipelineResult& r,
+                        const FrameMatch& m,
+                        const std::vector<GtInstance>& gt) {
+  for (size_t c = 0; c < r.candidates.size() && cand_out; ++c) {
+    const Detection& d = r.candidates[c];
+    const int g = c < m.candidate_gt.size() ? m.candidate_gt[c] : -1;
+    cand_out << f.ref.scene_id << "," << f.ref.im_id << "," << d.object_id << "," << d.recognizer
+             << "," << d.raw_score << "," << d.score << ","
+             << (c < r.candidate_verdicts.size() ? r.candidate_verdicts[c] : "") << "," << (g >= 0)
+             << "," << (g >= 0 ? gt[g].visib_fract : -1.0) << "," << BopPoseFields(d.pose);
+    for (double x : d.verification_features) cand_out << "," << x;
     cand_out << "\n";
   }
+}
+
+// Writes a frame's overlay PNG into `overlays` (a warning when it cannot).
+void WriteFrameOverlay(const std::string& overlays,
+                       const BopFrame& f,
+                       const PipelineResult& r,
+                       const FrameMatch& m,
+                       const std::vector<GtInstance>& gt,
+                       const std::map<int, EvalModel>& models) {
+  const bool segments = r.segmentation == SegmentationChoice::kPredicted;
+  auto img =
+      DrawOverlay(f.frame, OverlayItems(r, m, gt, models), models, segments ? &r.labels : nullptr);
+  const std::string path =
+      (fs::path(overlays) / (BopId(f.ref.scene_id) + "_" + BopId(f.ref.im_id) + ".png")).string();
+  if (!img.ok() || !WriteColorPng(path, *img).ok())
+    spdlog::warn("could not write overlay {}", path);
+}
+
+// Writes the reliability diagram, the JSON report and the BOP results CSV that were asked
+// for; 1 (logged) when one cannot be written.
+int WriteReportFiles(const EvalFlags& f,
+                     const EvaluationReport& report,
+                     const std::vector<BopResult>& rows) {
+  if (!f.reliability_png.empty()) {
+    const std::string title = report.pipeline + " " + report.registration + ", verification " +
+                              report.verification +
+                              (report.calibrated ? ", calibrated" : ", raw scores") + ": " +
+                              fs::path(f.dataset_dir).filename().string();
+    if (auto s =
+            WriteColorPng(f.reliability_png, DrawReliabilityDiagram(report.reliability, title));
+        !s.ok()) {
+      spdlog::error("{}", s.ToString());
+      return 1;
+    }
+    spdlog::info("wrote {}", f.reliability_png);
+  }
+  if (!f.json_path.empty()) {
+    std::ofstream(f.json_path) << report.ToJson() << "\n";
+    spdlog::info("wrote {}", f.json_path);
+  }
+  if (!f.csv_path.empty()) {
+    if (auto s = WriteBopResultsCsv(f.csv_path, rows); !s.ok()) {
+      spdlog::error("{}", s.ToString());
+      return 1;
+    }
+    spdlog::info("wrote {} ({} rows)", f.csv_path, rows.size());
+  }
+  return 0;
+}
+
+// The evaluation proper: runs the pipeline over the dataset's frames in every trial, with
+// progress, overlays and candidate rows, then prints and writes the report.
+int EvaluateCommand(const EvalFlags& f,
+                    EvaluationOptions o,
+                    const std::shared_ptr<const ModelBundle>& bundle,
+                    const BopDataset& dataset,
+                    const std::map<int, EvalModel>& models) {
+  if (!f.overlays.empty()) fs::create_directories(f.overlays);
+  o.candidates = !f.candidates_csv.empty();
+  std::ofstream cand_out;
+  if (o.candidates && !OpenCandidatesCsv(f.candidates_csv, &cand_out)) return 1;
   std::vector<BopResult> rows;
   const auto start = std::chrono::steady_clock::now();
-  const size_t total = dataset->frames().size() * o.trials;
+  const size_t total = dataset.frames().size() * o.trials;
   o.progress = [&](int t, size_t done, size_t per_trial) {
     const size_t all = t * per_trial + done;
     const double s =
@@ -534,59 +625,81 @@ int main(int argc, char** argv) {
                  o.trials, done, per_trial, rate, left / 60, left % 60);
     if (all == total) std::fprintf(stderr, "\n");
   };
-  o.on_frame = [&](const BopFrame& f, const PipelineResult& r, const FrameMatch& m,
+  o.on_frame = [&](const BopFrame& fr, const PipelineResult& r, const FrameMatch& m,
                    const std::vector<GtInstance>& gt, double ms) {
     for (const auto& d : r.detections)
-      rows.push_back({f.ref.scene_id, f.ref.im_id, d.object_id, d.score, d.pose, ms / 1e3});
-    for (size_t c = 0; c < r.candidates.size() && cand_out; ++c) {
-      const Detection& d = r.candidates[c];
-      const int g = c < m.candidate_gt.size() ? m.candidate_gt[c] : -1;
-      cand_out << f.ref.scene_id << "," << f.ref.im_id << "," << d.object_id << "," << d.recognizer
-               << "," << d.raw_score << "," << d.score << ","
-               << (c < r.candidate_verdicts.size() ? r.candidate_verdicts[c] : "") << ","
-               << (g >= 0) << "," << (g >= 0 ? gt[g].visib_fract : -1.0) << ","
-               << BopPoseFields(d.pose);
-      for (double x : d.verification_features) cand_out << "," << x;
-      cand_out << "\n";
-    }
-    if (overlays.empty()) return;
-    const bool segments = r.segmentation == SegmentationChoice::kPredicted;
-    auto img = DrawOverlay(f.frame, OverlayItems(r, m, gt, models), models,
-                           segments ? &r.labels : nullptr);
-    const std::string path =
-        (fs::path(overlays) / (BopId(f.ref.scene_id) + "_" + BopId(f.ref.im_id) + ".png")).string();
-    if (!img.ok() || !WriteColorPng(path, *img).ok())
-      spdlog::warn("could not write overlay {}", path);
+      rows.push_back({fr.ref.scene_id, fr.ref.im_id, d.object_id, d.score, d.pose, ms / 1e3});
+    WriteCandidateRows(cand_out, fr, r, m, gt);
+    if (f.overlays.empty()) return;
+    WriteFrameOverlay(f.overlays, fr, r, m, gt, models);
   };
-  auto report = EvaluateDataset(Pipeline(*bundle), *dataset, models, o);
+  auto report = EvaluateDataset(Pipeline(bundle), dataset, models, o);
   if (!report.ok()) {
     std::fprintf(stderr, "\n");
     spdlog::error("{}", report.status().ToString());
     return 1;
   }
-  PrintTable(*report, dataset_dir, o.seed);
-  if (!reliability_png.empty()) {
-    const std::string title = report->pipeline + " " + report->registration + ", verification " +
-                              report->verification +
-                              (report->calibrated ? ", calibrated" : ", raw scores") + ": " +
-                              fs::path(dataset_dir).filename().string();
-    if (auto s = WriteColorPng(reliability_png, DrawReliabilityDiagram(report->reliability, title));
-        !s.ok()) {
-      spdlog::error("{}", s.ToString());
-      return 1;
+  PrintTable(*report, f.dataset_dir, o.seed);
+  return WriteReportFiles(f, *report, rows);
+}
+
+// Runs scenepose-eval with its parsed flags: loads the bundle, the dataset and its models,
+// then scores poses, fuses or evaluates.
+int RunEval(const EvalFlags& f) {
+  EvaluationOptions o = f.o;
+  FusionEvaluationOptions fuse_o = f.fuse_o;
+  if (!f.fuse_calibration.empty()) {
+    auto m = ReadFusionCalibration(f.fuse_calibration);
+    if (!m.ok()) {
+      spdlog::error("{}", m.status().ToString());
+      return 2;
     }
-    spdlog::info("wrote {}", reliability_png);
+    fuse_o.fusion.calibration = *std::move(m);
   }
-  if (!json_path.empty()) {
-    std::ofstream(json_path) << report->ToJson() << "\n";
-    spdlog::info("wrote {}", json_path);
+  tools::SetUpLogging("eval", f.log_level);
+  if (f.workspace == "support") o.support_workspace = f.support;
+  if (!ParseChoices(f, &o)) return 2;
+
+  BundleLoadOptions lo;
+  lo.with_pcl_recognizer = o.recognizer == RecognizerChoice::kPcl;
+  auto bundle = LoadBundle(f.bundle_dir, lo);
+  if (!bundle.ok()) {
+    spdlog::error("{}", bundle.status().ToString());
+    return 1;
   }
-  if (!csv_path.empty()) {
-    if (auto s = WriteBopResultsCsv(csv_path, rows); !s.ok()) {
-      spdlog::error("{}", s.ToString());
-      return 1;
-    }
-    spdlog::info("wrote {} ({} rows)", csv_path, rows.size());
+  auto dataset = BopDataset::Open(f.dataset_dir, f.split);
+  if (!dataset.ok()) {
+    spdlog::error("{}", dataset.status().ToString());
+    return 1;
   }
-  return 0;
+  std::map<int, EvalModel> models;
+  if (!LoadScoringModels(*dataset, **bundle, &models)) return 1;
+  if (!f.score_poses.empty()) {
+    PerturbationOptions perturb = f.perturb;
+    perturb.min_visib = o.min_visib;
+    perturb.seed = o.seed;
+    PoseScoringOptions so;
+    so.pipeline = o.pipeline;
+    so.recognizer = o.recognizer;
+    so.threads = o.threads;
+    so.criterion = o.criterion;
+    return ScorePosesCommand(Pipeline(*bundle), *dataset, models, f.score_poses, perturb, so,
+                             f.score_out);
+  }
+  if (f.use_targets || !f.targets_path.empty()) {
+    if (!LoadTargets(f, *dataset, &o)) return 1;
+  }
+  if (f.fuse)
+    return FuseCommand(Pipeline(*bundle), *dataset, models, o, fuse_o, f.json_path, f.fuse_fit);
+  return EvaluateCommand(f, o, *bundle, *dataset, models);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scenepose-eval: score a pipeline on a BOP dataset with the papers' protocol"};
+  EvalFlags f;
+  AddEvalFlags(app, &f);
+  CLI11_PARSE(app, argc, argv);
+  return RunEval(f);
 }

@@ -347,66 +347,41 @@ void AddSensorFlags(CLI::App* app, SensorFlags* f) {
                   "per-frame red/blue balance jitter" + dflt(d.temperature_jitter));
 }
 
-}  // namespace
+// `scenepose-synth objects`' flags.
+struct ObjectsFlags {
+  std::string set = "all", out;
+};
 
-int main(int argc, char** argv) {
-  CLI::App app{
-      "scenepose-synth: procedural objects, synthetic cluttered BOP datasets, training views"};
-  std::string log_level = "info";
-  tools::AddLogFlag(app, &log_level);
-  app.require_subcommand(1);
-
+// Declares the `objects` subcommand and its flags.
+CLI::App* AddObjectsCommand(CLI::App& app, ObjectsFlags* f) {
   auto* objects =
       app.add_subcommand("objects", "write a procedural object set as a BOP models/ folder (mm)");
-  std::string set = "all", objects_out;
   objects
-      ->add_option("--set", set,
+      ->add_option("--set", f->set,
                    "ln66 | jhuscene | textured | desk (the clutter benchmark's eight) | all | demo "
                    "(link, node, "
                    "hammer, drill)")
       ->check(CLI::IsMember({"ln66", "jhuscene", "textured", "desk", "all", "demo"}))
       ->capture_default_str();
-  objects->add_option("--out", objects_out, "output folder")->required();
+  objects->add_option("--out", f->out, "output folder")->required();
+  return objects;
+}
 
-  auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
-  ScenesFlags sf;
+// Declares the camera motion flags of the `scenes` subcommand.
+void AddSceneCameraFlags(CLI::App* scenes, ScenesFlags* f) {
   scenes
-      ->add_option("--preset", sf.preset,
-                   "table | ln66 | jhuscene | textured | clutter (the known objects among at least "
-                   "as many unknown "
-                   "ones on a cluttered desk, Kinect v1 sensor)")
-      ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured", "clutter"}))
-      ->capture_default_str();
-  scenes
-      ->add_option("--objects", sf.objects_dir,
-                   "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ "
-                   "folder | folder of "
-                   "PLY/PCD models")
-      ->required();
-  scenes->add_option("--units", sf.units, "override model units: m | mm")
-      ->check(CLI::IsMember({"", "m", "mm"}));
-  scenes->add_option("--out", sf.out, "dataset root")->required();
-  scenes->add_option("--split", sf.split, "split folder name")->capture_default_str();
-  scenes->add_option("--scenes", sf.scenes, "number of scenes")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  scenes->add_option("--frames", sf.frames, "camera poses per scene")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  scenes->add_option("--seed", sf.seed, "random seed")->capture_default_str();
-  scenes
-      ->add_option("--sweep-deg", sf.sweep_deg,
+      ->add_option("--sweep-deg", f->sweep_deg,
                    "camera sweep: azimuth step per frame, degrees (-1: the preset's, 25 or 20; "
                    "small steps make "
                    "a hand-held video for tracking)")
       ->check(CLI::Range(-1.0, 180.0));
   scenes
-      ->add_option("--jitter-deg", sf.jitter_deg,
+      ->add_option("--jitter-deg", f->jitter_deg,
                    "hand-held jitter of each frame's camera, degrees std (-1: the preset's, 4)")
       ->check(CLI::Range(-1.0, 45.0));
   scenes
       ->add_option(
-          "--trajectory", sf.trajectory,
+          "--trajectory", f->trajectory,
           "how the camera moves: arc (a hand-held sweep, --sweep-deg apart) | orbit (the "
           "environment's "
           "whole azimuth span at one elevation and distance) | random (each frame anywhere in the "
@@ -414,42 +389,81 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"arc", "orbit", "random"}))
       ->capture_default_str();
   scenes
-      ->add_option("--camera-noise-mm", sf.camera_noise_mm,
+      ->add_option("--camera-noise-mm", f->camera_noise_mm,
                    "RMS error of the camera pose each frame reports (cam_R_w2c / cam_t_w2c), "
                    "millimetres; the "
                    "true pose is written beside it as cam_R_w2c_true / cam_t_w2c_true")
       ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();
   scenes
-      ->add_option("--camera-noise-deg", sf.camera_noise_deg,
+      ->add_option("--camera-noise-deg", f->camera_noise_deg,
                    "RMS rotation error of the reported camera pose, degrees")
       ->check(CLI::Range(0.0, 45.0))
       ->capture_default_str();
-  scenes->add_option("--environment", sf.environment,
+}
+
+// Declares the `scenes` subcommand and its flags.
+CLI::App* AddScenesCommand(CLI::App& app, ScenesFlags* f) {
+  auto* scenes = app.add_subcommand("scenes", "generate a BOP dataset of cluttered scenes");
+  scenes
+      ->add_option("--preset", f->preset,
+                   "table | ln66 | jhuscene | textured | clutter (the known objects among at least "
+                   "as many unknown "
+                   "ones on a cluttered desk, Kinect v1 sensor)")
+      ->check(CLI::IsMember({"table", "ln66", "jhuscene", "textured", "clutter"}))
+      ->capture_default_str();
+  scenes
+      ->add_option("--objects", f->objects_dir,
+                   "procedural (the preset's set; clutter: desk) | procedural:SET | BOP models/ "
+                   "folder | folder of "
+                   "PLY/PCD models")
+      ->required();
+  scenes->add_option("--units", f->units, "override model units: m | mm")
+      ->check(CLI::IsMember({"", "m", "mm"}));
+  scenes->add_option("--out", f->out, "dataset root")->required();
+  scenes->add_option("--split", f->split, "split folder name")->capture_default_str();
+  scenes->add_option("--scenes", f->scenes, "number of scenes")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  scenes->add_option("--frames", f->frames, "camera poses per scene")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  scenes->add_option("--seed", f->seed, "random seed")->capture_default_str();
+  AddSceneCameraFlags(scenes, f);
+  scenes->add_option("--environment", f->environment,
                      "force one environment: table | office_desk | lab_table | robot_platform | "
                      "inside_box | shelf | "
                      "cluttered_desk");
   scenes
-      ->add_option("--background-scenes", sf.background_scenes,
+      ->add_option("--background-scenes", f->background_scenes,
                    "jhuscene: object-free sequences of --frames poses per environment (the "
                    "background/ split), "
                    "each of its own layout")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  AddSensorFlags(scenes, &sf.sensor);
+  AddSensorFlags(scenes, &f->sensor);
+  return scenes;
+}
 
+// `scenepose-synth views`' flags.
+struct ViewsFlags {
+  std::string objects, units, out;
+  TrainingViewOptions vo;
+  SensorFlags sensor;
+};
+
+// Declares the `views` subcommand and its flags.
+CLI::App* AddViewsCommand(CLI::App& app, ViewsFlags* f) {
   auto* views =
       app.add_subcommand("views", "training views on a virtual turntable plus background views");
-  std::string views_objects, views_units, views_out;
-  TrainingViewOptions vo;
-  SensorFlags view_sensor;
+  TrainingViewOptions& vo = f->vo;
   views
-      ->add_option("--objects", views_objects,
+      ->add_option("--objects", f->objects,
                    "procedural[:SET] | BOP models/ folder | folder of PLY/PCD models")
       ->required();
-  views->add_option("--units", views_units, "override model units: m | mm")
+  views->add_option("--units", f->units, "override model units: m | mm")
       ->check(CLI::IsMember({"", "m", "mm"}));
-  views->add_option("--out", views_out, "output root (train/ and background/ splits)")->required();
+  views->add_option("--out", f->out, "output root (train/ and background/ splits)")->required();
   views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")
       ->capture_default_str();
   views->add_option("--random-views", vo.random_views, "extra random viewpoints per object")
@@ -476,58 +490,93 @@ int main(int argc, char** argv) {
                    "view; 0 = none")
       ->capture_default_str();
   views->add_option("--seed", vo.seed, "random seed")->capture_default_str();
-  AddSensorFlags(views, &view_sensor);
+  AddSensorFlags(views, &f->sensor);
+  return views;
+}
 
+// `scenepose-synth import-pcd`' flags.
+struct ImportFlags {
+  std::string pcd, model, out;
+  int id = 1;
+  double tol = 0.002;
+};
+
+// Declares the `import-pcd` subcommand and its flags.
+CLI::App* AddImportCommand(CLI::App& app, ImportFlags* f) {
   auto* import =
       app.add_subcommand("import-pcd",
                          "a real organised PCD frame and a model cut out of it as a one-frame "
                          "BOP dataset (ground truth: identity pose)");
-  std::string import_pcd, import_model, import_out;
-  int import_id = 1;
-  double import_tol = 0.002;
   import
-      ->add_option("--pcd", import_pcd,
+      ->add_option("--pcd", f->pcd,
                    "organised frame (metres, fx = fy = 525, cx = 319.5, cy = 239.5)")
       ->required();
-  import
-      ->add_option("--model", import_model,
-                   "model cut out of that frame (metres, same coordinates)")
+  import->add_option("--model", f->model, "model cut out of that frame (metres, same coordinates)")
       ->required();
-  import->add_option("--object-id", import_id, "its object id")
+  import->add_option("--object-id", f->id, "its object id")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  import->add_option("--tolerance", import_tol, "model point and measured depth agree within, m")
+  import->add_option("--tolerance", f->tol, "model point and measured depth agree within, m")
       ->capture_default_str();
-  import->add_option("--out", import_out, "dataset root")->required();
+  import->add_option("--out", f->out, "dataset root")->required();
+  return import;
+}
+
+// `scenepose-synth sensor-stats`' flags.
+struct StatsFlags {
+  std::string pcd, depth, color;
+  double scale = 0.001;
+  bool simulate = false;
+  uint64_t seed = 1;
+};
+
+// Declares the `sensor-stats` subcommand and its flags.
+CLI::App* AddStatsCommand(CLI::App& app, StatsFlags* f) {
   auto* stats =
       app.add_subcommand("sensor-stats",
                          "depth noise on planar patches, depth steps and missing depth near "
                          "edges of a frame (and of the Kinect v1 model on its geometry)");
-  std::string stats_pcd, stats_depth, stats_color;
-  double stats_scale = 0.001;
-  bool stats_simulate = false;
-  uint64_t stats_seed = 1;
-  auto* stats_src = stats->add_option("--pcd", stats_pcd, "organised PCD frame (metres, f = 525)");
+  auto* stats_src = stats->add_option("--pcd", f->pcd, "organised PCD frame (metres, f = 525)");
   stats
-      ->add_option("--depth", stats_depth,
+      ->add_option("--depth", f->depth,
                    "16-bit depth image (PNG / TIFF), f = 525, centred principal point")
       ->excludes(stats_src);
-  stats->add_option("--color", stats_color,
+  stats->add_option("--color", f->color,
                     "colour image registered to --depth (for the simulation's dark surfaces)");
-  stats->add_option("--depth-scale", stats_scale, "metres per depth unit")->capture_default_str();
-  stats->add_flag("--simulate", stats_simulate,
+  stats->add_option("--depth-scale", f->scale, "metres per depth unit")->capture_default_str();
+  stats->add_flag("--simulate", f->simulate,
                   "also measure the Kinect v1 model applied to the frame's geometry");
-  stats->add_option("--seed", stats_seed, "seed of the simulation")->capture_default_str();
+  stats->add_option("--seed", f->seed, "seed of the simulation")->capture_default_str();
+  return stats;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "scenepose-synth: procedural objects, synthetic cluttered BOP datasets, training views"};
+  std::string log_level = "info";
+  tools::AddLogFlag(app, &log_level);
+  app.require_subcommand(1);
+  ObjectsFlags of;
+  ScenesFlags sf;
+  ViewsFlags vf;
+  ImportFlags imf;
+  StatsFlags stf;
+  auto* objects = AddObjectsCommand(app, &of);
+  AddScenesCommand(app, &sf);
+  auto* views = AddViewsCommand(app, &vf);
+  auto* import = AddImportCommand(app, &imf);
+  auto* stats = AddStatsCommand(app, &stf);
   CLI11_PARSE(app, argc, argv);
   tools::SetUpLogging("synth", log_level);
   if (*stats) {
-    if (stats_pcd.empty() == stats_depth.empty())
+    if (stf.pcd.empty() == stf.depth.empty())
       return Error(absl::InvalidArgumentError("sensor-stats: give --pcd or --depth"));
-    return RunSensorStats(stats_pcd, stats_depth, stats_color, stats_scale, stats_simulate,
-                          stats_seed);
+    return RunSensorStats(stf.pcd, stf.depth, stf.color, stf.scale, stf.simulate, stf.seed);
   }
-  if (*objects) return RunObjects(set, objects_out);
-  if (*import) return RunImportPcd(import_pcd, import_model, import_id, import_out, import_tol);
-  if (*views) return RunViews(views_objects, views_units, views_out, vo, view_sensor);
+  if (*objects) return RunObjects(of.set, of.out);
+  if (*import) return RunImportPcd(imf.pcd, imf.model, imf.id, imf.out, imf.tol);
+  if (*views) return RunViews(vf.objects, vf.units, vf.out, vf.vo, vf.sensor);
   return RunScenes(sf);
 }

@@ -16,113 +16,141 @@
 
 using namespace scenepose;
 
-int main(int argc, char** argv) {
-  CLI::App app{"scenepose-train: build a model bundle from object models"};
+namespace {
+
+// The flags of scenepose-train that are not TrainOptions fields, with their defaults.
+struct TrainFlags {
   std::string log_level = "info", normals = "scan";
-  TrainOptions o;
-  tools::AddLogFlag(app, &log_level);
-  app.add_option("--pipeline", o.pipeline, "pipeline to train: " + RegisteredPipelineNames())
-      ->capture_default_str();
-  app.add_option(
-         "--objects", o.objects_dir,
-         "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
-         "metres, or a BOP models/ folder (models_info.json: mm)")
-      ->required();
-  app.add_option("--units", o.units, "override model units: m | mm")
-      ->check(CLI::IsMember({"", "m", "mm"}));
-  app.add_option(
-      "--views", o.views_dir,
-      "training views from scenepose-synth views, or recorded views with poses (BOP root with "
-      "train/ [+ background/]); midlevel, textured");
-  app.add_option(
-      "--background", o.background_dir,
-      "object-free frames of the robot's environments, one environment per scene (a BOP root with "
-      "background/, as scenepose-synth scenes --preset jhuscene writes, or a split folder): "
-      "hierarchical");
-  app.add_option("--background-class", o.background,
-                 "midlevel: background class from VIEWS/background: auto | on | off")
-      ->check(CLI::IsMember({"auto", "on", "off"}))
-      ->capture_default_str();
-  app.add_option("--threads", o.threads, "threads for descriptors and training")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  // Settings of one pipeline go in as JSON over its defaults: `--set NAME.KEY.KEY=VALUE`
-  // (repeatable) for any of them, and the flags below as short names of the papers' ones.
   std::vector<std::string> sets;
-  app.add_option(
-      "--set", sets,
-      "a pipeline setting over its default, PIPELINE.KEY[.KEY...]=JSON-VALUE (repeatable), e.g. "
-      "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
-  // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag.
+  /// Each pipeline's short flags for its settings, in declaration order, with the pipelines
+  /// (and setting paths) declaring each, and the values given.
   std::vector<std::string> flags;
   std::map<std::string, std::vector<std::pair<const PipelineKind*, std::string>>> declared;
   std::map<std::string, std::string> flag_values;
+  bool ransac_full_budget = false;
+  bool no_calibration = false;
+  std::string presets = "clutter,table";
+  bool presets_sensor = false;
+  std::string features;
+  std::string verification;
+};
+
+// Declares the pipeline, object, view and thread flags.
+void AddInputFlags(CLI::App& app, TrainFlags* f, TrainOptions* o) {
+  tools::AddLogFlag(app, &f->log_level);
+  app.add_option("--pipeline", o->pipeline, "pipeline to train: " + RegisteredPipelineNames())
+      ->capture_default_str();
+  app.add_option(
+         "--objects", o->objects_dir,
+         "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
+         "metres, or a BOP models/ folder (models_info.json: mm)")
+      ->required();
+  app.add_option("--units", o->units, "override model units: m | mm")
+      ->check(CLI::IsMember({"", "m", "mm"}));
+  app.add_option(
+      "--views", o->views_dir,
+      "training views from scenepose-synth views, or recorded views with poses (BOP root with "
+      "train/ [+ background/]); midlevel, textured");
+  app.add_option(
+      "--background", o->background_dir,
+      "object-free frames of the robot's environments, one environment per scene (a BOP root with "
+      "background/, as scenepose-synth scenes --preset jhuscene writes, or a split folder): "
+      "hierarchical");
+  app.add_option("--background-class", o->background,
+                 "midlevel: background class from VIEWS/background: auto | on | off")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
+      ->capture_default_str();
+  app.add_option("--threads", o->threads, "threads for descriptors and training")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+}
+
+// Declares --set and every registered pipeline's short setting flags.
+void AddSettingFlags(CLI::App& app, TrainFlags* f) {
+  // Settings of one pipeline go in as JSON over its defaults: `--set NAME.KEY.KEY=VALUE`
+  // (repeatable) for any of them, and the flags below as short names of the papers' ones.
+  app.add_option(
+      "--set", f->sets,
+      "a pipeline setting over its default, PIPELINE.KEY[.KEY...]=JSON-VALUE (repeatable), e.g. "
+      "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
+  // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag.
   for (const PipelineKind* k : RegisteredPipelines()) {
-    for (const PipelineKind::TrainFlag& f : k->train_flags()) {
-      if (!declared.count(f.flag)) {
-        flags.push_back(f.flag);
-        app.add_option(f.flag, flag_values[f.flag], f.help);
+    for (const PipelineKind::TrainFlag& tf : k->train_flags()) {
+      if (!f->declared.count(tf.flag)) {
+        f->flags.push_back(tf.flag);
+        app.add_option(tf.flag, f->flag_values[tf.flag], tf.help);
       }
-      declared[f.flag].emplace_back(k, f.path);
+      f->declared[tf.flag].emplace_back(k, tf.path);
     }
   }
-  bool ransac_full_budget = false;
-  app.add_flag("--ransac-full-budget", ransac_full_budget,
+  app.add_flag("--ransac-full-budget", f->ransac_full_budget,
                "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
-  app.add_option("--out", o.out_dir, "bundle folder to write")->required();
-  app.add_option("--bundle-id", o.bundle_id, "bundle id (default: the folder name)");
-  app.add_option("--version", o.version, "bundle version (default: UTC timestamp)");
-  app.add_option("--point-normals", normals,
+}
+
+// Declares the output and point-normal flags.
+void AddOutputFlags(CLI::App& app, TrainFlags* f, TrainOptions* o) {
+  app.add_option("--out", o->out_dir, "bundle folder to write")->required();
+  app.add_option("--bundle-id", o->bundle_id, "bundle id (default: the folder name)");
+  app.add_option("--version", o->version, "bundle version (default: UTC timestamp)");
+  app.add_option("--point-normals", f->normals,
                  "orientation of point-model normals: scan (virtual views, closed models) | "
                  "sensor (towards the PCD VIEWPOINT, partial scans cut from a frame)")
       ->check(CLI::IsMember({"scan", "sensor"}))
       ->capture_default_str();
-  app.add_flag("--allow-partial-views", o.allow_partial_views,
+  app.add_flag("--allow-partial-views", o->allow_partial_views,
                "textured: accept turntable views rendered without --all-orientations");
-  bool no_calibration = false;
-  std::string presets = "clutter,table";
-  app.add_flag("--no-calibration", no_calibration,
+}
+
+// Declares the score calibration and default verification flags.
+void AddCalibrationFlags(CLI::App& app, TrainFlags* f, TrainOptions* o) {
+  app.add_flag("--no-calibration", f->no_calibration,
                "skip the score calibration (scores then stay the recognisers' raw scores)");
-  app.add_option("--validation-presets", presets,
+  app.add_option("--validation-presets", f->presets,
                  "scene presets of the rendered validation frames the calibration is fitted on "
                  "(comma-separated)")
       ->capture_default_str();
-  app.add_option("--validation-scenes", o.calibration.scenes, "validation scenes per preset")
+  app.add_option("--validation-scenes", o->calibration.scenes, "validation scenes per preset")
       ->capture_default_str();
-  app.add_option("--validation-frames", o.calibration.frames, "camera poses per validation scene")
+  app.add_option("--validation-frames", o->calibration.frames, "camera poses per validation scene")
       ->capture_default_str();
-  app.add_option("--validation-seed", o.calibration.seed, "seed of the validation scenes")
+  app.add_option("--validation-seed", o->calibration.seed, "seed of the validation scenes")
       ->capture_default_str();
-  bool presets_sensor = false;
   app.add_flag(
-      "--validation-presets-sensor", presets_sensor,
+      "--validation-presets-sensor", f->presets_sensor,
       "render the validation frames with each preset's own sensor instead of the Kinect v1 model");
-  app.add_option("--calibration-samples", o.calibration.samples_csv,
+  app.add_option("--calibration-samples", o->calibration.samples_csv,
                  "write every validation candidate's verification features and label here (CSV)");
-  app.add_option("--calibration-l2", o.calibration.fit.l2,
+  app.add_option("--calibration-l2", o->calibration.fit.l2,
                  "ridge penalty of the candidate calibration")
       ->capture_default_str();
-  std::string features;
-  app.add_option("--calibration-features", features,
+  app.add_option("--calibration-features", f->features,
                  "the verification features the candidate calibration uses (comma-separated; "
                  "default: the robust "
                  "set, see the README)");
-  std::string verification = VerificationModeName(o.verification.default_mode);
-  app.add_option("--verification", verification,
+  f->verification = VerificationModeName(o->verification.default_mode);
+  app.add_option("--verification", f->verification,
                  "default verification of the bundle: none | local | global | pcl-go | pcl-papazov")
       ->check(CLI::IsMember({"none", "local", "global", "pcl-go", "pcl-papazov"}))
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
-  tools::SetUpLogging("train", log_level);
-  o.calibrate = !no_calibration;
-  o.verification.default_mode = *ParseVerificationMode(verification);  // checked by IsMember
-  o.calibration.presets.clear();
-  for (const auto& p : absl::StrSplit(presets, ',')) o.calibration.presets.emplace_back(p);
-  o.calibration.kinect_sensor = !presets_sensor;
-  if (!features.empty()) {
-    o.calibration.fit.features.clear();
-    for (const auto& f : absl::StrSplit(features, ',')) o.calibration.fit.features.emplace_back(f);
+}
+
+// Copies the calibration and verification flags into `o`.
+void ApplyCalibrationFlags(const TrainFlags& f, TrainOptions* o) {
+  o->calibrate = !f.no_calibration;
+  o->verification.default_mode = *ParseVerificationMode(f.verification);  // checked by IsMember
+  o->calibration.presets.clear();
+  for (const auto& p : absl::StrSplit(f.presets, ',')) o->calibration.presets.emplace_back(p);
+  o->calibration.kinect_sensor = !f.presets_sensor;
+  if (!f.features.empty()) {
+    o->calibration.fit.features.clear();
+    for (const auto& ft : absl::StrSplit(f.features, ','))
+      o->calibration.fit.features.emplace_back(ft);
   }
+}
+
+// Turns every pipeline setting given (short flags, --ransac-full-budget, --set) into JSON
+// patches of o->settings; 2 (logged) when a flag or --set does not fit, else 0.
+int ApplySettingFlags(const CLI::App& app, const TrainFlags& f, TrainOptions* o) {
   // Every setting given becomes a JSON patch of its pipeline's settings.
   std::map<std::string, nlohmann::json> patches;
   auto put = [&](const std::string& pipeline, const std::string& path, const std::string& text) {
@@ -134,15 +162,16 @@ int main(int argc, char** argv) {
   };
   // A flag goes to the trained pipeline when it declares it, else to the first pipeline
   // trained beside it that does.
-  if (o.pipeline != "baseline") o.also = {"baseline"};  // every bundle can also run the baseline
-  for (const std::string& flag : flags) {
+  if (o->pipeline != "baseline") o->also = {"baseline"};  // every bundle can also run the baseline
+  for (const std::string& flag : f.flags) {
     if (app.count(flag) == 0) continue;
-    const auto& to = declared.at(flag);
+    const auto& to = f.declared.at(flag);
     auto trained = [&](const std::string& name) {
-      return name == o.pipeline || std::find(o.also.begin(), o.also.end(), name) != o.also.end();
+      return name == o->pipeline ||
+             std::find(o->also.begin(), o->also.end(), name) != o->also.end();
     };
     auto it = std::find_if(to.begin(), to.end(),
-                           [&](const auto& d) { return d.first->name() == o.pipeline; });
+                           [&](const auto& d) { return d.first->name() == o->pipeline; });
     if (it == to.end())
       it = std::find_if(to.begin(), to.end(),
                         [&](const auto& d) { return trained(d.first->name()); });
@@ -150,13 +179,13 @@ int main(int argc, char** argv) {
       std::vector<std::string> names;
       for (const auto& d : to) names.push_back(d.first->name());
       spdlog::error("{} is a setting of {}, not of pipeline {}", flag, absl::StrJoin(names, ", "),
-                    o.pipeline);
+                    o->pipeline);
       return 2;
     }
-    put(it->first->name(), it->second, flag_values.at(flag));
+    put(it->first->name(), it->second, f.flag_values.at(flag));
   }
-  if (ransac_full_budget) put("textured", "options.sorsac.ransac_stop_at_tau", "false");
-  for (const std::string& s : sets) {
+  if (f.ransac_full_budget) put("textured", "options.sorsac.ransac_stop_at_tau", "false");
+  for (const std::string& s : f.sets) {
     const size_t eq = s.find('='), dot = s.find('.');
     if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
       spdlog::error("--set {}: expected PIPELINE.KEY[.KEY...]=VALUE", s);
@@ -164,8 +193,12 @@ int main(int argc, char** argv) {
     }
     put(s.substr(0, dot), s.substr(dot + 1, eq - dot - 1), s.substr(eq + 1));
   }
-  for (const auto& [pipeline, patch] : patches) o.settings[pipeline] = patch.dump();
-  o.surface.point_normals = normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
+  for (const auto& [pipeline, patch] : patches) o->settings[pipeline] = patch.dump();
+  return 0;
+}
+
+// Trains and writes the bundle, logging its report; 1 (logged) when training fails.
+int Train(TrainOptions& o) {
   if (!o.views_dir.empty() && o.pipeline == "baseline")
     spdlog::info("--views is not used by the baseline pipeline");
   o.progress = [](const std::string& line) { spdlog::info("{}", line); };
@@ -179,4 +212,22 @@ int main(int argc, char** argv) {
   spdlog::info("bundle {} written: {} objects in {:.1f} s", o.out_dir, report->objects,
                report->seconds);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scenepose-train: build a model bundle from object models"};
+  TrainFlags f;
+  TrainOptions o;
+  AddInputFlags(app, &f, &o);
+  AddSettingFlags(app, &f);
+  AddOutputFlags(app, &f, &o);
+  AddCalibrationFlags(app, &f, &o);
+  CLI11_PARSE(app, argc, argv);
+  tools::SetUpLogging("train", f.log_level);
+  ApplyCalibrationFlags(f, &o);
+  if (const int rc = ApplySettingFlags(app, f, &o); rc != 0) return rc;
+  o.surface.point_normals = f.normals == "sensor" ? PointNormals::kSensor : PointNormals::kScan;
+  return Train(o);
 }

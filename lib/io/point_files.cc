@@ -169,15 +169,15 @@ void PointTable::AddField(const std::string& name, char type, int size, int coun
 
 // --- PCD -------------------------------------------------------------------------------------
 
-absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
-  auto bytes_or = ReadAll(path);
-  if (!bytes_or.ok()) return bytes_or.status();
-  const std::string& bytes = *bytes_or;
-  size_t body = 0;
-  auto lines = HeaderLines(bytes, "DATA", path, &body);
-  if (!lines.ok()) return lines.status();
-  std::map<std::string, std::vector<std::string>> h;
-  for (const std::string& line : *lines) {
+namespace {
+
+using PcdHeader = std::map<std::string, std::vector<std::string>>;
+
+// The PCD header lines as keyword -> values, with the required keywords checked.
+absl::StatusOr<PcdHeader> ParsePcdHeader(const std::vector<std::string>& lines,
+                                         const std::string& path) {
+  PcdHeader h;
+  for (const std::string& line : lines) {
     if (line.empty() || line[0] == '#') continue;
     std::vector<std::string> w = Words(line);
     if (w.empty()) continue;
@@ -194,25 +194,35 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
       (h.count("COUNT") && h["COUNT"].size() != nf)) {
     return Bad(path, "PCD header: FIELDS, SIZE, TYPE and COUNT disagree in length");
   }
-  PointTable t;
+  return h;
+}
+
+// Adds the fields the PCD header declares (FIELDS, SIZE, TYPE, COUNT) to `t`.
+absl::Status AddPcdFields(const PcdHeader& h, const std::string& path, PointTable* t) {
+  const size_t nf = h.at("FIELDS").size();
   for (size_t i = 0; i < nf; ++i) {
     long long size = 0, count = 1;
-    if (!ToInt(h["SIZE"][i], &size) || (size != 1 && size != 2 && size != 4 && size != 8)) {
+    if (!ToInt(h.at("SIZE")[i], &size) || (size != 1 && size != 2 && size != 4 && size != 8)) {
       return Bad(path, "PCD header: SIZE must be 1, 2, 4 or 8");
     }
-    const std::string& type = h["TYPE"][i];
+    const std::string& type = h.at("TYPE")[i];
     if (type != "F" && type != "I" && type != "U")
       return Bad(path, "PCD header: TYPE must be F, I or U");
     if (type == "F" && size != 4 && size != 8)
       return Bad(path, "PCD header: a float field must have SIZE 4 or 8");
-    if (h.count("COUNT") && (!ToInt(h["COUNT"][i], &count) || count < 1 || count > 1 << 20)) {
+    if (h.count("COUNT") && (!ToInt(h.at("COUNT")[i], &count) || count < 1 || count > 1 << 20)) {
       return Bad(path, "PCD header: COUNT must be >= 1");
     }
-    t.AddField(h["FIELDS"][i], type[0], static_cast<int>(size), static_cast<int>(count));
+    t->AddField(h.at("FIELDS")[i], type[0], static_cast<int>(size), static_cast<int>(count));
   }
+  return absl::OkStatus();
+}
+
+// Sets `t`'s width, height and viewpoint from the PCD header; the number of points.
+absl::StatusOr<uint64_t> PcdPoints(const PcdHeader& h, const std::string& path, PointTable* t) {
   long long width = 0, height = 1;
-  if (!ToInt(h["WIDTH"][0], &width) || width < 0) return Bad(path, "PCD header: bad WIDTH");
-  if (h.count("HEIGHT") && (!ToInt(h["HEIGHT"][0], &height) || height < 1))
+  if (!ToInt(h.at("WIDTH")[0], &width) || width < 0) return Bad(path, "PCD header: bad WIDTH");
+  if (h.count("HEIGHT") && (!ToInt(h.at("HEIGHT")[0], &height) || height < 1))
     return Bad(path, "PCD header: bad HEIGHT");
   if (static_cast<uint64_t>(width) > kMaxPoints / static_cast<uint64_t>(height)) {
     return Bad(path, "PCD header: WIDTH x HEIGHT too large");
@@ -220,62 +230,67 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
   const uint64_t n = static_cast<uint64_t>(width) * height;
   if (h.count("POINTS")) {
     long long stated = 0;
-    if (!ToInt(h["POINTS"][0], &stated) || static_cast<uint64_t>(stated) != n) {
+    if (!ToInt(h.at("POINTS")[0], &stated) || static_cast<uint64_t>(stated) != n) {
       return Bad(path, "PCD header: POINTS differs from WIDTH x HEIGHT");
     }
   }
   if (n == 0) return Bad(path, "PCD file has no points");
-  t.width = static_cast<uint32_t>(width);
-  t.height = static_cast<uint32_t>(height);
+  t->width = static_cast<uint32_t>(width);
+  t->height = static_cast<uint32_t>(height);
   if (h.count("VIEWPOINT")) {
-    const auto& v = h["VIEWPOINT"];
+    const auto& v = h.at("VIEWPOINT");
     double x[3] = {0, 0, 0};
     if (v.size() != 7 || !absl::SimpleAtod(v[0], &x[0]) || !absl::SimpleAtod(v[1], &x[1]) ||
         !absl::SimpleAtod(v[2], &x[2])) {
       return Bad(path, "PCD header: VIEWPOINT must be 7 numbers");
     }
-    t.viewpoint =
+    t->viewpoint =
         Vec3f(static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2]));
   }
-  const uint64_t total = n * t.point_step;
-  const std::string data = h["DATA"][0];
+  return n;
+}
+
+// Decodes a binary_compressed PCD body (LZF, field by field) into `t`'s records.
+absl::Status DecodePcdCompressed(const std::string& bytes,
+                                 size_t body,
+                                 uint64_t n,
+                                 uint64_t total,
+                                 const std::string& path,
+                                 PointTable* t) {
   const size_t remaining = bytes.size() - body;
-  if (data == "binary") {
-    if (remaining < total) {
-      return Bad(path, absl::StrCat("PCD binary data truncated: ", remaining, " bytes for ", n,
-                                    " points of ", t.point_step, " bytes"));
-    }
-    t.data.assign(bytes.begin() + body, bytes.begin() + body + total);
-    return t;
+  uint32_t sizes[2] = {0, 0};  // compressed, uncompressed
+  if (remaining < sizeof sizes) return Bad(path, "PCD compressed data truncated");
+  std::memcpy(sizes, bytes.data() + body, sizeof sizes);
+  if (sizes[1] != total)
+    return Bad(path, "PCD compressed data: uncompressed size disagrees with the header");
+  if (remaining - sizeof sizes < sizes[0]) return Bad(path, "PCD compressed data truncated");
+  // LZF expands at most ~ 90x; a larger claim is a corrupt header, not a reason to allocate.
+  if (total > 100ull * sizes[0] + 4096)
+    return Bad(path, "PCD compressed data: implausible uncompressed size");
+  std::vector<uint8_t> soa(total);
+  const unsigned got =
+      lzf_decompress(bytes.data() + body + sizeof sizes, sizes[0], soa.data(), sizes[1]);
+  if (got != sizes[1])
+    return Bad(path, "PCD compressed data does not decompress (corrupt LZF stream)");
+  // Stored field by field (all x, then all y, ...): back to one record per point.
+  t->data.resize(total);
+  size_t src = 0;
+  for (const PointField& f : t->fields) {
+    const size_t w = static_cast<size_t>(f.size) * f.count;
+    for (size_t i = 0; i < n; ++i, src += w)
+      std::memcpy(t->data.data() + i * t->point_step + f.offset, soa.data() + src, w);
   }
-  if (data == "binary_compressed") {
-    uint32_t sizes[2] = {0, 0};  // compressed, uncompressed
-    if (remaining < sizeof sizes) return Bad(path, "PCD compressed data truncated");
-    std::memcpy(sizes, bytes.data() + body, sizeof sizes);
-    if (sizes[1] != total)
-      return Bad(path, "PCD compressed data: uncompressed size disagrees with the header");
-    if (remaining - sizeof sizes < sizes[0]) return Bad(path, "PCD compressed data truncated");
-    // LZF expands at most ~ 90x; a larger claim is a corrupt header, not a reason to allocate.
-    if (total > 100ull * sizes[0] + 4096)
-      return Bad(path, "PCD compressed data: implausible uncompressed size");
-    std::vector<uint8_t> soa(total);
-    const unsigned got =
-        lzf_decompress(bytes.data() + body + sizeof sizes, sizes[0], soa.data(), sizes[1]);
-    if (got != sizes[1])
-      return Bad(path, "PCD compressed data does not decompress (corrupt LZF stream)");
-    // Stored field by field (all x, then all y, ...): back to one record per point.
-    t.data.resize(total);
-    size_t src = 0;
-    for (const PointField& f : t.fields) {
-      const size_t w = static_cast<size_t>(f.size) * f.count;
-      for (size_t i = 0; i < n; ++i, src += w)
-        std::memcpy(t.data.data() + i * t.point_step + f.offset, soa.data() + src, w);
-    }
-    return t;
-  }
-  if (data != "ascii")
-    return Bad(path, "PCD header: DATA must be ascii, binary or binary_compressed");
-  t.data.assign(total, 0);
+  return absl::OkStatus();
+}
+
+// Decodes an ascii PCD body (whitespace-separated values, point by point) into `t`'s records.
+absl::Status DecodePcdAscii(const std::string& bytes,
+                            size_t body,
+                            uint64_t n,
+                            uint64_t total,
+                            const std::string& path,
+                            PointTable* t) {
+  t->data.assign(total, 0);
   const char* p = bytes.data() + body;
   const char* end = bytes.data() + bytes.size();
   auto next_token = [&](std::string* tok) {
@@ -287,13 +302,13 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
   };
   std::string tok;
   for (size_t i = 0; i < n; ++i) {
-    for (const PointField& f : t.fields) {
+    for (const PointField& f : t->fields) {
       for (int k = 0; k < f.count; ++k) {
         if (!next_token(&tok))
           return Bad(path, absl::StrCat("PCD ascii data truncated at point ", i, " of ", n));
         double v = 0;
         uint8_t* dst =
-            t.data.data() + i * t.point_step + f.offset + static_cast<size_t>(k) * f.size;
+            t->data.data() + i * t->point_step + f.offset + static_cast<size_t>(k) * f.size;
         // PCL writes a packed colour as the integer of its bits: keep those bits.
         uint32_t bits = 0;
         if (IsPackedColour(f) && absl::SimpleAtoi(tok, &bits)) {
@@ -310,6 +325,43 @@ absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
       }
     }
   }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<PointTable> ReadPcd(const std::string& path) {
+  auto bytes_or = ReadAll(path);
+  if (!bytes_or.ok()) return bytes_or.status();
+  const std::string& bytes = *bytes_or;
+  size_t body = 0;
+  auto lines = HeaderLines(bytes, "DATA", path, &body);
+  if (!lines.ok()) return lines.status();
+  auto h = ParsePcdHeader(*lines, path);
+  if (!h.ok()) return h.status();
+  PointTable t;
+  if (absl::Status s = AddPcdFields(*h, path, &t); !s.ok()) return s;
+  auto n_or = PcdPoints(*h, path, &t);
+  if (!n_or.ok()) return n_or.status();
+  const uint64_t n = *n_or;
+  const uint64_t total = n * t.point_step;
+  const std::string data = h->at("DATA")[0];
+  const size_t remaining = bytes.size() - body;
+  if (data == "binary") {
+    if (remaining < total) {
+      return Bad(path, absl::StrCat("PCD binary data truncated: ", remaining, " bytes for ", n,
+                                    " points of ", t.point_step, " bytes"));
+    }
+    t.data.assign(bytes.begin() + body, bytes.begin() + body + total);
+    return t;
+  }
+  if (data == "binary_compressed") {
+    if (absl::Status s = DecodePcdCompressed(bytes, body, n, total, path, &t); !s.ok()) return s;
+    return t;
+  }
+  if (data != "ascii")
+    return Bad(path, "PCD header: DATA must be ascii, binary or binary_compressed");
+  if (absl::Status s = DecodePcdAscii(bytes, body, n, total, path, &t); !s.ok()) return s;
   return t;
 }
 
@@ -406,29 +458,23 @@ class PlyReader {
   int format_;  // 0 ascii, 1 binary little endian, 2 binary big endian
 };
 
-}  // namespace
-
-absl::StatusOr<PlyData> ReadPly(const std::string& path) {
-  auto bytes_or = ReadAll(path);
-  if (!bytes_or.ok()) return bytes_or.status();
-  const std::string& bytes = *bytes_or;
-  if (bytes.compare(0, 3, "ply") != 0) return Bad(path, "not a PLY file (no 'ply' magic)");
-  size_t body = 0;
-  auto lines = HeaderLines(bytes, "end_header", path, &body);
-  if (!lines.ok()) return lines.status();
-  int format = -1;
+// Reads the PLY header's format (0 ascii, 1 little, 2 big endian) and its elements.
+absl::StatusOr<std::vector<PlyElement>> ParsePlyHeader(const std::vector<std::string>& lines,
+                                                       const std::string& path,
+                                                       int* format) {
+  *format = -1;
   std::vector<PlyElement> elements;
-  for (size_t li = 1; li < lines->size(); ++li) {
-    const std::vector<std::string> w = Words((*lines)[li]);
+  for (size_t li = 1; li < lines.size(); ++li) {
+    const std::vector<std::string> w = Words(lines[li]);
     if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
     if (w[0] == "format") {
       if (w.size() < 2) return Bad(path, "PLY format line without a format");
       if (w[1] == "ascii")
-        format = 0;
+        *format = 0;
       else if (w[1] == "binary_little_endian")
-        format = 1;
+        *format = 1;
       else if (w[1] == "binary_big_endian")
-        format = 2;
+        *format = 2;
       else
         return Bad(path, "PLY format must be ascii, binary_little_endian or binary_big_endian");
     } else if (w[0] == "element") {
@@ -453,14 +499,31 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
         if (!PlyType(w[1], &p.type, &p.size))
           return Bad(path, "PLY property type '" + w[1] + "' is unknown");
       } else {
-        return Bad(path, "PLY property line is malformed: " + (*lines)[li]);
+        return Bad(path, "PLY property line is malformed: " + lines[li]);
       }
       elements.back().properties.push_back(p);
     } else {
-      return Bad(path, "PLY header line not understood: " + (*lines)[li]);
+      return Bad(path, "PLY header line not understood: " + lines[li]);
     }
   }
-  if (format < 0) return Bad(path, "PLY header has no format line");
+  if (*format < 0) return Bad(path, "PLY header has no format line");
+  return elements;
+}
+
+}  // namespace
+
+absl::StatusOr<PlyData> ReadPly(const std::string& path) {
+  auto bytes_or = ReadAll(path);
+  if (!bytes_or.ok()) return bytes_or.status();
+  const std::string& bytes = *bytes_or;
+  if (bytes.compare(0, 3, "ply") != 0) return Bad(path, "not a PLY file (no 'ply' magic)");
+  size_t body = 0;
+  auto lines = HeaderLines(bytes, "end_header", path, &body);
+  if (!lines.ok()) return lines.status();
+  int format = -1;
+  auto elements_or = ParsePlyHeader(*lines, path, &format);
+  if (!elements_or.ok()) return elements_or.status();
+  const std::vector<PlyElement>& elements = *elements_or;
   PlyData out;
   PointTable& v = out.vertices;
   bool have_vertices = false;

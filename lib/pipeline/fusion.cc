@@ -379,57 +379,47 @@ void SceneFusion::Recentre() {
   }
 }
 
-absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
-                                              const Frame& frame,
-                                              const PipelineResult& result) {
-  const auto t0 = Now();
-  SP_RETURN_IF_ERROR(options_.Validate());
-  if (!frame.camera_to_world.has_value()) {
-    return absl::InvalidArgumentError(
-        "fusion: the frame carries no camera_to_world (the camera's pose in the world)");
-  }
-  SP_RETURN_IF_ERROR(ValidateRigid(*frame.camera_to_world, "fusion: camera_to_world"));
-  if (static_cast<int>(views_.size()) >= options_.max_views) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat("fusion: the scene keeps at most ", options_.max_views,
-                     " views (fusion max_views); reset the scene (ResetScene) or "
-                     "start a new stream"));
-  }
-  // The view, subsampled.
-  View view;
-  view.depth =
-      SubsampleDepth(frame.depth, frame.intrinsics, options_.view_stride, &view.intrinsics);
-  view.camera_to_world = *frame.camera_to_world;
-  const int view_index = static_cast<int>(views_.size());
-  FusionStats stats;
-  if (options_.camera_iterations > 0 && AlignCamera(bundle, &view)) {
-    stats.camera_corrected = true;
-    stats.camera_correction = view.camera_to_world * frame.camera_to_world->inverse();
-  }
-  const Eigen::Isometry3d camera_to_world = view.camera_to_world;
+namespace {
 
-  // This frame's candidates in the world, most probable first; at most one per instance.
-  struct Candidate {
-    const Detection* d;
-    bool kept;
-  };
+// One of a frame's candidates for the scene, and whether verification kept it.
+struct FrameCandidate {
+  const Detection* d;
+  bool kept;
+};
+
+// The frame's candidates that may start or support instances, most probable first.
+std::vector<FrameCandidate> FrameCandidates(const PipelineResult& result,
+                                            double min_candidate_probability) {
   // The detections with their final scores, and the candidates verification kept back with
   // their candidate probabilities (a kept candidate is one of the detections).
-  std::vector<Candidate> cands;
+  std::vector<FrameCandidate> cands;
   for (const Detection& d : result.detections)
-    if (d.score >= options_.min_candidate_probability) cands.push_back({&d, true});
+    if (d.score >= min_candidate_probability) cands.push_back({&d, true});
   for (size_t i = 0; i < result.candidates.size(); ++i) {
     const bool kept =
         i < result.candidate_verdicts.size() && result.candidate_verdicts[i] == "kept";
-    if (!kept && result.candidates[i].score >= options_.min_candidate_probability) {
+    if (!kept && result.candidates[i].score >= min_candidate_probability) {
       cands.push_back({&result.candidates[i], false});
     }
   }
-  std::stable_sort(cands.begin(), cands.end(),
-                   [](const Candidate& a, const Candidate& b) { return a.d->score > b.d->score; });
-  std::vector<Entry> entries = entries_;  // the scene changes only when the frame is accepted
-  std::vector<uint8_t> touched(entries.size(), 0);
-  for (const Candidate& c : cands) {
+  std::stable_sort(
+      cands.begin(), cands.end(),
+      [](const FrameCandidate& a, const FrameCandidate& b) { return a.d->score > b.d->score; });
+  return cands;
+}
+
+}  // namespace
+
+// Associates the frame's candidates with the entries, starting instances where needed.
+absl::Status SceneFusion::Associate(const PipelineResult& result,
+                                    const Eigen::Isometry3d& camera_to_world,
+                                    int view_index,
+                                    std::vector<Entry>* entries_out,
+                                    std::vector<uint8_t>* touched_out,
+                                    FusionStats* stats) const {
+  std::vector<Entry>& entries = *entries_out;
+  std::vector<uint8_t>& touched = *touched_out;
+  for (const FrameCandidate& c : FrameCandidates(result, options_.min_candidate_probability)) {
     const Detection* d = c.d;
     const Eigen::Isometry3d pw = camera_to_world * d->pose;
     int best = -1;
@@ -452,16 +442,16 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
                          "(ResetScene) or start a new stream"));
       }
       Entry e;
-      e.instance.id = next_id_ + stats.started;
+      e.instance.id = next_id_ + stats->started;
       e.instance.object_id = d->object_id;
       e.instance.object_name = d->object_name;
       e.instance.pose_in_world = e.seed = pw;
       entries.push_back(std::move(e));
       touched.push_back(0);
       best = static_cast<int>(entries.size()) - 1;
-      ++stats.started;
+      ++stats->started;
     } else {
-      ++stats.associated;
+      ++stats->associated;
     }
     Entry& e = entries[best];
     touched[best] = 1;
@@ -473,17 +463,13 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
       e.instance.pose_in_world = e.seed = pw;
     }
   }
-  for (const Entry& e : entries) {
-    if (Model(bundle, e.instance.object_id) == nullptr) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("fusion: object ", e.instance.object_id, " is not in the bundle"));
-    }
-  }
-  next_id_ += stats.started;
-  views_.push_back(std::move(view));
-  reported_.push_back(*frame.camera_to_world);
-  entries_ = std::move(entries);
+  return absl::OkStatus();
+}
 
+// Refines and checks the instances, drops the disproved ones and merges coincident ones.
+void SceneFusion::RefineAndMerge(const ModelBundle& bundle,
+                                 const std::vector<uint8_t>& touched,
+                                 FusionStats* stats) {
   // Refine and check the instances this view proposed or sees; drop those it shows to be free
   // space.
   std::vector<Entry> kept;
@@ -495,8 +481,8 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
         Observe(views_.back(), model.points, e.instance.pose_in_world, options_).seen >=
             options_.min_seen_points;
     if (sees && !RefineAndCheck(&e, model.points)) {
-      ++stats.removed_free_space;
-      stats.removed.push_back(e.instance);
+      ++stats->removed_free_space;
+      stats->removed.push_back(e.instance);
       continue;
     }
     kept.push_back(std::move(e));
@@ -533,8 +519,54 @@ absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
       into->logits.push_back(e.logits[k]);
       into->kept.push_back(e.kept[k]);
     }
-    ++stats.merged;
+    ++stats->merged;
   }
+}
+
+absl::StatusOr<FusionStats> SceneFusion::Step(const ModelBundle& bundle,
+                                              const Frame& frame,
+                                              const PipelineResult& result) {
+  const auto t0 = Now();
+  SP_RETURN_IF_ERROR(options_.Validate());
+  if (!frame.camera_to_world.has_value()) {
+    return absl::InvalidArgumentError(
+        "fusion: the frame carries no camera_to_world (the camera's pose in the world)");
+  }
+  SP_RETURN_IF_ERROR(ValidateRigid(*frame.camera_to_world, "fusion: camera_to_world"));
+  if (static_cast<int>(views_.size()) >= options_.max_views) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("fusion: the scene keeps at most ", options_.max_views,
+                     " views (fusion max_views); reset the scene (ResetScene) or "
+                     "start a new stream"));
+  }
+  // The view, subsampled.
+  View view;
+  view.depth =
+      SubsampleDepth(frame.depth, frame.intrinsics, options_.view_stride, &view.intrinsics);
+  view.camera_to_world = *frame.camera_to_world;
+  const int view_index = static_cast<int>(views_.size());
+  FusionStats stats;
+  if (options_.camera_iterations > 0 && AlignCamera(bundle, &view)) {
+    stats.camera_corrected = true;
+    stats.camera_correction = view.camera_to_world * frame.camera_to_world->inverse();
+  }
+  const Eigen::Isometry3d camera_to_world = view.camera_to_world;
+
+  // This frame's candidates in the world, most probable first; at most one per instance.
+  std::vector<Entry> entries = entries_;  // the scene changes only when the frame is accepted
+  std::vector<uint8_t> touched(entries.size(), 0);
+  SP_RETURN_IF_ERROR(Associate(result, camera_to_world, view_index, &entries, &touched, &stats));
+  for (const Entry& e : entries) {
+    if (Model(bundle, e.instance.object_id) == nullptr) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("fusion: object ", e.instance.object_id, " is not in the bundle"));
+    }
+  }
+  next_id_ += stats.started;
+  views_.push_back(std::move(view));
+  reported_.push_back(*frame.camera_to_world);
+  entries_ = std::move(entries);
+  RefineAndMerge(bundle, touched, &stats);
   Score(bundle);
   if (options_.camera_iterations > 0) Recentre();
   instances_.clear();

@@ -202,6 +202,19 @@ class SceneFusion {
   bool AlignCamera(const ModelBundle& bundle, View* view);
   /// Moves every view and instance by the inverse of the views' mean correction.
   void Recentre();
+  /// Associates the frame's candidates with `entries` (Step's copy of the scene), starting
+  /// instances for the ones that continue none; RESOURCE_EXHAUSTED at max_instances.
+  absl::Status Associate(const PipelineResult& result,
+                         const Eigen::Isometry3d& camera_to_world,
+                         int view_index,
+                         std::vector<Entry>* entries,
+                         std::vector<uint8_t>* touched,
+                         FusionStats* stats) const;
+  /// Refines the scene's instances, drops the ones the newest view shows free space at, and
+  /// merges the ones refinement brought together.
+  void RefineAndMerge(const ModelBundle& bundle,
+                      const std::vector<uint8_t>& touched,
+                      FusionStats* stats);
   std::vector<Eigen::Isometry3d> reported_;  ///< per kept view: the pose its frame reported
   FusionOptions options_;
   std::vector<View> views_;

@@ -232,6 +232,167 @@ std::vector<Hypothesis> SelectRefined(std::vector<Hypothesis> hyps,
   return kept;
 }
 
+// The objects a request names, all of the library's when it names none, in order.
+absl::StatusOr<std::vector<const ModelLibrary::Object*>> RequestedObjects(
+    const ModelLibrary& library, const RecognitionRequest& req) {
+  std::vector<const ModelLibrary::Object*> objects;
+  if (req.object_ids.empty()) {
+    for (const auto& o : library.objects()) objects.push_back(&o);
+  } else {
+    for (int id : req.object_ids) {
+      const auto* o = library.Find(id);
+      if (o == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
+      objects.push_back(o);
+    }
+  }
+  return objects;
+}
+
+// Scene points still to be explained (GB/GO rounds drop the explained ones), with normals.
+void UnexplainedPoints(const RecognitionScene& scene,
+                       const RecognitionRequest& req,
+                       std::vector<Vec3f>* P,
+                       std::vector<Vec3f>* N) {
+  for (size_t i = 0; i < scene.points->size(); ++i) {
+    const Vec3f& p = scene.points->points[i];
+    if (req.already_explained != nullptr && p.z() > 0.0f) {
+      const Eigen::Vector2d uv = scene.intrinsics->Project(p.cast<double>());
+      const int u = static_cast<int>(std::lround(uv.x())),
+                v = static_cast<int>(std::lround(uv.y()));
+      if (scene.depth->Contains(u, v) && (*req.already_explained)[v * scene.depth->width + u])
+        continue;
+    }
+    P->push_back(p);
+    N->push_back(scene.points->normals[i]);
+  }
+}
+
+// What every object's RANSAC reads: the scene points, the view, the library and the bounds.
+struct SampleContext {
+  const std::vector<Vec3f>& P;
+  const std::vector<Vec3f>& N;
+  const SceneView& view;
+  const ModelLibrary& library;
+  const ObjRecRansacOptions& options;
+  const EarlyRejection quick_bounds, full_bounds;
+  const float tol;
+  const int width, cap;
+};
+
+// Tests the aligned pose of each candidate model pair of scene sample s, keeping the accepted.
+void TestCandidates(const SampleContext& ctx,
+                    const ModelLibrary::Object* obj,
+                    const std::vector<const ModelPair*>& cands,
+                    const PairFrame& frame,
+                    int s,
+                    std::vector<int>* pixels_scratch,
+                    std::vector<Hypothesis>* out,
+                    int64_t* tested_out) {
+  const ObjRecRansacOptions& o = ctx.options;
+  std::vector<int>& pixels = *pixels_scratch;
+  int64_t& tested = *tested_out;
+  for (size_t c = 0; c < cands.size(); ++c) {
+    const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);
+    ++tested;
+    // The quick test, then the full one continuing from it (Screen): each point once.
+    PoseEvaluation e;
+    pixels.clear();
+    ctx.view.Screen(obj->test_points, o.quick_test_points, T, &e, &pixels, &ctx.quick_bounds);
+    if (e.rejected_early || e.score() < o.quick_min_score ||
+        e.penalty_fraction() > ctx.quick_bounds.max_penalty_fraction) {
+      continue;
+    }
+    ctx.view.Screen(obj->test_points, o.acceptance_test_points, T, &e, &pixels, &ctx.full_bounds);
+    if (e.rejected_early || !e.Accepted(o.acceptance)) continue;
+    Hypothesis h;
+    h.object = obj;
+    h.pose = T;
+    h.eval = e;
+    h.blocks = Blocks(pixels, ctx.width, o.conflict_block_px);
+    h.order = (static_cast<uint64_t>(obj->id) << 48) | (static_cast<uint64_t>(s) << 16) | c;
+    out->push_back(std::move(h));
+  }
+}
+
+// RANSAC for one object: its accepted hypotheses in thread order, the count tested.
+absl::StatusOr<std::vector<Hypothesis>> SampleHypotheses(const SampleContext& ctx,
+                                                         const ModelLibrary::Object* obj,
+                                                         int samples,
+                                                         const RecognitionRequest& req,
+                                                         int64_t* tested_out) {
+  const std::vector<Vec3f>& P = ctx.P;
+  const std::vector<Vec3f>& N = ctx.N;
+  const float d = static_cast<float>(obj->pair_width_m);
+  const float dtol = static_cast<float>(ctx.library.options().pair_width_tolerance_m);
+  const ShellGrid grid(P, d + dtol);
+  std::vector<std::vector<Hypothesis>> per_thread(req.threads);
+  int64_t tested = 0;
+  std::atomic<bool> stop{false};
+#pragma omp parallel num_threads(req.threads) reduction(+ : tested)
+  {
+    std::vector<int> shell;
+    std::vector<const ModelPair*> cands;
+    std::vector<int> pixels;
+    auto& out = per_thread[omp_get_thread_num()];
+#pragma omp for schedule(dynamic, 16)
+    for (int s = 0; s < samples; ++s) {
+      if (req.cancelled && (s & 63) == 0 && req.cancelled())
+        stop.store(true, std::memory_order_relaxed);
+      if (stop.load(std::memory_order_relaxed)) continue;  // an OpenMP loop cannot break
+      std::mt19937_64 rng(
+          SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
+      const int u = static_cast<int>(rng() % P.size());
+      grid.Shell(P[u], d - dtol, d + dtol, &shell);
+      if (shell.empty()) continue;
+      const int v = shell[rng() % shell.size()];
+      PairDescriptor desc;
+      PairFrame frame;
+      if (!DescribePair(P[u], N[u], P[v], N[v], ctx.library.options().limits, &desc, &frame))
+        continue;
+      cands.clear();
+      ctx.library.Candidates(*obj, desc, ctx.tol, &cands);
+      if (static_cast<int>(cands.size()) > ctx.cap) {
+        std::shuffle(cands.begin(), cands.end(), rng);
+        cands.resize(ctx.cap);
+      }
+      TestCandidates(ctx, obj, cands, frame, s, &pixels, &out, &tested);
+    }
+  }
+  if (stop.load()) return absl::CancelledError("stopped while sampling");
+  *tested_out = tested;
+  std::vector<Hypothesis> mine;
+  for (auto& v : per_thread)
+    for (auto& h : v) mine.push_back(std::move(h));
+  return mine;
+}
+
+// One object's refined selection from its accepted hypotheses `mine`.
+std::vector<Hypothesis> SelectForObject(std::vector<Hypothesis> mine,
+                                        const SceneView& view,
+                                        int width,
+                                        const ObjRecRansacOptions& options,
+                                        const RecognitionRequest& req) {
+  std::vector<Hypothesis> chosen;
+  if (req.keep_overlapping && !req.whole_scene && options.with_published_selection) {
+    // The published selection (conflicts suppressed, 30 refinements spread over distinct
+    // places) and the duplicate-only one (60 refinements, which the periodic truss parts
+    // of LN-66 spend on overlapping fits of one place): verification gets both, so it never
+    // sees less than the recogniser's own output.
+    chosen = SelectRefined(mine, view, width, req.threads, options, false, req.whole_scene);
+    std::vector<Hypothesis> more =
+        SelectRefined(std::move(mine), view, width, req.threads, options, true, req.whole_scene);
+    for (auto& h : more) {
+      bool seen = false;
+      for (const auto& c : chosen) seen = seen || SamePose(h.pose, c.pose);
+      if (!seen) chosen.push_back(std::move(h));
+    }
+  } else {
+    chosen = SelectRefined(std::move(mine), view, width, req.threads, options, req.keep_overlapping,
+                           req.whole_scene);
+  }
+  return chosen;
+}
+
 }  // namespace
 
 absl::Status ObjRecRansacOptions::Validate() const {
@@ -290,32 +451,13 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   SP_RETURN_IF_ERROR(options_.Validate());
   SP_RETURN_IF_ERROR(scene.Validate());
   if (req.threads < 1) return absl::InvalidArgumentError("recognition threads must be >= 1");
-  std::vector<const ModelLibrary::Object*> objects;
-  if (req.object_ids.empty()) {
-    for (const auto& o : library_->objects()) objects.push_back(&o);
-  } else {
-    for (int id : req.object_ids) {
-      const auto* o = library_->Find(id);
-      if (o == nullptr) return absl::InvalidArgumentError(absl::StrCat("unknown object id ", id));
-      objects.push_back(o);
-    }
-  }
+  SP_ASSIGN_OR_RETURN(const std::vector<const ModelLibrary::Object*> objects,
+                      RequestedObjects(*library_, req));
   const SceneView view(*scene.intrinsics, *scene.depth, *scene.explainable, req.already_explained,
                        options_.acceptance.match_tolerance_m);
   // Scene points still to be explained (GB/GO rounds drop the explained ones).
   std::vector<Vec3f> P, N;
-  for (size_t i = 0; i < scene.points->size(); ++i) {
-    const Vec3f& p = scene.points->points[i];
-    if (req.already_explained != nullptr && p.z() > 0.0f) {
-      const Eigen::Vector2d uv = scene.intrinsics->Project(p.cast<double>());
-      const int u = static_cast<int>(std::lround(uv.x())),
-                v = static_cast<int>(std::lround(uv.y()));
-      if (scene.depth->Contains(u, v) && (*req.already_explained)[v * scene.depth->width + u])
-        continue;
-    }
-    P.push_back(p);
-    N.push_back(scene.points->normals[i]);
-  }
+  UnexplainedPoints(scene, req, &P, &N);
   RecognitionResult result;
   if (P.size() < 10) return result;  // nothing left to explain is a result
 
@@ -329,91 +471,19 @@ absl::StatusOr<RecognitionResult> ObjRecRansac::Recognize(const RecognitionScene
   const int width = scene.depth->width;
   const int cap = req.whole_scene ? options_.whole_scene_max_hypotheses_per_sample
                                   : options_.max_hypotheses_per_sample;
+  const SampleContext ctx{
+      P, N, view, *library_, options_, quick_bounds, full_bounds, tol, width, cap,
+  };
   std::vector<Hypothesis> survivors;
   for (const auto* obj : objects) {
-    const float d = static_cast<float>(obj->pair_width_m);
-    const float dtol = static_cast<float>(library_->options().pair_width_tolerance_m);
-    const ShellGrid grid(P, d + dtol);
     const int samples = SampleCount(P.size());
-    std::vector<std::vector<Hypothesis>> per_thread(req.threads);
     int64_t tested = 0;
-    std::atomic<bool> stop{false};
-#pragma omp parallel num_threads(req.threads) reduction(+ : tested)
-    {
-      std::vector<int> shell;
-      std::vector<const ModelPair*> cands;
-      std::vector<int> pixels;
-      auto& out = per_thread[omp_get_thread_num()];
-#pragma omp for schedule(dynamic, 16)
-      for (int s = 0; s < samples; ++s) {
-        if (req.cancelled && (s & 63) == 0 && req.cancelled())
-          stop.store(true, std::memory_order_relaxed);
-        if (stop.load(std::memory_order_relaxed)) continue;  // an OpenMP loop cannot break
-        std::mt19937_64 rng(
-            SplitMix(req.seed ^ SplitMix((static_cast<uint64_t>(obj->id) << 32) + s)));
-        const int u = static_cast<int>(rng() % P.size());
-        grid.Shell(P[u], d - dtol, d + dtol, &shell);
-        if (shell.empty()) continue;
-        const int v = shell[rng() % shell.size()];
-        PairDescriptor desc;
-        PairFrame frame;
-        if (!DescribePair(P[u], N[u], P[v], N[v], library_->options().limits, &desc, &frame))
-          continue;
-        cands.clear();
-        library_->Candidates(*obj, desc, tol, &cands);
-        if (static_cast<int>(cands.size()) > cap) {
-          std::shuffle(cands.begin(), cands.end(), rng);
-          cands.resize(cap);
-        }
-        for (size_t c = 0; c < cands.size(); ++c) {
-          const Eigen::Isometry3f T = AlignFrames(cands[c]->frame, frame);
-          ++tested;
-          // The quick test, then the full one continuing from it (Screen): each point once.
-          PoseEvaluation e;
-          pixels.clear();
-          view.Screen(obj->test_points, options_.quick_test_points, T, &e, &pixels, &quick_bounds);
-          if (e.rejected_early || e.score() < options_.quick_min_score ||
-              e.penalty_fraction() > quick_bounds.max_penalty_fraction) {
-            continue;
-          }
-          view.Screen(obj->test_points, options_.acceptance_test_points, T, &e, &pixels,
-                      &full_bounds);
-          if (e.rejected_early || !e.Accepted(options_.acceptance)) continue;
-          Hypothesis h;
-          h.object = obj;
-          h.pose = T;
-          h.eval = e;
-          h.blocks = Blocks(pixels, width, options_.conflict_block_px);
-          h.order = (static_cast<uint64_t>(obj->id) << 48) | (static_cast<uint64_t>(s) << 16) | c;
-          out.push_back(std::move(h));
-        }
-      }
-    }
-    if (stop.load()) return absl::CancelledError("stopped while sampling");
+    SP_ASSIGN_OR_RETURN(std::vector<Hypothesis> mine,
+                        SampleHypotheses(ctx, obj, samples, req, &tested));
     result.stats.samples += samples;
     result.stats.hypotheses += tested;
-    std::vector<Hypothesis> mine;
-    for (auto& v : per_thread)
-      for (auto& h : v) mine.push_back(std::move(h));
     result.stats.accepted += static_cast<int64_t>(mine.size());
-    std::vector<Hypothesis> chosen;
-    if (req.keep_overlapping && !req.whole_scene && options_.with_published_selection) {
-      // The published selection (conflicts suppressed, 30 refinements spread over distinct
-      // places) and the duplicate-only one (60 refinements, which the periodic truss parts
-      // of LN-66 spend on overlapping fits of one place): verification gets both, so it never
-      // sees less than the recogniser's own output.
-      chosen = SelectRefined(mine, view, width, req.threads, options_, false, req.whole_scene);
-      std::vector<Hypothesis> more =
-          SelectRefined(std::move(mine), view, width, req.threads, options_, true, req.whole_scene);
-      for (auto& h : more) {
-        bool seen = false;
-        for (const auto& c : chosen) seen = seen || SamePose(h.pose, c.pose);
-        if (!seen) chosen.push_back(std::move(h));
-      }
-    } else {
-      chosen = SelectRefined(std::move(mine), view, width, req.threads, options_,
-                             req.keep_overlapping, req.whole_scene);
-    }
+    std::vector<Hypothesis> chosen = SelectForObject(std::move(mine), view, width, options_, req);
     for (auto& h : chosen) survivors.push_back(std::move(h));
   }
   // The conflict graph over all objects, on refined and re-accepted hypotheses only.

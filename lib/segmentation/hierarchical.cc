@@ -239,6 +239,146 @@ PooledFeature ToBlocks(std::vector<std::pair<int64_t, float>>& entries, int code
   return f;
 }
 
+// The points of `d` with a valid CSHOT and z > 0 into s->cloud and s->pixel; returns their ids.
+std::vector<int> KeepDescribed(const MidlevelDescriptors& d,
+                               const Intrinsics& k,
+                               HierarchicalScene* s) {
+  std::vector<int> keep;
+  for (int i = 0; i < d.cshot.count; ++i)
+    if (d.cshot.valid[i] && d.cloud.points[i].z() > 0) keep.push_back(i);
+  s->cloud.points.reserve(keep.size());
+  for (int i : keep) {
+    s->cloud.points.push_back(d.cloud.points[i]);
+    s->cloud.normals.push_back(d.cloud.normals[i]);
+    s->cloud.colors.push_back(d.cloud.colors[i]);
+    const Vec3f& p = d.cloud.points[i];
+    const int u =
+        std::clamp(static_cast<int>(std::lround(k.fx * p.x() / p.z() + k.cx)), 0, k.width - 1);
+    const int v =
+        std::clamp(static_cast<int>(std::lround(k.fy * p.y() / p.z() + k.cy)), 0, k.height - 1);
+    s->pixel.push_back(v * k.width + u);
+  }
+  return keep;
+}
+
+// Eq. 1 per kept point: its colour responses, then its shape ones (offset by the colour codes).
+std::vector<SparseFeature> SoftCodes(const MidlevelDescriptors& d,
+                                     const std::vector<int>& keep,
+                                     const HierarchicalModel& model,
+                                     int threads) {
+  const HierarchicalOptions& o = model.options;
+  const int n = static_cast<int>(keep.size());
+  const int kc = model.color.size();
+  std::vector<SparseFeature> x(n);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+  for (int i = 0; i < n; ++i) {
+    x[i].reserve(2 * o.soft_knn);
+    SoftAssign(model.color, &d.cshot.color[size_t(keep[i]) * CshotDescriptors::kColorDim],
+               o.soft_knn, o.beta, 0, &x[i]);
+    SoftAssign(model.shape, &d.cshot.shape[size_t(keep[i]) * CshotDescriptors::kShapeDim],
+               o.soft_knn, o.beta, kc, &x[i]);
+  }
+  return x;
+}
+
+// Each point's LAB pooling region at every level, and the normalised s->lab_histogram.
+std::vector<std::vector<int32_t>> LabIndicators(const HierarchicalOptions& o,
+                                                const PoolingLayout& layout,
+                                                int n,
+                                                HierarchicalScene* s) {
+  std::vector<std::vector<int32_t>> regions(n);
+  s->lab_histogram.assign(layout.lab_regions, 0.0f);
+  std::vector<int> lab(o.lab_levels);
+  for (int i = 0; i < n; ++i) {
+    LabRegions(RgbToLab(s->cloud.colors[i]), o.lab_levels, lab.data());
+    for (int r : lab) {
+      regions[i].push_back(r);
+      s->lab_histogram[r] += 1.0f;
+    }
+  }
+  const float total = std::accumulate(s->lab_histogram.begin(), s->lab_histogram.end(), 0.0f);
+  if (total > 0)
+    for (float& h : s->lab_histogram) h /= total;
+  return regions;
+}
+
+// Adds each SIFT keypoint's nearest seed to the point projected nearest it (within 2 px).
+void AddSiftIndicators(const Frame& frame,
+                       const std::vector<uint8_t>& mask,
+                       const HierarchicalModel& model,
+                       const PoolingLayout& layout,
+                       const HierarchicalScene& s,
+                       std::vector<std::vector<int32_t>>* regions) {
+  const HierarchicalOptions& o = model.options;
+  const Intrinsics& k = frame.intrinsics;
+  const int n = static_cast<int>(regions->size());
+  // Which point a keypoint lands on: the point projected nearest its pixel (within 2 px).
+  std::vector<int32_t> at(size_t(k.width) * k.height, -1);
+  for (int i = 0; i < n; ++i) at[s.pixel[i]] = i;
+  const SiftKeypoints kp = DetectSift(frame.color, mask, o);
+  const int nk = static_cast<int>(kp.pixel.size());
+  std::vector<uint8_t> valid(nk, 1);
+  const std::vector<int> sseed =
+      NearestSeeds(model.sift_seeds, kp.descriptors.data(), nk, valid, o.seed_trees, o.seed_checks);
+  for (int j = 0; j < nk; ++j) {
+    const int u0 = kp.pixel[j] % k.width, v0 = kp.pixel[j] / k.width;
+    int best = -1, best_d = 1 << 30;
+    for (int dv = -2; dv <= 2; ++dv)
+      for (int du = -2; du <= 2; ++du) {
+        const int u = u0 + du, v = v0 + dv;
+        if (u < 0 || v < 0 || u >= k.width || v >= k.height) continue;
+        const int32_t p = at[size_t(v) * k.width + u];
+        if (p >= 0 && du * du + dv * dv < best_d) {
+          best = p;
+          best_d = du * du + dv * dv;
+        }
+      }
+    if (best >= 0 && sseed[j] >= 0) (*regions)[best].push_back(layout.lab_regions + sseed[j]);
+  }
+}
+
+// The object stage's indicators: each point's nearest FPFH seed, then the SIFT keypoints.
+absl::Status AddFpfhSiftIndicators(const Frame& frame,
+                                   const std::vector<uint8_t>& mask,
+                                   const HierarchicalModel& model,
+                                   const PoolingLayout& layout,
+                                   int threads,
+                                   const HierarchicalScene& s,
+                                   std::vector<std::vector<int32_t>>* regions) {
+  const HierarchicalOptions& o = model.options;
+  const int n = static_cast<int>(regions->size());
+  SP_ASSIGN_OR_RETURN(FpfhDescriptors fpfh,
+                      ComputeFpfh(s.cloud, FpfhOptions{o.fpfh_radius_m, threads}));
+  const std::vector<int> seed =
+      NearestSeeds(model.fpfh_seeds, fpfh.rows.data(), n, fpfh.valid, o.seed_trees, o.seed_checks);
+  for (int i = 0; i < n; ++i)
+    if (seed[i] >= 0) (*regions)[i].push_back(layout.lab_regions + layout.sift_regions + seed[i]);
+  if (!frame.color.empty()) AddSiftIndicators(frame, mask, model, layout, s, regions);
+  return absl::OkStatus();
+}
+
+// Sum-pooling per supervoxel (Eq. 3 before the normalisation; Eq. 5's parts) into s->pooled.
+void PoolSupervoxels(const std::vector<std::vector<int32_t>>& regions,
+                     const std::vector<SparseFeature>& x,
+                     int codes,
+                     int threads,
+                     HierarchicalScene* s) {
+  const int n = static_cast<int>(regions.size());
+  std::vector<std::vector<std::pair<int64_t, float>>> entries(s->supervoxels.count);
+  for (int i = 0; i < n; ++i) {
+    const int sv = s->supervoxels.label[i];
+    if (sv < 0) continue;
+    for (int32_t r : regions[i])
+      for (const auto& [c, v] : x[i]) entries[sv].emplace_back(int64_t(r) * codes + c, v);
+  }
+  s->pooled.resize(s->supervoxels.count);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 8)
+  for (int sv = 0; sv < s->supervoxels.count; ++sv) {
+    s->pooled[sv] = ToBlocks(entries[sv], codes);
+    std::vector<std::pair<int64_t, float>>().swap(entries[sv]);
+  }
+}
+
 }  // namespace
 
 absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame,
@@ -260,36 +400,13 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame,
   SP_ASSIGN_OR_RETURN(MidlevelDescriptors d,
                       ComputeMidlevelDescriptors(frame, mask, mo, threads, budget));
   s.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
-  const Intrinsics& k = frame.intrinsics;
   // Keep the points with a valid CSHOT (the responses are all that is pooled).
-  std::vector<int> keep;
-  for (int i = 0; i < d.cshot.count; ++i)
-    if (d.cshot.valid[i] && d.cloud.points[i].z() > 0) keep.push_back(i);
-  s.cloud.points.reserve(keep.size());
-  for (int i : keep) {
-    s.cloud.points.push_back(d.cloud.points[i]);
-    s.cloud.normals.push_back(d.cloud.normals[i]);
-    s.cloud.colors.push_back(d.cloud.colors[i]);
-    const Vec3f& p = d.cloud.points[i];
-    const int u =
-        std::clamp(static_cast<int>(std::lround(k.fx * p.x() / p.z() + k.cx)), 0, k.width - 1);
-    const int v =
-        std::clamp(static_cast<int>(std::lround(k.fy * p.y() / p.z() + k.cy)), 0, k.height - 1);
-    s.pixel.push_back(v * k.width + u);
-  }
+  const std::vector<int> keep = KeepDescribed(d, frame.intrinsics, &s);
   s.descriptors_ms = MsSince(t);
   t = Now();
   const int n = static_cast<int>(keep.size());
   const int kc = model.color.size(), codes = kc + model.shape.size();
-  std::vector<SparseFeature> x(n);
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
-  for (int i = 0; i < n; ++i) {
-    x[i].reserve(2 * o.soft_knn);
-    SoftAssign(model.color, &d.cshot.color[size_t(keep[i]) * CshotDescriptors::kColorDim],
-               o.soft_knn, o.beta, 0, &x[i]);
-    SoftAssign(model.shape, &d.cshot.shape[size_t(keep[i]) * CshotDescriptors::kShapeDim],
-               o.soft_knn, o.beta, kc, &x[i]);
-  }
+  const std::vector<SparseFeature> x = SoftCodes(d, keep, model, threads);
   s.codes_ms = MsSince(t);
   t = Now();
   SP_ASSIGN_OR_RETURN(s.supervoxels, ComputeSupervoxels(s.cloud, o.supervoxels));
@@ -300,66 +417,11 @@ absl::StatusOr<HierarchicalScene> DescribeScene(const Frame& frame,
   const PoolingLayout layout = model.layout();
   // Pooling indicators c_i^t of each point: LAB at every level, FPFH's nearest seed, and the
   // SIFT keypoints that land on the point.
-  std::vector<std::vector<int32_t>> regions(n);
-  s.lab_histogram.assign(layout.lab_regions, 0.0f);
-  std::vector<int> lab(o.lab_levels);
-  for (int i = 0; i < n; ++i) {
-    LabRegions(RgbToLab(s.cloud.colors[i]), o.lab_levels, lab.data());
-    for (int r : lab) {
-      regions[i].push_back(r);
-      s.lab_histogram[r] += 1.0f;
-    }
-  }
-  const float total = std::accumulate(s.lab_histogram.begin(), s.lab_histogram.end(), 0.0f);
-  if (total > 0)
-    for (float& h : s.lab_histogram) h /= total;
+  std::vector<std::vector<int32_t>> regions = LabIndicators(o, layout, n, &s);
   if (full && n > 0) {
-    SP_ASSIGN_OR_RETURN(FpfhDescriptors fpfh,
-                        ComputeFpfh(s.cloud, FpfhOptions{o.fpfh_radius_m, threads}));
-    const std::vector<int> seed = NearestSeeds(model.fpfh_seeds, fpfh.rows.data(), n, fpfh.valid,
-                                               o.seed_trees, o.seed_checks);
-    for (int i = 0; i < n; ++i)
-      if (seed[i] >= 0) regions[i].push_back(layout.lab_regions + layout.sift_regions + seed[i]);
-    if (!frame.color.empty()) {
-      // Which point a keypoint lands on: the point projected nearest its pixel (within 2 px).
-      std::vector<int32_t> at(size_t(k.width) * k.height, -1);
-      for (int i = 0; i < n; ++i) at[s.pixel[i]] = i;
-      const SiftKeypoints kp = DetectSift(frame.color, mask, o);
-      const int nk = static_cast<int>(kp.pixel.size());
-      std::vector<uint8_t> valid(nk, 1);
-      const std::vector<int> sseed = NearestSeeds(model.sift_seeds, kp.descriptors.data(), nk,
-                                                  valid, o.seed_trees, o.seed_checks);
-      for (int j = 0; j < nk; ++j) {
-        const int u0 = kp.pixel[j] % k.width, v0 = kp.pixel[j] / k.width;
-        int best = -1, best_d = 1 << 30;
-        for (int dv = -2; dv <= 2; ++dv)
-          for (int du = -2; du <= 2; ++du) {
-            const int u = u0 + du, v = v0 + dv;
-            if (u < 0 || v < 0 || u >= k.width || v >= k.height) continue;
-            const int32_t p = at[size_t(v) * k.width + u];
-            if (p >= 0 && du * du + dv * dv < best_d) {
-              best = p;
-              best_d = du * du + dv * dv;
-            }
-          }
-        if (best >= 0 && sseed[j] >= 0) regions[best].push_back(layout.lab_regions + sseed[j]);
-      }
-    }
+    SP_RETURN_IF_ERROR(AddFpfhSiftIndicators(frame, mask, model, layout, threads, s, &regions));
   }
-  // Sum-pooling per supervoxel (Eq. 3 before the normalisation; Eq. 5's parts).
-  std::vector<std::vector<std::pair<int64_t, float>>> entries(s.supervoxels.count);
-  for (int i = 0; i < n; ++i) {
-    const int sv = s.supervoxels.label[i];
-    if (sv < 0) continue;
-    for (int32_t r : regions[i])
-      for (const auto& [c, v] : x[i]) entries[sv].emplace_back(int64_t(r) * codes + c, v);
-  }
-  s.pooled.resize(s.supervoxels.count);
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 8)
-  for (int sv = 0; sv < s.supervoxels.count; ++sv) {
-    s.pooled[sv] = ToBlocks(entries[sv], codes);
-    std::vector<std::pair<int64_t, float>>().swap(entries[sv]);
-  }
+  PoolSupervoxels(regions, x, codes, threads, &s);
   s.pooling_ms = MsSince(t);
   return s;
 }
@@ -490,66 +552,46 @@ void ScoreOrder(const std::vector<Region>& regions,
     }
 }
 
-}  // namespace
+// Per voxel point of the scene: the value of its supervoxel in `per_sv` (`none` off them all).
+std::vector<int> PerPoint(const HierarchicalScene& s, const std::vector<int>& per_sv, int none) {
+  std::vector<int> p(s.cloud.size(), none);
+  for (size_t i = 0; i < p.size(); ++i)
+    if (s.supervoxels.label[i] >= 0) p[i] = per_sv[s.supervoxels.label[i]];
+  return p;
+}
 
-absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
-                                                             const std::vector<uint8_t>& mask,
-                                                             const HierarchicalModel& model,
-                                                             const std::string& environment,
-                                                             int threads,
-                                                             ScratchBudget* budget) {
-  SP_RETURN_IF_ERROR(model.Validate());
+// Stage 1 on H_f with environment e's SVMs; per supervoxel, its index into the classes {0, 1}.
+absl::StatusOr<std::vector<int>> ForegroundStage(const HierarchicalScene& s,
+                                                 const HierarchicalModel& model,
+                                                 const HierarchicalEnvironment& e,
+                                                 int threads,
+                                                 HierarchicalSegmentation* out) {
   const HierarchicalOptions& o = model.options;
-  HierarchicalSegmentation out;
-  SP_ASSIGN_OR_RETURN(HierarchicalScene s,
-                      DescribeScene(frame, mask, model, /*full=*/true, threads, budget));
-  out.descriptors_ms = s.descriptors_ms + s.codes_ms;
-  out.supervoxels_ms = s.supervoxels_ms;
-  out.pooling_ms = s.pooling_ms;
-  out.descriptor_bytes = s.descriptor_bytes;
-  out.supervoxels = s.supervoxels.count;
-  out.point_pixel = s.pixel;
-  SP_ASSIGN_OR_RETURN(const int env, model.ChooseEnvironment(environment, s.lab_histogram));
-  out.environment = model.environments[env].name;
   const PoolingLayout layout = model.layout();
   const int nsv = s.supervoxels.count;
-  auto per_point = [&](const std::vector<int>& per_sv, int none) {
-    std::vector<int> p(s.cloud.size(), none);
-    for (size_t i = 0; i < p.size(); ++i)
-      if (s.supervoxels.label[i] >= 0) p[i] = per_sv[s.supervoxels.label[i]];
-    return p;
-  };
-
-  // Stage 1: foreground / background on H_f = O_1..O_F over the whole scene, LAB features.
-  auto t = Now();
   SP_ASSIGN_OR_RETURN(auto hf,
                       BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
   std::vector<float> fbest(nsv, -std::numeric_limits<float>::infinity());
   std::vector<int> fclass(nsv, 0);  // index into the SVM's classes {0, 1}
-  const HierarchicalEnvironment& e = model.environments[env];
   const PoolingDomains lab_only{true, false, false};
   for (int k = 1; k <= o.foreground_orders; ++k) {
     const RegionScorer scorer(s.pooled, e.foreground[k - 1], layout, lab_only);
     ScoreOrder(hf[k - 1], scorer, &fbest, &fclass, threads);
-    out.regions_per_order.push_back(static_cast<int>(hf[k - 1].size()));
+    out->regions_per_order.push_back(static_cast<int>(hf[k - 1].size()));
     std::vector<int> fg(nsv);
     for (int v = 0; v < nsv; ++v) fg[v] = e.foreground[k - 1].classes()[fclass[v]] == 1;
-    std::vector<int> pts = per_point(fg, 0);
-    out.foreground_by_order.emplace_back(pts.begin(), pts.end());
+    std::vector<int> pts = PerPoint(s, fg, 0);
+    out->foreground_by_order.emplace_back(pts.begin(), pts.end());
   }
-  out.foreground_ms = MsSince(t);
+  return fclass;
+}
 
-  // Stage 2: objects on H_m = O_2..O_M of the foreground supervoxels, all domains.
-  t = Now();
-  std::vector<int> to_scene, to_sub(nsv, -1);
-  std::vector<uint8_t> is_fg(nsv, 0);
-  for (int v = 0; v < nsv; ++v)
-    if (e.foreground[o.foreground_orders - 1].classes()[fclass[v]] == 1) {
-      is_fg[v] = 1;
-      to_sub[v] = static_cast<int>(to_scene.size());
-      to_scene.push_back(v);
-    }
-  out.foreground_supervoxels = static_cast<int>(to_scene.size());
+// H_m over the foreground supervoxels as far as max_regions_per_order allows, in scene ids.
+absl::StatusOr<std::vector<std::vector<Region>>> ObjectHierarchy(const HierarchicalScene& s,
+                                                                 const std::vector<int>& to_scene,
+                                                                 const std::vector<int>& to_sub,
+                                                                 const HierarchicalOptions& o,
+                                                                 HierarchicalSegmentation* out) {
   std::vector<std::pair<int, int>> sub_edges;
   for (const auto& [a, b] : s.supervoxels.edges)
     if (to_sub[a] >= 0 && to_sub[b] >= 0) sub_edges.emplace_back(to_sub[a], to_sub[b]);
@@ -559,42 +601,70 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
   // and the higher ones neither (the labels then come from the orders below it).
   std::vector<std::vector<Region>> hm(1);
   for (int v = 0; v < sub.size(); ++v) hm[0].push_back({v});
-  out.object_orders_used = 1;
+  out->object_orders_used = 1;
   for (int k = 2; k <= o.object_orders; ++k) {
     auto next = GrowRegions(hm.back(), sub, o.max_regions_per_order);
     if (!next.ok() && next.status().code() == absl::StatusCode::kResourceExhausted) break;
     if (!next.ok()) return next.status();
     hm.push_back(std::move(*next));
-    out.object_orders_used = k;
+    out->object_orders_used = k;
   }
   for (auto& order : hm)  // back to scene supervoxel ids (what the pooled features are indexed by)
     for (Region& r : order)
       for (int& v : r) v = to_scene[v];
+  return hm;
+}
+
+// Stage 2's labels per supervoxel: the best object score and its object id (0 = none).
+struct ObjectLabels {
+  std::vector<float> obest;
+  std::vector<int> object_id;
+};
+
+// Stage 2: each order of H_m scored by its object SVM (orders not built keep the ones below).
+ObjectLabels ScoreObjects(const HierarchicalScene& s,
+                          const HierarchicalModel& model,
+                          const std::vector<std::vector<Region>>& hm,
+                          int threads,
+                          HierarchicalSegmentation* out) {
+  const HierarchicalOptions& o = model.options;
+  const PoolingLayout layout = model.layout();
+  const int nsv = s.supervoxels.count;
   std::vector<float> obest(nsv, -std::numeric_limits<float>::infinity());
   std::vector<int> oclass(nsv, -1);
   std::vector<int> object_id(nsv, 0);
   for (int k = 2; k <= o.object_orders; ++k) {
-    if (k > out.object_orders_used) {  // not built: the labels of the orders below stand
-      out.object_by_order.push_back(out.object_by_order.empty() ? per_point(object_id, 0)
-                                                                : out.object_by_order.back());
-      out.regions_per_order.push_back(0);
+    if (k > out->object_orders_used) {  // not built: the labels of the orders below stand
+      out->object_by_order.push_back(out->object_by_order.empty() ? PerPoint(s, object_id, 0)
+                                                                  : out->object_by_order.back());
+      out->regions_per_order.push_back(0);
       continue;
     }
     const LinearClassifier& svm = model.objects[k - 2];
     const RegionScorer scorer(s.pooled, svm, layout, model.object_domains());
     ScoreOrder(hm[k - 1], scorer, &obest, &oclass, threads);
-    out.regions_per_order.push_back(static_cast<int>(hm[k - 1].size()));
+    out->regions_per_order.push_back(static_cast<int>(hm[k - 1].size()));
     // Every object SVM has the same classes (the bundle's objects), so indices agree.
     for (int v = 0; v < nsv; ++v) object_id[v] = oclass[v] >= 0 ? svm.classes()[oclass[v]] : 0;
-    out.object_by_order.push_back(per_point(object_id, 0));
+    out->object_by_order.push_back(PerPoint(s, object_id, 0));
   }
-  out.objects_ms = MsSince(t);
+  return ObjectLabels{std::move(obest), std::move(object_id)};
+}
 
-  // Pixels: each masked pixel with depth takes the label of the voxel point it falls in.
+// Pixels: each masked pixel with depth takes the label of the voxel point it falls in.
+void LabelPixels(const Frame& frame,
+                 const std::vector<uint8_t>& mask,
+                 const HierarchicalOptions& o,
+                 const HierarchicalScene& s,
+                 const std::vector<uint8_t>& is_fg,
+                 const ObjectLabels& labels,
+                 HierarchicalSegmentation* out) {
+  const std::vector<int>& object_id = labels.object_id;
+  const std::vector<float>& obest = labels.obest;
   const Intrinsics& k = frame.intrinsics;
-  out.labels = LabelImage(k.width, k.height, 0);
-  out.foreground = LabelImage(k.width, k.height, 0);
-  out.confidence = Image<float>(k.width, k.height, 0.0f);
+  out->labels = LabelImage(k.width, k.height, 0);
+  out->foreground = LabelImage(k.width, k.height, 0);
+  out->confidence = Image<float>(k.width, k.height, 0.0f);
   std::unordered_map<int64_t, int> voxel;
   auto key = [&](const Vec3f& p) {
     const int64_t x = static_cast<int64_t>(std::floor(p.x() / o.voxel_m)) + (1 << 20);
@@ -629,11 +699,59 @@ absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
       if (best < 0) continue;
       const int sv = s.supervoxels.label[best];
       if (sv < 0) continue;
-      out.foreground.data[px] = is_fg[sv];
+      out->foreground.data[px] = is_fg[sv];
       if (object_id[sv] == 0) continue;
-      out.labels.data[px] = object_id[sv];
-      out.confidence.data[px] = 1.0f / (1.0f + std::exp(-obest[sv]));
+      out->labels.data[px] = object_id[sv];
+      out->confidence.data[px] = 1.0f / (1.0f + std::exp(-obest[sv]));
     }
+}
+
+}  // namespace
+
+absl::StatusOr<HierarchicalSegmentation> SegmentHierarchical(const Frame& frame,
+                                                             const std::vector<uint8_t>& mask,
+                                                             const HierarchicalModel& model,
+                                                             const std::string& environment,
+                                                             int threads,
+                                                             ScratchBudget* budget) {
+  SP_RETURN_IF_ERROR(model.Validate());
+  const HierarchicalOptions& o = model.options;
+  HierarchicalSegmentation out;
+  SP_ASSIGN_OR_RETURN(HierarchicalScene s,
+                      DescribeScene(frame, mask, model, /*full=*/true, threads, budget));
+  out.descriptors_ms = s.descriptors_ms + s.codes_ms;
+  out.supervoxels_ms = s.supervoxels_ms;
+  out.pooling_ms = s.pooling_ms;
+  out.descriptor_bytes = s.descriptor_bytes;
+  out.supervoxels = s.supervoxels.count;
+  out.point_pixel = s.pixel;
+  SP_ASSIGN_OR_RETURN(const int env, model.ChooseEnvironment(environment, s.lab_histogram));
+  out.environment = model.environments[env].name;
+  const int nsv = s.supervoxels.count;
+
+  // Stage 1: foreground / background on H_f = O_1..O_F over the whole scene, LAB features.
+  auto t = Now();
+  const HierarchicalEnvironment& e = model.environments[env];
+  SP_ASSIGN_OR_RETURN(const std::vector<int> fclass, ForegroundStage(s, model, e, threads, &out));
+  out.foreground_ms = MsSince(t);
+
+  // Stage 2: objects on H_m = O_2..O_M of the foreground supervoxels, all domains.
+  t = Now();
+  std::vector<int> to_scene, to_sub(nsv, -1);
+  std::vector<uint8_t> is_fg(nsv, 0);
+  for (int v = 0; v < nsv; ++v)
+    if (e.foreground[o.foreground_orders - 1].classes()[fclass[v]] == 1) {
+      is_fg[v] = 1;
+      to_sub[v] = static_cast<int>(to_scene.size());
+      to_scene.push_back(v);
+    }
+  out.foreground_supervoxels = static_cast<int>(to_scene.size());
+  SP_ASSIGN_OR_RETURN(const std::vector<std::vector<Region>> hm,
+                      ObjectHierarchy(s, to_scene, to_sub, o, &out));
+  const ObjectLabels labels = ScoreObjects(s, model, hm, threads, &out);
+  out.objects_ms = MsSince(t);
+
+  LabelPixels(frame, mask, o, s, is_fg, labels, &out);
   return out;
 }
 
@@ -655,15 +773,25 @@ absl::Status SaveJson(const fs::path& p, const nlohmann::json& j) {
   return f ? absl::OkStatus() : absl::InternalError("cannot write " + p.string());
 }
 
-}  // namespace
+// Passes a progress line on when there is a progress callback.
+void Say(const std::function<void(const std::string&)>& progress, const std::string& s) {
+  if (progress) progress(s);
+}
 
-absl::StatusOr<HierarchicalModel> TrainHierarchical(
-    const HierarchicalTrainingInput& in,
-    const HierarchicalOptions& o,
-    int threads,
-    const std::function<void(const std::string&)>& progress,
-    HierarchicalTrainingReport* rep) {
-  SP_RETURN_IF_ERROR(o.Validate());
+// The generator of view or frame i in one pass, so that the model ignores the thread count.
+std::mt19937_64 ViewRng(uint64_t seed, uint64_t pass, int i) {
+  return std::mt19937_64(SplitMix(seed ^ SplitMix((pass << 32) + uint64_t(i))));
+}
+
+// The pixels of a training view that show its object.
+std::vector<uint8_t> ViewMask(const HierarchicalObjectView& view) {
+  std::vector<uint8_t> mask(view.labels.size());
+  for (size_t p = 0; p < mask.size(); ++p) mask[p] = view.labels.data[p] == view.class_id;
+  return mask;
+}
+
+// The checks of the training input beyond the options: views, environments and their frames.
+absl::Status ValidateTrainingInput(const HierarchicalTrainingInput& in) {
   if (in.views < 1) return absl::InvalidArgumentError("hierarchical: no object views");
   if (in.environments.empty() || in.environments.size() != in.background_frames.size()) {
     return absl::InvalidArgumentError(
@@ -673,34 +801,63 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(
     if (in.background_frames[e] < 1)
       return absl::InvalidArgumentError("hierarchical: environment " + in.environments[e] +
                                         " has no frames");
-  auto say = [&](const std::string& s) {
-    if (progress) progress(s);
-  };
-  HierarchicalModel model;
-  model.options = o;
-  rep->views = in.views;
-  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
-  // Every view and frame is handled on one thread with a generator of its own (seed, pass,
-  // index), so that the model does not depend on the thread count.
-  auto view_rng = [&](uint64_t pass, int i) {
-    return std::mt19937_64(SplitMix(o.seed ^ SplitMix((pass << 32) + uint64_t(i))));
-  };
-  auto view_mask = [](const HierarchicalObjectView& view) {
-    std::vector<uint8_t> mask(view.labels.size());
-    for (size_t p = 0; p < mask.size(); ++p) mask[p] = view.labels.data[p] == view.class_id;
-    return mask;
-  };
+  return absl::OkStatus();
+}
 
-  // 1. Codebooks (CSHOT parts) and seeds (SIFT, FPFH) from descriptors sampled across the views.
-  // CSHOT and FPFH are computed only at the sampled voxels (with all of them as the support):
-  // the codebooks and seeds read nothing else of pass 1.
-  auto t = Now();
+// Descriptor rows of pass 1: CSHOT colour (c) and shape (s) parts, FPFH (f) and SIFT (k).
+struct DescriptorRows {
+  std::vector<float> c, s, f, k;
+};
+
+// Pass 1 on view i: CSHOT and FPFH at sampled voxels and sampled SIFT keypoints, into `out`.
+absl::Status ViewDescriptorRows(const HierarchicalTrainingInput& in,
+                                int i,
+                                const HierarchicalOptions& o,
+                                const MidlevelOptions& mo,
+                                int per_view,
+                                int seeds_per_view,
+                                DescriptorRows* out) {
+  SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
+  const std::vector<uint8_t> mask = ViewMask(view);
+  std::mt19937_64 rng = ViewRng(o.seed, 1, i);
+  SP_ASSIGN_OR_RETURN(OrientedPoints cloud, MidlevelVoxels(view.frame, mask, mo, 1));
+  std::vector<int> all(cloud.size());
+  std::iota(all.begin(), all.end(), 0);
+  SP_ASSIGN_OR_RETURN(CshotDescriptors cshot, ComputeCshotAt(cloud, Sample(all, per_view, &rng),
+                                                             CshotOptions{o.cshot_radius_m, 1}));
+  DescriptorRows& r = *out;
+  for (int p = 0; p < cshot.count; ++p) {
+    if (!cshot.valid[p]) continue;
+    r.c.insert(r.c.end(), &cshot.color[size_t(p) * CshotDescriptors::kColorDim],
+               &cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
+    r.s.insert(r.s.end(), &cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
+               &cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
+  }
+  SP_ASSIGN_OR_RETURN(FpfhDescriptors f, ComputeFpfhAt(cloud, Sample(all, seeds_per_view, &rng),
+                                                       FpfhOptions{o.fpfh_radius_m, 1}));
+  for (int p = 0; p < f.count; ++p)
+    if (f.valid[p])
+      r.f.insert(r.f.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim],
+                 &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
+  if (!view.frame.color.empty()) {
+    const SiftKeypoints kp = DetectSift(view.frame.color, mask, o);
+    std::vector<int> keys(kp.pixel.size());
+    std::iota(keys.begin(), keys.end(), 0);
+    for (int p : Sample(keys, seeds_per_view, &rng))
+      r.k.insert(r.k.end(), &kp.descriptors[size_t(p) * 128], &kp.descriptors[size_t(p + 1) * 128]);
+  }
+  return absl::OkStatus();
+}
+
+// Pass 1 over the views, one view per thread: their descriptor rows in view order.
+absl::StatusOr<DescriptorRows> CollectDescriptorRows(
+    const HierarchicalTrainingInput& in,
+    const HierarchicalOptions& o,
+    int threads,
+    const std::function<void(const std::string&)>& progress) {
   const int per_view = std::max(1, o.codebook_samples / in.views + 1);
   const int seeds_per_view = std::max(1, o.seed_samples / in.views + 1);
-  struct Rows {
-    std::vector<float> c, s, f, k;
-  };
-  std::vector<Rows> rows(in.views);
+  std::vector<DescriptorRows> rows(in.views);
   std::vector<absl::Status> errors(in.views);
   MidlevelOptions mo;
   mo.voxel_m = o.voxel_m;
@@ -709,189 +866,256 @@ absl::StatusOr<HierarchicalModel> TrainHierarchical(
   std::atomic<int> done{0};
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < in.views; ++i) {
-    errors[i] = [&]() -> absl::Status {
-      SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
-      const std::vector<uint8_t> mask = view_mask(view);
-      std::mt19937_64 rng = view_rng(1, i);
-      SP_ASSIGN_OR_RETURN(OrientedPoints cloud, MidlevelVoxels(view.frame, mask, mo, 1));
-      std::vector<int> all(cloud.size());
-      std::iota(all.begin(), all.end(), 0);
-      SP_ASSIGN_OR_RETURN(
-          CshotDescriptors cshot,
-          ComputeCshotAt(cloud, Sample(all, per_view, &rng), CshotOptions{o.cshot_radius_m, 1}));
-      Rows& r = rows[i];
-      for (int p = 0; p < cshot.count; ++p) {
-        if (!cshot.valid[p]) continue;
-        r.c.insert(r.c.end(), &cshot.color[size_t(p) * CshotDescriptors::kColorDim],
-                   &cshot.color[size_t(p + 1) * CshotDescriptors::kColorDim]);
-        r.s.insert(r.s.end(), &cshot.shape[size_t(p) * CshotDescriptors::kShapeDim],
-                   &cshot.shape[size_t(p + 1) * CshotDescriptors::kShapeDim]);
-      }
-      SP_ASSIGN_OR_RETURN(FpfhDescriptors f, ComputeFpfhAt(cloud, Sample(all, seeds_per_view, &rng),
-                                                           FpfhOptions{o.fpfh_radius_m, 1}));
-      for (int p = 0; p < f.count; ++p)
-        if (f.valid[p])
-          r.f.insert(r.f.end(), &f.rows[size_t(p) * FpfhDescriptors::kDim],
-                     &f.rows[size_t(p + 1) * FpfhDescriptors::kDim]);
-      if (!view.frame.color.empty()) {
-        const SiftKeypoints kp = DetectSift(view.frame.color, mask, o);
-        std::vector<int> keys(kp.pixel.size());
-        std::iota(keys.begin(), keys.end(), 0);
-        for (int p : Sample(keys, seeds_per_view, &rng))
-          r.k.insert(r.k.end(), &kp.descriptors[size_t(p) * 128],
-                     &kp.descriptors[size_t(p + 1) * 128]);
-      }
-      return absl::OkStatus();
-    }();
+    errors[i] = ViewDescriptorRows(in, i, o, mo, per_view, seeds_per_view, &rows[i]);
     if (const int n = ++done; n % 50 == 0)
-      say(absl::StrCat("hierarchical: descriptors of ", n, " / ", in.views, " views"));
+      Say(progress, absl::StrCat("hierarchical: descriptors of ", n, " / ", in.views, " views"));
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
-  std::vector<float> crow, srow, frow, kprow;
-  for (Rows& r : rows) {
-    crow.insert(crow.end(), r.c.begin(), r.c.end());
-    srow.insert(srow.end(), r.s.begin(), r.s.end());
-    frow.insert(frow.end(), r.f.begin(), r.f.end());
-    kprow.insert(kprow.end(), r.k.begin(), r.k.end());
+  DescriptorRows all;
+  for (DescriptorRows& r : rows) {
+    all.c.insert(all.c.end(), r.c.begin(), r.c.end());
+    all.s.insert(all.s.end(), r.s.begin(), r.s.end());
+    all.f.insert(all.f.end(), r.f.begin(), r.f.end());
+    all.k.insert(all.k.end(), r.k.begin(), r.k.end());
   }
-  rows = {};
-  rep->descriptors_s = MsSince(t) / 1e3;
-  t = Now();
+  return all;
+}
+
+// The CSHOT codebooks and the FPFH and SIFT seeds of `model`, by k-means on the pass-1 rows.
+absl::Status TrainCodebooks(const DescriptorRows& rows,
+                            const HierarchicalOptions& o,
+                            HierarchicalModel* model) {
   CodebookOptions co;
   co.codewords = o.codewords;
   co.seed = o.seed;
-  SP_ASSIGN_OR_RETURN(model.color, Codebook::Train(crow, CshotDescriptors::kColorDim, co));
-  SP_ASSIGN_OR_RETURN(model.shape, Codebook::Train(srow, CshotDescriptors::kShapeDim, co));
+  SP_ASSIGN_OR_RETURN(model->color, Codebook::Train(rows.c, CshotDescriptors::kColorDim, co));
+  SP_ASSIGN_OR_RETURN(model->shape, Codebook::Train(rows.s, CshotDescriptors::kShapeDim, co));
   co.codewords = o.fpfh_seeds;
-  SP_ASSIGN_OR_RETURN(model.fpfh_seeds, Codebook::Train(frow, FpfhDescriptors::kDim, co));
+  SP_ASSIGN_OR_RETURN(model->fpfh_seeds, Codebook::Train(rows.f, FpfhDescriptors::kDim, co));
   co.codewords = o.sift_seeds;
-  if (kprow.empty())
+  if (rows.k.empty())
     return absl::InvalidArgumentError("hierarchical: no SIFT keypoints in the views (no colour?)");
-  SP_ASSIGN_OR_RETURN(model.sift_seeds, Codebook::Train(kprow, 128, co));
-  rep->codebooks_s = MsSince(t) / 1e3;
-  say(absl::StrCat("hierarchical: codebooks ", model.color.size(), " + ", model.shape.size(),
-                   ", seeds SIFT ", model.sift_seeds.size(), " FPFH ", model.fpfh_seeds.size(),
-                   " in ", rep->codebooks_s, " s"));
+  SP_ASSIGN_OR_RETURN(model->sift_seeds, Codebook::Train(rows.k, 128, co));
+  return absl::OkStatus();
+}
 
-  // 2. Region features: sampled regions of every order from the views (objects; positives of
-  // the foreground SVMs) and from each environment's frames (negatives), one view per thread.
-  t = Now();
+// One view's sampled region features per order: LAB only (fg) and the object domains (obj).
+struct ViewFeatures {
+  std::vector<std::vector<SparseFeature>> fg, obj;  // per order
+  int class_id = 0;
+};
+
+// Pass 2 on view i: the features of regions sampled from every order of its hierarchy.
+absl::Status ViewRegionFeatures(const HierarchicalTrainingInput& in,
+                                int i,
+                                const HierarchicalOptions& o,
+                                const HierarchicalModel& model,
+                                int orders,
+                                ViewFeatures* out) {
   const PoolingLayout layout = model.layout();
   const PoolingDomains lab_only{true, false, false};
+  SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
+  SP_ASSIGN_OR_RETURN(HierarchicalScene s,
+                      DescribeScene(view.frame, ViewMask(view), model, true, 1));
+  SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, orders, o.max_regions_per_order));
+  std::mt19937_64 rng = ViewRng(o.seed, 2, i);
+  ViewFeatures& f = *out;
+  f.class_id = view.class_id;
+  f.fg.resize(o.foreground_orders);
+  f.obj.resize(o.object_orders + 1);
+  for (int k = 1; k <= orders; ++k) {
+    for (const Region& r : Sample(h[k - 1], o.regions_per_order, &rng)) {
+      if (k <= o.foreground_orders)
+        f.fg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+      if (k >= 2 && k <= o.object_orders)
+        f.obj[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+// The views' region features: foreground positives (at k-1) and object samples (at k).
+struct RegionSamples {
+  std::vector<std::vector<SparseFeature>> fg_pos, obj_x;
+  std::vector<std::vector<int>> obj_y;
+};
+
+// Pass 2 over the views, one view per thread, gathered in view order.
+absl::StatusOr<RegionSamples> CollectRegionSamples(
+    const HierarchicalTrainingInput& in,
+    const HierarchicalOptions& o,
+    const HierarchicalModel& model,
+    int threads,
+    const std::function<void(const std::string&)>& progress) {
   const int orders = std::max(o.foreground_orders, o.object_orders);
-  struct ViewFeatures {
-    std::vector<std::vector<SparseFeature>> fg, obj;  // per order
-    int class_id = 0;
-  };
   std::vector<ViewFeatures> vf(in.views);
-  done = 0;
+  std::vector<absl::Status> errors(in.views);
+  std::atomic<int> done{0};
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < in.views; ++i) {
-    errors[i] = [&]() -> absl::Status {
-      SP_ASSIGN_OR_RETURN(HierarchicalObjectView view, in.view(i));
-      SP_ASSIGN_OR_RETURN(HierarchicalScene s,
-                          DescribeScene(view.frame, view_mask(view), model, true, 1));
-      SP_ASSIGN_OR_RETURN(auto h, BuildHierarchy(s.graph, orders, o.max_regions_per_order));
-      std::mt19937_64 rng = view_rng(2, i);
-      ViewFeatures& f = vf[i];
-      f.class_id = view.class_id;
-      f.fg.resize(o.foreground_orders);
-      f.obj.resize(o.object_orders + 1);
-      for (int k = 1; k <= orders; ++k) {
-        for (const Region& r : Sample(h[k - 1], o.regions_per_order, &rng)) {
-          if (k <= o.foreground_orders)
-            f.fg[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
-          if (k >= 2 && k <= o.object_orders)
-            f.obj[k].push_back(RegionFeature(s.pooled, r, layout, model.object_domains()));
-        }
-      }
-      return absl::OkStatus();
-    }();
+    errors[i] = ViewRegionFeatures(in, i, o, model, orders, &vf[i]);
     if (const int n = ++done; n % 50 == 0)
-      say(absl::StrCat("hierarchical: region features of ", n, " / ", in.views, " views"));
+      Say(progress,
+          absl::StrCat("hierarchical: region features of ", n, " / ", in.views, " views"));
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
-  std::vector<std::vector<SparseFeature>> fg_pos(o.foreground_orders), obj_x(o.object_orders + 1);
-  std::vector<std::vector<int>> obj_y(o.object_orders + 1);
+  RegionSamples out;
+  out.fg_pos.resize(o.foreground_orders);
+  out.obj_x.resize(o.object_orders + 1);
+  out.obj_y.resize(o.object_orders + 1);
   for (ViewFeatures& f : vf) {
     for (int k = 1; k <= o.foreground_orders; ++k)
-      for (auto& x : f.fg[k - 1]) fg_pos[k - 1].push_back(std::move(x));
+      for (auto& x : f.fg[k - 1]) out.fg_pos[k - 1].push_back(std::move(x));
     for (int k = 2; k <= o.object_orders; ++k)
       for (auto& x : f.obj[k]) {
-        obj_x[k].push_back(std::move(x));
-        obj_y[k].push_back(f.class_id);
+        out.obj_x[k].push_back(std::move(x));
+        out.obj_y[k].push_back(f.class_id);
       }
   }
-  vf = {};
+  return out;
+}
+
+// The object SVMs O_2..O_M into model->objects, each order's samples freed once trained.
+absl::Status TrainObjectSvms(const HierarchicalOptions& o,
+                             const PoolingLayout& layout,
+                             const std::function<void(const std::string&)>& progress,
+                             RegionSamples* samples,
+                             HierarchicalModel* model,
+                             HierarchicalTrainingReport* rep) {
+  auto& obj_x = samples->obj_x;
+  const auto& obj_y = samples->obj_y;
   for (int k = 2; k <= o.object_orders; ++k) {
     rep->object_samples.push_back(static_cast<int>(obj_x[k].size()));
     const auto ts = Now();
     SP_ASSIGN_OR_RETURN(LinearClassifier svm,
                         LinearClassifier::Train(obj_x[k], obj_y[k], layout.dim(), o.svm));
     rep->svm_s_per_order.push_back(MsSince(ts) / 1e3);
-    say(absl::StrCat("hierarchical: object SVM O_", k, " on ", obj_x[k].size(), " regions in ",
-                     rep->svm_s_per_order.back(), " s"));
-    model.objects.push_back(std::move(svm));
+    Say(progress, absl::StrCat("hierarchical: object SVM O_", k, " on ", obj_x[k].size(),
+                               " regions in ", rep->svm_s_per_order.back(), " s"));
+    model->objects.push_back(std::move(svm));
     std::vector<SparseFeature>().swap(obj_x[k]);
   }
+  return absl::OkStatus();
+}
+
+// Background frame i of environment e: its LAB histogram and its sampled regions per order.
+absl::Status FrameNegatives(const HierarchicalTrainingInput& in,
+                            size_t e,
+                            int i,
+                            const HierarchicalOptions& o,
+                            const HierarchicalModel& model,
+                            int per_frame,
+                            std::vector<float>* hist,
+                            std::vector<std::vector<SparseFeature>>* neg) {
+  const PoolingLayout layout = model.layout();
+  const PoolingDomains lab_only{true, false, false};
+  SP_ASSIGN_OR_RETURN(HierarchicalBackgroundFrame bg, in.background(static_cast<int>(e), i));
+  SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(bg.frame, bg.mask, model, false, 1));
+  *hist = s.lab_histogram;
+  SP_ASSIGN_OR_RETURN(auto h,
+                      BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
+  std::mt19937_64 rng = ViewRng(o.seed, 3 + e, i);
+  neg->resize(o.foreground_orders);
   for (int k = 1; k <= o.foreground_orders; ++k)
-    rep->foreground_samples.push_back(static_cast<int>(fg_pos[k - 1].size()));
-  for (size_t e = 0; e < in.environments.size(); ++e) {
-    HierarchicalEnvironment env;
-    env.name = in.environments[e];
-    env.lab_histogram.assign(layout.lab_regions, 0.0f);
-    std::vector<std::vector<SparseFeature>> neg(o.foreground_orders);
-    const int per_frame =
-        std::max(1, o.regions_per_order * in.views / in.background_frames[e]);  // balanced classes
-    const int frames = in.background_frames[e];
-    std::vector<std::vector<std::vector<SparseFeature>>> frame_neg(frames);
-    std::vector<std::vector<float>> frame_hist(frames);
-    std::vector<absl::Status> frame_errors(frames);
+    for (const Region& r : Sample(h[k - 1], per_frame, &rng))
+      (*neg)[k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
+  return absl::OkStatus();
+}
+
+// Environment e: its frames' negatives, LAB histogram and foreground SVMs O_1..O_F.
+absl::StatusOr<HierarchicalEnvironment> TrainEnvironment(
+    const HierarchicalTrainingInput& in,
+    size_t e,
+    const HierarchicalOptions& o,
+    const HierarchicalModel& model,
+    const std::vector<std::vector<SparseFeature>>& fg_pos,
+    int threads,
+    HierarchicalTrainingReport* rep) {
+  const PoolingLayout layout = model.layout();
+  HierarchicalEnvironment env;
+  env.name = in.environments[e];
+  env.lab_histogram.assign(layout.lab_regions, 0.0f);
+  std::vector<std::vector<SparseFeature>> neg(o.foreground_orders);
+  const int per_frame =
+      std::max(1, o.regions_per_order * in.views / in.background_frames[e]);  // balanced classes
+  const int frames = in.background_frames[e];
+  std::vector<std::vector<std::vector<SparseFeature>>> frame_neg(frames);
+  std::vector<std::vector<float>> frame_hist(frames);
+  std::vector<absl::Status> frame_errors(frames);
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
-    for (int i = 0; i < frames; ++i) {
-      frame_errors[i] = [&]() -> absl::Status {
-        SP_ASSIGN_OR_RETURN(HierarchicalBackgroundFrame bg, in.background(static_cast<int>(e), i));
-        SP_ASSIGN_OR_RETURN(HierarchicalScene s, DescribeScene(bg.frame, bg.mask, model, false, 1));
-        frame_hist[i] = s.lab_histogram;
-        SP_ASSIGN_OR_RETURN(auto h,
-                            BuildHierarchy(s.graph, o.foreground_orders, o.max_regions_per_order));
-        std::mt19937_64 rng = view_rng(3 + e, i);
-        frame_neg[i].resize(o.foreground_orders);
-        for (int k = 1; k <= o.foreground_orders; ++k)
-          for (const Region& r : Sample(h[k - 1], per_frame, &rng))
-            frame_neg[i][k - 1].push_back(RegionFeature(s.pooled, r, layout, lab_only));
-        return absl::OkStatus();
-      }();
+  for (int i = 0; i < frames; ++i)
+    frame_errors[i] = FrameNegatives(in, e, i, o, model, per_frame, &frame_hist[i], &frame_neg[i]);
+  for (const auto& err : frame_errors) SP_RETURN_IF_ERROR(err);
+  for (int i = 0; i < frames; ++i) {
+    for (size_t r = 0; r < frame_hist[i].size() && r < env.lab_histogram.size(); ++r)
+      env.lab_histogram[r] += frame_hist[i][r];
+    for (int k = 1; k <= o.foreground_orders; ++k)
+      for (auto& x : frame_neg[i][k - 1]) neg[k - 1].push_back(std::move(x));
+    ++rep->background_frames;
+  }
+  const float total = std::accumulate(env.lab_histogram.begin(), env.lab_histogram.end(), 0.0f);
+  if (total > 0)
+    for (float& v : env.lab_histogram) v /= total;
+  for (int k = 1; k <= o.foreground_orders; ++k) {
+    std::vector<SparseFeature> x = fg_pos[k - 1];
+    std::vector<int> y(x.size(), 1);
+    for (auto& f : neg[k - 1]) {
+      x.push_back(std::move(f));
+      y.push_back(0);
     }
-    for (const auto& err : frame_errors) SP_RETURN_IF_ERROR(err);
-    for (int i = 0; i < frames; ++i) {
-      for (size_t r = 0; r < frame_hist[i].size() && r < env.lab_histogram.size(); ++r)
-        env.lab_histogram[r] += frame_hist[i][r];
-      for (int k = 1; k <= o.foreground_orders; ++k)
-        for (auto& x : frame_neg[i][k - 1]) neg[k - 1].push_back(std::move(x));
-      ++rep->background_frames;
-    }
-    const float total = std::accumulate(env.lab_histogram.begin(), env.lab_histogram.end(), 0.0f);
-    if (total > 0)
-      for (float& v : env.lab_histogram) v /= total;
-    for (int k = 1; k <= o.foreground_orders; ++k) {
-      std::vector<SparseFeature> x = fg_pos[k - 1];
-      std::vector<int> y(x.size(), 1);
-      for (auto& f : neg[k - 1]) {
-        x.push_back(std::move(f));
-        y.push_back(0);
-      }
-      if (neg[k - 1].empty())
-        return absl::InvalidArgumentError("hierarchical: environment " + env.name +
-                                          " gave no background regions");
-      const auto ts = Now();
-      SP_ASSIGN_OR_RETURN(LinearClassifier svm,
-                          LinearClassifier::Train(x, y, layout.lab_dim(), o.svm));
-      rep->svm_s_per_order.push_back(MsSince(ts) / 1e3);
-      env.foreground.push_back(std::move(svm));
-    }
-    say(absl::StrCat("hierarchical: foreground SVMs of ", env.name, " from ",
-                     in.background_frames[e], " frames"));
+    if (neg[k - 1].empty())
+      return absl::InvalidArgumentError("hierarchical: environment " + env.name +
+                                        " gave no background regions");
+    const auto ts = Now();
+    SP_ASSIGN_OR_RETURN(LinearClassifier svm,
+                        LinearClassifier::Train(x, y, layout.lab_dim(), o.svm));
+    rep->svm_s_per_order.push_back(MsSince(ts) / 1e3);
+    env.foreground.push_back(std::move(svm));
+  }
+  return env;
+}
+
+}  // namespace
+
+absl::StatusOr<HierarchicalModel> TrainHierarchical(
+    const HierarchicalTrainingInput& in,
+    const HierarchicalOptions& o,
+    int threads,
+    const std::function<void(const std::string&)>& progress,
+    HierarchicalTrainingReport* rep) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  SP_RETURN_IF_ERROR(ValidateTrainingInput(in));
+  HierarchicalModel model;
+  model.options = o;
+  rep->views = in.views;
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+
+  // 1. Codebooks (CSHOT parts) and seeds (SIFT, FPFH) from descriptors sampled across the views.
+  // CSHOT and FPFH are computed only at the sampled voxels (with all of them as the support):
+  // the codebooks and seeds read nothing else of pass 1.
+  auto t = Now();
+  SP_ASSIGN_OR_RETURN(DescriptorRows rows, CollectDescriptorRows(in, o, threads, progress));
+  rep->descriptors_s = MsSince(t) / 1e3;
+  t = Now();
+  SP_RETURN_IF_ERROR(TrainCodebooks(rows, o, &model));
+  rep->codebooks_s = MsSince(t) / 1e3;
+  Say(progress, absl::StrCat("hierarchical: codebooks ", model.color.size(), " + ",
+                             model.shape.size(), ", seeds SIFT ", model.sift_seeds.size(), " FPFH ",
+                             model.fpfh_seeds.size(), " in ", rep->codebooks_s, " s"));
+
+  // 2. Region features: sampled regions of every order from the views (objects; positives of
+  // the foreground SVMs) and from each environment's frames (negatives), one view per thread.
+  t = Now();
+  const PoolingLayout layout = model.layout();
+  SP_ASSIGN_OR_RETURN(RegionSamples samples, CollectRegionSamples(in, o, model, threads, progress));
+  SP_RETURN_IF_ERROR(TrainObjectSvms(o, layout, progress, &samples, &model, rep));
+  for (int k = 1; k <= o.foreground_orders; ++k)
+    rep->foreground_samples.push_back(static_cast<int>(samples.fg_pos[k - 1].size()));
+  for (size_t e = 0; e < in.environments.size(); ++e) {
+    SP_ASSIGN_OR_RETURN(HierarchicalEnvironment env,
+                        TrainEnvironment(in, e, o, model, samples.fg_pos, threads, rep));
+    Say(progress, absl::StrCat("hierarchical: foreground SVMs of ", env.name, " from ",
+                               in.background_frames[e], " frames"));
     model.environments.push_back(std::move(env));
   }
   rep->features_s = MsSince(t) / 1e3;

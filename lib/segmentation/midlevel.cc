@@ -226,37 +226,31 @@ SparseFeature NormalisePooled(const SparseCounts& counts, int cpr) {
   return f;
 }
 
-absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
-                                                     const std::vector<uint8_t>& mask,
-                                                     const MidlevelModel& model,
-                                                     int threads,
-                                                     ScratchBudget* budget) {
-  SP_RETURN_IF_ERROR(model.Validate());
-  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
-  const MidlevelOptions& o = model.options;
-  MidlevelSegmentation out;
-  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d,
-                      ComputeMidlevelDescriptors(frame, mask, o, threads, budget));
-  out.cshot_ms = d.ms;
-  out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
-  auto t = Now();
-  SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
-  const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height,
-                                                              MaxHalfSize(s, o.window_m));
-  out.integral_ms = MsSince(t);
-  out.integral_bytes = ii.memory_bytes();
-  out.occupied_cells = ii.occupied_cells();
-  out.points = static_cast<int>(s.points.size());
+namespace {
 
-  t = Now();
+// The windows centred on the grid pixels with depth, and the class index each votes for.
+struct ClassifiedWindows {
+  std::vector<PoolWindow> windows;
+  std::vector<int> winner;
+};
+
+// Pools every window from the integral images and classifies it with the SVM (-1: too few).
+ClassifiedWindows ClassifyWindows(const MidlevelScene& s,
+                                  const SparseIntegralImages& ii,
+                                  const MidlevelModel& model,
+                                  int threads) {
+  const MidlevelOptions& o = model.options;
   const int gw = s.grid_width, gh = s.grid_height, cpr = model.codes_per_region();
   const int nclass = static_cast<int>(model.svm.classes().size());
   const int cells_per_point = 2 * o.lab_levels;
   std::vector<int> centres;
   for (int g = 0; g < gw * gh; ++g)
     if (s.grid_depth[g] > 0) centres.push_back(g);
-  std::vector<PoolWindow> windows(centres.size());
-  std::vector<int> winner(centres.size(), -1);
+  ClassifiedWindows out;
+  std::vector<PoolWindow>& windows = out.windows;
+  std::vector<int>& winner = out.winner;
+  windows.resize(centres.size());
+  winner.assign(centres.size(), -1);
   const int regions = LabRegionCount(o.lab_levels);
 #pragma omp parallel num_threads(threads)
   {
@@ -281,16 +275,27 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
       winner[w] = static_cast<int>(std::max_element(score.begin(), score.end()) - score.begin());
     }
   }
-  // Every window votes for the points inside it: rectangle additions on a difference grid.
+  return out;
+}
+
+// Per grid pixel: the class the most windows containing it vote for, and their share.
+void VoteGrid(const ClassifiedWindows& cw,
+              const MidlevelScene& s,
+              const MidlevelModel& model,
+              std::vector<int32_t>* grid_label,
+              std::vector<float>* grid_conf,
+              MidlevelSegmentation* out) {
+  const int gw = s.grid_width, gh = s.grid_height;
+  const int nclass = static_cast<int>(model.svm.classes().size());
   const int dw = gw + 1;
   std::vector<int32_t> votes(size_t(nclass) * dw * (gh + 1), 0);
-  for (size_t w = 0; w < centres.size(); ++w) {
-    if (winner[w] < 0) continue;
-    ++out.windows;
-    const PoolWindow& b = windows[w];
+  for (size_t w = 0; w < cw.windows.size(); ++w) {
+    if (cw.winner[w] < 0) continue;
+    ++out->windows;
+    const PoolWindow& b = cw.windows[w];
     const int u0 = std::max(0, b.u0), v0 = std::max(0, b.v0), u1 = std::min(gw - 1, b.u1),
               v1 = std::min(gh - 1, b.v1);
-    int32_t* g = &votes[size_t(winner[w]) * dw * (gh + 1)];
+    int32_t* g = &votes[size_t(cw.winner[w]) * dw * (gh + 1)];
     g[size_t(v0) * dw + u0] += 1;
     g[size_t(v0) * dw + u1 + 1] -= 1;
     g[size_t(v1 + 1) * dw + u0] -= 1;
@@ -307,8 +312,8 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
         g[size_t(v) * dw + u] = x;
       }
   }
-  std::vector<int32_t> grid_label(size_t(gw) * gh, -1);
-  std::vector<float> grid_conf(size_t(gw) * gh, 0.0f);
+  grid_label->assign(size_t(gw) * gh, -1);
+  grid_conf->assign(size_t(gw) * gh, 0.0f);
   for (int v = 0; v < gh; ++v)
     for (int u = 0; u < gw; ++u) {
       int best = -1, best_n = 0, total = 0;
@@ -318,9 +323,41 @@ absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
         if (n > best_n) best_n = n, best = k;
       }
       if (best < 0) continue;
-      grid_label[size_t(v) * gw + u] = model.svm.classes()[best];
-      grid_conf[size_t(v) * gw + u] = float(best_n) / float(total);
+      (*grid_label)[size_t(v) * gw + u] = model.svm.classes()[best];
+      (*grid_conf)[size_t(v) * gw + u] = float(best_n) / float(total);
     }
+}
+
+}  // namespace
+
+absl::StatusOr<MidlevelSegmentation> SegmentMidlevel(const Frame& frame,
+                                                     const std::vector<uint8_t>& mask,
+                                                     const MidlevelModel& model,
+                                                     int threads,
+                                                     ScratchBudget* budget) {
+  SP_RETURN_IF_ERROR(model.Validate());
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  const MidlevelOptions& o = model.options;
+  MidlevelSegmentation out;
+  SP_ASSIGN_OR_RETURN(MidlevelDescriptors d,
+                      ComputeMidlevelDescriptors(frame, mask, o, threads, budget));
+  out.cshot_ms = d.ms;
+  out.descriptor_bytes = (d.cshot.color.size() + d.cshot.shape.size()) * sizeof(float);
+  auto t = Now();
+  SP_ASSIGN_OR_RETURN(MidlevelScene s, BuildMidlevelScene(frame, d, model));
+  const SparseIntegralImages ii = SparseIntegralImages::Build(s.points, s.grid_width, s.grid_height,
+                                                              MaxHalfSize(s, o.window_m));
+  out.integral_ms = MsSince(t);
+  out.integral_bytes = ii.memory_bytes();
+  out.occupied_cells = ii.occupied_cells();
+  out.points = static_cast<int>(s.points.size());
+
+  t = Now();
+  const int gw = s.grid_width;
+  const ClassifiedWindows cw = ClassifyWindows(s, ii, model, threads);
+  std::vector<int32_t> grid_label;
+  std::vector<float> grid_conf;
+  VoteGrid(cw, s, model, &grid_label, &grid_conf, &out);
   const Intrinsics& k = frame.intrinsics;
   out.labels = LabelImage(k.width, k.height, 0);
   out.confidence = Image<float>(k.width, k.height, 0.0f);
@@ -410,43 +447,38 @@ absl::StatusOr<ViewSample> SampleView(const MidlevelTrainingView& v,
   return out;
 }
 
-}  // namespace
+// Passes a progress line on when there is a progress callback.
+void Say(const std::function<void(const std::string&)>& progress, const std::string& line) {
+  if (progress) progress(line);
+}
 
-absl::StatusOr<MidlevelModel> TrainMidlevel(
+// The pixels a training view is described at: with depth, of its object (class 0: any).
+std::vector<uint8_t> ViewMask(const MidlevelTrainingView& v) {
+  std::vector<uint8_t> m(v.frame.depth.size(), 0);
+  for (size_t i = 0; i < m.size(); ++i) {
+    m[i] = v.frame.depth.data[i] > 0 &&
+           (v.class_id == 0 || (v.labels.size() == m.size() && v.labels.data[i] == v.class_id));
+  }
+  return m;
+}
+
+// Pass 1, one view per thread: each view's windows and descriptors (SampleView).
+absl::StatusOr<std::vector<ViewSample>> SampleViews(
     int num_views,
     const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
     const MidlevelOptions& o,
     int threads,
-    const std::function<void(const std::string&)>& progress,
-    MidlevelTrainingReport* report) {
-  SP_RETURN_IF_ERROR(o.Validate());
-  if (num_views < 1) return absl::InvalidArgumentError("midlevel training needs at least one view");
-  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
-  MidlevelTrainingReport rep;
-  auto say = [&](const std::string& line) {
-    if (progress) progress(line);
-  };
-  auto view_mask = [](const MidlevelTrainingView& v) {
-    std::vector<uint8_t> m(v.frame.depth.size(), 0);
-    for (size_t i = 0; i < m.size(); ++i) {
-      m[i] = v.frame.depth.data[i] > 0 &&
-             (v.class_id == 0 || (v.labels.size() == m.size() && v.labels.data[i] == v.class_id));
-    }
-    return m;
-  };
-  // Pass 1, one view per thread: each view's windows and descriptors (SampleView), with a
-  // generator of its own (seed, view) so that the model does not depend on the thread count.
+    const std::function<void(const std::string&)>& progress) {
   const int per_view = (o.codebook_samples + num_views - 1) / num_views;
   std::vector<ViewSample> views(num_views);
   std::vector<absl::Status> errors(num_views);
-  auto t = Now();
   int done = 0;
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < num_views; ++i) {
     absl::StatusOr<MidlevelTrainingView> v = get(i);
-    absl::StatusOr<ViewSample> vs = v.ok() ? SampleView(*v, view_mask(*v), o, per_view,
-                                                        SplitMix(o.seed ^ SplitMix(uint64_t(i))))
-                                           : absl::StatusOr<ViewSample>(v.status());
+    absl::StatusOr<ViewSample> vs =
+        v.ok() ? SampleView(*v, ViewMask(*v), o, per_view, SplitMix(o.seed ^ SplitMix(uint64_t(i))))
+               : absl::StatusOr<ViewSample>(v.status());
     if (vs.ok()) {
       views[i] = std::move(*vs);
     } else {
@@ -456,46 +488,43 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(
     {
       ++done;
       if (done % 20 == 0 || done == num_views)
-        say(absl::StrCat("descriptors: view ", done, "/", num_views));
+        Say(progress, absl::StrCat("descriptors: view ", done, "/", num_views));
     }
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
-  rep.descriptor_s = MsSince(t) / 1e3;
-  std::vector<float> color_rows, shape_rows;
+  return views;
+}
+
+// The colour and shape CSHOT rows the views sampled for the codebooks, in view order.
+void CodebookRows(const std::vector<ViewSample>& views,
+                  std::vector<float>* color_rows,
+                  std::vector<float>* shape_rows) {
   for (const ViewSample& v : views) {
     for (int r : v.codebook_rows) {
-      color_rows.insert(color_rows.end(), &v.d.cshot.color[size_t(r) * CshotDescriptors::kColorDim],
-                        &v.d.cshot.color[size_t(r + 1) * CshotDescriptors::kColorDim]);
-      shape_rows.insert(shape_rows.end(), &v.d.cshot.shape[size_t(r) * CshotDescriptors::kShapeDim],
-                        &v.d.cshot.shape[size_t(r + 1) * CshotDescriptors::kShapeDim]);
+      color_rows->insert(color_rows->end(),
+                         &v.d.cshot.color[size_t(r) * CshotDescriptors::kColorDim],
+                         &v.d.cshot.color[size_t(r + 1) * CshotDescriptors::kColorDim]);
+      shape_rows->insert(shape_rows->end(),
+                         &v.d.cshot.shape[size_t(r) * CshotDescriptors::kShapeDim],
+                         &v.d.cshot.shape[size_t(r + 1) * CshotDescriptors::kShapeDim]);
     }
   }
-  if (color_rows.empty())
-    return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
+}
 
-  t = Now();
-  MidlevelModel model;
-  model.options = o;
-  CodebookOptions co;
-  co.codewords = o.codewords;
-  co.seed = o.seed;
-  SP_ASSIGN_OR_RETURN(model.color, Codebook::Train(color_rows, CshotDescriptors::kColorDim, co));
-  co.seed = o.seed + 1;
-  SP_ASSIGN_OR_RETURN(model.shape, Codebook::Train(shape_rows, CshotDescriptors::kShapeDim, co));
-  rep.codebook_s = MsSince(t) / 1e3;
-  rep.color_codewords = model.color.size();
-  rep.shape_codewords = model.shape.size();
-  say(absl::StrCat("codebooks: ", model.color.size(), " colour and ", model.shape.size(),
-                   " shape codewords from ", color_rows.size() / CshotDescriptors::kColorDim,
-                   " descriptors in ", rep.codebook_s, " s"));
-  color_rows = {};
-  shape_rows = {};
-
-  // Pass 2, one view per thread: the windows of pass 1, pooled exactly as at test time.
-  t = Now();
+// Pass 2, one view per thread: the windows of pass 1 pooled as at test time, as patches.
+absl::Status PoolViews(std::vector<ViewSample>* views_in,
+                       const MidlevelModel& model,
+                       int threads,
+                       std::vector<SparseFeature>* features,
+                       std::vector<int>* labels,
+                       MidlevelTrainingReport* rep) {
+  std::vector<ViewSample>& views = *views_in;
+  const MidlevelOptions& o = model.options;
+  const int num_views = static_cast<int>(views.size());
   const int cpr = model.codes_per_region();
   std::vector<std::vector<SparseFeature>> per_view_features(num_views);
   std::vector<uint8_t> pooled(num_views, 0);  // views with a pooling point
+  std::vector<absl::Status> errors(num_views);
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int i = 0; i < num_views; ++i) {
     ViewSample& v = views[i];
@@ -520,22 +549,68 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(
     }
   }
   for (const auto& e : errors) SP_RETURN_IF_ERROR(e);
-  std::vector<SparseFeature> features;
-  std::vector<int> labels;
   for (int i = 0; i < num_views; ++i) {
     if (!pooled[i]) continue;
-    ++rep.views;
+    ++rep->views;
     for (auto& f : per_view_features[i]) {
-      features.push_back(std::move(f));
-      labels.push_back(views[i].class_id);
+      features->push_back(std::move(f));
+      labels->push_back(views[i].class_id);
     }
   }
-  say(absl::StrCat("patches: ", features.size(), " from ", rep.views, " views"));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<MidlevelModel> TrainMidlevel(
+    int num_views,
+    const std::function<absl::StatusOr<MidlevelTrainingView>(int)>& get,
+    const MidlevelOptions& o,
+    int threads,
+    const std::function<void(const std::string&)>& progress,
+    MidlevelTrainingReport* report) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  if (num_views < 1) return absl::InvalidArgumentError("midlevel training needs at least one view");
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  MidlevelTrainingReport rep;
+  auto t = Now();
+  SP_ASSIGN_OR_RETURN(std::vector<ViewSample> views,
+                      SampleViews(num_views, get, o, threads, progress));
+  rep.descriptor_s = MsSince(t) / 1e3;
+  std::vector<float> color_rows, shape_rows;
+  CodebookRows(views, &color_rows, &shape_rows);
+  if (color_rows.empty())
+    return absl::InvalidArgumentError("midlevel training: no view produced a CSHOT descriptor");
+
+  t = Now();
+  MidlevelModel model;
+  model.options = o;
+  CodebookOptions co;
+  co.codewords = o.codewords;
+  co.seed = o.seed;
+  SP_ASSIGN_OR_RETURN(model.color, Codebook::Train(color_rows, CshotDescriptors::kColorDim, co));
+  co.seed = o.seed + 1;
+  SP_ASSIGN_OR_RETURN(model.shape, Codebook::Train(shape_rows, CshotDescriptors::kShapeDim, co));
+  rep.codebook_s = MsSince(t) / 1e3;
+  rep.color_codewords = model.color.size();
+  rep.shape_codewords = model.shape.size();
+  Say(progress,
+      absl::StrCat("codebooks: ", model.color.size(), " colour and ", model.shape.size(),
+                   " shape codewords from ", color_rows.size() / CshotDescriptors::kColorDim,
+                   " descriptors in ", rep.codebook_s, " s"));
+  color_rows = {};
+  shape_rows = {};
+
+  t = Now();
+  std::vector<SparseFeature> features;
+  std::vector<int> labels;
+  SP_RETURN_IF_ERROR(PoolViews(&views, model, threads, &features, &labels, &rep));
+  Say(progress, absl::StrCat("patches: ", features.size(), " from ", rep.views, " views"));
   rep.patches = static_cast<int>(features.size());
   rep.patches_s = MsSince(t) / 1e3;
 
   t = Now();
-  say(absl::StrCat("SVM: ", features.size(), " patches of dim ", model.feature_dim()));
+  Say(progress, absl::StrCat("SVM: ", features.size(), " patches of dim ", model.feature_dim()));
   SP_ASSIGN_OR_RETURN(model.svm,
                       LinearClassifier::Train(features, labels, model.feature_dim(), o.svm));
   rep.svm_s = MsSince(t) / 1e3;
@@ -543,8 +618,8 @@ absl::StatusOr<MidlevelModel> TrainMidlevel(
   int right = 0;
   for (size_t i = 0; i < features.size(); ++i) right += model.svm.Predict(features[i]) == labels[i];
   rep.train_accuracy = features.empty() ? 0.0 : double(right) / features.size();
-  say(absl::StrCat("SVM: ", rep.classes, " classes in ", rep.svm_s, " s, training accuracy ",
-                   rep.train_accuracy));
+  Say(progress, absl::StrCat("SVM: ", rep.classes, " classes in ", rep.svm_s,
+                             " s, training accuracy ", rep.train_accuracy));
   SP_RETURN_IF_ERROR(model.Validate());
   if (report) *report = rep;
   return model;

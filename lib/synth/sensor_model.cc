@@ -173,33 +173,18 @@ Image<uint8_t> HiddenFrom(const DepthImage& depth, const Intrinsics& k, double o
   return shadow;
 }
 
-absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
-                                     const Intrinsics& k,
-                                     const SensorOptions& o,
-                                     uint64_t seed,
-                                     const Image<uint8_t>* specular) {
-  SP_RETURN_IF_ERROR(o.Validate());
-  SP_RETURN_IF_ERROR(k.Validate());
-  if (r.depth.width != k.width || r.depth.height != k.height) {
-    return absl::InvalidArgumentError("sensor: rendering and intrinsics differ in size");
-  }
-  if (specular != nullptr && (specular->width != k.width || specular->height != k.height)) {
-    return absl::InvalidArgumentError("sensor: specular mask and intrinsics differ in size");
-  }
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<float> gauss(0.0f, 1.0f);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  Frame f;
-  f.intrinsics = k;
-  f.depth = r.depth;
-  const int w = k.width, h = k.height;
-  // Surface-dependent losses (shadow, dark, shiny) draw on a field of their own, so the
-  // earlier presets' random stream is unchanged when they are off.
-  const bool dark = o.dark_luminance > 0 && o.dark_dropout > 0 && r.color.size() == r.depth.size();
-  const bool shiny = specular != nullptr && o.specular_dropout > 0;
-  const std::vector<float> blobs =
-      dark || shiny ? BlobField(w, h, o.blob_px, seed ^ 0xb10b5eedull) : std::vector<float>();
-  // The image is the colour camera's; the projector and the IR camera sit beside it.
+namespace {
+
+// The sensor's random stream: one generator and the distributions drawing from it.
+struct SensorRandom {
+  explicit SensorRandom(uint64_t seed) : rng(seed) {}
+  std::mt19937_64 rng;
+  std::normal_distribution<float> gauss{0.0f, 1.0f};
+  std::uniform_real_distribution<double> uni{0.0, 1.0};
+};
+
+// The pixels the projector (beside the colour camera) or the IR camera cannot see.
+Image<uint8_t> ProjectorShadow(const RenderResult& r, const Intrinsics& k, const SensorOptions& o) {
   Image<uint8_t> shadow;
   if (o.baseline_m > 0) {
     shadow = HiddenFrom(r.depth, k, o.projector_side * (o.baseline_m - o.registration_offset_m));
@@ -209,7 +194,21 @@ absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
       for (size_t i = 0; i < shadow.size(); ++i) shadow.data[i] |= unseen.data[i];
     }
   }
-  // Lost returns first, judged on the clean rendering.
+  return shadow;
+}
+
+// Zeroes in `depth` the returns the sensor loses, judged on the clean rendering.
+void DropLostReturns(const RenderResult& r,
+                     const Intrinsics& k,
+                     const SensorOptions& o,
+                     const Image<uint8_t>& shadow,
+                     const std::vector<float>& blobs,
+                     bool dark,
+                     bool shiny,
+                     const Image<uint8_t>* specular,
+                     SensorRandom* draws,
+                     DepthImage* depth) {
+  const int w = k.width, h = k.height;
   const float cos_max = static_cast<float>(std::cos(o.max_incidence_deg * M_PI / 180.0));
   const float jump = static_cast<float>(o.edge_jump_m);
   for (int v = 0; v < h; ++v) {
@@ -239,18 +238,22 @@ absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
             edge = !(zn > 0.0f) || std::abs(zn - z) > jump;
           }
         }
-        lost = edge && uni(rng) < o.edge_dropout;
+        lost = edge && draws->uni(draws->rng) < o.edge_dropout;
       }
-      if (lost) f.depth.at(u, v) = 0.0f;
+      if (lost) depth->at(u, v) = 0.0f;
     }
   }
-  if (o.edge_fattening_px > 0) FattenEdges(&f.depth, o.edge_fattening_px, jump);
-  for (float& z : f.depth.data) {
+}
+
+// Adds the depth noise and quantisation, in depth or in inverse depth, to the valid pixels.
+void PerturbDepth(const SensorOptions& o, SensorRandom* draws, DepthImage* depth) {
+  for (float& z : depth->data) {
     if (!(z > 0.0f)) continue;
     if (o.disparity_domain) {
       // Inverse depth (disparity / (f b)): noise and steps are constant there.
       float id = 1.0f / z;
-      if (o.depth_noise_at_1m > 0) id += static_cast<float>(o.depth_noise_at_1m) * gauss(rng);
+      if (o.depth_noise_at_1m > 0)
+        id += static_cast<float>(o.depth_noise_at_1m) * draws->gauss(draws->rng);
       if (o.quantum_at_1m > 0) {
         const float q = static_cast<float>(o.quantum_at_1m);
         id = std::round(id / q) * q;
@@ -258,7 +261,8 @@ absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
       z = id > 0.0f ? 1.0f / id : 0.0f;
     } else {
       const float z2 = z * z;
-      if (o.depth_noise_at_1m > 0) z += static_cast<float>(o.depth_noise_at_1m) * z2 * gauss(rng);
+      if (o.depth_noise_at_1m > 0)
+        z += static_cast<float>(o.depth_noise_at_1m) * z2 * draws->gauss(draws->rng);
       if (o.quantum_at_1m > 0) {
         const float q = static_cast<float>(o.quantum_at_1m) * z2;
         z = std::round(z / q) * q;
@@ -266,21 +270,60 @@ absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
     }
     if (!(z > 0.0f)) z = 0.0f;
   }
-  // Colour: one illumination change per frame, then per-pixel noise.
-  const double gain = 1.0 + o.gain_jitter * (2 * uni(rng) - 1);
-  const double offset = o.offset_jitter * (2 * uni(rng) - 1);
-  const double temp = o.temperature_jitter * (2 * uni(rng) - 1);
-  f.color = r.color;
+}
+
+// The frame's colour: one illumination change per frame, then per-pixel noise.
+ColorImage SimulateColor(const ColorImage& color, const SensorOptions& o, SensorRandom* draws) {
+  const double gain = 1.0 + o.gain_jitter * (2 * draws->uni(draws->rng) - 1);
+  const double offset = o.offset_jitter * (2 * draws->uni(draws->rng) - 1);
+  const double temp = o.temperature_jitter * (2 * draws->uni(draws->rng) - 1);
+  ColorImage out = color;
   const float cn = static_cast<float>(o.color_noise);
   auto apply = [&](uint8_t c, double balance) {
     double x = c * gain * balance + offset;
-    if (cn > 0) x += cn * gauss(rng);
+    if (cn > 0) x += cn * draws->gauss(draws->rng);
     return static_cast<uint8_t>(std::clamp(std::lround(x), 0l, 255l));
   };
   if (gain != 1.0 || offset != 0.0 || temp != 0.0 || cn > 0) {
-    for (Rgb8& c : f.color.data)
-      c = Rgb8{apply(c.r, 1 + temp), apply(c.g, 1.0), apply(c.b, 1 - temp)};
+    for (Rgb8& c : out.data) c = Rgb8{apply(c.r, 1 + temp), apply(c.g, 1.0), apply(c.b, 1 - temp)};
   }
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<Frame> SimulateSensor(const RenderResult& r,
+                                     const Intrinsics& k,
+                                     const SensorOptions& o,
+                                     uint64_t seed,
+                                     const Image<uint8_t>* specular) {
+  SP_RETURN_IF_ERROR(o.Validate());
+  SP_RETURN_IF_ERROR(k.Validate());
+  if (r.depth.width != k.width || r.depth.height != k.height) {
+    return absl::InvalidArgumentError("sensor: rendering and intrinsics differ in size");
+  }
+  if (specular != nullptr && (specular->width != k.width || specular->height != k.height)) {
+    return absl::InvalidArgumentError("sensor: specular mask and intrinsics differ in size");
+  }
+  SensorRandom draws(seed);
+  Frame f;
+  f.intrinsics = k;
+  f.depth = r.depth;
+  const int w = k.width, h = k.height;
+  // Surface-dependent losses (shadow, dark, shiny) draw on a field of their own, so the
+  // earlier presets' random stream is unchanged when they are off.
+  const bool dark = o.dark_luminance > 0 && o.dark_dropout > 0 && r.color.size() == r.depth.size();
+  const bool shiny = specular != nullptr && o.specular_dropout > 0;
+  const std::vector<float> blobs =
+      dark || shiny ? BlobField(w, h, o.blob_px, seed ^ 0xb10b5eedull) : std::vector<float>();
+  // The image is the colour camera's; the projector and the IR camera sit beside it.
+  const Image<uint8_t> shadow = ProjectorShadow(r, k, o);
+  // Lost returns first, judged on the clean rendering.
+  DropLostReturns(r, k, o, shadow, blobs, dark, shiny, specular, &draws, &f.depth);
+  const float jump = static_cast<float>(o.edge_jump_m);
+  if (o.edge_fattening_px > 0) FattenEdges(&f.depth, o.edge_fattening_px, jump);
+  PerturbDepth(o, &draws, &f.depth);
+  f.color = SimulateColor(r.color, o, &draws);
   return f;
 }
 

@@ -582,6 +582,88 @@ std::vector<TexturedHypothesis> CombineHypotheses(std::vector<TexturedHypothesis
 // ---------------------------------------------------------------------------------------------
 // The pipeline.
 
+namespace {
+
+// The indices of the model's objects the request asks for (all when it names none).
+std::vector<size_t> WantedObjects(const TexturedModel& model, const TexturedRequest& req) {
+  std::vector<size_t> wanted;
+  for (size_t oi = 0; oi < model.objects().size(); ++oi) {
+    const int id = model.objects()[oi].id;
+    if (req.object_ids.empty() ||
+        std::find(req.object_ids.begin(), req.object_ids.end(), id) != req.object_ids.end())
+      wanted.push_back(oi);
+  }
+  return wanted;
+}
+
+// Clusters one object's matches and fits a pose to each cluster, appending the hypotheses.
+void FitObjectHypotheses(const TexturedObjectModel& obj,
+                         size_t oi,
+                         const TexturedModel::Matches& matches,
+                         const Features3d& scene,
+                         const TexturedOptions& o,
+                         const TexturedRequest& req,
+                         TexturedResult* out,
+                         std::vector<TexturedHypothesis>* hyps,
+                         std::vector<HypothesisPoints>* pairs) {
+  auto t = Now();
+  std::vector<Vec3f> where(matches.size());
+  for (size_t i = 0; i < matches.size(); ++i) where[i] = scene.points[matches[i].first];
+  const auto clusters = MeanShiftClusters(where, o.mean_shift);
+  out->cluster_ms += MsSince(t);
+  out->clusters += static_cast<int>(clusters.size());
+  t = Now();
+  for (size_t ci = 0; ci < clusters.size(); ++ci) {
+    HypothesisPoints hp;
+    for (int i : clusters[ci]) {
+      hp.model.push_back(obj.features.points[matches[i].second]);
+      hp.scene.push_back(scene.points[matches[i].first]);
+    }
+    const PoseFit fit =
+        FitPose(hp.model, hp.scene, o.sorsac, req.sampler, req.seed + 7919 * oi + ci);
+    out->iterations += fit.iterations;
+    if (!fit.found) continue;
+    out->iterations_accepted += fit.iterations;
+    TexturedHypothesis h;
+    h.object_id = obj.id;
+    h.pose = fit.pose;
+    h.inliers = static_cast<int>(fit.inliers.size());
+    h.matches = static_cast<int>(clusters[ci].size());
+    h.mean_residual_m = fit.mean_residual_m;
+    for (int i : fit.inliers) h.scene_features.push_back(matches[clusters[ci][i]].first);
+    hyps->push_back(std::move(h));
+    pairs->push_back(std::move(hp));
+  }
+  out->pose_ms += MsSince(t);
+}
+
+// The detection of a kept hypothesis: its score and the box of its scene features.
+Detection TexturedDetection(const TexturedHypothesis& h,
+                            const Features3d& scene,
+                            const TexturedOptions& o) {
+  Detection d;
+  d.object_id = h.object_id;
+  d.pose = h.pose;
+  d.inliers = h.inliers;
+  d.inlier_fraction =
+      h.matches > 0 ? std::min(1.0, static_cast<double>(h.inliers) / h.matches) : 0.0;
+  d.fit_error_m = h.mean_residual_m;
+  const double n = h.inliers;
+  d.score = n / (n + o.score.half_score_inliers) *
+            (1.0 - 0.5 * std::min(1.0, h.mean_residual_m / o.sorsac.epsilon_m));
+  d.raw_score = d.score;
+  for (int f : h.scene_features) {
+    const auto& p = scene.pixels[f];
+    const int u = static_cast<int>(p.x()), v = static_cast<int>(p.y());
+    if (d.box.empty()) d.box = {u, v, u, v};
+    d.box.x_min = std::min(d.box.x_min, u), d.box.x_max = std::max(d.box.x_max, u);
+    d.box.y_min = std::min(d.box.y_min, v), d.box.y_max = std::max(d.box.y_max, v);
+  }
+  return d;
+}
+
+}  // namespace
+
 absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
                                            const TexturedModel& model,
                                            const TexturedOptions& o,
@@ -610,13 +692,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
   out.sift_ms = MsSince(t);
   if (stop()) return absl::CancelledError("cancelled after SIFT");
 
-  std::vector<size_t> wanted;
-  for (size_t oi = 0; oi < model.objects().size(); ++oi) {
-    const int id = model.objects()[oi].id;
-    if (req.object_ids.empty() ||
-        std::find(req.object_ids.begin(), req.object_ids.end(), id) != req.object_ids.end())
-      wanted.push_back(oi);
-  }
+  const std::vector<size_t> wanted = WantedObjects(model, req);
   t = Now();
   const std::vector<TexturedModel::Matches> all = model.Match(wanted, scene, o.match, req.threads);
   out.match_ms = MsSince(t);
@@ -630,35 +706,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
     const TexturedModel::Matches& matches = all[w];
     out.matches += static_cast<int>(matches.size());
     if (matches.size() < 4) continue;
-    t = Now();
-    std::vector<Vec3f> where(matches.size());
-    for (size_t i = 0; i < matches.size(); ++i) where[i] = scene.points[matches[i].first];
-    const auto clusters = MeanShiftClusters(where, o.mean_shift);
-    out.cluster_ms += MsSince(t);
-    out.clusters += static_cast<int>(clusters.size());
-    t = Now();
-    for (size_t ci = 0; ci < clusters.size(); ++ci) {
-      HypothesisPoints hp;
-      for (int i : clusters[ci]) {
-        hp.model.push_back(obj.features.points[matches[i].second]);
-        hp.scene.push_back(scene.points[matches[i].first]);
-      }
-      const PoseFit fit =
-          FitPose(hp.model, hp.scene, o.sorsac, req.sampler, req.seed + 7919 * oi + ci);
-      out.iterations += fit.iterations;
-      if (!fit.found) continue;
-      out.iterations_accepted += fit.iterations;
-      TexturedHypothesis h;
-      h.object_id = obj.id;
-      h.pose = fit.pose;
-      h.inliers = static_cast<int>(fit.inliers.size());
-      h.matches = static_cast<int>(clusters[ci].size());
-      h.mean_residual_m = fit.mean_residual_m;
-      for (int i : fit.inliers) h.scene_features.push_back(matches[clusters[ci][i]].first);
-      hyps.push_back(std::move(h));
-      pairs.push_back(std::move(hp));
-    }
-    out.pose_ms += MsSince(t);
+    FitObjectHypotheses(obj, oi, matches, scene, o, req, &out, &hyps, &pairs);
     if (stop()) return absl::CancelledError("cancelled during pose estimation");
   }
   out.hypotheses = static_cast<int>(hyps.size());
@@ -666,27 +714,7 @@ absl::StatusOr<TexturedResult> RunTextured(const Frame& frame,
   std::vector<TexturedHypothesis> kept =
       CombineHypotheses(std::move(hyps), std::move(pairs), model, o);
   out.combine_ms = MsSince(t);
-  for (const auto& h : kept) {
-    Detection d;
-    d.object_id = h.object_id;
-    d.pose = h.pose;
-    d.inliers = h.inliers;
-    d.inlier_fraction =
-        h.matches > 0 ? std::min(1.0, static_cast<double>(h.inliers) / h.matches) : 0.0;
-    d.fit_error_m = h.mean_residual_m;
-    const double n = h.inliers;
-    d.score = n / (n + o.score.half_score_inliers) *
-              (1.0 - 0.5 * std::min(1.0, h.mean_residual_m / o.sorsac.epsilon_m));
-    d.raw_score = d.score;
-    for (int f : h.scene_features) {
-      const auto& p = scene.pixels[f];
-      const int u = static_cast<int>(p.x()), v = static_cast<int>(p.y());
-      if (d.box.empty()) d.box = {u, v, u, v};
-      d.box.x_min = std::min(d.box.x_min, u), d.box.x_max = std::max(d.box.x_max, u);
-      d.box.y_min = std::min(d.box.y_min, v), d.box.y_max = std::max(d.box.y_max, v);
-    }
-    out.detections.push_back(std::move(d));
-  }
+  for (const auto& h : kept) out.detections.push_back(TexturedDetection(h, scene, o));
   std::stable_sort(out.detections.begin(), out.detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
   return out;

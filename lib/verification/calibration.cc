@@ -15,6 +15,34 @@ namespace {
 double Sigmoid(double z) {
   return z >= 0 ? 1.0 / (1.0 + std::exp(-z)) : std::exp(z) / (1.0 + std::exp(z));
 }
+
+// Newton's method on the logistic loss of X (bias last) and y, penalised towards `prior`.
+Eigen::VectorXd NewtonFit(const Eigen::MatrixXd& X,
+                          const Eigen::VectorXd& y,
+                          const Eigen::VectorXd& prior,
+                          const CalibrationOptions& o) {
+  const int n = static_cast<int>(X.rows());
+  const size_t d = static_cast<size_t>(X.cols()) - 1;
+  Eigen::VectorXd w = prior;
+  Eigen::MatrixXd penalty = o.l2 * Eigen::MatrixXd::Identity(d + 1, d + 1);
+  if (!o.penalise_bias) penalty(d, d) = 0.0;
+  for (int it = 0; it < o.iterations; ++it) {
+    const Eigen::VectorXd z = X * w;
+    Eigen::VectorXd p(n), r(n);
+    for (int i = 0; i < n; ++i) {
+      p(i) = Sigmoid(z(i));
+      r(i) = std::max(1e-9, p(i) * (1 - p(i)));
+    }
+    const Eigen::VectorXd g = X.transpose() * (p - y) + penalty * (w - prior);
+    const Eigen::MatrixXd H = X.transpose() * r.asDiagonal() * X + penalty +
+                              1e-9 * Eigen::MatrixXd::Identity(d + 1, d + 1);
+    const Eigen::VectorXd step = H.ldlt().solve(g);
+    if (!step.allFinite()) break;
+    w -= step;
+    if (step.norm() < 1e-9) break;
+  }
+  return w;
+}
 }  // namespace
 
 const std::vector<std::string>& FeatureNames() {
@@ -129,24 +157,7 @@ absl::StatusOr<LogisticModel> LogisticModel::Fit(const std::vector<CalibrationSa
   }
   Eigen::VectorXd prior = Eigen::VectorXd::Zero(d + 1);
   for (size_t j = 0; j < o.prior_weights.size(); ++j) prior(j) = o.prior_weights[j] * c.scale_[j];
-  Eigen::VectorXd w = prior;
-  Eigen::MatrixXd penalty = o.l2 * Eigen::MatrixXd::Identity(d + 1, d + 1);
-  if (!o.penalise_bias) penalty(d, d) = 0.0;
-  for (int it = 0; it < o.iterations; ++it) {
-    const Eigen::VectorXd z = X * w;
-    Eigen::VectorXd p(n), r(n);
-    for (int i = 0; i < n; ++i) {
-      p(i) = Sigmoid(z(i));
-      r(i) = std::max(1e-9, p(i) * (1 - p(i)));
-    }
-    const Eigen::VectorXd g = X.transpose() * (p - y) + penalty * (w - prior);
-    const Eigen::MatrixXd H = X.transpose() * r.asDiagonal() * X + penalty +
-                              1e-9 * Eigen::MatrixXd::Identity(d + 1, d + 1);
-    const Eigen::VectorXd step = H.ldlt().solve(g);
-    if (!step.allFinite()) break;
-    w -= step;
-    if (step.norm() < 1e-9) break;
-  }
+  const Eigen::VectorXd w = NewtonFit(X, y, prior, o);
   c.weights_.assign(w.data(), w.data() + d);
   c.bias_ = w(d);
   if (o.signs.empty()) return c;

@@ -204,6 +204,309 @@ absl::StatusOr<ObservedScene> MakeObservedScene(const Frame& frame,
   return s;
 }
 
+namespace {
+
+// Each rendered pixel of the crop: no depth, inlier, violation or occluded.
+enum : uint8_t { kOutside = 0, kNoDepth, kInlier, kViolation, kOccluded };
+
+// The image window a hypothesis is rendered into, its intrinsics and its pixels' classes.
+struct CropClasses {
+  int u0 = 0, v0 = 0, u1 = 0, v1 = 0;
+  Intrinsics kc;
+  std::vector<uint8_t> cls;
+
+  // The class of full-image pixel (u, v); kOutside off the crop.
+  uint8_t At(int u, int v) const {
+    const int cu = u - u0, cv = v - v0;
+    return cu >= 0 && cv >= 0 && cu < kc.width && cv < kc.height
+               ? cls[static_cast<size_t>(cv) * kc.width + cu]
+               : static_cast<uint8_t>(kOutside);
+  }
+};
+
+// Sets the crop's window and intrinsics; false when the object is outside the image.
+bool CropFor(const VerificationObject& object,
+             const Eigen::Isometry3d& pose,
+             const Intrinsics& k,
+             CropClasses* crop) {
+  if (!CropOf(object, pose, k, 3, &crop->u0, &crop->v0, &crop->u1, &crop->v1)) return false;
+  Intrinsics& kc = crop->kc;
+  kc = k;
+  kc.cx -= crop->u0;
+  kc.cy -= crop->v0;
+  kc.width = crop->u1 - crop->u0 + 1;
+  kc.height = crop->v1 - crop->v0 + 1;
+  return true;
+}
+
+// Renders the object's albedo at `pose` into the crop, its splat rim eroded.
+absl::StatusOr<RenderResult> RenderCrop(const VerificationObject& object,
+                                        const Eigen::Isometry3d& pose,
+                                        const Intrinsics& kc) {
+  RenderObject ro;
+  ro.points = &object.points;
+  ro.pose = pose;
+  ro.splat_radius_m = object.splat_radius_m;
+  RenderOptions rop;
+  rop.shade = false;  // albedo, compared with the observed colour through a per-hypothesis gain
+  SP_ASSIGN_OR_RETURN(RenderResult r, Render({ro}, kc, rop));
+  ErodeSplatRim(&r, object.splat_radius_m - 0.5 * object.spacing_m, kc.fx);
+  return r;
+}
+
+// What the pixel pass counts besides the pixel features themselves.
+struct PixelTallies {
+  int interior_valid = 0, interior_violations = 0;
+  int normals_tested = 0, normals_agree = 0;
+  double ss = 0.0, z_sum = 0.0;
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> colors;  // (model, observed)
+};
+
+// Classifies each rendered pixel of the crop against the observed depth and tallies them.
+void ClassifyPixels(const ObservedScene& scene,
+                    const RenderResult& r,
+                    const Image<uint8_t>& interior,
+                    bool color,
+                    const EvidenceOptions& o,
+                    CropClasses* crop,
+                    HypothesisEvidence* ev,
+                    PixelTallies* t) {
+  const Frame& f = *scene.frame;
+  const int W = f.intrinsics.width;
+  const Intrinsics& kc = crop->kc;
+  const int u0 = crop->u0, v0 = crop->v0;
+  VerificationFeatures& ft = ev->features;
+  const float tol = static_cast<float>(o.depth_tolerance_m);
+  const float cos_normal = static_cast<float>(std::cos(o.normal_agreement_deg * M_PI / 180.0));
+  crop->cls.assign(static_cast<size_t>(kc.width) * kc.height, kOutside);
+  for (int cv = 0; cv < kc.height; ++cv)
+    for (int cu = 0; cu < kc.width; ++cu) {
+      const float zr = r.depth.at(cu, cv);
+      if (!(zr > 0.0f)) continue;
+      ++ft.rendered_px;
+      const int u = cu + u0, v = cv + v0, p = v * W + u;
+      uint8_t& c = crop->cls[static_cast<size_t>(cv) * kc.width + cu];
+      c = kNoDepth;
+      const float zo = f.depth.data[p];
+      if (!(zo > 0.0f)) continue;
+      ++ft.valid_px;
+      const float dz = zo - zr;
+      const bool inside = interior.at(cu, cv) != 0;
+      t->interior_valid += inside;
+      if (dz > tol) {
+        ++ft.violation_px;
+        t->interior_violations += inside;
+        c = kViolation;
+        continue;
+      }
+      if (dz < -tol) {
+        ++ft.occluded_px;
+        c = kOccluded;
+        continue;
+      }
+      c = kInlier;
+      ++ft.inlier_px;
+      ev->inliers.push_back(p);
+      t->ss += dz * dz;
+      t->z_sum += zo;
+      // Normals are judged inside the silhouette only: at its rim the rendered splats blend the
+      // faces they border and the sensor's normals straddle the depth edge.
+      const Vec3f& no = scene.normals.data[p];
+      if (inside && no.squaredNorm() > 0.0f) {
+        ++t->normals_tested;
+        t->normals_agree += r.normal.at(cu, cv).dot(no) > cos_normal;
+      }
+      if (color) {
+        const Rgb8 a = r.color.at(cu, cv), b = f.color.data[p];
+        const Eigen::Vector3d ma(a.r, a.g, a.b), ob(b.r, b.g, b.b);
+        if (ma.sum() >= o.min_color_sum && ob.sum() >= o.min_color_sum) {
+          t->colors.emplace_back(ma, ob);
+        }
+      }
+    }
+}
+
+// Counts the silhouette pixels the observed surface beyond them supports or contradicts.
+void CountEdgeEvidence(const Frame& f,
+                       const CropClasses& crop,
+                       const std::vector<int>& inliers,
+                       const EvidenceOptions& o,
+                       int* edge_support,
+                       int* edge_contra) {
+  // Where the visible part ends, the data should show why. Past the silhouette: a farther
+  // surface (or none); where the model goes on hidden: a nearer, separate occluder. A surface
+  // that just continues there (within the tolerance) contradicts the hypothesis: the object
+  // would be inside it.
+  const Intrinsics& k = f.intrinsics;
+  const int W = k.width;
+  const float tol = static_cast<float>(o.depth_tolerance_m);
+  const int probe = o.edge_probe_px;
+  for (int p : inliers) {
+    const int u = p % W, v = p / W;
+    const float zo = f.depth.data[p];
+    const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+    for (int d = 0; d < 4; ++d) {
+      if (crop.At(u + du[d], v + dv[d]) == kInlier) continue;
+      const int qu = u + probe * du[d], qv = v + probe * dv[d];
+      if (qu < 0 || qv < 0 || qu >= W || qv >= k.height) break;
+      const uint8_t cq = crop.At(qu, qv);
+      const float zq = f.depth.data[qv * W + qu];
+      if (cq == kOutside || cq == kNoDepth) {
+        if (!(zq > 0.0f) || zq > zo + o.edge_gap_m) {
+          ++*edge_support;
+        } else if (std::abs(zq - zo) <= tol) {
+          ++*edge_contra;
+        }
+      } else if (cq == kOccluded) {
+        if (zq < zo - o.edge_gap_m) {
+          ++*edge_support;
+        } else if (std::abs(zq - zo) <= tol) {
+          ++*edge_contra;
+        }
+      }
+      break;
+    }
+  }
+}
+
+// Turns the pixel counts and tallies into the features' fractions and residuals.
+void SetPixelFractions(const PixelTallies& t,
+                       int edge_support,
+                       int edge_contra,
+                       double noise_at_1m,
+                       VerificationFeatures* out) {
+  VerificationFeatures& ft = *out;
+  if (ft.valid_px > 0) {
+    ft.inlier_fraction = static_cast<double>(ft.inlier_px) / ft.valid_px;
+    ft.violation_fraction = static_cast<double>(ft.violation_px) / ft.valid_px;
+    ft.occluded_fraction = static_cast<double>(ft.occluded_px) / ft.valid_px;
+  }
+  if (ft.rendered_px > 0) ft.visible_fraction = static_cast<double>(ft.inlier_px) / ft.rendered_px;
+  if (t.normals_tested > 0)
+    ft.normal_agreement = static_cast<double>(t.normals_agree) / t.normals_tested;
+  if (ft.inlier_px + ft.violation_px > 0)
+    ft.unoccluded_inlier_fraction =
+        static_cast<double>(ft.inlier_px) / (ft.inlier_px + ft.violation_px);
+  if (t.interior_valid > 0)
+    ft.interior_violation_fraction = static_cast<double>(t.interior_violations) / t.interior_valid;
+  if (ft.inlier_px > 0) {
+    ft.depth_rms_m = std::sqrt(t.ss / ft.inlier_px);
+    const double zm = t.z_sum / ft.inlier_px;
+    if (noise_at_1m > 0) ft.depth_rms_over_noise = ft.depth_rms_m / (noise_at_1m * zm * zm);
+  }
+  if (edge_support + edge_contra > 0)
+    ft.edge_support = static_cast<double>(edge_support) / (edge_support + edge_contra);
+}
+
+// Colour agreement and texture correlation of the inliers' (model, observed) colours.
+void SetColorFeatures(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& colors,
+                      const EvidenceOptions& o,
+                      VerificationFeatures* ft) {
+  // Chromaticities are blind to shading and exposure; a white balance scales them per
+  // channel. Its gains: the median ratio of observed to model chromaticity per channel
+  // (shading differs between faces, so ratios of colour sums would mix it in), relative to
+  // their mean and no farther apart than [0.75, 1.33]: a wider "balance" would turn any
+  // single colour into any other.
+  Eigen::Vector3d gain = Eigen::Vector3d::Ones();
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> ratio;
+    for (const auto& [ma, ob] : colors) {
+      const double m = Chroma(ma)[c];
+      if (m > 0.05) ratio.push_back(Chroma(ob)[c] / m);
+    }
+    if (ratio.size() < 10) continue;
+    std::nth_element(ratio.begin(), ratio.begin() + ratio.size() / 2, ratio.end());
+    gain[c] = ratio[ratio.size() / 2];
+  }
+  gain /= gain.mean();
+  gain = gain.cwiseMax(0.75).cwiseMin(1.0 / 0.75);
+  int agree = 0;
+  double la = 0, lo = 0, laa = 0, loo = 0, lao = 0;
+  const double hue_tol = o.hue_tolerance_deg * M_PI / 180.0;
+  for (const auto& [ma, ob] : colors) {
+    const Eigen::Vector3d cm = Chroma(ma);
+    bool same = (Chroma(ob.cwiseQuotient(gain)) - cm).cwiseAbs().sum() < o.color_tolerance;
+    // The hue of the colour as observed, not white-balanced: the balance may move a grey
+    // towards any model colour by up to its bound, and a saturated hue needs no balance.
+    const Eigen::Vector3d co = Chroma(ob);
+    if (!same && hue_tol > 0 && Saturation(co) >= o.hue_min_saturation &&
+        Saturation(cm) >= o.hue_min_saturation) {
+      same = std::abs(std::remainder(Hue(co) - Hue(cm), 2.0 * M_PI)) < hue_tol;
+    }
+    agree += same;
+    const double a = Luma(ma), b = Luma(ob);
+    la += a, lo += b, laa += a * a, loo += b * b, lao += a * b;
+  }
+  const double n = static_cast<double>(colors.size());
+  ft->color_agreement = agree / n;
+  const double va = laa / n - (la / n) * (la / n), vo = loo / n - (lo / n) * (lo / n);
+  if (va > 9.0 && vo > 0.0)
+    ft->texture_correlation = (lao / n - (la / n) * (lo / n)) / std::sqrt(va * vo);
+}
+
+// Floods from the inliers over smooth observed surface, collecting the unexplained as clutter.
+void GrowClutter(const ObservedScene& scene,
+                 const CropClasses& crop,
+                 const EvidenceOptions& o,
+                 double z_sum,
+                 HypothesisEvidence* ev) {
+  const Frame& f = *scene.frame;
+  const Intrinsics& k = f.intrinsics;
+  const int W = k.width;
+  VerificationFeatures& ft = ev->features;
+  const double z_mean = z_sum / ft.inlier_px;
+  const int radius = std::max(1, CeilClamped(k.fx * o.clutter_radius_m / z_mean, 1, 1 << 14));
+  const int wu0 = std::max(0, crop.u0 - radius), wv0 = std::max(0, crop.v0 - radius);
+  const int wu1 = std::min(W - 1, crop.u1 + radius), wv1 = std::min(k.height - 1, crop.v1 + radius);
+  const int ww = wu1 - wu0 + 1, wh = wv1 - wv0 + 1;
+  std::vector<int16_t> dist(static_cast<size_t>(ww) * wh, -1);
+  std::deque<int> queue;
+  for (int p : ev->inliers) {
+    const int li = (p / W - wv0) * ww + (p % W - wu0);
+    dist[li] = 0;
+    queue.push_back(p);
+  }
+  const float cos_smooth = static_cast<float>(std::cos(o.smooth_normal_deg * M_PI / 180.0));
+  auto Back = [&k](int u, int v, float z) {
+    return Vec3f(static_cast<float>((u - k.cx) * z / k.fx),
+                 static_cast<float>((v - k.cy) * z / k.fy), z);
+  };
+  while (!queue.empty()) {
+    const int p = queue.front();
+    queue.pop_front();
+    const int pu = p % W, pv = p / W;
+    const int pd = dist[(pv - wv0) * ww + (pu - wu0)];
+    if (pd >= radius) continue;
+    const Vec3f& np = scene.sharp_normals.data[p];
+    if (np.squaredNorm() == 0.0f) continue;
+    const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+    for (int d = 0; d < 4; ++d) {
+      const int qu = pu + du[d], qv = pv + dv[d];
+      if (qu < wu0 || qv < wv0 || qu > wu1 || qv > wv1) continue;
+      int16_t& qd = dist[(qv - wv0) * ww + (qu - wu0)];
+      if (qd >= 0) continue;
+      const int q = qv * W + qu;
+      const float zq = f.depth.data[q];
+      if (!(zq > 0.0f)) continue;
+      // Off the tangent plane of p by less than the noise: the same smooth surface.
+      const Vec3f pq = Back(qu, qv, zq) - Back(pu, pv, f.depth.data[p]);
+      if (std::abs(np.dot(pq)) > o.smooth_step_m + o.smooth_step_per_m2 * zq * zq) continue;
+      if (!scene.explainable.empty() && !scene.explainable[q]) continue;
+      if (scene.sharp_normals.data[q].dot(np) < cos_smooth) continue;
+      qd = static_cast<int16_t>(pd + 1);
+      queue.push_back(q);
+      // Unexplained smooth surface: beside the model, or hiding it (then it is the surface
+      // the hypothesis would be inside); violations are counted as outliers already.
+      const uint8_t cq = crop.At(qu, qv);
+      if (cq != kInlier && cq != kViolation) ev->clutter.push_back(q);
+    }
+  }
+  std::sort(ev->clutter.begin(), ev->clutter.end());
+  ft.clutter_fraction = static_cast<double>(ev->clutter.size()) / ft.inlier_px;
+}
+
+}  // namespace
+
 absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene,
                                                       const VerificationObject& object,
                                                       const Eigen::Isometry3d& pose,
@@ -215,234 +518,25 @@ absl::StatusOr<HypothesisEvidence> EvaluateHypothesis(const ObservedScene& scene
         absl::StrCat("verification: object ", object.id, " has no points"));
   const Frame& f = *scene.frame;
   const Intrinsics& k = f.intrinsics;
-  const int W = k.width;
   HypothesisEvidence ev;
   VerificationFeatures& ft = ev.features;
-  int u0, v0, u1, v1;
-  if (!CropOf(object, pose, k, 3, &u0, &v0, &u1, &v1)) return ev;  // outside the image
-  Intrinsics kc = k;
-  kc.cx -= u0;
-  kc.cy -= v0;
-  kc.width = u1 - u0 + 1;
-  kc.height = v1 - v0 + 1;
-  RenderObject ro;
-  ro.points = &object.points;
-  ro.pose = pose;
-  ro.splat_radius_m = object.splat_radius_m;
-  RenderOptions rop;
-  rop.shade = false;  // albedo, compared with the observed colour through a per-hypothesis gain
-  SP_ASSIGN_OR_RETURN(RenderResult r, Render({ro}, kc, rop));
-  ErodeSplatRim(&r, object.splat_radius_m - 0.5 * object.spacing_m, kc.fx);
+  CropClasses crop;
+  if (!CropFor(object, pose, k, &crop)) return ev;  // outside the image
+  SP_ASSIGN_OR_RETURN(RenderResult r, RenderCrop(object, pose, crop.kc));
   const Image<uint8_t> interior = Erode(Rendered(r), o.violation_edge_px);
-  int interior_valid = 0, interior_violations = 0;
-
-  const float tol = static_cast<float>(o.depth_tolerance_m);
-  const float cos_normal = static_cast<float>(std::cos(o.normal_agreement_deg * M_PI / 180.0));
   const bool color = object.has_color() && !f.color.empty();
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> colors;  // (model, observed)
-  int normals_tested = 0, normals_agree = 0, edge_support = 0, edge_contra = 0;
-  double ss = 0.0, z_sum = 0.0;
-  // Each rendered pixel of the crop: no depth, inlier, violation or occluded.
-  enum : uint8_t { kOutside = 0, kNoDepth, kInlier, kViolation, kOccluded };
-  std::vector<uint8_t> cls(static_cast<size_t>(kc.width) * kc.height, kOutside);
-  auto class_at = [&](int u, int v) -> uint8_t {  // full-image coordinates
-    const int cu = u - u0, cv = v - v0;
-    return cu >= 0 && cv >= 0 && cu < kc.width && cv < kc.height
-               ? cls[static_cast<size_t>(cv) * kc.width + cu]
-               : static_cast<uint8_t>(kOutside);
-  };
-  for (int cv = 0; cv < kc.height; ++cv)
-    for (int cu = 0; cu < kc.width; ++cu) {
-      const float zr = r.depth.at(cu, cv);
-      if (!(zr > 0.0f)) continue;
-      ++ft.rendered_px;
-      const int u = cu + u0, v = cv + v0, p = v * W + u;
-      uint8_t& c = cls[static_cast<size_t>(cv) * kc.width + cu];
-      c = kNoDepth;
-      const float zo = f.depth.data[p];
-      if (!(zo > 0.0f)) continue;
-      ++ft.valid_px;
-      const float dz = zo - zr;
-      const bool inside = interior.at(cu, cv) != 0;
-      interior_valid += inside;
-      if (dz > tol) {
-        ++ft.violation_px;
-        interior_violations += inside;
-        c = kViolation;
-        continue;
-      }
-      if (dz < -tol) {
-        ++ft.occluded_px;
-        c = kOccluded;
-        continue;
-      }
-      c = kInlier;
-      ++ft.inlier_px;
-      ev.inliers.push_back(p);
-      ss += dz * dz;
-      z_sum += zo;
-      // Normals are judged inside the silhouette only: at its rim the rendered splats blend the
-      // faces they border and the sensor's normals straddle the depth edge.
-      const Vec3f& no = scene.normals.data[p];
-      if (inside && no.squaredNorm() > 0.0f) {
-        ++normals_tested;
-        normals_agree += r.normal.at(cu, cv).dot(no) > cos_normal;
-      }
-      if (color) {
-        const Rgb8 a = r.color.at(cu, cv), b = f.color.data[p];
-        const Eigen::Vector3d ma(a.r, a.g, a.b), ob(b.r, b.g, b.b);
-        if (ma.sum() >= o.min_color_sum && ob.sum() >= o.min_color_sum) {
-          colors.emplace_back(ma, ob);
-        }
-      }
-    }
-  // Where the visible part ends, the data should show why. Past the silhouette: a farther
-  // surface (or none); where the model goes on hidden: a nearer, separate occluder. A surface
-  // that just continues there (within the tolerance) contradicts the hypothesis: the object
-  // would be inside it.
-  const int probe = o.edge_probe_px;
-  for (int p : ev.inliers) {
-    const int u = p % W, v = p / W;
-    const float zo = f.depth.data[p];
-    const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
-    for (int d = 0; d < 4; ++d) {
-      if (class_at(u + du[d], v + dv[d]) == kInlier) continue;
-      const int qu = u + probe * du[d], qv = v + probe * dv[d];
-      if (qu < 0 || qv < 0 || qu >= W || qv >= k.height) break;
-      const uint8_t cq = class_at(qu, qv);
-      const float zq = f.depth.data[qv * W + qu];
-      if (cq == kOutside || cq == kNoDepth) {
-        if (!(zq > 0.0f) || zq > zo + o.edge_gap_m) {
-          ++edge_support;
-        } else if (std::abs(zq - zo) <= tol) {
-          ++edge_contra;
-        }
-      } else if (cq == kOccluded) {
-        if (zq < zo - o.edge_gap_m) {
-          ++edge_support;
-        } else if (std::abs(zq - zo) <= tol) {
-          ++edge_contra;
-        }
-      }
-      break;
-    }
-  }
-  if (ft.valid_px > 0) {
-    ft.inlier_fraction = static_cast<double>(ft.inlier_px) / ft.valid_px;
-    ft.violation_fraction = static_cast<double>(ft.violation_px) / ft.valid_px;
-    ft.occluded_fraction = static_cast<double>(ft.occluded_px) / ft.valid_px;
-  }
-  if (ft.rendered_px > 0) ft.visible_fraction = static_cast<double>(ft.inlier_px) / ft.rendered_px;
-  if (normals_tested > 0) ft.normal_agreement = static_cast<double>(normals_agree) / normals_tested;
-  if (ft.inlier_px + ft.violation_px > 0)
-    ft.unoccluded_inlier_fraction =
-        static_cast<double>(ft.inlier_px) / (ft.inlier_px + ft.violation_px);
-  if (interior_valid > 0)
-    ft.interior_violation_fraction = static_cast<double>(interior_violations) / interior_valid;
-  if (ft.inlier_px > 0) {
-    ft.depth_rms_m = std::sqrt(ss / ft.inlier_px);
-    const double zm = z_sum / ft.inlier_px;
-    if (scene.noise_at_1m > 0)
-      ft.depth_rms_over_noise = ft.depth_rms_m / (scene.noise_at_1m * zm * zm);
-  }
-  if (edge_support + edge_contra > 0)
-    ft.edge_support = static_cast<double>(edge_support) / (edge_support + edge_contra);
-  if (colors.size() >= 10) {
-    // Chromaticities are blind to shading and exposure; a white balance scales them per
-    // channel. Its gains: the median ratio of observed to model chromaticity per channel
-    // (shading differs between faces, so ratios of colour sums would mix it in), relative to
-    // their mean and no farther apart than [0.75, 1.33]: a wider "balance" would turn any
-    // single colour into any other.
-    Eigen::Vector3d gain = Eigen::Vector3d::Ones();
-    for (int c = 0; c < 3; ++c) {
-      std::vector<double> ratio;
-      for (const auto& [ma, ob] : colors) {
-        const double m = Chroma(ma)[c];
-        if (m > 0.05) ratio.push_back(Chroma(ob)[c] / m);
-      }
-      if (ratio.size() < 10) continue;
-      std::nth_element(ratio.begin(), ratio.begin() + ratio.size() / 2, ratio.end());
-      gain[c] = ratio[ratio.size() / 2];
-    }
-    gain /= gain.mean();
-    gain = gain.cwiseMax(0.75).cwiseMin(1.0 / 0.75);
-    int agree = 0;
-    double la = 0, lo = 0, laa = 0, loo = 0, lao = 0;
-    const double hue_tol = o.hue_tolerance_deg * M_PI / 180.0;
-    for (const auto& [ma, ob] : colors) {
-      const Eigen::Vector3d cm = Chroma(ma);
-      bool same = (Chroma(ob.cwiseQuotient(gain)) - cm).cwiseAbs().sum() < o.color_tolerance;
-      // The hue of the colour as observed, not white-balanced: the balance may move a grey
-      // towards any model colour by up to its bound, and a saturated hue needs no balance.
-      const Eigen::Vector3d co = Chroma(ob);
-      if (!same && hue_tol > 0 && Saturation(co) >= o.hue_min_saturation &&
-          Saturation(cm) >= o.hue_min_saturation) {
-        same = std::abs(std::remainder(Hue(co) - Hue(cm), 2.0 * M_PI)) < hue_tol;
-      }
-      agree += same;
-      const double a = Luma(ma), b = Luma(ob);
-      la += a, lo += b, laa += a * a, loo += b * b, lao += a * b;
-    }
-    const double n = static_cast<double>(colors.size());
-    ft.color_agreement = agree / n;
-    const double va = laa / n - (la / n) * (la / n), vo = loo / n - (lo / n) * (lo / n);
-    if (va > 9.0 && vo > 0.0)
-      ft.texture_correlation = (lao / n - (la / n) * (lo / n)) / std::sqrt(va * vo);
+  PixelTallies t;
+  ClassifyPixels(scene, r, interior, color, o, &crop, &ev, &t);
+  int edge_support = 0, edge_contra = 0;
+  CountEdgeEvidence(f, crop, ev.inliers, o, &edge_support, &edge_contra);
+  SetPixelFractions(t, edge_support, edge_contra, scene.noise_at_1m, &ft);
+  if (t.colors.size() >= 10) {
+    SetColorFeatures(t.colors, o, &ft);
   } else if (color) {
     ft.color_agreement = 0.0;  // a coloured model whose inliers show no usable colour
   }
   // Clutter: grow from the inliers over smooth observed surface the model does not cover.
-  if (!ev.inliers.empty()) {
-    const double z_mean = z_sum / ft.inlier_px;
-    const int radius = std::max(1, CeilClamped(k.fx * o.clutter_radius_m / z_mean, 1, 1 << 14));
-    const int wu0 = std::max(0, u0 - radius), wv0 = std::max(0, v0 - radius);
-    const int wu1 = std::min(W - 1, u1 + radius), wv1 = std::min(k.height - 1, v1 + radius);
-    const int ww = wu1 - wu0 + 1, wh = wv1 - wv0 + 1;
-    std::vector<int16_t> dist(static_cast<size_t>(ww) * wh, -1);
-    std::deque<int> queue;
-    for (int p : ev.inliers) {
-      const int li = (p / W - wv0) * ww + (p % W - wu0);
-      dist[li] = 0;
-      queue.push_back(p);
-    }
-    const float cos_smooth = static_cast<float>(std::cos(o.smooth_normal_deg * M_PI / 180.0));
-    auto Back = [&k](int u, int v, float z) {
-      return Vec3f(static_cast<float>((u - k.cx) * z / k.fx),
-                   static_cast<float>((v - k.cy) * z / k.fy), z);
-    };
-    while (!queue.empty()) {
-      const int p = queue.front();
-      queue.pop_front();
-      const int pu = p % W, pv = p / W;
-      const int pd = dist[(pv - wv0) * ww + (pu - wu0)];
-      if (pd >= radius) continue;
-      const Vec3f& np = scene.sharp_normals.data[p];
-      if (np.squaredNorm() == 0.0f) continue;
-      const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
-      for (int d = 0; d < 4; ++d) {
-        const int qu = pu + du[d], qv = pv + dv[d];
-        if (qu < wu0 || qv < wv0 || qu > wu1 || qv > wv1) continue;
-        int16_t& qd = dist[(qv - wv0) * ww + (qu - wu0)];
-        if (qd >= 0) continue;
-        const int q = qv * W + qu;
-        const float zq = f.depth.data[q];
-        if (!(zq > 0.0f)) continue;
-        // Off the tangent plane of p by less than the noise: the same smooth surface.
-        const Vec3f pq = Back(qu, qv, zq) - Back(pu, pv, f.depth.data[p]);
-        if (std::abs(np.dot(pq)) > o.smooth_step_m + o.smooth_step_per_m2 * zq * zq) continue;
-        if (!scene.explainable.empty() && !scene.explainable[q]) continue;
-        if (scene.sharp_normals.data[q].dot(np) < cos_smooth) continue;
-        qd = static_cast<int16_t>(pd + 1);
-        queue.push_back(q);
-        // Unexplained smooth surface: beside the model, or hiding it (then it is the surface
-        // the hypothesis would be inside); violations are counted as outliers already.
-        const uint8_t cq = class_at(qu, qv);
-        if (cq != kInlier && cq != kViolation) ev.clutter.push_back(q);
-      }
-    }
-    std::sort(ev.clutter.begin(), ev.clutter.end());
-    ft.clutter_fraction = static_cast<double>(ev.clutter.size()) / ft.inlier_px;
-  }
+  if (!ev.inliers.empty()) GrowClutter(scene, crop, o, t.z_sum, &ev);
   std::sort(ev.inliers.begin(), ev.inliers.end());
   return ev;
 }

@@ -22,32 +22,33 @@ absl::Status VerifierOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
-                                                    std::vector<Detection> cands,
-                                                    VerificationMode mode,
-                                                    const VerifierOptions& o) {
-  const SteadyTime t0 = Now();
-  SP_RETURN_IF_ERROR(o.Validate());
-  VerificationOutput out;
-  if (mode == VerificationMode::kNone) {
-    out.detections = std::move(cands);
-    return out;
-  }
-  if (in.frame == nullptr) return absl::InvalidArgumentError("verification: no frame");
-  if (in.threads < 1) return absl::InvalidArgumentError("verification: threads must be >= 1");
+namespace {
+
+// Checks the candidates' models, keeps the best max_candidates by raw score; their models.
+absl::StatusOr<std::vector<const VerificationObject*>> RankCandidates(
+    const VerificationInput& in, const VerifierOptions& o, std::vector<Detection>* cands) {
   std::vector<const VerificationObject*> objs;
-  for (const Detection& d : cands) {
+  for (const Detection& d : *cands) {
     auto it = in.objects.find(d.object_id);
     if (it == in.objects.end() || it->second == nullptr) {
       return absl::InvalidArgumentError(
           absl::StrCat("verification: no model of object ", d.object_id));
     }
   }
-  std::stable_sort(cands.begin(), cands.end(), [](const Detection& a, const Detection& b) {
+  std::stable_sort(cands->begin(), cands->end(), [](const Detection& a, const Detection& b) {
     return a.raw_score > b.raw_score;
   });
-  if (static_cast<int>(cands.size()) > o.max_candidates) cands.resize(o.max_candidates);
-  for (const Detection& d : cands) objs.push_back(in.objects.at(d.object_id));
+  if (static_cast<int>(cands->size()) > o.max_candidates) cands->resize(o.max_candidates);
+  for (const Detection& d : *cands) objs.push_back(in.objects.at(d.object_id));
+  return objs;
+}
+
+// The evidence of each candidate against the observed scene, evaluated in parallel.
+absl::StatusOr<std::vector<HypothesisEvidence>> EvaluateCandidates(
+    const VerificationInput& in,
+    const std::vector<const VerificationObject*>& objs,
+    const std::vector<Detection>& cands,
+    const VerifierOptions& o) {
   std::vector<uint8_t> where(in.frame->depth.size(), 0);
   for (size_t i = 0; i < cands.size(); ++i)
     MarkCandidatePixels(*objs[i], cands[i].pose, in.frame->intrinsics, &where);
@@ -67,30 +68,41 @@ absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
     }
   }
   for (const auto& s : st) SP_RETURN_IF_ERROR(s);
-  out.candidates = n;
-  // The candidate probability: the selection's weight of each candidate.
+  return ev;
+}
+
+// Scores each candidate through its calibration, setting its weight; the calibrations used.
+std::vector<const ScoreCalibration*> CalibrateCandidates(
+    const VerificationInput& in,
+    const std::vector<const VerificationObject*>& objs,
+    std::vector<HypothesisEvidence>* ev,
+    std::vector<Detection>* cands,
+    VerificationOutput* out) {
+  const int n = static_cast<int>(cands->size());
   std::vector<const ScoreCalibration*> cal(n);
-  out.calibrated = in.calibration != nullptr || !in.by_recognizer.empty();
+  out->calibrated = in.calibration != nullptr || !in.by_recognizer.empty();
   for (int i = 0; i < n; ++i) {
-    Detection& d = cands[i];
+    Detection& d = (*cands)[i];
     cal[i] = in.CalibrationOf(d);
-    out.calibrated = out.calibrated && cal[i] != nullptr;
+    out->calibrated = out->calibrated && cal[i] != nullptr;
     d.verification_features =
-        CalibrationFeatures(ev[i].features, d.raw_score, objs[i]->has_color());
+        CalibrationFeatures((*ev)[i].features, d.raw_score, objs[i]->has_color());
     d.score = cal[i] != nullptr ? cal[i]->Candidate(d.verification_features) : d.raw_score;
-    d.visible_fraction = ev[i].features.visible_fraction;
-    ev[i].weight = cal[i] != nullptr ? d.score : 1.0;
+    d.visible_fraction = (*ev)[i].features.visible_fraction;
+    (*ev)[i].weight = cal[i] != nullptr ? d.score : 1.0;
   }
-  // Candidates the data contradicts, or that nothing supports.
-  std::vector<int> alive;
-  for (int i = 0; i < n; ++i) {
-    const VerificationFeatures& f = ev[i].features;
-    if (f.inlier_px < o.min_inlier_px || f.violation_fraction > o.max_violation_fraction) {
-      ++out.contradicted;
-      continue;
-    }
-    alive.push_back(i);
-  }
+  return cal;
+}
+
+// The indices of the `alive` candidates that `mode` keeps.
+absl::StatusOr<std::vector<int>> SelectCandidates(
+    const VerificationInput& in,
+    VerificationMode mode,
+    const VerifierOptions& o,
+    const std::vector<int>& alive,
+    const std::vector<HypothesisEvidence>& ev,
+    const std::vector<const VerificationObject*>& objs,
+    const std::vector<Detection>& cands) {
   std::vector<int> kept;
   if (mode == VerificationMode::kLocal) {
     kept = alive;
@@ -108,19 +120,34 @@ absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
     for (size_t k = 0; k < mask.size(); ++k)
       if (mask[k]) kept.push_back(alive[k]);
   }
-  const int W = in.frame->intrinsics.width;
-  if (in.keep_candidates) {
-    std::vector<std::string> verdict(n, "contradicted");
-    for (int i : alive) verdict[i] = "not selected";
-    for (int i : kept) verdict[i] = "kept";
-    for (int i = 0; i < n; ++i) {
-      out.all.push_back(cands[i]);
-      out.all.back().pixels.clear();
-      out.verdicts.push_back(verdict[i]);
-    }
+  return kept;
+}
+
+// Appends every candidate with its verdict (contradicted, not selected or kept) to `out`.
+void RecordVerdicts(const std::vector<Detection>& cands,
+                    const std::vector<int>& alive,
+                    const std::vector<int>& kept,
+                    VerificationOutput* out) {
+  const int n = static_cast<int>(cands.size());
+  std::vector<std::string> verdict(n, "contradicted");
+  for (int i : alive) verdict[i] = "not selected";
+  for (int i : kept) verdict[i] = "kept";
+  for (int i = 0; i < n; ++i) {
+    out->all.push_back(cands[i]);
+    out->all.back().pixels.clear();
+    out->verdicts.push_back(verdict[i]);
   }
+}
+
+// Moves the kept candidates into `out`'s detections with final score, pixels and box.
+void EmitDetections(const std::vector<int>& kept,
+                    const std::vector<const ScoreCalibration*>& cal,
+                    const std::vector<HypothesisEvidence>& ev,
+                    int W,
+                    std::vector<Detection>* cands,
+                    VerificationOutput* out) {
   for (int i : kept) {
-    Detection d = std::move(cands[i]);
+    Detection d = std::move((*cands)[i]);
     if (cal[i] != nullptr) d.score = cal[i]->Final(d.score);
     d.pixels = ev[i].inliers;
     d.box = PixelBox{};
@@ -130,10 +157,49 @@ absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
                             : PixelBox{std::min(d.box.x_min, u), std::min(d.box.y_min, v),
                                        std::max(d.box.x_max, u), std::max(d.box.y_max, v)};
     }
-    out.detections.push_back(std::move(d));
+    out->detections.push_back(std::move(d));
   }
-  std::stable_sort(out.detections.begin(), out.detections.end(),
+  std::stable_sort(out->detections.begin(), out->detections.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
+}
+
+}  // namespace
+
+absl::StatusOr<VerificationOutput> VerifyCandidates(const VerificationInput& in,
+                                                    std::vector<Detection> cands,
+                                                    VerificationMode mode,
+                                                    const VerifierOptions& o) {
+  const SteadyTime t0 = Now();
+  SP_RETURN_IF_ERROR(o.Validate());
+  VerificationOutput out;
+  if (mode == VerificationMode::kNone) {
+    out.detections = std::move(cands);
+    return out;
+  }
+  if (in.frame == nullptr) return absl::InvalidArgumentError("verification: no frame");
+  if (in.threads < 1) return absl::InvalidArgumentError("verification: threads must be >= 1");
+  SP_ASSIGN_OR_RETURN(const std::vector<const VerificationObject*> objs,
+                      RankCandidates(in, o, &cands));
+  SP_ASSIGN_OR_RETURN(std::vector<HypothesisEvidence> ev, EvaluateCandidates(in, objs, cands, o));
+  const int n = static_cast<int>(cands.size());
+  out.candidates = n;
+  // The candidate probability: the selection's weight of each candidate.
+  const std::vector<const ScoreCalibration*> cal = CalibrateCandidates(in, objs, &ev, &cands, &out);
+  // Candidates the data contradicts, or that nothing supports.
+  std::vector<int> alive;
+  for (int i = 0; i < n; ++i) {
+    const VerificationFeatures& f = ev[i].features;
+    if (f.inlier_px < o.min_inlier_px || f.violation_fraction > o.max_violation_fraction) {
+      ++out.contradicted;
+      continue;
+    }
+    alive.push_back(i);
+  }
+  SP_ASSIGN_OR_RETURN(const std::vector<int> kept,
+                      SelectCandidates(in, mode, o, alive, ev, objs, cands));
+  const int W = in.frame->intrinsics.width;
+  if (in.keep_candidates) RecordVerdicts(cands, alive, kept, &out);
+  EmitDetections(kept, cal, ev, W, &cands, &out);
   out.ms = MsSince(t0);
   return out;
 }

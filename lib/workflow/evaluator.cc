@@ -164,20 +164,54 @@ double Percentile(std::vector<double> v, double p) {
   return v[i];
 }
 
-absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
-                                                 const BopDataset& dataset,
-                                                 const std::map<int, EvalModel>& models,
-                                                 const EvaluationOptions& o) {
-  if (o.trials < 1 || o.threads < 1)
-    return absl::InvalidArgumentError("eval: trials and threads must be >= 1");
-  if (models.empty()) return absl::InvalidArgumentError("eval: no models to score against (P_M)");
-  const auto pm = PointsOf(models);
+namespace {
+
+// The constant inputs of one evaluation, shared by every trial and frame.
+struct EvalContext {
+  const Pipeline& pipeline;
+  const std::map<int, EvalModel>& models;
+  const EvaluationOptions& o;
+  const std::map<int, std::vector<Vec3f>>& pm;
+  const std::map<int, std::vector<Vec3f>>& sparse;
+  bool predicted;
+};
+
+// What EvaluateDataset accumulates over every trial and frame.
+struct EvalTotals {
+  std::vector<double> precision, recall, f1, add_recall, frame_ms, precision_at, recall_at, f1_at;
+  std::vector<std::pair<double, bool>> scored;
+  std::vector<double> seg_mb, int_mb;
+  double accuracy_sum = 0.0;
+  int accuracy_frames = 0;
+  std::map<std::string, std::vector<double>> stage_ms;
+  PerKeyTrials<int> object_trials;
+  PerKeyTrials<std::string> environment_trials;
+  double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
+  int64_t tp_total = 0, frame_runs = 0, cand_found = 0, cand_gt = 0;
+  double cand_sum = 0.0;
+};
+
+// What one trial accumulates over its frames.
+struct TrialTotals {
+  PrecisionRecall pr, pr_at;
+  std::map<int, PrecisionRecall> per_object;
+  std::map<std::string, PrecisionRecall> per_environment;
+  int add_hits = 0;
+};
+
+// P_M thinned to at most about 500 points per object, for ADD(-S).
+std::map<int, std::vector<Vec3f>> SparsePoints(const std::map<int, std::vector<Vec3f>>& pm) {
   std::map<int, std::vector<Vec3f>> sparse;  // ADD(-S) on <= 500 points of P_M
   for (const auto& [id, pts] : pm) {
     const size_t step = std::max<size_t>(1, pts.size() / 500);
     for (size_t i = 0; i < pts.size(); i += step) sparse[id].push_back(pts[i]);
   }
-  // Frames are decoded once and reused by every trial.
+  return sparse;
+}
+
+// Decodes the dataset's frames (the target images only, when targets are given).
+absl::StatusOr<std::vector<BopFrame>> ReadFrames(const BopDataset& dataset,
+                                                 const EvaluationOptions& o) {
   std::vector<BopFrame> frames;
   for (const auto& ref : dataset.frames()) {
     if (!o.targets.empty() && !o.targets.count({ref.scene_id, ref.im_id}))
@@ -190,12 +224,298 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
     }
     frames.push_back(std::move(f));
   }
+  return frames;
+}
+
+// Each frame's environment (its scene's scene_info.json), read once per scene.
+std::vector<std::string> EnvironmentsOf(const BopDataset& dataset,
+                                        const std::vector<BopFrame>& frames) {
+  std::vector<std::string> environment_of(frames.size());
+  std::map<int, std::string> of_scene;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const int scene = frames[i].ref.scene_id;
+    if (!of_scene.count(scene)) of_scene[scene] = dataset.SceneInfo(scene, "environment");
+    environment_of[i] = of_scene[scene];
+  }
+  return environment_of;
+}
+
+// Reused labels: reports the segmentation's own cost from the cache, as if it had run again.
+void ReuseCachedTimings(const SegCache& cache, PipelineResult* r, double* ms) {
+  for (auto& st : r->timings) {
+    if (!st.segmentation) continue;
+    for (const auto& c : cache.timings)
+      if (c.stage == st.stage) {
+        *ms += c.ms - st.ms;
+        st.ms = c.ms;
+      }
+  }
+  for (const auto& c : cache.timings) {
+    bool present = false;
+    for (const auto& st : r->timings) present |= st.stage == c.stage;
+    if (!present) r->timings.push_back(c);
+  }
+}
+
+// Runs the pipeline on one frame of trial t through its segmentation cache; ms gets its time.
+absl::StatusOr<PipelineResult> RunFrame(const EvalContext& c,
+                                        const BopFrame& f,
+                                        const std::string& environment,
+                                        int t,
+                                        SegCache* cache,
+                                        EvaluationReport* rep,
+                                        double* ms) {
+  const EvaluationOptions& o = c.o;
+  PipelineRequest req = EvaluationRequest(o, f, environment, o.seed + static_cast<uint64_t>(t));
+  req.want_labels = c.predicted;
+  req.keep_candidates = o.candidates;
+  if (c.predicted && t == 0 && !o.segmentation_cache_dir.empty()) {
+    if (LoadSegCache(CachePath(o, c.pipeline, f.ref), cache)) ++rep->segmentation_cache_hits;
+  }
+  if (c.predicted && cache->valid) req.precomputed_labels = &cache->labels;
+  const SteadyTime t0 = Now();
+  // A stage that throws stops the evaluation with the frame named, not the process.
+  SP_ASSIGN_OR_RETURN(PipelineResult r,
+                      Guarded(absl::StrCat("scene ", f.ref.scene_id, " image ", f.ref.im_id),
+                              [&] { return c.pipeline.Run(f.frame, req); }));
+  *ms = MsSince(t0);
+  rep->pipeline = r.pipeline;
+  rep->segmentation = SegmentationName(r.segmentation);
+  rep->registration = r.registration;
+  rep->verification = r.verification;
+  rep->recognizer = r.recognizer;
+  if (c.predicted && !cache->valid) {
+    cache->labels = r.labels;
+    cache->timings.clear();
+    for (const auto& st : r.timings)
+      if (st.segmentation) cache->timings.push_back(st);
+    cache->valid = true;
+    if (!o.segmentation_cache_dir.empty()) SaveSegCache(CachePath(o, c.pipeline, f.ref), *cache);
+  } else if (c.predicted) {
+    ReuseCachedTimings(*cache, &r, ms);
+  }
+  return r;
+}
+
+// Adds the frame's predicted segmentation scores (first trial only) to the report.
+void AddSegmentationScores(const BopFrame& f,
+                           const PipelineResult& r,
+                           EvalTotals* tot,
+                           EvaluationReport* rep) {
+  rep->has_segmentation_scores = true;
+  const SegmentationCounts sc = ScoreSegmentation(r.labels, f.labels, f.frame.depth);
+  rep->segmentation_scores.Add(sc);
+  if (sc.points > 0) {
+    tot->accuracy_sum += double(sc.correct) / sc.points;
+    ++tot->accuracy_frames;
+  }
+}
+
+// Matches the frame's candidates to ground truth; returns which instances some one proposed.
+std::vector<char> MatchCandidates(const EvalContext& c,
+                                  const PipelineResult& r,
+                                  const std::vector<GtInstance>& gt,
+                                  FrameMatch* m,
+                                  EvalTotals* tot) {
+  std::vector<char> proposed(gt.size(), 0);
+  if (!c.o.candidates) return proposed;
+  for (const Detection& d : r.candidates) {
+    int hit = -1;
+    for (size_t g = 0; g < gt.size(); ++g) {
+      if (gt[g].object_id != d.object_id || !c.pm.count(d.object_id)) continue;
+      if ((d.pose.translation() - gt[g].pose.translation()).norm() >
+          c.models.at(d.object_id).diameter_m)
+        continue;
+      if (!PoseCorrect(d.pose, gt[g].pose, c.pm.at(d.object_id), c.o.criterion)) continue;
+      if (hit < 0 || gt[g].visib_fract > gt[hit].visib_fract) hit = static_cast<int>(g);
+    }
+    m->candidate_gt.push_back(hit);
+    if (hit >= 0) proposed[hit] = 1;
+  }
+  tot->cand_sum += static_cast<double>(r.candidates.size());
+  for (char p : proposed) tot->cand_found += p;
+  tot->cand_gt += static_cast<int64_t>(gt.size());
+  return proposed;
+}
+
+// Per object: the frame's predictions and ground truth of that object only, into the totals.
+void AddPerObject(const EvalContext& c,
+                  const PipelineResult& r,
+                  const std::vector<GtInstance>& gt,
+                  const FrameMatch& m,
+                  const std::vector<Detection>& above,
+                  const FrameMatch& m_at,
+                  const std::vector<char>& proposed,
+                  std::map<int, PrecisionRecall>* per_object,
+                  EvaluationReport* rep) {
+  for (const auto& [id, model] : c.models) {
+    FrameMatch om;
+    for (const auto& g : gt) om.gt += g.object_id == id;
+    std::vector<Detection> mine;
+    for (size_t k = 0; k < r.detections.size(); ++k) {
+      if (r.detections[k].object_id != id) continue;
+      ++om.predictions;
+      om.tp += m.matched_gt[k] >= 0;
+      mine.push_back(r.detections[k]);
+    }
+    if (om.gt == 0 && om.predictions == 0) continue;
+    (*per_object)[id].Add(om);
+    ObjectReport& obj = rep->per_object[id];
+    for (size_t k = 0; k < above.size(); ++k) {
+      if (above[k].object_id != id) continue;
+      ++obj.predictions_at;
+      obj.tp_at += m_at.matched_gt[k] >= 0;
+    }
+    obj.add_hits += AddHits(mine, gt, c.models, c.sparse, c.o.add_fraction);
+    for (size_t g = 0; g < gt.size(); ++g)
+      obj.candidate_found += gt[g].object_id == id && proposed[g];
+  }
+}
+
+// Runs and scores frame i of trial t.
+absl::Status EvaluateFrame(const EvalContext& c,
+                           const std::vector<BopFrame>& frames,
+                           const std::string& environment,
+                           int t,
+                           size_t i,
+                           SegCache* cache,
+                           TrialTotals* trial,
+                           EvalTotals* tot,
+                           EvaluationReport* rep) {
+  const EvaluationOptions& o = c.o;
+  const BopFrame& f = frames[i];
+  std::vector<GtInstance> gt;
+  for (const auto& g : f.gt)
+    if (g.visib_fract < 0 || g.visib_fract >= o.min_visib) gt.push_back(g);
+  double ms = 0.0;
+  SP_ASSIGN_OR_RETURN(PipelineResult r, RunFrame(c, f, environment, t, cache, rep, &ms));
+  if (r.segmentation_bytes > 0) {
+    tot->seg_mb.push_back(r.segmentation_bytes / 1e6);
+    tot->int_mb.push_back(r.integral_image_bytes / 1e6);
+  }
+  tot->frame_ms.push_back(ms);
+  for (const auto& st : r.timings) tot->stage_ms[st.stage].push_back(st.ms);
+  if (t == 0 && r.segmentation == SegmentationChoice::kPredicted && !f.labels.empty() &&
+      !r.labels.empty()) {
+    AddSegmentationScores(f, r, tot, rep);
+  }
+  FrameMatch m = MatchFrame(r.detections, gt, c.pm, o.criterion);
+  trial->pr.Add(m);
+  if (!environment.empty()) trial->per_environment[environment].Add(m);
+  rep->calibrated = r.calibrated;
+  for (size_t k = 0; k < r.detections.size(); ++k)
+    tot->scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
+  std::vector<Detection> above;
+  for (const auto& d : r.detections)
+    if (d.score >= o.operating_threshold) above.push_back(d);
+  const FrameMatch m_at = MatchFrame(above, gt, c.pm, o.criterion);
+  trial->pr_at.Add(m_at);
+  const std::vector<char> proposed = MatchCandidates(c, r, gt, &m, tot);
+  for (size_t k = 0; k < r.detections.size(); ++k) {
+    if (m.matched_gt[k] < 0) continue;
+    tot->terr_sum +=
+        (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
+    tot->fit_sum += r.detections[k].fit_error_m;
+    ++tot->tp_total;
+  }
+  tot->hyp_sum += static_cast<double>(r.stats.hypotheses);
+  tot->hyp_accepted_sum += static_cast<double>(r.stats.hypotheses_on_accepted);
+  tot->accepted_sum += static_cast<double>(r.stats.accepted);
+  ++tot->frame_runs;
+  trial->add_hits += AddHits(r.detections, gt, c.models, c.sparse, o.add_fraction);
+  AddPerObject(c, r, gt, m, above, m_at, proposed, &trial->per_object, rep);
+  if (t == 0 && o.on_frame) o.on_frame(f, r, m, gt, ms);
+  if (o.progress) o.progress(t, i + 1, frames.size());
+  return absl::OkStatus();
+}
+
+// Runs trial t over every frame and adds its precision, recall and F to the totals.
+absl::Status RunTrial(const EvalContext& c,
+                      const std::vector<BopFrame>& frames,
+                      const std::vector<std::string>& environment_of,
+                      int t,
+                      std::vector<SegCache>* seg_cache,
+                      EvalTotals* tot,
+                      EvaluationReport* rep) {
+  TrialTotals trial;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    SP_RETURN_IF_ERROR(
+        EvaluateFrame(c, frames, environment_of[i], t, i, &(*seg_cache)[i], &trial, tot, rep));
+  }
+  const PrecisionRecall& pr = trial.pr;
+  const PrecisionRecall& pr_at = trial.pr_at;
+  if (t == 0) rep->gt_instances = pr.gt;
+  tot->precision.push_back(pr.precision());
+  tot->recall.push_back(pr.recall());
+  tot->f1.push_back(pr.f1());
+  tot->precision_at.push_back(pr_at.precision());
+  tot->recall_at.push_back(pr_at.recall());
+  tot->f1_at.push_back(pr_at.f1());
+  tot->add_recall.push_back(pr.gt > 0 ? static_cast<double>(trial.add_hits) / pr.gt : 1.0);
+  rep->tp_per_trial.push_back(pr.tp);
+  rep->predictions_per_trial.push_back(pr.predictions);
+  tot->object_trials.Add(trial.per_object, &rep->per_object);
+  for (auto& [id, obj] : rep->per_object) obj.trials = t + 1;
+  tot->environment_trials.Add(trial.per_environment, &rep->per_environment);
+  return absl::OkStatus();
+}
+
+// The report's summary figures from the totals of every trial.
+void FinishReport(const std::map<int, EvalModel>& models, EvalTotals* tot, EvaluationReport* rep) {
+  const int64_t tp_total = tot->tp_total, frame_runs = tot->frame_runs;
+  rep->translation_error_cm = tp_total > 0 ? 100.0 * tot->terr_sum / tp_total : 0.0;
+  rep->fit_error_cm = tp_total > 0 ? 100.0 * tot->fit_sum / tp_total : 0.0;
+  rep->hypotheses_per_frame = frame_runs > 0 ? tot->hyp_sum / frame_runs : 0.0;
+  rep->hypotheses_per_accepted_cluster = tot->accepted_sum > 0 && tot->hyp_accepted_sum > 0
+                                             ? tot->hyp_accepted_sum / tot->accepted_sum
+                                             : 0.0;
+  rep->candidates_per_frame = frame_runs > 0 ? tot->cand_sum / frame_runs : 0.0;
+  rep->candidate_recall =
+      tot->cand_gt > 0 ? static_cast<double>(tot->cand_found) / tot->cand_gt : 0.0;
+  rep->precision_at = Stats(tot->precision_at);
+  rep->recall_at = Stats(tot->recall_at);
+  rep->f1_at = Stats(tot->f1_at);
+  rep->reliability = Reliability(tot->scored);
+  rep->precision = Stats(tot->precision);
+  rep->recall = Stats(tot->recall);
+  rep->f1 = Stats(tot->f1);
+  rep->add_recall = Stats(tot->add_recall);
+  rep->ms_median = Percentile(tot->frame_ms, 0.5);
+  rep->ms_p90 = Percentile(tot->frame_ms, 0.9);
+  for (const auto& [stage, v] : tot->stage_ms) rep->stages_ms[stage] = Percentile(v, 0.5);
+  const std::vector<double>& seg_mb = tot->seg_mb;
+  const std::vector<double>& int_mb = tot->int_mb;
+  if (!seg_mb.empty()) {
+    rep->segmentation_mb_median = Percentile(seg_mb, 0.5);
+    rep->segmentation_mb_max = *std::max_element(seg_mb.begin(), seg_mb.end());
+    rep->integral_mb_median = Percentile(int_mb, 0.5);
+    rep->integral_mb_max = *std::max_element(int_mb.begin(), int_mb.end());
+  }
+  rep->segmentation_accuracy =
+      tot->accuracy_frames > 0 ? tot->accuracy_sum / tot->accuracy_frames : 0.0;
+  tot->object_trials.Finish(&rep->per_object);
+  for (auto& [id, obj] : rep->per_object) obj.name = models.at(id).name;
+  tot->environment_trials.Finish(&rep->per_environment);
+  for (auto& [env, e] : rep->per_environment) e.name = env;
+}
+
+}  // namespace
+
+absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
+                                                 const BopDataset& dataset,
+                                                 const std::map<int, EvalModel>& models,
+                                                 const EvaluationOptions& o) {
+  if (o.trials < 1 || o.threads < 1)
+    return absl::InvalidArgumentError("eval: trials and threads must be >= 1");
+  if (models.empty()) return absl::InvalidArgumentError("eval: no models to score against (P_M)");
+  const std::map<int, std::vector<Vec3f>> pm = PointsOf(models);
+  const std::map<int, std::vector<Vec3f>> sparse = SparsePoints(pm);
+  // Frames are decoded once and reused by every trial.
+  SP_ASSIGN_OR_RETURN(const std::vector<BopFrame> frames, ReadFrames(dataset, o));
   EvaluationReport rep;
   rep.frames = static_cast<int>(frames.size());
   rep.trials = o.trials;
   rep.recognizer = RecognizerName(o.recognizer);
-  std::vector<double> precision, recall, f1, add_recall, frame_ms, precision_at, recall_at, f1_at;
-  std::vector<std::pair<double, bool>> scored;
   rep.operating_threshold = o.operating_threshold;
   const LoadedPipeline* loaded = pipeline.Find(o.pipeline);
   if (loaded == nullptr) {
@@ -207,205 +527,12 @@ absl::StatusOr<EvaluationReport> EvaluateDataset(const Pipeline& pipeline,
                          (o.segmentation == SegmentationChoice::kDefault &&
                           loaded->default_segmentation() == SegmentationChoice::kPredicted);
   std::vector<SegCache> seg_cache(frames.size());
-  std::vector<double> seg_mb, int_mb;
-  double accuracy_sum = 0.0;
-  int accuracy_frames = 0;
-  std::map<std::string, std::vector<double>> stage_ms;
-  PerKeyTrials<int> object_trials;
-  PerKeyTrials<std::string> environment_trials;
-  // Each frame's environment (its scene's scene_info.json), read once per scene.
-  std::vector<std::string> environment_of(frames.size());
-  {
-    std::map<int, std::string> of_scene;
-    for (size_t i = 0; i < frames.size(); ++i) {
-      const int scene = frames[i].ref.scene_id;
-      if (!of_scene.count(scene)) of_scene[scene] = dataset.SceneInfo(scene, "environment");
-      environment_of[i] = of_scene[scene];
-    }
-  }
-  double terr_sum = 0.0, fit_sum = 0.0, hyp_sum = 0.0, hyp_accepted_sum = 0.0, accepted_sum = 0.0;
-  int64_t tp_total = 0, frame_runs = 0, cand_found = 0, cand_gt = 0;
-  double cand_sum = 0.0;
-  for (int t = 0; t < o.trials; ++t) {
-    PrecisionRecall pr, pr_at;
-    std::map<int, PrecisionRecall> per_object;
-    std::map<std::string, PrecisionRecall> per_environment;
-    int add_hits = 0;
-    for (size_t i = 0; i < frames.size(); ++i) {
-      const BopFrame& f = frames[i];
-      std::vector<GtInstance> gt;
-      for (const auto& g : f.gt)
-        if (g.visib_fract < 0 || g.visib_fract >= o.min_visib) gt.push_back(g);
-      PipelineRequest req =
-          EvaluationRequest(o, f, environment_of[i], o.seed + static_cast<uint64_t>(t));
-      req.want_labels = predicted;
-      req.keep_candidates = o.candidates;
-      SegCache& cache = seg_cache[i];
-      if (predicted && t == 0 && !o.segmentation_cache_dir.empty()) {
-        if (LoadSegCache(CachePath(o, pipeline, f.ref), &cache)) ++rep.segmentation_cache_hits;
-      }
-      if (predicted && cache.valid) req.precomputed_labels = &cache.labels;
-      const SteadyTime t0 = Now();
-      // A stage that throws stops the evaluation with the frame named, not the process.
-      SP_ASSIGN_OR_RETURN(PipelineResult r,
-                          Guarded(absl::StrCat("scene ", f.ref.scene_id, " image ", f.ref.im_id),
-                                  [&] { return pipeline.Run(f.frame, req); }));
-      double ms = MsSince(t0);
-      rep.pipeline = r.pipeline;
-      rep.segmentation = SegmentationName(r.segmentation);
-      rep.registration = r.registration;
-      rep.verification = r.verification;
-      rep.recognizer = r.recognizer;
-      if (predicted && !cache.valid) {
-        cache.labels = r.labels;
-        cache.timings.clear();
-        for (const auto& st : r.timings)
-          if (st.segmentation) cache.timings.push_back(st);
-        cache.valid = true;
-        if (!o.segmentation_cache_dir.empty()) SaveSegCache(CachePath(o, pipeline, f.ref), cache);
-      } else if (predicted) {
-        // Reused labels: report the segmentation's own cost, as if it had run again.
-        for (auto& st : r.timings) {
-          if (!st.segmentation) continue;
-          for (const auto& c : cache.timings)
-            if (c.stage == st.stage) {
-              ms += c.ms - st.ms;
-              st.ms = c.ms;
-            }
-        }
-        for (const auto& c : cache.timings) {
-          bool present = false;
-          for (const auto& st : r.timings) present |= st.stage == c.stage;
-          if (!present) r.timings.push_back(c);
-        }
-      }
-      if (r.segmentation_bytes > 0) {
-        seg_mb.push_back(r.segmentation_bytes / 1e6);
-        int_mb.push_back(r.integral_image_bytes / 1e6);
-      }
-      frame_ms.push_back(ms);
-      for (const auto& st : r.timings) stage_ms[st.stage].push_back(st.ms);
-      if (t == 0 && r.segmentation == SegmentationChoice::kPredicted && !f.labels.empty() &&
-          !r.labels.empty()) {
-        rep.has_segmentation_scores = true;
-        const SegmentationCounts sc = ScoreSegmentation(r.labels, f.labels, f.frame.depth);
-        rep.segmentation_scores.Add(sc);
-        if (sc.points > 0) {
-          accuracy_sum += double(sc.correct) / sc.points;
-          ++accuracy_frames;
-        }
-      }
-      FrameMatch m = MatchFrame(r.detections, gt, pm, o.criterion);
-      pr.Add(m);
-      if (!environment_of[i].empty()) per_environment[environment_of[i]].Add(m);
-      rep.calibrated = r.calibrated;
-      for (size_t k = 0; k < r.detections.size(); ++k)
-        scored.emplace_back(r.detections[k].score, m.matched_gt[k] >= 0);
-      std::vector<Detection> above;
-      for (const auto& d : r.detections)
-        if (d.score >= o.operating_threshold) above.push_back(d);
-      const FrameMatch m_at = MatchFrame(above, gt, pm, o.criterion);
-      pr_at.Add(m_at);
-      std::vector<char> proposed(gt.size(), 0);
-      if (o.candidates) {
-        for (const Detection& c : r.candidates) {
-          int hit = -1;
-          for (size_t g = 0; g < gt.size(); ++g) {
-            if (gt[g].object_id != c.object_id || !pm.count(c.object_id)) continue;
-            if ((c.pose.translation() - gt[g].pose.translation()).norm() >
-                models.at(c.object_id).diameter_m)
-              continue;
-            if (!PoseCorrect(c.pose, gt[g].pose, pm.at(c.object_id), o.criterion)) continue;
-            if (hit < 0 || gt[g].visib_fract > gt[hit].visib_fract) hit = static_cast<int>(g);
-          }
-          m.candidate_gt.push_back(hit);
-          if (hit >= 0) proposed[hit] = 1;
-        }
-        cand_sum += static_cast<double>(r.candidates.size());
-        for (char p : proposed) cand_found += p;
-        cand_gt += static_cast<int64_t>(gt.size());
-      }
-      for (size_t k = 0; k < r.detections.size(); ++k) {
-        if (m.matched_gt[k] < 0) continue;
-        terr_sum +=
-            (r.detections[k].pose.translation() - gt[m.matched_gt[k]].pose.translation()).norm();
-        fit_sum += r.detections[k].fit_error_m;
-        ++tp_total;
-      }
-      hyp_sum += static_cast<double>(r.stats.hypotheses);
-      hyp_accepted_sum += static_cast<double>(r.stats.hypotheses_on_accepted);
-      accepted_sum += static_cast<double>(r.stats.accepted);
-      ++frame_runs;
-      add_hits += AddHits(r.detections, gt, models, sparse, o.add_fraction);
-      // Per object: predictions and ground truth of that object only.
-      for (const auto& [id, model] : models) {
-        FrameMatch om;
-        for (const auto& g : gt) om.gt += g.object_id == id;
-        std::vector<Detection> mine;
-        for (size_t k = 0; k < r.detections.size(); ++k) {
-          if (r.detections[k].object_id != id) continue;
-          ++om.predictions;
-          om.tp += m.matched_gt[k] >= 0;
-          mine.push_back(r.detections[k]);
-        }
-        if (om.gt == 0 && om.predictions == 0) continue;
-        per_object[id].Add(om);
-        ObjectReport& obj = rep.per_object[id];
-        for (size_t k = 0; k < above.size(); ++k) {
-          if (above[k].object_id != id) continue;
-          ++obj.predictions_at;
-          obj.tp_at += m_at.matched_gt[k] >= 0;
-        }
-        obj.add_hits += AddHits(mine, gt, models, sparse, o.add_fraction);
-        for (size_t g = 0; g < gt.size(); ++g)
-          obj.candidate_found += gt[g].object_id == id && proposed[g];
-      }
-      if (t == 0 && o.on_frame) o.on_frame(f, r, m, gt, ms);
-      if (o.progress) o.progress(t, i + 1, frames.size());
-    }
-    if (t == 0) rep.gt_instances = pr.gt;
-    precision.push_back(pr.precision());
-    recall.push_back(pr.recall());
-    f1.push_back(pr.f1());
-    precision_at.push_back(pr_at.precision());
-    recall_at.push_back(pr_at.recall());
-    f1_at.push_back(pr_at.f1());
-    add_recall.push_back(pr.gt > 0 ? static_cast<double>(add_hits) / pr.gt : 1.0);
-    rep.tp_per_trial.push_back(pr.tp);
-    rep.predictions_per_trial.push_back(pr.predictions);
-    object_trials.Add(per_object, &rep.per_object);
-    for (auto& [id, obj] : rep.per_object) obj.trials = t + 1;
-    environment_trials.Add(per_environment, &rep.per_environment);
-  }
-  rep.translation_error_cm = tp_total > 0 ? 100.0 * terr_sum / tp_total : 0.0;
-  rep.fit_error_cm = tp_total > 0 ? 100.0 * fit_sum / tp_total : 0.0;
-  rep.hypotheses_per_frame = frame_runs > 0 ? hyp_sum / frame_runs : 0.0;
-  rep.hypotheses_per_accepted_cluster =
-      accepted_sum > 0 && hyp_accepted_sum > 0 ? hyp_accepted_sum / accepted_sum : 0.0;
-  rep.candidates_per_frame = frame_runs > 0 ? cand_sum / frame_runs : 0.0;
-  rep.candidate_recall = cand_gt > 0 ? static_cast<double>(cand_found) / cand_gt : 0.0;
-  rep.precision_at = Stats(precision_at);
-  rep.recall_at = Stats(recall_at);
-  rep.f1_at = Stats(f1_at);
-  rep.reliability = Reliability(scored);
-  rep.precision = Stats(precision);
-  rep.recall = Stats(recall);
-  rep.f1 = Stats(f1);
-  rep.add_recall = Stats(add_recall);
-  rep.ms_median = Percentile(frame_ms, 0.5);
-  rep.ms_p90 = Percentile(frame_ms, 0.9);
-  for (const auto& [stage, v] : stage_ms) rep.stages_ms[stage] = Percentile(v, 0.5);
-  if (!seg_mb.empty()) {
-    rep.segmentation_mb_median = Percentile(seg_mb, 0.5);
-    rep.segmentation_mb_max = *std::max_element(seg_mb.begin(), seg_mb.end());
-    rep.integral_mb_median = Percentile(int_mb, 0.5);
-    rep.integral_mb_max = *std::max_element(int_mb.begin(), int_mb.end());
-  }
-  rep.segmentation_accuracy = accuracy_frames > 0 ? accuracy_sum / accuracy_frames : 0.0;
-  object_trials.Finish(&rep.per_object);
-  for (auto& [id, obj] : rep.per_object) obj.name = models.at(id).name;
-  environment_trials.Finish(&rep.per_environment);
-  for (auto& [env, e] : rep.per_environment) e.name = env;
+  const std::vector<std::string> environment_of = EnvironmentsOf(dataset, frames);
+  const EvalContext c{pipeline, models, o, pm, sparse, predicted};
+  EvalTotals tot;
+  for (int t = 0; t < o.trials; ++t)
+    SP_RETURN_IF_ERROR(RunTrial(c, frames, environment_of, t, &seg_cache, &tot, &rep));
+  FinishReport(models, &tot, &rep);
   return rep;
 }
 

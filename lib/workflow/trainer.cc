@@ -165,16 +165,13 @@ absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const Su
   return vox.cloud;
 }
 
-absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
-  const SteadyTime t0 = Now();
-  if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
-  // What to train, dependencies first (registry order), each with its checked settings;
-  // bad settings stop before anything is written.
-  const PipelineKind* main = FindPipelineKind(o.pipeline);
-  if (main == nullptr) {
-    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline +
-                                      "'; expected one of " + RegisteredPipelineNames());
-  }
+namespace {
+
+// The pipelines to train, dependencies first (registry order), each with its checked settings.
+using TrainPlan = std::vector<std::pair<const PipelineKind*, json>>;
+
+// The pipeline, the ones asked for besides it and every one they depend on.
+absl::StatusOr<std::set<std::string>> WantedPipelines(const TrainOptions& o) {
   std::set<std::string> wanted(o.also.begin(), o.also.end());
   wanted.insert(o.pipeline);
   for (bool grew = true; grew;) {
@@ -187,12 +184,23 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
       for (const auto& d : k->depends_on()) grew |= wanted.insert(d).second;
     }
   }
+  return wanted;
+}
+
+// What to train with its checked settings; bad settings stop before anything is written.
+absl::StatusOr<TrainPlan> PlanTraining(const TrainOptions& o) {
+  const PipelineKind* main = FindPipelineKind(o.pipeline);
+  if (main == nullptr) {
+    return absl::InvalidArgumentError("train: unknown pipeline '" + o.pipeline +
+                                      "'; expected one of " + RegisteredPipelineNames());
+  }
+  SP_ASSIGN_OR_RETURN(const std::set<std::string> wanted, WantedPipelines(o));
   for (const auto& [name, unused] : o.settings) {
     if (!wanted.count(name))
       return absl::InvalidArgumentError("train: settings given for pipeline '" + name +
                                         "', which is not trained");
   }
-  std::vector<std::pair<const PipelineKind*, json>> plan;
+  TrainPlan plan;
   for (const PipelineKind* k : RegisteredPipelines()) {
     if (!wanted.count(k->name())) continue;
     json settings = k->DefaultSettings();
@@ -210,17 +218,17 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
                                         " settings: " + std::string(checked.status().message()));
     plan.emplace_back(k, std::move(*checked));
   }
-  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(o.objects_dir, o.units));
-  const fs::path out(o.out_dir);
-  std::error_code ec;
-  fs::create_directories(out / "models", ec);
-  fs::create_directories(out / "surface", ec);
-  if (ec) return absl::InternalError("cannot create " + o.out_dir + ": " + ec.message());
+  return plan;
+}
 
-  TrainReport report;
+// Writes every object's model and surface into the bundle; returns the manifest's object list.
+absl::StatusOr<json> ExportObjects(const std::vector<ObjectSource>& sources,
+                                   const TrainOptions& o,
+                                   const fs::path& out,
+                                   TrainContext* ctx,
+                                   TrainReport* report) {
   json objects = json::array();
   std::map<int, Box3> extents;
-  TrainContext ctx;
   for (const auto& src : sources) {
     SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(src));
     SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
@@ -247,10 +255,73 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
          {"diameter_m", diameter},
          {"symmetric", src.symmetric},
          {"source", src.procedural ? "procedural" : fs::absolute(src.path).string()}});
-    report.lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
-                                        " surface points, diameter ", diameter, " m"));
-    ctx.objects.push_back({src.id, src.name, extents[src.id], surface, diameter, src.symmetric});
+    report->lines.push_back(absl::StrCat("object ", src.id, " ", src.name, ": ", surface.size(),
+                                         " surface points, diameter ", diameter, " m"));
+    ctx->objects.push_back({src.id, src.name, extents[src.id], surface, diameter, src.symmetric});
   }
+  return objects;
+}
+
+// Writes the bundle's manifest.json.
+absl::Status WriteManifest(const fs::path& out, const json& manifest) {
+  std::ofstream f(out / "manifest.json");
+  if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
+  f << manifest.dump(2) << "\n";
+  return f ? absl::OkStatus()
+           : absl::InternalError("cannot write " + (out / "manifest.json").string());
+}
+
+// Fits the score calibrations, records them in the manifest and rewrites and reloads it.
+absl::Status CalibrateBundle(const TrainOptions& o,
+                             const std::shared_ptr<const ModelBundle>& loaded,
+                             const fs::path& out,
+                             json* manifest,
+                             TrainReport* report) {
+  CalibrationTrainOptions co = o.calibration;
+  co.threads = o.threads;
+  SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal,
+                      TrainCalibration(loaded, co, o.progress));
+  json record = json::object();
+  for (const auto& c : cal) {
+    (*manifest)["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
+    record[c.pipeline] = {{"frames", c.frames},
+                          {"candidates", c.candidates},
+                          {"correct_candidates", c.correct_candidates},
+                          {"kept", c.kept},
+                          {"correct_kept", c.correct_kept},
+                          {"ece", c.ece}};
+    report->lines.push_back(
+        absl::StrCat("calibration of ", c.pipeline, ": ", c.candidates, " candidates (",
+                     c.correct_candidates, " correct) and ", c.kept, " kept detections (",
+                     c.correct_kept, " correct) on ", c.frames, " validation frames; ECE ", c.ece));
+  }
+  record["presets"] = co.presets;
+  record["scenes_per_preset"] = co.scenes;
+  record["frames_per_scene"] = co.frames;
+  record["seed"] = co.seed;
+  (*manifest)["verification"]["validation"] = record;
+  SP_RETURN_IF_ERROR(WriteManifest(out, *manifest));
+  return LoadBundle(o.out_dir).status();
+}
+
+}  // namespace
+
+absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
+  const SteadyTime t0 = Now();
+  if (o.out_dir.empty()) return absl::InvalidArgumentError("train: --out is required");
+  // What to train, dependencies first (registry order), each with its checked settings;
+  // bad settings stop before anything is written.
+  SP_ASSIGN_OR_RETURN(const TrainPlan plan, PlanTraining(o));
+  SP_ASSIGN_OR_RETURN(auto sources, DiscoverObjects(o.objects_dir, o.units));
+  const fs::path out(o.out_dir);
+  std::error_code ec;
+  fs::create_directories(out / "models", ec);
+  fs::create_directories(out / "surface", ec);
+  if (ec) return absl::InternalError("cannot create " + o.out_dir + ": " + ec.message());
+
+  TrainReport report;
+  TrainContext ctx;
+  SP_ASSIGN_OR_RETURN(const json objects, ExportObjects(sources, o, out, &ctx, &report));
   json manifest = {
       {"format", "scenepose-bundle/1"},
       {"bundle_id", o.bundle_id.empty() ? fs::absolute(out).filename().string() : o.bundle_id},
@@ -273,42 +344,9 @@ absl::StatusOr<TrainReport> TrainBundle(const TrainOptions& o) {
     if (!record.is_null()) manifest["pipelines"][kind->name()]["training"] = record;
   }
   manifest["verification"] = json::parse(VerificationSettingsToJson(o.verification));
-  auto write = [&]() -> absl::Status {
-    std::ofstream f(out / "manifest.json");
-    if (!f) return absl::InternalError("cannot write " + (out / "manifest.json").string());
-    f << manifest.dump(2) << "\n";
-    return f ? absl::OkStatus()
-             : absl::InternalError("cannot write " + (out / "manifest.json").string());
-  };
-  SP_RETURN_IF_ERROR(write());
+  SP_RETURN_IF_ERROR(WriteManifest(out, manifest));
   SP_ASSIGN_OR_RETURN(std::shared_ptr<const ModelBundle> loaded, LoadBundle(o.out_dir));
-  if (o.calibrate) {
-    CalibrationTrainOptions co = o.calibration;
-    co.threads = o.threads;
-    SP_ASSIGN_OR_RETURN(const std::vector<PipelineCalibration> cal,
-                        TrainCalibration(loaded, co, o.progress));
-    json record = json::object();
-    for (const auto& c : cal) {
-      manifest["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
-      record[c.pipeline] = {{"frames", c.frames},
-                            {"candidates", c.candidates},
-                            {"correct_candidates", c.correct_candidates},
-                            {"kept", c.kept},
-                            {"correct_kept", c.correct_kept},
-                            {"ece", c.ece}};
-      report.lines.push_back(absl::StrCat(
-          "calibration of ", c.pipeline, ": ", c.candidates, " candidates (", c.correct_candidates,
-          " correct) and ", c.kept, " kept detections (", c.correct_kept, " correct) on ", c.frames,
-          " validation frames; ECE ", c.ece));
-    }
-    record["presets"] = co.presets;
-    record["scenes_per_preset"] = co.scenes;
-    record["frames_per_scene"] = co.frames;
-    record["seed"] = co.seed;
-    manifest["verification"]["validation"] = record;
-    SP_RETURN_IF_ERROR(write());
-    SP_RETURN_IF_ERROR(LoadBundle(o.out_dir).status());
-  }
+  if (o.calibrate) SP_RETURN_IF_ERROR(CalibrateBundle(o, loaded, out, &manifest, &report));
   report.objects = static_cast<int>(sources.size());
   report.seconds = MsSince(t0) / 1e3;
   return report;
