@@ -254,7 +254,7 @@ class ToolsCliTest(unittest.TestCase):
             self.assertLess(j["fit_error_cm"], 0.5)
         bad = tool("scenepose-eval", "--dataset", frame, "--models", bundle, "--registration", "GO", check=False)
         self.assertNotEqual(bad.returncode, 0)
-        self.assertIn("SORSAC or RANSAC", bad.stderr)
+        self.assertIn("registration 'GO' is not one of pipeline textured's; expected SORSAC, RANSAC", bad.stderr)
         wrong = tool("scenepose-train", "--pipeline", "textured", "--objects", f"{milk}/milk_color.pcd",
                      "--out", f"{self.work}/no_views", check=False)
         self.assertNotEqual(wrong.returncode, 0)
