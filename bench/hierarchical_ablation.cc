@@ -19,8 +19,8 @@
 #include "core/status_macros.h"
 #include "core/timing.h"
 #include "io/bop_dataset.h"
-#include "pipeline/registry.h"
 #include "pipelines/hierarchical/hierarchical_pipeline.h"
+#include "pipelines/registry.h"
 
 using namespace scenepose;
 

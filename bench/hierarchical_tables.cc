@@ -12,8 +12,8 @@
 
 #include "io/bop_dataset.h"
 #include "pipeline/preprocess.h"
-#include "pipeline/registry.h"
 #include "pipelines/hierarchical/hierarchical_pipeline.h"
+#include "pipelines/registry.h"
 
 using namespace scenepose;
 

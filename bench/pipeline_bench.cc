@@ -23,7 +23,7 @@
 
 #include "io/bop_dataset.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 
 namespace {
 

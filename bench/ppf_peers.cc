@@ -32,7 +32,7 @@
 #include "geometry/depth_normals.h"
 #include "io/bop_dataset.h"
 #include "pipeline/preprocess.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "registration/ppf_model.h"
 
 namespace {

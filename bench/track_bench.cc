@@ -26,8 +26,8 @@
 #include "eval/pose_metric.h"
 #include "io/bop_dataset.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/registry.h"
 #include "pipeline/tracking.h"
+#include "pipelines/registry.h"
 #include "workflow/evaluator.h"
 
 namespace scenepose {

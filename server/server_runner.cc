@@ -10,7 +10,7 @@
 #include <filesystem>
 
 #include "core/status_macros.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 
 namespace fs = std::filesystem;
 

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "geometry/voxel_grid.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "registration/model_library.h"
 #include "render/rasterizer.h"
 #include "render/virtual_scan.h"

@@ -11,7 +11,7 @@
 #include "eval/overlay.h"
 #include "io/image_io.h"
 #include "model/model_bundle.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "tool_common.h"
 #include "verification/calibration.h"
 #include "workflow/evaluator.h"

@@ -10,7 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/guard.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "tool_common.h"
 #include "workflow/trainer.h"
 

@@ -5,7 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/status_macros.h"
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 
 namespace scenepose {
 

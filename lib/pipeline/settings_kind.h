@@ -5,7 +5,7 @@
 
 #include "core/status_macros.h"
 #include "model/settings_json.h"
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 
 namespace scenepose {
 

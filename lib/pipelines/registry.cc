@@ -1,5 +1,5 @@
 // The pipelines of this build, one line each; a pipeline's dependencies come before it.
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 
 #include "pipelines/baseline/baseline.h"
 #include "pipelines/hierarchical/hierarchical_pipeline.h"

@@ -19,7 +19,7 @@
 #include "geometry/voxel_grid.h"
 #include "io/bop_dataset.h"
 #include "model/model_bundle.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "render/rasterizer.h"
 #include "synth/procedural_objects.h"
 

@@ -1,6 +1,6 @@
 // ServerInfo's vocabulary of each pipeline, apart from pipeline_codec.cc: it reads the loaded
 // pipelines (Pipeline::Find), which the request-decoding path (and its fuzz target) does not link.
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 #include "wire/pipeline_codec.h"
 
 namespace scenepose {

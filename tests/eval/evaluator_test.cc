@@ -8,7 +8,7 @@
 
 #include "eval/overlay.h"
 #include "eval/segmentation_score.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "synth/bop_writer.h"
 #include "test_support.h"
 

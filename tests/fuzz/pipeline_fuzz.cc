@@ -24,7 +24,7 @@
 #include "fuzz_inputs.h"
 #include "geometry/voxel_grid.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "render/virtual_scan.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"

@@ -6,11 +6,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "pipeline/registry.h"
 #include "pipeline/settings_kind.h"
 #include "pipelines/baseline/baseline.h"
 #include "pipelines/midlevel/midlevel_pipeline.h"
 #include "pipelines/orr/orr_visitors.h"
+#include "pipelines/registry.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "test_support.h"

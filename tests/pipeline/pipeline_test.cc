@@ -12,9 +12,9 @@
 
 #include "eval/pose_metric.h"
 #include "pipeline/fusion.h"
-#include "pipeline/registry.h"
 #include "pipeline/stages.h"
 #include "pipeline/tracking.h"
+#include "pipelines/registry.h"
 #include "test_support.h"
 #include "verification/calibration.h"
 

@@ -9,7 +9,7 @@
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "test_support.h"
 #include "workflow/trainer.h"
 

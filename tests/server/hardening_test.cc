@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "io/image_io.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
 #include "wire/error_details.h"

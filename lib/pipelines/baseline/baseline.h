@@ -6,7 +6,7 @@
 
 #include <memory>
 
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 #include "pipelines/orr/orr.h"
 
 namespace scenepose {

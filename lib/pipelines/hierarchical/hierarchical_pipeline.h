@@ -9,7 +9,7 @@
 #include <memory>
 #include <string>
 
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 #include "pipelines/hierarchical/nms.h"
 #include "pipelines/orr/orr.h"
 #include "segmentation/hierarchical.h"

@@ -7,7 +7,7 @@
 #include <memory>
 #include <string>
 
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 #include "pipelines/orr/orr.h"
 #include "segmentation/midlevel.h"
 

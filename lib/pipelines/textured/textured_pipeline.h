@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "pipeline/registry.h"
+#include "pipeline/pipeline_kind.h"
 #include "textured/textured.h"
 
 namespace scenepose {

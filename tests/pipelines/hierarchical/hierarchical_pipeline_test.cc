@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/depth_cloud.h"
-#include "pipeline/registry.h"
 #include "pipelines/hierarchical/nms.h"
+#include "pipelines/registry.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"
 #include "synth/scene_generator.h"

@@ -17,7 +17,7 @@
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
 #include "pipeline/pipeline.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 #include "render/rasterizer.h"
 #include "synth/bop_writer.h"
 #include "synth/procedural_objects.h"

@@ -1,6 +1,7 @@
-// Pipelines as plug-ins. Each pipeline (lib/pipelines/NAME/) implements a PipelineKind and is
-// listed once in lib/pipelines/registry.cc; the trainer, the bundle loader and the tools reach
-// it only through this interface, by name.
+// Pipelines as plug-ins: the interface. Each pipeline (lib/pipelines/NAME/) implements a
+// PipelineKind and is listed once in lib/pipelines/registry.cc (pipelines/registry.h: the table,
+// and loading a bundle with it); the trainer, the bundle loader and the tools reach it only
+// through this interface, by name.
 #pragma once
 
 #include <functional>
@@ -94,19 +95,5 @@ class PipelineKind {
       const LoadedPipelines& loaded,
       const BundleLoadOptions& options) const = 0;
 };
-
-/// Every pipeline of this build, dependencies before their dependants (pipelines/registry.cc).
-const std::vector<const PipelineKind*>& RegisteredPipelines();
-/// nullptr when no pipeline has that name.
-const PipelineKind* FindPipelineKind(const std::string& name);
-/// The registered names, comma-separated (for error messages and --help).
-std::string RegisteredPipelineNames();
-/// Each registered pipeline's registrations, "baseline: B | GB | GO; ..." (for --help).
-std::string RegisteredRegistrations();
-
-/// ModelBundle::Load with the registered pipelines: every entry of the manifest's
-/// "pipelines" is loaded by the pipeline of that name; an unknown name is INVALID_ARGUMENT.
-absl::StatusOr<std::shared_ptr<const ModelBundle>> LoadBundle(const std::string& dir,
-                                                              const BundleLoadOptions& o = {});
 
 }  // namespace scenepose

@@ -3,7 +3,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "pipeline/registry.h"
+#include "pipelines/registry.h"
 
 namespace scenepose {
 
