@@ -73,16 +73,18 @@ void AddSettingFlags(CLI::App& app, TrainFlags* f) {
       "--set", f->sets,
       "a pipeline setting over its default, PIPELINE.KEY[.KEY...]=JSON-VALUE (repeatable), e.g. "
       "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
-  // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag.
+  // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag,
+  // with the help of every pipeline that declares it.
+  std::map<std::string, std::string> help;
   for (const PipelineKind* k : RegisteredPipelines()) {
     for (const PipelineKind::TrainFlag& tf : k->train_flags()) {
-      if (!f->declared.count(tf.flag)) {
-        f->flags.push_back(tf.flag);
-        app.add_option(tf.flag, f->flag_values[tf.flag], tf.help);
-      }
+      if (!f->declared.count(tf.flag)) f->flags.push_back(tf.flag);
       f->declared[tf.flag].emplace_back(k, tf.path);
+      std::string& h = help[tf.flag];
+      h += (h.empty() ? "" : "; ") + k->name() + ": " + tf.help;
     }
   }
+  for (const std::string& flag : f->flags) app.add_option(flag, f->flag_values[flag], help[flag]);
   app.add_flag("--ransac-full-budget", f->ransac_full_budget,
                "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
 }

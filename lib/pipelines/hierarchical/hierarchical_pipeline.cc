@@ -274,13 +274,12 @@ class Kind : public KindWithSettings<HierarchicalSettings> {
   std::vector<TrainFlag> train_flags() const override {
     return {
         {"--default-registration", "default_registration",
-         "when a request names none: midlevel, hierarchical B | GB | GO (ISRR'15 Sec. 3.2; "
-         "midlevel's default GO, hierarchical's B), textured SORSAC | RANSAC (default "
-         "SORSAC)"},
-        {"--svm-c", "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
+         "B | GB | GO when a request names none (default B: ICRA'16 runs ObjRecRANSAC once "
+         "per class)"},
+        {"--svm-c", "segmentation.svm.c", "linear SVM cost C"},
         {"--svm-solver", "segmentation.svm.solver",
-         "midlevel, hierarchical: liblinear (default: the same linear SVM by dual coordinate "
-         "descent, seconds instead of minutes) | libsvm (C-SVC with a linear kernel)"},
+         "liblinear (default: the linear SVM by dual coordinate descent, seconds instead of "
+         "minutes) | libsvm (C-SVC with a linear kernel)"},
     };
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {

@@ -188,30 +188,24 @@ class Kind : public KindWithSettings<MidlevelSettings> {
   std::vector<TrainFlag> train_flags() const override {
     return {
         {"--default-registration", "default_registration",
-         "when a request names none: midlevel, hierarchical B | GB | GO (ISRR'15 Sec. 3.2; "
-         "midlevel's default GO, hierarchical's B), textured SORSAC | RANSAC (default "
-         "SORSAC)"},
-        {"--voxel", "segmentation.voxel_m", "midlevel: downsampling leaf, m (ISRR'15: 0.005)"},
-        {"--normal-radius", "segmentation.normal_radius_m",
-         "midlevel: normal radius, m (ISRR'15: 0.03)"},
-        {"--cshot-radius", "segmentation.cshot_radius_m",
-         "midlevel: CSHOT radius, m (ISRR'15: 0.03)"},
-        {"--codewords", "segmentation.codewords",
-         "midlevel: codewords per CSHOT part (ISRR'15: 200)"},
-        {"--codebook-samples", "segmentation.codebook_samples",
-         "midlevel: descriptors sampled per codebook"},
+         "B | GB | GO when a request names none (ISRR'15 Sec. 3.2; default GO)"},
+        {"--voxel", "segmentation.voxel_m", "downsampling leaf, m (ISRR'15: 0.005)"},
+        {"--normal-radius", "segmentation.normal_radius_m", "normal radius, m (ISRR'15: 0.03)"},
+        {"--cshot-radius", "segmentation.cshot_radius_m", "CSHOT radius, m (ISRR'15: 0.03)"},
+        {"--codewords", "segmentation.codewords", "codewords per CSHOT part (ISRR'15: 200)"},
+        {"--codebook-samples", "segmentation.codebook_samples", "descriptors sampled per codebook"},
         {"--lab-levels", "segmentation.lab_levels",
-         "midlevel: LAB pooling levels (ISRR'15: 4 = 100 regions)"},
+         "LAB pooling levels (ISRR'15: 4 = 100 regions)"},
         {"--integral-scale", "segmentation.integral_scale",
-         "midlevel: integral images at 1/N of the frame (ISRR'15: 5)"},
-        {"--window", "segmentation.window_m", "midlevel: w_B = h_B of Eq. 6, m (ISRR'15: 0.03)"},
+         "integral images at 1/N of the frame (ISRR'15: 5)"},
+        {"--window", "segmentation.window_m", "w_B = h_B of Eq. 6, m (ISRR'15: 0.03)"},
         {"--patches-per-view", "segmentation.patches_per_view",
-         "midlevel: random patches per view (ISRR'15: 30)"},
-        {"--svm-c", "segmentation.svm.c", "midlevel, hierarchical: linear SVM cost C"},
+         "random patches per view (ISRR'15: 30)"},
+        {"--svm-c", "segmentation.svm.c", "linear SVM cost C"},
         {"--svm-solver", "segmentation.svm.solver",
-         "midlevel, hierarchical: liblinear (default: the same linear SVM by dual coordinate "
-         "descent, seconds instead of minutes) | libsvm (C-SVC with a linear kernel)"},
-        {"--seed", "segmentation.seed", "midlevel: seed of sampling and k-means"},
+         "liblinear (default: the linear SVM by dual coordinate descent, seconds instead of "
+         "minutes) | libsvm (C-SVC with a linear kernel)"},
+        {"--seed", "segmentation.seed", "seed of sampling and k-means"},
     };
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {

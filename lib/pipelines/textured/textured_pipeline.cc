@@ -289,27 +289,24 @@ class Kind : public KindWithSettings<TexturedSettings> {
   std::vector<TrainFlag> train_flags() const override {
     return {
         {"--default-registration", "default_registration",
-         "when a request names none: midlevel, hierarchical B | GB | GO (ISRR'15 Sec. 3.2; "
-         "midlevel's default GO, hierarchical's B), textured SORSAC | RANSAC (default "
-         "SORSAC)"},
+         "SORSAC | RANSAC when a request names none (default SORSAC)"},
         {"--v-tau", "options.plane.keep_above_m",
-         "textured: mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},
+         "mask keeps points this far above the plane, m (ICARCV'14 Eq. 1: 0.005)"},
         {"--sift-contrast", "options.sift.contrast_threshold",
-         "textured: SIFT contrast threshold (Lowe: 0.04)"},
-        {"--ratio", "options.match.ratio", "textured: ratio test, 1 = off (Lowe: 0.8)"},
-        {"--kd-trees", "options.match.kd_trees", "textured: FLANN kd-trees per index"},
-        {"--checks", "options.match.checks", "textured: FLANN leaves checked per query"},
-        {"--bandwidth", "options.mean_shift.bandwidth_m", "textured: mean-shift bandwidth, m"},
-        {"--min-cluster", "options.mean_shift.min_cluster_size", "textured: smallest cluster kept"},
-        {"--epsilon", "options.sorsac.epsilon_m", "textured: SORSAC consistency epsilon, m"},
-        {"--tau", "options.sorsac.tau", "textured: SORSAC acceptance fraction (ICARCV'14: 0.8)"},
-        {"--d-tau", "options.sorsac.d_tau_m",
-         "textured: SORSAC gives up when the sample spans less, m"},
-        {"--min-inliers", "options.sorsac.min_inliers", "textured: inliers an accepted pose needs"},
+         "SIFT contrast threshold (Lowe: 0.04)"},
+        {"--ratio", "options.match.ratio", "ratio test, 1 = off (Lowe: 0.8)"},
+        {"--kd-trees", "options.match.kd_trees", "FLANN kd-trees per index"},
+        {"--checks", "options.match.checks", "FLANN leaves checked per query"},
+        {"--bandwidth", "options.mean_shift.bandwidth_m", "mean-shift bandwidth, m"},
+        {"--min-cluster", "options.mean_shift.min_cluster_size", "smallest cluster kept"},
+        {"--epsilon", "options.sorsac.epsilon_m", "SORSAC consistency epsilon, m"},
+        {"--tau", "options.sorsac.tau", "SORSAC acceptance fraction (ICARCV'14: 0.8)"},
+        {"--d-tau", "options.sorsac.d_tau_m", "SORSAC gives up when the sample spans less, m"},
+        {"--min-inliers", "options.sorsac.min_inliers", "inliers an accepted pose needs"},
         {"--ransac-iterations", "options.sorsac.ransac_iterations",
-         "textured: RANSAC baseline budget, 0 = SORSAC's"},
+         "RANSAC baseline budget, 0 = SORSAC's"},
         {"--overlap-fraction", "options.combine.overlap_fraction",
-         "textured: overlap that suppresses the weaker hypothesis"},
+         "overlap that suppresses the weaker hypothesis"},
     };
   }
   absl::StatusOr<json> Train(const TrainContext& ctx, const json& j) const override {
