@@ -14,7 +14,7 @@
 //                       "validation": {...a record of the calibration run...} } }
 //
 // The bundle knows no pipeline by name: each entry of "pipelines" is parsed and loaded by the
-// pipeline registered under that name (pipeline/registry.h: LoadBundle), which hands back its
+// pipeline registered under that name (pipelines/registry.h: LoadBundle), which hands back its
 // loaded artefacts; the bundle keeps them in a map by name.
 #pragma once
 
@@ -66,7 +66,7 @@ class PipelineArtefacts {
 
 class ModelBundle;
 /// Loads the manifest's "pipelines" object (name -> settings) for `bundle` (objects loaded,
-/// no pipelines yet): the registry's loader (pipeline/registry.h) or a test's.
+/// no pipelines yet): the registry's loader (pipelines/registry.h) or a test's.
 using PipelineLoader =
     std::function<absl::StatusOr<std::map<std::string, std::shared_ptr<const PipelineArtefacts>>>(
         const nlohmann::json& pipelines,

@@ -10,7 +10,7 @@
 namespace scenepose {
 
 const LoadedPipeline* Pipeline::Find(const std::string& name) const {
-  // Only pipelines put artefacts into a bundle (pipeline/registry.h), and every one is a
+  // Only pipelines put artefacts into a bundle (pipeline/pipeline_kind.h), and every one is a
   // LoadedPipeline.
   return dynamic_cast<const LoadedPipeline*>(
       bundle_->artefacts(name.empty() ? bundle_->default_pipeline() : name));

@@ -1,5 +1,5 @@
 // The pipeline interface. A pipeline is one unit (lib/pipelines/NAME/): a PipelineKind,
-// registered by name (pipeline/registry.h), that parses, validates and writes its settings
+// registered by name (pipeline/pipeline_kind.h), that parses, validates and writes its settings
 // (the manifest's "pipelines"."NAME" object), trains its artefacts into a bundle and loads
 // them back as a LoadedPipeline, whose Run(frame, request) gives a PipelineResult. `Pipeline`
 // is the entry point of every caller: it checks what every pipeline shares (object ids, the
@@ -167,7 +167,7 @@ struct StageSettings {
   RunTail tail;
 };
 
-class PipelineKind;  // pipeline/registry.h
+class PipelineKind;  // pipeline/pipeline_kind.h
 
 /// A pipeline as loaded from a bundle: its settings and trained models (immutable) and how
 /// it runs a frame.

@@ -58,7 +58,7 @@ struct SurfaceOptions {
 absl::StatusOr<OrientedPoints> BuildSurface(const ModelGeometry& model, const SurfaceOptions& o);
 
 struct TrainOptions {
-  /// The pipeline to train (pipeline/registry.h), with the pipelines it depends on; it
+  /// The pipeline to train (pipelines/registry.h), with the pipelines it depends on; it
   /// becomes the bundle's default.
   std::string pipeline = "baseline";
   /// Also in the bundle (trained first), e.g. "baseline" beside a learned pipeline.
