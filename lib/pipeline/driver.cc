@@ -42,7 +42,7 @@ absl::Status StageDriver::Check() {
   if (run_.recognizer == nullptr)
     return absl::InternalError("pipeline " + run_.pipeline + " passed no recognizer");
   const SegmentationChoice seg = run_.segmentation;
-  if (!run_.preprocess && seg != SegmentationChoice::kNone) {
+  if (!run_.stages.preprocess && seg != SegmentationChoice::kNone) {
     return absl::InvalidArgumentError("pipeline " + run_.pipeline +
                                       " has no segmenter; use segmentation none");
   }
@@ -76,12 +76,12 @@ absl::Status StageDriver::Check() {
 }
 
 absl::Status StageDriver::Prepare() {
-  if (!run_.preprocess) return absl::OkStatus();  // the recogniser prepares the frame
+  if (!run_.stages.preprocess) return absl::OkStatus();  // the recogniser prepares the frame
   const SegmentationChoice seg = run_.segmentation;
   const size_t pixels = static_cast<size_t>(std::max(0, frame_.intrinsics.width)) *
                         std::max(0, frame_.intrinsics.height);
   auto t = Now();
-  PreprocessOptions po = *run_.preprocess;
+  PreprocessOptions po = *run_.stages.preprocess;
   po.workspace = req_.workspace;
   po.support_workspace = req_.support_workspace;
   po.normals.threads = req_.threads;
@@ -174,10 +174,7 @@ absl::Status StageDriver::Recognize() {
                       scene_ ? scene_->View() : RecognitionScene{}, rr};
     SP_ASSIGN_OR_RETURN(rec, recognizer.Recognize(in));
   } else {
-    detections_.clear();
-    SP_RETURN_IF_ERROR(RecognizeRegions(*regions_, rr));
-    rec.detections = std::move(detections_);
-    rec.stats = out_.stats;
+    SP_ASSIGN_OR_RETURN(rec, RecognizeRegions(*regions_, rr));
   }
   if (!recognizer.timing().empty()) out_.timings.push_back({recognizer.timing(), MsSince(t)});
   for (auto& st : rec.timings) out_.timings.push_back(std::move(st));
@@ -192,16 +189,17 @@ absl::Status StageDriver::Recognize() {
   return absl::OkStatus();
 }
 
-// Each object class is registered in its own region (label 0, background, is not).
-absl::Status StageDriver::RecognizeRegions(const LabelImage& regions,
-                                           const RecognitionRequest& rr) {
+// Each object class is registered in its own region (label 0, background, is not): the
+// candidates of every region, highest score first, and the sum of their counts.
+absl::StatusOr<Proposals> StageDriver::RecognizeRegions(const LabelImage& regions,
+                                                        const RecognitionRequest& rr) const {
   std::vector<int> classes;
   for (int32_t l : regions.data)
     if (l != 0 && bundle_.Find(l) != nullptr &&
         std::find(classes.begin(), classes.end(), l) == classes.end())
       classes.push_back(l);
   std::sort(classes.begin(), classes.end());
-  out_.stats = {};
+  Proposals all;
   for (int c : classes) {
     SP_RETURN_IF_ERROR(CheckCancelled(req_, "between class regions"));
     if (!req_.object_ids.empty() &&
@@ -218,13 +216,13 @@ absl::Status StageDriver::RecognizeRegions(const LabelImage& regions,
         rr};
     in.request.object_ids = {c};
     SP_ASSIGN_OR_RETURN(Proposals r, run_.recognizer->Recognize(in));
-    out_.stats.samples += r.stats.samples;
-    out_.stats.hypotheses += r.stats.hypotheses;
-    out_.stats.accepted += r.stats.accepted;
-    for (auto& d : r.detections) detections_.push_back(std::move(d));
+    all.stats.samples += r.stats.samples;
+    all.stats.hypotheses += r.stats.hypotheses;
+    all.stats.accepted += r.stats.accepted;
+    for (auto& d : r.detections) all.detections.push_back(std::move(d));
   }
-  SortByScore(&detections_);
-  return absl::OkStatus();
+  SortByScore(&all.detections);
+  return all;
 }
 
 absl::Status StageDriver::Verify() {
@@ -237,7 +235,7 @@ absl::Status StageDriver::Keep() {
   const LabelSource labels = run_.segmentation == SegmentationChoice::kPredicted
                                  ? LabelSource::kSegmentation
                                  : LabelSource::kDetections;
-  return KeepStage(bundle_, frame_, req_, run_.tail, labels, std::move(detections_), &out_);
+  return KeepStage(bundle_, frame_, req_, run_.stages.tail, labels, std::move(detections_), &out_);
 }
 
 absl::StatusOr<PipelineResult> StageDriver::Run() {

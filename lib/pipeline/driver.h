@@ -107,10 +107,11 @@ class RefineStage {
 struct StageRun {
   std::string pipeline;      ///< for the result and the calibration
   std::string registration;  ///< as run, for the result ("B", "SORSAC", "track", ...)
-  /// The pipeline's preprocessing (the request's workspace, support workspace and threads are
-  /// set by the driver); none when the recogniser prepares the frame itself (textured), which
-  /// then allows no segmentation.
-  std::optional<PreprocessOptions> preprocess;
+  /// The pipeline's LoadedPipeline::stages(): its preprocessing (the request's workspace,
+  /// support workspace and threads are set by the driver; none when the recogniser prepares
+  /// the frame itself, textured, which then allows no segmentation) and its tail (labels come
+  /// from the detections with its tolerance; with kPredicted they are the segmenter's).
+  StageSettings stages;
   SegmentationChoice segmentation = SegmentationChoice::kNone;  ///< resolved
   /// Segmentation none reports a 0 ms "segment" stage (the papers' tables have the column).
   bool reports_segment_stage = true;
@@ -119,9 +120,6 @@ struct StageRun {
   int region_dilation_px = 0;                  ///< growth of predicted class regions
   const RecognizeStage* recognizer = nullptr;  ///< required
   const RefineStage* refine = nullptr;         ///< may be null
-  /// Labels come from the detections with the tail's tolerance; with kPredicted they are the
-  /// segmenter's.
-  RunTail tail;
 };
 
 /// One run of a StageRun, step by step (the tracker stops between Verify and Keep to decide
@@ -147,7 +145,8 @@ class StageDriver {
   const PreparedScene* scene() const { return scene_ ? &*scene_ : nullptr; }
 
  private:
-  absl::Status RecognizeRegions(const LabelImage& regions, const RecognitionRequest& rr);
+  absl::StatusOr<Proposals> RecognizeRegions(const LabelImage& regions,
+                                             const RecognitionRequest& rr) const;
 
   const ModelBundle& bundle_;
   const StageRun& run_;

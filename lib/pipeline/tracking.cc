@@ -189,10 +189,9 @@ absl::StatusOr<TrackedResult> Tracker::Step(const Pipeline& pipeline,
   StageRun run;
   run.pipeline = request.pipeline.empty() ? bundle.default_pipeline() : request.pipeline;
   run.registration = "track";
-  run.preprocess = settings.preprocess;
+  run.stages = settings;
   run.reports_segment_stage = false;
   run.recognizer = &prior;
-  run.tail = settings.tail;
   StageDriver driver(bundle, run, frame, request);
   SP_RETURN_IF_ERROR(driver.Check());
   SP_RETURN_IF_ERROR(driver.Prepare());

@@ -223,6 +223,20 @@ std::vector<RenderedFrame> Video(const std::vector<SynthObject>& objects,
   return out;
 }
 
+// The tracking of the video tests: a full detection every 4th frame; `trigger`: also when a
+// new region appears (TrackingOptions' default).
+TrackingOptions EveryFourthFrame(bool trigger) {
+  TrackingOptions to;
+  to.full_every = 4;
+  if (!trigger) to.new_region_pixels = 0;
+  return to;
+}
+PipelineRequest OnTwoThreads() {
+  PipelineRequest req;
+  req.threads = 2;
+  return req;
+}
+
 // Tracking a hand-held video: the first frame runs the full detection, the next ones are
 // tracked (until full_every), every detection keeps its track id and stays correct; a frame of
 // another scene (the objects moved) loses the tracks and is detected afresh the same frame.
@@ -230,11 +244,8 @@ TEST_F(PipelineTest, TrackingFollowsAVideoAndDetectsAfreshWhenObjectsMove) {
   const Pipeline pipeline(*bundle_);
   std::map<int, std::vector<Vec3f>> pm;
   for (const auto& o : (*bundle_)->objects()) pm[o.id] = o.surface.points;
-  TrackingOptions to;
-  to.full_every = 4;
-  Tracker tracker(to);
-  PipelineRequest req;
-  req.threads = 2;
+  Tracker tracker(EveryFourthFrame(true));
+  const PipelineRequest req = OnTwoThreads();
   const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);
   std::map<uint64_t, int> object_of_track;
   std::set<uint64_t> first_ids;
@@ -295,15 +306,10 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
   ASSERT_TRUE(wide.ok()) << wide.status();
   const Pipeline pipeline(*wide);
   ASSERT_DOUBLE_EQ(pipeline.Find("")->stages().tail.label_tolerance_m, 0.03);
-  TrackingOptions to;
-  to.full_every = 4;
-  to.new_region_pixels = 0;
-  Tracker tracker(to);
-  PipelineRequest req;
-  req.threads = 2;
+  Tracker tracker(EveryFourthFrame(false));
+  PipelineRequest req = OnTwoThreads();
   req.want_labels = true;
-  const std::vector<RenderedFrame> video =
-      Video(*objects_, 41, 6);  // the video the test above tracks
+  const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);  // the test above's
   ASSERT_TRUE(tracker.Step(pipeline, video[0].frame, req).ok());
   auto r = tracker.Step(pipeline, video[1].frame, req);
   ASSERT_TRUE(r.ok()) << r.status();
@@ -331,12 +337,8 @@ TEST_F(PipelineTest, TrackedFramesAreLabelledWithThePipelinesTolerance) {
 // answer lies outside the workspace.
 TEST_F(PipelineTest, TrackedFramesArePreparedLikeThePipelinesOwn) {
   const Pipeline pipeline(*bundle_);
-  TrackingOptions to;
-  to.full_every = 4;
-  to.new_region_pixels = 0;
-  Tracker tracker(to);
-  PipelineRequest req;
-  req.threads = 2;
+  Tracker tracker(EveryFourthFrame(false));
+  PipelineRequest req = OnTwoThreads();
   const std::vector<RenderedFrame> video = Video(*objects_, 41, 6);
   auto first = tracker.Step(pipeline, video[0].frame, req);
   ASSERT_TRUE(first.ok()) << first.status();
@@ -348,7 +350,7 @@ TEST_F(PipelineTest, TrackedFramesArePreparedLikeThePipelinesOwn) {
   ASSERT_GT(xs.back() - xs[xs.size() - 2], 0.04);  // the right-most object stands apart
   const float cut = static_cast<float>((xs.back() + xs[xs.size() - 2]) / 2);
   // Without the workspace the second frame is tracked and keeps the right-most object.
-  Tracker control(to);
+  Tracker control(EveryFourthFrame(false));
   ASSERT_TRUE(control.Step(pipeline, video[0].frame, req).ok());
   auto tracked = control.Step(pipeline, video[1].frame, req);
   ASSERT_TRUE(tracked.ok()) << tracked.status();

@@ -236,14 +236,13 @@ absl::StatusOr<PipelineResult> RunOrr(const ModelBundle& bundle,
   StageRun stages;
   stages.pipeline = run.pipeline;
   stages.registration = rounds->name();
-  stages.preprocess = s.preprocess;
+  stages.stages = OrrStageSettings(s);
   stages.segmentation = run.segmentation;
   stages.segmenter = run.segmenter;
   stages.foreground = run.foreground;
   stages.region_dilation_px = run.region_dilation_px;
   stages.recognizer = &recognize;
   stages.refine = run.refine;
-  stages.tail = OrrStageSettings(s).tail;
   return RunStages(bundle, stages, frame, req);
 }
 

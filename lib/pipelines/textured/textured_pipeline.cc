@@ -157,14 +157,8 @@ class TexturedRecognize final : public RecognizeStage {
 absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
                                                      const Frame& frame,
                                                      const PipelineRequest& req) const {
-  if (req.segmentation != SegmentationChoice::kDefault &&
-      req.segmentation != SegmentationChoice::kNone) {
-    return absl::InvalidArgumentError("pipeline textured has no segmenter; use segmentation none");
-  }
-  if (req.given_poses != nullptr) {
-    return absl::InvalidArgumentError(
-        "pipeline textured cannot score given poses (its raw score comes from matches)");
-  }
+  // Pipeline::Check has refused any segmentation but none (its kind declares no other), and
+  // the driver refuses given poses: the recogniser prepares no scene to score them on.
   if (req.recognizer != RecognizerChoice::kDefault) {
     return absl::InvalidArgumentError(
         "pipeline textured matches SIFT features and has no choice of recognizer (" +
@@ -180,7 +174,7 @@ absl::StatusOr<PipelineResult> TexturedPipeline::Run(const ModelBundle& bundle,
   run.registration = PoseSamplerName(sampler);
   run.reports_segment_stage = false;
   run.recognizer = &recognize;
-  run.tail = stages().tail;
+  run.stages = stages();
   return RunStages(bundle, run, frame, req);
 }
 
