@@ -123,7 +123,7 @@ scenepose_module(pipelines DEPS pipelines_baseline pipelines_midlevel pipelines_
 scenepose_module(workflow DEPS pipelines pipeline eval synth model io
                  SOURCES workflow/evaluator.cc workflow/fusion_eval.cc
                          workflow/calibration_trainer.cc workflow/pose_scoring.cc
-                         workflow/trainer.cc)
+                         workflow/trainer.cc workflow/train_flags.cc)
 
 # The linker's check of the arrows, one executable per module (built with everything, never
 # run): the module's objects and those of the modules it reaches, with the outside libraries.

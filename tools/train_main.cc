@@ -2,16 +2,14 @@
 //   scenepose-train --pipeline baseline --objects DIR [--views DIR] --out DIR
 #include <spdlog/spdlog.h>
 
-#include <algorithm>
-#include <iterator>
 #include <map>
-#include <nlohmann/json.hpp>
+#include <stdexcept>
 
-#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/guard.h"
 #include "pipelines/registry.h"
 #include "tool_common.h"
+#include "workflow/train_flags.h"
 #include "workflow/trainer.h"
 
 using namespace scenepose;
@@ -22,12 +20,10 @@ namespace {
 struct TrainFlags {
   std::string log_level = "info", normals = "scan";
   std::vector<std::string> sets;
-  /// Each pipeline's short flags for its settings, in declaration order, with the pipelines
-  /// (and setting paths) declaring each, and the values given.
-  std::vector<std::string> flags;
-  std::map<std::string, std::vector<std::pair<const PipelineKind*, std::string>>> declared;
+  /// Each pipeline's short flags for its settings (workflow/train_flags.h), and the values
+  /// given (a switch's: unused).
+  std::vector<TrainFlagEntry> flags;
   std::map<std::string, std::string> flag_values;
-  bool ransac_full_budget = false;
   bool no_calibration = false;
   std::string presets = "clutter,table";
   bool presets_sensor = false;
@@ -75,18 +71,15 @@ void AddSettingFlags(CLI::App& app, TrainFlags* f) {
       "midlevel.segmentation.voxel_m=0.005; the keys are those of the manifest's pipelines object");
   // Each pipeline's short flags for its settings (PipelineKind::train_flags()), once per flag,
   // with the help of every pipeline that declares it.
-  std::map<std::string, std::string> help;
-  for (const PipelineKind* k : RegisteredPipelines()) {
-    for (const PipelineKind::TrainFlag& tf : k->train_flags()) {
-      if (!f->declared.count(tf.flag)) f->flags.push_back(tf.flag);
-      f->declared[tf.flag].emplace_back(k, tf.path);
-      std::string& h = help[tf.flag];
-      h += (h.empty() ? "" : "; ") + k->name() + ": " + tf.help;
-    }
+  auto table = TrainFlagsOf(RegisteredPipelines());
+  if (!table.ok()) throw std::logic_error(table.status().ToString());  // the registry's bug
+  f->flags = std::move(*table);
+  for (const TrainFlagEntry& e : f->flags) {
+    if (e.is_switch)
+      app.add_flag(e.flag, e.help);
+    else
+      app.add_option(e.flag, f->flag_values[e.flag], e.help);
   }
-  for (const std::string& flag : f->flags) app.add_option(flag, f->flag_values[flag], help[flag]);
-  app.add_flag("--ransac-full-budget", f->ransac_full_budget,
-               "textured: the RANSAC baseline always spends its whole budget (no stop at tau)");
 }
 
 // Declares the output and point-normal flags.
@@ -150,52 +143,20 @@ void ApplyCalibrationFlags(const TrainFlags& f, TrainOptions* o) {
   }
 }
 
-// Turns every pipeline setting given (short flags, --ransac-full-budget, --set) into JSON
-// patches of o->settings; 2 (logged) when a flag or --set does not fit, else 0.
+// Turns every pipeline setting given (short flags, --set) into JSON patches of o->settings;
+// 2 (logged) when a flag or --set does not fit, else 0.
 int ApplySettingFlags(const CLI::App& app, const TrainFlags& f, TrainOptions* o) {
-  // Every setting given becomes a JSON patch of its pipeline's settings.
-  std::map<std::string, nlohmann::json> patches;
-  auto put = [&](const std::string& pipeline, const std::string& path, const std::string& text) {
-    nlohmann::json value = nlohmann::json::parse(text, nullptr, false);
-    if (value.is_discarded()) value = text;  // a bare word: a string setting
-    nlohmann::json* at = &patches[pipeline];
-    for (const auto& key : absl::StrSplit(path, '.')) at = &(*at)[std::string(key)];
-    *at = value;
-  };
-  // A flag goes to the trained pipeline when it declares it, else to the first pipeline
-  // trained beside it that does.
   if (o->pipeline != "baseline") o->also = {"baseline"};  // every bundle can also run the baseline
-  for (const std::string& flag : f.flags) {
-    if (app.count(flag) == 0) continue;
-    const auto& to = f.declared.at(flag);
-    auto trained = [&](const std::string& name) {
-      return name == o->pipeline ||
-             std::find(o->also.begin(), o->also.end(), name) != o->also.end();
-    };
-    auto it = std::find_if(to.begin(), to.end(),
-                           [&](const auto& d) { return d.first->name() == o->pipeline; });
-    if (it == to.end())
-      it = std::find_if(to.begin(), to.end(),
-                        [&](const auto& d) { return trained(d.first->name()); });
-    if (it == to.end()) {
-      std::vector<std::string> names;
-      for (const auto& d : to) names.push_back(d.first->name());
-      spdlog::error("{} is a setting of {}, not of pipeline {}", flag, absl::StrJoin(names, ", "),
-                    o->pipeline);
-      return 2;
-    }
-    put(it->first->name(), it->second, f.flag_values.at(flag));
+  std::map<std::string, std::string> given;
+  for (const TrainFlagEntry& e : f.flags) {
+    if (app.count(e.flag) == 0) continue;
+    given[e.flag] = e.is_switch ? "" : f.flag_values.at(e.flag);
   }
-  if (f.ransac_full_budget) put("textured", "options.sorsac.ransac_stop_at_tau", "false");
-  for (const std::string& s : f.sets) {
-    const size_t eq = s.find('='), dot = s.find('.');
-    if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
-      spdlog::error("--set {}: expected PIPELINE.KEY[.KEY...]=VALUE", s);
-      return 2;
-    }
-    put(s.substr(0, dot), s.substr(dot + 1, eq - dot - 1), s.substr(eq + 1));
+  const absl::Status applied = ApplyTrainFlags(f.flags, given, f.sets, o);
+  if (!applied.ok()) {
+    spdlog::error("{}", std::string(applied.message()));
+    return 2;
   }
-  for (const auto& [pipeline, patch] : patches) o->settings[pipeline] = patch.dump();
   return 0;
 }
 

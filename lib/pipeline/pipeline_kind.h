@@ -76,6 +76,9 @@ class PipelineKind {
     std::string flag;  ///< "--voxel"
     std::string path;  ///< dotted path into its settings, "segmentation.voxel_m"
     std::string help;
+    /// Non-empty: a switch, given without a value, that sets `path` to this JSON value
+    /// (`--ransac-full-budget` sets "options.sorsac.ransac_stop_at_tau" to false).
+    std::string switch_value = {};
   };
   virtual std::vector<TrainFlag> train_flags() const { return {}; }
   /// Its settings with every default: the manifest's "pipelines"."NAME" object.

@@ -299,6 +299,8 @@ class Kind : public KindWithSettings<TexturedSettings> {
         {"--min-inliers", "options.sorsac.min_inliers", "inliers an accepted pose needs"},
         {"--ransac-iterations", "options.sorsac.ransac_iterations",
          "RANSAC baseline budget, 0 = SORSAC's"},
+        {"--ransac-full-budget", "options.sorsac.ransac_stop_at_tau",
+         "the RANSAC baseline always spends its whole budget (no stop at tau)", "false"},
         {"--overlap-fraction", "options.combine.overlap_fraction",
          "overlap that suppresses the weaker hypothesis"},
     };
