@@ -126,8 +126,10 @@ struct PipelineResult {
   /// As run: one of the pipeline's registrations (PipelineKind::registrations()), or "track"
   /// for a tracked frame.
   std::string registration;
-  std::string recognizer;    ///< as run: "orr", "pcl", "ppf", "union" ("" for textured)
-  std::string verification;  ///< as run: "none", "local", "global", "pcl-go", "pcl-papazov"
+  /// As run: its recognition stage's name (RecognizeStage::name(), a plug-in's own word like
+  /// the registration): "orr", "pcl", "ppf", "union"; "" for textured.
+  std::string recognizer;
+  VerificationMode verification = VerificationMode::kNone;  ///< as run
   /// Scores are calibrated probabilities (the bundle has a calibration for this pipeline and
   /// verification ran); otherwise they are raw.
   bool calibrated = false;

@@ -63,7 +63,7 @@ absl::Status VerifyStage(const ModelBundle& bundle,
                          const PipelineRequest& req,
                          std::vector<Detection>* detections,
                          PipelineResult* out) {
-  out->verification = VerificationModeName(mode);
+  out->verification = mode;
   if (req.keep_candidates) out->explainable = explainable;
   if (mode == VerificationMode::kNone) {
     if (req.keep_candidates) {

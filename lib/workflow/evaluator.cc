@@ -282,7 +282,7 @@ absl::StatusOr<PipelineResult> RunFrame(const EvalContext& c,
   rep->pipeline = r.pipeline;
   rep->segmentation = SegmentationName(r.segmentation);
   rep->registration = r.registration;
-  rep->verification = r.verification;
+  rep->verification = VerificationModeName(r.verification);
   rep->recognizer = r.recognizer;
   if (c.predicted && !cache->valid) {
     cache->labels = r.labels;

@@ -90,7 +90,7 @@ void SceneToProto(const SceneFusion& scene, pb::EstimateResponse* out) {
 
 void ResultToProto(const PipelineResult& result, bool with_labels, pb::EstimateResponse* out) {
   out->set_pipeline(result.pipeline);
-  out->set_verification(result.verification);
+  out->set_verification(VerificationModeName(result.verification));
   out->set_calibrated(result.calibrated);
   for (const Detection& d : result.detections) {
     pb::Detection* p = out->add_detections();

@@ -81,7 +81,7 @@ TEST_F(PipelineTest, BaselineFindsMostObjectsAndLabelsTheirPixels) {
     for (const auto& t : r->timings) stages.push_back(t.stage);
     EXPECT_EQ(stages,
               (std::vector<std::string>{"preprocess", "segment", "register", "verify", "labels"}));
-    EXPECT_EQ(r->verification, "global");
+    EXPECT_EQ(r->verification, VerificationMode::kGlobal);
     EXPECT_FALSE(r->calibrated) << "the test bundle has no calibration: raw scores";
     for (const auto& d : r->detections) {
       EXPECT_DOUBLE_EQ(d.score, d.raw_score);

@@ -262,7 +262,7 @@ TEST(PipelineCodecTest, VerificationSupportWorkspaceTargetsAndRawScore) {
       << "a target twice";
   // Results: the calibrated score, the raw one and what ran.
   PipelineResult res;
-  res.verification = "global";
+  res.verification = VerificationMode::kGlobal;
   res.calibrated = true;
   Detection d;
   d.object_id = 4;
