@@ -185,18 +185,6 @@ absl::Status WriteOverlay(const std::string& path,
   return WriteColorPng(file, *img);
 }
 
-// The flags' choices against what the server's pipeline takes (GetServerInfo); 2 and a
-// message when they do not fit. A server that does not answer is not checked here.
-int CheckWithServer(Client* client, const EstimateFlags& f) {
-  v1::ServerInfo info;
-  if (!client->GetServerInfo(&info).ok()) return 0;
-  const std::string bad =
-      CheckChoices(info, f.pipeline, f.registration, f.segmentation, f.recognizer);
-  if (bad.empty()) return 0;
-  std::fprintf(stderr, "%s\n", bad.c_str());
-  return 2;
-}
-
 // An --stream estimate call: the frames read before it opens, when each was written, and the
 // thread writing them.
 struct StreamedFrames {

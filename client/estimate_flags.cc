@@ -4,6 +4,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
+#include "scenepose_client.h"
 #include "wire/frame_codec.h"
 
 namespace scenepose {
@@ -220,6 +221,16 @@ std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf,
         items.push_back({sf.gt[g].object_id, sf.gt[g].pose, OverlayItem::Kind::kMissed, "missed"});
   }
   return items;
+}
+
+int CheckWithServer(Client* client, const EstimateFlags& f) {
+  v1::ServerInfo info;
+  if (!client->GetServerInfo(&info).ok()) return 0;
+  const std::string bad =
+      CheckChoices(info, f.pipeline, f.registration, f.segmentation, f.recognizer);
+  if (bad.empty()) return 0;
+  std::fprintf(stderr, "%s\n", bad.c_str());
+  return 2;
 }
 
 }  // namespace scenepose

@@ -79,4 +79,11 @@ std::vector<OverlayItem> OverlayItemsFor(const SourceFrame& sf,
                                          const std::optional<FrameMatch>& match,
                                          double min_score = 0.0);
 
+class Client;  // scenepose_client.h
+
+/// The flags' choices against what the server's pipeline takes (GetServerInfo, CheckChoices):
+/// 0, or 2 after printing why they do not fit. A server that does not answer is not checked
+/// here (the call that follows reports it).
+int CheckWithServer(Client* client, const EstimateFlags& f);
+
 }  // namespace scenepose

@@ -461,6 +461,7 @@ int RunView(const ClientOptions& c, const EstimateFlags& f, const ViewFlags& v) 
     return 2;
   }
 
+  if (int rc = CheckWithServer(client->get(), f); rc != 0) return rc;  // as estimate does
   const size_t frames = source->size();
   Viewer viewer(*std::move(client), c, f, v, *std::move(source), std::move(models));
   httplib::Server http;
