@@ -56,6 +56,32 @@ target_compile_definitions(server_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOS
 target_include_directories(server_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
 gtest_discover_tests(server_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
+# A fifth pipeline added as docs/architecture.md says: its folder (tests/pipelines/toy) and one
+# line in the registry. The registry here is lib/pipelines/registry.cc with that line added, so
+# the test proves the line is all it takes; its RegisteredPipelines() is the executable's own,
+# and the linker then takes nothing from scenepose_lib's registry object.
+set(toy_registry_in ${CMAKE_SOURCE_DIR}/lib/pipelines/registry.cc)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${toy_registry_in})
+file(READ ${toy_registry_in} toy_registry)
+string(REPLACE "#include \"pipelines/registry.h\"\n"
+               "#include \"pipelines/registry.h\"\n#include \"toy_pipeline.h\"\n" toy_registry
+               "${toy_registry}")
+string(REGEX REPLACE "\n  };\n  return kinds;" "\n      ToyKind(),\n  };\n  return kinds;"
+                     toy_registry "${toy_registry}")
+if(NOT toy_registry MATCHES "ToyKind\\(\\)," OR NOT toy_registry MATCHES "toy_pipeline.h")
+  message(FATAL_ERROR "tests/CMakeLists.txt: cannot add the toy's line to ${toy_registry_in}")
+endif()
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/toy_registry.cc "${toy_registry}")
+add_executable(toy_pipeline_test pipelines/toy/toy_test.cc pipelines/toy/toy_pipeline.cc
+                                 ${CMAKE_CURRENT_BINARY_DIR}/toy_registry.cc)
+target_link_libraries(toy_pipeline_test PRIVATE scenepose_service scenepose_client
+                      GTest::gtest_main)
+target_compile_options(toy_pipeline_test PRIVATE ${SCENEPOSE_WARNINGS})
+target_compile_definitions(toy_pipeline_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
+target_include_directories(toy_pipeline_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                           ${CMAKE_CURRENT_SOURCE_DIR}/server ${CMAKE_CURRENT_SOURCE_DIR}/pipelines/toy)
+gtest_discover_tests(toy_pipeline_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
 # scenepose-server as a subprocess (start-up refusal, SIGTERM drain).
 add_executable(server_process_test server/server_process_test.cc)
 target_link_libraries(server_process_test PRIVATE scenepose_service GTest::gtest_main)

@@ -41,6 +41,13 @@ ALLOWED["workflow"] = ALLOWED["pipelines"] | {"pipelines", "eval", "synth"}
 # ObjRecRANSAC pipelines share (settings, recognisers, round strategies), is no pipeline.
 PIPELINE_DEPS = {"baseline": {"orr"}, "midlevel": {"orr"}, "hierarchical": {"orr"}}
 
+# Folders of lib/pipelines that are shared by pipelines, not pipelines of their own.
+SHARED_PIPELINE_MODULES = {"orr"}
+# Where a pipeline may be named outside its folder, and the product trees searched for it.
+PIPELINE_TOUCHES = {"lib/pipelines/registry.cc", "lib/CMakeLists.txt"}
+PRODUCT_TREES = ["lib", "server", "client", "proto", "tools", "docker", "CMakeLists.txt"]
+PRODUCT_SUFFIXES = {".cc", ".h", ".txt", ".proto", ".py", ".sh", ".cmake", ""}
+
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
 # A pipeline's vocabulary is its plug-in's (PipelineKind::registrations()): the names it
 # declares appear as string literals nowhere outside lib/pipelines, so a new pipeline brings
@@ -103,6 +110,23 @@ def main():
                         bad.append(f"{path}:{n}: registration '{lit}' outside its pipeline's plug-in")
     print(f"registrations the plug-ins declare: {', '.join(sorted(names))}; "
           f"none named in {', '.join(VOCABULARY_FREE)}")
+    # The files a pipeline touches: outside its own folder, only the registry's line and its
+    # CMake module name its folder (tests and benchmarks of it aside).
+    for folder in sorted(p for p in (lib / "pipelines").iterdir() if p.is_dir()):
+        if folder.name in SHARED_PIPELINE_MODULES:
+            continue
+        needle = f"pipelines/{folder.name}/"
+        touched = []
+        for tree in PRODUCT_TREES:
+            for path in sorted((ROOT / tree).rglob("*")) if (ROOT / tree).is_dir() else [ROOT / tree]:
+                if not path.is_file() or folder in path.parents or path.suffix not in PRODUCT_SUFFIXES:
+                    continue
+                if needle in path.read_text(errors="replace"):
+                    touched.append(str(path.relative_to(ROOT)))
+        for t in touched:
+            if t not in PIPELINE_TOUCHES:
+                bad.append(f"{t}: names {needle} (a pipeline is its folder, a registry line and a CMake module)")
+        print(f"files outside {needle} that name it: {', '.join(touched) or 'none'}")
     if CLIENT_BIN:
         nm = subprocess.run(["nm", "-C", "--defined-only", CLIENT_BIN], capture_output=True, text=True, check=True)
         found = sorted({m.group(0) for m in SERVER_SYMBOLS.finditer(nm.stdout)})
