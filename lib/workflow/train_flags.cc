@@ -65,7 +65,8 @@ absl::Status ApplyTrainFlags(const std::vector<TrainFlagEntry>& table,
     for (const auto& key : absl::StrSplit(path, '.')) at = &(*at)[std::string(key)];
     *at = value;
   };
-  for (const auto& [flag, text] : given) {
+  for (const auto& g : given) {
+    const std::string& flag = g.first;  // a plain name: C++17 lambdas cannot capture bindings
     if (std::none_of(table.begin(), table.end(),
                      [&](const TrainFlagEntry& e) { return e.flag == flag; }))
       return absl::InvalidArgumentError("unknown setting flag " + flag);
