@@ -6,6 +6,6 @@ target_include_directories(scenepose_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(scenepose_service PRIVATE ${SCENEPOSE_WARNINGS})
 
 add_executable(scenepose-server server_main.cc)
-target_link_libraries(scenepose-server PRIVATE scenepose_service CLI11::CLI11)
+target_link_libraries(scenepose-server PRIVATE scenepose_service scenepose_tool_common CLI11::CLI11)
 target_compile_definitions(scenepose-server PRIVATE SCENEPOSE_VERSION="${PROJECT_VERSION}+${SCENEPOSE_GIT_VERSION}")
 target_compile_options(scenepose-server PRIVATE ${SCENEPOSE_WARNINGS})

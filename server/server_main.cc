@@ -18,6 +18,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/guard.h"
 #include "server_runner.h"
+#include "tool_common.h"
 
 #ifndef SCENEPOSE_VERSION
 #define SCENEPOSE_VERSION "unknown"
@@ -40,8 +41,8 @@ struct ServerFlags {
   std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
   bool no_reflection = false;
   std::string metrics_port_file;
-  std::string workspace = "none", verification;
-  SupportWorkspaceOptions support;
+  std::string verification;
+  tools::WorkspaceFlags workspace;
 };
 
 // Declares the flags of where the server listens and how it admits and runs requests.
@@ -133,18 +134,7 @@ void AddSecurityFlags(CLI::App& app, ServerFlags* f) {
 // level and the config file.
 void AddPipelineFlags(CLI::App& app, ServerFlags* f) {
   app.add_flag("--enable-pcl", f->enable_pcl, "also load PCL's ObjRecRANSAC as recognizer 'pcl'");
-  app.add_option("--workspace", f->workspace,
-                 "for requests that ask for none: none | support (keep only what stands on the "
-                 "dominant support plane: "
-                 "above it, inside its outline plus --support-margin, below --support-max-height)")
-      ->check(CLI::IsMember({"none", "support"}))
-      ->capture_default_str();
-  app.add_option("--support-margin", f->support.margin_m,
-                 "support workspace: outline margin, metres")
-      ->capture_default_str();
-  app.add_option("--support-max-height", f->support.max_height_m,
-                 "support workspace: highest point above the support, m")
-      ->capture_default_str();
+  tools::AddWorkspaceFlags(app, &f->workspace, "for requests that ask for none: ");
   app.add_option("--verification", f->verification,
                  "for requests that name none: none | local | global | pcl-go | pcl-papazov "
                  "(default: the bundle's)")
@@ -172,13 +162,13 @@ int ApplyRequestDefaults(ServerFlags& f) {
     }
     so.fusion.calibration = *std::move(m);
   }
-  if (f.workspace == "support") {
-    if (auto st = f.support.Validate(); !st.ok()) {
-      std::fprintf(stderr, "scenepose-server: %s\n", std::string(st.message()).c_str());
-      return 2;
-    }
-    so.support_workspace = f.support;
+  auto workspace = f.workspace.Resolve();
+  if (!workspace.ok()) {
+    std::fprintf(stderr, "scenepose-server: %s\n",
+                 std::string(workspace.status().message()).c_str());
+    return 2;
   }
+  if (*workspace) so.support_workspace = **workspace;
   return 0;
 }
 

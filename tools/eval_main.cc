@@ -288,8 +288,7 @@ struct EvalFlags {
   std::string log_level = "info", dataset_dir, split, bundle_dir, json_path, csv_path, overlays;
   EvaluationOptions o;
   std::string segmentation, registration, recognizer, verification;
-  std::string workspace = "none";
-  SupportWorkspaceOptions support;
+  tools::WorkspaceFlags workspace;
   std::string candidates_csv, reliability_png, targets_path;
   bool use_targets = false;
   std::string score_poses, score_out;
@@ -339,18 +338,7 @@ void AddInputFlags(CLI::App& app, EvalFlags* f) {
 // Declares the workspace, environment, trial and scoring criterion flags.
 void AddTrialFlags(CLI::App& app, EvalFlags* f) {
   EvaluationOptions& o = f->o;
-  app.add_option("--workspace", f->workspace,
-                 "none | support: keep only what stands on the dominant support plane (above it, "
-                 "inside its outline "
-                 "plus --support-margin, below --support-max-height)")
-      ->check(CLI::IsMember({"none", "support"}))
-      ->capture_default_str();
-  app.add_option("--support-margin", f->support.margin_m,
-                 "support workspace: outline margin, metres")
-      ->capture_default_str();
-  app.add_option("--support-max-height", f->support.max_height_m,
-                 "support workspace: highest point above the support, metres")
-      ->capture_default_str();
+  tools::AddWorkspaceFlags(app, &f->workspace);
   app.add_option("--environment", o.environment,
                  "hierarchical: the environment of the frames: NAME, dataset (each scene's "
                  "scene_info.json), or empty "
@@ -657,7 +645,12 @@ int RunEval(const EvalFlags& f) {
     fuse_o.fusion.calibration = *std::move(m);
   }
   tools::SetUpLogging("eval", f.log_level);
-  if (f.workspace == "support") o.support_workspace = f.support;
+  auto workspace = f.workspace.Resolve();
+  if (!workspace.ok()) {
+    spdlog::error("{}", std::string(workspace.status().message()));
+    return 2;
+  }
+  if (*workspace) o.support_workspace = **workspace;
   if (!ParseChoices(f, &o)) return 2;
 
   BundleLoadOptions lo;

@@ -56,4 +56,26 @@ absl::StatusOr<std::vector<SynthObject>> LoadSynthObjects(const std::string& dir
   return out;
 }
 
+absl::StatusOr<std::optional<SupportWorkspaceOptions>> WorkspaceFlags::Resolve() const {
+  if (workspace != "support") return std::optional<SupportWorkspaceOptions>();
+  const absl::Status valid = support.Validate();
+  if (!valid.ok()) return valid;
+  return std::optional<SupportWorkspaceOptions>(support);
+}
+
+void AddWorkspaceFlags(CLI::App& app, WorkspaceFlags* f, const std::string& workspace_help) {
+  app.add_option("--workspace", f->workspace,
+                 workspace_help +
+                     "none | support: keep only what stands on the dominant support plane (above "
+                     "it, inside its outline plus --support-margin, below --support-max-height)")
+      ->check(CLI::IsMember({"none", "support"}))
+      ->capture_default_str();
+  app.add_option("--support-margin", f->support.margin_m,
+                 "support workspace: outline margin, metres")
+      ->capture_default_str();
+  app.add_option("--support-max-height", f->support.max_height_m,
+                 "support workspace: highest point above the support, metres")
+      ->capture_default_str();
+}
+
 }  // namespace scenepose::tools
