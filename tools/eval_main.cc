@@ -53,11 +53,17 @@ void PrintTable(const EvaluationReport& r, const std::string& dataset, uint64_t 
               dataset.c_str(), r.frames, r.gt_instances, r.trials,
               static_cast<unsigned long>(seed));
   std::printf("%-22s %-16s %-16s %-16s %-16s\n", "", "precision", "recall", "F1", "ADD(-S) recall");
-  std::printf("%-22s %-16s %-16s %-16s %-16s\n", "overall", Pm(r.precision).c_str(),
-              Pm(r.recall).c_str(), Pm(r.f1).c_str(), Pm(r.add_recall).c_str());
+  // No detection at all (in every trial, or above the threshold): precision is undefined, not 1.
+  int predictions = 0, predictions_at = 0;
+  for (int n : r.predictions_per_trial) predictions += n;
+  for (const auto& [id, o] : r.per_object) predictions_at += o.predictions_at;
+  std::printf("%-22s %-16s %-16s %-16s %-16s\n", "overall",
+              predictions > 0 ? Pm(r.precision).c_str() : "-", Pm(r.recall).c_str(),
+              Pm(r.f1).c_str(), Pm(r.add_recall).c_str());
   char at[32];
   std::snprintf(at, sizeof at, "score >= %.2f", r.operating_threshold);
-  std::printf("%-22s %-16s %-16s %-16s\n", at, Pm(r.precision_at).c_str(), Pm(r.recall_at).c_str(),
+  std::printf("%-22s %-16s %-16s %-16s\n", at,
+              predictions_at > 0 ? Pm(r.precision_at).c_str() : "-", Pm(r.recall_at).c_str(),
               Pm(r.f1_at).c_str());
   for (const auto& [id, o] : r.per_object) {
     const std::string name = std::to_string(id) + " " + o.name + " (" + std::to_string(o.gt) + ")";

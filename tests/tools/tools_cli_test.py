@@ -183,6 +183,13 @@ class ToolsCliTest(unittest.TestCase):
         self.assertEqual(len(os.listdir(f"{self.work}/ov")), 2)
         with open(f"{self.work}/r.csv") as f:
             self.assertEqual(f.readline().strip(), "scene_id,im_id,obj_id,score,R,t,time")
+        # No detection at all (nothing stands 1 mm above the support): precision is undefined,
+        # printed "-" as it is per object, not 1.000; and none scores >= 1.
+        empty = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--workspace", "support",
+                     "--support-max-height", "0.001", "--operating-threshold", "1")
+        rows = {l.split()[0]: l.split() for l in empty.stdout.splitlines() if l.startswith(("overall", "score"))}
+        self.assertEqual(rows["overall"][1], "-", empty.stdout)
+        self.assertEqual(rows["score"][3], "-", empty.stdout)
         gs = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--segmentation", "groundtruth")
         self.assertIn("segmentation groundtruth", gs.stdout)
         bad = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--segmentation", "predicted", check=False)
