@@ -89,5 +89,8 @@ EXPOSE 50051 9464
 # default port; a container started with another --listen needs --health-cmd to match.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=60s --retries=3 \
   CMD ["scenepose-client", "--server", "127.0.0.1:50051", "--deadline-ms", "3000", "health"]
-ENTRYPOINT ["scenepose-server", "--models", "/models", "--listen", "0.0.0.0:50051"]
+# Admin.ReloadBundle loads only folders under /models (the default, the parent of --models,
+# would be the container's whole file system).
+ENTRYPOINT ["scenepose-server", "--models", "/models", "--models-root", "/models", \
+            "--listen", "0.0.0.0:50051"]
 CMD []
