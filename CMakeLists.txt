@@ -48,6 +48,7 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io features kdtree search filters recognition segmentation)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
 find_package(liblzf CONFIG REQUIRED)  # PCD binary_compressed (io/point_files), Debian liblzf-dev
+find_package(assimp CONFIG REQUIRED)  # OBJ, glTF / GLB, STL meshes (io/mesh_import), libassimp-dev
 find_package(spdlog REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)

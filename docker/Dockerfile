@@ -68,7 +68,8 @@ RUN apt-get update \
       libopencv-core406 libopencv-imgproc406 libopencv-imgcodecs406 \
       libopencv-features2d406 libopencv-flann406 \
       libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 \
-      libsvm3 liblinear4 liblzf1 libspdlog1.10 libfmt9 libgomp1 libstdc++6 libcpp-httplib0.11 \
+      libsvm3 liblinear4 liblzf1 libassimp5 libspdlog1.10 libfmt9 libgomp1 libstdc++6 \
+      libcpp-httplib0.11 \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 scenepose \
  && useradd --system --uid 10001 --gid 10001 --home-dir /nonexistent --no-create-home \

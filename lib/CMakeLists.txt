@@ -63,9 +63,9 @@ scenepose_module(geometry DEPS core
 scenepose_module(geometry_pcl PCL DEPS geometry core
                  SOURCES geometry/normals.cc geometry/supervoxels.cc)
 scenepose_module(render DEPS core SOURCES render/rasterizer.cc render/virtual_scan.cc)
-scenepose_module(io DEPS geometry core PRIVATE liblzf::liblzf
+scenepose_module(io DEPS geometry core PRIVATE liblzf::liblzf assimp::assimp
                  SOURCES io/bop_dataset.cc io/image_io.cc io/model_io.cc io/point_files.cc
-                         io/pcd_frame.cc)
+                         io/pcd_frame.cc io/mesh_import.cc)
 scenepose_module(eval DEPS io render geometry core
                  SOURCES eval/model_points.cc eval/overlay.cc eval/pose_metric.cc
                          eval/segmentation_score.cc)
@@ -136,7 +136,7 @@ foreach(m ${modules})
   endforeach()
   add_executable(link_check_${m} ${CMAKE_SOURCE_DIR}/tests/layers/link_check.cc ${objects})
   target_link_libraries(link_check_${m} PRIVATE ${LIBSVM_LIBRARY} ${LIBLINEAR_LIBRARY}
-                        ${PCL_LIBRARIES} ${OpenCV_LIBS} liblzf::liblzf absl::status absl::statusor
+                        ${PCL_LIBRARIES} ${OpenCV_LIBS} liblzf::liblzf assimp::assimp absl::status absl::statusor
                         absl::strings OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
                         Threads::Threads)
   set_target_properties(link_check_${m} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
@@ -152,7 +152,7 @@ add_library(scenepose_base STATIC ${base_objects})
 target_include_directories(scenepose_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(scenepose_base
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings
-  PRIVATE liblzf::liblzf ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE liblzf::liblzf assimp::assimp ${OpenCV_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json Threads::Threads)
 
 set(lib_objects)
 foreach(m ${modules})

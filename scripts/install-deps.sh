@@ -7,6 +7,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libabsl-dev
   libpcl-dev libopencv-dev libopencv-contrib-dev libeigen3-dev libsvm-dev liblinear-dev liblzf-dev libspdlog-dev libfmt-dev
+  libassimp-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev prometheus-cpp-dev
   openssl clang clang-format libclang-rt-14-dev nginx-light libcpp-httplib-dev chromium
   python3-grpcio python3-protobuf time

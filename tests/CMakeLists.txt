@@ -17,7 +17,7 @@ endfunction()
 include(GoogleTest)
 
 scenepose_test(core_test core/core_test.cc)
-scenepose_test(io_test io/io_test.cc)
+scenepose_test(io_test io/io_test.cc io/mesh_import_test.cc)
 # Our PCD / PLY readers against PCL 1.13's io (which the library itself no longer uses).
 scenepose_test(point_files_test io/point_files_test.cc)
 target_include_directories(point_files_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
@@ -39,7 +39,8 @@ scenepose_test(pcl_zprojection_test registration/pcl_zprojection_test.cc)
 target_include_directories(pcl_zprojection_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_link_libraries(pcl_zprojection_test PRIVATE ${PCL_RECOGNITION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
 scenepose_test(verification_test verification/verification_test.cc)
-scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc pipelines/textured/textured_pipeline_test.cc)
+scenepose_test(textured_test textured/sorsac_test.cc textured/images_test.cc pipelines/textured/textured_pipeline_test.cc
+               pipelines/textured/uv_textured_test.cc)
 target_link_libraries(textured_test PRIVATE ${OpenCV_LIBS})  # homographies for the 2-D image checks
 
 # The proto <-> lib boundary.

@@ -418,7 +418,7 @@ CLI::App* AddScenesCommand(CLI::App& app, ScenesFlags* f) {
                    "folder | folder of "
                    "PLY/PCD models")
       ->required();
-  scenes->add_option("--units", f->units, "override model units: m | mm")
+  scenes->add_option("--model-units,--units", f->units, "units of the model files: m | mm")
       ->check(CLI::IsMember({"", "m", "mm"}));
   scenes->add_option("--out", f->out, "dataset root")->required();
   scenes->add_option("--split", f->split, "split folder name")->capture_default_str();
@@ -461,7 +461,7 @@ CLI::App* AddViewsCommand(CLI::App& app, ViewsFlags* f) {
       ->add_option("--objects", f->objects,
                    "procedural[:SET] | BOP models/ folder | folder of PLY/PCD models")
       ->required();
-  views->add_option("--units", f->units, "override model units: m | mm")
+  views->add_option("--model-units,--units", f->units, "units of the model files: m | mm")
       ->check(CLI::IsMember({"", "m", "mm"}));
   views->add_option("--out", f->out, "output root (train/ and background/ splits)")->required();
   views->add_option("--azimuths", vo.azimuths, "views per elevation ring (30, 45, 60 degrees)")

@@ -38,10 +38,13 @@ void AddInputFlags(CLI::App& app, TrainFlags* f, TrainOptions* o) {
       ->capture_default_str();
   app.add_option(
          "--objects", o->objects_dir,
-         "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a folder of PLY/PCD models in "
-         "metres, or a BOP models/ folder (models_info.json: mm)")
+         "procedural[:SET] (SET = demo|ln66|jhuscene|textured|all), a BOP models/ folder "
+         "(models_info.json: mm), one model file, or a folder of them (ids 1, 2, ... in name "
+         "order): PLY (vertex colours or a UV texture), PCD, OBJ + MTL, glTF / GLB, STL")
       ->required();
-  app.add_option("--units", o->units, "override model units: m | mm")
+  app.add_option("--model-units,--units", o->units,
+                 "units of the model files: m | mm (default: mm for a BOP models/ folder, m "
+                 "otherwise; glTF is metres by its specification)")
       ->check(CLI::IsMember({"", "m", "mm"}));
   app.add_option(
       "--views", o->views_dir,

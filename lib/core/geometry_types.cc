@@ -8,8 +8,17 @@ void Mesh::Append(const Mesh& other) {
   const bool keep_colors = (vertices.empty() || has_colors()) && other.has_colors();
   const bool keep_normals = (vertices.empty() || normals.size() == vertices.size()) &&
                             other.normals.size() == other.vertices.size() && !other.normals.empty();
+  const bool keep_uvs =
+      (vertices.empty() || (has_texture() && texture == other.texture)) && other.has_texture();
   const int32_t offset = static_cast<int32_t>(vertices.size());
   vertices.insert(vertices.end(), other.vertices.begin(), other.vertices.end());
+  if (keep_uvs) {
+    uvs.insert(uvs.end(), other.uvs.begin(), other.uvs.end());
+    texture = other.texture;
+  } else {
+    uvs.clear();
+    texture = nullptr;
+  }
   if (keep_colors) {
     colors.insert(colors.end(), other.colors.begin(), other.colors.end());
   } else {
@@ -22,6 +31,35 @@ void Mesh::Append(const Mesh& other) {
   }
   for (const auto& t : other.triangles)
     triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+}
+
+Eigen::Vector3f SampleTexture(const ColorImage& tex, const Eigen::Vector2f& uv) {
+  if (!uv.allFinite() || tex.empty()) return Eigen::Vector3f::Zero();
+  // Coordinates outside [0, 1] repeat (tiled textures); inside, the edge texels are clamped
+  // (an atlas's charts do not bleed into the opposite border).
+  auto wrap = [](float t) { return t >= 0.0f && t <= 1.0f ? t : t - std::floor(t); };
+  const float x = wrap(uv.x()) * tex.width - 0.5f;
+  const float y = (1.0f - wrap(uv.y())) * tex.height - 0.5f;
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float fx = x - x0, fy = y - y0;
+  auto px = [&](int u, int v) {
+    u = std::clamp(u, 0, tex.width - 1);
+    v = std::clamp(v, 0, tex.height - 1);
+    const Rgb8& c = tex.data[static_cast<size_t>(v) * tex.width + u];
+    return Eigen::Vector3f(c.r, c.g, c.b);
+  };
+  return (1 - fy) * ((1 - fx) * px(x0, y0) + fx * px(x0 + 1, y0)) +
+         fy * ((1 - fx) * px(x0, y0 + 1) + fx * px(x0 + 1, y0 + 1));
+}
+
+void Mesh::BakeTextureColors() {
+  if (!has_texture()) return;
+  colors.resize(vertices.size());
+  auto q = [](float x) { return static_cast<uint8_t>(std::clamp(x + 0.5f, 0.0f, 255.0f)); };
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    const Eigen::Vector3f c = SampleTexture(*texture, uvs[i]);
+    colors[i] = Rgb8{q(c.x()), q(c.y()), q(c.z())};
+  }
 }
 
 void Mesh::Transform(const Eigen::Isometry3f& T) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "core/image.h"
@@ -32,12 +33,27 @@ struct Mesh {
   std::vector<Vec3f> normals;                     ///< per vertex, or empty
   std::vector<Rgb8> colors;                       ///< per vertex, or empty
   std::vector<std::array<int32_t, 3>> triangles;  ///< counter-clockwise seen from outside
+  /// Per-vertex texture coordinates into `texture` (OpenGL's convention: u to the right, v up
+  /// from the image's bottom row; see SampleTexture), or empty.
+  std::vector<Eigen::Vector2f> uvs;
+  std::shared_ptr<const ColorImage> texture;  ///< the diffuse texture, or null
 
   bool has_colors() const { return !colors.empty() && colors.size() == vertices.size(); }
-  /// Appends `other` (indices shifted); colours are kept only if both have them.
+  bool has_texture() const {
+    return texture != nullptr && !texture->empty() && !uvs.empty() && uvs.size() == vertices.size();
+  }
+  /// Appends `other` (indices shifted); colours are kept only if both have them, texture
+  /// coordinates only if both sample the same texture.
   void Append(const Mesh& other);
   void Transform(const Eigen::Isometry3f& T);
+  /// With a texture: each vertex's colour sampled at its uv (for what reads colours per point,
+  /// such as surface samples and PLY readers that ignore textures).
+  void BakeTextureColors();
 };
+
+/// Bilinear sample of `texture` at OpenGL texture coordinates (u right, v up from the bottom
+/// row; repeated outside [0, 1], edge texels clamped inside), colour 0..255; black when empty.
+Eigen::Vector3f SampleTexture(const ColorImage& texture, const Eigen::Vector2f& uv);
 
 /// Axis-aligned box.
 struct Box3 {

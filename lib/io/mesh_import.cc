@@ -1,10 +1,10 @@
 #include "io/mesh_import.h"
 
-#include <assimp/Importer.hpp>
 #include <assimp/material.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <assimp/Importer.hpp>
 #include <filesystem>
 #include <memory>
 
@@ -44,8 +44,9 @@ absl::StatusOr<ColorImage> ReadTexture(const aiScene& scene,
     if (t->mHeight == 0) {  // compressed (PNG, JPEG): mWidth bytes
       auto img = DecodeColorImage(
           std::string(reinterpret_cast<const char*>(t->pcData), static_cast<size_t>(t->mWidth)));
-      if (!img.ok()) return Bad(path, "its embedded texture cannot be decoded: " +
-                                          std::string(img.status().message()));
+      if (!img.ok())
+        return Bad(
+            path, "its embedded texture cannot be decoded: " + std::string(img.status().message()));
       return img;
     }
     ColorImage img(static_cast<int>(t->mWidth), static_cast<int>(t->mHeight));
@@ -65,7 +66,8 @@ absl::StatusOr<ColorImage> ReadTexture(const aiScene& scene,
 
 absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_per_unit) {
   Assimp::Importer importer;
-  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
+                              aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const aiScene* scene = importer.ReadFile(
       path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType |
                 aiProcess_PreTransformVertices | aiProcess_ValidateDataStructure);
@@ -112,15 +114,17 @@ absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_
       if (normals) {
         Vec3f n(m.mNormals[v].x, m.mNormals[v].y, m.mNormals[v].z);
         const float len = n.norm();
-        mesh.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(n / len) : Vec3f(0, 0, 1));
+        mesh.normals.push_back(std::isfinite(len) && len > 1e-12f ? Vec3f(n / len)
+                                                                  : Vec3f(0, 0, 1));
       }
       if (!texture_name.empty()) {
-        mesh.uvs.push_back(m.HasTextureCoords(0) ? Eigen::Vector2f(m.mTextureCoords[0][v].x,
-                                                                   m.mTextureCoords[0][v].y)
-                                                 : Eigen::Vector2f::Zero());
+        mesh.uvs.push_back(m.HasTextureCoords(0)
+                               ? Eigen::Vector2f(m.mTextureCoords[0][v].x, m.mTextureCoords[0][v].y)
+                               : Eigen::Vector2f::Zero());
       }
       auto channel = [](float x) {
-        return static_cast<uint8_t>(std::clamp(std::isfinite(x) ? x : 0.f, 0.f, 1.f) * 255.f + 0.5f);
+        return static_cast<uint8_t>(std::clamp(std::isfinite(x) ? x : 0.f, 0.f, 1.f) * 255.f +
+                                    0.5f);
       };
       if (colors) {
         const aiColor4D& c = m.mColors[0][v];

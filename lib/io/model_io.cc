@@ -5,9 +5,12 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "io/image_io.h"
+#include "io/mesh_import.h"
 #include "io/point_files.h"
 
 namespace scenepose {
@@ -73,7 +76,65 @@ absl::StatusOr<OrientedPoints> FromTable(const PointTable& t,
   return out;
 }
 
+// PLY texture coordinates: BOP's texture_u / texture_v, else s / t; false when none.
+bool ReadUvs(const PointTable& t, std::vector<Eigen::Vector2f>* uvs) {
+  const PointField* u = FindEither(t, "texture_u", "s");
+  const PointField* v = FindEither(t, "texture_v", "t");
+  if (u == nullptr || v == nullptr) return false;
+  uvs->resize(t.size());
+  for (size_t i = 0; i < t.size(); ++i)
+    (*uvs)[i] = Eigen::Vector2f(static_cast<float>(t.Get(*u, i)), static_cast<float>(t.Get(*v, i)));
+  return true;
+}
+
+// A textured PLY (MeshLab's and BOP's layout): per-vertex texture_u / texture_v and a
+// "comment TextureFile NAME" line, NAME relative to the PLY's folder.
+absl::Status AttachPlyTexture(const PlyData& ply, const std::string& path, ModelGeometry* g) {
+  std::string texture_file;
+  for (const std::string& c : ply.comments) {
+    if (absl::StartsWithIgnoreCase(c, "TextureFile ")) texture_file = c.substr(12);
+  }
+  std::vector<Eigen::Vector2f> uvs;
+  const bool has_uvs = ReadUvs(ply.vertices, &uvs);
+  if (!has_uvs && texture_file.empty()) return absl::OkStatus();
+  if (texture_file.empty()) {
+    return absl::InvalidArgumentError(
+        path +
+        ": has texture coordinates but names no texture (a 'comment TextureFile NAME' "
+        "header line)");
+  }
+  if (!has_uvs) {
+    return absl::InvalidArgumentError(
+        path + ": names the texture " + texture_file +
+        " but its vertices carry no texture_u / texture_v (per-face texcoord lists are not read: "
+        "split the vertices at the seams, e.g. MeshLab's 'Convert PerWedge UV into PerVertex "
+        "UV')");
+  }
+  if (!g->is_mesh()) return absl::OkStatus();  // a textured point set: its colours stand
+  const std::string file =
+      (std::filesystem::path(path).parent_path() / texture_file).lexically_normal().string();
+  auto tex = ReadColorImage(file);
+  if (!tex.ok()) {
+    return absl::InvalidArgumentError(path + ": its texture " + texture_file + " cannot be read (" +
+                                      std::string(tex.status().message()) + ")");
+  }
+  if (tex->empty())
+    return absl::InvalidArgumentError(path + ": its texture " + texture_file + " is empty");
+  g->mesh.uvs = std::move(uvs);
+  g->mesh.texture = std::make_shared<const ColorImage>(*std::move(tex));
+  if (!g->mesh.has_colors()) {
+    g->mesh.BakeTextureColors();
+    g->points.colors = g->mesh.colors;
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
+
+bool IsModelFile(const std::string& path) {
+  return absl::EndsWithIgnoreCase(path, ".ply") || absl::EndsWithIgnoreCase(path, ".pcd") ||
+         IsImportedMeshFile(path);
+}
 
 absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_per_unit) {
   std::error_code ec;
@@ -94,8 +155,10 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
     g.points = *std::move(pts);
     return g;
   }
+  if (IsImportedMeshFile(path)) return ImportMesh(path, metres_per_unit);
   if (!absl::EndsWithIgnoreCase(path, ".ply")) {
-    return absl::InvalidArgumentError(path + ": unknown model format; expected .ply or .pcd");
+    return absl::InvalidArgumentError(
+        path + ": unknown model format; expected .ply, .pcd, .obj, .gltf, .glb or .stl");
   }
   auto ply = ReadPly(path);
   if (!ply.ok()) return ply.status();
@@ -111,6 +174,8 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_p
     g.mesh.normals = g.points.normals;
     g.mesh.colors = g.points.colors;
   }
+  const absl::Status textured = AttachPlyTexture(*ply, path, &g);
+  if (!textured.ok()) return textured;
   return g;
 }
 
@@ -123,6 +188,14 @@ absl::Status SaveMeshPly(const std::string& path, const Mesh& mesh, double metre
   if (normals)
     for (const char* f : {"nx", "ny", "nz"}) t.AddField(f, 'F', 4);
   for (const char* f : {"red", "green", "blue"}) t.AddField(f, 'U', 1);  // BOP's vertex layout
+  const bool textured = mesh.has_texture();
+  if (textured) {  // BOP's and MeshLab's: per-vertex UVs, the texture beside the PLY
+    for (const char* f : {"texture_u", "texture_v"}) t.AddField(f, 'F', 4);
+    const std::filesystem::path png = std::filesystem::path(path).replace_extension(".png");
+    const absl::Status written = WriteColorPng(png.string(), *mesh.texture);
+    if (!written.ok()) return written;
+    ply.comments.push_back("TextureFile " + png.filename().string());
+  }
   t.width = static_cast<uint32_t>(mesh.vertices.size());
   t.data.resize(t.size() * t.point_step);
   for (size_t i = 0; i < mesh.vertices.size(); ++i) {
@@ -133,6 +206,7 @@ absl::Status SaveMeshPly(const std::string& path, const Mesh& mesh, double metre
     const Rgb8 c = mesh.has_colors() ? mesh.colors[i] : Rgb8{200, 200, 200};
     const uint8_t rgb[3] = {c.r, c.g, c.b};
     std::memcpy(p + (normals ? 24 : 12), rgb, 3);
+    if (textured) std::memcpy(p + (normals ? 27 : 15), mesh.uvs[i].data(), 8);
   }
   for (const auto& tri : mesh.triangles) ply.faces.push_back({tri[0], tri[1], tri[2]});
   return WritePlyBinary(path, ply);

@@ -1,5 +1,6 @@
-// Object model files: PLY meshes (optionally with normals and vertex colours) and PCD / PLY
-// point models. Files may be in metres or millimetres; lib works in metres.
+// Object model files: PLY meshes (optionally with normals, vertex colours or a UV texture), PCD /
+// PLY point models, and OBJ, glTF / GLB and STL meshes. Files may be in metres or millimetres;
+// lib works in metres.
 #pragma once
 
 #include <string>
@@ -18,7 +19,13 @@ struct ModelGeometry {
   bool is_mesh() const { return !mesh.triangles.empty(); }
 };
 
-/// Reads a PLY (mesh or points) or PCD (points) model, scaling coordinates by
+/// Whether LoadModel reads `path`, by its extension: .ply, .pcd, and through Assimp
+/// (io/mesh_import.h) .obj, .gltf, .glb, .stl.
+bool IsModelFile(const std::string& path);
+
+/// Reads a PLY (mesh or points; a textured PLY's texture_u / texture_v and its
+/// "comment TextureFile NAME" image too), PCD (points), OBJ, glTF / GLB or STL (meshes with
+/// their UV texture, io/mesh_import.h) model, scaling coordinates by
 /// `metres_per_unit` (1 for metres, 0.001 for millimetres). NOT_FOUND for a missing file,
 /// INVALID_ARGUMENT for an unreadable, empty or non-finite one.
 absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_per_unit);

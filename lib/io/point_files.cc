@@ -461,12 +461,21 @@ class PlyReader {
 // Reads the PLY header's format (0 ascii, 1 little, 2 big endian) and its elements.
 absl::StatusOr<std::vector<PlyElement>> ParsePlyHeader(const std::vector<std::string>& lines,
                                                        const std::string& path,
-                                                       int* format) {
+                                                       int* format,
+                                                       std::vector<std::string>* comments) {
   *format = -1;
   std::vector<PlyElement> elements;
   for (size_t li = 1; li < lines.size(); ++li) {
     const std::vector<std::string> w = Words(lines[li]);
-    if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
+    if (!w.empty() && w[0] == "comment") {
+      const size_t at = lines[li].find("comment") + 7;
+      const size_t text = lines[li].find_first_not_of(" \t", at);
+      const size_t end = lines[li].find_last_not_of(" \t\r");
+      comments->push_back(
+          text == std::string::npos || end < text ? "" : lines[li].substr(text, end - text + 1));
+      continue;
+    }
+    if (w.empty() || w[0] == "obj_info" || w[0] == "end_header") continue;
     if (w[0] == "format") {
       if (w.size() < 2) return Bad(path, "PLY format line without a format");
       if (w[1] == "ascii")
@@ -521,10 +530,10 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path) {
   auto lines = HeaderLines(bytes, "end_header", path, &body);
   if (!lines.ok()) return lines.status();
   int format = -1;
-  auto elements_or = ParsePlyHeader(*lines, path, &format);
+  PlyData out;
+  auto elements_or = ParsePlyHeader(*lines, path, &format, &out.comments);
   if (!elements_or.ok()) return elements_or.status();
   const std::vector<PlyElement>& elements = *elements_or;
-  PlyData out;
   PointTable& v = out.vertices;
   bool have_vertices = false;
   PlyReader r(bytes, body, format);
@@ -584,8 +593,13 @@ absl::Status WritePlyBinary(const std::string& path, const PlyData& ply) {
     return absl::InvalidArgumentError("WritePlyBinary: data size disagrees with the table");
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) return absl::InternalError("could not write " + path);
-  out << "ply\nformat binary_little_endian 1.0\ncomment scenepose\nelement vertex " << t.size()
-      << "\n";
+  out << "ply\nformat binary_little_endian 1.0\ncomment scenepose\n";
+  for (const std::string& c : ply.comments) {
+    if (c.find_first_of("\r\n") != std::string::npos)
+      return absl::InvalidArgumentError("WritePlyBinary: a comment spans lines");
+    out << "comment " << c << "\n";
+  }
+  out << "element vertex " << t.size() << "\n";
   for (const PointField& f : t.fields) {
     if (f.count != 1)
       return absl::InvalidArgumentError("WritePlyBinary: field " + f.name + " has COUNT > 1");

@@ -51,6 +51,8 @@ struct PointTable {
 struct PlyData {
   PointTable vertices;
   std::vector<std::vector<int32_t>> faces;
+  /// The header's comment lines, without "comment " ("TextureFile obj_000001.png").
+  std::vector<std::string> comments;
 };
 
 /// NOT_FOUND for a missing file; INVALID_ARGUMENT for a malformed or truncated one.
@@ -59,8 +61,8 @@ absl::StatusOr<PlyData> ReadPly(const std::string& path);
 
 /// Binary PCD v0.7 (VIEWPOINT from the table); INTERNAL when the file cannot be written.
 absl::Status WritePcdBinary(const std::string& path, const PointTable& table);
-/// Binary little-endian PLY: the table's fields as scalar properties of `vertex`, then the
-/// faces as `property list uchar int vertex_indices`.
+/// Binary little-endian PLY: the comments, the table's fields as scalar properties of
+/// `vertex`, then the faces as `property list uchar int vertex_indices`.
 absl::Status WritePlyBinary(const std::string& path, const PlyData& ply);
 
 }  // namespace scenepose

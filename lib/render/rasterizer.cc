@@ -11,8 +11,9 @@ namespace scenepose {
 namespace {
 
 struct ClipVertex {
-  Vec3f p;            // camera frame
-  Eigen::Vector3f c;  // colour 0..255
+  Vec3f p;                                       // camera frame
+  Eigen::Vector3f c;                             // colour 0..255
+  Eigen::Vector2f uv = Eigen::Vector2f::Zero();  // texture coordinates, with a texture
 };
 
 class Canvas {
@@ -86,8 +87,14 @@ class Canvas {
         const float inv_z = w[0] * iz[0] + w[1] * iz[1] + w[2] * iz[2];
         const float z = 1.0f / inv_z;
         if (z > o_.far_m) continue;
-        const Eigen::Vector3f c =
-            (w[0] * iz[0] * t[0].c + w[1] * iz[1] * t[1].c + w[2] * iz[2] * t[2].c) * z;
+        Eigen::Vector3f c;
+        if (texture_ != nullptr) {
+          const Eigen::Vector2f uv =
+              (w[0] * iz[0] * t[0].uv + w[1] * iz[1] * t[1].uv + w[2] * iz[2] * t[2].uv) * z;
+          c = SampleTexture(*texture_, uv);
+        } else {
+          c = (w[0] * iz[0] * t[0].c + w[1] * iz[1] * t[1].c + w[2] * iz[2] * t[2].c) * z;
+        }
         Write(u, v, z, Shade(c, n), n, id);
       }
     }
@@ -104,7 +111,7 @@ class Canvas {
       if (ain) poly.push_back(a);
       if (ain != bin) {
         const float s = (nz - a.p.z()) / (b.p.z() - a.p.z());
-        poly.push_back({a.p + s * (b.p - a.p), a.c + s * (b.c - a.c)});
+        poly.push_back({a.p + s * (b.p - a.p), a.c + s * (b.c - a.c), a.uv + s * (b.uv - a.uv)});
       }
     }
     for (size_t i = 2; i < poly.size(); ++i) Triangle({poly[0], poly[i - 1], poly[i]}, id);
@@ -175,12 +182,15 @@ class Canvas {
   }
 
   RenderResult Take() { return std::move(r_); }
+  /// The texture the next triangles sample (their vertices' uv), or null: vertex colours.
+  void SetTexture(const ColorImage* texture) { texture_ = texture; }
 
  private:
   const Intrinsics& k_;
   const RenderOptions& o_;
   RenderResult r_;
   std::vector<float> ray_x_, ray_y_;
+  const ColorImage* texture_ = nullptr;
 };
 
 }  // namespace
@@ -206,13 +216,15 @@ absl::StatusOr<RenderResult> Render(const std::vector<RenderObject>& objects,
     if (obj.mesh != nullptr && !obj.mesh->triangles.empty()) {
       const Mesh& m = *obj.mesh;
       const Eigen::Isometry3f T = obj.pose.cast<float>();
-      const bool colors = m.has_colors();
+      const bool colors = m.has_colors(), textured = m.has_texture();
       const Eigen::Vector3f dc(obj.default_color.r, obj.default_color.g, obj.default_color.b);
       std::vector<ClipVertex> cam(m.vertices.size());
       for (size_t i = 0; i < m.vertices.size(); ++i) {
         cam[i].p = T * m.vertices[i];
         cam[i].c = colors ? Eigen::Vector3f(m.colors[i].r, m.colors[i].g, m.colors[i].b) : dc;
+        if (textured) cam[i].uv = m.uvs[i];
       }
+      canvas.SetTexture(textured ? m.texture.get() : nullptr);
       const int nv = static_cast<int>(cam.size());
       for (const auto& tri : m.triangles) {
         if (tri[0] < 0 || tri[1] < 0 || tri[2] < 0 || tri[0] >= nv || tri[1] >= nv || tri[2] >= nv)

@@ -1,5 +1,6 @@
-// CPU z-buffer renderer: meshes (with per-vertex colours) and point models (as oriented
-// splats) at given poses -> depth (metres), colour and per-pixel instance ids.
+// CPU z-buffer renderer: meshes (with per-vertex colours, or a UV texture sampled bilinearly)
+// and point models (as oriented splats) at given poses -> depth (metres), colour and per-pixel
+// instance ids.
 #pragma once
 
 #include <Eigen/Geometry>

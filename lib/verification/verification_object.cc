@@ -76,9 +76,15 @@ class TriangleGrid {
             if (d >= best) continue;
             best = d;
             Eigen::Vector3f col = Eigen::Vector3f::Zero();
-            for (int k = 0; k < 3; ++k) {
-              const Rgb8& q = m_.colors[tri[k]];
-              col += w[k] * Eigen::Vector3f(q.r, q.g, q.b);
+            if (textured_) {  // the texture at the point's interpolated uv
+              Eigen::Vector2f uv = Eigen::Vector2f::Zero();
+              for (int k = 0; k < 3; ++k) uv += w[k] * m_.uvs[tri[k]];
+              col = SampleTexture(*m_.texture, uv);
+            } else {
+              for (int k = 0; k < 3; ++k) {
+                const Rgb8& q = m_.colors[tri[k]];
+                col += w[k] * Eigen::Vector3f(q.r, q.g, q.b);
+              }
             }
             *out = Rgb8{static_cast<uint8_t>(std::lround(col.x())),
                         static_cast<uint8_t>(std::lround(col.y())),
@@ -92,6 +98,7 @@ class TriangleGrid {
   Eigen::Vector3i Cell(const Vec3f& p) const { return CellOf(p, inv_); }
   static uint64_t Key(const Eigen::Vector3i& c) { return CellKey(c); }
   const Mesh& m_;
+  const bool textured_ = m_.has_texture();
   float inv_;
   std::unordered_map<uint64_t, std::vector<int>> cells_;
 };
@@ -128,7 +135,7 @@ absl::StatusOr<VerificationObject> BuildVerificationObject(int id,
   v.extent = BoundingBox(v.points.points);
   v.spacing_m = MedianSpacing(v.points.points);
   v.splat_radius_m = 1.5 * v.spacing_m;
-  if (mesh.has_colors() && !mesh.triangles.empty()) {
+  if ((mesh.has_colors() || mesh.has_texture()) && !mesh.triangles.empty()) {
     const TriangleGrid grid(mesh, 0.01f);
     for (const auto& p : v.points.points) {
       Rgb8 c{128, 128, 128};

@@ -28,7 +28,8 @@ struct VerificationObjectOptions {
 };
 
 /// `surface` (outward normals, e.g. a bundle's surface samples) thinned to `voxel_m`, with
-/// colours interpolated on the nearest triangle of `mesh` when the mesh has vertex colours,
+/// colours at the nearest point of `mesh`'s triangles (its texture there, else its vertex
+/// colours interpolated) when the mesh has a texture or vertex colours,
 /// else taken from the nearest of `colored_points` when those have colours (point models).
 /// INVALID_ARGUMENT for a surface without normals.
 absl::StatusOr<VerificationObject> BuildVerificationObject(

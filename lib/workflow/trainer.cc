@@ -9,7 +9,6 @@
 #include <optional>
 #include <set>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -77,9 +76,10 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
   }
   fs::path dir(dir_str);
   if (fs::is_regular_file(dir)) {  // one model file: object 1, named by its stem
-    const std::string ext = absl::AsciiStrToLower(dir.extension().string());
-    if (ext != ".ply" && ext != ".pcd")
-      return absl::InvalidArgumentError("objects: " + dir_str + " is not a .ply or .pcd model");
+    if (!IsModelFile(dir.string()))
+      return absl::InvalidArgumentError("objects: " + dir_str +
+                                        " is not a model file (.ply, .pcd, .obj, .gltf, .glb, "
+                                        ".stl)");
     ObjectSource src;
     src.id = 1;
     src.name = dir.stem().string();
@@ -111,8 +111,7 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
   } else {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(dir)) {
-      const std::string ext = absl::AsciiStrToLower(e.path().extension().string());
-      if (e.is_regular_file() && (ext == ".ply" || ext == ".pcd")) files.push_back(e.path());
+      if (e.is_regular_file() && IsModelFile(e.path().string())) files.push_back(e.path());
     }
     std::sort(files.begin(), files.end());
     int id = 1;
@@ -125,7 +124,9 @@ absl::StatusOr<std::vector<ObjectSource>> DiscoverObjects(const std::string& dir
       out.push_back(std::move(src));
     }
   }
-  if (out.empty()) return absl::InvalidArgumentError("no .ply or .pcd models in " + dir.string());
+  if (out.empty())
+    return absl::InvalidArgumentError("no models (.ply, .pcd, .obj, .gltf, .glb, .stl) in " +
+                                      dir.string());
   return out;
 }
 
@@ -222,6 +223,22 @@ absl::StatusOr<TrainPlan> PlanTraining(const TrainOptions& o) {
 }
 
 // Writes every object's model and surface into the bundle; returns the manifest's object list.
+// A model read in the wrong units is a thousand times too large or too small: a 2 km mug or a
+// 0.2 mm box. Objects a robot picks are between these.
+constexpr double kMinObjectSizeM = 0.002, kMaxObjectSizeM = 10.0;
+
+absl::Status CheckModelSize(const ObjectSource& src, const ModelGeometry& g) {
+  Box3 box;
+  for (const Vec3f& p : g.points.points) box.Extend(p);
+  const double size = box.Extent().maxCoeff();
+  if (size >= kMinObjectSizeM && size <= kMaxObjectSizeM) return absl::OkStatus();
+  const bool mm = src.metres_per_unit < 0.01;
+  return absl::InvalidArgumentError(absl::StrCat(
+      "objects: ", src.path, " is ", size, " m across read in ", mm ? "millimetres" : "metres",
+      ", outside ", kMinObjectSizeM, " .. ", kMaxObjectSizeM, " m; if its file is in ",
+      mm ? "metres" : "millimetres", " pass --model-units ", mm ? "m" : "mm"));
+}
+
 absl::StatusOr<json> ExportObjects(const std::vector<ObjectSource>& sources,
                                    const TrainOptions& o,
                                    const fs::path& out,
@@ -231,6 +248,7 @@ absl::StatusOr<json> ExportObjects(const std::vector<ObjectSource>& sources,
   std::map<int, Box3> extents;
   for (const auto& src : sources) {
     SP_ASSIGN_OR_RETURN(ModelGeometry g, LoadSource(src));
+    if (!src.procedural) SP_RETURN_IF_ERROR(CheckModelSize(src, g));
     SP_ASSIGN_OR_RETURN(OrientedPoints surface, BuildSurface(g, o.surface));
     const std::string stem = "obj_" + BopId(src.id);
     std::string model_rel;

@@ -75,7 +75,8 @@ TEST(MeshImportTest, ObjWithMtlAndPngKeepsItsUvTexture) {
   EXPECT_EQ(g->mesh.triangles.size(), 2u);
   ASSERT_TRUE(g->mesh.has_texture());
   EXPECT_EQ(g->mesh.texture->width, 16);
-  for (const Vec3f& v : g->mesh.vertices) EXPECT_NEAR(v.head<2>().cwiseAbs().maxCoeff(), 0.05, 1e-6);
+  for (const Vec3f& v : g->mesh.vertices)
+    EXPECT_NEAR(v.head<2>().cwiseAbs().maxCoeff(), 0.05, 1e-6);
   EXPECT_EQ(Quarters(g->mesh), kUpright);
   // Vertex colours come from the texture too (for what reads colours per point).
   ASSERT_TRUE(g->points.has_colors());
@@ -107,7 +108,9 @@ TEST(MeshImportTest, GltfWithAnEmbeddedImageAndStlRead) {
       {"nodes", {{{"mesh", 0}}}},
       {"meshes",
        {{{"primitives",
-          {{{"attributes", {{"POSITION", 0}, {"TEXCOORD_0", 1}}}, {"indices", 2}, {"material", 0}}}}}}},
+          {{{"attributes", {{"POSITION", 0}, {"TEXCOORD_0", 1}}},
+            {"indices", 2},
+            {"material", 0}}}}}}},
       {"materials", {{{"pbrMetallicRoughness", {{"baseColorTexture", {{"index", 0}}}}}}}},
       {"textures", {{{"source", 0}}}},
       {"images", {{{"uri", "data:image/png;base64," + absl::Base64Escape(png)}}}},
@@ -119,8 +122,12 @@ TEST(MeshImportTest, GltfWithAnEmbeddedImageAndStlRead) {
         {{"buffer", 0}, {"byteOffset", 48}, {"byteLength", 32}},
         {{"buffer", 0}, {"byteOffset", 80}, {"byteLength", 12}}}},
       {"accessors",
-       {{{"bufferView", 0}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"},
-         {"min", {-0.05, -0.05, 0}}, {"max", {0.05, 0.05, 0}}},
+       {{{"bufferView", 0},
+         {"componentType", 5126},
+         {"count", 4},
+         {"type", "VEC3"},
+         {"min", {-0.05, -0.05, 0}},
+         {"max", {0.05, 0.05, 0}}},
         {{"bufferView", 1}, {"componentType", 5126}, {"count", 4}, {"type", "VEC2"}},
         {{"bufferView", 2}, {"componentType", 5123}, {"count", 6}, {"type", "SCALAR"}}}}};
   fs::remove(dir / "t.png");  // the image is inside the file
@@ -130,11 +137,12 @@ TEST(MeshImportTest, GltfWithAnEmbeddedImageAndStlRead) {
   ASSERT_TRUE(g->mesh.has_texture());
   EXPECT_EQ(Quarters(g->mesh), kUpright);
 
-  std::ofstream(dir / "tetra.stl") << "solid t\n"
-                                      "facet normal 0 0 -1\nouter loop\nvertex 0 0 0\nvertex 0 40 0\n"
-                                      "vertex 30 0 0\nendloop\nendfacet\n"
-                                      "facet normal 0 -1 0\nouter loop\nvertex 0 0 0\nvertex 30 0 0\n"
-                                      "vertex 0 0 20\nendloop\nendfacet\nendsolid t\n";
+  std::ofstream(dir / "tetra.stl")
+      << "solid t\n"
+         "facet normal 0 0 -1\nouter loop\nvertex 0 0 0\nvertex 0 40 0\n"
+         "vertex 30 0 0\nendloop\nendfacet\n"
+         "facet normal 0 -1 0\nouter loop\nvertex 0 0 0\nvertex 30 0 0\n"
+         "vertex 0 0 20\nendloop\nendfacet\nendsolid t\n";
   auto stl = LoadModel((dir / "tetra.stl").string(), 1e-3);
   ASSERT_TRUE(stl.ok()) << stl.status();
   EXPECT_EQ(stl->mesh.triangles.size(), 2u);
@@ -208,7 +216,8 @@ TEST(MeshImportTest, BrokenMeshFilesAreClearErrors) {
   ASSERT_TRUE(WriteColorPng((dir / "b.png").string(), Blocks()).ok());
   auto two = LoadModel((dir / "two.obj").string(), 1.0);
   EXPECT_EQ(two.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(two.status().message().find("more than one texture"), std::string::npos) << two.status();
+  EXPECT_NE(two.status().message().find("more than one texture"), std::string::npos)
+      << two.status();
   fs::remove_all(dir);
 }
 

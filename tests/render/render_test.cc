@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <memory>
+
 #include "render/rasterizer.h"
 #include "render/virtual_scan.h"
 #include "synth/mesh_builder.h"
@@ -31,6 +33,69 @@ TEST(RasterizerTest, BoxFaceDepthIsExact) {
   EXPECT_EQ(img->instance.at(0, 0), 0);
   EXPECT_EQ(img->color.at(320, 240), (Rgb8{200, 100, 50}));
   EXPECT_GT(img->normal.at(320, 240).dot(Vec3f(0, 0, -1)), 0.999f);
+}
+
+// A 0.2 m square facing the camera at 1 m, textured with four 32 x 32 blocks (red, green / blue,
+// white from the image's top row down), texture coordinates the OpenGL way (v up).
+Mesh TexturedSquare() {
+  Mesh m;
+  m.vertices = {{-0.1f, -0.1f, 1.0f}, {0.1f, -0.1f, 1.0f}, {0.1f, 0.1f, 1.0f}, {-0.1f, 0.1f, 1.0f}};
+  m.uvs = {{0.f, 1.f}, {1.f, 1.f}, {1.f, 0.f}, {0.f, 0.f}};  // camera y down: the top is v = 1
+  m.triangles = {{0, 2, 1}, {0, 3, 2}};
+  auto tex = std::make_shared<ColorImage>(64, 64);
+  for (int v = 0; v < 64; ++v)
+    for (int u = 0; u < 64; ++u)
+      tex->at(u, v) = v < 32 ? (u < 32 ? Rgb8{255, 0, 0} : Rgb8{0, 255, 0})
+                             : (u < 32 ? Rgb8{0, 0, 255} : Rgb8{255, 255, 255});
+  m.texture = tex;
+  return m;
+}
+
+TEST(RasterizerTest, TexturedMeshesSampleTheirTextureTheRightWayUp) {
+  const Mesh square = TexturedSquare();
+  ASSERT_TRUE(square.has_texture());
+  RenderObject r;
+  r.mesh = &square;
+  RenderOptions o;
+  o.shade = false;
+  auto img = Render({r}, Intrinsics::Default(), o);
+  ASSERT_TRUE(img.ok()) << img.status();
+  // The square spans 525 * 0.1 = 52.5 px either side of the centre; each quarter's middle lies
+  // 26 px in.
+  EXPECT_EQ(img->color.at(320 - 26, 240 - 26), (Rgb8{255, 0, 0}));
+  EXPECT_EQ(img->color.at(320 + 26, 240 - 26), (Rgb8{0, 255, 0}));
+  EXPECT_EQ(img->color.at(320 - 26, 240 + 26), (Rgb8{0, 0, 255}));
+  EXPECT_EQ(img->color.at(320 + 26, 240 + 26), (Rgb8{255, 255, 255}));
+  // On the seam of two blocks (pixel 320 is 0.5 px right of the centre, cx = 319.5, so 0.8 of
+  // a texel into the green one), bilinear: a blend of red and green that sums to one.
+  const Rgb8 seam = img->color.at(320, 240 - 26);
+  EXPECT_GT(seam.r, 20);
+  EXPECT_GT(seam.g, 20);
+  EXPECT_NEAR(seam.r + seam.g, 255, 2);
+  EXPECT_EQ(seam.b, 0);
+  // Without the texture the vertex colours (here none: the default grey) are drawn.
+  Mesh plain = square;
+  plain.texture = nullptr;
+  r.mesh = &plain;
+  auto grey = Render({r}, Intrinsics::Default(), o);
+  ASSERT_TRUE(grey.ok());
+  EXPECT_EQ(grey->color.at(320 - 26, 240 - 26), r.default_color);
+}
+
+TEST(RasterizerTest, BakedTextureColoursAndAppendKeepOneTexture) {
+  Mesh square = TexturedSquare();
+  square.BakeTextureColors();
+  ASSERT_TRUE(square.has_colors());
+  EXPECT_EQ(square.colors[0], (Rgb8{255, 0, 0}));      // uv (0, 1): the texture's top left
+  EXPECT_EQ(square.colors[2], (Rgb8{255, 255, 255}));  // uv (1, 0): its bottom right
+  Mesh both = square;
+  both.Append(square);  // the same texture: kept
+  EXPECT_TRUE(both.has_texture());
+  Mesh other = TexturedSquare();  // another texture image: uvs dropped, colours kept
+  other.BakeTextureColors();
+  both.Append(other);
+  EXPECT_FALSE(both.has_texture());
+  EXPECT_TRUE(both.has_colors());
 }
 
 TEST(RasterizerTest, NearerObjectWinsTheDepthTest) {

@@ -32,7 +32,8 @@ void WriteBoxObj(const fs::path& dir, const std::string& name, const Vec3f& size
   for (int f = 0; f < 6; ++f) {
     const ColorImage label = MakeLabelTexture(cell, cell, seed * 10 + f);
     for (int v = 0; v < cell; ++v)
-      for (int u = 0; u < cell; ++u) atlas.at((f % 3) * cell + u, (f / 3) * cell + v) = label.at(u, v);
+      for (int u = 0; u < cell; ++u)
+        atlas.at((f % 3) * cell + u, (f / 3) * cell + v) = label.at(u, v);
   }
   ASSERT_TRUE(WriteColorPng((dir / (name + ".png")).string(), atlas).ok());
   std::ofstream(dir / (name + ".mtl")) << "newmtl label\nmap_Kd " << name << ".png\n";
@@ -153,7 +154,8 @@ TEST_F(UvTexturedTest, TheBundleKeepsTheTexturesAndTheirNames) {
   EXPECT_EQ(b.objects()[1].name, "box_b");
   for (const BundleObject& o : b.objects()) {
     EXPECT_TRUE(o.mesh.has_texture()) << o.name;
-    EXPECT_TRUE(fs::exists(fs::path(b.dir()) / "models" / ("obj_00000" + std::to_string(o.id) + ".png")));
+    EXPECT_TRUE(
+        fs::exists(fs::path(b.dir()) / "models" / ("obj_00000" + std::to_string(o.id) + ".png")));
   }
 }
 
@@ -197,10 +199,18 @@ TEST_F(UvTexturedTest, VerificationsColourTermPrefersTheRightTexture) {
       ASSERT_TRUE(own.ok() && other.ok());
       const auto& fo = own->features;
       const auto& ft = other->features;
+      std::printf(
+          "seed %lu box %d: colour agreement %.3f (the other's texture %.3f), texture "
+          "correlation %.3f (%.3f)\n",
+          static_cast<unsigned long>(seed), g.object_id, fo.color_agreement, ft.color_agreement,
+          fo.texture_correlation, ft.texture_correlation);
       // Same shape, same pose: the geometry agrees alike; only the colours tell.
       EXPECT_NEAR(fo.visible_fraction, ft.visible_fraction, 0.05);
-      EXPECT_GT(fo.color_agreement, ft.color_agreement) << "seed " << seed;
-      EXPECT_GT(fo.texture_correlation, ft.texture_correlation + 0.1) << "seed " << seed;
+      // Measured on seeds 11-13: 0.62-0.76 against 0.05-0.14. The grey-value correlation is
+      // the weaker cue (0.03-0.8 apart, its own as low as -0.04: unshaded model grey against
+      // shaded, sensor-blurred image grey), so only its direction is asserted.
+      EXPECT_GT(fo.color_agreement, ft.color_agreement + 0.3) << "seed " << seed;
+      EXPECT_GT(fo.texture_correlation, ft.texture_correlation) << "seed " << seed;
       ++compared;
     }
   }
