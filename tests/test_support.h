@@ -101,6 +101,17 @@ inline void WriteTrainingViews(const std::vector<SynthObject>& objects,
   }
 }
 
+/// The textured tests' training views: 6 azimuths of every resting orientation, no random or
+/// background views (quick to render, and every face a dropped object turns up).
+inline TrainingViewOptions TexturedViews() {
+  TrainingViewOptions vo;
+  vo.azimuths = 6;
+  vo.random_views = 0;
+  vo.background_views = 0;
+  vo.all_resting_orientations = true;
+  return vo;
+}
+
 /// A test suite's own scratch folder, temp/scenepose_NAME_PID, empty.
 inline std::filesystem::path FreshTempDir(const std::string& name) {
   const std::filesystem::path p = std::filesystem::temp_directory_path() /

@@ -46,13 +46,9 @@ class TexturedPipelineTest : public ::testing::Test {
       ASSERT_TRUE(coarse.ok());
       o.surface = coarse->cloud;
     }
-    TrainingViewOptions vo;
-    vo.azimuths = 6;
-    vo.random_views = 0;
-    vo.background_views = 0;
-    vo.all_resting_orientations = true;
     const std::string views = (*root_ / "views").string();
-    ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews(*objects_, vo, views));
+    ASSERT_NO_FATAL_FAILURE(
+        testing::WriteTrainingViews(*objects_, testing::TexturedViews(), views));
     TrainOptions o;
     o.pipeline = "textured";
     o.objects_dir = (*root_ / "objects").string();

@@ -91,13 +91,9 @@ class UvTexturedTest : public ::testing::Test {
       s.surface = vox->cloud;
       objects_->push_back(std::move(s));
     }
-    TrainingViewOptions vo;
-    vo.azimuths = 6;
-    vo.random_views = 0;
-    vo.background_views = 0;
-    vo.all_resting_orientations = true;
     const std::string views = (*root_ / "views").string();
-    ASSERT_NO_FATAL_FAILURE(testing::WriteTrainingViews(*objects_, vo, views));
+    ASSERT_NO_FATAL_FAILURE(
+        testing::WriteTrainingViews(*objects_, testing::TexturedViews(), views));
     TrainOptions o;
     o.pipeline = "textured";
     o.objects_dir = models.string();  // a folder of OBJ files
