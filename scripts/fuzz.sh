@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Builds the two libFuzzer targets with Debian's clang, ASan and UBSan, and fuzzes each for a
-# bounded time from a seed corpus of valid requests:
+# Builds the three libFuzzer targets with Debian's clang, ASan and UBSan, and fuzzes each for a
+# bounded time from a seed corpus of valid inputs:
 #   request_fuzz  (tests/fuzz, build-fuzz/): the request decoding path, no pipeline;
+#   model_fuzz    (tests/fuzz, build-fuzz/): object model files (PLY, PCD, OBJ, glTF, GLB, STL)
+#                 through LoadModel, Assimp included;
 #   pipeline_fuzz (the whole project with SCENEPOSE_FUZZ=ON, build-fuzz-pipeline/): valid
 #                 frames of at most 96 x 72 run through Pipeline::Run on a two-object bundle.
 # Exits non-zero on any crash, sanitizer report, leak, timeout or out-of-memory (the input
@@ -25,7 +27,7 @@ CC=clang CXX=clang++ cmake -S . -B "$pout" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDe
   -DSCENEPOSE_BUILD_TESTS=OFF > "$pout/configure.log" 2>&1 || { cat "$pout/configure.log"; exit 1; }
 cmake --build "$pout" -j "$(nproc)" --target pipeline_fuzz
 built=$(date +%s)
-echo "fuzz.sh: both targets built in $((built - start)) s"
+echo "fuzz.sh: the targets built in $((built - start)) s"
 
 # fuzz NAME BINARY OUTDIR MAX_LEN LIMITS...: seeds, the regression inputs once each, then
 # -max_total_time=$seconds on every core.
@@ -65,6 +67,11 @@ EXTRA=("$@")
 # 2 GiB RSS and 512 MiB per allocation are well above what a 640 x 480 frame needs and far
 # below what a decompression bomb would take.
 fuzz request_fuzz "$out/request_fuzz" "$out" 262144 -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=10
+# Model files: Assimp 5.2.5 leaks a decoded buffer on a bad glTF data URI (its issue #6508),
+# suppressed by name in tests/fuzz/model_fuzz.lsan.supp.
+mkdir -p "$out/model"
+LSAN_OPTIONS="suppressions=$(realpath tests/fuzz/model_fuzz.lsan.supp)" \
+  fuzz model_fuzz "$out/model_fuzz" "$out/model" 65536 -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=10
 # Each pipeline run stops itself after 2 s (its cancellation check); 30 s is a hang.
 fuzz pipeline_fuzz "$pout/bin/pipeline_fuzz" "$pout" 65536 -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=30
 echo "fuzz.sh: done in $(( $(date +%s) - start )) s"

@@ -1,15 +1,21 @@
 #include "io/mesh_import.h"
 
+#include <assimp/BaseImporter.h>
 #include <assimp/material.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <assimp/Importer.hpp>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
+#include <vector>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "io/image_io.h"
 
 namespace scenepose {
@@ -62,10 +68,104 @@ absl::StatusOr<ColorImage> ReadTexture(const aiScene& scene,
   return img;
 }
 
+// Keeps only the importers of the formats read here. When the importer of a file's extension
+// refuses it, Assimp guesses the format from the content and tries any other; its PLY importer
+// then hangs on a malformed header (model_fuzz found a PLY header named .glb that took over 12
+// s). The importers removed are Assimp's own objects, deleted here (UnregisterLoader does not).
+void KeepOnlyOurFormats(Assimp::Importer* importer) {
+  std::vector<Assimp::BaseImporter*> others;
+  for (size_t i = 0; i < importer->GetImporterCount(); ++i) {
+    const aiImporterDesc* d = importer->GetImporterInfo(i);
+    bool ours = false;
+    if (d != nullptr && d->mFileExtensions != nullptr) {
+      for (absl::string_view ext : absl::StrSplit(d->mFileExtensions, ' ', absl::SkipEmpty()))
+        ours = ours || ext == "obj" || ext == "gltf" || ext == "glb" || ext == "stl";
+    }
+    if (!ours) others.push_back(importer->GetImporter(i));
+  }
+  for (Assimp::BaseImporter* other : others) {
+    if (importer->UnregisterLoader(other) == AI_SUCCESS) delete other;
+  }
+}
+
+// A model file larger than this is refused before it is read (a mesh of tens of millions of
+// triangles; the server never reads one, but the tools would hold it and its copies).
+constexpr uintmax_t kMaxMeshFileBytes = uintmax_t{1} << 30;
+
+uint32_t U32At(const std::string& b, size_t at) {
+  uint32_t v = 0;
+  std::memcpy(&v, b.data() + at, 4);  // GLB is little endian, as this machine
+  return v;
+}
+
+// Assimp allocates what a GLB's chunks and a glTF's buffers declare before it reads them: a
+// 1 kB GLB whose JSON chunk claimed 4.2 GB took a 4.2 GB allocation (model_fuzz). The declared
+// sizes are checked against the bytes that can back them first.
+absl::Status CheckGltfSizes(const std::string& path, bool binary) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  std::string json_text = bytes;
+  uint64_t bin_chunk = 0;
+  if (binary) {
+    if (bytes.size() < 20 || bytes.compare(0, 4, "glTF") != 0)
+      return Bad(path, "not a GLB file (no 'glTF' magic)");
+    if (U32At(bytes, 4) != 2) return Bad(path, "GLB version is not 2");
+    if (U32At(bytes, 8) != bytes.size())
+      return Bad(path, absl::StrCat("GLB header states ", U32At(bytes, 8), " bytes; the file has ",
+                                    bytes.size()));
+    const uint64_t json_len = U32At(bytes, 12);
+    if (bytes.compare(16, 4, "JSON") != 0 || 20 + json_len > bytes.size())
+      return Bad(path, "GLB's first chunk is not JSON or runs past the file");
+    json_text = bytes.substr(20, json_len);
+    const uint64_t next = 20 + json_len;
+    if (next + 8 <= bytes.size()) {
+      bin_chunk = U32At(bytes, next);
+      if (next + 8 + bin_chunk > bytes.size())
+        return Bad(path, "GLB's BIN chunk runs past the file");
+    }
+  }
+  const nlohmann::json j = nlohmann::json::parse(json_text, nullptr, false);
+  if (!j.is_object()) return Bad(path, "its glTF JSON does not parse");
+  const auto buffers = j.find("buffers");
+  if (buffers == j.end() || !buffers->is_array()) return absl::OkStatus();  // Assimp decides
+  for (const auto& b : *buffers) {
+    if (!b.is_object() || !b.contains("byteLength") || !b["byteLength"].is_number_unsigned())
+      return Bad(path, "a glTF buffer without a byteLength");
+    const uint64_t declared = b["byteLength"].get<uint64_t>();
+    uint64_t backed = bin_chunk;  // a GLB's buffer without a uri: the BIN chunk
+    if (b.contains("uri") && b["uri"].is_string()) {
+      const std::string uri = b["uri"].get<std::string>();
+      if (uri.rfind("data:", 0) == 0) {
+        backed = uri.size() * 3 / 4 + 3;
+      } else {
+        std::error_code ec;
+        backed = fs::file_size(fs::path(path).parent_path() / uri, ec);
+        if (ec) return Bad(path, "its glTF buffer " + uri + " cannot be read");
+      }
+    }
+    if (declared > backed)
+      return Bad(path, absl::StrCat("a glTF buffer declares ", declared, " bytes, more than its ",
+                                    backed, " bytes of data"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_per_unit) {
+  std::error_code ec;
+  const uintmax_t file_bytes = fs::file_size(path, ec);
+  if (ec) return absl::NotFoundError("model file not found: " + path);
+  if (file_bytes > kMaxMeshFileBytes)
+    return Bad(path, absl::StrCat("is ", file_bytes >> 20, " MiB; model files may hold at most ",
+                                  kMaxMeshFileBytes >> 20, " MiB"));
+  const std::string ext = absl::AsciiStrToLower(fs::path(path).extension().string());
+  if (ext == ".gltf" || ext == ".glb") {
+    const absl::Status sizes = CheckGltfSizes(path, ext == ".glb");
+    if (!sizes.ok()) return sizes;
+  }
   Assimp::Importer importer;
+  KeepOnlyOurFormats(&importer);
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
                               aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const aiScene* scene = importer.ReadFile(

@@ -87,12 +87,13 @@ void StoreValue(uint8_t* dst, char type, int size, double v) {
       }
       return;
     case 'I': {
-      const int64_t x = std::isfinite(v) ? static_cast<int64_t>(v) : 0;
+      // Clamped first: an ASCII value beyond int64 made the cast undefined (model_fuzz).
+      const int64_t x = std::isfinite(v) ? static_cast<int64_t>(std::clamp(v, -9.2e18, 9.2e18)) : 0;
       std::memcpy(dst, &x, size);  // little endian: the low bytes
       return;
     }
     default: {
-      const uint64_t x = std::isfinite(v) && v > 0 ? static_cast<uint64_t>(v) : 0;
+      const uint64_t x = std::isfinite(v) && v > 0 ? static_cast<uint64_t>(std::min(v, 1.8e19)) : 0;
       std::memcpy(dst, &x, size);
       return;
     }
@@ -219,10 +220,19 @@ absl::Status AddPcdFields(const PcdHeader& h, const std::string& path, PointTabl
 }
 
 // Sets `t`'s width, height and viewpoint from the PCD header; the number of points.
+// The first value of a header line; "" when the line has none ("POINTS" alone, found by
+// model_fuzz: indexing its empty list was undefined behaviour).
+const std::string& FirstValue(const PcdHeader& h, const char* key) {
+  static const std::string none;
+  const auto it = h.find(key);
+  return it == h.end() || it->second.empty() ? none : it->second[0];
+}
+
 absl::StatusOr<uint64_t> PcdPoints(const PcdHeader& h, const std::string& path, PointTable* t) {
   long long width = 0, height = 1;
-  if (!ToInt(h.at("WIDTH")[0], &width) || width < 0) return Bad(path, "PCD header: bad WIDTH");
-  if (h.count("HEIGHT") && (!ToInt(h.at("HEIGHT")[0], &height) || height < 1))
+  if (!ToInt(FirstValue(h, "WIDTH"), &width) || width < 0)
+    return Bad(path, "PCD header: bad WIDTH");
+  if (h.count("HEIGHT") && (!ToInt(FirstValue(h, "HEIGHT"), &height) || height < 1))
     return Bad(path, "PCD header: bad HEIGHT");
   if (static_cast<uint64_t>(width) > kMaxPoints / static_cast<uint64_t>(height)) {
     return Bad(path, "PCD header: WIDTH x HEIGHT too large");
@@ -230,7 +240,7 @@ absl::StatusOr<uint64_t> PcdPoints(const PcdHeader& h, const std::string& path, 
   const uint64_t n = static_cast<uint64_t>(width) * height;
   if (h.count("POINTS")) {
     long long stated = 0;
-    if (!ToInt(h.at("POINTS")[0], &stated) || static_cast<uint64_t>(stated) != n) {
+    if (!ToInt(FirstValue(h, "POINTS"), &stated) || static_cast<uint64_t>(stated) != n) {
       return Bad(path, "PCD header: POINTS differs from WIDTH x HEIGHT");
     }
   }

@@ -47,3 +47,16 @@ target_link_libraries(decode_path PUBLIC Eigen3::Eigen absl::status absl::status
 add_executable(request_fuzz request_fuzz.cc)
 target_link_libraries(request_fuzz PRIVATE decode_path)
 target_link_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+
+# model_fuzz: object model files (PLY, PCD, OBJ, glTF / GLB, STL) through LoadModel, Assimp
+# included (Debian's, not instrumented: its crashes are found, its overflows are not).
+find_package(assimp CONFIG REQUIRED)
+find_package(liblzf CONFIG REQUIRED)
+add_library(model_path STATIC
+  ${ROOT}/lib/io/model_io.cc
+  ${ROOT}/lib/io/point_files.cc
+  ${ROOT}/lib/io/mesh_import.cc)
+target_link_libraries(model_path PUBLIC decode_path PRIVATE assimp::assimp liblzf::liblzf)
+add_executable(model_fuzz model_fuzz.cc)
+target_link_libraries(model_fuzz PRIVATE model_path)
+target_link_options(model_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -200,12 +200,26 @@ TEST(MeshImportTest, BrokenMeshFilesAreClearErrors) {
       {"garbage.gltf", "{\"asset\": {\"version\": \"2.0\"}, \"meshes\": [{}]"},
       {"cut.stl", "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0"},
       {"nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"},
+      // A POINTS line without its value (model_fuzz: the reader indexed an empty list).
+      {"points_line.pcd",
+       "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\n"
+       "HEIGHT 1\nPOINTS\nDATA ascii\n0 0 0\n"},
   };
   for (const auto& [name, text] : cases) {
     std::ofstream(dir / name, std::ios::binary) << text;
     auto g = LoadModel((dir / name).string(), 1.0);
     EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument) << name << ": " << g.status();
     EXPECT_NE(g.status().message().find(name), std::string::npos) << g.status();
+  }
+  // A GLB whose JSON chunk claims 4.2 GB (model_fuzz: Assimp allocated it): refused first.
+  {
+    auto u32 = [](uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+    const std::string json = "{\"asset\":{\"version\":\"2.0\"}}   ";
+    std::ofstream(dir / "claims.glb", std::ios::binary)
+        << "glTF" << u32(2) << u32(20 + json.size()) << u32(0xfb00032cu) << "JSON" << json;
+    auto g = LoadModel((dir / "claims.glb").string(), 1.0);
+    EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(g.status().message().find("runs past the file"), std::string::npos) << g.status();
   }
   // Two textures in one model: scenepose reads one.
   std::ofstream(dir / "two.obj") << "mtllib two.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n"
