@@ -219,7 +219,6 @@ absl::Status AddPcdFields(const PcdHeader& h, const std::string& path, PointTabl
   return absl::OkStatus();
 }
 
-// Sets `t`'s width, height and viewpoint from the PCD header; the number of points.
 // The first value of a header line; "" when the line has none ("POINTS" alone, found by
 // model_fuzz: indexing its empty list was undefined behaviour).
 const std::string& FirstValue(const PcdHeader& h, const char* key) {
@@ -228,6 +227,7 @@ const std::string& FirstValue(const PcdHeader& h, const char* key) {
   return it == h.end() || it->second.empty() ? none : it->second[0];
 }
 
+// Sets `t`'s width, height and viewpoint from the PCD header; the number of points.
 absl::StatusOr<uint64_t> PcdPoints(const PcdHeader& h, const std::string& path, PointTable* t) {
   long long width = 0, height = 1;
   if (!ToInt(FirstValue(h, "WIDTH"), &width) || width < 0)

@@ -222,15 +222,12 @@ absl::StatusOr<TrainPlan> PlanTraining(const TrainOptions& o) {
   return plan;
 }
 
-// Writes every object's model and surface into the bundle; returns the manifest's object list.
 // A model read in the wrong units is a thousand times too large or too small: a 2 km mug or a
 // 0.2 mm box. Objects a robot picks are between these.
 constexpr double kMinObjectSizeM = 0.002, kMaxObjectSizeM = 10.0;
 
 absl::Status CheckModelSize(const ObjectSource& src, const ModelGeometry& g) {
-  Box3 box;
-  for (const Vec3f& p : g.points.points) box.Extend(p);
-  const double size = box.Extent().maxCoeff();
+  const double size = BoundingBox(g.points.points).Extent().maxCoeff();
   if (size >= kMinObjectSizeM && size <= kMaxObjectSizeM) return absl::OkStatus();
   const bool mm = src.metres_per_unit < 0.01;
   return absl::InvalidArgumentError(absl::StrCat(
@@ -238,6 +235,8 @@ absl::Status CheckModelSize(const ObjectSource& src, const ModelGeometry& g) {
       ", outside ", kMinObjectSizeM, " .. ", kMaxObjectSizeM, " m; if its file is in ",
       mm ? "metres" : "millimetres", " pass --model-units ", mm ? "m" : "mm"));
 }
+
+// Writes every object's model and surface into the bundle; returns the manifest's object list.
 
 absl::StatusOr<json> ExportObjects(const std::vector<ObjectSource>& sources,
                                    const TrainOptions& o,
