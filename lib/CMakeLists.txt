@@ -93,7 +93,7 @@ scenepose_module(verification PCL DEPS render geometry core
                          verification/pcl_verification.cc verification/verifier.cc
                          verification/verification_mode.cc)
 scenepose_module(synth DEPS io render geometry core
-                 SOURCES synth/bop_writer.cc synth/clutter.cc synth/environments.cc
+                 SOURCES synth/bop_writer.cc synth/clutter.cc synth/decoys.cc synth/environments.cc
                          synth/hand_tools.cc synth/household_objects.cc synth/mesh_builder.cc
                          synth/procedural_objects.cc synth/scene_generator.cc
                          synth/sensor_model.cc synth/sensor_stats.cc synth/textures.cc

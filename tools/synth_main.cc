@@ -18,6 +18,7 @@
 #include "io/model_io.h"
 #include "io/pcd_frame.h"
 #include "synth/bop_writer.h"
+#include "synth/decoys.h"
 #include "synth/procedural_objects.h"
 #include "synth/sensor_stats.h"
 #include "synth/training_views.h"
@@ -209,6 +210,8 @@ struct ScenesFlags {
   double sweep_deg = -1.0, jitter_deg = -1.0, camera_noise_mm = 0.0, camera_noise_deg = 0.0;
   std::string trajectory = "arc";
   uint64_t seed = 1;
+  int decoys = 0;           ///< decoys (synth/decoys.h) per scene
+  double max_tilt_deg = 0;  ///< objects lean by up to this much
   SensorFlags sensor;
 };
 
@@ -238,6 +241,15 @@ int RunScenes(const ScenesFlags& f) {
   o.camera_pose_noise_m = f.camera_noise_mm * 1e-3;
   o.camera_pose_noise_deg = f.camera_noise_deg;
   o.sensor = f.sensor.Apply(o.sensor);
+  o.max_tilt_deg = f.max_tilt_deg;
+  if (f.decoys > 0) {
+    DecoyOptions d;
+    d.seed = f.seed;
+    auto decoys = MakeDecoys(*objects, d);
+    if (!decoys.ok()) return Error(decoys.status());
+    o.decoys = std::move(*decoys);
+    o.decoys_per_scene = f.decoys;
+  }
   int n_frames = 0, instances = 0;
   std::vector<BopTarget> targets;
   const auto& envs = JhuSceneEnvironments();
@@ -429,6 +441,17 @@ CLI::App* AddScenesCommand(CLI::App& app, ScenesFlags* f) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   scenes->add_option("--seed", f->seed, "random seed")->capture_default_str();
+  scenes
+      ->add_option("--decoys", f->decoys,
+                   "look-alikes per scene that are none of the objects: boxes printed with "
+                   "another object's picture, cards printed with a crop of an object's own")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  scenes
+      ->add_option("--max-tilt-deg", f->max_tilt_deg,
+                   "objects lean by up to this much off their resting orientations, degrees")
+      ->check(CLI::Range(0.0, 90.0))
+      ->capture_default_str();
   AddSceneCameraFlags(scenes, f);
   scenes->add_option("--environment", f->environment,
                      "force one environment: table | office_desk | lab_table | robot_platform | "

@@ -38,6 +38,23 @@ Mesh MakeBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose, Rgb8 co
   return m;
 }
 
+Mesh MakePrintedBox(const Eigen::Vector3f& size,
+                    const Eigen::Isometry3f& pose,
+                    std::shared_ptr<const ColorImage> print) {
+  Mesh m = MakeBox(size, pose, Rgb8{255, 255, 255});
+  // MakeBox's corner order per face: (-1,-1), (1,-1), (1,1), (-1,1) in its tangent axes (b, c),
+  // faces -x, +x, -y, +y, -z, +z. Seen from outside, b points right on a + face and left on a -
+  // face, so the - faces take u mirrored.
+  const float corners[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  for (int face = 0; face < 6; ++face) {
+    const bool negative = face % 2 == 0;
+    for (const auto& c : corners) m.uvs.emplace_back(negative ? 1.0f - c[0] : c[0], c[1]);
+  }
+  m.texture = std::move(print);
+  m.BakeTextureColors();
+  return m;
+}
+
 Mesh MakeCylinder(
     float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color, int segments) {
   Mesh m;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <memory>
 
 #include "core/geometry_types.h"
 
@@ -10,6 +11,11 @@ namespace scenepose {
 
 /// A box of size `size` (metres) centred at `pose`'s origin, faces counter-clockwise outward.
 Mesh MakeBox(const Eigen::Vector3f& size, const Eigen::Isometry3f& pose, Rgb8 color);
+/// The same box with `print` on every face, upright and unmirrored seen from outside (u along
+/// the face's first tangent axis, v along its second); vertex colours baked from it.
+Mesh MakePrintedBox(const Eigen::Vector3f& size,
+                    const Eigen::Isometry3f& pose,
+                    std::shared_ptr<const ColorImage> print);
 /// A capped cylinder along `pose`'s z axis, centred at its origin.
 Mesh MakeCylinder(
     float radius, float length, const Eigen::Isometry3f& pose, Rgb8 color, int segments = 24);

@@ -114,8 +114,12 @@ struct Placer {
   std::mt19937_64& rng;
   HeightMap map;
 
-  /// Tries to place `surface` (object frame); on success returns object-to-world.
-  std::optional<Eigen::Isometry3d> Place(const OrientedPoints& surface, bool allow_stacking) {
+  /// Tries to place `surface` (object frame); on success returns object-to-world. With
+  /// `max_tilt_deg` > 0 it leans by up to that much off its resting orientation (about a
+  /// horizontal axis), resting on whatever it touches first.
+  std::optional<Eigen::Isometry3d> Place(const OrientedPoints& surface,
+                                         bool allow_stacking,
+                                         double max_tilt_deg = 0.0) {
     std::uniform_real_distribution<double> uni(0.0, 1.0);
     const Eigen::Vector2d c = 0.5 * (env.area_min + env.area_max);
     const Eigen::Vector2d half = 0.5 * o.area_scale * (env.area_max - env.area_min);
@@ -130,6 +134,12 @@ struct Placer {
       T.linear() =
           Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
           RestingOrientation(stable[rng() % stable.size()]);
+      if (max_tilt_deg > 0) {
+        const double axis = 2 * M_PI * uni(rng), tilt = max_tilt_deg * M_PI / 180.0 * uni(rng);
+        T.linear() = Eigen::AngleAxisd(tilt, Eigen::Vector3d(std::cos(axis), std::sin(axis), 0))
+                         .toRotationMatrix() *
+                     T.linear();
+      }
       std::vector<Eigen::Vector3d> pts;
       pts.reserve(surface.size());
       double zmin = 1e9;
@@ -151,7 +161,7 @@ struct Placer {
       double lift = 0.0;
       if (stackable) {
         const auto [l, support] = map.Rest(fp, 0.006);
-        if (support < o.min_support_fraction) continue;
+        if (support < o.min_support_fraction && max_tilt_deg <= 0) continue;
         lift = l;
       } else if (!map.Free(fp)) {
         continue;
@@ -383,6 +393,9 @@ absl::Status SceneGeneratorOptions::Validate() const {
     return absl::InvalidArgumentError("scene: footprint_cell_m must be > 0 and the margin >= 0");
   if (!(area_scale > 0 && area_scale <= 1))
     return absl::InvalidArgumentError("scene: area_scale must be in (0, 1]");
+  if (decoys_per_scene < 0 || !(max_tilt_deg >= 0 && max_tilt_deg <= 90))
+    return absl::InvalidArgumentError(
+        "scene: need decoys_per_scene >= 0 and max_tilt_deg in [0, 90]");
   if (!(min_support_fraction > 0 && min_support_fraction <= 1))
     return absl::InvalidArgumentError("scene: min_support_fraction must be in (0, 1]");
   SP_RETURN_IF_ERROR(sensor.Validate());
@@ -432,7 +445,7 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   for (int n = 0, attempts = 0; n < target && attempts < 4 * target + 8; ++attempts) {
     if (!o.allow_repeats && n >= static_cast<int>(pool.size())) break;
     const int idx = o.allow_repeats ? static_cast<int>(rng() % objects.size()) : pool[n];
-    auto T = placer.Place(objects[idx].surface, o.stack);
+    auto T = placer.Place(objects[idx].surface, o.stack, o.max_tilt_deg);
     if (!T) {
       // That object found no room: without repeats, try the others first.
       if (!o.allow_repeats) std::rotate(pool.begin() + n, pool.begin() + n + 1, pool.end());
@@ -443,6 +456,19 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   }
   if (s.objects.empty() && target > 0)
     return absl::InternalError("scene: could not place any object");
+  // Decoys (look-alikes of the objects, none of them) among and on the objects.
+  if (o.decoys_per_scene > 0 && !o.decoys.empty()) {
+    std::vector<size_t> order(o.decoys.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), rng);
+    order.resize(std::min(order.size(), static_cast<size_t>(o.decoys_per_scene)));
+    for (size_t i : order) {
+      auto scan = ScanMesh(o.decoys[i], VirtualScanOptions{16, 0.006, 3.0, 1.5});
+      if (!scan.ok()) return scan.status();
+      if (auto T = placer.Place(*scan, o.stack))
+        s.distractors.push_back({o.decoys[i], *T, false, "decoy"});
+    }
+  }
   for (int i = unknown_before; i < unknown_total; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
   const int distractors =
       o.unknown_per_object

@@ -65,6 +65,13 @@ struct SceneGeneratorOptions {
   /// kind and from the procedural objects that are not look-alikes of the known ones; half
   /// are placed before the known objects (beneath and among them), half after (on top).
   bool unknown_per_object = false;
+  /// Look-alikes of the objects that are none of them (synth/decoys.h), placed as clutter
+  /// after the objects: this many of them per scene, drawn without repeats.
+  std::vector<Mesh> decoys;
+  int decoys_per_scene = 0;
+  /// The objects lean up to this much off their resting orientations, degrees, in [0, 90]
+  /// (poses between those training views of resting objects see).
+  double max_tilt_deg = 0.0;
   /// Drop objects onto whatever lies below them (a height map), so they stack; otherwise
   /// each footprint must be free.
   bool stack = false;
