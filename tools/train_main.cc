@@ -113,6 +113,18 @@ void AddCalibrationFlags(CLI::App& app, TrainFlags* f, TrainOptions* o) {
       ->capture_default_str();
   app.add_option("--validation-seed", o->calibration.seed, "seed of the validation scenes")
       ->capture_default_str();
+  app.add_option("--validation-decoy-scenes", o->calibration.decoy_scenes,
+                 "validation scenes per preset holding decoys (pictures of the objects printed "
+                 "on boxes and cards), for pipelines that recognise appearance (textured)")
+      ->capture_default_str();
+  app.add_option("--validation-holdout-scenes", o->calibration.holdout_scenes,
+                 "held-out validation scenes per preset the fitted calibration is checked on "
+                 "(0: no check)")
+      ->capture_default_str();
+  app.add_option("--min-negatives", o->calibration.min_negatives,
+                 "a calibration is used only if its validation frames held at least this many "
+                 "wrong candidates of every object; else scores stay raw")
+      ->capture_default_str();
   app.add_flag(
       "--validation-presets-sensor", f->presets_sensor,
       "render the validation frames with each preset's own sensor instead of the Kinect v1 model");

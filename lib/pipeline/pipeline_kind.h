@@ -81,6 +81,10 @@ class PipelineKind {
     std::string switch_value = {};
   };
   virtual std::vector<TrainFlag> train_flags() const { return {}; }
+  /// Whether it recognises objects by their appearance, so that its score calibration must
+  /// also see decoys (synth/decoys.h: pictures of the objects printed on boxes and cards)
+  /// among its validation frames, the wrong answers such a recogniser gives.
+  virtual bool calibrates_on_decoys() const { return false; }
   /// Its settings with every default: the manifest's "pipelines"."NAME" object.
   virtual nlohmann::json DefaultSettings() const = 0;
   /// Parses and validates `settings` (missing keys keep defaults, unknown keys are

@@ -300,20 +300,51 @@ absl::Status CalibrateBundle(const TrainOptions& o,
                       TrainCalibration(loaded, co, o.progress));
   json record = json::object();
   for (const auto& c : cal) {
-    (*manifest)["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
-    record[c.pipeline] = {{"frames", c.frames},
+    json negatives = json::object();
+    for (const auto& [id, n] : c.negatives) negatives[std::to_string(id)] = n;
+    record[c.pipeline] = {{"calibrated", c.calibrated},
+                          {"frames", c.frames},
+                          {"decoy_frames", c.decoy_frames},
                           {"candidates", c.candidates},
                           {"correct_candidates", c.correct_candidates},
-                          {"kept", c.kept},
-                          {"correct_kept", c.correct_kept},
-                          {"ece", c.ece}};
-    report->lines.push_back(
-        absl::StrCat("calibration of ", c.pipeline, ": ", c.candidates, " candidates (",
-                     c.correct_candidates, " correct) and ", c.kept, " kept detections (",
-                     c.correct_kept, " correct) on ", c.frames, " validation frames; ECE ", c.ece));
+                          {"wrong_candidates_per_object", negatives}};
+    if (!c.calibrated) {
+      // Too few wrong answers to learn from: no calibration, the raw scores stay.
+      record[c.pipeline]["raw_because"] = c.raw_because;
+      report->lines.push_back(
+          absl::StrCat("calibration of ", c.pipeline, ": none, scores stay raw: ", c.raw_because));
+      continue;
+    }
+    (*manifest)["verification"]["calibration"][c.pipeline] = json::parse(c.calibration.ToJson());
+    record[c.pipeline].update({{"kept", c.kept}, {"correct_kept", c.correct_kept}, {"ece", c.ece}});
+    report->lines.push_back(absl::StrCat(
+        "calibration of ", c.pipeline, ": ", c.candidates, " candidates (", c.correct_candidates,
+        " correct) and ", c.kept, " kept detections (", c.correct_kept, " correct) on ", c.frames,
+        " validation frames (", c.decoy_frames, " with decoys); ECE ", c.ece));
+    const CalibrationCheck& h = c.holdout;
+    if (h.frames > 0) {
+      record[c.pipeline]["held_out"] = {
+          {"frames", h.frames}, {"kept", h.kept},       {"correct_kept", h.correct_kept},
+          {"ece", h.ece},       {"at_half", h.at_half}, {"correct_at_half", h.correct_at_half}};
+      report->lines.push_back(absl::StrCat(
+          "calibration of ", c.pipeline, ", held out: ", h.kept, " kept detections (",
+          h.correct_kept, " correct) on ", h.frames, " frames; ECE ", h.ece,
+          "; precision at "
+          "score >= 0.5 ",
+          h.at_half > 0 ? absl::StrCat(static_cast<double>(h.correct_at_half) / h.at_half)
+                        : std::string("-"),
+          " (", h.correct_at_half, " of ", h.at_half, ")"));
+    } else {
+      report->lines.push_back(absl::StrCat("calibration of ", c.pipeline,
+                                           ": not checked on held-out frames (none asked for)"));
+    }
   }
   record["presets"] = co.presets;
   record["scenes_per_preset"] = co.scenes;
+  record["decoy_scenes_per_preset"] = co.decoy_scenes;
+  record["decoys_per_scene"] = co.decoys_per_scene;
+  record["held_out_scenes_per_preset"] = co.holdout_scenes;
+  record["min_negatives"] = co.min_negatives;
   record["frames_per_scene"] = co.frames;
   record["seed"] = co.seed;
   (*manifest)["verification"]["validation"] = record;

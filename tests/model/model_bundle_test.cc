@@ -218,6 +218,7 @@ TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
   o.out_dir = (root / "bundle").string();
   o.calibration.scenes = 2;
   o.calibration.frames = 2;
+  o.calibration.holdout_scenes = 1;
   auto r = TrainBundle(o);
   ASSERT_TRUE(r.ok()) << r.status();
   auto b = LoadBundle(o.out_dir);
@@ -231,8 +232,23 @@ TEST(CalibrationTrainingTest, EveryPipelineOfTheBundleGetsACalibratedScore) {
   EXPECT_LT(cal->Final(0.2), cal->Final(0.8));
   std::ifstream in(fs::path(o.out_dir) / "manifest.json");
   const json m = json::parse(in);
-  EXPECT_EQ(m["verification"]["validation"]["baseline"]["frames"], 8);
-  EXPECT_EQ(m["verification"]["validation"]["presets"], json({"clutter", "table"}));
+  const json& v = m["verification"]["validation"];
+  EXPECT_EQ(v["baseline"]["frames"], 8);
+  EXPECT_EQ(v["presets"], json({"clutter", "table"}));
+  // Baseline recognises shape: no decoys in its validation frames.
+  EXPECT_EQ(v["baseline"]["decoy_frames"], 0);
+  EXPECT_TRUE(v["baseline"]["calibrated"].get<bool>());
+  // Enough wrong candidates of every object to learn from.
+  ASSERT_EQ(v["baseline"]["wrong_candidates_per_object"].size(), models.size());
+  for (const auto& [id, n] : v["baseline"]["wrong_candidates_per_object"].items())
+    EXPECT_GE(n.get<int>(), v["min_negatives"].get<int>()) << "object " << id;
+  // Checked on 1 held-out scene of 2 frames per preset, never fitted on.
+  const json& h = v["baseline"]["held_out"];
+  EXPECT_EQ(h["frames"], 4);
+  EXPECT_GE(h["ece"].get<double>(), 0.0);
+  EXPECT_LE(h["ece"].get<double>(), 1.0);
+  EXPECT_LE(h["correct_at_half"].get<int>(), h["at_half"].get<int>());
+  EXPECT_LE(h["at_half"].get<int>(), h["kept"].get<int>());
   fs::remove_all(root);
 }
 

@@ -138,12 +138,13 @@ class ToolsCliTest(unittest.TestCase):
              "--scenes", "1", "--frames", "2", "--seed", "4")
         # A small score calibration (2 validation scenes of 2 frames per preset).
         tool("scenepose-train", "--objects", "procedural:ln66", "--out", bundle, "--validation-scenes", "2",
-             "--validation-frames", "2")
+             "--validation-frames", "2", "--validation-holdout-scenes", "1")
         manifest = read_json(f"{bundle}/manifest.json")
         self.assertEqual(len(manifest["objects"]), 2)
         self.assertEqual(manifest["verification"]["default_mode"], "global")
         self.assertIn("baseline", manifest["verification"]["calibration"])
         self.assertEqual(manifest["verification"]["validation"]["baseline"]["frames"], 8)
+        self.assertEqual(manifest["verification"]["validation"]["baseline"]["held_out"]["frames"], 4)
         r = tool("scenepose-eval", "--dataset", ds, "--models", bundle, "--trials", "2",
                  "--json", f"{self.work}/r.json", "--csv", f"{self.work}/r.csv", "--overlays", f"{self.work}/ov",
                  "--reliability", f"{self.work}/rel.png", "--candidates-csv", f"{self.work}/cand.csv")

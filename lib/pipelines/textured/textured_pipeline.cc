@@ -280,6 +280,8 @@ class Kind : public KindWithSettings<TexturedSettings> {
     return "ICARCV'14: SIFT matched to 3-D keypoint models, mean shift, SORSAC per cluster";
   }
   std::vector<std::string> registrations() const override { return {"SORSAC", "RANSAC"}; }
+  // SIFT matches a picture of an object as readily as the object.
+  bool calibrates_on_decoys() const override { return true; }
   std::vector<TrainFlag> train_flags() const override {
     return {
         {"--default-registration", "default_registration",

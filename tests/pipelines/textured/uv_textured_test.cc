@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "geometry/voxel_grid.h"
 #include "io/image_io.h"
@@ -18,6 +19,7 @@
 #include "synth/training_views.h"
 #include "test_support.h"
 #include "verification/hypothesis_evidence.h"
+#include "workflow/calibration_trainer.h"
 #include "workflow/trainer.h"
 
 namespace scenepose {
@@ -211,6 +213,88 @@ TEST_F(UvTexturedTest, VerificationsColourTermPrefersTheRightTexture) {
     }
   }
   EXPECT_GE(compared, 3);
+}
+
+TEST_F(UvTexturedTest, DecoysGiveTheTexturedCalibrationWrongAnswersToLearnFrom) {
+  // A bundle of the textured pipeline alone (no baseline to calibrate beside it), calibrated
+  // on a few table scenes: without decoys, then with decoys (each box's picture printed on a
+  // box of the other's shape and on cards).
+  TrainOptions t;
+  t.pipeline = "textured";
+  t.also.clear();
+  t.objects_dir = (*root_ / "objects").string();
+  t.views_dir = (*root_ / "views").string();
+  t.out_dir = (*root_ / "textured_only").string();
+  t.calibrate = false;
+  auto b = testing::TrainAndLoad(t);
+  ASSERT_NE(b, nullptr);
+  ASSERT_EQ(b->pipelines(), std::vector<std::string>{"textured"});
+  CalibrationTrainOptions c;
+  c.presets = {"table"};
+  c.scenes = 2;
+  c.frames = 2;
+  c.holdout_scenes = 1;
+  c.min_negatives = 0;
+  c.threads = 2;
+  auto wrong = [](const PipelineCalibration& pc) {
+    int n = 0;
+    for (const auto& [id, k] : pc.negatives) n += k;
+    return n;
+  };
+  c.decoy_scenes = 0;
+  auto plain = TrainCalibration(b, c);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  ASSERT_EQ(plain->size(), 1u);
+  c.decoy_scenes = 3;
+  auto decoyed = TrainCalibration(b, c);
+  ASSERT_TRUE(decoyed.ok()) << decoyed.status();
+  ASSERT_EQ(decoyed->size(), 1u);
+  const PipelineCalibration& p0 = plain->front();
+  const PipelineCalibration& p1 = decoyed->front();
+  std::printf(
+      "without decoys: %d candidates, %d wrong; with: %d candidates, %d wrong (box_a %d, "
+      "box_b %d); held out: %d kept, %d correct, ECE %.3f\n",
+      p0.candidates, wrong(p0), p1.candidates, wrong(p1),
+      p1.negatives.count(1) ? p1.negatives.at(1) : 0,
+      p1.negatives.count(2) ? p1.negatives.at(2) : 0, p1.holdout.kept, p1.holdout.correct_kept,
+      p1.holdout.ece);
+  EXPECT_EQ(p0.decoy_frames, 0);
+  EXPECT_EQ(p1.decoy_frames, 6);  // 3 scenes of 2 frames
+  EXPECT_EQ(p1.frames, 4 + 6);
+  EXPECT_GT(wrong(p1), wrong(p0));
+  EXPECT_TRUE(p1.calibrated);
+  // Checked on the held-out frames: 1 plain and 1 decoy scene of 2 frames.
+  EXPECT_EQ(p1.holdout.frames, 4);
+  EXPECT_GE(p1.holdout.ece, 0.0);
+  EXPECT_LE(p1.holdout.ece, 1.0);
+  EXPECT_LE(p1.holdout.correct_at_half, p1.holdout.at_half);
+
+  // Asked for more wrong answers per object than validation holds: the training says so, the
+  // bundle keeps raw scores.
+  t.out_dir = (*root_ / "raw").string();
+  t.calibrate = true;
+  t.calibration = c;
+  t.calibration.decoy_scenes = 0;
+  t.calibration.holdout_scenes = 0;
+  t.calibration.min_negatives = 1000;
+  auto r = TrainBundle(t);
+  ASSERT_TRUE(r.ok()) << r.status();
+  bool said = false;
+  for (const auto& line : r->lines)
+    said = said || (line.find("scores stay raw") != std::string::npos &&
+                    line.find("--min-negatives") != std::string::npos);
+  EXPECT_TRUE(said);
+  auto raw = LoadBundle(t.out_dir);
+  ASSERT_TRUE(raw.ok()) << raw.status();
+  EXPECT_EQ((*raw)->calibration("textured", ""), nullptr);
+  std::ifstream in(fs::path(t.out_dir) / "manifest.json");
+  const nlohmann::json m = nlohmann::json::parse(in);
+  EXPECT_FALSE(m["verification"]["validation"]["textured"]["calibrated"].get<bool>());
+  EXPECT_EQ(m["verification"]["validation"]["min_negatives"], 1000);
+  const RenderedFrame f = Scene(11, /*kinect=*/false);
+  auto res = Pipeline(*raw).Run(f.frame, PipelineRequest{});
+  ASSERT_TRUE(res.ok()) << res.status();
+  EXPECT_FALSE(res->calibrated);
 }
 
 }  // namespace
