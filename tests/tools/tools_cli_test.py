@@ -74,6 +74,22 @@ class ToolsCliTest(unittest.TestCase):
         self.assertEqual(envs, {"office_desk", "lab_table", "robot_platform", "inside_box", "shelf"})
         self.assertEqual(read_json(f"{bg}/000001/scene_gt.json")["0"], [])
 
+    def test_scenes_with_decoys(self):
+        """--decoys N adds look-alikes that no ground truth names: the same objects are placed (they
+        come first), the frame shows more; bad counts and tilts are refused."""
+        def synth(out, *extra, check=True):
+            return tool("scenepose-synth", "scenes", "--preset", "textured", "--objects", "procedural",
+                        "--out", out, "--scenes", "1", "--frames", "1", "--seed", "4", *extra, check=check)
+        plain, decoyed = f"{self.work}/plain", f"{self.work}/decoyed"
+        synth(plain)
+        synth(decoyed, "--decoys", "3")
+        gt = lambda d: [(g["obj_id"]) for g in read_json(f"{d}/test/000001/scene_gt.json")["0"]]
+        self.assertEqual(sorted(gt(decoyed)), sorted(gt(plain)))
+        self.assertNotEqual(open(f"{decoyed}/test/000001/rgb/000000.png", "rb").read(),
+                            open(f"{plain}/test/000001/rgb/000000.png", "rb").read())
+        self.assertNotEqual(synth(f"{self.work}/bad1", "--decoys", "-1", check=False).returncode, 0)
+        self.assertNotEqual(synth(f"{self.work}/bad2", "--max-tilt-deg", "91", check=False).returncode, 0)
+
     def test_jhuscene_background_scenes_are_layouts_of_each_environment(self):
         """--background-scenes N: N object-free sequences per environment, each its own layout; the
         first of each is the one a single sequence writes."""
