@@ -10,6 +10,7 @@
 #include "pipelines/registry.h"
 #include "scenepose_client.h"
 #include "server_fixture.h"
+#include "time_scale.h"
 #include "wire/error_details.h"
 
 namespace scenepose {
@@ -273,7 +274,7 @@ grpc::Status ListServices(int port, std::string* answer) {
       grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   grpc::GenericStub stub(channel);
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(10)));
   const std::string list_services("\x3a\x00", 2);  // field 7 (list_services), empty string
   grpc::Slice slice(list_services);
   grpc::ByteBuffer request(&slice, 1), response;

@@ -15,6 +15,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server_runner.h"
 #include "server_test_support.h"
+#include "time_scale.h"
 
 namespace scenepose {
 namespace fs = std::filesystem;
@@ -60,8 +61,9 @@ class ServerTest : public ::testing::Test {
     return grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port),
                                      grpc::InsecureChannelCredentials(), args);
   }
+  /// `ms` scaled for slow builds (time_scale.h).
   static void Deadline(grpc::ClientContext* ctx, int ms = 30000) {
-    ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
+    ctx->set_deadline(testing::DeadlineIn(std::chrono::milliseconds(ms)));
   }
   static HealthCheckResponse::ServingStatus Health(int port, const std::string& service) {
     auto stub = grpc::health::v1::Health::NewStub(Channel(port));

@@ -19,6 +19,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "scenepose/v1/perception.grpc.pb.h"
 #include "server_test_support.h"
+#include "time_scale.h"
 
 namespace scenepose {
 namespace {
@@ -67,7 +68,7 @@ std::string Slurp(const fs::path& p) {
 // The port a server writes to its --port-file, once written (0 after 30 s without).
 int WaitForPort(const fs::path& port_file) {
   int port = 0;
-  for (int i = 0; i < 300 && port == 0; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && port == 0; ++i) {
     std::ifstream(port_file) >> port;
     if (port == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
@@ -135,7 +136,8 @@ TEST_F(ServerProcessTest, ReadsAConfigFileAndPrintsTheEffectiveConfiguration) {
                    "--port-file", port_file.string(), "--summary-seconds", "0.5"},
                   *root_ / "config.log");
   std::string log;
-  for (int i = 0; i < 300 && log.find("Estimate calls") == std::string::npos; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && log.find("Estimate calls") == std::string::npos;
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     log = Slurp(c.log);
   }
@@ -182,7 +184,9 @@ TEST_F(ServerProcessTest, TlsTokenAndMetricsFlagsWorkThroughBothCommandLines) {
                    (certs / "server.key").string(), "--auth-token-file", token.string(),
                    "--metrics-listen", "127.0.0.1:0", "--metrics-port-file", metrics_file.string()},
                   *root_ / "tls.log");
-  for (int i = 0; i < 300 && !(fs::exists(port_file) && fs::file_size(port_file) > 0); ++i)
+  for (int i = 0;
+       i < testing::ScaledPolls(300) && !(fs::exists(port_file) && fs::file_size(port_file) > 0);
+       ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   const std::string port = std::to_string(std::stoi(Slurp(port_file)));
   const std::string client = std::string(SCENEPOSE_BIN_DIR) +
@@ -237,12 +241,12 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
       grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
   auto version = [&]() {
     grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(2)));
     v1::ServerInfo info;
     return stub->GetServerInfo(&ctx, {}, &info).ok() ? info.bundle_version() : std::string();
   };
   auto wait_for = [&](const std::string& want) {
-    for (int i = 0; i < 300; ++i) {
+    for (int i = 0; i < testing::ScaledPolls(300); ++i) {
       if (version() == want) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
@@ -257,7 +261,7 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
     std::ofstream(copy / "manifest.json") << text;
   };
   std::string v1_version;
-  for (int i = 0; i < 300 && v1_version.empty(); ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && v1_version.empty(); ++i) {
     v1_version = version();
     if (v1_version.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
@@ -269,7 +273,8 @@ TEST_F(ServerProcessTest, SighupReloadsTheBundleAndKeepsTheOldOneWhenTheNewOneIs
   set_manifest("\"objects\"", "\"objcets\"");
   kill(c.pid, SIGHUP);
   std::string log;
-  for (int i = 0; i < 300 && log.find("reload refused") == std::string::npos; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && log.find("reload refused") == std::string::npos;
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     log = Slurp(c.log);
   }
@@ -291,9 +296,9 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
       grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto health = grpc::health::v1::Health::NewStub(channel);
   bool serving = false;
-  for (int i = 0; i < 300 && !serving; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && !serving; ++i) {
     grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(2)));
     grpc::health::v1::HealthCheckResponse r;
     serving = health->Check(&ctx, {}, &r).ok() &&
               r.status() == grpc::health::v1::HealthCheckResponse::SERVING;
@@ -306,7 +311,7 @@ TEST_F(ServerProcessTest, SigtermDrainsTheRequestInFlightAndExitsZero) {
       testing::RequestFor(testing::RenderScene(objects, 8).frame, "last");
   auto stub = v1::Perception::NewStub(channel);
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(60)));
   v1::EstimateResponse resp;
   PendingCall call;
   stub->async()->Estimate(&ctx, &req, &resp, call.Done());
@@ -337,9 +342,9 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
       grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
   auto info = v1::Perception::NewStub(channel);
   bool serving = false;
-  for (int i = 0; i < 300 && !serving; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(300) && !serving; ++i) {
     grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(2)));
     v1::ServerInfo si;
     serving = info->GetServerInfo(&ctx, {}, &si).ok() && si.bundle_generation() == 1;
     if (!serving) std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -347,14 +352,16 @@ TEST_F(ServerProcessTest, SigtermDuringAReloadThatNeverEndsExitsPromptly) {
   ASSERT_TRUE(serving) << Slurp(c.log);
   auto admin = v1::Admin::NewStub(channel);
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+  ctx.set_deadline(testing::DeadlineIn(std::chrono::seconds(120)));
   v1::ReloadBundleRequest req;
   req.set_models_dir(stuck.string());
   v1::ReloadBundleResponse resp;
   PendingCall call;
   admin->async()->ReloadBundle(&ctx, &req, &resp, call.Done());
   std::string log;
-  for (int i = 0; i < 100 && log.find("Admin.ReloadBundle: loading") == std::string::npos; ++i) {
+  for (int i = 0; i < testing::ScaledPolls(100) &&
+                  log.find("Admin.ReloadBundle: loading") == std::string::npos;
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     log = Slurp(c.log);
   }
