@@ -389,12 +389,14 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
     const std::function<void(const std::string&)>& progress) {
   SP_RETURN_IF_ERROR(o.Validate());
   const Pipeline pipeline(bundle);
-  bool any_decoys = false;
-  for (const std::string& name : bundle->pipelines()) {
+  // Whether pipeline `name` gets decoy scenes.
+  auto wants_decoys = [&](const std::string& name) {
     const LoadedPipeline* lp = pipeline.Find(name);
-    any_decoys = any_decoys || (lp != nullptr && lp->kind().calibrates_on_decoys());
-  }
-  any_decoys = any_decoys && o.decoy_scenes > 0 && o.decoys_per_scene > 0;
+    return o.decoy_scenes > 0 && o.decoys_per_scene > 0 && lp != nullptr &&
+           lp->kind().calibrates_on_decoys();
+  };
+  bool any_decoys = false;
+  for (const std::string& name : bundle->pipelines()) any_decoys = any_decoys || wants_decoys(name);
   const SteadyTime t0 = Now();
   const std::vector<SynthObject> objects = SceneObjects(*bundle);
   std::vector<ValidationFrame> fit, held_out, fit_decoys, held_out_decoys;
@@ -432,7 +434,7 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
   };
   std::vector<PipelineCalibration> out;
   for (const std::string& name : bundle->pipelines()) {
-    const bool decoys = any_decoys && pipeline.Find(name)->kind().calibrates_on_decoys();
+    const bool decoys = wants_decoys(name);
     FrameSets sets;
     sets.fit = pointers(fit, decoys ? &fit_decoys : nullptr);
     sets.held_out = pointers(held_out, decoys ? &held_out_decoys : nullptr);
