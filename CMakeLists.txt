@@ -32,6 +32,12 @@ endif()
 if(SCENEPOSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen turns off "malloc is already 16-byte aligned" when it sees __SANITIZE_ADDRESS__ and
+  # then frees with its own offset-byte scheme, while Debian's PCL (built without ASan) hands us
+  # Eigen memory from plain malloc: freeing it here read before the block (heap-buffer-overflow
+  # in handmade_aligned_free). ASan's malloc is 16-byte aligned on x86-64, so say so and agree
+  # with the libraries.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 # Warnings for our own code only (third-party headers are included as SYSTEM).

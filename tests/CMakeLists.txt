@@ -6,13 +6,26 @@ if(NOT IS_DIRECTORY "${SCENEPOSE_SHARED_DATA}")
                  "skipped (set -DSCENEPOSE_SHARED_DATA=... to point at it)")
 endif()
 
+# Per-test ctest timeouts, in release seconds: a sanitizer build runs several times slower, so
+# they scale as the tests' own deadlines do (tests/time_scale.h).
+if(SCENEPOSE_SANITIZE OR SCENEPOSE_FUZZ)
+  set(SCENEPOSE_TEST_TIME_SCALE 5)
+else()
+  set(SCENEPOSE_TEST_TIME_SCALE 1)
+endif()
+function(scenepose_timeout out seconds)
+  math(EXPR scaled "${seconds} * ${SCENEPOSE_TEST_TIME_SCALE}")
+  set(${out} ${scaled} PARENT_SCOPE)
+endfunction()
+scenepose_timeout(SCENEPOSE_TIMEOUT_600 600)
+
 function(scenepose_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE scenepose_lib GTest::gtest_main)
   target_compile_options(${name} PRIVATE ${SCENEPOSE_WARNINGS})
   target_compile_definitions(${name} PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 endfunction()
 include(GoogleTest)
 
@@ -56,7 +69,7 @@ target_link_libraries(server_test PRIVATE scenepose_service scenepose_client GTe
 target_compile_options(server_test PRIVATE ${SCENEPOSE_WARNINGS})
 target_compile_definitions(server_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
 target_include_directories(server_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
-gtest_discover_tests(server_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gtest_discover_tests(server_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 
 # A fifth pipeline added as docs/architecture.md says: its folder (tests/pipelines/toy) and one
 # line in the registry. The registry here is lib/pipelines/registry.cc with that line added, so
@@ -82,7 +95,7 @@ target_compile_options(toy_pipeline_test PRIVATE ${SCENEPOSE_WARNINGS})
 target_compile_definitions(toy_pipeline_test PRIVATE SCENEPOSE_SHARED_DATA="${SCENEPOSE_SHARED_DATA}")
 target_include_directories(toy_pipeline_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                            ${CMAKE_CURRENT_SOURCE_DIR}/server ${CMAKE_CURRENT_SOURCE_DIR}/pipelines/toy)
-gtest_discover_tests(toy_pipeline_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gtest_discover_tests(toy_pipeline_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 
 # scenepose-server as a subprocess (start-up refusal, SIGTERM drain).
 add_executable(server_process_test server/server_process_test.cc)
@@ -92,39 +105,42 @@ target_compile_definitions(server_process_test PRIVATE SCENEPOSE_SHARED_DATA="${
                            SCENEPOSE_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 target_include_directories(server_process_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/server)
 add_dependencies(server_process_test scenepose-server)
-gtest_discover_tests(server_process_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gtest_discover_tests(server_process_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 
 # The same service from Python (Debian's python3-grpcio belongs to /usr/bin/python3).
 add_test(NAME python_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/python_client_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
-set_tests_properties(python_client_test PROPERTIES TIMEOUT 600)
+set_tests_properties(python_client_test PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 
 # The Python client package (client/python) against scenepose-server processes (plaintext,
 # mutual TLS + tokens) and an in-process fake.
 add_test(NAME python_package_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/python_package_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --python-dir ${CMAKE_BINARY_DIR}/python)
-set_tests_properties(python_package_test PROPERTIES TIMEOUT 600)
+set_tests_properties(python_package_test PROPERTIES TIMEOUT ${SCENEPOSE_TIMEOUT_600})
 
 # scenepose-client load against server processes (sweep, round-robin, overload).
 add_test(NAME load_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/load_client_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-set_tests_properties(load_client_test PROPERTIES TIMEOUT 1800)  # the asan build takes seconds a frame
+scenepose_timeout(t 1800)
+set_tests_properties(load_client_test PROPERTIES TIMEOUT ${t})  # the asan build takes seconds a frame
 
 # scenepose-client view in Debian's headless chromium against a server on loopback; the
 # screenshot it saves (build/view_screenshot.png) is for people, not committed.
 add_test(NAME view_browser_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/view_browser_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --out-dir ${CMAKE_BINARY_DIR})
-set_tests_properties(view_browser_test PROPERTIES TIMEOUT 1200)
+scenepose_timeout(t 1200)
+set_tests_properties(view_browser_test PROPERTIES TIMEOUT ${t})
 
 # Two server processes behind Debian's nginx with docker/nginx.conf (grpc_pass, round-robin).
 add_test(NAME nginx_balance_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server/nginx_balance_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-set_tests_properties(nginx_balance_test PROPERTIES TIMEOUT 1800)
+scenepose_timeout(t 1800)
+set_tests_properties(nginx_balance_test PROPERTIES TIMEOUT ${t})
 
 # The dependency arrows of DESIGN.md on the #include lines, and a client binary without
 # server or pipeline code.
@@ -140,5 +156,6 @@ add_test(NAME format_test COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-format.
 add_test(NAME tools_cli_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/tools_cli_test.py
                  --bin-dir ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --shared-data ${SCENEPOSE_SHARED_DATA})
-set_tests_properties(tools_cli_test PROPERTIES TIMEOUT 900)
+scenepose_timeout(t 900)
+set_tests_properties(tools_cli_test PROPERTIES TIMEOUT ${t})
 

@@ -8,7 +8,7 @@ import sys
 import tempfile
 import unittest
 
-from loopback import make_demo_fixture, read_json, read_text, run, start_server
+from loopback import make_demo_fixture, read_json, read_text, run, scaled, start_server
 
 ARGS = None
 
@@ -35,7 +35,7 @@ class LoadClientTest(unittest.TestCase):
         for p in cls.servers:
             p.terminate()
         for p in cls.servers:
-            p.wait(timeout=60)
+            p.wait(timeout=scaled(60))
         shutil.rmtree(cls.work, ignore_errors=True)
 
     def load(self, server, *args, check=True):

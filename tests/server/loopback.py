@@ -9,10 +9,22 @@ import socket
 import subprocess
 import time
 
+# A sanitizer build runs several times slower than release: the asan test preset sets
+# SCENEPOSE_TIME_SCALE (read by tests/time_scale.h as well), and these tests' waits scale with it.
+try:
+    TIME_SCALE = min(max(float(os.environ.get("SCENEPOSE_TIME_SCALE", "1")), 0.001), 1000)
+except ValueError:
+    TIME_SCALE = 1.0
+
+
+def scaled(seconds):
+    """`seconds` times TIME_SCALE."""
+    return seconds * TIME_SCALE
+
 
 def run(*cmd, check=True):
     """Runs a command and returns its CompletedProcess (text); with check, fails on a non-zero exit."""
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=scaled(600))
     if check and r.returncode != 0:
         raise AssertionError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
     return r
@@ -56,7 +68,7 @@ def start_server(bin_dir, bundle, port_file, *extra, wait_serving=True):
     file is written and, with wait_serving, health answers SERVING."""
     p = subprocess.Popen([f"{bin_dir}/scenepose-server", "--models", bundle, "--listen", "127.0.0.1:0",
                           "--port-file", port_file, "--log-level", "warn", *extra])
-    for _ in range(300):
+    for _ in range(int(scaled(300))):
         if os.path.exists(port_file) and read_text(port_file):
             break
         if p.poll() is not None:

@@ -16,7 +16,7 @@ import tempfile
 import time
 import unittest
 
-from loopback import free_port, make_demo_fixture, read_json, read_text, run, start_server
+from loopback import free_port, make_demo_fixture, read_json, read_text, run, scaled, start_server
 
 ARGS = None
 NGINX = "/usr/sbin/nginx"
@@ -25,7 +25,7 @@ NGINX_CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."
 
 def accepts(port):
     try:
-        with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+        with socket.create_connection(("127.0.0.1", port), timeout=scaled(0.5)):
             return True
     except OSError:
         return False
@@ -102,7 +102,7 @@ class NginxBalanceTest(unittest.TestCase):
             if p.poll() is None:
                 p.terminate()
         for p in cls.nginxes + cls.servers:
-            p.wait(timeout=60)
+            p.wait(timeout=scaled(60))
         shutil.rmtree(cls.work, ignore_errors=True)
 
     def client(self, server, *args, check=True):

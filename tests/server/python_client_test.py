@@ -16,6 +16,8 @@ import tempfile
 import time
 import unittest
 
+from loopback import scaled
+
 ARGS = None
 
 
@@ -57,7 +59,7 @@ class PythonClientTest(unittest.TestCase):
         cls.server = subprocess.Popen(
             [f"{b}/scenepose-server", "--models", f"{cls.work}/bundle", "--listen", "127.0.0.1:0",
              "--port-file", port_file, "--log-level", "warn"])
-        for _ in range(300):
+        for _ in range(int(scaled(300))):
             if os.path.exists(port_file) and read_text(port_file):
                 break
             time.sleep(0.1)
@@ -68,9 +70,9 @@ class PythonClientTest(unittest.TestCase):
         # Debian has no grpcio-health-checking for /usr/bin/python3 (and a generated
         # grpc.health package would shadow grpcio's own 'grpc'), so readiness is read from the
         # service itself: UNAVAILABLE until the bundle is loaded.
-        for _ in range(300):
+        for _ in range(int(scaled(300))):
             try:
-                cls.stub.ListObjects(pb.ListObjectsRequest(), timeout=2)
+                cls.stub.ListObjects(pb.ListObjectsRequest(), timeout=scaled(2))
                 break
             except grpc.RpcError as e:
                 if e.code() != grpc.StatusCode.UNAVAILABLE:
@@ -83,7 +85,7 @@ class PythonClientTest(unittest.TestCase):
     def tearDownClass(cls):
         cls.channel.close()
         cls.server.send_signal(signal.SIGTERM)
-        code = cls.server.wait(timeout=60)
+        code = cls.server.wait(timeout=scaled(60))
         shutil.rmtree(cls.work, ignore_errors=True)
         assert code == 0, f"server exited with {code}"
 
@@ -106,13 +108,13 @@ class PythonClientTest(unittest.TestCase):
         return req, gt
 
     def test_objects(self):
-        r = self.stub.ListObjects(pb.ListObjectsRequest(), timeout=10)
+        r = self.stub.ListObjects(pb.ListObjectsRequest(), timeout=scaled(10))
         self.assertEqual(r.bundle_id, "py")
         self.assertEqual([o.name for o in r.objects], ["link", "node", "hammer", "drill"])
 
     def test_estimate_finds_the_ground_truth_objects(self):
         req, gt = self.frame_request()
-        r = self.stub.Estimate(req, timeout=60)
+        r = self.stub.Estimate(req, timeout=scaled(60))
         self.assertEqual(r.frame_id, "py/0")
         self.assertEqual(r.bundle_id, "py")
         self.assertGreater(len(r.detections), 0)
@@ -134,13 +136,13 @@ class PythonClientTest(unittest.TestCase):
         """scenepose-client (the C++ CLI) against the same server: health, then --json lines."""
         b = ARGS.bin_dir
         health = subprocess.run([f"{b}/scenepose-client", "--server", self.addr, "health"],
-                                capture_output=True, text=True, timeout=60)
+                                capture_output=True, text=True, timeout=scaled(60))
         self.assertEqual(health.returncode, 0, health.stderr)
         self.assertEqual(health.stdout.strip(), "SERVING")
         out = subprocess.run([f"{b}/scenepose-client", "--server", self.addr, "--deadline-ms", "60000",
                               "estimate", "--dataset", f"{self.work}/ds", "--json",
                               "--csv", f"{self.work}/results.csv"],
-                             capture_output=True, text=True, timeout=300)
+                             capture_output=True, text=True, timeout=scaled(300))
         self.assertEqual(out.returncode, 0, out.stderr)
         lines = [json.loads(l) for l in out.stdout.splitlines() if l.strip()]
         self.assertEqual(len(lines), 1)
@@ -167,24 +169,24 @@ class PythonClientTest(unittest.TestCase):
         req, _ = self.frame_request()
         req.frame.depth_intrinsics.fx = 0
         with self.assertRaises(grpc.RpcError) as e:
-            self.stub.Estimate(req, timeout=30)
+            self.stub.Estimate(req, timeout=scaled(30))
         self.assertEqual(e.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
         self.assertIn("fx", e.exception.details())
         req, _ = self.frame_request()
         req.frame.depth.encoding = pb.DepthImage.DEPTH_ENCODING_RAW_UINT16_LE
         req.frame.depth.data = b"\0" * 100
         with self.assertRaises(grpc.RpcError) as e:
-            self.stub.Estimate(req, timeout=30)
+            self.stub.Estimate(req, timeout=scaled(30))
         self.assertEqual(e.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
         self.assertIn("width * height * 2", e.exception.details())
         req, _ = self.frame_request()
         req.object_ids.append(1234)
         with self.assertRaises(grpc.RpcError) as e:
-            self.stub.Estimate(req, timeout=30)
+            self.stub.Estimate(req, timeout=scaled(30))
         self.assertEqual(e.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
         # Still serving.
         req, _ = self.frame_request()
-        self.assertEqual(self.stub.Estimate(req, timeout=60).frame_id, "py/0")
+        self.assertEqual(self.stub.Estimate(req, timeout=scaled(60)).frame_id, "py/0")
 
 
 if __name__ == "__main__":

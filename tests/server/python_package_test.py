@@ -22,7 +22,7 @@ import unittest
 from concurrent import futures
 
 import loopback
-from loopback import free_port, make_demo_fixture, read_json
+from loopback import free_port, make_demo_fixture, read_json, scaled
 
 ARGS = None
 CLIENT_DIR = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
@@ -54,7 +54,7 @@ def start_server(bin_dir, bundle, listen, port_file=None):
 
 def stop_server(proc):
     proc.send_signal(signal.SIGTERM)
-    return proc.wait(timeout=60)
+    return proc.wait(timeout=scaled(60))
 
 
 class PackageTest(unittest.TestCase):
@@ -70,7 +70,7 @@ class PackageTest(unittest.TestCase):
         cls.server, cls.addr = loopback.start_server(ARGS.bin_dir, f"{cls.work}/py", f"{cls.work}/port",
                                                      "--admin-insecure-loopback", wait_serving=False)
         cls.client = sp.Client(cls.addr, deadline_s=60)
-        cls.client.wait_until_serving(timeout_s=60)
+        cls.client.wait_until_serving(timeout_s=scaled(60))
 
     @classmethod
     def tearDownClass(cls):
@@ -94,7 +94,7 @@ class PackageTest(unittest.TestCase):
         self.assertGreaterEqual(near, 1, "no detection within 2 cm of a ground-truth object")
         self.assertGreaterEqual(near, len(gt) - 1, f"{near} of {len(gt)} found within 2 cm")
 
-    def cli(self, *args, env_extra=None, timeout=300):
+    def cli(self, *args, env_extra=None, timeout=scaled(300)):
         env = dict(os.environ, PYTHONPATH=CLIENT_DIR, SCENEPOSE_PY_STUBS=ARGS.python_dir)
         env.update(env_extra or {})
         return subprocess.run(["/usr/bin/python3", "-m", "scenepose_client", *args], capture_output=True,
@@ -208,7 +208,7 @@ class PackageTest(unittest.TestCase):
         bad.frame.depth_intrinsics.fx = 0
         reqs = [sp.bop.frame_request(self.ds, 1, 0), bad, sp.bop.frame_request(self.ds, 1, 1)]
         # Any RPC error, UNIMPLEMENTED included, fails the test (it once skipped instead).
-        out = list(self.client.stream(reqs, timeout_s=300))
+        out = list(self.client.stream(reqs, timeout_s=scaled(300)))
         self.assertEqual([r.frame_id for r in out], ["000001/000000", "bad", "000001/000001"])
         S = pb.EstimateResponse
         self.assertEqual([r.frame_status for r in out], [S.FRAME_STATUS_OK, S.FRAME_STATUS_ERROR, S.FRAME_STATUS_OK])
@@ -323,7 +323,7 @@ class SecureServerTest(unittest.TestCase):
             "--admin-token-file", f"{w}/admin_token", wait_serving=False)
         cls.tls = dict(tls_ca=f"{w}/ca.pem", tls_cert=f"{w}/client.pem", tls_key=f"{w}/client.key")
         with sp.Client(cls.addr, token="user-token", **cls.tls) as c:
-            c.wait_until_serving(timeout_s=60)
+            c.wait_until_serving(timeout_s=scaled(60))
 
     @classmethod
     def tearDownClass(cls):
@@ -365,7 +365,7 @@ class SecureServerTest(unittest.TestCase):
                               "--dataset", f"{self.work}/ds", "--all", "--token-file", f"{self.work}/token",
                               "--tls-ca", self.tls["tls_ca"], "--tls-cert", self.tls["tls_cert"],
                               "--tls-key", self.tls["tls_key"], "--deadline-s", "60"],
-                             capture_output=True, text=True, timeout=300, env=env, cwd=self.work)
+                             capture_output=True, text=True, timeout=scaled(300), env=env, cwd=self.work)
         self.assertEqual(out.returncode, 0, out.stderr)
         lines = out.stdout.splitlines()
         self.assertGreater(len(lines), 0)

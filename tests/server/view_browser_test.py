@@ -20,14 +20,14 @@ import urllib.error
 import urllib.request
 from html.parser import HTMLParser
 
-from loopback import free_port, make_demo_fixture, run, start_server
+from loopback import free_port, make_demo_fixture, run, scaled, start_server
 
 ARGS = None
 
 
 def get(url, method="GET"):
     req = urllib.request.Request(url, method=method)
-    with urllib.request.urlopen(req, timeout=30) as r:
+    with urllib.request.urlopen(req, timeout=scaled(30)) as r:
         return r.status, r.headers.get("Content-Type", ""), r.read()
 
 
@@ -35,7 +35,7 @@ def state(base):
     return json.loads(get(f"{base}/state")[2])
 
 
-def wait_for(what, condition, timeout=240):
+def wait_for(what, condition, timeout=scaled(240)):
     end = time.time() + timeout
     while time.time() < end:
         value = condition()
@@ -65,7 +65,7 @@ def chromium(*args):
     return subprocess.run([shutil.which("chromium"), "--headless", "--no-sandbox", "--disable-gpu",
                            "--hide-scrollbars", "--no-first-run", "--disable-dev-shm-usage",
                            f"--user-data-dir={ARGS.work}/chromium-profile", *args],
-                          capture_output=True, text=True, timeout=180)
+                          capture_output=True, text=True, timeout=scaled(180))
 
 
 class Dom(HTMLParser):
@@ -133,7 +133,7 @@ class ViewBrowserTest(unittest.TestCase):
             if p.poll() is None:
                 p.terminate()
         for p in cls.views + [cls.server]:
-            p.wait(timeout=60)
+            p.wait(timeout=scaled(60))
 
     def start_view(self, *args, server=None):
         port = free_port()
@@ -153,12 +153,12 @@ class ViewBrowserTest(unittest.TestCase):
                 return state(base)
             except (urllib.error.URLError, ConnectionError):
                 return None
-        wait_for("the viewer's page", up, timeout=60)
+        wait_for("the viewer's page", up, timeout=scaled(60))
         return p, base
 
     def stop_view(self, p):
         p.terminate()
-        self.assertEqual(p.wait(timeout=60), 0, "SIGTERM stops the viewer cleanly")
+        self.assertEqual(p.wait(timeout=scaled(60)), 0, "SIGTERM stops the viewer cleanly")
 
     def test_the_page_lists_what_the_json_says(self):
         p, base = self.start_view("--dataset", f"{self.work}/ds", "--fps", "4")
@@ -167,7 +167,7 @@ class ViewBrowserTest(unittest.TestCase):
         self.assertEqual(get(f"{base}/control?action=pause", "POST")[0], 200)
         # A frame in flight when pausing still lands: wait for its answer (ppf takes a second or
         # two on a loaded machine), not for a fixed time.
-        wait_for("the frame in flight to land", lambda: (lambda t: t["answered"] >= t["sent"])(state(base)), timeout=120)
+        wait_for("the frame in flight to land", lambda: (lambda t: t["answered"] >= t["sent"])(state(base)), timeout=scaled(120))
         s = state(base)
         self.assertTrue(s["paused"])
         frame = s["frame"]
@@ -268,7 +268,7 @@ class ViewBrowserTest(unittest.TestCase):
 
     def test_an_unreachable_server_is_shown_on_the_page(self):
         p, base = self.start_view("--dataset", f"{self.work}/ds", server=f"127.0.0.1:{free_port()}")
-        err = wait_for("the stream error", lambda: state(base)["error"], timeout=60)
+        err = wait_for("the stream error", lambda: state(base)["error"], timeout=scaled(60))
         self.assertIn("UNAVAILABLE", err)
         self.assertEqual(state(base)["answered"], 0)
         dom = dump_dom(f"{base}/")

@@ -12,11 +12,13 @@ import tempfile
 import unittest
 
 ARGS = None
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "server"))
+from loopback import scaled  # noqa: E402  (waits scale in a sanitizer build)
 
 
 def tool(name, *args, check=True):
     r = subprocess.run([os.path.join(ARGS.bin_dir, name), "--log-level", "warn", *args],
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=scaled(600))
     if check and r.returncode != 0:
         raise AssertionError(f"{name} {' '.join(args)} failed ({r.returncode}):\n{r.stderr}")
     return r
