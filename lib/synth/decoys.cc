@@ -117,12 +117,17 @@ absl::StatusOr<Picture> PictureOf(const SynthObject& object,
   return p;
 }
 
-absl::StatusOr<std::vector<Mesh>> MakeDecoys(const std::vector<SynthObject>& objects,
-                                             const DecoyOptions& o) {
+absl::StatusOr<std::vector<ClutterMesh>> MakeDecoys(const std::vector<SynthObject>& objects,
+                                                    const DecoyOptions& o) {
   SP_RETURN_IF_ERROR(o.Validate());
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  std::vector<Mesh> out;
+  std::vector<ClutterMesh> out;
+  auto add = [&out](Mesh mesh) -> absl::Status {
+    SP_ASSIGN_OR_RETURN(ClutterMesh m, MakeClutterMesh(std::move(mesh)));
+    out.push_back(std::move(m));
+    return absl::OkStatus();
+  };
   const size_t n = objects.size();
   for (size_t i = 0; i < n; ++i) {
     const SynthObject& self = objects[i];
@@ -136,8 +141,9 @@ absl::StatusOr<std::vector<Mesh>> MakeDecoys(const std::vector<SynthObject>& obj
     SP_ASSIGN_OR_RETURN(Picture print, PictureOf(other, ViewDirection(rng), o.picture_px));
     Eigen::Vector3f size = box.Extent().cwiseMax(0.01f);
     if (n == 1) size = Eigen::Vector3f(size.y(), size.z(), size.x());
-    out.push_back(MakePrintedBox(size, Eigen::Isometry3f::Identity(),
-                                 std::make_shared<const ColorImage>(std::move(print.image))));
+    SP_RETURN_IF_ERROR(
+        add(MakePrintedBox(size, Eigen::Isometry3f::Identity(),
+                           std::make_shared<const ColorImage>(std::move(print.image)))));
     // A face card: a head-on picture of one of its sides, printed at its own scale on a
     // board: its SIFT features lie as they do on that side, so they fit the object's pose.
     const int axis = static_cast<int>(rng() % 3);
@@ -148,18 +154,18 @@ absl::StatusOr<std::vector<Mesh>> MakeDecoys(const std::vector<SynthObject>& obj
     const double face_m_per_px =
         face.metres_per_px * (face.distance_m - 0.5 * box.Extent()[axis]) / face.distance_m;
     ColorImage face_crop = Crop(face.image, o.min_crop + (o.max_crop - o.min_crop) * uni(rng), rng);
-    out.push_back(MakePrintedBox(Card(face_crop, face_m_per_px, o.card_thickness_m),
-                                 Eigen::Isometry3f::Identity(),
-                                 std::make_shared<const ColorImage>(std::move(face_crop))));
+    SP_RETURN_IF_ERROR(add(MakePrintedBox(
+        Card(face_crop, face_m_per_px, o.card_thickness_m), Eigen::Isometry3f::Identity(),
+        std::make_shared<const ColorImage>(std::move(face_crop)))));
     // A scaled card: a crop of a picture from above its equator, printed at another scale.
     SP_ASSIGN_OR_RETURN(Picture own, PictureOf(self, ViewDirection(rng), o.picture_px));
     ColorImage crop = Crop(own.image, o.min_crop + (o.max_crop - o.min_crop) * uni(rng), rng);
     double scale = o.min_scale + (o.max_scale - o.min_scale) * uni(rng);
     if (std::abs(scale - 1.0) < 0.1) scale = scale < 1.0 ? 0.9 : 1.1;
     // The print lies on the card's +z face as the picture was taken: u along x, v along y.
-    out.push_back(MakePrintedBox(Card(crop, own.metres_per_px * scale, o.card_thickness_m),
-                                 Eigen::Isometry3f::Identity(),
-                                 std::make_shared<const ColorImage>(std::move(crop))));
+    SP_RETURN_IF_ERROR(add(MakePrintedBox(Card(crop, own.metres_per_px * scale, o.card_thickness_m),
+                                          Eigen::Isometry3f::Identity(),
+                                          std::make_shared<const ColorImage>(std::move(crop)))));
   }
   return out;
 }

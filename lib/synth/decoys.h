@@ -52,8 +52,9 @@ absl::StatusOr<Picture> PictureOf(const SynthObject& object,
                                   int picture_px);
 
 /// A printed box, a face card and a scaled card for each of `objects` (in their order, in
-/// that order), each centred on its bounding box. Deterministic for options.seed.
-absl::StatusOr<std::vector<Mesh>> MakeDecoys(const std::vector<SynthObject>& objects,
-                                             const DecoyOptions& options);
+/// that order), each centred on its bounding box, with its clutter scan for the scenes that
+/// place it. Deterministic for options.seed.
+absl::StatusOr<std::vector<ClutterMesh>> MakeDecoys(const std::vector<SynthObject>& objects,
+                                                    const DecoyOptions& options);
 
 }  // namespace scenepose

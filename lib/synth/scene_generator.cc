@@ -379,6 +379,11 @@ SceneGeneratorOptions SceneGeneratorOptions::ForPreset(ScenePreset p) {
   return o;
 }
 
+absl::StatusOr<ClutterMesh> MakeClutterMesh(Mesh mesh) {
+  SP_ASSIGN_OR_RETURN(OrientedPoints surface, ScanMesh(mesh, kClutterScan));
+  return ClutterMesh{std::move(mesh), std::move(surface)};
+}
+
 absl::Status SceneGeneratorOptions::Validate() const {
   if (min_objects < 0 || max_objects < min_objects)
     return absl::InvalidArgumentError("scene: need 0 <= min_objects <= max_objects");
@@ -435,7 +440,7 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   }
   auto place_unknown = [&](int i) -> absl::Status {
     UnknownObject u = MakeUnknownObject(others, o.seed * 977 + static_cast<uint64_t>(i));
-    auto scan = ScanMesh(u.mesh, VirtualScanOptions{16, 0.006, 3.0, 1.5});
+    auto scan = ScanMesh(u.mesh, kClutterScan);
     if (!scan.ok()) return scan.status();
     if (auto T = placer.Place(*scan, o.stack))
       s.distractors.push_back({std::move(u.mesh), *T, u.shiny, u.kind});
@@ -463,10 +468,8 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
     std::shuffle(order.begin(), order.end(), rng);
     order.resize(std::min(order.size(), static_cast<size_t>(o.decoys_per_scene)));
     for (size_t i : order) {
-      auto scan = ScanMesh(o.decoys[i], VirtualScanOptions{16, 0.006, 3.0, 1.5});
-      if (!scan.ok()) return scan.status();
-      if (auto T = placer.Place(*scan, o.stack))
-        s.distractors.push_back({o.decoys[i], *T, false, "decoy"});
+      if (auto T = placer.Place(o.decoys[i].surface, o.stack))
+        s.distractors.push_back({o.decoys[i].mesh, *T, false, "decoy"});
     }
   }
   for (int i = unknown_before; i < unknown_total; ++i) SP_RETURN_IF_ERROR(place_unknown(i));
@@ -478,7 +481,7 @@ absl::StatusOr<SceneSpec> GenerateScene(const std::vector<SynthObject>& objects,
   for (int i = 0; i < distractors; ++i) {
     PlacedMesh d;
     d.mesh = MakeDistractor(o.seed * 977 + i);
-    auto scan = ScanMesh(d.mesh, VirtualScanOptions{16, 0.006, 3.0, 1.5});
+    auto scan = ScanMesh(d.mesh, kClutterScan);
     if (!scan.ok()) return scan.status();
     if (auto T = placer.Place(*scan, o.stack)) {
       d.to_world = *T;

@@ -21,6 +21,7 @@
 #include "core/frame.h"
 #include "core/geometry_types.h"
 #include "io/bop_dataset.h"
+#include "render/virtual_scan.h"
 #include "synth/environments.h"
 #include "synth/sensor_model.h"
 
@@ -37,6 +38,18 @@ struct SynthObject {
   std::vector<Eigen::Isometry3d> symmetries;  ///< carried into models_info.json
   std::optional<Eigen::Vector3d> symmetry_axis;
 };
+
+/// The coarse scan of a piece of clutter (unknown objects, decoys, distractors) that gives the
+/// placer its footprint and height.
+inline constexpr VirtualScanOptions kClutterScan{16, 0.006, 3.0, 1.5};
+
+/// A mesh placed as clutter, with its kClutterScan surface, scanned once for every scene that
+/// places it.
+struct ClutterMesh {
+  Mesh mesh;
+  OrientedPoints surface;
+};
+absl::StatusOr<ClutterMesh> MakeClutterMesh(Mesh mesh);
 
 enum class ScenePreset { kTable, kLn66, kJhuScene, kTextured, kClutter };
 absl::StatusOr<ScenePreset> ParseScenePreset(const std::string& name);
@@ -67,7 +80,7 @@ struct SceneGeneratorOptions {
   bool unknown_per_object = false;
   /// Look-alikes of the objects that are none of them (synth/decoys.h), placed as clutter
   /// after the objects: this many of them per scene, drawn without repeats.
-  std::vector<Mesh> decoys;
+  std::vector<ClutterMesh> decoys;
   int decoys_per_scene = 0;
   /// The objects lean up to this much off their resting orientations, degrees, in [0, 90]
   /// (poses between those training views of resting objects see).

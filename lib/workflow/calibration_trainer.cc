@@ -52,7 +52,7 @@ absl::StatusOr<std::vector<ValidationFrame>> RenderValidation(
     const CalibrationTrainOptions& o,
     int scenes,
     ValidationStream stream,
-    const std::vector<Mesh>* decoys = nullptr) {
+    const std::vector<ClutterMesh>* decoys = nullptr) {
   std::vector<ValidationFrame> out;
   for (size_t p = 0; p < o.presets.size(); ++p) {
     SP_ASSIGN_OR_RETURN(const ScenePreset preset, ParseScenePreset(o.presets[p]));
@@ -313,6 +313,7 @@ absl::StatusOr<PipelineCalibration> CalibrateRecognizer(
   std::vector<CalibrationSample> samples;
   PipelineCalibration pc;
   pc.pipeline = key;
+  for (const auto& obj : bundle.objects()) pc.negatives[obj.id] = 0;
   SP_RETURN_IF_ERROR(
       CollectCandidates(pipeline, name, rec, frames, o, truth, &seen, &samples, &pc.negatives));
   pc.frames = static_cast<int>(frames.size());
@@ -331,9 +332,8 @@ absl::StatusOr<PipelineCalibration> CalibrateRecognizer(
         pc.candidates, " candidates (", pc.correct_candidates, " correct) in ", frames.size(),
         " validation frames, and fewer than ", o.min_negatives,
         " wrong ones (--min-negatives) of object id (name) count: ", few.empty() ? "all" : few);
-    if (progress)
-      progress(absl::StrCat("calibration of ", key,
-                            ": not fitted, its scores stay raw: ", pc.raw_because));
+    // The reason is the training report's (TrainBundle prints pc.raw_because once).
+    if (progress) progress(absl::StrCat("calibration of ", key, ": not fitted (see below)"));
     return pc;
   }
   auto candidate = LogisticModel::Fit(samples, FeatureNames(), o.fit);
@@ -367,17 +367,10 @@ absl::StatusOr<PipelineCalibration> CalibrateRecognizer(
     SP_ASSIGN_OR_RETURN(pc.holdout, CheckCalibration(pipeline, bundle, name, rec, sets.held_out,
                                                      pc.calibration, o, truth));
   }
-  if (progress) {
-    progress(absl::StrCat("calibration of ", key, ": ", pc.candidates, " candidates (",
-                          pc.correct_candidates, " correct), ", pc.kept, " kept (", pc.correct_kept,
-                          " correct), ECE ", pc.ece, " on the ", pc.frames, " validation frames; ",
-                          MsSince(tp) / 1e3, " s"));
-    if (pc.holdout.frames > 0)
-      progress(absl::StrCat("calibration of ", key, ", held out: ", pc.holdout.kept, " kept (",
-                            pc.holdout.correct_kept, " correct), ECE ", pc.holdout.ece, ", ",
-                            pc.holdout.correct_at_half, " of ", pc.holdout.at_half,
-                            " scoring >= 0.5 correct, on ", pc.holdout.frames, " frames"));
-  }
+  // Only the time: the figures are the training report's (TrainBundle prints them once).
+  if (progress)
+    progress(
+        absl::StrCat("calibration of ", key, ": fitted and checked in ", MsSince(tp) / 1e3, " s"));
   return pc;
 }
 
@@ -407,7 +400,7 @@ absl::StatusOr<std::vector<PipelineCalibration>> TrainCalibration(
   if (any_decoys) {
     DecoyOptions d;
     d.seed = o.seed;
-    SP_ASSIGN_OR_RETURN(const std::vector<Mesh> decoys, MakeDecoys(objects, d));
+    SP_ASSIGN_OR_RETURN(const std::vector<ClutterMesh> decoys, MakeDecoys(objects, d));
     SP_ASSIGN_OR_RETURN(fit_decoys,
                         RenderValidation(objects, o, o.decoy_scenes, kFitDecoys, &decoys));
     if (o.holdout_scenes > 0) {

@@ -82,7 +82,8 @@ struct PipelineCalibration {
   ScoreCalibration calibration{LogisticModel(), LogisticModel()};
   int frames = 0, decoy_frames = 0, candidates = 0, correct_candidates = 0, kept = 0,
       correct_kept = 0;
-  /// Wrong candidates per object id in the fit frames (every object of the bundle).
+  /// Wrong candidates per object id in the fit frames, every object of the bundle (0 for one
+  /// that none was mistaken for).
   std::map<int, int> negatives;
   double ece = 0.0;  ///< of the final scores on the validation frames (in-sample), lower is better
   /// On the held-out frames (frames 0: none were asked for).

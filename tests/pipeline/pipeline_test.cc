@@ -711,7 +711,9 @@ TEST_F(FusionTest, AViewsCameraPoseIsCorrectedOnTheScene) {
     if (v == 1) f.frame.camera_to_world = wrong;
     auto st = fusion.Step(**bundle_, f.frame, r);
     ASSERT_TRUE(st.ok()) << st.status();
-    if (v == 1) EXPECT_TRUE(st->camera_corrected);
+    if (v == 1) {
+      EXPECT_TRUE(st->camera_corrected);
+    }
   }
   const Eigen::Isometry3d truth = s.spec.camera_to_world[0].inverse() * s.spec.camera_to_world[1];
   const Eigen::Isometry3d got = fusion.camera_to_world(0).inverse() * fusion.camera_to_world(1);

@@ -84,7 +84,7 @@ TEST(PictureTest, APictureHasTheScaleItClaims) {
   ball.id = 1;
   const float radius = 0.05f;
   ball.mesh = MakeSphere(radius, Eigen::Isometry3f::Identity(), kRed, 32);
-  for (const Eigen::Vector3d dir :
+  for (const Eigen::Vector3d& dir :
        {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 1, 1).normalized()}) {
     auto p = PictureOf(ball, dir, 120);
     ASSERT_TRUE(p.ok()) << p.status();
@@ -113,9 +113,9 @@ TEST(DecoysTest, EachObjectGetsABoxPrintedWithAnotherAndTwoCardsOfItself) {
   ASSERT_EQ(d->size(), 6u);
   for (size_t i = 0; i < 2; ++i) {
     SCOPED_TRACE(i);
-    const Mesh& box = (*d)[3 * i];
-    const Mesh& face = (*d)[3 * i + 1];
-    const Mesh& card = (*d)[3 * i + 2];
+    const Mesh& box = (*d)[3 * i].mesh;
+    const Mesh& face = (*d)[3 * i + 1].mesh;
+    const Mesh& card = (*d)[3 * i + 2].mesh;
     ASSERT_TRUE(box.has_texture() && face.has_texture() && card.has_texture());
     // The box: the object's extent, the other object's colour.
     const Vec3f extent = BoundingBox(objects[i].mesh.vertices).Extent();
@@ -152,11 +152,11 @@ TEST(DecoysTest, EachObjectGetsABoxPrintedWithAnotherAndTwoCardsOfItself) {
   // Deterministic for a seed, different for another.
   auto again = MakeDecoys(objects, o);
   ASSERT_TRUE(again.ok());
-  EXPECT_EQ((*again)[2].vertices, (*d)[2].vertices);
+  EXPECT_EQ((*again)[2].mesh.vertices, (*d)[2].mesh.vertices);
   o.seed = 6;
   auto other = MakeDecoys(objects, o);
   ASSERT_TRUE(other.ok());
-  EXPECT_NE((*other)[2].vertices, (*d)[2].vertices);
+  EXPECT_NE((*other)[2].mesh.vertices, (*d)[2].mesh.vertices);
   // Bad options.
   o.min_crop = 0;
   EXPECT_EQ(MakeDecoys(objects, o).status().code(), absl::StatusCode::kInvalidArgument);

@@ -255,13 +255,16 @@ TEST_F(UvTexturedTest, DecoysGiveTheTexturedCalibrationWrongAnswersToLearnFrom) 
       "without decoys: %d candidates, %d wrong; with: %d candidates, %d wrong (box_a %d, "
       "box_b %d); held out: %d kept, %d correct, ECE %.3f\n",
       p0.candidates, wrong(p0), p1.candidates, wrong(p1),
-      p1.negatives.count(1) ? p1.negatives.at(1) : 0,
-      p1.negatives.count(2) ? p1.negatives.at(2) : 0, p1.holdout.kept, p1.holdout.correct_kept,
+      p1.negatives.count(1) ? p1.negatives.at(1) : -1,
+      p1.negatives.count(2) ? p1.negatives.at(2) : -1, p1.holdout.kept, p1.holdout.correct_kept,
       p1.holdout.ece);
   EXPECT_EQ(p0.decoy_frames, 0);
   EXPECT_EQ(p1.decoy_frames, 6);  // 3 scenes of 2 frames
   EXPECT_EQ(p1.frames, 4 + 6);
   EXPECT_GT(wrong(p1), wrong(p0));
+  // Every object is counted, those never mistaken for too.
+  EXPECT_EQ(p0.negatives.size(), 2u);
+  EXPECT_EQ(p1.negatives.size(), 2u);
   EXPECT_TRUE(p1.calibrated);
   // Checked on the held-out frames: 1 plain and 1 decoy scene of 2 frames.
   EXPECT_EQ(p1.holdout.frames, 4);
@@ -290,6 +293,7 @@ TEST_F(UvTexturedTest, DecoysGiveTheTexturedCalibrationWrongAnswersToLearnFrom) 
   std::ifstream in(fs::path(t.out_dir) / "manifest.json");
   const nlohmann::json m = nlohmann::json::parse(in);
   EXPECT_FALSE(m["verification"]["validation"]["textured"]["calibrated"].get<bool>());
+  EXPECT_EQ(m["verification"]["validation"]["textured"]["wrong_candidates_per_object"].size(), 2u);
   EXPECT_EQ(m["verification"]["validation"]["min_negatives"], 1000);
   const RenderedFrame f = Scene(11, /*kinect=*/false);
   auto res = Pipeline(*raw).Run(f.frame, PipelineRequest{});
