@@ -38,6 +38,13 @@ if(SCENEPOSE_SANITIZE)
   # in handmade_aligned_free). ASan's malloc is 16-byte aligned on x86-64, so say so and agree
   # with the libraries.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  # Debian's PCL is built as C++14, where PCL_MAKE_ALIGNED_OPERATOR_NEW gives its classes an
+  # operator new / delete on malloc / free; in our C++17 code Eigen leaves those out (C++17
+  # aligns new itself), so a cloud PCL new'd is freed here with the global operator delete:
+  # alloc-dealloc-mismatch (benign with glibc, where operator delete calls free, so release
+  # builds keep C++17's). Seen in SupervoxelClustering::makeSupervoxels; a 20-line program
+  # shows it at -std=c++17 and not at c++14 or with this definition.
+  add_compile_definitions(EIGEN_HAS_CXX17_OVERALIGN=0)
 endif()
 
 # Warnings for our own code only (third-party headers are included as SYSTEM).
