@@ -17,6 +17,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/guard.h"
+#include "io/model_io.h"
 #include "server_runner.h"
 #include "tool_common.h"
 
@@ -36,6 +37,7 @@ struct ServerFlags {
   double drain_s = 30.0;
   bool enable_pcl = false;
   int request_memory_mb = 0;
+  int max_model_mb = static_cast<int>(kDefaultMaxModelFileBytes >> 20);
   std::string fusion_calibration;
   double summary_s = 60.0;
   std::string tls_cert, tls_key, tls_client_ca, token_file, admin_token_file;
@@ -79,6 +81,11 @@ void AddServingFlags(CLI::App& app, ServerFlags* f) {
                  "(RESOURCE_EXHAUSTED beyond); "
                  "size the process for --workers times this plus the bundle")
       ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  app.add_option("--max-model-mb", f->max_model_mb,
+                 "largest object model file a bundle may hold (at start and on Admin loads), "
+                 "MiB; a larger one is refused before it is read")
+      ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
   app.add_option("--stream-buffer", so.stream_max_buffered,
                  "answers a StreamEstimate call may hold unwritten before it stops reading the "
@@ -342,6 +349,7 @@ int Serve(const ServerFlags& f, const sigset_t& stop_signals) {
   }
   BundleLoadOptions lo;
   lo.with_pcl_recognizer = f.enable_pcl;
+  lo.max_model_file_bytes = static_cast<uint64_t>(f.max_model_mb) << 20;
   if (auto s = (*runner)->LoadBundle(f.models, lo); !s.ok()) {
     spdlog::error("refusing to serve: {}", s.ToString());
     return 1;

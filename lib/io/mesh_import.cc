@@ -88,10 +88,6 @@ void KeepOnlyOurFormats(Assimp::Importer* importer) {
   }
 }
 
-// A model file larger than this is refused before it is read (a mesh of tens of millions of
-// triangles; the server never reads one, but the tools would hold it and its copies).
-constexpr uintmax_t kMaxMeshFileBytes = uintmax_t{1} << 30;
-
 uint32_t U32At(const std::string& b, size_t at) {
   uint32_t v = 0;
   std::memcpy(&v, b.data() + at, 4);  // GLB is little endian, as this machine
@@ -154,11 +150,7 @@ absl::Status CheckGltfSizes(const std::string& path, bool binary) {
 
 absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_per_unit) {
   std::error_code ec;
-  const uintmax_t file_bytes = fs::file_size(path, ec);
-  if (ec) return absl::NotFoundError("model file not found: " + path);
-  if (file_bytes > kMaxMeshFileBytes)
-    return Bad(path, absl::StrCat("is ", file_bytes >> 20, " MiB; model files may hold at most ",
-                                  kMaxMeshFileBytes >> 20, " MiB"));
+  if (!fs::is_regular_file(path, ec)) return absl::NotFoundError("model file not found: " + path);
   const std::string ext = absl::AsciiStrToLower(fs::path(path).extension().string());
   if (ext == ".gltf" || ext == ".glb") {
     const absl::Status sizes = CheckGltfSizes(path, ext == ".glb");

@@ -136,10 +136,20 @@ bool IsModelFile(const std::string& path) {
          IsImportedMeshFile(path);
 }
 
-absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_per_unit) {
+absl::StatusOr<ModelGeometry> LoadModel(const std::string& path,
+                                        double metres_per_unit,
+                                        uint64_t max_file_bytes) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {
     return absl::NotFoundError("model file not found: " + path);
+  }
+  const uintmax_t file_bytes = std::filesystem::file_size(path, ec);
+  if (ec) return absl::NotFoundError("cannot read the size of model file " + path);
+  if (file_bytes > max_file_bytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": is ", file_bytes, " bytes (", file_bytes >> 20,
+                     " MiB); model files may hold at most ", max_file_bytes, " bytes here (",
+                     max_file_bytes >> 20, " MiB; the server's --max-model-mb)"));
   }
   if (!std::isfinite(metres_per_unit) || metres_per_unit <= 0.0) {
     return absl::InvalidArgumentError(

@@ -3,6 +3,7 @@
 // lib works in metres.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -23,12 +24,19 @@ struct ModelGeometry {
 /// (io/mesh_import.h) .obj, .gltf, .glb, .stl.
 bool IsModelFile(const std::string& path);
 
+/// The largest model file LoadModel reads unless told otherwise: 1 GiB, a mesh of tens of
+/// millions of triangles. The server's --max-model-mb sets the bound of the bundles it loads.
+inline constexpr uint64_t kDefaultMaxModelFileBytes = uint64_t{1} << 30;
+
 /// Reads a PLY (mesh or points; a textured PLY's texture_u / texture_v and its
 /// "comment TextureFile NAME" image too), PCD (points), OBJ, glTF / GLB or STL (meshes with
 /// their UV texture, io/mesh_import.h) model, scaling coordinates by
 /// `metres_per_unit` (1 for metres, 0.001 for millimetres). NOT_FOUND for a missing file,
-/// INVALID_ARGUMENT for an unreadable, empty or non-finite one.
-absl::StatusOr<ModelGeometry> LoadModel(const std::string& path, double metres_per_unit);
+/// INVALID_ARGUMENT for an unreadable, empty or non-finite one, and for a file larger than
+/// `max_file_bytes` (refused before it is read, in every format).
+absl::StatusOr<ModelGeometry> LoadModel(const std::string& path,
+                                        double metres_per_unit,
+                                        uint64_t max_file_bytes = kDefaultMaxModelFileBytes);
 
 /// Writes a mesh as binary PLY with normals and vertex colours when present, coordinates
 /// divided by `metres_per_unit` (BOP models: 0.001, millimetres).

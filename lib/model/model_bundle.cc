@@ -23,7 +23,10 @@ constexpr char kFormat[] = "scenepose-bundle/1";
 // A bundle's stated diameter must agree with its surface points to this relative tolerance.
 constexpr double kDiameterTolerance = 0.05;
 
-absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size_t index) {
+absl::StatusOr<BundleObject> LoadObject(const json& e,
+                                        const fs::path& dir,
+                                        size_t index,
+                                        const BundleLoadOptions& lo) {
   const std::string where = absl::StrCat("manifest.json objects[", index, "]");
   BundleObject o;
   try {
@@ -46,7 +49,7 @@ absl::StatusOr<BundleObject> LoadObject(const json& e, const fs::path& dir, size
           absl::StrCat("bundle file missing: ", p.string(), " (", where, ")"));
     }
   }
-  auto geometry = LoadModel(model_path.string(), 1.0);
+  auto geometry = LoadModel(model_path.string(), 1.0, lo.max_model_file_bytes);
   if (!geometry.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(where, ": ", geometry.status().message()));
   }
@@ -106,7 +109,7 @@ absl::StatusOr<std::shared_ptr<const ModelBundle>> ModelBundle::Load(const std::
   }
   std::set<int> ids;
   for (size_t i = 0; i < m["objects"].size(); ++i) {
-    SP_ASSIGN_OR_RETURN(BundleObject o, LoadObject(m["objects"][i], dir, i));
+    SP_ASSIGN_OR_RETURN(BundleObject o, LoadObject(m["objects"][i], dir, i, lo));
     if (!ids.insert(o.id).second) {
       return absl::InvalidArgumentError(
           absl::StrCat(manifest_path.string(), ": object id ", o.id, " appears twice"));

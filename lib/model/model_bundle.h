@@ -28,6 +28,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry_types.h"
+#include "io/model_io.h"
 #include "model/verification_settings.h"
 #include "render/rasterizer.h"
 #include "verification/calibration.h"
@@ -55,6 +56,9 @@ RenderObject RenderObjectOf(const BundleObject& o, const Eigen::Isometry3d& pose
 struct BundleLoadOptions {
   /// Also build PCL's ObjRecRANSAC as the "pcl" recognizer (slower start-up).
   bool with_pcl_recognizer = false;
+  /// The largest model file an object of the bundle may have (the server's --max-model-mb);
+  /// a larger one is refused before it is read.
+  uint64_t max_model_file_bytes = kDefaultMaxModelFileBytes;
 };
 
 /// What a pipeline loaded from the bundle (its settings and trained models); each pipeline

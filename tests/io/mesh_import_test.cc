@@ -235,6 +235,30 @@ TEST(MeshImportTest, BrokenMeshFilesAreClearErrors) {
   fs::remove_all(dir);
 }
 
+// A model file over the bound (the server's --max-model-mb) is refused before it is read, in
+// every format, and the error names the flag; at the bound it reads.
+TEST(MeshImportTest, AModelFileOverTheBoundIsRefusedNamingTheFlag) {
+  const fs::path dir = testing::FreshTempDir("bound");
+  fs::create_directories(dir);
+  std::ofstream(dir / "square.obj") << "v -50 -50 0\nv 50 -50 0\nv 50 50 0\nf 1 2 3\n";
+  Mesh tri;
+  tri.vertices = {Vec3f(0, 0, 0), Vec3f(0.1f, 0, 0), Vec3f(0, 0.1f, 0)};
+  tri.triangles = {{0, 1, 2}};
+  ASSERT_TRUE(SaveMeshPly((dir / "tri.ply").string(), tri, 1.0).ok());
+  for (const char* name : {"square.obj", "tri.ply"}) {
+    const std::string path = (dir / name).string();
+    const uint64_t bytes = fs::file_size(path);
+    auto over = LoadModel(path, 1e-3, bytes - 1);
+    EXPECT_EQ(over.status().code(), absl::StatusCode::kInvalidArgument) << name;
+    EXPECT_NE(over.status().message().find("--max-model-mb"), std::string::npos) << over.status();
+    EXPECT_NE(over.status().message().find(name), std::string::npos) << over.status();
+    auto at = LoadModel(path, 1e-3, bytes);
+    ASSERT_TRUE(at.ok()) << name << ": " << at.status();
+    EXPECT_EQ(at->mesh.triangles.size(), 1u) << name;
+  }
+  fs::remove_all(dir);
+}
+
 // A mesh in millimetres read as metres is a 100 m square: the trainer says which flag fixes it.
 TEST(MeshImportTest, AModelInTheWrongUnitsNamesTheFlag) {
   const fs::path dir = testing::FreshTempDir("units");

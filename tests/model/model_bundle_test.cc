@@ -111,6 +111,19 @@ TEST_F(ModelBundleTest, MissingFileIsRefusedNamingIt) {
   EXPECT_EQ(LoadBundle((*root_ / "nowhere").string()).status().code(), absl::StatusCode::kNotFound);
 }
 
+// The server's --max-model-mb bounds the model files of the bundles it loads.
+TEST_F(ModelBundleTest, AModelFileOverTheServersBoundIsRefusedNamingIt) {
+  BundleLoadOptions small;
+  small.max_model_file_bytes = 1024;  // each procedural object's PLY is larger
+  auto b = LoadBundle((*root_ / "bundle").string(), small);
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(b.status().message().find("obj_000001.ply"), std::string::npos) << b.status();
+  EXPECT_NE(b.status().message().find("--max-model-mb"), std::string::npos) << b.status();
+  BundleLoadOptions ample;
+  ample.max_model_file_bytes = 64 << 20;
+  EXPECT_TRUE(LoadBundle((*root_ / "bundle").string(), ample).ok());
+}
+
 TEST_F(ModelBundleTest, InconsistentManifestsAreRefused) {
   struct Case {
     const char* name;
