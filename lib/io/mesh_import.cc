@@ -149,8 +149,6 @@ absl::Status CheckGltfSizes(const std::string& path, bool binary) {
 }  // namespace
 
 absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_per_unit) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) return absl::NotFoundError("model file not found: " + path);
   const std::string ext = absl::AsciiStrToLower(fs::path(path).extension().string());
   if (ext == ".gltf" || ext == ".glb") {
     const absl::Status sizes = CheckGltfSizes(path, ext == ".glb");

@@ -18,8 +18,8 @@ bool IsImportedMeshFile(const std::string& path);
 /// Reads a mesh file, scaling coordinates by `metres_per_unit` (glTF is metres by its
 /// specification; OBJ and STL carry no units). INVALID_ARGUMENT, naming the file, for a file
 /// Assimp cannot read, a scene without triangles, non-finite vertices, a texture that is
-/// missing or unreadable, or more than one texture (scenepose reads one per model). The file's
-/// size is bounded by the caller (LoadModel's max_file_bytes).
+/// missing or unreadable, or more than one texture (scenepose reads one per model). Reached
+/// through LoadModel, which has checked that the file exists and bounded its size.
 absl::StatusOr<ModelGeometry> ImportMesh(const std::string& path, double metres_per_unit);
 
 }  // namespace scenepose

@@ -146,10 +146,10 @@ absl::StatusOr<ModelGeometry> LoadModel(const std::string& path,
   const uintmax_t file_bytes = std::filesystem::file_size(path, ec);
   if (ec) return absl::NotFoundError("cannot read the size of model file " + path);
   if (file_bytes > max_file_bytes) {
-    return absl::InvalidArgumentError(
+    return absl::ResourceExhaustedError(
         absl::StrCat(path, ": is ", file_bytes, " bytes (", file_bytes >> 20,
                      " MiB); model files may hold at most ", max_file_bytes, " bytes here (",
-                     max_file_bytes >> 20, " MiB; the server's --max-model-mb)"));
+                     max_file_bytes >> 20, " MiB)"));
   }
   if (!std::isfinite(metres_per_unit) || metres_per_unit <= 0.0) {
     return absl::InvalidArgumentError(

@@ -25,15 +25,18 @@ struct ModelGeometry {
 bool IsModelFile(const std::string& path);
 
 /// The largest model file LoadModel reads unless told otherwise: 1 GiB, a mesh of tens of
-/// millions of triangles. The server's --max-model-mb sets the bound of the bundles it loads.
+/// millions of triangles. The server's --max-model-mb sets the bound of the bundles it loads;
+/// the offline tools read up to this default, the server's too, so whatever they train loads
+/// in a server started with its defaults.
 inline constexpr uint64_t kDefaultMaxModelFileBytes = uint64_t{1} << 30;
 
 /// Reads a PLY (mesh or points; a textured PLY's texture_u / texture_v and its
 /// "comment TextureFile NAME" image too), PCD (points), OBJ, glTF / GLB or STL (meshes with
 /// their UV texture, io/mesh_import.h) model, scaling coordinates by
 /// `metres_per_unit` (1 for metres, 0.001 for millimetres). NOT_FOUND for a missing file,
-/// INVALID_ARGUMENT for an unreadable, empty or non-finite one, and for a file larger than
-/// `max_file_bytes` (refused before it is read, in every format).
+/// INVALID_ARGUMENT for an unreadable, empty or non-finite one, RESOURCE_EXHAUSTED for a file
+/// larger than `max_file_bytes` (refused before it is read, in every format; the message gives
+/// both sizes and the caller names what sets the bound).
 absl::StatusOr<ModelGeometry> LoadModel(const std::string& path,
                                         double metres_per_unit,
                                         uint64_t max_file_bytes = kDefaultMaxModelFileBytes);

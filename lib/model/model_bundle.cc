@@ -51,7 +51,10 @@ absl::StatusOr<BundleObject> LoadObject(const json& e,
   }
   auto geometry = LoadModel(model_path.string(), 1.0, lo.max_model_file_bytes);
   if (!geometry.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat(where, ": ", geometry.status().message()));
+    const bool over_bound = absl::IsResourceExhausted(geometry.status());
+    return absl::InvalidArgumentError(
+        absl::StrCat(where, ": ", geometry.status().message(),
+                     over_bound ? "; the server's --max-model-mb sets the bound" : ""));
   }
   o.mesh = std::move(geometry->mesh);
   o.model_points = std::move(geometry->points);

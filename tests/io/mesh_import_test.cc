@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/escaping.h"
+#include "absl/strings/str_cat.h"
 #include "io/image_io.h"
 #include "io/model_io.h"
 #include "pipelines/registry.h"
@@ -235,9 +236,10 @@ TEST(MeshImportTest, BrokenMeshFilesAreClearErrors) {
   fs::remove_all(dir);
 }
 
-// A model file over the bound (the server's --max-model-mb) is refused before it is read, in
-// every format, and the error names the flag; at the bound it reads.
-TEST(MeshImportTest, AModelFileOverTheBoundIsRefusedNamingTheFlag) {
+// A model file over the bound is refused before it is read, in every format, and the error
+// gives the file and both sizes but no flag (LoadModel's callers name what sets the bound: the
+// bundle loader the server's --max-model-mb, ModelBundleTest); at the bound it reads.
+TEST(MeshImportTest, AModelFileOverTheBoundIsRefusedNamingBothSizes) {
   const fs::path dir = testing::FreshTempDir("bound");
   fs::create_directories(dir);
   std::ofstream(dir / "square.obj") << "v -50 -50 0\nv 50 -50 0\nv 50 50 0\nf 1 2 3\n";
@@ -249,9 +251,13 @@ TEST(MeshImportTest, AModelFileOverTheBoundIsRefusedNamingTheFlag) {
     const std::string path = (dir / name).string();
     const uint64_t bytes = fs::file_size(path);
     auto over = LoadModel(path, 1e-3, bytes - 1);
-    EXPECT_EQ(over.status().code(), absl::StatusCode::kInvalidArgument) << name;
-    EXPECT_NE(over.status().message().find("--max-model-mb"), std::string::npos) << over.status();
-    EXPECT_NE(over.status().message().find(name), std::string::npos) << over.status();
+    EXPECT_EQ(over.status().code(), absl::StatusCode::kResourceExhausted) << name;
+    const std::string message(over.status().message());
+    EXPECT_NE(message.find(name), std::string::npos) << over.status();
+    EXPECT_NE(message.find(absl::StrCat("is ", bytes, " bytes")), std::string::npos) << message;
+    EXPECT_NE(message.find(absl::StrCat("at most ", bytes - 1, " bytes")), std::string::npos)
+        << message;
+    EXPECT_EQ(message.find("--max-model-mb"), std::string::npos) << message;
     auto at = LoadModel(path, 1e-3, bytes);
     ASSERT_TRUE(at.ok()) << name << ": " << at.status();
     EXPECT_EQ(at->mesh.triangles.size(), 1u) << name;
